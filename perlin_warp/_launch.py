@@ -1,0 +1,144 @@
+"""Device choice and kernel launches shared by the host API.
+
+Library code never picks a device behind the caller's back: a ``wp.array``
+input decides, an explicit ``device`` must agree with it, and only plain host
+input with ``device=None`` (or ``"auto"``) picks ``cuda:0`` when present, else
+the CPU.
+
+Warp's CPU backend runs the threads of one launch one after another, but a
+launch releases the GIL. :func:`launch_rows` therefore splits element-wise
+("map") launches on the CPU into one chunk per core, launched from a small
+thread pool; kernels that scatter into shared outputs (atomics) must not be
+split and use plain ``wp.launch``.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
+
+import warp as wp
+
+# Below this many rows per core, a thread hand-off costs more than it saves.
+_MIN_ROWS_PER_THREAD = 16384
+
+_pool = None
+_pool_lock = threading.Lock()
+_loaded = set()
+
+
+def configure_kernel_module(module_name: str) -> None:
+    """Module options shared by perlin_warp's kernel modules.
+
+    * No backward pass: it would double compile time, and the library never
+      differentiates through a launch (the gradient is analytic).
+    * ``-ffp-contract=fast`` on the CPU: Warp emits each arithmetic operation
+      as its own inline function, so without it clang fuses no multiply-adds;
+      with it the noise runs about 1.5x faster on x86-64. The rest of Warp's
+      CPU flags (``wp.config.cpu_compiler_flags``) are kept.
+    """
+    flags = wp.config.cpu_compiler_flags
+    flags = "-march=native" if flags is None else flags
+    wp.set_module_options(
+        {"enable_backward": False, "cpu_compiler_flags": f"{flags} -ffp-contract=fast".strip()},
+        module=module_name,
+    )
+
+
+def cpu_threads() -> int:
+    """Cores this process may run on."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return max(1, os.cpu_count() or 1)
+
+
+def resolve_device(device=None, like=None) -> wp.context.Device:
+    """The Warp device to run on.
+
+    Parameters
+    ----------
+    device : str, wp.context.Device or None
+        ``None`` or ``"auto"``: follow ``like`` when it is a ``wp.array``, else
+        ``cuda:0`` when CUDA is available, else ``cpu``.
+    like : object, optional
+        The caller's input; a ``wp.array`` fixes the device.
+
+    Raises
+    ------
+    ValueError
+        Unknown or unavailable device, or one that differs from ``like``'s.
+    """
+    if isinstance(device, str) and device.lower() == "auto":
+        device = None
+    if isinstance(like, wp.array):
+        if device is not None and _get_device(device) != like.device:
+            raise ValueError(f"device={str(device)!r} differs from the input array's device {str(like.device)!r}")
+        return like.device
+    if device is None:
+        return wp.get_device("cuda:0" if wp.is_cuda_available() else "cpu")
+    return _get_device(device)
+
+
+def _get_device(device):
+    try:
+        return wp.get_device(device)
+    except Exception:
+        available = ", ".join(str(d) for d in wp.get_devices())
+        raise ValueError(f"device {str(device)!r} is not available here (available: {available})") from None
+
+
+class Rows:
+    """Marks a launch argument whose first axis is split with the launch."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: wp.array):
+        self.array = array
+
+
+def _unwrap(args, start, stop):
+    return [a.array[start:stop] if isinstance(a, Rows) else a for a in args]
+
+
+def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
+    """``wp.launch(kernel, n, ...)`` for a kernel whose thread ``i`` only touches row ``i``.
+
+    Arguments wrapped in :class:`Rows` are per-row arrays (sliced per chunk);
+    the others are passed unchanged. On the CPU the rows are split across
+    cores; on CUDA this is one ordinary launch.
+    """
+    if n == 0:
+        return
+    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD) if device.is_cpu else 1
+    if threads <= 1:
+        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=_unwrap(outputs, 0, n), device=device)
+        return
+    key = (kernel.module.name, str(device))
+    if key not in _loaded:
+        # Compile once here, not from several threads at once.
+        wp.load_module(kernel.module, device=device)
+        _loaded.add(key)
+    bounds = [n * t // threads for t in range(threads + 1)]
+    futures = [
+        _executor().submit(
+            wp.launch,
+            kernel,
+            dim=stop - start,
+            inputs=_unwrap(inputs, start, stop),
+            outputs=_unwrap(outputs, start, stop),
+            device=device,
+        )
+        for start, stop in zip(bounds[:-1], bounds[1:])
+    ]
+    for f in futures:
+        f.result()
+
+
+def _executor() -> ThreadPoolExecutor:
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = ThreadPoolExecutor(max_workers=cpu_threads(), thread_name_prefix="perlin_warp")
+        return _pool

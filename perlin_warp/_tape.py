@@ -1,0 +1,50 @@
+"""A ``wp.Tape``-differentiable copy of the fractal value, for checking the analytic gradient.
+
+Warp's reverse mode replays a dynamic loop with the loop-carried variables'
+final values, so it cannot differentiate :func:`perlin_warp.fractal.fractal`
+(frequency, amplitude, period and the ridged weight change every octave).
+Unrolling the octave loop at compile time gives every octave its own
+variables, and then the tape is exact. The steps are the very functions the
+fractal uses; only the loop differs. One kernel module per octave count.
+"""
+
+import functools
+
+import warp as wp
+
+from .fractal import NoiseParams, octave_contribution, octave_seed, octave_shift
+from .noise import perlin
+
+
+@functools.cache
+def fractal_value_kernel(octaves: int):
+    """A kernel ``(points_in, prm, values_out)`` computing ``fractal`` with ``octaves`` unrolled.
+
+    ``prm.octaves`` is ignored: the count is fixed at compile time.
+    """
+
+    @wp.kernel(module="unique")
+    def fractal_value_unrolled(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        values_out: wp.array(dtype=float),
+    ):
+        tid = wp.tid()
+        q = points_in[tid] + prm.offset
+        freq = prm.frequency
+        amp = float(1.0)
+        weight = float(1.0)
+        period = prm.period
+        total = float(0.0)
+        for k in range(wp.static(octaves)):
+            n = perlin(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
+            term, weight = octave_contribution(n, amp, weight, prm)
+            total += term
+            freq *= prm.lacunarity
+            amp *= prm.gain
+            period = period * prm.period_growth
+        values_out[tid] = total * prm.normalization
+
+    return fractal_value_unrolled

@@ -1,0 +1,315 @@
+"""Improved Perlin noise in 3D and its analytic gradient, as Warp functions.
+
+Only ``@wp.func`` lives here: no arrays are allocated and nothing is launched.
+
+Definition
+----------
+Let ``p`` be a point in lattice units, ``i = floor(p)`` its cell and
+``f = p - i`` in ``[0, 1)^3`` the position inside the cell. Each of the eight
+corners ``c`` in ``{0, 1}^3`` carries a gradient ``g_c`` (one of Perlin's 16
+vectors, chosen by hashing ``i + c``) and the linear ramp
+
+    d_c(f) = g_c . (f - c).
+
+With the quintic fade ``s(t) = 6t^5 - 15t^4 + 10t^3`` and ``u = s(f_x)``,
+``v = s(f_y)``, ``w = s(f_z)``, the noise is the trilinear blend
+
+    n(p) = sum_c W_c d_c,   W_c = S_x(c_x) S_y(c_y) S_z(c_z),
+    S_x(0) = 1 - u,  S_x(1) = u   (likewise for y and z).
+
+Evaluated as nested lerps: along x ``a_yz = lerp(d_0yz, d_1yz, u)``, then along
+y ``b_z = lerp(a_0z, a_1z, v)``, then ``n = lerp(b_0, b_1, w)``.
+
+Gradient (derived here, checked by the tests)
+---------------------------------------------
+Inside a cell ``grad f = I``, so ``grad d_c = g_c`` and the product rule gives
+
+    grad n = sum_c W_c g_c  +  sum_c d_c grad W_c.
+
+The first term is the trilinear blend of the corner gradients with the same
+weights as the value. In the second, only the factor of ``W_c`` along axis
+``a`` depends on ``p_a``, and ``d S_a(1)/dp_a = s'(f_a) = -d S_a(0)/dp_a``,
+so the corner pairs along ``a`` enter as differences:
+
+    dn/dx += s'(f_x) * bilerp_{v,w}( d_1yz - d_0yz )
+    dn/dy += s'(f_y) * lerp_w( a_1z - a_0z )
+    dn/dz += s'(f_z) * ( b_1 - b_0 )
+
+with ``s'(t) = 30 t^2 (t - 1)^2``. Each difference is the *later* corner minus
+the *earlier* one; the widely copied trilinear-expansion derivation flips the
+sign of one such term, which the central-difference and ``wp.Tape`` tests
+would catch here. Since ``s'`` vanishes at 0 and 1, the gradient is continuous
+across cell faces (the value is C2 there).
+
+Lattice hashes
+--------------
+* Reference (``seeded == 0``): Perlin's permutation ``P`` (512 entries, the
+  256 doubled) and ``h = P[P[P[x] + y] + z] & 15`` with ``x, y, z`` reduced to
+  0..255. With unit frequency this reproduces his Java ``noise(x, y, z)``.
+* Seeded (``seeded == 1``): ``h = mix32(x*K1 ^ y*K2 ^ z*K3 ^ seed) >> 28`` on
+  32-bit unsigned integers, with a full-avalanche 32-bit mixer, so every seed
+  gives an independent, uniform choice among the same 16 gradients.
+
+Both hashes first reduce the corner index modulo the lattice period per axis
+(0 = not periodic); the reduction is floor-modulo, so the noise tiles exactly
+for negative coordinates too.
+
+Contract
+--------
+* Range: about [-1, 1] (the exact extrema of 3D improved noise are slightly
+  under 1 in magnitude); 0 at every lattice point.
+* Float32 throughout. For ``|p| < 2^10`` lattice units the value's absolute
+  error against a float64 evaluation is of order 1e-6; it grows like
+  ``ulp(|p|)`` (about ``|p| * 6e-8``) and the noise loses all detail beyond
+  ``|p| ~ 2^23``. CPU and CUDA may differ in the last bits (fused multiply-add).
+"""
+
+import warp as wp
+
+# Odd multipliers that spread the three lattice coordinates over 32 bits
+# before mixing (the spatial-hash primes of Teschner et al. 2003).
+_HASH_KX = wp.constant(wp.uint32(73856093))
+_HASH_KY = wp.constant(wp.uint32(19349663))
+_HASH_KZ = wp.constant(wp.uint32(83492791))
+# "lowbias32" multipliers (C. Wellons' hash-prospector): bias ~0.17 per bit.
+_MIX_M1 = wp.constant(wp.uint32(0x7FEB352D))
+_MIX_M2 = wp.constant(wp.uint32(0x846CA68B))
+
+
+@wp.func
+def mix32(h: wp.uint32):
+    """Full-avalanche bijection of 32-bit unsigned integers."""
+    h = h ^ (h >> wp.uint32(16))
+    h = h * _MIX_M1
+    h = h ^ (h >> wp.uint32(15))
+    h = h * _MIX_M2
+    h = h ^ (h >> wp.uint32(16))
+    return h
+
+
+@wp.func
+def fade(t: float):
+    """Perlin's quintic ``6t^5 - 15t^4 + 10t^3``: C2 blend weight on [0, 1]."""
+    return t * t * t * (t * (t * 6.0 - 15.0) + 10.0)
+
+
+@wp.func
+def fade_derivative(t: float):
+    """``d fade / dt = 30 t^2 (t - 1)^2``; zero at both ends of the cell."""
+    s = t * (t - 1.0)
+    return 30.0 * s * s
+
+
+@wp.func
+def floor_mod(i: int, period: int):
+    """``i`` reduced to ``[0, period)`` (for ``period > 0``), also for negative ``i``.
+
+    ``period <= 0`` means "not periodic" and returns ``i`` unchanged.
+    """
+    r = i
+    if period > 0:
+        r = i % period
+        if r < 0:
+            r = r + period
+    return r
+
+
+@wp.func
+def seeded_corner(hx: wp.uint32, hy: wp.uint32, hz: wp.uint32):
+    """Gradient index 0..15 from the spread coordinates of a corner (top 4 bits of the mix)."""
+    return mix32(hx ^ hy ^ hz) >> wp.uint32(28)
+
+
+@wp.func
+def corner_hashes(
+    cell: wp.vec3i,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=int),
+):
+    """Gradient indices (0..15) of the 8 corners of ``cell``, order ``h_xyz``.
+
+    ``period`` per axis in lattice cells (0 = not periodic); ``perm`` is
+    Perlin's 512-entry table, used only when ``seeded == 0``.
+    """
+    x0 = floor_mod(cell[0], period[0])
+    y0 = floor_mod(cell[1], period[1])
+    z0 = floor_mod(cell[2], period[2])
+    x1 = floor_mod(cell[0] + 1, period[0])
+    y1 = floor_mod(cell[1] + 1, period[1])
+    z1 = floor_mod(cell[2] + 1, period[2])
+
+    h000 = wp.uint32(0)
+    h100 = wp.uint32(0)
+    h010 = wp.uint32(0)
+    h110 = wp.uint32(0)
+    h001 = wp.uint32(0)
+    h101 = wp.uint32(0)
+    h011 = wp.uint32(0)
+    h111 = wp.uint32(0)
+    if seeded == 0:
+        # Perlin's nested lookups; & 255 also wraps negative cells (two's complement).
+        px0 = perm[x0 & 255]
+        px1 = perm[x1 & 255]
+        a00 = perm[px0 + (y0 & 255)]
+        a10 = perm[px1 + (y0 & 255)]
+        a01 = perm[px0 + (y1 & 255)]
+        a11 = perm[px1 + (y1 & 255)]
+        h000 = wp.uint32(perm[a00 + (z0 & 255)] & 15)
+        h100 = wp.uint32(perm[a10 + (z0 & 255)] & 15)
+        h010 = wp.uint32(perm[a01 + (z0 & 255)] & 15)
+        h110 = wp.uint32(perm[a11 + (z0 & 255)] & 15)
+        h001 = wp.uint32(perm[a00 + (z1 & 255)] & 15)
+        h101 = wp.uint32(perm[a10 + (z1 & 255)] & 15)
+        h011 = wp.uint32(perm[a01 + (z1 & 255)] & 15)
+        h111 = wp.uint32(perm[a11 + (z1 & 255)] & 15)
+    else:
+        hx0 = wp.uint32(x0) * _HASH_KX
+        hx1 = wp.uint32(x1) * _HASH_KX
+        hy0 = wp.uint32(y0) * _HASH_KY
+        hy1 = wp.uint32(y1) * _HASH_KY
+        hz0 = wp.uint32(z0) * _HASH_KZ ^ seed
+        hz1 = wp.uint32(z1) * _HASH_KZ ^ seed
+        h000 = seeded_corner(hx0, hy0, hz0)
+        h100 = seeded_corner(hx1, hy0, hz0)
+        h010 = seeded_corner(hx0, hy1, hz0)
+        h110 = seeded_corner(hx1, hy1, hz0)
+        h001 = seeded_corner(hx0, hy0, hz1)
+        h101 = seeded_corner(hx1, hy0, hz1)
+        h011 = seeded_corner(hx0, hy1, hz1)
+        h111 = seeded_corner(hx1, hy1, hz1)
+    return h000, h100, h010, h110, h001, h101, h011, h111
+
+
+@wp.func
+def perlin(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=int),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """Improved Perlin noise at ``p`` (lattice units), value only.
+
+    ``gradients`` holds Perlin's 16 gradient vectors; see the module docstring
+    for the hashes, ``period`` and precision.
+    """
+    fx = wp.floor(p[0])
+    fy = wp.floor(p[1])
+    fz = wp.floor(p[2])
+    h000, h100, h010, h110, h001, h101, h011, h111 = corner_hashes(
+        wp.vec3i(int(fx), int(fy), int(fz)), period, seed, seeded, perm
+    )
+    x0 = p[0] - fx
+    y0 = p[1] - fy
+    z0 = p[2] - fz
+    x1 = x0 - 1.0
+    y1 = y0 - 1.0
+    z1 = z0 - 1.0
+    d000 = wp.dot(gradients[int(h000)], wp.vec3(x0, y0, z0))
+    d100 = wp.dot(gradients[int(h100)], wp.vec3(x1, y0, z0))
+    d010 = wp.dot(gradients[int(h010)], wp.vec3(x0, y1, z0))
+    d110 = wp.dot(gradients[int(h110)], wp.vec3(x1, y1, z0))
+    d001 = wp.dot(gradients[int(h001)], wp.vec3(x0, y0, z1))
+    d101 = wp.dot(gradients[int(h101)], wp.vec3(x1, y0, z1))
+    d011 = wp.dot(gradients[int(h011)], wp.vec3(x0, y1, z1))
+    d111 = wp.dot(gradients[int(h111)], wp.vec3(x1, y1, z1))
+
+    u = fade(x0)
+    v = fade(y0)
+    w = fade(z0)
+    # lerp written as a + t (b - a): one fused multiply-add each.
+    a00 = d000 + u * (d100 - d000)
+    a10 = d010 + u * (d110 - d010)
+    a01 = d001 + u * (d101 - d001)
+    a11 = d011 + u * (d111 - d011)
+    b0 = a00 + v * (a10 - a00)
+    b1 = a01 + v * (a11 - a01)
+    return b0 + w * (b1 - b0)
+
+
+@wp.func
+def perlin_gradient(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=int),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """Improved Perlin noise at ``p`` and its gradient, from one pass over the corners.
+
+    Returns ``(value, gradient)``, the gradient with respect to ``p`` in lattice
+    units (multiply by the frequency for world units). Same contract as
+    :func:`perlin`; the gradient is exact up to float32 rounding (derivation in
+    the module docstring) and continuous everywhere.
+    """
+    fx = wp.floor(p[0])
+    fy = wp.floor(p[1])
+    fz = wp.floor(p[2])
+    h000, h100, h010, h110, h001, h101, h011, h111 = corner_hashes(
+        wp.vec3i(int(fx), int(fy), int(fz)), period, seed, seeded, perm
+    )
+    x0 = p[0] - fx
+    y0 = p[1] - fy
+    z0 = p[2] - fz
+    x1 = x0 - 1.0
+    y1 = y0 - 1.0
+    z1 = z0 - 1.0
+    g000 = gradients[int(h000)]
+    g100 = gradients[int(h100)]
+    g010 = gradients[int(h010)]
+    g110 = gradients[int(h110)]
+    g001 = gradients[int(h001)]
+    g101 = gradients[int(h101)]
+    g011 = gradients[int(h011)]
+    g111 = gradients[int(h111)]
+    d000 = wp.dot(g000, wp.vec3(x0, y0, z0))
+    d100 = wp.dot(g100, wp.vec3(x1, y0, z0))
+    d010 = wp.dot(g010, wp.vec3(x0, y1, z0))
+    d110 = wp.dot(g110, wp.vec3(x1, y1, z0))
+    d001 = wp.dot(g001, wp.vec3(x0, y0, z1))
+    d101 = wp.dot(g101, wp.vec3(x1, y0, z1))
+    d011 = wp.dot(g011, wp.vec3(x0, y1, z1))
+    d111 = wp.dot(g111, wp.vec3(x1, y1, z1))
+
+    u = fade(x0)
+    v = fade(y0)
+    w = fade(z0)
+    # Differences along x, kept: the value's lerps and dn/dx both use them.
+    kx00 = d100 - d000
+    kx10 = d110 - d010
+    kx01 = d101 - d001
+    kx11 = d111 - d011
+    a00 = d000 + u * kx00
+    a10 = d010 + u * kx10
+    a01 = d001 + u * kx01
+    a11 = d011 + u * kx11
+    ky0 = a10 - a00
+    ky1 = a11 - a01
+    b0 = a00 + v * ky0
+    b1 = a01 + v * ky1
+    kz = b1 - b0
+    value = b0 + w * kz
+
+    # sum_c W_c g_c: the corner gradients blended like the values.
+    e00 = g000 + u * (g100 - g000)
+    e10 = g010 + u * (g110 - g010)
+    e01 = g001 + u * (g101 - g001)
+    e11 = g011 + u * (g111 - g011)
+    f0 = e00 + v * (e10 - e00)
+    f1 = e01 + v * (e11 - e01)
+    blended = f0 + w * (f1 - f0)
+    # sum_c d_c grad W_c: later-minus-earlier corner differences along each axis.
+    along_x0 = kx00 + v * (kx10 - kx00)
+    along_x1 = kx01 + v * (kx11 - kx01)
+    along_x = along_x0 + w * (along_x1 - along_x0)
+    along_y = ky0 + w * (ky1 - ky0)
+    gradient = blended + wp.vec3(
+        fade_derivative(x0) * along_x,
+        fade_derivative(y0) * along_y,
+        fade_derivative(z0) * kz,
+    )
+    return value, gradient

@@ -1,0 +1,206 @@
+"""The :class:`Noise` parameter set: a frozen, self-validating dataclass."""
+
+from __future__ import annotations
+
+import math
+import numbers
+from dataclasses import dataclass, field
+
+FRACTALS = ("fbm", "ridged", "turbulence")
+MAX_OCTAVES = 24
+MAX_LACUNARITY = 16.0
+MAX_GAIN = 4.0
+# Lattice coordinates beyond 2^24 have no fractional bits left in float32.
+MAX_LATTICE_PERIOD = 2**24
+
+
+def _fail(name, value, allowed):
+    raise ValueError(f"Noise.{name} = {value!r} is invalid: {allowed}")
+
+
+def _finite_real(name, value, allowed, shown=None):
+    """``value`` as a finite float; the error shows ``shown`` (the whole argument) if given."""
+    shown = value if shown is None else shown
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        _fail(name, shown, allowed)
+    value = float(value)
+    if not math.isfinite(value):
+        _fail(name, shown, allowed)
+    return value
+
+
+def _integer(name, value, allowed):
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        _fail(name, value, allowed)
+    return int(value)
+
+
+def _triple(name, value, allowed):
+    """A scalar broadcast to three axes, or exactly three items."""
+    if value is None or isinstance(value, (numbers.Number, str)):
+        return (value, value, value)
+    try:
+        items = tuple(value)
+    except TypeError:
+        _fail(name, value, allowed)
+    if len(items) != 3:
+        _fail(name, value, allowed)
+    return items
+
+
+@dataclass(frozen=True)
+class Noise:
+    """Parameters of a fractal Perlin noise field; validated on construction.
+
+    Parameters
+    ----------
+    frequency : float
+        Lattice cells per world unit of the first octave (``> 0``); the feature
+        size is ``1 / frequency``.
+    octaves : int
+        Number of octaves summed, ``1 .. 24``.
+    lacunarity : float
+        Frequency ratio between octaves, ``(1, 16]``. Must be an integer when
+        ``period`` is set.
+    gain : float
+        Amplitude ratio between octaves (persistence), ``(0, 4]``.
+    seed : int or None
+        ``None`` uses Ken Perlin's reference permutation: with one octave and
+        frequency 1 the value equals his ``ImprovedNoise.noise(x, y, z)``. An
+        integer in ``[-2**31, 2**32)`` (taken modulo 2**32) selects a seeded
+        lattice hash with the same gradient set; seeds give independent fields.
+    fractal : {"fbm", "ridged", "turbulence"}
+        How octaves combine (see :mod:`perlin_warp.fractal`). The sum is
+        normalised by the total octave amplitude: fbm lies in about [-1, 1],
+        ridged and turbulence in [0, 1].
+    period : None, float or 3 of (float or None)
+        World-space period per axis (``None`` = not periodic on that axis). The
+        noise then tiles exactly, for negative coordinates too. Each period
+        times ``frequency`` must be a whole number of lattice cells.
+    offset : float or 3 floats
+        World-space translation of the pattern: the noise at ``x`` is the
+        untranslated noise at ``x + offset``. Use it to animate or to pick
+        another patch of the same field.
+    ridge_offset : float
+        Musgrave's offset of the ridged fractal, ``(0, 2]``: ridges sit where
+        an octave crosses zero, with height ``ridge_offset^2``.
+
+    Raises
+    ------
+    ValueError
+        Naming the parameter, the value received and what is allowed.
+    """
+
+    frequency: float = 1.0
+    octaves: int = 1
+    lacunarity: float = 2.0
+    gain: float = 0.5
+    seed: int | None = None
+    fractal: str = "fbm"
+    period: float | tuple | None = None
+    offset: float | tuple = (0.0, 0.0, 0.0)
+    ridge_offset: float = 1.0
+    # Derived lattice periods of octave 0 (0 = not periodic), set in __post_init__.
+    lattice_period: tuple = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        def set_(name, value):
+            object.__setattr__(self, name, value)
+
+        frequency = _finite_real("frequency", self.frequency, "must be a finite number > 0")
+        if frequency <= 0.0:
+            _fail("frequency", self.frequency, "must be a finite number > 0")
+        set_("frequency", frequency)
+
+        octaves = _integer("octaves", self.octaves, f"must be an integer in [1, {MAX_OCTAVES}]")
+        if not 1 <= octaves <= MAX_OCTAVES:
+            _fail("octaves", self.octaves, f"must be an integer in [1, {MAX_OCTAVES}]")
+        set_("octaves", octaves)
+
+        allowed = f"must be a finite number in (1, {MAX_LACUNARITY:g}]"
+        lacunarity = _finite_real("lacunarity", self.lacunarity, allowed)
+        if not 1.0 < lacunarity <= MAX_LACUNARITY:
+            _fail("lacunarity", self.lacunarity, allowed)
+        set_("lacunarity", lacunarity)
+
+        allowed = f"must be a finite number in (0, {MAX_GAIN:g}]"
+        gain = _finite_real("gain", self.gain, allowed)
+        if not 0.0 < gain <= MAX_GAIN:
+            _fail("gain", self.gain, allowed)
+        set_("gain", gain)
+
+        if self.seed is not None:
+            allowed = "must be None (Perlin's reference table) or an integer in [-2**31, 2**32)"
+            seed = _integer("seed", self.seed, allowed)
+            if not -(2**31) <= seed < 2**32:
+                _fail("seed", self.seed, allowed)
+            set_("seed", seed)
+
+        if not isinstance(self.fractal, str) or self.fractal.lower() not in FRACTALS:
+            _fail("fractal", self.fractal, f"must be one of {', '.join(FRACTALS)}")
+        set_("fractal", self.fractal.lower())
+
+        allowed = "must be 3 finite numbers (or one, for all axes)"
+        offset = tuple(_finite_real("offset", c, allowed, self.offset) for c in _triple("offset", self.offset, allowed))
+        set_("offset", offset)
+
+        allowed = "must be a finite number in (0, 2]"
+        ridge_offset = _finite_real("ridge_offset", self.ridge_offset, allowed)
+        if not 0.0 < ridge_offset <= 2.0:
+            _fail("ridge_offset", self.ridge_offset, allowed)
+        set_("ridge_offset", ridge_offset)
+
+        set_("period", self._checked_period())
+        set_("lattice_period", self._lattice_period())
+
+    def _checked_period(self):
+        if self.period is None:
+            return None
+        allowed = "must be None, a number > 0, or 3 of (number > 0 or None)"
+        period = []
+        for c in _triple("period", self.period, allowed):
+            if c is None:
+                period.append(None)
+                continue
+            c = _finite_real("period", c, allowed, self.period)
+            if c <= 0.0:
+                _fail("period", self.period, allowed)
+            period.append(c)
+        if all(c is None for c in period):
+            return None
+        return tuple(period)
+
+    def _lattice_period(self):
+        if self.period is None:
+            return (0, 0, 0)
+        if self.octaves > 1 and self.lacunarity != round(self.lacunarity):
+            _fail("lacunarity", self.lacunarity, "must be an integer when period is set (octave periods must nest)")
+        cells = []
+        for c in self.period:
+            if c is None:
+                cells.append(0)
+                continue
+            exact = c * self.frequency
+            whole = round(exact)
+            if whole < 1 or abs(exact - whole) > 1e-6 * max(1.0, exact):
+                nearest = max(1, whole) / c
+                _fail(
+                    "period",
+                    self.period,
+                    f"period * frequency must be a whole number of cells (got {exact:g}); "
+                    f"for example frequency={nearest:g}",
+                )
+            if whole * self.lacunarity ** (self.octaves - 1) > MAX_LATTICE_PERIOD:
+                _fail("period", self.period, "is too many lattice cells for float32 at the highest octave")
+            cells.append(int(whole))
+        return tuple(cells)
+
+    @property
+    def amplitude_sum(self) -> float:
+        """``sum_k gain^k`` over the octaves: the fractal sum's normaliser."""
+        return sum(self.gain**k for k in range(self.octaves))
+
+    @property
+    def finest_wavelength(self) -> float:
+        """World-space wavelength of the highest octave, ``1 / (frequency * lacunarity^(octaves-1))``."""
+        return 1.0 / (self.frequency * self.lacunarity ** (self.octaves - 1))

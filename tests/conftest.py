@@ -1,0 +1,24 @@
+"""Shared fixtures: every kernel test runs on every Warp device present."""
+
+import zlib
+
+import numpy as np
+import pytest
+import warp as wp
+
+wp.config.quiet = True
+wp.init()
+
+DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
+
+
+@pytest.fixture(params=DEVICES)
+def device(request):
+    """Each available Warp device in turn: ``cpu``, and ``cuda:0`` when present."""
+    return request.param
+
+
+@pytest.fixture
+def rng(request):
+    """A generator seeded from the test's name: reproducible, distinct per test."""
+    return np.random.default_rng(zlib.crc32(request.node.nodeid.encode()))

@@ -1,0 +1,95 @@
+"""Noise validates itself: each bad value raises ValueError naming parameter, value and rule."""
+
+import math
+
+import numpy as np
+import pytest
+
+from perlin_warp import Noise
+
+BAD = [
+    ("frequency", 0.0),
+    ("frequency", -1.0),
+    ("frequency", math.nan),
+    ("frequency", math.inf),
+    ("frequency", "2"),
+    ("frequency", True),
+    ("octaves", 0),
+    ("octaves", 1000),
+    ("octaves", 2.0),
+    ("octaves", -3),
+    ("lacunarity", 1.0),
+    ("lacunarity", 0.5),
+    ("lacunarity", 17.0),
+    ("lacunarity", math.nan),
+    ("gain", 0.0),
+    ("gain", -0.5),
+    ("gain", 5.0),
+    ("gain", math.inf),
+    ("seed", 1.5),
+    ("seed", 3.0),
+    ("seed", "7"),
+    ("seed", 2**32),
+    ("seed", -(2**31) - 1),
+    ("seed", False),
+    ("fractal", "fbn"),
+    ("fractal", 1),
+    ("period", 0.0),
+    ("period", -4.0),
+    ("period", (4.0, 4.0)),
+    ("period", (4.0, math.nan, 4.0)),
+    ("period", "abc"),
+    ("offset", (1.0, 2.0)),
+    ("offset", (0.0, math.inf, 0.0)),
+    ("offset", ("a", 0, 0)),
+    ("ridge_offset", 0.0),
+    ("ridge_offset", 2.5),
+]
+
+
+@pytest.mark.parametrize("name, value", BAD, ids=[f"{n}={v!r}" for n, v in BAD])
+def test_bad_value_raises_naming_parameter_and_value(name, value):
+    with pytest.raises(ValueError) as info:
+        Noise(**{name: value})
+    message = str(info.value)
+    assert f"Noise.{name}" in message
+    assert repr(value) in message or str(value) in message
+    assert "must" in message
+
+
+def test_period_must_be_whole_cells():
+    with pytest.raises(ValueError, match=r"period.*whole number of cells.*frequency="):
+        Noise(period=2.5, frequency=1.0)
+    # 2.5 * 0.4 = 1 cell: fine
+    assert Noise(period=2.5, frequency=0.4).lattice_period == (1, 1, 1)
+
+
+def test_period_needs_integer_lacunarity_with_octaves():
+    with pytest.raises(ValueError, match=r"Noise.lacunarity.*integer when period"):
+        Noise(period=4.0, octaves=3, lacunarity=2.5)
+    assert Noise(period=4.0, octaves=1, lacunarity=2.5).lattice_period == (4, 4, 4)
+
+
+def test_period_too_large_for_float32():
+    with pytest.raises(ValueError, match="float32"):
+        Noise(period=2**20, octaves=8)
+
+
+def test_defaults_and_normalisation():
+    noise = Noise()
+    assert (noise.frequency, noise.octaves, noise.seed, noise.fractal, noise.period) == (1.0, 1, None, "fbm", None)
+    assert noise.lattice_period == (0, 0, 0)
+    assert Noise(period=(4, None, 2)).lattice_period == (4, 0, 2)
+    assert Noise(period=(None, None, None)).period is None
+    assert Noise(offset=2).offset == (2.0, 2.0, 2.0)
+    assert Noise(fractal="Ridged").fractal == "ridged"
+    assert Noise(octaves=np.int64(3), seed=np.uint32(9)).octaves == 3
+    assert Noise(octaves=3, gain=0.5).amplitude_sum == pytest.approx(1.75)
+    assert Noise(frequency=2, octaves=3).finest_wavelength == pytest.approx(1 / 8)
+
+
+def test_frozen_and_hashable():
+    noise = Noise(octaves=2)
+    with pytest.raises(AttributeError):
+        noise.octaves = 3
+    assert noise == Noise(octaves=2) and hash(noise) == hash(Noise(octaves=2))
