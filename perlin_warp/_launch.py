@@ -28,11 +28,11 @@ _pool_lock = threading.Lock()
 _loaded = set()
 
 
-def configure_kernel_module(module_name: str) -> None:
-    """Module options shared by perlin_warp's kernel modules.
+def kernel_module_options(enable_backward: bool = False) -> dict:
+    """Warp module options shared by perlin_warp's kernel modules.
 
-    * No backward pass: it would double compile time, and the library never
-      differentiates through a launch (the gradient is analytic).
+    * No backward pass by default: it would double compile time, and the
+      library never differentiates through a launch (the gradient is analytic).
     * ``-ffp-contract=fast`` on the CPU: Warp emits each arithmetic operation
       as its own inline function, so without it clang fuses no multiply-adds;
       with it the noise runs about 1.5x faster on x86-64. The rest of Warp's
@@ -40,10 +40,12 @@ def configure_kernel_module(module_name: str) -> None:
     """
     flags = wp.config.cpu_compiler_flags
     flags = "-march=native" if flags is None else flags
-    wp.set_module_options(
-        {"enable_backward": False, "cpu_compiler_flags": f"{flags} -ffp-contract=fast".strip()},
-        module=module_name,
-    )
+    return {"enable_backward": enable_backward, "cpu_compiler_flags": f"{flags} -ffp-contract=fast".strip()}
+
+
+def configure_kernel_module(module_name: str) -> None:
+    """Apply :func:`kernel_module_options` to the Warp module of ``module_name``."""
+    wp.set_module_options(kernel_module_options(), module=module_name)
 
 
 def cpu_threads() -> int:

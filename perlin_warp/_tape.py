@@ -12,6 +12,7 @@ import functools
 
 import warp as wp
 
+from ._launch import kernel_module_options
 from .fractal import NoiseParams, octave_contribution, octave_seed, octave_shift
 from .noise import perlin
 
@@ -23,7 +24,8 @@ def fractal_value_kernel(octaves: int):
     ``prm.octaves`` is ignored: the count is fixed at compile time.
     """
 
-    @wp.kernel(module="unique")
+    # Same CPU code generation as the library's kernels, but with a backward pass.
+    @wp.kernel(module="unique", module_options=kernel_module_options(enable_backward=True))
     def fractal_value_unrolled(
         # inputs
         points_in: wp.array(dtype=wp.vec3),
