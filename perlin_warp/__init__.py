@@ -1,8 +1,30 @@
-"""perlin_warp: 3D Perlin noise with exact analytic gradients in NVIDIA Warp."""
+"""perlin_warp: bumpy meshes the right way.
 
+3D Perlin noise with its exact analytic gradient (:func:`sample`), mesh
+displacement and bump mapping with correct normals (:func:`displace`,
+:func:`bump`), geometric vertex normals (:func:`vertex_normals`), all in NVIDIA
+Warp kernels on CUDA or the CPU.
+"""
+
+from .displace import bump, displace, octave_weights, relative_noise
+from .meshes import DisplacedMesh
+from .normals import vertex_normals
 from .params import Noise
 from .sample import sample
+from .surface import PreparedMesh, prepare
 
 __version__ = "0.1.0"
 
-__all__ = ["Noise", "sample", "__version__"]
+__all__ = [
+    "DisplacedMesh",
+    "Noise",
+    "PreparedMesh",
+    "bump",
+    "displace",
+    "octave_weights",
+    "prepare",
+    "relative_noise",
+    "sample",
+    "vertex_normals",
+    "__version__",
+]

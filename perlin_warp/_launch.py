@@ -8,8 +8,10 @@ the CPU.
 Warp's CPU backend runs the threads of one launch one after another, but a
 launch releases the GIL. :func:`launch_rows` therefore splits element-wise
 ("map") launches on the CPU into one chunk per core, launched from a small
-thread pool; kernels that scatter into shared outputs (atomics) must not be
-split and use plain ``wp.launch``.
+thread pool. Kernels that scatter into shared outputs with atomics use
+:func:`launch_scatter`: each CPU chunk accumulates into its own zeroed copy
+of the outputs, and the copies are summed afterwards (CPU atomics are plain
+read-modify-writes, so two threads must never share an accumulator).
 """
 
 from __future__ import annotations
@@ -91,6 +93,17 @@ def _get_device(device):
         raise ValueError(f"device {str(device)!r} is not available here (available: {available})") from None
 
 
+@wp.kernel
+def _add_vec3(
+    # inputs
+    part_in: wp.array(dtype=wp.vec3),
+    # outputs
+    total_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    total_out[i] = total_out[i] + part_in[i]
+
+
 class Rows:
     """Marks a launch argument whose first axis is split with the launch."""
 
@@ -117,11 +130,7 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
     if threads <= 1:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=_unwrap(outputs, 0, n), device=device)
         return
-    key = (kernel.module.name, str(device))
-    if key not in _loaded:
-        # Compile once here, not from several threads at once.
-        wp.load_module(kernel.module, device=device)
-        _loaded.add(key)
+    _ensure_loaded(kernel, device)
     bounds = [n * t // threads for t in range(threads + 1)]
     futures = [
         _executor().submit(
@@ -136,6 +145,56 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
     ]
     for f in futures:
         f.result()
+
+
+class Accumulator:
+    """Marks a wp.vec3 output that a scatter kernel adds into (atomically on CUDA)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: wp.array):
+        self.array = array
+
+
+def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
+    """``wp.launch`` of a kernel over ``n`` items that atomically adds into :class:`Accumulator` outputs.
+
+    ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` must be
+    :class:`Accumulator` of wp.vec3, already zeroed (or holding a sum to add to).
+    """
+    if n == 0:
+        return
+    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD) if device.is_cpu else 1
+    if threads <= 1:
+        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=[o.array for o in outputs], device=device)
+        return
+    _ensure_loaded(kernel, device)
+    bounds = [n * t // threads for t in range(threads + 1)]
+    parts = [[o.array] + [wp.zeros_like(o.array) for _ in range(threads - 1)] for o in outputs]
+    futures = [
+        _executor().submit(
+            wp.launch,
+            kernel,
+            dim=stop - start,
+            inputs=_unwrap(inputs, start, stop),
+            outputs=[p[t] for p in parts],
+            device=device,
+        )
+        for t, (start, stop) in enumerate(zip(bounds[:-1], bounds[1:]))
+    ]
+    for f in futures:
+        f.result()
+    for p in parts:
+        for extra in p[1:]:
+            launch_rows(_add_vec3, extra.shape[0], [Rows(extra)], [Rows(p[0])], device)
+
+
+def _ensure_loaded(kernel, device) -> None:
+    key = (kernel.module.name, str(device))
+    if key not in _loaded:
+        # Compile once here, not from several threads at once.
+        wp.load_module(kernel.module, device=device)
+        _loaded.add(key)
 
 
 def _executor() -> ThreadPoolExecutor:

@@ -28,13 +28,14 @@ def lattice_tables(device) -> tuple:
     return _tables[key]
 
 
-def noise_params(noise: Noise, device, channel: int = 0) -> NoiseParams:
+def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = None) -> NoiseParams:
     """The kernel argument for ``noise`` on ``device``.
 
     ``channel`` > 0 gives an independent field with the same statistics (the
     seeded hash with a seed derived from ``noise.seed`` and ``channel``, also
     when ``noise.seed`` is None), used for the components of vector
-    displacement.
+    displacement. ``fade = (zero, full)`` wavelengths enable the octave
+    anti-aliasing fade (see :class:`~perlin_warp.fractal.NoiseParams`).
     """
     prm = NoiseParams()
     prm.frequency = noise.frequency
@@ -55,5 +56,6 @@ def noise_params(noise: Noise, device, channel: int = 0) -> NoiseParams:
     prm.period = wp.vec3i(*noise.lattice_period)
     prm.period_growth = int(round(noise.lacunarity)) if noise.period is not None else 1
     prm.normalization = 1.0 / noise.amplitude_sum
+    prm.fade_zero, prm.fade_full = (-1.0, 0.0) if fade is None else (float(fade[0]), float(fade[1]))
     prm.perm, prm.gradients = lattice_tables(device)
     return prm

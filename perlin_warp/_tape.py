@@ -13,7 +13,7 @@ import functools
 import warp as wp
 
 from ._launch import kernel_module_options
-from .fractal import NoiseParams, octave_contribution, octave_seed, octave_shift
+from .fractal import NoiseParams, octave_contribution, octave_fade, octave_seed, octave_shift
 from .noise import perlin
 
 
@@ -41,9 +41,11 @@ def fractal_value_kernel(octaves: int):
         period = prm.period
         total = float(0.0)
         for k in range(wp.static(octaves)):
-            n = perlin(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
-            term, weight = octave_contribution(n, amp, weight, prm)
-            total += term
+            fade = octave_fade(freq, prm)
+            if fade > 0.0:
+                n = perlin(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
+                term, weight = octave_contribution(n, amp * fade, weight, prm)
+                total += term
             freq *= prm.lacunarity
             amp *= prm.gain
             period = period * prm.period_growth

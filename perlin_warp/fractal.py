@@ -64,6 +64,11 @@ class NoiseParams:
     period_growth: int
     # 1 / sum of the octave amplitudes.
     normalization: float
+    # Anti-aliasing: octaves fade out linearly from wavelength fade_full
+    # (weight 1) down to fade_zero (weight 0, and every finer octave is
+    # skipped). Disabled with fade_zero = -1, fade_full = 0.
+    fade_zero: float
+    fade_full: float
     # Perlin's permutation doubled to 512 entries, and his 16 gradient vectors.
     perm: wp.array(dtype=int)
     gradients: wp.array(dtype=wp.vec3)
@@ -83,6 +88,12 @@ def octave_shift(k: int):
 def kink_sign(n: float):
     """Sign of ``n`` with ``kink_sign(0) = 0`` (the mean one-sided slope of ``|n|``)."""
     return wp.where(n > 0.0, 1.0, wp.where(n < 0.0, -1.0, 0.0))
+
+
+@wp.func
+def octave_fade(freq: float, prm: NoiseParams):
+    """Anti-aliasing weight in [0, 1] of the octave at frequency ``freq``."""
+    return wp.clamp((1.0 / freq - prm.fade_zero) / (prm.fade_full - prm.fade_zero), 0.0, 1.0)
 
 
 @wp.func
@@ -117,8 +128,11 @@ def fractal(x: wp.vec3, prm: NoiseParams):
     period = prm.period
     total = float(0.0)
     for k in range(prm.octaves):
+        fade = octave_fade(freq, prm)
+        if fade <= 0.0:
+            break
         n = perlin(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
-        term, weight = octave_contribution(n, amp, weight, prm)
+        term, weight = octave_contribution(n, amp * fade, weight, prm)
         total += term
         freq *= prm.lacunarity
         amp *= prm.gain
@@ -142,20 +156,24 @@ def fractal_gradient(x: wp.vec3, prm: NoiseParams):
     total = float(0.0)
     total_grad = wp.vec3(0.0)
     for k in range(prm.octaves):
+        fade = octave_fade(freq, prm)
+        if fade <= 0.0:
+            break
+        amp_k = amp * fade
         n, g = perlin_gradient(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
         g = g * freq
         if prm.fractal == FBM:
-            total += amp * n
-            total_grad += amp * g
+            total += amp_k * n
+            total_grad += amp_k * g
         elif prm.fractal == TURBULENCE:
-            total += amp * wp.abs(n)
-            total_grad += (amp * kink_sign(n)) * g
+            total += amp_k * wp.abs(n)
+            total_grad += (amp_k * kink_sign(n)) * g
         else:
             s = prm.ridge_offset - wp.abs(n)
             r = s * s * weight
             r_grad = (-2.0 * s * kink_sign(n) * weight) * g + (s * s) * weight_grad
-            total += amp * r
-            total_grad += amp * r_grad
+            total += amp_k * r
+            total_grad += amp_k * r_grad
             # w = clamp(2r, 0, 1): slope 2 inside, 0 where clamped.
             weight = 2.0 * r
             weight_grad = 2.0 * r_grad

@@ -1,0 +1,444 @@
+"""Displacement kernels, :func:`displace` and :func:`bump`.
+
+The displaced surface is ``p' = p + A (h(p) - midlevel) d(p)``, with ``h`` the
+fractal noise at the *original* position, ``A`` the amplitude and ``d`` the
+direction. Its normals come from the noise gradient (``normals="analytic"``)
+or from the displaced triangles (``normals="geometric"``).
+
+Analytic normals (exact for the smooth surface the mesh samples)
+----------------------------------------------------------------
+* Along a normal field ``n`` with shape operator ``S`` (``dn = S dp``): a
+  tangent ``t`` maps to ``(I + A h S) t + A (grad h . t) n``, so the normal is
+  ``n' ~ n - A (I + A h S)^-1 grad_s h`` with the surface gradient
+  ``grad_s h = grad h - (grad h . n) n``. Written with the 2x2 tangent matrix
+  ``M = I + A h S`` as ``det(M) n - A adj(M) grad_s h``, it stays defined
+  (and flips, like the surface) where the displacement folds the surface
+  (``det M <= 0``). Mikkelsen's bump formula ``n - A grad_s h`` is the
+  ``S = 0`` case and is off by degrees on curved bases. ``S`` is estimated
+  per vertex from the mesh (:mod:`perlin_warp.normals`).
+* Along a constant direction ``d`` (unit): the whole space moves by
+  ``F(x) = x + A h(x) d``, whose Jacobian is ``J = I + A d grad h^T``; normals
+  map by its cofactor, ``n' ~ cof(J) n = (1 + A grad h . d) n - A (d . n) grad h``.
+  For a plane ``z = 0`` and ``d = z`` this is ``(-A h_x, -A h_y, 1)``.
+* Vector displacement (three decorrelated channels ``h_i``): ``J = I + A Dh``
+  with rows ``grad h_i``; ``n' ~ cof(J) n``, computed from cross products of
+  ``J``'s columns, so it needs no inverse.
+
+Bump mapping (:func:`bump`) keeps the positions and outputs these normals.
+
+The ``height`` attribute is the scalar displacement in world units,
+``A (h - midlevel)`` (for vector displacement: its component along the base
+normal).
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+import warp as wp
+
+from ._launch import Rows, configure_kernel_module, launch_rows
+from ._noise_struct import noise_params
+from .fractal import NoiseParams, fractal, fractal_gradient
+from .meshes import write_mesh
+from .normals import geometric_normals, tangent_basis
+from .params import Noise
+from .sample import check_noise
+from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, prepare
+
+configure_kernel_module(__name__)
+
+# Scale-relative defaults, as fractions of the bounding-box diagonal.
+DEFAULT_FEATURE_SIZE = 0.1
+DEFAULT_AMPLITUDE = 0.01
+DEFAULT_OCTAVES = 4
+# Anti-aliasing: an octave has full weight at wavelengths of 4 mean edge
+# lengths or more and fades out linearly to 0 at 2 (the Nyquist limit).
+FADE_FULL_EDGES = 4.0
+FADE_ZERO_EDGES = 2.0
+
+_AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
+_TINY = wp.constant(1.0e-30)
+
+
+@wp.func
+def _unit_or(v: wp.vec3, fallback: wp.vec3):
+    if wp.dot(v, v) > _TINY:
+        return wp.normalize(v)
+    return fallback
+
+
+@wp.func
+def _store(p: wp.vec3, offset: wp.vec3, add_points: int):
+    # Warp callers get final float32 positions; host callers get the offset
+    # and add it to their (possibly float64) positions themselves.
+    if add_points == 1:
+        return p + offset
+    return offset
+
+
+@wp.kernel
+def _displace_along_normals(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    valid_in: wp.array(dtype=wp.int8),
+    shape_in: wp.array(dtype=wp.vec3),
+    prm: NoiseParams,
+    amplitude: float,
+    midlevel: float,
+    analytic: int,
+    add_points: int,
+    # outputs
+    moved_out: wp.array(dtype=wp.vec3),
+    normals_out: wp.array(dtype=wp.vec3),
+    heights_out: wp.array(dtype=float),
+):
+    i = wp.tid()
+    p = points_in[i]
+    n = normals_in[i]
+    # No normal, no direction: such vertices stay put.
+    scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
+    if analytic == 1:
+        h, g = fractal_gradient(p, prm)
+        k = scale * (h - midlevel)
+        e1, e2 = tangent_basis(n)
+        s = shape_in[i]
+        # M = I + k S in the tangent basis; n' = det(M) n - A adj(M) grad_s h.
+        m11 = 1.0 + k * s[0]
+        m12 = k * s[1]
+        m22 = 1.0 + k * s[2]
+        gx = wp.dot(g, e1)
+        gy = wp.dot(g, e2)
+        wx = scale * (m22 * gx - m12 * gy)
+        wy = scale * (m11 * gy - m12 * gx)
+        normals_out[i] = _unit_or((m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2, n)
+    else:
+        h = fractal(p, prm)
+        k = scale * (h - midlevel)
+    moved_out[i] = _store(p, k * n, add_points)
+    heights_out[i] = k
+
+
+@wp.kernel
+def _displace_along_direction(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    prm: NoiseParams,
+    direction: wp.vec3,
+    amplitude: float,
+    midlevel: float,
+    analytic: int,
+    add_points: int,
+    # outputs
+    moved_out: wp.array(dtype=wp.vec3),
+    normals_out: wp.array(dtype=wp.vec3),
+    heights_out: wp.array(dtype=float),
+):
+    i = wp.tid()
+    p = points_in[i]
+    if analytic == 1:
+        h, g = fractal_gradient(p, prm)
+        n = normals_in[i]
+        # cof(I + A d g^T) n
+        bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
+        normals_out[i] = _unit_or(bent, n)
+    else:
+        h = fractal(p, prm)
+    k = amplitude * (h - midlevel)
+    moved_out[i] = _store(p, k * direction, add_points)
+    heights_out[i] = k
+
+
+@wp.kernel
+def _displace_vector(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    prm_x: NoiseParams,
+    prm_y: NoiseParams,
+    prm_z: NoiseParams,
+    amplitude: float,
+    midlevel: float,
+    analytic: int,
+    add_points: int,
+    # outputs
+    moved_out: wp.array(dtype=wp.vec3),
+    normals_out: wp.array(dtype=wp.vec3),
+    heights_out: wp.array(dtype=float),
+):
+    i = wp.tid()
+    p = points_in[i]
+    n = normals_in[i]
+    hx = float(0.0)
+    hy = float(0.0)
+    hz = float(0.0)
+    if analytic == 1:
+        hx, gx = fractal_gradient(p, prm_x)
+        hy, gy = fractal_gradient(p, prm_y)
+        hz, gz = fractal_gradient(p, prm_z)
+        # Columns of J = I + A Dh (row c of Dh is grad h_c).
+        c0 = wp.vec3(1.0 + amplitude * gx[0], amplitude * gy[0], amplitude * gz[0])
+        c1 = wp.vec3(amplitude * gx[1], 1.0 + amplitude * gy[1], amplitude * gz[1])
+        c2 = wp.vec3(amplitude * gx[2], amplitude * gy[2], 1.0 + amplitude * gz[2])
+        # cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
+        bent = n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
+        normals_out[i] = _unit_or(bent, n)
+    else:
+        hx = fractal(p, prm_x)
+        hy = fractal(p, prm_y)
+        hz = fractal(p, prm_z)
+    offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
+    moved_out[i] = _store(p, offset, add_points)
+    heights_out[i] = wp.dot(offset, n)
+
+
+@wp.kernel
+def _add_offsets(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    offsets_in: wp.array(dtype=wp.vec3),
+    # outputs
+    points_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    points_out[i] = points_in[i] + offsets_in[i]
+
+
+def relative_noise(diagonal: float, *, feature_size: float = DEFAULT_FEATURE_SIZE, **noise_options) -> Noise:
+    """A :class:`Noise` whose first-octave wavelength is ``feature_size * diagonal``.
+
+    ``noise_options`` are the other :class:`Noise` fields (octaves defaults
+    to 4 here). Use it to get the same look on meshes of any size.
+    """
+    _positive("feature_size", feature_size)
+    _positive("diagonal", diagonal)
+    noise_options.setdefault("octaves", DEFAULT_OCTAVES)
+    return Noise(frequency=1.0 / (feature_size * diagonal), **noise_options)
+
+
+def octave_weights(noise: Noise, edge_length: float, antialias: bool = True) -> list:
+    """Anti-aliasing weight of each octave on a mesh with this mean edge length (host mirror of the kernels)."""
+    zero, full = _fade(edge_length, antialias) or (-1.0, 0.0)
+    weights, freq = [], noise.frequency
+    for _ in range(noise.octaves):
+        weights.append(min(1.0, max(0.0, (1.0 / freq - zero) / (full - zero))))
+        freq *= noise.lacunarity
+    return weights
+
+
+def _fade(edge_length: float, antialias: bool):
+    if not antialias or edge_length <= 0:
+        return None
+    return (FADE_ZERO_EDGES * edge_length, FADE_FULL_EDGES * edge_length)
+
+
+def _positive(name, value):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} = {value!r} is invalid: must be a finite number > 0")
+
+
+def _direction(direction):
+    """``("normal" | "vector" | "constant", unit vector or None)``."""
+    if isinstance(direction, str):
+        key = direction.lower()
+        if key in ("normal", "vector"):
+            return key, None
+        if key in _AXES:
+            return "constant", _AXES[key]
+        raise ValueError(f"direction = {direction!r} is invalid: must be 'normal', 'x', 'y', 'z', 'vector' or a 3-vector")
+    try:
+        d = np.asarray(direction, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        d = np.zeros(0)
+    if d.shape != (3,) or not np.isfinite(d).all() or np.linalg.norm(d) == 0:
+        raise ValueError(f"direction = {direction!r} is invalid: a direction vector must be 3 finite numbers, not all 0")
+    return "constant", tuple(d / np.linalg.norm(d))
+
+
+def _resolve(prepared: PreparedMesh, noise, amplitude, midlevel, normals):
+    if noise is None:
+        noise = relative_noise(prepared.diagonal) if prepared.diagonal > 0 else Noise(octaves=DEFAULT_OCTAVES)
+    noise = check_noise(noise)
+    if amplitude is None:
+        amplitude = DEFAULT_AMPLITUDE * prepared.diagonal
+    if isinstance(amplitude, bool) or not isinstance(amplitude, numbers.Real) or not math.isfinite(amplitude):
+        raise ValueError(f"amplitude = {amplitude!r} is invalid: must be a finite number (world units)")
+    if isinstance(midlevel, bool) or not isinstance(midlevel, numbers.Real) or not math.isfinite(midlevel):
+        raise ValueError(f"midlevel = {midlevel!r} is invalid: must be a finite number")
+    if normals not in ("analytic", "geometric"):
+        raise ValueError(f"normals = {normals!r} is invalid: must be 'analytic' or 'geometric'")
+    return noise, float(amplitude), float(midlevel)
+
+
+def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel, antialias, add_points):
+    """Launch the displacement kernel; returns (moved, normals, heights) device arrays."""
+    dev = prepared.device
+    n = prepared.n_vertices
+    fade = _fade(prepared.mean_edge_length, antialias)
+    mode, vector = _direction(direction)
+    moved = wp.empty(n, dtype=wp.vec3, device=dev)
+    normals = wp.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
+    heights = wp.empty(n, dtype=float, device=dev)
+    outputs = [Rows(moved), Rows(normals), Rows(heights)]
+    points, base = Rows(prepared.points), Rows(prepared.normals)
+    scalars = [amplitude, midlevel, int(analytic), int(add_points)]
+    if mode == "normal":
+        shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
+        inputs = [points, base, Rows(prepared.normals_valid), shape, noise_params(noise, dev, fade=fade)] + scalars
+        launch_rows(_displace_along_normals, n, inputs, outputs, dev)
+    elif mode == "constant":
+        inputs = [points, base, noise_params(noise, dev, fade=fade), wp.vec3(*vector)] + scalars
+        launch_rows(_displace_along_direction, n, inputs, outputs, dev)
+    else:
+        channels = [noise_params(noise, dev, channel=c, fade=fade) for c in range(3)]
+        launch_rows(_displace_vector, n, [points, base] + channels + scalars, outputs, dev)
+    return moved, normals, heights
+
+
+def _geometric(prepared: PreparedMesh, moved: wp.array, add_points: bool):
+    positions = moved
+    if not add_points:
+        positions = wp.empty_like(moved)
+        launch_rows(_add_offsets, moved.shape[0], [Rows(prepared.points), Rows(moved)], [Rows(positions)], prepared.device)
+    normals, _ = geometric_normals(positions, prepared.triangles, prepared.rep, prepared.weighting)
+    return normals
+
+
+def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.array):
+    """The output object: host kinds get numpy results, Warp input keeps wp.arrays."""
+    info = prepared.mesh
+    subdivided = None
+    if prepared.levels:
+        if info.kind == "warp":
+            subdivided = (prepared.triangles, None, None)
+        else:
+            subdivided = (prepared.triangles.numpy().reshape(-1, 3), prepared.triangle_face, prepared.attributes)
+    if info.kind == "warp":
+        return write_mesh(info, positions, normals, heights, subdivided)
+    return write_mesh(info, positions, normals.numpy(), heights.numpy(), subdivided)
+
+
+def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device) -> PreparedMesh:
+    if isinstance(mesh, PreparedMesh):
+        if subdivide or target_edge_length is not None or not weld or weighting != mesh.weighting:
+            raise ValueError("weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there")
+        if device is not None and mesh.device != wp.get_device(device):
+            raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
+        return mesh
+    return prepare(
+        mesh,
+        weld=weld,
+        weighting=weighting,
+        subdivide=subdivide,
+        target_edge_length=target_edge_length,
+        max_triangles=max_triangles,
+        device=device,
+    )
+
+
+def displace(
+    mesh,
+    noise: Noise | None = None,
+    *,
+    amplitude: float | None = None,
+    direction="normal",
+    normals: str = "analytic",
+    midlevel: float = 0.0,
+    antialias: bool = True,
+    weld: bool = True,
+    weighting: str = "area",
+    subdivide: int = 0,
+    target_edge_length: float | None = None,
+    max_triangles: int = DEFAULT_MAX_TRIANGLES,
+    device=None,
+):
+    """Displace a mesh by fractal Perlin noise and give it correct normals.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh, pyvista.PolyData, (vertices, faces[, normals]), the same of wp.array, or PreparedMesh
+        Not modified. See :mod:`perlin_warp.meshes` for what each kind keeps.
+    noise : Noise, optional
+        The field, in world units. Default: :func:`relative_noise` of the
+        mesh, 4 octaves with a first wavelength of 10% of its bounding-box
+        diagonal.
+    amplitude : float, optional
+        World units per unit of noise. Default 1% of the bounding-box diagonal.
+    direction : "normal", "x", "y", "z", a 3-vector, or "vector"
+        Along the base normals (the input's, welded; else geometric), along a
+        fixed unit direction (height fields: a plane displaced along "z"), or
+        by three decorrelated noise channels (a 3D offset).
+    normals : {"analytic", "geometric"}
+        From the noise gradient (exact, see the module docstring) or from the
+        displaced triangles (area/angle weighted, ``weighting``).
+    midlevel : float
+        Noise value that means "no displacement" (0 for fbm; 0.5 suits the
+        [0, 1] ridged and turbulence fractals).
+    antialias : bool
+        Fade out octaves whose wavelength is under 4 mean edge lengths (gone
+        at 2): they can only alias on this mesh. Default on.
+    weld, weighting, subdivide, target_edge_length, max_triangles, device
+        As in :func:`perlin_warp.prepare` (ignored for a PreparedMesh).
+
+    Returns
+    -------
+    The same kind as ``mesh``, a new object with the same vertex count and
+    order (unless subdivided) carrying normals where its library expects them
+    (trimesh ``vertex_normals``; pyvista point data ``"Normals"``, active; the
+    tuple's third item) and the scalar displacement ``"height"`` (trimesh
+    ``vertex_attributes``, pyvista point data, the tuple's fourth item).
+    Host positions keep their precision (the offset is computed in float32);
+    Warp input gives wp.arrays on the same device with no host copies.
+    """
+    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
+    noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
+    add_points = prepared.vertices is None
+    analytic = normals == "analytic"
+    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points)
+    if not analytic:
+        out_normals = _geometric(prepared, moved, add_points)
+    positions = moved if add_points else prepared.vertices + moved.numpy()
+    return _finish(prepared, positions, out_normals, heights)
+
+
+def bump(
+    mesh,
+    noise: Noise | None = None,
+    *,
+    amplitude: float | None = None,
+    direction="normal",
+    normals: str = "analytic",
+    midlevel: float = 0.0,
+    antialias: bool = True,
+    weld: bool = True,
+    weighting: str = "area",
+    subdivide: int = 0,
+    target_edge_length: float | None = None,
+    max_triangles: int = DEFAULT_MAX_TRIANGLES,
+    device=None,
+):
+    """Bump mapping: positions unchanged, normals as if the surface had been displaced.
+
+    Same parameters and output kinds as :func:`displace`. The normals equal
+    the ones :func:`displace` returns with the same arguments
+    (``normals="geometric"`` bakes the displaced mesh's geometric normals onto
+    the undisplaced one). Positions are bit-identical to the input's
+    (after subdivision, if requested).
+    """
+    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
+    noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
+    add_points = prepared.vertices is None
+    analytic = normals == "analytic"
+    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points)
+    if not analytic:
+        out_normals = _geometric(prepared, moved, add_points)
+    if add_points:
+        positions = prepared.points if prepared.levels else prepared.mesh.points
+        positions = wp.clone(positions)
+    else:
+        positions = prepared.vertices.copy()
+    return _finish(prepared, positions, out_normals, heights)

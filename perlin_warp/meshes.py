@@ -1,0 +1,405 @@
+"""Adapters: trimesh / pyvista / numpy tuple / Warp arrays  <->  the arrays the kernels use.
+
+:func:`read_mesh` turns any supported input into a :class:`MeshInput` without
+touching the caller's object; :func:`write_mesh` builds a *new* object of the
+same kind from the results. Neither trimesh nor pyvista is imported unless the
+input is one of theirs, so ``import perlin_warp`` stays free of VTK.
+
+Supported inputs
+----------------
+* ``trimesh.Trimesh``: its explicit vertex normals are used when it has them
+  (loaded from a file or assigned); trimesh's own lazily computed normals are
+  not forced. UVs, vertex colours and ``vertex_attributes`` are carried over.
+* ``pyvista.PolyData``: polygons of any size (fan-triangulated for the
+  kernels, kept as they are in the output), triangle strips; point data
+  ``"Normals"`` (or the active normals) as input normals; all point and cell
+  data are carried over.
+* ``(vertices, faces)`` or ``(vertices, faces, normals)`` numpy-like, faces
+  ``(m, k)`` with ``k >= 3`` (polygons fan-triangulated).
+* The same tuple of ``wp.array``: vertices ``wp.vec3``, faces ``wp.vec3i`` of
+  shape (m,) or int32 of shape (m, 3), optional normals ``wp.vec3``. Nothing
+  is copied to the host.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import numpy as np
+import warp as wp
+
+
+class DisplacedMesh(NamedTuple):
+    """Result for tuple input: numpy arrays (host input) or ``wp.array`` (Warp input).
+
+    ``vertices`` (n, 3), ``faces`` as given (or (m, 3) triangles after
+    subdivision), unit ``normals`` (n, 3) float32, ``height`` (n,) float32:
+    the scalar displacement in world units.
+    """
+
+    vertices: object
+    faces: object
+    normals: object
+    height: object
+
+
+@dataclass
+class MeshInput:
+    """What the kernels need from an input mesh, plus what rebuilding it needs."""
+
+    kind: str  # "trimesh" | "pyvista" | "tuple" | "warp"
+    source: object
+    # host inputs: float64 or float32 (n, 3) vertices as given; Warp input: None
+    vertices: np.ndarray | None
+    points: wp.array | None  # Warp input: the caller's array
+    # (m, 3) int32 triangles (host) or wp.vec3i array (Warp input)
+    triangles: object
+    # for each triangle, the input face (polygon / cell) it came from
+    triangle_face: np.ndarray | None
+    normals: object | None  # explicit input normals, host (n, 3) or wp.array
+    # per-vertex values interpolated by subdivision: name -> (n, k) array
+    attributes: dict = field(default_factory=dict)
+
+    @property
+    def n_vertices(self) -> int:
+        return self.points.shape[0] if self.vertices is None else self.vertices.shape[0]
+
+
+def _module_of(obj) -> str:
+    return type(obj).__module__.split(".")[0]
+
+
+def read_mesh(mesh) -> MeshInput:
+    """Validate ``mesh`` and describe it as a :class:`MeshInput`.
+
+    Raises ``TypeError`` for unsupported objects and ``ValueError`` (one
+    sentence naming the problem) for bad contents: wrong shapes, non-finite
+    coordinates, face indices out of range, no faces.
+    """
+    if _module_of(mesh) == "trimesh":
+        return _read_trimesh(mesh)
+    if _module_of(mesh) == "pyvista":
+        return _read_pyvista(mesh)
+    if isinstance(mesh, (tuple, list)) and len(mesh) in (2, 3):
+        if isinstance(mesh[0], wp.array):
+            return _read_warp(mesh)
+        return _read_tuple(mesh)
+    raise TypeError(
+        "mesh must be a trimesh.Trimesh, a pyvista.PolyData, a (vertices, faces[, normals]) tuple of "
+        f"arrays, or the same tuple of wp.array; got {type(mesh).__name__}"
+    )
+
+
+def _host_vertices(vertices, name="vertices") -> np.ndarray:
+    arr = np.asarray(vertices)
+    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+        raise ValueError(f"{name} must be a real-valued (n, 3) array, got dtype {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
+    if not np.issubdtype(arr.dtype, np.floating):
+        arr = arr.astype(np.float64)
+    # One cheap reduction first; the row-wise scan only when something is off.
+    if np.isfinite(arr.sum(dtype=np.float64)):
+        return arr
+    bad = ~np.isfinite(arr).all(axis=1)
+    if bad.any():
+        raise ValueError(f"{name} has {int(bad.sum())} vertex(es) with NaN or infinite coordinates (first: {int(np.argmax(bad))})")
+    return arr
+
+
+def _fan_triangulate(offsets: np.ndarray, connectivity: np.ndarray):
+    """Triangles (c0, cj, cj+1) of each polygon given by CSR ``offsets``/``connectivity``.
+
+    Returns ``(triangles (t, 3) int32, triangle_face (t,) int64)``; polygons
+    with fewer than 3 corners contribute nothing.
+    """
+    sizes = np.diff(offsets)
+    fans = np.maximum(sizes - 2, 0)
+    face = np.repeat(np.arange(len(sizes)), fans)
+    first = np.repeat(offsets[:-1], fans)
+    # j = 1 .. size-2 within each polygon
+    j = np.arange(fans.sum()) - np.repeat(np.cumsum(fans) - fans, fans) + 1
+    triangles = np.stack([connectivity[first], connectivity[first + j], connectivity[first + j + 1]], axis=1)
+    return triangles.astype(np.int32), face
+
+
+def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
+    if triangles.size == 0:
+        raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
+    lo, hi = triangles.min(), triangles.max()
+    if lo < 0 or hi >= n:
+        raise ValueError(f"faces refer to vertex {int(lo if lo < 0 else hi)}, but the mesh has {n} vertices")
+    return np.ascontiguousarray(triangles, dtype=np.int32)
+
+
+def _read_tuple(mesh) -> MeshInput:
+    vertices = _host_vertices(mesh[0])
+    faces = np.asarray(mesh[1])
+    if faces.ndim != 2 or faces.shape[1] < 3 or not np.issubdtype(faces.dtype, np.integer):
+        raise ValueError(f"faces must be an integer array of shape (m, k) with k >= 3, got {faces.dtype} {faces.shape}")
+    k = faces.shape[1]
+    if k == 3:
+        triangles, triangle_face = faces, np.arange(len(faces))
+    else:
+        offsets = np.arange(0, faces.size + 1, k)
+        triangles, triangle_face = _fan_triangulate(offsets, faces.reshape(-1))
+    normals = None
+    if len(mesh) == 3 and mesh[2] is not None:
+        normals = _host_vertices(mesh[2], "normals")
+        if len(normals) != len(vertices):
+            raise ValueError(f"normals has {len(normals)} rows but vertices has {len(vertices)}")
+    result = MeshInput(
+        kind="tuple",
+        source=mesh,
+        vertices=vertices,
+        points=None,
+        triangles=_checked_triangles(triangles, len(vertices)),
+        triangle_face=triangle_face,
+        normals=normals,
+    )
+    return result
+
+
+def _read_trimesh(mesh) -> MeshInput:
+    vertices = _host_vertices(mesh.vertices)
+    faces = np.asarray(mesh.faces)
+    normals = None
+    # Only normals the mesh really carries; do not trigger trimesh's own estimate.
+    if "vertex_normals" in mesh._cache:
+        normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
+    result = MeshInput(
+        kind="trimesh",
+        source=mesh,
+        vertices=vertices,
+        points=None,
+        triangles=_checked_triangles(faces.reshape(-1, 3), len(vertices)),
+        triangle_face=np.arange(len(faces)),
+        normals=normals,
+    )
+    visual = mesh.visual
+    uv = getattr(visual, "uv", None)
+    if uv is not None and len(uv) == len(vertices):
+        result.attributes["uv"] = np.asarray(uv, dtype=np.float64)
+    if getattr(visual, "kind", None) == "vertex":
+        result.attributes["vertex_colors"] = np.asarray(visual.vertex_colors, dtype=np.float64)
+    for name, values in mesh.vertex_attributes.items():
+        values = np.asarray(values)
+        if len(values) == len(vertices) and np.issubdtype(values.dtype, np.number):
+            result.attributes[f"vertex_attributes/{name}"] = values.reshape(len(values), -1).astype(np.float64)
+    return result
+
+
+def _cell_array(cells):
+    """CSR ``(offsets, connectivity)`` of a vtkCellArray."""
+    from vtk.util.numpy_support import vtk_to_numpy
+
+    offsets = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64)
+    connectivity = vtk_to_numpy(cells.GetConnectivityArray()).astype(np.int64)
+    return offsets, connectivity
+
+
+def _strip_triangles(offsets: np.ndarray, connectivity: np.ndarray):
+    """Triangles of triangle strips, alternate ones flipped to keep the orientation."""
+    sizes = np.diff(offsets)
+    count = np.maximum(sizes - 2, 0)
+    strip = np.repeat(np.arange(len(sizes)), count)
+    j = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+    base = np.repeat(offsets[:-1], count) + j
+    odd = (j % 2).astype(bool)
+    a = np.where(odd, connectivity[base + 1], connectivity[base])
+    b = np.where(odd, connectivity[base], connectivity[base + 1])
+    return np.stack([a, b, connectivity[base + 2]], axis=1).astype(np.int32), strip
+
+
+def _read_pyvista(mesh) -> MeshInput:
+    if not hasattr(mesh, "faces") or not hasattr(mesh, "n_strips"):
+        raise TypeError(f"pyvista input must be a pyvista.PolyData (use .extract_surface() first), got {type(mesh).__name__}")
+    vertices = _host_vertices(np.asarray(mesh.points))
+    # Cell ids run over verts, lines, polys, strips in this order (VTK).
+    first_poly = mesh.n_verts + mesh.n_lines
+    triangles, poly = _fan_triangulate(*_cell_array(mesh.GetPolys()))
+    triangle_face = first_poly + poly
+    if mesh.n_strips:
+        strip_triangles, strip = _strip_triangles(*_cell_array(mesh.GetStrips()))
+        triangles = np.concatenate([triangles, strip_triangles])
+        triangle_face = np.concatenate([triangle_face, first_poly + mesh.GetPolys().GetNumberOfCells() + strip])
+    normals = None
+    name = mesh.point_data.active_normals_name or ("Normals" if "Normals" in mesh.point_data else None)
+    if name is not None:
+        normals = _host_vertices(np.asarray(mesh.point_data[name]), f"point data {name!r}")
+    result = MeshInput(
+        kind="pyvista",
+        source=mesh,
+        vertices=vertices,
+        points=None,
+        triangles=_checked_triangles(triangles, len(vertices)),
+        triangle_face=triangle_face,
+        normals=normals,
+    )
+    for key in mesh.point_data.keys():
+        values = np.asarray(mesh.point_data[key])
+        if np.issubdtype(values.dtype, np.number) and len(values) == len(vertices):
+            result.attributes[f"point_data/{key}"] = values.reshape(len(values), -1).astype(np.float64)
+    return result
+
+
+def _read_warp(mesh) -> MeshInput:
+    points = mesh[0]
+    if points.dtype != wp.vec3 or points.ndim != 1:
+        raise ValueError(f"vertices as a wp.array must be 1-D wp.vec3 (float32), got {points.dtype} with {points.ndim} dimension(s)")
+    triangles = as_triangle_array(mesh[1], points.device)
+    if triangles.shape[0] == 0:
+        raise ValueError("mesh has no faces: displacement needs at least one triangle")
+    normals = mesh[2] if len(mesh) == 3 else None
+    if normals is not None:
+        if not isinstance(normals, wp.array) or normals.dtype != wp.vec3 or normals.shape != points.shape:
+            raise ValueError("normals must be a wp.array of wp.vec3 with one row per vertex")
+        if normals.device != points.device:
+            raise ValueError(f"normals are on {normals.device} but vertices on {points.device}")
+    result = MeshInput(
+        kind="warp",
+        source=mesh,
+        vertices=None,
+        points=points,
+        triangles=triangles,
+        triangle_face=None,
+        normals=normals,
+    )
+    return result
+
+
+def as_triangle_array(faces, device) -> wp.array:
+    """Warp faces as a wp.vec3i array on ``device`` (a view when already so)."""
+    if not isinstance(faces, wp.array):
+        raise ValueError("faces must be a wp.array too when vertices are a wp.array")
+    if faces.device != device:
+        raise ValueError(f"faces are on {faces.device} but vertices on {device}")
+    if faces.dtype == wp.vec3i and faces.ndim == 1:
+        return faces
+    if faces.dtype == wp.int32 and faces.ndim == 2 and faces.shape[1] == 3 and faces.is_contiguous:
+        return wp.array(ptr=faces.ptr, dtype=wp.vec3i, shape=(faces.shape[0],), device=device, copy=False)
+    raise ValueError(f"faces as a wp.array must be wp.vec3i of shape (m,) or int32 of shape (m, 3), got {faces.dtype} {faces.shape}")
+
+
+def device_vertices(vertices, device) -> wp.array:
+    """(n, 3) host array or wp.vec3 array -> wp.vec3 float32 array on ``device``."""
+    if isinstance(vertices, wp.array):
+        if vertices.dtype != wp.vec3 or vertices.ndim != 1:
+            raise ValueError("vertices as a wp.array must be 1-D wp.vec3 (float32)")
+        return vertices
+    host = np.ascontiguousarray(_host_vertices(vertices), dtype=np.float32)
+    return wp.array(host, dtype=wp.vec3, device=device)
+
+
+def device_triangles(faces, n_vertices: int, device) -> wp.array:
+    """(m, 3) host ints or Warp faces -> wp.vec3i array on ``device``, indices checked on the host."""
+    if isinstance(faces, wp.array):
+        return as_triangle_array(faces, device)
+    faces = np.asarray(faces)
+    if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
+        raise ValueError(f"faces must be an integer array of shape (m, 3), got {faces.dtype} {faces.shape}")
+    return wp.array(_checked_triangles(faces, n_vertices), dtype=wp.vec3i, device=device)
+
+
+def write_mesh(mesh: MeshInput, vertices, normals, heights, subdivided=None):
+    """A new mesh of the input's kind with the results.
+
+    Parameters
+    ----------
+    vertices : (n, 3) float array of the input's float dtype (host kinds) or wp.vec3 array
+    normals : (n, 3) float32 or wp.vec3 array, unit length
+    heights : (n,) float32 or wp.float32 array
+    subdivided : (triangles (t, 3) int32, triangle_face (t,), attributes dict) or None
+        Set when the topology changed; attributes are interpolated per vertex.
+    """
+    if mesh.kind == "warp":
+        faces = mesh.source[1] if subdivided is None else subdivided[0]
+        return DisplacedMesh(vertices, faces, normals, heights)
+    if mesh.kind == "tuple":
+        faces = np.asarray(mesh.source[1]).copy() if subdivided is None else subdivided[0]
+        return DisplacedMesh(vertices, faces, normals, heights)
+    if mesh.kind == "trimesh":
+        return _write_trimesh(mesh, vertices, normals, heights, subdivided)
+    return _write_pyvista(mesh, vertices, normals, heights, subdivided)
+
+
+def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
+    import copy
+
+    import trimesh
+
+    src = mesh.source
+    if subdivided is None:
+        faces = np.array(src.faces, copy=True)
+        visual = src.visual.copy()
+        vertex_attributes = {k: np.array(v, copy=True) for k, v in src.vertex_attributes.items()}
+        face_attributes = {k: np.array(v, copy=True) for k, v in src.face_attributes.items()}
+    else:
+        faces, triangle_face, attributes = subdivided
+        visual = _subdivided_visual(src.visual, attributes, triangle_face)
+        vertex_attributes = {
+            k.split("/", 1)[1]: _restore(v, src.vertex_attributes[k.split("/", 1)[1]])
+            for k, v in attributes.items()
+            if k.startswith("vertex_attributes/")
+        }
+        face_attributes = {k: np.asarray(v)[triangle_face] for k, v in src.face_attributes.items()}
+    out = trimesh.Trimesh(
+        vertices=vertices,
+        faces=faces,
+        vertex_normals=normals,
+        visual=visual,
+        metadata=copy.deepcopy(src.metadata),
+        process=False,
+        validate=False,
+    )
+    for key, value in vertex_attributes.items():
+        out.vertex_attributes[key] = value
+    for key, value in face_attributes.items():
+        out.face_attributes[key] = value
+    out.vertex_attributes["height"] = heights
+    return out
+
+
+def _restore(values: np.ndarray, like) -> np.ndarray:
+    """Interpolated float values back to the shape and dtype of the original attribute."""
+    like = np.asarray(like)
+    if np.issubdtype(like.dtype, np.integer):
+        values = np.rint(values)
+    return values.reshape((len(values),) + like.shape[1:]).astype(like.dtype)
+
+
+def _subdivided_visual(visual, attributes, triangle_face):
+    import trimesh
+
+    if "uv" in attributes:
+        return trimesh.visual.TextureVisuals(uv=attributes["uv"], material=getattr(visual, "material", None))
+    if "vertex_colors" in attributes:
+        return trimesh.visual.ColorVisuals(vertex_colors=_restore(attributes["vertex_colors"], visual.vertex_colors))
+    if getattr(visual, "kind", None) == "face":
+        return trimesh.visual.ColorVisuals(face_colors=np.asarray(visual.face_colors)[triangle_face])
+    return None
+
+
+def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
+    import pyvista as pv
+
+    src = mesh.source
+    if subdivided is None:
+        out = src.copy(deep=True)
+        out.points = vertices
+    else:
+        triangles, triangle_face, attributes = subdivided
+        out = pv.PolyData.from_regular_faces(vertices, triangles)
+        for key, values in attributes.items():
+            if key.startswith("point_data/"):
+                name = key.split("/", 1)[1]
+                out.point_data[name] = _restore(values, src.point_data[name])
+        for name in src.cell_data.keys():
+            out.cell_data[name] = np.asarray(src.cell_data[name])[triangle_face]
+        for name in src.field_data.keys():
+            out.field_data[name] = src.field_data[name]
+    out.point_data["Normals"] = normals
+    out.point_data.active_normals_name = "Normals"
+    out.point_data["height"] = heights
+    return out

@@ -1,0 +1,280 @@
+"""Preparing a mesh for displacement: upload, subdivide, weld, base normals, measures.
+
+Everything that depends only on the base mesh (not on the noise) is done once
+here and kept on the device in a :class:`PreparedMesh`, so that displacing the
+same mesh again (animation, parameter sweeps) only runs the noise kernel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import warp as wp
+
+from ._launch import configure_kernel_module, resolve_device
+from .meshes import MeshInput, device_vertices, read_mesh
+from .normals import averaged_normals, geometric_normals, shape_operator, weighting_code
+from .topology import subdivide_midpoint, subdivision_levels, table_to_vectors, vectors_to_table, weld_map
+
+configure_kernel_module(__name__)
+
+# Subdivision stops before the mesh would exceed this many triangles.
+DEFAULT_MAX_TRIANGLES = 40_000_000
+
+
+@wp.kernel
+def _edge_length_sums(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    # outputs
+    sums_out: wp.array(dtype=float),
+):
+    f = wp.tid()
+    t = triangles_in[f]
+    a = points_in[t[0]]
+    b = points_in[t[1]]
+    c = points_in[t[2]]
+    sums_out[f] = wp.length(b - a) + wp.length(c - b) + wp.length(a - c)
+
+
+@wp.kernel
+def _bounds(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    # outputs
+    lo_out: wp.array(dtype=float),
+    hi_out: wp.array(dtype=float),
+):
+    i = wp.tid()
+    p = points_in[i]
+    for k in range(3):
+        wp.atomic_min(lo_out, k, p[k])
+        wp.atomic_max(hi_out, k, p[k])
+
+
+@wp.kernel
+def _prefer_given_normals(
+    # inputs
+    given_in: wp.array(dtype=wp.vec3),
+    given_valid_in: wp.array(dtype=wp.int8),
+    # outputs
+    normals_out: wp.array(dtype=wp.vec3),
+    valid_out: wp.array(dtype=wp.int8),
+):
+    i = wp.tid()
+    if given_valid_in[i] == wp.int8(1):
+        normals_out[i] = given_in[i]
+        valid_out[i] = wp.int8(1)
+
+
+@dataclass
+class PreparedMesh:
+    """A base mesh on the device, ready for :func:`perlin_warp.displace` / :func:`perlin_warp.bump`.
+
+    Attributes
+    ----------
+    mesh : MeshInput
+        The input as read (kind, source object, host arrays).
+    device : wp.context.Device
+    points : wp.array of wp.vec3, (n,)
+        Base positions in float32 (after subdivision, if any).
+    triangles : wp.array of wp.vec3i, (m,)
+    rep : wp.array of int32, (n,)
+        Weld representative of each vertex (see :mod:`perlin_warp.topology`).
+    normals : wp.array of wp.vec3, (n,)
+        Unit base directions: the input's normals averaged over each weld
+        group when it has them, else area/angle-weighted geometric normals.
+    normals_valid : wp.array of int8, (n,)
+        0 where no normal could be found (isolated vertex, only degenerate
+        faces): those vertices get ``(0, 0, 1)`` and are not moved along it.
+    levels : int
+        Midpoint-subdivision levels applied.
+    vertices : (n, 3) numpy array or None
+        Host positions at the input's precision (float64 stays float64);
+        None for Warp input.
+    attributes : dict or None
+        Subdivided per-vertex attributes (host), None without subdivision.
+    triangle_face : (m,) int array or None
+        Input face each triangle comes from (host kinds).
+    mean_edge_length, bounds_min, bounds_max
+        Measured on the prepared mesh (world units).
+    """
+
+    mesh: MeshInput
+    device: object
+    points: wp.array
+    triangles: wp.array
+    rep: wp.array
+    normals: wp.array
+    normals_valid: wp.array
+    weighting: str
+    levels: int
+    vertices: np.ndarray | None
+    attributes: dict | None
+    triangle_face: np.ndarray | None
+    mean_edge_length: float
+    bounds_min: np.ndarray
+    bounds_max: np.ndarray
+    _shape: wp.array | None = field(default=None, repr=False)
+
+    @property
+    def n_vertices(self) -> int:
+        return self.points.shape[0]
+
+    @property
+    def n_triangles(self) -> int:
+        return self.triangles.shape[0]
+
+    @property
+    def diagonal(self) -> float:
+        """Length of the bounding-box diagonal (world units)."""
+        return float(np.linalg.norm(self.bounds_max - self.bounds_min))
+
+    @property
+    def shape(self) -> wp.array:
+        """Per-vertex shape operator of :attr:`normals` (computed on first use, then kept)."""
+        if self._shape is None:
+            self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep)
+        return self._shape
+
+
+def mean_edge_length(points: wp.array, triangles: wp.array) -> float:
+    """Mean edge length over the triangles' edges (interior edges counted twice); one scalar read back."""
+    m = triangles.shape[0]
+    if m == 0:
+        return 0.0
+    sums = wp.empty(m, dtype=float, device=points.device)
+    wp.launch(_edge_length_sums, m, inputs=[points, triangles], outputs=[sums], device=points.device)
+    total = wp.utils.array_sum(sums)
+    return float(total) / (3 * m)
+
+
+def _device_bounds(points: wp.array):
+    lo = wp.full(3, np.inf, dtype=float, device=points.device)
+    hi = wp.full(3, -np.inf, dtype=float, device=points.device)
+    wp.launch(_bounds, points.shape[0], inputs=[points], outputs=[lo, hi], device=points.device)
+    return lo.numpy().astype(np.float64), hi.numpy().astype(np.float64)
+
+
+def prepare(
+    mesh,
+    *,
+    weld: bool = True,
+    weighting: str = "area",
+    subdivide: int = 0,
+    target_edge_length: float | None = None,
+    max_triangles: int = DEFAULT_MAX_TRIANGLES,
+    device=None,
+) -> PreparedMesh:
+    """Upload and analyse a base mesh once, for repeated displacement.
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh, pyvista.PolyData, (vertices, faces[, normals]) or the same of wp.array
+    weld : bool
+        Treat vertices with bit-identical positions as one (UV seams, split
+        normals): they get the same displacement and normal, so no cracks open.
+    weighting : {"area", "angle"}
+        Face-normal weighting for geometric normals.
+    subdivide : int
+        Levels of midpoint subdivision (each splits every triangle in 4; UVs
+        and other per-vertex data are interpolated; polygons become triangles).
+    target_edge_length : float, optional
+        Instead of ``subdivide``: subdivide until the mean edge length is at
+        most this (world units), within ``max_triangles``.
+    device : str, optional
+        Follows Warp input; else ``cuda:0`` when present, else ``cpu``.
+
+    Raises
+    ------
+    TypeError, ValueError
+        For unsupported or invalid meshes and options (one sentence each).
+    """
+    weighting_code(weighting)
+    if isinstance(subdivide, bool) or not isinstance(subdivide, (int, np.integer)) or not 0 <= subdivide <= 8:
+        raise ValueError(f"subdivide = {subdivide!r} is invalid: must be an integer in [0, 8]")
+    if target_edge_length is not None and subdivide:
+        raise ValueError("give either subdivide or target_edge_length, not both")
+    info = read_mesh(mesh)
+    dev = resolve_device(device, like=info.points)
+    points = info.points if info.kind == "warp" else device_vertices(info.vertices, dev)
+    triangles = info.triangles if info.kind == "warp" else wp.array(info.triangles, dtype=wp.vec3i, device=dev)
+    given_normals = info.normals
+    if given_normals is not None and not isinstance(given_normals, wp.array):
+        given_normals = wp.array(np.ascontiguousarray(given_normals, dtype=np.float32), dtype=wp.vec3, device=dev)
+
+    levels = int(subdivide)
+    if target_edge_length is not None:
+        levels = subdivision_levels(mean_edge_length(points, triangles), float(target_edge_length), triangles.shape[0], max_triangles)
+    vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
+    if levels:
+        points, triangles, given_normals, vertices, attributes = _subdivide(info, points, triangles, given_normals, levels)
+        if triangle_face is not None:
+            triangle_face = triangle_face[np.arange(triangles.shape[0]) // 4**levels]
+
+    n = points.shape[0]
+    rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)
+    normals, valid = geometric_normals(points, triangles, rep, weighting)
+    if given_normals is not None:
+        given, given_valid = averaged_normals(given_normals, rep)
+        wp.launch(_prefer_given_normals, n, inputs=[given, given_valid], outputs=[normals, valid], device=dev)
+
+    if vertices is not None:
+        bounds_min, bounds_max = vertices.min(axis=0).astype(np.float64), vertices.max(axis=0).astype(np.float64)
+    else:
+        bounds_min, bounds_max = _device_bounds(points)
+    return PreparedMesh(
+        mesh=info,
+        device=dev,
+        points=points,
+        triangles=triangles,
+        rep=rep,
+        normals=normals,
+        normals_valid=valid,
+        weighting=weighting,
+        levels=levels,
+        vertices=vertices,
+        attributes=attributes,
+        triangle_face=triangle_face,
+        mean_edge_length=mean_edge_length(points, triangles),
+        bounds_min=bounds_min,
+        bounds_max=bounds_max,
+    )
+
+
+def _subdivide(info: MeshInput, points, triangles, given_normals, levels):
+    """``levels`` of midpoint subdivision of positions, normals and all per-vertex attributes.
+
+    Host positions travel as float64 attributes, so the subdivided mesh keeps
+    the input's precision; the float32 ``points`` drive the kernels. Warp
+    input stays on the device (its normals are the only attribute).
+    """
+    dev = points.device
+    if info.kind == "warp":
+        table = vectors_to_table(given_normals) if given_normals is not None else None
+        for _ in range(levels):
+            points, triangles, table = subdivide_midpoint(points, triangles, table)
+        normals = table_to_vectors(table) if given_normals is not None else None
+        return points, triangles, normals, None, None
+
+    blocks = [("__vertices__", info.vertices.astype(np.float64))]
+    if info.normals is not None:
+        blocks.append(("__normals__", np.asarray(info.normals, dtype=np.float64)))
+    blocks.extend(info.attributes.items())
+    columns, start = {}, 0
+    for name, values in blocks:
+        columns[name] = (start, start + values.shape[1])
+        start += values.shape[1]
+    host = np.ascontiguousarray(np.concatenate([b for _, b in blocks], axis=1))
+    table = wp.array(host, dtype=wp.float64, device=dev)
+    for _ in range(levels):
+        points, triangles, table = subdivide_midpoint(points, triangles, table)
+    host = table.numpy()
+    unpacked = {name: host[:, a:b] for name, (a, b) in columns.items()}
+    vertices = unpacked.pop("__vertices__").astype(info.vertices.dtype)
+    if "__normals__" in unpacked:
+        normals = unpacked.pop("__normals__")
+        given_normals = wp.array(np.ascontiguousarray(normals, dtype=np.float32), dtype=wp.vec3, device=dev)
+    return points, triangles, given_normals, vertices, unpacked

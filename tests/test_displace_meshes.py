@@ -1,0 +1,261 @@
+"""displace() on every mesh kind: same results, inputs untouched, seams welded, data carried over."""
+
+import copy
+
+import numpy as np
+import pytest
+import trimesh
+import warp as wp
+from meshes_for_tests import grid_plane, icosphere, split_every_face, uv_seamed_sphere
+
+import perlin_warp as pw
+from perlin_warp import Noise, displace
+
+NOISE = Noise(frequency=1.7, octaves=4, seed=11)
+
+
+def test_all_mesh_kinds_give_the_same_result(device):
+    pv = pytest.importorskip("pyvista")
+    vertices, faces = icosphere(3)
+    ref = displace((vertices, faces), NOISE, amplitude=0.1, device=device)
+    tri = displace(trimesh.Trimesh(vertices, faces, process=False), NOISE, amplitude=0.1, device=device)
+    poly = displace(pv.PolyData.from_regular_faces(vertices, faces), NOISE, amplitude=0.1, device=device)
+    warp_in = (wp.array(vertices, dtype=wp.vec3, device=device), wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device))
+    warped = displace(warp_in, NOISE, amplitude=0.1)
+    assert isinstance(tri, trimesh.Trimesh) and isinstance(poly, pv.PolyData)
+    assert isinstance(warped.vertices, wp.array) and warped.vertices.device == warp_in[0].device
+    np.testing.assert_allclose(tri.vertices, ref.vertices, rtol=0, atol=0)
+    np.testing.assert_allclose(poly.points, ref.vertices, rtol=0, atol=1e-7)  # pyvista stores float32
+    np.testing.assert_allclose(warped.vertices.numpy(), ref.vertices, rtol=0, atol=1e-6)  # float32 sum
+    np.testing.assert_array_equal(tri.vertex_normals, ref.normals)
+    np.testing.assert_array_equal(poly.point_data["Normals"], ref.normals)
+    np.testing.assert_array_equal(warped.normals.numpy(), ref.normals)
+    np.testing.assert_array_equal(tri.vertex_attributes["height"], ref.height)
+    np.testing.assert_array_equal(poly.point_data["height"], ref.height)
+    assert poly.point_data.active_normals_name == "Normals"
+
+
+def test_inputs_are_never_modified(device):
+    pv = pytest.importorskip("pyvista")
+    vertices, faces = icosphere(2)
+    tri = trimesh.Trimesh(vertices.copy(), faces.copy(), process=False)
+    tri.visual = trimesh.visual.TextureVisuals(uv=vertices[:, :2].copy())
+    poly = pv.PolyData.from_regular_faces(vertices.copy(), faces.copy())
+    poly.point_data["weight"] = np.arange(len(vertices), dtype=float)
+    before = (copy.deepcopy(tri.vertices), copy.deepcopy(tri.faces), poly.copy(deep=True))
+    tuple_in = (vertices.copy(), faces.copy())
+    for mesh in (tri, poly, tuple_in):
+        for kwargs in ({}, {"normals": "geometric"}, {"direction": "vector"}, {"subdivide": 1}):
+            displace(mesh, NOISE, amplitude=0.1, device=device, **kwargs)
+    np.testing.assert_array_equal(tri.vertices, before[0])
+    np.testing.assert_array_equal(tri.faces, before[1])
+    assert "vertex_normals" not in tri._cache  # we did not make trimesh compute its own
+    np.testing.assert_array_equal(poly.points, before[2].points)
+    assert set(poly.point_data.keys()) == set(before[2].point_data.keys())
+    np.testing.assert_array_equal(tuple_in[0], vertices)
+
+
+@pytest.mark.parametrize("normals", ["analytic", "geometric"])
+def test_seams_stay_closed(device, normals):
+    vertices, faces, _ = uv_seamed_sphere()
+    out = displace((vertices, faces), NOISE, amplitude=0.15, normals=normals, device=device)
+    _, first, inverse = np.unique(vertices, axis=0, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    assert len(first) < len(vertices)  # the seam and the poles really duplicate positions
+    # every vertex equals the first vertex at its position: bit for bit
+    np.testing.assert_array_equal(out.vertices, out.vertices[first][inverse])
+    np.testing.assert_array_equal(out.normals, out.normals[first][inverse])
+    # and without welding the same mesh cracks open
+    cracked = displace((vertices, faces), NOISE, amplitude=0.15, normals=normals, weld=False, device=device)
+    assert np.abs(cracked.vertices - cracked.vertices[first][inverse]).max() > 1e-3
+
+
+def test_triangle_soup_is_welded_into_a_smooth_surface(device):
+    vertices, faces = icosphere(3)
+    soup_v, soup_f = split_every_face(vertices, faces)
+    welded = displace((soup_v, soup_f), NOISE, amplitude=0.1, device=device)
+    smooth = displace((vertices, faces), NOISE, amplitude=0.1, device=device)
+    np.testing.assert_allclose(welded.vertices, smooth.vertices[faces.reshape(-1)], atol=1e-12)
+    np.testing.assert_allclose(welded.normals, smooth.normals[faces.reshape(-1)], atol=2e-6)
+
+
+def test_trimesh_uvs_colors_and_attributes_are_carried(device):
+    vertices, faces, uv = uv_seamed_sphere()
+    mesh = trimesh.Trimesh(vertices, faces, process=False, visual=trimesh.visual.TextureVisuals(uv=uv))
+    mesh.vertex_attributes["temperature"] = np.linspace(0, 1, len(vertices))
+    out = displace(mesh, NOISE, amplitude=0.1, device=device)
+    np.testing.assert_array_equal(out.visual.uv, uv)
+    np.testing.assert_array_equal(out.vertex_attributes["temperature"], mesh.vertex_attributes["temperature"])
+    np.testing.assert_array_equal(out.faces, faces)
+    colored = trimesh.Trimesh(vertices, faces, process=False, vertex_colors=np.tile([10, 20, 30, 255], (len(vertices), 1)))
+    np.testing.assert_array_equal(displace(colored, NOISE, amplitude=0.1, device=device).visual.vertex_colors, colored.visual.vertex_colors)
+
+
+def test_pyvista_polygons_and_data_are_kept(device):
+    pv = pytest.importorskip("pyvista")
+    plane = pv.Plane(i_resolution=12, j_resolution=9)  # quads, with texture coordinates and normals
+    plane.cell_data["cell_id"] = np.arange(plane.n_cells)
+    out = displace(plane, NOISE, amplitude=0.05, device=device)
+    np.testing.assert_array_equal(out.faces, plane.faces)
+    np.testing.assert_array_equal(out.active_texture_coordinates, plane.active_texture_coordinates)
+    np.testing.assert_array_equal(out.cell_data["cell_id"], plane.cell_data["cell_id"])
+    # pv.Plane's normals are +z: displacement goes along them
+    np.testing.assert_array_equal(out.points[:, :2], plane.points[:, :2])
+    assert np.abs(out.points[:, 2]).max() > 0.005
+
+
+def test_pyvista_mixed_polygons_and_strips(device):
+    pv = pytest.importorskip("pyvista")
+    points = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [2, 0, 0], [2, 1, 0], [1.5, 2, 0], [3, 0, 0], [3, 1, 0]], float)
+    mesh = pv.PolyData(points, faces=[4, 0, 1, 2, 3, 5, 1, 4, 5, 6, 2], strips=[4, 4, 7, 5, 8])
+    out = displace(mesh, NOISE, amplitude=0.1, device=device)
+    assert out.n_cells == mesh.n_cells
+    np.testing.assert_array_equal(out.faces, mesh.faces)
+    np.testing.assert_allclose(np.abs(out.point_data["Normals"][:, 2]), 1.0, atol=0.5)  # upward-ish, all finite
+    assert np.isfinite(out.points).all()
+
+
+def test_degenerate_faces_and_isolated_vertices_stay_finite(device):
+    vertices, faces = icosphere(2)
+    extra = np.array([[5.0, 5.0, 5.0], [0.0, 0.0, 2.0], [0.0, 0.0, 2.0]])
+    vertices = np.concatenate([vertices, extra])
+    n = len(vertices)
+    faces = np.concatenate([faces, [[n - 2, n - 1, n - 1], [0, 0, 0], [n - 2, n - 1, n - 2]]])  # zero-area faces
+    for direction in ("normal", "z", "vector"):
+        for normals in ("analytic", "geometric"):
+            out = displace((vertices, faces), NOISE, amplitude=0.1, direction=direction, normals=normals, device=device)
+            assert np.isfinite(out.vertices).all() and np.isfinite(out.normals).all()
+            np.testing.assert_allclose(np.linalg.norm(out.normals, axis=1), 1.0, atol=1e-5)
+            if direction == "normal":
+                # no normal: not moved, documented fallback normal +z
+                np.testing.assert_array_equal(out.vertices[-3:], vertices[-3:])
+                np.testing.assert_array_equal(out.normals[-3:], [[0, 0, 1]] * 3)
+
+
+def test_subdivision_interpolates_uvs_and_keeps_the_shape(device):
+    vertices, faces, uv = uv_seamed_sphere(6, 12)
+    mesh = trimesh.Trimesh(vertices, faces, process=False, visual=trimesh.visual.TextureVisuals(uv=uv))
+    flat = displace(mesh, NOISE, amplitude=0.0, subdivide=2, device=device)
+    assert len(flat.faces) == 16 * len(faces)
+    np.testing.assert_array_equal(flat.vertices[: len(vertices)], vertices)
+    np.testing.assert_array_equal(flat.visual.uv[: len(uv)], uv)
+    # Each child's corners are the same affine combination of its parent's
+    # corners in UV and in space: UVs interpolated, shape kept (midpoints).
+    parents = faces[np.arange(len(flat.faces)) // 16]
+    uv_parent = np.concatenate([uv[parents], np.ones(parents.shape + (1,))], axis=2)  # (t, 3, 3)
+    uv_child = np.concatenate([flat.visual.uv[flat.faces], np.ones(parents.shape + (1,))], axis=2)
+    bary = np.linalg.solve(np.transpose(uv_parent, (0, 2, 1)), np.transpose(uv_child, (0, 2, 1)))  # (t, 3, 3)
+    expected = np.einsum("tpc,tpk->tck", bary, vertices[parents])
+    np.testing.assert_allclose(flat.vertices[flat.faces], expected, atol=1e-12)
+    # Displaced after subdivision: still crack-free at the seam and the poles.
+    bumpy = displace(mesh, NOISE, amplitude=0.1, subdivide=2, device=device)
+    _, first, inverse = np.unique(flat.vertices, axis=0, return_index=True, return_inverse=True)
+    np.testing.assert_array_equal(bumpy.vertices, bumpy.vertices[first][inverse.reshape(-1)])
+
+
+def test_target_edge_length_subdivides_enough(device):
+    vertices, faces = grid_plane(5, size=4.0)  # edges of 1 and sqrt(2)
+    prepared = pw.prepare((vertices, faces), target_edge_length=0.2, device=device)
+    assert prepared.levels == 3 and prepared.mean_edge_length <= 0.2
+    capped = pw.prepare((vertices, faces), target_edge_length=0.001, max_triangles=2000, device=device)
+    assert capped.levels == 2 and capped.n_triangles == 32 * 16  # a third level would exceed 2000
+
+
+def test_antialias_fades_octaves_below_two_edges(device):
+    vertices, faces = grid_plane(41, size=4.0)  # edge 0.1 (diagonals 0.14)
+    noise = Noise(frequency=1.0, octaves=6)  # wavelengths 1, .5, .25, .125, ...
+    prepared = pw.prepare((vertices, faces), device=device)
+    weights = pw.octave_weights(noise, prepared.mean_edge_length)
+    L = prepared.mean_edge_length
+    assert weights[0] == 1.0 and weights[-1] == 0.0
+    assert all(w == min(1, max(0, (1 / 2**k - 2 * L) / (2 * L))) for k, w in enumerate(weights))
+    # the faded field is the octave sum with those weights: compare to sample() of truncated fields
+    faded = displace(prepared, noise, amplitude=1.0, direction="z")
+    full = displace(prepared, noise, amplitude=1.0, direction="z", antialias=False)
+    assert not np.allclose(faded.height, full.height)
+    expected = np.zeros(len(vertices))
+    for k, w in enumerate(weights):
+        single = Noise(frequency=1.0, octaves=k + 1)
+        lower = Noise(frequency=1.0, octaves=k) if k else None
+        part = pw.sample(vertices, single, gradient=False, device=device) * single.amplitude_sum
+        if lower is not None:
+            part -= pw.sample(vertices, lower, gradient=False, device=device) * lower.amplitude_sum
+        expected += w * part
+    np.testing.assert_allclose(faded.height, expected / noise.amplitude_sum, atol=2e-6)
+
+
+def test_prepared_mesh_reuse_gives_identical_results(device):
+    vertices, faces = icosphere(3)
+    prepared = pw.prepare((vertices, faces), device=device)
+    a = displace(prepared, NOISE, amplitude=0.1)
+    b = displace((vertices, faces), NOISE, amplitude=0.1, device=device)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_scale_relative_defaults(device):
+    # The same call gives the same relative bumps on a 2 cm and a 3 km sphere.
+    vertices, faces = icosphere(5)
+    heights = []
+    for scale in (0.01, 1.0, 1500.0):
+        out = displace((vertices * scale, faces), device=device)
+        relative = out.height / (2 * np.sqrt(3) * scale)  # over the bounding-box diagonal
+        assert 2e-3 < np.abs(relative).max() <= 0.01
+        heights.append(relative)
+    np.testing.assert_allclose(heights[0], heights[1], atol=1e-6)
+    np.testing.assert_allclose(heights[2], heights[1], atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"direction": "sideways"}, "direction"),
+        ({"direction": (0, 0, 0)}, "direction"),
+        ({"direction": (1, np.nan, 0)}, "direction"),
+        ({"normals": "smooth"}, "normals"),
+        ({"amplitude": np.nan}, "amplitude"),
+        ({"amplitude": "1"}, "amplitude"),
+        ({"midlevel": np.inf}, "midlevel"),
+        ({"weighting": "cotan"}, "weighting"),
+        ({"subdivide": -1}, "subdivide"),
+        ({"subdivide": 1, "target_edge_length": 0.1}, "either"),
+        ({"target_edge_length": -1.0}, "target_edge_length"),
+        ({"device": "cuda:9"}, "not available"),
+    ],
+)
+def test_bad_options_raise_one_clear_error(kwargs, message):
+    vertices, faces = icosphere(1)
+    with pytest.raises(ValueError, match=message):
+        displace((vertices, faces), NOISE, **kwargs)
+
+
+@pytest.mark.parametrize(
+    "mesh, message",
+    [
+        ((np.zeros((4, 3)), np.zeros((0, 3), dtype=int)), "no faces"),
+        ((np.array([[0, 0, 0], [1, 0, np.nan], [0, 1, 0]]), np.array([[0, 1, 2]])), "NaN"),
+        ((np.zeros((3, 3)), np.array([[0, 1, 3]])), "vertex 3"),
+        ((np.zeros((3, 2)), np.array([[0, 1, 2]])), r"shape \(n, 3\)"),
+        ((np.zeros((3, 3)), np.array([[0.0, 1.0, 2.0]])), "integer"),
+        ((np.zeros((3, 3)), np.array([[0, 1, 2]]), np.zeros((2, 3))), "normals"),
+    ],
+)
+def test_bad_meshes_raise_one_clear_error(mesh, message):
+    with pytest.raises(ValueError, match=message):
+        displace(mesh, NOISE, device="cpu")
+
+
+def test_unsupported_objects_raise_type_error():
+    with pytest.raises(TypeError, match="trimesh.Trimesh"):
+        displace("bunny.obj")
+
+
+def test_cpu_and_cuda_agree():
+    if not wp.is_cuda_available():
+        pytest.skip("no CUDA device here")
+    vertices, faces = icosphere(4)
+    for direction in ("normal", "z", "vector"):
+        cpu = displace((vertices, faces), NOISE, amplitude=0.1, direction=direction, device="cpu")
+        gpu = displace((vertices, faces), NOISE, amplitude=0.1, direction=direction, device="cuda:0")
+        np.testing.assert_allclose(gpu.vertices, cpu.vertices, atol=1e-6)
+        np.testing.assert_allclose(gpu.normals, cpu.normals, atol=1e-5)

@@ -1,0 +1,152 @@
+"""Analytic normals are exact: identity, height fields, spheres, vector maps; geometric ones converge."""
+
+import numpy as np
+import pytest
+import warp as wp
+from meshes_for_tests import grid_plane, icosphere
+
+from perlin_warp import Noise, bump, displace, sample, vertex_normals
+
+
+def angles_deg(a, b):
+    a = a / np.linalg.norm(a, axis=1, keepdims=True)
+    b = b / np.linalg.norm(b, axis=1, keepdims=True)
+    return np.degrees(np.arccos(np.clip((a * b).sum(axis=1), -1.0, 1.0)))
+
+
+NOISE = Noise(frequency=1.3, octaves=3, seed=2)
+
+
+@pytest.mark.parametrize("direction", ["normal", "z", (1.0, 2.0, 2.0), "vector"])
+@pytest.mark.parametrize("normals", ["analytic", "geometric"])
+def test_zero_amplitude_is_the_identity(device, direction, normals):
+    vertices, faces = icosphere(2)
+    out = displace((vertices, faces, vertices), NOISE, amplitude=0.0, direction=direction, normals=normals, device=device)
+    np.testing.assert_array_equal(out.vertices, vertices)
+    np.testing.assert_array_equal(out.height, 0.0)
+    if normals == "analytic":
+        # The given normals (here the exact ones) come back, to float32 rounding.
+        np.testing.assert_allclose(out.normals, vertices, atol=1e-6)
+    else:
+        np.testing.assert_array_equal(out.normals, vertex_normals(vertices, faces, device=device))
+
+
+def test_height_field_normals_are_exact(device):
+    vertices, faces = grid_plane()
+    A = 0.3
+    out = displace((vertices, faces), NOISE, amplitude=A, direction="z", antialias=False, device=device)
+    h, g = sample(vertices, NOISE, device=device)
+    expected = np.stack([-A * g[:, 0], -A * g[:, 1], np.ones(len(vertices))], axis=1)
+    expected /= np.linalg.norm(expected, axis=1, keepdims=True)
+    np.testing.assert_allclose(out.normals, expected, atol=1e-6)
+    np.testing.assert_allclose(out.vertices[:, 2], A * h, atol=1e-7)
+    np.testing.assert_array_equal(out.vertices[:, :2], vertices[:, :2])
+    np.testing.assert_allclose(out.height, A * h, atol=1e-7)
+
+
+def test_tilted_direction_normals_match_finite_differences_of_the_map(device):
+    # p(u, v) on the plane, F = p + A h(p) d: the normal is the cross product of dF/du, dF/dv.
+    vertices, faces = grid_plane(24)
+    d = np.array([1.0, -2.0, 2.0]) / 3.0
+    A, eps = 0.25, 1e-4
+    out = displace((vertices, faces), NOISE, amplitude=A, direction=tuple(d * 5), antialias=False, device=device)
+
+    def F(p):
+        return p + A * sample(p, NOISE, gradient=False, device=device)[:, None].astype(np.float64) * d
+
+    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
+    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
+    assert np.percentile(angles_deg(out.normals, np.cross(du, dv)), 99) < 0.05
+
+
+def test_vector_displacement_normals_match_finite_differences_of_the_map(device):
+    vertices, faces = grid_plane(24)
+    A, eps = 0.2, 1e-4
+    out = displace((vertices, faces), NOISE, amplitude=A, direction="vector", antialias=False, device=device)
+    offsets = out.vertices - vertices
+    # the offset field is A h(p) per channel: rebuild it from displace itself at shifted points
+    def F(p):
+        shifted = displace((p, faces), NOISE, amplitude=A, direction="vector", antialias=False, device=device)
+        return shifted.vertices
+
+    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
+    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
+    assert np.abs(offsets).max() > 0.05  # a real 3D displacement
+    assert np.percentile(angles_deg(out.normals, np.cross(du, dv)), 99) < 0.1
+    # the three channels are different fields
+    assert np.corrcoef(offsets.T)[np.triu_indices(3, 1)].__abs__().max() < 0.5
+
+
+@pytest.mark.parametrize("A", [0.05, 0.2])
+def test_sphere_normals_equal_the_closed_form(device, A):
+    vertices, faces = icosphere(4)
+    noise = Noise(frequency=1.5, octaves=3, seed=4)
+    out = displace((vertices, faces, vertices), noise, amplitude=A, antialias=False, device=device)
+    h, g = sample(vertices, noise, device=device)
+    n = vertices
+    grad_s = g - (g * n).sum(1, keepdims=True) * n
+    closed = n - A * grad_s / (1 + A * h)[:, None]
+    error = angles_deg(out.normals, closed)
+    mikkelsen = angles_deg(n - A * grad_s, closed)
+    assert np.median(error) < 0.02
+    assert np.percentile(error, 99) < 0.1
+    # dropping the shape operator (Mikkelsen's bump formula) is clearly worse
+    assert np.median(mikkelsen) > 3 * np.median(error)
+    np.testing.assert_allclose(np.linalg.norm(out.vertices, axis=1), 1 + A * h, atol=2e-6)
+
+
+def test_geometric_normals_converge_to_the_analytic_ones(device):
+    noise = Noise(frequency=1.0, octaves=2, seed=9)
+    errors = []
+    for level in (2, 3, 4, 5):
+        vertices, faces = icosphere(level)
+        analytic = displace((vertices, faces, vertices), noise, amplitude=0.1, antialias=False, device=device)
+        geometric = displace((vertices, faces, vertices), noise, amplitude=0.1, normals="geometric", antialias=False, device=device)
+        np.testing.assert_array_equal(analytic.vertices, geometric.vertices)
+        errors.append(np.median(angles_deg(analytic.normals, geometric.normals)))
+    assert all(b < 0.6 * a for a, b in zip(errors, errors[1:])), errors
+
+
+def test_bump_keeps_positions_and_gives_displace_normals(device):
+    vertices, faces = icosphere(3)
+    for direction in ("normal", "y", "vector"):
+        kwargs = dict(amplitude=0.1, direction=direction, device=device)
+        bumped = bump((vertices, faces), NOISE, **kwargs)
+        displaced = displace((vertices, faces), NOISE, **kwargs)
+        np.testing.assert_array_equal(bumped.vertices, vertices)
+        np.testing.assert_array_equal(bumped.normals, displaced.normals)
+        np.testing.assert_array_equal(bumped.height, displaced.height)
+    baked = bump((vertices, faces), NOISE, amplitude=0.1, normals="geometric", device=device)
+    geometric = displace((vertices, faces), NOISE, amplitude=0.1, normals="geometric", device=device)
+    np.testing.assert_array_equal(baked.normals, geometric.normals)
+
+
+def test_midlevel_shifts_the_zero(device):
+    vertices, faces = grid_plane(16)
+    out = displace((vertices, faces), NOISE, amplitude=0.5, direction="z", midlevel=0.25, antialias=False, device=device)
+    h = sample(vertices, NOISE, gradient=False, device=device)
+    np.testing.assert_allclose(out.vertices[:, 2], 0.5 * (h - 0.25), atol=1e-7)
+
+
+def test_vertex_normals_area_and_angle_weighting(device):
+    # A vertex shared by one big and one small face at right angles: area
+    # weighting leans to the big face, angle weighting (90 deg each) does not.
+    vertices = np.array([[0, 0, 0], [4, 0, 0], [0, 4, 0], [0, 0, 1], [1, 0, 0], [0, 1, 0]], dtype=float)
+    faces = np.array([[0, 1, 2], [0, 4, 3]])  # z-up face of area 8, y-facing face of area 0.5
+    area = vertex_normals(vertices, faces, weighting="area", device=device)[0]
+    angle = vertex_normals(vertices, faces, weighting="angle", device=device)[0]
+    np.testing.assert_allclose(area, np.array([0, -0.5, 8]) / np.hypot(0.5, 8), atol=1e-6)
+    np.testing.assert_allclose(angle, np.array([0, -1, 1]) / np.sqrt(2), atol=1e-6)
+    sphere_v, sphere_f = icosphere(3)
+    for weighting in ("area", "angle"):
+        normals = vertex_normals(sphere_v, sphere_f, weighting=weighting, device=device)
+        assert angles_deg(normals, sphere_v).max() < 1.0  # 642 vertices: facets 5 degrees wide
+
+
+def test_vertex_normals_on_warp_arrays_stay_on_device(device):
+    vertices, faces = icosphere(2)
+    wv = wp.array(vertices, dtype=wp.vec3, device=device)
+    wf = wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device)
+    normals = vertex_normals(wv, wf)
+    assert isinstance(normals, wp.array) and normals.device == wv.device
+    np.testing.assert_allclose(normals.numpy(), vertex_normals(vertices, faces, device=device), atol=1e-7)
