@@ -154,7 +154,7 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--device", nargs="*", default=None, help="default: cpu and every CUDA device")
     args = parser.parse_args(argv)
-    wp.config.quiet = True
+    wp.config.log_level = wp.LOG_WARNING  # no banner, no module-load lines
     wp.init()
     devices = args.device or [str(d) for d in wp.get_devices()]
 

@@ -3,27 +3,32 @@
 3D Perlin noise with its exact analytic gradient (:func:`sample`), mesh
 displacement and bump mapping with correct normals (:func:`displace`,
 :func:`bump`), geometric vertex normals (:func:`vertex_normals`), all in NVIDIA
-Warp kernels on CUDA or the CPU.
+Warp kernels on CUDA or the CPU. The pyvista preview lives in
+:mod:`perlin_warp.preview` (imported on demand: ``import perlin_warp`` loads no VTK).
 """
 
-from .displace import bump, displace, octave_weights, relative_noise
+from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise
 from .meshes import DisplacedMesh
 from .normals import vertex_normals
 from .params import Noise
+from .resolution import normal_disagreement, resolution_summary
 from .sample import sample
 from .surface import PreparedMesh, prepare
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CoarseMeshWarning",
     "DisplacedMesh",
     "Noise",
     "PreparedMesh",
     "bump",
     "displace",
     "octave_weights",
+    "normal_disagreement",
     "prepare",
     "relative_noise",
+    "resolution_summary",
     "sample",
     "vertex_normals",
     "__version__",

@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import numbers
+import warnings
 
 import numpy as np
 import warp as wp
@@ -52,12 +53,16 @@ configure_kernel_module(__name__)
 
 # Scale-relative defaults, as fractions of the bounding-box diagonal.
 DEFAULT_FEATURE_SIZE = 0.1
-DEFAULT_AMPLITUDE = 0.01
+DEFAULT_AMPLITUDE = 0.02
 DEFAULT_OCTAVES = 4
 # Anti-aliasing: an octave has full weight at wavelengths of 4 mean edge
 # lengths or more and fades out linearly to 0 at 2 (the Nyquist limit).
 FADE_FULL_EDGES = 4.0
 FADE_ZERO_EDGES = 2.0
+
+class CoarseMeshWarning(UserWarning):
+    """The mesh is too coarse to show the noise's first octave (it is faded out by anti-aliasing)."""
+
 
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 _TINY = wp.constant(1.0e-30)
@@ -279,6 +284,14 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     dev = prepared.device
     n = prepared.n_vertices
     fade = _fade(prepared.mean_edge_length, antialias)
+    if fade is not None and 1.0 / noise.frequency < fade[1]:
+        warnings.warn(
+            f"the mesh is too coarse for this noise: the first octave's wavelength {1.0 / noise.frequency:.4g} spans "
+            f"under {FADE_FULL_EDGES:g} mean edge lengths ({prepared.mean_edge_length:.4g}), so anti-aliasing fades "
+            "it out; subdivide (subdivide= or target_edge_length=) or lower the frequency",
+            CoarseMeshWarning,
+            stacklevel=3,
+        )
     mode, vector = _direction(direction)
     moved = wp.empty(n, dtype=wp.vec3, device=dev)
     normals = wp.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
@@ -367,7 +380,7 @@ def displace(
         mesh, 4 octaves with a first wavelength of 10% of its bounding-box
         diagonal.
     amplitude : float, optional
-        World units per unit of noise. Default 1% of the bounding-box diagonal.
+        World units per unit of noise. Default 2% of the bounding-box diagonal.
     direction : "normal", "x", "y", "z", a 3-vector, or "vector"
         Along the base normals (the input's, welded; else geometric), along a
         fixed unit direction (height fields: a plane displaced along "z"), or

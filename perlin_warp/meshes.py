@@ -58,7 +58,8 @@ class MeshInput:
     # for each triangle, the input face (polygon / cell) it came from
     triangle_face: np.ndarray | None
     normals: object | None  # explicit input normals, host (n, 3) or wp.array
-    # per-vertex values interpolated by subdivision: name -> (n, k) array
+    # per-vertex values interpolated by subdivision: name -> array with n rows
+    # (as the input holds them; converted to float64 only when subdividing)
     attributes: dict = field(default_factory=dict)
 
     @property
@@ -81,6 +82,8 @@ def read_mesh(mesh) -> MeshInput:
         return _read_trimesh(mesh)
     if _module_of(mesh) == "pyvista":
         return _read_pyvista(mesh)
+    if isinstance(mesh, DisplacedMesh):  # chaining: displace a displaced mesh again
+        mesh = (mesh.vertices, mesh.faces, mesh.normals)
     if isinstance(mesh, (tuple, list)) and len(mesh) in (2, 3):
         if isinstance(mesh[0], wp.array):
             return _read_warp(mesh)
@@ -115,6 +118,8 @@ def _fan_triangulate(offsets: np.ndarray, connectivity: np.ndarray):
     with fewer than 3 corners contribute nothing.
     """
     sizes = np.diff(offsets)
+    if len(sizes) and (sizes == 3).all():  # already triangles: no work
+        return connectivity.reshape(-1, 3).astype(np.int32, copy=False), np.arange(len(sizes))
     fans = np.maximum(sizes - 2, 0)
     face = np.repeat(np.arange(len(sizes)), fans)
     first = np.repeat(offsets[:-1], fans)
@@ -180,19 +185,19 @@ def _read_trimesh(mesh) -> MeshInput:
     visual = mesh.visual
     uv = getattr(visual, "uv", None)
     if uv is not None and len(uv) == len(vertices):
-        result.attributes["uv"] = np.asarray(uv, dtype=np.float64)
+        result.attributes["uv"] = uv
     if getattr(visual, "kind", None) == "vertex":
-        result.attributes["vertex_colors"] = np.asarray(visual.vertex_colors, dtype=np.float64)
+        result.attributes["vertex_colors"] = visual.vertex_colors
     for name, values in mesh.vertex_attributes.items():
         values = np.asarray(values)
         if len(values) == len(vertices) and np.issubdtype(values.dtype, np.number):
-            result.attributes[f"vertex_attributes/{name}"] = values.reshape(len(values), -1).astype(np.float64)
+            result.attributes[f"vertex_attributes/{name}"] = values
     return result
 
 
 def _cell_array(cells):
     """CSR ``(offsets, connectivity)`` of a vtkCellArray."""
-    from vtk.util.numpy_support import vtk_to_numpy
+    from vtkmodules.util.numpy_support import vtk_to_numpy
 
     offsets = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64)
     connectivity = vtk_to_numpy(cells.GetConnectivityArray()).astype(np.int64)
@@ -213,7 +218,8 @@ def _strip_triangles(offsets: np.ndarray, connectivity: np.ndarray):
 
 
 def _read_pyvista(mesh) -> MeshInput:
-    if not hasattr(mesh, "faces") or not hasattr(mesh, "n_strips"):
+    # hasattr on the class: on the instance it would build the whole face array.
+    if not hasattr(type(mesh), "faces") or not hasattr(type(mesh), "n_strips"):
         raise TypeError(f"pyvista input must be a pyvista.PolyData (use .extract_surface() first), got {type(mesh).__name__}")
     vertices = _host_vertices(np.asarray(mesh.points))
     # Cell ids run over verts, lines, polys, strips in this order (VTK).
@@ -238,9 +244,9 @@ def _read_pyvista(mesh) -> MeshInput:
         normals=normals,
     )
     for key in mesh.point_data.keys():
-        values = np.asarray(mesh.point_data[key])
+        values = mesh.point_data[key]
         if np.issubdtype(values.dtype, np.number) and len(values) == len(vertices):
-            result.attributes[f"point_data/{key}"] = values.reshape(len(values), -1).astype(np.float64)
+            result.attributes[f"point_data/{key}"] = values
     return result
 
 

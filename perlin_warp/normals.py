@@ -125,11 +125,8 @@ def _normalize_sums(
 
 
 @wp.func
-def _fit_edge(p: wp.vec3, n: wp.vec3, q: wp.vec3, m: wp.vec3):
-    """Normal-equation terms of one edge p -> q (normals n -> m) in the basis of n."""
-    e1, e2 = tangent_basis(n)
-    e = q - p
-    dn = m - n
+def _fit_edge(e1: wp.vec3, e2: wp.vec3, e: wp.vec3, dn: wp.vec3):
+    """Normal-equation terms of one edge ``e`` with normal change ``dn``, in the basis (e1, e2)."""
     x = wp.dot(e, e1)
     y = wp.dot(e, e2)
     dx = wp.dot(dn, e1)
@@ -152,14 +149,16 @@ def _accumulate_shape_fit(
     t = triangles_in[f]
     for corner in range(3):
         v = t[corner]
+        a = t[(corner + 1) % 3]
+        b = t[(corner + 2) % 3]
         p = points_in[v]
         n = normals_in[v]
+        e1, e2 = tangent_basis(n)
+        lhs_a, rhs_a = _fit_edge(e1, e2, points_in[a] - p, normals_in[a] - n)
+        lhs_b, rhs_b = _fit_edge(e1, e2, points_in[b] - p, normals_in[b] - n)
         r = rep_in[v]
-        for other in range(1, 3):
-            u = t[(corner + other) % 3]
-            lhs, rhs = _fit_edge(p, n, points_in[u], normals_in[u])
-            wp.atomic_add(lhs_out, r, lhs)
-            wp.atomic_add(rhs_out, r, rhs)
+        wp.atomic_add(lhs_out, r, lhs_a + lhs_b)
+        wp.atomic_add(rhs_out, r, rhs_a + rhs_b)
 
 
 @wp.kernel

@@ -262,7 +262,7 @@ def _subdivide(info: MeshInput, points, triangles, given_normals, levels):
     blocks = [("__vertices__", info.vertices.astype(np.float64))]
     if info.normals is not None:
         blocks.append(("__normals__", np.asarray(info.normals, dtype=np.float64)))
-    blocks.extend(info.attributes.items())
+    blocks.extend((name, np.asarray(values, dtype=np.float64).reshape(len(values), -1)) for name, values in info.attributes.items())
     columns, start = {}, 0
     for name, values in blocks:
         columns[name] = (start, start + values.shape[1])

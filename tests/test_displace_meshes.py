@@ -1,6 +1,7 @@
 """displace() on every mesh kind: same results, inputs untouched, seams welded, data carried over."""
 
 import copy
+import warnings
 
 import numpy as np
 import pytest
@@ -184,6 +185,16 @@ def test_antialias_fades_octaves_below_two_edges(device):
     np.testing.assert_allclose(faded.height, expected / noise.amplitude_sum, atol=2e-6)
 
 
+def test_coarse_mesh_warns(device):
+    vertices, faces = icosphere(1)  # edges ~0.6: a wavelength of 0.5 cannot show
+    with pytest.warns(pw.CoarseMeshWarning, match="too coarse"):
+        displace((vertices, faces), Noise(frequency=2.0), amplitude=0.1, device=device)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        displace((vertices, faces), Noise(frequency=0.2), amplitude=0.1, device=device)
+        displace((vertices, faces), Noise(frequency=2.0), amplitude=0.1, antialias=False, device=device)
+
+
 def test_prepared_mesh_reuse_gives_identical_results(device):
     vertices, faces = icosphere(3)
     prepared = pw.prepare((vertices, faces), device=device)
@@ -200,7 +211,7 @@ def test_scale_relative_defaults(device):
     for scale in (0.01, 1.0, 1500.0):
         out = displace((vertices * scale, faces), device=device)
         relative = out.height / (2 * np.sqrt(3) * scale)  # over the bounding-box diagonal
-        assert 2e-3 < np.abs(relative).max() <= 0.01
+        assert 4e-3 < np.abs(relative).max() <= 0.02
         heights.append(relative)
     np.testing.assert_allclose(heights[0], heights[1], atol=1e-6)
     np.testing.assert_allclose(heights[2], heights[1], atol=1e-6)
