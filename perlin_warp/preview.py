@@ -79,8 +79,18 @@ def _plotter(off_screen: bool, window_size):
     try:
         import pyvista as pv
 
-        plotter = pv.Plotter(shape=(1, 2), off_screen=off_screen, window_size=tuple(window_size))
-        supported = bool(plotter.ren_win.SupportsOpenGL())
+        from vtkmodules.vtkCommonCore import vtkLogger
+
+        # Off-screen, VTK first tries an X window and logs "bad X server
+        # connection" before falling back to EGL/OSMesa: not news to the user.
+        verbosity = vtkLogger.GetCurrentVerbosityCutoff()
+        if off_screen:
+            vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
+        try:
+            plotter = pv.Plotter(shape=(1, 2), off_screen=off_screen, window_size=tuple(window_size))
+            supported = bool(plotter.ren_win.SupportsOpenGL())
+        finally:
+            vtkLogger.SetStderrVerbosity(verbosity)
     except Exception as error:  # VTK raises many kinds here; all mean "no rendering"
         raise RuntimeError(f"pyvista cannot open a VTK render window here ({error})") from error
     if not supported:

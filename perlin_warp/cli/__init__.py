@@ -1,0 +1,95 @@
+"""The ``perlin-warp`` command line: ``main(argv) -> exit code``, one module per subcommand.
+
+Exit codes: 0 success; 1 the work failed (unreadable or invalid mesh file,
+unwritable output, rendering impossible); 2 the command line is wrong
+(unknown option, bad option value, unknown file format, OUT equal to IN).
+Errors print one line on stderr, with a traceback only under ``--debug``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from .errors import EXIT_FAILURE, EXIT_USAGE, CliError, UsageError
+
+DESCRIPTION = """\
+Make meshes bumpy the right way: fractal 3D Perlin noise with its exact analytic
+gradient displaces the surface (or only its normals), in NVIDIA Warp kernels.
+
+exit codes: 0 success, 1 failure (bad input file, unwritable output), 2 usage error.
+Run 'perlin-warp COMMAND --help' for a command's options and examples.
+"""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line and an exception, not a printed usage block and exit."""
+
+    def error(self, message):
+        raise UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .. import __version__
+    from . import displace_cmd, preview_cmd
+
+    parser = _Parser(prog="perlin-warp", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"perlin-warp {__version__}")
+    subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", parser_class=_Parser)
+    displace_cmd.add_parser(subparsers)
+    preview_cmd.add_parser(subparsers)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    debug = "--debug" in argv
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        if not hasattr(args, "run"):
+            raise UsageError("a command is required: displace or preview (see 'perlin-warp --help')")
+        _quiet_warp()
+        return args.run(args)
+    except SystemExit as exc:  # --help and --version
+        return int(exc.code or 0)
+    except CliError as exc:
+        if debug:
+            raise
+        print(f"perlin-warp: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("perlin-warp: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if debug:
+            raise
+        print(f"perlin-warp: error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", file=sys.stderr)
+        return EXIT_FAILURE
+
+
+def _quiet_warp() -> None:
+    """Keep Warp's start-up banner, module-load lines and no-GPU notice off the CLI's output.
+
+    Warp's native library prints "could not load the CUDA driver" straight to
+    file descriptor 2 on machines without a GPU; that is not news to a CPU
+    user, so stderr is pointed at /dev/null while Warp initialises.
+    """
+    import os
+
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING  # no banner, no module-load lines
+    saved = os.dup(2)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, 2)
+        wp.init()
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+        os.close(devnull)
+
+
+__all__ = ["main", "EXIT_USAGE", "EXIT_FAILURE"]

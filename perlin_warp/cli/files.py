@@ -1,0 +1,159 @@
+"""Mesh files for the CLI: checks before any work, loading by extension, atomic saving.
+
+OBJ -> OBJ without subdivision goes through :mod:`perlin_warp.obj`, which
+keeps the file as written (vertex order, polygons, ``vt`` indices, groups,
+materials, smoothing groups) and replaces only ``v`` and ``vn``. When the
+topology changes (subdivision) or the formats differ, the mesh travels as a
+trimesh.Trimesh (vertices split at UV seams, per-vertex UVs): OBJ output is
+then triangles with ``v``/``vt``/``vn`` (groups and material switches are not
+kept), other formats are written by trimesh.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import CliError, UsageError
+
+FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
+
+
+def extension(path: str) -> str:
+    ext = os.path.splitext(path)[1].lower()
+    if ext not in FORMATS:
+        shown = ext or "(none)"
+        raise UsageError(f"unknown mesh format {shown} for {path!r} (supported: {' '.join(FORMATS)})")
+    return ext
+
+
+def check_input(path: str) -> None:
+    """Fail early, with one sentence, on an input that cannot be a mesh file."""
+    extension(path)
+    if not os.path.exists(path):
+        raise CliError(f"input file {path!r} does not exist")
+    if os.path.isdir(path):
+        raise CliError(f"input {path!r} is a directory, not a mesh file")
+    if not os.access(path, os.R_OK):
+        raise CliError(f"cannot read input file {path!r}: permission denied")
+    if os.path.getsize(path) == 0:
+        raise CliError(f"input file {path!r} is empty")
+
+
+def check_output(path: str, input_path: str | None, force: bool, mesh: bool = True) -> None:
+    """Fail before any work if ``path`` cannot be written, or would overwrite the input.
+
+    ``mesh=False`` skips the mesh-format check (for PNG previews).
+    """
+    if mesh:
+        extension(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(directory):
+        raise CliError(f"output directory {directory!r} does not exist")
+    if not os.access(directory, os.W_OK):
+        raise CliError(f"cannot write to output directory {directory!r}: permission denied")
+    if os.path.isdir(path):
+        raise CliError(f"output {path!r} is a directory")
+    if input_path is not None and os.path.exists(path) and os.path.samefile(path, input_path) and not force:
+        raise UsageError(f"output {path!r} is the input file; refusing to overwrite it (use --force)")
+
+
+@dataclass
+class LoadedMesh:
+    """A mesh file in memory: what :func:`perlin_warp.displace` gets, and how to write it back."""
+
+    path: str
+    mesh: object  # (vertices, triangles, normals) for faithful OBJ, else trimesh.Trimesh
+    obj: object | None  # perlin_warp.obj.ObjFile when the OBJ is rewritten faithfully
+    n_vertices: int
+    n_faces: int
+
+    @property
+    def vertices(self) -> np.ndarray:
+        return self.mesh[0] if self.obj is not None else np.asarray(self.mesh.vertices)
+
+
+def load(path: str, faithful_obj: bool) -> LoadedMesh:
+    """Read ``path``; raise CliError with one sentence if it is not a usable mesh.
+
+    OBJ files are always read with :mod:`perlin_warp.obj` (trimesh's OBJ
+    reader is slow on large textured files). With ``faithful_obj`` the file
+    will be written back as it was; otherwise (the topology will change) its
+    vertices are split at UV seams into a trimesh.Trimesh with per-vertex UVs.
+    """
+    if extension(path) != ".obj":
+        return _load_trimesh(path)
+    from ..obj import ObjError, read_obj, split_by_texcoords
+
+    try:
+        obj = read_obj(path)
+    except ObjError as exc:
+        raise CliError(str(exc)) from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CliError(f"cannot read {path!r}: {exc}") from None
+    n_faces = len(obj.face_offsets) - 1
+    if n_faces == 0:
+        raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    if faithful_obj:
+        triangles, _ = obj.triangles()
+        return LoadedMesh(path, (obj.vertices, triangles, obj.vertex_normals()), obj, obj.n_vertices, n_faces)
+    import trimesh
+
+    vertices, triangles, texcoords, normals = split_by_texcoords(obj)
+    visual = trimesh.visual.TextureVisuals(uv=texcoords[:, :2]) if texcoords is not None else None
+    mesh = trimesh.Trimesh(vertices, triangles, vertex_normals=normals, visual=visual, process=False, validate=False)
+    return LoadedMesh(path, mesh, None, len(vertices), n_faces)
+
+
+def _load_trimesh(path: str) -> LoadedMesh:
+    import trimesh
+
+    try:
+        mesh = trimesh.load(path, process=False, force="mesh")
+    except Exception as exc:  # trimesh raises many kinds for malformed files
+        raise CliError(f"cannot read {path!r} as a mesh: {exc}") from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.vertices) == 0:
+        raise CliError(f"{path!r} holds no mesh (no vertices)")
+    if len(mesh.faces) == 0:
+        raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    return LoadedMesh(path, mesh, None, len(mesh.vertices), len(mesh.faces))
+
+
+def save(loaded: LoadedMesh, result, path: str, header: str) -> tuple[int, int]:
+    """Write ``result`` (from displace/bump on ``loaded.mesh``) to ``path`` atomically.
+
+    Returns (vertices, faces) written. The file appears complete or not at
+    all: everything goes to a temporary file in the same directory first.
+    """
+    if loaded.obj is not None and extension(path) == ".obj":
+        from ..obj import write_obj
+
+        write_obj(path, loaded.obj, result.vertices, result.normals, header=header)
+        return loaded.n_vertices, loaded.n_faces
+    mesh = result
+    if extension(path) == ".obj":
+        # trimesh's OBJ export is slow on big meshes: our writer, triangles + per-vertex UVs.
+        from ..obj import triangle_obj, write_obj
+
+        uv = getattr(mesh.visual, "uv", None)
+        write_obj(path, triangle_obj(mesh.vertices, mesh.faces, uv), mesh.vertices, mesh.vertex_normals, header=header)
+        return len(mesh.vertices), len(mesh.faces)
+    data = mesh.export(file_type=extension(path)[1:])
+    write_atomically(path, data if isinstance(data, bytes) else data.encode())
+    return len(mesh.vertices), len(mesh.faces)
+
+
+def write_atomically(path: str, data: bytes) -> None:
+    directory = os.path.dirname(os.path.abspath(path))
+    fd, tmp = tempfile.mkstemp(prefix=".perlin-warp-", suffix=".tmp", dir=directory)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

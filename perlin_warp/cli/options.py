@@ -1,0 +1,246 @@
+"""Command-line options shared by the subcommands, TOML presets, and scale-relative resolution.
+
+Every option's parser default is "not given" (None); :func:`settings` merges,
+in order of precedence, the command line, the ``--preset`` file and
+:data:`DEFAULTS`. Lengths (feature size, amplitude, target edge length) are
+fractions of the mesh's bounding-box diagonal unless ``--absolute`` is given,
+so one command suits a 30-unit ant and a 1500-unit airplane alike.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import re
+import sys
+from dataclasses import dataclass
+
+from ..params import FRACTALS, Noise
+from .errors import UsageError
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+DEFAULTS = {
+    "feature_size": 0.1,
+    "frequency": None,
+    "octaves": 4,
+    "lacunarity": 2.0,
+    "gain": 0.5,
+    "seed": None,
+    "fractal": "fbm",
+    "period": None,
+    "offset": (0.0, 0.0, 0.0),
+    "ridge_offset": 1.0,
+    "amplitude": 0.02,
+    "direction": "normal",
+    "normals": "analytic",
+    "bump": False,
+    "midlevel": 0.0,
+    "subdivide": 0,
+    "target_edge_length": None,
+    "antialias": True,
+    "weld": True,
+    "weighting": "area",
+    "device": "auto",
+    "absolute": False,
+}
+
+
+def _positive_float(text: str) -> float:
+    value = _float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be a number > 0, got {text!r}")
+    return value
+
+
+def _float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _int(text: str) -> int:
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer, got {text!r}") from None
+
+
+def _triple(text: str) -> tuple:
+    parts = text.replace(",", " ").split()
+    if len(parts) == 1:
+        parts = parts * 3
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"must be one number or three (x,y,z), got {text!r}")
+    return tuple(_float(p) for p in parts)
+
+
+def _period(text: str) -> tuple:
+    parts = text.replace(",", " ").split()
+    if len(parts) == 1:
+        parts = parts * 3
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"must be one period or three (x,y,z; 'none' for an axis), got {text!r}")
+    return tuple(None if p.lower() == "none" else _positive_float(p) for p in parts)
+
+
+def _direction(text: str):
+    if text.lower() in ("normal", "x", "y", "z", "vector"):
+        return text.lower()
+    return _triple(text)
+
+
+def add_noise_options(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("noise")
+    size = g.add_mutually_exclusive_group()
+    size.add_argument("--feature-size", type=_positive_float, metavar="S",
+                      help="wavelength of the first octave (default 0.1 of the bounding-box diagonal)")
+    size.add_argument("--frequency", type=_positive_float, metavar="F",
+                      help="lattice cells per world unit of the first octave (absolute; instead of --feature-size)")
+    g.add_argument("--octaves", type=_int, metavar="N", help="octaves summed, 1..24 (default 4)")
+    g.add_argument("--lacunarity", type=_float, metavar="L", help="frequency ratio between octaves (default 2)")
+    g.add_argument("--gain", type=_float, metavar="G", help="amplitude ratio between octaves (default 0.5)")
+    g.add_argument("--seed", type=_int, metavar="N", help="integer seed (default: Ken Perlin's reference permutation)")
+    g.add_argument("--fractal", choices=FRACTALS, help="how octaves combine (default fbm)")
+    g.add_argument("--period", type=_period, metavar="P",
+                   help="tile the noise: world-space period, one value or x,y,z ('none' for an axis); "
+                        "relative to the diagonal unless --absolute")
+    g.add_argument("--offset", type=_triple, metavar="X,Y,Z", help="translate the pattern (world units)")
+    g.add_argument("--ridge-offset", type=_float, metavar="R", help="ridged fractal's offset (default 1)")
+
+
+def add_displace_options(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("displacement")
+    g.add_argument("--amplitude", type=_float, metavar="A",
+                   help="displacement per unit of noise (default 0.02 of the bounding-box diagonal)")
+    g.add_argument("--direction", type=_direction, metavar="D",
+                   help="normal (default), x, y, z, a vector x,y,z, or vector (3D noise offset)")
+    g.add_argument("--normals", choices=("analytic", "geometric"), help="output normals (default analytic)")
+    g.add_argument("--bump", action="store_true", default=None, help="keep positions; write the bumped normals only")
+    g.add_argument("--midlevel", type=_float, metavar="M", help="noise value that means no displacement (default 0)")
+    sub = g.add_mutually_exclusive_group()
+    sub.add_argument("--subdivide", type=_int, metavar="N",
+                     help="midpoint-subdivide N times first (changes the topology; default 0: keep it)")
+    sub.add_argument("--target-edge-length", type=_positive_float, metavar="E",
+                     help="subdivide until the mean edge is at most E (relative to the diagonal unless --absolute)")
+    g.add_argument("--no-antialias", dest="antialias", action="store_false", default=None,
+                   help="keep octaves finer than 2 edge lengths (they alias)")
+    g.add_argument("--no-weld", dest="weld", action="store_false", default=None,
+                   help="do not treat coincident vertices as one (seams may crack)")
+    g.add_argument("--weighting", choices=("area", "angle"), help="face-normal weighting (default area)")
+
+
+def add_common_options(parser: argparse.ArgumentParser) -> None:
+    g = parser.add_argument_group("general")
+    g.add_argument("--absolute", action="store_true", default=None,
+                   help="read --feature-size, --amplitude, --period, --target-edge-length in world units")
+    g.add_argument("--preset", metavar="FILE", help="TOML file of option values (flags given here override it)")
+    g.add_argument("--device", metavar="DEV", help="cpu, cuda, cuda:N or auto (default: CUDA if present)")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress messages")
+    g.add_argument("-v", "--verbose", action="store_true", help="print the resolved absolute values and stage timings")
+    g.add_argument("--debug", action="store_true", help="show tracebacks")
+
+
+def _read_preset(path: str) -> dict:
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except OSError as exc:
+        raise UsageError(f"cannot read preset {path!r}: {exc.strerror}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise UsageError(f"preset {path!r} is not valid TOML: {exc}") from None
+    flat = {}
+    for key, value in data.items():
+        if isinstance(value, dict):  # [noise] / [displace] tables are just grouping
+            flat.update(value)
+        else:
+            flat[key] = value
+    result = {}
+    for key, value in flat.items():
+        name = key.replace("-", "_")
+        if name not in DEFAULTS:
+            raise UsageError(f"preset {path!r}: unknown option {key!r} (known: {', '.join(sorted(DEFAULTS))})")
+        result[name] = tuple(value) if isinstance(value, list) else value
+    return result
+
+
+@dataclass
+class Settings:
+    """All option values after merging command line, preset and defaults."""
+
+    values: dict
+
+    def __getattr__(self, name):
+        try:
+            return self.values[name]
+        except KeyError:
+            raise AttributeError(name) from None
+
+
+def settings(args: argparse.Namespace) -> Settings:
+    preset = _read_preset(args.preset) if getattr(args, "preset", None) else {}
+    values = dict(DEFAULTS)
+    values.update(preset)
+    for name in DEFAULTS:
+        given = getattr(args, name, None)
+        if given is not None:
+            values[name] = given
+    if values["frequency"] is not None and "feature_size" not in preset and getattr(args, "feature_size", None) is None:
+        values["feature_size"] = None
+    if preset.get("frequency") is not None and getattr(args, "feature_size", None) is not None:
+        values["frequency"] = None  # --feature-size on the command line beats a preset frequency
+    return Settings(values)
+
+
+def resolved_noise(s: Settings, diagonal: float) -> tuple[Noise, dict]:
+    """The Noise for this mesh and the absolute values it used (for ``--verbose``).
+
+    Raises UsageError for invalid values (the Noise validation message).
+    """
+    scale = 1.0 if s.absolute else diagonal
+    if s.frequency is not None:
+        frequency = float(s.frequency)
+    else:
+        frequency = 1.0 / (float(s.feature_size) * scale)
+    period = None
+    if s.period is not None:
+        period = tuple(None if p is None else float(p) * scale for p in _as_triple(s.period))
+    try:
+        noise = Noise(
+            frequency=frequency,
+            octaves=s.octaves,
+            lacunarity=s.lacunarity,
+            gain=s.gain,
+            seed=s.seed,
+            fractal=s.fractal,
+            period=period,
+            offset=s.offset,
+            ridge_offset=s.ridge_offset,
+        )
+    except ValueError as exc:
+        # "Noise.ridge_offset = ..." -> "--ridge-offset = ...": name the flag the user typed.
+        message = re.sub(r"Noise\.(\w+)", lambda m: "--" + m.group(1).replace("_", "-"), str(exc))
+        raise UsageError(message) from None
+    return noise, {"frequency": frequency, "feature size": 1.0 / frequency, "period": period}
+
+
+def _as_triple(value):
+    if isinstance(value, (list, tuple)):
+        return tuple(value)
+    return (value, value, value)
+
+
+def resolved_lengths(s: Settings, diagonal: float) -> dict:
+    """Absolute amplitude and target edge length."""
+    scale = 1.0 if s.absolute else diagonal
+    if isinstance(s.amplitude, bool) or not isinstance(s.amplitude, (int, float)) or not math.isfinite(s.amplitude):
+        raise UsageError(f"--amplitude must be a finite number, got {s.amplitude!r}")
+    target = None if s.target_edge_length is None else float(s.target_edge_length) * scale
+    return {"amplitude": float(s.amplitude) * scale, "target_edge_length": target}

@@ -1,0 +1,50 @@
+"""Progress lines on stderr for the long stages of a command."""
+
+from __future__ import annotations
+
+import sys
+import time
+from contextlib import contextmanager
+
+# Meshes smaller than this finish each stage in a blink: no progress lines.
+LARGE_MESH_VERTICES = 200_000
+
+
+class Progress:
+    """Prints ``stage... 1.23 s`` on stderr when enabled; :meth:`note` and :meth:`warn` always go to stderr.
+
+    ``quiet`` silences progress and notes (warnings stay); ``verbose`` prints notes.
+    """
+
+    def __init__(self, quiet: bool = False, verbose: bool = False, stream=None):
+        self.quiet = quiet
+        self.verbose = verbose and not quiet
+        self.stream = stream or sys.stderr
+        self.enabled = False
+        self.start = time.perf_counter()
+
+    def enable_for(self, n_vertices: int) -> None:
+        """Show stage timings from now on if the mesh is large (or ``--verbose``)."""
+        self.enabled = not self.quiet and (self.verbose or n_vertices >= LARGE_MESH_VERTICES)
+
+    @contextmanager
+    def stage(self, name: str):
+        t0 = time.perf_counter()
+        if self.enabled:
+            print(f"perlin-warp: {name}...", end="", file=self.stream, flush=True)
+        try:
+            yield
+        finally:
+            if self.enabled:
+                print(f" {time.perf_counter() - t0:.2f} s", file=self.stream, flush=True)
+
+    def note(self, message: str) -> None:
+        if self.verbose:
+            print(f"perlin-warp: {message}", file=self.stream)
+
+    def warn(self, message: str) -> None:
+        print(f"perlin-warp: warning: {message}", file=self.stream)
+
+    @property
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start

@@ -1,0 +1,313 @@
+"""The perlin-warp CLI, in-process: round trips, failure behaviour, determinism, presets."""
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import trimesh
+from meshes_for_tests import icosphere
+
+from perlin_warp.cli import main
+
+# A textured, grouped OBJ with quads, an n-gon, materials and smoothing groups:
+# a cube (8 v) with a seam in UV space (14 vt) plus a pentagon cap on top.
+CUBE_OBJ = """\
+# test cube
+mtllib cube.mtl
+o cube
+v -1 -1 -1
+v 1 -1 -1
+v 1 1 -1
+v -1 1 -1
+v -1 -1 1
+v 1 -1 1
+v 1 1 1
+v -1 1 1
+v 0 0 1.5
+v 0.8 0.6 1.2
+vt 0 0
+vt 1 0
+vt 1 1
+vt 0 1
+vt 0.5 0.5
+vn 0 0 1
+g bottom
+usemtl stone
+s 1
+f 1/1 4/4 3/3 2/2
+g sides
+f 1/1 2/2 6/3 5/4
+f 2/1 3/2 7/3 6/4
+usemtl moss
+s off
+f 3/1 4/2 8/3 7/4
+f 4/1 1/2 5/3 8/4
+g top
+s 2
+f 5/1 6/2 10/5 9/3 8/4
+f 6/1 7/2 10/3
+f 7/1 8/2 9/3 10/4
+"""
+
+
+def write(path, text):
+    path.write_text(text)
+    return str(path)
+
+
+def parse_obj_text(path):
+    """Independent of perlin_warp.obj: statements, v/vn rows and face corners (v, vt) from the text."""
+    other, v, vn, faces = [], [], [], []
+    for line in open(path).read().splitlines():
+        tokens = line.split()
+        if not tokens or tokens[0] == "#":
+            continue
+        if tokens[0] == "v":
+            v.append([float(t) for t in tokens[1:4]])
+        elif tokens[0] == "vn":
+            vn.append([float(t) for t in tokens[1:4]])
+        elif tokens[0] == "f":
+            corners = [c.split("/") for c in tokens[1:]]
+            faces.append(tuple((int(c[0]), int(c[1]) if len(c) > 1 and c[1] else None) for c in corners))
+            other.append(("f", len(faces) - 1))
+        else:
+            other.append(tuple(tokens))
+    return other, np.array(v), np.array(vn), faces
+
+
+@pytest.fixture
+def cube(tmp_path):
+    return write(tmp_path / "cube.obj", CUBE_OBJ)
+
+
+@pytest.fixture
+def sphere_ply(tmp_path):
+    vertices, faces = icosphere(3)
+    path = str(tmp_path / "sphere.ply")
+    trimesh.Trimesh(vertices, faces, process=False).export(path)
+    return path
+
+
+def run(*argv):
+    return main([str(a) for a in argv])
+
+
+def test_obj_round_trip_keeps_everything_but_v_and_vn(cube, tmp_path):
+    out = tmp_path / "out.obj"
+    # --no-antialias: on this 10-vertex cube every octave would fade out (by design)
+    assert run("displace", cube, out, "--device", "cpu", "--amplitude", "0.05", "--no-antialias", "-q") == 0
+    statements_in, v_in, _, faces_in = parse_obj_text(cube)
+    statements_out, v_out, vn_out, faces_out = parse_obj_text(out)
+    # groups, objects, materials, smoothing groups, mtllib: same, same order, same place among faces
+    assert [s for s in statements_out if s[0] not in ("vt",)] == [s for s in statements_in if s[0] not in ("vt", "vn")]
+    # faces as written: quads stay quads, the pentagon a pentagon, same v and vt indices per corner
+    assert faces_out == faces_in
+    assert v_out.shape == v_in.shape and not np.allclose(v_out, v_in)
+    # one unit normal per vertex, and face corners point at them
+    assert vn_out.shape == v_in.shape
+    np.testing.assert_allclose(np.linalg.norm(vn_out[:9], axis=1), 1.0, atol=1e-5)
+    for line in open(out):
+        if line.startswith("f "):
+            for corner in line.split()[1:]:
+                v, vt, vn = corner.split("/")
+                assert vn == v
+
+
+def test_output_loads_in_trimesh_pyvista_and_meshio(cube, sphere_ply, tmp_path):
+    out_obj = tmp_path / "out.obj"
+    assert run("displace", cube, out_obj, "--device", "cpu", "-q") == 0
+    loaded = trimesh.load(out_obj, process=False, force="mesh")
+    assert len(loaded.faces) == 2 + 4 * 2 + 3 + 1 + 2  # every polygon fan-triangulated by trimesh
+    out_ply = tmp_path / "out.ply"
+    assert run("displace", sphere_ply, out_ply, "--device", "cpu", "-q") == 0
+    vertices, faces = icosphere(3)
+    for reader in ("trimesh", "pyvista", "meshio"):
+        if reader == "trimesh":
+            mesh = trimesh.load(out_ply, process=False)
+            n_v, n_f = len(mesh.vertices), len(mesh.faces)
+        elif reader == "pyvista":
+            pv = pytest.importorskip("pyvista")
+            mesh = pv.read(out_ply)
+            n_v, n_f = mesh.n_points, mesh.n_cells
+        else:
+            meshio = pytest.importorskip("meshio")
+            mesh = meshio.read(out_ply)
+            n_v, n_f = len(mesh.points), sum(len(c.data) for c in mesh.cells)
+        assert (n_v, n_f) == (len(vertices), len(faces)), reader
+    pv = pytest.importorskip("pyvista")
+    obj_mesh = pv.read(str(out_obj))
+    assert obj_mesh.n_cells == 8  # VTK keeps the polygons
+
+
+@pytest.mark.parametrize("ext", [".ply", ".stl", ".off", ".glb", ".obj"])
+def test_other_formats(sphere_ply, tmp_path, ext):
+    out = tmp_path / f"out{ext}"
+    assert run("displace", sphere_ply, out, "--device", "cpu", "-q") == 0
+    mesh = trimesh.load(out, process=False, force="mesh")
+    assert len(mesh.faces) == len(icosphere(3)[1])
+    radii = np.linalg.norm(np.asarray(mesh.vertices), axis=1)
+    assert 0.9 < radii.min() < 1.0 < radii.max() < 1.1
+
+
+def test_same_command_twice_is_byte_identical(cube, sphere_ply, tmp_path):
+    for source, ext in ((cube, ".obj"), (sphere_ply, ".ply")):
+        a, b = tmp_path / f"a{ext}", tmp_path / f"b{ext}"
+        for out in (a, b):
+            assert run("displace", source, out, "--device", "cpu", "--seed", "3", "--octaves", "5", "--no-antialias", "-q") == 0
+        assert a.read_bytes() == b.read_bytes()
+
+
+def test_bump_keeps_positions(cube, tmp_path):
+    out = tmp_path / "bump.obj"
+    assert run("displace", cube, out, "--bump", "--device", "cpu", "-q") == 0
+    _, v_in, _, _ = parse_obj_text(cube)
+    _, v_out, vn_out, _ = parse_obj_text(out)
+    np.testing.assert_allclose(v_out, v_in, atol=1e-6)
+    assert len(vn_out) == len(v_in)
+
+
+def test_scale_relative_defaults_on_a_small_and_a_huge_mesh(tmp_path):
+    vertices, faces = icosphere(4)
+    relative = []
+    for size in (15.0, 750.0):  # a 30-unit ant and a 1500-unit airplane
+        src = tmp_path / f"s{size}.ply"
+        trimesh.Trimesh(vertices * size, faces, process=False).export(src)
+        out = tmp_path / f"o{size}.ply"
+        assert run("displace", src, out, "--device", "cpu", "-q") == 0
+        moved = np.linalg.norm(np.asarray(trimesh.load(out, process=False).vertices), axis=1) - size
+        relative.append(moved / (2 * np.sqrt(3) * size))
+    assert 0.002 < np.abs(relative[0]).max() <= 0.02
+    np.testing.assert_allclose(relative[0], relative[1], atol=1e-6)
+
+
+def test_absolute_units_and_verbose_report(sphere_ply, tmp_path, capsys):
+    out = tmp_path / "out.ply"
+    code = run("displace", sphere_ply, out, "--device", "cpu", "--absolute", "--feature-size", "0.5", "--amplitude", "0.1", "-v")
+    assert code == 0
+    err = capsys.readouterr().err
+    assert "frequency 2 (feature size 0.5), amplitude 0.1" in err
+    assert "mean edge length" in err and "octave weights" in err
+
+
+def test_coarse_mesh_warning_suggests_subdivision(tmp_path, capsys):
+    vertices, faces = icosphere(1)
+    src = tmp_path / "coarse.ply"
+    trimesh.Trimesh(vertices, faces, process=False).export(src)
+    assert run("displace", src, tmp_path / "o.ply", "--device", "cpu", "--feature-size", "0.05") == 0
+    err = capsys.readouterr().err
+    assert "too coarse" in err and "--subdivide" in err
+    # subdividing (opt-in) changes the topology and silences the warning
+    assert run("displace", src, tmp_path / "s.ply", "--device", "cpu", "--feature-size", "0.05", "--subdivide", "4") == 0
+    err = capsys.readouterr().err
+    assert "too coarse" not in err
+    assert len(trimesh.load(tmp_path / "s.ply", process=False).faces) == len(faces) * 4**4
+
+
+def test_presets_and_flags_override_them(sphere_ply, tmp_path, capsys):
+    preset = write(tmp_path / "p.toml", 'octaves = 2\nfractal = "ridged"\n[displace]\namplitude = 0.02\n')
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", preset, "--device", "cpu", "-v") == 0
+
+    def octaves_reported(err):
+        line = err.split("octave weights after anti-aliasing: ")[1].splitlines()[0]
+        return len(line.split(","))
+
+    assert octaves_reported(capsys.readouterr().err) == 2
+    assert run("displace", sphere_ply, tmp_path / "b.ply", "--preset", preset, "--octaves", "3", "--device", "cpu", "-v") == 0
+    assert octaves_reported(capsys.readouterr().err) == 3
+    bad = write(tmp_path / "bad.toml", "octavez = 2\n")
+    assert run("displace", sphere_ply, tmp_path / "c.ply", "--preset", bad) == 2
+    assert "unknown option 'octavez'" in capsys.readouterr().err
+
+
+def test_help_and_version(capsys):
+    assert run("--help") == 0
+    assert "exit codes" in capsys.readouterr().out
+    assert run("displace", "--help") == 0
+    assert "examples:" in capsys.readouterr().out
+    assert run("--version") == 0
+    assert capsys.readouterr().out.startswith("perlin-warp ")
+
+
+def test_python_dash_m_entry_point(cube, tmp_path):
+    out = tmp_path / "m.obj"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(os.path.dirname(__file__))] + sys.path))
+    done = subprocess.run([sys.executable, "-m", "perlin_warp", "displace", cube, str(out), "--device", "cpu"],
+                          capture_output=True, text=True, env=env, timeout=300)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.startswith("wrote ")
+    # no Warp banner or no-GPU notice, no traceback: only our own (coarse-mesh) warning
+    assert "Warp" not in done.stderr and "Traceback" not in done.stderr
+    assert out.exists()
+
+
+NAN_OBJ = "v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n"
+NO_FACES_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
+GARBAGE = "this is not a mesh\n\x00\x01\x02"
+
+
+@pytest.mark.parametrize(
+    "setup, argv_tail, code, message",
+    [
+        (lambda d: str(d / "missing.obj"), [], 1, "does not exist"),
+        (lambda d: write(d / "empty.obj", ""), [], 1, "is empty"),
+        (lambda d: str(d), [], 2, "unknown mesh format"),
+        (lambda d: write(d / "mesh.xyz", "1 2 3"), [], 2, "unknown mesh format"),
+        (lambda d: write(d / "garbage.obj", GARBAGE), [], 1, "garbage.obj"),
+        (lambda d: write(d / "garbage.ply", GARBAGE), [], 1, "garbage.ply"),
+        (lambda d: write(d / "noface.obj", NO_FACES_OBJ), [], 1, "no faces"),
+        (lambda d: write(d / "nan.obj", NAN_OBJ), [], 1, "NaN"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--octaves", "0"], 2, "--octaves"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--fractal", "wobbly"], 2, "--fractal"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--feature-size", "-1"], 2, "--feature-size"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0"], 2, "--target-edge-length"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--amplitude", "big"], 2, "--amplitude"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--direction", "1,2"], 2, "--direction"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--subdivide", "1", "--target-edge-length", "0.1"], 2, "not allowed"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--device", "tpu"], 2, "--device"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--preset", "/no/such.toml"], 2, "preset"),
+    ],
+)
+def test_failures_one_line_exit_code_no_output(tmp_path, capsys, setup, argv_tail, code, message):
+    source = setup(tmp_path)
+    out = tmp_path / "out.obj"
+    assert run("displace", source, out, *argv_tail) == code
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("perlin-warp: error: ")
+    assert message in err
+    assert "Traceback" not in err
+    assert not out.exists()
+    assert not [p for p in os.listdir(tmp_path) if p.startswith(".perlin-warp-")]
+
+
+def test_output_location_failures(cube, tmp_path, capsys):
+    assert run("displace", cube, tmp_path / "no" / "dir" / "out.obj") == 1
+    assert "does not exist" in capsys.readouterr().err
+    blocker = write(tmp_path / "file", "x")
+    assert run("displace", cube, os.path.join(blocker, "out.obj")) == 1
+    capsys.readouterr()
+    assert run("displace", cube, cube) == 2
+    assert "--force" in capsys.readouterr().err
+    before = open(cube).read()
+    assert run("displace", cube, cube, "--force", "--device", "cpu", "-q") == 0
+    assert open(cube).read() != before
+
+
+def test_interrupted_write_leaves_no_partial_file(cube, tmp_path, monkeypatch, capsys):
+    out = tmp_path / "out.obj"
+    out.write_text("previous content\n")
+
+    def explode(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", explode)
+    assert run("displace", cube, out, "--device", "cpu") == 1
+    assert "No space left on device" in capsys.readouterr().err
+    assert out.read_text() == "previous content\n"
+    assert sorted(os.listdir(tmp_path)) == ["cube.obj", "out.obj"]
+
+
+def test_debug_shows_the_traceback(tmp_path):
+    with pytest.raises(Exception):
+        run("displace", tmp_path / "missing.obj", tmp_path / "o.obj", "--debug")
