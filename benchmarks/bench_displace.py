@@ -40,9 +40,50 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import perlin_warp as pw  # noqa: E402
 from perlin_warp._launch import Rows, launch_rows  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
+from perlin_warp._launch import configure_kernel_module  # noqa: E402
+from perlin_warp.displace import _displace_along_normals  # noqa: E402
+from perlin_warp.fractal import NoiseParams, fractal_gradient  # noqa: E402
+from perlin_warp.normals import tangent_basis  # noqa: E402
 from perlin_warp.sample import _sample_values_gradients  # noqa: E402
 
 BYTES_PER_VERTEX = 12 + 12 + 1 + 12 + 12 + 12 + 4
+
+configure_kernel_module(__name__)
+
+
+@wp.kernel
+def _analytic_only(
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    valid_in: wp.array(dtype=wp.int8),
+    shape_in: wp.array(dtype=wp.vec3),
+    prm: NoiseParams,
+    amplitude: float,
+    midlevel: float,
+    moved_out: wp.array(dtype=wp.vec3),
+    normals_out: wp.array(dtype=wp.vec3),
+    heights_out: wp.array(dtype=float),
+):
+    # Candidate: the analytic branch of _displace_along_normals as its own kernel
+    # (no value-only path compiled in), to see what the branch costs on a GPU.
+    i = wp.tid()
+    h, g = fractal_gradient(points_in[i], prm)
+    n = normals_in[i]
+    scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
+    k = scale * (h - midlevel)
+    e1, e2 = tangent_basis(n)
+    s = shape_in[i]
+    m11 = 1.0 + k * s[0]
+    m12 = k * s[1]
+    m22 = 1.0 + k * s[2]
+    gx = wp.dot(g, e1)
+    gy = wp.dot(g, e2)
+    wx = scale * (m22 * gx - m12 * gy)
+    wy = scale * (m11 * gy - m12 * gx)
+    bent = (m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2
+    normals_out[i] = wp.normalize(bent)
+    moved_out[i] = points_in[i] + k * n
+    heights_out[i] = k
 
 
 def timed(fn, device, repeat):
@@ -153,6 +194,22 @@ def bench_device(device: str, n_vertices: int, repeat: int):
     noise_s = timed(lambda: launch_rows(_sample_values_gradients, n, [Rows(points), prm], [Rows(values), Rows(gradients)], dev), device, repeat)
 
     displace_s = timed(lambda: pw.displace(prepared, noise, amplitude=0.02, antialias=False), device, repeat)
+    # The kernel alone, outputs allocated once: what displace() costs beyond it is host work.
+    moved = wp.empty(n, dtype=wp.vec3, device=device)
+    bent = wp.empty(n, dtype=wp.vec3, device=device)
+    heights = wp.empty(n, dtype=float, device=device)
+    kernel_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0, 1, 1]
+    kernel_s = timed(
+        lambda: wp.launch(_displace_along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
+        device,
+        repeat,
+    )
+    candidate_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0]
+    candidate_s = timed(
+        lambda: wp.launch(_analytic_only, n, inputs=candidate_inputs, outputs=[moved, bent, heights], device=device),
+        device,
+        repeat,
+    )
     geometric_s = timed(lambda: pw.displace(prepared, noise, amplitude=0.02, antialias=False, normals="geometric"), device, repeat)
     full_s = timed(lambda: pw.displace((points, triangles), noise, amplitude=0.02, antialias=False), device, repeat)
 
@@ -167,6 +224,8 @@ def bench_device(device: str, n_vertices: int, repeat: int):
 
     rows = [
         ("displace, prepared mesh: 6 octaves + analytic normals", displace_s),
+        ("  its kernel alone (outputs preallocated, one launch)", kernel_s),
+        ("  candidate: analytic-only kernel (no value-only branch)", candidate_s),
         ("  floor: the noise alone (value + gradient, 6 octaves)", noise_s),
         (f"  floor: {BYTES_PER_VERTEX} B/vertex at the copy bandwidth", floor_bytes),
         ("displace, prepared mesh: 6 octaves + geometric normals", geometric_s),
@@ -177,7 +236,8 @@ def bench_device(device: str, n_vertices: int, repeat: int):
     ]
     table(f"{device} ({dev.name}), torus of {n:,} vertices, {len(faces):,} triangles, device-resident", rows, n)
     print(f"\ncopy bandwidth {bandwidth / 1e9:.0f} GB/s (read + write); displace at {displace_s / noise_s:.2f}x the noise "
-          f"alone and {displace_s / floor_bytes:.1f}x the memory floor; {n / displace_s / 1e9:.2f} G vertices/s")
+          f"alone (its kernel {kernel_s / noise_s:.2f}x) and {displace_s / floor_bytes:.1f}x the memory floor; "
+          f"{n / displace_s / 1e9:.2f} G vertices/s ({n / kernel_s / 1e9:.2f} for the kernel alone)")
     return n / displace_s
 
 

@@ -28,6 +28,10 @@ import warp as wp
 from ._launch import Accumulator, Rows, configure_kernel_module, launch_rows, launch_scatter, resolve_device
 
 configure_kernel_module(__name__)
+# Float atomics on CUDA add in any order, so normals would differ in the last
+# bits from run to run; Warp's deterministic lowering makes the scatters
+# reproducible (the same command twice writes the same file).
+wp.set_module_options({"deterministic": wp.DeterministicMode.RUN_TO_RUN})
 
 AREA = wp.constant(0)
 ANGLE = wp.constant(1)

@@ -76,7 +76,8 @@ def test_triangle_soup_is_welded_into_a_smooth_surface(device):
     soup_v, soup_f = split_every_face(vertices, faces)
     welded = displace((soup_v, soup_f), NOISE, amplitude=0.1, device=device)
     smooth = displace((vertices, faces), NOISE, amplitude=0.1, device=device)
-    np.testing.assert_allclose(welded.vertices, smooth.vertices[faces.reshape(-1)], atol=1e-12)
+    # Not bit-identical: the soup's normals are summed in another order (float atomics).
+    np.testing.assert_allclose(welded.vertices, smooth.vertices[faces.reshape(-1)], atol=1e-7)
     np.testing.assert_allclose(welded.normals, smooth.normals[faces.reshape(-1)], atol=2e-6)
 
 
