@@ -130,21 +130,7 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
     if threads <= 1:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=_unwrap(outputs, 0, n), device=device)
         return
-    _ensure_loaded(kernel, device)
-    bounds = [n * t // threads for t in range(threads + 1)]
-    futures = [
-        _executor().submit(
-            wp.launch,
-            kernel,
-            dim=stop - start,
-            inputs=_unwrap(inputs, start, stop),
-            outputs=_unwrap(outputs, start, stop),
-            device=device,
-        )
-        for start, stop in zip(bounds[:-1], bounds[1:])
-    ]
-    for f in futures:
-        f.result()
+    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
 
 
 class Accumulator:
@@ -168,25 +154,33 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     if threads <= 1:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=[o.array for o in outputs], device=device)
         return
+    parts = [[o.array] + [wp.zeros_like(o.array) for _ in range(threads - 1)] for o in outputs]
+    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [p[t] for p in parts], device)
+    for p in parts:
+        for extra in p[1:]:
+            launch_rows(_add_vec3, extra.shape[0], [Rows(extra)], [Rows(p[0])], device)
+
+
+def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device) -> None:
+    """Launch ``kernel`` over ``threads`` contiguous chunks of ``range(n)`` from the pool, and wait.
+
+    ``chunk_outputs(t, start, stop)`` gives chunk ``t``'s output arguments.
+    """
     _ensure_loaded(kernel, device)
     bounds = [n * t // threads for t in range(threads + 1)]
-    parts = [[o.array] + [wp.zeros_like(o.array) for _ in range(threads - 1)] for o in outputs]
     futures = [
         _executor().submit(
             wp.launch,
             kernel,
             dim=stop - start,
             inputs=_unwrap(inputs, start, stop),
-            outputs=[p[t] for p in parts],
+            outputs=chunk_outputs(t, start, stop),
             device=device,
         )
         for t, (start, stop) in enumerate(zip(bounds[:-1], bounds[1:]))
     ]
     for f in futures:
         f.result()
-    for p in parts:
-        for extra in p[1:]:
-            launch_rows(_add_vec3, extra.shape[0], [Rows(extra)], [Rows(p[0])], device)
 
 
 def _ensure_loaded(kernel, device) -> None:

@@ -183,6 +183,24 @@ def corner_hashes(
 
 
 @wp.func
+def locate(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=int),
+):
+    """Position of ``p`` inside its lattice cell (x0, y0, z0 in [0, 1)) and the cell's 8 corner hashes."""
+    fx = wp.floor(p[0])
+    fy = wp.floor(p[1])
+    fz = wp.floor(p[2])
+    h000, h100, h010, h110, h001, h101, h011, h111 = corner_hashes(
+        wp.vec3i(int(fx), int(fy), int(fz)), period, seed, seeded, perm
+    )
+    return p[0] - fx, p[1] - fy, p[2] - fz, h000, h100, h010, h110, h001, h101, h011, h111
+
+
+@wp.func
 def perlin(
     p: wp.vec3,
     period: wp.vec3i,
@@ -196,15 +214,7 @@ def perlin(
     ``gradients`` holds Perlin's 16 gradient vectors; see the module docstring
     for the hashes, ``period`` and precision.
     """
-    fx = wp.floor(p[0])
-    fy = wp.floor(p[1])
-    fz = wp.floor(p[2])
-    h000, h100, h010, h110, h001, h101, h011, h111 = corner_hashes(
-        wp.vec3i(int(fx), int(fy), int(fz)), period, seed, seeded, perm
-    )
-    x0 = p[0] - fx
-    y0 = p[1] - fy
-    z0 = p[2] - fz
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
     x1 = x0 - 1.0
     y1 = y0 - 1.0
     z1 = z0 - 1.0
@@ -246,15 +256,7 @@ def perlin_gradient(
     :func:`perlin`; the gradient is exact up to float32 rounding (derivation in
     the module docstring) and continuous everywhere.
     """
-    fx = wp.floor(p[0])
-    fy = wp.floor(p[1])
-    fz = wp.floor(p[2])
-    h000, h100, h010, h110, h001, h101, h011, h111 = corner_hashes(
-        wp.vec3i(int(fx), int(fy), int(fz)), period, seed, seeded, perm
-    )
-    x0 = p[0] - fx
-    y0 = p[1] - fy
-    z0 = p[2] - fz
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
     x1 = x0 - 1.0
     y1 = y0 - 1.0
     z1 = z0 - 1.0
