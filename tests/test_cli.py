@@ -10,6 +10,7 @@ import trimesh
 from meshes_for_tests import icosphere
 
 from perlin_warp.cli import main
+from perlin_warp.cli.errors import CliError
 
 # A textured, grouped OBJ with quads, an n-gon, materials and smoothing groups:
 # a cube (8 v) with a seam in UV space (14 vt) plus a pentagon cap on top.
@@ -309,5 +310,6 @@ def test_interrupted_write_leaves_no_partial_file(cube, tmp_path, monkeypatch, c
 
 
 def test_debug_shows_the_traceback(tmp_path):
-    with pytest.raises(Exception):
+    # --debug lets the error propagate (Python prints the traceback) instead of the one-line message
+    with pytest.raises(CliError, match="does not exist"):
         run("displace", tmp_path / "missing.obj", tmp_path / "o.obj", "--debug")
