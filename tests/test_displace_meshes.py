@@ -271,3 +271,32 @@ def test_cpu_and_cuda_agree():
         gpu = displace((vertices, faces), NOISE, amplitude=0.1, direction=direction, device="cuda:0")
         np.testing.assert_allclose(gpu.vertices, cpu.vertices, atol=1e-6)
         np.testing.assert_allclose(gpu.normals, cpu.normals, atol=1e-5)
+
+
+def test_warp_input_path_makes_no_host_copies(device, monkeypatch):
+    # wp.array in -> wp.array out: no array bigger than a few scalars may come to the host
+    # (the mean edge length and the bounding box are read back as 1-3 numbers).
+    vertices, faces = icosphere(3)
+    points = wp.array(vertices, dtype=wp.vec3, device=device)
+    triangles = wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device)
+    real_numpy = wp.array.numpy
+
+    def guarded(self):
+        assert self.size <= 3, f"host copy of a {self.shape} {self.dtype} array"
+        return real_numpy(self)
+
+    monkeypatch.setattr(wp.array, "numpy", guarded)
+    monkeypatch.setattr(np, "asarray", _no_warp_arrays(np.asarray))
+    for kwargs in ({}, {"normals": "geometric"}, {"direction": "vector"}, {"subdivide": 1}):
+        out = displace((points, triangles), NOISE, amplitude=0.1, **kwargs)
+        assert all(isinstance(a, wp.array) and a.device == points.device for a in (out.vertices, out.normals, out.height))
+    bumped = pw.bump((points, triangles), NOISE, amplitude=0.1)
+    assert isinstance(bumped.normals, wp.array)
+
+
+def _no_warp_arrays(asarray):
+    def checked(a, *args, **kwargs):
+        assert not (isinstance(a, wp.array) and a.size > 3), "np.asarray of a wp.array"
+        return asarray(a, *args, **kwargs)
+
+    return checked
