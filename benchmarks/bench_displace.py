@@ -218,12 +218,20 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         return p.shape
 
     prepare_s = timed(prepare_all, device, repeat)
+    pooled_s = float("nan")
+    if dev.is_cuda:
+        # CUDA's default pool release threshold is 0: memory goes back to the driver at every
+        # synchronize, so each call's fresh outputs are mapped again. Keep it in the pool:
+        wp.set_mempool_release_threshold(device, 0.5)
+        pooled_s = timed(lambda: pw.displace(prepared, noise, amplitude=0.02, antialias=False), device, repeat)
+        wp.set_mempool_release_threshold(device, 0)
     upload_s = timed(upload, device, repeat)
     download_s = timed(lambda: (out.vertices.numpy(), out.normals.numpy()), device, repeat)
     floor_bytes = BYTES_PER_VERTEX * n / bandwidth
 
     rows = [
         ("displace, prepared mesh: 6 octaves + analytic normals", displace_s),
+        ("  the same with the CUDA pool keeping freed memory", pooled_s),
         ("  its kernel alone (outputs preallocated, one launch)", kernel_s),
         ("  candidate: analytic-only kernel (no value-only branch)", candidate_s),
         ("  floor: the noise alone (value + gradient, 6 octaves)", noise_s),
