@@ -313,3 +313,22 @@ def test_debug_shows_the_traceback(tmp_path):
     # --debug lets the error propagate (Python prints the traceback) instead of the one-line message
     with pytest.raises(CliError, match="does not exist"):
         run("displace", tmp_path / "missing.obj", tmp_path / "o.obj", "--debug")
+
+
+@pytest.mark.parametrize("scalars", ["height", "resolution", "none"])
+def test_preview_command_writes_a_png(sphere_ply, tmp_path, capsys, scalars):
+    pytest.importorskip("pyvista")
+    png = tmp_path / f"{scalars}.png"
+    code = run("preview", sphere_ply, "--screenshot", png, "--scalars", scalars, "--device", "cpu", "--subdivide", "1")
+    if code == 1 and "cannot render" in capsys.readouterr().err:
+        pytest.skip("VTK cannot render off-screen here")
+    assert code == 0 and png.stat().st_size > 1000
+
+
+def test_displace_with_preview(cube, tmp_path, capsys):
+    pytest.importorskip("pyvista")
+    code = run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.png", "--device", "cpu", "-q")
+    if code == 1 and "cannot render" in capsys.readouterr().err:
+        pytest.skip("VTK cannot render off-screen here")
+    assert code == 0 and (tmp_path / "p.png").stat().st_size > 1000
+    assert run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.jpg", "--force") == 2

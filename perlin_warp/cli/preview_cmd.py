@@ -67,6 +67,8 @@ def run(args) -> int:
         device=_device(s.device),
     )
     scalars = None if args.scalars == "none" else args.scalars
+    if scalars == "resolution":
+        del options["normals"]  # the resolution view compares both kinds itself
     with progress.stage("render"):
         try:
             if args.screenshot:
