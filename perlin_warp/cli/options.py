@@ -192,10 +192,9 @@ def settings(args: argparse.Namespace) -> Settings:
         given = getattr(args, name, None)
         if given is not None:
             values[name] = given
-    if values["frequency"] is not None and "feature_size" not in preset and getattr(args, "feature_size", None) is None:
-        values["feature_size"] = None
+    # A frequency wins over a feature size, except a preset's frequency over --feature-size.
     if preset.get("frequency") is not None and getattr(args, "feature_size", None) is not None:
-        values["frequency"] = None  # --feature-size on the command line beats a preset frequency
+        values["frequency"] = None
     return Settings(values)
 
 
