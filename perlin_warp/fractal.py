@@ -25,6 +25,13 @@ octave, whatever the number of octaves:
   + (ridge_offset - |n_k|)^2 grad w_k`` with ``grad w_{k+1} = 2 grad r_k``
   inside the clamp and 0 outside it; the same kink convention applies.
 
+Anti-aliasing (used by displacement, off for :func:`perlin_warp.sample`):
+each octave's amplitude is further multiplied by a weight that falls
+linearly from 1 at wavelength ``fade_full`` to 0 at ``fade_zero``; octaves
+at or below ``fade_zero`` (and all finer ones) are skipped. The weights do not
+depend on position, so the gradient stays exact. The normaliser ``A`` keeps
+the unfaded sum, so fading removes detail without rescaling what remains.
+
 Periodic noise scales the lattice period with the octave: with an integer
 lacunarity ``L``, octave k repeats every ``P_0 L^k`` cells, i.e. every world
 period of octave 0.
