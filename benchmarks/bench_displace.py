@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import statistics
 import sys
 import time
 
@@ -38,12 +37,12 @@ import warp as wp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import perlin_warp as pw  # noqa: E402
+from timing import timed  # noqa: E402
 from perlin_warp._launch import Rows, launch_rows  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._launch import configure_kernel_module  # noqa: E402
-from perlin_warp.displace import _displace_along_normals  # noqa: E402
+from perlin_warp.displace import _displace_along_normals, bent_along_normal  # noqa: E402
 from perlin_warp.fractal import NoiseParams, fractal_gradient  # noqa: E402
-from perlin_warp.normals import tangent_basis  # noqa: E402
 from perlin_warp.sample import _sample_values_gradients  # noqa: E402
 
 BYTES_PER_VERTEX = 12 + 12 + 1 + 12 + 12 + 12 + 4
@@ -71,31 +70,9 @@ def _analytic_only(
     n = normals_in[i]
     scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
     k = scale * (h - midlevel)
-    e1, e2 = tangent_basis(n)
-    s = shape_in[i]
-    m11 = 1.0 + k * s[0]
-    m12 = k * s[1]
-    m22 = 1.0 + k * s[2]
-    gx = wp.dot(g, e1)
-    gy = wp.dot(g, e2)
-    wx = scale * (m22 * gx - m12 * gy)
-    wy = scale * (m11 * gy - m12 * gx)
-    bent = (m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2
-    normals_out[i] = wp.normalize(bent)
+    normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
     moved_out[i] = points_in[i] + k * n
     heights_out[i] = k
-
-
-def timed(fn, device, repeat):
-    fn()
-    wp.synchronize_device(device)
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        wp.synchronize_device(device)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def table(title, rows, n, baseline=None):

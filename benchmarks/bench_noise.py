@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import statistics
 import sys
 import time
 
@@ -33,6 +32,7 @@ import warp as wp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import perlin_warp as pw  # noqa: E402
+from timing import timed  # noqa: E402
 from perlin_warp._launch import configure_kernel_module, cpu_threads  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._tape import fractal_value_kernel  # noqa: E402
@@ -80,18 +80,6 @@ def _warp_builtin_fbm(
         freq *= 2.0
         amp *= 0.5
     values_out[tid] = total
-
-
-def timed(fn, device, repeat):
-    fn()
-    wp.synchronize_device(device)
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        wp.synchronize_device(device)
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
 
 
 def run_device(device: str, n: int, octaves: int, repeat: int):

@@ -84,6 +84,25 @@ def _store(p: wp.vec3, offset: wp.vec3, add_points: int):
     return offset
 
 
+@wp.func
+def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitude: float):
+    """Unit normal after moving by ``k = A (h - midlevel)`` along the unit normal field ``n``.
+
+    ``shape`` is the shape operator ``(a, b, c)`` in :func:`tangent_basis` of
+    ``n``, ``g`` the noise gradient: ``det(M) n - A adj(M) grad_s h`` with
+    ``M = I + k S`` (module docstring); ``n`` where that vanishes.
+    """
+    e1, e2 = tangent_basis(n)
+    m11 = 1.0 + k * shape[0]
+    m12 = k * shape[1]
+    m22 = 1.0 + k * shape[2]
+    gx = wp.dot(g, e1)
+    gy = wp.dot(g, e2)
+    wx = amplitude * (m22 * gx - m12 * gy)
+    wy = amplitude * (m11 * gy - m12 * gx)
+    return _unit_or((m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2, n)
+
+
 @wp.kernel
 def _displace_along_normals(
     # inputs
@@ -109,17 +128,7 @@ def _displace_along_normals(
     if analytic == 1:
         h, g = fractal_gradient(p, prm)
         k = scale * (h - midlevel)
-        e1, e2 = tangent_basis(n)
-        s = shape_in[i]
-        # M = I + k S in the tangent basis; n' = det(M) n - A adj(M) grad_s h.
-        m11 = 1.0 + k * s[0]
-        m12 = k * s[1]
-        m22 = 1.0 + k * s[2]
-        gx = wp.dot(g, e1)
-        gy = wp.dot(g, e2)
-        wx = scale * (m22 * gx - m12 * gy)
-        wy = scale * (m11 * gy - m12 * gx)
-        normals_out[i] = _unit_or((m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2, n)
+        normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
     else:
         h = fractal(p, prm)
         k = scale * (h - midlevel)
