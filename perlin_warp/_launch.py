@@ -37,7 +37,7 @@ def kernel_module_options(enable_backward: bool = False) -> dict:
       library never differentiates through a launch (the gradient is analytic).
     * ``-ffp-contract=fast`` on the CPU: Warp emits each arithmetic operation
       as its own inline function, so without it clang fuses no multiply-adds;
-      with it the noise runs about 1.5x faster on x86-64. The rest of Warp's
+      with it the noise ran roughly 1.5x faster here (exploratory runs). The rest of Warp's
       CPU flags (``wp.config.cpu_compiler_flags``) are kept.
     """
     flags = wp.config.cpu_compiler_flags
