@@ -126,16 +126,7 @@ class ObjFile:
         face_index : (t,) int64
             Index of the face each triangle comes from.
         """
-        counts = np.diff(self.face_offsets)
-        n_tri = counts - 2
-        face_index = np.repeat(np.arange(len(counts), dtype=np.int64), n_tri)
-        first_tri = np.concatenate([[0], np.cumsum(n_tri)])[:-1]
-        # Position of the triangle inside its face's fan: 1 .. k-2.
-        local = np.arange(len(face_index), dtype=np.int64) - first_tri[face_index] + 1
-        base = self.face_offsets[:-1][face_index]
-        v = self.corners[:, 0]
-        tris = np.stack([v[base], v[base + local], v[base + local + 1]], axis=1).astype(np.int32)
-        return tris, face_index
+        return _fan(self.face_offsets, self.corners[:, 0])
 
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
@@ -750,6 +741,19 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray, normals: np.ndarray | No
         raise
 
 
+def _fan(face_offsets: np.ndarray, per_corner: np.ndarray):
+    """Fan triangles ``(c0, ci, ci+1)`` of each face, as ``per_corner`` values (int32), and each one's face."""
+    counts = np.diff(face_offsets)
+    n_tri = counts - 2
+    face_index = np.repeat(np.arange(len(counts), dtype=np.int64), n_tri)
+    first_tri = np.concatenate([[0], np.cumsum(n_tri)])[:-1]
+    # Position of the triangle inside its face's fan: 1 .. k-2.
+    local = np.arange(len(face_index), dtype=np.int64) - first_tri[face_index] + 1
+    base = face_offsets[:-1][face_index]
+    tris = np.stack([per_corner[base], per_corner[base + local], per_corner[base + local + 1]], axis=1)
+    return tris.astype(np.int32), face_index
+
+
 def triangle_obj(vertices: np.ndarray, triangles: np.ndarray, texcoords: np.ndarray | None = None) -> ObjFile:
     """A new OBJ of triangles with per-vertex texture coordinates, for :func:`write_obj`.
 
@@ -796,9 +800,5 @@ def split_by_texcoords(obj: ObjFile):
     vertices = obj.vertices[pair[:, 0]]
     texcoords = obj.texcoords[pair[:, 1]] if has_vt else None
     normals = obj.normals[pair[:, 2]] if len(obj.normals) and (pair[:, 2] >= 0).all() else None
-    sizes = np.diff(obj.face_offsets)
-    fans = np.maximum(sizes - 2, 0)
-    first_corner = np.repeat(obj.face_offsets[:-1], fans)
-    j = np.arange(fans.sum()) - np.repeat(np.cumsum(fans) - fans, fans) + 1
-    triangles = np.stack([inverse[first_corner], inverse[first_corner + j], inverse[first_corner + j + 1]], axis=1)
-    return vertices, triangles.astype(np.int32), texcoords, normals
+    triangles, _ = _fan(obj.face_offsets, inverse)
+    return vertices, triangles, texcoords, normals
