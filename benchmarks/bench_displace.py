@@ -195,6 +195,12 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         return p.shape
 
     prepare_s = timed(prepare_all, device, repeat)
+    reused_s = timed(lambda: pw.displace(prepared, noise, amplitude=0.02, antialias=False, out=out), device, repeat)
+
+    def allocate_outputs():
+        return [wp.empty(n, dtype=dtype, device=device) for dtype in (wp.vec3, wp.vec3, float)]
+
+    allocate_s = timed(allocate_outputs, device, repeat)
     pooled_s = float("nan")
     if dev.is_cuda:
         # CUDA's default pool release threshold is 0: memory goes back to the driver at every
@@ -208,7 +214,9 @@ def bench_device(device: str, n_vertices: int, repeat: int):
 
     rows = [
         ("displace, prepared mesh: 6 octaves + analytic normals", displace_s),
+        ("  the same writing into the last result (out=)", reused_s),
         ("  the same with the CUDA pool keeping freed memory", pooled_s),
+        ("  allocating its 3 outputs alone (wp.empty x 3)", allocate_s),
         ("  its kernel alone (outputs preallocated, one launch)", kernel_s),
         ("  candidate: analytic-only kernel (no value-only branch)", candidate_s),
         ("  floor: the noise alone (value + gradient, 6 octaves)", noise_s),
@@ -221,9 +229,9 @@ def bench_device(device: str, n_vertices: int, repeat: int):
     ]
     table(f"{device} ({dev.name}), torus of {n:,} vertices, {len(faces):,} triangles, device-resident", rows, n)
     print(f"\ncopy bandwidth {bandwidth / 1e9:.0f} GB/s (read + write); displace at {displace_s / noise_s:.2f}x the noise "
-          f"alone (its kernel {kernel_s / noise_s:.2f}x) and {displace_s / floor_bytes:.1f}x the memory floor; "
+          f"alone (its kernel {kernel_s / noise_s:.2f}x, with out= {reused_s / noise_s:.2f}x) and {displace_s / floor_bytes:.1f}x the memory floor; "
           f"{n / displace_s / 1e9:.2f} G vertices/s ({n / kernel_s / 1e9:.2f} for the kernel alone)")
-    return n / displace_s
+    return n / displace_s, n / reused_s
 
 
 def main(argv=None):
@@ -251,7 +259,8 @@ def main(argv=None):
     if len(rates) > 1 and "cpu" in rates:
         for device, rate in rates.items():
             if device != "cpu":
-                print(f"{device} / cpu throughput (displace, prepared): {rate / rates['cpu']:.0f}x")
+                print(f"{device} / cpu throughput (displace, prepared): {rate[0] / rates['cpu'][0]:.0f}x; "
+                      f"writing into the last result (out=): {rate[1] / rates['cpu'][1]:.0f}x")
     return 0
 
 

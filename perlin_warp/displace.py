@@ -43,7 +43,7 @@ import warp as wp
 from ._launch import Rows, configure_kernel_module, launch_rows
 from ._noise_struct import noise_params
 from .fractal import NoiseParams, fractal, fractal_gradient
-from .meshes import write_mesh
+from .meshes import DisplacedMesh, write_mesh
 from .normals import geometric_normals, tangent_basis
 from .params import Noise
 from .sample import check_noise
@@ -288,8 +288,12 @@ def _resolve(prepared: PreparedMesh, noise, amplitude, midlevel, normals):
     return noise, float(amplitude), float(midlevel)
 
 
-def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel, antialias, add_points):
-    """Launch the displacement kernel; returns (moved, normals, heights) device arrays."""
+def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers=None):
+    """Launch the displacement kernel; returns (moved, normals, heights) device arrays.
+
+    ``buffers``: ``(vertices, normals, heights)`` checked by :func:`_output_buffers`
+    to write into instead of allocating.
+    """
     dev = prepared.device
     n = prepared.n_vertices
     fade = _fade(prepared.mean_edge_length, antialias)
@@ -302,9 +306,13 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
             stacklevel=3,
         )
     mode, vector = _direction(direction)
-    moved = wp.empty(n, dtype=wp.vec3, device=dev)
-    normals = wp.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
-    heights = wp.empty(n, dtype=float, device=dev)
+    if buffers is None:
+        moved = wp.empty(n, dtype=wp.vec3, device=dev)
+        normals = wp.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
+        heights = wp.empty(n, dtype=float, device=dev)
+    else:
+        moved, normals, heights = buffers
+        normals = normals if analytic else prepared.normals
     outputs = [Rows(moved), Rows(normals), Rows(heights)]
     points, base = Rows(prepared.points), Rows(prepared.normals)
     scalars = [amplitude, midlevel, int(analytic), int(add_points)]
@@ -328,6 +336,54 @@ def _geometric(prepared: PreparedMesh, moved: wp.array, add_points: bool):
         launch_rows(_add_offsets, moved.shape[0], [Rows(prepared.points), Rows(moved)], [Rows(positions)], prepared.device)
     normals, _ = geometric_normals(positions, prepared.triangles, prepared.rep, prepared.weighting)
     return normals
+
+
+def _into(buffers, index: int, array: wp.array) -> wp.array:
+    """``array`` copied into ``buffers[index]`` (and that returned) when there are buffers, else ``array``."""
+    if buffers is None:
+        return array
+    wp.copy(buffers[index], array)
+    return buffers[index]
+
+
+def _output_buffers(prepared: PreparedMesh, out):
+    """``out``'s (vertices, normals, height) arrays after checking they can take this mesh's results."""
+    if out is None:
+        return None
+    if prepared.mesh.kind != "warp":
+        raise ValueError("out= takes the result of a wp.array mesh (device results); host meshes always get new arrays")
+    if not isinstance(out, DisplacedMesh):
+        raise ValueError(f"out must be the DisplacedMesh of an earlier call, not {type(out).__name__}")
+    n = prepared.n_vertices
+    expected = (("vertices", wp.vec3), ("normals", wp.vec3), ("height", wp.float32))
+    arrays = []
+    for name, dtype in expected:
+        array = getattr(out, name)
+        if not isinstance(array, wp.array) or array.dtype != dtype or array.shape != (n,) or not array.is_contiguous:
+            raise ValueError(
+                f"out.{name} is invalid: must be a contiguous wp.array of {dtype.__name__} with shape ({n},), the "
+                "result of an earlier call on the same mesh"
+            )
+        if array.device != prepared.device:
+            raise ValueError(f"out.{name} is on {array.device}, the mesh on {prepared.device}")
+        arrays.append(array)
+    inputs = [prepared.points, prepared.normals, prepared.mesh.points]
+    if prepared.mesh.normals is not None:
+        inputs.append(prepared.mesh.normals)
+    for name, array in zip(("vertices", "normals", "height"), arrays):
+        if any(_overlaps(array, a) for a in inputs if a is not None):
+            raise ValueError(f"out.{name} shares memory with the mesh being displaced; pass another result as out=")
+    if len({a.ptr for a in arrays}) < 3:
+        raise ValueError("out's vertices, normals and height must be three separate arrays")
+    return tuple(arrays)
+
+
+def _overlaps(a: wp.array, b: wp.array) -> bool:
+    if a.device != b.device or a.ptr is None or b.ptr is None:
+        return False
+    a_end = a.ptr + a.capacity
+    b_end = b.ptr + b.capacity
+    return a.ptr < b_end and b.ptr < a_end
 
 
 def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.array):
@@ -377,6 +433,7 @@ def displace(
     target_edge_length: float | None = None,
     max_triangles: int = DEFAULT_MAX_TRIANGLES,
     device=None,
+    out: DisplacedMesh | None = None,
 ):
     """Displace a mesh by fractal Perlin noise and give it correct normals.
 
@@ -405,6 +462,13 @@ def displace(
         at 2): they can only alias on this mesh. Default on.
     weld, weighting, subdivide, target_edge_length, max_triangles, device
         As in :func:`perlin_warp.prepare` (ignored for a PreparedMesh).
+    out : DisplacedMesh of wp.array, optional
+        Warp input only: an earlier result for a mesh with the same vertex
+        count on the same device (typically the same PreparedMesh, frame after
+        frame). Its ``vertices``, ``normals`` and ``height`` arrays are
+        overwritten in place and returned instead of allocating 28 bytes a
+        vertex per call (geometric normals still use scratch memory). It must
+        not share memory with the mesh being displaced.
 
     Returns
     -------
@@ -418,11 +482,12 @@ def displace(
     """
     prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
     noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
+    buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
     analytic = normals == "analytic"
-    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points)
+    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers)
     if not analytic:
-        out_normals = _geometric(prepared, moved, add_points)
+        out_normals = _into(buffers, 1, _geometric(prepared, moved, add_points))
     positions = moved if add_points else prepared.vertices + moved.numpy()
     return _finish(prepared, positions, out_normals, heights)
 
@@ -442,6 +507,7 @@ def bump(
     target_edge_length: float | None = None,
     max_triangles: int = DEFAULT_MAX_TRIANGLES,
     device=None,
+    out: DisplacedMesh | None = None,
 ):
     """Bump mapping: positions unchanged, normals as if the surface had been displaced.
 
@@ -453,14 +519,16 @@ def bump(
     """
     prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
     noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
+    buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
     analytic = normals == "analytic"
-    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points)
+    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers)
     if not analytic:
-        out_normals = _geometric(prepared, moved, add_points)
+        out_normals = _into(buffers, 1, _geometric(prepared, moved, add_points))
     if add_points:
         positions = prepared.points if prepared.levels else prepared.mesh.points
-        positions = wp.clone(positions)
+        # moved (buffers[0] with out=) is no longer needed: it takes the positions.
+        positions = _into(buffers, 0, positions) if buffers else wp.clone(positions)
     else:
         positions = prepared.vertices.copy()
     return _finish(prepared, positions, out_normals, heights)

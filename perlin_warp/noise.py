@@ -201,31 +201,31 @@ def locate(
 
 
 @wp.func
-def perlin(
-    p: wp.vec3,
-    period: wp.vec3i,
-    seed: wp.uint32,
-    seeded: int,
-    perm: wp.array(dtype=int),
-    gradients: wp.array(dtype=wp.vec3),
+def blend_value(
+    x0: float,
+    y0: float,
+    z0: float,
+    g000: wp.vec3,
+    g100: wp.vec3,
+    g010: wp.vec3,
+    g110: wp.vec3,
+    g001: wp.vec3,
+    g101: wp.vec3,
+    g011: wp.vec3,
+    g111: wp.vec3,
 ):
-    """Improved Perlin noise at ``p`` (lattice units), value only.
-
-    ``gradients`` holds Perlin's 16 gradient vectors; see the module docstring
-    for the hashes, ``period`` and precision.
-    """
-    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    """The noise inside one cell: ``x0, y0, z0`` in [0, 1) and the corners' gradient vectors."""
     x1 = x0 - 1.0
     y1 = y0 - 1.0
     z1 = z0 - 1.0
-    d000 = wp.dot(gradients[int(h000)], wp.vec3(x0, y0, z0))
-    d100 = wp.dot(gradients[int(h100)], wp.vec3(x1, y0, z0))
-    d010 = wp.dot(gradients[int(h010)], wp.vec3(x0, y1, z0))
-    d110 = wp.dot(gradients[int(h110)], wp.vec3(x1, y1, z0))
-    d001 = wp.dot(gradients[int(h001)], wp.vec3(x0, y0, z1))
-    d101 = wp.dot(gradients[int(h101)], wp.vec3(x1, y0, z1))
-    d011 = wp.dot(gradients[int(h011)], wp.vec3(x0, y1, z1))
-    d111 = wp.dot(gradients[int(h111)], wp.vec3(x1, y1, z1))
+    d000 = wp.dot(g000, wp.vec3(x0, y0, z0))
+    d100 = wp.dot(g100, wp.vec3(x1, y0, z0))
+    d010 = wp.dot(g010, wp.vec3(x0, y1, z0))
+    d110 = wp.dot(g110, wp.vec3(x1, y1, z0))
+    d001 = wp.dot(g001, wp.vec3(x0, y0, z1))
+    d101 = wp.dot(g101, wp.vec3(x1, y0, z1))
+    d011 = wp.dot(g011, wp.vec3(x0, y1, z1))
+    d111 = wp.dot(g111, wp.vec3(x1, y1, z1))
 
     u = fade(x0)
     v = fade(y0)
@@ -241,33 +241,23 @@ def perlin(
 
 
 @wp.func
-def perlin_gradient(
-    p: wp.vec3,
-    period: wp.vec3i,
-    seed: wp.uint32,
-    seeded: int,
-    perm: wp.array(dtype=int),
-    gradients: wp.array(dtype=wp.vec3),
+def blend_value_gradient(
+    x0: float,
+    y0: float,
+    z0: float,
+    g000: wp.vec3,
+    g100: wp.vec3,
+    g010: wp.vec3,
+    g110: wp.vec3,
+    g001: wp.vec3,
+    g101: wp.vec3,
+    g011: wp.vec3,
+    g111: wp.vec3,
 ):
-    """Improved Perlin noise at ``p`` and its gradient, from one pass over the corners.
-
-    Returns ``(value, gradient)``, the gradient with respect to ``p`` in lattice
-    units (multiply by the frequency for world units). Same contract as
-    :func:`perlin`; the gradient is exact up to float32 rounding (derivation in
-    the module docstring) and continuous everywhere.
-    """
-    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    """:func:`blend_value` and its gradient in lattice units (derivation in the module docstring)."""
     x1 = x0 - 1.0
     y1 = y0 - 1.0
     z1 = z0 - 1.0
-    g000 = gradients[int(h000)]
-    g100 = gradients[int(h100)]
-    g010 = gradients[int(h010)]
-    g110 = gradients[int(h110)]
-    g001 = gradients[int(h001)]
-    g101 = gradients[int(h101)]
-    g011 = gradients[int(h011)]
-    g111 = gradients[int(h111)]
     d000 = wp.dot(g000, wp.vec3(x0, y0, z0))
     d100 = wp.dot(g100, wp.vec3(x1, y0, z0))
     d010 = wp.dot(g010, wp.vec3(x0, y1, z0))
@@ -315,3 +305,65 @@ def perlin_gradient(
         fade_derivative(z0) * kz,
     )
     return value, gradient
+
+
+@wp.func
+def perlin(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=int),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """Improved Perlin noise at ``p`` (lattice units), value only.
+
+    ``gradients`` holds Perlin's 16 gradient vectors; see the module docstring
+    for the hashes, ``period`` and precision.
+    """
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    return blend_value(
+        x0,
+        y0,
+        z0,
+        gradients[int(h000)],
+        gradients[int(h100)],
+        gradients[int(h010)],
+        gradients[int(h110)],
+        gradients[int(h001)],
+        gradients[int(h101)],
+        gradients[int(h011)],
+        gradients[int(h111)],
+    )
+
+
+@wp.func
+def perlin_gradient(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=int),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """Improved Perlin noise at ``p`` and its gradient, from one pass over the corners.
+
+    Returns ``(value, gradient)``, the gradient with respect to ``p`` in lattice
+    units (multiply by the frequency for world units). Same contract as
+    :func:`perlin`; the gradient is exact up to float32 rounding (derivation in
+    the module docstring) and continuous everywhere.
+    """
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    return blend_value_gradient(
+        x0,
+        y0,
+        z0,
+        gradients[int(h000)],
+        gradients[int(h100)],
+        gradients[int(h010)],
+        gradients[int(h110)],
+        gradients[int(h001)],
+        gradients[int(h101)],
+        gradients[int(h011)],
+        gradients[int(h111)],
+    )

@@ -1,0 +1,352 @@
+"""Candidate formulations of the noise kernels, timed side by side in one run (made for the GPU).
+
+    python benchmarks/bench_noise_variants.py [--points 16000000] [--device cuda:0] [--check]
+
+On an H100 the library's value-only fBm runs far below the arithmetic rate
+(about 530 lane-cycles per point-octave): the reference hash reads
+Perlin's 512-entry permutation 14 times per octave at scattered indices, and
+each corner's gradient vector comes from a 16-entry table, so a warp's loads
+touch many L1 cache lines. These candidates change where the corner data
+comes from, or how the gradient is blended, and nothing else:
+
+* corners ``int32 perm + table``: the library (``locate`` + gradient table);
+* ``uint8 perm + table``: the same permutation stored as bytes (512 B instead
+  of 2 KB: a quarter of the cache lines a scattered warp load touches);
+* ``... + bits``: gradient vectors decoded from the 4-bit hash with shifts
+  (each component is a 2-bit field of one constant), no table;
+* ``seeded``: the branchless integer hash (``Noise(seed=1)``), no permutation;
+* blend ``dual``: value and gradient carried together as vec4 through the
+  lerps (dual numbers) instead of the library's separate sums.
+
+Every variant is plain fBm in one identical octave loop (no anti-aliasing
+fade, no fractal-type branches), so rows compare with each other; the
+library's own kernels are listed first for reference. ``--check`` compares
+each variant with the library (float32 rounding only) before timing.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import argparse
+import os
+import sys
+import time
+
+import numpy as np
+import warp as wp
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+
+import perlin_warp as pw  # noqa: E402
+from timing import timed  # noqa: E402
+from perlin_warp._launch import kernel_module_options  # noqa: E402
+from perlin_warp._noise_struct import noise_params  # noqa: E402
+from perlin_warp._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z, PERLIN_PERMUTATION  # noqa: E402
+from perlin_warp.fractal import NoiseParams, octave_seed, octave_shift  # noqa: E402
+from perlin_warp.noise import blend_value, blend_value_gradient, fade, fade_derivative, floor_mod, locate  # noqa: E402
+from perlin_warp.sample import _sample_values, _sample_values_gradients  # noqa: E402
+
+
+def _two_bit_fields(components) -> int:
+    # component + 1 in {0, 1, 2}, two bits per gradient index h
+    return sum((c + 1) << (2 * h) for h, c in enumerate(components))
+
+
+_FIELDS_X = wp.constant(wp.uint32(_two_bit_fields(GRADIENT_X)))
+_FIELDS_Y = wp.constant(wp.uint32(_two_bit_fields(GRADIENT_Y)))
+_FIELDS_Z = wp.constant(wp.uint32(_two_bit_fields(GRADIENT_Z)))
+
+
+@wp.func
+def gradient_from_bits(h: wp.uint32):
+    """Perlin's gradient vector number ``h`` (0..15) without a table."""
+    shift = h * wp.uint32(2)
+    return wp.vec3(
+        float(int((_FIELDS_X >> shift) & wp.uint32(3)) - 1),
+        float(int((_FIELDS_Y >> shift) & wp.uint32(3)) - 1),
+        float(int((_FIELDS_Z >> shift) & wp.uint32(3)) - 1),
+    )
+
+
+@wp.func
+def reference_hashes(p: wp.vec3, period: wp.vec3i, perm8: wp.array(dtype=Any)):
+    """``locate`` for the reference hash only (no seeded branch), the permutation as bytes or int32."""
+    fx = wp.floor(p[0])
+    fy = wp.floor(p[1])
+    fz = wp.floor(p[2])
+    x0 = floor_mod(int(fx), period[0]) & 255
+    y0 = floor_mod(int(fy), period[1]) & 255
+    z0 = floor_mod(int(fz), period[2]) & 255
+    x1 = floor_mod(int(fx) + 1, period[0]) & 255
+    y1 = floor_mod(int(fy) + 1, period[1]) & 255
+    z1 = floor_mod(int(fz) + 1, period[2]) & 255
+    px0 = int(perm8[x0])
+    px1 = int(perm8[x1])
+    a00 = int(perm8[px0 + y0])
+    a10 = int(perm8[px1 + y0])
+    a01 = int(perm8[px0 + y1])
+    a11 = int(perm8[px1 + y1])
+    return (
+        p[0] - fx,
+        p[1] - fy,
+        p[2] - fz,
+        wp.uint32(perm8[a00 + z0]) & wp.uint32(15),
+        wp.uint32(perm8[a10 + z0]) & wp.uint32(15),
+        wp.uint32(perm8[a01 + z0]) & wp.uint32(15),
+        wp.uint32(perm8[a11 + z0]) & wp.uint32(15),
+        wp.uint32(perm8[a00 + z1]) & wp.uint32(15),
+        wp.uint32(perm8[a10 + z1]) & wp.uint32(15),
+        wp.uint32(perm8[a01 + z1]) & wp.uint32(15),
+        wp.uint32(perm8[a11 + z1]) & wp.uint32(15),
+    )
+
+
+@wp.func
+def corners_library(
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+):
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, prm.perm)
+    g = prm.gradients
+    return x0, y0, z0, g[int(h000)], g[int(h100)], g[int(h010)], g[int(h110)], g[int(h001)], g[int(h101)], g[int(h011)], g[int(h111)]
+
+
+@wp.func
+def corners_library_bits(
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+):
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, prm.perm)
+    return (
+        x0, y0, z0,
+        gradient_from_bits(h000), gradient_from_bits(h100), gradient_from_bits(h010), gradient_from_bits(h110),
+        gradient_from_bits(h001), gradient_from_bits(h101), gradient_from_bits(h011), gradient_from_bits(h111),
+    )  # fmt: skip
+
+
+@wp.func
+def corners_reference_int32(
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+):
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, prm.perm)
+    g = prm.gradients
+    return x0, y0, z0, g[int(h000)], g[int(h100)], g[int(h010)], g[int(h110)], g[int(h001)], g[int(h101)], g[int(h011)], g[int(h111)]
+
+
+@wp.func
+def corners_u8(
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+):
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, perm8)
+    g = prm.gradients
+    return x0, y0, z0, g[int(h000)], g[int(h100)], g[int(h010)], g[int(h110)], g[int(h001)], g[int(h101)], g[int(h011)], g[int(h111)]
+
+
+@wp.func
+def corners_u8_bits(
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+):
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, perm8)
+    return (
+        x0, y0, z0,
+        gradient_from_bits(h000), gradient_from_bits(h100), gradient_from_bits(h010), gradient_from_bits(h110),
+        gradient_from_bits(h001), gradient_from_bits(h101), gradient_from_bits(h011), gradient_from_bits(h111),
+    )  # fmt: skip
+
+
+@wp.func
+def _corner4(g: wp.vec3, x: float, y: float, z: float):
+    return wp.vec4(g[0] * x + g[1] * y + g[2] * z, g[0], g[1], g[2])
+
+
+@wp.func
+def blend_dual(
+    x0: float, y0: float, z0: float,
+    g000: wp.vec3, g100: wp.vec3, g010: wp.vec3, g110: wp.vec3,
+    g001: wp.vec3, g101: wp.vec3, g011: wp.vec3, g111: wp.vec3,
+):  # fmt: skip
+    """``blend_value_gradient`` with (value, gradient) carried as one vec4 through each lerp."""
+    x1 = x0 - 1.0
+    y1 = y0 - 1.0
+    z1 = z0 - 1.0
+    u = fade(x0)
+    v = fade(y0)
+    w = fade(z0)
+    du = fade_derivative(x0)
+    dv = fade_derivative(y0)
+    dw = fade_derivative(z0)
+    c000 = _corner4(g000, x0, y0, z0)
+    c100 = _corner4(g100, x1, y0, z0)
+    c010 = _corner4(g010, x0, y1, z0)
+    c110 = _corner4(g110, x1, y1, z0)
+    c001 = _corner4(g001, x0, y0, z1)
+    c101 = _corner4(g101, x1, y0, z1)
+    c011 = _corner4(g011, x0, y1, z1)
+    c111 = _corner4(g111, x1, y1, z1)
+    # lerp(a, b, s(t)) of dual numbers: a + s (b - a), plus s' (b - a).value on the axis' slot.
+    k = c100 - c000
+    a00 = c000 + u * k
+    a00[1] = a00[1] + du * k[0]
+    k = c110 - c010
+    a10 = c010 + u * k
+    a10[1] = a10[1] + du * k[0]
+    k = c101 - c001
+    a01 = c001 + u * k
+    a01[1] = a01[1] + du * k[0]
+    k = c111 - c011
+    a11 = c011 + u * k
+    a11[1] = a11[1] + du * k[0]
+    k = a10 - a00
+    b0 = a00 + v * k
+    b0[2] = b0[2] + dv * k[0]
+    k = a11 - a01
+    b1 = a01 + v * k
+    b1[2] = b1[2] + dv * k[0]
+    k = b1 - b0
+    r = b0 + w * k
+    return r[0], wp.vec3(r[1], r[2], r[3] + dw * k[0])
+
+
+def _octave_loop_kernels(corners, blend):
+    """(value kernel, value + gradient kernel) of plain fBm with these corner and blend functions."""
+    options = kernel_module_options()
+
+    @wp.kernel(module="unique", module_options=options)
+    def values_only(
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        perm8: wp.array(dtype=wp.uint8),
+        values_out: wp.array(dtype=float),
+        gradients_out: wp.array(dtype=wp.vec3),
+    ):
+        tid = wp.tid()
+        q = points_in[tid] + prm.offset
+        freq = prm.frequency
+        amp = float(1.0)
+        period = prm.period
+        total = float(0.0)
+        for k in range(prm.octaves):
+            x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = corners(
+                q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm8
+            )
+            total += amp * blend_value(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
+            freq *= prm.lacunarity
+            amp *= prm.gain
+            period = period * prm.period_growth
+        values_out[tid] = total * prm.normalization
+
+    @wp.kernel(module="unique", module_options=options)
+    def values_gradients(
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        perm8: wp.array(dtype=wp.uint8),
+        values_out: wp.array(dtype=float),
+        gradients_out: wp.array(dtype=wp.vec3),
+    ):
+        tid = wp.tid()
+        q = points_in[tid] + prm.offset
+        freq = prm.frequency
+        amp = float(1.0)
+        period = prm.period
+        total = float(0.0)
+        total_grad = wp.vec3(0.0)
+        for k in range(prm.octaves):
+            x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = corners(
+                q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm8
+            )
+            n, g = blend(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
+            total += amp * n
+            total_grad += (amp * freq) * g
+            freq *= prm.lacunarity
+            amp *= prm.gain
+            period = period * prm.period_growth
+        values_out[tid] = total * prm.normalization
+        gradients_out[tid] = total_grad * prm.normalization
+
+    return values_only, values_gradients
+
+
+# (label, corner function, blend function, seeded)
+VARIANTS = [
+    ("int32 perm + table (library functions)", corners_library, blend_value_gradient, False),
+    ("int32 perm + table, dual blend", corners_library, blend_dual, False),
+    ("int32 perm, reference-only locate + table", corners_reference_int32, blend_value_gradient, False),
+    ("uint8 perm + table", corners_u8, blend_value_gradient, False),
+    ("int32 perm + bits", corners_library_bits, blend_value_gradient, False),
+    ("uint8 perm + bits", corners_u8_bits, blend_value_gradient, False),
+    ("uint8 perm + bits, dual blend", corners_u8_bits, blend_dual, False),
+    ("seeded hash + table (library functions)", corners_library, blend_value_gradient, True),
+    ("seeded hash + bits", corners_library_bits, blend_value_gradient, True),
+    ("seeded hash + bits, dual blend", corners_library_bits, blend_dual, True),
+]
+
+
+def run(device: str, n: int, octaves: int, repeat: int, check: bool):
+    rng = np.random.default_rng(0)
+    points = wp.array(rng.uniform(-50.0, 50.0, (n, 3)).astype(np.float32), dtype=wp.vec3, device=device)
+    values = wp.empty(n, dtype=float, device=device)
+    gradients = wp.empty(n, dtype=wp.vec3, device=device)
+    perm8 = wp.array(np.array(PERLIN_PERMUTATION * 2, dtype=np.uint8), dtype=wp.uint8, device=device)
+    params = {seeded: noise_params(pw.Noise(octaves=octaves, frequency=0.1, seed=1 if seeded else None), device) for seeded in (False, True)}
+
+    def launch(kernel, prm, outputs):
+        return lambda: wp.launch(kernel, n, inputs=[points, prm], outputs=outputs, device=device)
+
+    rows = []
+    for seeded in (False, True):
+        prm = params[seeded]
+        label = "seeded hash" if seeded else "reference hash"
+        value_s = timed(launch(_sample_values, prm, [values]), device, repeat)
+        both_s = timed(launch(_sample_values_gradients, prm, [values, gradients]), device, repeat)
+        rows.append((f"library kernels, {label}", value_s, both_s))
+
+    reference = {}
+    for seeded in (False, True):
+        wp.launch(_sample_values_gradients, n, inputs=[points, params[seeded]], outputs=[values, gradients], device=device)
+        reference[seeded] = (values.numpy().copy(), gradients.numpy().copy())
+    for label, corners, blend, seeded in VARIANTS:
+        value_kernel, both_kernel = _octave_loop_kernels(corners, blend)
+        inputs = [points, params[seeded], perm8]
+        outputs = [values, gradients]
+        if check:
+            for kernel in (value_kernel, both_kernel):
+                values.fill_(np.nan)
+                gradients.fill_(np.nan)
+                wp.launch(kernel, n, inputs=inputs, outputs=outputs, device=device)
+                value_error = np.abs(values.numpy() - reference[seeded][0]).max()
+                assert value_error < 1e-5, (label, kernel.key, value_error)
+            gradient_error = np.abs(gradients.numpy() - reference[seeded][1]).max()
+            assert gradient_error < 1e-4, (label, gradient_error)
+        value_s = timed(lambda: wp.launch(value_kernel, n, inputs=inputs, outputs=outputs, device=device), device, repeat)
+        both_s = timed(lambda: wp.launch(both_kernel, n, inputs=inputs, outputs=outputs, device=device), device, repeat)
+        rows.append((label, value_s, both_s))
+    return rows
+
+
+def main(argv=None):
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=1_000_000)
+    parser.add_argument("--octaves", type=int, default=6)
+    parser.add_argument("--repeat", type=int, default=10)
+    parser.add_argument("--device", default=None, help="default: cuda:0 if there is one, else cpu")
+    parser.add_argument("--check", action="store_true", help="compare every variant with the library first")
+    args = parser.parse_args(argv)
+    wp.config.log_level = wp.LOG_WARNING
+    wp.init()
+    args.device = args.device or ("cuda:0" if wp.is_cuda_available() else "cpu")
+    name = wp.get_device(args.device).name
+    rows = run(args.device, args.points, args.octaves, args.repeat, args.check)
+    print(f"# noise kernel variants, {time.strftime('%Y-%m-%d')}, warp {wp.__version__}, {args.device} ({name})")
+    print(f"# {args.points:,} points x {args.octaves} octaves fBm; median of {args.repeat}; M = 1e6 points/s\n")
+    print(f"| {'corners / blend':<42} | {'value M/s':>9} | {'value+grad M/s':>14} | {'grad / value':>12} | {'value+grad vs library':>21} |")
+    print(f"|{'-' * 44}|{'-' * 10}:|{'-' * 15}:|{'-' * 13}:|{'-' * 22}:|")
+    library_both = rows[0][2]
+    for label, value_s, both_s in rows:
+        print(
+            f"| {label:<42} | {args.points / value_s / 1e6:>9.1f} | {args.points / both_s / 1e6:>14.1f} | "
+            f"{both_s / value_s:>12.2f} | {library_both / both_s:>20.2f}x |"
+        )
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
