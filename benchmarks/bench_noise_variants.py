@@ -9,14 +9,17 @@ each corner's gradient vector comes from a 16-entry table, so a warp's loads
 touch many L1 cache lines. These candidates change where the corner data
 comes from, or how the gradient is blended, and nothing else:
 
-* corners ``int32 perm + table``: the library (``locate`` + gradient table);
-* ``uint8 perm + table``: the same permutation stored as bytes (512 B instead
-  of 2 KB: a quarter of the cache lines a scattered warp load touches);
+* ``library locate (uint8 perm) + table``: the library's corner fetch
+  (``locate``: reference or seeded hash; Perlin's permutation stored as bytes,
+  512 B, since 2026-12-13) and its gradient table;
+* ``reference-only locate``: the reference hash without the seeded branch,
+  with the permutation as bytes or as int32 (2 KB: four times the cache
+  lines a scattered warp load touches; the library's layout before);
 * ``... + bits``: gradient vectors decoded from the 4-bit hash with shifts
   (each component is a 2-bit field of one constant), no table;
 * ``seeded``: the branchless integer hash (``Noise(seed=1)``), no permutation;
-* blend ``dual``: value and gradient carried together as vec4 through the
-  lerps (dual numbers) instead of the library's separate sums.
+* ``dual``: value and gradient carried together as vec4 through the lerps
+  (dual numbers) instead of the library's separate sums.
 
 Every variant is plain fBm in one identical octave loop (no anti-aliasing
 fade, no fractal-type branches), so rows compare with each other; the
@@ -70,7 +73,7 @@ def gradient_from_bits(h: wp.uint32):
 
 
 @wp.func
-def reference_hashes(p: wp.vec3, period: wp.vec3i, perm8: wp.array(dtype=Any)):
+def reference_hashes(p: wp.vec3, period: wp.vec3i, perm: wp.array(dtype=Any)):
     """``locate`` for the reference hash only (no seeded branch), the permutation as bytes or int32."""
     fx = wp.floor(p[0])
     fy = wp.floor(p[1])
@@ -81,30 +84,30 @@ def reference_hashes(p: wp.vec3, period: wp.vec3i, perm8: wp.array(dtype=Any)):
     x1 = floor_mod(int(fx) + 1, period[0]) & 255
     y1 = floor_mod(int(fy) + 1, period[1]) & 255
     z1 = floor_mod(int(fz) + 1, period[2]) & 255
-    px0 = int(perm8[x0])
-    px1 = int(perm8[x1])
-    a00 = int(perm8[px0 + y0])
-    a10 = int(perm8[px1 + y0])
-    a01 = int(perm8[px0 + y1])
-    a11 = int(perm8[px1 + y1])
+    px0 = int(perm[x0])
+    px1 = int(perm[x1])
+    a00 = int(perm[px0 + y0])
+    a10 = int(perm[px1 + y0])
+    a01 = int(perm[px0 + y1])
+    a11 = int(perm[px1 + y1])
     return (
         p[0] - fx,
         p[1] - fy,
         p[2] - fz,
-        wp.uint32(perm8[a00 + z0]) & wp.uint32(15),
-        wp.uint32(perm8[a10 + z0]) & wp.uint32(15),
-        wp.uint32(perm8[a01 + z0]) & wp.uint32(15),
-        wp.uint32(perm8[a11 + z0]) & wp.uint32(15),
-        wp.uint32(perm8[a00 + z1]) & wp.uint32(15),
-        wp.uint32(perm8[a10 + z1]) & wp.uint32(15),
-        wp.uint32(perm8[a01 + z1]) & wp.uint32(15),
-        wp.uint32(perm8[a11 + z1]) & wp.uint32(15),
+        wp.uint32(perm[a00 + z0]) & wp.uint32(15),
+        wp.uint32(perm[a10 + z0]) & wp.uint32(15),
+        wp.uint32(perm[a01 + z0]) & wp.uint32(15),
+        wp.uint32(perm[a11 + z0]) & wp.uint32(15),
+        wp.uint32(perm[a00 + z1]) & wp.uint32(15),
+        wp.uint32(perm[a10 + z1]) & wp.uint32(15),
+        wp.uint32(perm[a01 + z1]) & wp.uint32(15),
+        wp.uint32(perm[a11 + z1]) & wp.uint32(15),
     )
 
 
 @wp.func
 def corners_library(
-    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm32: wp.array(dtype=int)
 ):
     x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, prm.perm)
     g = prm.gradients
@@ -113,7 +116,7 @@ def corners_library(
 
 @wp.func
 def corners_library_bits(
-    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm32: wp.array(dtype=int)
 ):
     x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, prm.perm)
     return (
@@ -124,8 +127,29 @@ def corners_library_bits(
 
 
 @wp.func
+def corners_int32_bits(
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm32: wp.array(dtype=int)
+):
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, perm32)
+    return (
+        x0, y0, z0,
+        gradient_from_bits(h000), gradient_from_bits(h100), gradient_from_bits(h010), gradient_from_bits(h110),
+        gradient_from_bits(h001), gradient_from_bits(h101), gradient_from_bits(h011), gradient_from_bits(h111),
+    )  # fmt: skip
+
+
+@wp.func
 def corners_reference_int32(
-    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm32: wp.array(dtype=int)
+):
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, perm32)
+    g = prm.gradients
+    return x0, y0, z0, g[int(h000)], g[int(h100)], g[int(h010)], g[int(h110)], g[int(h001)], g[int(h101)], g[int(h011)], g[int(h111)]
+
+
+@wp.func
+def corners_u8(
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm32: wp.array(dtype=int)
 ):
     x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, prm.perm)
     g = prm.gradients
@@ -133,19 +157,10 @@ def corners_reference_int32(
 
 
 @wp.func
-def corners_u8(
-    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
-):
-    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, perm8)
-    g = prm.gradients
-    return x0, y0, z0, g[int(h000)], g[int(h100)], g[int(h010)], g[int(h110)], g[int(h001)], g[int(h101)], g[int(h011)], g[int(h111)]
-
-
-@wp.func
 def corners_u8_bits(
-    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm8: wp.array(dtype=wp.uint8)
+    p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm32: wp.array(dtype=int)
 ):
-    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, perm8)
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = reference_hashes(p, period, prm.perm)
     return (
         x0, y0, z0,
         gradient_from_bits(h000), gradient_from_bits(h100), gradient_from_bits(h010), gradient_from_bits(h110),
@@ -214,7 +229,7 @@ def _octave_loop_kernels(corners, blend):
     def values_only(
         points_in: wp.array(dtype=wp.vec3),
         prm: NoiseParams,
-        perm8: wp.array(dtype=wp.uint8),
+        perm32: wp.array(dtype=int),
         values_out: wp.array(dtype=float),
         gradients_out: wp.array(dtype=wp.vec3),
     ):
@@ -226,7 +241,7 @@ def _octave_loop_kernels(corners, blend):
         total = float(0.0)
         for k in range(prm.octaves):
             x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = corners(
-                q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm8
+                q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm32
             )
             total += amp * blend_value(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
             freq *= prm.lacunarity
@@ -238,7 +253,7 @@ def _octave_loop_kernels(corners, blend):
     def values_gradients(
         points_in: wp.array(dtype=wp.vec3),
         prm: NoiseParams,
-        perm8: wp.array(dtype=wp.uint8),
+        perm32: wp.array(dtype=int),
         values_out: wp.array(dtype=float),
         gradients_out: wp.array(dtype=wp.vec3),
     ):
@@ -251,7 +266,7 @@ def _octave_loop_kernels(corners, blend):
         total_grad = wp.vec3(0.0)
         for k in range(prm.octaves):
             x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = corners(
-                q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm8
+                q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm32
             )
             n, g = blend(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
             total += amp * n
@@ -267,16 +282,16 @@ def _octave_loop_kernels(corners, blend):
 
 # (label, corner function, blend function, seeded)
 VARIANTS = [
-    ("int32 perm + table (library functions)", corners_library, blend_value_gradient, False),
-    ("int32 perm + table, dual blend", corners_library, blend_dual, False),
-    ("int32 perm, reference-only locate + table", corners_reference_int32, blend_value_gradient, False),
-    ("uint8 perm + table", corners_u8, blend_value_gradient, False),
-    ("int32 perm + bits", corners_library_bits, blend_value_gradient, False),
-    ("uint8 perm + bits", corners_u8_bits, blend_value_gradient, False),
-    ("uint8 perm + bits, dual blend", corners_u8_bits, blend_dual, False),
+    ("library locate (uint8 perm) + table", corners_library, blend_value_gradient, False),
+    ("library locate (uint8 perm) + table, dual", corners_library, blend_dual, False),
+    ("library locate (uint8 perm) + bits", corners_library_bits, blend_value_gradient, False),
+    ("reference-only locate, uint8 perm + table", corners_u8, blend_value_gradient, False),
+    ("reference-only locate, uint8 perm + bits", corners_u8_bits, blend_value_gradient, False),
+    ("reference-only locate, int32 perm + table", corners_reference_int32, blend_value_gradient, False),
+    ("reference-only locate, int32 perm + bits", corners_int32_bits, blend_value_gradient, False),
     ("seeded hash + table (library functions)", corners_library, blend_value_gradient, True),
+    ("seeded hash + table, dual", corners_library, blend_dual, True),
     ("seeded hash + bits", corners_library_bits, blend_value_gradient, True),
-    ("seeded hash + bits, dual blend", corners_library_bits, blend_dual, True),
 ]
 
 
@@ -285,7 +300,7 @@ def run(device: str, n: int, octaves: int, repeat: int, check: bool):
     points = wp.array(rng.uniform(-50.0, 50.0, (n, 3)).astype(np.float32), dtype=wp.vec3, device=device)
     values = wp.empty(n, dtype=float, device=device)
     gradients = wp.empty(n, dtype=wp.vec3, device=device)
-    perm8 = wp.array(np.array(PERLIN_PERMUTATION * 2, dtype=np.uint8), dtype=wp.uint8, device=device)
+    perm32 = wp.array(np.array(PERLIN_PERMUTATION * 2, dtype=np.int32), dtype=int, device=device)
     params = {seeded: noise_params(pw.Noise(octaves=octaves, frequency=0.1, seed=1 if seeded else None), device) for seeded in (False, True)}
 
     def launch(kernel, prm, outputs):
@@ -305,7 +320,7 @@ def run(device: str, n: int, octaves: int, repeat: int, check: bool):
         reference[seeded] = (values.numpy().copy(), gradients.numpy().copy())
     for label, corners, blend, seeded in VARIANTS:
         value_kernel, both_kernel = _octave_loop_kernels(corners, blend)
-        inputs = [points, params[seeded], perm8]
+        inputs = [points, params[seeded], perm32]
         outputs = [values, gradients]
         if check:
             for kernel in (value_kernel, both_kernel):

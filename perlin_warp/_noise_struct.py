@@ -12,7 +12,7 @@ from .params import Noise
 _FRACTAL_CODES = {"fbm": int(FBM), "ridged": int(RIDGED), "turbulence": int(TURBULENCE)}
 # Perlin's permutation doubled to 512 entries and his 16 gradients; one
 # read-only copy per device.
-_PERMUTATION_512 = np.array(PERLIN_PERMUTATION * 2, dtype=np.int32)
+_PERMUTATION_512 = np.array(PERLIN_PERMUTATION * 2, dtype=np.uint8)
 _GRADIENTS = np.array([GRADIENT_X, GRADIENT_Y, GRADIENT_Z], dtype=np.float32).T.copy()
 _tables: dict = {}
 
@@ -22,7 +22,7 @@ def lattice_tables(device) -> tuple:
     key = str(device)
     if key not in _tables:
         _tables[key] = (
-            wp.array(_PERMUTATION_512, dtype=int, device=device),
+            wp.array(_PERMUTATION_512, dtype=wp.uint8, device=device),
             wp.array(_GRADIENTS, dtype=wp.vec3, device=device),
         )
     return _tables[key]

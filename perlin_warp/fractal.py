@@ -76,8 +76,8 @@ class NoiseParams:
     # skipped). Disabled with fade_zero = -1, fade_full = 0.
     fade_zero: float
     fade_full: float
-    # Perlin's permutation doubled to 512 entries, and his 16 gradient vectors.
-    perm: wp.array(dtype=int)
+    # Perlin's permutation doubled to 512 entries (bytes), and his 16 gradient vectors.
+    perm: wp.array(dtype=wp.uint8)
     gradients: wp.array(dtype=wp.vec3)
 
 

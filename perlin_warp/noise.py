@@ -126,12 +126,12 @@ def corner_hashes(
     period: wp.vec3i,
     seed: wp.uint32,
     seeded: int,
-    perm: wp.array(dtype=int),
+    perm: wp.array(dtype=wp.uint8),
 ):
     """Gradient indices (0..15) of the 8 corners of ``cell``, order ``h_xyz``.
 
     ``period`` per axis in lattice cells (0 = not periodic); ``perm`` is
-    Perlin's 512-entry table, used only when ``seeded == 0``.
+    Perlin's 512-entry table (bytes), used only when ``seeded == 0``.
     """
     x0 = floor_mod(cell[0], period[0])
     y0 = floor_mod(cell[1], period[1])
@@ -150,20 +150,22 @@ def corner_hashes(
     h111 = wp.uint32(0)
     if seeded == 0:
         # Perlin's nested lookups; & 255 also wraps negative cells (two's complement).
-        px0 = perm[x0 & 255]
-        px1 = perm[x1 & 255]
-        a00 = perm[px0 + (y0 & 255)]
-        a10 = perm[px1 + (y0 & 255)]
-        a01 = perm[px0 + (y1 & 255)]
-        a11 = perm[px1 + (y1 & 255)]
-        h000 = wp.uint32(perm[a00 + (z0 & 255)] & 15)
-        h100 = wp.uint32(perm[a10 + (z0 & 255)] & 15)
-        h010 = wp.uint32(perm[a01 + (z0 & 255)] & 15)
-        h110 = wp.uint32(perm[a11 + (z0 & 255)] & 15)
-        h001 = wp.uint32(perm[a00 + (z1 & 255)] & 15)
-        h101 = wp.uint32(perm[a10 + (z1 & 255)] & 15)
-        h011 = wp.uint32(perm[a01 + (z1 & 255)] & 15)
-        h111 = wp.uint32(perm[a11 + (z1 & 255)] & 15)
+        # The table holds bytes: a quarter of the cache lines of int32 entries
+        # (measured faster on the CPU, benchmarks/bench_noise_variants.py).
+        px0 = int(perm[x0 & 255])
+        px1 = int(perm[x1 & 255])
+        a00 = int(perm[px0 + (y0 & 255)])
+        a10 = int(perm[px1 + (y0 & 255)])
+        a01 = int(perm[px0 + (y1 & 255)])
+        a11 = int(perm[px1 + (y1 & 255)])
+        h000 = wp.uint32(perm[a00 + (z0 & 255)]) & wp.uint32(15)
+        h100 = wp.uint32(perm[a10 + (z0 & 255)]) & wp.uint32(15)
+        h010 = wp.uint32(perm[a01 + (z0 & 255)]) & wp.uint32(15)
+        h110 = wp.uint32(perm[a11 + (z0 & 255)]) & wp.uint32(15)
+        h001 = wp.uint32(perm[a00 + (z1 & 255)]) & wp.uint32(15)
+        h101 = wp.uint32(perm[a10 + (z1 & 255)]) & wp.uint32(15)
+        h011 = wp.uint32(perm[a01 + (z1 & 255)]) & wp.uint32(15)
+        h111 = wp.uint32(perm[a11 + (z1 & 255)]) & wp.uint32(15)
     else:
         hx0 = wp.uint32(x0) * _HASH_KX
         hx1 = wp.uint32(x1) * _HASH_KX
@@ -188,7 +190,7 @@ def locate(
     period: wp.vec3i,
     seed: wp.uint32,
     seeded: int,
-    perm: wp.array(dtype=int),
+    perm: wp.array(dtype=wp.uint8),
 ):
     """Position of ``p`` inside its lattice cell (x0, y0, z0 in [0, 1)) and the cell's 8 corner hashes."""
     fx = wp.floor(p[0])
@@ -313,7 +315,7 @@ def perlin(
     period: wp.vec3i,
     seed: wp.uint32,
     seeded: int,
-    perm: wp.array(dtype=int),
+    perm: wp.array(dtype=wp.uint8),
     gradients: wp.array(dtype=wp.vec3),
 ):
     """Improved Perlin noise at ``p`` (lattice units), value only.
@@ -343,7 +345,7 @@ def perlin_gradient(
     period: wp.vec3i,
     seed: wp.uint32,
     seeded: int,
-    perm: wp.array(dtype=int),
+    perm: wp.array(dtype=wp.uint8),
     gradients: wp.array(dtype=wp.vec3),
 ):
     """Improved Perlin noise at ``p`` and its gradient, from one pass over the corners.
