@@ -22,7 +22,9 @@ for stage in $stages; do
     displace) python3 benchmarks/bench_displace.py device --vertices 10000000 --cpu-vertices 1000000 --device cuda:0 cpu --repeat 10 2>&1 | tee "$OUT/bench_displace_device.md" ;;
     profile)
       # Registers / spills of every compiled CUDA module, then hardware counters of the hot kernels.
+      # (Warp caches CUBIN or PTX depending on the driver: read whichever it wrote.)
       find "$HOME/.cache/warp" -name "*.cubin" -exec cuobjdump -res-usage {} \; 2>&1 | grep -E "Function|REG" | sed 's/^ *//' > "$OUT/cuda_resources.txt"
+      find "$HOME/.cache/warp" -name "*.ptx" -exec ptxas -arch=sm_90 -v -o /dev/null {} \; 2>&1 | grep -E "Compiling entry|registers" >> "$OUT/cuda_resources.txt"
       grep -A1 -E "sample_values|displace_along_normals" "$OUT/cuda_resources.txt" | head -20
       timeout 240 ncu --clock-control none -k regex:"sample_values|displace_along_normals" \
         --section SpeedOfLight --section Occupancy --section LaunchStats --section MemoryWorkloadAnalysis --section ComputeWorkloadAnalysis \
