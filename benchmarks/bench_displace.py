@@ -37,6 +37,7 @@ import warp as wp
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
 import perlin_warp as pw  # noqa: E402
+from bench_noise_variants import with_register_cap  # noqa: E402
 from timing import timed  # noqa: E402
 from perlin_warp._launch import Rows, launch_rows  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
@@ -46,6 +47,7 @@ from perlin_warp.fractal import NoiseParams, fractal_gradient  # noqa: E402
 from perlin_warp.sample import _sample_values_gradients  # noqa: E402
 
 BYTES_PER_VERTEX = 12 + 12 + 1 + 12 + 12 + 12 + 4
+DISPLACE_REGISTER_CAPS = (64, 80, 96, 128)
 
 configure_kernel_module(__name__)
 
@@ -181,6 +183,15 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         device,
         repeat,
     )
+    capped_s = {}
+    if dev.is_cuda:
+        for registers in DISPLACE_REGISTER_CAPS:
+            capped = with_register_cap(_displace_along_normals, registers)
+            capped_s[registers] = timed(
+                lambda: wp.launch(capped, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
+                device,
+                repeat,
+            )
     candidate_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0]
     candidate_s = timed(
         lambda: wp.launch(_analytic_only, n, inputs=candidate_inputs, outputs=[moved, bent, heights], device=device),
@@ -218,6 +229,7 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         ("  the same with the CUDA pool keeping freed memory", pooled_s),
         ("  allocating its 3 outputs alone (wp.empty x 3)", allocate_s),
         ("  its kernel alone (outputs preallocated, one launch)", kernel_s),
+        *[(f"  its kernel compiled with <= {r} registers (uncapped: 147)", t) for r, t in capped_s.items()],
         ("  candidate: analytic-only kernel (no value-only branch)", candidate_s),
         ("  floor: the noise alone (value + gradient, 6 octaves)", noise_s),
         (f"  floor: {BYTES_PER_VERTEX} B/vertex at the copy bandwidth", floor_bytes),

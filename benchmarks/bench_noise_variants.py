@@ -23,7 +23,8 @@ comes from, or how the gradient is blended, and nothing else:
 
 Every variant is plain fBm in one identical octave loop (no anti-aliasing
 fade, no fractal-type branches), so rows compare with each other; the
-library's own kernels are listed first for reference. ``--check`` compares
+library's own kernels are listed first for reference, then (CUDA only)
+the same kernels compiled with a cap on registers per thread. ``--check`` compares
 each variant with the library (float32 rounding only) before timing.
 """
 
@@ -221,6 +222,11 @@ def blend_dual(
     return r[0], wp.vec3(r[1], r[2], r[3] + dw * k[0])
 
 
+def with_register_cap(kernel, registers: int):
+    """A copy of library ``kernel`` compiled with CUDA ``__maxnreg__(registers)`` (more warps per SM, maybe spills)."""
+    return wp.kernel(kernel.func, cuda_max_registers=registers, module="unique", module_options=kernel_module_options())
+
+
 def _octave_loop_kernels(corners, blend):
     """(value kernel, value + gradient kernel) of plain fBm with these corner and blend functions."""
     options = kernel_module_options()
@@ -295,6 +301,11 @@ VARIANTS = [
 ]
 
 
+# CUDA register caps tried on the library's own kernels (uncapped: 72 value-only,
+# 115 value + gradient on sm_90, cuobjdump 2026-12-13).
+REGISTER_CAPS = (56, 64, 80, 96)
+
+
 def run(device: str, n: int, octaves: int, repeat: int, check: bool):
     rng = np.random.default_rng(0)
     points = wp.array(rng.uniform(-50.0, 50.0, (n, 3)).astype(np.float32), dtype=wp.vec3, device=device)
@@ -313,6 +324,15 @@ def run(device: str, n: int, octaves: int, repeat: int, check: bool):
         value_s = timed(launch(_sample_values, prm, [values]), device, repeat)
         both_s = timed(launch(_sample_values_gradients, prm, [values, gradients]), device, repeat)
         rows.append((f"library kernels, {label}", value_s, both_s))
+
+    if wp.get_device(device).is_cuda:
+        for registers in REGISTER_CAPS:
+            value_kernel = with_register_cap(_sample_values, registers)
+            both_kernel = with_register_cap(_sample_values_gradients, registers)
+            prm = params[False]
+            value_s = timed(launch(value_kernel, prm, [values]), device, repeat)
+            both_s = timed(launch(both_kernel, prm, [values, gradients]), device, repeat)
+            rows.append((f"library kernels, reference, <= {registers} registers", value_s, both_s))
 
     reference = {}
     for seeded in (False, True):

@@ -11,7 +11,12 @@ launch releases the GIL. :func:`launch_rows` therefore splits element-wise
 thread pool. Kernels that scatter into shared outputs with atomics use
 :func:`launch_scatter`: each CPU chunk accumulates into its own zeroed copy
 of the outputs, and the copies are summed afterwards (CPU atomics are plain
-read-modify-writes, so two threads must never share an accumulator).
+read-modify-writes, so two threads must never share an accumulator). On
+CUDA a scatter is launched in slices of at most ``MAX_SCATTER_ROWS`` items,
+one after another: Warp's deterministic mode (used by the normals module)
+sorts every atomic of a launch in one workspace, which must stay under 2^31
+bytes (about 130 bytes per item for three vec3 atomics: a 20M-triangle mesh
+in one launch does not fit).
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ import warp as wp
 
 # Below this many rows per core, a thread hand-off costs more than it saves.
 _MIN_ROWS_PER_THREAD = 16384
+# Items per CUDA scatter launch: a few hundred MB of deterministic-mode workspace at most.
+MAX_SCATTER_ROWS = 1 << 20
 
 _pool = None
 _pool_lock = threading.Lock()
@@ -150,9 +157,16 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     """
     if n == 0:
         return
-    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD) if device.is_cpu else 1
+    accumulators = [o.array for o in outputs]
+    if device.is_cuda:
+        # Slices run in stream order, so the result stays reproducible.
+        for start in range(0, n, MAX_SCATTER_ROWS):
+            stop = min(n, start + MAX_SCATTER_ROWS)
+            wp.launch(kernel, dim=stop - start, inputs=_unwrap(inputs, start, stop), outputs=accumulators, device=device)
+        return
+    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD)
     if threads <= 1:
-        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=[o.array for o in outputs], device=device)
+        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
         return
     parts = [[o.array] + [wp.zeros_like(o.array) for _ in range(threads - 1)] for o in outputs]
     _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [p[t] for p in parts], device)
