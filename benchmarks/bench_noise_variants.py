@@ -48,7 +48,7 @@ from perlin_warp._launch import kernel_module_options  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z, PERLIN_PERMUTATION  # noqa: E402
 from perlin_warp.fractal import NoiseParams, octave_seed, octave_shift  # noqa: E402
-from perlin_warp.noise import blend_value, blend_value_gradient, fade, fade_derivative, floor_mod, locate  # noqa: E402
+from perlin_warp.noise import blend_value, blend_value_gradient, cell_corners, fade, fade_derivative, floor_mod, locate  # noqa: E402
 from perlin_warp.sample import _sample_values, _sample_values_gradients  # noqa: E402
 
 
@@ -110,9 +110,7 @@ def reference_hashes(p: wp.vec3, period: wp.vec3i, perm: wp.array(dtype=Any)):
 def corners_library(
     p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, prm: NoiseParams, perm32: wp.array(dtype=int)
 ):
-    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, prm.perm)
-    g = prm.gradients
-    return x0, y0, z0, g[int(h000)], g[int(h100)], g[int(h010)], g[int(h110)], g[int(h001)], g[int(h101)], g[int(h011)], g[int(h111)]
+    return cell_corners(p, period, seed, seeded, prm.perm, prm.gradients)
 
 
 @wp.func
@@ -175,6 +173,15 @@ def _corner4(g: wp.vec3, x: float, y: float, z: float):
 
 
 @wp.func
+def _dual_lerp(a: wp.vec4, b: wp.vec4, s: float, ds: float, axis: int):
+    """lerp(a, b, s(t)) of dual numbers (value, d/dx, d/dy, d/dz): a + s (b - a), plus s' (b - a).value on ``axis``."""
+    k = b - a
+    r = a + s * k
+    r[axis] = r[axis] + ds * k[0]
+    return r
+
+
+@wp.func
 def blend_dual(
     x0: float, y0: float, z0: float,
     g000: wp.vec3, g100: wp.vec3, g010: wp.vec3, g110: wp.vec3,
@@ -198,28 +205,14 @@ def blend_dual(
     c101 = _corner4(g101, x1, y0, z1)
     c011 = _corner4(g011, x0, y1, z1)
     c111 = _corner4(g111, x1, y1, z1)
-    # lerp(a, b, s(t)) of dual numbers: a + s (b - a), plus s' (b - a).value on the axis' slot.
-    k = c100 - c000
-    a00 = c000 + u * k
-    a00[1] = a00[1] + du * k[0]
-    k = c110 - c010
-    a10 = c010 + u * k
-    a10[1] = a10[1] + du * k[0]
-    k = c101 - c001
-    a01 = c001 + u * k
-    a01[1] = a01[1] + du * k[0]
-    k = c111 - c011
-    a11 = c011 + u * k
-    a11[1] = a11[1] + du * k[0]
-    k = a10 - a00
-    b0 = a00 + v * k
-    b0[2] = b0[2] + dv * k[0]
-    k = a11 - a01
-    b1 = a01 + v * k
-    b1[2] = b1[2] + dv * k[0]
-    k = b1 - b0
-    r = b0 + w * k
-    return r[0], wp.vec3(r[1], r[2], r[3] + dw * k[0])
+    a00 = _dual_lerp(c000, c100, u, du, 1)
+    a10 = _dual_lerp(c010, c110, u, du, 1)
+    a01 = _dual_lerp(c001, c101, u, du, 1)
+    a11 = _dual_lerp(c011, c111, u, du, 1)
+    b0 = _dual_lerp(a00, a10, v, dv, 2)
+    b1 = _dual_lerp(a01, a11, v, dv, 2)
+    r = _dual_lerp(b0, b1, w, dw, 3)
+    return r[0], wp.vec3(r[1], r[2], r[3])
 
 
 def with_register_cap(kernel, registers: int):
@@ -227,36 +220,11 @@ def with_register_cap(kernel, registers: int):
     return wp.kernel(kernel.func, cuda_max_registers=registers, module="unique", module_options=kernel_module_options())
 
 
-def _octave_loop_kernels(corners, blend):
-    """(value kernel, value + gradient kernel) of plain fBm with these corner and blend functions."""
-    options = kernel_module_options()
+def _octave_loop_kernel(corners, blend, with_gradient: bool):
+    """Plain fBm with these corner and blend functions; value only unless ``with_gradient``."""
 
-    @wp.kernel(module="unique", module_options=options)
-    def values_only(
-        points_in: wp.array(dtype=wp.vec3),
-        prm: NoiseParams,
-        perm32: wp.array(dtype=int),
-        values_out: wp.array(dtype=float),
-        gradients_out: wp.array(dtype=wp.vec3),
-    ):
-        tid = wp.tid()
-        q = points_in[tid] + prm.offset
-        freq = prm.frequency
-        amp = float(1.0)
-        period = prm.period
-        total = float(0.0)
-        for k in range(prm.octaves):
-            x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = corners(
-                q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm32
-            )
-            total += amp * blend_value(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
-            freq *= prm.lacunarity
-            amp *= prm.gain
-            period = period * prm.period_growth
-        values_out[tid] = total * prm.normalization
-
-    @wp.kernel(module="unique", module_options=options)
-    def values_gradients(
+    @wp.kernel(module="unique", module_options=kernel_module_options())
+    def fbm(
         points_in: wp.array(dtype=wp.vec3),
         prm: NoiseParams,
         perm32: wp.array(dtype=int),
@@ -274,16 +242,20 @@ def _octave_loop_kernels(corners, blend):
             x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = corners(
                 q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm, perm32
             )
-            n, g = blend(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
-            total += amp * n
-            total_grad += (amp * freq) * g
+            if wp.static(with_gradient):
+                n, g = blend(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
+                total += amp * n
+                total_grad += (amp * freq) * g
+            else:
+                total += amp * blend_value(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
             freq *= prm.lacunarity
             amp *= prm.gain
             period = period * prm.period_growth
         values_out[tid] = total * prm.normalization
-        gradients_out[tid] = total_grad * prm.normalization
+        if wp.static(with_gradient):
+            gradients_out[tid] = total_grad * prm.normalization
 
-    return values_only, values_gradients
+    return fbm
 
 
 # (label, corner function, blend function, seeded)
@@ -339,7 +311,8 @@ def run(device: str, n: int, octaves: int, repeat: int, check: bool):
         wp.launch(_sample_values_gradients, n, inputs=[points, params[seeded]], outputs=[values, gradients], device=device)
         reference[seeded] = (values.numpy().copy(), gradients.numpy().copy())
     for label, corners, blend, seeded in VARIANTS:
-        value_kernel, both_kernel = _octave_loop_kernels(corners, blend)
+        value_kernel = _octave_loop_kernel(corners, blend, False)
+        both_kernel = _octave_loop_kernel(corners, blend, True)
         inputs = [points, params[seeded], perm32]
         outputs = [values, gradients]
         if check:

@@ -203,6 +203,35 @@ def locate(
 
 
 @wp.func
+def corner_ramps(
+    x0: float,
+    y0: float,
+    z0: float,
+    g000: wp.vec3,
+    g100: wp.vec3,
+    g010: wp.vec3,
+    g110: wp.vec3,
+    g001: wp.vec3,
+    g101: wp.vec3,
+    g011: wp.vec3,
+    g111: wp.vec3,
+):
+    """The corners' linear ramps ``d_c = g_c . (f - c)`` at ``f = (x0, y0, z0)``, order ``d_xyz``."""
+    x1 = x0 - 1.0
+    y1 = y0 - 1.0
+    z1 = z0 - 1.0
+    d000 = wp.dot(g000, wp.vec3(x0, y0, z0))
+    d100 = wp.dot(g100, wp.vec3(x1, y0, z0))
+    d010 = wp.dot(g010, wp.vec3(x0, y1, z0))
+    d110 = wp.dot(g110, wp.vec3(x1, y1, z0))
+    d001 = wp.dot(g001, wp.vec3(x0, y0, z1))
+    d101 = wp.dot(g101, wp.vec3(x1, y0, z1))
+    d011 = wp.dot(g011, wp.vec3(x0, y1, z1))
+    d111 = wp.dot(g111, wp.vec3(x1, y1, z1))
+    return d000, d100, d010, d110, d001, d101, d011, d111
+
+
+@wp.func
 def blend_value(
     x0: float,
     y0: float,
@@ -217,17 +246,7 @@ def blend_value(
     g111: wp.vec3,
 ):
     """The noise inside one cell: ``x0, y0, z0`` in [0, 1) and the corners' gradient vectors."""
-    x1 = x0 - 1.0
-    y1 = y0 - 1.0
-    z1 = z0 - 1.0
-    d000 = wp.dot(g000, wp.vec3(x0, y0, z0))
-    d100 = wp.dot(g100, wp.vec3(x1, y0, z0))
-    d010 = wp.dot(g010, wp.vec3(x0, y1, z0))
-    d110 = wp.dot(g110, wp.vec3(x1, y1, z0))
-    d001 = wp.dot(g001, wp.vec3(x0, y0, z1))
-    d101 = wp.dot(g101, wp.vec3(x1, y0, z1))
-    d011 = wp.dot(g011, wp.vec3(x0, y1, z1))
-    d111 = wp.dot(g111, wp.vec3(x1, y1, z1))
+    d000, d100, d010, d110, d001, d101, d011, d111 = corner_ramps(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
 
     u = fade(x0)
     v = fade(y0)
@@ -257,17 +276,7 @@ def blend_value_gradient(
     g111: wp.vec3,
 ):
     """:func:`blend_value` and its gradient in lattice units (derivation in the module docstring)."""
-    x1 = x0 - 1.0
-    y1 = y0 - 1.0
-    z1 = z0 - 1.0
-    d000 = wp.dot(g000, wp.vec3(x0, y0, z0))
-    d100 = wp.dot(g100, wp.vec3(x1, y0, z0))
-    d010 = wp.dot(g010, wp.vec3(x0, y1, z0))
-    d110 = wp.dot(g110, wp.vec3(x1, y1, z0))
-    d001 = wp.dot(g001, wp.vec3(x0, y0, z1))
-    d101 = wp.dot(g101, wp.vec3(x1, y0, z1))
-    d011 = wp.dot(g011, wp.vec3(x0, y1, z1))
-    d111 = wp.dot(g111, wp.vec3(x1, y1, z1))
+    d000, d100, d010, d110, d001, d101, d011, d111 = corner_ramps(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
 
     u = fade(x0)
     v = fade(y0)
@@ -310,6 +319,32 @@ def blend_value_gradient(
 
 
 @wp.func
+def cell_corners(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=wp.uint8),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """``p``'s position in its cell (x0, y0, z0 in [0, 1)) and the 8 corners' gradient vectors, order ``g_xyz``."""
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    return (
+        x0,
+        y0,
+        z0,
+        gradients[int(h000)],
+        gradients[int(h100)],
+        gradients[int(h010)],
+        gradients[int(h110)],
+        gradients[int(h001)],
+        gradients[int(h101)],
+        gradients[int(h011)],
+        gradients[int(h111)],
+    )
+
+
+@wp.func
 def perlin(
     p: wp.vec3,
     period: wp.vec3i,
@@ -323,20 +358,8 @@ def perlin(
     ``gradients`` holds Perlin's 16 gradient vectors; see the module docstring
     for the hashes, ``period`` and precision.
     """
-    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
-    return blend_value(
-        x0,
-        y0,
-        z0,
-        gradients[int(h000)],
-        gradients[int(h100)],
-        gradients[int(h010)],
-        gradients[int(h110)],
-        gradients[int(h001)],
-        gradients[int(h101)],
-        gradients[int(h011)],
-        gradients[int(h111)],
-    )
+    x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = cell_corners(p, period, seed, seeded, perm, gradients)
+    return blend_value(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
 
 
 @wp.func
@@ -355,17 +378,5 @@ def perlin_gradient(
     :func:`perlin`; the gradient is exact up to float32 rounding (derivation in
     the module docstring) and continuous everywhere.
     """
-    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
-    return blend_value_gradient(
-        x0,
-        y0,
-        z0,
-        gradients[int(h000)],
-        gradients[int(h100)],
-        gradients[int(h010)],
-        gradients[int(h110)],
-        gradients[int(h001)],
-        gradients[int(h101)],
-        gradients[int(h011)],
-        gradients[int(h111)],
-    )
+    x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = cell_corners(p, period, seed, seeded, perm, gradients)
+    return blend_value_gradient(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
