@@ -151,7 +151,7 @@ def corner_hashes(
     if seeded == 0:
         # Perlin's nested lookups; & 255 also wraps negative cells (two's complement).
         # The table holds bytes: a quarter of the cache lines of int32 entries
-        # (measured faster on the CPU, benchmarks/bench_noise_variants.py).
+        # (measured faster on the CPU and on an H100: benchmarks/RESULTS.md).
         px0 = int(perm[x0 & 255])
         px1 = int(perm[x1 & 255])
         a00 = int(perm[px0 + (y0 & 255)])
