@@ -3,7 +3,7 @@
     python benchmarks/bench_noise_variants.py [--points 16000000] [--device cuda:0] [--check]
 
 On an H100 the library's value-only fBm runs far below the arithmetic rate
-(about 530 lane-cycles per point-octave): the reference hash reads
+(hundreds of lane-cycles per point-octave): the reference hash reads
 Perlin's 512-entry permutation 14 times per octave at scattered indices, and
 each corner's gradient vector comes from a 16-entry table, so a warp's loads
 touch many L1 cache lines. These candidates change where the corner data
@@ -24,18 +24,17 @@ comes from, or how the gradient is blended, and nothing else:
 Every variant is plain fBm in one identical octave loop (no anti-aliasing
 fade, no fractal-type branches), so rows compare with each other; the
 library's own kernels are listed first for reference, then (CUDA only)
-the same kernels compiled with a cap on registers per thread. ``--check`` compares
-each variant with the library (float32 rounding only) before timing.
+the same kernels compiled with a cap on registers per thread. ``--check``
+compares each variant with the library (float32 rounding only) before timing.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import argparse
 import os
 import sys
 import time
+from typing import Any
 
 import numpy as np
 import warp as wp
