@@ -418,6 +418,22 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
     )
 
 
+def _displaced_normals(
+    mesh, noise, amplitude, direction, normals, midlevel, antialias,
+    weld, weighting, subdivide, target_edge_length, max_triangles, device, out,
+):  # fmt: skip
+    """What :func:`displace` and :func:`bump` share: ``(prepared, buffers, moved, normals, heights)``."""
+    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
+    noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
+    buffers = _output_buffers(prepared, out)
+    add_points = prepared.vertices is None
+    analytic = normals == "analytic"
+    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers)
+    if not analytic:
+        out_normals = _into(buffers, 1, _geometric(prepared, moved, add_points))
+    return prepared, buffers, moved, out_normals, heights
+
+
 def displace(
     mesh,
     noise: Noise | None = None,
@@ -480,14 +496,11 @@ def displace(
     Host positions keep their precision (the offset is computed in float32);
     Warp input gives wp.arrays on the same device with no host copies.
     """
-    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
-    noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
-    buffers = _output_buffers(prepared, out)
+    prepared, _, moved, out_normals, heights = _displaced_normals(
+        mesh, noise, amplitude, direction, normals, midlevel, antialias,
+        weld, weighting, subdivide, target_edge_length, max_triangles, device, out,
+    )  # fmt: skip
     add_points = prepared.vertices is None
-    analytic = normals == "analytic"
-    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers)
-    if not analytic:
-        out_normals = _into(buffers, 1, _geometric(prepared, moved, add_points))
     positions = moved if add_points else prepared.vertices + moved.numpy()
     return _finish(prepared, positions, out_normals, heights)
 
@@ -517,14 +530,11 @@ def bump(
     the undisplaced one). Positions are bit-identical to the input's
     (after subdivision, if requested).
     """
-    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
-    noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
-    buffers = _output_buffers(prepared, out)
+    prepared, buffers, moved, out_normals, heights = _displaced_normals(
+        mesh, noise, amplitude, direction, normals, midlevel, antialias,
+        weld, weighting, subdivide, target_edge_length, max_triangles, device, out,
+    )  # fmt: skip
     add_points = prepared.vertices is None
-    analytic = normals == "analytic"
-    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers)
-    if not analytic:
-        out_normals = _into(buffers, 1, _geometric(prepared, moved, add_points))
     if add_points:
         positions = prepared.points if prepared.levels else prepared.mesh.points
         # moved (buffers[0] with out=) is no longer needed: it takes the positions.
