@@ -42,9 +42,10 @@ from timing import timed  # noqa: E402
 from perlin_warp._launch import Rows, launch_rows  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._launch import configure_kernel_module  # noqa: E402
-from perlin_warp.displace import _displace_along_normals, bent_along_normal  # noqa: E402
-from perlin_warp.fractal import NoiseParams, fractal_gradient  # noqa: E402
-from perlin_warp.sample import _sample_values_gradients  # noqa: E402
+from perlin_warp._specialize import specialization  # noqa: E402
+from perlin_warp.displace import bent_along_normal, displace_kernels  # noqa: E402
+from perlin_warp.fractal import FBM, NoiseParams, fractal_gradient_of  # noqa: E402
+from perlin_warp.sample import sample_kernels  # noqa: E402
 
 BYTES_PER_VERTEX = 12 + 12 + 1 + 12 + 12 + 12 + 4
 DISPLACE_REGISTER_CAPS = (64, 80, 96, 128)
@@ -65,10 +66,11 @@ def _analytic_only(
     normals_out: wp.array(dtype=wp.vec3),
     heights_out: wp.array(dtype=float),
 ):
-    # Candidate: the analytic branch of _displace_along_normals as its own kernel
-    # (no value-only path compiled in), to see what the branch costs on a GPU.
+    # Candidate: the analytic branch of displace's along-normals kernel as its own
+    # kernel (no value-only path compiled in), to see what the branch costs on a
+    # GPU. Specialised like the library's for the benchmark's noise (seeded fBm).
     i = wp.tid()
-    h, g = fractal_gradient(points_in[i], prm)
+    h, g = fractal_gradient_of(points_in[i], prm, FBM, 1)
     n = normals_in[i]
     scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
     k = scale * (h - midlevel)
@@ -169,8 +171,11 @@ def bench_device(device: str, n_vertices: int, repeat: int):
     values = wp.empty(n, dtype=float, device=device)
     gradients = wp.empty(n, dtype=wp.vec3, device=device)
     prm = noise_params(noise, device)
+    along_normals = displace_kernels(*specialization(prm))[0]
+    generic_along_normals = displace_kernels(None, None)[0]
+    sample_gradients = sample_kernels(*specialization(prm))[1]
     # Same launcher as displace (split across cores on the CPU).
-    noise_s = timed(lambda: launch_rows(_sample_values_gradients, n, [Rows(points), prm], [Rows(values), Rows(gradients)], dev), device, repeat)
+    noise_s = timed(lambda: launch_rows(sample_gradients, n, [Rows(points), prm], [Rows(values), Rows(gradients)], dev), device, repeat)
 
     displace_s = timed(lambda: pw.displace(prepared, noise, amplitude=0.02, antialias=False), device, repeat)
     # The kernel alone, outputs allocated once: what displace() costs beyond it is host work.
@@ -179,14 +184,19 @@ def bench_device(device: str, n_vertices: int, repeat: int):
     heights = wp.empty(n, dtype=float, device=device)
     kernel_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0, 1, 1]
     kernel_s = timed(
-        lambda: wp.launch(_displace_along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
+        lambda: wp.launch(along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
+        device,
+        repeat,
+    )
+    generic_s = timed(
+        lambda: wp.launch(generic_along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
         device,
         repeat,
     )
     capped_s = {}
     if dev.is_cuda:
         for registers in DISPLACE_REGISTER_CAPS:
-            capped = with_register_cap(_displace_along_normals, registers)
+            capped = with_register_cap(along_normals, registers)
             capped_s[registers] = timed(
                 lambda: wp.launch(capped, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
                 device,
@@ -229,7 +239,8 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         ("  the same with the CUDA pool keeping freed memory", pooled_s),
         ("  allocating its 3 outputs alone (wp.empty x 3)", allocate_s),
         ("  its kernel alone (outputs preallocated, one launch)", kernel_s),
-        *[(f"  its kernel compiled with <= {r} registers (uncapped: 147)", t) for r, t in capped_s.items()],
+        ("  its generic kernel (type and hash read at run time)", generic_s),
+        *[(f"  its kernel compiled with <= {r} registers", t) for r, t in capped_s.items()],
         ("  candidate: analytic-only kernel (no value-only branch)", candidate_s),
         ("  floor: the noise alone (value + gradient, 6 octaves)", noise_s),
         (f"  floor: {BYTES_PER_VERTEX} B/vertex at the copy bandwidth", floor_bytes),

@@ -37,7 +37,8 @@ from perlin_warp._launch import configure_kernel_module, cpu_threads  # noqa: E4
 from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._tape import fractal_value_kernel  # noqa: E402
 from perlin_warp.fractal import NoiseParams, fractal  # noqa: E402
-from perlin_warp.sample import _sample_values, _sample_values_gradients  # noqa: E402
+from perlin_warp._specialize import specialization  # noqa: E402
+from perlin_warp.sample import sample_kernels  # noqa: E402
 
 configure_kernel_module(__name__)
 
@@ -94,10 +95,15 @@ def run_device(device: str, n: int, octaves: int, repeat: int):
     def launch(kernel, inputs, outputs):
         return lambda: wp.launch(kernel, n, inputs=inputs, outputs=outputs, device=device)
 
+    values_kernel, gradients_kernel = sample_kernels(*specialization(prm))
+    generic_values, generic_gradients = sample_kernels(None, None)
     rows = []  # (label, seconds, baseline label)
-    value_only = timed(launch(_sample_values, [points, prm], [values]), device, repeat)
+    value_only = timed(launch(values_kernel, [points, prm], [values]), device, repeat)
     rows.append(("value only", value_only))
-    rows.append(("value + analytic gradient", timed(launch(_sample_values_gradients, [points, prm], [values, gradients]), device, repeat)))
+    rows.append(("value + analytic gradient", timed(launch(gradients_kernel, [points, prm], [values, gradients]), device, repeat)))
+    # The version before kernels were specialised by fractal type and hash.
+    rows.append(("value only, generic kernel", timed(launch(generic_values, [points, prm], [values]), device, repeat)))
+    rows.append(("value + gradient, generic kernel", timed(launch(generic_gradients, [points, prm], [values, gradients]), device, repeat)))
     rows.append(("value + central differences (7 samples)", timed(launch(_central_differences, [points, prm, 1e-3], [values, gradients]), device, repeat)))
 
     tape_points = wp.array(host_points, dtype=wp.vec3, device=device, requires_grad=True)

@@ -48,7 +48,8 @@ from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z, PERLIN_PERMUTATION  # noqa: E402
 from perlin_warp.fractal import NoiseParams, octave_seed, octave_shift  # noqa: E402
 from perlin_warp.noise import blend_value, blend_value_gradient, cell_corners, fade, fade_derivative, floor_mod, locate  # noqa: E402
-from perlin_warp.sample import _sample_values, _sample_values_gradients  # noqa: E402
+from perlin_warp._specialize import specialization  # noqa: E402
+from perlin_warp.sample import sample_kernels  # noqa: E402
 
 
 def _two_bit_fields(components) -> int:
@@ -272,8 +273,8 @@ VARIANTS = [
 ]
 
 
-# CUDA register caps tried on the library's own kernels (uncapped: 72 value-only,
-# 115 value + gradient on sm_90, cuobjdump 2026-12-13).
+# CUDA register caps tried on the library's own kernels (generic kernels uncapped:
+# 72 value-only, 115 value + gradient on sm_90, cuobjdump 2026-12-13).
 REGISTER_CAPS = (56, 64, 80, 96)
 
 
@@ -292,22 +293,25 @@ def run(device: str, n: int, octaves: int, repeat: int, check: bool):
     for seeded in (False, True):
         prm = params[seeded]
         label = "seeded hash" if seeded else "reference hash"
-        value_s = timed(launch(_sample_values, prm, [values]), device, repeat)
-        both_s = timed(launch(_sample_values_gradients, prm, [values, gradients]), device, repeat)
-        rows.append((f"library kernels, {label}", value_s, both_s))
+        for specialised in (True, False):
+            value_kernel, both_kernel = sample_kernels(*specialization(prm)) if specialised else sample_kernels(None, None)
+            value_s = timed(launch(value_kernel, prm, [values]), device, repeat)
+            both_s = timed(launch(both_kernel, prm, [values, gradients]), device, repeat)
+            kind = "library kernels" if specialised else "generic kernels (before specialising)"
+            rows.append((f"{kind}, {label}", value_s, both_s))
 
     if wp.get_device(device).is_cuda:
         for registers in REGISTER_CAPS:
-            value_kernel = with_register_cap(_sample_values, registers)
-            both_kernel = with_register_cap(_sample_values_gradients, registers)
             prm = params[False]
+            value_kernel, both_kernel = (with_register_cap(k, registers) for k in sample_kernels(*specialization(prm)))
             value_s = timed(launch(value_kernel, prm, [values]), device, repeat)
             both_s = timed(launch(both_kernel, prm, [values, gradients]), device, repeat)
             rows.append((f"library kernels, reference, <= {registers} registers", value_s, both_s))
 
     reference = {}
     for seeded in (False, True):
-        wp.launch(_sample_values_gradients, n, inputs=[points, params[seeded]], outputs=[values, gradients], device=device)
+        both_kernel = sample_kernels(*specialization(params[seeded]))[1]
+        wp.launch(both_kernel, n, inputs=[points, params[seeded]], outputs=[values, gradients], device=device)
         reference[seeded] = (values.numpy().copy(), gradients.numpy().copy())
     for label, corners, blend, seeded in VARIANTS:
         value_kernel = _octave_loop_kernel(corners, blend, False)
@@ -344,12 +348,12 @@ def main(argv=None):
     rows = run(args.device, args.points, args.octaves, args.repeat, args.check)
     print(f"# noise kernel variants, {time.strftime('%Y-%m-%d')}, warp {wp.__version__}, {args.device} ({name})")
     print(f"# {args.points:,} points x {args.octaves} octaves fBm; median of {args.repeat}; M = 1e6 points/s\n")
-    print(f"| {'corners / blend':<42} | {'value M/s':>9} | {'value+grad M/s':>14} | {'grad / value':>12} | {'value+grad vs library':>21} |")
-    print(f"|{'-' * 44}|{'-' * 10}:|{'-' * 15}:|{'-' * 13}:|{'-' * 22}:|")
+    print(f"| {'corners / blend':<54} | {'value M/s':>9} | {'value+grad M/s':>14} | {'grad / value':>12} | {'value+grad vs library':>21} |")
+    print(f"|{'-' * 56}|{'-' * 10}:|{'-' * 15}:|{'-' * 13}:|{'-' * 22}:|")
     library_both = rows[0][2]
     for label, value_s, both_s in rows:
         print(
-            f"| {label:<42} | {args.points / value_s / 1e6:>9.1f} | {args.points / both_s / 1e6:>14.1f} | "
+            f"| {label:<54} | {args.points / value_s / 1e6:>9.1f} | {args.points / both_s / 1e6:>14.1f} | "
             f"{both_s / value_s:>12.2f} | {library_both / both_s:>20.2f}x |"
         )
     return 0

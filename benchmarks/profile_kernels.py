@@ -19,8 +19,9 @@ sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 import perlin_warp as pw  # noqa: E402
 from bench_displace import torus  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
-from perlin_warp.displace import _displace_along_normals  # noqa: E402
-from perlin_warp.sample import _sample_values, _sample_values_gradients  # noqa: E402
+from perlin_warp._specialize import specialization  # noqa: E402
+from perlin_warp.displace import displace_kernels  # noqa: E402
+from perlin_warp.sample import sample_kernels  # noqa: E402
 
 
 def main():
@@ -38,10 +39,12 @@ def main():
     moved, bent, heights = (wp.empty(m, dtype=t, device=device) for t in (wp.vec3, wp.vec3, float))
     displace_prm = noise_params(pw.Noise(frequency=3.0, octaves=6, seed=1), device)
     inputs = [prepared.points, prepared.normals, prepared.normals_valid, prepared.shape, displace_prm, 0.02, 0.0, 1, 1]
+    values_kernel, gradients_kernel = sample_kernels(*specialization(prm))
+    along_normals = displace_kernels(*specialization(displace_prm))[0]
     for _ in range(2):
-        wp.launch(_sample_values, n, inputs=[points, prm], outputs=[values], device=device)
-        wp.launch(_sample_values_gradients, n, inputs=[points, prm], outputs=[values, gradients], device=device)
-        wp.launch(_displace_along_normals, m, inputs=inputs, outputs=[moved, bent, heights], device=device)
+        wp.launch(values_kernel, n, inputs=[points, prm], outputs=[values], device=device)
+        wp.launch(gradients_kernel, n, inputs=[points, prm], outputs=[values, gradients], device=device)
+        wp.launch(along_normals, m, inputs=inputs, outputs=[moved, bent, heights], device=device)
     wp.synchronize_device(device)
     print("profiled launches done")
 

@@ -28,6 +28,22 @@ def lattice_tables(device) -> tuple:
     return _tables[key]
 
 
+def fade_weights(noise: Noise, fade: tuple | None = None) -> list:
+    """Anti-aliasing weight in [0, 1] of each octave (all 1 for ``fade=None``).
+
+    ``fade = (zero, full)``: an octave's weight falls linearly from 1 at
+    wavelength ``full`` to 0 at ``zero`` (``0 <= zero < full``).
+    """
+    if fade is None:
+        return [1.0] * noise.octaves
+    zero, full = float(fade[0]), float(fade[1])
+    weights, freq = [], noise.frequency
+    for _ in range(noise.octaves):
+        weights.append(min(1.0, max(0.0, (1.0 / freq - zero) / (full - zero))))
+        freq *= noise.lacunarity
+    return weights
+
+
 def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = None) -> NoiseParams:
     """The kernel argument for ``noise`` on ``device``.
 
@@ -38,8 +54,13 @@ def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = No
     anti-aliasing fade (see :class:`~perlin_warp.fractal.NoiseParams`).
     """
     prm = NoiseParams()
+    weights = fade_weights(noise, fade)
     prm.frequency = noise.frequency
     prm.octaves = noise.octaves
+    # The finest octaves with weight 0 are skipped; a weight of 0 never
+    # comes back at finer octaves (wavelengths only shrink).
+    prm.active_octaves = sum(1 for w in weights if w > 0.0)
+    prm.inverse_lacunarity = 1.0 / noise.lacunarity
     prm.lacunarity = noise.lacunarity
     prm.gain = noise.gain
     prm.fractal = _FRACTAL_CODES[noise.fractal]
@@ -56,6 +77,10 @@ def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = No
     prm.period = wp.vec3i(*noise.lattice_period)
     prm.period_growth = int(round(noise.lacunarity)) if noise.period is not None else 1
     prm.normalization = 1.0 / noise.amplitude_sum
-    prm.fade_zero, prm.fade_full = (-1.0, 0.0) if fade is None else (float(fade[0]), float(fade[1]))
+    if fade is None:
+        prm.fade_slope, prm.fade_bias = 0.0, 1.0
+    else:
+        zero, full = float(fade[0]), float(fade[1])
+        prm.fade_slope, prm.fade_bias = 1.0 / (full - zero), -zero / (full - zero)
     prm.perm, prm.gradients = lattice_tables(device)
     return prm

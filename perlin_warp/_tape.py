@@ -36,17 +36,19 @@ def fractal_value_kernel(octaves: int):
         tid = wp.tid()
         q = points_in[tid] + prm.offset
         freq = prm.frequency
+        wavelength = 1.0 / prm.frequency
         amp = float(1.0)
         weight = float(1.0)
         period = prm.period
         total = float(0.0)
         for k in range(wp.static(octaves)):
-            fade = octave_fade(freq, prm)
-            if fade > 0.0:
+            if k < prm.active_octaves:
                 n = perlin(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
-                term, weight = octave_contribution(n, amp * fade, weight, prm)
+                fade = octave_fade(wavelength, prm)
+                term, weight = octave_contribution(n, amp * fade, weight, prm.ridge_offset, prm.fractal)
                 total += term
             freq *= prm.lacunarity
+            wavelength *= prm.inverse_lacunarity
             amp *= prm.gain
             period = period * prm.period_growth
         values_out[tid] = total * prm.normalization

@@ -33,6 +33,7 @@ normal).
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
 import warnings
@@ -41,8 +42,9 @@ import numpy as np
 import warp as wp
 
 from ._launch import Rows, configure_kernel_module, launch_rows
-from ._noise_struct import noise_params
-from .fractal import NoiseParams, fractal, fractal_gradient
+from ._noise_struct import fade_weights, noise_params
+from ._specialize import field_functions, specialization, specialized_module
+from .fractal import NoiseParams
 from .meshes import DisplacedMesh, write_mesh
 from .normals import geometric_normals, tangent_basis
 from .params import Noise
@@ -103,111 +105,126 @@ def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitud
     return _unit_or((m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2, n)
 
 
-@wp.kernel
-def _displace_along_normals(
-    # inputs
-    points_in: wp.array(dtype=wp.vec3),
-    normals_in: wp.array(dtype=wp.vec3),
-    valid_in: wp.array(dtype=wp.int8),
-    shape_in: wp.array(dtype=wp.vec3),
-    prm: NoiseParams,
-    amplitude: float,
-    midlevel: float,
-    analytic: int,
-    add_points: int,
-    # outputs
-    moved_out: wp.array(dtype=wp.vec3),
-    normals_out: wp.array(dtype=wp.vec3),
-    heights_out: wp.array(dtype=float),
-):
-    i = wp.tid()
-    p = points_in[i]
-    n = normals_in[i]
-    # No normal, no direction: such vertices stay put.
-    scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
-    if analytic == 1:
-        h, g = fractal_gradient(p, prm)
-        k = scale * (h - midlevel)
-        normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
-    else:
-        h = fractal(p, prm)
-        k = scale * (h - midlevel)
-    moved_out[i] = _store(p, k * n, add_points)
-    heights_out[i] = k
+@functools.cache
+def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
+    """``(along_normals, along_direction, vector)`` kernels for fractal ``kind`` and hash ``seeded``.
 
+    ``seeded`` is the hash of the first (or only) field; the vector kernel's
+    other two channels always use the seeded hash (:func:`noise_params`).
+    ``None, None``: generic kernels that read both from the parameters.
+    """
+    module = specialized_module(__name__, kind, seeded)
 
-@wp.kernel
-def _displace_along_direction(
-    # inputs
-    points_in: wp.array(dtype=wp.vec3),
-    normals_in: wp.array(dtype=wp.vec3),
-    prm: NoiseParams,
-    direction: wp.vec3,
-    amplitude: float,
-    midlevel: float,
-    analytic: int,
-    add_points: int,
-    # outputs
-    moved_out: wp.array(dtype=wp.vec3),
-    normals_out: wp.array(dtype=wp.vec3),
-    heights_out: wp.array(dtype=float),
-):
-    i = wp.tid()
-    p = points_in[i]
-    if analytic == 1:
-        h, g = fractal_gradient(p, prm)
+    _field, _field_gradient = field_functions(kind, seeded)
+    _channel, _channel_gradient = field_functions(kind, None if kind is None else 1)
+
+    @wp.kernel(module=module)
+    def displace_along_normals(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        valid_in: wp.array(dtype=wp.int8),
+        shape_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        amplitude: float,
+        midlevel: float,
+        analytic: int,
+        add_points: int,
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        p = points_in[i]
         n = normals_in[i]
-        # cof(I + A d g^T) n
-        bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
-        normals_out[i] = _unit_or(bent, n)
-    else:
-        h = fractal(p, prm)
-    k = amplitude * (h - midlevel)
-    moved_out[i] = _store(p, k * direction, add_points)
-    heights_out[i] = k
+        # No normal, no direction: such vertices stay put.
+        scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
+        if analytic == 1:
+            h, g = _field_gradient(p, prm)
+            k = scale * (h - midlevel)
+            normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
+        else:
+            h = _field(p, prm)
+            k = scale * (h - midlevel)
+        moved_out[i] = _store(p, k * n, add_points)
+        heights_out[i] = k
 
 
-@wp.kernel
-def _displace_vector(
-    # inputs
-    points_in: wp.array(dtype=wp.vec3),
-    normals_in: wp.array(dtype=wp.vec3),
-    prm_x: NoiseParams,
-    prm_y: NoiseParams,
-    prm_z: NoiseParams,
-    amplitude: float,
-    midlevel: float,
-    analytic: int,
-    add_points: int,
-    # outputs
-    moved_out: wp.array(dtype=wp.vec3),
-    normals_out: wp.array(dtype=wp.vec3),
-    heights_out: wp.array(dtype=float),
-):
-    i = wp.tid()
-    p = points_in[i]
-    n = normals_in[i]
-    hx = float(0.0)
-    hy = float(0.0)
-    hz = float(0.0)
-    if analytic == 1:
-        hx, gx = fractal_gradient(p, prm_x)
-        hy, gy = fractal_gradient(p, prm_y)
-        hz, gz = fractal_gradient(p, prm_z)
-        # Columns of J = I + A Dh (row c of Dh is grad h_c).
-        c0 = wp.vec3(1.0 + amplitude * gx[0], amplitude * gy[0], amplitude * gz[0])
-        c1 = wp.vec3(amplitude * gx[1], 1.0 + amplitude * gy[1], amplitude * gz[1])
-        c2 = wp.vec3(amplitude * gx[2], amplitude * gy[2], 1.0 + amplitude * gz[2])
-        # cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
-        bent = n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
-        normals_out[i] = _unit_or(bent, n)
-    else:
-        hx = fractal(p, prm_x)
-        hy = fractal(p, prm_y)
-        hz = fractal(p, prm_z)
-    offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
-    moved_out[i] = _store(p, offset, add_points)
-    heights_out[i] = wp.dot(offset, n)
+    @wp.kernel(module=module)
+    def displace_along_direction(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        direction: wp.vec3,
+        amplitude: float,
+        midlevel: float,
+        analytic: int,
+        add_points: int,
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        p = points_in[i]
+        if analytic == 1:
+            h, g = _field_gradient(p, prm)
+            n = normals_in[i]
+            # cof(I + A d g^T) n
+            bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
+            normals_out[i] = _unit_or(bent, n)
+        else:
+            h = _field(p, prm)
+        k = amplitude * (h - midlevel)
+        moved_out[i] = _store(p, k * direction, add_points)
+        heights_out[i] = k
+
+
+    @wp.kernel(module=module)
+    def displace_vector(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        prm_x: NoiseParams,
+        prm_y: NoiseParams,
+        prm_z: NoiseParams,
+        amplitude: float,
+        midlevel: float,
+        analytic: int,
+        add_points: int,
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        p = points_in[i]
+        n = normals_in[i]
+        hx = float(0.0)
+        hy = float(0.0)
+        hz = float(0.0)
+        if analytic == 1:
+            hx, gx = _field_gradient(p, prm_x)
+            hy, gy = _channel_gradient(p, prm_y)
+            hz, gz = _channel_gradient(p, prm_z)
+            # Columns of J = I + A Dh (row c of Dh is grad h_c).
+            c0 = wp.vec3(1.0 + amplitude * gx[0], amplitude * gy[0], amplitude * gz[0])
+            c1 = wp.vec3(amplitude * gx[1], 1.0 + amplitude * gy[1], amplitude * gz[1])
+            c2 = wp.vec3(amplitude * gx[2], amplitude * gy[2], 1.0 + amplitude * gz[2])
+            # cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
+            bent = n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
+            normals_out[i] = _unit_or(bent, n)
+        else:
+            hx = _field(p, prm_x)
+            hy = _channel(p, prm_y)
+            hz = _channel(p, prm_z)
+        offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
+        moved_out[i] = _store(p, offset, add_points)
+        heights_out[i] = wp.dot(offset, n)
+
+    return displace_along_normals, displace_along_direction, displace_vector
 
 
 @wp.kernel
@@ -236,12 +253,7 @@ def relative_noise(diagonal: float, *, feature_size: float = DEFAULT_FEATURE_SIZ
 
 def octave_weights(noise: Noise, edge_length: float, antialias: bool = True) -> list:
     """Anti-aliasing weight of each octave on a mesh with this mean edge length (host mirror of the kernels)."""
-    zero, full = _fade(edge_length, antialias) or (-1.0, 0.0)
-    weights, freq = [], noise.frequency
-    for _ in range(noise.octaves):
-        weights.append(min(1.0, max(0.0, (1.0 / freq - zero) / (full - zero))))
-        freq *= noise.lacunarity
-    return weights
+    return fade_weights(noise, _fade(edge_length, antialias))
 
 
 def _fade(edge_length: float, antialias: bool):
@@ -316,16 +328,18 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     outputs = [Rows(moved), Rows(normals), Rows(heights)]
     points, base = Rows(prepared.points), Rows(prepared.normals)
     scalars = [amplitude, midlevel, int(analytic), int(add_points)]
+    prm = noise_params(noise, dev, fade=fade)
+    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm))
     if mode == "normal":
         shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
-        inputs = [points, base, Rows(prepared.normals_valid), shape, noise_params(noise, dev, fade=fade)] + scalars
-        launch_rows(_displace_along_normals, n, inputs, outputs, dev)
+        inputs = [points, base, Rows(prepared.normals_valid), shape, prm] + scalars
+        launch_rows(along_normals, n, inputs, outputs, dev)
     elif mode == "constant":
-        inputs = [points, base, noise_params(noise, dev, fade=fade), wp.vec3(*vector)] + scalars
-        launch_rows(_displace_along_direction, n, inputs, outputs, dev)
+        inputs = [points, base, prm, wp.vec3(*vector)] + scalars
+        launch_rows(along_direction, n, inputs, outputs, dev)
     else:
-        channels = [noise_params(noise, dev, channel=c, fade=fade) for c in range(3)]
-        launch_rows(_displace_vector, n, [points, base] + channels + scalars, outputs, dev)
+        channels = [prm] + [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)]
+        launch_rows(vector_field, n, [points, base] + channels + scalars, outputs, dev)
     return moved, normals, heights
 
 

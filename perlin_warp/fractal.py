@@ -31,6 +31,16 @@ linearly from 1 at wavelength ``fade_full`` to 0 at ``fade_zero``; octaves
 at or below ``fade_zero`` (and all finer ones) are skipped. The weights do not
 depend on position, so the gradient stays exact. The normaliser ``A`` keeps
 the unfaded sum, so fading removes detail without rescaling what remains.
+The host works out how many octaves remain (``active_octaves``) and the
+weight as an affine function of the wavelength, so the octave loop has no
+division and no early exit.
+
+Specialisation: :func:`fractal_of` and :func:`fractal_gradient_of` take the
+fractal type and the hash kind as arguments. The library's kernels pass
+them as compile-time constants (one kernel module per combination), so the
+compiler drops the unused branches and their registers; :func:`fractal` and
+:func:`fractal_gradient` read both from the parameters at run time, for
+kernels of your own.
 
 Periodic noise scales the lattice period with the octave: with an integer
 lacunarity ``L``, octave k repeats every ``P_0 L^k`` cells, i.e. every world
@@ -57,6 +67,8 @@ class NoiseParams:
 
     frequency: float
     octaves: int
+    # Octaves actually evaluated (anti-aliasing drops the finest ones).
+    active_octaves: int
     lacunarity: float
     gain: float
     fractal: int
@@ -71,11 +83,11 @@ class NoiseParams:
     period_growth: int
     # 1 / sum of the octave amplitudes.
     normalization: float
-    # Anti-aliasing: octaves fade out linearly from wavelength fade_full
-    # (weight 1) down to fade_zero (weight 0, and every finer octave is
-    # skipped). Disabled with fade_zero = -1, fade_full = 0.
-    fade_zero: float
-    fade_full: float
+    # Anti-aliasing weight of an octave of wavelength l (= 1 / frequency):
+    # clamp(l * fade_slope + fade_bias, 0, 1). Disabled: slope 0, bias 1.
+    fade_slope: float
+    fade_bias: float
+    inverse_lacunarity: float
     # Perlin's permutation doubled to 512 entries (bytes), and his 16 gradient vectors.
     perm: wp.array(dtype=wp.uint8)
     gradients: wp.array(dtype=wp.vec3)
@@ -98,81 +110,82 @@ def kink_sign(n: float):
 
 
 @wp.func
-def octave_fade(freq: float, prm: NoiseParams):
-    """Anti-aliasing weight in [0, 1] of the octave at frequency ``freq``."""
-    return wp.clamp((1.0 / freq - prm.fade_zero) / (prm.fade_full - prm.fade_zero), 0.0, 1.0)
+def octave_fade(wavelength: float, prm: NoiseParams):
+    """Anti-aliasing weight in [0, 1] of the octave of this wavelength (world units)."""
+    return wp.clamp(wavelength * prm.fade_slope + prm.fade_bias, 0.0, 1.0)
 
 
 @wp.func
-def octave_contribution(n: float, amp: float, weight: float, prm: NoiseParams):
+def octave_contribution(n: float, amp: float, weight: float, ridge_offset: float, kind: int):
     """One octave's term of the sum and the ridged weight for the next octave.
 
     Returns ``(amp * term(n), next_weight)``; ``weight`` is only used (and
-    only changes) for the ridged fractal.
+    only changes) for the ridged fractal (``kind == RIDGED``).
     """
     term = n
     next_weight = weight
-    if prm.fractal == TURBULENCE:
+    if kind == TURBULENCE:
         term = wp.abs(n)
-    elif prm.fractal == RIDGED:
-        s = prm.ridge_offset - wp.abs(n)
+    elif kind == RIDGED:
+        s = ridge_offset - wp.abs(n)
         term = s * s * weight
         next_weight = wp.clamp(2.0 * term, 0.0, 1.0)
     return amp * term, next_weight
 
 
 @wp.func
-def fractal(x: wp.vec3, prm: NoiseParams):
-    """Fractal noise of ``prm`` at world point ``x``, value only.
+def fractal_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
+    """Fractal noise at world point ``x``, value only, for fractal ``kind`` and hash ``seeded``.
 
-    Warp's reverse mode cannot follow this loop (its state is overwritten
-    each octave); ``perlin_warp._tape`` unrolls the same steps for ``wp.Tape``.
+    ``kind`` (FBM, RIDGED, TURBULENCE) and ``seeded`` (0 or 1) override
+    ``prm.fractal`` and ``prm.seeded``; pass constants to get a specialised
+    kernel. Warp's reverse mode cannot follow this loop (its state is
+    overwritten each octave); ``perlin_warp._tape`` unrolls the same steps
+    for ``wp.Tape``.
     """
     q = x + prm.offset
     freq = prm.frequency
+    wavelength = 1.0 / prm.frequency
     amp = float(1.0)
     weight = float(1.0)
     period = prm.period
     total = float(0.0)
-    for k in range(prm.octaves):
-        fade = octave_fade(freq, prm)
-        if fade <= 0.0:
-            break
-        n = perlin(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
-        term, weight = octave_contribution(n, amp * fade, weight, prm)
+    for k in range(prm.active_octaves):
+        n = perlin(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), seeded, prm.perm, prm.gradients)
+        term, weight = octave_contribution(n, amp * octave_fade(wavelength, prm), weight, prm.ridge_offset, kind)
         total += term
         freq *= prm.lacunarity
+        wavelength *= prm.inverse_lacunarity
         amp *= prm.gain
         period = period * prm.period_growth
     return total * prm.normalization
 
 
 @wp.func
-def fractal_gradient(x: wp.vec3, prm: NoiseParams):
-    """Fractal noise of ``prm`` at world point ``x`` and its gradient in world units.
+def fractal_gradient_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
+    """Fractal noise at world point ``x`` and its gradient in world units.
 
     Returns ``(value, gradient)`` from one corner pass per octave; the
-    gradient is the exact derivative of :func:`fractal` (module docstring).
+    gradient is the exact derivative of :func:`fractal_of` (module
+    docstring). ``kind`` and ``seeded`` as in :func:`fractal_of`.
     """
     q = x + prm.offset
     freq = prm.frequency
+    wavelength = 1.0 / prm.frequency
     amp = float(1.0)
     weight = float(1.0)
     weight_grad = wp.vec3(0.0)
     period = prm.period
     total = float(0.0)
     total_grad = wp.vec3(0.0)
-    for k in range(prm.octaves):
-        fade = octave_fade(freq, prm)
-        if fade <= 0.0:
-            break
-        amp_k = amp * fade
-        n, g = perlin_gradient(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), prm.seeded, prm.perm, prm.gradients)
+    for k in range(prm.active_octaves):
+        amp_k = amp * octave_fade(wavelength, prm)
+        n, g = perlin_gradient(q * freq + octave_shift(k), period, octave_seed(prm.seed, k), seeded, prm.perm, prm.gradients)
         g = g * freq
-        if prm.fractal == FBM:
+        if kind == FBM:
             total += amp_k * n
             total_grad += amp_k * g
-        elif prm.fractal == TURBULENCE:
+        elif kind == TURBULENCE:
             total += amp_k * wp.abs(n)
             total_grad += (amp_k * kink_sign(n)) * g
         else:
@@ -188,6 +201,19 @@ def fractal_gradient(x: wp.vec3, prm: NoiseParams):
                 weight = wp.clamp(weight, 0.0, 1.0)
                 weight_grad = wp.vec3(0.0)
         freq *= prm.lacunarity
+        wavelength *= prm.inverse_lacunarity
         amp *= prm.gain
         period = period * prm.period_growth
     return total * prm.normalization, total_grad * prm.normalization
+
+
+@wp.func
+def fractal(x: wp.vec3, prm: NoiseParams):
+    """Fractal noise of ``prm`` at world point ``x``, value only (type and hash read at run time)."""
+    return fractal_of(x, prm, prm.fractal, prm.seeded)
+
+
+@wp.func
+def fractal_gradient(x: wp.vec3, prm: NoiseParams):
+    """Fractal noise of ``prm`` at world point ``x`` and its gradient (type and hash read at run time)."""
+    return fractal_gradient_of(x, prm, prm.fractal, prm.seeded)

@@ -2,44 +2,59 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import warp as wp
 
-from ._launch import Rows, configure_kernel_module, launch_rows, resolve_device
+from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import noise_params
-from .fractal import NoiseParams, fractal, fractal_gradient
+from ._specialize import field_functions, specialization, specialized_module
+from .fractal import NoiseParams
 from .params import Noise
 
 # Forward only. To differentiate through the noise with a wp.Tape, call the
 # @wp.func versions (perlin_warp.fractal) from kernels of your own.
-configure_kernel_module(__name__)
 
 
-@wp.kernel
-def _sample_values(
-    # inputs
-    points_in: wp.array(dtype=wp.vec3),
-    prm: NoiseParams,
-    # outputs
-    values_out: wp.array(dtype=float),
-):
-    tid = wp.tid()
-    values_out[tid] = fractal(points_in[tid], prm)
+@functools.cache
+def sample_kernels(kind: int | None, seeded: int | None) -> tuple:
+    """``(values_kernel, values_gradients_kernel)`` specialised for fractal ``kind`` and hash ``seeded``.
 
+    Both take ``(points_in, prm)`` and write ``values_out`` (and
+    ``gradients_out``); ``prm`` must match the specialisation
+    (:func:`perlin_warp._specialize.specialization`). ``None, None``: the
+    generic pair, which reads both from ``prm``.
+    """
+    module = specialized_module(__name__, kind, seeded)
+    field, field_gradient = field_functions(kind, seeded)
 
-@wp.kernel
-def _sample_values_gradients(
-    # inputs
-    points_in: wp.array(dtype=wp.vec3),
-    prm: NoiseParams,
-    # outputs
-    values_out: wp.array(dtype=float),
-    gradients_out: wp.array(dtype=wp.vec3),
-):
-    tid = wp.tid()
-    value, grad = fractal_gradient(points_in[tid], prm)
-    values_out[tid] = value
-    gradients_out[tid] = grad
+    @wp.kernel(module=module)
+    def sample_values(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        values_out: wp.array(dtype=float),
+    ):
+        tid = wp.tid()
+        values_out[tid] = field(points_in[tid], prm)
+
+    @wp.kernel(module=module)
+    def sample_values_gradients(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        values_out: wp.array(dtype=float),
+        gradients_out: wp.array(dtype=wp.vec3),
+    ):
+        tid = wp.tid()
+        value, grad = field_gradient(points_in[tid], prm)
+        values_out[tid] = value
+        gradients_out[tid] = grad
+
+    return sample_values, sample_values_gradients
 
 
 def check_noise(noise) -> Noise:
@@ -142,7 +157,8 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, device=
 def _launch_sample(points: wp.array, noise: Noise, values: wp.array, gradients: wp.array | None, device) -> None:
     prm = noise_params(noise, device)
     n = points.shape[0]
+    values_kernel, gradients_kernel = sample_kernels(*specialization(prm))
     if gradients is None:
-        launch_rows(_sample_values, n, [Rows(points), prm], [Rows(values)], device)
+        launch_rows(values_kernel, n, [Rows(points), prm], [Rows(values)], device)
     else:
-        launch_rows(_sample_values_gradients, n, [Rows(points), prm], [Rows(values), Rows(gradients)], device)
+        launch_rows(gradients_kernel, n, [Rows(points), prm], [Rows(values), Rows(gradients)], device)
