@@ -41,42 +41,12 @@ from bench_noise_variants import with_register_cap  # noqa: E402
 from timing import timed  # noqa: E402
 from perlin_warp._launch import Rows, launch_rows  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
-from perlin_warp._launch import configure_kernel_module  # noqa: E402
 from perlin_warp._specialize import specialization  # noqa: E402
-from perlin_warp.displace import bent_along_normal, displace_kernels  # noqa: E402
-from perlin_warp.fractal import FBM, NoiseParams, fractal_gradient_of  # noqa: E402
+from perlin_warp.displace import displace_kernels  # noqa: E402
 from perlin_warp.sample import sample_kernels  # noqa: E402
 
 BYTES_PER_VERTEX = 12 + 12 + 1 + 12 + 12 + 12 + 4
 DISPLACE_REGISTER_CAPS = (64, 80, 96, 128)
-
-configure_kernel_module(__name__)
-
-
-@wp.kernel
-def _analytic_only(
-    points_in: wp.array(dtype=wp.vec3),
-    normals_in: wp.array(dtype=wp.vec3),
-    valid_in: wp.array(dtype=wp.int8),
-    shape_in: wp.array(dtype=wp.vec3),
-    prm: NoiseParams,
-    amplitude: float,
-    midlevel: float,
-    moved_out: wp.array(dtype=wp.vec3),
-    normals_out: wp.array(dtype=wp.vec3),
-    heights_out: wp.array(dtype=float),
-):
-    # Candidate: the analytic branch of displace's along-normals kernel as its own
-    # kernel (no value-only path compiled in), to see what the branch costs on a
-    # GPU. Specialised like the library's for the benchmark's noise (seeded fBm).
-    i = wp.tid()
-    h, g = fractal_gradient_of(points_in[i], prm, FBM, 1)
-    n = normals_in[i]
-    scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
-    k = scale * (h - midlevel)
-    normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
-    moved_out[i] = points_in[i] + k * n
-    heights_out[i] = k
 
 
 def table(title, rows, n, baseline=None):
@@ -171,8 +141,8 @@ def bench_device(device: str, n_vertices: int, repeat: int):
     values = wp.empty(n, dtype=float, device=device)
     gradients = wp.empty(n, dtype=wp.vec3, device=device)
     prm = noise_params(noise, device)
-    along_normals = displace_kernels(*specialization(prm))[0]
-    generic_along_normals = displace_kernels(None, None)[0]
+    along_normals = displace_kernels(*specialization(prm), True)[0]
+    generic_along_normals = displace_kernels(None, None, True)[0]
     sample_gradients = sample_kernels(*specialization(prm))[1]
     # Same launcher as displace (split across cores on the CPU).
     noise_s = timed(lambda: launch_rows(sample_gradients, n, [Rows(points), prm], [Rows(values), Rows(gradients)], dev), device, repeat)
@@ -182,7 +152,7 @@ def bench_device(device: str, n_vertices: int, repeat: int):
     moved = wp.empty(n, dtype=wp.vec3, device=device)
     bent = wp.empty(n, dtype=wp.vec3, device=device)
     heights = wp.empty(n, dtype=float, device=device)
-    kernel_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0, 1, 1]
+    kernel_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0, 1]
     kernel_s = timed(
         lambda: wp.launch(along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
         device,
@@ -202,12 +172,6 @@ def bench_device(device: str, n_vertices: int, repeat: int):
                 device,
                 repeat,
             )
-    candidate_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0]
-    candidate_s = timed(
-        lambda: wp.launch(_analytic_only, n, inputs=candidate_inputs, outputs=[moved, bent, heights], device=device),
-        device,
-        repeat,
-    )
     geometric_s = timed(lambda: pw.displace(prepared, noise, amplitude=0.02, antialias=False, normals="geometric"), device, repeat)
     full_s = timed(lambda: pw.displace((points, triangles), noise, amplitude=0.02, antialias=False), device, repeat)
 
@@ -241,7 +205,6 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         ("  its kernel alone (outputs preallocated, one launch)", kernel_s),
         ("  its generic kernel (type and hash read at run time)", generic_s),
         *[(f"  its kernel compiled with <= {r} registers", t) for r, t in capped_s.items()],
-        ("  candidate: analytic-only kernel (no value-only branch)", candidate_s),
         ("  floor: the noise alone (value + gradient, 6 octaves)", noise_s),
         (f"  floor: {BYTES_PER_VERTEX} B/vertex at the copy bandwidth", floor_bytes),
         ("displace, prepared mesh: 6 octaves + geometric normals", geometric_s),

@@ -38,9 +38,9 @@ def main():
     m = prepared.n_vertices
     moved, bent, heights = (wp.empty(m, dtype=t, device=device) for t in (wp.vec3, wp.vec3, float))
     displace_prm = noise_params(pw.Noise(frequency=3.0, octaves=6, seed=1), device)
-    inputs = [prepared.points, prepared.normals, prepared.normals_valid, prepared.shape, displace_prm, 0.02, 0.0, 1, 1]
+    inputs = [prepared.points, prepared.normals, prepared.normals_valid, prepared.shape, displace_prm, 0.02, 0.0, 1]
     values_kernel, gradients_kernel = sample_kernels(*specialization(prm))
-    along_normals = displace_kernels(*specialization(displace_prm))[0]
+    along_normals = displace_kernels(*specialization(displace_prm), True)[0]
     for _ in range(2):
         wp.launch(values_kernel, n, inputs=[points, prm], outputs=[values], device=device)
         wp.launch(gradients_kernel, n, inputs=[points, prm], outputs=[values, gradients], device=device)

@@ -28,10 +28,13 @@ def specialization(prm: NoiseParams) -> tuple[int, int]:
     return int(prm.fractal), int(prm.seeded)
 
 
-def specialized_module(base: str, kind: int | None, seeded: int | None) -> str:
-    """Name of the Warp module of ``base``'s kernels for ``(kind, seeded)``, with the library's module options."""
+def specialized_module(base: str, kind: int | None, seeded: int | None, variant: str = "") -> str:
+    """Name of the Warp module of ``base``'s kernels for ``(kind, seeded)``, with the library's module options.
+
+    ``variant`` tells apart further kernel sets of ``base`` for the same pair.
+    """
     _check(kind, seeded)
-    name = f"{base}.{_KIND_NAMES[kind]}_{_HASH_NAMES[seeded]}"
+    name = f"{base}.{_KIND_NAMES[kind]}_{_HASH_NAMES[seeded]}{variant}"
     configure_kernel_module(name)
     return name
 

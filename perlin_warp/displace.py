@@ -106,14 +106,16 @@ def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitud
 
 
 @functools.cache
-def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
+def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tuple:
     """``(along_normals, along_direction, vector)`` kernels for fractal ``kind`` and hash ``seeded``.
 
     ``seeded`` is the hash of the first (or only) field; the vector kernel's
     other two channels always use the seeded hash (:func:`noise_params`).
     ``None, None``: generic kernels that read both from the parameters.
+    ``analytic``: the kernels also write the analytic normals (else only the
+    noise value is evaluated and ``normals_out`` is not touched).
     """
-    module = specialized_module(__name__, kind, seeded)
+    module = specialized_module(__name__, kind, seeded, "_analytic" if analytic else "_value")
 
     _field, _field_gradient = field_functions(kind, seeded)
     _channel, _channel_gradient = field_functions(kind, None if kind is None else 1)
@@ -128,7 +130,6 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
         prm: NoiseParams,
         amplitude: float,
         midlevel: float,
-        analytic: int,
         add_points: int,
         # outputs
         moved_out: wp.array(dtype=wp.vec3),
@@ -140,7 +141,7 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
         n = normals_in[i]
         # No normal, no direction: such vertices stay put.
         scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
-        if analytic == 1:
+        if wp.static(analytic):
             h, g = _field_gradient(p, prm)
             k = scale * (h - midlevel)
             normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
@@ -149,7 +150,6 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
             k = scale * (h - midlevel)
         moved_out[i] = _store(p, k * n, add_points)
         heights_out[i] = k
-
 
     @wp.kernel(module=module)
     def displace_along_direction(
@@ -160,7 +160,6 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
         direction: wp.vec3,
         amplitude: float,
         midlevel: float,
-        analytic: int,
         add_points: int,
         # outputs
         moved_out: wp.array(dtype=wp.vec3),
@@ -169,7 +168,7 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
     ):
         i = wp.tid()
         p = points_in[i]
-        if analytic == 1:
+        if wp.static(analytic):
             h, g = _field_gradient(p, prm)
             n = normals_in[i]
             # cof(I + A d g^T) n
@@ -181,7 +180,6 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
         moved_out[i] = _store(p, k * direction, add_points)
         heights_out[i] = k
 
-
     @wp.kernel(module=module)
     def displace_vector(
         # inputs
@@ -192,7 +190,6 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
         prm_z: NoiseParams,
         amplitude: float,
         midlevel: float,
-        analytic: int,
         add_points: int,
         # outputs
         moved_out: wp.array(dtype=wp.vec3),
@@ -205,7 +202,7 @@ def displace_kernels(kind: int | None, seeded: int | None) -> tuple:
         hx = float(0.0)
         hy = float(0.0)
         hz = float(0.0)
-        if analytic == 1:
+        if wp.static(analytic):
             hx, gx = _field_gradient(p, prm_x)
             hy, gy = _channel_gradient(p, prm_y)
             hz, gz = _channel_gradient(p, prm_z)
@@ -327,9 +324,9 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         normals = normals if analytic else prepared.normals
     outputs = [Rows(moved), Rows(normals), Rows(heights)]
     points, base = Rows(prepared.points), Rows(prepared.normals)
-    scalars = [amplitude, midlevel, int(analytic), int(add_points)]
+    scalars = [amplitude, midlevel, int(add_points)]
     prm = noise_params(noise, dev, fade=fade)
-    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm))
+    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic))
     if mode == "normal":
         shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
         inputs = [points, base, Rows(prepared.normals_valid), shape, prm] + scalars
