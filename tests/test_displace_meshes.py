@@ -280,7 +280,7 @@ def test_cuda_scatters_in_slices_agree_and_repeat(monkeypatch):
         pytest.skip("no CUDA device here")
     from perlin_warp import _launch
 
-    vertices, faces = uv_seamed_sphere(rings=24, segments=48)
+    vertices, faces = uv_seamed_sphere(rings=24, segments=48)[:2]
     whole = pw.prepare((vertices, faces), device="cuda:0")
     monkeypatch.setattr(_launch, "MAX_SCATTER_ROWS", 97)
     runs = [displace(pw.prepare((vertices, faces), device="cuda:0"), NOISE, amplitude=0.1) for _ in range(2)]
