@@ -121,7 +121,12 @@ class Rows:
 
 
 def _unwrap(args, start, stop):
-    return [a.array[start:stop] if isinstance(a, Rows) else a for a in args]
+    # A whole array is passed as itself: slicing makes a new wp.array (~15 us each on CUDA).
+    return [_rows(a.array, start, stop) if isinstance(a, Rows) else a for a in args]
+
+
+def _rows(array: wp.array, start: int, stop: int) -> wp.array:
+    return array if start == 0 and stop == array.shape[0] else array[start:stop]
 
 
 def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
