@@ -8,9 +8,15 @@ the CPU.
 Warp's CPU backend runs the threads of one launch one after another, but a
 launch releases the GIL. :func:`launch_rows` therefore splits element-wise
 ("map") launches on the CPU into one chunk per core, launched from a small
-thread pool. No kernel of the library adds floats atomically (sums over a
-vertex's faces gather in a fixed order, :mod:`perlin_warp.adjacency`), so
-the chunks of a launch never share an output.
+thread pool. Kernels that scatter into shared outputs with atomics use
+:func:`launch_scatter`: each CPU chunk accumulates into its own zeroed copy
+of the outputs, and the copies are summed afterwards (CPU atomics are plain
+read-modify-writes, so two threads must never share an accumulator). On
+CUDA a scatter is launched in slices of at most ``MAX_SCATTER_ROWS`` items,
+one after another: Warp's deterministic mode (used by the normals module)
+sorts every atomic of a launch in one workspace, which must stay under 2^31
+bytes (about 130 bytes per item for three vec3 atomics: a 20M-triangle mesh
+in one launch does not fit).
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import warp as wp
 
 # Below this many rows per core, a thread hand-off costs more than it saves.
 _MIN_ROWS_PER_THREAD = 16384
+# Items per CUDA scatter launch: a few hundred MB of deterministic-mode workspace at most.
+MAX_SCATTER_ROWS = 1 << 20
 
 _pool = None
 _pool_lock = threading.Lock()
@@ -92,6 +100,17 @@ def _get_device(device):
         raise ValueError(f"device {str(device)!r} is not available here (available: {available})") from None
 
 
+@wp.kernel
+def _add_vec3(
+    # inputs
+    part_in: wp.array(dtype=wp.vec3),
+    # outputs
+    total_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    total_out[i] = total_out[i] + part_in[i]
+
+
 class Rows:
     """Marks a launch argument whose first axis is split with the launch."""
 
@@ -124,6 +143,41 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=_unwrap(outputs, 0, n), device=device)
         return
     _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
+
+
+class Accumulator:
+    """Marks a wp.vec3 output that a scatter kernel adds into (atomically on CUDA)."""
+
+    __slots__ = ("array",)
+
+    def __init__(self, array: wp.array):
+        self.array = array
+
+
+def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
+    """``wp.launch`` of a kernel over ``n`` items that atomically adds into :class:`Accumulator` outputs.
+
+    ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` must be
+    :class:`Accumulator` of wp.vec3, already zeroed (or holding a sum to add to).
+    """
+    if n == 0:
+        return
+    accumulators = [o.array for o in outputs]
+    if device.is_cuda:
+        # Slices run in stream order, so the result stays reproducible.
+        for start in range(0, n, MAX_SCATTER_ROWS):
+            stop = min(n, start + MAX_SCATTER_ROWS)
+            wp.launch(kernel, dim=stop - start, inputs=_unwrap(inputs, start, stop), outputs=accumulators, device=device)
+        return
+    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD)
+    if threads <= 1:
+        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
+        return
+    parts = [[o.array] + [wp.zeros_like(o.array) for _ in range(threads - 1)] for o in outputs]
+    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [p[t] for p in parts], device)
+    for p in parts:
+        for extra in p[1:]:
+            launch_rows(_add_vec3, extra.shape[0], [Rows(extra)], [Rows(p[0])], device)
 
 
 def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device) -> None:

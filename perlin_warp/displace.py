@@ -345,7 +345,7 @@ def _geometric(prepared: PreparedMesh, moved: wp.array, add_points: bool):
     if not add_points:
         positions = wp.empty_like(moved)
         launch_rows(_add_offsets, moved.shape[0], [Rows(prepared.points), Rows(moved)], [Rows(positions)], prepared.device)
-    normals, _ = geometric_normals(positions, prepared.triangles, prepared.rep, prepared.weighting, prepared.corners)
+    normals, _ = geometric_normals(positions, prepared.triangles, prepared.rep, prepared.weighting)
     return normals
 
 

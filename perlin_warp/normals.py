@@ -1,11 +1,9 @@
 """Vertex normals and the shape operator of a triangle mesh, in Warp kernels.
 
-Geometric normals: each vertex sums the normals of the faces around its weld
-group (the corners of :func:`perlin_warp.adjacency.corner_groups`, in a fixed
-order, no atomics), weighted by face area (the raw cross product) or by the
-corner angle, and normalises. Every member of a weld group sums the same
-terms in the same order, so coincident vertices get bit-identical normals,
-and a run gives the same bits every time on every device.
+Geometric normals: one pass accumulates face normals into each corner's
+weld representative (atomic adds), weighted by face area (the raw cross
+product) or by the corner angle; one pass normalises. Coincident vertices
+therefore get bit-identical normals.
 
 Shape operator: the derivative of the unit normal field along the surface,
 ``dn = S dp`` for tangent ``dp``. Per vertex, ``S`` is a symmetric 2x2 matrix
@@ -27,10 +25,13 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ._launch import Rows, configure_kernel_module, launch_rows, resolve_device
-from .adjacency import Groups, corner_groups, member_groups
+from ._launch import Accumulator, Rows, configure_kernel_module, launch_rows, launch_scatter, resolve_device
 
 configure_kernel_module(__name__)
+# Float atomics on CUDA add in any order, so normals would differ in the last
+# bits from run to run; Warp's deterministic lowering makes the scatters
+# reproducible (the same command twice writes the same file).
+wp.set_module_options({"deterministic": wp.DeterministicMode.RUN_TO_RUN})
 
 AREA = wp.constant(0)
 ANGLE = wp.constant(1)
@@ -62,76 +63,69 @@ def corner_angle(u: wp.vec3, v: wp.vec3):
     return wp.atan2(wp.length(wp.cross(u, v)), wp.dot(u, v))
 
 
-@wp.func
-def _corner_normal(points: wp.array(dtype=wp.vec3), triangles: wp.array(dtype=wp.vec3i), corner: int, weighting: int):
-    """Contribution of corner ``3 f + c`` to its vertex normal: face ``f``'s area vector or angle-weighted unit normal."""
-    f = corner // 3
-    c = corner - 3 * f
-    t = triangles[f]
-    a = points[t[0]]
-    cross = wp.cross(points[t[1]] - a, points[t[2]] - a)
-    w = wp.vec3(0.0)
-    if wp.dot(cross, cross) > _TINY:
-        w = cross
-        if weighting == ANGLE:
-            p = points[t[c]]
-            w = corner_angle(points[t[(c + 1) % 3]] - p, points[t[(c + 2) % 3]] - p) * wp.normalize(cross)
-    return w
-
-
-@wp.func
-def _unit_or_fallback(s: wp.vec3):
-    """``(normalize(s), 1)``, or ``((0, 0, 1), 0)`` when ``s`` is (nearly) zero."""
-    if wp.dot(s, s) > _TINY:
-        return wp.normalize(s), wp.int8(1)
-    return wp.vec3(0.0, 0.0, 1.0), wp.int8(0)
-
-
 @wp.kernel
-def _gather_face_normals(
+def _accumulate_face_normals(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
     triangles_in: wp.array(dtype=wp.vec3i),
-    offsets_in: wp.array(dtype=int),
-    corners_in: wp.array(dtype=int),
     rep_in: wp.array(dtype=int),
     weighting: int,
     # outputs
-    normals_out: wp.array(dtype=wp.vec3),
-    valid_out: wp.array(dtype=wp.int8),
+    sums_out: wp.array(dtype=wp.vec3),
 ):
-    i = wp.tid()
-    r = rep_in[i]
-    s = wp.vec3(0.0)
-    for k in range(offsets_in[r], offsets_in[r + 1]):
-        s += _corner_normal(points_in, triangles_in, corners_in[k], weighting)
-    normal, valid = _unit_or_fallback(s)
-    normals_out[i] = normal
-    valid_out[i] = valid
+    f = wp.tid()
+    t = triangles_in[f]
+    a = points_in[t[0]]
+    b = points_in[t[1]]
+    c = points_in[t[2]]
+    cross = wp.cross(b - a, c - a)
+    if wp.dot(cross, cross) <= _TINY:
+        return
+    wa = cross
+    wb = cross
+    wc = cross
+    if weighting == ANGLE:
+        unit = wp.normalize(cross)
+        wa = corner_angle(b - a, c - a) * unit
+        wb = corner_angle(c - b, a - b) * unit
+        wc = corner_angle(a - c, b - c) * unit
+    wp.atomic_add(sums_out, rep_in[t[0]], wa)
+    wp.atomic_add(sums_out, rep_in[t[1]], wb)
+    wp.atomic_add(sums_out, rep_in[t[2]], wc)
 
 
 @wp.kernel
-def _gather_vertex_vectors(
+def _accumulate_vertex_vectors(
     # inputs
     vectors_in: wp.array(dtype=wp.vec3),
-    offsets_in: wp.array(dtype=int),
-    members_in: wp.array(dtype=int),
+    rep_in: wp.array(dtype=int),
+    # outputs
+    sums_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    v = vectors_in[i]
+    # Unit length first, so every vertex of a weld group counts the same.
+    if wp.dot(v, v) > _TINY:
+        wp.atomic_add(sums_out, rep_in[i], wp.normalize(v))
+
+
+@wp.kernel
+def _normalize_sums(
+    # inputs
+    sums_in: wp.array(dtype=wp.vec3),
     rep_in: wp.array(dtype=int),
     # outputs
     normals_out: wp.array(dtype=wp.vec3),
     valid_out: wp.array(dtype=wp.int8),
 ):
     i = wp.tid()
-    r = rep_in[i]
-    s = wp.vec3(0.0)
-    for k in range(offsets_in[r], offsets_in[r + 1]):
-        v = vectors_in[members_in[k]]
-        # Unit length first, so every vertex of a weld group counts the same.
-        if wp.dot(v, v) > _TINY:
-            s += wp.normalize(v)
-    normal, valid = _unit_or_fallback(s)
-    normals_out[i] = normal
-    valid_out[i] = valid
+    s = sums_in[rep_in[i]]
+    if wp.dot(s, s) > _TINY:
+        normals_out[i] = wp.normalize(s)
+        valid_out[i] = wp.int8(1)
+    else:
+        normals_out[i] = wp.vec3(0.0, 0.0, 1.0)
+        valid_out[i] = wp.int8(0)
 
 
 @wp.func
@@ -145,48 +139,54 @@ def _fit_edge(e1: wp.vec3, e2: wp.vec3, e: wp.vec3, dn: wp.vec3):
 
 
 @wp.kernel
-def _gather_shape_fit(
+def _accumulate_shape_fit(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
     normals_in: wp.array(dtype=wp.vec3),
     triangles_in: wp.array(dtype=wp.vec3i),
-    offsets_in: wp.array(dtype=int),
-    corners_in: wp.array(dtype=int),
+    rep_in: wp.array(dtype=int),
+    # outputs
+    lhs_out: wp.array(dtype=wp.vec3),
+    rhs_out: wp.array(dtype=wp.vec3),
+):
+    f = wp.tid()
+    t = triangles_in[f]
+    for corner in range(3):
+        v = t[corner]
+        a = t[(corner + 1) % 3]
+        b = t[(corner + 2) % 3]
+        p = points_in[v]
+        n = normals_in[v]
+        e1, e2 = tangent_basis(n)
+        lhs_a, rhs_a = _fit_edge(e1, e2, points_in[a] - p, normals_in[a] - n)
+        lhs_b, rhs_b = _fit_edge(e1, e2, points_in[b] - p, normals_in[b] - n)
+        r = rep_in[v]
+        wp.atomic_add(lhs_out, r, lhs_a + lhs_b)
+        wp.atomic_add(rhs_out, r, rhs_a + rhs_b)
+
+
+@wp.kernel
+def _solve_shape_fit(
+    # inputs
+    lhs_in: wp.array(dtype=wp.vec3),
+    rhs_in: wp.array(dtype=wp.vec3),
     rep_in: wp.array(dtype=int),
     # outputs
     shape_out: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
     r = rep_in[i]
-    # Normal equations of the least-squares fit over the edges at the weld
-    # group's corners. Every member of the group has this vertex's position
-    # and normal (welded, shared), so the basis is computed once.
-    p = points_in[i]
-    n = normals_in[i]
-    e1, e2 = tangent_basis(n)
-    lhs = wp.vec3(0.0)
-    rhs = wp.vec3(0.0)
-    for k in range(offsets_in[r], offsets_in[r + 1]):
-        corner = corners_in[k]
-        f = corner // 3
-        c = corner - 3 * f
-        t = triangles_in[f]
-        a = t[(c + 1) % 3]
-        b = t[(c + 2) % 3]
-        lhs_a, rhs_a = _fit_edge(e1, e2, points_in[a] - p, normals_in[a] - n)
-        lhs_b, rhs_b = _fit_edge(e1, e2, points_in[b] - p, normals_in[b] - n)
-        lhs += lhs_a + lhs_b
-        rhs += rhs_a + rhs_b
-    xx = lhs[0]
-    xy = lhs[1]
-    yy = lhs[2]
+    s = lhs_in[r]
+    xx = s[0]
+    xy = s[1]
+    yy = s[2]
     # Unknowns (a, b, c) of S = [[a, b], [b, c]]; a tiny ridge keeps the
     # system solvable when the edges do not span the tangent plane.
     ridge = 1.0e-6 * (xx + yy) + 1.0e-30
     system = wp.mat33(xx + ridge, xy, 0.0, xy, xx + yy + ridge, xy, 0.0, xy, yy + ridge)
     shape = wp.vec3(0.0)
     if xx + yy > 0.0:
-        shape = wp.inverse(system) * rhs
+        shape = wp.inverse(system) * rhs_in[r]
     shape_out[i] = shape
 
 
@@ -196,22 +196,23 @@ def weighting_code(weighting: str) -> int:
     return WEIGHTINGS[weighting]
 
 
-def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weighting: str = "area", corners: Groups | None = None):
+def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weighting: str = "area"):
     """Unit vertex normals of the triangle mesh, shared across weld groups.
 
-    ``corners``: :func:`~perlin_warp.adjacency.corner_groups` of
-    ``(triangles, rep)`` when the caller keeps it (built here otherwise).
     Returns ``(normals, valid)``: wp.vec3 and int8 arrays of shape (n,) on
     the points' device; ``valid == 0`` marks the fallback ``(0, 0, 1)``.
     """
     device = points.device
     n = points.shape[0]
-    corners = corner_groups(triangles, rep) if corners is None else corners
-    normals = wp.empty(n, dtype=wp.vec3, device=device)
-    valid = wp.empty(n, dtype=wp.int8, device=device)
-    inputs = [points, triangles, corners.offsets, corners.items, Rows(rep), weighting_code(weighting)]
-    launch_rows(_gather_face_normals, n, inputs, [Rows(normals), Rows(valid)], device)
-    return normals, valid
+    sums = wp.zeros(n, dtype=wp.vec3, device=device)
+    launch_scatter(
+        _accumulate_face_normals,
+        triangles.shape[0],
+        [points, Rows(triangles), rep, weighting_code(weighting)],
+        [Accumulator(sums)],
+        device,
+    )
+    return _normalized(sums, rep)
 
 
 def averaged_normals(vectors: wp.array, rep: wp.array):
@@ -219,29 +220,39 @@ def averaged_normals(vectors: wp.array, rep: wp.array):
 
     Returns ``(normals, valid)`` like :func:`geometric_normals`.
     """
-    device = vectors.device
-    n = vectors.shape[0]
-    members = member_groups(rep)
+    sums = wp.zeros(vectors.shape[0], dtype=wp.vec3, device=vectors.device)
+    launch_scatter(_accumulate_vertex_vectors, vectors.shape[0], [Rows(vectors), Rows(rep)], [Accumulator(sums)], vectors.device)
+    return _normalized(sums, rep)
+
+
+def _normalized(sums: wp.array, rep: wp.array):
+    device = sums.device
+    n = sums.shape[0]
     normals = wp.empty(n, dtype=wp.vec3, device=device)
     valid = wp.empty(n, dtype=wp.int8, device=device)
-    inputs = [vectors, members.offsets, members.items, Rows(rep)]
-    launch_rows(_gather_vertex_vectors, n, inputs, [Rows(normals), Rows(valid)], device)
+    launch_rows(_normalize_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
     return normals, valid
 
 
-def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array, corners: Groups | None = None) -> wp.array:
+def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array) -> wp.array:
     """Per-vertex shape operator ``(a, b, c)`` of the normal field ``normals``.
 
     ``S = [[a, b], [b, c]]`` in :func:`tangent_basis` of each vertex's normal
     (see the module docstring); shape (n,) wp.vec3, shared across weld groups.
-    ``corners`` as in :func:`geometric_normals`.
     """
     device = points.device
     n = points.shape[0]
-    corners = corner_groups(triangles, rep) if corners is None else corners
+    lhs = wp.zeros(n, dtype=wp.vec3, device=device)
+    rhs = wp.zeros(n, dtype=wp.vec3, device=device)
+    launch_scatter(
+        _accumulate_shape_fit,
+        triangles.shape[0],
+        [points, normals, Rows(triangles), rep],
+        [Accumulator(lhs), Accumulator(rhs)],
+        device,
+    )
     shape = wp.empty(n, dtype=wp.vec3, device=device)
-    inputs = [points, normals, triangles, corners.offsets, corners.items, Rows(rep)]
-    launch_rows(_gather_shape_fit, n, inputs, [Rows(shape)], device)
+    launch_rows(_solve_shape_fit, n, [lhs, rhs, Rows(rep)], [Rows(shape)], device)
     return shape
 
 

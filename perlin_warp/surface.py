@@ -14,7 +14,6 @@ import warp as wp
 
 from ._launch import configure_kernel_module, resolve_device
 from .meshes import MeshInput, device_vertices, read_mesh
-from .adjacency import Groups, corner_groups
 from .normals import averaged_normals, geometric_normals, shape_operator, weighting_code
 from .topology import subdivide_midpoint, subdivision_levels, table_to_vectors, vectors_to_table, weld_map
 
@@ -101,8 +100,6 @@ class PreparedMesh:
         Input face each triangle comes from (host kinds).
     mean_edge_length, bounds_min, bounds_max
         Measured on the prepared mesh (world units).
-    corners : perlin_warp.adjacency.Groups
-        Each weld group's triangle corners (built once; the normals gather over it).
     """
 
     mesh: MeshInput
@@ -120,7 +117,6 @@ class PreparedMesh:
     mean_edge_length: float
     bounds_min: np.ndarray
     bounds_max: np.ndarray
-    corners: Groups | None = field(default=None, repr=False)
     _shape: wp.array | None = field(default=None, repr=False)
 
     @property
@@ -140,7 +136,7 @@ class PreparedMesh:
     def shape(self) -> wp.array:
         """Per-vertex shape operator of :attr:`normals` (computed on first use, then kept)."""
         if self._shape is None:
-            self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep, self.corners)
+            self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep)
         return self._shape
 
 
@@ -220,9 +216,7 @@ def prepare(
 
     n = points.shape[0]
     rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)
-    # The incidence is kept: the shape operator and geometric normals after displacing reuse it.
-    corners = corner_groups(triangles, rep)
-    normals, valid = geometric_normals(points, triangles, rep, weighting, corners)
+    normals, valid = geometric_normals(points, triangles, rep, weighting)
     if given_normals is not None:
         given, given_valid = averaged_normals(given_normals, rep)
         wp.launch(_prefer_given_normals, n, inputs=[given, given_valid], outputs=[normals, valid], device=dev)
@@ -247,7 +241,6 @@ def prepare(
         mean_edge_length=mean_edge_length(points, triangles),
         bounds_min=bounds_min,
         bounds_max=bounds_max,
-        corners=corners,
     )
 
 

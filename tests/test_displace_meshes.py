@@ -273,18 +273,20 @@ def test_cpu_and_cuda_agree():
         np.testing.assert_allclose(gpu.normals, cpu.normals, atol=1e-5)
 
 
-def test_cuda_normals_repeat_bit_for_bit():
-    # No float atomics: the gathered sums have a fixed order, so two runs give the same bits on CUDA.
+def test_cuda_scatters_in_slices_agree_and_repeat(monkeypatch):
+    # Big meshes scatter in slices on CUDA (Warp's deterministic workspace must stay under 2 GB);
+    # tiny slices here exercise the same path on a small mesh.
     if not wp.is_cuda_available():
         pytest.skip("no CUDA device here")
+    from perlin_warp import _launch
+
     vertices, faces = uv_seamed_sphere(rings=24, segments=48)[:2]
-    runs = [pw.prepare((vertices, faces), device="cuda:0") for _ in range(2)]
-    np.testing.assert_array_equal(runs[0].normals.numpy(), runs[1].normals.numpy())
-    np.testing.assert_array_equal(runs[0].shape.numpy(), runs[1].shape.numpy())
-    geometric = [displace(p, NOISE, amplitude=0.1, normals="geometric") for p in runs]
-    np.testing.assert_array_equal(geometric[0].normals, geometric[1].normals)
-    cpu = displace((vertices, faces), NOISE, amplitude=0.1, normals="geometric", device="cpu")
-    np.testing.assert_allclose(geometric[0].normals, cpu.normals, atol=1e-5)
+    whole = pw.prepare((vertices, faces), device="cuda:0")
+    monkeypatch.setattr(_launch, "MAX_SCATTER_ROWS", 97)
+    runs = [displace(pw.prepare((vertices, faces), device="cuda:0"), NOISE, amplitude=0.1) for _ in range(2)]
+    np.testing.assert_array_equal(runs[0].normals, runs[1].normals)
+    np.testing.assert_allclose(runs[0].normals, displace(whole, NOISE, amplitude=0.1).normals, atol=1e-6)
+    np.testing.assert_allclose(runs[0].normals, displace((vertices, faces), NOISE, amplitude=0.1, device="cpu").normals, atol=1e-5)
 
 
 def test_warp_input_path_makes_no_host_copies(device, monkeypatch):
