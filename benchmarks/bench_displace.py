@@ -42,7 +42,7 @@ from timing import timed  # noqa: E402
 from perlin_warp._launch import Rows, launch_rows  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._specialize import specialization  # noqa: E402
-from perlin_warp.displace import displace_kernels  # noqa: E402
+from perlin_warp._displace_kernels import displace_kernels  # noqa: E402
 from perlin_warp.sample import sample_kernels  # noqa: E402
 
 BYTES_PER_VERTEX = 12 + 12 + 1 + 12 + 12 + 12 + 4

@@ -27,7 +27,7 @@ import warp as wp
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from perlin_warp.displace import displace_kernels  # noqa: E402
+from perlin_warp._displace_kernels import displace_kernels  # noqa: E402
 from perlin_warp.fractal import FBM, RIDGED, TURBULENCE  # noqa: E402
 from perlin_warp.sample import sample_kernels  # noqa: E402
 

@@ -20,7 +20,7 @@ import perlin_warp as pw  # noqa: E402
 from bench_displace import torus  # noqa: E402
 from perlin_warp._noise_struct import noise_params  # noqa: E402
 from perlin_warp._specialize import specialization  # noqa: E402
-from perlin_warp.displace import displace_kernels  # noqa: E402
+from perlin_warp._displace_kernels import displace_kernels  # noqa: E402
 from perlin_warp.sample import sample_kernels  # noqa: E402
 
 

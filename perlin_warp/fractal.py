@@ -63,7 +63,7 @@ _OCTAVE_SEED_STEP = wp.constant(wp.uint32(0x9E3779B9))
 
 @wp.struct
 class NoiseParams:
-    """Device-side copy of :class:`perlin_warp.Noise` (built by ``Noise.to_warp``)."""
+    """Device-side copy of :class:`perlin_warp.Noise` (built by ``perlin_warp._noise_struct.noise_params``)."""
 
     frequency: float
     octaves: int

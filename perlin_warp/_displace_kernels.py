@@ -1,0 +1,215 @@
+"""Displacement kernels: positions, heights and analytic normals in one pass.
+
+The displaced surface is ``p' = p + A (h(p) - midlevel) d(p)``, with ``h`` the
+fractal noise at the *original* position, ``A`` the amplitude and ``d`` the
+direction. Its normals come from the noise gradient (``normals="analytic"``)
+or from the displaced triangles (``normals="geometric"``).
+
+Analytic normals (exact for the smooth surface the mesh samples)
+----------------------------------------------------------------
+* Along a normal field ``n`` with shape operator ``S`` (``dn = S dp``): a
+  tangent ``t`` maps to ``(I + A h S) t + A (grad h . t) n``, so the normal is
+  ``n' ~ n - A (I + A h S)^-1 grad_s h`` with the surface gradient
+  ``grad_s h = grad h - (grad h . n) n``. Written with the 2x2 tangent matrix
+  ``M = I + A h S`` as ``det(M) n - A adj(M) grad_s h``, it stays defined
+  (and flips, like the surface) where the displacement folds the surface
+  (``det M <= 0``). Mikkelsen's bump formula ``n - A grad_s h`` is the
+  ``S = 0`` case and is off by degrees on curved bases. ``S`` is estimated
+  per vertex from the mesh (:mod:`perlin_warp.normals`).
+* Along a constant direction ``d`` (unit): the whole space moves by
+  ``F(x) = x + A h(x) d``, whose Jacobian is ``J = I + A d grad h^T``; normals
+  map by its cofactor, ``n' ~ cof(J) n = (1 + A grad h . d) n - A (d . n) grad h``.
+  For a plane ``z = 0`` and ``d = z`` this is ``(-A h_x, -A h_y, 1)``.
+* Vector displacement (three decorrelated channels ``h_i``): ``J = I + A Dh``
+  with rows ``grad h_i``; ``n' ~ cof(J) n``, computed from cross products of
+  ``J``'s columns, so it needs no inverse.
+
+Bump mapping (:func:`perlin_warp.bump`) keeps the positions and outputs these
+normals. ``heights_out`` is the scalar displacement in world units,
+``A (h - midlevel)`` (for vector displacement: its component along the base
+normal).
+
+Kernels are built per fractal type and hash kind, and per normals mode
+(:func:`displace_kernels`; see :mod:`perlin_warp._specialize`).
+"""
+
+from __future__ import annotations
+
+import functools
+
+import warp as wp
+
+from ._launch import configure_kernel_module
+from ._specialize import field_functions, specialized_module
+from .fractal import NoiseParams
+from .normals import tangent_basis
+
+configure_kernel_module(__name__)
+
+_TINY = wp.constant(1.0e-30)
+
+
+@wp.func
+def _unit_or(v: wp.vec3, fallback: wp.vec3):
+    if wp.dot(v, v) > _TINY:
+        return wp.normalize(v)
+    return fallback
+
+
+@wp.func
+def _store(p: wp.vec3, offset: wp.vec3, add_points: int):
+    # Warp callers get final float32 positions; host callers get the offset
+    # and add it to their (possibly float64) positions themselves.
+    if add_points == 1:
+        return p + offset
+    return offset
+
+
+@wp.func
+def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitude: float):
+    """Unit normal after moving by ``k = A (h - midlevel)`` along the unit normal field ``n``.
+
+    ``shape`` is the shape operator ``(a, b, c)`` in :func:`tangent_basis` of
+    ``n``, ``g`` the noise gradient: ``det(M) n - A adj(M) grad_s h`` with
+    ``M = I + k S`` (module docstring); ``n`` where that vanishes.
+    """
+    e1, e2 = tangent_basis(n)
+    m11 = 1.0 + k * shape[0]
+    m12 = k * shape[1]
+    m22 = 1.0 + k * shape[2]
+    gx = wp.dot(g, e1)
+    gy = wp.dot(g, e2)
+    wx = amplitude * (m22 * gx - m12 * gy)
+    wy = amplitude * (m11 * gy - m12 * gx)
+    return _unit_or((m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2, n)
+
+
+@functools.cache
+def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tuple:
+    """``(along_normals, along_direction, vector)`` kernels for fractal ``kind`` and hash ``seeded``.
+
+    ``seeded`` is the hash of the first (or only) field; the vector kernel's
+    other two channels always use the seeded hash (:func:`noise_params`).
+    ``None, None``: generic kernels that read both from the parameters.
+    ``analytic``: the kernels also write the analytic normals (else only the
+    noise value is evaluated and ``normals_out`` is not touched).
+    """
+    module = specialized_module(__name__, kind, seeded, "_analytic" if analytic else "_value")
+
+    _field, _field_gradient = field_functions(kind, seeded)
+    _channel, _channel_gradient = field_functions(kind, None if kind is None else 1)
+
+    @wp.kernel(module=module)
+    def displace_along_normals(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        valid_in: wp.array(dtype=wp.int8),
+        shape_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        p = points_in[i]
+        n = normals_in[i]
+        # No normal, no direction: such vertices stay put.
+        scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
+        if wp.static(analytic):
+            h, g = _field_gradient(p, prm)
+            k = scale * (h - midlevel)
+            normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
+        else:
+            h = _field(p, prm)
+            k = scale * (h - midlevel)
+        moved_out[i] = _store(p, k * n, add_points)
+        heights_out[i] = k
+
+    @wp.kernel(module=module)
+    def displace_along_direction(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        direction: wp.vec3,
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        p = points_in[i]
+        if wp.static(analytic):
+            h, g = _field_gradient(p, prm)
+            n = normals_in[i]
+            # cof(I + A d g^T) n
+            bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
+            normals_out[i] = _unit_or(bent, n)
+        else:
+            h = _field(p, prm)
+        k = amplitude * (h - midlevel)
+        moved_out[i] = _store(p, k * direction, add_points)
+        heights_out[i] = k
+
+    @wp.kernel(module=module)
+    def displace_vector(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        prm_x: NoiseParams,
+        prm_y: NoiseParams,
+        prm_z: NoiseParams,
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        p = points_in[i]
+        n = normals_in[i]
+        hx = float(0.0)
+        hy = float(0.0)
+        hz = float(0.0)
+        if wp.static(analytic):
+            hx, gx = _field_gradient(p, prm_x)
+            hy, gy = _channel_gradient(p, prm_y)
+            hz, gz = _channel_gradient(p, prm_z)
+            # Columns of J = I + A Dh (row c of Dh is grad h_c).
+            c0 = wp.vec3(1.0 + amplitude * gx[0], amplitude * gy[0], amplitude * gz[0])
+            c1 = wp.vec3(amplitude * gx[1], 1.0 + amplitude * gy[1], amplitude * gz[1])
+            c2 = wp.vec3(amplitude * gx[2], amplitude * gy[2], 1.0 + amplitude * gz[2])
+            # cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
+            bent = n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
+            normals_out[i] = _unit_or(bent, n)
+        else:
+            hx = _field(p, prm_x)
+            hy = _channel(p, prm_y)
+            hz = _channel(p, prm_z)
+        offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
+        moved_out[i] = _store(p, offset, add_points)
+        heights_out[i] = wp.dot(offset, n)
+
+    return displace_along_normals, displace_along_direction, displace_vector
+
+
+@wp.kernel
+def add_offsets(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    offsets_in: wp.array(dtype=wp.vec3),
+    # outputs
+    points_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    points_out[i] = points_in[i] + offsets_in[i]
