@@ -10,8 +10,10 @@ launch releases the GIL. :func:`launch_rows` therefore splits element-wise
 ("map") launches on the CPU into one chunk per core, launched from a small
 thread pool. Kernels that scatter into shared outputs with atomics use
 :func:`launch_scatter`: each CPU chunk accumulates into its own zeroed copy
-of the outputs, and the copies are summed afterwards (CPU atomics are plain
-read-modify-writes, so two threads must never share an accumulator). On
+of the outputs, and the copies are summed afterwards in one pass (CPU
+atomics are plain read-modify-writes, so two threads must never share an
+accumulator). Each copy costs a zeroing and a read of the whole output, so
+scatters use at most ``MAX_SCATTER_THREADS`` chunks. On
 CUDA a scatter is launched in slices of at most ``MAX_SCATTER_ROWS`` items,
 one after another: Warp's deterministic mode (used by the normals module)
 sorts every atomic of a launch in one workspace, which must stay under 2^31
@@ -29,6 +31,11 @@ import warp as wp
 
 # Below this many rows per core, a thread hand-off costs more than it saves.
 _MIN_ROWS_PER_THREAD = 16384
+# CPU chunks of a scatter. Each chunk past the first zeroes and re-reads a
+# copy of the outputs: with one chunk per core, the H200 machine's 16 cores
+# took 3x longer over prepare() of a 1M-vertex mesh than this project's
+# 2-core machine (benchmarks/RESULTS.md).
+MAX_SCATTER_THREADS = 4
 # Items per CUDA scatter launch: a few hundred MB of deterministic-mode workspace at most.
 MAX_SCATTER_ROWS = 1 << 20
 
@@ -101,14 +108,18 @@ def _get_device(device):
 
 
 @wp.kernel
-def _add_vec3(
+def _add_parts(
     # inputs
-    part_in: wp.array(dtype=wp.vec3),
+    parts_in: wp.array2d(dtype=wp.vec3),
     # outputs
     total_out: wp.array(dtype=wp.vec3),
 ):
+    # Parts in a fixed order: the same chunking gives the same bits.
     i = wp.tid()
-    total_out[i] = total_out[i] + part_in[i]
+    s = total_out[i]
+    for t in range(parts_in.shape[0]):
+        s += parts_in[t, i]
+    total_out[i] = s
 
 
 class Rows:
@@ -120,13 +131,23 @@ class Rows:
         self.array = array
 
 
+class Columns(Rows):
+    """Marks a 2-D launch argument whose second axis is split with the launch."""
+
+    __slots__ = ()
+
+
 def _unwrap(args, start, stop):
     # A whole array is passed as itself: slicing makes a new wp.array (~15 us each on CUDA).
-    return [_rows(a.array, start, stop) if isinstance(a, Rows) else a for a in args]
+    return [_split(a, start, stop) if isinstance(a, Rows) else a for a in args]
 
 
-def _rows(array: wp.array, start: int, stop: int) -> wp.array:
-    return array if start == 0 and stop == array.shape[0] else array[start:stop]
+def _split(arg: Rows, start: int, stop: int) -> wp.array:
+    array = arg.array
+    axis = 1 if isinstance(arg, Columns) else 0
+    if start == 0 and stop == array.shape[axis]:
+        return array
+    return array[:, start:stop] if axis else array[start:stop]
 
 
 def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
@@ -169,15 +190,15 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
             stop = min(n, start + MAX_SCATTER_ROWS)
             wp.launch(kernel, dim=stop - start, inputs=_unwrap(inputs, start, stop), outputs=accumulators, device=device)
         return
-    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD)
+    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
     if threads <= 1:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
         return
-    parts = [[o.array] + [wp.zeros_like(o.array) for _ in range(threads - 1)] for o in outputs]
-    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [p[t] for p in parts], device)
-    for p in parts:
-        for extra in p[1:]:
-            launch_rows(_add_vec3, extra.shape[0], [Rows(extra)], [Rows(p[0])], device)
+    # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part.
+    parts = [wp.zeros((threads - 1, a.shape[0]), dtype=wp.vec3, device=device) for a in accumulators]
+    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [a if t == 0 else p[t - 1] for a, p in zip(accumulators, parts)], device)
+    for a, p in zip(accumulators, parts):
+        launch_rows(_add_parts, a.shape[0], [Columns(p)], [Rows(a)], device)
 
 
 def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device) -> None:

@@ -5,6 +5,7 @@ import pytest
 import warp as wp
 from meshes_for_tests import grid_plane, icosphere
 
+import perlin_warp as pw
 from perlin_warp import Noise, bump, displace, sample, vertex_normals
 
 
@@ -150,3 +151,26 @@ def test_vertex_normals_on_warp_arrays_stay_on_device(device):
     normals = vertex_normals(wv, wf)
     assert isinstance(normals, wp.array) and normals.device == wv.device
     np.testing.assert_allclose(normals.numpy(), vertex_normals(vertices, faces, device=device), atol=1e-7)
+
+
+def test_cpu_scatter_chunks_sum_to_the_single_thread_result(monkeypatch):
+    # Many cores: the scatter runs in at most MAX_SCATTER_THREADS chunks whose
+    # private sums are added in one pass; the result is the serial sum up to rounding.
+    from perlin_warp import _launch
+
+    vertices, faces = icosphere(6)  # 40962 vertices, 81920 faces: enough rows for 4 chunks
+    single = []
+    for threads in (1, 16):
+        monkeypatch.setattr(_launch, "cpu_threads", lambda threads=threads: threads)
+        prepared = pw.prepare((vertices, faces), device="cpu")
+        single.append((prepared.normals.numpy(), prepared.shape.numpy()))
+    (normals_1, shape_1), (normals_16, shape_16) = single
+    np.testing.assert_allclose(normals_16, normals_1, rtol=0, atol=1e-6)
+    # S = [[a, b], [b, c]] is given in a tangent basis that flips where n_z crosses 0, so a
+    # last-bit change of a normal may flip b: compare the basis-free trace and determinant.
+    for shape in (shape_1, shape_16):
+        assert abs(np.median(shape[:, 0] + shape[:, 2]) - 2.0) < 0.01  # unit sphere: S = I
+    trace = [s[:, 0] + s[:, 2] for s in (shape_1, shape_16)]
+    det = [s[:, 0] * s[:, 2] - s[:, 1] ** 2 for s in (shape_1, shape_16)]
+    np.testing.assert_allclose(trace[1], trace[0], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(det[1], det[0], rtol=0, atol=1e-4)
