@@ -45,7 +45,13 @@ def fade_weights(noise: Noise, fade: tuple | None = None) -> list:
 
 
 def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = None) -> NoiseParams:
-    """The kernel argument for ``noise`` on ``device``.
+    """The kernel argument for ``noise`` on ``device`` (public as ``perlin_warp.warp_params``).
+
+    Pass it to the ``@wp.func`` of :mod:`perlin_warp.fractal` in kernels of
+    your own: ``fractal(x, prm)`` and ``fractal_gradient(x, prm)`` (type and
+    hash read at run time), or ``fractal_of`` / ``fractal_gradient_of`` with
+    the kind and hash as constants for a specialised kernel. The struct
+    refers to lookup tables on ``device``: launch on that device.
 
     ``channel`` > 0 gives an independent field with the same statistics (the
     seeded hash with a seed derived from ``noise.seed`` and ``channel``, also
