@@ -7,7 +7,7 @@ Warp kernels on CUDA or the CPU. The pyvista preview lives in
 :mod:`perlin_warp.preview` (imported on demand: ``import perlin_warp`` loads no VTK).
 """
 
-from ._noise_struct import noise_params as warp_params
+from ._noise_struct import warp_params
 from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise
 from .meshes import DisplacedMesh
 from .normals import vertex_normals

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
+from ._launch import resolve_device
 from ._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z, PERLIN_PERMUTATION
 from .fractal import FBM, RIDGED, TURBULENCE, NoiseParams
 from .params import Noise
@@ -44,14 +45,24 @@ def fade_weights(noise: Noise, fade: tuple | None = None) -> list:
     return weights
 
 
-def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = None) -> NoiseParams:
-    """The kernel argument for ``noise`` on ``device`` (public as ``perlin_warp.warp_params``).
+def warp_params(noise: Noise, device=None) -> NoiseParams:
+    """``noise`` as the argument of Warp kernels of your own (``perlin_warp.warp_params``).
 
-    Pass it to the ``@wp.func`` of :mod:`perlin_warp.fractal` in kernels of
-    your own: ``fractal(x, prm)`` and ``fractal_gradient(x, prm)`` (type and
-    hash read at run time), or ``fractal_of`` / ``fractal_gradient_of`` with
-    the kind and hash as constants for a specialised kernel. The struct
-    refers to lookup tables on ``device``: launch on that device.
+    Pass it to the ``@wp.func`` of :mod:`perlin_warp.fractal`:
+    ``fractal(x, prm)`` and ``fractal_gradient(x, prm)`` (type and hash read
+    at run time), or ``fractal_of`` / ``fractal_gradient_of`` with the kind
+    and hash as constants for a specialised kernel. The struct refers to
+    lookup tables on ``device`` (``None``: ``cuda:0`` when present, else the
+    CPU): launch on that device. TypeError unless ``noise`` is a
+    :class:`~perlin_warp.Noise`; ValueError for an unavailable device.
+    """
+    if not isinstance(noise, Noise):
+        raise TypeError(f"noise must be a perlin_warp.Noise, got {type(noise).__name__}")
+    return noise_params(noise, resolve_device(device))
+
+
+def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = None) -> NoiseParams:
+    """The kernel argument for ``noise`` on ``device`` (see :func:`warp_params`).
 
     ``channel`` > 0 gives an independent field with the same statistics (the
     seeded hash with a seed derived from ``noise.seed`` and ``channel``, also

@@ -45,3 +45,10 @@ def test_user_kernel_equals_sample(device, rng, noise, kernel):
     np.testing.assert_allclose(values.numpy(), expected_values, rtol=0, atol=1e-5)
     np.testing.assert_allclose(grads.numpy(), expected_grads, rtol=0, atol=1e-4 * np.abs(expected_grads).max())
     assert np.abs(expected_grads).max() > 0.1  # a real field
+
+
+def test_warp_params_refuses_what_is_not_a_noise():
+    with pytest.raises(TypeError, match="perlin_warp.Noise"):
+        pw.warp_params({"octaves": 3}, "cpu")
+    with pytest.raises(ValueError, match="not available"):
+        pw.warp_params(pw.Noise(), "cuda:7")
