@@ -8,7 +8,7 @@ import warp as wp
 from ._launch import resolve_device
 from ._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z, PERLIN_PERMUTATION
 from .fractal import FBM, RIDGED, TURBULENCE, NoiseParams
-from .params import Noise
+from .params import Noise, check_noise
 
 _FRACTAL_CODES = {"fbm": int(FBM), "ridged": int(RIDGED), "turbulence": int(TURBULENCE)}
 # Perlin's permutation doubled to 512 entries and his 16 gradients; one
@@ -53,12 +53,11 @@ def warp_params(noise: Noise, device=None) -> NoiseParams:
     at run time), or ``fractal_of`` / ``fractal_gradient_of`` with the kind
     and hash as constants for a specialised kernel. The struct refers to
     lookup tables on ``device`` (``None``: ``cuda:0`` when present, else the
-    CPU): launch on that device. TypeError unless ``noise`` is a
-    :class:`~perlin_warp.Noise`; ValueError for an unavailable device.
+    CPU): launch on that device. ``noise=None`` is ``Noise()``, as in
+    :func:`perlin_warp.sample`; TypeError for anything but a
+    :class:`~perlin_warp.Noise`, ValueError for an unavailable device.
     """
-    if not isinstance(noise, Noise):
-        raise TypeError(f"noise must be a perlin_warp.Noise, got {type(noise).__name__}")
-    return noise_params(noise, resolve_device(device))
+    return noise_params(check_noise(noise), resolve_device(device))
 
 
 def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = None) -> NoiseParams:

@@ -30,8 +30,7 @@ from ._noise_struct import fade_weights, noise_params
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
 from .normals import geometric_normals
-from .params import Noise
-from .sample import check_noise
+from .params import Noise, check_noise
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, prepare
 
 # Scale-relative defaults, as fractions of the bounding-box diagonal.

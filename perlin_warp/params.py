@@ -204,3 +204,12 @@ class Noise:
     def finest_wavelength(self) -> float:
         """World-space wavelength of the highest octave, ``1 / (frequency * lacunarity^(octaves-1))``."""
         return 1.0 / (self.frequency * self.lacunarity ** (self.octaves - 1))
+
+
+def check_noise(noise) -> Noise:
+    """``noise`` itself, or ``Noise()`` for None; TypeError for anything else."""
+    if noise is None:
+        return Noise()
+    if not isinstance(noise, Noise):
+        raise TypeError(f"noise must be a perlin_warp.Noise, got {type(noise).__name__}")
+    return noise

@@ -11,7 +11,7 @@ from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import noise_params
 from ._specialize import field_functions, specialization, specialized_module
 from .fractal import NoiseParams
-from .params import Noise
+from .params import Noise, check_noise
 
 # Forward only. To differentiate through the noise with a wp.Tape, call the
 # @wp.func versions (perlin_warp.fractal) from kernels of your own.
@@ -55,15 +55,6 @@ def sample_kernels(kind: int | None, seeded: int | None) -> tuple:
         gradients_out[tid] = grad
 
     return sample_values, sample_values_gradients
-
-
-def check_noise(noise) -> Noise:
-    """``noise`` itself, or ``Noise()`` for None; TypeError for anything else."""
-    if noise is None:
-        return Noise()
-    if not isinstance(noise, Noise):
-        raise TypeError(f"noise must be a perlin_warp.Noise, got {type(noise).__name__}")
-    return noise
 
 
 def host_points(points, name: str = "points") -> np.ndarray:
