@@ -29,6 +29,8 @@ from typing import NamedTuple
 import numpy as np
 import warp as wp
 
+from .polygons import fan_triangulate
+
 
 class DisplacedMesh(NamedTuple):
     """Result for tuple input: numpy arrays (host input) or ``wp.array`` (Warp input).
@@ -111,24 +113,6 @@ def _host_vertices(vertices, name="vertices") -> np.ndarray:
     return arr
 
 
-def _fan_triangulate(offsets: np.ndarray, connectivity: np.ndarray):
-    """Triangles (c0, cj, cj+1) of each polygon given by CSR ``offsets``/``connectivity``.
-
-    Returns ``(triangles (t, 3) int32, triangle_face (t,) int64)``; polygons
-    with fewer than 3 corners contribute nothing.
-    """
-    sizes = np.diff(offsets)
-    if len(sizes) and (sizes == 3).all():  # already triangles: no work
-        return connectivity.reshape(-1, 3).astype(np.int32, copy=False), np.arange(len(sizes))
-    fans = np.maximum(sizes - 2, 0)
-    face = np.repeat(np.arange(len(sizes)), fans)
-    first = np.repeat(offsets[:-1], fans)
-    # j = 1 .. size-2 within each polygon
-    j = np.arange(fans.sum()) - np.repeat(np.cumsum(fans) - fans, fans) + 1
-    triangles = np.stack([connectivity[first], connectivity[first + j], connectivity[first + j + 1]], axis=1)
-    return triangles.astype(np.int32), face
-
-
 def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
     if triangles.size == 0:
         raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
@@ -148,7 +132,7 @@ def _read_tuple(mesh) -> MeshInput:
         triangles, triangle_face = faces, np.arange(len(faces))
     else:
         offsets = np.arange(0, faces.size + 1, k)
-        triangles, triangle_face = _fan_triangulate(offsets, faces.reshape(-1))
+        triangles, triangle_face = fan_triangulate(offsets, faces.reshape(-1))
     normals = None
     if len(mesh) == 3 and mesh[2] is not None:
         normals = _host_vertices(mesh[2], "normals")
@@ -224,7 +208,7 @@ def _read_pyvista(mesh) -> MeshInput:
     vertices = _host_vertices(np.asarray(mesh.points))
     # Cell ids run over verts, lines, polys, strips in this order (VTK).
     first_poly = mesh.n_verts + mesh.n_lines
-    triangles, poly = _fan_triangulate(*_cell_array(mesh.GetPolys()))
+    triangles, poly = fan_triangulate(*_cell_array(mesh.GetPolys()))
     triangle_face = first_poly + poly
     if mesh.n_strips:
         strip_triangles, strip = _strip_triangles(*_cell_array(mesh.GetStrips()))
@@ -306,6 +290,23 @@ def device_triangles(faces, n_vertices: int, device) -> wp.array:
     if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
         raise ValueError(f"faces must be an integer array of shape (m, 3), got {faces.dtype} {faces.shape}")
     return wp.array(_checked_triangles(faces, n_vertices), dtype=wp.vec3i, device=device)
+
+
+def result_arrays(result):
+    """``(vertices, normals, height)`` of any :func:`perlin_warp.displace` / :func:`perlin_warp.bump` result.
+
+    Host numpy arrays (Warp results are copied to the host): vertices (n, 3)
+    at the result's precision, normals (n, 3) and height (n,) float32.
+    """
+
+    def host(array):
+        return np.asarray(array.numpy() if isinstance(array, wp.array) else array)
+
+    if hasattr(result, "point_data"):  # pyvista.PolyData
+        return host(result.points), host(result.point_data["Normals"]), host(result.point_data["height"])
+    if hasattr(result, "vertex_attributes"):  # trimesh.Trimesh
+        return host(result.vertices), host(result.vertex_normals), host(result.vertex_attributes["height"])
+    return host(result.vertices), host(result.normals), host(result.height)  # DisplacedMesh
 
 
 def write_mesh(mesh: MeshInput, vertices, normals, heights, subdivided=None):

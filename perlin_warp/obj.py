@@ -49,6 +49,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .polygons import fan_triangulate
+
 __all__ = ["ObjError", "ObjFile", "read_obj", "write_obj"]
 
 
@@ -126,7 +128,7 @@ class ObjFile:
         face_index : (t,) int64
             Index of the face each triangle comes from.
         """
-        return _fan(self.face_offsets, self.corners[:, 0])
+        return fan_triangulate(self.face_offsets, self.corners[:, 0])
 
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
@@ -741,19 +743,6 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray, normals: np.ndarray | No
         raise
 
 
-def _fan(face_offsets: np.ndarray, per_corner: np.ndarray):
-    """Fan triangles ``(c0, ci, ci+1)`` of each face, as ``per_corner`` values (int32), and each one's face."""
-    counts = np.diff(face_offsets)
-    n_tri = counts - 2
-    face_index = np.repeat(np.arange(len(counts), dtype=np.int64), n_tri)
-    first_tri = np.concatenate([[0], np.cumsum(n_tri)])[:-1]
-    # Position of the triangle inside its face's fan: 1 .. k-2.
-    local = np.arange(len(face_index), dtype=np.int64) - first_tri[face_index] + 1
-    base = face_offsets[:-1][face_index]
-    tris = np.stack([per_corner[base], per_corner[base + local], per_corner[base + local + 1]], axis=1)
-    return tris.astype(np.int32), face_index
-
-
 def triangle_obj(vertices: np.ndarray, triangles: np.ndarray, texcoords: np.ndarray | None = None) -> ObjFile:
     """A new OBJ of triangles with per-vertex texture coordinates, for :func:`write_obj`.
 
@@ -800,5 +789,5 @@ def split_by_texcoords(obj: ObjFile):
     vertices = obj.vertices[pair[:, 0]]
     texcoords = obj.texcoords[pair[:, 1]] if has_vt else None
     normals = obj.normals[pair[:, 2]] if len(obj.normals) and (pair[:, 2] >= 0).all() else None
-    triangles, _ = _fan(obj.face_offsets, inverse)
+    triangles, _ = fan_triangulate(obj.face_offsets, inverse)
     return vertices, triangles, texcoords, normals

@@ -17,6 +17,7 @@ import sys
 import numpy as np
 
 from .displace import displace
+from .meshes import result_arrays
 from .resolution import PREPARE_OPTIONS, normal_disagreement
 from .surface import PreparedMesh, prepare
 
@@ -54,15 +55,6 @@ def _polydata(mesh, normals=None, height=None):
     if height is not None:
         poly.point_data["height"] = np.asarray(height, dtype=np.float32)
     return poly
-
-
-def _result_arrays(displaced):
-    """``(normals, height)`` host arrays of a displace()/bump() result of any kind."""
-    if hasattr(displaced, "point_data"):  # pyvista
-        return _host(displaced.point_data["Normals"]), _host(displaced.point_data["height"])
-    if hasattr(displaced, "vertex_attributes"):  # trimesh
-        return _host(displaced.vertex_normals), _host(displaced.vertex_attributes["height"])
-    return _host(displaced.normals), _host(displaced.height)
 
 
 def _off_screen(off_screen, screenshot) -> bool:
@@ -198,7 +190,7 @@ def preview(
     base, work, options = _prepared(mesh, displace_kwargs)
     if displaced is None:
         displaced = displace(work, noise, amplitude=amplitude, **options)
-    normals, height = _result_arrays(displaced)
+    _, normals, height = result_arrays(displaced)
     left = _polydata((base.points.numpy(), base.triangles.numpy()), normals=base.normals.numpy())
     right = _polydata(displaced, normals=normals, height=height)
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .displace import displace
+from .meshes import result_arrays
 from .surface import PreparedMesh, prepare
 
 # Keyword arguments of displace() that belong to prepare(): the base work
@@ -28,19 +29,6 @@ from .surface import PreparedMesh, prepare
 PREPARE_OPTIONS = ("weld", "weighting", "subdivide", "target_edge_length", "max_triangles", "device")
 # Vertices whose normals disagree by more than this count as unresolved.
 UNRESOLVED_DEGREES = 5.0
-
-
-def _host(array) -> np.ndarray:
-    return np.asarray(array.numpy() if hasattr(array, "numpy") else array, dtype=np.float64)
-
-
-def _normals_of(result) -> np.ndarray:
-    """The normals of any :func:`displace` result, as a float64 (n, 3) host array."""
-    if hasattr(result, "vertex_normals"):  # trimesh.Trimesh
-        return _host(result.vertex_normals)
-    if hasattr(result, "point_data"):  # pyvista.PolyData
-        return _host(result.point_data["Normals"])
-    return _host(result.normals)  # DisplacedMesh, numpy or wp.array
 
 
 def angles_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -88,7 +76,7 @@ def normal_disagreement(mesh, noise=None, *, amplitude=None, direction="normal",
     options = dict(noise=noise, amplitude=amplitude, direction=direction, **displace_kwargs)
     analytic = displace(mesh, normals="analytic", **options)
     geometric = displace(mesh, normals="geometric", **options)
-    return angles_between(_normals_of(analytic), _normals_of(geometric))
+    return angles_between(result_arrays(analytic)[1], result_arrays(geometric)[1])
 
 
 def resolution_summary(angles) -> dict:
