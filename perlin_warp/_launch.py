@@ -13,7 +13,9 @@ thread pool. Kernels that scatter into shared outputs with atomics use
 of the outputs, and the copies are summed afterwards in one pass (CPU
 atomics are plain read-modify-writes, so two threads must never share an
 accumulator). Each copy costs a zeroing and a read of the whole output, so
-scatters use at most ``MAX_SCATTER_THREADS`` chunks. On
+scatters use at most ``MAX_SCATTER_THREADS`` chunks; their number depends on
+the item count only (not on the cores), so the sums, and every result built
+on them, have the same bits on any machine. On
 CUDA a scatter is launched in slices of at most ``MAX_SCATTER_ROWS`` items,
 one after another: Warp's deterministic mode (used by the normals module)
 sorts every atomic of a launch in one workspace, which must stay under 2^31
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ThreadPoolExecutor, wait
 
 import warp as wp
 
@@ -72,6 +74,23 @@ def cpu_threads() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+def device_name(name) -> str | None:
+    """A device name as users type it (``cpu``, ``cuda``, ``cuda:N``, ``auto``), checked; None for ``auto``.
+
+    ``cuda`` means ``cuda:0``. Raises ValueError naming the problem when the
+    device is unknown or not present here.
+    """
+    text = str(name).strip().lower()
+    if text == "auto":
+        return None
+    if text == "cuda":
+        text = "cuda:0"
+    if text.startswith("cuda") and not wp.is_cuda_available():
+        raise ValueError(f"device {str(name)!r} is not available here: no CUDA device (use cpu)")
+    _get_device(text)
+    return text
+
+
 def resolve_device(device=None, like=None) -> wp.context.Device:
     """The Warp device to run on.
 
@@ -88,8 +107,8 @@ def resolve_device(device=None, like=None) -> wp.context.Device:
     ValueError
         Unknown or unavailable device, or one that differs from ``like``'s.
     """
-    if isinstance(device, str) and device.lower() == "auto":
-        device = None
+    if isinstance(device, str):
+        device = device_name(device)
     if isinstance(like, wp.array):
         if device is not None and _get_device(device) != like.device:
             raise ValueError(f"device={str(device)!r} differs from the input array's device {str(like.device)!r}")
@@ -190,7 +209,9 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
             stop = min(n, start + MAX_SCATTER_ROWS)
             wp.launch(kernel, dim=stop - start, inputs=_unwrap(inputs, start, stop), outputs=accumulators, device=device)
         return
-    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
+    # The chunk count depends on n alone, never on the cores: each chunk sums
+    # in its own order, so the same mesh gives the same bits on any machine.
+    threads = min(n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
     if threads <= 1:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
         return
@@ -219,6 +240,9 @@ def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, de
         )
         for t, (start, stop) in enumerate(zip(bounds[:-1], bounds[1:]))
     ]
+    # Every chunk finishes before anything is returned or raised: a failed
+    # chunk must not hand back outputs that other chunks are still writing.
+    wait(futures)
     for f in futures:
         f.result()
 

@@ -1,5 +1,7 @@
 """Analytic normals are exact: identity, height fields, spheres, vector maps; geometric ones converge."""
 
+import os
+
 import numpy as np
 import pytest
 import warp as wp
@@ -153,24 +155,44 @@ def test_vertex_normals_on_warp_arrays_stay_on_device(device):
     np.testing.assert_allclose(normals.numpy(), vertex_normals(vertices, faces, device=device), atol=1e-7)
 
 
-def test_cpu_scatter_chunks_sum_to_the_single_thread_result(monkeypatch):
-    # Many cores: the scatter runs in at most MAX_SCATTER_THREADS chunks whose
-    # private sums are added in one pass; the result is the serial sum up to rounding.
+def test_cpu_results_have_the_same_bits_on_any_core_count(monkeypatch):
+    # The scatter's chunk count depends on the mesh alone, so 1, 2, 3 or 16 cores sum in the same order.
     from perlin_warp import _launch
 
-    vertices, faces = icosphere(6)  # 40962 vertices, 81920 faces: enough rows for 4 chunks
-    single = []
-    for threads in (1, 16):
+    vertices, faces = icosphere(6)  # 40962 vertices, 81920 faces: enough rows for several chunks
+    results = []
+    for threads in (1, 2, 3, 16):
         monkeypatch.setattr(_launch, "cpu_threads", lambda threads=threads: threads)
         prepared = pw.prepare((vertices, faces), device="cpu")
-        single.append((prepared.normals.numpy(), prepared.shape.numpy()))
-    (normals_1, shape_1), (normals_16, shape_16) = single
-    np.testing.assert_allclose(normals_16, normals_1, rtol=0, atol=1e-6)
-    # S = [[a, b], [b, c]] is given in a tangent basis that flips where n_z crosses 0, so a
-    # last-bit change of a normal may flip b: compare the basis-free trace and determinant.
-    for shape in (shape_1, shape_16):
-        assert abs(np.median(shape[:, 0] + shape[:, 2]) - 2.0) < 0.01  # unit sphere: S = I
-    trace = [s[:, 0] + s[:, 2] for s in (shape_1, shape_16)]
-    det = [s[:, 0] * s[:, 2] - s[:, 1] ** 2 for s in (shape_1, shape_16)]
-    np.testing.assert_allclose(trace[1], trace[0], rtol=0, atol=1e-4)
-    np.testing.assert_allclose(det[1], det[0], rtol=0, atol=1e-4)
+        out = pw.displace(prepared, pw.Noise(frequency=2.0, octaves=3), amplitude=0.05, normals="geometric")
+        results.append([prepared.normals.numpy(), prepared.shape.numpy(), out.vertices, out.normals])
+    for other in results[1:]:
+        for a, b in zip(results[0], other):
+            np.testing.assert_array_equal(a, b)
+    # and they are the right sums: the unit sphere's shape operator is I
+    assert abs(np.median(results[0][1][:, 0] + results[0][1][:, 2]) - 2.0) < 0.01
+
+
+def test_cli_writes_the_same_bytes_on_one_core_and_on_all(tmp_path):
+    import subprocess
+    import sys
+
+    import trimesh
+
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs a machine with 2 cores or more")
+    vertices, faces = icosphere(6)
+    src = tmp_path / "sphere.ply"
+    trimesh.Trimesh(vertices, faces, process=False).export(src)
+    script = (
+        "import os, sys; cores = int(sys.argv[1]); os.sched_setaffinity(0, set(sorted(os.sched_getaffinity(0))[:cores]));"
+        "from perlin_warp.cli import main; sys.exit(main(sys.argv[2:]))"
+    )
+    outputs = []
+    for cores in (1, len(os.sched_getaffinity(0))):
+        out = tmp_path / f"out{cores}.ply"
+        done = subprocess.run([sys.executable, "-c", script, str(cores), "displace", str(src), str(out), "--device", "cpu",
+                               "--normals", "geometric", "-q"], capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr
+        outputs.append(out.read_bytes())
+    assert outputs[0] == outputs[1]
