@@ -25,18 +25,15 @@ import numpy as np
 import warp as wp
 
 from ._displace_kernels import add_offsets, displace_kernels
-from ._launch import Rows, launch_rows
+from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import fade_weights, noise_params
+from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
 from .normals import geometric_normals
 from .params import Noise, check_noise
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, prepare
 
-# Scale-relative defaults, as fractions of the bounding-box diagonal.
-DEFAULT_FEATURE_SIZE = 0.1
-DEFAULT_AMPLITUDE = 0.02
-DEFAULT_OCTAVES = 4
 # Anti-aliasing: an octave has full weight at wavelengths of 4 mean edge
 # lengths or more and fades out linearly to 0 at 2 (the Nyquist limit).
 FADE_FULL_EDGES = 4.0
@@ -50,7 +47,7 @@ class CoarseMeshWarning(UserWarning):
 _AXES = {"x": (1.0, 0.0, 0.0), "y": (0.0, 1.0, 0.0), "z": (0.0, 0.0, 1.0)}
 
 
-def relative_noise(diagonal: float, *, feature_size: float = DEFAULT_FEATURE_SIZE, **noise_options) -> Noise:
+def relative_noise(diagonal: float, *, feature_size: float = FEATURE_FRACTION, **noise_options) -> Noise:
     """A :class:`Noise` whose first-octave wavelength is ``feature_size * diagonal``.
 
     ``noise_options`` are the other :class:`Noise` fields (octaves defaults
@@ -96,12 +93,23 @@ def _direction(direction):
     return "constant", tuple(d / np.linalg.norm(d))
 
 
+def default_noise(prepared: PreparedMesh) -> Noise:
+    """The noise :func:`displace` uses when given none: 4 octaves of the reference noise at the default feature size.
+
+    The feature size is :func:`perlin_warp.defaults.default_feature_size` of
+    the prepared mesh (after subdivision, if any): the larger of 10% of the
+    bounding-box diagonal and 6 mean edge lengths, at most the diagonal.
+    """
+    if not prepared.diagonal > 0:
+        return Noise(octaves=DEFAULT_OCTAVES)  # all vertices at one point: nothing to scale by
+    feature = default_feature_size(prepared.diagonal, prepared.mean_edge_length)
+    return Noise(frequency=1.0 / feature, octaves=DEFAULT_OCTAVES)
+
+
 def _resolve(prepared: PreparedMesh, noise, amplitude, midlevel, normals):
-    if noise is None:
-        noise = relative_noise(prepared.diagonal) if prepared.diagonal > 0 else Noise(octaves=DEFAULT_OCTAVES)
-    noise = check_noise(noise)
+    noise = default_noise(prepared) if noise is None else check_noise(noise)
     if amplitude is None:
-        amplitude = DEFAULT_AMPLITUDE * prepared.diagonal
+        amplitude = default_amplitude(1.0 / noise.frequency) if prepared.diagonal > 0 else 0.0
     if isinstance(amplitude, bool) or not isinstance(amplitude, numbers.Real) or not math.isfinite(amplitude):
         raise ValueError(f"amplitude = {amplitude!r} is invalid: must be a finite number (world units)")
     if isinstance(midlevel, bool) or not isinstance(midlevel, numbers.Real) or not math.isfinite(midlevel):
@@ -229,7 +237,7 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
     if isinstance(mesh, PreparedMesh):
         if subdivide or target_edge_length is not None or not weld or weighting != mesh.weighting:
             raise ValueError("weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there")
-        if device is not None and mesh.device != wp.get_device(device):
+        if device is not None and str(device).lower() != "auto" and mesh.device != resolve_device(device):
             raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
         return mesh
     return prepare(
@@ -283,11 +291,13 @@ def displace(
     mesh : trimesh.Trimesh, pyvista.PolyData, (vertices, faces[, normals]), the same of wp.array, or PreparedMesh
         Not modified. See :mod:`perlin_warp.meshes` for what each kind keeps.
     noise : Noise, optional
-        The field, in world units. Default: :func:`relative_noise` of the
-        mesh, 4 octaves with a first wavelength of 10% of its bounding-box
-        diagonal.
+        The field, in world units. Default (:func:`default_noise`): 4 octaves
+        of the reference noise whose first wavelength is the larger of 10% of
+        the bounding-box diagonal and 6 mean edge lengths (at most the
+        diagonal), so that even a low-poly mesh shows bumps.
     amplitude : float, optional
-        World units per unit of noise. Default 2% of the bounding-box diagonal.
+        World units per unit of noise. Default 0.2 times the noise's feature
+        size ``1 / noise.frequency`` (2% of the diagonal at a 10% feature size).
     direction : "normal", "x", "y", "z", a 3-vector, or "vector"
         Along the base normals (the input's, welded; else geometric), along a
         fixed unit direction (height fields: a plane displaced along "z"), or

@@ -29,14 +29,16 @@ def _edge_length_sums(
     points_in: wp.array(dtype=wp.vec3),
     triangles_in: wp.array(dtype=wp.vec3i),
     # outputs
-    sums_out: wp.array(dtype=float),
+    sums_out: wp.array(dtype=wp.float64),
 ):
     f = wp.tid()
     t = triangles_in[f]
     a = points_in[t[0]]
     b = points_in[t[1]]
     c = points_in[t[2]]
-    sums_out[f] = wp.length(b - a) + wp.length(c - b) + wp.length(a - c)
+    # Summed in float64: the default feature size follows the mean edge, and
+    # it must scale with the mesh to the last float32 bits.
+    sums_out[f] = wp.float64(wp.length(b - a)) + wp.float64(wp.length(c - b)) + wp.float64(wp.length(a - c))
 
 
 @wp.kernel
@@ -145,7 +147,7 @@ def mean_edge_length(points: wp.array, triangles: wp.array) -> float:
     m = triangles.shape[0]
     if m == 0:
         return 0.0
-    sums = wp.empty(m, dtype=float, device=points.device)
+    sums = wp.empty(m, dtype=wp.float64, device=points.device)
     wp.launch(_edge_length_sums, m, inputs=[points, triangles], outputs=[sums], device=points.device)
     total = wp.utils.array_sum(sums)
     return float(total) / (3 * m)

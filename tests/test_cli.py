@@ -331,4 +331,7 @@ def test_displace_with_preview(cube, tmp_path, capsys):
     if code == 1 and "cannot render" in capsys.readouterr().err:
         pytest.skip("VTK cannot render off-screen here")
     assert code == 0 and (tmp_path / "p.png").stat().st_size > 1000
-    assert run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.jpg", "--force") == 2
+    # JPEG as the API takes it; other image types are usage errors
+    assert run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.jpg", "--force", "-q") == 0
+    assert (tmp_path / "p.jpg").read_bytes()[:2] == b"\xff\xd8"
+    assert run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.gif", "--force") == 2

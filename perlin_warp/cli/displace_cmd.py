@@ -1,17 +1,35 @@
-"""``perlin-warp displace IN OUT``: make a mesh file bumpy."""
+"""``perlin-warp displace IN OUT``: make a mesh file bumpy.
+
+:func:`displace_file` is the whole job for one file (read, resolve the
+scale-relative defaults, prepare, displace, write atomically); the command
+and ``perlin-warp batch`` both run it, so a batch output is byte for byte
+what ``displace`` writes with the same options.
+"""
 
 from __future__ import annotations
 
 import math
+import time
 import warnings
+from dataclasses import dataclass
 
 import numpy as np
 
 from .. import __version__
-from ..displace import CoarseMeshWarning
+from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
+from ..meshes import result_arrays
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, save
-from .options import add_common_options, add_displace_options, add_noise_options, resolved_lengths, resolved_noise, settings
+from .options import (
+    Settings,
+    add_common_options,
+    add_displace_options,
+    add_noise_options,
+    resolved_amplitude,
+    resolved_noise,
+    resolved_target_edge_length,
+    settings,
+)
 from .progress import Progress
 
 HELP = "displace a mesh file by fractal Perlin noise and write it with correct normals"
@@ -19,12 +37,17 @@ HELP = "displace a mesh file by fractal Perlin noise and write it with correct n
 EXAMPLES = """\
 examples:
   perlin-warp displace bunny.obj bumpy.obj
-      sane defaults at any scale: features 10% and bumps 2% of the bounding-box diagonal
+      sane defaults at any scale and resolution (see "defaults" below)
   perlin-warp displace ant.obj ant_rock.obj --fractal ridged --midlevel 0.5 --octaves 6 --amplitude 0.02
   perlin-warp displace terrain.ply hills.ply --direction z --feature-size 0.25 --amplitude 0.05
   perlin-warp displace plane.obj plane_fine.obj --absolute --feature-size 40 --amplitude 2 --target-edge-length 5
   perlin-warp displace low.obj bumped.obj --bump          (normals only: bump mapping)
   perlin-warp displace in.obj out.obj --preset rocky.toml --seed 7 --preview out.png
+
+defaults (when --feature-size / --frequency / --amplitude are not given):
+  feature size = the larger of 0.1 x the bounding-box diagonal and 6 mean edge lengths, at most the
+  diagonal (so the first octave survives anti-aliasing even on a low-poly mesh); amplitude = 0.2 x the
+  feature size; 4 octaves. -v prints the values resolved for the mesh.
 
 A preset is a TOML file of option names, e.g.:  octaves = 6   fractal = "ridged"   amplitude = 0.02
 OBJ -> OBJ keeps the file as written (vertex order, polygons, vt, groups, materials) and replaces v and vn.
@@ -51,31 +74,51 @@ def _formatter():
     return argparse.RawDescriptionHelpFormatter
 
 
-def run(args) -> int:
-    s = settings(args)
-    progress = Progress(quiet=args.quiet, verbose=args.verbose)
-    check_input(args.input)
-    check_output(args.output, args.input, args.force)
-    if args.preview:
-        if not args.preview.lower().endswith(".png"):
-            raise UsageError(f"--preview must name a .png file, got {args.preview!r}")
-        check_output(args.preview, None, True, mesh=False)
+@dataclass
+class FileResult:
+    """What :func:`displace_file` did: counts, the height range and the absolute settings it resolved."""
+
+    input: str
+    output: str
+    n_vertices: int
+    n_faces: int
+    height_range: tuple
+    # Absolute values (world units) of every setting, after the scale-relative defaults.
+    resolved: dict
+    # Sum of the octave weights after anti-aliasing, and the levels of subdivision that would keep all octaves.
+    octaves_fit: float
+    subdivide_for_all: int
+    seconds: float
+
+
+def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool = False,
+                  progress: Progress | None = None, preview_path: str | None = None) -> FileResult:
+    """Displace the mesh file ``input_path`` and write ``output_path`` atomically.
+
+    ``s`` holds the merged options (:func:`perlin_warp.cli.options.settings`);
+    lengths are resolved against this file's own size. Raises
+    :class:`UsageError` for bad options and :class:`CliError` for files that
+    cannot be read or written; ``output_path`` is then untouched.
+    """
+    start = time.perf_counter()
+    progress = progress or Progress(quiet=True)
+    resolved_noise(s, 1.0)  # bad noise options fail before any file is read
+    check_input(input_path)
+    check_output(output_path, input_path, force)
     subdividing = bool(s.subdivide) or s.target_edge_length is not None
-    faithful = extension(args.input) == ".obj" and extension(args.output) == ".obj" and not subdividing
+    faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
     device = _device(s.device)
 
     with progress.stage("load"):
-        loaded = load(args.input, faithful_obj=faithful)
+        loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     if not np.isfinite(vertices).all():
         bad = int((~np.isfinite(vertices).all(axis=1)).sum())
-        raise CliError(f"{args.input!r} has {bad} vertex(es) with NaN or infinite coordinates")
+        raise CliError(f"{input_path!r} has {bad} vertex(es) with NaN or infinite coordinates")
     diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    if diagonal == 0.0:
-        raise CliError(f"{args.input!r} has all its vertices at one point: no size to scale by")
-    noise, resolved = resolved_noise(s, diagonal)
-    lengths = resolved_lengths(s, diagonal)
+    if not diagonal > 0.0:
+        raise CliError(f"{input_path!r} has all its vertices at one point: no size to scale by")
 
     import perlin_warp as pw
 
@@ -86,73 +129,98 @@ def run(args) -> int:
                 weld=s.weld,
                 weighting=s.weighting,
                 subdivide=int(s.subdivide),
-                target_edge_length=lengths["target_edge_length"],
+                target_edge_length=resolved_target_edge_length(s, diagonal),
                 device=device,
             )
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    _report(progress, s, noise, resolved, lengths, prepared, diagonal)
+    noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
+    amplitude = resolved_amplitude(s, diagonal, noise)
+    fit = _octaves_fit(progress, s, noise, resolved, amplitude, prepared, diagonal)
 
     with progress.stage("bump" if s.bump else "displace"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", CoarseMeshWarning)  # _report said it already
+        warnings.simplefilter("ignore", CoarseMeshWarning)  # _octaves_fit said it already
         function = pw.bump if s.bump else pw.displace
         try:
-            result = function(
-                prepared,
-                noise,
-                amplitude=lengths["amplitude"],
-                direction=s.direction,
-                normals=s.normals,
-                midlevel=s.midlevel,
-                antialias=s.antialias,
-            )
+            result = function(prepared, noise, amplitude=amplitude, direction=s.direction, normals=s.normals,
+                              midlevel=s.midlevel, antialias=s.antialias)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
-    heights = np.asarray(result.vertex_attributes["height"] if hasattr(result, "vertex_attributes") else result.height)
+    heights = result_arrays(result)[2]
 
     with progress.stage("save"):
-        header = f"perlin-warp {__version__}: displaced by {noise!r}, amplitude {lengths['amplitude']:.6g}"
+        header = f"perlin-warp {__version__}: displaced by {noise!r}, amplitude {amplitude:.6g}"
         try:
-            n_vertices, n_faces = save(loaded, result, args.output, header)
+            n_vertices, n_faces = save(loaded, result, output_path, header)
         except OSError as exc:
-            raise CliError(f"cannot write {args.output!r}: {exc.strerror or exc}") from None
+            raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
 
-    if args.preview:
+    if preview_path:
         with progress.stage("preview"):
             from ..preview import save_preview
 
             try:
-                save_preview(loaded.mesh, result, args.preview)
+                save_preview(loaded.mesh, result, preview_path)
             except (ImportError, RuntimeError) as exc:
                 raise CliError(f"cannot render the preview: {exc}") from None
 
-    low, high = (float(heights.min()), float(heights.max())) if len(heights) else (0.0, 0.0)
-    print(
-        f"wrote {args.output}: {n_vertices} vertices, {n_faces} faces, "
-        f"{'normals bumped' if s.bump else 'displaced'} {low:.4g} .. {high:.4g} (world units), {progress.elapsed:.2f} s"
+    settings_out = dict(s.values)
+    settings_out.update(
+        frequency=noise.frequency,
+        feature_size=1.0 / noise.frequency,
+        period=resolved["period"],
+        amplitude=amplitude,
+        target_edge_length=resolved_target_edge_length(s, diagonal),
+        absolute=True,
+        device=str(prepared.device),
     )
+    height_range = (float(heights.min()), float(heights.max())) if len(heights) else (0.0, 0.0)
+    return FileResult(input_path, output_path, n_vertices, n_faces, height_range, settings_out, fit[0], fit[1],
+                      time.perf_counter() - start)
+
+
+def run(args) -> int:
+    s = settings(args)
+    progress = Progress(quiet=args.quiet, verbose=args.verbose)
+    if args.preview:
+        if extension_of_image(args.preview) is None:
+            raise UsageError(f"--preview must name a .png or .jpg file, got {args.preview!r}")
+        check_output(args.preview, None, True, mesh=False)
+    done = displace_file(args.input, args.output, s, force=args.force, progress=progress, preview_path=args.preview)
+    if not args.quiet:
+        low, high = done.height_range
+        print(
+            f"wrote {args.output}: {done.n_vertices} vertices, {done.n_faces} faces, "
+            f"{'normals bumped' if s.bump else 'displaced'} {low:.4g} .. {high:.4g} (world units), "
+            f"{progress.elapsed:.2f} s"
+        )
     return 0
 
 
+def extension_of_image(path: str) -> str | None:
+    """``.png`` / ``.jpg`` (``.jpeg`` too) for an image path pyvista can write, else None."""
+    ext = path.lower().rsplit(".", 1)[-1] if "." in path else ""
+    return {"png": ".png", "jpg": ".jpg", "jpeg": ".jpg"}.get(ext)
+
+
 def _device(name):
-    import warp as wp
+    import warp as wp  # noqa: F401  (Warp is initialised by the CLI's main)
 
-    name = str(name).lower()
-    if name == "auto":
-        return None
-    if name == "cuda":
-        name = "cuda:0"
-    if name.startswith("cuda") and not wp.is_cuda_available():
-        raise UsageError(f"--device {name}: no CUDA device is available here (use --device cpu)")
+    from .._launch import device_name
+
     try:
-        wp.get_device(name)
-    except Exception:
-        raise UsageError(f"--device {name!r} is not a Warp device (cpu, cuda, cuda:N or auto)") from None
-    return name
+        return device_name(name)
+    except ValueError as exc:
+        raise UsageError(f"--device: {exc}") from None
 
 
-def _report(progress: Progress, s, noise, resolved, lengths, prepared, diagonal):
-    """Warn when the mesh is too coarse for the noise; with --verbose, print the resolved values."""
+def _octaves_fit(progress: Progress, s, noise, resolved, amplitude, prepared, diagonal) -> tuple[float, int]:
+    """Report how many octaves the mesh resolves; ``(sum of octave weights, levels of subdivision for all)``.
+
+    With --verbose, prints the resolved values. Says it on stderr (unless
+    --quiet) when anti-aliasing fades octaves, with the ``--subdivide`` that
+    would keep them all; warns when even the first octave fades.
+    """
     import perlin_warp as pw
 
     edge = prepared.mean_edge_length
@@ -160,13 +228,21 @@ def _report(progress: Progress, s, noise, resolved, lengths, prepared, diagonal)
     wavelength = 1.0 / noise.frequency
     progress.note(f"bounding-box diagonal {diagonal:.6g}, mean edge length {edge:.6g}, "
                   f"{prepared.n_vertices} vertices, {prepared.n_triangles} triangles, device {prepared.device}")
-    progress.note(f"frequency {noise.frequency:.6g} (feature size {wavelength:.6g}), amplitude {lengths['amplitude']:.6g}"
+    progress.note(f"frequency {noise.frequency:.6g} (feature size {wavelength:.6g}), amplitude {amplitude:.6g}"
                   + (f", period {resolved['period']}" if resolved["period"] else ""))
     progress.note("octave weights after anti-aliasing: " + ", ".join(f"{w:.2f}" for w in weights))
-    if wavelength < 4.0 * edge:
-        levels = max(1, math.ceil(math.log2(8.0 * edge / wavelength)))
+    fit = float(sum(weights))
+    levels = 0
+    if s.antialias and edge > 0:
+        levels = max(0, math.ceil(math.log2(FADE_FULL_EDGES * edge / noise.finest_wavelength)))
+    if wavelength < FADE_FULL_EDGES * edge:
+        first = max(1, math.ceil(math.log2(FADE_FULL_EDGES * 2.0 * edge / wavelength)))
         progress.warn(
             f"the mesh is too coarse for this feature size: features of {wavelength:.4g} span under 4 edges "
-            f"(mean edge {edge:.4g}), so the bumps will barely show; subdivide first with --subdivide {levels} "
+            f"(mean edge {edge:.4g}), so the bumps will barely show; subdivide first with --subdivide {first} "
             f"or --target-edge-length, or use a larger --feature-size"
         )
+    elif fit < noise.octaves - 1e-9:
+        progress.tell(f"{fit:.1f} of {noise.octaves} octaves fit this mesh (finer ones would alias); "
+                      f"--subdivide {levels} for all")
+    return fit, levels

@@ -15,6 +15,7 @@ import re
 import sys
 from dataclasses import dataclass
 
+from ..defaults import default_amplitude, default_feature_size
 from ..params import FRACTALS, Noise
 from .errors import UsageError
 
@@ -23,8 +24,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+# None for feature_size and amplitude: the scale-relative rule of perlin_warp.defaults.
 DEFAULTS = {
-    "feature_size": 0.1,
+    "feature_size": None,
     "frequency": None,
     "octaves": 4,
     "lacunarity": 2.0,
@@ -34,7 +36,7 @@ DEFAULTS = {
     "period": None,
     "offset": (0.0, 0.0, 0.0),
     "ridge_offset": 1.0,
-    "amplitude": 0.02,
+    "amplitude": None,
     "direction": "normal",
     "normals": "analytic",
     "bump": False,
@@ -101,7 +103,8 @@ def add_noise_options(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("noise")
     size = g.add_mutually_exclusive_group()
     size.add_argument("--feature-size", type=_positive_float, metavar="S",
-                      help="wavelength of the first octave (default 0.1 of the bounding-box diagonal)")
+                      help="wavelength of the first octave (default: the larger of 0.1 of the bounding-box "
+                           "diagonal and 6 mean edge lengths, at most the diagonal)")
     size.add_argument("--frequency", type=_positive_float, metavar="F",
                       help="lattice cells per world unit of the first octave (absolute; instead of --feature-size)")
     g.add_argument("--octaves", type=_int, metavar="N", help="octaves summed, 1..24 (default 4)")
@@ -119,7 +122,8 @@ def add_noise_options(parser: argparse.ArgumentParser) -> None:
 def add_displace_options(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("displacement")
     g.add_argument("--amplitude", type=_float, metavar="A",
-                   help="displacement per unit of noise (default 0.02 of the bounding-box diagonal)")
+                   help="displacement per unit of noise (default 0.2 feature sizes: 0.02 of the diagonal "
+                        "at the default feature size on a fine mesh)")
     g.add_argument("--direction", type=_direction, metavar="D",
                    help="normal (default), x, y, z, a vector x,y,z, or vector (3D noise offset)")
     g.add_argument("--normals", choices=("analytic", "geometric"), help="output normals (default analytic)")
@@ -198,19 +202,25 @@ def settings(args: argparse.Namespace) -> Settings:
     return Settings(values)
 
 
-def resolved_noise(s: Settings, diagonal: float) -> tuple[Noise, dict]:
+def resolved_noise(s: Settings, diagonal: float, mean_edge_length: float = 0.0) -> tuple[Noise, dict]:
     """The Noise for this mesh and the absolute values it used (for ``--verbose``).
 
-    Raises UsageError for invalid values (the Noise validation message).
+    ``mean_edge_length`` (world units, of the mesh as displaced, i.e. after
+    subdivision) sets the default feature size with the diagonal
+    (:func:`perlin_warp.defaults.default_feature_size`). Raises UsageError for
+    invalid values (the Noise validation message).
     """
     scale = 1.0 if s.absolute else diagonal
-    if s.frequency is not None:
-        frequency = float(s.frequency)
-    else:
-        frequency = 1.0 / (float(s.feature_size) * scale)
     period = None
     if s.period is not None:
         period = tuple(None if p is None else float(p) * scale for p in _as_triple(s.period))
+    if s.frequency is not None:
+        frequency = float(s.frequency)
+    elif s.feature_size is not None:
+        frequency = 1.0 / (float(s.feature_size) * scale)
+    else:
+        frequency = 1.0 / default_feature_size(diagonal, mean_edge_length)
+        frequency = _whole_cells(frequency, period)
     try:
         noise = Noise(
             frequency=frequency,
@@ -230,16 +240,31 @@ def resolved_noise(s: Settings, diagonal: float) -> tuple[Noise, dict]:
     return noise, {"frequency": frequency, "feature size": 1.0 / frequency, "period": period}
 
 
+def _whole_cells(frequency: float, period) -> float:
+    """A default frequency nudged down so that the first periodic axis holds a whole number of cells."""
+    if period is None:
+        return frequency
+    first = next(p for p in period if p is not None)
+    return max(1, math.floor(first * frequency)) / first
+
+
 def _as_triple(value):
     if isinstance(value, (list, tuple)):
         return tuple(value)
     return (value, value, value)
 
 
-def resolved_lengths(s: Settings, diagonal: float) -> dict:
-    """Absolute amplitude and target edge length."""
-    scale = 1.0 if s.absolute else diagonal
+def resolved_amplitude(s: Settings, diagonal: float, noise: Noise) -> float:
+    """Absolute amplitude: the given one (times the diagonal unless ``--absolute``), else 0.2 feature sizes."""
+    if s.amplitude is None:
+        return default_amplitude(1.0 / noise.frequency)
     if isinstance(s.amplitude, bool) or not isinstance(s.amplitude, (int, float)) or not math.isfinite(s.amplitude):
         raise UsageError(f"--amplitude must be a finite number, got {s.amplitude!r}")
-    target = None if s.target_edge_length is None else float(s.target_edge_length) * scale
-    return {"amplitude": float(s.amplitude) * scale, "target_edge_length": target}
+    return float(s.amplitude) * (1.0 if s.absolute else diagonal)
+
+
+def resolved_target_edge_length(s: Settings, diagonal: float) -> float | None:
+    """Absolute target edge length for subdivision, or None."""
+    if s.target_edge_length is None:
+        return None
+    return float(s.target_edge_length) * (1.0 if s.absolute else diagonal)

@@ -7,7 +7,15 @@ import numpy as np
 from .displace_cmd import _device, _formatter
 from .errors import CliError, UsageError
 from .files import check_input, check_output, load
-from .options import add_common_options, add_displace_options, add_noise_options, resolved_lengths, resolved_noise, settings
+from .options import (
+    add_common_options,
+    add_displace_options,
+    add_noise_options,
+    resolved_amplitude,
+    resolved_noise,
+    resolved_target_edge_length,
+    settings,
+)
 from .progress import Progress
 
 HELP = "show the original and the displaced mesh side by side (needs pyvista)"
@@ -51,11 +59,18 @@ def run(args) -> int:
         loaded = load(args.input, faithful_obj=True)
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    noise, _ = resolved_noise(s, diagonal)
-    lengths = resolved_lengths(s, diagonal)
+    import perlin_warp as pw
+
+    target_edge_length = resolved_target_edge_length(s, diagonal)
+    try:
+        work = pw.prepare(loaded.mesh, weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
+                          target_edge_length=target_edge_length, device=_device(s.device))
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+    noise, _ = resolved_noise(s, diagonal, work.mean_edge_length)
     options = dict(
         noise=noise,
-        amplitude=lengths["amplitude"],
+        amplitude=resolved_amplitude(s, diagonal, noise),
         direction=s.direction,
         normals=s.normals,
         midlevel=s.midlevel,
@@ -63,7 +78,7 @@ def run(args) -> int:
         weld=s.weld,
         weighting=s.weighting,
         subdivide=int(s.subdivide),
-        target_edge_length=lengths["target_edge_length"],
+        target_edge_length=target_edge_length,
         device=_device(s.device),
     )
     scalars = None if args.scalars == "none" else args.scalars

@@ -11,9 +11,10 @@ LARGE_MESH_VERTICES = 200_000
 
 
 class Progress:
-    """Prints ``stage... 1.23 s`` on stderr when enabled; :meth:`note` and :meth:`warn` always go to stderr.
+    """Prints ``stage... 1.23 s`` on stderr when enabled; notes, messages and warnings go to stderr too.
 
-    ``quiet`` silences progress and notes (warnings stay); ``verbose`` prints notes.
+    ``quiet`` silences progress, :meth:`note` and :meth:`tell` (warnings stay);
+    ``verbose`` prints :meth:`note`.
     """
 
     def __init__(self, quiet: bool = False, verbose: bool = False, stream=None):
@@ -40,6 +41,11 @@ class Progress:
 
     def note(self, message: str) -> None:
         if self.verbose:
+            print(f"perlin-warp: {message}", file=self.stream)
+
+    def tell(self, message: str) -> None:
+        """A line worth reading on every run (not only with --verbose); silenced by --quiet."""
+        if not self.quiet:
             print(f"perlin-warp: {message}", file=self.stream)
 
     def warn(self, message: str) -> None:
