@@ -151,7 +151,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     with progress.stage("save"):
         header = f"perlin-warp {__version__}: displaced by {noise!r}, amplitude {amplitude:.6g}"
         try:
-            n_vertices, n_faces = save(loaded, result, output_path, header)
+            n_vertices, n_faces = save(loaded, result, output_path, header, keep_positions=bool(s.bump))
         except OSError as exc:
             raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
 

@@ -122,11 +122,13 @@ def _load_trimesh(path: str) -> LoadedMesh:
     return LoadedMesh(path, mesh, None, len(mesh.vertices), len(mesh.faces))
 
 
-def save(loaded: LoadedMesh, result, path: str, header: str) -> tuple[int, int]:
+def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False) -> tuple[int, int]:
     """Write ``result`` (from displace/bump on ``loaded.mesh``) to ``path`` atomically.
 
-    Returns (vertices, faces) written. The file appears complete or not at
-    all: everything goes to a temporary file in the same directory first.
+    ``keep_positions``: the result is a bump (positions unchanged), so a
+    faithful OBJ keeps its ``v`` lines as written. Returns (vertices, faces)
+    written. The file appears complete or not at all: everything goes to a
+    temporary file in the same directory first.
     """
     if loaded.obj is not None and extension(path) == ".obj":
         from ..obj import write_obj
