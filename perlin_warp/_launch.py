@@ -15,12 +15,8 @@ atomics are plain read-modify-writes, so two threads must never share an
 accumulator). Each copy costs a zeroing and a read of the whole output, so
 scatters use at most ``MAX_SCATTER_THREADS`` chunks; their number depends on
 the item count only (not on the cores), so the sums, and every result built
-on them, have the same bits on any machine. On
-CUDA a scatter is launched in slices of at most ``MAX_SCATTER_ROWS`` items,
-one after another: Warp's deterministic mode (used by the normals module)
-sorts every atomic of a launch in one workspace, which must stay under 2^31
-bytes (about 130 bytes per item for three vec3 atomics: a 20M-triangle mesh
-in one launch does not fit).
+on them, have the same bits on any machine. (On CUDA the library gathers in
+a fixed order instead of scattering: :mod:`perlin_warp.normals`.)
 """
 
 from __future__ import annotations
@@ -28,6 +24,7 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, wait
+from typing import Any
 
 import warp as wp
 
@@ -38,8 +35,6 @@ _MIN_ROWS_PER_THREAD = 16384
 # took 3x longer over prepare() of a 1M-vertex mesh than this project's
 # 2-core machine (benchmarks/RESULTS.md).
 MAX_SCATTER_THREADS = 4
-# Items per CUDA scatter launch: a few hundred MB of deterministic-mode workspace at most.
-MAX_SCATTER_ROWS = 1 << 20
 
 _pool = None
 _pool_lock = threading.Lock()
@@ -129,9 +124,9 @@ def _get_device(device):
 @wp.kernel
 def _add_parts(
     # inputs
-    parts_in: wp.array2d(dtype=wp.vec3),
+    parts_in: wp.array2d(dtype=Any),
     # outputs
-    total_out: wp.array(dtype=wp.vec3),
+    total_out: wp.array(dtype=Any),
 ):
     # Parts in a fixed order: the same chunking gives the same bits.
     i = wp.tid()
@@ -156,9 +151,20 @@ class Columns(Rows):
     __slots__ = ()
 
 
+class _RowOffset:
+    """Marks the launch argument that receives the first row of the chunk (``ROW_OFFSET``)."""
+
+    __slots__ = ()
+
+
+# For kernels that need the global row (``i = wp.tid() + row_offset``) to read
+# neighbours or write elsewhere: pass ``ROW_OFFSET`` as an ``int`` argument.
+ROW_OFFSET = _RowOffset()
+
+
 def _unwrap(args, start, stop):
     # A whole array is passed as itself: slicing makes a new wp.array (~15 us each on CUDA).
-    return [_split(a, start, stop) if isinstance(a, Rows) else a for a in args]
+    return [_split(a, start, stop) if isinstance(a, Rows) else start if a is ROW_OFFSET else a for a in args]
 
 
 def _split(arg: Rows, start: int, stop: int) -> wp.array:
@@ -172,9 +178,12 @@ def _split(arg: Rows, start: int, stop: int) -> wp.array:
 def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
     """``wp.launch(kernel, n, ...)`` for a kernel whose thread ``i`` only touches row ``i``.
 
-    Arguments wrapped in :class:`Rows` are per-row arrays (sliced per chunk);
-    the others are passed unchanged. On the CPU the rows are split across
-    cores; on CUDA this is one ordinary launch.
+    Arguments wrapped in :class:`Rows` are per-row arrays (sliced per chunk),
+    :data:`ROW_OFFSET` becomes the chunk's first row (for kernels that index
+    whole arrays by ``wp.tid() + row_offset``); the others are passed
+    unchanged. On the CPU the rows are split across cores; on CUDA this is
+    one ordinary launch. A thread may also write rows other than its own as
+    long as no two threads write the same element.
     """
     if n == 0:
         return
@@ -186,7 +195,7 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
 
 
 class Accumulator:
-    """Marks a wp.vec3 output that a scatter kernel adds into (atomically on CUDA)."""
+    """Marks an output (wp.vec3, wp.vec4, float ...) that a scatter kernel adds into."""
 
     __slots__ = ("array",)
 
@@ -198,16 +207,16 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     """``wp.launch`` of a kernel over ``n`` items that atomically adds into :class:`Accumulator` outputs.
 
     ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` must be
-    :class:`Accumulator` of wp.vec3, already zeroed (or holding a sum to add to).
+    :class:`Accumulator`, already zeroed (or holding a sum to add to). CPU
+    only in the library (CUDA callers gather in a fixed order instead: float
+    atomics there add in a different order each run); on CUDA this is one
+    plain launch.
     """
     if n == 0:
         return
     accumulators = [o.array for o in outputs]
     if device.is_cuda:
-        # Slices run in stream order, so the result stays reproducible.
-        for start in range(0, n, MAX_SCATTER_ROWS):
-            stop = min(n, start + MAX_SCATTER_ROWS)
-            wp.launch(kernel, dim=stop - start, inputs=_unwrap(inputs, start, stop), outputs=accumulators, device=device)
+        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
         return
     # The chunk count depends on n alone, never on the cores: each chunk sums
     # in its own order, so the same mesh gives the same bits on any machine.
@@ -216,7 +225,7 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
         return
     # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part.
-    parts = [wp.zeros((threads - 1, a.shape[0]), dtype=wp.vec3, device=device) for a in accumulators]
+    parts = [wp.zeros((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
     _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [a if t == 0 else p[t - 1] for a, p in zip(accumulators, parts)], device)
     for a, p in zip(accumulators, parts):
         launch_rows(_add_parts, a.shape[0], [Columns(p)], [Rows(a)], device)

@@ -30,7 +30,6 @@ from ._noise_struct import fade_weights, noise_params
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
-from .normals import geometric_normals
 from .params import Noise, check_noise
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, prepare
 
@@ -167,8 +166,7 @@ def _geometric(prepared: PreparedMesh, moved: wp.array, add_points: bool):
     if not add_points:
         positions = wp.empty_like(moved)
         launch_rows(add_offsets, moved.shape[0], [Rows(prepared.points), Rows(moved)], [Rows(positions)], prepared.device)
-    normals, _ = geometric_normals(positions, prepared.triangles, prepared.rep, prepared.weighting)
-    return normals
+    return prepared.geometric_normals(positions)
 
 
 def _into(buffers, index: int, array: wp.array) -> wp.array:

@@ -153,16 +153,14 @@ def _read_tuple(mesh) -> MeshInput:
 def _read_trimesh(mesh) -> MeshInput:
     vertices = _host_vertices(mesh.vertices)
     faces = np.asarray(mesh.faces)
-    normals = None
-    # Only normals the mesh really carries; do not trigger trimesh's own estimate.
-    if "vertex_normals" in mesh._cache:
-        normals = np.asarray(mesh.vertex_normals, dtype=np.float64)
+    triangles = _checked_triangles(faces.reshape(-1, 3), len(vertices))
+    normals = _trimesh_given_normals(mesh, vertices, triangles)
     result = MeshInput(
         kind="trimesh",
         source=mesh,
         vertices=vertices,
         points=None,
-        triangles=_checked_triangles(faces.reshape(-1, 3), len(vertices)),
+        triangles=triangles,
         triangle_face=np.arange(len(faces)),
         normals=normals,
     )
@@ -177,6 +175,39 @@ def _read_trimesh(mesh) -> MeshInput:
         if len(values) == len(vertices) and np.issubdtype(values.dtype, np.number):
             result.attributes[f"vertex_attributes/{name}"] = values
     return result
+
+
+def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.ndarray | None:
+    """The vertex normals a Trimesh was given (by its file or by assignment), else None.
+
+    trimesh keeps given normals and its own lazily computed estimate in the
+    same cache, so their presence says nothing: reading ``mesh.vertex_normals``
+    once would otherwise change every later result. The estimate is the
+    angle-weighted mean of the face normals at each vertex (trimesh's
+    ``weighted_vertex_normals``); cached normals equal to it, to float32
+    rounding, are that estimate and are ignored (the mesh's own geometry then
+    gives the normals, with the ``weighting`` asked for).
+    """
+    cached = mesh._cache.cache.get("vertex_normals")
+    if cached is None:
+        return None
+    cached = np.asarray(cached, dtype=np.float64)
+    if cached.shape != vertices.shape or not np.isfinite(cached).all():
+        return None
+    from .normals import geometric_normals, inverse_scale
+    from .surface import host_bounds
+
+    device = wp.get_device("cpu")
+    points = device_vertices(vertices, device)
+    triangles = wp.array(faces, dtype=wp.vec3i, device=device)
+    unwelded = wp.array(np.arange(len(vertices), dtype=np.int32), dtype=int, device=device)
+    lo, hi = host_bounds(vertices)
+    estimate, valid = geometric_normals(points, triangles, unwelded, "angle", inv_scale=inverse_scale(np.linalg.norm(hi - lo)))
+    # Rows trimesh could not estimate (no face, degenerate faces) are zero there and are not compared.
+    compared = (valid.numpy() == 1) & (np.einsum("ij,ij->i", cached, cached) > 0.5)
+    if np.abs(cached[compared] - estimate.numpy()[compared]).max(initial=0.0) <= 1e-5:
+        return None
+    return cached
 
 
 def _cell_array(cells):

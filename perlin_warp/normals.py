@@ -1,9 +1,10 @@
 """Vertex normals and the shape operator of a triangle mesh, in Warp kernels.
 
-Geometric normals: one pass accumulates face normals into each corner's
-weld representative (atomic adds), weighted by face area (the raw cross
-product) or by the corner angle; one pass normalises. Coincident vertices
-therefore get bit-identical normals.
+Geometric normals: each face contributes to its corners' normals, weighted by
+its area (the raw cross product) or by the corner angle; the sum over a
+vertex's weld group (:mod:`perlin_warp.topology`), normalised, is the normal
+of every vertex of the group, so coincident vertices get bit-identical
+normals.
 
 Shape operator: the derivative of the unit normal field along the surface,
 ``dn = S dp`` for tangent ``dp``. Per vertex, ``S`` is a symmetric 2x2 matrix
@@ -15,12 +16,34 @@ radius R with outward normals ``S = I / R``. A vertex whose edges do not span
 the plane gets the minimum-norm answer of a slightly regularised system
 (curvature 0 along the missing direction).
 
+Summation order, and so the bits
+--------------------------------
+* CPU: the faces scatter into each group's sum (a CPU launch runs its threads
+  one after another), in chunks whose number depends on the face count only
+  (:func:`perlin_warp._launch.launch_scatter`): the same bits on any core count.
+* CUDA: float atomics would add in a different order on every run, so each
+  vertex gathers its group's face corners in a fixed order instead (ascending
+  corner index, from :func:`corner_adjacency`, built once per mesh). No
+  atomics, no Warp deterministic mode: the same bits on every run. CPU and
+  CUDA differ in the last bits (another order of the same sum).
+
+Scale
+-----
+Every threshold is relative to the mesh: positions enter the kernels divided
+by ``scale`` (the bounding-box diagonal), so a mesh scaled by ``s`` gets the
+same normals and ``S / s`` from 1e-10 to 1e10 units, without float32
+underflow or overflow in squared areas. A face counts as degenerate when
+the sine of its angle at its first corner is under 1e-7 (float32 rounding
+decides its normal there).
+
 Fallback: a vertex with no non-degenerate face (isolated, or only degenerate
-faces) has no normal; it gets ``(0, 0, 1)`` and is flagged invalid, and
-callers do not displace it along its normal.
+faces), or whose face normals cancel, has no normal; it gets ``(0, 0, 1)``
+and is flagged invalid, and callers do not displace it along its normal.
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
 
 import numpy as np
 import warp as wp
@@ -28,17 +51,16 @@ import warp as wp
 from ._launch import Accumulator, Rows, configure_kernel_module, launch_rows, launch_scatter, resolve_device
 
 configure_kernel_module(__name__)
-# Float atomics on CUDA add in any order, so normals would differ in the last
-# bits from run to run; Warp's deterministic lowering makes the scatters
-# reproducible (the same command twice writes the same file).
-wp.set_module_options({"deterministic": wp.DeterministicMode.RUN_TO_RUN})
 
 AREA = wp.constant(0)
 ANGLE = wp.constant(1)
 WEIGHTINGS = {"area": 0, "angle": 1}
 
-# Below this squared length a cross product or a normal sum counts as zero.
-_TINY = wp.constant(1.0e-30)
+# A face is degenerate when sin^2 of its first corner's angle is at most this (float32 rounding).
+_DEGENERATE_SIN2 = wp.constant(1.0e-14)
+# A sum of face weights is no direction when its length is under this fraction of the
+# weights' total length (the weights cancel up to rounding).
+_CANCELLED2 = wp.constant(1.0e-10)
 
 
 @wp.func
@@ -63,69 +85,154 @@ def corner_angle(u: wp.vec3, v: wp.vec3):
     return wp.atan2(wp.length(wp.cross(u, v)), wp.dot(u, v))
 
 
+@wp.func
+def face_corner_weights(a: wp.vec3, b: wp.vec3, c: wp.vec3, weighting: int, inv_scale: float):
+    """The face ``(a, b, c)``'s contributions to its three corners' normals (zero if degenerate).
+
+    Area weighting: the cross product of the edges (twice the area times the
+    unit normal), in units of ``1 / inv_scale`` squared; angle weighting: the
+    corner angle times the unit normal.
+    """
+    ab = (b - a) * inv_scale
+    ac = (c - a) * inv_scale
+    cross = wp.cross(ab, ac)
+    c2 = wp.dot(cross, cross)
+    wa = wp.vec3(0.0)
+    wb = wp.vec3(0.0)
+    wc = wp.vec3(0.0)
+    if c2 > _DEGENERATE_SIN2 * wp.dot(ab, ab) * wp.dot(ac, ac):
+        if weighting == ANGLE:
+            unit = cross / wp.sqrt(c2)
+            bc = ac - ab
+            wa = corner_angle(ab, ac) * unit
+            wb = corner_angle(bc, -ab) * unit
+            wc = corner_angle(-ac, -bc) * unit
+        else:
+            wa = cross
+            wb = cross
+            wc = cross
+    return wa, wb, wc
+
+
+@wp.func
+def normal_of_sum(s: wp.vec4):
+    """``(unit normal, valid)`` from a sum of weights ``(x, y, z)`` and of their lengths ``w``."""
+    v = wp.vec3(s[0], s[1], s[2])
+    d = wp.dot(v, v)
+    if s[3] > 0.0 and d > _CANCELLED2 * s[3] * s[3]:
+        return v / wp.sqrt(d), wp.int8(1)
+    return wp.vec3(0.0, 0.0, 1.0), wp.int8(0)
+
+
+@wp.func
+def _weighted(w: wp.vec3):
+    return wp.vec4(w[0], w[1], w[2], wp.length(w))
+
+
 @wp.kernel
-def _accumulate_face_normals(
+def _scatter_face_normals(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
     triangles_in: wp.array(dtype=wp.vec3i),
     rep_in: wp.array(dtype=int),
     weighting: int,
+    inv_scale: float,
     # outputs
-    sums_out: wp.array(dtype=wp.vec3),
+    sums_out: wp.array(dtype=wp.vec4),
 ):
     f = wp.tid()
     t = triangles_in[f]
-    a = points_in[t[0]]
-    b = points_in[t[1]]
-    c = points_in[t[2]]
-    cross = wp.cross(b - a, c - a)
-    if wp.dot(cross, cross) <= _TINY:
-        return
-    wa = cross
-    wb = cross
-    wc = cross
-    if weighting == ANGLE:
-        unit = wp.normalize(cross)
-        wa = corner_angle(b - a, c - a) * unit
-        wb = corner_angle(c - b, a - b) * unit
-        wc = corner_angle(a - c, b - c) * unit
-    wp.atomic_add(sums_out, rep_in[t[0]], wa)
-    wp.atomic_add(sums_out, rep_in[t[1]], wb)
-    wp.atomic_add(sums_out, rep_in[t[2]], wc)
+    wa, wb, wc = face_corner_weights(points_in[t[0]], points_in[t[1]], points_in[t[2]], weighting, inv_scale)
+    wp.atomic_add(sums_out, rep_in[t[0]], _weighted(wa))
+    wp.atomic_add(sums_out, rep_in[t[1]], _weighted(wb))
+    wp.atomic_add(sums_out, rep_in[t[2]], _weighted(wc))
 
 
 @wp.kernel
-def _accumulate_vertex_vectors(
+def _normals_of_sums(
     # inputs
-    vectors_in: wp.array(dtype=wp.vec3),
-    rep_in: wp.array(dtype=int),
-    # outputs
-    sums_out: wp.array(dtype=wp.vec3),
-):
-    i = wp.tid()
-    v = vectors_in[i]
-    # Unit length first, so every vertex of a weld group counts the same.
-    if wp.dot(v, v) > _TINY:
-        wp.atomic_add(sums_out, rep_in[i], wp.normalize(v))
-
-
-@wp.kernel
-def _normalize_sums(
-    # inputs
-    sums_in: wp.array(dtype=wp.vec3),
+    sums_in: wp.array(dtype=wp.vec4),
     rep_in: wp.array(dtype=int),
     # outputs
     normals_out: wp.array(dtype=wp.vec3),
     valid_out: wp.array(dtype=wp.int8),
 ):
     i = wp.tid()
-    s = sums_in[rep_in[i]]
-    if wp.dot(s, s) > _TINY:
-        normals_out[i] = wp.normalize(s)
-        valid_out[i] = wp.int8(1)
-    else:
-        normals_out[i] = wp.vec3(0.0, 0.0, 1.0)
-        valid_out[i] = wp.int8(0)
+    normal, valid = normal_of_sum(sums_in[rep_in[i]])
+    normals_out[i] = normal
+    valid_out[i] = valid
+
+
+@wp.kernel
+def _gather_face_normals(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    corners_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    weighting: int,
+    inv_scale: float,
+    # outputs
+    normals_out: wp.array(dtype=wp.vec3),
+    valid_out: wp.array(dtype=wp.int8),
+):
+    i = wp.tid()
+    r = rep_in[i]
+    s = wp.vec4(0.0)
+    # The group's corners in ascending order: every vertex of the group adds the same terms in the same order.
+    for j in range(first_in[r], end_in[r]):
+        corner = corners_in[j]
+        t = triangles_in[corner // 3]
+        wa, wb, wc = face_corner_weights(points_in[t[0]], points_in[t[1]], points_in[t[2]], weighting, inv_scale)
+        k = corner % 3
+        w = wp.where(k == 0, wa, wp.where(k == 1, wb, wc))
+        s += _weighted(w)
+    normal, valid = normal_of_sum(s)
+    normals_out[i] = normal
+    valid_out[i] = valid
+
+
+@wp.kernel
+def _scatter_unit_vectors(
+    # inputs
+    vectors_in: wp.array(dtype=wp.vec3),
+    rep_in: wp.array(dtype=int),
+    # outputs
+    sums_out: wp.array(dtype=wp.vec4),
+):
+    i = wp.tid()
+    v = vectors_in[i]
+    # Unit length first, so every vertex of a weld group counts the same.
+    if wp.dot(v, v) > 0.0:
+        u = wp.normalize(v)
+        wp.atomic_add(sums_out, rep_in[i], wp.vec4(u[0], u[1], u[2], 1.0))
+
+
+@wp.kernel
+def _gather_unit_vectors(
+    # inputs
+    vectors_in: wp.array(dtype=wp.vec3),
+    rep_in: wp.array(dtype=int),
+    members_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    # outputs
+    normals_out: wp.array(dtype=wp.vec3),
+    valid_out: wp.array(dtype=wp.int8),
+):
+    i = wp.tid()
+    r = rep_in[i]
+    s = wp.vec4(0.0)
+    for j in range(first_in[r], end_in[r]):
+        v = vectors_in[members_in[j]]
+        if wp.dot(v, v) > 0.0:
+            u = wp.normalize(v)
+            s += wp.vec4(u[0], u[1], u[2], 1.0)
+    normal, valid = normal_of_sum(s)
+    normals_out[i] = normal
+    valid_out[i] = valid
 
 
 @wp.func
@@ -138,45 +245,29 @@ def _fit_edge(e1: wp.vec3, e2: wp.vec3, e: wp.vec3, dn: wp.vec3):
     return wp.vec3(x * x, x * y, y * y), wp.vec3(x * dx, y * dx + x * dy, y * dy)
 
 
-@wp.kernel
-def _accumulate_shape_fit(
-    # inputs
+@wp.func
+def _corner_fit(
     points_in: wp.array(dtype=wp.vec3),
     normals_in: wp.array(dtype=wp.vec3),
-    triangles_in: wp.array(dtype=wp.vec3i),
-    rep_in: wp.array(dtype=int),
-    # outputs
-    lhs_out: wp.array(dtype=wp.vec3),
-    rhs_out: wp.array(dtype=wp.vec3),
+    t: wp.vec3i,
+    corner: int,
+    inv_scale: float,
 ):
-    f = wp.tid()
-    t = triangles_in[f]
-    for corner in range(3):
-        v = t[corner]
-        a = t[(corner + 1) % 3]
-        b = t[(corner + 2) % 3]
-        p = points_in[v]
-        n = normals_in[v]
-        e1, e2 = tangent_basis(n)
-        lhs_a, rhs_a = _fit_edge(e1, e2, points_in[a] - p, normals_in[a] - n)
-        lhs_b, rhs_b = _fit_edge(e1, e2, points_in[b] - p, normals_in[b] - n)
-        r = rep_in[v]
-        wp.atomic_add(lhs_out, r, lhs_a + lhs_b)
-        wp.atomic_add(rhs_out, r, rhs_a + rhs_b)
+    """Fit terms of the two edges leaving corner ``corner`` of triangle ``t`` (edges in units of the scale)."""
+    v = t[corner]
+    a = t[(corner + 1) % 3]
+    b = t[(corner + 2) % 3]
+    p = points_in[v]
+    n = normals_in[v]
+    e1, e2 = tangent_basis(n)
+    lhs_a, rhs_a = _fit_edge(e1, e2, (points_in[a] - p) * inv_scale, normals_in[a] - n)
+    lhs_b, rhs_b = _fit_edge(e1, e2, (points_in[b] - p) * inv_scale, normals_in[b] - n)
+    return lhs_a + lhs_b, rhs_a + rhs_b
 
 
-@wp.kernel
-def _solve_shape_fit(
-    # inputs
-    lhs_in: wp.array(dtype=wp.vec3),
-    rhs_in: wp.array(dtype=wp.vec3),
-    rep_in: wp.array(dtype=int),
-    # outputs
-    shape_out: wp.array(dtype=wp.vec3),
-):
-    i = wp.tid()
-    r = rep_in[i]
-    s = lhs_in[r]
+@wp.func
+def _solve_fit(s: wp.vec3, rhs: wp.vec3, inv_scale: float):
+    """``(a, b, c)`` of ``S`` from the summed normal equations (in world units: times ``inv_scale``)."""
     xx = s[0]
     xy = s[1]
     yy = s[2]
@@ -186,8 +277,162 @@ def _solve_shape_fit(
     system = wp.mat33(xx + ridge, xy, 0.0, xy, xx + yy + ridge, xy, 0.0, xy, yy + ridge)
     shape = wp.vec3(0.0)
     if xx + yy > 0.0:
-        shape = wp.inverse(system) * rhs_in[r]
-    shape_out[i] = shape
+        shape = (wp.inverse(system) * rhs) * inv_scale
+    return shape
+
+
+@wp.kernel
+def _scatter_shape_fit(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    inv_scale: float,
+    # outputs
+    lhs_out: wp.array(dtype=wp.vec3),
+    rhs_out: wp.array(dtype=wp.vec3),
+):
+    f = wp.tid()
+    t = triangles_in[f]
+    for corner in range(3):
+        lhs, rhs = _corner_fit(points_in, normals_in, t, corner, inv_scale)
+        r = rep_in[t[corner]]
+        wp.atomic_add(lhs_out, r, lhs)
+        wp.atomic_add(rhs_out, r, rhs)
+
+
+@wp.kernel
+def _solve_scattered_fit(
+    # inputs
+    lhs_in: wp.array(dtype=wp.vec3),
+    rhs_in: wp.array(dtype=wp.vec3),
+    rep_in: wp.array(dtype=int),
+    inv_scale: float,
+    # outputs
+    shape_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    r = rep_in[i]
+    shape_out[i] = _solve_fit(lhs_in[r], rhs_in[r], inv_scale)
+
+
+@wp.kernel
+def _gather_shape_fit(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    corners_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    inv_scale: float,
+    # outputs
+    shape_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    r = rep_in[i]
+    lhs = wp.vec3(0.0)
+    rhs = wp.vec3(0.0)
+    for j in range(first_in[r], end_in[r]):
+        corner = corners_in[j]
+        l, h = _corner_fit(points_in, normals_in, triangles_in[corner // 3], corner % 3, inv_scale)
+        lhs += l
+        rhs += h
+    shape_out[i] = _solve_fit(lhs, rhs, inv_scale)
+
+
+@wp.kernel
+def _corner_keys(
+    # inputs
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    # outputs
+    keys_out: wp.array(dtype=int),
+    corners_out: wp.array(dtype=int),
+):
+    f = wp.tid()
+    t = triangles_in[f]
+    for k in range(3):
+        keys_out[3 * f + k] = rep_in[t[k]]
+        corners_out[3 * f + k] = 3 * f + k
+
+
+@wp.kernel
+def _vertex_keys(
+    # inputs
+    rep_in: wp.array(dtype=int),
+    # outputs
+    keys_out: wp.array(dtype=int),
+    members_out: wp.array(dtype=int),
+):
+    i = wp.tid()
+    keys_out[i] = rep_in[i]
+    members_out[i] = i
+
+
+@wp.kernel
+def _group_bounds(
+    # inputs
+    keys_in: wp.array(dtype=int),
+    count: int,
+    # outputs
+    first_out: wp.array(dtype=int),
+    end_out: wp.array(dtype=int),
+):
+    j = wp.tid()
+    key = keys_in[j]
+    starts = True
+    if j > 0:
+        starts = keys_in[j - 1] != key
+    ends = True
+    if j < count - 1:
+        ends = keys_in[j + 1] != key
+    if starts:
+        first_out[key] = j
+    if ends:
+        end_out[key] = j + 1
+
+
+@dataclass
+class Groups:
+    """Members of each weld group in a fixed order, for gathering on CUDA (CSR by representative).
+
+    ``items[first[r]:end[r]]`` are the members of the group whose
+    representative is ``r`` (face corners ``3 f + k``, or vertices), in
+    ascending order; ``first == end == 0`` for indices that are no representative.
+    """
+
+    items: wp.array
+    first: wp.array
+    end: wp.array
+
+
+def _groups(keys_kernel, count: int, inputs: list, n_vertices: int, device) -> Groups:
+    keys = wp.empty(2 * count, dtype=int, device=device)
+    items = wp.empty(2 * count, dtype=int, device=device)
+    first = wp.zeros(n_vertices, dtype=int, device=device)
+    end = wp.zeros(n_vertices, dtype=int, device=device)
+    if count == 0:
+        return Groups(wp.empty(0, dtype=int, device=device), first, end)
+    dim = inputs[0].shape[0]
+    wp.launch(keys_kernel, dim, inputs=inputs, outputs=[keys, items], device=device)
+    # Stable: equal keys keep the ascending item order they were written in.
+    bits = max(1, int(n_vertices - 1).bit_length())
+    wp.utils.radix_sort_pairs(keys, items, count, 0, bits)
+    wp.launch(_group_bounds, count, inputs=[keys, count], outputs=[first, end], device=device)
+    return Groups(wp.clone(items[:count]), first, end)
+
+
+def corner_adjacency(triangles: wp.array, rep: wp.array) -> Groups:
+    """The face corners of each weld group, ascending (CUDA's fixed-order gathers)."""
+    return _groups(_corner_keys, 3 * triangles.shape[0], [triangles, rep], rep.shape[0], rep.device)
+
+
+def weld_members(rep: wp.array) -> Groups:
+    """The vertices of each weld group, ascending."""
+    return _groups(_vertex_keys, rep.shape[0], [rep], rep.shape[0], rep.device)
 
 
 def weighting_code(weighting: str) -> int:
@@ -196,63 +441,78 @@ def weighting_code(weighting: str) -> int:
     return WEIGHTINGS[weighting]
 
 
-def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weighting: str = "area"):
+def inverse_scale(diagonal: float) -> float:
+    """``1 / diagonal``, the factor positions are divided by in the kernels (1 for a mesh of no size)."""
+    return 1.0 / diagonal if np.isfinite(diagonal) and diagonal > 0 else 1.0
+
+
+def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weighting: str = "area", *,
+                      inv_scale: float = 1.0, adjacency: Groups | None = None):
     """Unit vertex normals of the triangle mesh, shared across weld groups.
 
-    Returns ``(normals, valid)``: wp.vec3 and int8 arrays of shape (n,) on
-    the points' device; ``valid == 0`` marks the fallback ``(0, 0, 1)``.
+    ``inv_scale``: :func:`inverse_scale` of the mesh's diagonal. ``adjacency``
+    (:func:`corner_adjacency`) selects the fixed-order gather (CUDA); None
+    scatters (the CPU). Returns ``(normals, valid)``: wp.vec3 and int8
+    arrays of shape (n,) on the points' device; ``valid == 0`` marks the
+    fallback ``(0, 0, 1)``.
     """
     device = points.device
     n = points.shape[0]
-    sums = wp.zeros(n, dtype=wp.vec3, device=device)
-    launch_scatter(
-        _accumulate_face_normals,
-        triangles.shape[0],
-        [points, Rows(triangles), rep, weighting_code(weighting)],
-        [Accumulator(sums)],
-        device,
-    )
-    return _normalized(sums, rep)
-
-
-def averaged_normals(vectors: wp.array, rep: wp.array):
-    """Given per-vertex normals averaged (unit-weighted) over each weld group, renormalised.
-
-    Returns ``(normals, valid)`` like :func:`geometric_normals`.
-    """
-    sums = wp.zeros(vectors.shape[0], dtype=wp.vec3, device=vectors.device)
-    launch_scatter(_accumulate_vertex_vectors, vectors.shape[0], [Rows(vectors), Rows(rep)], [Accumulator(sums)], vectors.device)
-    return _normalized(sums, rep)
-
-
-def _normalized(sums: wp.array, rep: wp.array):
-    device = sums.device
-    n = sums.shape[0]
     normals = wp.empty(n, dtype=wp.vec3, device=device)
     valid = wp.empty(n, dtype=wp.int8, device=device)
-    launch_rows(_normalize_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
+    code = weighting_code(weighting)
+    if adjacency is not None:
+        inputs = [points, triangles, rep, adjacency.items, adjacency.first, adjacency.end, code, float(inv_scale)]
+        wp.launch(_gather_face_normals, n, inputs=inputs, outputs=[normals, valid], device=device)
+        return normals, valid
+    sums = wp.zeros(n, dtype=wp.vec4, device=device)
+    launch_scatter(_scatter_face_normals, triangles.shape[0], [points, Rows(triangles), rep, code, float(inv_scale)],
+                   [Accumulator(sums)], device)
+    launch_rows(_normals_of_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
     return normals, valid
 
 
-def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array) -> wp.array:
+def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = None):
+    """Given per-vertex normals averaged (unit-weighted) over each weld group, renormalised.
+
+    ``members`` (:func:`weld_members`) selects the fixed-order gather (CUDA).
+    Returns ``(normals, valid)`` like :func:`geometric_normals`.
+    """
+    device = vectors.device
+    n = vectors.shape[0]
+    normals = wp.empty(n, dtype=wp.vec3, device=device)
+    valid = wp.empty(n, dtype=wp.int8, device=device)
+    if members is not None:
+        inputs = [vectors, rep, members.items, members.first, members.end]
+        wp.launch(_gather_unit_vectors, n, inputs=inputs, outputs=[normals, valid], device=device)
+        return normals, valid
+    sums = wp.zeros(n, dtype=wp.vec4, device=device)
+    launch_scatter(_scatter_unit_vectors, n, [Rows(vectors), Rows(rep)], [Accumulator(sums)], device)
+    launch_rows(_normals_of_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
+    return normals, valid
+
+
+def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array, *,
+                   inv_scale: float = 1.0, adjacency: Groups | None = None) -> wp.array:
     """Per-vertex shape operator ``(a, b, c)`` of the normal field ``normals``.
 
     ``S = [[a, b], [b, c]]`` in :func:`tangent_basis` of each vertex's normal
-    (see the module docstring); shape (n,) wp.vec3, shared across weld groups.
+    (see the module docstring), in world units (1 / length); shape (n,)
+    wp.vec3, shared across weld groups. ``inv_scale`` and ``adjacency`` as
+    in :func:`geometric_normals`.
     """
     device = points.device
     n = points.shape[0]
+    shape = wp.empty(n, dtype=wp.vec3, device=device)
+    if adjacency is not None:
+        inputs = [points, normals, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
+        wp.launch(_gather_shape_fit, n, inputs=inputs, outputs=[shape], device=device)
+        return shape
     lhs = wp.zeros(n, dtype=wp.vec3, device=device)
     rhs = wp.zeros(n, dtype=wp.vec3, device=device)
-    launch_scatter(
-        _accumulate_shape_fit,
-        triangles.shape[0],
-        [points, normals, Rows(triangles), rep],
-        [Accumulator(lhs), Accumulator(rhs)],
-        device,
-    )
-    shape = wp.empty(n, dtype=wp.vec3, device=device)
-    launch_rows(_solve_shape_fit, n, [lhs, rhs, Rows(rep)], [Rows(shape)], device)
+    launch_scatter(_scatter_shape_fit, triangles.shape[0], [points, normals, Rows(triangles), rep, float(inv_scale)],
+                   [Accumulator(lhs), Accumulator(rhs)], device)
+    launch_rows(_solve_scattered_fit, n, [lhs, rhs, Rows(rep), float(inv_scale)], [Rows(shape)], device)
     return shape
 
 
@@ -273,9 +533,11 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     Returns
     -------
     (n, 3) float32 numpy array, or wp.array of wp.vec3 for wp.array input.
-    Vertices without a non-degenerate face get ``(0, 0, 1)``.
+    Vertices without a non-degenerate face get ``(0, 0, 1)``. Scale-free: a
+    mesh scaled by any factor gets the same normals.
     """
     from .meshes import device_triangles, device_vertices
+    from .surface import device_diagonal
     from .topology import weld_map
 
     weighting_code(weighting)
@@ -284,5 +546,7 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     points = device_vertices(vertices, dev)
     triangles = device_triangles(faces, points.shape[0], dev)
     rep = weld_map(points) if weld else wp.array(np.arange(points.shape[0], dtype=np.int32), dtype=int, device=dev)
-    normals, _ = geometric_normals(points, triangles, rep, weighting)
+    adjacency = corner_adjacency(triangles, rep) if dev.is_cuda else None
+    normals, _ = geometric_normals(points, triangles, rep, weighting, inv_scale=inverse_scale(device_diagonal(points)),
+                                   adjacency=adjacency)
     return normals if device_in is not None else normals.numpy()

@@ -12,9 +12,19 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from ._launch import configure_kernel_module, resolve_device
+from ._checks import check_device_mesh
+from ._launch import Rows, configure_kernel_module, launch_rows, resolve_device
 from .meshes import MeshInput, device_vertices, read_mesh
-from .normals import averaged_normals, geometric_normals, shape_operator, weighting_code
+from .normals import (
+    Groups,
+    averaged_normals,
+    corner_adjacency,
+    geometric_normals,
+    inverse_scale,
+    shape_operator,
+    weighting_code,
+    weld_members,
+)
 from .topology import subdivide_midpoint, subdivision_levels, table_to_vectors, vectors_to_table, weld_map
 
 configure_kernel_module(__name__)
@@ -49,6 +59,7 @@ def _bounds(
     lo_out: wp.array(dtype=float),
     hi_out: wp.array(dtype=float),
 ):
+    # min / max are exact and order-free: atomics give the same bits in any order.
     i = wp.tid()
     p = points_in[i]
     for k in range(3):
@@ -102,6 +113,10 @@ class PreparedMesh:
         Input face each triangle comes from (host kinds).
     mean_edge_length, bounds_min, bounds_max
         Measured on the prepared mesh (world units).
+    adjacency : perlin_warp.normals.Groups or None
+        CUDA only: each weld group's face corners in a fixed order, so that
+        normals and curvature gather without float atomics (4 bytes per
+        corner and 8 per vertex). None on the CPU, which scatters.
     """
 
     mesh: MeshInput
@@ -119,6 +134,7 @@ class PreparedMesh:
     mean_edge_length: float
     bounds_min: np.ndarray
     bounds_max: np.ndarray
+    adjacency: Groups | None = None
     _shape: wp.array | None = field(default=None, repr=False)
 
     @property
@@ -135,11 +151,23 @@ class PreparedMesh:
         return float(np.linalg.norm(self.bounds_max - self.bounds_min))
 
     @property
+    def inv_scale(self) -> float:
+        """``1 / diagonal``: kernels measure lengths relative to the mesh (:mod:`perlin_warp.normals`)."""
+        return inverse_scale(self.diagonal)
+
+    @property
     def shape(self) -> wp.array:
         """Per-vertex shape operator of :attr:`normals` (computed on first use, then kept)."""
         if self._shape is None:
-            self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep)
+            self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep,
+                                         inv_scale=self.inv_scale, adjacency=self.adjacency)
         return self._shape
+
+    def geometric_normals(self, positions: wp.array) -> wp.array:
+        """Normals of this mesh's triangles at other ``positions`` (e.g. displaced), weld groups shared."""
+        normals, _ = geometric_normals(positions, self.triangles, self.rep, self.weighting, inv_scale=self.inv_scale,
+                                       adjacency=self.adjacency)
+        return normals
 
 
 def mean_edge_length(points: wp.array, triangles: wp.array) -> float:
@@ -148,16 +176,53 @@ def mean_edge_length(points: wp.array, triangles: wp.array) -> float:
     if m == 0:
         return 0.0
     sums = wp.empty(m, dtype=wp.float64, device=points.device)
-    wp.launch(_edge_length_sums, m, inputs=[points, triangles], outputs=[sums], device=points.device)
+    launch_rows(_edge_length_sums, m, [points, Rows(triangles)], [Rows(sums)], points.device)
     total = wp.utils.array_sum(sums)
     return float(total) / (3 * m)
 
 
-def _device_bounds(points: wp.array):
+def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis ``(min, max)`` of (n, 3) host vertices, in float64.
+
+    numpy reduces an (n, 3) array along axis 0 three numbers at a time;
+    viewed as rows of 3 * 1024 numbers the same reduction runs ~10x faster.
+    """
+    v = np.ascontiguousarray(vertices)
+    k = (len(v) // 1024) * 1024
+    parts = [v[k:]] if k < len(v) else []
+    if k:
+        block = v[:k].reshape(-1, 3 * 1024)
+        parts += [block.min(axis=0).reshape(-1, 3), block.max(axis=0).reshape(-1, 3)]
+    stacked = np.concatenate(parts)
+    return stacked.min(axis=0).astype(np.float64), stacked.max(axis=0).astype(np.float64)
+
+
+def device_bounds(points: wp.array) -> tuple[np.ndarray, np.ndarray]:
+    """Per-axis ``(min, max)`` of device points (two 3-vectors read back)."""
     lo = wp.full(3, np.inf, dtype=float, device=points.device)
     hi = wp.full(3, -np.inf, dtype=float, device=points.device)
-    wp.launch(_bounds, points.shape[0], inputs=[points], outputs=[lo, hi], device=points.device)
+    if points.shape[0]:
+        wp.launch(_bounds, points.shape[0], inputs=[points], outputs=[lo, hi], device=points.device)
     return lo.numpy().astype(np.float64), hi.numpy().astype(np.float64)
+
+
+def device_diagonal(points: wp.array) -> float:
+    """Bounding-box diagonal of device points (0 for none)."""
+    if points.shape[0] == 0:
+        return 0.0
+    lo, hi = device_bounds(points)
+    return float(np.linalg.norm(hi - lo))
+
+
+def check_prepare_options(weighting, subdivide, target_edge_length) -> None:
+    """ValueError naming the option, for options :func:`prepare` cannot take (before any mesh work)."""
+    weighting_code(weighting)
+    if isinstance(subdivide, bool) or not isinstance(subdivide, (int, np.integer)) or not 0 <= subdivide <= 8:
+        raise ValueError(f"subdivide = {subdivide!r} is invalid: must be an integer in [0, 8]")
+    if target_edge_length is not None and subdivide:
+        raise ValueError("give either subdivide or target_edge_length, not both")
+    if target_edge_length is not None:
+        subdivision_levels(1.0, target_edge_length, 0, 1)  # validates the value
 
 
 def prepare(
@@ -193,14 +258,14 @@ def prepare(
     ------
     TypeError, ValueError
         For unsupported or invalid meshes and options (one sentence each).
+        Warp input is checked on its device (face indices in range, finite
+        vertices and normals), with a few scalars read back.
     """
-    weighting_code(weighting)
-    if isinstance(subdivide, bool) or not isinstance(subdivide, (int, np.integer)) or not 0 <= subdivide <= 8:
-        raise ValueError(f"subdivide = {subdivide!r} is invalid: must be an integer in [0, 8]")
-    if target_edge_length is not None and subdivide:
-        raise ValueError("give either subdivide or target_edge_length, not both")
+    check_prepare_options(weighting, subdivide, target_edge_length)
     info = read_mesh(mesh)
     dev = resolve_device(device, like=info.points)
+    if info.kind == "warp":
+        check_device_mesh(info.points, info.triangles, info.normals)
     points = info.points if info.kind == "warp" else device_vertices(info.vertices, dev)
     triangles = info.triangles if info.kind == "warp" else wp.array(info.triangles, dtype=wp.vec3i, device=dev)
     given_normals = info.normals
@@ -216,17 +281,21 @@ def prepare(
         if triangle_face is not None:
             triangle_face = triangle_face[np.arange(triangles.shape[0]) // 4**levels]
 
+    if vertices is not None:
+        bounds_min, bounds_max = host_bounds(vertices)
+    else:
+        bounds_min, bounds_max = device_bounds(points)
+    inv_scale = inverse_scale(float(np.linalg.norm(bounds_max - bounds_min)))
     n = points.shape[0]
     rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)
-    normals, valid = geometric_normals(points, triangles, rep, weighting)
+    # CUDA gathers each group's corners in a fixed order (reproducible without float atomics).
+    adjacency = corner_adjacency(triangles, rep) if dev.is_cuda else None
+    normals, valid = geometric_normals(points, triangles, rep, weighting, inv_scale=inv_scale, adjacency=adjacency)
     if given_normals is not None:
-        given, given_valid = averaged_normals(given_normals, rep)
-        wp.launch(_prefer_given_normals, n, inputs=[given, given_valid], outputs=[normals, valid], device=dev)
+        members = weld_members(rep) if dev.is_cuda else None
+        given, given_valid = averaged_normals(given_normals, rep, members)
+        launch_rows(_prefer_given_normals, n, [Rows(given), Rows(given_valid)], [Rows(normals), Rows(valid)], dev)
 
-    if vertices is not None:
-        bounds_min, bounds_max = vertices.min(axis=0).astype(np.float64), vertices.max(axis=0).astype(np.float64)
-    else:
-        bounds_min, bounds_max = _device_bounds(points)
     return PreparedMesh(
         mesh=info,
         device=dev,
@@ -243,6 +312,7 @@ def prepare(
         mean_edge_length=mean_edge_length(points, triangles),
         bounds_min=bounds_min,
         bounds_max=bounds_max,
+        adjacency=adjacency,
     )
 
 

@@ -13,8 +13,9 @@ vertex (in sorted order) of its group; everything that must agree across a
 seam (base direction, curvature, geometric normals) is accumulated into and
 read from the representative, so coincident vertices get bit-identical
 results and the mesh stays crack-free. Positions that are merely close are
-not merged. The key is a 64-bit hash of the position; a vertex whose hash
-collides with a different position simply keeps itself as representative.
+not merged. Vertices are sorted by a 32-bit hash of the position; within a
+run of equal hashes each vertex takes the first vertex at its very position,
+so hash collisions cost a few comparisons, never a missed weld.
 
 Subdivision
 -----------
@@ -26,19 +27,20 @@ sides of a UV seam get separate midpoints, at the same position.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import warp as wp
 
-from ._launch import configure_kernel_module
+from ._launch import ROW_OFFSET, configure_kernel_module, launch_rows
+from .noise import mix32
 
 configure_kernel_module(__name__)
 
-_K1 = wp.constant(wp.uint64(0x9E3779B97F4A7C15))
-_K2 = wp.constant(wp.uint64(0xC2B2AE3D27D4EB4F))
-_K3 = wp.constant(wp.uint64(0x165667B19E3779F9))
-_M1 = wp.constant(wp.uint64(0xFF51AFD7ED558CCD))
-_M2 = wp.constant(wp.uint64(0xC4CEB9FE1A85EC53))
-
+# Odd multipliers that spread the three coordinates' bits before mixing.
+_HASH_KX = wp.constant(wp.uint32(0x9E3779B1))
+_HASH_KY = wp.constant(wp.uint32(0x85EBCA77))
+_HASH_KZ = wp.constant(wp.uint32(0xC2B2AE3D))
 
 @wp.func
 def _position_bits(p: wp.vec3):
@@ -47,35 +49,40 @@ def _position_bits(p: wp.vec3):
     return wp.cast(q[0], wp.uint32), wp.cast(q[1], wp.uint32), wp.cast(q[2], wp.uint32)
 
 
+@wp.func
+def _same_position(a: wp.vec3, b: wp.vec3):
+    ax, ay, az = _position_bits(a)
+    bx, by, bz = _position_bits(b)
+    return ax == bx and ay == by and az == bz
+
+
 @wp.kernel
 def _position_keys(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
+    row_offset: int,
     # outputs
-    keys_out: wp.array(dtype=wp.uint64),
+    keys_out: wp.array(dtype=wp.uint32),
     order_out: wp.array(dtype=int),
 ):
-    tid = wp.tid()
+    tid = wp.tid() + row_offset
     bx, by, bz = _position_bits(points_in[tid])
-    h = wp.uint64(bx) * _K1 ^ wp.uint64(by) * _K2 ^ wp.uint64(bz) * _K3
-    # murmur3 fmix64
-    h = h ^ (h >> wp.uint64(33))
-    h = h * _M1
-    h = h ^ (h >> wp.uint64(33))
-    h = h * _M2
-    h = h ^ (h >> wp.uint64(33))
-    keys_out[tid] = h
+    # A 32-bit key sorts in half the passes of a 64-bit one; positions whose
+    # keys collide are told apart in _weld_representatives.
+    keys_out[tid] = mix32(bx * _HASH_KX ^ mix32(by * _HASH_KY ^ mix32(bz * _HASH_KZ)))
     order_out[tid] = tid
 
 
 @wp.kernel
 def _run_starts(
     # inputs
-    keys_in: wp.array(dtype=wp.uint64),
+    keys_in: wp.array(dtype=Any),
+    row_offset: int,
     # outputs
     starts_out: wp.array(dtype=int),
 ):
-    tid = wp.tid()
+    # 1 where a run of equal keys starts (uint32 position keys, uint64 edge keys).
+    tid = wp.tid() + row_offset
     start = int(1)
     if tid > 0:
         if keys_in[tid] == keys_in[tid - 1]:
@@ -88,13 +95,13 @@ def _run_heads(
     # inputs
     starts_in: wp.array(dtype=int),
     run_in: wp.array(dtype=int),
-    order_in: wp.array(dtype=int),
+    row_offset: int,
     # outputs
     heads_out: wp.array(dtype=int),
 ):
-    tid = wp.tid()
+    tid = wp.tid() + row_offset
     if starts_in[tid] == 1:
-        heads_out[run_in[tid] - 1] = order_in[tid]
+        heads_out[run_in[tid] - 1] = tid
 
 
 @wp.kernel
@@ -104,30 +111,36 @@ def _weld_representatives(
     run_in: wp.array(dtype=int),
     order_in: wp.array(dtype=int),
     heads_in: wp.array(dtype=int),
+    row_offset: int,
     # outputs
     rep_out: wp.array(dtype=int),
 ):
-    tid = wp.tid()
+    tid = wp.tid() + row_offset
     v = order_in[tid]
-    head = heads_in[run_in[tid] - 1]
-    hx, hy, hz = _position_bits(points_in[head])
-    vx, vy, vz = _position_bits(points_in[v])
+    p = points_in[v]
+    # The first vertex of the key's run (in sorted order, i.e. by index) at
+    # the same position: a run holds one position unless keys collide, so
+    # this loop stops at its first step but for the rare colliding runs.
     rep = v
-    if hx == vx and hy == vy and hz == vz:
-        rep = head
+    for s in range(heads_in[run_in[tid] - 1], tid):
+        u = order_in[s]
+        if _same_position(points_in[u], p):
+            rep = u
+            break
     rep_out[v] = rep
 
 
-def _sorted_runs(keys: wp.array, order: wp.array, device):
-    """Sort ``keys`` (with ``order``) in place; return (starts, run numbers 1..R, R).
+def _sorted_runs(keys: wp.array, order: wp.array, device, end_bit: int | None = None):
+    """Sort ``keys`` (with ``order``) in place; return (starts, run numbers 1..R).
 
     ``keys`` and ``order`` must have room for 2n entries (radix sort scratch).
+    The sort is stable: equal keys keep the order they had.
     """
     n = keys.shape[0] // 2
-    wp.utils.radix_sort_pairs(keys, order, n)
+    wp.utils.radix_sort_pairs(keys, order, n, 0, end_bit)
     starts = wp.empty(n, dtype=int, device=device)
     runs = wp.empty(n, dtype=int, device=device)
-    wp.launch(_run_starts, n, inputs=[keys[:n]], outputs=[starts], device=device)
+    launch_rows(_run_starts, n, [keys, ROW_OFFSET], [starts], device)
     wp.utils.array_scan(starts, runs, inclusive=True)
     return starts, runs
 
@@ -141,7 +154,9 @@ def weld_map(points: wp.array) -> wp.array:
 
     Returns
     -------
-    wp.array of int32, shape (n,), on the same device; ``rep[rep[i]] == rep[i]``.
+    wp.array of int32, shape (n,), on the same device; ``rep[i]`` is the
+    smallest index of a vertex at the same position, so ``rep[rep[i]] == rep[i]``
+    and the result does not depend on the device or the core count.
     Runs entirely on the points' device.
     """
     device = points.device
@@ -149,13 +164,13 @@ def weld_map(points: wp.array) -> wp.array:
     rep = wp.empty(n, dtype=int, device=device)
     if n == 0:
         return rep
-    keys = wp.empty(2 * n, dtype=wp.uint64, device=device)
+    keys = wp.empty(2 * n, dtype=wp.uint32, device=device)
     order = wp.empty(2 * n, dtype=int, device=device)
-    wp.launch(_position_keys, n, inputs=[points], outputs=[keys[:n], order[:n]], device=device)
+    launch_rows(_position_keys, n, [points, ROW_OFFSET], [keys, order], device)
     starts, runs = _sorted_runs(keys, order, device)
     heads = wp.empty(n, dtype=int, device=device)
-    wp.launch(_run_heads, n, inputs=[starts, runs, order[:n]], outputs=[heads], device=device)
-    wp.launch(_weld_representatives, n, inputs=[points, runs, order[:n], heads], outputs=[rep], device=device)
+    launch_rows(_run_heads, n, [starts, runs, ROW_OFFSET], [heads], device)
+    launch_rows(_weld_representatives, n, [points, runs, order, heads, ROW_OFFSET], [rep], device)
     return rep
 
 

@@ -273,20 +273,22 @@ def test_cpu_and_cuda_agree():
         np.testing.assert_allclose(gpu.normals, cpu.normals, atol=1e-5)
 
 
-def test_cuda_scatters_in_slices_agree_and_repeat(monkeypatch):
-    # Big meshes scatter in slices on CUDA (Warp's deterministic workspace must stay under 2 GB);
-    # tiny slices here exercise the same path on a small mesh.
+def test_cuda_results_repeat_bit_for_bit_and_agree_with_the_cpu():
+    # CUDA gathers in a fixed order (no float atomics, no deterministic mode): every run gives the same bits.
     if not wp.is_cuda_available():
         pytest.skip("no CUDA device here")
-    from perlin_warp import _launch
-
     vertices, faces = uv_seamed_sphere(rings=24, segments=48)[:2]
-    whole = pw.prepare((vertices, faces), device="cuda:0")
-    monkeypatch.setattr(_launch, "MAX_SCATTER_ROWS", 97)
-    runs = [displace(pw.prepare((vertices, faces), device="cuda:0"), NOISE, amplitude=0.1) for _ in range(2)]
-    np.testing.assert_array_equal(runs[0].normals, runs[1].normals)
-    np.testing.assert_allclose(runs[0].normals, displace(whole, NOISE, amplitude=0.1).normals, atol=1e-6)
-    np.testing.assert_allclose(runs[0].normals, displace((vertices, faces), NOISE, amplitude=0.1, device="cpu").normals, atol=1e-5)
+    runs = []
+    for _ in range(3):
+        prepared = pw.prepare((vertices, faces), device="cuda:0")
+        runs.append([prepared.normals.numpy(), prepared.shape.numpy(),
+                     displace(prepared, NOISE, amplitude=0.1, normals="geometric").normals,
+                     displace(prepared, NOISE, amplitude=0.1).normals])
+    for other in runs[1:]:
+        for a, b in zip(runs[0], other):
+            np.testing.assert_array_equal(a, b)
+    cpu = displace((vertices, faces), NOISE, amplitude=0.1, device="cpu")
+    np.testing.assert_allclose(runs[0][3], cpu.normals, atol=1e-5)
 
 
 def test_warp_input_path_makes_no_host_copies(device, monkeypatch):

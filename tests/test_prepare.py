@@ -1,0 +1,153 @@
+"""prepare(): welding, fixed-order gathers, device input checks, scale-free thresholds, trimesh's cached normals."""
+
+import numpy as np
+import pytest
+import trimesh
+import warp as wp
+from meshes_for_tests import icosphere, split_every_face, uv_seamed_sphere
+
+import perlin_warp as pw
+from perlin_warp import _launch, normals, topology
+
+NOISE = pw.Noise(frequency=1.3, octaves=3, seed=5)
+
+
+def _kernel_keys(points: np.ndarray) -> np.ndarray:
+    """The weld's own 32-bit position keys, straight from its kernel."""
+    n = len(points)
+    pts = wp.array(points, dtype=wp.vec3, device="cpu")
+    keys = wp.empty(2 * n, dtype=wp.uint32, device="cpu")
+    order = wp.empty(2 * n, dtype=int, device="cpu")
+    _launch.launch_rows(topology._position_keys, n, [pts, _launch.ROW_OFFSET], [keys, order], pts.device)
+    return keys.numpy()[:n]
+
+
+def test_weld_groups_exact_positions_even_when_keys_collide():
+    rng = np.random.default_rng(1)
+    candidates = rng.random((300_000, 3)).astype(np.float32)
+    keys = _kernel_keys(candidates)
+    unique, counts = np.unique(keys, return_counts=True)
+    colliding = np.flatnonzero(np.isin(keys, unique[counts > 1]))
+    assert len(colliding) >= 4, "no key collisions among the candidates: enlarge the sample"
+    # Each colliding position three times, interleaved with the others, plus -0.0 vs +0.0.
+    points = np.concatenate([candidates[colliding]] * 3 + [[[0.0, -0.0, 1.0], [-0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]])
+    points = points[rng.permutation(len(points))].astype(np.float32)
+    rep = topology.weld_map(wp.array(points, dtype=wp.vec3, device="cpu")).numpy()
+    # Independent truth: the smallest index of each exact position (with -0.0 == 0.0).
+    _, first, inverse = np.unique(points + np.float32(0.0), axis=0, return_index=True, return_inverse=True)
+    np.testing.assert_array_equal(rep, first[inverse.reshape(-1)])
+
+
+def _cpu_mesh(vertices, faces):
+    device = wp.get_device("cpu")
+    points = wp.array(vertices, dtype=wp.vec3, device=device)
+    triangles = wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device)
+    return points, triangles, topology.weld_map(points)
+
+
+@pytest.mark.parametrize("weighting", ["area", "angle"])
+def test_cuda_gathers_equal_the_cpu_scatters(weighting):
+    # The gather path (what CUDA runs) against the scatter path (what the CPU runs), both on the CPU here.
+    vertices, faces, _ = uv_seamed_sphere(rings=16, segments=32)
+    vertices = vertices * np.array([1.0, 0.7, 1.3])
+    points, triangles, rep = _cpu_mesh(vertices, faces)
+    adjacency = normals.corner_adjacency(triangles, rep)
+    scattered, valid_s = normals.geometric_normals(points, triangles, rep, weighting, inv_scale=0.4)
+    gathered, valid_g = normals.geometric_normals(points, triangles, rep, weighting, inv_scale=0.4, adjacency=adjacency)
+    np.testing.assert_allclose(gathered.numpy(), scattered.numpy(), atol=1e-6)
+    np.testing.assert_array_equal(valid_g.numpy(), valid_s.numpy())
+    shape_s = normals.shape_operator(points, scattered, triangles, rep, inv_scale=0.4).numpy()
+    shape_g = normals.shape_operator(points, scattered, triangles, rep, inv_scale=0.4, adjacency=adjacency).numpy()
+    np.testing.assert_allclose(shape_g, shape_s, rtol=1e-5, atol=1e-5)
+    given = wp.array(np.random.default_rng(0).normal(size=vertices.shape), dtype=wp.vec3, device="cpu")
+    avg_s, _ = normals.averaged_normals(given, rep)
+    avg_g, _ = normals.averaged_normals(given, rep, normals.weld_members(rep))
+    np.testing.assert_allclose(avg_g.numpy(), avg_s.numpy(), atol=1e-6)
+    # welded copies at the seam share their normals bit for bit on both paths
+    r = rep.numpy()
+    seam = r != np.arange(len(r))
+    for result in (scattered, gathered, avg_g):
+        np.testing.assert_array_equal(result.numpy()[seam], result.numpy()[r[seam]])
+
+
+def test_corner_adjacency_lists_each_group_in_ascending_order():
+    vertices, faces = split_every_face(*icosphere(1))
+    points, triangles, rep = _cpu_mesh(vertices, faces)
+    groups = normals.corner_adjacency(triangles, rep)
+    items, first, end = groups.items.numpy(), groups.first.numpy(), groups.end.numpy()
+    r = rep.numpy()
+    corner_rep = r[faces.reshape(-1)]
+    for v in np.unique(r):
+        expected = np.flatnonzero(corner_rep == v)  # ascending corner ids of the group
+        np.testing.assert_array_equal(items[first[v]:end[v]], expected)
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda v, f: (v, np.where(f == 7, len(v), f)), "faces refer to vertex"),
+        (lambda v, f: (v, np.where(f == 7, -1, f)), "faces refer to vertex -1"),
+        (lambda v, f: (np.where(np.arange(len(v))[:, None] == 3, np.nan, v), f), "NaN"),
+    ],
+)
+def test_device_inputs_are_checked_on_the_device(device, change, message):
+    vertices, faces = icosphere(2)
+    bad_v, bad_f = change(vertices, faces)
+    with pytest.raises(ValueError, match=message):
+        pw.displace((bad_v, bad_f), NOISE)  # host arrays: the reference message
+    mesh = (wp.array(bad_v, dtype=wp.vec3, device=device), wp.array(bad_f.astype(np.int32), dtype=wp.vec3i, device=device))
+    with pytest.raises(ValueError, match=message):
+        pw.displace(mesh, NOISE)
+    with pytest.raises(ValueError, match=message):
+        pw.prepare(mesh)
+
+
+def test_nan_normals_on_the_device_are_refused(device):
+    vertices, faces = icosphere(2)
+    bad = vertices.copy()
+    bad[5] = np.nan
+    mesh = tuple(wp.array(a, dtype=wp.vec3, device=device) for a in (vertices,)) + (
+        wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device), wp.array(bad, dtype=wp.vec3, device=device))
+    with pytest.raises(ValueError, match="normals has 1 row"):
+        pw.displace(mesh, NOISE)
+
+
+@pytest.mark.parametrize("scale", [1e-7, 1e-3, 1e3, 1e7])
+def test_scaling_the_mesh_scales_the_result(device, scale):
+    # displace(s * mesh) == s * displace(mesh) when the noise and amplitude scale too: nothing absolute inside.
+    vertices, faces = icosphere(3)
+    vertices = vertices * np.array([1.0, 0.8, 1.2])
+    noise = pw.Noise(frequency=1.3, octaves=3, seed=5)
+    scaled_noise = pw.Noise(frequency=1.3 / scale, octaves=3, seed=5)
+    for kwargs in ({}, {"normals": "geometric"}, {"direction": "z"}):
+        unit = pw.displace((vertices, faces), noise, amplitude=0.1, device=device, **kwargs)
+        big = pw.displace((vertices * scale, faces), scaled_noise, amplitude=0.1 * scale, device=device, **kwargs)
+        np.testing.assert_allclose(big.vertices / scale, unit.vertices, rtol=0, atol=2e-5)
+        np.testing.assert_allclose(big.height / scale, unit.height, rtol=0, atol=2e-5)
+        np.testing.assert_allclose(big.normals, unit.normals, rtol=0, atol=2e-4)
+    prepared = pw.prepare((vertices * scale, faces), device=device)
+    assert prepared.normals_valid.numpy().all()
+    # S scales like 1 / length; compare its basis-free trace and determinant (the tangent basis may
+    # flip where n_z crosses 0 on a last-bit change of the normal).
+    shapes = [prepared.shape.numpy() * scale, pw.prepare((vertices, faces), device=device).shape.numpy()]
+    trace = [s[:, 0] + s[:, 2] for s in shapes]
+    det = [s[:, 0] * s[:, 2] - s[:, 1] ** 2 for s in shapes]
+    np.testing.assert_allclose(trace[0], trace[1], rtol=1e-4, atol=1e-4)
+    np.testing.assert_allclose(det[0], det[1], rtol=1e-4, atol=1e-4)
+
+
+def test_reading_trimesh_normals_does_not_change_the_result():
+    vertices, faces = icosphere(3)
+    vertices = vertices * np.array([1.0, 0.6, 1.4])
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    before = pw.displace(mesh, NOISE, amplitude=0.1, weighting="area", device="cpu")
+    _ = mesh.vertex_normals  # trimesh computes and caches its estimate
+    assert "vertex_normals" in mesh._cache
+    after = pw.displace(mesh, NOISE, amplitude=0.1, weighting="area", device="cpu")
+    np.testing.assert_array_equal(after.vertices, before.vertices)
+    np.testing.assert_array_equal(after.vertex_normals, before.vertex_normals)
+    # normals the mesh was given are still used
+    given = trimesh.Trimesh(vertices, faces, vertex_normals=vertices / np.linalg.norm(vertices, axis=1)[:, None],
+                            process=False)
+    with_given = pw.displace(given, NOISE, amplitude=0.1, device="cpu")
+    assert np.abs(with_given.vertices - before.vertices).max() > 1e-4
