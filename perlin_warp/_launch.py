@@ -24,7 +24,6 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, wait
-from typing import Any
 
 import warp as wp
 
@@ -121,19 +120,38 @@ def _get_device(device):
         raise ValueError(f"device {str(device)!r} is not available here (available: {available})") from None
 
 
+# Parts are added in a fixed order: the same chunking gives the same bits. One
+# explicit kernel per accumulator type (a generic kernel would resolve its
+# overload at launch time, from several threads at once).
 @wp.kernel
-def _add_parts(
+def _add_vec3_parts(
     # inputs
-    parts_in: wp.array2d(dtype=Any),
+    parts_in: wp.array2d(dtype=wp.vec3),
     # outputs
-    total_out: wp.array(dtype=Any),
+    total_out: wp.array(dtype=wp.vec3),
 ):
-    # Parts in a fixed order: the same chunking gives the same bits.
     i = wp.tid()
     s = total_out[i]
     for t in range(parts_in.shape[0]):
         s += parts_in[t, i]
     total_out[i] = s
+
+
+@wp.kernel
+def _add_vec4_parts(
+    # inputs
+    parts_in: wp.array2d(dtype=wp.vec4),
+    # outputs
+    total_out: wp.array(dtype=wp.vec4),
+):
+    i = wp.tid()
+    s = total_out[i]
+    for t in range(parts_in.shape[0]):
+        s += parts_in[t, i]
+    total_out[i] = s
+
+
+_ADD_PARTS = {wp.vec3: _add_vec3_parts, wp.vec4: _add_vec4_parts}
 
 
 class Rows:
@@ -228,7 +246,7 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     parts = [wp.zeros((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
     _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [a if t == 0 else p[t - 1] for a, p in zip(accumulators, parts)], device)
     for a, p in zip(accumulators, parts):
-        launch_rows(_add_parts, a.shape[0], [Columns(p)], [Rows(a)], device)
+        launch_rows(_ADD_PARTS[a.dtype], a.shape[0], [Columns(p)], [Rows(a)], device)
 
 
 def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device) -> None:

@@ -27,8 +27,6 @@ sides of a UV seam get separate midpoints, at the same position.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import warp as wp
 
@@ -73,21 +71,42 @@ def _position_keys(
     order_out[tid] = tid
 
 
+# 1 where a run of equal keys starts. One explicit kernel per key type (a
+# generic kernel would resolve its overload at launch, from several threads).
 @wp.kernel
-def _run_starts(
+def _run_starts_u32(
     # inputs
-    keys_in: wp.array(dtype=Any),
+    keys_in: wp.array(dtype=wp.uint32),
     row_offset: int,
     # outputs
     starts_out: wp.array(dtype=int),
 ):
-    # 1 where a run of equal keys starts (uint32 position keys, uint64 edge keys).
     tid = wp.tid() + row_offset
     start = int(1)
     if tid > 0:
         if keys_in[tid] == keys_in[tid - 1]:
             start = 0
     starts_out[tid] = start
+
+
+@wp.kernel
+def _run_starts_u64(
+    # inputs
+    keys_in: wp.array(dtype=wp.uint64),
+    row_offset: int,
+    # outputs
+    starts_out: wp.array(dtype=int),
+):
+    tid = wp.tid() + row_offset
+    start = int(1)
+    if tid > 0:
+        if keys_in[tid] == keys_in[tid - 1]:
+            start = 0
+    starts_out[tid] = start
+
+
+# uint32 position keys (welding), uint64 edge keys (subdivision).
+_RUN_STARTS = {wp.uint32: _run_starts_u32, wp.uint64: _run_starts_u64}
 
 
 @wp.kernel
@@ -140,7 +159,7 @@ def _sorted_runs(keys: wp.array, order: wp.array, device, end_bit: int | None = 
     wp.utils.radix_sort_pairs(keys, order, n, 0, end_bit)
     starts = wp.empty(n, dtype=int, device=device)
     runs = wp.empty(n, dtype=int, device=device)
-    launch_rows(_run_starts, n, [keys, ROW_OFFSET], [starts], device)
+    launch_rows(_RUN_STARTS[keys.dtype], n, [keys, ROW_OFFSET], [starts], device)
     wp.utils.array_scan(starts, runs, inclusive=True)
     return starts, runs
 
