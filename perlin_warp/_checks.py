@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ._launch import configure_kernel_module
+from ._launch import configure_kernel_module, launch
 
 configure_kernel_module(__name__)
 
@@ -55,7 +55,7 @@ def check_device_mesh(points: wp.array, triangles: wp.array, normals: wp.array |
     if m:
         bounds = wp.array(np.array([np.iinfo(np.int32).max, np.iinfo(np.int32).min], dtype=np.int32), dtype=int,
                           device=device)
-        wp.launch(_face_index_range, m, inputs=[triangles], outputs=[bounds], device=device)
+        launch(_face_index_range, m, [triangles], [bounds], device)
         lo, hi = (int(x) for x in bounds.numpy())
         if lo < 0 or hi >= n:
             raise ValueError(f"faces refer to vertex {lo if lo < 0 else hi}, but the mesh has {n} vertices")
@@ -63,7 +63,7 @@ def check_device_mesh(points: wp.array, triangles: wp.array, normals: wp.array |
         if vectors is None or vectors.shape[0] == 0:
             continue
         count = wp.zeros(1, dtype=int, device=device)
-        wp.launch(_non_finite_rows, vectors.shape[0], inputs=[vectors], outputs=[count], device=device)
+        launch(_non_finite_rows, vectors.shape[0], [vectors], [count], device)
         bad = int(count.numpy()[0])
         if bad:
             raise ValueError(f"{name} has {bad} row(s) with NaN or infinite coordinates")

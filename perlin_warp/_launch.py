@@ -24,6 +24,7 @@ from __future__ import annotations
 import os
 import threading
 from concurrent.futures import ThreadPoolExecutor, wait
+from contextlib import contextmanager
 
 import warp as wp
 
@@ -101,6 +102,7 @@ def resolve_device(device=None, like=None) -> wp.context.Device:
     ValueError
         Unknown or unavailable device, or one that differs from ``like``'s.
     """
+    init_quietly()
     if isinstance(device, str):
         device = device_name(device)
     if isinstance(like, wp.array):
@@ -207,7 +209,7 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
         return
     threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD) if device.is_cpu else 1
     if threads <= 1:
-        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=_unwrap(outputs, 0, n), device=device)
+        launch(kernel, n, _unwrap(inputs, 0, n), _unwrap(outputs, 0, n), device)
         return
     _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
 
@@ -234,13 +236,13 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
         return
     accumulators = [o.array for o in outputs]
     if device.is_cuda:
-        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
+        launch(kernel, n, _unwrap(inputs, 0, n), accumulators, device)
         return
     # The chunk count depends on n alone, never on the cores: each chunk sums
     # in its own order, so the same mesh gives the same bits on any machine.
     threads = min(n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
     if threads <= 1:
-        wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=accumulators, device=device)
+        launch(kernel, n, _unwrap(inputs, 0, n), accumulators, device)
         return
     # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part.
     parts = [wp.zeros((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
@@ -274,12 +276,81 @@ def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, de
         f.result()
 
 
+@contextmanager
+def quiet_warp():
+    """Warp's informational output (banner, module-load lines) off inside, unless the user asked for debug output.
+
+    A library prints nothing but warnings unless asked: perlin_warp's own
+    Warp initialisation and module loads happen inside this scope.
+    """
+    level = getattr(wp.config, "log_level", None)
+    if level is not None:
+        raise_to = getattr(wp, "LOG_WARNING", 30)
+        quieted = getattr(wp, "LOG_DEBUG", 10) < level < raise_to
+        if quieted:
+            wp.config.log_level = raise_to
+        try:
+            yield
+        finally:
+            if quieted:
+                wp.config.log_level = level
+        return
+    saved = getattr(wp.config, "quiet", True)  # Warp before log levels: a boolean
+    wp.config.quiet = True
+    try:
+        yield
+    finally:
+        wp.config.quiet = saved
+
+
+_initialised = False
+
+
+def init_quietly() -> None:
+    """``wp.init()`` without Warp's banner (once; cheap afterwards)."""
+    global _initialised
+    if not _initialised:
+        with quiet_warp():
+            wp.init()
+        _initialised = True
+
+
+# Called the first time a module of ours is loaded in this process (CLI: one line on stderr).
+first_compile_hook = None
+
+
 def _ensure_loaded(kernel, device) -> None:
     key = (kernel.module.name, str(device))
-    if key not in _loaded:
-        # Compile once here, not from several threads at once.
+    if key in _loaded:
+        return
+    global first_compile_hook
+    if first_compile_hook is not None and not _is_cached(kernel.module, device):
+        hook, first_compile_hook = first_compile_hook, None
+        hook()
+    # Loaded once here (compiled if need be), quietly, and not from several threads at once.
+    with quiet_warp():
         wp.load_module(kernel.module, device=device)
-        _loaded.add(key)
+    _loaded.add(key)
+
+
+def _is_cached(module, device) -> bool:
+    """Whether Warp's kernel cache holds ``module`` compiled for ``device`` (True when it cannot tell)."""
+    try:
+        device = wp.get_device(device)
+        block_dim = module.options["block_dim"]
+        name = module.get_module_identifier(block_dim)
+        output = module._get_compile_output_name(device, block_dim=block_dim)
+        return os.path.exists(os.path.join(wp.config.kernel_cache_dir, name, output))
+    except Exception:  # Warp internals differ between versions: say nothing rather than fail
+        return True
+
+
+def launch(kernel, dim: int, inputs: list, outputs: list, device) -> None:
+    """``wp.launch`` of one of the library's kernels, its module loaded quietly first."""
+    if dim == 0:
+        return
+    _ensure_loaded(kernel, device)
+    wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device)
 
 
 def _executor() -> ThreadPoolExecutor:

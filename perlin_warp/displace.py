@@ -63,6 +63,25 @@ def octave_weights(noise: Noise, edge_length: float, antialias: bool = True) -> 
     return fade_weights(noise, _fade(edge_length, antialias))
 
 
+def first_octave_fades(noise: Noise, edge_length: float, antialias: bool = True) -> bool:
+    """Whether anti-aliasing fades even the first octave on a mesh with this mean edge length.
+
+    True when the first wavelength spans under ``FADE_FULL_EDGES`` (4) mean
+    edges: the bumps then barely show (the API warns with
+    :class:`CoarseMeshWarning`, the CLI suggests a subdivision).
+    """
+    return bool(antialias) and edge_length > 0 and 1.0 / noise.frequency < FADE_FULL_EDGES * edge_length
+
+
+def check_displace_options(direction, normals, midlevel) -> None:
+    """ValueError naming the option, for ``direction``, ``normals`` or ``midlevel`` values displace cannot take."""
+    _direction(direction)
+    if isinstance(midlevel, bool) or not isinstance(midlevel, numbers.Real) or not math.isfinite(midlevel):
+        raise ValueError(f"midlevel = {midlevel!r} is invalid: must be a finite number")
+    if normals not in ("analytic", "geometric"):
+        raise ValueError(f"normals = {normals!r} is invalid: must be 'analytic' or 'geometric'")
+
+
 def _fade(edge_length: float, antialias: bool):
     if not antialias or edge_length <= 0:
         return None
@@ -105,16 +124,13 @@ def default_noise(prepared: PreparedMesh) -> Noise:
     return Noise(frequency=1.0 / feature, octaves=DEFAULT_OCTAVES)
 
 
-def _resolve(prepared: PreparedMesh, noise, amplitude, midlevel, normals):
+def _resolve(prepared: PreparedMesh, noise, amplitude, direction, midlevel, normals):
     noise = default_noise(prepared) if noise is None else check_noise(noise)
     if amplitude is None:
         amplitude = default_amplitude(1.0 / noise.frequency) if prepared.diagonal > 0 else 0.0
     if isinstance(amplitude, bool) or not isinstance(amplitude, numbers.Real) or not math.isfinite(amplitude):
         raise ValueError(f"amplitude = {amplitude!r} is invalid: must be a finite number (world units)")
-    if isinstance(midlevel, bool) or not isinstance(midlevel, numbers.Real) or not math.isfinite(midlevel):
-        raise ValueError(f"midlevel = {midlevel!r} is invalid: must be a finite number")
-    if normals not in ("analytic", "geometric"):
-        raise ValueError(f"normals = {normals!r} is invalid: must be 'analytic' or 'geometric'")
+    check_displace_options(direction, normals, midlevel)
     return noise, float(amplitude), float(midlevel)
 
 
@@ -127,7 +143,7 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     dev = prepared.device
     n = prepared.n_vertices
     fade = _fade(prepared.mean_edge_length, antialias)
-    if fade is not None and 1.0 / noise.frequency < fade[1]:
+    if first_octave_fades(noise, prepared.mean_edge_length, antialias):
         warnings.warn(
             f"the mesh is too coarse for this noise: the first octave's wavelength {1.0 / noise.frequency:.4g} spans "
             f"under {FADE_FULL_EDGES:g} mean edge lengths ({prepared.mean_edge_length:.4g}), so anti-aliasing fades "
@@ -255,7 +271,7 @@ def _displaced_normals(
 ):  # fmt: skip
     """What :func:`displace` and :func:`bump` share: ``(prepared, buffers, moved, normals, heights)``."""
     prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
-    noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, midlevel, normals)
+    noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, direction, midlevel, normals)
     buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
     analytic = normals == "analytic"

@@ -323,6 +323,30 @@ def device_triangles(faces, n_vertices: int, device) -> wp.array:
     return wp.array(_checked_triangles(faces, n_vertices), dtype=wp.vec3i, device=device)
 
 
+# The scalar displacement's attribute name on trimesh / pyvista results; the alternative when the
+# input already has a "height" of its own (which is kept). The name used is recorded in the result
+# (trimesh metadata, pyvista field data) under HEIGHT_KEY, so that a result displaced again
+# replaces its own height, not the user's.
+HEIGHT = "height"
+ALTERNATE_HEIGHT = "perlin_warp_height"
+HEIGHT_KEY = "perlin_warp_height_name"
+
+
+def _height_name(existing_names, ours) -> str:
+    """Where the height goes: "height", unless the input has a "height" that is not ours."""
+    if HEIGHT in existing_names and ours != HEIGHT:
+        import warnings
+
+        warnings.warn(
+            f"the mesh already has a {HEIGHT!r} attribute of its own: it is kept, and the displacement is "
+            f"stored as {ALTERNATE_HEIGHT!r}",
+            UserWarning,
+            stacklevel=5,
+        )
+        return ALTERNATE_HEIGHT
+    return HEIGHT
+
+
 def result_arrays(result):
     """``(vertices, normals, height)`` of any :func:`perlin_warp.displace` / :func:`perlin_warp.bump` result.
 
@@ -334,9 +358,11 @@ def result_arrays(result):
         return np.asarray(array.numpy() if isinstance(array, wp.array) else array)
 
     if hasattr(result, "point_data"):  # pyvista.PolyData
-        return host(result.points), host(result.point_data["Normals"]), host(result.point_data["height"])
+        name = _pyvista_height_name(result) or HEIGHT
+        return host(result.points), host(result.point_data["Normals"]), host(result.point_data[name])
     if hasattr(result, "vertex_attributes"):  # trimesh.Trimesh
-        return host(result.vertices), host(result.vertex_normals), host(result.vertex_attributes["height"])
+        name = result.metadata.get(HEIGHT_KEY, HEIGHT)
+        return host(result.vertices), host(result.vertex_normals), host(result.vertex_attributes[name])
     return host(result.vertices), host(result.normals), host(result.height)  # DisplacedMesh
 
 
@@ -370,7 +396,7 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     src = mesh.source
     if subdivided is None:
         faces = np.array(src.faces, copy=True)
-        visual = src.visual.copy()
+        visual = _copied_visual(src.visual)
         vertex_attributes = {k: np.array(v, copy=True) for k, v in src.vertex_attributes.items()}
         face_attributes = {k: np.array(v, copy=True) for k, v in src.face_attributes.items()}
     else:
@@ -395,8 +421,28 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
         out.vertex_attributes[key] = value
     for key, value in face_attributes.items():
         out.face_attributes[key] = value
-    out.vertex_attributes["height"] = heights
+    name = _height_name(src.vertex_attributes.keys(), src.metadata.get(HEIGHT_KEY))
+    out.vertex_attributes[name] = heights
+    out.metadata[HEIGHT_KEY] = name
     return out
+
+
+def _copied_visual(visual):
+    """A copy of a trimesh visual that keeps its kind.
+
+    ``ColorVisuals.copy()`` of face colours converts them to vertex colours
+    first, which needs scipy (not a dependency): colours are copied as they are.
+    """
+    import trimesh
+
+    if not isinstance(visual, trimesh.visual.ColorVisuals):
+        return visual.copy()
+    kind = visual.kind
+    if kind == "face":
+        return trimesh.visual.ColorVisuals(face_colors=np.array(visual.face_colors, copy=True))
+    if kind == "vertex":
+        return trimesh.visual.ColorVisuals(vertex_colors=np.array(visual.vertex_colors, copy=True))
+    return trimesh.visual.ColorVisuals()
 
 
 def _restore(values: np.ndarray, like) -> np.ndarray:
@@ -439,5 +485,14 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
             out.field_data[name] = src.field_data[name]
     out.point_data["Normals"] = normals
     out.point_data.active_normals_name = "Normals"
-    out.point_data["height"] = heights
+    name = _height_name(src.point_data.keys(), _pyvista_height_name(src))
+    out.point_data[name] = heights
+    out.field_data[HEIGHT_KEY] = [name]
     return out
+
+
+def _pyvista_height_name(mesh) -> str | None:
+    """The height attribute a previous displace() recorded on this PolyData, if any."""
+    if HEIGHT_KEY not in mesh.field_data.keys():
+        return None
+    return str(np.asarray(mesh.field_data[HEIGHT_KEY]).reshape(-1)[0])

@@ -48,7 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ._launch import Accumulator, Rows, configure_kernel_module, launch_rows, launch_scatter, resolve_device
+from ._launch import Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device
 
 configure_kernel_module(__name__)
 
@@ -417,11 +417,11 @@ def _groups(keys_kernel, count: int, inputs: list, n_vertices: int, device) -> G
     if count == 0:
         return Groups(wp.empty(0, dtype=int, device=device), first, end)
     dim = inputs[0].shape[0]
-    wp.launch(keys_kernel, dim, inputs=inputs, outputs=[keys, items], device=device)
+    launch(keys_kernel, dim, inputs, [keys, items], device)
     # Stable: equal keys keep the ascending item order they were written in.
     bits = max(1, int(n_vertices - 1).bit_length())
     wp.utils.radix_sort_pairs(keys, items, count, 0, bits)
-    wp.launch(_group_bounds, count, inputs=[keys, count], outputs=[first, end], device=device)
+    launch(_group_bounds, count, [keys, count], [first, end], device)
     return Groups(wp.clone(items[:count]), first, end)
 
 
@@ -463,7 +463,7 @@ def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weig
     code = weighting_code(weighting)
     if adjacency is not None:
         inputs = [points, triangles, rep, adjacency.items, adjacency.first, adjacency.end, code, float(inv_scale)]
-        wp.launch(_gather_face_normals, n, inputs=inputs, outputs=[normals, valid], device=device)
+        launch(_gather_face_normals, n, inputs, [normals, valid], device)
         return normals, valid
     sums = wp.zeros(n, dtype=wp.vec4, device=device)
     launch_scatter(_scatter_face_normals, triangles.shape[0], [points, Rows(triangles), rep, code, float(inv_scale)],
@@ -484,7 +484,7 @@ def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = 
     valid = wp.empty(n, dtype=wp.int8, device=device)
     if members is not None:
         inputs = [vectors, rep, members.items, members.first, members.end]
-        wp.launch(_gather_unit_vectors, n, inputs=inputs, outputs=[normals, valid], device=device)
+        launch(_gather_unit_vectors, n, inputs, [normals, valid], device)
         return normals, valid
     sums = wp.zeros(n, dtype=wp.vec4, device=device)
     launch_scatter(_scatter_unit_vectors, n, [Rows(vectors), Rows(rep)], [Accumulator(sums)], device)
@@ -506,7 +506,7 @@ def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep
     shape = wp.empty(n, dtype=wp.vec3, device=device)
     if adjacency is not None:
         inputs = [points, normals, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
-        wp.launch(_gather_shape_fit, n, inputs=inputs, outputs=[shape], device=device)
+        launch(_gather_shape_fit, n, inputs, [shape], device)
         return shape
     lhs = wp.zeros(n, dtype=wp.vec3, device=device)
     rhs = wp.zeros(n, dtype=wp.vec3, device=device)

@@ -13,7 +13,7 @@ import numpy as np
 import warp as wp
 
 from ._checks import check_device_mesh
-from ._launch import Rows, configure_kernel_module, launch_rows, resolve_device
+from ._launch import Rows, configure_kernel_module, launch, launch_rows, resolve_device
 from .meshes import MeshInput, device_vertices, read_mesh
 from .normals import (
     Groups,
@@ -202,7 +202,7 @@ def device_bounds(points: wp.array) -> tuple[np.ndarray, np.ndarray]:
     lo = wp.full(3, np.inf, dtype=float, device=points.device)
     hi = wp.full(3, -np.inf, dtype=float, device=points.device)
     if points.shape[0]:
-        wp.launch(_bounds, points.shape[0], inputs=[points], outputs=[lo, hi], device=points.device)
+        launch(_bounds, points.shape[0], [points], [lo, hi], points.device)
     return lo.numpy().astype(np.float64), hi.numpy().astype(np.float64)
 
 

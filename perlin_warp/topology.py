@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from ._launch import ROW_OFFSET, configure_kernel_module, launch_rows
+from ._launch import ROW_OFFSET, configure_kernel_module, launch, launch_rows
 from .noise import mix32
 
 configure_kernel_module(__name__)
@@ -305,14 +305,14 @@ def _table_to_vectors(
 def vectors_to_table(vectors: wp.array) -> wp.array:
     """wp.vec3 (n,) -> float64 (n, 3), on the same device."""
     table = wp.empty((vectors.shape[0], 3), dtype=wp.float64, device=vectors.device)
-    wp.launch(_vectors_to_table, vectors.shape[0], inputs=[vectors], outputs=[table], device=vectors.device)
+    launch(_vectors_to_table, vectors.shape[0], [vectors], [table], vectors.device)
     return table
 
 
 def table_to_vectors(table: wp.array) -> wp.array:
     """float64 (n, >=3) -> wp.vec3 (n,) of its first three columns, on the same device."""
     vectors = wp.empty(table.shape[0], dtype=wp.vec3, device=table.device)
-    wp.launch(_table_to_vectors, table.shape[0], inputs=[table], outputs=[vectors], device=table.device)
+    launch(_table_to_vectors, table.shape[0], [table], [vectors], table.device)
     return vectors
 
 
@@ -345,23 +345,18 @@ def subdivide_midpoint(points: wp.array, triangles: wp.array, attributes: wp.arr
     k = attributes.shape[1]
     keys = wp.empty(6 * m, dtype=wp.uint64, device=device)
     slots = wp.empty(6 * m, dtype=int, device=device)
-    wp.launch(_edge_keys, m, inputs=[triangles], outputs=[keys[: 3 * m], slots[: 3 * m]], device=device)
+    launch(_edge_keys, m, [triangles], [keys[: 3 * m], slots[: 3 * m]], device)
     starts, runs = _sorted_runs(keys, slots, device)
     edges = int(runs[3 * m - 1 : 3 * m].numpy()[0]) if m else 0
 
     new_points = wp.empty(n + edges, dtype=wp.vec3, device=device)
     new_attributes = wp.empty((n + edges, k), dtype=wp.float64, device=device)
     slot_vertex = wp.empty(3 * m, dtype=int, device=device)
-    wp.launch(_copy_vertices, n, inputs=[points, attributes], outputs=[new_points, new_attributes], device=device)
-    wp.launch(
-        _edge_midpoints,
-        3 * m,
-        inputs=[points, attributes, triangles, starts, runs, slots[: 3 * m], n],
-        outputs=[slot_vertex, new_points, new_attributes],
-        device=device,
-    )
+    launch(_copy_vertices, n, [points, attributes], [new_points, new_attributes], device)
+    launch(_edge_midpoints, 3 * m, [points, attributes, triangles, starts, runs, slots[: 3 * m], n],
+           [slot_vertex, new_points, new_attributes], device)
     new_triangles = wp.empty(4 * m, dtype=wp.vec3i, device=device)
-    wp.launch(_split_triangles, m, inputs=[triangles, slot_vertex], outputs=[new_triangles], device=device)
+    launch(_split_triangles, m, [triangles, slot_vertex], [new_triangles], device)
     return new_points, new_triangles, new_attributes
 
 

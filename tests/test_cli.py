@@ -243,6 +243,29 @@ def test_python_dash_m_entry_point(cube, tmp_path):
     assert out.exists()
 
 
+OUT_OF_RANGE_PLY = """ply
+format ascii 1.0
+element vertex 3
+property float x
+property float y
+property float z
+element face 1
+property list uchar int vertex_indices
+end_header
+0 0 0
+1 0 0
+0 1 0
+3 0 1 7
+"""
+SHORT_PLY = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1 2\n"
+
+
+def point_cloud_ply(folder):
+    path = str(folder / "points.ply")
+    trimesh.PointCloud(np.random.default_rng(0).random((50, 3))).export(path)
+    return path
+
+
 NAN_OBJ = "v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n"
 NO_FACES_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
 GARBAGE = "this is not a mesh\n\x00\x01\x02"
@@ -268,6 +291,13 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--subdivide", "1", "--target-edge-length", "0.1"], 2, "not allowed"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--device", "tpu"], 2, "--device"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--preset", "/no/such.toml"], 2, "preset"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--direction", "5"], 2, "three numbers"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--direction", "up"], 2, "normal, x, y, z, vector"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--direction", "0,0,0"], 2, "not all 0"),
+        (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), [], 1, "faces refer to vertex 7"),
+        (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
+        (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2, "pass --force"),
     ],
 )
 def test_failures_one_line_exit_code_no_output(tmp_path, capsys, setup, argv_tail, code, message):

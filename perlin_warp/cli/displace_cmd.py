@@ -102,7 +102,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     """
     start = time.perf_counter()
     progress = progress or Progress(quiet=True)
-    resolved_noise(s, 1.0)  # bad noise options fail before any file is read
+    _check_options(s)  # bad option values fail before any file is read
     check_input(input_path)
     check_output(output_path, input_path, force)
     subdividing = bool(s.subdivide) or s.target_edge_length is not None
@@ -122,6 +122,9 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
 
     import perlin_warp as pw
 
+    target_edge_length = resolved_target_edge_length(s, diagonal)
+    if subdividing and not force:
+        _check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
     with progress.stage("prepare" + (" and subdivide" if subdividing else "")):
         try:
             prepared = pw.prepare(
@@ -129,11 +132,11 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                 weld=s.weld,
                 weighting=s.weighting,
                 subdivide=int(s.subdivide),
-                target_edge_length=resolved_target_edge_length(s, diagonal),
+                target_edge_length=target_edge_length,
                 device=device,
             )
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+        except ValueError as exc:  # the options were checked: this is the mesh's content
+            raise CliError(f"{input_path!r}: {exc}") from None
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
     fit = _octaves_fit(progress, s, noise, resolved, amplitude, prepared, diagonal)
@@ -170,7 +173,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         feature_size=1.0 / noise.frequency,
         period=resolved["period"],
         amplitude=amplitude,
-        target_edge_length=resolved_target_edge_length(s, diagonal),
+        target_edge_length=target_edge_length,
         absolute=True,
         device=str(prepared.device),
     )
@@ -197,6 +200,50 @@ def run(args) -> int:
     return 0
 
 
+# Subdivision that would write more vertices than this needs --force (a typo in
+# --target-edge-length can otherwise mean minutes of work and gigabytes on disk).
+MAX_OUTPUT_VERTICES = 4_000_000
+# Roughly what a vertex costs in an OBJ with v, vn and vt, faces included.
+OBJ_BYTES_PER_VERTEX = 110
+
+
+def _check_options(s: Settings) -> None:
+    """UsageError for option values that cannot work, whatever the mesh."""
+    from ..displace import check_displace_options
+    from ..surface import check_prepare_options
+
+    resolved_noise(s, 1.0)
+    try:
+        target = None if s.target_edge_length is None else float(s.target_edge_length)
+        check_prepare_options(s.weighting, s.subdivide, target)
+        check_displace_options(s.direction, s.normals, s.midlevel)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
+
+
+def _check_output_size(path: str, loaded, subdivide: int, target_edge_length: float | None) -> None:
+    """UsageError when subdividing would make more than MAX_OUTPUT_VERTICES vertices (``--force`` skips this)."""
+    from ..surface import DEFAULT_MAX_TRIANGLES
+    from ..topology import subdivision_levels
+
+    vertices = np.asarray(loaded.vertices, dtype=np.float64)
+    triangles = np.asarray(loaded.mesh[1] if loaded.obj is not None else loaded.mesh.faces)
+    levels = subdivide
+    if target_edge_length is not None:
+        corners = vertices[triangles]
+        edges = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2)
+        levels = subdivision_levels(float(edges.mean()), target_edge_length, len(triangles), DEFAULT_MAX_TRIANGLES)
+    out_triangles = len(triangles) * 4**levels
+    # Each level adds one vertex per edge, about 1.5 per triangle of the level before.
+    out_vertices = len(vertices) + int(1.5 * len(triangles) * (4**levels - 1) / 3)
+    if out_vertices > MAX_OUTPUT_VERTICES:
+        raise UsageError(
+            f"subdividing {path!r} {levels} times would make about {out_vertices / 1e6:.1f}M vertices and "
+            f"{out_triangles / 1e6:.1f}M triangles (~{out_vertices * OBJ_BYTES_PER_VERTEX / 1e9:.1f} GB as OBJ); "
+            "pass --force to make it anyway, or subdivide less"
+        )
+
+
 def extension_of_image(path: str) -> str | None:
     """``.png`` / ``.jpg`` (``.jpeg`` too) for an image path pyvista can write, else None."""
     ext = path.lower().rsplit(".", 1)[-1] if "." in path else ""
@@ -221,10 +268,10 @@ def _octaves_fit(progress: Progress, s, noise, resolved, amplitude, prepared, di
     --quiet) when anti-aliasing fades octaves, with the ``--subdivide`` that
     would keep them all; warns when even the first octave fades.
     """
-    import perlin_warp as pw
+    from ..displace import first_octave_fades, octave_weights
 
     edge = prepared.mean_edge_length
-    weights = pw.octave_weights(noise, edge, antialias=s.antialias)
+    weights = octave_weights(noise, edge, antialias=s.antialias)
     wavelength = 1.0 / noise.frequency
     progress.note(f"bounding-box diagonal {diagonal:.6g}, mean edge length {edge:.6g}, "
                   f"{prepared.n_vertices} vertices, {prepared.n_triangles} triangles, device {prepared.device}")
@@ -232,17 +279,31 @@ def _octaves_fit(progress: Progress, s, noise, resolved, amplitude, prepared, di
                   + (f", period {resolved['period']}" if resolved["period"] else ""))
     progress.note("octave weights after anti-aliasing: " + ", ".join(f"{w:.2f}" for w in weights))
     fit = float(sum(weights))
-    levels = 0
-    if s.antialias and edge > 0:
-        levels = max(0, math.ceil(math.log2(FADE_FULL_EDGES * edge / noise.finest_wavelength)))
-    if wavelength < FADE_FULL_EDGES * edge:
-        first = max(1, math.ceil(math.log2(FADE_FULL_EDGES * 2.0 * edge / wavelength)))
+    levels = _levels_for_all_octaves(s, noise, diagonal, edge) if s.antialias else 0
+    more = f"--subdivide {levels}" if levels is not None else "a larger --feature-size"
+    if first_octave_fades(noise, edge, s.antialias):
         progress.warn(
-            f"the mesh is too coarse for this feature size: features of {wavelength:.4g} span under 4 edges "
-            f"(mean edge {edge:.4g}), so the bumps will barely show; subdivide first with --subdivide {first} "
-            f"or --target-edge-length, or use a larger --feature-size"
+            f"the mesh is too coarse for this feature size: features of {wavelength:.4g} span under "
+            f"{FADE_FULL_EDGES:g} edges (mean edge {edge:.4g}), so the bumps will barely show; subdivide first "
+            f"({more}, or --target-edge-length), or use a larger --feature-size"
         )
     elif fit < noise.octaves - 1e-9:
-        progress.tell(f"{fit:.1f} of {noise.octaves} octaves fit this mesh (finer ones would alias); "
-                      f"--subdivide {levels} for all")
-    return fit, levels
+        progress.tell(f"{fit:.1f} of {noise.octaves} octaves fit this mesh (finer ones would alias); {more} for all")
+    return fit, levels if levels is not None else -1
+
+
+def _levels_for_all_octaves(s, noise, diagonal: float, edge: float) -> int | None:
+    """Levels of subdivision after which every octave keeps full weight (None: not within 8 levels).
+
+    With the default feature size, the feature size itself shrinks with the
+    edges (6 mean edges) down to 10% of the diagonal: the count follows it.
+    """
+    from ..defaults import default_feature_size
+
+    given = s.frequency is not None or s.feature_size is not None
+    for levels in range(9):
+        e = edge / 2**levels
+        wavelength = 1.0 / noise.frequency if given else default_feature_size(diagonal, e)
+        if wavelength / noise.lacunarity ** (noise.octaves - 1) >= FADE_FULL_EDGES * e:
+            return levels
+    return None

@@ -111,15 +111,24 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
 def _load_trimesh(path: str) -> LoadedMesh:
     import trimesh
 
+    kind = extension(path)[1:].upper()
     try:
-        mesh = trimesh.load(path, process=False, force="mesh")
+        loaded = trimesh.load(path, process=False)
+        if isinstance(loaded, trimesh.Scene):
+            if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
+                raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} geometries)")
+            loaded = loaded.to_mesh()
+    except CliError:
+        raise
     except Exception as exc:  # trimesh raises many kinds for malformed files
-        raise CliError(f"cannot read {path!r} as a mesh: {exc}") from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.vertices) == 0:
-        raise CliError(f"{path!r} holds no mesh (no vertices)")
-    if len(mesh.faces) == 0:
+        raise CliError(f"cannot read {path!r}: not a valid {kind} mesh file ({type(exc).__name__}: {exc})") from None
+    if isinstance(loaded, trimesh.PointCloud):
+        raise CliError(f"{path!r} is a point cloud ({len(loaded.vertices)} points, no faces): there is no surface to displace")
+    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.vertices) == 0:
+        raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
+    if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
-    return LoadedMesh(path, mesh, None, len(mesh.vertices), len(mesh.faces))
+    return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces))
 
 
 def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False) -> tuple[int, int]:

@@ -93,10 +93,23 @@ def _period(text: str) -> tuple:
     return tuple(None if p.lower() == "none" else _positive_float(p) for p in parts)
 
 
+DIRECTIONS = ("normal", "x", "y", "z", "vector")
+
+
 def _direction(text: str):
-    if text.lower() in ("normal", "x", "y", "z", "vector"):
+    if text.lower() in DIRECTIONS:
         return text.lower()
-    return _triple(text)
+    parts = text.replace(",", " ").split()
+    allowed = f"must be {', '.join(DIRECTIONS)} or three numbers X,Y,Z (not all 0), got {text!r}"
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(allowed)
+    try:
+        vector = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(allowed) from None
+    if not all(math.isfinite(c) for c in vector) or not any(vector):
+        raise argparse.ArgumentTypeError(allowed)
+    return vector
 
 
 def add_noise_options(parser: argparse.ArgumentParser) -> None:
