@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import os
 import threading
+import types
 from concurrent.futures import ThreadPoolExecutor, wait
 from contextlib import contextmanager
 
@@ -51,14 +52,15 @@ def kernel_module_options(enable_backward: bool = False) -> dict:
       with it the noise ran roughly 1.5x faster here (exploratory runs). The rest of Warp's
       CPU flags (``wp.config.cpu_compiler_flags``) are kept.
     """
-    flags = wp.config.cpu_compiler_flags
+    flags = getattr(wp.config, "cpu_compiler_flags", None)
     flags = "-march=native" if flags is None else flags
     return {"enable_backward": enable_backward, "cpu_compiler_flags": f"{flags} -ffp-contract=fast".strip()}
 
 
 def configure_kernel_module(module_name: str) -> None:
     """Apply :func:`kernel_module_options` to the Warp module of ``module_name``."""
-    wp.set_module_options(kernel_module_options(), module=module_name)
+    # An object with a __name__: older Warp takes no module name as a string here.
+    wp.set_module_options(kernel_module_options(), module=types.SimpleNamespace(__name__=module_name))
 
 
 def cpu_threads() -> int:
