@@ -3,6 +3,12 @@
 pyvista (and so VTK) is imported inside the functions only: ``import
 perlin_warp`` stays free of VTK, and only a caller who previews pays for it.
 
+Framing (:mod:`perlin_warp.framing`): the up axis is guessed (height fields
+keep the axis they face; models stand on their widest footprint, so y-up
+figures such as the bundled Wuson stand upright; else z), and the shared
+camera is placed so that both meshes fill their panels, with room for the
+title above and the colour bar below.
+
 Shading uses the normals perlin_warp computed, not VTK's: pyvista 0.49's
 smooth-shading stage passes a PolyData through unchanged when it has active
 point normals and ``split_sharp_edges`` is off (``SmoothShadingAlgorithm``),
@@ -11,111 +17,33 @@ so both meshes get their ``"Normals"`` set active before ``add_mesh``.
 
 from __future__ import annotations
 
-import os
-import sys
+import warnings
 
 import numpy as np
 
-from .displace import displace
+from .displace import CoarseMeshWarning, displace
+from .displace import bump as bump_mesh
+from .framing import check_extent
 from .meshes import result_arrays
 from .resolution import PREPARE_OPTIONS, normal_disagreement
+from .scene import (
+    BASE_COLOR,
+    UP_CHOICES,
+    add_colored,
+    add_glyphs,
+    frame,
+    has_display,
+    plotter,
+    polydata,
+    resolve_up,
+    use_off_screen,
+)
 from .surface import PreparedMesh, prepare
 
 SCALARS = ("height", "resolution", None)
-# Normal glyphs: at most this many arrows, each this fraction of the diagonal long.
-MAX_GLYPHS = 2000
-GLYPH_LENGTH = 0.025
-_BASE_COLOR = "lightgray"
-
-
-def _host(array) -> np.ndarray:
-    return np.asarray(array.numpy() if hasattr(array, "numpy") else array)
-
-
-def _polydata(mesh, normals=None, height=None):
-    """A new pyvista.PolyData of any supported mesh kind; ``normals`` set active when given.
-
-    Never modifies ``mesh``: a pyvista input is shallow-copied (new point
-    data, shared arrays), so activating arrays does not touch the caller's.
-    """
-    import pyvista as pv
-
-    if isinstance(mesh, pv.PolyData):
-        poly = mesh.copy(deep=False)
-    elif hasattr(mesh, "vertices") and hasattr(mesh, "faces"):  # Trimesh or DisplacedMesh
-        poly = pv.PolyData.from_regular_faces(_host(mesh.vertices), _host(mesh.faces).reshape(len(mesh.faces), -1))
-    elif isinstance(mesh, (tuple, list)):
-        faces = _host(mesh[1])
-        poly = pv.PolyData.from_regular_faces(_host(mesh[0]), faces.reshape(faces.shape[0], -1))
-    else:
-        raise TypeError(f"cannot preview a {type(mesh).__name__}")
-    if normals is not None:
-        poly.point_data["Normals"] = np.asarray(normals, dtype=np.float32)
-        poly.point_data.active_normals_name = "Normals"
-    if height is not None:
-        poly.point_data["height"] = np.asarray(height, dtype=np.float32)
-    return poly
-
-
-def _off_screen(off_screen, screenshot) -> bool:
-    if screenshot is not None:
-        return True
-    if off_screen is not None:
-        return bool(off_screen)
-    # No display server on Linux: an interactive window could not open.
-    headless = sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
-    return headless
-
-
-def _plotter(off_screen: bool, window_size):
-    try:
-        import pyvista as pv
-
-        from vtkmodules.vtkCommonCore import vtkLogger
-
-        # Off-screen, VTK first tries an X window and logs "bad X server
-        # connection" before falling back to EGL/OSMesa: not news to the user.
-        verbosity = vtkLogger.GetCurrentVerbosityCutoff()
-        if off_screen:
-            vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
-        try:
-            plotter = pv.Plotter(shape=(1, 2), off_screen=off_screen, window_size=tuple(window_size))
-            supported = bool(plotter.ren_win.SupportsOpenGL())
-        finally:
-            vtkLogger.SetStderrVerbosity(verbosity)
-    except Exception as error:  # VTK raises many kinds here; all mean "no rendering"
-        raise RuntimeError(f"pyvista cannot open a VTK render window here ({error})") from error
-    if not supported:
-        plotter.close()
-        raise RuntimeError("pyvista cannot render here: VTK found no usable OpenGL context (no display, EGL or OSMesa)")
-    return plotter
-
-
-def _bar(title: str) -> dict:
-    # Bottom of the right panel, narrow enough that the end labels stay inside it.
-    return {
-        "title": title,
-        "n_labels": 3,
-        "fmt": "%.3g",
-        "position_x": 0.2,
-        "position_y": 0.03,
-        "width": 0.6,
-        "height": 0.08,
-        "title_font_size": 14,
-        "label_font_size": 12,
-    }
-
-
-def _add_glyphs(plotter, poly, normals):
-    """Arrows along ``normals`` at up to :data:`MAX_GLYPHS` evenly spread vertices."""
-    import pyvista as pv
-
-    n = poly.n_points
-    picked = np.unique(np.linspace(0, n - 1, min(n, MAX_GLYPHS)).round().astype(np.int64))
-    seeds = pv.PolyData(np.asarray(poly.points)[picked])
-    seeds.point_data["Normals"] = np.asarray(normals)[picked]
-    arrows = seeds.glyph(orient="Normals", scale=False, factor=GLYPH_LENGTH * poly.length, geom=pv.Arrow())
-    plotter.add_mesh(arrows, color="crimson", name="normal glyphs")
+WINDOW = (1200, 600)
+TUNER_WINDOW = (1000, 800)
+__all__ = ["has_display", "preview", "save_preview"]
 
 
 def preview(
@@ -124,11 +52,14 @@ def preview(
     *,
     noise=None,
     amplitude=None,
+    bump=False,
     scalars="height",
+    up="auto",
+    tune=False,
     screenshot=None,
     off_screen=None,
     show_normals=False,
-    window_size=(1200, 600),
+    window_size=None,
     cmap="viridis",
     **displace_kwargs,
 ):
@@ -138,43 +69,63 @@ def preview(
     ----------
     mesh : any mesh :func:`perlin_warp.displace` accepts, or a PreparedMesh
         Not modified. Shown (left) as the triangles displace works on,
-        before the subdivision ``displace_kwargs`` may ask for, smooth-shaded with the base normals displace
-        uses (the input's own, welded; else area/angle-weighted geometric).
+        before the subdivision ``displace_kwargs`` may ask for (a
+        PreparedMesh: as prepared), smooth-shaded with the base normals
+        displace uses (the input's own, welded; else area/angle-weighted
+        geometric).
     displaced : displace() or bump() result for ``mesh``, optional
         Shown as given, shaded with its ``normals``. None: computed as
-        ``displace(mesh, noise, amplitude=amplitude, **displace_kwargs)``.
+        ``displace(mesh, noise, amplitude=amplitude, **displace_kwargs)``
+        (:func:`perlin_warp.bump` with ``bump=True``).
     noise, amplitude, **displace_kwargs
         As in :func:`perlin_warp.displace`. With a precomputed ``displaced``
         they matter only for ``scalars="resolution"`` and must then be the
         ones that made it.
+    bump : bool
+        Show the bump mapping: positions kept, bumped normals (right panel
+        "bumped").
     scalars : {"height", "resolution", None}
         Colouring of the displaced mesh: ``"height"`` (its height attribute,
         world units, colour range = its min..max), ``"resolution"`` (degrees
         between analytic and geometric normals,
         :func:`perlin_warp.resolution.normal_disagreement`: bright means the
         mesh is too coarse there), or None (plain).
+    up : {"auto", "x", "y", "z"}
+        The axis shown as up. "auto" guesses it from the base mesh
+        (:func:`perlin_warp.framing.up_axis`): a height field keeps the axis
+        it faces; otherwise the axis whose lowest 5% spreads widest (the
+        model stands on it) when it clearly does; otherwise z.
+    tune : bool
+        Open the live tuner instead (:class:`perlin_warp.tune.Tuner`): the
+        displaced mesh alone, with sliders for amplitude, feature size,
+        octaves and seed. Not with ``displaced`` or ``screenshot``.
     screenshot : str or path-like, optional
-        Render off-screen, write this PNG, close the plotter and return the image.
+        Render off-screen, write this image (.png, or .jpg/.jpeg), close the
+        plotter and return the image.
     off_screen : bool, optional
         None: off-screen when ``screenshot`` is given or no display is
         available (Linux without ``DISPLAY``/``WAYLAND_DISPLAY``), else an
         interactive window. Ignored with ``screenshot`` (always off-screen).
     show_normals : bool
-        Add arrows along the displaced mesh's normals at up to 3000 vertices.
+        Add arrows along the displaced mesh's normals at up to 2000 vertices.
     window_size : (width, height) in pixels
+        Default (1200, 600) side by side, (1000, 800) for the tuner.
     cmap : str
         Matplotlib colour map name for ``scalars``.
 
     Returns
     -------
-    numpy.ndarray (H, W, 3 or 4) uint8 when ``screenshot`` is given, else the
-    ``pyvista.Plotter`` (1 x 2 subplots), not yet shown: call ``.show()``.
+    numpy.ndarray (H, W, 3 or 4) uint8 when ``screenshot`` is given; a
+    :class:`perlin_warp.tune.Tuner` with ``tune=True`` (call ``.show()``);
+    else the ``pyvista.Plotter`` (1 x 2 subplots), not yet shown: call ``.show()``.
 
     Raises
     ------
     ValueError
-        ``scalars`` not one of the above, or a ``displaced`` whose vertex
-        count does not match the recomputed resolution angles.
+        ``scalars`` or ``up`` not one of the above; a mesh with all its
+        vertices at one point (nothing to frame); a ``displaced`` whose
+        vertex count does not match the recomputed resolution angles;
+        ``tune`` with ``displaced`` or ``screenshot``.
     RuntimeError
         pyvista/VTK cannot render on this machine (no OpenGL context).
     ImportError
@@ -182,65 +133,80 @@ def preview(
     """
     if scalars not in SCALARS:
         raise ValueError(f"scalars = {scalars!r} is invalid: must be 'height', 'resolution' or None")
+    if up not in UP_CHOICES:
+        raise ValueError(f"up = {up!r} is invalid: must be 'auto', 'x', 'y' or 'z'")
     try:
         import pyvista  # noqa: F401  (fail early with the plain ImportError)
     except ImportError as error:
         raise ImportError("preview() needs pyvista: pip install pyvista") from error
+    if tune:
+        if displaced is not None or screenshot is not None:
+            raise ValueError("tune=True displaces the mesh itself in a window: do not pass displaced or screenshot")
+        from .tune import Tuner
 
-    base, work, options = _prepared(mesh, displace_kwargs)
+        return Tuner.open(
+            mesh, noise=noise, amplitude=amplitude, bump=bump, scalars=scalars, up=up, off_screen=off_screen,
+            window_size=window_size or TUNER_WINDOW, cmap=cmap, **displace_kwargs,
+        )  # fmt: skip
+
+    base, work, options = prepared_pair(mesh, displace_kwargs)
+    base_points, base_triangles = base.points.numpy(), base.triangles.numpy()
+    check_extent(base_points)
     if displaced is None:
-        displaced = displace(work, noise, amplitude=amplitude, **options)
+        displaced = (bump_mesh if bump else displace)(work, noise, amplitude=amplitude, **options)
     _, normals, height = result_arrays(displaced)
-    left = _polydata((base.points.numpy(), base.triangles.numpy()), normals=base.normals.numpy())
-    right = _polydata(displaced, normals=normals, height=height)
+    left = polydata(base_points, base_triangles, normals=base.normals.numpy())
+    right = _result_polydata(displaced, normals, height)
 
-    values, title = None, None
+    values = None
     if scalars == "height":
-        values, title = height, "height (world units)"
+        values = height
     elif scalars == "resolution":
-        values = normal_disagreement(work, noise, amplitude=amplitude, **options)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", CoarseMeshWarning)  # displace() above has said it once
+            values = normal_disagreement(work, noise, amplitude=amplitude, **options)
         if len(values) != right.n_points:
             raise ValueError(
                 f"displaced has {right.n_points} vertices but the resolution check gave {len(values)}: "
                 "pass the options that made it"
             )
         right.point_data["resolution"] = values
-        title = "normal error (degrees)"
 
-    plotter = _plotter(_off_screen(off_screen, screenshot), window_size)
-    plotter.subplot(0, 0)
-    plotter.add_text("original", font_size=10)
-    plotter.add_mesh(left, color=_BASE_COLOR, smooth_shading=True, name="original")
-    plotter.subplot(0, 1)
-    plotter.add_text("displaced", font_size=10)
-    if values is None:
-        plotter.add_mesh(right, color=_BASE_COLOR, smooth_shading=True, name="displaced")
-    else:
-        lo, hi = float(np.min(values)), float(np.max(values))
-        plotter.add_mesh(
-            right,
-            scalars=scalars,
-            cmap=cmap,
-            clim=(lo, hi if hi > lo else lo + 1e-12),
-            smooth_shading=True,
-            name="displaced",
-            scalar_bar_args=_bar(title),
-        )
+    shown = plotter(use_off_screen(off_screen, screenshot), window_size or WINDOW)
+    shown.subplot(0, 0)
+    shown.add_text("original", font_size=10)
+    shown.add_mesh(left, color=BASE_COLOR, smooth_shading=True, name="original")
+    shown.subplot(0, 1)
+    shown.add_text("bumped (normals only)" if bump else "displaced", font_size=10)
+    add_colored(shown, right, scalars, values, cmap)
     if show_normals:
-        _add_glyphs(plotter, right, normals)
-    plotter.link_views()
-    plotter.view_isometric()
-    plotter.camera.zoom(0.85)  # room for the scalar bar under the mesh
+        add_glyphs(shown, right, normals)
+    shown.link_views()
+    up_index = resolve_up(up, base_points, base_triangles)
+    frame(shown, np.concatenate([base_points, np.asarray(right.points)]), up_index)
     if screenshot is None:
-        return plotter
+        return shown
     try:
-        image = plotter.screenshot(str(screenshot), return_img=True)
+        image = shown.screenshot(str(screenshot), return_img=True)
     finally:
-        plotter.close()
+        shown.close()
     return image
 
 
-def _prepared(mesh, displace_kwargs):
+def _result_polydata(displaced, normals, height):
+    """The displaced mesh as a new PolyData shaded with ``normals`` (a pyvista result is shallow-copied)."""
+    import pyvista as pv
+
+    if isinstance(displaced, pv.PolyData):
+        poly = displaced.copy(deep=False)  # new point data, shared arrays: the caller's stays as it was
+        poly.point_data["Normals"] = np.asarray(normals, dtype=np.float32)
+        poly.point_data.active_normals_name = "Normals"
+        poly.point_data["height"] = np.asarray(height, dtype=np.float32)
+        return poly
+    return polydata(displaced.vertices, displaced.faces, normals=normals, height=height)
+
+
+def prepared_pair(mesh, displace_kwargs):
     """``(base, work, options)``: the base mesh as shown, the mesh to displace, displace()'s other options.
 
     Each is prepared once. ``work`` differs from ``base`` only when displace
@@ -257,10 +223,10 @@ def _prepared(mesh, displace_kwargs):
     return base, work, options
 
 
-def save_preview(mesh, displaced, path, *, scalars="height", window_size=(1200, 600)) -> None:
-    """Write the side-by-side preview of ``mesh`` and its ``displaced`` result to the PNG ``path``.
+def save_preview(mesh, displaced, path, *, scalars="height", up="auto", window_size=(1200, 600)) -> None:
+    """Write the side-by-side preview of ``mesh`` and its ``displaced`` result to the image ``path`` (.png, .jpg).
 
     Off-screen; raises like :func:`preview` (RuntimeError when rendering is
     impossible here).
     """
-    preview(mesh, displaced, scalars=scalars, screenshot=path, window_size=window_size)
+    preview(mesh, displaced, scalars=scalars, up=up, screenshot=path, window_size=window_size)

@@ -1,5 +1,9 @@
-"""The resolution check (numerics, no pyvista) and the side-by-side preview (off-screen rendering)."""
+"""The resolution check and the framing (numerics, no pyvista), the side-by-side preview (off-screen rendering)
+and the ``perlin-warp preview`` command."""
 
+import itertools
+import math
+import os
 import subprocess
 import sys
 
@@ -7,9 +11,17 @@ import numpy as np
 import pytest
 
 import perlin_warp as pw
-from meshes_for_tests import icosphere
-from perlin_warp.preview import _off_screen, preview, save_preview
+from meshes_for_tests import grid_plane, icosphere
+from perlin_warp.cli import main
+from perlin_warp.framing import camera, check_extent, up_axis
+from perlin_warp.obj import read_obj
+from perlin_warp.preview import preview, save_preview
 from perlin_warp.resolution import angles_between, normal_disagreement, resolution_summary
+from perlin_warp.scene import use_off_screen
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+WUSON = os.path.join(DATA, "WusonOBJ.obj")
+SPIDER = os.path.join(DATA, "spider.obj")
 
 SMALL = (300, 150)
 NOISE = pw.Noise(frequency=1.5, octaves=3, seed=7)
@@ -75,6 +87,90 @@ def test_resolution_summary():
     assert np.isnan(resolution_summary([])["median"])
 
 
+# --- framing: the up axis and the camera (numpy only) ----------------------------------------
+
+
+def _obj(path):
+    obj = read_obj(path)
+    return obj.vertices, obj.triangles()[0]
+
+
+def _terrain(n=48, size=4.0):
+    """A z-up height field with real relief (about 14% of its width), built analytically."""
+    v, f = grid_plane(n, size)
+    x, y = v[:, 0], v[:, 1]
+    v[:, 2] = 0.4 * np.sin(1.7 * x) * np.cos(2.3 * y) + 0.15 * np.sin(4.1 * x + 0.5 * y)
+    return v, f
+
+
+@pytest.mark.parametrize("path", [WUSON, SPIDER])
+def test_bundled_models_are_y_up(path):
+    # Both stand on y = their minimum: four hooves, eight leg tips (seen in renders from each axis).
+    assert up_axis(*_obj(path)) == 1
+
+
+@pytest.mark.parametrize("path", [WUSON, SPIDER])
+@pytest.mark.parametrize("order", list(itertools.permutations(range(3))))
+def test_the_guess_follows_the_model_when_its_axes_are_permuted(path, order):
+    v, f = _obj(path)
+    # Column k of the permuted mesh is old axis order[k]; y (old axis 1) is now column order.index(1).
+    # An odd permutation mirrors the mesh: flip the faces' winding so it stays outward.
+    faces = f if _even(order) else f[:, ::-1]
+    assert up_axis(v[:, order], faces) == order.index(1)
+
+
+def _even(order) -> bool:
+    inversions = sum(order[i] > order[j] for i in range(3) for j in range(i + 1, 3))
+    return inversions % 2 == 0
+
+
+def test_terrain_keeps_the_axis_it_faces():
+    v, f = _terrain()
+    assert up_axis(v, f) == 2
+    assert up_axis(v[:, [0, 2, 1]], f[:, ::-1]) == 1  # the same terrain as a y-up asset
+    # Without faces only the footprint rule is left, and a terrain's lowest 5% is a few
+    # valley floors: the faces are what recognise it.
+    assert up_axis(v) != 2
+
+
+def test_shapes_without_a_base_get_z():
+    v, f = icosphere(3)
+    assert up_axis(v, f) == 2
+    assert up_axis(v[:, [2, 0, 1]], f) == 2
+
+
+def test_zero_size_mesh_is_a_clear_error():
+    v = np.ones((3, 3))
+    with pytest.raises(ValueError, match="one point"):
+        up_axis(v, np.array([[0, 1, 2]]))
+    with pytest.raises(ValueError, match="one point"):
+        check_extent(v)
+
+
+@pytest.mark.parametrize("path", [WUSON, SPIDER])
+@pytest.mark.parametrize("up", [0, 1, 2])
+@pytest.mark.parametrize("aspect", [1.0, 1.6])
+def test_camera_fits_the_points_in_the_margins_and_fills_them(path, up, aspect):
+    v, _ = _obj(path)
+    margins = (0.08, 0.05, 0.17, 0.05)  # top, right, bottom, left
+    position, focal, view_up = camera(v, up, aspect=aspect, view_angle=30.0, margins=margins)
+    # An independent pinhole projection: depth along the view, offsets along right and up.
+    forward = (focal - position) / np.linalg.norm(focal - position)
+    assert abs(forward @ view_up) < 1e-12 and view_up[up] > 0.5
+    right = np.cross(forward, view_up)
+    q = v - position
+    depth = q @ forward
+    assert depth.min() > 0
+    t = math.tan(math.radians(15.0))
+    x, y = (q @ right) / (depth * t * aspect), (q @ view_up) / (depth * t)
+    lo_x, hi_x, lo_y, hi_y = -1 + 2 * margins[3], 1 - 2 * margins[1], -1 + 2 * margins[2], 1 - 2 * margins[0]
+    eps = 1e-6
+    assert x.min() >= lo_x - eps and x.max() <= hi_x + eps and y.min() >= lo_y - eps and y.max() <= hi_y + eps
+    # It fills the box: it spans it fully along one direction, and is centred in it along both.
+    assert max((x.max() - x.min()) / (hi_x - lo_x), (y.max() - y.min()) / (hi_y - lo_y)) > 0.995
+    assert abs((x.min() + x.max()) - (lo_x + hi_x)) < 0.01 and abs((y.min() + y.max()) - (lo_y + hi_y)) < 0.01
+
+
 # --- preview ------------------------------------------------------------------------------
 
 
@@ -85,13 +181,13 @@ def test_bad_scalars_is_a_value_error():
 
 
 def test_off_screen_choice(monkeypatch):
-    assert _off_screen(False, "x.png") is True
-    assert _off_screen(True, None) is True
+    assert use_off_screen(False, "x.png") is True
+    assert use_off_screen(True, None) is True
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    assert _off_screen(None, None) is sys.platform.startswith("linux")
+    assert use_off_screen(None, None) is sys.platform.startswith("linux")
     monkeypatch.setenv("DISPLAY", ":0")
-    assert _off_screen(None, None) is False
+    assert use_off_screen(None, None) is False
 
 
 @pytest.fixture(scope="module")
@@ -178,3 +274,189 @@ def test_other_mesh_kinds(pv, sphere, kind, tmp_path):
     assert (tmp_path / "p.png").stat().st_size > 0
     if kind == "pyvista":
         assert "height" not in mesh.point_data and mesh.point_data.active_normals_name is None  # input untouched
+
+
+def test_bump_keeps_positions_and_shows_the_bumped_normals(pv, sphere):
+    v, f, _ = sphere
+    plotter = preview(sphere, noise=NOISE, amplitude=0.1, bump=True, off_screen=True, window_size=SMALL, device="cpu")
+    try:
+        shown = _displaced_actor(plotter).mapper.dataset
+        np.testing.assert_array_equal(shown.points, v)
+        expected = pw.bump(sphere, NOISE, amplitude=0.1, device="cpu")
+        np.testing.assert_array_equal(shown.point_data["Normals"], expected.normals)
+        assert angles_between(shown.point_data["Normals"], v).max() > 5.0  # bumped, not the sphere's own
+    finally:
+        plotter.close()
+
+
+def test_zero_size_mesh_is_a_value_error_not_a_crash():
+    pytest.importorskip("pyvista")
+    v = np.full((4, 3), 2.5)
+    with pytest.raises(ValueError, match="one point"):
+        preview((v, np.array([[0, 1, 2], [0, 2, 3]])), device="cpu")
+
+
+def test_jpeg_screenshot(pv, sphere, tmp_path):
+    path = tmp_path / "p.jpg"
+    preview(sphere, noise=NOISE, amplitude=0.1, screenshot=path, window_size=SMALL, device="cpu")
+    assert path.read_bytes()[:2] == b"\xff\xd8"
+
+
+@pytest.mark.parametrize("up, axis", [("auto", 1), ("z", 2), ("x", 0)])
+def test_up_axis_reaches_the_camera(pv, up, axis):
+    plotter = preview(_obj(WUSON), noise=NOISE, amplitude=0.0, up=up, off_screen=True, window_size=SMALL, device="cpu")
+    try:
+        view_up = np.asarray(plotter.camera.up)
+        assert int(np.argmax(np.abs(view_up))) == axis and view_up[axis] > 0
+        assert plotter.renderers[1].camera is plotter.renderers[0].camera  # linked: one framing for both
+    finally:
+        plotter.close()
+    with pytest.raises(ValueError, match="'w'"):
+        preview(_obj(WUSON), up="w")
+
+
+def _mesh_box(panel: np.ndarray):
+    """Rows and columns that hold mesh pixels: anything far from the white background."""
+    ink = np.abs(panel[..., :3].astype(float) - 255.0).sum(axis=2) > 60
+    rows, cols = np.flatnonzero(ink.any(axis=1)), np.flatnonzero(ink.any(axis=0))
+    return rows.min(), rows.max(), cols.min(), cols.max()
+
+
+@pytest.mark.parametrize("path", [WUSON, SPIDER])
+def test_the_mesh_fills_its_panel_on_a_real_picture(pv, path, tmp_path):
+    width, height = 480, 240
+    image = preview(_obj(path), scalars=None, screenshot=tmp_path / "p.png", window_size=(width, height), device="cpu")
+    half = width // 2
+    for panel in (image[:, 3 : half - 3], image[:, half + 3 : -3]):  # inside the border between the panels
+        panel = panel.copy()
+        panel[: int(0.07 * height), : int(0.4 * half)] = 255  # the panel's title, upper left
+        top, bottom, left, right = _mesh_box(panel)
+        rows, cols = panel.shape[:2]
+        # Not clipped at any side, and spanning most of the panel in at least one direction.
+        assert top > 0 and left > 0 and bottom < rows - 1 and right < cols - 1
+        assert max((bottom - top) / rows, (right - left) / cols) > 0.75
+
+
+def test_colour_bar_title_sits_above_the_bar_and_its_labels_below(pv, sphere):
+    plotter = preview(sphere, noise=NOISE, amplitude=0.1, off_screen=True, window_size=SMALL, device="cpu")
+    try:
+        (key, bar), = plotter.scalar_bars.items()
+        assert "height" in key and bar.GetTitle() == ""
+        assert bar.GetTextPosition() == bar.PrecedeScalarBar  # labels under the bar (horizontal)
+        title = plotter.renderers[1].actors[f"colour bar title {key}"]
+        assert title.GetInput() == key
+        bar_top = bar.GetPositionCoordinate().GetValue()[1] + bar.GetPosition2Coordinate().GetValue()[1]
+        assert title.GetPositionCoordinate().GetValue()[1] > bar_top
+    finally:
+        plotter.close()
+
+
+# --- perlin-warp preview ---------------------------------------------------------------------
+
+
+def cli(*argv):
+    return main([str(a) for a in argv])
+
+
+@pytest.fixture
+def zero_size_obj(tmp_path):
+    path = tmp_path / "point.obj"
+    path.write_text("v 1 2 3\nv 1 2 3\nv 1 2 3\nf 1 2 3\n")
+    return path
+
+
+def test_no_display_and_no_screenshot_says_so_and_fails(monkeypatch, capsys):
+    monkeypatch.setattr("perlin_warp.preview.has_display", lambda: False)
+    assert cli("preview", WUSON, "--device", "cpu") == 1
+    out, err = capsys.readouterr()
+    assert out == "" and len(err.splitlines()) == 1
+    assert "no display" in err and "--screenshot" in err
+    assert cli("preview", WUSON, "--tune", "--device", "cpu") == 1  # the tuner needs a window too
+
+
+def test_zero_size_mesh_is_one_clear_line(zero_size_obj, tmp_path, capsys):
+    assert cli("preview", zero_size_obj, "--screenshot", tmp_path / "p.png", "--device", "cpu") == 1
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "one point" in err and "Error" not in err
+
+
+def test_usage_errors(tmp_path, capsys):
+    assert cli("preview", WUSON, "--screenshot", tmp_path / "p.gif") == 2
+    assert cli("preview", WUSON, "--tune", "--screenshot", tmp_path / "p.png") == 2
+    assert cli("preview", WUSON, "--save-preset", tmp_path / "p.toml") == 2
+    assert cli("preview", WUSON, "--up", "w") == 2
+    assert all(line.startswith("perlin-warp: error:") for line in capsys.readouterr().err.splitlines())
+
+
+@pytest.fixture
+def preview_calls(monkeypatch):
+    """Every perlin_warp.preview.preview call the CLI makes, with the mesh each prepare() saw."""
+    import perlin_warp.preview as preview_module
+    import perlin_warp.surface as surface
+
+    calls, prepared = [], []
+    real_preview, real_read = preview_module.preview, surface.read_mesh
+
+    def recording_preview(*args, **kwargs):
+        calls.append((args, kwargs))
+        return real_preview(*args, **kwargs)
+
+    def counting_read(mesh):  # prepare() reads its input once
+        prepared.append(mesh)
+        return real_read(mesh)
+
+    monkeypatch.setattr(preview_module, "preview", recording_preview)
+    monkeypatch.setattr(surface, "read_mesh", counting_read)
+    return calls, prepared
+
+
+@pytest.mark.parametrize("options", [[], ["--subdivide", "1"], ["--feature-size", "0.3", "--amplitude", "0.01"]])
+def test_cli_resolves_like_displace_and_prepares_once(pv, preview_calls, options, tmp_path, capsys):
+    from perlin_warp.cli import build_parser
+    from perlin_warp.cli.displace_cmd import displace_file
+    from perlin_warp.cli.options import settings
+
+    calls, prepared = preview_calls
+    assert cli("preview", SPIDER, "--screenshot", tmp_path / "p.png", "--device", "cpu", *options) == 0
+    assert len(prepared) == 1 and len(calls) == 1
+    (mesh,), kwargs = calls[0]
+    assert isinstance(mesh, pw.PreparedMesh)
+    s = settings(build_parser().parse_args(["displace", SPIDER, "o.obj", "--device", "cpu", *options]))
+    done = displace_file(SPIDER, str(tmp_path / "o.obj"), s)
+    assert kwargs["noise"].frequency == done.resolved["frequency"]
+    assert kwargs["amplitude"] == done.resolved["amplitude"]
+
+
+def test_cli_bump_shows_the_bump(pv, preview_calls, tmp_path):
+    calls, _ = preview_calls
+    assert cli("preview", WUSON, "--bump", "--screenshot", tmp_path / "p.png", "--device", "cpu", "-q") == 0
+    (mesh,), kwargs = calls[0]
+    assert kwargs["bump"] is True
+    kwargs = {k: v for k, v in kwargs.items() if k != "screenshot"}
+    plotter = preview(mesh, off_screen=True, window_size=SMALL, **kwargs)
+    try:
+        shown = _displaced_actor(plotter).mapper.dataset
+        np.testing.assert_array_equal(shown.points, mesh.vertices)  # positions as read
+        assert angles_between(shown.point_data["Normals"], mesh.normals.numpy()).max() > 1.0
+    finally:
+        plotter.close()
+
+
+def test_cli_resolution_view_prints_no_raw_python_warnings(pv, tmp_path, capsys):
+    # A feature size far below the mesh's edges: the coarse-mesh warning, said once, cleanly.
+    png = tmp_path / "r.png"
+    assert cli("preview", WUSON, "--scalars", "resolution", "--feature-size", "0.005", "--screenshot", png,
+               "--device", "cpu") == 0  # fmt: skip
+    err = capsys.readouterr().err
+    assert all(line.startswith("perlin-warp: ") for line in err.splitlines()), err
+    assert err.count("too coarse") == 1
+    assert "Warning:" not in err and ".py:" not in err
+
+
+def test_cli_jpeg_screenshot(pv, tmp_path, capsys):
+    path = tmp_path / "p.jpeg"
+    assert cli("preview", SPIDER, "--screenshot", path, "--device", "cpu") == 0
+    assert path.read_bytes()[:2] == b"\xff\xd8"
+    assert capsys.readouterr().out == f"wrote {path}\n"
+    assert cli("preview", SPIDER, "--screenshot", path, "--device", "cpu", "-q") == 0
+    assert capsys.readouterr().out == ""

@@ -1,10 +1,19 @@
-"""``perlin-warp preview IN``: look at the bumps before exporting (a window, or a PNG off-screen)."""
+"""``perlin-warp preview IN``: look at the bumps before exporting (a window, a picture off-screen, or live sliders).
+
+Options resolve exactly as ``perlin-warp displace`` resolves them (the same
+scale-relative defaults from the same diagonal and mean edge length, the
+same octave report and coarse-mesh warning), on a mesh prepared once.
+"""
 
 from __future__ import annotations
 
+import os
+import warnings
+
 import numpy as np
 
-from .displace_cmd import _device, _formatter
+from ..displace import CoarseMeshWarning
+from .displace_cmd import _device, _formatter, _octaves_fit, extension_of_image
 from .errors import CliError, UsageError
 from .files import check_input, check_output, load
 from .options import (
@@ -18,14 +27,21 @@ from .options import (
 )
 from .progress import Progress
 
-HELP = "show the original and the displaced mesh side by side (needs pyvista)"
+HELP = "show the original and the displaced mesh side by side, or tune the noise live (needs pyvista)"
 
 EXAMPLES = """\
 examples:
   perlin-warp preview bunny.obj                                  interactive window
-  perlin-warp preview bunny.obj --screenshot bunny.png           off-screen PNG (no display needed)
+  perlin-warp preview bunny.obj --screenshot bunny.png           off-screen picture (.png or .jpg; no display needed)
   perlin-warp preview low.obj --scalars resolution --screenshot check.png
       colour by the angle between analytic and geometric normals: large angles mean subdivide
+  perlin-warp preview bunny.obj --tune --octaves 6
+      sliders for amplitude, feature size, octaves and seed; key c prints the matching
+      'perlin-warp displace' command, key t saves the settings as a --preset TOML
+
+up axis (--up auto, the default): a height field (terrain) keeps the axis it faces; otherwise the
+axis whose lowest 5% spreads widest across the other two (the model stands on it, as the y-up
+data/WusonOBJ.obj does) when it clearly does (1.5 times the next); otherwise z.
 """
 
 
@@ -34,68 +50,125 @@ def add_parser(subparsers):
     parser.add_argument("input", metavar="IN", help="mesh file: .obj .ply .stl .off .glb")
     add_noise_options(parser)
     add_displace_options(parser)
-    parser.add_argument("--screenshot", metavar="PNG", help="render off-screen to this PNG instead of opening a window")
-    parser.add_argument("--scalars", choices=("height", "resolution", "none"), default="height",
-                        help="colour the displaced mesh by height (default), by normal disagreement, or not")
-    parser.add_argument("--show-normals", action="store_true", help="draw normal glyphs")
+    g = parser.add_argument_group("preview")
+    g.add_argument("--screenshot", metavar="IMAGE", help="render off-screen to this .png or .jpg, no window")
+    g.add_argument("--scalars", choices=("height", "resolution", "none"), default="height",
+                   help="colour the displaced mesh by height (default), by normal disagreement, or not")
+    g.add_argument("--show-normals", action="store_true", help="draw normal glyphs")
+    g.add_argument("--up", choices=("auto", "x", "y", "z"), default="auto",
+                   help="axis shown as up (default auto: see 'up axis' below)")
+    g.add_argument("--tune", action="store_true",
+                   help="the displaced mesh with sliders for amplitude, feature size, octaves and seed")
+    g.add_argument("--save-preset", metavar="TOML",
+                   help="where --tune's t key saves the settings (default: IN's name + '-preset.toml' here)")
     add_common_options(parser)
     parser.set_defaults(run=run)
     return parser
 
 
+def _check_args(args) -> None:
+    if args.tune and args.screenshot:
+        raise UsageError("--tune opens a window with sliders; it cannot take --screenshot")
+    if args.tune and args.show_normals:
+        raise UsageError("--tune does not draw normal glyphs; drop --show-normals")
+    if args.save_preset and not args.tune:
+        raise UsageError("--save-preset names the file --tune's t key writes; add --tune")
+    if args.screenshot:
+        if extension_of_image(args.screenshot) is None:
+            raise UsageError(f"--screenshot must name a .png or .jpg file, got {args.screenshot!r}")
+        check_output(args.screenshot, None, True, mesh=False)
+    if args.save_preset:
+        check_output(args.save_preset, None, True, mesh=False)
+
+
 def run(args) -> int:
     s = settings(args)
     progress = Progress(quiet=args.quiet, verbose=args.verbose)
+    _check_args(args)
+    resolved_noise(s, 1.0)  # bad noise options fail before any file is read, as in displace
     check_input(args.input)
-    if args.screenshot:
-        if not args.screenshot.lower().endswith(".png"):
-            raise UsageError(f"--screenshot must name a .png file, got {args.screenshot!r}")
-        check_output(args.screenshot, None, True, mesh=False)
     try:
         from .. import preview as preview_module
     except ImportError as exc:  # pragma: no cover - pyvista is a dependency
         raise CliError(f"the preview needs pyvista: {exc}") from None
+    if not args.screenshot and not preview_module.has_display():
+        raise CliError(
+            "no display to open a window on (DISPLAY and WAYLAND_DISPLAY are not set); "
+            "add --screenshot out.png to render a picture off-screen"
+        )
+
     with progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)
+    progress.enable_for(loaded.n_vertices)
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
+    if not np.isfinite(vertices).all():
+        bad = int((~np.isfinite(vertices).all(axis=1)).sum())
+        raise CliError(f"{args.input!r} has {bad} vertex(es) with NaN or infinite coordinates")
     diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    import perlin_warp as pw
+    if not diagonal > 0.0:
+        raise CliError(f"{args.input!r} has all its vertices at one point: no size to scale by")
 
-    target_edge_length = resolved_target_edge_length(s, diagonal)
-    try:
-        work = pw.prepare(loaded.mesh, weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
-                          target_edge_length=target_edge_length, device=_device(s.device))
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
-    noise, _ = resolved_noise(s, diagonal, work.mean_edge_length)
-    options = dict(
-        noise=noise,
-        amplitude=resolved_amplitude(s, diagonal, noise),
-        direction=s.direction,
-        normals=s.normals,
-        midlevel=s.midlevel,
-        antialias=s.antialias,
-        weld=s.weld,
-        weighting=s.weighting,
-        subdivide=int(s.subdivide),
-        target_edge_length=target_edge_length,
-        device=_device(s.device),
-    )
+    prepared = _prepare(args, s, loaded.mesh, diagonal, progress)
+    noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
+    amplitude = resolved_amplitude(s, diagonal, noise)
+    _octaves_fit(progress, s, noise, resolved, amplitude, prepared, diagonal)
+    options = dict(direction=s.direction, normals=s.normals, midlevel=s.midlevel, antialias=s.antialias)
     scalars = None if args.scalars == "none" else args.scalars
-    if scalars == "resolution":
+    if scalars == "resolution" and not args.tune:
         del options["normals"]  # the resolution view compares both kinds itself
-    with progress.stage("render"):
+
+    with progress.stage("render"), warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("ignore", CoarseMeshWarning)  # _octaves_fit has said it
         try:
-            if args.screenshot:
-                preview_module.preview(loaded.mesh, scalars=scalars, screenshot=args.screenshot,
-                                       show_normals=args.show_normals, **options)
+            if args.tune:
+                _tune(args, s, prepared, noise, amplitude, scalars, diagonal, options)
             else:
-                preview_module.preview(loaded.mesh, scalars=scalars, show_normals=args.show_normals, **options).show()
+                shown = preview_module.preview(
+                    prepared, noise=noise, amplitude=amplitude, bump=bool(s.bump), scalars=scalars, up=args.up,
+                    screenshot=args.screenshot, show_normals=args.show_normals, **options,
+                )  # fmt: skip
+                if not args.screenshot:
+                    shown.show()
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         except RuntimeError as exc:
             raise CliError(f"cannot render: {exc}") from None
-    if args.screenshot:
+    for message in dict.fromkeys(str(w.message) for w in caught):  # one clean line each, in order
+        progress.warn(message)
+    if args.screenshot and not args.quiet:
         print(f"wrote {args.screenshot}")
     return 0
 
+
+def _prepare(args, s, mesh, diagonal, progress):
+    """The mesh prepared once: on the host kinds for a picture, as a wp.array mesh for the tuner (out=)."""
+    import perlin_warp as pw
+
+    subdividing = bool(s.subdivide) or s.target_edge_length is not None
+    kwargs = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
+                  target_edge_length=resolved_target_edge_length(s, diagonal), device=_device(s.device))  # fmt: skip
+    with progress.stage("prepare" + (" and subdivide" if subdividing else "")):
+        try:
+            if args.tune:
+                from ..tune import prepare_on_device
+
+                return prepare_on_device(mesh, **kwargs)
+            return pw.prepare(mesh, **kwargs)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+
+
+def _tune(args, s, prepared, noise, amplitude, scalars, diagonal, options) -> None:
+    from ..tune import Tuner
+
+    stem, ext = os.path.splitext(args.input)
+    tuner = Tuner.open(
+        prepared, noise=noise, amplitude=amplitude, bump=bool(s.bump), scalars=scalars, up=args.up,
+        off_screen=False, values=s.values, scale=1.0 if s.absolute else diagonal, input_path=args.input,
+        output_path=f"{stem}-displaced{ext}",
+        preset_path=args.save_preset or f"{os.path.basename(stem)}-preset.toml", **options,
+    )  # fmt: skip
+    started = dict(tuner.values)
+    tuner.show()
+    if tuner.values != started:
+        print(tuner.command())
