@@ -87,10 +87,8 @@ def run(args) -> int:
     _check_args(args)
     resolved_noise(s, 1.0)  # bad noise options fail before any file is read, as in displace
     check_input(args.input)
-    try:
-        from .. import preview as preview_module
-    except ImportError as exc:  # pragma: no cover - pyvista is a dependency
-        raise CliError(f"the preview needs pyvista: {exc}") from None
+    from .. import preview as preview_module  # no VTK yet: pyvista is imported when drawing
+
     if not args.screenshot and not preview_module.has_display():
         raise CliError(
             "no display to open a window on (DISPLAY and WAYLAND_DISPLAY are not set); "
@@ -108,6 +106,10 @@ def run(args) -> int:
     if not diagonal > 0.0:
         raise CliError(f"{args.input!r} has all its vertices at one point: no size to scale by")
 
+    try:
+        import pyvista  # noqa: F401  (say it before the work, not after)
+    except ImportError:
+        raise CliError("the preview needs pyvista: pip install pyvista") from None
     prepared = _prepare(args, s, loaded.mesh, diagonal, progress)
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
