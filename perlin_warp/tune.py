@@ -43,6 +43,8 @@ REFERENCE_SEED = -1
 # Space kept free above the mesh for the two rows of sliders (fraction of the window height).
 SLIDER_MARGINS = (0.27, 0.04, 0.16, 0.04)
 DISPLACE_OPTIONS = ("direction", "normals", "midlevel", "antialias")
+# Sliders follow the mouse while dragging when a change takes less than this; else they apply on release.
+LIVE_DRAG_SECONDS = 0.1
 KEYS = {"c": "print the displace command", "t": "save a preset"}
 
 
@@ -109,6 +111,9 @@ class Tuner:
         By name: ``amplitude``, ``feature_size``, ``octaves``, ``seed``.
     seconds : float
         Wall time of the latest change (displacement and mesh update, not the redraw).
+    live_drag : bool
+        Whether the sliders apply while dragging (a change took under
+        :data:`LIVE_DRAG_SECONDS` when the window was built) or on release.
     """
 
     def __init__(self, prepared, *, noise, amplitude, values, scale, bump=False, scalars="height",
@@ -131,6 +136,7 @@ class Tuner:
         self.sliders = {}
         self._shown = {}  # slider name -> the value it shows (slider units)
         self.seconds = 0.0
+        self.live_drag = False
 
     # --- building -------------------------------------------------------------------------
 
@@ -177,6 +183,9 @@ class Tuner:
             self.poly.point_data["resolution"] = values
         self.plotter = scene.plotter(scene.use_off_screen(off_screen), window_size, shape=(1, 1))
         self.actor = scene.add_colored(self.plotter, self.poly, self.scalars, values, cmap)
+        start = time.perf_counter()
+        self.result = self._displaced(out=self.result)  # the same settings again, warm: what a change costs
+        self.live_drag = time.perf_counter() - start < LIVE_DRAG_SECONDS
         self._add_sliders()
         help_text = "   ".join(f"{key}: {what}" for key, what in KEYS.items())
         self.plotter.add_text(help_text, position="lower_left", font_size=8, name="keys")
@@ -208,7 +217,8 @@ class Tuner:
         for name, (rng, value, title, fmt, a, b) in specs.items():
             self.sliders[name] = self.plotter.add_slider_widget(
                 self._slider_callback(name), rng, value=value, title=title, pointa=a, pointb=b, fmt=fmt,
-                pass_widget=True, interaction_event="end", style="modern", title_height=0.022,
+                pass_widget=True, interaction_event="always" if self.live_drag else "end", style="modern",
+                title_height=0.022,
             )  # fmt: skip
 
     def _slider_callback(self, name):

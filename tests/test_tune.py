@@ -118,7 +118,7 @@ def drag(tuner, name, value):
     """Move slider ``name`` to ``value`` and release it, as a user's mouse does."""
     widget = tuner.sliders[name]
     widget.GetRepresentation().SetValue(value)
-    widget.InvokeEvent("EndInteractionEvent")
+    widget.InvokeEvent("InteractionEvent" if tuner.live_drag else "EndInteractionEvent")
 
 
 def assert_shows_a_fresh_displacement(tuner):
@@ -153,6 +153,26 @@ def test_each_slider_redisplaces_in_place(tuner):
     mapper = tuner.actor.mapper
     mapper.GetInputAlgorithm().Update()  # what the next redraw draws
     np.testing.assert_array_equal(np.asarray(mapper.dataset.points), np.asarray(poly.points))
+
+
+def test_slow_meshes_apply_on_release(pv, monkeypatch):
+    import perlin_warp.tune as tune
+    from perlin_warp.preview import preview
+
+    monkeypatch.setattr(tune, "LIVE_DRAG_SECONDS", 0.0)  # as if one change took longer than any budget
+    v, f = icosphere(2)
+    t = preview((v, f), noise=NOISE, amplitude=0.05, tune=True, off_screen=True, window_size=SMALL, device="cpu")
+    try:
+        assert not t.live_drag
+        widget = t.sliders["octaves"]
+        widget.GetRepresentation().SetValue(2)
+        widget.InvokeEvent("InteractionEvent")  # dragging: nothing yet
+        assert t.noise.octaves == NOISE.octaves
+        widget.InvokeEvent("EndInteractionEvent")  # released
+        assert t.noise.octaves == 2
+        assert_shows_a_fresh_displacement(t)
+    finally:
+        t.close()
 
 
 def test_the_printed_command_follows_the_sliders(tuner):

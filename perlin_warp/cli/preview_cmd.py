@@ -39,6 +39,9 @@ examples:
       sliders for amplitude, feature size, octaves and seed; key c prints the matching
       'perlin-warp displace' command, key t saves the settings as a --preset TOML
 
+The noise and displacement options resolve exactly as in 'perlin-warp displace' (its --help gives the
+defaults); -v prints the resolved values.
+
 up axis (--up auto, the default): a height field (terrain) keeps the axis it faces; otherwise the
 axis whose lowest 5% spreads widest across the other two (the model stands on it, as the y-up
 data/WusonOBJ.obj does) when it clearly does (1.5 times the next); otherwise z.
