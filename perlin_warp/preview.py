@@ -212,14 +212,17 @@ def prepared_pair(mesh, displace_kwargs):
     Each is prepared once. ``work`` differs from ``base`` only when displace
     must subdivide; the left panel shows the mesh before subdivision.
     """
-    if isinstance(mesh, PreparedMesh):
-        return mesh, mesh, dict(displace_kwargs)
     options = dict(displace_kwargs)
-    prepare_kwargs = {k: options.pop(k) for k in PREPARE_OPTIONS if k in options}
-    base_kwargs = {k: v for k, v in prepare_kwargs.items() if k in ("weld", "weighting", "device")}
-    base = prepare(mesh, **base_kwargs)
-    subdivides = prepare_kwargs.get("subdivide") or prepare_kwargs.get("target_edge_length") is not None
-    work = prepare(mesh, **prepare_kwargs) if subdivides else base
+    if isinstance(mesh, PreparedMesh):
+        base = work = mesh
+    else:
+        prepare_kwargs = {k: options.pop(k) for k in PREPARE_OPTIONS if k in options}
+        base_kwargs = {k: v for k, v in prepare_kwargs.items() if k in ("weld", "weighting", "device")}
+        base = prepare(mesh, **base_kwargs)
+        subdivides = prepare_kwargs.get("subdivide") or prepare_kwargs.get("target_edge_length") is not None
+        work = prepare(mesh, **prepare_kwargs) if subdivides else base
+    # displace() compares its weighting (default "area") with a PreparedMesh's: repeat the prepared one.
+    options.setdefault("weighting", work.weighting)
     return base, work, options
 
 

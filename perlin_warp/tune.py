@@ -56,6 +56,9 @@ def prepare_on_device(mesh, **prepare_kwargs) -> PreparedMesh:
     which is what makes re-displacing cheap.
     """
     if isinstance(mesh, PreparedMesh):
+        fixed = {k: v for k, v in prepare_kwargs.items() if k != "device" and v not in (None, 0, True, "area")}
+        if fixed:
+            raise ValueError("weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there")
         if mesh.mesh.kind != "warp":
             raise ValueError(
                 "tune takes the mesh itself (or a PreparedMesh of a wp.array mesh), not a PreparedMesh of a "
@@ -162,6 +165,8 @@ class Tuner:
         if amplitude is None:
             amplitude = default_amplitude(1.0 / noise.frequency)
         if values is None:
+            if isinstance(mesh, PreparedMesh):  # what prepare() fixed, as options
+                prepare_kwargs.update(subdivide=mesh.levels, weighting=mesh.weighting)
             values = values_from_api(noise, amplitude, bump=bump, **prepare_kwargs, **options)
         tuner = cls(prepared, noise=noise, amplitude=amplitude, values=values, scale=scale, bump=bump,
                     scalars=scalars, input_path=input_path, output_path=output_path, preset_path=preset_path,
@@ -302,7 +307,9 @@ class Tuner:
         function = bump if self.bump else displace
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", CoarseMeshWarning)  # the status line says how many octaves fit
-            return function(self.prepared, self.noise, amplitude=self.amplitude, out=out, **self.options)
+            # weighting: displace() compares its own (default "area") with the prepared mesh's.
+            return function(self.prepared, self.noise, amplitude=self.amplitude, out=out,
+                            weighting=self.prepared.weighting, **self.options)  # fmt: skip
 
     def _colours(self):
         if self.scalars == "height":
@@ -311,7 +318,8 @@ class Tuner:
             options = {k: v for k, v in self.options.items() if k != "normals"}
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", CoarseMeshWarning)
-                return normal_disagreement(self.prepared, self.noise, amplitude=self.amplitude, **options)
+                return normal_disagreement(self.prepared, self.noise, amplitude=self.amplitude,
+                                           weighting=self.prepared.weighting, **options)  # fmt: skip
         return None
 
     def _update_mesh(self) -> None:

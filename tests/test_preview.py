@@ -460,3 +460,12 @@ def test_cli_jpeg_screenshot(pv, tmp_path, capsys):
     assert capsys.readouterr().out == f"wrote {path}\n"
     assert cli("preview", SPIDER, "--screenshot", path, "--device", "cpu", "-q") == 0
     assert capsys.readouterr().out == ""
+
+
+def test_cli_preview_with_angle_weighting(pv, preview_calls, tmp_path):
+    # The prepared mesh carries weighting="angle"; displace() must be told the same, or it refuses.
+    calls, prepared = preview_calls
+    assert cli("preview", SPIDER, "--weighting", "angle", "--scalars", "resolution", "--screenshot",
+               tmp_path / "p.png", "--device", "cpu", "-q") == 0  # fmt: skip
+    (mesh,), _ = calls[0]
+    assert mesh.weighting == "angle" and len(prepared) == 1

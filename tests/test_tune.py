@@ -299,3 +299,18 @@ def test_cli_tune_end_to_end(pv, monkeypatch, tmp_path, capsys):
     # The window's float32 mesh against the CLI's float64 one: the same surface to float32 rounding.
     diagonal = np.linalg.norm(written.max(axis=0) - written.min(axis=0))
     np.testing.assert_allclose(seen["points"], written, rtol=0, atol=1e-6 * diagonal)
+
+
+def test_tuning_a_mesh_prepared_with_angle_weighting(pv):
+    from perlin_warp.preview import preview
+
+    v, f = icosphere(2)
+    t = preview((v, f), noise=NOISE, amplitude=0.05, weighting="angle", tune=True, off_screen=True,
+                window_size=SMALL, device="cpu")  # fmt: skip
+    try:
+        assert t.prepared.weighting == "angle" and "--weighting angle" in t.command()
+        drag(t, "octaves", 2)
+        fresh = pw.displace(t.prepared, t.noise, amplitude=t.amplitude, weighting="angle")
+        np.testing.assert_array_equal(np.asarray(t.poly.points), fresh.vertices.numpy())
+    finally:
+        t.close()
