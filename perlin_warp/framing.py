@@ -116,7 +116,7 @@ def view_direction(up: int) -> np.ndarray:
     return math.cos(elevation) * horizontal + math.sin(elevation) * vertical
 
 
-def camera(points, up: int, *, aspect: float, view_angle: float = 30.0, margins=(0.08, 0.05, 0.17, 0.05)):
+def camera(points, up: int, *, aspect: float, view_angle: float = 30.0, margins=(0.08, 0.05, 0.05, 0.05)):
     """``(position, focal_point, view_up)`` that fit ``points`` into a perspective view.
 
     Parameters

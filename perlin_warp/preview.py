@@ -31,6 +31,7 @@ from .scene import (
     UP_CHOICES,
     add_colored,
     add_glyphs,
+    font_size,
     frame,
     has_display,
     plotter,
@@ -174,10 +175,10 @@ def preview(
 
     shown = plotter(use_off_screen(off_screen, screenshot), window_size or WINDOW)
     shown.subplot(0, 0)
-    shown.add_text("original", font_size=10)
+    shown.add_text("original", font_size=font_size(shown, 10))
     shown.add_mesh(left, color=BASE_COLOR, smooth_shading=True, name="original")
     shown.subplot(0, 1)
-    shown.add_text("bumped (normals only)" if bump else "displaced", font_size=10)
+    shown.add_text("bumped (normals only)" if bump else "displaced", font_size=font_size(shown, 10))
     add_colored(shown, right, scalars, values, cmap)
     if show_normals:
         add_glyphs(shown, right, normals)

@@ -18,6 +18,9 @@ UP_CHOICES = ("auto", "x", "y", "z")
 MAX_GLYPHS = 2000
 GLYPH_LENGTH = 0.025
 BASE_COLOR = "lightgray"
+# Panel margins (top, right, bottom, left) the mesh stays out of: the title above, the colour bar below.
+MARGINS = (0.08, 0.05, 0.05, 0.05)
+MARGINS_WITH_BAR = (0.08, 0.05, 0.22, 0.05)
 TITLES = {"height": "height (world units)", "resolution": "normal error (degrees)"}
 
 
@@ -89,7 +92,19 @@ BAR_X, BAR_Y, BAR_WIDTH, BAR_HEIGHT = 0.2, 0.02, 0.6, 0.09
 BAR_TITLE_GAP = 0.01
 
 
-def scalar_bar_args(title: str) -> dict:
+# Font sizes are chosen for a 600-pixel-high window and scale with it (within these bounds).
+REFERENCE_HEIGHT = 600
+FONT_SCALE_RANGE = (0.5, 2.0)
+
+
+def font_size(plotter, size: float) -> int:
+    """``size`` (points at a 600-pixel-high window) for this plotter's window height."""
+    lo, hi = FONT_SCALE_RANGE
+    scale = min(hi, max(lo, plotter.window_size[1] / REFERENCE_HEIGHT))
+    return max(5, round(size * scale))
+
+
+def scalar_bar_args(title: str, label_size: int = 12) -> dict:
     """pyvista ``scalar_bar_args`` for the colour bar; :func:`title_above` then moves the title out of it."""
     return {
         "title": title,
@@ -99,7 +114,7 @@ def scalar_bar_args(title: str) -> dict:
         "position_y": BAR_Y,
         "width": BAR_WIDTH,
         "height": BAR_HEIGHT,
-        "label_font_size": 12,
+        "label_font_size": label_size,
         "unconstrained_font_size": True,
     }
 
@@ -117,7 +132,7 @@ def title_above(plotter) -> None:
         bar.SetTextPositionToPrecedeScalarBar()
         text = plotter.add_text(
             title, position=(BAR_X + BAR_WIDTH / 2, BAR_Y + BAR_HEIGHT + BAR_TITLE_GAP), viewport=True,
-            font_size=10, color="black", name=f"colour bar title {key}",
+            font_size=font_size(plotter, 10), color="black", name=f"colour bar title {key}",
         )  # fmt: skip
         text.GetTextProperty().SetJustificationToCentered()
 
@@ -140,7 +155,7 @@ def add_colored(plotter, poly, scalars, values, cmap):
         return plotter.add_mesh(poly, color=BASE_COLOR, smooth_shading=True, name="displaced")
     actor = plotter.add_mesh(
         poly, scalars=scalars, cmap=cmap, clim=color_range(values), smooth_shading=True, name="displaced",
-        scalar_bar_args=scalar_bar_args(TITLES[scalars]),
+        scalar_bar_args=scalar_bar_args(TITLES[scalars], font_size(plotter, 12)),
     )  # fmt: skip
     title_above(plotter)
     return actor
@@ -159,12 +174,18 @@ def resolve_up(up, points, triangles) -> int:
 
 
 def frame(plotter, points, up: int, margins=None) -> None:
-    """Point the (linked) camera of ``plotter`` so ``points`` fill each panel (:func:`perlin_warp.framing.camera`)."""
+    """Point the (linked) camera of ``plotter`` so ``points`` fill each panel (:func:`perlin_warp.framing.camera`).
+
+    ``margins`` (top, right, bottom, left; fractions of the panel) default
+    to :data:`MARGINS_WITH_BAR` when the plotter has a colour bar, else :data:`MARGINS`.
+    """
     width, height = plotter.window_size
     rows, cols = plotter.shape
     aspect = (width / cols) / (height / rows)
-    kwargs = {} if margins is None else {"margins": margins}
-    position, focal, view_up = camera(points, up, aspect=aspect, view_angle=plotter.camera.view_angle, **kwargs)
+    if margins is None:
+        margins = MARGINS_WITH_BAR if plotter.scalar_bars else MARGINS
+    view_angle = plotter.camera.view_angle
+    position, focal, view_up = camera(points, up, aspect=aspect, view_angle=view_angle, margins=margins)
     plotter.camera.position = tuple(position)
     plotter.camera.focal_point = tuple(focal)
     plotter.camera.up = tuple(view_up)

@@ -41,11 +41,13 @@ MIN_SEED_RANGE = 99
 # The reference noise (seed=None) sits at this end of the seed slider; negative seeds are for the command line.
 REFERENCE_SEED = -1
 # Space kept free above the mesh for the two rows of sliders (fraction of the window height).
-SLIDER_MARGINS = (0.27, 0.04, 0.16, 0.04)
+SLIDER_MARGINS = (0.27, 0.04, 0.22, 0.04)
 DISPLACE_OPTIONS = ("direction", "normals", "midlevel", "antialias")
 # Sliders follow the mouse while dragging when a change takes less than this; else they apply on release.
 LIVE_DRAG_SECONDS = 0.1
 KEYS = {"c": "print the displace command", "t": "save a preset"}
+# In the words displace() uses for the same mistake.
+FIXED_BY_PREPARE = "weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there"
 
 
 def prepare_on_device(mesh, **prepare_kwargs) -> PreparedMesh:
@@ -56,9 +58,10 @@ def prepare_on_device(mesh, **prepare_kwargs) -> PreparedMesh:
     which is what makes re-displacing cheap.
     """
     if isinstance(mesh, PreparedMesh):
-        fixed = {k: v for k, v in prepare_kwargs.items() if k != "device" and v not in (None, 0, True, "area")}
-        if fixed:
-            raise ValueError("weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there")
+        k = prepare_kwargs  # refused as displace() refuses them for a PreparedMesh
+        fixed = k.get("subdivide") or k.get("target_edge_length") is not None or k.get("weld", True) is not True
+        if fixed or k.get("weighting", mesh.weighting) != mesh.weighting:
+            raise ValueError(FIXED_BY_PREPARE)
         if mesh.mesh.kind != "warp":
             raise ValueError(
                 "tune takes the mesh itself (or a PreparedMesh of a wp.array mesh), not a PreparedMesh of a "
@@ -193,7 +196,7 @@ class Tuner:
         self.live_drag = time.perf_counter() - start < LIVE_DRAG_SECONDS
         self._add_sliders()
         help_text = "   ".join(f"{key}: {what}" for key, what in KEYS.items())
-        self.plotter.add_text(help_text, position="lower_left", font_size=8, name="keys")
+        self.plotter.add_text(help_text, position="lower_left", font_size=scene.font_size(self.plotter, 8), name="keys")
         self.plotter.add_key_event("c", self.print_command)
         self.plotter.add_key_event("t", self._save_preset_key)
         self._show_status()
@@ -345,7 +348,9 @@ class Tuner:
         status = f"{fit:.1f} of {self.noise.octaves} octaves fit this mesh"
         if self.seconds:
             status += f"   last change {1e3 * self.seconds:.0f} ms"
-        self.plotter.add_text(status, position="lower_right", font_size=8, name="status")
+        from .scene import font_size
+
+        self.plotter.add_text(status, position="lower_right", font_size=font_size(self.plotter, 8), name="status")
 
     # --- giving the settings back ---------------------------------------------------------
 

@@ -258,6 +258,13 @@ def test_tune_refuses_what_it_cannot_do(pv, tmp_path):
         preview((np.zeros((3, 3)), np.array([[0, 1, 2]])), tune=True, off_screen=True, device="cpu")
     with pytest.raises(ValueError, match="PreparedMesh"):
         preview(pw.prepare((v, f), device="cpu"), tune=True, off_screen=True)
+    import warp as wp
+
+    on_device = pw.prepare((wp.array(v.astype(np.float32), dtype=wp.vec3, device="cpu"),
+                            wp.array(f.astype(np.int32), dtype=wp.vec3i, device="cpu")))  # fmt: skip
+    for fixed in ({"subdivide": 1}, {"weld": False}, {"weighting": "angle"}, {"target_edge_length": 0.1}):
+        with pytest.raises(ValueError, match="fixed by prepare"):
+            preview(on_device, tune=True, off_screen=True, **fixed)
 
 
 def test_cli_tune_end_to_end(pv, monkeypatch, tmp_path, capsys):
