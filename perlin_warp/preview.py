@@ -227,10 +227,11 @@ def prepared_pair(mesh, displace_kwargs):
     return base, work, options
 
 
-def save_preview(mesh, displaced, path, *, scalars="height", up="auto", window_size=(1200, 600)) -> None:
+def save_preview(mesh, displaced, path, *, scalars="height", up="auto", bump=False, window_size=(1200, 600)) -> None:
     """Write the side-by-side preview of ``mesh`` and its ``displaced`` result to the image ``path`` (.png, .jpg).
 
+    ``bump=True`` titles the right panel as a bump (pass it for bump() results).
     Off-screen; raises like :func:`preview` (RuntimeError when rendering is
     impossible here).
     """
-    preview(mesh, displaced, scalars=scalars, up=up, screenshot=path, window_size=window_size)
+    preview(mesh, displaced, scalars=scalars, up=up, bump=bump, screenshot=path, window_size=window_size)
