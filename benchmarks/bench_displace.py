@@ -119,7 +119,7 @@ def torus(n_vertices: int):
     return vertices.astype(np.float32), faces.astype(np.int32)
 
 
-def bench_device(device: str, n_vertices: int, repeat: int):
+def bench_device(device: str, n_vertices: int, repeat: int, trimesh_vertices: int = 0):
     vertices, faces = torus(n_vertices)
     n = len(vertices)
     dev = wp.get_device(device)
@@ -180,6 +180,19 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         return p.shape
 
     prepare_s = timed(prepare_all, device, repeat)
+    # prepare's parts (weld groups, CUDA's fixed-order corner lists, base normals, curvature)
+    from perlin_warp.normals import corner_adjacency, geometric_normals
+    from perlin_warp.topology import weld_map
+
+    inv_scale = prepared.inv_scale
+    weld_s = timed(lambda: weld_map(points), device, repeat)
+    adjacency_s = timed(lambda: corner_adjacency(triangles, prepared.rep), device, repeat) if dev.is_cuda else float("nan")
+    normals_s = timed(lambda: geometric_normals(points, triangles, prepared.rep, inv_scale=inv_scale,
+                                                adjacency=prepared.adjacency), device, repeat)
+    shape_s = timed(lambda: pw.normals.shape_operator(points, prepared.normals, triangles, prepared.rep, inv_scale=inv_scale,
+                                                      adjacency=prepared.adjacency), device, repeat)
+    moved_points = out.vertices
+    geometric_only_s = timed(lambda: prepared.geometric_normals(moved_points), device, repeat)
     reused_s = timed(lambda: pw.displace(prepared, noise, amplitude=0.02, antialias=False, out=out), device, repeat)
 
     def allocate_outputs():
@@ -209,15 +222,39 @@ def bench_device(device: str, n_vertices: int, repeat: int):
         (f"  floor: {BYTES_PER_VERTEX} B/vertex at the copy bandwidth", floor_bytes),
         ("displace, prepared mesh: 6 octaves + geometric normals", geometric_s),
         ("prepare: weld + base normals + shape operator", prepare_s),
+        ("  weld groups (sort of 32-bit position keys)", weld_s),
+        ("  corner lists per weld group (CUDA only: sort of corners)", adjacency_s),
+        ("  base normals (fixed-order gather on CUDA, scatter on CPU)", normals_s),
+        ("  shape operator", shape_s),
+        ("geometric normals of the displaced mesh alone", geometric_only_s),
         ("displace from raw wp.arrays (prepare included)", full_s),
         ("host -> device: vertices + faces", upload_s),
         ("device -> host: vertices + normals", download_s),
     ]
     table(f"{device} ({dev.name}), torus of {n:,} vertices, {len(faces):,} triangles, device-resident", rows, n)
+    if trimesh_vertices:
+        bench_trimesh(device, trimesh_vertices, repeat)
     print(f"\ncopy bandwidth {bandwidth / 1e9:.0f} GB/s (read + write); displace at {displace_s / noise_s:.2f}x the noise "
           f"alone (its kernel {kernel_s / noise_s:.2f}x, with out= {reused_s / noise_s:.2f}x) and {displace_s / floor_bytes:.1f}x the memory floor; "
           f"{n / displace_s / 1e9:.2f} G vertices/s ({n / kernel_s / 1e9:.2f} for the kernel alone)")
     return n / displace_s, n / reused_s
+
+
+def bench_trimesh(device: str, n_vertices: int, repeat: int):
+    """A host trimesh.Trimesh in, a Trimesh out (upload, prepare, displace, read back, build the result)."""
+    import trimesh
+
+    vertices, faces = torus(n_vertices)
+    mesh = trimesh.Trimesh(vertices.astype(np.float64), faces, process=False)
+    noise = pw.Noise(frequency=3.0, octaves=6, seed=1)
+    pw.displace(mesh, noise, amplitude=0.02, device=device)
+    whole_s = timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat)
+    upload_s = timed(lambda: pw.prepare(mesh, device=device), device, repeat)
+    rows = [
+        ("trimesh in -> trimesh out (6 octaves, analytic normals)", whole_s),
+        ("  prepare() of the trimesh (upload included)", upload_s),
+    ]
+    table(f"{device}, trimesh torus of {len(vertices):,} vertices, host mesh in -> host mesh out", rows, len(vertices))
 
 
 def main(argv=None):
@@ -231,6 +268,7 @@ def main(argv=None):
     b.add_argument("--cpu-vertices", type=int, default=None, help="size for the CPU when several devices are given")
     b.add_argument("--device", nargs="*", default=None)
     b.add_argument("--repeat", type=int, default=10)
+    b.add_argument("--trimesh-vertices", type=int, default=0, help="also time a host trimesh of this size end to end")
     args = parser.parse_args(argv)
     wp.config.log_level = wp.LOG_WARNING
     wp.init()
@@ -241,7 +279,7 @@ def main(argv=None):
     rates = {}
     for device in args.device or [str(d) for d in wp.get_devices()]:
         size = args.cpu_vertices if (device == "cpu" and args.cpu_vertices) else args.vertices
-        rates[device] = bench_device(device, size, args.repeat)
+        rates[device] = bench_device(device, size, args.repeat, args.trimesh_vertices)
     if len(rates) > 1 and "cpu" in rates:
         for device, rate in rates.items():
             if device != "cpu":

@@ -249,7 +249,7 @@ def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.ar
 
 def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device) -> PreparedMesh:
     if isinstance(mesh, PreparedMesh):
-        if subdivide or target_edge_length is not None or not weld or weighting != mesh.weighting:
+        if subdivide or target_edge_length is not None or not weld or weighting not in (None, mesh.weighting):
             raise ValueError("weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there")
         if device is not None and str(device).lower() != "auto" and mesh.device != resolve_device(device):
             raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
@@ -257,7 +257,7 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
     return prepare(
         mesh,
         weld=weld,
-        weighting=weighting,
+        weighting="area" if weighting is None else weighting,
         subdivide=subdivide,
         target_edge_length=target_edge_length,
         max_triangles=max_triangles,
@@ -291,7 +291,7 @@ def displace(
     midlevel: float = 0.0,
     antialias: bool = True,
     weld: bool = True,
-    weighting: str = "area",
+    weighting: str | None = None,
     subdivide: int = 0,
     target_edge_length: float | None = None,
     max_triangles: int = DEFAULT_MAX_TRIANGLES,
@@ -326,7 +326,8 @@ def displace(
         Fade out octaves whose wavelength is under 4 mean edge lengths (gone
         at 2): they can only alias on this mesh. Default on.
     weld, weighting, subdivide, target_edge_length, max_triangles, device
-        As in :func:`perlin_warp.prepare` (ignored for a PreparedMesh).
+        As in :func:`perlin_warp.prepare` (``weighting=None``: "area"). A
+        PreparedMesh keeps those it was prepared with (passing others is an error).
     out : DisplacedMesh of wp.array, optional
         Warp input only: an earlier result for a mesh with the same vertex
         count on the same device (typically the same PreparedMesh, frame after
@@ -364,7 +365,7 @@ def bump(
     midlevel: float = 0.0,
     antialias: bool = True,
     weld: bool = True,
-    weighting: str = "area",
+    weighting: str | None = None,
     subdivide: int = 0,
     target_edge_length: float | None = None,
     max_triangles: int = DEFAULT_MAX_TRIANGLES,

@@ -222,8 +222,6 @@ def prepared_pair(mesh, displace_kwargs):
         base = prepare(mesh, **base_kwargs)
         subdivides = prepare_kwargs.get("subdivide") or prepare_kwargs.get("target_edge_length") is not None
         work = prepare(mesh, **prepare_kwargs) if subdivides else base
-    # displace() compares its weighting (default "area") with a PreparedMesh's: repeat the prepared one.
-    options.setdefault("weighting", work.weighting)
     return base, work, options
 
 

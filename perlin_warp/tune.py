@@ -310,9 +310,7 @@ class Tuner:
         function = bump if self.bump else displace
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", CoarseMeshWarning)  # the status line says how many octaves fit
-            # weighting: displace() compares its own (default "area") with the prepared mesh's.
-            return function(self.prepared, self.noise, amplitude=self.amplitude, out=out,
-                            weighting=self.prepared.weighting, **self.options)  # fmt: skip
+            return function(self.prepared, self.noise, amplitude=self.amplitude, out=out, **self.options)
 
     def _colours(self):
         if self.scalars == "height":
@@ -321,8 +319,7 @@ class Tuner:
             options = {k: v for k, v in self.options.items() if k != "normals"}
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", CoarseMeshWarning)
-                return normal_disagreement(self.prepared, self.noise, amplitude=self.amplitude,
-                                           weighting=self.prepared.weighting, **options)  # fmt: skip
+                return normal_disagreement(self.prepared, self.noise, amplitude=self.amplitude, **options)
         return None
 
     def _update_mesh(self) -> None:

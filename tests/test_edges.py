@@ -84,3 +84,16 @@ def test_the_library_prints_nothing_and_quiet_cli_neither(tmp_path):
     done = subprocess.run([sys.executable, "-m", "perlin_warp", "displace", str(src), str(tmp_path / "o.ply"), "-q",
                            "--device", "cpu"], capture_output=True, text=True, env=env, timeout=300)
     assert done.returncode == 0 and done.stdout == "" and done.stderr == "", done.stderr
+
+
+def test_a_prepared_mesh_keeps_its_weighting(tmp_path):
+    vertices, faces = icosphere(2)
+    prepared = pw.prepare((vertices, faces), weighting="angle", device="cpu")
+    out = pw.displace(prepared, NOISE, amplitude=0.05, normals="geometric")
+    fresh = pw.displace((vertices, faces), NOISE, amplitude=0.05, normals="geometric", weighting="angle", device="cpu")
+    np.testing.assert_array_equal(out.normals, fresh.normals)
+    with pytest.raises(ValueError, match="fixed by prepare"):
+        pw.displace(prepared, NOISE, weighting="area")
+    src = tmp_path / "s.ply"
+    trimesh.Trimesh(vertices, faces, process=False).export(src)
+    assert main(["displace", str(src), str(tmp_path / "o.ply"), "--weighting", "angle", "--device", "cpu", "-q"]) == 0

@@ -163,7 +163,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             from ..preview import save_preview
 
             try:
-                save_preview(loaded.mesh, result, preview_path)
+                save_preview(loaded.mesh, result, preview_path, bump=bool(s.bump))
             except (ImportError, RuntimeError) as exc:
                 raise CliError(f"cannot render the preview: {exc}") from None
 
