@@ -182,7 +182,7 @@ def bench_device(device: str, n_vertices: int, repeat: int, trimesh_vertices: in
     prepare_s = timed(prepare_all, device, repeat)
     # prepare's parts (weld groups, CUDA's fixed-order corner lists, base normals, curvature)
     from perlin_warp.normals import corner_adjacency, geometric_normals
-    from perlin_warp.topology import weld_map
+    from perlin_warp.weld import weld_map
 
     inv_scale = prepared.inv_scale
     weld_s = timed(lambda: weld_map(points), device, repeat)

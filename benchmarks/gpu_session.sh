@@ -25,10 +25,10 @@ for stage in $stages; do
       {
         for dev in cuda cpu; do
           cache=$(mktemp -d)
-          s=$(date +%s.%N); WARP_CACHE_PATH=$cache python3 -m perlin_warp displace data/WusonOBJ.obj /tmp/w_$dev.obj --device $dev
-          echo "first run, empty kernel cache, --device $dev: $(echo "$(date +%s.%N) - $s" | bc) s"
-          s=$(date +%s.%N); WARP_CACHE_PATH=$cache python3 -m perlin_warp displace data/WusonOBJ.obj /tmp/w2_$dev.obj --device $dev
-          echo "second run, warm cache, --device $dev: $(echo "$(date +%s.%N) - $s" | bc) s"
+          s=$(date +%s%N); WARP_CACHE_PATH=$cache python3 -m perlin_warp displace data/WusonOBJ.obj /tmp/w_$dev.obj --device $dev
+          echo "first run, empty kernel cache, --device $dev: $(( ($(date +%s%N) - s) / 1000000 )) ms"
+          s=$(date +%s%N); WARP_CACHE_PATH=$cache python3 -m perlin_warp displace data/WusonOBJ.obj /tmp/w2_$dev.obj --device $dev
+          echo "second run, warm cache, --device $dev: $(( ($(date +%s%N) - s) / 1000000 )) ms"
           cmp /tmp/w_$dev.obj /tmp/w2_$dev.obj && echo "--device $dev: the two runs wrote the same bytes"
         done
       } 2>&1 | tee "$OUT/cli_cuda.txt" ;;

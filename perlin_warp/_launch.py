@@ -317,7 +317,8 @@ def init_quietly() -> None:
         _initialised = True
 
 
-# Called the first time a module of ours is loaded in this process (CLI: one line on stderr).
+# Called as hook(device) before the first module of ours that must be compiled (not in Warp's
+# kernel cache) is built in this process; the CLI says it in one line on stderr.
 first_compile_hook = None
 
 
@@ -326,25 +327,32 @@ def _ensure_loaded(kernel, device) -> None:
     if key in _loaded:
         return
     global first_compile_hook
-    if first_compile_hook is not None and not _is_cached(kernel.module, device):
+    binary = _cache_path(kernel.module, device) if first_compile_hook is not None else None
+    if binary is not None and not os.path.exists(binary):
         hook, first_compile_hook = first_compile_hook, None
-        hook()
+        hook(device)
     # Loaded once here (compiled if need be), quietly, and not from several threads at once.
     with quiet_warp():
         wp.load_module(kernel.module, device=device)
+    if binary is not None and not os.path.exists(binary):
+        first_compile_hook = None  # this Warp keeps its binaries elsewhere: never announce wrongly
     _loaded.add(key)
 
 
-def _is_cached(module, device) -> bool:
-    """Whether Warp's kernel cache holds ``module`` compiled for ``device`` (True when it cannot tell)."""
+def _cache_path(module, device) -> str | None:
+    """Where Warp's kernel cache keeps ``module`` built for ``device``; None when this Warp cannot say.
+
+    Uses Warp internals (1.20: CPU builds use block size 1), so any surprise
+    means "do not know" rather than an error.
+    """
     try:
         device = wp.get_device(device)
-        block_dim = module.options["block_dim"]
+        block_dim = 1 if device.is_cpu else module.options["block_dim"]
         name = module.get_module_identifier(block_dim)
         output = module._get_compile_output_name(device, block_dim=block_dim)
-        return os.path.exists(os.path.join(wp.config.kernel_cache_dir, name, output))
-    except Exception:  # Warp internals differ between versions: say nothing rather than fail
-        return True
+        return os.path.join(wp.config.kernel_cache_dir, name, output)
+    except Exception:
+        return None
 
 
 def launch(kernel, dim: int, inputs: list, outputs: list, device) -> None:

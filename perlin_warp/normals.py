@@ -2,7 +2,7 @@
 
 Geometric normals: each face contributes to its corners' normals, weighted by
 its area (the raw cross product) or by the corner angle; the sum over a
-vertex's weld group (:mod:`perlin_warp.topology`), normalised, is the normal
+vertex's weld group (:mod:`perlin_warp.weld`), normalised, is the normal
 of every vertex of the group, so coincident vertices get bit-identical
 normals.
 
@@ -51,6 +51,10 @@ import warp as wp
 from ._launch import Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device
 
 configure_kernel_module(__name__)
+# The fixed-order gathers (what CUDA runs) live in a module of their own, so that
+# the CPU, which scatters, does not compile them, and CUDA does not compile the scatters.
+_GATHER_MODULE = f"{__name__}.gather"
+configure_kernel_module(_GATHER_MODULE)
 
 AREA = wp.constant(0)
 ANGLE = wp.constant(1)
@@ -163,7 +167,7 @@ def _normals_of_sums(
     valid_out[i] = valid
 
 
-@wp.kernel
+@wp.kernel(module=_GATHER_MODULE)
 def _gather_face_normals(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
@@ -210,7 +214,7 @@ def _scatter_unit_vectors(
         wp.atomic_add(sums_out, rep_in[i], wp.vec4(u[0], u[1], u[2], 1.0))
 
 
-@wp.kernel
+@wp.kernel(module=_GATHER_MODULE)
 def _gather_unit_vectors(
     # inputs
     vectors_in: wp.array(dtype=wp.vec3),
@@ -317,7 +321,7 @@ def _solve_scattered_fit(
     shape_out[i] = _solve_fit(lhs_in[r], rhs_in[r], inv_scale)
 
 
-@wp.kernel
+@wp.kernel(module=_GATHER_MODULE)
 def _gather_shape_fit(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
@@ -343,7 +347,7 @@ def _gather_shape_fit(
     shape_out[i] = _solve_fit(lhs, rhs, inv_scale)
 
 
-@wp.kernel
+@wp.kernel(module=_GATHER_MODULE)
 def _corner_keys(
     # inputs
     triangles_in: wp.array(dtype=wp.vec3i),
@@ -359,7 +363,7 @@ def _corner_keys(
         corners_out[3 * f + k] = 3 * f + k
 
 
-@wp.kernel
+@wp.kernel(module=_GATHER_MODULE)
 def _vertex_keys(
     # inputs
     rep_in: wp.array(dtype=int),
@@ -372,7 +376,7 @@ def _vertex_keys(
     members_out[i] = i
 
 
-@wp.kernel
+@wp.kernel(module=_GATHER_MODULE)
 def _group_bounds(
     # inputs
     keys_in: wp.array(dtype=int),
@@ -538,7 +542,7 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     """
     from .meshes import device_triangles, device_vertices
     from .surface import device_diagonal
-    from .topology import weld_map
+    from .weld import weld_map
 
     weighting_code(weighting)
     device_in = vertices.device if isinstance(vertices, wp.array) else None

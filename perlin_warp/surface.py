@@ -25,7 +25,8 @@ from .normals import (
     weighting_code,
     weld_members,
 )
-from .topology import subdivide_midpoint, subdivision_levels, table_to_vectors, vectors_to_table, weld_map
+from .subdivision import subdivide_midpoint, subdivision_levels, table_to_vectors, vectors_to_table
+from .weld import weld_map
 
 configure_kernel_module(__name__)
 
@@ -95,7 +96,7 @@ class PreparedMesh:
         Base positions in float32 (after subdivision, if any).
     triangles : wp.array of wp.vec3i, (m,)
     rep : wp.array of int32, (n,)
-        Weld representative of each vertex (see :mod:`perlin_warp.topology`).
+        Weld representative of each vertex (see :mod:`perlin_warp.weld`).
     normals : wp.array of wp.vec3, (n,)
         Unit base directions: the input's normals averaged over each weld
         group when it has them, else area/angle-weighted geometric normals.

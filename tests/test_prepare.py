@@ -7,7 +7,7 @@ import warp as wp
 from meshes_for_tests import icosphere, split_every_face, uv_seamed_sphere
 
 import perlin_warp as pw
-from perlin_warp import _launch, normals, topology
+from perlin_warp import _launch, normals, weld
 
 NOISE = pw.Noise(frequency=1.3, octaves=3, seed=5)
 
@@ -18,7 +18,7 @@ def _kernel_keys(points: np.ndarray) -> np.ndarray:
     pts = wp.array(points, dtype=wp.vec3, device="cpu")
     keys = wp.empty(2 * n, dtype=wp.uint32, device="cpu")
     order = wp.empty(2 * n, dtype=int, device="cpu")
-    _launch.launch_rows(topology._position_keys, n, [pts, _launch.ROW_OFFSET], [keys, order], pts.device)
+    _launch.launch_rows(weld._position_keys, n, [pts, _launch.ROW_OFFSET], [keys, order], pts.device)
     return keys.numpy()[:n]
 
 
@@ -32,7 +32,7 @@ def test_weld_groups_exact_positions_even_when_keys_collide():
     # Each colliding position three times, interleaved with the others, plus -0.0 vs +0.0.
     points = np.concatenate([candidates[colliding]] * 3 + [[[0.0, -0.0, 1.0], [-0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]])
     points = points[rng.permutation(len(points))].astype(np.float32)
-    rep = topology.weld_map(wp.array(points, dtype=wp.vec3, device="cpu")).numpy()
+    rep = weld.weld_map(wp.array(points, dtype=wp.vec3, device="cpu")).numpy()
     # Independent truth: the smallest index of each exact position (with -0.0 == 0.0).
     _, first, inverse = np.unique(points + np.float32(0.0), axis=0, return_index=True, return_inverse=True)
     np.testing.assert_array_equal(rep, first[inverse.reshape(-1)])
@@ -42,7 +42,7 @@ def _cpu_mesh(vertices, faces):
     device = wp.get_device("cpu")
     points = wp.array(vertices, dtype=wp.vec3, device=device)
     triangles = wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device)
-    return points, triangles, topology.weld_map(points)
+    return points, triangles, weld.weld_map(points)
 
 
 @pytest.mark.parametrize("weighting", ["area", "angle"])

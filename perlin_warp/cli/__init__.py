@@ -51,6 +51,8 @@ def main(argv=None) -> int:
         if not hasattr(args, "run"):
             raise UsageError("a command is required: displace or preview (see 'perlin-warp --help')")
         _quiet_warp()
+        if not getattr(args, "quiet", False):
+            _announce_compiling()
         return args.run(args)
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)
@@ -67,6 +69,17 @@ def main(argv=None) -> int:
             raise
         print(f"perlin-warp: error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", file=sys.stderr)
         return EXIT_FAILURE
+
+
+def _announce_compiling() -> None:
+    """One stderr line when a first run must compile kernels (seconds, once), instead of a silent pause."""
+    from .. import _launch
+
+    def announce(device):
+        print(f"perlin-warp: compiling kernels for {device} on first use (a few seconds, once: Warp caches them)",
+              file=sys.stderr, flush=True)
+
+    _launch.first_compile_hook = announce
 
 
 def _quiet_warp() -> None:

@@ -224,7 +224,7 @@ def _check_options(s: Settings) -> None:
 def _check_output_size(path: str, loaded, subdivide: int, target_edge_length: float | None) -> None:
     """UsageError when subdividing would make more than MAX_OUTPUT_VERTICES vertices (``--force`` skips this)."""
     from ..surface import DEFAULT_MAX_TRIANGLES
-    from ..topology import subdivision_levels
+    from ..subdivision import subdivision_levels
 
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
     triangles = np.asarray(loaded.mesh[1] if loaded.obj is not None else loaded.mesh.faces)
