@@ -152,7 +152,8 @@ def bench_device(device: str, n_vertices: int, repeat: int, trimesh_vertices: in
     moved = wp.empty(n, dtype=wp.vec3, device=device)
     bent = wp.empty(n, dtype=wp.vec3, device=device)
     heights = wp.empty(n, dtype=float, device=device)
-    kernel_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0, 1]
+    no_mask = [wp.zeros(1, dtype=float, device=device), wp.zeros(1, dtype=wp.vec3, device=device)]
+    kernel_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0, 1] + no_mask
     kernel_s = timed(
         lambda: wp.launch(along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
         device,

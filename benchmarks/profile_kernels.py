@@ -38,7 +38,8 @@ def main():
     m = prepared.n_vertices
     moved, bent, heights = (wp.empty(m, dtype=t, device=device) for t in (wp.vec3, wp.vec3, float))
     displace_prm = noise_params(pw.Noise(frequency=3.0, octaves=6, seed=1), device)
-    inputs = [prepared.points, prepared.normals, prepared.normals_valid, prepared.shape, displace_prm, 0.02, 0.0, 1]
+    no_mask = [wp.zeros(1, dtype=float, device=device), wp.zeros(1, dtype=wp.vec3, device=device)]
+    inputs = [prepared.points, prepared.normals, prepared.normals_valid, prepared.shape, displace_prm, 0.02, 0.0, 1] + no_mask
     values_kernel, gradients_kernel = sample_kernels(*specialization(prm))
     along_normals = displace_kernels(*specialization(displace_prm), True)[0]
     for _ in range(2):

@@ -42,6 +42,29 @@ def _non_finite_rows(
         wp.atomic_add(count_out, 0, 1)
 
 
+@wp.kernel
+def _non_finite_values(
+    # inputs
+    values_in: wp.array(dtype=float),
+    # outputs
+    count_out: wp.array(dtype=int),
+):
+    i = wp.tid()
+    if not wp.isfinite(values_in[i]):
+        wp.atomic_add(count_out, 0, 1)
+
+
+def check_device_values(values: wp.array, name: str) -> None:
+    """ValueError unless every entry of a float device array is finite (one integer read back)."""
+    if values.shape[0] == 0:
+        return
+    count = wp.zeros(1, dtype=int, device=values.device)
+    launch(_non_finite_values, values.shape[0], [values], [count], values.device)
+    bad = int(count.numpy()[0])
+    if bad:
+        raise ValueError(f"{name} has {bad} NaN or infinite value(s)")
+
+
 def check_device_mesh(points: wp.array, triangles: wp.array, normals: wp.array | None = None) -> None:
     """Raise ValueError (as :func:`perlin_warp.meshes.read_mesh` does for host arrays) unless the mesh is sound.
 

@@ -24,6 +24,12 @@ Analytic normals (exact for the smooth surface the mesh samples)
   with rows ``grad h_i``; ``n' ~ cof(J) n``, computed from cross products of
   ``J``'s columns, so it needs no inverse.
 
+A strength mask ``m`` (per vertex, interpolated linearly over the faces)
+scales the displacement: ``h`` becomes ``midlevel + m (h - midlevel)``, whose
+gradient ``m grad h + (h - midlevel) grad_s m`` needs the mask's surface
+gradient (least squares over each vertex's edges, :mod:`perlin_warp.normals`);
+the formulas above then hold as they are.
+
 Bump mapping (:func:`perlin_warp.bump`) keeps the positions and outputs these
 normals. ``heights_out`` is the scalar displacement in world units,
 ``A (h - midlevel)`` (for vector displacement: its component along the base
@@ -66,6 +72,17 @@ def _store(p: wp.vec3, offset: wp.vec3, add_points: int):
 
 
 @wp.func
+def _masked(h: float, g: wp.vec3, midlevel: float, m: float, gm: wp.vec3):
+    """The field ``midlevel + m (h - midlevel)`` and its gradient ``m g + (h - midlevel) gm``.
+
+    A strength mask ``m`` scales the displacement; with ``gm`` the mask's
+    (surface) gradient, the masked field is one more scalar field with an
+    exact gradient, so every normal formula below applies unchanged.
+    """
+    return midlevel + m * (h - midlevel), m * g + (h - midlevel) * gm
+
+
+@wp.func
 def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitude: float):
     """Unit normal after moving by ``k = A (h - midlevel)`` along the unit normal field ``n``.
 
@@ -85,7 +102,7 @@ def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitud
 
 
 @functools.cache
-def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tuple:
+def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, masked: bool = False) -> tuple:
     """``(along_normals, along_direction, vector)`` kernels for fractal ``kind`` and hash ``seeded``.
 
     ``seeded`` is the hash of the first (or only) field; the vector kernel's
@@ -93,8 +110,13 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
     ``None, None``: generic kernels that read both from the parameters.
     ``analytic``: the kernels also write the analytic normals (else only the
     noise value is evaluated and ``normals_out`` is not touched).
+    ``masked``: the amplitude is multiplied per vertex by ``mask_in`` (``m``),
+    and the normals follow the gradient of ``m (h - midlevel)``, i.e.
+    ``m grad h + (h - midlevel) grad m`` (``mask_gradient_in``: the mask's
+    surface gradient); unmasked kernels ignore both arrays (pass any).
     """
-    module = specialized_module(__name__, kind, seeded, "_analytic" if analytic else "_value")
+    variant = ("_analytic" if analytic else "_value") + ("_masked" if masked else "")
+    module = specialized_module(__name__, kind, seeded, variant)
 
     _field, _field_gradient = field_functions(kind, seeded)
     _channel, _channel_gradient = field_functions(kind, None if kind is None else 1)
@@ -110,6 +132,8 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
         amplitude: float,
         midlevel: float,
         add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
         # outputs
         moved_out: wp.array(dtype=wp.vec3),
         normals_out: wp.array(dtype=wp.vec3),
@@ -122,10 +146,14 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
         scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
         if wp.static(analytic):
             h, g = _field_gradient(p, prm)
+            if wp.static(masked):
+                h, g = _masked(h, g, midlevel, mask_in[i], mask_gradient_in[i])
             k = scale * (h - midlevel)
             normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
         else:
             h = _field(p, prm)
+            if wp.static(masked):
+                h = midlevel + mask_in[i] * (h - midlevel)
             k = scale * (h - midlevel)
         moved_out[i] = _store(p, k * n, add_points)
         heights_out[i] = k
@@ -140,6 +168,8 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
         amplitude: float,
         midlevel: float,
         add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
         # outputs
         moved_out: wp.array(dtype=wp.vec3),
         normals_out: wp.array(dtype=wp.vec3),
@@ -149,12 +179,16 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
         p = points_in[i]
         if wp.static(analytic):
             h, g = _field_gradient(p, prm)
+            if wp.static(masked):
+                h, g = _masked(h, g, midlevel, mask_in[i], mask_gradient_in[i])
             n = normals_in[i]
             # cof(I + A d g^T) n
             bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
             normals_out[i] = _unit_or(bent, n)
         else:
             h = _field(p, prm)
+            if wp.static(masked):
+                h = midlevel + mask_in[i] * (h - midlevel)
         k = amplitude * (h - midlevel)
         moved_out[i] = _store(p, k * direction, add_points)
         heights_out[i] = k
@@ -170,6 +204,8 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
         amplitude: float,
         midlevel: float,
         add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
         # outputs
         moved_out: wp.array(dtype=wp.vec3),
         normals_out: wp.array(dtype=wp.vec3),
@@ -185,6 +221,12 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
             hx, gx = _field_gradient(p, prm_x)
             hy, gy = _channel_gradient(p, prm_y)
             hz, gz = _channel_gradient(p, prm_z)
+            if wp.static(masked):
+                m = mask_in[i]
+                gm = mask_gradient_in[i]
+                hx, gx = _masked(hx, gx, midlevel, m, gm)
+                hy, gy = _masked(hy, gy, midlevel, m, gm)
+                hz, gz = _masked(hz, gz, midlevel, m, gm)
             # Columns of J = I + A Dh (row c of Dh is grad h_c).
             c0 = wp.vec3(1.0 + amplitude * gx[0], amplitude * gy[0], amplitude * gz[0])
             c1 = wp.vec3(amplitude * gx[1], 1.0 + amplitude * gy[1], amplitude * gz[1])
@@ -196,6 +238,11 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool) -> tu
             hx = _field(p, prm_x)
             hy = _channel(p, prm_y)
             hz = _channel(p, prm_z)
+            if wp.static(masked):
+                m = mask_in[i]
+                hx = midlevel + m * (hx - midlevel)
+                hy = midlevel + m * (hy - midlevel)
+                hz = midlevel + m * (hz - midlevel)
         offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
         moved_out[i] = _store(p, offset, add_points)
         heights_out[i] = wp.dot(offset, n)

@@ -134,11 +134,13 @@ def _resolve(prepared: PreparedMesh, noise, amplitude, direction, midlevel, norm
     return noise, float(amplitude), float(midlevel)
 
 
-def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers=None):
+def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers=None,
+         mask=None):
     """Launch the displacement kernel; returns (moved, normals, heights) device arrays.
 
     ``buffers``: ``(vertices, normals, heights)`` checked by :func:`_output_buffers`
-    to write into instead of allocating.
+    to write into instead of allocating. ``mask``: ``(values, surface gradient)``
+    device arrays, or None.
     """
     dev = prepared.device
     n = prepared.n_vertices
@@ -161,9 +163,13 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         normals = normals if analytic else prepared.normals
     outputs = [Rows(moved), Rows(normals), Rows(heights)]
     points, base = Rows(prepared.points), Rows(prepared.normals)
-    scalars = [amplitude, midlevel, int(add_points)]
+    if mask is None:
+        mask_arrays = [_no_mask(dev, "values"), _no_mask(dev, "gradients")]  # read by no kernel
+    else:
+        mask_arrays = [Rows(mask[0]), Rows(mask[1])]
+    scalars = [amplitude, midlevel, int(add_points)] + mask_arrays
     prm = noise_params(noise, dev, fade=fade)
-    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic))
+    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic), mask is not None)
     if mode == "normal":
         shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
         inputs = [points, base, Rows(prepared.normals_valid), shape, prm] + scalars
@@ -175,6 +181,29 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         channels = [prm] + [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)]
         launch_rows(vector_field, n, [points, base] + channels + scalars, outputs, dev)
     return moved, normals, heights
+
+
+_NO_MASK: dict = {}
+
+
+def _no_mask(device, kind: str) -> wp.array:
+    """A one-element stand-in for the mask arrays of unmasked kernels (never read)."""
+    key = (str(device), kind)
+    if key not in _NO_MASK:
+        _NO_MASK[key] = wp.zeros(1, dtype=float if kind == "values" else wp.vec3, device=device)
+    return _NO_MASK[key]
+
+
+def _mask_fields(prepared: PreparedMesh, mask):
+    """``(values, surface gradient)`` of the mask for this call: a given one (checked, welded), else the prepared one."""
+    if mask is None:
+        return None if prepared.mask is None else (prepared.mask, prepared.mask_gradient)
+    from .meshes import device_mask
+    from .normals import group_means, weld_members
+
+    values = device_mask(mask, prepared.n_vertices, prepared.device)
+    values = group_means(values, prepared.rep, weld_members(prepared.rep) if prepared.device.is_cuda else None)
+    return values, prepared.surface_gradient(values)
 
 
 def _geometric(prepared: PreparedMesh, moved: wp.array, add_points: bool):
@@ -247,7 +276,7 @@ def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.ar
     return write_mesh(info, positions, normals.numpy(), heights.numpy(), subdivided)
 
 
-def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device) -> PreparedMesh:
+def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device, mask=None) -> PreparedMesh:
     if isinstance(mesh, PreparedMesh):
         if subdivide or target_edge_length is not None or not weld or weighting not in (None, mesh.weighting):
             raise ValueError("weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there")
@@ -261,21 +290,26 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
         subdivide=subdivide,
         target_edge_length=target_edge_length,
         max_triangles=max_triangles,
+        mask=mask,
         device=device,
     )
 
 
 def _displaced_normals(
     mesh, noise, amplitude, direction, normals, midlevel, antialias,
-    weld, weighting, subdivide, target_edge_length, max_triangles, device, out,
+    weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask,
 ):  # fmt: skip
     """What :func:`displace` and :func:`bump` share: ``(prepared, buffers, moved, normals, heights)``."""
-    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device)
+    prepared_here = not isinstance(mesh, PreparedMesh)
+    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device,
+                         mask if prepared_here else None)
     noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, direction, midlevel, normals)
     buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
     analytic = normals == "analytic"
-    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers)
+    masks = _mask_fields(prepared, None if prepared_here else mask)
+    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points,
+                                       buffers, masks)
     if not analytic:
         out_normals = _into(buffers, 1, _geometric(prepared, moved, add_points))
     return prepared, buffers, moved, out_normals, heights
@@ -297,6 +331,7 @@ def displace(
     max_triangles: int = DEFAULT_MAX_TRIANGLES,
     device=None,
     out: DisplacedMesh | None = None,
+    mask=None,
 ):
     """Displace a mesh by fractal Perlin noise and give it correct normals.
 
@@ -328,6 +363,13 @@ def displace(
     weld, weighting, subdivide, target_edge_length, max_triangles, device
         As in :func:`perlin_warp.prepare` (``weighting=None``: "area"). A
         PreparedMesh keeps those it was prepared with (passing others is an error).
+    mask : (n,) float array-like or wp.array of float, optional
+        Per-vertex strength multiplying the displacement (a vertex group,
+        like Blender's Displace modifier takes): 0 keeps a vertex in place,
+        1 displaces it fully. Linear over faces; the normals include its
+        gradient. For a fresh mesh it has the input's vertex count (it is
+        subdivided with the mesh); for a PreparedMesh, the prepared count
+        (None: the mask given to :func:`perlin_warp.prepare`, if any).
     out : DisplacedMesh of wp.array, optional
         Warp input only: an earlier result for a mesh with the same vertex
         count on the same device (typically the same PreparedMesh, frame after
@@ -348,7 +390,7 @@ def displace(
     """
     prepared, _, moved, out_normals, heights = _displaced_normals(
         mesh, noise, amplitude, direction, normals, midlevel, antialias,
-        weld, weighting, subdivide, target_edge_length, max_triangles, device, out,
+        weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask,
     )  # fmt: skip
     add_points = prepared.vertices is None
     positions = moved if add_points else prepared.vertices + moved.numpy()
@@ -371,6 +413,7 @@ def bump(
     max_triangles: int = DEFAULT_MAX_TRIANGLES,
     device=None,
     out: DisplacedMesh | None = None,
+    mask=None,
 ):
     """Bump mapping: positions unchanged, normals as if the surface had been displaced.
 
@@ -382,7 +425,7 @@ def bump(
     """
     prepared, buffers, moved, out_normals, heights = _displaced_normals(
         mesh, noise, amplitude, direction, normals, midlevel, antialias,
-        weld, weighting, subdivide, target_edge_length, max_triangles, device, out,
+        weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask,
     )  # fmt: skip
     add_points = prepared.vertices is None
     if add_points:

@@ -313,6 +313,34 @@ def device_vertices(vertices, device) -> wp.array:
     return wp.array(host, dtype=wp.vec3, device=device)
 
 
+def device_mask(mask, n_vertices: int, device) -> wp.array:
+    """A strength mask, one finite float per vertex, as a wp.array of float32 on ``device``.
+
+    Host arrays of shape (n,) or (n, 1) are copied; a wp.array of float32
+    (n,) on ``device`` is used as it is (checked there). ValueError otherwise.
+    """
+    from ._checks import check_device_values
+
+    if isinstance(mask, wp.array):
+        if mask.dtype != wp.float32 or mask.ndim != 1 or mask.shape[0] != n_vertices:
+            raise ValueError(f"mask as a wp.array must be float32 of shape ({n_vertices},), got {mask.dtype} {mask.shape}")
+        if mask.device != device:
+            raise ValueError(f"mask is on {mask.device} but the mesh on {device}")
+        check_device_values(mask, "mask")
+        return mask
+    try:
+        host = np.asarray(mask, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"mask must be one number per vertex, got {type(mask).__name__}") from None
+    if host.ndim == 2 and host.shape[1] == 1:
+        host = host[:, 0]
+    if host.shape != (n_vertices,):
+        raise ValueError(f"mask must have one value per vertex, shape ({n_vertices},), got {host.shape}")
+    if not np.isfinite(host).all():
+        raise ValueError(f"mask has {int((~np.isfinite(host)).sum())} NaN or infinite value(s)")
+    return wp.array(host.astype(np.float32), dtype=float, device=device)
+
+
 def device_triangles(faces, n_vertices: int, device) -> wp.array:
     """(m, 3) host ints or Warp faces -> wp.vec3i array on ``device``, indices checked on the host."""
     if isinstance(faces, wp.array):

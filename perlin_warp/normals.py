@@ -347,6 +347,159 @@ def _gather_shape_fit(
     shape_out[i] = _solve_fit(lhs, rhs, inv_scale)
 
 
+@wp.kernel
+def _scatter_values(
+    # inputs
+    values_in: wp.array(dtype=float),
+    rep_in: wp.array(dtype=int),
+    # outputs
+    sums_out: wp.array(dtype=wp.vec4),
+):
+    i = wp.tid()
+    wp.atomic_add(sums_out, rep_in[i], wp.vec4(values_in[i], 0.0, 0.0, 1.0))
+
+
+@wp.kernel
+def _means_of_sums(
+    # inputs
+    sums_in: wp.array(dtype=wp.vec4),
+    rep_in: wp.array(dtype=int),
+    # outputs
+    means_out: wp.array(dtype=float),
+):
+    i = wp.tid()
+    s = sums_in[rep_in[i]]
+    means_out[i] = s[0] / s[3]
+
+
+@wp.kernel(module=_GATHER_MODULE)
+def _gather_values(
+    # inputs
+    values_in: wp.array(dtype=float),
+    rep_in: wp.array(dtype=int),
+    members_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    # outputs
+    means_out: wp.array(dtype=float),
+):
+    i = wp.tid()
+    r = rep_in[i]
+    total = float(0.0)
+    for j in range(first_in[r], end_in[r]):
+        total += values_in[members_in[j]]
+    means_out[i] = total / float(end_in[r] - first_in[r])
+
+
+@wp.func
+def _corner_value_fit(
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    values_in: wp.array(dtype=float),
+    t: wp.vec3i,
+    corner: int,
+    inv_scale: float,
+):
+    """Least-squares terms for the surface gradient of ``values`` from the two edges leaving a corner."""
+    v = t[corner]
+    a = t[(corner + 1) % 3]
+    b = t[(corner + 2) % 3]
+    p = points_in[v]
+    e1, e2 = tangent_basis(normals_in[v])
+    ea = (points_in[a] - p) * inv_scale
+    eb = (points_in[b] - p) * inv_scale
+    xa = wp.dot(ea, e1)
+    ya = wp.dot(ea, e2)
+    xb = wp.dot(eb, e1)
+    yb = wp.dot(eb, e2)
+    da = values_in[a] - values_in[v]
+    db = values_in[b] - values_in[v]
+    lhs = wp.vec3(xa * xa + xb * xb, xa * ya + xb * yb, ya * ya + yb * yb)
+    return lhs, wp.vec3(xa * da + xb * db, ya * da + yb * db, 0.0)
+
+
+@wp.func
+def _solve_value_fit(s: wp.vec3, rhs: wp.vec3, n: wp.vec3, inv_scale: float):
+    """The tangent vector ``gx e1 + gy e2`` (world units) solving the 2x2 normal equations (slightly regularised)."""
+    ridge = 1.0e-6 * (s[0] + s[2]) + 1.0e-30
+    a = s[0] + ridge
+    b = s[1]
+    c = s[2] + ridge
+    det = a * c - b * b
+    gradient = wp.vec3(0.0)
+    if s[0] + s[2] > 0.0 and det > 0.0:
+        e1, e2 = tangent_basis(n)
+        gx = (c * rhs[0] - b * rhs[1]) / det
+        gy = (a * rhs[1] - b * rhs[0]) / det
+        gradient = (gx * e1 + gy * e2) * inv_scale
+    return gradient
+
+
+@wp.kernel
+def _scatter_value_fit(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    values_in: wp.array(dtype=float),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    inv_scale: float,
+    # outputs
+    lhs_out: wp.array(dtype=wp.vec3),
+    rhs_out: wp.array(dtype=wp.vec3),
+):
+    f = wp.tid()
+    t = triangles_in[f]
+    for corner in range(3):
+        lhs, rhs = _corner_value_fit(points_in, normals_in, values_in, t, corner, inv_scale)
+        r = rep_in[t[corner]]
+        wp.atomic_add(lhs_out, r, lhs)
+        wp.atomic_add(rhs_out, r, rhs)
+
+
+@wp.kernel
+def _solve_scattered_value_fit(
+    # inputs
+    lhs_in: wp.array(dtype=wp.vec3),
+    rhs_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    rep_in: wp.array(dtype=int),
+    inv_scale: float,
+    # outputs
+    gradient_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    r = rep_in[i]
+    gradient_out[i] = _solve_value_fit(lhs_in[r], rhs_in[r], normals_in[i], inv_scale)
+
+
+@wp.kernel(module=_GATHER_MODULE)
+def _gather_value_fit(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    normals_in: wp.array(dtype=wp.vec3),
+    values_in: wp.array(dtype=float),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    corners_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    inv_scale: float,
+    # outputs
+    gradient_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    r = rep_in[i]
+    lhs = wp.vec3(0.0)
+    rhs = wp.vec3(0.0)
+    for j in range(first_in[r], end_in[r]):
+        corner = corners_in[j]
+        l, h = _corner_value_fit(points_in, normals_in, values_in, triangles_in[corner // 3], corner % 3, inv_scale)
+        lhs += l
+        rhs += h
+    gradient_out[i] = _solve_value_fit(lhs, rhs, normals_in[i], inv_scale)
+
+
 @wp.kernel(module=_GATHER_MODULE)
 def _corner_keys(
     # inputs
@@ -518,6 +671,47 @@ def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep
                    [Accumulator(lhs), Accumulator(rhs)], device)
     launch_rows(_solve_scattered_fit, n, [lhs, rhs, Rows(rep), float(inv_scale)], [Rows(shape)], device)
     return shape
+
+
+def group_means(values: wp.array, rep: wp.array, members: Groups | None = None) -> wp.array:
+    """Per-vertex float ``values`` replaced by their mean over each weld group (``members``: CUDA's gather)."""
+    device = values.device
+    n = values.shape[0]
+    means = wp.empty(n, dtype=float, device=device)
+    if members is not None:
+        launch(_gather_values, n, [values, rep, members.items, members.first, members.end], [means], device)
+        return means
+    sums = wp.zeros(n, dtype=wp.vec4, device=device)
+    launch_scatter(_scatter_values, n, [Rows(values), Rows(rep)], [Accumulator(sums)], device)
+    launch_rows(_means_of_sums, n, [sums, Rows(rep)], [Rows(means)], device)
+    return means
+
+
+def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array, values: wp.array, *,
+                     inv_scale: float = 1.0, adjacency: Groups | None = None) -> wp.array:
+    """The surface gradient of per-vertex ``values`` (linear over each face), per vertex.
+
+    A tangent vector (wp.vec3, world units: value per length) fitted by least
+    squares to the value differences along the edges of each weld group,
+    in the tangent plane of ``normals``; exact for values linear in the
+    position on a flat patch. ``values`` should agree across each weld group
+    (:func:`group_means`). ``inv_scale`` and ``adjacency`` as in
+    :func:`geometric_normals`.
+    """
+    device = points.device
+    n = points.shape[0]
+    gradient = wp.empty(n, dtype=wp.vec3, device=device)
+    if adjacency is not None:
+        inputs = [points, normals, values, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
+        launch(_gather_value_fit, n, inputs, [gradient], device)
+        return gradient
+    lhs = wp.zeros(n, dtype=wp.vec3, device=device)
+    rhs = wp.zeros(n, dtype=wp.vec3, device=device)
+    launch_scatter(_scatter_value_fit, triangles.shape[0], [points, normals, values, Rows(triangles), rep, float(inv_scale)],
+                   [Accumulator(lhs), Accumulator(rhs)], device)
+    launch_rows(_solve_scattered_value_fit, n, [lhs, rhs, Rows(normals), Rows(rep), float(inv_scale)], [Rows(gradient)],
+                device)
+    return gradient
 
 
 def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = True, device=None):

@@ -106,41 +106,80 @@ def _split_triangles(
 
 
 @wp.kernel
-def _vectors_to_table(
+def _vectors_into_table(
     # inputs
     vectors_in: wp.array(dtype=wp.vec3),
+    column: int,
     # outputs
     table_out: wp.array2d(dtype=wp.float64),
 ):
     i = wp.tid()
     v = vectors_in[i]
     for j in range(3):
-        table_out[i, j] = wp.float64(v[j])
+        table_out[i, column + j] = wp.float64(v[j])
 
 
 @wp.kernel
-def _table_to_vectors(
+def _values_into_table(
+    # inputs
+    values_in: wp.array(dtype=float),
+    column: int,
+    # outputs
+    table_out: wp.array2d(dtype=wp.float64),
+):
+    i = wp.tid()
+    table_out[i, column] = wp.float64(values_in[i])
+
+
+@wp.kernel
+def _vectors_from_table(
     # inputs
     table_in: wp.array2d(dtype=wp.float64),
+    column: int,
     # outputs
     vectors_out: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
-    vectors_out[i] = wp.vec3(float(table_in[i, 0]), float(table_in[i, 1]), float(table_in[i, 2]))
+    vectors_out[i] = wp.vec3(float(table_in[i, column]), float(table_in[i, column + 1]), float(table_in[i, column + 2]))
 
 
-def vectors_to_table(vectors: wp.array) -> wp.array:
-    """wp.vec3 (n,) -> float64 (n, 3), on the same device."""
-    table = wp.empty((vectors.shape[0], 3), dtype=wp.float64, device=vectors.device)
-    launch(_vectors_to_table, vectors.shape[0], [vectors], [table], vectors.device)
+@wp.kernel
+def _values_from_table(
+    # inputs
+    table_in: wp.array2d(dtype=wp.float64),
+    column: int,
+    # outputs
+    values_out: wp.array(dtype=float),
+):
+    i = wp.tid()
+    values_out[i] = float(table_in[i, column])
+
+
+def columns_to_table(columns: list) -> wp.array:
+    """Device arrays of one row per vertex (wp.vec3 or float) side by side in a float64 (n, k) table."""
+    n = columns[0].shape[0]
+    device = columns[0].device
+    width = sum(3 if c.dtype == wp.vec3 else 1 for c in columns)
+    table = wp.empty((n, width), dtype=wp.float64, device=device)
+    start = 0
+    for c in columns:
+        kernel = _vectors_into_table if c.dtype == wp.vec3 else _values_into_table
+        launch(kernel, n, [c, start], [table], device)
+        start += 3 if c.dtype == wp.vec3 else 1
     return table
 
 
-def table_to_vectors(table: wp.array) -> wp.array:
-    """float64 (n, >=3) -> wp.vec3 (n,) of its first three columns, on the same device."""
-    vectors = wp.empty(table.shape[0], dtype=wp.vec3, device=table.device)
-    launch(_table_to_vectors, table.shape[0], [table], [vectors], table.device)
-    return vectors
+def table_to_columns(table: wp.array, dtypes: list) -> list:
+    """The inverse of :func:`columns_to_table`: one device array per entry of ``dtypes`` (wp.vec3 or float)."""
+    n = table.shape[0]
+    out, start = [], 0
+    for dtype in dtypes:
+        array = wp.empty(n, dtype=dtype, device=table.device)
+        kernel = _vectors_from_table if dtype == wp.vec3 else _values_from_table
+        launch(kernel, n, [table, start], [array], table.device)
+        out.append(array)
+        start += 3 if dtype == wp.vec3 else 1
+    return out
 
 
 def subdivide_midpoint(points: wp.array, triangles: wp.array, attributes: wp.array | None = None):

@@ -14,18 +14,20 @@ import warp as wp
 
 from ._checks import check_device_mesh
 from ._launch import Rows, configure_kernel_module, launch, launch_rows, resolve_device
-from .meshes import MeshInput, device_vertices, read_mesh
+from .meshes import MeshInput, device_mask, device_vertices, read_mesh
 from .normals import (
     Groups,
     averaged_normals,
     corner_adjacency,
     geometric_normals,
+    group_means,
     inverse_scale,
     shape_operator,
+    surface_gradient,
     weighting_code,
     weld_members,
 )
-from .subdivision import subdivide_midpoint, subdivision_levels, table_to_vectors, vectors_to_table
+from .subdivision import columns_to_table, subdivide_midpoint, subdivision_levels, table_to_columns
 from .weld import weld_map
 
 configure_kernel_module(__name__)
@@ -114,6 +116,8 @@ class PreparedMesh:
         Input face each triangle comes from (host kinds).
     mean_edge_length, bounds_min, bounds_max
         Measured on the prepared mesh (world units).
+    mask : wp.array of float, (n,), or None
+        The strength mask (after subdivision), averaged over weld groups.
     adjacency : perlin_warp.normals.Groups or None
         CUDA only: each weld group's face corners in a fixed order, so that
         normals and curvature gather without float atomics (4 bytes per
@@ -136,7 +140,9 @@ class PreparedMesh:
     bounds_min: np.ndarray
     bounds_max: np.ndarray
     adjacency: Groups | None = None
+    mask: wp.array | None = None
     _shape: wp.array | None = field(default=None, repr=False)
+    _mask_gradient: wp.array | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
@@ -163,6 +169,18 @@ class PreparedMesh:
             self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep,
                                          inv_scale=self.inv_scale, adjacency=self.adjacency)
         return self._shape
+
+    @property
+    def mask_gradient(self) -> wp.array | None:
+        """Surface gradient of :attr:`mask` (computed on first use, then kept); None without a mask."""
+        if self.mask is not None and self._mask_gradient is None:
+            self._mask_gradient = self.surface_gradient(self.mask)
+        return self._mask_gradient
+
+    def surface_gradient(self, values: wp.array) -> wp.array:
+        """Per-vertex surface gradient of ``values`` (one float per vertex, shared by weld groups)."""
+        return surface_gradient(self.points, self.normals, self.triangles, self.rep, values, inv_scale=self.inv_scale,
+                                adjacency=self.adjacency)
 
     def geometric_normals(self, positions: wp.array) -> wp.array:
         """Normals of this mesh's triangles at other ``positions`` (e.g. displaced), weld groups shared."""
@@ -234,6 +252,7 @@ def prepare(
     subdivide: int = 0,
     target_edge_length: float | None = None,
     max_triangles: int = DEFAULT_MAX_TRIANGLES,
+    mask=None,
     device=None,
 ) -> PreparedMesh:
     """Upload and analyse a base mesh once, for repeated displacement.
@@ -252,6 +271,11 @@ def prepare(
     target_edge_length : float, optional
         Instead of ``subdivide``: subdivide until the mean edge length is at
         most this (world units), within ``max_triangles``.
+    mask : (n,) float array-like or wp.array of float, optional
+        Per-vertex strength (a vertex group): the displacement is multiplied
+        by it, linearly interpolated over the faces (and through
+        subdivision); normals follow its gradient exactly. Averaged over
+        coincident vertices, so seams stay closed.
     device : str, optional
         Follows Warp input; else ``cuda:0`` when present, else ``cpu``.
 
@@ -277,8 +301,10 @@ def prepare(
     if target_edge_length is not None:
         levels = subdivision_levels(mean_edge_length(points, triangles), float(target_edge_length), triangles.shape[0], max_triangles)
     vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
+    mask = None if mask is None else device_mask(mask, points.shape[0], dev)
     if levels:
-        points, triangles, given_normals, vertices, attributes = _subdivide(info, points, triangles, given_normals, levels)
+        points, triangles, given_normals, mask, vertices, attributes = _subdivide(info, points, triangles, given_normals,
+                                                                                   mask, levels)
         if triangle_face is not None:
             triangle_face = triangle_face[np.arange(triangles.shape[0]) // 4**levels]
 
@@ -296,6 +322,9 @@ def prepare(
         members = weld_members(rep) if dev.is_cuda else None
         given, given_valid = averaged_normals(given_normals, rep, members)
         launch_rows(_prefer_given_normals, n, [Rows(given), Rows(given_valid)], [Rows(normals), Rows(valid)], dev)
+    if mask is not None:
+        # Coincident vertices share one mask value: seams stay closed whatever was painted on each side.
+        mask = group_means(mask, rep, weld_members(rep) if dev.is_cuda else None)
 
     return PreparedMesh(
         mesh=info,
@@ -314,27 +343,34 @@ def prepare(
         bounds_min=bounds_min,
         bounds_max=bounds_max,
         adjacency=adjacency,
+        mask=mask,
     )
 
 
-def _subdivide(info: MeshInput, points, triangles, given_normals, levels):
-    """``levels`` of midpoint subdivision of positions, normals and all per-vertex attributes.
+def _subdivide(info: MeshInput, points, triangles, given_normals, mask, levels):
+    """``levels`` of midpoint subdivision of positions, normals, mask and all per-vertex attributes.
 
     Host positions travel as float64 attributes, so the subdivided mesh keeps
     the input's precision; the float32 ``points`` drive the kernels. Warp
-    input stays on the device (its normals are the only attribute).
+    input stays on the device (its normals and mask are its only attributes).
+    Returns ``(points, triangles, normals, mask, host vertices, attributes)``.
     """
     dev = points.device
     if info.kind == "warp":
-        table = vectors_to_table(given_normals) if given_normals is not None else None
+        columns = [c for c in (given_normals, mask) if c is not None]
+        table = columns_to_table(columns) if columns else None
         for _ in range(levels):
             points, triangles, table = subdivide_midpoint(points, triangles, table)
-        normals = table_to_vectors(table) if given_normals is not None else None
-        return points, triangles, normals, None, None
+        unpacked = table_to_columns(table, [c.dtype for c in columns]) if columns else []
+        normals = unpacked.pop(0) if given_normals is not None else None
+        mask = unpacked.pop(0) if mask is not None else None
+        return points, triangles, normals, mask, None, None
 
     blocks = [("__vertices__", info.vertices.astype(np.float64))]
     if info.normals is not None:
         blocks.append(("__normals__", np.asarray(info.normals, dtype=np.float64)))
+    if mask is not None:
+        blocks.append(("__mask__", mask.numpy().astype(np.float64).reshape(-1, 1)))
     blocks.extend((name, np.asarray(values, dtype=np.float64).reshape(len(values), -1)) for name, values in info.attributes.items())
     columns, start = {}, 0
     for name, values in blocks:
@@ -350,4 +386,6 @@ def _subdivide(info: MeshInput, points, triangles, given_normals, levels):
     if "__normals__" in unpacked:
         normals = unpacked.pop("__normals__")
         given_normals = wp.array(np.ascontiguousarray(normals, dtype=np.float32), dtype=wp.vec3, device=dev)
-    return points, triangles, given_normals, vertices, unpacked
+    if "__mask__" in unpacked:
+        mask = wp.array(np.ascontiguousarray(unpacked.pop("__mask__")[:, 0], dtype=np.float32), dtype=float, device=dev)
+    return points, triangles, given_normals, mask, vertices, unpacked
