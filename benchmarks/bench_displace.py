@@ -153,14 +153,15 @@ def bench_device(device: str, n_vertices: int, repeat: int, trimesh_vertices: in
     bent = wp.empty(n, dtype=wp.vec3, device=device)
     heights = wp.empty(n, dtype=float, device=device)
     no_mask = [wp.zeros(1, dtype=float, device=device), wp.zeros(1, dtype=wp.vec3, device=device)]
+    no_jacobian = wp.zeros(1, dtype=wp.mat33, device=device)
     kernel_inputs = [points, prepared.normals, prepared.normals_valid, prepared.shape, prm, 0.02, 0.0, 1] + no_mask
     kernel_s = timed(
-        lambda: wp.launch(along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
+        lambda: wp.launch(along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights, no_jacobian], device=device),
         device,
         repeat,
     )
     generic_s = timed(
-        lambda: wp.launch(generic_along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
+        lambda: wp.launch(generic_along_normals, n, inputs=kernel_inputs, outputs=[moved, bent, heights, no_jacobian], device=device),
         device,
         repeat,
     )
@@ -169,7 +170,7 @@ def bench_device(device: str, n_vertices: int, repeat: int, trimesh_vertices: in
         for registers in DISPLACE_REGISTER_CAPS:
             capped = with_register_cap(along_normals, registers)
             capped_s[registers] = timed(
-                lambda: wp.launch(capped, n, inputs=kernel_inputs, outputs=[moved, bent, heights], device=device),
+                lambda: wp.launch(capped, n, inputs=kernel_inputs, outputs=[moved, bent, heights, no_jacobian], device=device),
                 device,
                 repeat,
             )

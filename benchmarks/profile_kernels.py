@@ -39,13 +39,14 @@ def main():
     moved, bent, heights = (wp.empty(m, dtype=t, device=device) for t in (wp.vec3, wp.vec3, float))
     displace_prm = noise_params(pw.Noise(frequency=3.0, octaves=6, seed=1), device)
     no_mask = [wp.zeros(1, dtype=float, device=device), wp.zeros(1, dtype=wp.vec3, device=device)]
+    no_jacobian = wp.zeros(1, dtype=wp.mat33, device=device)
     inputs = [prepared.points, prepared.normals, prepared.normals_valid, prepared.shape, displace_prm, 0.02, 0.0, 1] + no_mask
     values_kernel, gradients_kernel = sample_kernels(*specialization(prm))
     along_normals = displace_kernels(*specialization(displace_prm), True)[0]
     for _ in range(2):
         wp.launch(values_kernel, n, inputs=[points, prm], outputs=[values], device=device)
         wp.launch(gradients_kernel, n, inputs=[points, prm], outputs=[values, gradients], device=device)
-        wp.launch(along_normals, m, inputs=inputs, outputs=[moved, bent, heights], device=device)
+        wp.launch(along_normals, m, inputs=inputs, outputs=[moved, bent, heights, no_jacobian], device=device)
     wp.synchronize_device(device)
     print("profiled launches done")
 

@@ -102,7 +102,8 @@ def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitud
 
 
 @functools.cache
-def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, masked: bool = False) -> tuple:
+def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, masked: bool = False,
+                     jacobian: bool = False) -> tuple:
     """``(along_normals, along_direction, vector)`` kernels for fractal ``kind`` and hash ``seeded``.
 
     ``seeded`` is the hash of the first (or only) field; the vector kernel's
@@ -114,8 +115,13 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
     and the normals follow the gradient of ``m (h - midlevel)``, i.e.
     ``m grad h + (h - midlevel) grad m`` (``mask_gradient_in``: the mask's
     surface gradient); unmasked kernels ignore both arrays (pass any).
+    ``jacobian`` (with ``analytic``): also write each vertex's Jacobian of
+    the displacement, without the curvature of the direction field, to
+    ``jacobians_out`` (for the class normals of creases,
+    :mod:`perlin_warp.creases`); else that array is not touched.
     """
-    variant = ("_analytic" if analytic else "_value") + ("_masked" if masked else "")
+    jacobian = bool(jacobian and analytic)
+    variant = ("_analytic" if analytic else "_value") + ("_masked" if masked else "") + ("_jacobian" if jacobian else "")
     module = specialized_module(__name__, kind, seeded, variant)
 
     _field, _field_gradient = field_functions(kind, seeded)
@@ -138,6 +144,7 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
         moved_out: wp.array(dtype=wp.vec3),
         normals_out: wp.array(dtype=wp.vec3),
         heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
     ):
         i = wp.tid()
         p = points_in[i]
@@ -150,6 +157,8 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
                 h, g = _masked(h, g, midlevel, mask_in[i], mask_gradient_in[i])
             k = scale * (h - midlevel)
             normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
+            if wp.static(jacobian):
+                jacobians_out[i] = wp.identity(n=3, dtype=float) + wp.outer(n, scale * g)
         else:
             h = _field(p, prm)
             if wp.static(masked):
@@ -174,6 +183,7 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
         moved_out: wp.array(dtype=wp.vec3),
         normals_out: wp.array(dtype=wp.vec3),
         heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
     ):
         i = wp.tid()
         p = points_in[i]
@@ -185,6 +195,8 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
             # cof(I + A d g^T) n
             bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
             normals_out[i] = _unit_or(bent, n)
+            if wp.static(jacobian):
+                jacobians_out[i] = wp.identity(n=3, dtype=float) + wp.outer(direction, amplitude * g)
         else:
             h = _field(p, prm)
             if wp.static(masked):
@@ -210,6 +222,7 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
         moved_out: wp.array(dtype=wp.vec3),
         normals_out: wp.array(dtype=wp.vec3),
         heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
     ):
         i = wp.tid()
         p = points_in[i]
@@ -234,6 +247,8 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
             # cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
             bent = n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
             normals_out[i] = _unit_or(bent, n)
+            if wp.static(jacobian):
+                jacobians_out[i] = wp.mat33(c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2])
         else:
             hx = _field(p, prm_x)
             hy = _channel(p, prm_y)

@@ -135,12 +135,13 @@ def _resolve(prepared: PreparedMesh, noise, amplitude, direction, midlevel, norm
 
 
 def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel, antialias, add_points, buffers=None,
-         mask=None):
-    """Launch the displacement kernel; returns (moved, normals, heights) device arrays.
+         mask=None, jacobian=False):
+    """Launch the displacement kernel; returns (moved, normals, heights, jacobians) device arrays.
 
     ``buffers``: ``(vertices, normals, heights)`` checked by :func:`_output_buffers`
     to write into instead of allocating. ``mask``: ``(values, surface gradient)``
-    device arrays, or None.
+    device arrays, or None. ``jacobian``: also return each vertex's
+    displacement Jacobian (for creases), else None.
     """
     dev = prepared.device
     n = prepared.n_vertices
@@ -168,8 +169,11 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     else:
         mask_arrays = [Rows(mask[0]), Rows(mask[1])]
     scalars = [amplitude, midlevel, int(add_points)] + mask_arrays
+    jacobians = wp.empty(n, dtype=wp.mat33, device=dev) if jacobian else None
+    outputs.append(Rows(jacobians) if jacobian else _no_mask(dev, "jacobians"))
     prm = noise_params(noise, dev, fade=fade)
-    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic), mask is not None)
+    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic), mask is not None,
+                                                                    bool(jacobian))
     if mode == "normal":
         shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
         inputs = [points, base, Rows(prepared.normals_valid), shape, prm] + scalars
@@ -180,17 +184,18 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     else:
         channels = [prm] + [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)]
         launch_rows(vector_field, n, [points, base] + channels + scalars, outputs, dev)
-    return moved, normals, heights
+    return moved, normals, heights, jacobians
 
 
 _NO_MASK: dict = {}
 
 
 def _no_mask(device, kind: str) -> wp.array:
-    """A one-element stand-in for the mask arrays of unmasked kernels (never read)."""
+    """A one-element stand-in for arrays a kernel variant never touches (mask, Jacobians)."""
     key = (str(device), kind)
     if key not in _NO_MASK:
-        _NO_MASK[key] = wp.zeros(1, dtype=float if kind == "values" else wp.vec3, device=device)
+        dtype = {"values": float, "gradients": wp.vec3, "jacobians": wp.mat33}[kind]
+        _NO_MASK[key] = wp.zeros(1, dtype=dtype, device=device)
     return _NO_MASK[key]
 
 
@@ -206,12 +211,13 @@ def _mask_fields(prepared: PreparedMesh, mask):
     return values, prepared.surface_gradient(values)
 
 
-def _geometric(prepared: PreparedMesh, moved: wp.array, add_points: bool):
-    positions = moved
-    if not add_points:
-        positions = wp.empty_like(moved)
-        launch_rows(add_offsets, moved.shape[0], [Rows(prepared.points), Rows(moved)], [Rows(positions)], prepared.device)
-    return prepared.geometric_normals(positions)
+def _displaced_points(prepared: PreparedMesh, moved: wp.array, add_points: bool) -> wp.array:
+    """Absolute displaced float32 positions (``moved`` itself, or the base plus these offsets)."""
+    if add_points:
+        return moved
+    positions = wp.empty_like(moved)
+    launch_rows(add_offsets, moved.shape[0], [Rows(prepared.points), Rows(moved)], [Rows(positions)], prepared.device)
+    return positions
 
 
 def _into(buffers, index: int, array: wp.array) -> wp.array:
@@ -230,7 +236,7 @@ def _output_buffers(prepared: PreparedMesh, out):
         raise ValueError("out= takes the result of a wp.array mesh (device results); host meshes always get new arrays")
     if not isinstance(out, DisplacedMesh):
         raise ValueError(f"out must be the DisplacedMesh of an earlier call, not {type(out).__name__}")
-    n = prepared.n_vertices
+    n = prepared.n_output_vertices
     expected = (("vertices", wp.vec3), ("normals", wp.vec3), ("height", wp.float32))
     arrays = []
     for name, dtype in expected:
@@ -266,20 +272,28 @@ def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.ar
     """The output object: host kinds get numpy results, Warp input keeps wp.arrays."""
     info = prepared.mesh
     subdivided = None
-    if prepared.levels:
+    triangles = prepared.triangles if prepared.crease is None else prepared.crease.triangles()
+    if prepared.levels or prepared.crease is not None:
         if info.kind == "warp":
-            subdivided = (prepared.triangles, None, None)
+            subdivided = (triangles, None, None)
         else:
-            subdivided = (prepared.triangles.numpy().reshape(-1, 3), prepared.triangle_face, prepared.attributes)
+            attributes = prepared.attributes if prepared.levels else info.attributes
+            if prepared.crease is not None:  # split vertices copy their source's attributes
+                source = prepared.crease.source.numpy()
+                attributes = {name: np.asarray(values)[source] for name, values in attributes.items()}
+            subdivided = (triangles.numpy().reshape(-1, 3), prepared.triangle_face, attributes)
     if info.kind == "warp":
         return write_mesh(info, positions, normals, heights, subdivided)
     return write_mesh(info, positions, normals.numpy(), heights.numpy(), subdivided)
 
 
-def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device, mask=None) -> PreparedMesh:
+def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device, mask=None,
+              crease_angle=None) -> PreparedMesh:
     if isinstance(mesh, PreparedMesh):
-        if subdivide or target_edge_length is not None or not weld or weighting not in (None, mesh.weighting):
-            raise ValueError("weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there")
+        if (subdivide or target_edge_length is not None or not weld or weighting not in (None, mesh.weighting)
+                or crease_angle not in (None, mesh.crease_angle)):
+            raise ValueError("weld, weighting, subdivide, target_edge_length and crease_angle are fixed by prepare(); "
+                             "pass them there")
         if device is not None and str(device).lower() != "auto" and mesh.device != resolve_device(device):
             raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
         return mesh
@@ -291,27 +305,43 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
         target_edge_length=target_edge_length,
         max_triangles=max_triangles,
         mask=mask,
+        crease_angle=crease_angle,
         device=device,
     )
 
 
 def _displaced_normals(
     mesh, noise, amplitude, direction, normals, midlevel, antialias,
-    weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask,
+    weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask, crease_angle,
 ):  # fmt: skip
-    """What :func:`displace` and :func:`bump` share: ``(prepared, buffers, moved, normals, heights)``."""
+    """What :func:`displace` and :func:`bump` share: ``(prepared, buffers, moved, normals, heights)``.
+
+    All three per output vertex (after a crease split, if any).
+    """
     prepared_here = not isinstance(mesh, PreparedMesh)
     prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device,
-                         mask if prepared_here else None)
+                         mask if prepared_here else None, crease_angle)
     noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, direction, midlevel, normals)
     buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
     analytic = normals == "analytic"
     masks = _mask_fields(prepared, None if prepared_here else mask)
-    moved, out_normals, heights = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias, add_points,
-                                       buffers, masks)
+    crease = prepared.crease
+    # With creases the per-vertex results are intermediate: the split outputs go into the buffers.
+    moved, out_normals, heights, jacobians = _run(prepared, noise, amplitude, direction, analytic, midlevel, antialias,
+                                                  add_points, buffers if crease is None else None, masks,
+                                                  jacobian=crease is not None)
     if not analytic:
-        out_normals = _into(buffers, 1, _geometric(prepared, moved, add_points))
+        positions = _displaced_points(prepared, moved, add_points)
+        out_normals = prepared.geometric_normals(positions)
+        if crease is None:
+            out_normals = _into(buffers, 1, out_normals)
+    if crease is not None:
+        if analytic:
+            moved, out_normals, heights = crease.analytic_outputs(moved, out_normals, heights, jacobians, buffers)
+        else:
+            moved, out_normals, heights = crease.geometric_outputs(moved, positions, out_normals, heights, prepared,
+                                                                   buffers)
     return prepared, buffers, moved, out_normals, heights
 
 
@@ -332,6 +362,7 @@ def displace(
     device=None,
     out: DisplacedMesh | None = None,
     mask=None,
+    crease_angle: float | None = None,
 ):
     """Displace a mesh by fractal Perlin noise and give it correct normals.
 
@@ -370,6 +401,12 @@ def displace(
         gradient. For a fresh mesh it has the input's vertex count (it is
         subdivided with the mesh); for a PreparedMesh, the prepared count
         (None: the mask given to :func:`perlin_warp.prepare`, if any).
+    crease_angle : float, optional
+        Degrees: keep hard edges sharp (:mod:`perlin_warp.creases`). Faces
+        meeting at more than this angle do not share normals; positions stay
+        welded. A vertex whose faces fall on several sides of a crease is
+        split (one vertex per side, appended after the input's; polygons
+        become triangles), so the result may have more vertices.
     out : DisplacedMesh of wp.array, optional
         Warp input only: an earlier result for a mesh with the same vertex
         count on the same device (typically the same PreparedMesh, frame after
@@ -390,11 +427,18 @@ def displace(
     """
     prepared, _, moved, out_normals, heights = _displaced_normals(
         mesh, noise, amplitude, direction, normals, midlevel, antialias,
-        weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask,
+        weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask, crease_angle,
     )  # fmt: skip
     add_points = prepared.vertices is None
-    positions = moved if add_points else prepared.vertices + moved.numpy()
+    positions = moved if add_points else _host_base(prepared) + moved.numpy()
     return _finish(prepared, positions, out_normals, heights)
+
+
+def _host_base(prepared: PreparedMesh) -> np.ndarray:
+    """The base positions at the input's precision, one row per output vertex."""
+    if prepared.crease is None:
+        return prepared.vertices
+    return prepared.vertices[prepared.crease.source.numpy()]
 
 
 def bump(
@@ -414,6 +458,7 @@ def bump(
     device=None,
     out: DisplacedMesh | None = None,
     mask=None,
+    crease_angle: float | None = None,
 ):
     """Bump mapping: positions unchanged, normals as if the surface had been displaced.
 
@@ -425,13 +470,15 @@ def bump(
     """
     prepared, buffers, moved, out_normals, heights = _displaced_normals(
         mesh, noise, amplitude, direction, normals, midlevel, antialias,
-        weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask,
+        weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask, crease_angle,
     )  # fmt: skip
     add_points = prepared.vertices is None
     if add_points:
         positions = prepared.points if prepared.levels else prepared.mesh.points
+        if prepared.crease is not None:
+            positions = prepared.crease.rows_of(positions)
         # moved (buffers[0] with out=) is no longer needed: it takes the positions.
         positions = _into(buffers, 0, positions) if buffers else wp.clone(positions)
     else:
-        positions = prepared.vertices.copy()
+        positions = _host_base(prepared).copy()
     return _finish(prepared, positions, out_normals, heights)

@@ -13,6 +13,7 @@ import numpy as np
 import warp as wp
 
 from ._checks import check_device_mesh
+from .creases import CreaseSplit, check_crease_angle, crease_split
 from ._launch import Rows, configure_kernel_module, launch, launch_rows, resolve_device
 from .meshes import MeshInput, device_mask, device_vertices, read_mesh
 from .normals import (
@@ -118,6 +119,9 @@ class PreparedMesh:
         Measured on the prepared mesh (world units).
     mask : wp.array of float, (n,), or None
         The strength mask (after subdivision), averaged over weld groups.
+    crease_angle, crease
+        The crease angle in degrees and the split it makes
+        (:class:`perlin_warp.creases.CreaseSplit`), or None.
     adjacency : perlin_warp.normals.Groups or None
         CUDA only: each weld group's face corners in a fixed order, so that
         normals and curvature gather without float atomics (4 bytes per
@@ -141,12 +145,19 @@ class PreparedMesh:
     bounds_max: np.ndarray
     adjacency: Groups | None = None
     mask: wp.array | None = None
+    crease_angle: float | None = None
+    crease: CreaseSplit | None = None
     _shape: wp.array | None = field(default=None, repr=False)
     _mask_gradient: wp.array | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
         return self.points.shape[0]
+
+    @property
+    def n_output_vertices(self) -> int:
+        """Vertices of a displace() result: :attr:`n_vertices`, plus the copies a crease split adds."""
+        return self.n_vertices if self.crease is None else self.crease.n_out
 
     @property
     def n_triangles(self) -> int:
@@ -233,9 +244,10 @@ def device_diagonal(points: wp.array) -> float:
     return float(np.linalg.norm(hi - lo))
 
 
-def check_prepare_options(weighting, subdivide, target_edge_length) -> None:
+def check_prepare_options(weighting, subdivide, target_edge_length, crease_angle=None) -> None:
     """ValueError naming the option, for options :func:`prepare` cannot take (before any mesh work)."""
     weighting_code(weighting)
+    check_crease_angle(crease_angle)
     if isinstance(subdivide, bool) or not isinstance(subdivide, (int, np.integer)) or not 0 <= subdivide <= 8:
         raise ValueError(f"subdivide = {subdivide!r} is invalid: must be an integer in [0, 8]")
     if target_edge_length is not None and subdivide:
@@ -253,6 +265,7 @@ def prepare(
     target_edge_length: float | None = None,
     max_triangles: int = DEFAULT_MAX_TRIANGLES,
     mask=None,
+    crease_angle: float | None = None,
     device=None,
 ) -> PreparedMesh:
     """Upload and analyse a base mesh once, for repeated displacement.
@@ -271,6 +284,10 @@ def prepare(
     target_edge_length : float, optional
         Instead of ``subdivide``: subdivide until the mean edge length is at
         most this (world units), within ``max_triangles``.
+    crease_angle : float, optional
+        Degrees (0, 180): keep edges where faces meet at more than this
+        angle sharp (split normals, welded positions; see
+        :mod:`perlin_warp.creases`). None: smooth normals everywhere.
     mask : (n,) float array-like or wp.array of float, optional
         Per-vertex strength (a vertex group): the displacement is multiplied
         by it, linearly interpolated over the faces (and through
@@ -286,7 +303,7 @@ def prepare(
         Warp input is checked on its device (face indices in range, finite
         vertices and normals), with a few scalars read back.
     """
-    check_prepare_options(weighting, subdivide, target_edge_length)
+    check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
     info = read_mesh(mesh)
     dev = resolve_device(device, like=info.points)
     if info.kind == "warp":
@@ -315,9 +332,13 @@ def prepare(
     inv_scale = inverse_scale(float(np.linalg.norm(bounds_max - bounds_min)))
     n = points.shape[0]
     rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)
-    # CUDA gathers each group's corners in a fixed order (reproducible without float atomics).
-    adjacency = corner_adjacency(triangles, rep) if dev.is_cuda else None
+    # CUDA gathers each group's corners in a fixed order (reproducible without float atomics); the
+    # crease classes need those lists on the CPU too.
+    adjacency = corner_adjacency(triangles, rep) if dev.is_cuda or crease_angle is not None else None
     normals, valid = geometric_normals(points, triangles, rep, weighting, inv_scale=inv_scale, adjacency=adjacency)
+    crease = None
+    if crease_angle is not None:
+        crease = crease_split(points, triangles, rep, adjacency, weighting_code(weighting), inv_scale, float(crease_angle))
     if given_normals is not None:
         members = weld_members(rep) if dev.is_cuda else None
         given, given_valid = averaged_normals(given_normals, rep, members)
@@ -344,6 +365,8 @@ def prepare(
         bounds_max=bounds_max,
         adjacency=adjacency,
         mask=mask,
+        crease_angle=None if crease_angle is None else float(crease_angle),
+        crease=crease,
     )
 
 

@@ -1,0 +1,472 @@
+"""Hard edges: normals split where faces meet at more than a crease angle, positions still welded.
+
+As Blender's auto smooth: around each weld group (a vertex and its coincident
+copies), the faces are grouped into *smooth classes*, the connected sets of
+faces joined across an edge of the vertex at a dihedral angle of at most the
+crease angle. Each face corner takes the normal of its class (the weighted
+face normals of the class, as for ordinary vertex normals), so a cube's
+corner shows three flat sides and a cylinder's rim stays sharp, while a
+smooth surface is one class and nothing changes there.
+
+Positions stay welded: every copy of a vertex moves by the same offset,
+along the smooth (whole-group) normal, so no crack opens. The displaced
+normal of a corner is ``cof(J) n_c`` with ``n_c`` its class normal and ``J``
+the Jacobian of the displacement at the vertex, without the curvature of the
+direction field: exact where the sides meeting at a crease are flat (the
+hard-surface case); corners of a vertex with one class keep the exact smooth
+normal of :mod:`perlin_warp._displace_kernels`.
+
+One normal per output vertex: a vertex whose corners fall in several classes
+is split into one vertex per class (the first class keeps the vertex's index,
+the others are appended in a fixed order), as VTK's ``compute_normals``
+with ``split_vertices`` does; meshes already split at their hard edges (STL,
+glTF, most game assets) keep their vertex count. The OBJ writer keeps the
+``v`` lines and writes the split normals as ``vn`` of the face corners.
+
+Classes are found per corner by a search over the group's corners (at most
+:data:`MAX_CLASS_CORNERS`; a vertex with more faces around it is taken as
+one class), in a fixed order: the same bits on every device and run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import warp as wp
+
+from ._launch import ROW_OFFSET, configure_kernel_module, launch, launch_rows
+from .normals import WEIGHTINGS, Groups, face_corner_weights, normal_of_sum
+
+configure_kernel_module(__name__)
+
+# Corners around one weld group that the class search handles (bits of a mask).
+MAX_CLASS_CORNERS = 64
+
+
+@wp.func
+def _face_unit(points_in: wp.array(dtype=wp.vec3), t: wp.vec3i):
+    n = wp.cross(points_in[t[1]] - points_in[t[0]], points_in[t[2]] - points_in[t[0]])
+    d = wp.dot(n, n)
+    if d > 0.0:
+        return n / wp.sqrt(d)
+    return wp.vec3(0.0)
+
+
+@wp.func
+def _share_an_edge(t1: wp.vec3i, k1: int, t2: wp.vec3i, k2: int, rep_in: wp.array(dtype=int)):
+    """Whether corner k1 of t1 and corner k2 of t2 (one weld group) lie on a common edge of the two faces."""
+    a1 = rep_in[t1[(k1 + 1) % 3]]
+    b1 = rep_in[t1[(k1 + 2) % 3]]
+    a2 = rep_in[t2[(k2 + 1) % 3]]
+    b2 = rep_in[t2[(k2 + 2) % 3]]
+    return a1 == a2 or a1 == b2 or b1 == a2 or b1 == b2
+
+
+@wp.kernel
+def _corner_classes(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    corners_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    cos_crease: float,
+    row_offset: int,
+    # outputs
+    class_out: wp.array(dtype=int),
+):
+    c = wp.tid() + row_offset
+    t = triangles_in[c // 3]
+    r = rep_in[t[c % 3]]
+    lo = first_in[r]
+    hi = end_in[r]
+    smallest = corners_in[lo]
+    if hi - lo <= MAX_CLASS_CORNERS:
+        # Grow c's class: add every corner joined to a member across an edge at a small enough angle.
+        member = wp.uint64(0)
+        for j in range(lo, hi):
+            if corners_in[j] == c:
+                member = wp.uint64(1) << wp.uint64(j - lo)
+        grew = int(1)
+        while grew == 1:
+            grew = int(0)
+            for j in range(lo, hi):
+                bit = wp.uint64(1) << wp.uint64(j - lo)
+                if (member & bit) == wp.uint64(0):
+                    cj = corners_in[j]
+                    tj = triangles_in[cj // 3]
+                    nj = _face_unit(points_in, tj)
+                    for i in range(lo, hi):
+                        if (member & (wp.uint64(1) << wp.uint64(i - lo))) != wp.uint64(0):
+                            ci = corners_in[i]
+                            ti = triangles_in[ci // 3]
+                            if _share_an_edge(ti, ci % 3, tj, cj % 3, rep_in):
+                                if wp.dot(_face_unit(points_in, ti), nj) >= cos_crease:
+                                    member = member | bit
+                                    grew = int(1)
+                                    break
+        smallest = c
+        for j in range(lo, hi):
+            if (member & (wp.uint64(1) << wp.uint64(j - lo))) != wp.uint64(0):
+                smallest = wp.min(smallest, corners_in[j])
+    class_out[c] = smallest
+
+
+@wp.kernel
+def _class_normals(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    corners_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    class_in: wp.array(dtype=int),
+    weighting: int,
+    inv_scale: float,
+    row_offset: int,
+    # outputs
+    normals_out: wp.array(dtype=wp.vec3),
+    split_out: wp.array(dtype=wp.int8),
+):
+    # The weighted normal of c's class, and whether the class is only part of the group (a crease).
+    c = wp.tid() + row_offset
+    t = triangles_in[c // 3]
+    r = rep_in[t[c % 3]]
+    mine = class_in[c]
+    s = wp.vec4(0.0)
+    others = int(0)
+    for j in range(first_in[r], end_in[r]):
+        cj = corners_in[j]
+        if class_in[cj] == mine:
+            tj = triangles_in[cj // 3]
+            wa, wb, wc = face_corner_weights(points_in[tj[0]], points_in[tj[1]], points_in[tj[2]], weighting, inv_scale)
+            k = cj % 3
+            w = wp.where(k == 0, wa, wp.where(k == 1, wb, wc))
+            s += wp.vec4(w[0], w[1], w[2], wp.length(w))
+        else:
+            others += 1
+    normal, valid = normal_of_sum(s)
+    normals_out[c] = normal
+    split_out[c] = wp.where(others > 0 and valid == wp.int8(1), wp.int8(1), wp.int8(0))
+
+
+@wp.kernel
+def _pair_keys(
+    # inputs
+    triangles_in: wp.array(dtype=wp.vec3i),
+    class_in: wp.array(dtype=int),
+    row_offset: int,
+    # outputs
+    keys_out: wp.array(dtype=wp.uint64),
+    corners_out: wp.array(dtype=int),
+):
+    c = wp.tid() + row_offset
+    v = triangles_in[c // 3][c % 3]
+    keys_out[c] = (wp.uint64(v) << wp.uint64(32)) | wp.uint64(class_in[c])
+    corners_out[c] = c
+
+
+@wp.kernel
+def _pair_runs(
+    # inputs
+    keys_in: wp.array(dtype=wp.uint64),
+    count: int,
+    row_offset: int,
+    # outputs
+    starts_out: wp.array(dtype=int),
+    extras_out: wp.array(dtype=int),
+):
+    # starts: a new (vertex, class) pair begins; extras: ... and it is not its vertex's first class.
+    j = wp.tid() + row_offset
+    key = keys_in[j]
+    start = int(1)
+    extra = int(0)
+    if j > 0:
+        previous = keys_in[j - 1]
+        if previous == key:
+            start = 0
+        elif (previous >> wp.uint64(32)) == (key >> wp.uint64(32)):
+            extra = 1
+    starts_out[j] = start
+    extras_out[j] = extra
+
+
+@wp.kernel
+def _pair_vertices(
+    # inputs
+    keys_in: wp.array(dtype=wp.uint64),
+    corners_in: wp.array(dtype=int),
+    starts_in: wp.array(dtype=int),
+    extras_in: wp.array(dtype=int),
+    extra_rank_in: wp.array(dtype=int),
+    n_vertices: int,
+    row_offset: int,
+    # outputs
+    corner_vertex_out: wp.array(dtype=int),
+    source_out: wp.array(dtype=int),
+    first_corner_out: wp.array(dtype=int),
+):
+    j = wp.tid() + row_offset
+    # Walk back to the start of this pair's run (runs are a few corners long).
+    s = j
+    while starts_in[s] == 0:
+        s -= 1
+    v = int(keys_in[j] >> wp.uint64(32))
+    new_vertex = v
+    if extras_in[s] == 1:
+        new_vertex = n_vertices + extra_rank_in[s] - 1
+    corner_vertex_out[corners_in[j]] = new_vertex
+    if j == s:
+        source_out[new_vertex] = v
+        first_corner_out[new_vertex] = corners_in[j]
+
+
+@wp.kernel
+def _unsplit_vertices(
+    # inputs
+    row_offset: int,
+    # outputs
+    source_out: wp.array(dtype=int),
+    first_corner_out: wp.array(dtype=int),
+):
+    # Every original vertex is its own source; -1: no corner (isolated vertex).
+    i = wp.tid() + row_offset
+    source_out[i] = i
+    first_corner_out[i] = -1
+
+
+@wp.func
+def _cofactor_times(j: wp.mat33, n: wp.vec3):
+    """``cof(J) n``: how a surface normal ``n`` maps under the Jacobian ``J`` (unnormalised)."""
+    c0 = wp.vec3(j[0, 0], j[1, 0], j[2, 0])
+    c1 = wp.vec3(j[0, 1], j[1, 1], j[2, 1])
+    c2 = wp.vec3(j[0, 2], j[1, 2], j[2, 2])
+    return n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
+
+
+@wp.kernel
+def _analytic_outputs(
+    # inputs
+    moved_in: wp.array(dtype=wp.vec3),
+    smooth_normals_in: wp.array(dtype=wp.vec3),
+    heights_in: wp.array(dtype=float),
+    jacobians_in: wp.array(dtype=wp.mat33),
+    class_normals_in: wp.array(dtype=wp.vec3),
+    split_in: wp.array(dtype=wp.int8),
+    source_in: wp.array(dtype=int),
+    first_corner_in: wp.array(dtype=int),
+    row_offset: int,
+    # outputs
+    moved_out: wp.array(dtype=wp.vec3),
+    normals_out: wp.array(dtype=wp.vec3),
+    heights_out: wp.array(dtype=float),
+):
+    i = wp.tid() + row_offset
+    v = source_in[i]
+    c = first_corner_in[i]
+    normal = smooth_normals_in[v]
+    if c >= 0:
+        if split_in[c] == wp.int8(1):
+            bent = _cofactor_times(jacobians_in[v], class_normals_in[c])
+            if wp.dot(bent, bent) > 0.0:
+                normal = wp.normalize(bent)
+    moved_out[i] = moved_in[v]
+    normals_out[i] = normal
+    heights_out[i] = heights_in[v]
+
+
+@wp.kernel
+def _geometric_outputs(
+    # inputs
+    moved_in: wp.array(dtype=wp.vec3),
+    positions_in: wp.array(dtype=wp.vec3),
+    smooth_normals_in: wp.array(dtype=wp.vec3),
+    heights_in: wp.array(dtype=float),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    rep_in: wp.array(dtype=int),
+    corners_in: wp.array(dtype=int),
+    first_in: wp.array(dtype=int),
+    end_in: wp.array(dtype=int),
+    class_in: wp.array(dtype=int),
+    source_in: wp.array(dtype=int),
+    first_corner_in: wp.array(dtype=int),
+    weighting: int,
+    inv_scale: float,
+    row_offset: int,
+    # outputs
+    moved_out: wp.array(dtype=wp.vec3),
+    normals_out: wp.array(dtype=wp.vec3),
+    heights_out: wp.array(dtype=float),
+):
+    # The class normal of the displaced triangles (same classes as the base mesh).
+    i = wp.tid() + row_offset
+    v = source_in[i]
+    c = first_corner_in[i]
+    normal = smooth_normals_in[v]
+    if c >= 0:
+        t = triangles_in[c // 3]
+        r = rep_in[t[c % 3]]
+        mine = class_in[c]
+        s = wp.vec4(0.0)
+        for j in range(first_in[r], end_in[r]):
+            cj = corners_in[j]
+            if class_in[cj] == mine:
+                tj = triangles_in[cj // 3]
+                wa, wb, wc = face_corner_weights(positions_in[tj[0]], positions_in[tj[1]], positions_in[tj[2]],
+                                                 weighting, inv_scale)
+                k = cj % 3
+                w = wp.where(k == 0, wa, wp.where(k == 1, wb, wc))
+                s += wp.vec4(w[0], w[1], w[2], wp.length(w))
+        n, valid = normal_of_sum(s)
+        if valid == wp.int8(1):
+            normal = n
+    moved_out[i] = moved_in[v]
+    normals_out[i] = normal
+    heights_out[i] = heights_in[v]
+
+
+@dataclass
+class CreaseSplit:
+    """The smooth classes of a prepared mesh's corners and the vertices they split into.
+
+    Attributes
+    ----------
+    class_normals : wp.array of wp.vec3, (3 m,)
+        Unit base normal of each face corner's class.
+    split : wp.array of int8, (3 m,)
+        1 where the corner's class is only part of its weld group (it lies
+        on a crease), else 0 (the smooth normal applies).
+    corner_vertex : wp.array of int32, (3 m,)
+        Output vertex of each corner (``triangles`` re-indexed).
+    source : wp.array of int32, (n_out,)
+        Input vertex each output vertex copies (``source[i] == i`` for i < n).
+    first_corner : wp.array of int32, (n_out,)
+        One corner of each output vertex (-1 for vertices without a face).
+    n_out : int
+        Output vertices: n plus one per extra class.
+    classes : wp.array of int32, (3 m,)
+        Each corner's class: the smallest corner index in it.
+    """
+
+    class_normals: wp.array
+    split: wp.array
+    corner_vertex: wp.array
+    source: wp.array
+    first_corner: wp.array
+    n_out: int
+    classes: wp.array
+
+    def triangles(self) -> wp.array:
+        """The faces re-indexed to the output vertices: a new wp.vec3i (m,) array."""
+        m = self.corner_vertex.shape[0] // 3
+        triangles = wp.empty(m, dtype=wp.vec3i, device=self.corner_vertex.device)
+        launch_rows(_pack_triangles, m, [self.corner_vertex, ROW_OFFSET], [triangles], triangles.device)
+        return triangles
+
+    def rows_of(self, rows: wp.array) -> wp.array:
+        """Per-vertex wp.vec3 ``rows`` (n,) copied to the output vertices (n_out,)."""
+        out = wp.empty(self.n_out, dtype=wp.vec3, device=rows.device)
+        launch_rows(_copy_source_rows, self.n_out, [rows, self.source, ROW_OFFSET], [out], rows.device)
+        return out
+
+    def analytic_outputs(self, moved, smooth_normals, heights, jacobians, buffers=None):
+        """``(moved, normals, heights)`` per output vertex; class normals bent by each vertex's Jacobian."""
+        device = moved.device
+        out = buffers or _outputs(self.n_out, device)
+        inputs = [moved, smooth_normals, heights, jacobians, self.class_normals, self.split, self.source,
+                  self.first_corner, ROW_OFFSET]
+        launch_rows(_analytic_outputs, self.n_out, inputs, list(out), device)
+        return out
+
+    def geometric_outputs(self, moved, positions, smooth_normals, heights, prepared, buffers=None):
+        """``(moved, normals, heights)`` per output vertex; normals of the displaced ``positions`` per class."""
+        device = moved.device
+        out = buffers or _outputs(self.n_out, device)
+        adjacency = prepared.adjacency
+        inputs = [moved, positions, smooth_normals, heights, prepared.triangles, prepared.rep, adjacency.items,
+                  adjacency.first, adjacency.end, self.classes, self.source, self.first_corner,
+                  WEIGHTINGS[prepared.weighting], float(prepared.inv_scale), ROW_OFFSET]
+        launch_rows(_geometric_outputs, self.n_out, inputs, list(out), device)
+        return out
+
+
+@wp.kernel
+def _pack_triangles(
+    # inputs
+    corner_vertex_in: wp.array(dtype=int),
+    row_offset: int,
+    # outputs
+    triangles_out: wp.array(dtype=wp.vec3i),
+):
+    f = wp.tid() + row_offset
+    triangles_out[f] = wp.vec3i(corner_vertex_in[3 * f], corner_vertex_in[3 * f + 1], corner_vertex_in[3 * f + 2])
+
+
+@wp.kernel
+def _copy_source_rows(
+    # inputs
+    rows_in: wp.array(dtype=wp.vec3),
+    source_in: wp.array(dtype=int),
+    row_offset: int,
+    # outputs
+    rows_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid() + row_offset
+    rows_out[i] = rows_in[source_in[i]]
+
+
+def _outputs(n: int, device):
+    return (wp.empty(n, dtype=wp.vec3, device=device), wp.empty(n, dtype=wp.vec3, device=device),
+            wp.empty(n, dtype=float, device=device))
+
+
+def check_crease_angle(crease_angle) -> float | None:
+    """The crease angle in degrees, checked (None: no creases)."""
+    if crease_angle is None:
+        return None
+    if isinstance(crease_angle, bool) or not isinstance(crease_angle, (int, float, np.floating, np.integer)) or not (
+            math.isfinite(crease_angle) and 0.0 < crease_angle < 180.0):
+        raise ValueError(f"crease_angle = {crease_angle!r} is invalid: must be a number of degrees in (0, 180), or None")
+    return float(crease_angle)
+
+
+def crease_split(points: wp.array, triangles: wp.array, rep: wp.array, adjacency: Groups, weighting: int,
+                 inv_scale: float, crease_angle: float) -> CreaseSplit:
+    """Classes, class normals and the vertex split of a mesh for ``crease_angle`` degrees (all on the device).
+
+    Reads back one integer (the number of output vertices).
+    """
+    device = points.device
+    n = points.shape[0]
+    corners = 3 * triangles.shape[0]
+    cos_crease = float(np.cos(np.radians(crease_angle)))
+    group = [adjacency.items, adjacency.first, adjacency.end]
+    classes = wp.empty(corners, dtype=int, device=device)
+    launch_rows(_corner_classes, corners, [points, triangles, rep] + group + [cos_crease, ROW_OFFSET], [classes], device)
+    class_normals = wp.empty(corners, dtype=wp.vec3, device=device)
+    split = wp.empty(corners, dtype=wp.int8, device=device)
+    launch_rows(_class_normals, corners, [points, triangles, rep] + group + [classes, int(weighting), float(inv_scale),
+                                                                             ROW_OFFSET], [class_normals, split], device)
+    # Number the distinct (vertex, class) pairs: sort by the pair, mark runs, count the extra classes.
+    keys = wp.empty(2 * corners, dtype=wp.uint64, device=device)
+    order = wp.empty(2 * corners, dtype=int, device=device)
+    launch_rows(_pair_keys, corners, [triangles, classes, ROW_OFFSET], [keys, order], device)
+    wp.utils.radix_sort_pairs(keys, order, corners)
+    starts = wp.empty(corners, dtype=int, device=device)
+    extras = wp.empty(corners, dtype=int, device=device)
+    launch_rows(_pair_runs, corners, [keys, corners, ROW_OFFSET], [starts, extras], device)
+    extra_rank = wp.empty(corners, dtype=int, device=device)
+    wp.utils.array_scan(extras, extra_rank, inclusive=True)
+    n_extra = int(extra_rank[corners - 1 : corners].numpy()[0]) if corners else 0
+    n_out = n + n_extra
+    source = wp.empty(n_out, dtype=int, device=device)
+    first_corner = wp.empty(n_out, dtype=int, device=device)
+    launch_rows(_unsplit_vertices, n, [ROW_OFFSET], [source, first_corner], device)
+    corner_vertex = wp.empty(corners, dtype=int, device=device)
+    launch(_pair_vertices, corners, [keys, order, starts, extras, extra_rank, n, 0], [corner_vertex, source, first_corner],
+           device)
+    return CreaseSplit(class_normals, split, corner_vertex, source, first_corner, n_out, classes)
