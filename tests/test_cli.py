@@ -365,3 +365,32 @@ def test_displace_with_preview(cube, tmp_path, capsys):
     assert run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.jpg", "--force", "-q") == 0
     assert (tmp_path / "p.jpg").read_bytes()[:2] == b"\xff\xd8"
     assert run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.gif", "--force") == 2
+
+
+def test_mask_from_a_colour_channel_and_from_an_attribute(tmp_path, capsys):
+    sphere = trimesh.creation.icosphere(subdivisions=3)
+    colours = np.zeros((len(sphere.vertices), 4), np.uint8)
+    north = sphere.vertices[:, 2] > 0
+    colours[north, 0] = 255
+    colours[:, 3] = 255
+    sphere.visual.vertex_colors = colours
+    src = tmp_path / "painted.ply"
+    sphere.export(src)
+    out = tmp_path / "o.ply"
+    assert run("displace", src, out, "--mask", "red", "--device", "cpu", "-q") == 0
+    radius = np.linalg.norm(np.asarray(trimesh.load(out, process=False).vertices), axis=1)
+    south = sphere.vertices[:, 2] < -0.1
+    assert np.abs(radius[south] - 1).max() < 1e-6  # mask 0: not moved
+    assert np.abs(radius[sphere.vertices[:, 2] > 0.1] - 1).max() > 1e-3
+    assert run("displace", src, out, "--mask", "weight", "--device", "cpu") == 1
+    assert "no vertex attribute 'weight'" in capsys.readouterr().err
+
+
+def test_crease_angle_splits_a_cube_file(tmp_path):
+    box = trimesh.creation.box(extents=(2, 2, 2))
+    src, out = tmp_path / "box.ply", tmp_path / "o.ply"
+    box.export(src)
+    assert run("displace", src, out, "--crease-angle", "30", "--device", "cpu", "-q") == 0
+    result = trimesh.load(out, process=False)
+    assert len(result.vertices) == 24  # 8 corners x 3 sides
+    assert run("displace", src, out, "--crease-angle", "200", "--device", "cpu") == 2

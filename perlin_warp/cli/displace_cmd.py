@@ -19,7 +19,7 @@ from .. import __version__
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..meshes import result_arrays
 from .errors import CliError, UsageError
-from .files import check_input, check_output, extension, load, save
+from .files import check_input, check_output, extension, load, save, vertex_mask
 from .options import (
     Settings,
     add_common_options,
@@ -133,6 +133,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                 weighting=s.weighting,
                 subdivide=int(s.subdivide),
                 target_edge_length=target_edge_length,
+                mask=None if s.mask is None else vertex_mask(loaded, s.mask),
+                crease_angle=s.crease_angle,
                 device=device,
             )
         except ValueError as exc:  # the options were checked: this is the mesh's content
@@ -215,7 +217,7 @@ def _check_options(s: Settings) -> None:
     resolved_noise(s, 1.0)
     try:
         target = None if s.target_edge_length is None else float(s.target_edge_length)
-        check_prepare_options(s.weighting, s.subdivide, target)
+        check_prepare_options(s.weighting, s.subdivide, target, s.crease_angle)
         check_displace_options(s.direction, s.normals, s.midlevel)
     except ValueError as exc:
         raise UsageError(str(exc)) from None

@@ -131,6 +131,42 @@ def _load_trimesh(path: str) -> LoadedMesh:
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces))
 
 
+COLOUR_CHANNELS = {"red": 0, "green": 1, "blue": 2, "alpha": 3}
+
+
+def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
+    """Per-vertex strength from the file: a vertex colour channel or a named vertex attribute, as float64 (n,).
+
+    Colours stored as 0..255 integers are divided by 255 (OBJ ``v x y z r g b``
+    colours are 0..1 already). Raises CliError naming what the file has.
+    """
+    key = name.lower()
+    if loaded.obj is not None:
+        extra = getattr(loaded.obj, "_v_extra", None)
+        if key in COLOUR_CHANNELS and extra is not None and extra.shape[1] >= 3 and COLOUR_CHANNELS[key] < extra.shape[1]:
+            values = extra[:, COLOUR_CHANNELS[key]]
+            if np.isfinite(values).all():
+                return values.astype(np.float64)
+        raise CliError(f"{loaded.path!r} has no vertex colour {name!r} (OBJ colours are 'v x y z r g b' lines)")
+    mesh = loaded.mesh
+    if key in COLOUR_CHANNELS:
+        if getattr(mesh.visual, "kind", None) != "vertex":
+            raise CliError(f"{loaded.path!r} has no vertex colours to take {name!r} from")
+        return np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, COLOUR_CHANNELS[key]] / 255.0
+    attributes = {k: v for k, v in mesh.vertex_attributes.items()}
+    raw = mesh.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
+    if raw is not None and getattr(raw, "dtype", None) is not None and raw.dtype.names:
+        attributes.update({k: raw[k] for k in raw.dtype.names if k not in ("x", "y", "z")})
+    if name not in attributes:
+        known = ", ".join(sorted(attributes)) or "none"
+        raise CliError(f"{loaded.path!r} has no vertex attribute {name!r} (it has: {known}; or a colour channel: "
+                       f"{', '.join(COLOUR_CHANNELS)})")
+    values = np.asarray(attributes[name], dtype=np.float64).reshape(len(mesh.vertices), -1)
+    if values.shape[1] != 1:
+        raise CliError(f"vertex attribute {name!r} of {loaded.path!r} has {values.shape[1]} values per vertex, not 1")
+    return values[:, 0]
+
+
 def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False) -> tuple[int, int]:
     """Write ``result`` (from displace/bump on ``loaded.mesh``) to ``path`` atomically.
 

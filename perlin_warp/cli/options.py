@@ -46,6 +46,8 @@ DEFAULTS = {
     "antialias": True,
     "weld": True,
     "weighting": "area",
+    "crease_angle": None,
+    "mask": None,
     "device": "auto",
     "absolute": False,
 }
@@ -65,6 +67,13 @@ def _float(text: str) -> float:
         raise argparse.ArgumentTypeError(f"must be a number, got {text!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _angle(text: str) -> float:
+    value = _float(text)
+    if not 0.0 < value < 180.0:
+        raise argparse.ArgumentTypeError(f"must be an angle in degrees in (0, 180), got {text!r}")
     return value
 
 
@@ -152,6 +161,12 @@ def add_displace_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--no-weld", dest="weld", action="store_false", default=None,
                    help="do not treat coincident vertices as one (seams may crack)")
     g.add_argument("--weighting", choices=("area", "angle"), help="face-normal weighting (default area)")
+    g.add_argument("--crease-angle", type=_angle, metavar="DEG",
+                   help="keep edges where faces meet at more than DEG degrees sharp (split normals, welded "
+                        "positions), as Blender's auto smooth; default: smooth normals everywhere")
+    g.add_argument("--mask", metavar="NAME",
+                   help="scale the displacement per vertex by a vertex attribute or colour channel (red, green, "
+                        "blue, alpha: colours 0..255 or 0..1 read as 0..1), like a vertex group")
 
 
 def add_common_options(parser: argparse.ArgumentParser) -> None:
