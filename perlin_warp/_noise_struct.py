@@ -7,10 +7,11 @@ import warp as wp
 
 from ._launch import resolve_device
 from ._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z, PERLIN_PERMUTATION
-from .fractal import FBM, RIDGED, TURBULENCE, NoiseParams
+from .octaves import EROSION, FBM, PERLIN, RIDGED, SIMPLEX, TURBULENCE, NoiseParams
 from .params import Noise, check_noise
 
-_FRACTAL_CODES = {"fbm": int(FBM), "ridged": int(RIDGED), "turbulence": int(TURBULENCE)}
+_FRACTAL_CODES = {"fbm": int(FBM), "ridged": int(RIDGED), "turbulence": int(TURBULENCE), "erosion": int(EROSION)}
+_BASIS_CODES = {"perlin": int(PERLIN), "simplex": int(SIMPLEX)}
 # Perlin's permutation doubled to 512 entries and his 16 gradients; one
 # read-only copy per device.
 _PERMUTATION_512 = np.array(PERLIN_PERMUTATION * 2, dtype=np.uint8)
@@ -49,9 +50,12 @@ def warp_params(noise: Noise, device=None) -> NoiseParams:
     """``noise`` as the argument of Warp kernels of your own (``perlin_warp.warp_params``).
 
     Pass it to the ``@wp.func`` of :mod:`perlin_warp.fractal`:
-    ``fractal(x, prm)`` and ``fractal_gradient(x, prm)`` (type and hash read
-    at run time), or ``fractal_of`` / ``fractal_gradient_of`` with the kind
-    and hash as constants for a specialised kernel. The struct refers to
+    ``fractal(x, prm)``, ``fractal_gradient(x, prm)``, ``fractal_hessian(x,
+    prm)``, ``curl_noise(x, prm)`` (everything read at run time), or
+    ``fractal_of`` / ``fractal_gradient_of`` / ``fractal_hessian_of`` with the
+    fractal type and hash as constants. Every option of
+    :class:`~perlin_warp.Noise` (basis, warp, erosion, ...) is carried, and the
+    functions have exact adjoints for ``wp.Tape``. The struct refers to
     lookup tables on ``device`` (``None``: ``cuda:0`` when present, else the
     CPU): launch on that device. ``noise=None`` is ``Noise()``, as in
     :func:`perlin_warp.sample`; TypeError for anything but a
@@ -80,6 +84,7 @@ def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = No
     prm.lacunarity = noise.lacunarity
     prm.gain = noise.gain
     prm.fractal = _FRACTAL_CODES[noise.fractal]
+    prm.basis = _BASIS_CODES[noise.basis]
     prm.ridge_offset = noise.ridge_offset
     prm.offset = wp.vec3(*noise.offset)
     if noise.seed is None and channel == 0:
@@ -93,6 +98,11 @@ def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = No
     prm.period = wp.vec3i(*noise.lattice_period)
     prm.period_growth = int(round(noise.lacunarity)) if noise.period is not None else 1
     prm.normalization = 1.0 / noise.amplitude_sum
+    # Warp fields: octave k shares octave k's wavelength, hence its fade weight.
+    warp_octaves = noise.warp_octave_count
+    prm.warp = noise.warp / noise.frequency
+    prm.warp_octaves = min(warp_octaves, prm.active_octaves) if noise.warp > 0.0 else 0
+    prm.warp_normalization = 1.0 / sum(noise.gain**k for k in range(warp_octaves))
     if fade is None:
         prm.fade_slope, prm.fade_bias = 0.0, 1.0
     else:

@@ -41,6 +41,24 @@ sign of one such term, which the central-difference and ``wp.Tape`` tests
 would catch here. Since ``s'`` vanishes at 0 and 1, the gradient is continuous
 across cell faces (the value is C2 there).
 
+Higher derivatives (Hessian, third derivatives)
+-----------------------------------------------
+Write ``L`` for the lerp along an axis (weight ``s(f_a)``), ``D`` for the
+later-minus-earlier difference along it, and ``Op_XYZ`` (each letter L or D,
+x first) for the nested operation over the 8 corners. Then
+``sum_c d^alpha W_c phi_c = P_alpha Op_alpha(phi)`` with D along the
+differentiated axes and ``P_alpha = prod_a s^(alpha_a)(f_a)`` (``s^(0) = 1``),
+and because every ramp is linear,
+
+    d^alpha n = P_alpha Op_alpha(d) + sum_b alpha_b P_{alpha - e_b} Op_{alpha - e_b}(g)_b.
+
+For example ``n_xx = s''_x Op_DLL(d) + 2 s'_x Op_DLL(g)_x`` and
+``n_xy = s'_x s'_y Op_DDL(d) + s'_y Op_LDL(g)_x + s'_x Op_DLL(g)_y``.
+:func:`lerp_diff_tree` gives all eight ``Op`` of the corner values at once.
+``s''(t) = 60 t (t - 1)(2t - 1)`` vanishes at 0 and 1 too, so the Hessian is
+continuous everywhere; the third derivative ``60 (6t^2 - 6t + 1)`` of the
+fade is 60 at both ends, so third derivatives jump across cell faces.
+
 Lattice hashes
 --------------
 * Reference (``seeded == 0``): Perlin's permutation ``P`` (512 entries, the
@@ -63,6 +81,8 @@ Contract
   ``ulp(|p|)`` (about ``|p| * 6e-8``) and the noise loses all detail beyond
   ``|p| ~ 2^23``. CPU and CUDA may differ in the last bits (fused multiply-add).
 """
+
+from typing import Any
 
 import warp as wp
 
@@ -98,6 +118,18 @@ def fade_derivative(t: float):
     """``d fade / dt = 30 t^2 (t - 1)^2``; zero at both ends of the cell."""
     s = t * (t - 1.0)
     return 30.0 * s * s
+
+
+@wp.func
+def fade_second_derivative(t: float):
+    """``d^2 fade / dt^2 = 60 t (t - 1) (2t - 1)``; zero at both ends of the cell."""
+    return 60.0 * t * (t - 1.0) * (2.0 * t - 1.0)
+
+
+@wp.func
+def fade_third_derivative(t: float):
+    """``d^3 fade / dt^3 = 60 (6t^2 - 6t + 1)``: 60 at both ends, so third derivatives jump at cell faces."""
+    return 60.0 * (t * (6.0 * t - 6.0) + 1.0)
 
 
 @wp.func
@@ -380,3 +412,153 @@ def perlin_gradient(
     """
     x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = cell_corners(p, period, seed, seeded, perm, gradients)
     return blend_value_gradient(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
+
+
+@wp.func
+def lerp_diff_tree(
+    c000: Any,
+    c100: Any,
+    c010: Any,
+    c110: Any,
+    c001: Any,
+    c101: Any,
+    c011: Any,
+    c111: Any,
+    u: float,
+    v: float,
+    w: float,
+):
+    """Every nested lerp/difference ``Op_XYZ`` of 8 corner values (floats or vectors), order ``c_xyz``.
+
+    Returns ``LLL, DLL, LDL, DDL, LLD, DLD, LDD, DDD``: letter ``a`` of a name
+    is the operation along axis ``a``, L the lerp (weights ``u, v, w``), D the
+    later-minus-earlier difference (module docstring). The L-only result is
+    computed exactly as :func:`blend_value` does.
+    """
+    # along x, per (y, z) pair
+    dx00 = c100 - c000
+    dx10 = c110 - c010
+    dx01 = c101 - c001
+    dx11 = c111 - c011
+    lx00 = c000 + u * dx00
+    lx10 = c010 + u * dx10
+    lx01 = c001 + u * dx01
+    lx11 = c011 + u * dx11
+    # along y, per z
+    ll0 = lx00 + v * (lx10 - lx00)
+    ll1 = lx01 + v * (lx11 - lx01)
+    ld0 = lx10 - lx00
+    ld1 = lx11 - lx01
+    dl0 = dx00 + v * (dx10 - dx00)
+    dl1 = dx01 + v * (dx11 - dx01)
+    dd0 = dx10 - dx00
+    dd1 = dx11 - dx01
+    # along z
+    return (
+        ll0 + w * (ll1 - ll0),
+        dl0 + w * (dl1 - dl0),
+        ld0 + w * (ld1 - ld0),
+        dd0 + w * (dd1 - dd0),
+        ll1 - ll0,
+        dl1 - dl0,
+        ld1 - ld0,
+        dd1 - dd0,
+    )
+
+
+@wp.func
+def symmetric(xx: float, yy: float, zz: float, xy: float, xz: float, yz: float):
+    """The symmetric 3x3 matrix with these entries."""
+    return wp.mat33(xx, xy, xz, xy, yy, yz, xz, yz, zz)
+
+
+@wp.func
+def perlin_hessian(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=wp.uint8),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """Improved Perlin noise at ``p``, its gradient and its Hessian (lattice units), from one corner pass.
+
+    Returns ``(value, gradient, hessian)``: value and gradient as
+    :func:`perlin_gradient` computes them, the Hessian a symmetric
+    ``wp.mat33``, continuous everywhere (module docstring). Multiply it by
+    the frequency squared for world units.
+    """
+    x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = cell_corners(p, period, seed, seeded, perm, gradients)
+    d000, d100, d010, d110, d001, d101, d011, d111 = corner_ramps(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
+    u = fade(x0)
+    v = fade(y0)
+    w = fade(z0)
+    d_lll, d_dll, d_ldl, d_ddl, d_lld, d_dld, d_ldd, d_ddd = lerp_diff_tree(d000, d100, d010, d110, d001, d101, d011, d111, u, v, w)
+    g_lll, g_dll, g_ldl, g_ddl, g_lld, g_dld, g_ldd, g_ddd = lerp_diff_tree(g000, g100, g010, g110, g001, g101, g011, g111, u, v, w)
+    s1x = fade_derivative(x0)
+    s1y = fade_derivative(y0)
+    s1z = fade_derivative(z0)
+    gradient = g_lll + wp.vec3(s1x * d_dll, s1y * d_ldl, s1z * d_lld)
+    hessian = symmetric(
+        fade_second_derivative(x0) * d_dll + 2.0 * s1x * g_dll[0],
+        fade_second_derivative(y0) * d_ldl + 2.0 * s1y * g_ldl[1],
+        fade_second_derivative(z0) * d_lld + 2.0 * s1z * g_lld[2],
+        s1x * s1y * d_ddl + s1y * g_ldl[0] + s1x * g_dll[1],
+        s1x * s1z * d_dld + s1z * g_lld[0] + s1x * g_dll[2],
+        s1y * s1z * d_ldd + s1z * g_lld[1] + s1y * g_ldl[2],
+    )
+    return d_lll, gradient, hessian
+
+
+@wp.func
+def perlin_third(
+    p: wp.vec3,
+    period: wp.vec3i,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=wp.uint8),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """:func:`perlin_hessian` and the third derivatives, as the partial derivatives of the Hessian.
+
+    Returns ``(value, gradient, hessian, dhx, dhy, dhz)`` with
+    ``dh_a = d hessian / d p_a`` (symmetric, lattice units). Exact inside a
+    cell; they jump across cell faces (module docstring).
+    """
+    x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = cell_corners(p, period, seed, seeded, perm, gradients)
+    d000, d100, d010, d110, d001, d101, d011, d111 = corner_ramps(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
+    u = fade(x0)
+    v = fade(y0)
+    w = fade(z0)
+    d_lll, d_dll, d_ldl, d_ddl, d_lld, d_dld, d_ldd, d_ddd = lerp_diff_tree(d000, d100, d010, d110, d001, d101, d011, d111, u, v, w)
+    g_lll, g_dll, g_ldl, g_ddl, g_lld, g_dld, g_ldd, g_ddd = lerp_diff_tree(g000, g100, g010, g110, g001, g101, g011, g111, u, v, w)
+    s1x = fade_derivative(x0)
+    s1y = fade_derivative(y0)
+    s1z = fade_derivative(z0)
+    s2x = fade_second_derivative(x0)
+    s2y = fade_second_derivative(y0)
+    s2z = fade_second_derivative(z0)
+    gradient = g_lll + wp.vec3(s1x * d_dll, s1y * d_ldl, s1z * d_lld)
+    hessian = symmetric(
+        s2x * d_dll + 2.0 * s1x * g_dll[0],
+        s2y * d_ldl + 2.0 * s1y * g_ldl[1],
+        s2z * d_lld + 2.0 * s1z * g_lld[2],
+        s1x * s1y * d_ddl + s1y * g_ldl[0] + s1x * g_dll[1],
+        s1x * s1z * d_dld + s1z * g_lld[0] + s1x * g_dll[2],
+        s1y * s1z * d_ldd + s1z * g_lld[1] + s1y * g_ldl[2],
+    )
+    # d^alpha n for |alpha| = 3 (the formula of the module docstring).
+    xxx = fade_third_derivative(x0) * d_dll + 3.0 * s2x * g_dll[0]
+    yyy = fade_third_derivative(y0) * d_ldl + 3.0 * s2y * g_ldl[1]
+    zzz = fade_third_derivative(z0) * d_lld + 3.0 * s2z * g_lld[2]
+    xxy = s2x * s1y * d_ddl + 2.0 * s1x * s1y * g_ddl[0] + s2x * g_dll[1]
+    xxz = s2x * s1z * d_dld + 2.0 * s1x * s1z * g_dld[0] + s2x * g_dll[2]
+    xyy = s1x * s2y * d_ddl + s2y * g_ldl[0] + 2.0 * s1x * s1y * g_ddl[1]
+    yyz = s2y * s1z * d_ldd + 2.0 * s1y * s1z * g_ldd[1] + s2y * g_ldl[2]
+    xzz = s1x * s2z * d_dld + s2z * g_lld[0] + 2.0 * s1x * s1z * g_dld[2]
+    yzz = s1y * s2z * d_ldd + s2z * g_lld[1] + 2.0 * s1y * s1z * g_ldd[2]
+    xyz = s1x * s1y * s1z * d_ddd + s1y * s1z * g_ldd[0] + s1x * s1z * g_dld[1] + s1x * s1y * g_ddl[2]
+    dhx = symmetric(xxx, xyy, xzz, xxy, xxz, xyz)
+    dhy = symmetric(xxy, yyy, yzz, xyy, xyz, yyz)
+    dhz = symmetric(xxz, yyz, zzz, xyz, xzz, yzz)
+    return d_lll, gradient, hessian, dhx, dhy, dhz

@@ -6,8 +6,12 @@ import math
 import numbers
 from dataclasses import dataclass, field
 
-FRACTALS = ("fbm", "ridged", "turbulence")
+FRACTALS = ("fbm", "ridged", "turbulence", "erosion")
+BASES = ("perlin", "simplex")
 MAX_OCTAVES = 24
+# Warp strength in first-octave wavelengths; beyond this the lookups jump
+# many features per feature and the gradient (which grows with W) is noise.
+MAX_WARP = 16.0
 MAX_LACUNARITY = 16.0
 MAX_GAIN = 4.0
 # Lattice coordinates beyond 2^24 have no fractional bits left in float32.
@@ -50,7 +54,7 @@ def _triple(name, value, allowed):
 
 @dataclass(frozen=True)
 class Noise:
-    """Parameters of a fractal Perlin noise field; validated on construction.
+    """Parameters of a fractal noise field (Perlin or simplex); validated on construction.
 
     Parameters
     ----------
@@ -66,17 +70,22 @@ class Noise:
         Amplitude ratio between octaves (persistence), ``(0, 4]``.
     seed : int or None
         ``None`` uses Ken Perlin's reference permutation: with one octave and
-        frequency 1 the value equals his ``ImprovedNoise.noise(x, y, z)``. An
-        integer in ``[-2**31, 2**32)`` (taken modulo 2**32) selects a seeded
-        lattice hash with the same gradient set; seeds give independent fields.
-    fractal : {"fbm", "ridged", "turbulence"}
-        How octaves combine (see :mod:`perlin_warp.fractal`). The sum is
+        frequency 1 the value equals his ``ImprovedNoise.noise(x, y, z)``
+        (``basis="perlin"``) or Stefan Gustavson's ``SimplexNoise.noise(x, y,
+        z)`` (``basis="simplex"``). An integer in ``[-2**31, 2**32)`` (taken
+        modulo 2**32) selects a seeded lattice hash with the same gradient
+        set; seeds give independent fields.
+    fractal : {"fbm", "ridged", "turbulence", "erosion"}
+        How octaves combine (see :mod:`perlin_warp.octaves`). The sum is
         normalised by the total octave amplitude: fbm lies in about [-1, 1],
-        ridged and turbulence in [0, 1].
+        ridged and turbulence in [0, 1]; erosion is fbm whose octaves are
+        damped by the slope accumulated so far (``1 / (1 + |sum grad|^2)``),
+        within [-1, 1] and mostly smaller.
     period : None, float or 3 of (float or None)
         World-space period per axis (``None`` = not periodic on that axis). The
         noise then tiles exactly, for negative coordinates too. Each period
-        times ``frequency`` must be a whole number of lattice cells.
+        times ``frequency`` must be a whole number of lattice cells. Perlin
+        basis only.
     offset : float or 3 floats
         World-space translation of the pattern: the noise at ``x`` is the
         untranslated noise at ``x + offset``. Use it to animate or to pick
@@ -84,6 +93,21 @@ class Noise:
     ridge_offset : float
         Musgrave's offset of the ridged fractal, ``(0, 2]``: ridges sit where
         an octave crosses zero, with height ``ridge_offset^2``.
+    basis : {"perlin", "simplex"}
+        The noise summed by the octaves: Perlin's improved noise (8 corners,
+        a cubic lattice) or 3D simplex noise (4 corners, no axis-aligned
+        artefacts; see :mod:`perlin_warp.simplex`). The seeded simplex hash
+        uses the continuous radius (``r^2 = 0.5``); ``seed=None`` keeps
+        Gustavson's 0.6, whose value and gradient jump slightly across
+        simplex faces.
+    warp : float
+        Domain warp, in wavelengths of the first octave (``1 / frequency``),
+        ``[0, 16]``: the noise at ``x`` is looked up at ``x + warp / frequency
+        * q(x)`` with ``q`` three decorrelated fBm fields (``|q| <~ 1``). 0 (the
+        default) is exactly the unwarped noise. See :mod:`perlin_warp.domain_warp`.
+    warp_octaves : int or None
+        Octaves of each warp field, ``1 .. 24``; None: as many as ``octaves``.
+        Fewer are cheaper and give a smoother warp.
 
     Raises
     ------
@@ -100,6 +124,9 @@ class Noise:
     period: float | tuple | None = None
     offset: float | tuple = (0.0, 0.0, 0.0)
     ridge_offset: float = 1.0
+    basis: str = "perlin"
+    warp: float = 0.0
+    warp_octaves: int | None = None
     # Derived lattice periods of octave 0 (0 = not periodic), set in __post_init__.
     lattice_period: tuple = field(init=False, repr=False, compare=False)
 
@@ -150,7 +177,31 @@ class Noise:
             _fail("ridge_offset", self.ridge_offset, allowed)
         set_("ridge_offset", ridge_offset)
 
+        if not isinstance(self.basis, str) or self.basis.lower() not in BASES:
+            _fail("basis", self.basis, f"must be one of {', '.join(BASES)}")
+        set_("basis", self.basis.lower())
+
+        allowed = f"must be a finite number in [0, {MAX_WARP:g}] (wavelengths of the first octave)"
+        warp = _finite_real("warp", self.warp, allowed)
+        if not 0.0 <= warp <= MAX_WARP:
+            _fail("warp", self.warp, allowed)
+        set_("warp", warp)
+
+        if self.warp_octaves is not None:
+            allowed = f"must be None (as many as octaves) or an integer in [1, {MAX_OCTAVES}]"
+            warp_octaves = _integer("warp_octaves", self.warp_octaves, allowed)
+            if not 1 <= warp_octaves <= MAX_OCTAVES:
+                _fail("warp_octaves", self.warp_octaves, allowed)
+            set_("warp_octaves", warp_octaves)
+
         set_("period", self._checked_period())
+        if self.period is not None and self.basis == "simplex":
+            _fail(
+                "period",
+                self.period,
+                "must be None with basis='simplex' (the simplex lattice does not tile along the axes); "
+                "use basis='perlin' for periodic noise",
+            )
         set_("lattice_period", self._lattice_period())
 
     def _checked_period(self):
@@ -199,6 +250,11 @@ class Noise:
     def amplitude_sum(self) -> float:
         """``sum_k gain^k`` over the octaves: the fractal sum's normaliser."""
         return sum(self.gain**k for k in range(self.octaves))
+
+    @property
+    def warp_octave_count(self) -> int:
+        """Octaves of each warp field: ``warp_octaves``, or ``octaves`` when that is None."""
+        return self.octaves if self.warp_octaves is None else self.warp_octaves
 
     @property
     def finest_wavelength(self) -> float:

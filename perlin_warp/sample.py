@@ -1,4 +1,4 @@
-"""Sampling kernels and :func:`sample`: noise values (and gradients) at points."""
+"""Sampling kernels and :func:`sample`: noise values (and gradients, Hessians) at points."""
 
 from __future__ import annotations
 
@@ -9,8 +9,8 @@ import warp as wp
 
 from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import noise_params
-from ._specialize import field_functions, specialization, specialized_module
-from .fractal import NoiseParams
+from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
+from .octaves import NoiseParams
 from .params import Noise, check_noise
 
 # Forward only. To differentiate through the noise with a wp.Tape, call the
@@ -18,8 +18,8 @@ from .params import Noise, check_noise
 
 
 @functools.cache
-def sample_kernels(kind: int | None, seeded: int | None) -> tuple:
-    """``(values_kernel, values_gradients_kernel)`` specialised for fractal ``kind`` and hash ``seeded``.
+def sample_kernels(kind, seeded: int | None) -> tuple:
+    """``(values_kernel, values_gradients_kernel)`` specialised for field ``kind`` and hash ``seeded``.
 
     Both take ``(points_in, prm)`` and write ``values_out`` (and
     ``gradients_out``); ``prm`` must match the specialisation
@@ -57,6 +57,33 @@ def sample_kernels(kind: int | None, seeded: int | None) -> tuple:
     return sample_values, sample_values_gradients
 
 
+@functools.cache
+def sample_hessian_kernel(kind, seeded: int | None):
+    """The kernel ``(points_in, prm) -> (values_out, gradients_out, hessians_out)`` for ``(kind, seeded)``.
+
+    In a module of its own: the Hessian code is compiled only when asked for.
+    """
+    field_hessian = field_hessian_function(kind, seeded)
+
+    @wp.kernel(module=specialized_module(__name__, kind, seeded, "_hessian"))
+    def sample_values_gradients_hessians(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        values_out: wp.array(dtype=float),
+        gradients_out: wp.array(dtype=wp.vec3),
+        hessians_out: wp.array(dtype=wp.mat33),
+    ):
+        tid = wp.tid()
+        value, grad, hess = field_hessian(points_in[tid], prm)
+        values_out[tid] = value
+        gradients_out[tid] = grad
+        hessians_out[tid] = hess
+
+    return sample_values_gradients_hessians
+
+
 def host_points(points, name: str = "points") -> np.ndarray:
     """``points`` as a float array of shape ``(..., 3)``, all finite; ValueError otherwise."""
     try:
@@ -81,8 +108,8 @@ def check_vec3_array(arr: wp.array, name: str) -> None:
         )
 
 
-def sample(points, noise: Noise | None = None, *, gradient: bool = True, device=None):
-    """Fractal Perlin noise (and its analytic gradient) at points.
+def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian: bool = False, device=None):
+    """Fractal noise (and its analytic gradient and Hessian) at points.
 
     Parameters
     ----------
@@ -92,6 +119,12 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, device=
         The field; ``Noise()`` (one octave of Perlin's reference noise) if omitted.
     gradient : bool
         Also return the gradient with respect to the points.
+    hessian : bool
+        Also return the Hessian (needs ``gradient=True``): every basis, fractal
+        type and warp. Where it does not exist (the kinks of ``|n|`` in
+        turbulence and ridged noise, the clamp of the ridged weight) the
+        one-sided conventions of :mod:`perlin_warp.octaves` apply; eroded
+        Perlin noise's Hessian jumps across lattice cell faces.
     device : str, optional
         Warp device. ``None`` follows a ``wp.array`` input, else picks ``cuda:0``
         when available, else ``cpu``.
@@ -100,56 +133,67 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, device=
     -------
     values : (...) float32
     gradients : (..., 3) float32
-        Only when ``gradient`` is true. numpy input gives numpy output (shaped
-        like the input); ``wp.array`` input gives ``wp.array`` output of shape
-        ``(n,)`` on the same device, without any host copy.
+        Only when ``gradient`` is true.
+    hessians : (..., 3, 3) float32
+        Only when ``hessian`` is true: symmetric, in world units
+        (``hessians[..., i, j] = d^2 value / dx_i dx_j``). numpy input gives
+        numpy output (shaped like the input); ``wp.array`` input gives
+        ``wp.array`` output of shape ``(n,)`` (``wp.mat33`` for the Hessians)
+        on the same device, without any host copy.
 
     Notes
     -----
     Evaluated in float32: against a float64 evaluation the value's absolute
     error is about 1e-6 while ``|frequency * lacunarity^k * x|`` stays under
     ~1e3 lattice cells, growing in proportion beyond; the gradient's error
-    relative to its magnitude is about 1e-5 there. CPU and CUDA results may
-    differ in the last bits. Non-finite coordinates in a ``wp.array`` are not
-    checked (no host round trip) and give NaN at those points.
+    relative to its magnitude is about 1e-5 there, the Hessian's about 1e-4.
+    CPU and CUDA results may differ in the last bits. Non-finite coordinates
+    in a ``wp.array`` are not checked (no host round trip) and give NaN at
+    those points.
     """
     noise = check_noise(noise)
+    if hessian and not gradient:
+        raise ValueError("hessian=True returns the gradients too: leave gradient=True")
     if isinstance(points, wp.array):
         check_vec3_array(points, "points")
         dev = resolve_device(device, like=points)
-        values = wp.empty(points.shape[0], dtype=float, device=dev)
-        gradients = wp.empty(points.shape[0], dtype=wp.vec3, device=dev) if gradient else None
-        _launch_sample(points, noise, values, gradients, dev)
-        return (values, gradients) if gradient else values
+        n = points.shape[0]
+        outputs = [wp.empty(n, dtype=float, device=dev)]
+        if gradient:
+            outputs.append(wp.empty(n, dtype=wp.vec3, device=dev))
+        if hessian:
+            outputs.append(wp.empty(n, dtype=wp.mat33, device=dev))
+        _launch_sample(points, noise, outputs, dev)
+        return tuple(outputs) if gradient else outputs[0]
 
     arr = host_points(points)
     dev = resolve_device(device)
     flat = np.ascontiguousarray(arr.reshape(-1, 3), dtype=np.float32)
     n = flat.shape[0]
-    values = np.empty(n, dtype=np.float32)
-    gradients = np.empty((n, 3), dtype=np.float32) if gradient else None
+    shapes = [(arr.shape[:-1], (n,), float)]
+    if gradient:
+        shapes.append((arr.shape, (n, 3), wp.vec3))
+    if hessian:
+        shapes.append((arr.shape + (3,), (n, 3, 3), wp.mat33))
+    results = [np.empty(flat_shape, dtype=np.float32) for _, flat_shape, _ in shapes]
     if dev.is_cpu:
         # Zero-copy views of the numpy buffers.
-        wp_values = wp.array(values, dtype=float, device=dev, copy=False)
-        wp_gradients = wp.array(gradients, dtype=wp.vec3, device=dev, copy=False) if gradient else None
-        _launch_sample(wp.array(flat, dtype=wp.vec3, device=dev, copy=False), noise, wp_values, wp_gradients, dev)
+        outputs = [wp.array(r, dtype=dtype, device=dev, copy=False) for r, (_, _, dtype) in zip(results, shapes)]
+        _launch_sample(wp.array(flat, dtype=wp.vec3, device=dev, copy=False), noise, outputs, dev)
     else:
-        wp_values = wp.empty(n, dtype=float, device=dev)
-        wp_gradients = wp.empty(n, dtype=wp.vec3, device=dev) if gradient else None
-        _launch_sample(wp.array(flat, dtype=wp.vec3, device=dev), noise, wp_values, wp_gradients, dev)
-        values = wp_values.numpy()
-        gradients = wp_gradients.numpy() if gradient else None
-    values = values.reshape(arr.shape[:-1])
-    if not gradient:
-        return values
-    return values, gradients.reshape(arr.shape)
+        outputs = [wp.empty(n, dtype=dtype, device=dev) for _, _, dtype in shapes]
+        _launch_sample(wp.array(flat, dtype=wp.vec3, device=dev), noise, outputs, dev)
+        results = [o.numpy() for o in outputs]
+    results = [r.reshape(shape) for r, (shape, _, _) in zip(results, shapes)]
+    return tuple(results) if gradient else results[0]
 
 
-def _launch_sample(points: wp.array, noise: Noise, values: wp.array, gradients: wp.array | None, device) -> None:
+def _launch_sample(points: wp.array, noise: Noise, outputs: list, device) -> None:
+    """Launch the kernel that fills ``outputs``: values, then gradients, then Hessians (the first 1, 2 or 3)."""
     prm = noise_params(noise, device)
-    n = points.shape[0]
-    values_kernel, gradients_kernel = sample_kernels(*specialization(prm))
-    if gradients is None:
-        launch_rows(values_kernel, n, [Rows(points), prm], [Rows(values)], device)
+    key = specialization(prm)
+    if len(outputs) == 3:
+        kernel = sample_hessian_kernel(*key)
     else:
-        launch_rows(gradients_kernel, n, [Rows(points), prm], [Rows(values), Rows(gradients)], device)
+        kernel = sample_kernels(*key)[len(outputs) - 1]
+    launch_rows(kernel, points.shape[0], [Rows(points), prm], [Rows(o) for o in outputs], device)

@@ -129,49 +129,11 @@ def perlin_java(x, y, z):
     )
 
 
-OCTAVE_SHIFT = np.array([3.14159265, 2.71828183, 1.41421356])
-OCTAVE_SEED_STEP = 0x9E3779B9
-
-
 def fractal(x, noise, channel=0, details=False):
-    """The fractal sum of perlin_warp.fractal for a perlin_warp.Noise, float64.
+    """The fractal sum of a perlin_warp.Noise at points x, float64 (all options: see reference_fields)."""
+    import reference_fields  # it builds on this module
 
-    With ``details`` also returns, per point, the smallest |n_k| over the
-    octaves and the smallest distance of the ridged weight 2 r_k to its clamp
-    bounds 0 and 1: where these are tiny, the function has a kink nearby.
-    """
-    x = np.asarray(x, dtype=np.float64) + np.asarray(noise.offset)
-    if noise.seed is None and channel == 0:
-        base_seed = None
-    else:
-        base_seed = ((0 if noise.seed is None else noise.seed) + channel * OCTAVE_SEED_STEP) % 2**32
-    period = np.array(noise.lattice_period, dtype=np.int64)
-    growth = int(round(noise.lacunarity)) if noise.period is not None else 1
-    freq, amp, weight = noise.frequency, 1.0, np.ones(len(x))
-    total = np.zeros(len(x))
-    min_abs = np.full(len(x), np.inf)
-    min_clamp = np.full(len(x), np.inf)
-    for k in range(noise.octaves):
-        seed_k = None if base_seed is None else int(mix32((base_seed + k * OCTAVE_SEED_STEP) % 2**32))
-        n = perlin(x * freq + k * OCTAVE_SHIFT, seed_k, tuple(period))
-        min_abs = np.minimum(min_abs, np.abs(n))
-        if noise.fractal == "fbm":
-            total += amp * n
-        elif noise.fractal == "turbulence":
-            total += amp * np.abs(n)
-        else:
-            s = noise.ridge_offset - np.abs(n)
-            r = s * s * weight
-            total += amp * r
-            min_clamp = np.minimum(min_clamp, np.minimum(np.abs(2 * r), np.abs(2 * r - 1)))
-            weight = np.clip(2 * r, 0, 1)
-        freq *= noise.lacunarity
-        amp *= noise.gain
-        period = period * growth
-    total /= sum(noise.gain**k for k in range(noise.octaves))
-    if details:
-        return total, min_abs, min_clamp
-    return total
+    return reference_fields.fractal(x, noise, channel=channel, details=details)
 
 
 def central_gradient(func, x, h=1e-5):
