@@ -1,6 +1,8 @@
 """perlin_warp: bumpy meshes the right way.
 
-3D Perlin noise with its exact analytic gradient (:func:`sample`), mesh
+3D Perlin and simplex noise with exact analytic gradients and Hessians
+(:func:`sample`; fbm, ridged, turbulence, erosion, domain warp), curl noise
+with its Jacobian (:func:`curl`), mesh
 displacement and bump mapping with correct normals (:func:`displace`,
 :func:`bump`), geometric vertex normals (:func:`vertex_normals`), all in NVIDIA
 Warp kernels on CUDA or the CPU. The pyvista preview lives in
@@ -8,6 +10,7 @@ Warp kernels on CUDA or the CPU. The pyvista preview lives in
 """
 
 from ._noise_struct import warp_params
+from .curl import curl
 from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise
 from .meshes import DisplacedMesh
 from .normals import vertex_normals
@@ -24,6 +27,7 @@ __all__ = [
     "Noise",
     "PreparedMesh",
     "bump",
+    "curl",
     "displace",
     "octave_weights",
     "normal_disagreement",

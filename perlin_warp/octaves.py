@@ -202,6 +202,11 @@ _BASES = {
 }
 
 
+def basis_functions(basis: int) -> tuple:
+    """``(value, value+gradient, +Hessian, +third)`` of ``basis``, each of ``(p, period, seed, seeded, perm, gradients)``."""
+    return _BASES[basis]
+
+
 class OctaveSums(NamedTuple):
     """The sums of one basis; each a ``@wp.func`` of ``(z, prm, kind, seeded, seed, octaves, normalization)``.
 
@@ -224,7 +229,7 @@ class OctaveSums(NamedTuple):
 @functools.cache
 def octave_sums(basis: int) -> OctaveSums:
     """The octave sums of ``basis`` (PERLIN or SIMPLEX), built once (module docstring)."""
-    basis_value, basis_gradient, basis_hessian, basis_third = _BASES[basis]
+    basis_value, basis_gradient, basis_hessian, basis_third = basis_functions(basis)
     name = BASIS_NAMES[basis]
 
     @wp.func(name=f"{name}_sum_value")

@@ -154,38 +154,40 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
     noise = check_noise(noise)
     if hessian and not gradient:
         raise ValueError("hessian=True returns the gradients too: leave gradient=True")
+    columns = [((), float), ((3,), wp.vec3), ((3, 3), wp.mat33)][: 1 + int(gradient) + int(hessian)]
+    results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_sample(pts, noise, outs, dev))
+    return results if gradient else results[0]
+
+
+def evaluate_at_points(points, device, columns: list, launch) -> tuple:
+    """Allocate per-point outputs, call ``launch(points_wp, outputs, device)``, and return them like the input.
+
+    ``columns``: ``(trailing shape, Warp dtype)`` per output. A ``wp.array``
+    of ``wp.vec3`` gives ``wp.array`` outputs of shape ``(n,)`` on its device
+    (no host copy); anything else is checked by :func:`host_points` and gives
+    numpy float32 arrays of shape ``points.shape[:-1] + trailing``.
+    """
     if isinstance(points, wp.array):
         check_vec3_array(points, "points")
         dev = resolve_device(device, like=points)
-        n = points.shape[0]
-        outputs = [wp.empty(n, dtype=float, device=dev)]
-        if gradient:
-            outputs.append(wp.empty(n, dtype=wp.vec3, device=dev))
-        if hessian:
-            outputs.append(wp.empty(n, dtype=wp.mat33, device=dev))
-        _launch_sample(points, noise, outputs, dev)
-        return tuple(outputs) if gradient else outputs[0]
+        outputs = [wp.empty(points.shape[0], dtype=dtype, device=dev) for _, dtype in columns]
+        launch(points, outputs, dev)
+        return tuple(outputs)
 
     arr = host_points(points)
     dev = resolve_device(device)
     flat = np.ascontiguousarray(arr.reshape(-1, 3), dtype=np.float32)
     n = flat.shape[0]
-    shapes = [(arr.shape[:-1], (n,), float)]
-    if gradient:
-        shapes.append((arr.shape, (n, 3), wp.vec3))
-    if hessian:
-        shapes.append((arr.shape + (3,), (n, 3, 3), wp.mat33))
-    results = [np.empty(flat_shape, dtype=np.float32) for _, flat_shape, _ in shapes]
     if dev.is_cpu:
         # Zero-copy views of the numpy buffers.
-        outputs = [wp.array(r, dtype=dtype, device=dev, copy=False) for r, (_, _, dtype) in zip(results, shapes)]
-        _launch_sample(wp.array(flat, dtype=wp.vec3, device=dev, copy=False), noise, outputs, dev)
+        results = [np.empty((n,) + trailing, dtype=np.float32) for trailing, _ in columns]
+        outputs = [wp.array(r, dtype=dtype, device=dev, copy=False) for r, (_, dtype) in zip(results, columns)]
+        launch(wp.array(flat, dtype=wp.vec3, device=dev, copy=False), outputs, dev)
     else:
-        outputs = [wp.empty(n, dtype=dtype, device=dev) for _, _, dtype in shapes]
-        _launch_sample(wp.array(flat, dtype=wp.vec3, device=dev), noise, outputs, dev)
+        outputs = [wp.empty(n, dtype=dtype, device=dev) for _, dtype in columns]
+        launch(wp.array(flat, dtype=wp.vec3, device=dev), outputs, dev)
         results = [o.numpy() for o in outputs]
-    results = [r.reshape(shape) for r, (shape, _, _) in zip(results, shapes)]
-    return tuple(results) if gradient else results[0]
+    return tuple(r.reshape(arr.shape[:-1] + trailing) for r, (trailing, _) in zip(results, columns))
 
 
 def _launch_sample(points: wp.array, noise: Noise, outputs: list, device) -> None:

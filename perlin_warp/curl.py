@@ -1,0 +1,130 @@
+"""Curl noise: a divergence-free vector field and its Jacobian at points (kernels and :func:`curl`).
+
+The field is the curl of a vector potential made of three decorrelated
+channels of the noise (channels 1, 2, 3, always the seeded hash; every basis,
+fractal type and warp), scaled by the first-octave wavelength so that the
+curl is dimensionless:
+
+    psi = (h_1, h_2, h_3) / frequency,   v = curl psi
+      = (d_y h_3 - d_z h_2, d_z h_1 - d_x h_3, d_x h_2 - d_y h_1) / frequency.
+
+Its Jacobian ``J[i, j] = d v_i / d x_j`` comes from the channels' Hessians
+(:func:`perlin_warp.fractal.curl_jacobian_of_hessians`). ``div v = trace J``
+is zero by construction: its six terms cancel in pairs because the Hessians
+are symmetric to the last bit, so the computed trace is zero up to the
+rounding of three subtractions.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import warp as wp
+
+from ._launch import Rows, launch_rows
+from ._noise_struct import noise_params
+from ._specialize import channel_functions, specialization, specialized_module
+from .fractal import curl_jacobian_of_hessians, curl_of_gradients
+from .octaves import NoiseParams
+from .params import Noise, check_noise
+from .sample import evaluate_at_points
+
+
+@functools.cache
+def curl_kernels(kind, with_jacobian: bool):
+    """The kernel ``(points_in, prm) -> vectors_out[, jacobians_out]`` for field kind ``kind``.
+
+    ``kind`` is the :class:`~perlin_warp._specialize.FieldKind` of the noise
+    (the hash is always the seeded one). The Jacobian kernel lives in a module
+    of its own (it needs the channels' Hessians).
+    """
+    channel_gradient, channel_hessian = channel_functions(kind)
+    module = specialized_module(__name__, kind, 1, "_jacobian" if with_jacobian else "")
+
+    if with_jacobian:
+
+        @wp.kernel(module=module)
+        def curl_vectors_jacobians(
+            # inputs
+            points_in: wp.array(dtype=wp.vec3),
+            prm: NoiseParams,
+            # outputs
+            vectors_out: wp.array(dtype=wp.vec3),
+            jacobians_out: wp.array(dtype=wp.mat33),
+        ):
+            tid = wp.tid()
+            p = points_in[tid]
+            v1, g1, h1 = channel_hessian(p, prm, 1)
+            v2, g2, h2 = channel_hessian(p, prm, 2)
+            v3, g3, h3 = channel_hessian(p, prm, 3)
+            wavelength = 1.0 / prm.frequency
+            vectors_out[tid] = curl_of_gradients(g1, g2, g3, wavelength)
+            jacobians_out[tid] = curl_jacobian_of_hessians(h1, h2, h3, wavelength)
+
+        return curl_vectors_jacobians
+
+    @wp.kernel(module=module)
+    def curl_vectors(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        vectors_out: wp.array(dtype=wp.vec3),
+    ):
+        tid = wp.tid()
+        p = points_in[tid]
+        v1, g1 = channel_gradient(p, prm, 1)
+        v2, g2 = channel_gradient(p, prm, 2)
+        v3, g3 = channel_gradient(p, prm, 3)
+        vectors_out[tid] = curl_of_gradients(g1, g2, g3, 1.0 / prm.frequency)
+
+    return curl_vectors
+
+
+def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=None):
+    """Curl noise (divergence-free) at points, and its Jacobian.
+
+    Parameters
+    ----------
+    points : (..., 3) array-like, or wp.array of wp.vec3 with shape (n,)
+        World-space positions. Host input must be finite.
+    noise : Noise, optional
+        The noise whose channels 1, 2, 3 form the vector potential (module
+        docstring); ``Noise()`` if omitted. Every option applies; the seed
+        only selects the channels (they always use the seeded hash).
+    jacobian : bool
+        Also return the Jacobian ``d v_i / d x_j``.
+    device : str, optional
+        As in :func:`perlin_warp.sample`.
+
+    Returns
+    -------
+    vectors : (..., 3) float32
+        Dimensionless: the potential is the noise divided by its frequency,
+        so ``|v|`` is of the order of the noise's lattice-unit gradient (a few
+        units at most).
+    jacobians : (..., 3, 3) float32
+        Only when ``jacobian`` is true; world units (1 / length), trace zero
+        up to float32 rounding. numpy input gives numpy output shaped like
+        the input; ``wp.array`` input gives ``wp.array`` (``wp.vec3``,
+        ``wp.mat33``) of shape ``(n,)`` on the same device, without any host
+        copy.
+
+    Notes
+    -----
+    Where a channel's Hessian does not exist (kinks of turbulence and ridged
+    noise, cell faces of eroded Perlin noise) the Jacobian follows the
+    conventions of :mod:`perlin_warp.octaves`; the vectors are continuous
+    wherever the channels' gradients are.
+    """
+    noise = check_noise(noise)
+    columns = [((3,), wp.vec3)] + ([((3, 3), wp.mat33)] if jacobian else [])
+    results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_curl(pts, noise, outs, dev))
+    return results if jacobian else results[0]
+
+
+def _launch_curl(points: wp.array, noise: Noise, outputs: list, device) -> None:
+    prm = noise_params(noise, device)
+    kind, _ = specialization(prm)
+    kernel = curl_kernels(kind, len(outputs) == 2)
+    launch_rows(kernel, points.shape[0], [Rows(points), prm], [Rows(o) for o in outputs], device)
