@@ -194,11 +194,12 @@ class Noise:
                 _fail("warp_octaves", self.warp_octaves, allowed)
             set_("warp_octaves", warp_octaves)
 
+        given_period = self.period
         set_("period", self._checked_period())
         if self.period is not None and self.basis == "simplex":
             _fail(
                 "period",
-                self.period,
+                given_period,
                 "must be None with basis='simplex' (the simplex lattice does not tile along the axes); "
                 "use basis='perlin' for periodic noise",
             )

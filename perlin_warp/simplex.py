@@ -52,11 +52,19 @@ crosses into a simplex without it. ``r^2 = 0.5`` is the largest radius for
 which it does (Gustavson and McEwan's psrdnoise, JCGT 2022): the noise is then
 C3 everywhere, as smooth as Perlin's quintic fade makes Perlin noise. With
 Gustavson's ``r^2 = 0.6`` the value and the gradient jump across simplex
-faces. Measured (``benchmarks/bench_noise_simplex_faces.py``): MEASURE_ME
-finite differences, Hessians, erosion and curl see the jumps. The
-seeded hash is new code, with no reference output to reproduce, so it takes
-the continuous radius; ``seed=None`` keeps Gustavson's numbers for
-compatibility.
+faces. Measured on 200,000 random face points, one octave
+(``benchmarks/bench_noise_simplex_faces.py``, 2026-12-16): the value jumps by
+up to 6.4e-3 (0.3% of its range; 99th percentile 2.9e-3), the gradient by up
+to 0.35 lattice units (6% of the largest gradient, 6.1; 99th percentile
+0.17), so a height field displaced by the default 0.2 feature sizes creases
+by up to 3.9 degrees (99th percentile 1.5) along simplex faces, and
+differences, Hessians, erosion (which sums gradients) and curl inherit the
+jumps. With ``r^2 = 0.5`` what is left is float32 rounding (2e-6 in the
+value, 1e-5 in the gradient). The look is nearly the same: both have a mean
+gradient magnitude of 2.82 lattice units, standard deviations 0.43 (0.6) and
+0.39 (0.5). Decision: the seeded hash, new code with no reference output to
+reproduce, uses the continuous radius; ``seed=None`` keeps Gustavson's
+numbers, for compatibility with his code.
 
 ``K`` for ``r^2 = 0.5`` is ``1 / max``, the largest value any choice of the
 12 gradients can produce (a corner's best choice makes ``g . d`` the sum of

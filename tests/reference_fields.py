@@ -175,3 +175,41 @@ def simplex_face_distance(x, noise):
         best = np.minimum(best, rs.face_distance(z * freq + k * OCTAVE_SHIFT))
         freq *= noise.lacunarity
     return best
+
+
+# Bounds of |grad n| of one octave, lattice units: what a step can change |n_k| by.
+MAX_SLOPE = {"perlin": 1.5, "simplex": 7.0}
+
+
+def stencil_margin(noise, world_step):
+    """A world-space step as lattice cells of the finest octave at the lookup point (stretched by the warp)."""
+    top_frequency = noise.frequency * noise.lacunarity ** (noise.octaves - 1)
+    # |dy/dx| <= 1 + warp / frequency * |grad q| <= 1 + warp * MAX_SLOPE.
+    return world_step * top_frequency * (1 + noise.warp * MAX_SLOPE[noise.basis])
+
+
+def smooth_points(x, noise, margin, order=1):
+    """Points around which (``margin`` lattice cells of the finest octave) the derivatives up to ``order`` exist.
+
+    ``margin``: see :func:`stencil_margin`. Kinks of the gradient:
+    ``|n_k| = 0`` and the ridged weight's clamp (turbulence, ridged), simplex
+    faces of ``seed=None`` simplex noise (radius 0.6). Second-order checks
+    (``order=2``) also avoid Perlin cell faces, where third derivatives jump
+    (the Hessian of eroded Perlin noise jumps there; every Perlin Hessian is
+    only C0 there, so differences of it converge slowly). All are measured at
+    the lookup point, after the warp.
+    """
+    x = np.asarray(x, dtype=np.float64)
+    _, min_abs, min_clamp = fractal(x, noise, details=True)
+    keep = np.ones(len(x), dtype=bool)
+    slope = MAX_SLOPE[noise.basis]
+    if noise.fractal in ("ridged", "turbulence"):
+        # 2 r_k moves by at most 4 s |dn| (r = s^2 w), s <= ridge_offset.
+        keep &= (min_abs > 1.5 * slope * margin) & (min_clamp > 6 * noise.ridge_offset * slope * margin)
+    offset = np.asarray(noise.offset)
+    lookup = warped(x + offset, noise, field_seed(noise)) - offset
+    if noise.basis == "simplex" and noise.seed is None:
+        keep &= simplex_face_distance(lookup, noise) > 1.5 * margin
+    if order >= 2 and noise.basis == "perlin":
+        keep &= lattice_face_distance(lookup, noise) > 1.5 * margin
+    return keep
