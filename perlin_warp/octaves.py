@@ -35,8 +35,9 @@ number of octaves:
   octave is damped by the slope accumulated so far,
   ``E = sum_k a_k n_k rho_k / A`` with ``rho_k = 1 / (1 + |D_k|^2)`` and
   ``D_k = sum_{j<=k} gamma_j`` (lattice-unit gradients, so the look does not
-  depend on the frequency). Flat areas keep their detail, slopes get smooth.
-  ``|E| <= 1``. With ``J_k = dD_k/dz = sum_{j<=k} f_j Gamma_j`` (symmetric):
+  depend on the frequency; each octave's own slope counts too). Detail is
+  damped everywhere, most where the coarser octaves are steep: slopes get
+  smooth, valleys and plateaus keep more detail. ``|E| <= 1``. With ``J_k = dD_k/dz = sum_{j<=k} f_j Gamma_j`` (symmetric):
   ``grad rho = -2 rho^2 J D`` and
   ``grad E_k = a_k (f_k gamma_k rho_k + n_k grad rho_k)``, so the gradient
   needs each octave's Hessian; the Hessian

@@ -126,11 +126,12 @@ def test_octaves_do_not_align_at_the_origin(device):
         assert abs(sample(origin, Noise(seed=seed, octaves=4), gradient=False, device=device)[0]) > 1e-3
 
 
-@pytest.mark.parametrize("fractal, lo, hi", [("fbm", -1.0, 1.0), ("turbulence", 0.0, 1.0), ("ridged", 0.0, 1.0)])
-def test_fractals_keep_their_documented_range(device, rng, fractal, lo, hi):
+@pytest.mark.parametrize("basis", ["perlin", "simplex"])
+@pytest.mark.parametrize("fractal, lo, hi", [("fbm", -1.0, 1.0), ("turbulence", 0.0, 1.0), ("ridged", 0.0, 1.0), ("erosion", -1.0, 1.0)])
+def test_fractals_keep_their_documented_range(device, rng, basis, fractal, lo, hi):
     x = rng.uniform(-100, 100, (100000, 3))
     for octaves in (1, 3, 8):
-        values = sample(x, Noise(octaves=octaves, fractal=fractal, seed=8), gradient=False, device=device)
+        values = sample(x, Noise(octaves=octaves, fractal=fractal, seed=8, basis=basis), gradient=False, device=device)
         assert lo <= values.min() and values.max() <= hi
         # and they use a good part of it
         assert values.max() - values.min() > 0.4 * (hi - lo)

@@ -50,6 +50,14 @@ NOISES = [
     Noise(octaves=4, fractal="turbulence", offset=(10.5, -3.25, 7.0), lacunarity=2.5),
     Noise(octaves=3, period=(8.0, None, 4.0), seed=4),
     Noise(octaves=3, period=5.0, frequency=0.6, lacunarity=3.0),
+    Noise(octaves=5, frequency=0.3, basis="simplex"),
+    Noise(octaves=5, frequency=0.3, basis="simplex", seed=21, fractal="ridged", offset=(2.5, 0.0, -1.0)),
+    Noise(octaves=4, frequency=0.3, basis="simplex", seed=22, fractal="turbulence", lacunarity=2.7),
+    Noise(octaves=5, frequency=0.3, fractal="erosion"),
+    Noise(octaves=5, frequency=0.3, fractal="erosion", basis="simplex", seed=23, gain=0.6),
+    Noise(octaves=3, frequency=0.3, warp=0.8, seed=24),
+    Noise(octaves=3, frequency=0.3, warp=2.0, warp_octaves=1, fractal="ridged", period=(10.0, None, None)),
+    Noise(octaves=3, frequency=0.3, warp=0.5, basis="simplex", fractal="erosion"),
 ]
 
 
@@ -58,8 +66,10 @@ def test_fractal_values_equal_float64_definition(device, rng, noise):
     x = as_float32_points(rng.uniform(-60, 60, (3000, 3)))
     values = sample(x, noise, gradient=False, device=device)
     top_frequency = noise.frequency * noise.lacunarity ** (noise.octaves - 1)
-    # float32 rounding of the lattice coordinates of the finest octave dominates.
-    atol = 2e-6 + 60 * top_frequency * 2e-7
+    # float32 rounding of the lattice coordinates of the finest octave
+    # dominates, times the slope (simplex noise is steeper) and the warp's stretch.
+    slope = 1.0 if noise.basis == "perlin" else 4.0
+    atol = 2e-6 + 60 * top_frequency * 2e-7 * slope * (1 + 4 * noise.warp)
     np.testing.assert_allclose(values, ref.fractal(x, noise), rtol=0, atol=atol)
 
 

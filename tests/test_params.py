@@ -44,6 +44,15 @@ BAD = [
     ("offset", ("a", 0, 0)),
     ("ridge_offset", 0.0),
     ("ridge_offset", 2.5),
+    ("basis", "value"),
+    ("basis", 0),
+    ("warp", -0.5),
+    ("warp", 17.0),
+    ("warp", math.nan),
+    ("warp", "1"),
+    ("warp_octaves", 0),
+    ("warp_octaves", 25),
+    ("warp_octaves", 1.5),
 ]
 
 
@@ -83,6 +92,9 @@ def test_defaults_and_normalisation():
     assert Noise(period=(None, None, None)).period is None
     assert Noise(offset=2).offset == (2.0, 2.0, 2.0)
     assert Noise(fractal="Ridged").fractal == "ridged"
+    assert (noise.basis, noise.warp, noise.warp_octaves) == ("perlin", 0.0, None)
+    assert Noise(basis="Simplex", fractal="EROSION").basis == "simplex"
+    assert Noise(warp=1).warp == 1.0 and isinstance(Noise(warp=1).warp, float)
     assert Noise(octaves=np.int64(3), seed=np.uint32(9)).octaves == 3
     assert Noise(octaves=3, gain=0.5).amplitude_sum == pytest.approx(1.75)
     assert Noise(frequency=2, octaves=3).finest_wavelength == pytest.approx(1 / 8)
@@ -93,3 +105,9 @@ def test_frozen_and_hashable():
     with pytest.raises(AttributeError):
         noise.octaves = 3
     assert noise == Noise(octaves=2) and hash(noise) == hash(Noise(octaves=2))
+
+
+def test_period_needs_the_perlin_basis():
+    with pytest.raises(ValueError, match=r"Noise.period = \(4.0, None, 2.0\) is invalid: must be None with basis='simplex'"):
+        Noise(basis="simplex", period=(4.0, None, 2.0))
+    assert Noise(basis="simplex", period=None).period is None

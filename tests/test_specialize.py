@@ -8,7 +8,7 @@ from meshes_for_tests import grid_plane
 
 from perlin_warp import Noise, displace
 from perlin_warp._noise_struct import noise_params
-from perlin_warp._specialize import specialization, specialized_module
+from perlin_warp._specialize import FieldKind, specialization, specialized_module
 from perlin_warp.sample import sample_kernels
 
 FIELDS = [
@@ -18,6 +18,9 @@ FIELDS = [
     Noise(octaves=5, fractal="ridged", frequency=0.3, seed=8, ridge_offset=0.9),
     Noise(octaves=5, fractal="turbulence", frequency=0.5),
     Noise(octaves=5, fractal="turbulence", frequency=0.5, seed=8, period=4.0),
+    Noise(octaves=4, frequency=0.4, basis="simplex"),
+    Noise(octaves=4, frequency=0.4, basis="simplex", seed=8, fractal="erosion"),
+    Noise(octaves=4, frequency=0.4, fractal="erosion", warp=0.5, warp_octaves=3),
 ]
 
 
@@ -61,4 +64,15 @@ def test_unknown_specialisation_is_refused():
     with pytest.raises(ValueError, match="no kernel specialisation"):
         specialized_module("perlin_warp.sample", 7, 0)
     with pytest.raises(ValueError, match="no kernel specialisation"):
-        sample_kernels(0, None)
+        specialized_module("perlin_warp.sample", FieldKind(7), 0)
+    with pytest.raises(ValueError, match="no kernel specialisation"):
+        sample_kernels(FieldKind(0), None)
+
+
+def test_the_key_names_what_the_kernels_compute():
+    key = specialization(noise_params(Noise(basis="simplex", warp=0.5, fractal="erosion", seed=1), "cpu"))
+    assert key == (FieldKind(3, 1, True), 1)
+    assert specialized_module("perlin_warp.sample", *key) == "perlin_warp.sample.erosion_simplex_warped_seeded"
+    # Plain Perlin keeps the short names; a zero warp is no warp.
+    key = specialization(noise_params(Noise(warp=0.0, warp_octaves=2), "cpu"))
+    assert specialized_module("perlin_warp.sample", *key) == "perlin_warp.sample.fbm_reference"
