@@ -87,7 +87,7 @@ Contract
 
 import warp as wp
 
-from .noise import floor_mod, mix32
+from .noise import mix32
 
 _F3 = wp.constant(1.0 / 3.0)
 _G3 = wp.constant(1.0 / 6.0)
@@ -114,17 +114,46 @@ def reference_gradient_index(i: int, j: int, k: int, perm: wp.array(dtype=wp.uin
 
 
 @wp.func
-def seeded_gradient_index(i: int, j: int, k: int, seed: wp.uint32):
-    """One of the 12 gradients, uniformly (to 2^-24), from the seeded lattice hash of ``(i, j, k)``."""
-    h = mix32((wp.uint32(i) * _HASH_KX) ^ (wp.uint32(j) * _HASH_KY) ^ (wp.uint32(k) * _HASH_KZ) ^ seed)
+def seeded_gradient_index(hx: wp.uint32, hy: wp.uint32, hz: wp.uint32, seed: wp.uint32):
+    """One of the 12 gradients, uniformly (to 2^-24), from the spread coordinates ``i K1, j K2, k K3`` of a corner."""
+    h = mix32(hx ^ hy ^ hz ^ seed)
     return int(((h >> wp.uint32(8)) * wp.uint32(12)) >> wp.uint32(24))
 
 
 @wp.func
-def gradient_index(i: int, j: int, k: int, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)):
+def corner_gradient_indices(
+    i: int, j: int, k: int, e1: wp.vec3i, e2: wp.vec3i, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)
+):
+    """Gradient indices (0..11) of the corners ``(i, j, k) + (0, e1, e2, 1)``."""
+    h0 = int(0)
+    h1 = int(0)
+    h2 = int(0)
+    h3 = int(0)
     if seeded == 0:
-        return reference_gradient_index(i, j, k, perm)
-    return seeded_gradient_index(i, j, k, seed)
+        h0 = reference_gradient_index(i, j, k, perm)
+        h1 = reference_gradient_index(i + e1[0], j + e1[1], k + e1[2], perm)
+        h2 = reference_gradient_index(i + e2[0], j + e2[1], k + e2[2], perm)
+        h3 = reference_gradient_index(i + 1, j + 1, k + 1, perm)
+    else:
+        # (i + 1) K = i K + K (mod 2^32): one multiply per axis for all four corners.
+        hx = wp.uint32(i) * _HASH_KX
+        hy = wp.uint32(j) * _HASH_KY
+        hz = wp.uint32(k) * _HASH_KZ
+        h0 = seeded_gradient_index(hx, hy, hz, seed)
+        h1 = seeded_gradient_index(
+            hx + wp.where(e1[0] != 0, _HASH_KX, wp.uint32(0)),
+            hy + wp.where(e1[1] != 0, _HASH_KY, wp.uint32(0)),
+            hz + wp.where(e1[2] != 0, _HASH_KZ, wp.uint32(0)),
+            seed,
+        )
+        h2 = seeded_gradient_index(
+            hx + wp.where(e2[0] != 0, _HASH_KX, wp.uint32(0)),
+            hy + wp.where(e2[1] != 0, _HASH_KY, wp.uint32(0)),
+            hz + wp.where(e2[2] != 0, _HASH_KZ, wp.uint32(0)),
+            seed,
+        )
+        h3 = seeded_gradient_index(hx + _HASH_KX, hy + _HASH_KY, hz + _HASH_KZ, seed)
+    return h0, h1, h2, h3
 
 
 @wp.func
@@ -142,15 +171,16 @@ def simplex_corners(
     """
     # The skew p + F3 (p_x + p_y + p_z), split exactly into an integer and a
     # small part: p = P + f with P = floor(p) (f in [0, 1)^3 is exact), and
-    # F3 sum(P) = q + r/3 with r = sum(P) mod 3. Only numbers below 3 are
-    # rounded, so the position in the cell has the same error for any |p|.
+    # F3 sum(P) = q + r/3 with r = sum(P) - 3q in {0, 1, 2}. Only numbers below
+    # 3 are rounded, so the position in the cell has the same error for any
+    # |p|. In float arithmetic (integers below 2^24 are exact): (P + 0.5) / 3
+    # lies 1/6 or more from an integer, so its floor is q whatever the rounding.
     px = wp.floor(p[0])
     py = wp.floor(p[1])
     pz = wp.floor(p[2])
-    whole = int(px) + int(py) + int(pz)
-    r = floor_mod(whole, 3)
-    q = (whole - r) / 3
-    c = (float(r) + (p[0] - px) + (p[1] - py) + (p[2] - pz)) * _F3
+    whole = px + py + pz
+    q = wp.floor((whole + 0.5) * _F3)
+    c = ((whole - 3.0 * q) + (p[0] - px) + (p[1] - py) + (p[2] - pz)) * _F3
     sx = (p[0] - px) + c
     sy = (p[1] - py) + c
     sz = (p[2] - pz) + c
@@ -160,38 +190,25 @@ def simplex_corners(
     ax = sx - fx
     ay = sy - fy
     az = sz - fz
-    # Gustavson's decision tree (a_x - a_y = x0 - y0): e1 = first step, e2 = first two steps.
-    e1 = wp.vec3i(0, 0, 1)
-    e2 = wp.vec3i(1, 0, 1)
-    if ax >= ay:
-        if ay >= az:
-            e1 = wp.vec3i(1, 0, 0)
-            e2 = wp.vec3i(1, 1, 0)
-        elif ax >= az:
-            e1 = wp.vec3i(1, 0, 0)
-            e2 = wp.vec3i(1, 0, 1)
-    else:
-        if ay < az:
-            e2 = wp.vec3i(0, 1, 1)
-        elif ax < az:
-            e1 = wp.vec3i(0, 1, 0)
-            e2 = wp.vec3i(0, 1, 1)
-        else:
-            e1 = wp.vec3i(0, 1, 0)
-            e2 = wp.vec3i(1, 1, 0)
+    # Gustavson's decision tree (a_x - a_y = x0 - y0), without branches: with
+    # xy = (a_x >= a_y), xz = (a_x >= a_z), yz = (a_y >= a_z), its six leaves
+    # (ties included) are e1 = (xy & xz, !xy & yz, !xz & !yz) and
+    # e2 = (xy | xz, !xy | yz, !xz | !yz).
+    xy = wp.where(ax >= ay, 1, 0)
+    xz = wp.where(ax >= az, 1, 0)
+    yz = wp.where(ay >= az, 1, 0)
+    e1 = wp.vec3i(xy & xz, (1 - xy) & yz, (1 - xz) & (1 - yz))
+    e2 = wp.vec3i(xy | xz, (1 - xy) | yz, (1 - xz) | (1 - yz))
     t = (ax + ay + az) * _G3
     d0 = wp.vec3(ax - t, ay - t, az - t)
     d1 = d0 - wp.vec3(float(e1[0]), float(e1[1]), float(e1[2])) + wp.vec3(_G3)
     d2 = d0 - wp.vec3(float(e2[0]), float(e2[1]), float(e2[2])) + wp.vec3(2.0 * _G3)
     d3 = d0 - wp.vec3(1.0 - 3.0 * _G3)
-    i = int(px) + q + int(fx)
-    j = int(py) + q + int(fy)
-    k = int(pz) + q + int(fz)
-    g0 = gradients[gradient_index(i, j, k, seed, seeded, perm)]
-    g1 = gradients[gradient_index(i + e1[0], j + e1[1], k + e1[2], seed, seeded, perm)]
-    g2 = gradients[gradient_index(i + e2[0], j + e2[1], k + e2[2], seed, seeded, perm)]
-    g3 = gradients[gradient_index(i + 1, j + 1, k + 1, seed, seeded, perm)]
-    return d0, d1, d2, d3, g0, g1, g2, g3
+    i = int(px + q + fx)
+    j = int(py + q + fy)
+    k = int(pz + q + fz)
+    h0, h1, h2, h3 = corner_gradient_indices(i, j, k, e1, e2, seed, seeded, perm)
+    return d0, d1, d2, d3, gradients[h0], gradients[h1], gradients[h2], gradients[h3]
 
 
 @wp.func
