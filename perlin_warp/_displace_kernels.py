@@ -23,6 +23,9 @@ Analytic normals (exact for the smooth surface the mesh samples)
 * Vector displacement (three decorrelated channels ``h_i``): ``J = I + A Dh``
   with rows ``grad h_i``; ``n' ~ cof(J) n``, computed from cross products of
   ``J``'s columns, so it needs no inverse.
+* Curl displacement (:func:`displace_curl_kernel`): the offset is the curl
+  noise ``v`` (divergence-free, :mod:`perlin_warp.curl`), ``J = I + A dv/dx``
+  from the potential's Hessians, ``n' ~ cof(J) n`` as above.
 
 Bump mapping (:func:`perlin_warp.bump`) keeps the positions and outputs these
 normals. ``heights_out`` is the scalar displacement in world units,
@@ -40,8 +43,8 @@ import functools
 import warp as wp
 
 from ._launch import configure_kernel_module
-from ._specialize import field_functions, specialized_module
-from .fractal import NoiseParams
+from ._specialize import channel_functions, field_functions, specialized_module
+from .fractal import NoiseParams, curl_jacobian_of_hessians, curl_of_gradients
 from .normals import tangent_basis
 
 configure_kernel_module(__name__)
@@ -213,3 +216,57 @@ def add_offsets(
 ):
     i = wp.tid()
     points_out[i] = points_in[i] + offsets_in[i]
+
+
+@functools.cache
+def displace_curl_kernel(kind, analytic: bool):
+    """The kernel displacing by curl noise, ``p' = p + A (curl(p) - midlevel)``, for field kind ``kind``.
+
+    Its own module (compiled only when ``direction="curl"`` is used): the
+    analytic normals need the Jacobian of the curl, i.e. the Hessians of the
+    three potential channels (:mod:`perlin_warp.curl`). The whole space moves
+    by ``F(x) = x + A v(x)``, so ``J = I + A dv/dx`` and ``n' ~ cof(J) n``, as
+    for vector displacement. ``heights_out``: the offset's component along
+    the base normal.
+    """
+    channel_gradient, channel_hessian = channel_functions(kind)
+    module = specialized_module(__name__, kind, 1, "_curl_analytic" if analytic else "_curl_value")
+
+    @wp.kernel(module=module)
+    def displace_curl(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+    ):
+        i = wp.tid()
+        p = points_in[i]
+        n = normals_in[i]
+        wavelength = 1.0 / prm.frequency
+        v = wp.vec3(0.0)
+        if wp.static(analytic):
+            v1, g1, h1 = channel_hessian(p, prm, 1)
+            v2, g2, h2 = channel_hessian(p, prm, 2)
+            v3, g3, h3 = channel_hessian(p, prm, 3)
+            v = curl_of_gradients(g1, g2, g3, wavelength)
+            # Rows of J^T = I + A (dv/dx)^T are J's columns; cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
+            columns = wp.transpose(wp.identity(3, float) + amplitude * curl_jacobian_of_hessians(h1, h2, h3, wavelength))
+            bent = n[0] * wp.cross(columns[1], columns[2]) + n[1] * wp.cross(columns[2], columns[0]) + n[2] * wp.cross(columns[0], columns[1])
+            normals_out[i] = _unit_or(bent, n)
+        else:
+            v1, g1 = channel_gradient(p, prm, 1)
+            v2, g2 = channel_gradient(p, prm, 2)
+            v3, g3 = channel_gradient(p, prm, 3)
+            v = curl_of_gradients(g1, g2, g3, wavelength)
+        offset = amplitude * (v - wp.vec3(midlevel))
+        moved_out[i] = _store(p, offset, add_points)
+        heights_out[i] = wp.dot(offset, n)
+
+    return displace_curl

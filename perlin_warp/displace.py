@@ -24,7 +24,7 @@ import warnings
 import numpy as np
 import warp as wp
 
-from ._displace_kernels import add_offsets, displace_kernels
+from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import fade_weights, noise_params
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
@@ -76,14 +76,14 @@ def _positive(name, value):
 
 
 def _direction(direction):
-    """``("normal" | "vector" | "constant", unit vector or None)``."""
+    """``("normal" | "vector" | "curl" | "constant", unit vector or None)``."""
     if isinstance(direction, str):
         key = direction.lower()
-        if key in ("normal", "vector"):
+        if key in ("normal", "vector", "curl"):
             return key, None
         if key in _AXES:
             return "constant", _AXES[key]
-        raise ValueError(f"direction = {direction!r} is invalid: must be 'normal', 'x', 'y', 'z', 'vector' or a 3-vector")
+        raise ValueError(f"direction = {direction!r} is invalid: must be 'normal', 'x', 'y', 'z', 'vector', 'curl' or a 3-vector")
     try:
         d = np.asarray(direction, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
@@ -156,6 +156,9 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     elif mode == "constant":
         inputs = [points, base, prm, wp.vec3(*vector)] + scalars
         launch_rows(along_direction, n, inputs, outputs, dev)
+    elif mode == "curl":
+        kernel = displace_curl_kernel(specialization(prm)[0], bool(analytic))
+        launch_rows(kernel, n, [points, base, prm] + scalars, outputs, dev)
     else:
         channels = [prm] + [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)]
         launch_rows(vector_field, n, [points, base] + channels + scalars, outputs, dev)
@@ -298,10 +301,12 @@ def displace(
     amplitude : float, optional
         World units per unit of noise. Default 0.2 times the noise's feature
         size ``1 / noise.frequency`` (2% of the diagonal at a 10% feature size).
-    direction : "normal", "x", "y", "z", a 3-vector, or "vector"
+    direction : "normal", "x", "y", "z", a 3-vector, "vector" or "curl"
         Along the base normals (the input's, welded; else geometric), along a
-        fixed unit direction (height fields: a plane displaced along "z"), or
-        by three decorrelated noise channels (a 3D offset).
+        fixed unit direction (height fields: a plane displaced along "z"), by
+        three decorrelated noise channels (a 3D offset), or by curl noise (a
+        divergence-free 3D offset that swirls without compressing:
+        :func:`perlin_warp.curl`, ``midlevel`` subtracted per component).
     normals : {"analytic", "geometric"}
         From the noise gradient (exact, see the module docstring) or from the
         displaced triangles (area/angle weighted, ``weighting``).

@@ -16,7 +16,7 @@ import sys
 from dataclasses import dataclass
 
 from ..defaults import default_amplitude, default_feature_size
-from ..params import FRACTALS, Noise
+from ..params import BASES, FRACTALS, Noise
 from .errors import UsageError
 
 if sys.version_info >= (3, 11):
@@ -36,6 +36,9 @@ DEFAULTS = {
     "period": None,
     "offset": (0.0, 0.0, 0.0),
     "ridge_offset": 1.0,
+    "basis": "perlin",
+    "warp": 0.0,
+    "warp_octaves": None,
     "amplitude": None,
     "direction": "normal",
     "normals": "analytic",
@@ -94,7 +97,7 @@ def _period(text: str) -> tuple:
 
 
 def _direction(text: str):
-    if text.lower() in ("normal", "x", "y", "z", "vector"):
+    if text.lower() in ("normal", "x", "y", "z", "vector", "curl"):
         return text.lower()
     return _triple(text)
 
@@ -117,6 +120,10 @@ def add_noise_options(parser: argparse.ArgumentParser) -> None:
                         "relative to the diagonal unless --absolute")
     g.add_argument("--offset", type=_triple, metavar="X,Y,Z", help="translate the pattern (world units)")
     g.add_argument("--ridge-offset", type=_float, metavar="R", help="ridged fractal's offset (default 1)")
+    g.add_argument("--basis", choices=BASES, help="noise summed by the octaves (default perlin; simplex: no axis-aligned artefacts)")
+    g.add_argument("--warp", type=_float, metavar="W",
+                   help="domain warp, in wavelengths of the first octave (default 0: none; about 0.5-2 for marble)")
+    g.add_argument("--warp-octaves", type=_int, metavar="N", help="octaves of the warp fields (default: --octaves)")
 
 
 def add_displace_options(parser: argparse.ArgumentParser) -> None:
@@ -125,7 +132,8 @@ def add_displace_options(parser: argparse.ArgumentParser) -> None:
                    help="displacement per unit of noise (default 0.2 feature sizes: 0.02 of the diagonal "
                         "at the default feature size on a fine mesh)")
     g.add_argument("--direction", type=_direction, metavar="D",
-                   help="normal (default), x, y, z, a vector x,y,z, or vector (3D noise offset)")
+                   help="normal (default), x, y, z, a vector x,y,z, vector (3D noise offset) or curl "
+                        "(divergence-free 3D offset)")
     g.add_argument("--normals", choices=("analytic", "geometric"), help="output normals (default analytic)")
     g.add_argument("--bump", action="store_true", default=None, help="keep positions; write the bumped normals only")
     g.add_argument("--midlevel", type=_float, metavar="M", help="noise value that means no displacement (default 0)")
@@ -232,6 +240,9 @@ def resolved_noise(s: Settings, diagonal: float, mean_edge_length: float = 0.0) 
             period=period,
             offset=s.offset,
             ridge_offset=s.ridge_offset,
+            basis=s.basis,
+            warp=s.warp,
+            warp_octaves=s.warp_octaves,
         )
     except ValueError as exc:
         # "Noise.ridge_offset = ..." -> "--ridge-offset = ...": name the flag the user typed.
