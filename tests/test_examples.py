@@ -10,6 +10,9 @@ CASES = [
     ("terrain", ["--resolution", "12"], ["terrain.ply"], "terrain.png"),
     ("asteroid", ["--subdivisions", "2"], ["asteroid.obj"], "asteroid.png"),
     ("bump_vs_displace", ["--subdivide", "1"], ["bumped.obj", "displaced.obj"], "bump_vs_displace.png"),
+    ("eroded_terrain", ["--resolution", "12"], ["eroded_terrain.ply"], "eroded_terrain.png"),
+    ("marble_rock", ["--subdivisions", "2"], ["marble_rock.obj"], "marble_rock.png"),
+    ("curl_blob", ["--subdivisions", "2"], ["curl_blob.obj"], "curl_blob.png"),
 ]
 
 
