@@ -75,11 +75,14 @@ for negative coordinates too.
 Contract
 --------
 * Range: about [-1, 1] (the exact extrema of 3D improved noise are slightly
-  under 1 in magnitude); 0 at every lattice point.
+  under 1 in magnitude); 0 at every lattice point, where the gradient is the
+  corner's vector and the Hessian is 0.
 * Float32 throughout. For ``|p| < 2^10`` lattice units the value's absolute
   error against a float64 evaluation is of order 1e-6; it grows like
   ``ulp(|p|)`` (about ``|p| * 6e-8``) and the noise loses all detail beyond
-  ``|p| ~ 2^23``. CPU and CUDA may differ in the last bits (fused multiply-add).
+  ``|p| ~ 2^23``. Derivatives: relative errors of order 1e-6 (gradient) and
+  1e-5 (Hessian, third derivatives) in the same range. CPU and CUDA may
+  differ in the last bits (fused multiply-add).
 """
 
 from typing import Any

@@ -3,9 +3,11 @@
 import numpy as np
 import pytest
 import reference_fields as rf
+import reference_simplex as rs
 import warp as wp
 
 from perlin_warp import Noise, sample
+from perlin_warp._noise_struct import lattice_tables
 from perlin_warp.noise import perlin_hessian, perlin_third
 from perlin_warp.simplex import simplex_hessian, simplex_third
 
@@ -85,10 +87,9 @@ def test_hessian_equals_float64_second_differences_of_the_definition(device, rng
     np.testing.assert_allclose(hessians, expected, rtol=0, atol=3e-4 * np.abs(expected).max())
 
 
-def test_single_octave_hessians_match_reference_formulas(device, rng):
-    # Closed forms at lattice points of Perlin noise: only that corner has
-    # weight and s'' = 0 there, so the Hessian is 0 ... except the cross terms
-    # s'_a Op(g) vanish too (s' = 0): the Hessian at a lattice point is 0.
+def test_perlin_hessian_vanishes_at_lattice_points(device):
+    # At a lattice point only that corner has weight and s' = s'' = 0 there:
+    # every term of every second derivative (module docstring) has a factor s' or s''.
     grid = np.stack(np.meshgrid(*[np.arange(-3.0, 4.0)] * 3, indexing="ij"), axis=-1).reshape(-1, 3)
     _, _, hessians = sample(grid, Noise(seed=4), hessian=True, device=device)
     np.testing.assert_array_equal(hessians, 0.0)
@@ -126,14 +127,12 @@ def _third_derivatives(
 
 @pytest.mark.parametrize("basis, seeded", [(0, 0), (0, 1), (1, 0), (1, 1)], ids=["perlin", "perlin seeded", "simplex", "simplex seeded"])
 def test_third_derivatives_equal_differences_of_the_hessian(device, rng, basis, seeded):
-    from perlin_warp._noise_struct import lattice_tables
-
     x = rng.uniform(-10, 10, (2000, 3))
     if basis == 0:
         frac = x - np.floor(x)
         x = x[np.minimum(frac, 1 - frac).min(axis=1) > 5e-3]  # third derivatives jump at cell faces
     elif not seeded:
-        x = x[rs_face_distance(x) > 5e-3]
+        x = x[rs.face_distance(x) > 5e-3]  # radius 0.6 jumps at simplex faces
     perm, table = lattice_tables(device)
 
     def run(points):
@@ -155,12 +154,6 @@ def test_third_derivatives_equal_differences_of_the_hessian(device, rng, basis, 
     np.testing.assert_allclose(third, differences, rtol=0, atol=2e-3 * np.abs(third).max())
     # Fully symmetric in its three indices.
     np.testing.assert_allclose(third, np.transpose(third, (0, 3, 2, 1)), rtol=0, atol=1e-5 * np.abs(third).max())
-
-
-def rs_face_distance(x):
-    import reference_simplex as rs
-
-    return rs.face_distance(x)
 
 
 def test_warp_array_in_mat33_array_out(device, rng):
