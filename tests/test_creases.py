@@ -133,3 +133,14 @@ def test_bad_crease_angles(angle):
     vertices, faces = welded_cube()
     with pytest.raises(ValueError, match="crease_angle"):
         pw.displace((vertices, faces), NOISE, crease_angle=angle, device="cpu")
+
+
+@pytest.mark.parametrize("direction", ["z", "vector", "curl"])
+def test_other_directions_keep_a_cube_flat_shaded_at_zero_amplitude(device, direction):
+    vertices, faces = welded_cube()
+    out = pw.displace((vertices, faces), NOISE, amplitude=0.0, direction=direction, crease_angle=30.0, device=device)
+    corner_normals = out.normals[out.faces.reshape(-1)]
+    np.testing.assert_allclose(corner_normals, np.repeat(face_normal_at(vertices, faces), 3, axis=0), atol=1e-6)
+    smooth = pw.displace((vertices, faces), NOISE, amplitude=0.05, direction=direction, crease_angle=30.0,
+                         device=device)
+    assert np.isfinite(smooth.normals).all() and len(smooth.vertices) == 24

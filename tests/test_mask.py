@@ -119,3 +119,29 @@ def test_bad_masks_are_one_clear_error(mask, message):
     vertices, faces = icosphere(1)
     with pytest.raises(ValueError, match=message):
         pw.displace((vertices, faces), NOISE, mask=mask, device="cpu")
+
+
+def test_curl_displacement_with_a_mask_matches_differences_of_the_map(device):
+    vertices, faces = grid_plane(20)
+    # The curl's float32 positions make differences noisy (0.08 degrees at the 99th percentile even
+    # without a mask, at this step): the mask must not add to that.
+    A, eps = 0.1, 1e-3
+
+    def mask_at(p):
+        return 0.6 + 0.2 * p[:, 0] + 0.1 * p[:, 1]
+
+    def F(p):
+        return pw.displace((p, faces), NOISE, amplitude=A, direction="curl", antialias=False, device=device,
+                           mask=mask_at(p)).vertices
+
+    out = pw.displace((vertices, faces), NOISE, amplitude=A, direction="curl", antialias=False, device=device,
+                      mask=mask_at(vertices))
+    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
+    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
+    reference = np.cross(du, dv)
+    reference /= np.linalg.norm(reference, axis=1, keepdims=True)
+    angles = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", out.normals, reference), -1, 1)))
+    assert np.percentile(angles, 50) < 0.03 and np.percentile(angles, 99) < 0.15
+    zeros = pw.displace((vertices, faces), NOISE, amplitude=A, direction="curl", device=device,
+                        mask=np.zeros(len(vertices)))
+    np.testing.assert_array_equal(zeros.vertices, vertices)

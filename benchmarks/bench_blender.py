@@ -1,0 +1,159 @@
+"""Against Blender's Displace modifier (Clouds texture: improved Perlin noise), in one run.
+
+    python benchmarks/bench_blender.py --blender-python /path/to/venv-with-bpy/bin/python [--repeat 5]
+
+Blender: ``pip install "bpy==4.5.*"`` in a Python 3.11 virtual environment
+gives it headless (about 400 MB). Its side: a 655,362-vertex icosphere
+(``primitive_ico_sphere_add(subdivisions=9)``) with a Displace modifier
+along the normals, Clouds texture with ``noise_basis="IMPROVED_PERLIN"`` and
+``noise_depth`` = octaves - 1; each evaluation reads the positions and
+vertex normals out (``to_mesh`` + ``foreach_get``). "first" is the first
+evaluation of a fresh object (its modifier stack built), "warm" a
+re-evaluation after the texture changed.
+
+Ours, in this interpreter, on the same icosphere (trimesh's, the same
+vertex count): ``displace((vertices, faces), noise)`` mesh in -> mesh out
+(numpy in, numpy positions + normals out), the same from a trimesh.Trimesh,
+and ``displace(prepared, noise)`` on a mesh prepared once. Warp's CPU
+device, 1 and 6 octaves; medians of --repeat runs after a warm-up.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+BLENDER = r"""
+import json, statistics, sys, time
+import numpy as np
+import bpy
+
+repeat = int(sys.argv[1])
+out = {}
+for octaves in (1, 6):
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    bpy.ops.mesh.primitive_ico_sphere_add(subdivisions=9, radius=1.0)
+    obj = bpy.context.active_object
+    tex = bpy.data.textures.new("clouds", type="CLOUDS")
+    tex.noise_basis = "IMPROVED_PERLIN"
+    tex.noise_depth = octaves - 1
+    tex.noise_scale = 0.25
+    mod = obj.modifiers.new("displace", type="DISPLACE")
+    mod.texture = tex
+    mod.direction = "NORMAL"
+    mod.strength = 0.05
+    n = len(obj.data.vertices)
+
+    def evaluate():
+        dg = bpy.context.evaluated_depsgraph_get()
+        ev = obj.evaluated_get(dg)
+        m = ev.to_mesh()
+        co = np.empty(3 * len(m.vertices), np.float32)
+        m.vertices.foreach_get("co", co)
+        nrm = np.empty(3 * len(m.vertices), np.float32)
+        m.vertex_normals.foreach_get("vector", nrm)
+        ev.to_mesh_clear()
+        return co
+
+    t = time.perf_counter(); evaluate(); out[f"first {octaves}"] = time.perf_counter() - t
+    times = []
+    for i in range(repeat):
+        tex.noise_scale = 0.25 + 0.001 * (i + 1)  # a change, so the modifier runs again
+        t = time.perf_counter(); evaluate(); times.append(time.perf_counter() - t)
+    out[f"warm {octaves}"] = statistics.median(times)
+out["vertices"] = n
+out["version"] = bpy.app.version_string
+print("RESULT " + json.dumps(out))
+"""
+
+
+def blender_times(python: str, repeat: int) -> dict:
+    done = subprocess.run([python, "-c", BLENDER, str(repeat)], capture_output=True, text=True, timeout=1800)
+    if done.returncode != 0:
+        raise SystemExit(f"Blender run failed: {done.stderr[-2000:]}")
+    line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT "))
+    return json.loads(line[len("RESULT "):])
+
+
+def median(fn, repeat: int) -> float:
+    fn()
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+
+def ours(repeat: int) -> dict:
+    import trimesh
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    wp.init()
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+    import perlin_warp as pw
+
+    sphere = trimesh.creation.icosphere(subdivisions=8)
+    vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    out = {"vertices": len(vertices)}
+    for octaves in (1, 6):
+        noise = pw.Noise(frequency=4.0, octaves=octaves, seed=1)
+        kwargs = dict(amplitude=0.05, device="cpu")
+
+        def tuple_in_out():
+            r = pw.displace((vertices, faces), noise, **kwargs)
+            return r.vertices, r.normals
+
+        def trimesh_in_out():
+            r = pw.displace(mesh, noise, **kwargs)
+            return np.asarray(r.vertices), np.asarray(r.vertex_normals)
+
+        prepared = pw.prepare((vertices, faces), device="cpu")
+        _ = prepared.shape
+
+        def prepared_in_out():
+            r = pw.displace(prepared, noise, amplitude=0.05)
+            return r.vertices, r.normals
+
+        out[f"tuple {octaves}"] = median(tuple_in_out, repeat)
+        out[f"trimesh {octaves}"] = median(trimesh_in_out, repeat)
+        out[f"prepared {octaves}"] = median(prepared_in_out, repeat)
+    return out
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--blender-python", required=True, help="a Python with bpy 4.5 installed")
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args(argv)
+    b = blender_times(args.blender_python, args.repeat)
+    w = ours(args.repeat)
+    print(f"# vs Blender {b['version']} Displace (Clouds, improved Perlin), {time.strftime('%Y-%m-%d')}, "
+          f"{os.cpu_count()} cores; Blender {b['vertices']:,} vertices, ours {w['vertices']:,}\n")
+    print(f"| {'what':<58} | {'1 octave ms':>11} | {'6 octaves ms':>12} | {'/ Blender warm':>14} |")
+    print(f"|{'-' * 60}|{'-' * 12}:|{'-' * 13}:|{'-' * 15}:|")
+    rows = [
+        ("Blender: first evaluation of a fresh object", "first", b),
+        ("Blender: warm re-evaluation (texture changed)", "warm", b),
+        ("perlin_warp: numpy mesh in -> mesh out", "tuple", w),
+        ("perlin_warp: trimesh in -> trimesh out", "trimesh", w),
+        ("perlin_warp: prepared mesh, displaced again", "prepared", w),
+    ]
+    for label, key, source in rows:
+        one, six = source[f"{key} 1"], source[f"{key} 6"]
+        ratio = f"{one / b['warm 1']:.2f} / {six / b['warm 6']:.2f}"
+        print(f"| {label:<58} | {one * 1e3:>11.1f} | {six * 1e3:>12.1f} | {ratio:>14} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""prepare() and mesh in -> mesh out on the CPU: this checkout against an earlier one, in one run.
+
+    python benchmarks/bench_prepare.py --before /path/to/older/checkout [--repeat 5]
+
+Each checkout runs in its own process (its own imports and kernel modules),
+on the same meshes: the 655,362-vertex icosphere of the other benchmarks and
+a 1M-vertex torus, as numpy tuples on Warp's CPU device. Rows: ``prepare``
+plus the shape operator (what a first analytic displacement needs), and a
+whole ``displace`` from the host mesh at 1 and 6 octaves. Median of
+--repeat runs after a warm-up; the ratio column is before / now.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+
+WORKER = r"""
+import json, statistics, sys, time
+import numpy as np
+import warp as wp
+wp.config.log_level = wp.LOG_WARNING
+wp.init()
+import trimesh
+import perlin_warp as pw
+sys.path.insert(0, sys.argv[2])
+from bench_displace import torus
+
+repeat = int(sys.argv[1])
+sphere = trimesh.creation.icosphere(subdivisions=8)
+meshes = {"icosphere 655k": (np.asarray(sphere.vertices), np.asarray(sphere.faces))}
+v, f = torus(1_000_000)
+meshes["torus 1M"] = (v.astype(np.float64), f.astype(np.int64))
+
+def median(fn):
+    fn()
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter(); fn(); times.append(time.perf_counter() - t)
+    return statistics.median(times)
+
+out = {}
+for name, mesh in meshes.items():
+    def prepared():
+        p = pw.prepare(mesh, device="cpu")
+        return p.shape
+    out[f"{name}: prepare + shape operator"] = median(prepared)
+    for octaves in (1, 6):
+        noise = pw.Noise(frequency=4.0, octaves=octaves, seed=1)
+        out[f"{name}: displace, mesh in -> mesh out, {octaves} octave(s)"] = median(
+            lambda: pw.displace(mesh, noise, amplitude=0.01, device="cpu"))
+print("RESULT " + json.dumps(out))
+"""
+
+
+def run(checkout: str, repeat: int) -> dict:
+    env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout))
+    done = subprocess.run([sys.executable, "-c", WORKER, str(repeat), os.path.join(ROOT, "benchmarks")],
+                          capture_output=True, text=True, env=env, timeout=1800)
+    if done.returncode != 0:
+        raise SystemExit(f"{checkout}: {done.stderr[-2000:]}")
+    line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT "))
+    return json.loads(line[len("RESULT "):])
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--before", required=True, help="an older checkout of this repository")
+    parser.add_argument("--repeat", type=int, default=5)
+    args = parser.parse_args(argv)
+    before = run(args.before, args.repeat)
+    now = run(ROOT, args.repeat)
+    print(f"# prepare() and mesh in -> mesh out, CPU, {time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores\n")
+    print(f"| {'what':<64} | {'before ms':>9} | {'now ms':>8} | {'before / now':>12} |")
+    print(f"|{'-' * 66}|{'-' * 10}:|{'-' * 9}:|{'-' * 13}:|")
+    for key, seconds in now.items():
+        old = before.get(key, float("nan"))
+        print(f"| {key:<64} | {old * 1e3:>9.1f} | {seconds * 1e3:>8.1f} | {old / seconds:>12.2f} |")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
