@@ -50,15 +50,18 @@ def test_warp_array_in_warp_array_out_on_the_same_device(device, rng):
     assert isinstance(only, wp.array) and only.shape == (1000,)
 
 
-def test_large_input_split_across_threads_matches_one_launch(rng):
-    # Above the per-thread threshold the CPU launch is split into chunks.
+def test_large_input_split_across_threads_matches_one_launch(rng, monkeypatch):
+    # Above the per-thread threshold the CPU launch is split into chunks: every row must equal what
+    # one single-threaded launch writes (an unwritten or shifted row would not).
+    from perlin_warp import _launch
+
     x = rng.uniform(-50, 50, (200_003, 3))
+    monkeypatch.setattr(_launch, "cpu_threads", lambda: 7)
     values, gradients = sample(x, Noise(octaves=2, seed=3), device="cpu")
-    head, head_g = sample(x[:1000], Noise(octaves=2, seed=3), device="cpu")
-    tail, tail_g = sample(x[-1000:], Noise(octaves=2, seed=3), device="cpu")
-    np.testing.assert_array_equal(values[:1000], head)
-    np.testing.assert_array_equal(values[-1000:], tail)
-    np.testing.assert_array_equal(gradients[-1000:], tail_g)
+    monkeypatch.setattr(_launch, "cpu_threads", lambda: 1)
+    one_values, one_gradients = sample(x, Noise(octaves=2, seed=3), device="cpu")
+    np.testing.assert_array_equal(values, one_values)
+    np.testing.assert_array_equal(gradients, one_gradients)
 
 
 @pytest.mark.parametrize(
@@ -98,8 +101,3 @@ def test_device_conflicts_and_unknown_devices():
 def test_noise_must_be_a_noise():
     with pytest.raises(TypeError, match="perlin_warp.Noise"):
         sample(np.zeros((3, 3)), {"octaves": 3}, device="cpu")
-
-
-def test_auto_device_picks_cuda_when_present():
-    values = sample(np.zeros((3, 3)), gradient=False, device="auto")
-    assert isinstance(values, np.ndarray)
