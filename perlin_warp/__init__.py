@@ -18,11 +18,22 @@ from .surface import PreparedMesh, prepare
 
 __version__ = "0.1.0"
 
+
+def __getattr__(name):
+    # batch() lives with Dask in perlin_warp.batching, imported on first use: `import perlin_warp` stays light.
+    if name == "batch":
+        from .batching import batch
+
+        return batch
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 __all__ = [
     "CoarseMeshWarning",
     "DisplacedMesh",
     "Noise",
     "PreparedMesh",
+    "batch",
     "bump",
     "displace",
     "octave_weights",

@@ -31,13 +31,14 @@ class _Parser(argparse.ArgumentParser):
 
 def build_parser() -> argparse.ArgumentParser:
     from .. import __version__
-    from . import displace_cmd, preview_cmd
+    from . import batch_cmd, displace_cmd, preview_cmd
 
     parser = _Parser(prog="perlin-warp", description=DESCRIPTION, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"perlin-warp {__version__}")
     subparsers = parser.add_subparsers(title="commands", metavar="COMMAND", parser_class=_Parser)
     displace_cmd.add_parser(subparsers)
     preview_cmd.add_parser(subparsers)
+    batch_cmd.add_parser(subparsers)
     return parser
 
 
@@ -49,8 +50,9 @@ def main(argv=None) -> int:
         parser = build_parser()
         args = parser.parse_args(argv)
         if not hasattr(args, "run"):
-            raise UsageError("a command is required: displace or preview (see 'perlin-warp --help')")
-        _quiet_warp()
+            raise UsageError("a command is required: displace, preview or batch (see 'perlin-warp --help')")
+        if getattr(args, "init_warp", True):
+            _quiet_warp()
         return args.run(args)
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)

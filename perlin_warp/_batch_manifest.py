@@ -1,0 +1,86 @@
+"""The batch manifest: JSON Lines, one record per output per run, appended by the driver alone.
+
+A record (a JSON object on one line) holds ``input``, ``output``, ``relative``
+(the input's relative path, the seed's key), ``variant``, ``seed``, ``status``
+(``ok`` / ``failed`` / ``skipped``), ``error`` (the one-sentence message, or
+null), ``vertices``, ``faces``, ``seconds``, ``resolved`` (the absolute
+settings used: feature size, amplitude, ... in world units), ``settings`` (the
+settings asked for, compared on resume), ``input_size`` / ``input_modified``
+(the input as it was read), ``output_size``, ``warnings``, ``warp`` (Warp's
+version), ``device``, ``perlin_warp`` (version) and ``time`` (UTC, when the
+driver wrote the record).
+
+Each run appends; the last record of an output is its state. Every record is
+one ``write`` of one whole line to a file opened for appending, without
+buffering, so a reader (or a run after Ctrl-C) only ever sees whole lines.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+
+
+class ManifestWriter:
+    """Appends records to ``path``, one whole line per write (already in the OS's hands when ``write`` returns)."""
+
+    def __init__(self, path: str):
+        self.path = path
+        self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+        # A line cut short by a crash (power loss, kill -9 of a writer) must not swallow the next record.
+        size = os.fstat(self._fd).st_size
+        if size and _last_byte(path, size) != b"\n":
+            os.write(self._fd, b"\n")
+
+    def write(self, record: dict) -> dict:
+        """Append ``record`` with its ``time``; return it as written."""
+        record = dict(record, time=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
+        data = (json.dumps(record, sort_keys=True) + "\n").encode("utf-8")
+        # One system call per line: an interrupt lands before or after it, never inside a line.
+        written = os.write(self._fd, data)
+        while written < len(data):  # short writes happen only on full disks and the like
+            written += os.write(self._fd, data[written:])
+        return record
+
+    def close(self) -> None:
+        if self._fd is not None:
+            os.fsync(self._fd)
+            os.close(self._fd)
+            self._fd = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+def read_manifest(path: str) -> dict:
+    """``{output: last record}`` of the manifest at ``path`` ({} if there is none)."""
+    try:
+        records = read_records(path)
+    except FileNotFoundError:
+        return {}
+    return {r["output"]: r for r in records if isinstance(r, dict) and isinstance(r.get("output"), str)}
+
+
+def read_records(path: str) -> list:
+    """Every record of the manifest at ``path``, in the order written.
+
+    Lines that are not JSON (a line cut short by a crash) are left out.
+    """
+    records = []
+    with open(path, encoding="utf-8") as handle:
+        for line in handle:
+            try:
+                records.append(json.loads(line))
+            except ValueError:
+                continue
+    return records
+
+
+def _last_byte(path: str, size: int) -> bytes:
+    with open(path, "rb") as f:
+        f.seek(size - 1)
+        return f.read(1)

@@ -1,0 +1,351 @@
+"""The driver's plan of a batch: which files go in, where each output goes, its seed, what is done already.
+
+Nothing here imports Dask: planning is plain Python, so it is tested
+without a cluster and the engine (:mod:`perlin_warp.batching`) only runs what
+the plan says.
+
+Rules (stated in ``perlin-warp batch --help`` and the README):
+
+* **Inputs.** A folder is searched recursively for the supported formats
+  (hidden files and folders, and the output folder, are left out); a glob
+  pattern (``*``, ``?``, ``[``; ``**`` crosses folders) matches files or
+  folders; anything else is one file. Paths may be fsspec URLs
+  (``file://``, ``s3://``, ...); ``file://`` URLs become local paths.
+* **Relative path** of an input (the key of its seed and of its place in the
+  output tree): relative to the folder given, or to the fixed part of the glob
+  before its first wildcard; plain files are relative to the deepest folder
+  that holds them all.
+* **Output name**: ``OUT_DIR/RELATIVE``, with the extension of ``--format``
+  when given; with K > 1 variants, ``STEM_vNNN.EXT`` for variant 0 .. K-1
+  (three digits, more when K > 1000).
+* **Seed** of (input, variant): the first 4 bytes, little-endian, of BLAKE2b
+  (4-byte digest) of the UTF-8 text ``"BASE:VARIANT:RELATIVE"``, ``BASE``
+  being ``--seed`` (0 when not given): :func:`derive_seed`.
+* **Done before** (resume): the output's last manifest record is ``ok`` or
+  ``skipped`` for the same input path, input size and modification time, the
+  same settings (seed included), and the output exists with the size recorded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import posixpath
+import uuid
+from dataclasses import dataclass, field
+
+from .cli.errors import CliError, UsageError
+from .cli.files import FORMATS
+
+# Names of a run's private folder under the output folder (see Task.staging).
+STAGING_DIR = ".perlin-warp-staging"
+MANIFEST_NAME = "manifest.jsonl"
+_WILDCARDS = "*?["
+
+
+@dataclass(frozen=True)
+class Input:
+    """One mesh file found: where it is, its path relative to its root, and its size and modification stamp."""
+
+    path: str  # absolute local path, or a URL for other filesystems
+    relative: str  # posix path relative to the folder or glob root it came from
+    size: int
+    modified: str  # modification time (local) or the filesystem's version stamp, as text
+
+
+@dataclass(frozen=True)
+class Task:
+    """One output to make: a pure function of (input file, settings, seed); see :func:`perlin_warp._batch_task.run_task`."""
+
+    input: str
+    output: str
+    relative: str  # the input's relative path: the seed's key
+    variant: int
+    seed: int
+    settings: dict  # perlin_warp.cli.options.Settings.values, with "seed" set to ``seed``
+    input_size: int
+    input_modified: str
+    # A folder of this run inside the output folder: the task writes there and renames into place,
+    # so whatever a killed worker leaves behind is inside it. None for outputs on remote filesystems.
+    staging: str | None
+
+
+@dataclass
+class Job:
+    """A planned batch: the tasks to run, the records of outputs done before, and where things go."""
+
+    tasks: list
+    skipped: list  # manifest records (status "skipped") of outputs complete from an earlier run
+    out_dir: str
+    manifest: str
+    staging: str | None  # this run's staging folder (removed at the end), None for a remote output folder
+    total: int = field(default=0)
+
+
+def derive_seed(base: int | None, relative: str, variant: int) -> int:
+    """The seed of variant ``variant`` of the input at ``relative``: an integer in ``[0, 2**32)``.
+
+    ``BLAKE2b(f"{base}:{variant}:{relative}", digest_size=4)`` read little-endian,
+    with ``base = 0`` when None. Depends on nothing else (no absolute path, no
+    worker, no order), so the same dataset gets the same seeds anywhere.
+    """
+    text = f"{0 if base is None else int(base)}:{int(variant)}:{relative}"
+    return int.from_bytes(hashlib.blake2b(text.encode("utf-8"), digest_size=4).digest(), "little")
+
+
+def output_relative(relative: str, variant: int, variants: int, fmt: str | None) -> str:
+    """The output's path under the output folder: ``relative`` (new extension ``fmt``), ``STEM_vNNN.EXT`` if K > 1."""
+    stem, ext = posixpath.splitext(relative)
+    ext = fmt or ext
+    if variants > 1:
+        stem = f"{stem}_v{variant:0{max(3, len(str(variants - 1)))}d}"
+    return stem + ext
+
+
+def format_extension(fmt: str | None) -> str | None:
+    """``--format`` as an extension (``ply``, ``.PLY`` -> ``.ply``); UsageError if unsupported."""
+    if fmt is None:
+        return None
+    ext = "." + str(fmt).lower().lstrip(".")
+    if ext not in FORMATS:
+        raise UsageError(f"--format {fmt!r} is not a supported mesh format (supported: {' '.join(FORMATS)})")
+    return ext
+
+
+def normalized(settings: dict) -> dict:
+    """``settings`` as JSON gives it back (tuples become lists): the form stored and compared in the manifest."""
+    return json.loads(json.dumps(settings, sort_keys=True))
+
+
+def find_inputs(arguments: list, out_dir: str) -> list:
+    """The mesh files named by ``arguments`` (files, folders, glob patterns), each once, sorted by path.
+
+    Raises CliError when an argument names nothing or no mesh file, and
+    UsageError when two inputs have the same relative path (they would share
+    outputs and seeds).
+    """
+    if not arguments:
+        raise UsageError("no INPUT given: name mesh files, folders or glob patterns")
+    out_fs, out_root = _filesystem(out_dir)
+    found, plain = [], []
+    for argument in arguments:
+        fs, path = _filesystem(argument)
+        if not _has_wildcards(path) or fs.exists(path):
+            if not fs.exists(path):
+                raise CliError(f"input {argument!r} does not exist")
+            if fs.isdir(path):
+                matches = _search(fs, path, path, out_fs, out_root)
+                if not matches:
+                    raise CliError(f"no mesh files ({' '.join(FORMATS)}) in folder {argument!r}")
+                found += matches
+            else:
+                plain.append((fs, path, fs.info(path)))
+            continue
+        root = _glob_root(path)
+        matches = []
+        for match in sorted(fs.glob(path)):
+            if fs.isdir(match):
+                matches += _search(fs, match, root, out_fs, out_root)
+            elif _is_mesh(match) and not _hidden(_relative(match, root)):
+                matches.append(_input(fs, match, root, fs.info(match)))
+        if not matches:
+            raise CliError(f"no mesh files ({' '.join(FORMATS)}) match {argument!r}")
+        found += matches
+    found += _plain_files(plain)
+    unique = {}
+    for item in found:
+        other = unique.setdefault(item.relative, item)
+        if other.path != item.path:
+            raise UsageError(f"{other.path!r} and {item.path!r} have the same relative path {item.relative!r}: "
+                             f"their outputs would collide (give their folders separately or rename one)")
+    return sorted(unique.values(), key=lambda item: item.relative)
+
+
+def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, fmt: str | None = None,
+             manifest: str | None = None, overwrite: bool = False) -> Job:
+    """Find the inputs, name the outputs, derive the seeds, and split what is to do from what is done.
+
+    ``settings`` are :class:`perlin_warp.cli.options.Settings` values (their
+    ``seed`` is the base seed). Creates ``out_dir``. Raises UsageError /
+    CliError with one sentence naming the problem.
+    """
+    if isinstance(variants, bool) or not isinstance(variants, int) or variants < 1:
+        raise UsageError(f"--variants must be an integer >= 1, got {variants!r}")
+    from .cli.options import Settings, resolved_noise
+
+    resolved_noise(Settings(dict(settings)), 1.0)  # bad noise options fail before any cluster starts
+    ext = format_extension(fmt)
+    fs, root = _filesystem(out_dir)
+    local = _is_local(fs)
+    out_base = root if local else fs.unstrip_protocol(root)
+    manifest_path = _manifest_path(manifest, out_base, local)
+    found = find_inputs(list(inputs), out_dir)
+    try:
+        fs.makedirs(root, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
+    if local and not os.access(root, os.W_OK):
+        raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
+    staging = posixpath.join(root, STAGING_DIR, uuid.uuid4().hex) if local else None
+    from ._batch_manifest import read_manifest
+
+    previous = {} if overwrite else read_manifest(manifest_path)
+    existing = _sizes(fs, root) if previous else {}
+    inputs_at = {item.path for item in found}
+    input_files = _FileIds(inputs_at) if local else None
+    tasks, skipped = [], []
+    for item in found:
+        for variant in range(variants):
+            output = posixpath.join(out_base, output_relative(item.relative, variant, variants, ext))
+            if output in inputs_at or (local and input_files.holds(output)):
+                raise UsageError(f"output {output!r} would overwrite an input: choose another --out-dir")
+            seed = derive_seed(settings.get("seed"), item.relative, variant)
+            task = Task(item.path, output, item.relative, variant, seed, dict(settings, seed=seed),
+                        item.size, item.modified, staging)
+            record = previous.get(output)
+            if record is not None and _done(record, task, existing.get(_strip(fs, output))):
+                skipped.append(dict(record, status="skipped", error=None, seconds=0.0))
+            else:
+                tasks.append(task)
+    return Job(tasks, skipped, out_base, manifest_path, staging, total=len(tasks) + len(skipped))
+
+
+def _done(record: dict, task: Task, output_size) -> bool:
+    return (
+        record.get("status") in ("ok", "skipped")
+        and record.get("input") == task.input
+        and record.get("input_size") == task.input_size
+        and record.get("input_modified") == task.input_modified
+        and record.get("settings") == normalized(task.settings)
+        and output_size is not None
+        and record.get("output_size") == output_size
+    )
+
+
+def _manifest_path(manifest: str | None, out_base: str, local: bool) -> str:
+    if manifest is None:
+        if not local:
+            raise UsageError(f"the output folder {out_base!r} is not local: give --manifest a local file")
+        return posixpath.join(out_base, MANIFEST_NAME)
+    fs, path = _filesystem(manifest)
+    if not _is_local(fs):
+        raise UsageError(f"--manifest must be a local file (the driver appends to it line by line), got {manifest!r}")
+    if os.path.isdir(path):
+        raise UsageError(f"--manifest {manifest!r} is a folder: name a file")
+    if not os.path.isdir(os.path.dirname(path)):
+        raise CliError(f"the folder of --manifest {manifest!r} does not exist")
+    return path
+
+
+def _filesystem(url: str):
+    import fsspec.core
+
+    try:
+        return fsspec.core.url_to_fs(str(url))
+    except (ImportError, ValueError) as exc:
+        raise UsageError(f"cannot open {url!r}: {exc}") from None
+
+
+def _is_local(fs) -> bool:
+    from fsspec.implementations.local import LocalFileSystem
+
+    return isinstance(fs, LocalFileSystem)
+
+
+def _strip(fs, path: str) -> str:
+    return path if _is_local(fs) else fs._strip_protocol(path)
+
+
+def _has_wildcards(path: str) -> bool:
+    return any(c in path for c in _WILDCARDS)
+
+
+def _glob_root(pattern: str) -> str:
+    """The folder part of ``pattern`` before its first wildcard: ``a/b/*/c*.obj`` -> ``a/b``."""
+    parts = pattern.split("/")
+    fixed = []
+    for part in parts[:-1]:
+        if _has_wildcards(part):
+            break
+        fixed.append(part)
+    return "/".join(fixed) or "/"
+
+
+def _is_mesh(path: str) -> bool:
+    return posixpath.splitext(path)[1].lower() in FORMATS
+
+
+def _hidden(relative: str) -> bool:
+    return any(part.startswith(".") for part in relative.split("/"))
+
+
+def _relative(path: str, root: str) -> str:
+    return posixpath.relpath(path, root) if root not in ("", "/") else path.lstrip("/")
+
+
+def _input(fs, path: str, root: str, info: dict) -> Input:
+    shown = path if _is_local(fs) else fs.unstrip_protocol(path)
+    return Input(shown, _relative(path, root), int(info.get("size") or 0), _stamp(info))
+
+
+def _stamp(info: dict) -> str:
+    """The modification stamp of a file's fsspec info: local mtime, or the object store's version fields."""
+    for key in ("mtime", "LastModified", "last_modified", "updated", "ETag", "etag", "md5Hash", "created"):
+        if info.get(key) is not None:
+            return str(info[key])
+    return ""
+
+
+def _search(fs, folder: str, root: str, out_fs, out_root: str) -> list:
+    """Mesh files under ``folder`` (recursively), relative to ``root``; hidden ones and the output folder left out."""
+    skip_output = type(fs) is type(out_fs)
+    matches = []
+    for path, info in sorted(fs.find(folder, detail=True).items()):
+        if skip_output and (path == out_root or path.startswith(out_root.rstrip("/") + "/")):
+            continue
+        if _is_mesh(path) and not _hidden(_relative(path, folder)) and info.get("type", "file") == "file":
+            matches.append(_input(fs, path, root, info))
+    return matches
+
+
+def _plain_files(plain: list) -> list:
+    """Files named one by one: relative to the deepest folder holding them all (per filesystem)."""
+    by_fs = {}
+    for fs, path, info in plain:
+        by_fs.setdefault(type(fs).__name__ + ":" + str(getattr(fs, "protocol", "")), []).append((fs, path, info))
+    result = []
+    for group in by_fs.values():
+        root = posixpath.commonpath([posixpath.dirname(path) for _, path, _ in group])
+        for fs, path, info in group:
+            if not _is_mesh(path):
+                shown = path if _is_local(fs) else fs.unstrip_protocol(path)
+                raise UsageError(f"unknown mesh format {posixpath.splitext(path)[1] or '(none)'} for {shown!r} "
+                                 f"(supported: {' '.join(FORMATS)})")
+            result.append(_input(fs, path, root, info))
+    return result
+
+
+def _sizes(fs, root: str) -> dict:
+    """Sizes of the files already under the output folder (one listing, not one request per output)."""
+    try:
+        return {path: int(info.get("size") or 0) for path, info in fs.find(root, detail=True).items()}
+    except (FileNotFoundError, OSError):
+        return {}
+
+
+class _FileIds:
+    """Is an existing local path one of the inputs (a link to it, say)? Inputs are stat-ed once, on first need."""
+
+    def __init__(self, paths):
+        self._paths = [p for p in paths if "://" not in p]
+        self._ids = None
+
+    def holds(self, path: str) -> bool:
+        try:
+            st = os.stat(path)
+        except OSError:
+            return False
+        if self._ids is None:
+            self._ids = {(s.st_dev, s.st_ino) for s in map(os.stat, self._paths)}
+        return (st.st_dev, st.st_ino) in self._ids

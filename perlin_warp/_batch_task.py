@@ -1,0 +1,229 @@
+"""What a batch worker does: one output per task, by exactly ``perlin-warp displace``'s own job.
+
+:func:`run_task` is a pure function of (input file, settings, seed): it runs
+:func:`perlin_warp.cli.displace_cmd.displace_file` and returns the manifest
+record; nothing in it depends on the worker or on the order of tasks, so a
+batch output is byte for byte what ``perlin-warp displace IN OUT --seed S``
+writes with the same options. It never raises for a bad input: the record
+says ``failed`` with the one-sentence message.
+
+Writing: a local output is made inside the run's staging folder (see
+:class:`perlin_warp._batch_plan.Task`) and renamed into place, so the output
+appears whole or not at all and a worker killed mid-write leaves its
+temporaries only there (the driver removes that folder). Remote inputs and
+outputs (fsspec URLs) go through a local scratch folder.
+
+Nothing here imports Dask.
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import os
+import shutil
+import signal
+import socket
+import tempfile
+import threading
+import time
+import uuid
+import warnings
+
+from ._batch_plan import Task, normalized
+from .cli.errors import CliError
+
+
+@functools.cache
+def init_worker() -> str:
+    """Once per process: Warp initialised without its banner, module-load lines or no-GPU notice; its version."""
+    from .cli import _quiet_warp
+
+    _quiet_warp()
+    import warp as wp
+
+    return wp.config.version
+
+
+def ignore_interrupts() -> None:
+    """Leave Ctrl-C to the driver: a worker of a local cluster shares its terminal's process group.
+
+    The driver stops scheduling and shuts the workers down itself; a worker
+    dying on the same SIGINT would drop its task mid-write.
+    """
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_task(task: Task) -> dict:
+    """Make ``task.output`` from ``task.input``; return its manifest record (``status`` ok or failed)."""
+    from .cli.displace_cmd import displace_file
+    from .cli.options import Settings
+    from .cli.progress import Progress
+
+    warp_version = init_worker()
+    start = time.perf_counter()
+    record = new_record(task, warp_version)
+    notes = io.StringIO()  # displace_file's warnings (coarse mesh, ...) go to the record, not the terminal
+    paths = None
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            paths = _Paths(task)
+            done = displace_file(paths.local_input(), paths.staged, Settings(dict(task.settings)),
+                                 progress=Progress(quiet=True, stream=notes))
+            record["output_size"] = paths.publish()
+            record.update(status="ok", vertices=done.n_vertices, faces=done.n_faces,
+                          resolved=normalized(done.resolved), device=done.resolved.get("device"))
+        except CliError as exc:
+            record["error"] = _shown(paths, str(exc))
+        except Exception as exc:  # a bug or a resource limit: still one line, still only this output
+            record["error"] = _shown(paths, f"{type(exc).__name__}: {exc}")
+        finally:
+            if paths is not None:
+                paths.clean()
+    record["warnings"] = [str(w.message) for w in caught]
+    record["warnings"] += [line.removeprefix("perlin-warp: ") for line in notes.getvalue().splitlines() if line]
+    record["seconds"] = time.perf_counter() - start
+    return record
+
+
+def new_record(task: Task, warp_version: str | None = None) -> dict:
+    """The manifest record of ``task`` before it ran: status ``failed``, nothing measured yet."""
+    return {
+        "input": task.input,
+        "output": task.output,
+        "relative": task.relative,
+        "variant": task.variant,
+        "seed": task.seed,
+        "status": "failed",
+        "error": None,
+        "vertices": None,
+        "faces": None,
+        "seconds": None,
+        "resolved": None,
+        "settings": normalized(task.settings),
+        "input_size": task.input_size,
+        "input_modified": task.input_modified,
+        "output_size": None,
+        "warnings": [],
+        "warp": warp_version,
+        "device": None,
+        "perlin_warp": _version(),
+    }
+
+
+class _Paths:
+    """Where a task reads and writes: the real paths for local files, scratch copies for URLs."""
+
+    def __init__(self, task: Task):
+        self.task = task
+        self._scratch = None
+        self.source = task.input
+        if "://" in task.output:
+            self._folder = self._scratch_folder()
+        else:
+            self._folder = os.path.join(task.staging, uuid.uuid4().hex)
+            os.makedirs(self._folder)
+        # The final name, in a private folder: a writer that names the file in it writes the same bytes.
+        self.staged = os.path.join(self._folder, task.output.rsplit("/", 1)[-1])
+
+    def _scratch_folder(self) -> str:
+        if self._scratch is None:
+            self._scratch = tempfile.mkdtemp(prefix="perlin-warp-batch-")
+        return self._scratch
+
+    def local_input(self) -> str:
+        if "://" not in self.task.input:
+            return self.task.input
+        import fsspec.core
+
+        fs, path = fsspec.core.url_to_fs(self.task.input)
+        self.source = os.path.join(self._scratch_folder(), "in-" + path.rsplit("/", 1)[-1])
+        try:
+            fs.get_file(path, self.source)
+        except OSError as exc:
+            raise CliError(f"cannot read input {self.task.input!r}: {exc}") from None
+        return self.source
+
+    def publish(self) -> int:
+        """Move the finished output into place (one rename, or one upload); its size in bytes."""
+        size = os.path.getsize(self.staged)
+        output = self.task.output
+        try:
+            if "://" in output:
+                import fsspec.core
+
+                fs, path = fsspec.core.url_to_fs(output)
+                fs.makedirs(path.rsplit("/", 1)[0], exist_ok=True)
+                fs.put_file(self.staged, path)
+            else:
+                os.makedirs(os.path.dirname(output), exist_ok=True)
+                os.replace(self.staged, output)
+        except OSError as exc:
+            raise CliError(f"cannot write {output!r}: {exc.strerror or exc}") from None
+        return size
+
+    def clean(self) -> None:
+        shutil.rmtree(self._folder, ignore_errors=True)
+        if self._scratch is not None:
+            shutil.rmtree(self._scratch, ignore_errors=True)
+
+
+def _shown(paths: _Paths | None, message: str) -> str:
+    """``message`` naming the task's own paths instead of the staging and scratch copies."""
+    if paths is None:
+        return message
+    return message.replace(paths.staged, paths.task.output).replace(paths.source, paths.task.input)
+
+
+def warm_up(settings: dict, formats: list) -> dict:
+    """Compile (or load from Warp's cache) every kernel a job needs, on this host, before the fan-out.
+
+    Runs :func:`displace_file` with the job's ``settings`` on a tiny mesh for
+    each ``(input extension, output extension)`` in ``formats``, then loads
+    every perlin_warp kernel module. Several processes compiling into one cold
+    kernel cache at once have crashed NVRTC (an old Warp), so the driver runs
+    this on one worker per host and waits for it. Raises what displace_file
+    raises (a UsageError for options no file could satisfy).
+    """
+    from ._launch import resolve_device
+    from .cli.displace_cmd import displace_file
+    from .cli.options import Settings
+    from .cli.progress import Progress
+
+    warp_version = init_worker()
+    import warp as wp
+
+    with tempfile.TemporaryDirectory(prefix="perlin-warp-warm-up-") as folder:
+        for i, (in_ext, out_ext) in enumerate(formats):
+            source = _tiny_mesh(os.path.join(folder, f"in{i}{in_ext}"))
+            displace_file(source, os.path.join(folder, f"out{i}{out_ext}"), Settings(dict(settings)),
+                          progress=Progress(quiet=True, stream=io.StringIO()))
+    device = resolve_device(settings.get("device"))
+    wp.load_module("perlin_warp", device=device, recursive=True)
+    return {"host": socket.gethostname(), "warp": warp_version, "perlin_warp": _version(), "device": str(device)}
+
+
+def _tiny_mesh(path: str) -> str:
+    """A 162-vertex icosphere at ``path`` (OBJ with ``vt``, so the textured path runs too)."""
+    import numpy as np
+    import trimesh
+
+    sphere = trimesh.creation.icosphere(subdivisions=2)
+    if path.endswith(".obj"):
+        v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces) + 1
+        uv = np.stack([np.arctan2(v[:, 1], v[:, 0]) / (2 * np.pi) + 0.5, np.arccos(np.clip(v[:, 2], -1, 1)) / np.pi], 1)
+        with open(path, "w") as out:
+            out.writelines(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v)
+            out.writelines(f"vt {a:.9g} {b:.9g}\n" for a, b in uv)
+            out.writelines(f"f {a}/{a} {b}/{b} {c}/{c}\n" for a, b, c in f)
+    else:
+        sphere.export(path)
+    return path
+
+
+def _version() -> str:
+    from . import __version__
+
+    return __version__

@@ -1,0 +1,350 @@
+"""Batch displacement of a whole dataset on Dask distributed: :func:`batch` and the engine of ``perlin-warp batch``.
+
+The only module of perlin_warp that imports Dask (``import perlin_warp``
+does not load it; ``perlin_warp.batch`` is exported lazily).
+
+How a batch runs:
+
+1. The driver plans (:mod:`perlin_warp._batch_plan`): inputs, output names,
+   seeds, and which outputs a previous run completed (they get a ``skipped``
+   record and are not rewritten).
+2. It starts a Dask ``LocalCluster`` of worker processes (spawned, one
+   thread each, bound to 127.0.0.1, no dashboard), or connects to a
+   scheduler's address, or uses the caller's ``distributed.Client``.
+3. A worker plugin initialises Warp once per worker. One worker per host
+   then compiles the job's kernels into that host's Warp cache
+   (:func:`perlin_warp._batch_task.warm_up`) before the fan-out, so workers
+   never compile one cold cache together.
+4. ``client.map`` of :func:`perlin_warp._batch_task.run_task` over the tasks,
+   largest input first (the short ones fill the end); ``as_completed`` feeds
+   the manifest (written by the driver alone) and the progress bar.
+5. Ctrl-C: scheduling stops, the workers are shut down, the run's staging
+   folder (every temporary file of its tasks) is removed, the manifest is
+   already whole; the next run does the rest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import logging
+import os
+import signal
+import threading
+import uuid
+from dataclasses import dataclass, field
+
+import dask
+import distributed
+from distributed.diagnostics.plugin import WorkerPlugin
+
+from . import __version__
+from ._batch_manifest import ManifestWriter
+from ._batch_plan import STAGING_DIR, Job, plan_job
+from ._batch_progress import BatchProgress
+from ._batch_task import ignore_interrupts, init_worker, new_record, run_task, warm_up
+from .cli.errors import CliError, UsageError
+from .cli.files import extension
+from .cli.options import DEFAULTS, settings
+
+# Seconds to wait for a scheduler given by address before saying it cannot be reached.
+CONNECT_TIMEOUT = 30
+_NOISE_FIELDS = ("frequency", "octaves", "lacunarity", "gain", "seed", "fractal", "period", "offset", "ridge_offset")
+
+
+class WarpSetup(WorkerPlugin):
+    """Initialises Warp once in each worker (quietly); workers of a local cluster leave Ctrl-C to the driver."""
+
+    idempotent = True
+    name = "perlin-warp-setup"
+
+    def __init__(self, ignore_interrupts: bool = False):
+        self.ignore_interrupts = ignore_interrupts
+
+    def setup(self, worker):
+        if self.ignore_interrupts:
+            ignore_interrupts()
+        init_worker()
+
+
+@dataclass
+class Outcome:
+    """What a run did: this run's records (skipped ones included), the counts, and whether Ctrl-C cut it short."""
+
+    records: list = field(default_factory=list)
+    ok: int = 0
+    skipped: int = 0
+    failed: int = 0
+    left: int = 0  # outputs neither made nor failed (the run was interrupted)
+    interrupted: bool = False
+
+    def add(self, record: dict) -> None:
+        self.records.append(record)
+        setattr(self, record["status"], getattr(self, record["status"]) + 1)
+
+    def summary(self, manifest: str) -> str:
+        """``87 ok, 74 skipped (done before), 3 failed: see DIR/manifest.jsonl``."""
+        parts = [f"{self.ok} ok"]
+        if self.skipped:
+            parts.append(f"{self.skipped} skipped (done before)")
+        if self.failed:
+            parts.append(f"{self.failed} failed")
+        if self.left:
+            parts.append(f"{self.left} not done (interrupted: run the same command again to finish)")
+        return ", ".join(parts) + (f": see {manifest}" if self.failed else "")
+
+
+def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None, manifest=None, overwrite=False,
+          format=None, preset=None, progress=False, **options) -> list:
+    """Displace every mesh file of ``inputs`` into ``out_dir`` on Dask workers; return this run's manifest records.
+
+    The Python face of ``perlin-warp batch`` (same rules: see the README's
+    "Batch" section); call it under ``if __name__ == "__main__":`` in a script,
+    since the local cluster spawns worker processes.
+
+    Parameters
+    ----------
+    inputs : str or list of str
+        Mesh files, folders (searched recursively) and glob patterns; local
+        paths or fsspec URLs.
+    out_dir : str
+        Output folder (created); the output tree mirrors the inputs' relative paths.
+    noise : Noise, optional
+        The same noise for every file (its frequency in world units, its
+        ``seed`` the base of the derived seeds; a ``period`` needs
+        ``absolute=True``). Without it, the noise options below or the
+        scale-relative defaults apply per file.
+    variants : int
+        Outputs per input (``STEM_vNNN.EXT`` when > 1), each with its own seed.
+    workers : int, optional
+        Worker processes of the local cluster (default: the cores here). Not
+        with ``client``.
+    client : distributed.Client, optional
+        Run on this client's cluster instead of a local one (left open).
+    manifest : str, optional
+        JSON Lines file to append to (default ``out_dir/manifest.jsonl``).
+    overwrite : bool
+        Redo every output, even those complete from an earlier run.
+    format : str, optional
+        Output format (``"ply"``, ...); default: each input's own.
+    preset : str, optional
+        TOML preset, as ``--preset`` (keywords override it).
+    progress : bool
+        Show the progress bar on stderr.
+    **options
+        The options of ``perlin-warp displace`` by their Python names, with the
+        same meanings (lengths relative to the bounding-box diagonal unless
+        ``absolute=True``): ``feature_size``, ``octaves``, ``seed``,
+        ``amplitude``, ``direction``, ``bump``, ``subdivide``, ``device``, ...
+
+    Returns
+    -------
+    list of dict
+        One record per output of this run (``ok``, ``failed`` or ``skipped``),
+        sorted by output path, as written to the manifest.
+
+    Raises
+    ------
+    ValueError
+        Bad options or inputs (one sentence naming the problem); per-file
+        failures are records, not exceptions.
+    KeyboardInterrupt
+        After a clean stop (no temporary files left, the manifest whole).
+    """
+    values = _api_settings(noise, preset, options)
+    try:
+        check_engine(workers, None, client)
+        job = plan_job([inputs] if isinstance(inputs, (str, os.PathLike)) else [os.fspath(i) for i in inputs],
+                       os.fspath(out_dir), values, variants=variants, fmt=format, manifest=manifest, overwrite=overwrite)
+        outcome = run_job(job, workers=workers, client=client, quiet=not progress, say_failures=progress)
+    except CliError as exc:
+        raise ValueError(str(exc)) from None
+    if outcome.interrupted:
+        raise KeyboardInterrupt
+    return sorted(outcome.records, key=lambda r: r["output"])
+
+
+def _api_settings(noise, preset, options) -> dict:
+    """The CLI's settings from the API's keywords: ``noise`` fields and ``options`` over the preset over the defaults."""
+    unknown = sorted(set(options) - set(DEFAULTS))
+    if unknown:
+        raise ValueError(f"unknown option(s) {', '.join(unknown)} (known: {', '.join(sorted(DEFAULTS))})")
+    options = dict(options)
+    if noise is not None:
+        from .params import check_noise
+
+        noise = check_noise(noise)
+        both = sorted(set(options) & set(_NOISE_FIELDS + ("feature_size",)))
+        if both:
+            raise ValueError(f"give the noise either as noise= or as options, not both ({', '.join(both)})")
+        if noise.period is not None and not options.get("absolute"):
+            raise ValueError("noise.period is in world units: pass absolute=True with it (or period= as a fraction)")
+        options.update({name: getattr(noise, name) for name in _NOISE_FIELDS})
+    try:
+        return settings(argparse.Namespace(preset=preset, **options)).values
+    except CliError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str | None = None,
+            quiet: bool = False, verbose: bool = False, say_failures: bool = True) -> Outcome:
+    """Run a planned job; append every record to its manifest; return the :class:`Outcome`.
+
+    ``workers`` sizes a local cluster (default: the cores here); ``scheduler``
+    (an address) or ``client`` run on an existing cluster instead. ``quiet``
+    hides the progress bar; ``say_failures`` prints one stderr line per
+    failed output; ``verbose`` one per output made. Ctrl-C
+    returns an outcome with ``interrupted`` set, after a clean stop. Raises
+    CliError / UsageError for what stops the whole job (no workers, options
+    the workers reject).
+    """
+    check_engine(workers, scheduler, client)
+    outcome = Outcome()
+    with ManifestWriter(job.manifest) as manifest:
+        for record in job.skipped:
+            outcome.add(manifest.write(record))
+        if not job.tasks:
+            return outcome
+        bar = BatchProgress(len(job.tasks), quiet=quiet)
+        previous_handler = signal.getsignal(signal.SIGINT)
+        try:
+            _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures)
+        except KeyboardInterrupt:
+            outcome.interrupted = True
+        finally:
+            bar.close()
+            _remove_staging(job)
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, previous_handler)
+    outcome.left = len(job.tasks) - (outcome.ok + outcome.failed)
+    return outcome
+
+
+def check_engine(workers, scheduler, client) -> None:
+    """UsageError unless the engine options make sense: workers >= 1, and only for a local cluster."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise UsageError(f"--workers must be an integer >= 1, got {workers!r}")
+    if workers is not None and (scheduler is not None or client is not None):
+        raise UsageError("--workers sizes the local cluster: it cannot be combined with --scheduler (or a client)")
+    if scheduler is not None and client is not None:
+        raise UsageError("give a scheduler address or a client, not both")
+
+
+def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures) -> None:
+    with _engine(workers, client, scheduler, bar) as (engine, local):
+        futures = []
+        try:
+            engine.register_plugin(WarpSetup(ignore_interrupts=local))
+            bar.stage("compiling kernels (once per host)")
+            _warm_up(engine, job, bar)
+            order = sorted(job.tasks, key=lambda t: (-t.input_size, t.relative, t.variant))
+            token = uuid.uuid4().hex[:8]
+            # Zero-padded keys: the scheduler breaks ties by key, so they run in this order.
+            keys = [f"perlin-warp-{i:07d}-{token}" for i in range(len(order))]
+            futures = engine.map(run_task, order, key=keys, pure=False, retries=0)
+            tasks = dict(zip(keys, order))
+            bar.started()
+            for future in distributed.as_completed(futures, loop=engine.loop):
+                task = tasks[future.key]
+                record = manifest.write(_record(future, task))
+                future.release()
+                outcome.add(record)
+                bar.done(record)
+                if record["status"] == "failed" and say_failures:
+                    error = record["error"]  # most messages name the input already
+                    bar.say(f"perlin-warp: failed: {error if task.input in error else task.input + ': ' + error}")
+                elif verbose:
+                    bar.say(f"perlin-warp: wrote {task.output}: {record['vertices']} vertices, "
+                            f"{record['faces']} faces, {record['seconds']:.2f} s")
+        except KeyboardInterrupt:
+            # Stop scheduling; a second Ctrl-C must not cut the shutdown short (it is bounded by timeouts).
+            if threading.current_thread() is threading.main_thread():
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
+            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            bar.say("perlin-warp: interrupted: stopping the workers")
+            if futures:
+                with contextlib.suppress(Exception):
+                    engine.cancel(futures)
+            raise
+
+
+def _record(future, task) -> dict:
+    """The task's record, or a failed one saying why the task itself failed (e.g. its worker died)."""
+    if future.status == "finished":
+        return future.result()
+    try:
+        error = future.exception()
+    except Exception as exc:  # cancelled
+        error = exc
+    record = new_record(task)
+    record["error"] = f"{type(error).__name__}: {error}"
+    return record
+
+
+@contextlib.contextmanager
+def _engine(workers, client, scheduler, bar):
+    """``(client, local)``: the caller's client, a client of the scheduler at ``scheduler``, or a local cluster's."""
+    if client is not None:
+        yield client, False
+        return
+    if scheduler is not None:
+        bar.stage(f"connecting to {scheduler}")
+        try:
+            remote = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
+        except (OSError, TimeoutError, ValueError) as exc:
+            raise CliError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+        with remote:
+            yield remote, False
+        return
+    from ._launch import cpu_threads
+
+    n = workers or cpu_threads()
+    bar.stage(f"starting {n} local worker{'s' if n > 1 else ''}")
+    # Spawned workers (Dask's default, kept even if a user's config says fork): a forked worker would
+    # inherit this process's state, CUDA's included, which CUDA does not survive.
+    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+        # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
+        with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                      dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
+                                      silence_logs=logging.ERROR) as cluster:
+            with distributed.Client(cluster, set_as_default=False) as local:
+                yield local, True
+
+
+def _warm_up(client, job: Job, bar) -> None:
+    """Compile the job's kernels on one worker per host, and wait, before any task runs."""
+    if not client.scheduler_info(n_workers=-1)["workers"]:
+        bar.stage("waiting for a worker to join the cluster")
+        client.wait_for_workers(1)
+    first = {}
+    for address, info in sorted(client.scheduler_info(n_workers=-1)["workers"].items()):
+        first.setdefault(info.get("host", address), address)
+    formats = sorted({(extension(t.input.rsplit("/", 1)[-1]), extension(t.output.rsplit("/", 1)[-1]))
+                      for t in job.tasks})
+    settings_ = job.tasks[0].settings  # seeds differ per task, the compiled kernels do not
+    futures = [client.submit(warm_up, settings_, formats, workers=[address], allow_other_workers=False, pure=False,
+                             key=f"perlin-warp-warm-up-{uuid.uuid4().hex[:8]}") for address in first.values()]
+    try:
+        hosts = client.gather(futures)
+    except CliError:
+        raise
+    except Exception as exc:
+        raise CliError(f"the workers cannot run perlin-warp ({type(exc).__name__}: {exc}); "
+                       f"is perlin-warp {__version__} installed where they run?") from None
+    versions = sorted({h["perlin_warp"] for h in hosts} - {__version__})
+    if versions:
+        bar.say(f"perlin-warp: warning: workers run perlin-warp {', '.join(versions)}, this driver {__version__}")
+
+
+def _remove_staging(job: Job) -> None:
+    """Remove this run's staging folder: whatever a stopped worker left half-written is in it."""
+    if job.staging is None:
+        return
+    import shutil
+
+    shutil.rmtree(job.staging, ignore_errors=True)
+    with contextlib.suppress(OSError):
+        os.rmdir(os.path.join(job.out_dir, STAGING_DIR))  # only when no other run is using it
+
+
+__all__ = ["batch", "run_job", "Outcome", "WarpSetup"]

@@ -1,0 +1,194 @@
+"""``perlin-warp batch`` and ``perlin_warp.batch`` on a Dask LocalCluster (2 workers, 127.0.0.1), CPU, small meshes.
+
+One cluster serves the module (start-up costs seconds); the command line
+starts its own where the test is about it (worker count, exit codes).
+"""
+
+import os
+
+import numpy as np
+import pytest
+import trimesh
+from meshes_for_tests import icosphere, uv_seamed_sphere
+
+import perlin_warp as pw
+from perlin_warp.cli import main
+
+distributed = pytest.importorskip("distributed")
+
+OPTIONS = ["--octaves", "3", "--fractal", "ridged", "--seed", "11", "--device", "cpu"]
+
+
+@pytest.fixture(scope="module")
+def client():
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False}) as cluster, \
+            distributed.Client(cluster) as c:
+        yield c
+
+
+def write_obj_with_uv(path, vertices, faces, uv):
+    with open(path, "w") as f:
+        f.writelines(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in vertices)
+        f.writelines(f"vt {a:.9g} {b:.9g}\n" for a, b in uv)
+        f.writelines(f"f {a}/{a} {b}/{b} {c}/{c}\n" for a, b, c in faces + 1)
+
+
+def dataset(root, broken=True):
+    """A small dataset: textured OBJ, PLY, STL, a nested folder; with ``broken``, two files that are not meshes."""
+    (root / "rocks" / "big").mkdir(parents=True)
+    v, f, uv = uv_seamed_sphere(8, 16)
+    write_obj_with_uv(root / "rocks" / "seamed.obj", v, f, uv)
+    v, f = icosphere(2)
+    trimesh.Trimesh(v * 3.0, f, process=False).export(root / "rocks" / "big" / "ico.ply")
+    trimesh.Trimesh(v, f, process=False).export(root / "ico.stl")
+    trimesh.creation.torus(2.0, 0.5).export(root / "torus.obj")
+    if broken:
+        (root / "rocks" / "broken.obj").write_text("v 0 0 0\nf 1 2 3\n")  # index out of range
+        (root / "empty.ply").write_bytes(b"")
+    return root
+
+
+def displace_reference(record, tmp_path, options):
+    """The same output through ``perlin-warp displace IN OUT --seed S`` with the same options."""
+    out = tmp_path / ("reference" + os.path.splitext(record["output"])[1])
+    assert main(["displace", record["input"], str(out), *options, "--seed", str(record["seed"]), "-q"]) == 0
+    return out.read_bytes()
+
+
+def tree(folder):
+    """``{relative path: bytes}`` of every file under ``folder`` but the manifest."""
+    files = {}
+    for path in sorted(folder.rglob("*")):
+        if path.is_file() and path.name != "manifest.jsonl":
+            files[str(path.relative_to(folder))] = path.read_bytes()
+    return files
+
+
+def test_failures_stay_local_and_records_reproduce_through_displace(client, tmp_path):
+    data = dataset(tmp_path / "data")
+    out = tmp_path / "out"
+    records = pw.batch(str(data), str(out), client=client, variants=2, octaves=3, fractal="ridged", seed=11,
+                       device="cpu")
+
+    by_status = {}
+    for r in records:
+        by_status.setdefault(r["status"], []).append(os.path.relpath(r["output"], out))
+    assert sorted(by_status["ok"]) == sorted(f"{stem}_v00{v}.{ext}" for stem, ext in
+                                             [("ico", "stl"), ("rocks/big/ico", "ply"), ("rocks/seamed", "obj"),
+                                              ("torus", "obj")] for v in range(2))
+    assert sorted(by_status["failed"]) == ["empty_v000.ply", "empty_v001.ply", "rocks/broken_v000.obj",
+                                           "rocks/broken_v001.obj"]
+    for r in records:
+        if r["status"] == "failed":
+            assert r["input"] in r["error"] and not os.path.exists(r["output"])
+    assert tree(out).keys() == set(by_status["ok"])  # no temporary, no staging folder, nothing half-written
+    assert os.listdir(out) and not any(name.startswith(".") for name in os.listdir(out))
+
+    ok = [r for r in records if r["status"] == "ok"]
+    assert len({r["seed"] for r in ok}) == len(ok)  # every (input, variant) its own seed
+    for r in ok:
+        assert r["warp"] and r["device"] == "cpu" and r["vertices"] > 0 and r["faces"] > 0
+        assert r["resolved"]["absolute"] is True and r["resolved"]["amplitude"] > 0
+        assert open(r["output"], "rb").read() == displace_reference(r, tmp_path, OPTIONS), r["output"]
+    first, second = (open(str(out / f"torus_v00{v}.obj"), "rb").read() for v in range(2))
+    assert first != second  # variants differ
+
+    from perlin_warp._batch_manifest import read_records
+
+    written = read_records(str(out / "manifest.jsonl"))  # one line per output, the driver's records
+    assert sorted((r["output"], r["status"], r["seed"]) for r in written) == \
+        sorted((r["output"], r["status"], r["seed"]) for r in records)
+
+
+def test_resume_skips_what_is_done_and_redoes_what_changed(client, tmp_path):
+    data = dataset(tmp_path / "data", broken=False)
+    out = tmp_path / "out"
+    first = pw.batch(str(data), str(out), client=client, device="cpu")
+    assert {r["status"] for r in first} == {"ok"}
+    stamps = {r["output"]: os.stat(r["output"]).st_mtime_ns for r in first}
+
+    again = pw.batch(str(data), str(out), client=client, device="cpu")
+    assert {r["status"] for r in again} == {"skipped"}
+    assert {r["output"]: os.stat(r["output"]).st_mtime_ns for r in again} == stamps  # not rewritten
+
+    deleted, touched = str(out / "torus.obj"), data / "ico.stl"
+    os.unlink(deleted)
+    os.utime(touched, ns=(10**9, 10**9))
+    third = {os.path.relpath(r["output"], out): r["status"] for r in pw.batch(str(data), str(out), client=client,
+                                                                              device="cpu")}
+    assert third == {"torus.obj": "ok", "ico.stl": "ok", "rocks/seamed.obj": "skipped",
+                     "rocks/big/ico.ply": "skipped"}
+    assert tree(out).keys() == set(third)
+
+    redone = pw.batch(str(data), str(out), client=client, device="cpu", overwrite=True)
+    assert {r["status"] for r in redone} == {"ok"}
+    assert {r["output"]: r["seed"] for r in redone} == {r["output"]: r["seed"] for r in first}
+
+
+def test_one_worker_cli_gives_the_bytes_of_two_workers(client, tmp_path, capsys):
+    data = dataset(tmp_path / "data")
+    two = tmp_path / "two"
+    pw.batch(str(data), str(two), client=client, octaves=3, fractal="ridged", seed=11, device="cpu", format="ply")
+
+    one = tmp_path / "one"
+    code = main(["batch", str(data), "--out-dir", str(one), "--workers", "1", "--format", "ply", *OPTIONS])
+    captured = capsys.readouterr()
+    assert code == 1  # two broken inputs
+    assert captured.out.strip() == f"4 ok, 2 failed: see {one / 'manifest.jsonl'}"
+    failures = [line for line in captured.err.splitlines() if line.startswith("perlin-warp: failed:")]
+    assert len(failures) == 2 and any("broken.obj" in line for line in failures)
+    assert any("empty.ply" in line for line in failures)
+    assert "Traceback" not in captured.err
+    assert tree(one) == tree(two) and len(tree(one)) == 4
+
+
+def test_file_urls(client, tmp_path):
+    data = dataset(tmp_path / "data", broken=False)
+    records = pw.batch([f"file://{data / 'torus.obj'}", f"file://{data / 'rocks'}"], f"file://{tmp_path / 'out'}",
+                       client=client, device="cpu")
+    assert sorted(os.path.relpath(r["output"], tmp_path / "out") for r in records if r["status"] == "ok") == \
+        ["big/ico.ply", "seamed.obj", "torus.obj"]
+    assert all(r["input"].startswith(str(data)) for r in records)  # file:// URLs are local paths in the manifest
+
+
+def test_options_no_file_can_satisfy_stop_the_job(client, tmp_path):
+    data = dataset(tmp_path / "data", broken=False)
+    with pytest.raises(ValueError, match="cuda:99"):
+        pw.batch(str(data), str(tmp_path / "out"), client=client, device="cuda:99")
+    with pytest.raises(ValueError, match="unknown option"):
+        pw.batch(str(data), str(tmp_path / "out"), client=client, wobble=3)
+    with pytest.raises(ValueError, match="--octaves"):
+        pw.batch(str(data), str(tmp_path / "out"), client=client, octaves=-1)
+
+
+def test_noise_object_sets_the_noise(client, tmp_path):
+    data = dataset(tmp_path / "data", broken=False)
+    noise = pw.Noise(frequency=0.7, octaves=2, seed=4)
+    (record,) = pw.batch(str(data / "torus.obj"), str(tmp_path / "out"), client=client, noise=noise,
+                         amplitude=0.05, device="cpu")
+    assert record["resolved"]["frequency"] == pytest.approx(0.7) and record["resolved"]["octaves"] == 2
+    reference = displace_reference(record, tmp_path, ["--frequency", "0.7", "--octaves", "2", "--amplitude", "0.05",
+                                                      "--device", "cpu"])
+    assert open(record["output"], "rb").read() == reference
+
+
+def test_usage_errors_exit_2_without_starting_workers(tmp_path, capsys):
+    data = dataset(tmp_path / "data", broken=False)
+    for argv in (["--variants", "0"], ["--format", "xyz"], ["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
+                 ["--octaves", "0"]):
+        assert main(["batch", str(data), "--out-dir", str(tmp_path / "out"), *argv]) == 2, argv
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("perlin-warp: error:"), err
+    assert main(["batch", str(tmp_path / "nothing"), "--out-dir", str(tmp_path / "out")]) == 1
+
+
+def test_outputs_keep_vertices_and_faces(client, tmp_path):
+    # An independent look at one output: trimesh reads it back with the input's topology, moved by the noise.
+    data = dataset(tmp_path / "data", broken=False)
+    (record,) = pw.batch(str(data / "rocks" / "big" / "ico.ply"), str(tmp_path / "out"), client=client, device="cpu")
+    before = trimesh.load(data / "rocks" / "big" / "ico.ply", process=False)
+    after = trimesh.load(record["output"], process=False)
+    np.testing.assert_array_equal(after.faces, before.faces)
+    moved = np.linalg.norm(after.vertices - before.vertices, axis=1)
+    assert record["vertices"] == len(before.vertices) and 0 < moved.max() < 0.5 * 3.0

@@ -1,0 +1,142 @@
+"""``perlin-warp batch`` as a separate process: on a real ``dask scheduler`` + ``dask worker`` cluster, and under Ctrl-C.
+
+Every process here listens on 127.0.0.1 only, on ports the OS picks.
+"""
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+import trimesh
+from meshes_for_tests import icosphere
+
+from perlin_warp._batch_manifest import read_manifest, read_records
+from perlin_warp.cli import main
+
+pytest.importorskip("distributed")
+
+DASK = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
+# A driver whose SIGINT is Python's own even when the test runner was started in the background
+# (a non-interactive shell starts background jobs with SIGINT ignored, and children inherit that).
+DRIVER = (
+    "import signal, sys\n"
+    "if __name__ == '__main__':\n"
+    "    signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+    "    from perlin_warp.cli import main\n"
+    "    sys.exit(main(sys.argv[1:]))\n"
+)
+
+
+def meshes(folder, n, level=3):
+    folder.mkdir(parents=True, exist_ok=True)
+    v, f = icosphere(level)
+    for i in range(n):
+        trimesh.Trimesh(v * (1 + i % 3), f, process=False).export(folder / f"sphere{i:03d}.{'obj' if i % 2 else 'ply'}")
+    return folder
+
+
+def stop(process, timeout=20):
+    if process.poll() is None:
+        process.send_signal(signal.SIGTERM)
+        try:
+            process.wait(timeout)
+        except subprocess.TimeoutExpired:
+            process.kill()
+            process.wait()
+
+
+@pytest.fixture
+def dask_cluster(tmp_path):
+    """A ``dask scheduler`` and two ``dask worker`` processes on 127.0.0.1; yields the scheduler's address."""
+    if DASK is None:
+        pytest.skip("the 'dask' command (distributed's CLI) is not on PATH next to this Python")
+    scheduler_file = tmp_path / "scheduler.json"
+    log = open(tmp_path / "dask.log", "w")
+    common = ["--no-dashboard", "--dashboard-address", "127.0.0.1:0"]  # even the HTTP health endpoint on 127.0.0.1
+    processes = [subprocess.Popen([DASK, "scheduler", "--host", "127.0.0.1", "--port", "0", "--scheduler-file",
+                                   str(scheduler_file), *common], stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path)]
+    try:
+        deadline = time.monotonic() + 60
+        while not scheduler_file.exists() and time.monotonic() < deadline and processes[0].poll() is None:
+            time.sleep(0.1)
+        if not scheduler_file.exists():
+            pytest.fail("dask scheduler did not start: " + (tmp_path / "dask.log").read_text()[-2000:])
+        for i in range(2):
+            processes.append(subprocess.Popen(
+                [DASK, "worker", "--scheduler-file", str(scheduler_file), "--host", "127.0.0.1", "--nthreads", "1",
+                 "--nworkers", "1", "--local-directory", str(tmp_path / f"worker{i}"), *common],
+                stdout=log, stderr=subprocess.STDOUT, cwd=tmp_path))
+        address = json.loads(scheduler_file.read_text())["address"]
+        import distributed
+
+        with distributed.Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=60)
+        yield address
+    finally:
+        for process in reversed(processes):
+            stop(process)
+        log.close()
+
+
+def test_dask_scheduler_and_workers(dask_cluster, tmp_path, capsys):
+    data = meshes(tmp_path / "data", 6)
+    out = tmp_path / "out"
+    options = ["--octaves", "2", "--seed", "4", "--device", "cpu"]
+    assert main(["batch", str(data), "--out-dir", str(out), "--scheduler", dask_cluster, "--variants", "2",
+                 "--quiet", *options]) == 0
+    assert capsys.readouterr().out.strip() == "12 ok"
+    records = list(read_manifest(str(out / "manifest.jsonl")).values())
+    assert len(records) == 12 and {r["status"] for r in records} == {"ok"}
+    for r in records[:4]:  # each reproduced by `perlin-warp displace IN OUT --seed S`
+        reference = tmp_path / ("reference" + os.path.splitext(r["output"])[1])
+        assert main(["displace", r["input"], str(reference), *options, "--seed", str(r["seed"]), "-q"]) == 0
+        assert reference.read_bytes() == open(r["output"], "rb").read()
+    assert sorted(os.listdir(out)) == sorted(["manifest.jsonl"] + [os.path.basename(r["output"]) for r in records])
+
+
+def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
+    data = meshes(tmp_path / "data", 80, level=4)
+    out = tmp_path / "out"
+    manifest = out / "manifest.jsonl"
+    argv = [sys.executable, "-c", DRIVER, "batch", str(data), "--out-dir", str(out), "--workers", "2",
+            "--device", "cpu", "--octaves", "2"]
+    # A session of its own, and SIGINT to the whole group: what a terminal's Ctrl-C does to the driver and its workers.
+    driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and driver.poll() is None:
+            if manifest.exists() and manifest.read_text().count("\n") >= 2:
+                break
+            time.sleep(0.02)
+        assert driver.poll() is None, "the batch ended before it could be interrupted: " + driver.stderr.read()
+        os.killpg(driver.pid, signal.SIGINT)
+        stdout, stderr = driver.communicate(timeout=60)
+    finally:
+        if driver.poll() is None:
+            os.killpg(driver.pid, signal.SIGKILL)
+            driver.wait()
+    assert driver.returncode == 130, stderr
+    assert "Traceback" not in stderr and "perlin-warp: interrupted" in stderr
+    assert "not done (interrupted" in stdout
+
+    leftovers = [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"]
+    assert leftovers == []
+    text = manifest.read_text()
+    assert text.endswith("\n")
+    done = read_records(str(manifest))
+    assert len(done) == text.count("\n") and 2 <= len(done) < 80  # whole lines only; really interrupted
+    assert {r["status"] for r in done} == {"ok"}
+    for r in done:  # every output that has a record is whole: it reads back with its vertex count
+        assert len(trimesh.load(r["output"], process=False).vertices) == r["vertices"]
+
+    rerun = subprocess.run(argv + ["--quiet"], capture_output=True, text=True, timeout=300)
+    assert rerun.returncode == 0, rerun.stderr
+    assert rerun.stdout.strip() == f"{80 - len(done)} ok, {len(done)} skipped (done before)"
+    last = read_manifest(str(manifest))
+    assert len(last) == 80 and {r["status"] for r in last.values()} <= {"ok", "skipped"}
+    assert not [p for p in out.rglob("*") if p.name.startswith(".")]
