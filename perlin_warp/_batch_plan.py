@@ -181,12 +181,6 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     out_base = root if local else fs.unstrip_protocol(root)
     manifest_path = _manifest_path(manifest, out_base, local)
     found = find_inputs(list(inputs), out_dir)
-    try:
-        fs.makedirs(root, exist_ok=True)
-    except OSError as exc:
-        raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
-    if local and not os.access(root, os.W_OK):
-        raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
     staging = posixpath.join(root, STAGING_DIR, uuid.uuid4().hex) if local else None
     from ._batch_manifest import read_manifest
 
@@ -194,10 +188,14 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     existing = _sizes(fs, root) if previous else {}
     inputs_at = {item.path for item in found}
     input_files = _FileIds(inputs_at) if local else None
-    tasks, skipped = [], []
+    tasks, skipped, made_from = [], [], {}
     for item in found:
         for variant in range(variants):
             output = posixpath.join(out_base, output_relative(item.relative, variant, variants, ext))
+            other = made_from.setdefault(output, item.path)
+            if other != item.path:
+                raise UsageError(f"{other!r} and {item.path!r} would both be written to {output!r}: "
+                                 f"rename one, or keep their formats (no --format)")
             if output in inputs_at or (local and input_files.holds(output)):
                 raise UsageError(f"output {output!r} would overwrite an input: choose another --out-dir")
             seed = derive_seed(settings.get("seed"), item.relative, variant)
@@ -208,6 +206,12 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
                 skipped.append(dict(record, status="skipped", error=None, seconds=0.0))
             else:
                 tasks.append(task)
+    try:  # only once the plan holds: a refused command creates nothing
+        fs.makedirs(root, exist_ok=True)
+    except OSError as exc:
+        raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
+    if local and not os.access(root, os.W_OK):
+        raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
     return Job(tasks, skipped, out_base, manifest_path, staging, total=len(tasks) + len(skipped))
 
 

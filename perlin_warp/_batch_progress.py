@@ -14,8 +14,10 @@ class BatchProgress:
 
         self.stream = stream or sys.stderr
         self._tqdm = tqdm
+        live = getattr(self.stream, "isatty", lambda: False)()
+        # In a log file (not a terminal) every redraw is a line: a few per minute then.
         self._bar = tqdm(total=total, unit="file", desc="perlin-warp batch", file=self.stream, disable=quiet,
-                         dynamic_ncols=True, mininterval=0.5, smoothing=0.05)
+                         dynamic_ncols=True, mininterval=0.5 if live else 15.0, smoothing=0.05)
         self.vertices = 0
         self.failed = 0
         self._start = None

@@ -49,6 +49,18 @@ from .cli.options import DEFAULTS, settings
 
 # Seconds to wait for a scheduler given by address before saying it cannot be reached.
 CONNECT_TIMEOUT = 30
+# Dask settings for the local cluster (an existing cluster keeps its own):
+LOCAL_CLUSTER_CONFIG = {
+    # Spawned workers (Dask's default, kept even if a user's config says fork): a forked worker would
+    # inherit this process's state, CUDA's included, which CUDA does not survive.
+    "distributed.worker.multiprocessing-method": "spawn",
+    # Dask sets MALLOC_TRIM_THRESHOLD_=65536 in its workers, which also fixes glibc's mmap threshold:
+    # every mesh-sized array is then mapped and unmapped afresh: the page faults added about 1 s of system
+    # time to 2.5 s of work over 40 files (1.1M vertices) on the dev box. glibc's adaptive default instead.
+    "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
+    # The statistical profiler feeds the dashboard, which a batch does not start.
+    "distributed.worker.profile.enabled": False,
+}
 _NOISE_FIELDS = ("frequency", "octaves", "lacunarity", "gain", "seed", "fractal", "period", "offset", "ridge_offset")
 
 
@@ -207,6 +219,7 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
             return outcome
         bar = BatchProgress(len(job.tasks), quiet=quiet)
         previous_handler = signal.getsignal(signal.SIGINT)
+        log_level = logging.getLogger("distributed").level
         try:
             _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures)
         except KeyboardInterrupt:
@@ -214,6 +227,7 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
         finally:
             bar.close()
             _remove_staging(job)
+            logging.getLogger("distributed").setLevel(log_level)
             if threading.current_thread() is threading.main_thread():
                 signal.signal(signal.SIGINT, previous_handler)
     outcome.left = len(job.tasks) - (outcome.ok + outcome.failed)
@@ -234,12 +248,13 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
     with _engine(workers, client, scheduler, bar) as (engine, local):
         futures = []
         try:
-            engine.register_plugin(WarpSetup(ignore_interrupts=local))
+            if local:  # on a cluster of others, each task's cached initialiser does the same
+                engine.register_plugin(WarpSetup(ignore_interrupts=True))
             bar.stage("compiling kernels (once per host)")
             _warm_up(engine, job, bar)
             order = sorted(job.tasks, key=lambda t: (-t.input_size, t.relative, t.variant))
             token = uuid.uuid4().hex[:8]
-            # Zero-padded keys: the scheduler breaks ties by key, so they run in this order.
+            # Keys in submission order (zero-padded, so ordering by key agrees): the largest inputs first.
             keys = [f"perlin-warp-{i:07d}-{token}" for i in range(len(order))]
             futures = engine.map(run_task, order, key=keys, pure=False, retries=0)
             tasks = dict(zip(keys, order))
@@ -257,7 +272,7 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                     bar.say(f"perlin-warp: wrote {task.output}: {record['vertices']} vertices, "
                             f"{record['faces']} faces, {record['seconds']:.2f} s")
         except KeyboardInterrupt:
-            # Stop scheduling; a second Ctrl-C must not cut the shutdown short (it is bounded by timeouts).
+            # Stop scheduling; a second Ctrl-C must not cut the shutdown (and the staging clean-up) short.
             if threading.current_thread() is threading.main_thread():
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
             logging.getLogger("distributed").setLevel(logging.CRITICAL)
@@ -300,9 +315,7 @@ def _engine(workers, client, scheduler, bar):
 
     n = workers or cpu_threads()
     bar.stage(f"starting {n} local worker{'s' if n > 1 else ''}")
-    # Spawned workers (Dask's default, kept even if a user's config says fork): a forked worker would
-    # inherit this process's state, CUDA's included, which CUDA does not survive.
-    with dask.config.set({"distributed.worker.multiprocessing-method": "spawn"}):
+    with dask.config.set(LOCAL_CLUSTER_CONFIG):
         # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
         with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                       dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
@@ -313,15 +326,18 @@ def _engine(workers, client, scheduler, bar):
 
 def _warm_up(client, job: Job, bar) -> None:
     """Compile the job's kernels on one worker per host, and wait, before any task runs."""
-    if not client.scheduler_info(n_workers=-1)["workers"]:
+    if not _workers(client):
         bar.stage("waiting for a worker to join the cluster")
         client.wait_for_workers(1)
     first = {}
-    for address, info in sorted(client.scheduler_info(n_workers=-1)["workers"].items()):
+    for address, info in sorted(_workers(client).items()):
         first.setdefault(info.get("host", address), address)
     formats = sorted({(extension(t.input.rsplit("/", 1)[-1]), extension(t.output.rsplit("/", 1)[-1]))
                       for t in job.tasks})
-    settings_ = job.tasks[0].settings  # seeds differ per task, the compiled kernels do not
+    # Seeds differ per task, the compiled kernels do not. The tiny mesh subdivides once at most: the
+    # same kernels as any level, and no subdivision limit that only the tiny mesh would hit.
+    subdivides = bool(job.tasks[0].settings["subdivide"]) or job.tasks[0].settings["target_edge_length"] is not None
+    settings_ = dict(job.tasks[0].settings, subdivide=int(subdivides), target_edge_length=None)
     futures = [client.submit(warm_up, settings_, formats, workers=[address], allow_other_workers=False, pure=False,
                              key=f"perlin-warp-warm-up-{uuid.uuid4().hex[:8]}") for address in first.values()]
     try:
@@ -334,6 +350,14 @@ def _warm_up(client, job: Job, bar) -> None:
     versions = sorted({h["perlin_warp"] for h in hosts} - {__version__})
     if versions:
         bar.say(f"perlin-warp: warning: workers run perlin-warp {', '.join(versions)}, this driver {__version__}")
+
+
+def _workers(client) -> dict:
+    """``{address: info}`` of every worker (recent Dask lists only a few unless asked for all)."""
+    try:
+        return client.scheduler_info(n_workers=-1)["workers"]
+    except TypeError:  # Dask before the n_workers argument: it listed them all
+        return client.scheduler_info()["workers"]
 
 
 def _remove_staging(job: Job) -> None:

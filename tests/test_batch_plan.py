@@ -89,6 +89,9 @@ def test_plan_refuses_bad_options_before_any_work(tmp_path):
         plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(values, octaves=0))
     with pytest.raises(UsageError, match="would overwrite an input"):
         plan_job([str(tmp_path / "in" / "a.obj")], str(tmp_path / "in"), values)
+    (tmp_path / "in" / "a.ply").write_text("ply")
+    with pytest.raises(UsageError, match="would both be written to"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), values, fmt="ply")
     assert not (tmp_path / "out").exists()  # nothing created for a refused command
 
 
