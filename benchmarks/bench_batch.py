@@ -16,6 +16,9 @@ start-up and kernel warm-up counted), median of --repeat:
 * ``perlin-warp batch`` over one tiny file: the fixed cost of a batch (cluster
   start, Warp start-up, warm-up, shutdown), with the fewest and the most workers.
 
+Each row also gives the CPU time of the command's whole process tree, which
+the load of a shared machine disturbs less than the wall time.
+
 Targets on the 2-core dev box: 2 workers at most 0.65x the time of 1 worker,
 and at most 1.5x the VTK loop. On a many-core machine pass e.g.
 ``--workers 1,2,4,8,16``.
@@ -26,6 +29,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import resource
 import statistics
 import subprocess
 import sys
@@ -107,15 +111,19 @@ def make_dataset(folder: str, n_files: int, seed: int = 0) -> tuple[int, int]:
     return n_files, total
 
 
-def timed(argv, repeat: int) -> float:
-    times = []
+def timed(argv, repeat: int) -> tuple[float, float]:
+    """Median wall time and CPU time (user + system of the whole process tree) of ``repeat`` runs."""
+    times, cpus = [], []
     for _ in range(repeat):
+        before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
         done = subprocess.run(argv(), capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=ROOT))
         times.append(time.perf_counter() - start)
+        after = resource.getrusage(resource.RUSAGE_CHILDREN)
+        cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
         if done.returncode != 0:
             raise RuntimeError(f"{argv()} failed ({done.returncode}): {done.stderr[-2000:]}")
-    return statistics.median(times)
+    return statistics.median(times), statistics.median(cpus)
 
 
 def main(argv=None):
@@ -124,7 +132,7 @@ def main(argv=None):
     parser.add_argument("--workers", default="1,2", help="comma-separated worker counts (default 1,2)")
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--device", default="cpu")
-    parser.add_argument("--keep", metavar="DIR", help="make the dataset (and outputs) here instead of a temporary folder")
+    parser.add_argument("--keep", metavar="DIR", help="make the dataset (and outputs) here, not in a temporary folder")
     args = parser.parse_args(argv)
     counts = [int(w) for w in args.workers.split(",")]
 
@@ -146,7 +154,8 @@ def main(argv=None):
         py = sys.executable
         batch = [py, "-m", "perlin_warp", "batch"]
         rows = [("VTK read + write loop, one process (I/O floor)", lambda: [py, "-c", VTK_LOOP, src, fresh()]),
-                ("displace_file loop, one process, no Dask", lambda: [py, "-c", DISPLACE_LOOP, src, fresh(), args.device])]
+                ("displace_file loop, one process, no Dask",
+                 lambda: [py, "-c", DISPLACE_LOOP, src, fresh(), args.device])]
         rows += [(f"perlin-warp batch --workers {n}",
                   lambda n=n: batch + [src, "--out-dir", fresh(), "--workers", str(n), "--device", args.device, "-q"])
                  for n in counts]
@@ -155,18 +164,21 @@ def main(argv=None):
                  for n in sorted({min(counts), max(counts)})]
         results = [(label, timed(cmd, args.repeat)) for label, cmd in rows]
 
-    floor = results[0][1]
-    one = dict(results).get("perlin-warp batch --workers 1")
-    print(f"# perlin-warp batch benchmark, {time.strftime('%Y-%m-%d')}, {platform.node()} ({os.cpu_count()} cores), "
-          f"device {args.device}: {n_files} files, {n_vertices:,} vertices, {size_mb:.0f} MB; whole commands, "
-          f"median of {args.repeat}\n")
-    print(f"| {'command':<52} | {'s':>6} | {'x VTK loop':>10} | {'x 1 worker':>10} | {'files/s':>7} |")
-    print(f"|{'-' * 54}|{'-' * 7}:|{'-' * 11}:|{'-' * 11}:|{'-' * 8}:|")
-    for label, seconds in results:
+    floor = results[0][1][0]
+    one = dict(results).get("perlin-warp batch --workers 1", (None,))[0]
+    load = os.getloadavg()[0]
+    print(f"# perlin-warp batch benchmark, {time.strftime('%Y-%m-%d')}, {platform.node()} ({os.cpu_count()} cores, "
+          f"load {load:.1f} at the end), device {args.device}: {n_files} files, {n_vertices:,} vertices, "
+          f"{size_mb:.0f} MB; whole commands, median of {args.repeat}\n")
+    print(f"| {'command':<52} | {'s':>6} | {'x VTK loop':>10} | {'x 1 worker':>10} | {'files/s':>7} | {'CPU s':>6} |")
+    print(f"|{'-' * 54}|{'-' * 7}:|{'-' * 11}:|{'-' * 11}:|{'-' * 8}:|{'-' * 7}:|")
+    for label, (seconds, cpu) in results:
         fixed = label.strip().startswith("fixed")
         rel = f"{seconds / one:>10.2f}" if one and label.startswith("perlin-warp batch") else f"{'':>10}"
         rate = f"{'':>7}" if fixed else f"{n_files / seconds:>7.1f}"
-        print(f"| {label:<52} | {seconds:>6.2f} | {seconds / floor:>10.2f} | {rel} | {rate} |")
+        print(f"| {label:<52} | {seconds:>6.2f} | {seconds / floor:>10.2f} | {rel} | {rate} | {cpu:>6.2f} |")
+    print("\nCPU s: user + system time of the command's whole process tree (less sensitive to a shared machine's "
+          "load).")
     return 0
 
 

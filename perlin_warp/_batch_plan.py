@@ -33,10 +33,12 @@ import json
 import os
 import posixpath
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
+from ._batch_manifest import read_manifest
 from .cli.errors import CliError, UsageError
 from .cli.files import FORMATS
+from .cli.options import Settings, resolved_noise
 
 # Names of a run's private folder under the output folder (see Task.staging).
 STAGING_DIR = ".perlin-warp-staging"
@@ -56,7 +58,7 @@ class Input:
 
 @dataclass(frozen=True)
 class Task:
-    """One output to make: a pure function of (input file, settings, seed); see :func:`perlin_warp._batch_task.run_task`."""
+    """One output to make: a pure function of (input file, settings, seed), run by :func:`._batch_task.run_task`."""
 
     input: str
     output: str
@@ -80,7 +82,6 @@ class Job:
     out_dir: str
     manifest: str
     staging: str | None  # this run's staging folder (removed at the end), None for a remote output folder
-    total: int = field(default=0)
 
 
 def derive_seed(base: int | None, relative: str, variant: int) -> int:
@@ -172,8 +173,6 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     """
     if isinstance(variants, bool) or not isinstance(variants, int) or variants < 1:
         raise UsageError(f"--variants must be an integer >= 1, got {variants!r}")
-    from .cli.options import Settings, resolved_noise
-
     resolved_noise(Settings(dict(settings)), 1.0)  # bad noise options fail before any cluster starts
     ext = format_extension(fmt)
     fs, root = _filesystem(out_dir)
@@ -182,8 +181,6 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     manifest_path = _manifest_path(manifest, out_base, local)
     found = find_inputs(list(inputs), out_dir)
     staging = posixpath.join(root, STAGING_DIR, uuid.uuid4().hex) if local else None
-    from ._batch_manifest import read_manifest
-
     previous = {} if overwrite else read_manifest(manifest_path)
     existing = _sizes(fs, root) if previous else {}
     inputs_at = {item.path for item in found}
@@ -212,7 +209,7 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
         raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
-    return Job(tasks, skipped, out_base, manifest_path, staging, total=len(tasks) + len(skipped))
+    return Job(tasks, skipped, out_base, manifest_path, staging)
 
 
 def _done(record: dict, task: Task, output_size) -> bool:

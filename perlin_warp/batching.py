@@ -166,8 +166,9 @@ def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None,
     values = _api_settings(noise, preset, options)
     try:
         check_engine(workers, None, client)
-        job = plan_job([inputs] if isinstance(inputs, (str, os.PathLike)) else [os.fspath(i) for i in inputs],
-                       os.fspath(out_dir), values, variants=variants, fmt=format, manifest=manifest, overwrite=overwrite)
+        arguments = [inputs] if isinstance(inputs, (str, os.PathLike)) else list(inputs)
+        job = plan_job([os.fspath(a) for a in arguments], os.fspath(out_dir), values, variants=variants, fmt=format,
+                       manifest=manifest, overwrite=overwrite)
         outcome = run_job(job, workers=workers, client=client, quiet=not progress, say_failures=progress)
     except CliError as exc:
         raise ValueError(str(exc)) from None
@@ -177,7 +178,7 @@ def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None,
 
 
 def _api_settings(noise, preset, options) -> dict:
-    """The CLI's settings from the API's keywords: ``noise`` fields and ``options`` over the preset over the defaults."""
+    """The CLI's settings from the API's keywords: ``noise`` and ``options``, over the preset, over the defaults."""
     unknown = sorted(set(options) - set(DEFAULTS))
     if unknown:
         raise ValueError(f"unknown option(s) {', '.join(unknown)} (known: {', '.join(sorted(DEFAULTS))})")
@@ -371,4 +372,4 @@ def _remove_staging(job: Job) -> None:
         os.rmdir(os.path.join(job.out_dir, STAGING_DIR))  # only when no other run is using it
 
 
-__all__ = ["batch", "run_job", "Outcome", "WarpSetup"]
+__all__ = ["Outcome", "WarpSetup", "batch", "run_job"]

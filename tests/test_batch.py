@@ -5,6 +5,7 @@ starts its own where the test is about it (worker count, exit codes).
 """
 
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -90,8 +91,8 @@ def test_failures_stay_local_and_records_reproduce_through_displace(client, tmp_
     for r in ok:
         assert r["warp"] and r["device"] == "cpu" and r["vertices"] > 0 and r["faces"] > 0
         assert r["resolved"]["absolute"] is True and r["resolved"]["amplitude"] > 0
-        assert open(r["output"], "rb").read() == displace_reference(r, tmp_path, OPTIONS), r["output"]
-    first, second = (open(str(out / f"torus_v00{v}.obj"), "rb").read() for v in range(2))
+        assert Path(r["output"]).read_bytes() == displace_reference(r, tmp_path, OPTIONS), r["output"]
+    first, second = ((out / f"torus_v00{v}.obj").read_bytes() for v in range(2))
     assert first != second  # variants differ
 
     from perlin_warp._batch_manifest import read_records
@@ -170,7 +171,7 @@ def test_noise_object_sets_the_noise(client, tmp_path):
     assert record["resolved"]["frequency"] == pytest.approx(0.7) and record["resolved"]["octaves"] == 2
     reference = displace_reference(record, tmp_path, ["--frequency", "0.7", "--octaves", "2", "--amplitude", "0.05",
                                                       "--device", "cpu"])
-    assert open(record["output"], "rb").read() == reference
+    assert Path(record["output"]).read_bytes() == reference
 
 
 def test_usage_errors_exit_2_without_starting_workers(tmp_path, capsys):

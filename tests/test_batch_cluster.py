@@ -1,4 +1,4 @@
-"""``perlin-warp batch`` as a separate process: on a real ``dask scheduler`` + ``dask worker`` cluster, and under Ctrl-C.
+"""``perlin-warp batch`` on a real ``dask scheduler`` + ``dask worker`` cluster, and as a process under Ctrl-C.
 
 Every process here listens on 127.0.0.1 only, on ports the OS picks.
 """
@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 import trimesh
@@ -95,7 +96,7 @@ def test_dask_scheduler_and_workers(dask_cluster, tmp_path, capsys):
     for r in records[:4]:  # each reproduced by `perlin-warp displace IN OUT --seed S`
         reference = tmp_path / ("reference" + os.path.splitext(r["output"])[1])
         assert main(["displace", r["input"], str(reference), *options, "--seed", str(r["seed"]), "-q"]) == 0
-        assert reference.read_bytes() == open(r["output"], "rb").read()
+        assert reference.read_bytes() == Path(r["output"]).read_bytes()
     assert sorted(os.listdir(out)) == sorted(["manifest.jsonl"] + [os.path.basename(r["output"]) for r in records])
 
 

@@ -44,7 +44,8 @@ def test_seed_follows_the_documented_rule():
 def test_output_names():
     assert output_relative("a/ant.obj", 0, 1, None) == "a/ant.obj"
     assert output_relative("a/ant.obj", 0, 1, ".ply") == "a/ant.ply"
-    assert [output_relative("ant.obj", v, 3, None) for v in range(3)] == ["ant_v000.obj", "ant_v001.obj", "ant_v002.obj"]
+    names = [output_relative("ant.obj", v, 3, None) for v in range(3)]
+    assert names == ["ant_v000.obj", "ant_v001.obj", "ant_v002.obj"]
     assert output_relative("ant.obj", 7, 1001, ".stl") == "ant_v0007.stl"
 
 
@@ -144,7 +145,7 @@ def test_manifest_survives_a_cut_line(tmp_path):
         manifest.write({"output": "c", "status": "failed"})
     assert [r["output"] for r in read_records(path)] == ["a", "c"]
     assert set(read_manifest(path)) == {"a", "c"}
-    for line in open(path).read().splitlines()[2:]:
+    for line in (tmp_path / "m.jsonl").read_text().splitlines()[2:]:
         json.loads(line)
 
 
