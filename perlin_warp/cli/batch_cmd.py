@@ -50,7 +50,8 @@ def add_parser(subparsers):
                         help="mesh files, folders (searched recursively) or glob patterns; local paths or fsspec URLs")
     job = parser.add_argument_group("batch")
     job.add_argument("--out-dir", required=True, metavar="DIR", help="output folder (created; mirrors the inputs)")
-    job.add_argument("--variants", type=int, default=1, metavar="K", help="outputs per input, each with its own seed")
+    job.add_argument("--variants", type=int, default=1, metavar="K",
+                     help="outputs per input, each with its own seed (names: see 'outputs' below)")
     job.add_argument("--workers", type=int, metavar="N", help="local worker processes (default: the cores here)")
     job.add_argument("--scheduler", metavar="ADDRESS",
                      help="run on an existing Dask cluster (tcp://host:port) instead of local workers")
@@ -60,6 +61,8 @@ def add_parser(subparsers):
     add_noise_options(parser)
     add_displace_options(parser)
     add_common_options(parser)
+    # The shared option means something else here: the base of every output's derived seed.
+    parser._option_string_actions["--seed"].help = "base of the derived seeds (default 0; see 'seeds' below)"
     # The driver needs no Warp: only the workers initialise it (and CUDA), after they start.
     parser.set_defaults(run=run, init_warp=False)
     return parser

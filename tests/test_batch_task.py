@@ -1,0 +1,76 @@
+"""A batch task in this process, without Dask: local files, fsspec URLs (memory://), failures, the staging folder."""
+
+import fsspec
+import pytest
+from meshes_for_tests import icosphere
+
+from perlin_warp._batch_plan import plan_job
+from perlin_warp._batch_task import run_task
+from perlin_warp.cli import main
+from perlin_warp.cli.errors import UsageError
+from perlin_warp.cli.options import DEFAULTS
+
+
+def write_obj(path, level=2):
+    v, f = icosphere(level)
+    with open(path, "w") as out:
+        out.writelines(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v)
+        out.writelines(f"f {a} {b} {c}\n" for a, b, c in f + 1)
+    return path
+
+
+def test_local_task_writes_through_its_staging_folder(tmp_path):
+    (tmp_path / "in").mkdir()
+    write_obj(tmp_path / "in" / "a.obj")
+    (tmp_path / "in" / "b.obj").write_text("v 0 0 0\nf 1 2 3\n")
+    job = plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS, device="cpu", seed=3))
+    good, bad = sorted(job.tasks, key=lambda t: t.relative)
+    record = run_task(good)
+    assert record["status"] == "ok" and record["error"] is None
+    assert record["output_size"] == (tmp_path / "out" / "a.obj").stat().st_size
+    reference = tmp_path / "reference.obj"
+    assert main(["displace", good.input, str(reference), "--device", "cpu", "--seed", str(good.seed), "-q"]) == 0
+    assert reference.read_bytes() == (tmp_path / "out" / "a.obj").read_bytes()
+
+    failed = run_task(bad)
+    assert failed["status"] == "failed" and bad.input in failed["error"] and "out of range" in failed["error"]
+    assert ".perlin-warp-staging" not in failed["error"]  # the message names the real paths
+    assert not (tmp_path / "out" / "b.obj").exists()
+    # Each task removed its own folder inside the run's staging folder (the driver removes that one).
+    assert [str(p) for p in (tmp_path / "out" / ".perlin-warp-staging").rglob("*")] == [job.staging]
+
+
+@pytest.fixture
+def memory():
+    """fsspec's in-memory filesystem (one per process), emptied afterwards."""
+    fs = fsspec.filesystem("memory")
+    yield fs
+    fs.rm("/", recursive=True)
+
+
+def test_fsspec_urls_in_and_out(tmp_path, memory):
+    memory.pipe("/dataset/rocks/a.obj", write_obj(tmp_path / "a.obj").read_bytes())
+    job = plan_job(["memory://dataset"], "memory://bumpy", dict(DEFAULTS, device="cpu"),
+                   manifest=str(tmp_path / "manifest.jsonl"))
+    (task,) = job.tasks
+    assert (task.input, task.output, task.relative, job.staging) == \
+        ("memory:///dataset/rocks/a.obj", "memory:///bumpy/rocks/a.obj", "rocks/a.obj", None)  # fsspec spelling
+    record = run_task(task)
+    assert record["status"] == "ok", record["error"]
+    reference = tmp_path / "reference.obj"
+    assert main(["displace", str(tmp_path / "a.obj"), str(reference), "--device", "cpu", "--seed", str(task.seed),
+                 "-q"]) == 0
+    assert memory.cat("/bumpy/rocks/a.obj") == reference.read_bytes()
+    assert record["output_size"] == len(reference.read_bytes())
+
+    memory.pipe("/dataset/rocks/a.obj", b"v 0 0 0\n")  # no faces
+    again = plan_job(["memory://dataset"], "memory://bumpy", dict(DEFAULTS, device="cpu"),
+                     manifest=str(tmp_path / "manifest.jsonl"))
+    failed = run_task(again.tasks[0])
+    assert failed["status"] == "failed" and "memory:///dataset/rocks/a.obj" in failed["error"], failed["error"]
+
+
+def test_remote_output_needs_a_local_manifest(tmp_path):
+    write_obj(tmp_path / "a.obj")
+    with pytest.raises(UsageError, match="give --manifest a local file"):
+        plan_job([str(tmp_path / "a.obj")], "memory://bumpy", dict(DEFAULTS))
