@@ -207,7 +207,7 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
     (an address) or ``client`` run on an existing cluster instead. ``quiet``
     hides the progress bar; ``say_failures`` prints one stderr line per
     failed output; ``verbose`` one per output made. Ctrl-C
-    returns an outcome with ``interrupted`` set, after a clean stop. Raises
+    (or SIGTERM) returns an outcome with ``interrupted`` set, after a clean stop. Raises
     CliError / UsageError for what stops the whole job (no workers, options
     the workers reject).
     """
@@ -219,8 +219,11 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
         if not job.tasks:
             return outcome
         bar = BatchProgress(len(job.tasks), quiet=quiet)
-        previous_handler = signal.getsignal(signal.SIGINT)
+        handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
         log_level = logging.getLogger("distributed").level
+        if threading.current_thread() is threading.main_thread():
+            # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C.
+            signal.signal(signal.SIGTERM, _interrupt)
         try:
             _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures)
         except KeyboardInterrupt:
@@ -230,7 +233,8 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
             _remove_staging(job)
             logging.getLogger("distributed").setLevel(log_level)
             if threading.current_thread() is threading.main_thread():
-                signal.signal(signal.SIGINT, previous_handler)
+                for sig, handler in handlers.items():
+                    signal.signal(sig, handler)
     outcome.left = len(job.tasks) - (outcome.ok + outcome.failed)
     return outcome
 
@@ -276,12 +280,17 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
             # Stop scheduling; a second Ctrl-C must not cut the shutdown (and the staging clean-up) short.
             if threading.current_thread() is threading.main_thread():
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
+                signal.signal(signal.SIGTERM, signal.SIG_IGN)
             logging.getLogger("distributed").setLevel(logging.CRITICAL)
             bar.say("perlin-warp: interrupted: stopping the workers")
             if futures:
                 with contextlib.suppress(Exception):
                     engine.cancel(futures)
             raise
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def _record(future, task) -> dict:

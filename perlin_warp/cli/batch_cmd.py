@@ -39,8 +39,8 @@ resume: a rerun skips an output whose last record is ok (or skipped) for the sam
   size and modification time), the same settings, and whose file still has the recorded size;
   it makes the missing, failed and changed ones. --overwrite redoes everything.
 
-exit codes: 0 all ok (or done before), 1 some failed (see the manifest), 2 usage error, 130 Ctrl-C
-  (no temporary or half-written file is left; run the same command again to finish).
+exit codes: 0 all ok (or done before), 1 some failed (see the manifest), 2 usage error, 130 Ctrl-C or
+  SIGTERM (no temporary or half-written file is left; run the same command again to finish).
 """
 
 
