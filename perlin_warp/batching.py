@@ -11,14 +11,15 @@ How a batch runs:
 2. It starts a Dask ``LocalCluster`` of worker processes (spawned, one
    thread each, bound to 127.0.0.1, no dashboard), or connects to a
    scheduler's address, or uses the caller's ``distributed.Client``.
-3. A worker plugin initialises Warp once per worker. One worker per host
-   then compiles the job's kernels into that host's Warp cache
+3. Warp is initialised once per worker (by a worker plugin on the local
+   cluster, by the first task elsewhere). One worker per host then compiles
+   the job's kernels into that host's Warp cache
    (:func:`perlin_warp._batch_task.warm_up`) before the fan-out, so workers
    never compile one cold cache together.
 4. ``client.map`` of :func:`perlin_warp._batch_task.run_task` over the tasks,
    largest input first (the short ones fill the end); ``as_completed`` feeds
    the manifest (written by the driver alone) and the progress bar.
-5. Ctrl-C: scheduling stops, the workers are shut down, the run's staging
+5. Ctrl-C (or SIGTERM): scheduling stops, the workers are shut down, the run's staging
    folder (every temporary file of its tasks) is removed, the manifest is
    already whole; the next run does the rest.
 """
@@ -40,8 +41,9 @@ from distributed.diagnostics.plugin import WorkerPlugin
 
 from . import __version__
 from ._batch_manifest import ManifestWriter
-from ._batch_plan import STAGING_DIR, Job, plan_job
+from ._batch_plan import Job, plan_job
 from ._batch_progress import BatchProgress
+from ._batch_staging import StagingArea
 from ._batch_task import ignore_interrupts, init_worker, new_record, run_task, warm_up
 from .cli.errors import CliError, UsageError
 from .cli.files import extension
@@ -65,17 +67,13 @@ _NOISE_FIELDS = ("frequency", "octaves", "lacunarity", "gain", "seed", "fractal"
 
 
 class WarpSetup(WorkerPlugin):
-    """Initialises Warp once in each worker (quietly); workers of a local cluster leave Ctrl-C to the driver."""
+    """On each worker of the local cluster: Warp initialised (quietly), and Ctrl-C left to the driver."""
 
     idempotent = True
     name = "perlin-warp-setup"
 
-    def __init__(self, ignore_interrupts: bool = False):
-        self.ignore_interrupts = ignore_interrupts
-
     def setup(self, worker):
-        if self.ignore_interrupts:
-            ignore_interrupts()
+        ignore_interrupts()
         init_worker()
 
 
@@ -191,7 +189,8 @@ def _api_settings(noise, preset, options) -> dict:
         if both:
             raise ValueError(f"give the noise either as noise= or as options, not both ({', '.join(both)})")
         if noise.period is not None and not options.get("absolute"):
-            raise ValueError("noise.period is in world units: pass absolute=True with it (or period= as a fraction)")
+            raise ValueError("noise.period is in world units: pass absolute=True with it (amplitude= and the "
+                             "other lengths are then world units too)")
         options.update({name: getattr(noise, name) for name in _NOISE_FIELDS})
     try:
         return settings(argparse.Namespace(preset=preset, **options)).values
@@ -225,12 +224,12 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
             # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C.
             signal.signal(signal.SIGTERM, _interrupt)
         try:
-            _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures)
+            with StagingArea(job.staging) if job.staging else contextlib.nullcontext():
+                _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures)
         except KeyboardInterrupt:
             outcome.interrupted = True
         finally:
             bar.close()
-            _remove_staging(job)
             logging.getLogger("distributed").setLevel(log_level)
             if threading.current_thread() is threading.main_thread():
                 for sig, handler in handlers.items():
@@ -253,8 +252,8 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
     with _engine(workers, client, scheduler, bar) as (engine, local):
         futures = []
         try:
-            if local:  # on a cluster of others, each task's cached initialiser does the same
-                engine.register_plugin(WarpSetup(ignore_interrupts=True))
+            if local:  # on a cluster of others, each task's cached initialiser starts Warp
+                engine.register_plugin(WarpSetup())
             bar.stage("compiling kernels (once per host)")
             _warm_up(engine, job, bar)
             order = sorted(job.tasks, key=lambda t: (-t.input_size, t.relative, t.variant))
@@ -368,17 +367,6 @@ def _workers(client) -> dict:
         return client.scheduler_info(n_workers=-1)["workers"]
     except TypeError:  # Dask before the n_workers argument: it listed them all
         return client.scheduler_info()["workers"]
-
-
-def _remove_staging(job: Job) -> None:
-    """Remove this run's staging folder: whatever a stopped worker left half-written is in it."""
-    if job.staging is None:
-        return
-    import shutil
-
-    shutil.rmtree(job.staging, ignore_errors=True)
-    with contextlib.suppress(OSError):
-        os.rmdir(os.path.join(job.out_dir, STAGING_DIR))  # only when no other run is using it
 
 
 __all__ = ["Outcome", "WarpSetup", "batch", "run_job"]
