@@ -246,6 +246,14 @@ def check_engine(workers, scheduler, client) -> None:
         raise UsageError("--workers sizes the local cluster: it cannot be combined with --scheduler (or a client)")
     if scheduler is not None and client is not None:
         raise UsageError("give a scheduler address or a client, not both")
+    if scheduler is not None:
+        from distributed.comm.addressing import get_address_host_port, parse_address
+
+        try:
+            if parse_address(scheduler)[0] in ("tcp", "tls"):  # others (ucx, inproc) have their own forms
+                get_address_host_port(scheduler)
+        except ValueError as exc:
+            raise UsageError(f"--scheduler {scheduler!r} is not an address like tcp://host:8786 ({exc})") from None
 
 
 def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures) -> None:

@@ -177,7 +177,7 @@ def test_noise_object_sets_the_noise(client, tmp_path):
 def test_usage_errors_exit_2_without_starting_workers(tmp_path, capsys):
     data = dataset(tmp_path / "data", broken=False)
     for argv in (["--variants", "0"], ["--format", "xyz"], ["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
-                 ["--octaves", "0"]):
+                 ["--octaves", "0"], ["--scheduler", "not an address"]):
         assert main(["batch", str(data), "--out-dir", str(tmp_path / "out"), *argv]) == 2, argv
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("perlin-warp: error:"), err
