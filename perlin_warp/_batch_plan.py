@@ -82,6 +82,7 @@ class Job:
     out_dir: str
     manifest: str
     staging: str | None  # this run's staging folder (removed at the end), None for a remote output folder
+    variants: int = 1
 
 
 def derive_seed(base: int | None, relative: str, variant: int) -> int:
@@ -209,7 +210,7 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
         raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
-    return Job(tasks, skipped, out_base, manifest_path, staging)
+    return Job(tasks, skipped, out_base, manifest_path, staging, variants)
 
 
 def _done(record: dict, task: Task, output_size) -> bool:

@@ -278,8 +278,7 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 outcome.add(record)
                 bar.done(record)
                 if record["status"] == "failed" and say_failures:
-                    error = record["error"]  # most messages name the input already
-                    bar.say(f"perlin-warp: failed: {error if task.input in error else task.input + ': ' + error}")
+                    bar.say(_failure_line(record, job.variants))
                 elif verbose:
                     bar.say(f"perlin-warp: wrote {task.output}: {record['vertices']} vertices, "
                             f"{record['faces']} faces, {record['seconds']:.2f} s")
@@ -294,6 +293,13 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 with contextlib.suppress(Exception):
                     engine.cancel(futures)
             raise
+
+
+def _failure_line(record: dict, variants: int) -> str:
+    """``perlin-warp: failed: INPUT: ERROR [variant V]``, INPUT left out when the message names it already."""
+    error, source = record["error"], record["input"]
+    which = f" [variant {record['variant']}]" if variants > 1 else ""
+    return f"perlin-warp: failed: {error if source in error else source + ': ' + error}{which}"
 
 
 def _interrupt(signum, frame):
