@@ -140,7 +140,7 @@ def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None,
     preset : str, optional
         TOML preset, as ``--preset`` (keywords override it).
     progress : bool
-        Show the progress bar on stderr.
+        Show the progress bar, and a line per failed output, on stderr.
     **options
         The options of ``perlin-warp displace`` by their Python names, with the
         same meanings (lengths relative to the bounding-box diagonal unless
@@ -220,8 +220,9 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
         bar = BatchProgress(len(job.tasks), quiet=quiet)
         handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
         log_level = logging.getLogger("distributed").level
-        if threading.current_thread() is threading.main_thread():
-            # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C.
+        if threading.current_thread() is threading.main_thread() and handlers[signal.SIGTERM] == signal.SIG_DFL:
+            # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C, unless the
+            # program calling us handles it its own way.
             signal.signal(signal.SIGTERM, _interrupt)
         try:
             with StagingArea(job.staging) if job.staging else contextlib.nullcontext():
