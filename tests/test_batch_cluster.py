@@ -24,12 +24,16 @@ pytest.importorskip("distributed")
 DASK = shutil.which("dask", path=os.path.dirname(sys.executable)) or shutil.which("dask")
 # A driver whose SIGINT is Python's own even when the test runner was started in the background
 # (a non-interactive shell starts background jobs with SIGINT ignored, and children inherit that).
+# It also says whether Warp (and so CUDA) was started in the driver: only the workers should start it.
 DRIVER = (
     "import signal, sys\n"
     "if __name__ == '__main__':\n"
     "    signal.signal(signal.SIGINT, signal.default_int_handler)\n"
     "    from perlin_warp.cli import main\n"
-    "    sys.exit(main(sys.argv[1:]))\n"
+    "    code = main(sys.argv[1:])\n"
+    "    import warp._src.context\n"
+    "    print(f'driver started Warp: {warp._src.context.runtime is not None}', file=sys.stderr)\n"
+    "    sys.exit(code)\n"
 )
 
 
@@ -137,6 +141,7 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
 
     rerun = subprocess.run(argv + ["--quiet"], capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
+    assert rerun.stderr.strip() == "driver started Warp: False"  # --quiet: nothing else on stderr
     assert rerun.stdout.strip() == f"{80 - len(done)} ok, {len(done)} skipped (done before)"
     last = read_manifest(str(manifest))
     assert len(last) == 80 and {r["status"] for r in last.values()} <= {"ok", "skipped"}
