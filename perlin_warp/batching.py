@@ -62,6 +62,11 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None,
     # The statistical profiler feeds the dashboard, which a batch does not start.
     "distributed.worker.profile.enabled": False,
+    # Slower health checks (memory, system load, event-loop ticks): an idle 2-worker cluster took 10% of a
+    # core with the defaults (100 ms, 500 ms, 20 ms), 3.5% with these, on the dev box.
+    "distributed.worker.memory.monitor-interval": "1s",
+    "distributed.admin.system-monitor.interval": "2s",
+    "distributed.admin.tick.interval": "100ms",
 }
 _NOISE_FIELDS = ("frequency", "octaves", "lacunarity", "gain", "seed", "fractal", "period", "offset", "ridge_offset")
 
