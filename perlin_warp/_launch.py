@@ -63,12 +63,19 @@ def configure_kernel_module(module_name: str) -> None:
     wp.set_module_options(kernel_module_options(), module=types.SimpleNamespace(__name__=module_name))
 
 
+# Caps the CPU threads a process launches with (e.g. per worker of a batch, so that N workers
+# on N cores do not run N^2 threads). Results do not depend on it.
+THREADS_VARIABLE = "PERLIN_WARP_THREADS"
+
+
 def cpu_threads() -> int:
-    """Cores this process may run on."""
+    """Cores this process may run on, at most ``$PERLIN_WARP_THREADS`` when that is set."""
     try:
-        return max(1, len(os.sched_getaffinity(0)))
+        cores = max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not Linux
-        return max(1, os.cpu_count() or 1)
+        cores = max(1, os.cpu_count() or 1)
+    cap = os.environ.get(THREADS_VARIABLE, "")
+    return min(cores, int(cap)) if cap.isdigit() and int(cap) > 0 else cores
 
 
 def device_name(name) -> str | None:

@@ -340,11 +340,14 @@ def _engine(workers, client, scheduler, bar):
         with remote:
             yield remote, False
         return
-    from ._launch import cpu_threads
+    from ._launch import THREADS_VARIABLE, cpu_threads
 
     n = workers or cpu_threads()
     bar.stage(f"starting {n} local worker{'s' if n > 1 else ''}")
-    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+    # Each worker launches Warp CPU kernels on its share of the cores (N workers x N threads would
+    # oversubscribe them); the bytes do not depend on it.
+    threads = {f"distributed.nanny.pre-spawn-environ.{THREADS_VARIABLE}": str(max(1, cpu_threads() // n))}
+    with dask.config.set({**LOCAL_CLUSTER_CONFIG, **threads}):
         # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
         with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                       dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},

@@ -394,3 +394,15 @@ def test_crease_angle_splits_a_cube_file(tmp_path):
     result = trimesh.load(out, process=False)
     assert len(result.vertices) == 24  # 8 corners x 3 sides
     assert run("displace", src, out, "--crease-angle", "200", "--device", "cpu") == 2
+
+
+def test_outputs_get_the_usual_file_mode(sphere_ply, tmp_path):
+    # as a plain open() would make them: 0o666 less the umask (mkstemp's 0o600 would hide them from others)
+    umask = os.umask(0o022)
+    try:
+        for ext in (".ply", ".obj", ".stl"):
+            out = tmp_path / f"mode{ext}"
+            assert run("displace", sphere_ply, out, "--device", "cpu", "-q") == 0
+            assert out.stat().st_mode & 0o777 == 0o644, ext
+    finally:
+        os.umask(umask)

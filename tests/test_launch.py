@@ -85,3 +85,12 @@ def test_device_names_as_users_type_them():
     if not wp.is_cuda_available():
         with pytest.raises(ValueError, match="no CUDA device"):
             _launch.device_name("cuda")
+
+
+def test_thread_cap_from_the_environment(monkeypatch):
+    monkeypatch.setenv("PERLIN_WARP_THREADS", "1")
+    assert _launch.cpu_threads() == 1
+    monkeypatch.setenv("PERLIN_WARP_THREADS", "999")
+    assert _launch.cpu_threads() >= 1
+    monkeypatch.setenv("PERLIN_WARP_THREADS", "zero")
+    assert _launch.cpu_threads() >= 1

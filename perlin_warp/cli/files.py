@@ -12,7 +12,7 @@ kept), other formats are written by trimesh.
 from __future__ import annotations
 
 import os
-import tempfile
+import secrets
 from dataclasses import dataclass
 
 import numpy as np
@@ -194,8 +194,14 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
 
 
 def write_atomically(path: str, data: bytes) -> None:
+    """Write ``data`` to a temporary file beside ``path``, then rename it over ``path``.
+
+    The file gets the mode a plain ``open(path, "wb")`` would (0o666 less the
+    umask; ``mkstemp`` would force 0o600).
+    """
     directory = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".perlin-warp-", suffix=".tmp", dir=directory)
+    tmp = os.path.join(directory, f".perlin-warp-{secrets.token_hex(6)}.tmp")
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
