@@ -42,6 +42,28 @@ for stage in $stages; do
         --section SpeedOfLight --section Occupancy --section LaunchStats --section MemoryWorkloadAnalysis --section ComputeWorkloadAnalysis \
         python3 benchmarks/profile_kernels.py > "$OUT/ncu.txt" 2>&1
       grep -E "_cuda_kernel|Duration|Throughput|Registers Per|Achieved Occupancy|Theoretical Occupancy|Issue Slots|L1/TEX Hit|Busy" "$OUT/ncu.txt" | head -80 ;;
+    vocabulary) python3 benchmarks/bench_noise_vocabulary.py --points 16000000 --device cuda:0 --repeat 20 2>&1 | tee "$OUT/bench_noise_vocabulary_cuda.md" ;;
+    batch) python3 benchmarks/bench_batch.py --workers 1,2,4,8,16 --repeat 1 --device cpu 2>&1 | tee "$OUT/bench_batch_16cores.md" ;;
+    trimesh)
+      # Where a host trimesh through cuda:0 spends its time (profile of the end-to-end call).
+      python3 - <<'PY' 2>&1 | tee "$OUT/profile_trimesh_cuda.txt"
+import cProfile, pstats, sys
+import numpy as np, trimesh, warp as wp
+sys.path.insert(0, "benchmarks")
+import perlin_warp as pw
+from bench_displace import torus
+v, f = torus(1_000_000)
+mesh = trimesh.Trimesh(v.astype(np.float64), f, process=False)
+noise = pw.Noise(frequency=3.0, octaves=6, seed=1)
+for _ in range(3):
+    pw.displace(mesh, noise, amplitude=0.02, device="cuda:0")
+pr = cProfile.Profile(); pr.enable()
+for _ in range(5):
+    out = pw.displace(mesh, noise, amplitude=0.02, device="cuda:0"); _ = out.vertex_normals
+pr.disable()
+pstats.Stats(pr).sort_stats("tottime").print_stats(25)
+PY
+      ;;
     host) python3 benchmarks/profile_displace_host.py --calls 50 > "$OUT/profile_displace_host.txt" 2>&1
       grep -A25 "Ordered by: cumulative" "$OUT/profile_displace_host.txt" | cut -c1-150 ;;
     *) echo "unknown stage $stage" ;;

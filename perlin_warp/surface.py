@@ -207,7 +207,8 @@ def mean_edge_length(points: wp.array, triangles: wp.array) -> float:
         return 0.0
     sums = wp.empty(m, dtype=wp.float64, device=points.device)
     launch_rows(_edge_length_sums, m, [points, Rows(triangles)], [Rows(sums)], points.device)
-    total = wp.utils.array_sum(sums)
+    # On the CPU numpy's pairwise sum of the zero-copy view is several times faster than Warp's serial one.
+    total = sums.numpy().sum() if points.device.is_cpu else wp.utils.array_sum(sums)
     return float(total) / (3 * m)
 
 
