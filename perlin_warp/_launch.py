@@ -169,16 +169,17 @@ def _split(arg: Rows, start: int, stop: int) -> wp.array:
     return array[:, start:stop] if axis else array[start:stop]
 
 
-def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
+def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: int = _MIN_ROWS_PER_THREAD) -> None:
     """``wp.launch(kernel, n, ...)`` for a kernel whose thread ``i`` only touches row ``i``.
 
     Arguments wrapped in :class:`Rows` are per-row arrays (sliced per chunk);
     the others are passed unchanged. On the CPU the rows are split across
-    cores; on CUDA this is one ordinary launch.
+    cores, each core getting at least ``min_rows`` rows (lower it for rows
+    that are each a lot of work); on CUDA this is one ordinary launch.
     """
     if n == 0:
         return
-    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD) if device.is_cpu else 1
+    threads = min(cpu_threads(), n // max(1, min_rows)) if device.is_cpu else 1
     if threads <= 1:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=_unwrap(outputs, 0, n), device=device)
         return

@@ -9,6 +9,7 @@ import pytest
 
 import obj_fixtures as F
 from perlin_warp import obj as objmod
+from perlin_warp import obj_file
 from perlin_warp.obj import ObjError, read_obj, write_obj
 
 
@@ -172,14 +173,16 @@ def test_writes_are_deterministic_and_header_is_comments(tmp_path, rng):
     assert a.startswith(b"# made by\n# perlin_warp\n# cube with seams\n")
 
 
-def test_faces_beyond_the_digit_table_are_written_the_same(tmp_path, monkeypatch, rng):
-    # Large meshes compute digits per chunk instead of gathering from a table; same text either way.
-    obj = read_obj(_file(tmp_path, F.NGON))
-    normals = rng.normal(size=(8, 3))
-    write_obj(tmp_path / "a.obj", obj, obj.vertices, normals)
-    monkeypatch.setattr(objmod, "_TABLE_MAX", 0)
-    write_obj(tmp_path / "b.obj", obj, obj.vertices, normals)
-    assert (tmp_path / "a.obj").read_bytes() == (tmp_path / "b.obj").read_bytes()
+def test_face_indices_of_any_size_are_written_in_decimal(tmp_path):
+    # Indices are formatted in the kernels digit by digit: check every length up to 19 digits against Python.
+    obj = read_obj(_file(tmp_path, F.CUBE_PLAIN))
+    big = np.array([10**k - 1 for k in range(1, 19)] + [10**k for k in range(1, 19)] + [2**62, 2**31, 2**31 - 1])
+    corners = np.stack([big, np.full(len(big), -1), big[::-1]], axis=1)[: 3 * (len(big) // 3)]
+    made = objmod.ObjFile(obj.vertices, obj.texcoords, obj.normals, np.arange(0, len(corners) + 1, 3), corners,
+                          _layout=obj_file.Layout.built([(obj_file.F, 0, len(corners) // 3)]))
+    write_obj(tmp_path / "big.obj", made, obj.vertices)
+    faces = [line.split()[1:] for line in (tmp_path / "big.obj").read_text().splitlines() if line.startswith("f ")]
+    assert [c for face in faces for c in face] == [f"{v + 1}//{n + 1}" for v, _, n in corners.tolist()]
 
 
 def test_real_mesh_round_trip(tmp_path):
@@ -187,7 +190,20 @@ def test_real_mesh_round_trip(tmp_path):
     obj = read_obj(src)
     write_obj(tmp_path / "out.obj", obj, obj.vertices)
     with open(src) as f:
-        assert _statements((tmp_path / "out.obj").read_text()) == _statements(f.read())
+        written, read = _statements((tmp_path / "out.obj").read_text()), _statements(f.read())
+    # Everything as it was, but the material library is named relative to the new folder.
+    mtllib = [i for i, s in enumerate(read) if s[1:] and str(s[1]).startswith("mtllib")]
+    assert mtllib and [s for i, s in enumerate(written) if i not in mtllib] == [s for i, s in enumerate(read) if i not in mtllib]
+    for i in mtllib:
+        name = written[i][1].split(None, 1)[1]
+        assert os.path.samefile(tmp_path / name, os.path.join(os.path.dirname(src), read[i][1].split(None, 1)[1]))
+
+
+def test_mtllib_is_kept_byte_for_byte_beside_the_input(tmp_path):
+    (tmp_path / "cube.mtl").write_text("newmtl red\n")
+    obj = read_obj(_file(tmp_path, F.CUBE))
+    write_obj(tmp_path / "out.obj", obj, obj.vertices)
+    assert (tmp_path / "out.obj").read_bytes() == F.CUBE.encode()
 
 
 def test_bad_shapes_are_value_errors(tmp_path):
@@ -200,8 +216,10 @@ def test_bad_shapes_are_value_errors(tmp_path):
         write_obj(tmp_path / "o.obj", obj, np.full((8, 3), np.nan))
 
 
-@pytest.mark.parametrize("breaking", ["_format_faces", "replace"])
+@pytest.mark.parametrize("breaking", ["second batch", "replace"])
 def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch, breaking):
+    from perlin_warp import _launch, obj_write
+
     obj = read_obj(_file(tmp_path, F.CUBE))
     out = tmp_path / "out.obj"
     out.write_bytes(b"previous content\n")
@@ -210,9 +228,20 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch
         raise RuntimeError("simulated failure")
 
     if breaking == "replace":
-        monkeypatch.setattr(objmod.os, "replace", boom)  # everything written, then the rename fails
+        monkeypatch.setattr(obj_write.os, "replace", boom)  # everything written, then the rename fails
     else:
-        monkeypatch.setattr(objmod, breaking, boom)  # fails after the v lines are out
+        # Batches of 8 units: the first batches are written to the temporary file, then a launch fails.
+        monkeypatch.setattr(obj_write, "_BATCH", 8)
+        launches = []
+        launch_rows = _launch.launch_rows
+
+        def fail_later(*args, **kwargs):
+            launches.append(args[0])
+            if len(launches) > 4:
+                boom()
+            launch_rows(*args, **kwargs)
+
+        monkeypatch.setattr(_launch, "launch_rows", fail_later)
     with pytest.raises(RuntimeError, match="simulated"):
         write_obj(out, obj, obj.vertices)
     assert out.read_bytes() == b"previous content\n"

@@ -2,11 +2,13 @@
 
 OBJ -> OBJ without subdivision goes through :mod:`perlin_warp.obj`, which
 keeps the file as written (vertex order, polygons, ``vt`` indices, groups,
-materials, smoothing groups) and replaces only ``v`` and ``vn``. When the
+materials, smoothing groups, comments, line endings) and replaces only ``v``
+and ``vn`` (for a bump, only ``vn``: the ``v`` lines are copied). When the
 topology changes (subdivision) or the formats differ, the mesh travels as a
-trimesh.Trimesh (vertices split at UV seams, per-vertex UVs): OBJ output is
-then triangles with ``v``/``vt``/``vn`` (groups and material switches are not
-kept), other formats are written by trimesh.
+trimesh.Trimesh (vertices split at UV seams, per-vertex UVs). OBJ -> OBJ with
+subdivision then writes each input face's triangles where that face was, so
+``usemtl`` / ``g`` / ``o`` / ``s`` and ``mtllib`` still apply
+(:func:`perlin_warp.obj.subdivided_obj`); other formats are written by trimesh.
 """
 
 from __future__ import annotations
@@ -70,6 +72,9 @@ class LoadedMesh:
     obj: object | None  # perlin_warp.obj.ObjFile when the OBJ is rewritten faithfully
     n_vertices: int
     n_faces: int
+    # An OBJ read for a topology change: the file, and the face of each of the trimesh's triangles.
+    source_obj: object | None = None
+    triangle_face: np.ndarray | None = None
 
     @property
     def vertices(self) -> np.ndarray:
@@ -105,7 +110,7 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
     vertices, triangles, texcoords, normals = split_by_texcoords(obj)
     visual = trimesh.visual.TextureVisuals(uv=texcoords[:, :2]) if texcoords is not None else None
     mesh = trimesh.Trimesh(vertices, triangles, vertex_normals=normals, visual=visual, process=False, validate=False)
-    return LoadedMesh(path, mesh, None, len(vertices), n_faces)
+    return LoadedMesh(path, mesh, None, len(vertices), n_faces, source_obj=obj, triangle_face=obj.triangles()[1])
 
 
 def _load_trimesh(path: str) -> LoadedMesh:
@@ -133,9 +138,13 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
     if loaded.obj is not None and extension(path) == ".obj":
         from ..obj import write_obj
 
-        write_obj(path, loaded.obj, result.vertices, result.normals, header=header)
+        write_obj(path, loaded.obj, None if keep_positions else result.vertices, result.normals, header=header)
         return loaded.n_vertices, loaded.n_faces
     mesh = result
+    if extension(path) == ".obj" and loaded.source_obj is not None:
+        written = _save_subdivided_obj(loaded, mesh, path, header)
+        if written is not None:
+            return written
     if extension(path) == ".obj":
         # trimesh's OBJ export is slow on big meshes: our writer, triangles + per-vertex UVs.
         from ..obj import triangle_obj, write_obj
@@ -146,6 +155,27 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
     data = mesh.export(file_type=extension(path)[1:])
     write_atomically(path, data if isinstance(data, bytes) else data.encode())
     return len(mesh.vertices), len(mesh.faces)
+
+
+def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str) -> tuple[int, int] | None:
+    """Write a subdivided OBJ with the input's groups, materials and smoothing groups; None if not subdivided.
+
+    Subdivision splits triangle ``f`` of the input into triangles
+    ``f * 4**levels .. (f + 1) * 4**levels - 1`` (:attr:`perlin_warp.PreparedMesh.triangle_face`),
+    so each output triangle's OBJ face follows from its index.
+    """
+    from ..obj import subdivided_obj, write_obj
+
+    faces = np.asarray(mesh.faces)
+    m = len(loaded.triangle_face)
+    ratio = len(faces) // m if m else 0
+    if ratio < 1 or ratio * m != len(faces) or ratio & (ratio - 1) or (ratio.bit_length() - 1) % 2:
+        return None  # not a 4**levels split of the input's triangles
+    triangle_face = loaded.triangle_face[np.arange(len(faces)) // ratio]
+    uv = getattr(mesh.visual, "uv", None)
+    obj = subdivided_obj(loaded.source_obj, mesh.vertices, faces, triangle_face, uv)
+    write_obj(path, obj, mesh.vertices, mesh.vertex_normals, header=header)
+    return len(mesh.vertices), len(faces)
 
 
 def write_atomically(path: str, data: bytes) -> None:

@@ -1,0 +1,302 @@
+"""The parsed OBJ file (:class:`ObjFile`) and OBJ files built from arrays (numpy only).
+
+An :class:`ObjFile` holds the arrays a mesh needs (positions, texture
+coordinates, normals, polygons) and a :class:`Layout`: the file as a sequence
+of *runs* of consecutive lines of one kind, each with its byte range in the
+file's text and, for ``v`` / ``vt`` / ``vn`` / ``f`` runs, the range of the
+elements it defines. :func:`perlin_warp.obj_write.write_obj` walks the runs to
+write the file back: statements it does not regenerate are copied from the
+text byte for byte.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .polygons import fan_triangulate
+
+__all__ = ["ObjError", "ObjFile", "Layout", "split_by_texcoords", "subdivided_obj", "triangle_obj"]
+
+# Run kinds. Those of a read file (the line kinds of perlin_warp._obj_kernels) ...
+RAW, V, VT, VN, F, MTLLIB, ELEMENT = 0, 1, 2, 3, 4, 5, 6
+# ... and those of built layouts, always formatted from the arrays.
+V_GEN, VT_GEN = 7, 8
+
+
+class ObjError(ValueError):
+    """A malformed OBJ file; the message names the file and the line."""
+
+
+@dataclass(eq=False)
+class Layout:
+    """Where every statement of an OBJ file goes when it is written back.
+
+    Attributes
+    ----------
+    kind : (r,) int8
+        Run kinds: ``RAW`` (comments, groups, materials, blank and unknown
+        lines), ``V``, ``VT``, ``VN``, ``F``, ``MTLLIB``, ``ELEMENT``
+        (``l`` / ``p``), and in built layouts ``V_GEN`` / ``VT_GEN``.
+    lo, hi : (r,) int64
+        Byte range of each run in ``text``, line ends included.
+    first, stop : (r,) int64
+        Element range of ``v`` / ``vt`` / ``vn`` / ``f`` runs (vertex, texture
+        coordinate, normal or face indices); 0, 0 for the others.
+    text : (s,) uint8 or None
+        The file's bytes (a read-only view of the file, memory-mapped where
+        possible); None for built layouts.
+    eol : bytes
+        ``b"\\n"`` or ``b"\\r\\n"``: how the file ends its lines (its first
+        line end decides); generated lines use it.
+    bom : bool
+        The file starts with a UTF-8 byte-order mark (written first again).
+    v_comments, f_comments : (m, 3) int64
+        ``(vertex or face, start, end)`` of trailing comments (``# ...``) on
+        ``v`` and ``f`` lines, sorted by element; written after the
+        regenerated line.
+    """
+
+    kind: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+    first: np.ndarray
+    stop: np.ndarray
+    text: np.ndarray | None = field(default=None, repr=False)
+    eol: bytes = b"\n"
+    bom: bool = False
+    v_comments: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    f_comments: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.int64))
+    # Keeps the memory map of ``text`` open.
+    holder: object = field(default=None, repr=False)
+
+    @classmethod
+    def built(cls, runs) -> "Layout":
+        """A layout of generated runs ``[(kind, first, stop), ...]`` (no text)."""
+        kind = np.array([r[0] for r in runs], np.int8)
+        first = np.array([r[1] for r in runs], np.int64)
+        stop = np.array([r[2] for r in runs], np.int64)
+        zeros = np.zeros(len(runs), np.int64)
+        return cls(kind=kind, lo=zeros, hi=zeros.copy(), first=first, stop=stop)
+
+    def select(self, keep: np.ndarray) -> "Layout":
+        """The runs where ``keep`` is true (same text and comments)."""
+        return Layout(self.kind[keep], self.lo[keep], self.hi[keep], self.first[keep], self.stop[keep],
+                      self.text, self.eol, self.bom, self.v_comments, self.f_comments, self.holder)
+
+
+@dataclass(eq=False)  # arrays have no single truth value; compare fields explicitly
+class ObjFile:
+    """A parsed OBJ file: the arrays, plus what is needed to write it back.
+
+    Attributes
+    ----------
+    vertices : (n, 3) float64
+        The ``v`` lines in file order (extra ``w`` / colour numbers are kept
+        privately and written back).
+    texcoords : (t, k) float64
+        The ``vt`` lines, ``k`` = the most numbers any ``vt`` line has (1..3);
+        shorter lines are padded with 0, the OBJ default; (0, 2) without ``vt``.
+    normals : (q, 3) float64
+        The ``vn`` lines as written (not normalised).
+    face_offsets : (p + 1,) int64
+        CSR offsets of the faces (``f`` lines, file order) into ``corners``.
+    corners : (c, 3) int64
+        Zero-based absolute ``(v, vt, vn)`` per face corner, -1 where absent.
+
+    Notes
+    -----
+    :func:`perlin_warp.obj.write_obj` writes the ``vt`` lines, the kept ``vn``
+    lines and all other statements from the text that was read, not from
+    ``texcoords`` / ``normals``; faces are written from ``corners``. The text
+    is a read-only memory map of the file (its pages are dropped from memory
+    after reading and paged in again from the file cache when written), so an
+    ``ObjFile`` keeps the file open and cannot be pickled.
+    """
+
+    vertices: np.ndarray
+    texcoords: np.ndarray
+    normals: np.ndarray
+    face_offsets: np.ndarray
+    corners: np.ndarray
+    # (n, e) float64 numbers after x y z on each v line, NaN past a line's end; None when no line has any.
+    _v_extra: np.ndarray | None = field(default=None, repr=False)
+    _layout: Layout | None = field(default=None, repr=False)
+    _path: str = field(default="", repr=False)
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of ``v`` lines."""
+        return len(self.vertices)
+
+    def triangles(self) -> tuple[np.ndarray, np.ndarray]:
+        """Fan triangulation of the faces.
+
+        Returns
+        -------
+        triangles : (t, 3) int32
+            Vertex indices ``(c0, ci, ci+1)`` for each face ``c0 .. c(k-1)``,
+            so triangle winding follows the face's.
+        face_index : (t,) int64
+            Index of the face each triangle comes from.
+        """
+        return fan_triangulate(self.face_offsets, self.corners[:, 0])
+
+    def vertex_normals(self) -> np.ndarray | None:
+        """Per-``v`` normals from the corners' ``vn``.
+
+        Returns
+        -------
+        (n, 3) float64 or None
+            For each vertex, the unit-length mean of the ``vn`` of every face
+            corner that uses it together with a ``vn`` (a normal used by k
+            corners counts k times). Rows of vertices no such corner uses, and
+            rows whose normals cancel, are 0. None when the file has no ``vn``
+            or no corner references one.
+        """
+        used = self.corners[:, 2] >= 0
+        if len(self.normals) == 0 or not used.any():
+            return None
+        v, vn = (self.corners[:, 0], self.corners[:, 2]) if used.all() else (self.corners[used, 0],
+                                                                               self.corners[used, 2])
+        n = self.n_vertices
+        # Most files give each vertex one normal (often vn index == v index): then the mean is that
+        # normal and one gather replaces three weighted bincounts.
+        which = np.full(n, -1, np.int64)
+        which[v] = vn
+        if (which[v] == vn).all():
+            acc = np.where((which >= 0)[:, None], self.normals[np.maximum(which, 0)], 0.0)
+        else:
+            acc = np.stack([np.bincount(v, weights=self.normals[vn, j], minlength=n) for j in range(3)], axis=1)
+        length = np.linalg.norm(acc, axis=1, keepdims=True)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            out = np.where(length > 0, acc / length, 0.0)
+        return out
+
+
+def triangle_obj(vertices: np.ndarray, triangles: np.ndarray, texcoords: np.ndarray | None = None) -> ObjFile:
+    """A new OBJ of triangles with per-vertex texture coordinates, for :func:`perlin_warp.obj.write_obj`.
+
+    The result has ``v`` (and ``vt``, one per vertex, when ``texcoords``
+    (n, k) is given) and ``f`` lines whose corners use the same index for
+    ``v`` and ``vt``.
+    """
+    vertices = np.ascontiguousarray(vertices, dtype=np.float64)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    n, m = len(vertices), len(triangles)
+    corners = np.full((3 * m, 3), -1, np.int64)
+    corners[:, 0] = triangles.reshape(-1)
+    runs = [(V_GEN, 0, n)]
+    if texcoords is not None:
+        texcoords = np.ascontiguousarray(texcoords, dtype=np.float64).reshape(n, -1)
+        corners[:, 1] = corners[:, 0]
+        runs.append((VT_GEN, 0, n))
+    else:
+        texcoords = np.zeros((0, 2))
+    runs.append((F, 0, m))
+    return ObjFile(
+        vertices=vertices,
+        texcoords=texcoords,
+        normals=np.zeros((0, 3)),
+        face_offsets=np.arange(0, 3 * m + 1, 3, dtype=np.int64),
+        corners=corners,
+        _layout=Layout.built(runs),
+    )
+
+
+def subdivided_obj(obj: ObjFile, vertices: np.ndarray, triangles: np.ndarray, triangle_face: np.ndarray,
+                   texcoords: np.ndarray | None = None) -> ObjFile:
+    """``obj`` with its faces replaced by the triangles they were subdivided into, everything else in place.
+
+    Parameters
+    ----------
+    obj : ObjFile
+        As read (its layout and text are reused).
+    vertices : (n, 3) float
+        The new vertices; ``texcoords`` (n, k) optional, one per vertex.
+    triangles : (t, 3) int
+        The new triangles, grouped by the input face they came from, in face order.
+    triangle_face : (t,) int
+        For each triangle, the index of the face of ``obj`` it came from (non-decreasing).
+
+    Returns
+    -------
+    ObjFile
+        All new ``v`` (and ``vt``) lines are written where the first ``v``
+        line was; every face's triangles where that face was, so each keeps
+        the ``usemtl`` / ``g`` / ``o`` / ``s`` statements before it; corners
+        are ``v/vt`` (or ``v``) with the same index. The input's other ``v`` /
+        ``vt`` / ``vn`` lines are dropped, and so are ``l`` / ``p`` statements,
+        whose vertex indices no longer exist. ``mtllib``, comments and unknown
+        statements are kept.
+
+    Raises
+    ------
+    ValueError
+        When ``triangle_face`` is not non-decreasing or refers to faces ``obj`` does not have.
+    """
+    layout = obj._layout
+    if layout is None or layout.text is None:
+        raise ValueError("subdivided_obj needs an ObjFile read from a file")
+    triangle_face = np.asarray(triangle_face, dtype=np.int64).reshape(-1)
+    triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    n_faces = len(obj.face_offsets) - 1
+    if len(triangle_face) != len(triangles):
+        raise ValueError(f"triangle_face has {len(triangle_face)} entries for {len(triangles)} triangles")
+    if len(triangle_face) and (np.any(np.diff(triangle_face) < 0) or triangle_face[0] < 0 or triangle_face[-1] >= n_faces):
+        raise ValueError(f"triangle_face must be non-decreasing face indices in [0, {n_faces})")
+    base = triangle_obj(vertices, triangles, texcoords)
+    n = len(base.vertices)
+    kind = layout.kind
+    v_runs = np.flatnonzero(kind == V)
+    at = int(v_runs[0]) if len(v_runs) else 0
+    keep = (kind == RAW) | (kind == MTLLIB) | (kind == F)
+    before = np.flatnonzero(keep[:at])
+    after = at + 1 + np.flatnonzero(keep[at + 1:])
+    # The first v run becomes all the new v (and vt) lines; faces map to their triangles.
+    generated = [(V_GEN, 0, n)] + ([(VT_GEN, 0, n)] if texcoords is not None else [])
+    faces = kind == F
+    first, stop = layout.first.copy(), layout.stop.copy()
+    first[faces] = np.searchsorted(triangle_face, first[faces], side="left")
+    stop[faces] = np.searchsorted(triangle_face, stop[faces], side="left")
+
+    def pick(values, column):
+        made = np.array([g[column] for g in generated], np.int64) if column is not None else np.zeros(len(generated), np.int64)
+        return np.concatenate([values[before], made, values[after]])
+
+    out = Layout(
+        kind=pick(kind.astype(np.int64), 0).astype(np.int8),
+        lo=pick(layout.lo, None),
+        hi=pick(layout.hi, None),
+        first=pick(first, 1),
+        stop=pick(stop, 2),
+        text=layout.text,
+        eol=layout.eol,
+        bom=layout.bom,
+        holder=layout.holder,
+        # (the comments of the old v and f lines belong to elements that no longer exist)
+    )
+    base._layout = out
+    base._path = obj._path
+    return base
+
+
+def split_by_texcoords(obj: ObjFile):
+    """One vertex per distinct (v, vt) pair, as renderers and trimesh store UV seams.
+
+    Returns ``(vertices (n', 3), triangles (t, 3) int32, texcoords (n', k) or None,
+    normals (n', 3) or None)``: the faces fan-triangulated over the split
+    vertices (triangle ``i`` comes from face ``obj.triangles()[1][i]``); a
+    split vertex takes the ``vn`` of its first corner.
+    """
+    has_vt = len(obj.texcoords) > 0 and (obj.corners[:, 1] >= 0).all()
+    key = obj.corners[:, 0] * (len(obj.texcoords) + 1) + (obj.corners[:, 1] + 1 if has_vt else 0)
+    unique, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    pair = obj.corners[first]
+    vertices = obj.vertices[pair[:, 0]]
+    texcoords = obj.texcoords[pair[:, 1]] if has_vt else None
+    normals = obj.normals[pair[:, 2]] if len(obj.normals) and (pair[:, 2] >= 0).all() else None
+    triangles, _ = fan_triangulate(obj.face_offsets, inverse)
+    return vertices, triangles, texcoords, normals

@@ -1,0 +1,346 @@
+"""Writing OBJ files back: :func:`write_obj`.
+
+How it works
+------------
+The layout's runs become *units*: a generated ``v`` / ``vn`` / ``vt`` / ``f``
+line, or a piece of up to 256 KiB of the input copied byte for byte. Units go
+in batches (about 65536 lines' worth) through two Warp CPU
+kernels (:mod:`perlin_warp._obj_kernels`), split across the cores by
+:func:`perlin_warp._launch.launch_rows`: the first formats the float lines
+into a scratch slot per unit (shortest round-trip decimals, see
+:mod:`perlin_warp._obj_numbers`) and measures every unit, the second writes
+each unit at its offset (a prefix sum on the host) into one buffer, which
+goes to the file. No Python runs per line or value; batches keep the memory
+small (one batch buffer, never the whole file).
+"""
+
+from __future__ import annotations
+
+import os
+import secrets
+
+import numpy as np
+
+from .obj_file import ELEMENT, F, MTLLIB, RAW, V, V_GEN, VN, VT, VT_GEN, ObjFile
+
+__all__ = ["write_obj"]
+
+_COPY_PIECE = 1 << 18  # bytes of input per copy unit
+_BATCH = 1 << 16  # units per batch, a copy unit counting _COPY_WEIGHT
+_NUMBER = 1 + 24  # a blank and the longest number
+_TABLES = {}
+
+
+def _check_rows(name, array, n):
+    """``array`` as (n, 3) float32 (kept: written at float32 precision) or float64, all finite."""
+    array = np.asarray(array)
+    if array.dtype != np.float32:
+        array = np.asarray(array, dtype=np.float64)
+    if array.shape != (n, 3):
+        raise ValueError(f"{name} must have shape ({n}, 3), got {array.shape}")
+    if not np.isfinite(array).all():
+        raise ValueError(f"{name} contains NaN or infinite values")
+    return np.ascontiguousarray(array)
+
+
+def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarray | None = None, *,
+              header: str | None = None) -> None:
+    """Write ``obj`` back with new vertex positions and, optionally, new normals.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination; replaced atomically (written to a temporary file in the
+        same directory, then ``os.replace``). On any error the temporary file
+        is removed and an existing ``path`` is left untouched.
+    obj : ObjFile
+        What :func:`perlin_warp.obj.read_obj` (or :func:`triangle_obj`,
+        :func:`subdivided_obj`) returned.
+    vertices : (n, 3) float or None
+        New ``v`` positions, ``n == obj.n_vertices``, in file order; the ``w``
+        or colour numbers of each ``v`` line and its trailing comment are
+        kept. None: the ``v`` lines are copied as read, byte for byte (for
+        bump mapping, where positions do not change).
+    normals : (n, 3) float, optional
+        When given, the file's ``vn`` lines are dropped and one ``vn`` per
+        vertex is written (after each block of ``v`` lines), and every face
+        corner's normal index becomes its vertex index (``v/vt/v`` or
+        ``v//v``). When None, the ``vn`` lines and indices are kept.
+    header : str, optional
+        Written first as ``#`` comment lines (one per line of ``header``).
+
+    Raises
+    ------
+    ValueError
+        When ``vertices`` / ``normals`` do not have shape (n, 3) or are not finite.
+
+    Notes
+    -----
+    Each float is written as the shortest decimal that reads back as the same
+    value at its own precision (float64 arrays as float64, float32 arrays as
+    float32: ``0.1f`` is written ``0.1``), like Python's ``repr``. Faces are
+    written with absolute indices; generated lines end like the input's lines
+    (``\\r\\n`` when its first line does); copied lines are as read. ``mtllib``
+    paths are rewritten relative to the output's folder when it is not the
+    input's, so the materials (and the textures they name) are still found.
+    Same inputs give the same bytes, on any number of cores.
+    """
+    n = obj.n_vertices
+    layout = obj._layout
+    copy_v = vertices is None and layout is not None and layout.text is not None
+    vertices = obj.vertices if vertices is None else vertices
+    vertices = _check_rows("vertices", vertices, n)
+    if normals is not None:
+        normals = _check_rows("normals", normals, n)
+    path = os.fspath(path)
+    directory = os.path.dirname(os.path.abspath(path))
+    tmp = os.path.join(directory, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
+    # os.open with 0o666 lets the umask decide the mode, as for a normal file (mkstemp would force 0o600).
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            _write(f, obj, vertices, normals, copy_v, header, directory)
+        os.replace(tmp, path)
+    except BaseException:
+        try:
+            os.unlink(tmp)
+        except FileNotFoundError:
+            pass
+        raise
+
+
+def _segments(obj: ObjFile, copy_v: bool, with_normals: bool, aux_lines):
+    """``(type, a, b)`` arrays of the output in order: byte ranges to copy or element ranges to generate."""
+    from . import _obj_kernels as K
+
+    layout = obj._layout
+    kind = layout.kind
+    r = len(kind)
+    kind_type = np.full(9, -1, np.int32)  # -1: nothing written
+    kind_type[[RAW, ELEMENT, MTLLIB, VT]] = K.U_COPY
+    kind_type[V] = K.U_COPY if copy_v else K.U_V
+    kind_type[V_GEN] = K.U_V
+    kind_type[VT_GEN] = K.U_VT
+    kind_type[VN] = -1 if with_normals else K.U_COPY
+    kind_type[F] = K.U_F
+    primary = kind_type[kind]
+    is_copy = primary == K.U_COPY
+    a = np.where(is_copy, layout.lo, layout.first)
+    b = np.where(is_copy, layout.hi, layout.stop)
+    for run, (lo, hi) in aux_lines.items():
+        primary[run], a[run], b[run] = K.U_AUX, lo, hi
+    # After each block of v lines, its vn lines when normals are new.
+    secondary = np.full(r, -1, np.int32)
+    if with_normals:
+        secondary[(kind == V) | (kind == V_GEN)] = K.U_VN
+    types = np.stack([primary, secondary], axis=1).reshape(-1)
+    starts = np.stack([a, layout.first], axis=1).reshape(-1)
+    stops = np.stack([b, layout.stop], axis=1).reshape(-1)
+    keep = (types >= 0) & (stops > starts)
+    return types[keep], starts[keep], stops[keep]
+
+
+def _mtllib_rewrites(obj: ObjFile, out_directory: str):
+    """``({run: (lo, hi) in aux}, aux bytes)``: ``mtllib`` lines rewritten relative to ``out_directory``.
+
+    Nothing is rewritten when the output goes to the input's folder (or the
+    input is not a file).
+    """
+    layout = obj._layout
+    runs = np.flatnonzero(layout.kind == MTLLIB)
+    if not len(runs) or not obj._path or layout.text is None:
+        return {}, b""
+    in_directory = os.path.dirname(os.path.abspath(obj._path))
+    if os.path.realpath(in_directory) == os.path.realpath(out_directory):
+        return {}, b""
+    rewritten, aux = {}, bytearray()
+    for run in runs.tolist():
+        lo, hi = int(layout.lo[run]), int(layout.hi[run])
+        lines = bytes(layout.text[lo:hi]).splitlines(keepends=True)
+        start = len(aux)
+        for line in lines:
+            aux += _relinked(line, in_directory, out_directory)
+        rewritten[run] = (start, len(aux))
+    return rewritten, bytes(aux)
+
+
+def _relinked(line: bytes, in_directory: str, out_directory: str) -> bytes:
+    """One ``mtllib`` line with its relative file names made relative to ``out_directory``."""
+    body = line.rstrip(b"\r\n")
+    ending = line[len(body):]
+    stripped = body.strip()
+    if not stripped.startswith(b"mtllib"):
+        return line
+    rest = stripped[len(b"mtllib"):].strip()
+    comment = b""
+    if b"#" in rest:
+        rest, comment = rest.split(b"#", 1)
+        rest, comment = rest.strip(), b" #" + comment
+    if not rest:
+        return line
+    # One name with blanks in it if that file exists, else blank-separated names.
+    names = [rest] if os.path.isfile(os.path.join(in_directory, os.fsdecode(rest))) else rest.split()
+    out = []
+    for name in names:
+        text = os.fsdecode(name)
+        if os.path.isabs(text):
+            out.append(name)
+            continue
+        target = os.path.normpath(os.path.join(in_directory, text))
+        try:
+            relative = os.path.relpath(target, out_directory)
+        except ValueError:  # another drive (Windows): only an absolute path reaches it
+            relative = target
+        out.append(os.fsencode(relative.replace(os.sep, "/")))
+    return b"mtllib " + b" ".join(out) + comment + ending
+
+
+def _tables(wp, device):
+    if str(device) not in _TABLES:
+        from . import _obj_numbers as num
+
+        inverse, positive = num.ryu_tables()
+        _TABLES[str(device)] = [
+            wp.array(np.array(inverse, np.uint64), dtype=wp.uint64, device=device),
+            wp.array(np.array(positive, np.uint64), dtype=wp.uint64, device=device),
+        ]
+    return _TABLES[str(device)]
+
+
+def _bits(wp, array, device):
+    """(float64 bits, float32 bits) views of a float array; the other is empty."""
+    if array is None:
+        array = np.zeros((0, 0))
+    array = np.ascontiguousarray(array)
+    empty64 = wp.empty((0, 0), dtype=wp.uint64, device=device)
+    empty32 = wp.empty((0, 0), dtype=wp.uint32, device=device)
+    if array.dtype == np.float32:
+        return empty64, wp.array(array.view(np.uint32), dtype=wp.uint32, copy=False, device=device)
+    array = np.ascontiguousarray(array, dtype=np.float64)
+    return wp.array(array.view(np.uint64), dtype=wp.uint64, copy=False, device=device), empty32
+
+
+def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directory: str) -> None:
+    import warp as wp
+
+    from . import _obj_kernels as K
+    from ._launch import Rows, launch_rows
+
+    device = wp.get_device("cpu")
+    layout = obj._layout
+    eol = layout.eol
+    if layout.bom:
+        f.write(b"\xef\xbb\xbf")
+    if header is not None:
+        f.write("".join((f"# {line}" if line else "#") + eol.decode() for line in header.split("\n")).encode())
+
+    aux_runs, aux = _mtllib_rewrites(obj, out_directory)
+    types, starts, stops = _segments(obj, copy_v, normals is not None, aux_runs)
+    if not len(types):
+        return
+    is_copy = (types == K.U_COPY) | (types == K.U_AUX)
+    n_units = np.where(is_copy, -(-(stops - starts) // _COPY_PIECE), stops - starts)
+    # A copy unit weighs about as much as the lines it holds (some 64 bytes each).
+    weight = np.where(is_copy, np.maximum(1, np.minimum(stops - starts, _COPY_PIECE) // 64), 1)
+    unit_start = np.zeros(len(types) + 1, np.int64)
+    np.cumsum(n_units, out=unit_start[1:])
+    # Batch boundaries: every _BATCH of cumulative weight, rounded down to a unit.
+    heavy = np.zeros(len(types) + 1, np.int64)
+    np.cumsum(n_units * weight, out=heavy[1:])
+    targets = np.arange(_BATCH, heavy[-1], _BATCH)
+    seg = np.searchsorted(heavy, targets, side="right") - 1
+    cuts = unit_start[seg] + (targets - heavy[seg]) // weight[seg]
+    cuts = np.unique(np.concatenate([[0], cuts, [unit_start[-1]]]))
+
+    text = layout.text if layout.text is not None else np.zeros(0, np.uint8)
+    missing_eol = int(len(text) > 0 and text[-1] != 10)
+    aux_wp = wp.array(np.frombuffer(aux, np.uint8) if aux else np.zeros(0, np.uint8), dtype=wp.uint8, device=device)
+    v_comments, f_comments, comment_text = _comments(layout, text, copy_v)
+    v64, v32 = _bits(wp, vertices, device)
+    extra64, _ = _bits(wp, obj._v_extra, device)
+    n64, n32 = _bits(wp, normals if normals is not None else np.zeros((0, 3)), device)
+    t64, _ = _bits(wp, obj.texcoords, device)
+    t32 = wp.empty((0, 0), dtype=wp.uint32, device=device)
+    face_offsets = wp.array(np.ascontiguousarray(obj.face_offsets, dtype=np.int64), dtype=wp.int64, copy=False, device=device)
+    corners = wp.array(np.ascontiguousarray(obj.corners, dtype=np.int64), dtype=wp.int64, copy=False, device=device)
+    v_comments = wp.array(v_comments, dtype=wp.int64, device=device)
+    f_comments = wp.array(f_comments, dtype=wp.int64, device=device)
+    comment_text = wp.array(comment_text, dtype=wp.uint8, device=device)
+    vn_from_v = int(normals is not None)
+    eol_length = len(eol)
+    extras = 0 if obj._v_extra is None else obj._v_extra.shape[1]
+    width = max(1 + _NUMBER * (3 + extras), 2 + _NUMBER * 3, 2 + _NUMBER * max(1, obj.texcoords.shape[1]))
+    tables = _tables(wp, device)
+    slots = np.empty((_BATCH, width), np.uint8)
+    slots_wp = wp.array(slots, dtype=wp.uint8, copy=False, device=device)
+    slot_length = wp.empty(_BATCH, dtype=wp.int64, device=device)
+    unit_length = np.empty(_BATCH, np.int64)
+    unit_length_wp = wp.array(unit_length, dtype=wp.int64, copy=False, device=device)
+    buffer = [np.empty(0, np.uint8)]
+    unit_end = unit_start[1:]
+
+    def batch(u0: int, u1: int) -> None:
+        s0 = int(np.searchsorted(unit_end, u0, side="right"))
+        s1 = int(np.searchsorted(unit_start[:-1], u1, side="left"))
+        counts = np.minimum(u1, unit_end[s0:s1]) - np.maximum(u0, unit_start[s0:s1])
+        owner = np.repeat(np.arange(s0, s1), counts)
+        k = np.arange(u0, u1) - unit_start[owner]
+        copy = types[owner] == K.U_COPY
+        unit_type = types[owner].astype(np.int32)
+        unit_a = np.where(is_copy[owner], starts[owner] + k * _COPY_PIECE, starts[owner] + k)
+        unit_b = np.where(is_copy[owner], np.minimum(unit_a + _COPY_PIECE, stops[owner]), 0)
+        # Warp indexes with 32-bit ints: each batch sees the window of the input it copies from.
+        w_lo, w_hi = (int(unit_a[copy].min()), int(unit_b[copy].max())) if copy.any() else (0, 0)
+        if w_hi - w_lo >= 2**31 and u1 - u0 > 1:
+            middle = (u0 + u1) // 2
+            batch(u0, middle)
+            batch(middle, u1)
+            return
+        unit_a = np.where(copy, unit_a - w_lo, unit_a)
+        unit_b = np.where(copy, unit_b - w_lo, unit_b)
+        window = wp.array(text[w_lo:w_hi], dtype=wp.uint8, copy=False, device=device)
+        text_end = wp.int64(len(text) - w_lo)
+        m = u1 - u0
+        t_wp = wp.array(unit_type, dtype=wp.int32, device=device)
+        a_wp = wp.array(unit_a, dtype=wp.int64, device=device)
+        b_wp = wp.array(unit_b, dtype=wp.int64, device=device)
+        launch_rows(
+            K.measure_units, m,
+            [Rows(t_wp), Rows(a_wp), Rows(b_wp), text_end, missing_eol, wp.int64(eol_length),
+             v64, v32, extra64, n64, n32, t64, t32, face_offsets, corners, vn_from_v, v_comments, f_comments, *tables],
+            [Rows(slots_wp[:m]), Rows(slot_length[:m]), Rows(unit_length_wp[:m])], device, min_rows=1024)
+        offsets = np.zeros(m + 1, np.int64)
+        np.cumsum(unit_length[:m], out=offsets[1:])
+        total = int(offsets[-1])
+        if total > len(buffer[0]):
+            buffer[0] = np.empty(max(total, 2 * len(buffer[0])), np.uint8)
+        out_wp = wp.array(buffer[0], dtype=wp.uint8, copy=False, device=device)
+        launch_rows(
+            K.emit_units, m,
+            [Rows(t_wp), Rows(a_wp), Rows(b_wp), Rows(wp.array(offsets[:-1], dtype=wp.int64, device=device)), window,
+             text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), Rows(slots_wp[:m]),
+             Rows(slot_length[:m]), face_offsets, corners, vn_from_v, v_comments, f_comments],
+            [out_wp], device, min_rows=1024)
+        f.write(memoryview(buffer[0])[:total])
+
+    for u0, u1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
+        batch(u0, u1)
+
+
+def _comments(layout, text, copy_v: bool):
+    """The trailing comments as ``(v (m, 3), f (k, 3), their bytes)``, positions into those bytes.
+
+    Only the comment bytes are gathered, so that the kernels need no window
+    of the input for them. The ``v`` comments are not needed when the ``v``
+    lines are copied.
+    """
+    v = np.zeros((0, 3), np.int64) if copy_v else np.ascontiguousarray(layout.v_comments, dtype=np.int64)
+    f = np.ascontiguousarray(layout.f_comments, dtype=np.int64)
+    both = np.concatenate([v, f])
+    lengths = both[:, 2] - both[:, 1]
+    start = np.zeros(len(both) + 1, np.int64)
+    np.cumsum(lengths, out=start[1:])
+    index = np.repeat(both[:, 1] - start[:-1], lengths) + np.arange(int(start[-1]))
+    gathered = np.ascontiguousarray(text[index]) if len(index) else np.zeros(0, np.uint8)
+    moved = np.stack([both[:, 0], start[:-1], start[1:]], axis=1) if len(both) else both
+    return np.ascontiguousarray(moved[: len(v)]), np.ascontiguousarray(moved[len(v):]), gathered
