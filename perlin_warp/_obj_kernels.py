@@ -846,6 +846,16 @@ def _comment_length(comments: wp.array2d(dtype=wp.int64), element: wp.int64) -> 
 
 
 @wp.func
+def _dangling_continuation(text: wp.array(dtype=wp.uint8), b: wp.int64) -> wp.int64:
+    """1 when ``text[:b]`` ends with ``\\`` (or ``\\`` CR): a line end added after it would continue the line."""
+    if b >= wp.int64(1) and _at(text, b - wp.int64(1)) == 92:
+        return wp.int64(1)
+    if b >= wp.int64(2) and _at(text, b - wp.int64(1)) == 13 and _at(text, b - wp.int64(2)) == 92:
+        return wp.int64(1)
+    return wp.int64(0)
+
+
+@wp.func
 def _put(out: wp.array(dtype=wp.uint8), at: wp.int64, c: int) -> wp.int64:
     out[at] = wp.uint8(c)
     return at + wp.int64(1)
@@ -933,6 +943,7 @@ def measure_units(
     unit_type: wp.array(dtype=wp.int32),
     unit_a: wp.array(dtype=wp.int64),
     unit_b: wp.array(dtype=wp.int64),
+    text: wp.array(dtype=wp.uint8),
     text_end: wp.int64,
     missing_eol: wp.int32,
     eol_length: wp.int64,
@@ -964,7 +975,8 @@ def measure_units(
     if kind == U_COPY:
         n = b - a
         if b == text_end and missing_eol != 0:
-            n += eol_length
+            # the file's last line had no line end: add one (after a blank if it would continue the line)
+            n += eol_length + _dangling_continuation(text, b)
     elif kind == U_AUX:
         n = b - a
     elif kind == U_F:
@@ -1054,6 +1066,8 @@ def emit_units(
     if kind == U_COPY:
         at = _copy(out, at, text, a, b)
         if b == text_end and missing_eol != 0:
+            if _dangling_continuation(text, b) != wp.int64(0):
+                at = _put(out, at, 32)
             at = _put_eol(out, at, eol_length)
     elif kind == U_AUX:
         at = _copy(out, at, aux, a, b)

@@ -306,7 +306,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         b_wp = wp.array(unit_b, dtype=wp.int64, device=device)
         launch_rows(
             K.measure_units, m,
-            [Rows(t_wp), Rows(a_wp), Rows(b_wp), text_end, missing_eol, wp.int64(eol_length),
+            [Rows(t_wp), Rows(a_wp), Rows(b_wp), window, text_end, missing_eol, wp.int64(eol_length),
              v64, v32, extra64, n64, n32, t64, t32, face_offsets, corners, vn_from_v, v_comments, f_comments, *tables],
             [Rows(slots_wp[:m]), Rows(slot_length[:m]), Rows(unit_length_wp[:m])], device, min_rows=1024)
         offsets = np.zeros(m + 1, np.int64)
@@ -332,15 +332,24 @@ def _comments(layout, text, copy_v: bool):
 
     Only the comment bytes are gathered, so that the kernels need no window
     of the input for them. The ``v`` comments are not needed when the ``v``
-    lines are copied.
+    lines are copied. A comment that ends the file with ``\\`` gets a blank
+    after it, so that the line end written after it does not continue it.
     """
     v = np.zeros((0, 3), np.int64) if copy_v else np.ascontiguousarray(layout.v_comments, dtype=np.int64)
     f = np.ascontiguousarray(layout.f_comments, dtype=np.int64)
     both = np.concatenate([v, f])
     lengths = both[:, 2] - both[:, 1]
+    last = text[np.maximum(both[:, 2] - 1, 0)] if len(both) else np.zeros(0, np.uint8)
+    padded = lengths + (last == 92)
     start = np.zeros(len(both) + 1, np.int64)
-    np.cumsum(lengths, out=start[1:])
-    index = np.repeat(both[:, 1] - start[:-1], lengths) + np.arange(int(start[-1]))
-    gathered = np.ascontiguousarray(text[index]) if len(index) else np.zeros(0, np.uint8)
+    np.cumsum(padded, out=start[1:])
+    gathered = np.full(int(start[-1]), 32, np.uint8)
+    if int(lengths.sum()):
+        # byte j of all comments, unpadded: from text[source[j]] to gathered[at[j]] (the blanks stay)
+        unpadded = np.concatenate([[0], np.cumsum(lengths)[:-1]])
+        j = np.arange(int(lengths.sum()))
+        source = np.repeat(both[:, 1] - unpadded, lengths) + j
+        at = np.repeat(start[:-1] - unpadded, lengths) + j
+        gathered[at] = text[source]
     moved = np.stack([both[:, 0], start[:-1], start[1:]], axis=1) if len(both) else both
     return np.ascontiguousarray(moved[: len(v)]), np.ascontiguousarray(moved[len(v):]), gathered
