@@ -1,16 +1,21 @@
-"""The whole ``perlin-warp displace`` command vs bare OBJ read + write, with peak memory.
+"""The whole ``perlin-warp displace`` process against a Python script that reads and writes the same OBJ with VTK.
 
-    python benchmarks/bench_cli.py [--subdivisions 8] [--repeat 3]
+    python benchmarks/bench_cli.py [--subdivisions 8] [--repeat 3] [--layouts vvtvn,vf] [--keep DIR]
 
-Writes a ~655k-vertex icosphere OBJ (with ``vt`` and ``vn``) to a temporary
-folder, then runs each variant as its own process (so peak RSS is that
-variant's alone, and interpreter start-up and imports are counted for all):
+Meshes: ``trimesh.creation.icosphere(subdivisions)`` (8: 655,362 vertices) as
+OBJ in two layouts: ``vvtvn``, what bench_obj_io.py writes (``%.8f`` v, vt,
+vn; ``f v/vt/vn``; 148 MB), and ``vf`` (``%.9g`` v and ``f v v v`` only;
+about 69 MB, the file issue 14 first measured). Every command runs as its own
+process, so start-up and imports count for all and each peak RSS (the
+process's, read by ``os.wait4``) is that command's alone:
 
 * VTK: ``vtkOBJReader`` + ``vtkOBJWriter`` (bare read + write, no work);
-* ``perlin-warp displace IN OUT`` (defaults: 4 octaves, analytic normals, CPU),
-  and with ``--octaves 1 --normals geometric``.
+* ``perlin-warp displace IN OUT`` (defaults: 4 octaves, analytic normals, CPU);
+* with ``--octaves 1 --normals geometric``; with ``--bump`` (normals only).
 
-Each row: median wall time of --repeat runs, ratio to the VTK row, peak RSS.
+Each row: median wall time of --repeat runs, its ratio to the VTK row of the
+same layout, and the largest peak RSS with its ratio. The commands of one
+repeat run back to back (VTK, then ours), so a busy machine slows them alike.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ import time
 import numpy as np
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 VTK = """
 import sys, vtk
@@ -34,72 +40,73 @@ w = vtk.vtkOBJWriter(); w.SetFileName(sys.argv[2]); w.SetInputData(r.GetOutput()
 """
 
 
-def make_obj(path: str, subdivisions: int) -> int:
+def make_vf(path: str, subdivisions: int) -> None:
     import trimesh
 
     sphere = trimesh.creation.icosphere(subdivisions=subdivisions)
-    v = np.asarray(sphere.vertices)
-    uv = np.stack([np.arctan2(v[:, 1], v[:, 0]) / (2 * np.pi) + 0.5, np.arccos(np.clip(v[:, 2], -1, 1)) / np.pi], 1)
-    with open(path, "w") as f:
-        f.write("".join(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v))
-        f.write("".join(f"vt {a:.9g} {b:.9g}\n" for a, b in uv))
-        f.write("".join(f"vn {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v))
-        faces = np.asarray(sphere.faces) + 1
-        f.write("".join(f"f {a}/{a}/{a} {b}/{b}/{b} {c}/{c}/{c}\n" for a, b, c in faces))
-    return len(v)
+    v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces) + 1
+    with open(path, "w") as out:
+        for fmt, rows in (("v %.9g %.9g %.9g\n", v), ("f %d %d %d\n", f)):
+            for lo in range(0, len(rows), 65536):
+                part = rows[lo:lo + 65536]
+                out.write((fmt * len(part)) % tuple(part.ravel().tolist()))
 
 
-def run(argv, repeat):
-    times, peaks = [], []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        done = subprocess.run(
-            argv,
-            capture_output=True,
-            text=True,
-            env=dict(os.environ, PYTHONPATH=ROOT),
-        )
-        times.append(time.perf_counter() - start)
-        if done.returncode != 0:
-            raise RuntimeError(f"{argv} failed: {done.stderr}")
-        peaks.append(_peak_kib(argv))
-    return statistics.median(times), max(peaks)
-
-
-def _peak_kib(argv) -> int:
-    """Peak RSS (KiB) of one more run of ``argv``, read with GNU time's format or resource."""
-    code = (
-        "import resource, subprocess, sys; subprocess.run(sys.argv[1:], check=True, capture_output=True); "
-        "print(resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
-    )
-    out = subprocess.run([sys.executable, "-c", code] + argv, capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=ROOT))
-    return int(out.stdout.strip() or 0)
+def run(argv) -> tuple[float, float]:
+    """(wall seconds, peak RSS MiB) of one process."""
+    start = time.perf_counter()
+    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                               env=dict(os.environ, PYTHONPATH=ROOT))
+    _, status, usage = os.wait4(process.pid, 0)
+    seconds = time.perf_counter() - start
+    stderr = process.stderr.read().decode(errors="replace")
+    process.stderr.close()
+    if status != 0:
+        raise RuntimeError(f"{argv} failed: {stderr}")
+    return seconds, usage.ru_maxrss / 1024
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--subdivisions", type=int, default=8)
     parser.add_argument("--repeat", type=int, default=3)
+    parser.add_argument("--layouts", default="vvtvn,vf", help="comma-separated: vvtvn, vf")
+    parser.add_argument("--keep", help="folder for the meshes (default: a temporary one)")
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        src = os.path.join(tmp, "sphere.obj")
-        n = make_obj(src, args.subdivisions)
-        out = os.path.join(tmp, "out.obj")
-        py = sys.executable
+    from bench_obj_io import make_mesh_file
+
+    folder = args.keep or tempfile.mkdtemp(prefix="bench_cli_")
+    os.makedirs(folder, exist_ok=True)
+    py = sys.executable
+    print(f"# perlin-warp CLI benchmark, {time.strftime('%Y-%m-%d %H:%M')}: icosphere({args.subdivisions}) OBJ, "
+          f"{os.cpu_count()} cores (load average {os.getloadavg()[0]:.1f}), median of {args.repeat} whole processes\n")
+    print(f"| {'layout':6} | {'command':<52} | {'s':>6} | {'x VTK':>6} | {'peak RSS MiB':>12} | {'x VTK':>6} |")
+    print(f"|{'-' * 8}|{'-' * 54}|{'-' * 7}:|{'-' * 7}:|{'-' * 13}:|{'-' * 7}:|")
+    for layout in args.layouts.split(","):
+        src = os.path.join(folder, f"sphere{args.subdivisions}_{layout}.obj")
+        if not os.path.exists(src):
+            (make_mesh_file if layout == "vvtvn" else make_vf)(src, args.subdivisions)
+        out = os.path.join(folder, "out.obj")
+        ours = [py, "-m", "perlin_warp", "displace", src, out, "--device", "cpu", "-q", "--force"]
         rows = [
             ("VTK vtkOBJReader + vtkOBJWriter (bare read + write)", [py, "-c", VTK, src, out]),
-            ("perlin-warp displace IN OUT (4 octaves, analytic normals)", [py, "-m", "perlin_warp", "displace", src, out, "--device", "cpu", "-q"]),
-            ("perlin-warp displace --octaves 1 --normals geometric", [py, "-m", "perlin_warp", "displace", src, out, "--device", "cpu", "-q", "--octaves", "1", "--normals", "geometric"]),
+            ("perlin-warp displace IN OUT (4 octaves, analytic)", ours),
+            ("perlin-warp displace --octaves 1 --normals geometric", ours + ["--octaves", "1", "--normals", "geometric"]),
+            ("perlin-warp displace --bump", ours + ["--bump"]),
         ]
-        results = [(label, *run(cmd, args.repeat)) for label, cmd in rows]
-        size_mb = os.path.getsize(src) / 1e6
-    print(f"# perlin-warp CLI benchmark, {time.strftime('%Y-%m-%d')}: icosphere OBJ, {n:,} vertices, {size_mb:.0f} MB, "
-          f"median of {args.repeat} whole processes\n")
-    print(f"| {'command':<58} | {'s':>6} | {'x VTK':>6} | {'peak RSS MiB':>12} |")
-    print(f"|{'-' * 60}|{'-' * 7}:|{'-' * 7}:|{'-' * 13}:|")
-    base = results[0][1]
-    for label, seconds, peak in results:
-        print(f"| {label:<58} | {seconds:>6.2f} | {seconds / base:>6.2f} | {peak / 1024:>12.0f} |")
+        samples = {label: [] for label, _ in rows}
+        for _ in range(args.repeat):
+            for label, cmd in rows:
+                samples[label].append(run(cmd))
+        base_s = statistics.median(s for s, _ in samples[rows[0][0]])
+        base_m = max(m for _, m in samples[rows[0][0]])
+        size = os.path.getsize(src) / 1e6
+        for label, _ in rows:
+            seconds = statistics.median(s for s, _ in samples[label])
+            peak = max(m for _, m in samples[label])
+            name = f"{layout} {size:.0f} MB"
+            print(f"| {name:6} | {label:<52} | {seconds:>6.2f} | {seconds / base_s:>6.2f} | {peak:>12.0f} | "
+                  f"{peak / base_m:>6.2f} |")
     return 0
 
 

@@ -542,7 +542,7 @@ def parse_pieces(
     extras: wp.array2d(dtype=wp.float64),
     texcoords: wp.array2d(dtype=wp.float64),
     normals: wp.array2d(dtype=wp.float64),
-    corners: wp.array2d(dtype=wp.int64),
+    corners: wp.array2d(dtype=wp.int32),
     face_end: wp.array(dtype=wp.int64),
     run_kind: wp.array(dtype=wp.int8),
     run_lo: wp.array(dtype=wp.int64),
@@ -771,9 +771,9 @@ def parse_pieces(
                         field_lo = field_hi + wp.int64(1)
                     at = pos_c + n
                     if at < wp.int64(corners.shape[0]):
-                        corners[at, 0] = resolved[0]
-                        corners[at, 1] = resolved[1]
-                        corners[at, 2] = resolved[2]
+                        corners[at, 0] = wp.int32(resolved[0])
+                        corners[at, 1] = wp.int32(resolved[1])
+                        corners[at, 2] = wp.int32(resolved[2])
                     elif bad == ERR_NONE:
                         bad = ERR_INTERNAL
                 n += wp.int64(1)
@@ -867,15 +867,15 @@ def _digits(v: wp.int64) -> wp.int64:
 
 
 @wp.func
-def _face_length(face_offsets: wp.array(dtype=wp.int64), corners: wp.array2d(dtype=wp.int64), f: wp.int64,
+def _face_length(face_offsets: wp.array(dtype=wp.int64), corners: wp.array2d(dtype=wp.int32), f: wp.int64,
                  vn_from_v: wp.int32) -> wp.int64:
     n = wp.int64(1)  # 'f'
     c = face_offsets[f]
     c_end = face_offsets[f + wp.int64(1)]
     while c < c_end:
-        v = corners[c, 0]
-        vt = corners[c, 1]
-        vn = corners[c, 2]
+        v = wp.int64(corners[c, 0])
+        vt = wp.int64(corners[c, 1])
+        vn = wp.int64(corners[c, 2])
         if vn_from_v != 0:
             vn = v
         n += wp.int64(1) + _digits(v + wp.int64(1))
@@ -891,14 +891,14 @@ def _face_length(face_offsets: wp.array(dtype=wp.int64), corners: wp.array2d(dty
 
 @wp.func
 def _write_face(out: wp.array(dtype=wp.uint8), at: wp.int64, face_offsets: wp.array(dtype=wp.int64),
-                corners: wp.array2d(dtype=wp.int64), f: wp.int64, vn_from_v: wp.int32) -> wp.int64:
+                corners: wp.array2d(dtype=wp.int32), f: wp.int64, vn_from_v: wp.int32) -> wp.int64:
     at = _put(out, at, 102)
     c = face_offsets[f]
     c_end = face_offsets[f + wp.int64(1)]
     while c < c_end:
-        v = corners[c, 0]
-        vt = corners[c, 1]
-        vn = corners[c, 2]
+        v = wp.int64(corners[c, 0])
+        vt = wp.int64(corners[c, 1])
+        vn = wp.int64(corners[c, 2])
         if vn_from_v != 0:
             vn = v
         at = _put(out, at, 32)
@@ -955,7 +955,7 @@ def measure_units(
     t64: wp.array2d(dtype=wp.uint64),
     t32: wp.array2d(dtype=wp.uint32),
     face_offsets: wp.array(dtype=wp.int64),
-    corners: wp.array2d(dtype=wp.int64),
+    corners: wp.array2d(dtype=wp.int32),
     vn_from_v: wp.int32,
     v_comments: wp.array2d(dtype=wp.int64),
     f_comments: wp.array2d(dtype=wp.int64),
@@ -1051,7 +1051,7 @@ def emit_units(
     slots: wp.array2d(dtype=wp.uint8),
     slot_length: wp.array(dtype=wp.int64),
     face_offsets: wp.array(dtype=wp.int64),
-    corners: wp.array2d(dtype=wp.int64),
+    corners: wp.array2d(dtype=wp.int32),
     vn_from_v: wp.int32,
     v_comments: wp.array2d(dtype=wp.int64),
     f_comments: wp.array2d(dtype=wp.int64),

@@ -86,7 +86,6 @@ class Layout:
                       self.text, self.eol, self.bom, self.v_comments, self.f_comments, self.holder)
 
 
-@dataclass(eq=False)  # arrays have no single truth value; compare fields explicitly
 class ObjFile:
     """A parsed OBJ file: the arrays, plus what is needed to write it back.
 
@@ -104,6 +103,9 @@ class ObjFile:
         CSR offsets of the faces (``f`` lines, file order) into ``corners``.
     corners : (c, 3) int64
         Zero-based absolute ``(v, vt, vn)`` per face corner, -1 where absent.
+        Held as int32 (half the memory of the largest array of a mesh); this
+        int64 copy is made on first access. :meth:`triangles`,
+        :meth:`vertex_normals` and the writer use the int32 array.
 
     Notes
     -----
@@ -115,15 +117,38 @@ class ObjFile:
     ``ObjFile`` keeps the file open and cannot be pickled.
     """
 
-    vertices: np.ndarray
-    texcoords: np.ndarray
-    normals: np.ndarray
-    face_offsets: np.ndarray
-    corners: np.ndarray
-    # (n, e) float64 numbers after x y z on each v line, NaN past a line's end; None when no line has any.
-    _v_extra: np.ndarray | None = field(default=None, repr=False)
-    _layout: Layout | None = field(default=None, repr=False)
-    _path: str = field(default="", repr=False)
+    def __init__(self, vertices: np.ndarray, texcoords: np.ndarray, normals: np.ndarray, face_offsets: np.ndarray,
+                 corners: np.ndarray, _v_extra: np.ndarray | None = None, _layout: "Layout | None" = None,
+                 _path: str = ""):
+        self.vertices = vertices
+        self.texcoords = texcoords
+        self.normals = normals
+        self.face_offsets = face_offsets
+        self.corners = corners
+        # (n, e) float64 numbers after x y z on each v line, NaN past a line's end; None when no line has any.
+        self._v_extra = _v_extra
+        self._layout = _layout
+        self._path = _path
+
+    @property
+    def corners(self) -> np.ndarray:
+        if self._corners64 is None:
+            self._corners64 = self._corners.astype(np.int64)
+        return self._corners64
+
+    @corners.setter
+    def corners(self, value) -> None:
+        value = np.asarray(value)
+        if value.ndim != 2 or value.shape[1] != 3 or not np.issubdtype(value.dtype, np.integer):
+            raise ValueError(f"corners must be an integer array of shape (c, 3), got {value.dtype} {value.shape}")
+        if value.size and (int(value.min()) < -1 or int(value.max()) >= 2**31 - 1):
+            raise ValueError("corners must hold indices in [-1, 2**31 - 1)")
+        self._corners = np.ascontiguousarray(value, dtype=np.int32)
+        self._corners64 = None
+
+    def __repr__(self) -> str:
+        return (f"ObjFile({self.n_vertices} vertices, {len(self.texcoords)} texcoords, {len(self.normals)} normals, "
+                f"{len(self.face_offsets) - 1} faces, path={self._path!r})")
 
     @property
     def n_vertices(self) -> int:
@@ -141,7 +166,8 @@ class ObjFile:
         face_index : (t,) int64
             Index of the face each triangle comes from.
         """
-        return fan_triangulate(self.face_offsets, self.corners[:, 0])
+        # One contiguous int32 copy of the vertex column (a strided int64 view would be copied twice).
+        return fan_triangulate(self.face_offsets, np.ascontiguousarray(self._corners[:, 0]))
 
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
@@ -155,24 +181,34 @@ class ObjFile:
             rows whose normals cancel, are 0. None when the file has no ``vn``
             or no corner references one.
         """
-        used = self.corners[:, 2] >= 0
+        used = self._corners[:, 2] >= 0
         if len(self.normals) == 0 or not used.any():
             return None
-        v, vn = (self.corners[:, 0], self.corners[:, 2]) if used.all() else (self.corners[used, 0],
-                                                                               self.corners[used, 2])
         n = self.n_vertices
-        # Most files give each vertex one normal (often vn index == v index): then the mean is that
-        # normal and one gather replaces three weighted bincounts.
-        which = np.full(n, -1, np.int64)
-        which[v] = vn
-        if (which[v] == vn).all():
-            acc = np.where((which >= 0)[:, None], self.normals[np.maximum(which, 0)], 0.0)
+        v, vn = self._corners[:, 0], self._corners[:, 2]
+        if len(self.normals) == n and np.array_equal(v, vn):
+            # The common export layout: normal i belongs to vertex i (f v/vt/v or v//v).
+            acc = np.array(self.normals, dtype=np.float64)
+            unused = np.ones(n, bool)
+            unused[v] = False
+            acc[unused] = 0.0
         else:
-            acc = np.stack([np.bincount(v, weights=self.normals[vn, j], minlength=n) for j in range(3)], axis=1)
-        length = np.linalg.norm(acc, axis=1, keepdims=True)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out = np.where(length > 0, acc / length, 0.0)
-        return out
+            if not used.all():
+                v, vn = v[used], vn[used]
+            # Most files give each vertex one normal: then the mean is that normal and one gather
+            # replaces three weighted bincounts.
+            which = np.full(n, -1, np.int64)
+            which[v] = vn
+            if (which[v] == vn).all():
+                acc = np.where((which >= 0)[:, None], self.normals[np.maximum(which, 0)], 0.0)
+            else:
+                acc = np.stack([np.bincount(v, weights=self.normals[vn, j], minlength=n) for j in range(3)], axis=1)
+        length = np.square(acc)
+        length = np.sqrt(np.add.reduce(length, axis=1))  # as np.linalg.norm(acc, axis=1)
+        nonzero = (length > 0)[:, None]
+        np.divide(acc, length[:, None], out=acc, where=nonzero)
+        np.copyto(acc, 0.0, where=~nonzero)
+        return acc
 
 
 def triangle_obj(vertices: np.ndarray, triangles: np.ndarray, texcoords: np.ndarray | None = None) -> ObjFile:
@@ -290,11 +326,12 @@ def split_by_texcoords(obj: ObjFile):
     vertices (triangle ``i`` comes from face ``obj.triangles()[1][i]``); a
     split vertex takes the ``vn`` of its first corner.
     """
-    has_vt = len(obj.texcoords) > 0 and (obj.corners[:, 1] >= 0).all()
-    key = obj.corners[:, 0] * (len(obj.texcoords) + 1) + (obj.corners[:, 1] + 1 if has_vt else 0)
+    corners = obj._corners
+    has_vt = len(obj.texcoords) > 0 and (corners[:, 1] >= 0).all()
+    key = corners[:, 0].astype(np.int64) * (len(obj.texcoords) + 1) + (corners[:, 1] + 1 if has_vt else 0)
     unique, first, inverse = np.unique(key, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
-    pair = obj.corners[first]
+    pair = corners[first].astype(np.int64)
     vertices = obj.vertices[pair[:, 0]]
     texcoords = obj.texcoords[pair[:, 1]] if has_vt else None
     normals = obj.normals[pair[:, 2]] if len(obj.normals) and (pair[:, 2] >= 0).all() else None

@@ -80,6 +80,9 @@ def read_obj(path) -> ObjFile:
     newline = finder.find(b"\n")
     eol = b"\r\n" if newline > 0 and text[newline - 1] == 13 else b"\n"
     bounds = _piece_bounds(finder, text, start, size)
+    # Finding the line ends near each piece boundary mapped the whole file (the kernel maps the pages
+    # around each one it faults in): let go of them until each group is read.
+    _release(holder, 0, size)
     if len(bounds) < 2:
         raise ObjError(f"{path}, line 1: the file is empty, it has no 'v' statement.")
 
@@ -122,7 +125,7 @@ def read_obj(path) -> ObjFile:
     extras = np.empty((n_v, n_extra)) if n_extra else np.empty((0, 0))
     texcoords = np.empty((n_vt, n_tex))
     normals = np.empty((n_vn, 3))
-    corners = np.empty((n_corners, 3), np.int64)
+    corners = np.empty((n_corners, 3), np.int32)
     face_offsets = np.empty(n_f + 1, np.int64)
     face_offsets[0] = 0
     run_kind = np.empty(n_runs, np.int8)
@@ -133,7 +136,8 @@ def read_obj(path) -> ObjFile:
     piece_out = np.zeros((n_pieces, K.N_OUT), np.int64)
 
     def warp_of(array):
-        dtype = {np.dtype(np.float64): wp.float64, np.dtype(np.int64): wp.int64, np.dtype(np.int8): wp.int8}[array.dtype]
+        dtype = {np.dtype(np.float64): wp.float64, np.dtype(np.int64): wp.int64, np.dtype(np.int32): wp.int32,
+                 np.dtype(np.int8): wp.int8}[array.dtype]
         return wp.array(array, dtype=dtype, copy=False, device=device)
 
     tables = _tables(wp, device)

@@ -22,6 +22,7 @@ import secrets
 import numpy as np
 
 from .obj_file import ELEMENT, F, MTLLIB, RAW, V, V_GEN, VN, VT, VT_GEN, ObjFile
+from .obj_read import _release
 
 __all__ = ["write_obj"]
 
@@ -262,7 +263,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     t64, _ = _bits(wp, obj.texcoords, device)
     t32 = wp.empty((0, 0), dtype=wp.uint32, device=device)
     face_offsets = wp.array(np.ascontiguousarray(obj.face_offsets, dtype=np.int64), dtype=wp.int64, copy=False, device=device)
-    corners = wp.array(np.ascontiguousarray(obj.corners, dtype=np.int64), dtype=wp.int64, copy=False, device=device)
+    corners = wp.array(obj._corners, dtype=wp.int32, copy=False, device=device)
     v_comments = wp.array(v_comments, dtype=wp.int64, device=device)
     f_comments = wp.array(f_comments, dtype=wp.int64, device=device)
     comment_text = wp.array(comment_text, dtype=wp.uint8, device=device)
@@ -322,6 +323,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
              Rows(slot_length[:m]), face_offsets, corners, vn_from_v, v_comments, f_comments],
             [out_wp], device, min_rows=1024)
         f.write(memoryview(buffer[0])[:total])
+        _release(layout.holder, w_lo, w_hi)  # the input's pages just copied (they stay in the file cache)
 
     for u0, u1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
         batch(u0, u1)

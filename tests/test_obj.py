@@ -174,15 +174,17 @@ def test_writes_are_deterministic_and_header_is_comments(tmp_path, rng):
 
 
 def test_face_indices_of_any_size_are_written_in_decimal(tmp_path):
-    # Indices are formatted in the kernels digit by digit: check every length up to 19 digits against Python.
+    # Indices are formatted in the kernels digit by digit: every length up to the largest index (2**31 - 2).
     obj = read_obj(_file(tmp_path, F.CUBE_PLAIN))
-    big = np.array([10**k - 1 for k in range(1, 19)] + [10**k for k in range(1, 19)] + [2**62, 2**31, 2**31 - 1])
+    big = np.array([10**k - 1 for k in range(1, 10)] + [10**k for k in range(0, 10)] + [2**31 - 2, 2**30, 77, 5])
     corners = np.stack([big, np.full(len(big), -1), big[::-1]], axis=1)[: 3 * (len(big) // 3)]
     made = objmod.ObjFile(obj.vertices, obj.texcoords, obj.normals, np.arange(0, len(corners) + 1, 3), corners,
                           _layout=obj_file.Layout.built([(obj_file.F, 0, len(corners) // 3)]))
     write_obj(tmp_path / "big.obj", made, obj.vertices)
     faces = [line.split()[1:] for line in (tmp_path / "big.obj").read_text().splitlines() if line.startswith("f ")]
     assert [c for face in faces for c in face] == [f"{v + 1}//{n + 1}" for v, _, n in corners.tolist()]
+    with pytest.raises(ValueError, match="corners"):
+        objmod.ObjFile(obj.vertices, obj.texcoords, obj.normals, np.arange(0, 4, 3), np.full((3, 3), 2**31))
 
 
 def test_real_mesh_round_trip(tmp_path):
