@@ -18,9 +18,9 @@ space, tab, CR, VT, FF and continuations; a UTF-8 BOM is skipped before a
 keyword. ``#`` ends the data of a statement (a trailing comment).
 
 Writing works on *units* (one generated line, or a piece of the input copied
-verbatim) in batches: :func:`measure_units` formats the float lines into a
-scratch slot per unit and returns every unit's length; after a prefix sum on
-the host :func:`emit_units` writes each unit at its offset.
+verbatim) in batches: :func:`measure_units` finds the shortest decimals of
+the float lines (kept per unit) and returns every unit's length; after a
+prefix sum on the host :func:`emit_units` writes each unit's text at its offset.
 
 Every array index is checked against the array's extent (the release build
 does no bounds checks), so a malformed file cannot make a kernel read or
@@ -867,6 +867,16 @@ def _digits(v: wp.int64) -> wp.int64:
 
 
 @wp.func
+def _copy(out: wp.array(dtype=wp.uint8), at: wp.int64, src: wp.array(dtype=wp.uint8), a: wp.int64, b: wp.int64) -> wp.int64:
+    k = a
+    while k < b:
+        out[at] = src[k]
+        at += wp.int64(1)
+        k += wp.int64(1)
+    return at
+
+
+@wp.func
 def _face_length(face_offsets: wp.array(dtype=wp.int64), corners: wp.array2d(dtype=wp.int32), f: wp.int64,
                  vn_from_v: wp.int32) -> wp.int64:
     n = wp.int64(1)  # 'f'
@@ -878,11 +888,18 @@ def _face_length(face_offsets: wp.array(dtype=wp.int64), corners: wp.array2d(dty
         vn = wp.int64(corners[c, 2])
         if vn_from_v != 0:
             vn = v
-        n += wp.int64(1) + _digits(v + wp.int64(1))
+        dv = _digits(v + wp.int64(1))
+        n += wp.int64(1) + dv
         if vt >= wp.int64(0):
-            n += wp.int64(1) + _digits(vt + wp.int64(1))
+            if vt == v:
+                n += wp.int64(1) + dv
+            else:
+                n += wp.int64(1) + _digits(vt + wp.int64(1))
         if vn >= wp.int64(0):
-            n += wp.int64(1) + _digits(vn + wp.int64(1))
+            if vn == v:
+                n += wp.int64(1) + dv
+            else:
+                n += wp.int64(1) + _digits(vn + wp.int64(1))
             if vt < wp.int64(0):
                 n += wp.int64(1)
         c += wp.int64(1)
@@ -902,39 +919,53 @@ def _write_face(out: wp.array(dtype=wp.uint8), at: wp.int64, face_offsets: wp.ar
         if vn_from_v != 0:
             vn = v
         at = _put(out, at, 32)
+        v_at = at
         at = num.write_int(out, at, v + wp.int64(1))
+        v_end = at
+        # indices equal to the vertex's (v/v/v, as many exporters write) are copied, not formatted again
         if vt >= wp.int64(0):
             at = _put(out, at, 47)
-            at = num.write_int(out, at, vt + wp.int64(1))
+            if vt == v:
+                at = _copy(out, at, out, v_at, v_end)
+            else:
+                at = num.write_int(out, at, vt + wp.int64(1))
         if vn >= wp.int64(0):
             at = _put(out, at, 47)
             if vt < wp.int64(0):
                 at = _put(out, at, 47)
-            at = num.write_int(out, at, vn + wp.int64(1))
+            if vn == v:
+                at = _copy(out, at, out, v_at, v_end)
+            else:
+                at = num.write_int(out, at, vn + wp.int64(1))
         c += wp.int64(1)
     return at
 
 
 @wp.func
-def _write_row(
-    slot: wp.array(dtype=wp.uint8),
-    at: wp.int64,
+def _store_row(
+    digits_out: wp.array(dtype=wp.uint64),
+    meta_out: wp.array(dtype=wp.int32),
+    count: wp.int32,
     bits64: wp.array2d(dtype=wp.uint64),
     bits32: wp.array2d(dtype=wp.uint32),
     row: wp.int64,
     inverse: wp.array2d(dtype=wp.uint64),
     positive: wp.array2d(dtype=wp.uint64),
-) -> wp.int64:
-    """`` x y z...`` of one row, from whichever of the float64 / float32 bit arrays holds the values."""
+):
+    """The shortest decimals of one row, from whichever of the float64 / float32 bit arrays holds it."""
     if bits32.shape[0] > 0:
         for k in range(bits32.shape[1]):
-            at = _put(slot, at, 32)
-            at = num.write_float32(slot, at, bits32[row, k], inverse, positive)
+            meta, digits = num.shortest32(bits32[row, k], inverse, positive)
+            digits_out[count] = digits
+            meta_out[count] = meta
+            count += 1
     else:
         for k in range(bits64.shape[1]):
-            at = _put(slot, at, 32)
-            at = num.write_float64(slot, at, bits64[row, k], inverse, positive)
-    return at
+            meta, digits = num.shortest64(bits64[row, k], inverse, positive)
+            digits_out[count] = digits
+            meta_out[count] = meta
+            count += 1
+    return count
 
 
 @wp.kernel
@@ -962,16 +993,18 @@ def measure_units(
     inverse: wp.array2d(dtype=wp.uint64),
     positive: wp.array2d(dtype=wp.uint64),
     # outputs
-    slots: wp.array2d(dtype=wp.uint8),
-    slot_length: wp.array(dtype=wp.int64),
+    unit_digits: wp.array2d(dtype=wp.uint64),
+    unit_meta: wp.array2d(dtype=wp.int32),
+    unit_numbers: wp.array(dtype=wp.int32),
     unit_length: wp.array(dtype=wp.int64),
 ):
+    # Float lines: the decimals are found here (Ryu) and kept per unit, so that emit_units only writes text.
     u = wp.tid()
     kind = unit_type[u]
     a = unit_a[u]
     b = unit_b[u]
     n = wp.int64(0)
-    s = wp.int64(0)
+    count = wp.int32(0)
     if kind == U_COPY:
         n = b - a
         if b == text_end and missing_eol != 0:
@@ -982,27 +1015,28 @@ def measure_units(
     elif kind == U_F:
         n = _face_length(face_offsets, corners, a, vn_from_v) + _comment_length(f_comments, a) + eol_length
     else:
-        slot = slots[u]
+        digits_out = unit_digits[u]
+        meta_out = unit_meta[u]
         if kind == U_V:
-            s = _put(slot, s, 118)
-            s = _write_row(slot, s, v64, v32, a, inverse, positive)
+            n = wp.int64(1) + _comment_length(v_comments, a)  # 'v'
+            count = _store_row(digits_out, meta_out, count, v64, v32, a, inverse, positive)
             for k in range(extra64.shape[1]):
                 bits = extra64[a, k]
                 if (bits << wp.uint64(1)) <= (wp.uint64(0x7FF) << wp.uint64(53)):  # NaN: the line has no such number
-                    s = _put(slot, s, 32)
-                    s = num.write_float64(slot, s, bits, inverse, positive)
-            n = s + _comment_length(v_comments, a) + eol_length
+                    meta, digits = num.shortest64(bits, inverse, positive)
+                    digits_out[count] = digits
+                    meta_out[count] = meta
+                    count += 1
         elif kind == U_VN:
-            s = _put(slot, s, 118)
-            s = _put(slot, s, 110)
-            s = _write_row(slot, s, n64, n32, a, inverse, positive)
-            n = s + eol_length
+            n = wp.int64(2)  # 'vn'
+            count = _store_row(digits_out, meta_out, count, n64, n32, a, inverse, positive)
         else:
-            s = _put(slot, s, 118)
-            s = _put(slot, s, 116)
-            s = _write_row(slot, s, t64, t32, a, inverse, positive)
-            n = s + eol_length
-    slot_length[u] = s
+            n = wp.int64(2)  # 'vt'
+            count = _store_row(digits_out, meta_out, count, t64, t32, a, inverse, positive)
+        for k in range(count):
+            n += wp.int64(1) + num.number_length(meta_out[k], digits_out[k])
+        n += eol_length
+    unit_numbers[u] = count
     unit_length[u] = n
 
 
@@ -1011,16 +1045,6 @@ def _put_eol(out: wp.array(dtype=wp.uint8), at: wp.int64, eol_length: wp.int64) 
     if eol_length == wp.int64(2):
         at = _put(out, at, 13)
     return _put(out, at, 10)
-
-
-@wp.func
-def _copy(out: wp.array(dtype=wp.uint8), at: wp.int64, src: wp.array(dtype=wp.uint8), a: wp.int64, b: wp.int64) -> wp.int64:
-    k = a
-    while k < b:
-        out[at] = src[k]
-        at += wp.int64(1)
-        k += wp.int64(1)
-    return at
 
 
 @wp.func
@@ -1048,8 +1072,9 @@ def emit_units(
     comment_text: wp.array(dtype=wp.uint8),
     missing_eol: wp.int32,
     eol_length: wp.int64,
-    slots: wp.array2d(dtype=wp.uint8),
-    slot_length: wp.array(dtype=wp.int64),
+    unit_digits: wp.array2d(dtype=wp.uint64),
+    unit_meta: wp.array2d(dtype=wp.int32),
+    unit_numbers: wp.array(dtype=wp.int32),
     face_offsets: wp.array(dtype=wp.int64),
     corners: wp.array2d(dtype=wp.int32),
     vn_from_v: wp.int32,
@@ -1076,8 +1101,14 @@ def emit_units(
         at = _put_comment(out, at, comment_text, f_comments, a)
         at = _put_eol(out, at, eol_length)
     else:
-        slot = slots[u]
-        at = _copy(out, at, slot, wp.int64(0), slot_length[u])
+        at = _put(out, at, 118)
+        if kind == U_VN:
+            at = _put(out, at, 110)
+        elif kind == U_VT:
+            at = _put(out, at, 116)
+        for k in range(unit_numbers[u]):
+            at = _put(out, at, 32)
+            at = num.write_number(out, at, unit_meta[u, k], unit_digits[u, k])
         if kind == U_V:
             at = _put_comment(out, at, comment_text, v_comments, a)
         at = _put_eol(out, at, eol_length)

@@ -297,15 +297,64 @@ def _pow5_factor(v: wp.uint64) -> wp.int32:
 
 
 @wp.func
-def _mul_shift(m: wp.uint64, mul_lo: wp.uint64, mul_hi: wp.uint64, j: wp.int32) -> wp.uint64:
-    """``(m * mul) >> j`` for a 128-bit ``mul`` and 64 < ``j`` < 128 (the result fits 64 bits)."""
-    high1, low1 = umul128(m, mul_hi)
-    high0, low0 = umul128(m, mul_lo)
-    s = high0 + low1
-    if s < high0:
-        high1 += _U1
-    dist = j - 64
-    return (high1 << wp.uint64(64 - dist)) | (s >> wp.uint64(dist))
+def _shift_right_128(lo: wp.uint64, hi: wp.uint64, dist: wp.int32) -> wp.uint64:
+    # 0 < dist < 64
+    return (hi << wp.uint64(64 - dist)) | (lo >> wp.uint64(dist))
+
+
+@wp.func
+def _mul_shift_all(m2: wp.uint64, mul_lo: wp.uint64, mul_hi: wp.uint64, j: wp.int32, mm_shift: wp.uint64):
+    """``(vr, vp, vm) = ((4 m2, 4 m2 + 2, 4 m2 - 1 - mm_shift) * mul) >> j`` from the one product ``2 m2 * mul``.
+
+    The three products differ by multiples of ``mul``, so two 64 x 128-bit
+    products do instead of six (Ryu's ``mulShiftAll64`` for targets without
+    128-bit multiplication).
+    """
+    m = m2 << _U1
+    tmp, lo = umul128(m, mul_lo)
+    hi, low1 = umul128(m, mul_hi)
+    mid = tmp + low1
+    if mid < tmp:
+        hi += _U1
+    # (2 m + 1) * mul
+    lo2 = lo + mul_lo
+    mid2 = mid + mul_hi
+    if lo2 < lo:
+        mid2 += _U1
+    hi2 = hi
+    if mid2 < mid:
+        hi2 += _U1
+    vp = _shift_right_128(mid2, hi2, j - 64 - 1)
+    vm = _U0
+    if mm_shift == _U1:
+        # (2 m - 1) * mul
+        lo3 = lo - mul_lo
+        mid3 = mid - mul_hi
+        if lo3 > lo:
+            mid3 -= _U1
+        hi3 = hi
+        if mid3 > mid:
+            hi3 -= _U1
+        vm = _shift_right_128(mid3, hi3, j - 64 - 1)
+    else:
+        # (4 m - 1) * mul
+        lo3 = lo + lo
+        mid3 = mid + mid
+        if lo3 < lo:
+            mid3 += _U1
+        hi3 = hi + hi
+        if mid3 < mid:
+            hi3 += _U1
+        lo4 = lo3 - mul_lo
+        mid4 = mid3 - mul_hi
+        if lo4 > lo3:
+            mid4 -= _U1
+        hi4 = hi3
+        if mid4 > mid3:
+            hi4 -= _U1
+        vm = _shift_right_128(mid4, hi4, j - 64)
+    vr = _shift_right_128(mid, hi, j - 64 - 1)
+    return vr, vp, vm
 
 
 @wp.func
@@ -348,11 +397,7 @@ def ryu_shortest(
         e10 = q
         k = _RYU_BITS + _pow5bits(q) - 1
         i = -e2 + q + k
-        lo = inverse[q, 0]
-        hi = inverse[q, 1]
-        vr = _mul_shift(wp.uint64(4) * m2, lo, hi, i)
-        vp = _mul_shift(wp.uint64(4) * m2 + wp.uint64(2), lo, hi, i)
-        vm = _mul_shift(wp.uint64(4) * m2 - _U1 - mm_shift, lo, hi, i)
+        vr, vp, vm = _mul_shift_all(m2, inverse[q, 0], inverse[q, 1], i, mm_shift)
         if q <= 21:
             if mv % _U5 == _U0:
                 vr_trailing_zeros = _pow5_factor(mv) >= q
@@ -369,11 +414,7 @@ def ryu_shortest(
         i = -e2 - q
         k = _pow5bits(i) - _RYU_BITS
         j = q - k
-        lo = positive[i, 0]
-        hi = positive[i, 1]
-        vr = _mul_shift(wp.uint64(4) * m2, lo, hi, j)
-        vp = _mul_shift(wp.uint64(4) * m2 + wp.uint64(2), lo, hi, j)
-        vm = _mul_shift(wp.uint64(4) * m2 - _U1 - mm_shift, lo, hi, j)
+        vr, vp, vm = _mul_shift_all(m2, positive[i, 0], positive[i, 1], j, mm_shift)
         if q <= 1:
             # mv has at least q trailing zero bits: vr is exact.
             vr_trailing_zeros = True
@@ -447,6 +488,45 @@ def _put_digits(out: wp.array(dtype=wp.uint8), at: wp.int64, v: wp.uint64, n: wp
 
 
 @wp.func
+def _put_point_digits(out: wp.array(dtype=wp.uint8), end: wp.int64, v: wp.uint64, n: wp.int32, frac: wp.int32):
+    """Write the ``n`` digits of ``v`` ending at ``out[end - 1]``, a '.' before the last ``frac`` (0: none).
+
+    Right to left, two digits per division.
+    """
+    k = end
+    f = frac
+    while f >= 2:
+        q = v // _U100
+        r = v - q * _U100
+        tens = r // _U10
+        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + r - tens * _U10)
+        out[k - wp.int64(2)] = wp.uint8(wp.uint64(48) + tens)
+        v = q
+        k -= wp.int64(2)
+        f -= 2
+    if f == 1:
+        q = v // _U10
+        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + v - q * _U10)
+        v = q
+        k -= wp.int64(1)
+    if frac > 0:
+        out[k - wp.int64(1)] = wp.uint8(46)  # '.'
+        k -= wp.int64(1)
+    m = n - frac
+    while m >= 2:
+        q = v // _U100
+        r = v - q * _U100
+        tens = r // _U10
+        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + r - tens * _U10)
+        out[k - wp.int64(2)] = wp.uint8(wp.uint64(48) + tens)
+        v = q
+        k -= wp.int64(2)
+        m -= 2
+    if m == 1:
+        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + v)
+
+
+@wp.func
 def write_decimal(out: wp.array(dtype=wp.uint8), at: wp.int64, negative: wp.int32, digits: wp.uint64, e10: wp.int32) -> wp.int64:
     """Write ``-+digits * 10**e10`` in the layout of the module docstring at ``out[at:]``; returns the end."""
     pos = at
@@ -456,14 +536,13 @@ def write_decimal(out: wp.array(dtype=wp.uint8), at: wp.int64, negative: wp.int3
     n = decimal_length(digits)
     x = e10 + n - 1  # exponent of the leading digit
     if x < -4 or x >= 16:
-        # d[.ddd]e+XX: the digits one place to the right, then the first moved left over the point
-        _put_digits(out, pos + wp.int64(1), digits, n)
-        out[pos] = out[pos + wp.int64(1)]
-        if n > 1:
-            out[pos + wp.int64(1)] = wp.uint8(46)  # '.'
-            pos += wp.int64(n + 1)
-        else:
-            pos += wp.int64(1)
+        # d[.ddd]e+XX
+        frac = n - 1
+        end = pos + wp.int64(n)
+        if frac > 0:
+            end += wp.int64(1)
+        _put_point_digits(out, end, digits, n, frac)
+        pos = end
         out[pos] = wp.uint8(101)  # 'e'
         pos += wp.int64(1)
         ax = x
@@ -487,12 +566,10 @@ def write_decimal(out: wp.array(dtype=wp.uint8), at: wp.int64, negative: wp.int3
             pos += wp.int64(1)
         return pos
     if x >= 0:
-        # the point inside the digits: write them shifted by one, then move the integer part left
-        _put_digits(out, pos + wp.int64(1), digits, n)
-        for k in range(x + 1):
-            out[pos + wp.int64(k)] = out[pos + wp.int64(k + 1)]
-        out[pos + wp.int64(x + 1)] = wp.uint8(46)
-        return pos + wp.int64(n + 1)
+        # the point inside the digits
+        end = pos + wp.int64(n + 1)
+        _put_point_digits(out, end, digits, n, -e10)
+        return end
     # 0.000ddd
     out[pos] = wp.uint8(48)
     out[pos + wp.int64(1)] = wp.uint8(46)
@@ -504,10 +581,86 @@ def write_decimal(out: wp.array(dtype=wp.uint8), at: wp.int64, negative: wp.int3
     return pos + wp.int64(n)
 
 
+# A number to write is (meta, digits): digits * 10**e10 with meta = e10 * 8 + special * 2 + negative,
+# special 0 (finite), 1 (nan) or 2 (inf).
+
+
 @wp.func
-def _write_special(out: wp.array(dtype=wp.uint8), at: wp.int64, negative: wp.int32, mantissa: wp.uint64) -> wp.int64:
-    """``nan``, ``inf`` or ``-inf``."""
-    if mantissa != _U0:
+def _meta(e10: wp.int32, special: wp.int32, negative: wp.int32) -> wp.int32:
+    return e10 * 8 + special * 2 + negative
+
+
+@wp.func
+def shortest64(bits: wp.uint64, inverse: wp.array2d(dtype=wp.uint64), positive: wp.array2d(dtype=wp.uint64)):
+    """``(meta, digits)`` of the float64 with IEEE ``bits``: the shortest decimal that reads back the same."""
+    negative = wp.int32(bits >> wp.uint64(63))
+    exponent = wp.int32((bits >> wp.uint64(52)) & wp.uint64(0x7FF))
+    mantissa = bits & ((_U1 << wp.uint64(52)) - _U1)
+    if exponent == 0x7FF:
+        if mantissa != _U0:
+            return _meta(0, 1, 0), _U0
+        return _meta(0, 2, negative), _U0
+    if exponent == 0 and mantissa == _U0:
+        return _meta(0, 0, negative), _U0
+    digits, e10 = ryu_shortest(mantissa, exponent, 52, 1023, inverse, positive)
+    return _meta(e10, 0, negative), digits
+
+
+@wp.func
+def shortest32(bits: wp.uint32, inverse: wp.array2d(dtype=wp.uint64), positive: wp.array2d(dtype=wp.uint64)):
+    """``(meta, digits)`` of the float32 with IEEE ``bits``: the shortest decimal that reads back (as float32) the same."""
+    b = wp.uint64(bits)
+    negative = wp.int32(b >> wp.uint64(31))
+    exponent = wp.int32((b >> wp.uint64(23)) & wp.uint64(0xFF))
+    mantissa = b & ((_U1 << wp.uint64(23)) - _U1)
+    if exponent == 0xFF:
+        if mantissa != _U0:
+            return _meta(0, 1, 0), _U0
+        return _meta(0, 2, negative), _U0
+    if exponent == 0 and mantissa == _U0:
+        return _meta(0, 0, negative), _U0
+    digits, e10 = ryu_shortest(mantissa, exponent, 23, 127, inverse, positive)
+    return _meta(e10, 0, negative), digits
+
+
+@wp.func
+def number_length(meta: wp.int32, digits: wp.uint64) -> wp.int64:
+    """Characters :func:`write_number` writes for ``(meta, digits)``."""
+    negative = wp.int64(meta & 1)
+    special = (meta >> 1) & 3
+    if special == 1:
+        return wp.int64(3)
+    if special == 2:
+        return wp.int64(3) + negative
+    e10 = meta >> 3
+    n = decimal_length(digits)
+    x = e10 + n - 1
+    if x < -4 or x >= 16:
+        ax = x
+        if x < 0:
+            ax = -x
+        nx = decimal_length(wp.uint64(ax))
+        if nx < 2:
+            nx = 2
+        point = wp.int64(0)
+        if n > 1:
+            point = wp.int64(1)
+        return negative + wp.int64(n) + point + wp.int64(2 + nx)
+    if e10 >= 0:
+        return negative + wp.int64(n + e10)
+    if x >= 0:
+        return negative + wp.int64(n + 1)
+    return negative + wp.int64(2 - x - 1 + n)
+
+
+@wp.func
+def write_number(out: wp.array(dtype=wp.uint8), at: wp.int64, meta: wp.int32, digits: wp.uint64) -> wp.int64:
+    """Write ``(meta, digits)`` at ``out[at:]`` (``nan``, ``inf``, ``-inf`` for the special ones); returns the end."""
+    negative = meta & 1
+    special = (meta >> 1) & 3
+    if special == 0:
+        return write_decimal(out, at, negative, digits, meta >> 3)
+    if special == 1:
         out[at] = wp.uint8(110)
         out[at + wp.int64(1)] = wp.uint8(97)
         out[at + wp.int64(2)] = wp.uint8(110)
@@ -519,50 +672,6 @@ def _write_special(out: wp.array(dtype=wp.uint8), at: wp.int64, negative: wp.int
     out[at + wp.int64(1)] = wp.uint8(110)
     out[at + wp.int64(2)] = wp.uint8(102)
     return at + wp.int64(3)
-
-
-@wp.func
-def write_float64(
-    out: wp.array(dtype=wp.uint8),
-    at: wp.int64,
-    bits: wp.uint64,
-    inverse: wp.array2d(dtype=wp.uint64),
-    positive: wp.array2d(dtype=wp.uint64),
-) -> wp.int64:
-    """Shortest round-trip text of the float64 with IEEE ``bits`` at ``out[at:]``; returns the end.
-
-    Non-finite values are written ``nan`` / ``inf`` / ``-inf``.
-    """
-    negative = wp.int32(bits >> wp.uint64(63))
-    exponent = wp.int32((bits >> wp.uint64(52)) & wp.uint64(0x7FF))
-    mantissa = bits & ((_U1 << wp.uint64(52)) - _U1)
-    if exponent == 0x7FF:
-        return _write_special(out, at, negative, mantissa)
-    if exponent == 0 and mantissa == _U0:
-        return write_decimal(out, at, negative, _U0, 0)
-    digits, e10 = ryu_shortest(mantissa, exponent, 52, 1023, inverse, positive)
-    return write_decimal(out, at, negative, digits, e10)
-
-
-@wp.func
-def write_float32(
-    out: wp.array(dtype=wp.uint8),
-    at: wp.int64,
-    bits: wp.uint32,
-    inverse: wp.array2d(dtype=wp.uint64),
-    positive: wp.array2d(dtype=wp.uint64),
-) -> wp.int64:
-    """Shortest text that reads back (rounded to float32) as the finite float32 with IEEE ``bits``."""
-    b = wp.uint64(bits)
-    negative = wp.int32(b >> wp.uint64(31))
-    exponent = wp.int32((b >> wp.uint64(23)) & wp.uint64(0xFF))
-    mantissa = b & ((_U1 << wp.uint64(23)) - _U1)
-    if exponent == 0xFF:
-        return _write_special(out, at, negative, mantissa)
-    if exponent == 0 and mantissa == _U0:
-        return write_decimal(out, at, negative, _U0, 0)
-    digits, e10 = ryu_shortest(mantissa, exponent, 23, 127, inverse, positive)
-    return write_decimal(out, at, negative, digits, e10)
 
 
 @wp.func

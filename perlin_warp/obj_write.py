@@ -6,10 +6,9 @@ The layout's runs become *units*: a generated ``v`` / ``vn`` / ``vt`` / ``f``
 line, or a piece of up to 256 KiB of the input copied byte for byte. Units go
 in batches (about 65536 lines' worth) through two Warp CPU
 kernels (:mod:`perlin_warp._obj_kernels`), split across the cores by
-:func:`perlin_warp._launch.launch_rows`: the first formats the float lines
-into a scratch slot per unit (shortest round-trip decimals, see
-:mod:`perlin_warp._obj_numbers`) and measures every unit, the second writes
-each unit at its offset (a prefix sum on the host) into one buffer, which
+:func:`perlin_warp._launch.launch_rows`: the first finds the shortest
+round-trip decimals of the float lines (see :mod:`perlin_warp._obj_numbers`)
+and measures every unit, the second writes each unit's text at its offset (a prefix sum on the host) into one buffer, which
 goes to the file. No Python runs per line or value; batches keep the memory
 small (one batch buffer, never the whole file).
 """
@@ -28,7 +27,6 @@ __all__ = ["write_obj"]
 
 _COPY_PIECE = 1 << 18  # bytes of input per copy unit
 _BATCH = 1 << 16  # units per batch, a copy unit counting _COPY_WEIGHT
-_NUMBER = 1 + 24  # a blank and the longest number
 _TABLES = {}
 
 
@@ -270,11 +268,11 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     vn_from_v = int(normals is not None)
     eol_length = len(eol)
     extras = 0 if obj._v_extra is None else obj._v_extra.shape[1]
-    width = max(1 + _NUMBER * (3 + extras), 2 + _NUMBER * 3, 2 + _NUMBER * max(1, obj.texcoords.shape[1]))
+    width = max(3 + extras, 3, obj.texcoords.shape[1])  # numbers on a line
     tables = _tables(wp, device)
-    slots = np.empty((_BATCH, width), np.uint8)
-    slots_wp = wp.array(slots, dtype=wp.uint8, copy=False, device=device)
-    slot_length = wp.empty(_BATCH, dtype=wp.int64, device=device)
+    unit_digits = wp.empty((_BATCH, width), dtype=wp.uint64, device=device)
+    unit_meta = wp.empty((_BATCH, width), dtype=wp.int32, device=device)
+    unit_numbers = wp.empty(_BATCH, dtype=wp.int32, device=device)
     unit_length = np.empty(_BATCH, np.int64)
     unit_length_wp = wp.array(unit_length, dtype=wp.int64, copy=False, device=device)
     buffer = [np.empty(0, np.uint8)]
@@ -309,7 +307,8 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
             K.measure_units, m,
             [Rows(t_wp), Rows(a_wp), Rows(b_wp), window, text_end, missing_eol, wp.int64(eol_length),
              v64, v32, extra64, n64, n32, t64, t32, face_offsets, corners, vn_from_v, v_comments, f_comments, *tables],
-            [Rows(slots_wp[:m]), Rows(slot_length[:m]), Rows(unit_length_wp[:m])], device, min_rows=1024)
+            [Rows(unit_digits[:m]), Rows(unit_meta[:m]), Rows(unit_numbers[:m]), Rows(unit_length_wp[:m])], device,
+            min_rows=1024)
         offsets = np.zeros(m + 1, np.int64)
         np.cumsum(unit_length[:m], out=offsets[1:])
         total = int(offsets[-1])
@@ -319,8 +318,8 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         launch_rows(
             K.emit_units, m,
             [Rows(t_wp), Rows(a_wp), Rows(b_wp), Rows(wp.array(offsets[:-1], dtype=wp.int64, device=device)), window,
-             text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), Rows(slots_wp[:m]),
-             Rows(slot_length[:m]), face_offsets, corners, vn_from_v, v_comments, f_comments],
+             text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), Rows(unit_digits[:m]),
+             Rows(unit_meta[:m]), Rows(unit_numbers[:m]), face_offsets, corners, vn_from_v, v_comments, f_comments],
             [out_wp], device, min_rows=1024)
         f.write(memoryview(buffer[0])[:total])
         _release(layout.holder, w_lo, w_hi)  # the input's pages just copied (they stay in the file cache)
