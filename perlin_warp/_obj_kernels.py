@@ -56,7 +56,8 @@ C_VCOM = wp.constant(6)
 C_FCOM = wp.constant(7)
 C_VMAX = wp.constant(8)
 C_VTMAX = wp.constant(9)
-N_COUNTS = 10
+C_SLASHES = wp.constant(10)  # '/' in f lines: none means no corner has a vt or vn
+N_COUNTS = 11
 N_BASES = 8  # the columns that are prefix-summed into first rows
 
 # Per-piece result of the parse pass: error record, then fallback count.
@@ -195,8 +196,9 @@ def _line_end(text: wp.array(dtype=wp.uint8), i: wp.int64, hi: wp.int64) -> wp.i
 
 @wp.func
 def _scan_statement(text: wp.array(dtype=wp.uint8), j: wp.int64, hi: wp.int64):
-    """``(line end, tokens before any '#', position of '#' or -1)`` for the statement data from ``j``."""
+    """``(line end, tokens before any '#', position of '#' or -1, '/' before any '#')`` for the data from ``j``."""
     tokens = wp.int64(0)
+    slashes = wp.int64(0)
     in_token = bool(False)
     while j < hi:
         c = _at(text, j)
@@ -204,14 +206,16 @@ def _scan_statement(text: wp.array(dtype=wp.uint8), j: wp.int64, hi: wp.int64):
             if not in_token:
                 tokens += wp.int64(1)
                 in_token = True
+            if c == 47:
+                slashes += wp.int64(1)
             j += wp.int64(1)
         elif c == 32 or c == 9 or c == 13 or c == 11 or c == 12:
             in_token = False
             j += wp.int64(1)
         elif c == 10:
-            return j, tokens, wp.int64(-1)
+            return j, tokens, wp.int64(-1), slashes
         elif c == 35:  # '#'
-            return _line_end(text, j, hi), tokens, j
+            return _line_end(text, j, hi), tokens, j, slashes
         else:
             b = _blank(text, j, hi)
             if b > wp.int64(0):
@@ -222,7 +226,7 @@ def _scan_statement(text: wp.array(dtype=wp.uint8), j: wp.int64, hi: wp.int64):
                     tokens += wp.int64(1)
                     in_token = True
                 j += wp.int64(1)
-    return hi, tokens, wp.int64(-1)
+    return hi, tokens, wp.int64(-1), slashes
 
 
 @wp.func
@@ -471,13 +475,14 @@ def count_pieces(
     n_fcom = wp.int64(0)
     v_max = wp.int64(0)
     vt_max = wp.int64(0)
+    n_slashes = wp.int64(0)
     previous = wp.int32(-1)
     while i < hi:
         j = _skip_leading(text, i, hi)
         kind, j = _keyword(text, j, hi)
         end = hi
         if kind == V or kind == VT or kind == VN or kind == F:
-            end, tokens, hash_at = _scan_statement(text, j, hi)
+            end, tokens, hash_at, slashes = _scan_statement(text, j, hi)
             if kind == V:
                 n_v += wp.int64(1)
                 v_max = wp.max(v_max, tokens)
@@ -491,6 +496,7 @@ def count_pieces(
             else:
                 n_f += wp.int64(1)
                 n_corners += tokens
+                n_slashes += slashes
                 if hash_at >= wp.int64(0):
                     n_fcom += wp.int64(1)
         else:
@@ -509,6 +515,7 @@ def count_pieces(
     counts[t, C_FCOM] = n_fcom
     counts[t, C_VMAX] = v_max
     counts[t, C_VTMAX] = vt_max
+    counts[t, C_SLASHES] = n_slashes
 
 
 @wp.func
@@ -542,7 +549,9 @@ def parse_pieces(
     extras: wp.array2d(dtype=wp.float64),
     texcoords: wp.array2d(dtype=wp.float64),
     normals: wp.array2d(dtype=wp.float64),
-    corners: wp.array2d(dtype=wp.int32),
+    corner_v: wp.array(dtype=wp.int32),
+    corner_vt: wp.array(dtype=wp.int32),
+    corner_vn: wp.array(dtype=wp.int32),
     face_end: wp.array(dtype=wp.int64),
     run_kind: wp.array(dtype=wp.int8),
     run_lo: wp.array(dtype=wp.int64),
@@ -769,11 +778,15 @@ def parse_pieces(
                                     bad_n = defined
                             resolved[what] = index
                         field_lo = field_hi + wp.int64(1)
+                    # (the vt / vn columns are empty when pass 1 saw no '/' in any face)
                     at = pos_c + n
-                    if at < wp.int64(corners.shape[0]):
-                        corners[at, 0] = wp.int32(resolved[0])
-                        corners[at, 1] = wp.int32(resolved[1])
-                        corners[at, 2] = wp.int32(resolved[2])
+                    if at < wp.int64(corner_v.shape[0]):
+                        corner_v[at] = wp.int32(resolved[0])
+                        if at < wp.int64(corner_vt.shape[0]):
+                            corner_vt[at] = wp.int32(resolved[1])
+                            corner_vn[at] = wp.int32(resolved[2])
+                        elif (has_vt or has_vn) and bad == ERR_NONE:
+                            bad = ERR_INTERNAL
                     elif bad == ERR_NONE:
                         bad = ERR_INTERNAL
                 n += wp.int64(1)
@@ -877,17 +890,30 @@ def _copy(out: wp.array(dtype=wp.uint8), at: wp.int64, src: wp.array(dtype=wp.ui
 
 
 @wp.func
-def _face_length(face_offsets: wp.array(dtype=wp.int64), corners: wp.array2d(dtype=wp.int32), f: wp.int64,
+def _corner(corner_v: wp.array(dtype=wp.int32), corner_vt: wp.array(dtype=wp.int32),
+            corner_vn: wp.array(dtype=wp.int32), c: wp.int64, vn_from_v: wp.int32):
+    """``(v, vt, vn)`` of corner ``c``, -1 where absent (an empty column: absent everywhere)."""
+    v = wp.int64(corner_v[c])
+    vt = wp.int64(-1)
+    vn = wp.int64(-1)
+    if corner_vt.shape[0] > 0:
+        vt = wp.int64(corner_vt[c])
+    if vn_from_v != 0:
+        vn = v
+    elif corner_vn.shape[0] > 0:
+        vn = wp.int64(corner_vn[c])
+    return v, vt, vn
+
+
+@wp.func
+def _face_length(face_offsets: wp.array(dtype=wp.int64), corner_v: wp.array(dtype=wp.int32),
+                 corner_vt: wp.array(dtype=wp.int32), corner_vn: wp.array(dtype=wp.int32), f: wp.int64,
                  vn_from_v: wp.int32) -> wp.int64:
     n = wp.int64(1)  # 'f'
     c = face_offsets[f]
     c_end = face_offsets[f + wp.int64(1)]
     while c < c_end:
-        v = wp.int64(corners[c, 0])
-        vt = wp.int64(corners[c, 1])
-        vn = wp.int64(corners[c, 2])
-        if vn_from_v != 0:
-            vn = v
+        v, vt, vn = _corner(corner_v, corner_vt, corner_vn, c, vn_from_v)
         dv = _digits(v + wp.int64(1))
         n += wp.int64(1) + dv
         if vt >= wp.int64(0):
@@ -908,16 +934,13 @@ def _face_length(face_offsets: wp.array(dtype=wp.int64), corners: wp.array2d(dty
 
 @wp.func
 def _write_face(out: wp.array(dtype=wp.uint8), at: wp.int64, face_offsets: wp.array(dtype=wp.int64),
-                corners: wp.array2d(dtype=wp.int32), f: wp.int64, vn_from_v: wp.int32) -> wp.int64:
+                corner_v: wp.array(dtype=wp.int32), corner_vt: wp.array(dtype=wp.int32),
+                corner_vn: wp.array(dtype=wp.int32), f: wp.int64, vn_from_v: wp.int32) -> wp.int64:
     at = _put(out, at, 102)
     c = face_offsets[f]
     c_end = face_offsets[f + wp.int64(1)]
     while c < c_end:
-        v = wp.int64(corners[c, 0])
-        vt = wp.int64(corners[c, 1])
-        vn = wp.int64(corners[c, 2])
-        if vn_from_v != 0:
-            vn = v
+        v, vt, vn = _corner(corner_v, corner_vt, corner_vn, c, vn_from_v)
         at = _put(out, at, 32)
         v_at = at
         at = num.write_int(out, at, v + wp.int64(1))
@@ -986,7 +1009,9 @@ def measure_units(
     t64: wp.array2d(dtype=wp.uint64),
     t32: wp.array2d(dtype=wp.uint32),
     face_offsets: wp.array(dtype=wp.int64),
-    corners: wp.array2d(dtype=wp.int32),
+    corner_v: wp.array(dtype=wp.int32),
+    corner_vt: wp.array(dtype=wp.int32),
+    corner_vn: wp.array(dtype=wp.int32),
     vn_from_v: wp.int32,
     v_comments: wp.array2d(dtype=wp.int64),
     f_comments: wp.array2d(dtype=wp.int64),
@@ -1013,7 +1038,8 @@ def measure_units(
     elif kind == U_AUX:
         n = b - a
     elif kind == U_F:
-        n = _face_length(face_offsets, corners, a, vn_from_v) + _comment_length(f_comments, a) + eol_length
+        n = (_face_length(face_offsets, corner_v, corner_vt, corner_vn, a, vn_from_v) + _comment_length(f_comments, a)
+             + eol_length)
     else:
         digits_out = unit_digits[u]
         meta_out = unit_meta[u]
@@ -1076,7 +1102,9 @@ def emit_units(
     unit_meta: wp.array2d(dtype=wp.int32),
     unit_numbers: wp.array(dtype=wp.int32),
     face_offsets: wp.array(dtype=wp.int64),
-    corners: wp.array2d(dtype=wp.int32),
+    corner_v: wp.array(dtype=wp.int32),
+    corner_vt: wp.array(dtype=wp.int32),
+    corner_vn: wp.array(dtype=wp.int32),
     vn_from_v: wp.int32,
     v_comments: wp.array2d(dtype=wp.int64),
     f_comments: wp.array2d(dtype=wp.int64),
@@ -1097,7 +1125,7 @@ def emit_units(
     elif kind == U_AUX:
         at = _copy(out, at, aux, a, b)
     elif kind == U_F:
-        at = _write_face(out, at, face_offsets, corners, a, vn_from_v)
+        at = _write_face(out, at, face_offsets, corner_v, corner_vt, corner_vn, a, vn_from_v)
         at = _put_comment(out, at, comment_text, f_comments, a)
         at = _put_eol(out, at, eol_length)
     else:

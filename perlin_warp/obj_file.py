@@ -103,9 +103,10 @@ class ObjFile:
         CSR offsets of the faces (``f`` lines, file order) into ``corners``.
     corners : (c, 3) int64
         Zero-based absolute ``(v, vt, vn)`` per face corner, -1 where absent.
-        Held as int32 (half the memory of the largest array of a mesh); this
-        int64 copy is made on first access. :meth:`triangles`,
-        :meth:`vertex_normals` and the writer use the int32 array.
+        Held as int32 columns, a column absent everywhere not at all (a
+        third of the memory for ``f v v v``, half for ``f v/vt/vn``: this is
+        a mesh's largest array); this int64 array is made on first access.
+        :meth:`triangles`, :meth:`vertex_normals` and the writer use the columns.
 
     Notes
     -----
@@ -133,7 +134,11 @@ class ObjFile:
     @property
     def corners(self) -> np.ndarray:
         if self._corners64 is None:
-            self._corners64 = self._corners.astype(np.int64)
+            out = np.full((len(self._cv), 3), -1, np.int64)
+            for k, column in enumerate(self._columns()):
+                if column is not None:
+                    out[:, k] = column
+            self._corners64 = out
         return self._corners64
 
     @corners.setter
@@ -143,8 +148,16 @@ class ObjFile:
             raise ValueError(f"corners must be an integer array of shape (c, 3), got {value.dtype} {value.shape}")
         if value.size and (int(value.min()) < -1 or int(value.max()) >= 2**31 - 1):
             raise ValueError("corners must hold indices in [-1, 2**31 - 1)")
-        self._corners = np.ascontiguousarray(value, dtype=np.int32)
+        columns = [np.ascontiguousarray(value[:, k], dtype=np.int32) for k in range(3)]
+        self._set_columns(*[c if k == 0 or (c >= 0).any() else None for k, c in enumerate(columns)])
+
+    def _set_columns(self, v: np.ndarray, vt: np.ndarray | None, vn: np.ndarray | None) -> None:
+        """The corners as (c,) int32 columns; None for a column absent at every corner."""
+        self._cv, self._cvt, self._cvn = v, vt, vn
         self._corners64 = None
+
+    def _columns(self):
+        return self._cv, self._cvt, self._cvn
 
     def __repr__(self) -> str:
         return (f"ObjFile({self.n_vertices} vertices, {len(self.texcoords)} texcoords, {len(self.normals)} normals, "
@@ -167,7 +180,7 @@ class ObjFile:
             Index of the face each triangle comes from.
         """
         # One contiguous int32 copy of the vertex column (a strided int64 view would be copied twice).
-        return fan_triangulate(self.face_offsets, np.ascontiguousarray(self._corners[:, 0]))
+        return fan_triangulate(self.face_offsets, self._cv)
 
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
@@ -181,11 +194,13 @@ class ObjFile:
             rows whose normals cancel, are 0. None when the file has no ``vn``
             or no corner references one.
         """
-        used = self._corners[:, 2] >= 0
-        if len(self.normals) == 0 or not used.any():
+        if len(self.normals) == 0 or self._cvn is None:
+            return None
+        used = self._cvn >= 0
+        if not used.any():
             return None
         n = self.n_vertices
-        v, vn = self._corners[:, 0], self._corners[:, 2]
+        v, vn = self._cv, self._cvn
         if len(self.normals) == n and np.array_equal(v, vn):
             # The common export layout: normal i belongs to vertex i (f v/vt/v or v//v).
             acc = np.array(self.normals, dtype=np.float64)
@@ -326,14 +341,15 @@ def split_by_texcoords(obj: ObjFile):
     vertices (triangle ``i`` comes from face ``obj.triangles()[1][i]``); a
     split vertex takes the ``vn`` of its first corner.
     """
-    corners = obj._corners
-    has_vt = len(obj.texcoords) > 0 and (corners[:, 1] >= 0).all()
-    key = corners[:, 0].astype(np.int64) * (len(obj.texcoords) + 1) + (corners[:, 1] + 1 if has_vt else 0)
+    cv, cvt, cvn = obj._columns()
+    has_vt = len(obj.texcoords) > 0 and cvt is not None and (cvt >= 0).all()
+    key = cv.astype(np.int64) * (len(obj.texcoords) + 1) + (cvt + 1 if has_vt else 0)
     unique, first, inverse = np.unique(key, return_index=True, return_inverse=True)
     inverse = inverse.reshape(-1)
-    pair = corners[first].astype(np.int64)
-    vertices = obj.vertices[pair[:, 0]]
-    texcoords = obj.texcoords[pair[:, 1]] if has_vt else None
-    normals = obj.normals[pair[:, 2]] if len(obj.normals) and (pair[:, 2] >= 0).all() else None
+    vertices = obj.vertices[cv[first]]
+    texcoords = obj.texcoords[cvt[first]] if has_vt else None
+    normals = None
+    if len(obj.normals) and cvn is not None and (cvn[first] >= 0).all():
+        normals = obj.normals[cvn[first]]
     triangles, _ = fan_triangulate(obj.face_offsets, inverse)
     return vertices, triangles, texcoords, normals

@@ -125,7 +125,11 @@ def read_obj(path) -> ObjFile:
     extras = np.empty((n_v, n_extra)) if n_extra else np.empty((0, 0))
     texcoords = np.empty((n_vt, n_tex))
     normals = np.empty((n_vn, 3))
-    corners = np.empty((n_corners, 3), np.int32)
+    # Without any '/' in the faces no corner has a vt or vn: those columns are not even allocated.
+    slashed = int(counts[:, K.C_SLASHES].sum()) > 0
+    corner_v = np.empty(n_corners, np.int32)
+    corner_vt = np.empty(n_corners if slashed else 0, np.int32)
+    corner_vn = np.empty(n_corners if slashed else 0, np.int32)
     face_offsets = np.empty(n_f + 1, np.int64)
     face_offsets[0] = 0
     run_kind = np.empty(n_runs, np.int8)
@@ -141,8 +145,8 @@ def read_obj(path) -> ObjFile:
         return wp.array(array, dtype=dtype, copy=False, device=device)
 
     tables = _tables(wp, device)
-    outputs = [warp_of(a) for a in (vertices, extras, texcoords, normals, corners, face_offsets[1:], run_kind,
-                                    run_lo, run_first, v_comments, f_comments)]
+    outputs = [warp_of(a) for a in (vertices, extras, texcoords, normals, corner_v, corner_vt, corner_vn,
+                                    face_offsets[1:], run_kind, run_lo, run_first, v_comments, f_comments)]
     scalars = [wp.int64(n_v), wp.int64(n_vt), wp.int64(n_vn)]
 
     def parse(g0, g1, pieces, fallback_base, records, out):
@@ -197,8 +201,12 @@ def read_obj(path) -> ObjFile:
                     v_comments=v_comments, f_comments=f_comments, holder=holder)
     if not n_vt:
         texcoords = np.zeros((0, 2))
-    return ObjFile(vertices=vertices, texcoords=texcoords, normals=normals, face_offsets=face_offsets,
-                   corners=corners, _v_extra=extras if n_extra else None, _layout=layout, _path=path)
+    obj = ObjFile(vertices=vertices, texcoords=texcoords, normals=normals, face_offsets=face_offsets,
+                  corners=np.zeros((0, 3), np.int32), _v_extra=extras if n_extra else None, _layout=layout, _path=path)
+    # A column with no index at all (f v//vn has no vt) is not kept.
+    obj._set_columns(corner_v, corner_vt if slashed and (corner_vt >= 0).any() else None,
+                     corner_vn if slashed and (corner_vn >= 0).any() else None)
+    return obj
 
 
 def _open(path):

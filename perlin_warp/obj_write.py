@@ -261,7 +261,8 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     t64, _ = _bits(wp, obj.texcoords, device)
     t32 = wp.empty((0, 0), dtype=wp.uint32, device=device)
     face_offsets = wp.array(np.ascontiguousarray(obj.face_offsets, dtype=np.int64), dtype=wp.int64, copy=False, device=device)
-    corners = wp.array(obj._corners, dtype=wp.int32, copy=False, device=device)
+    corners = [wp.array(c if c is not None else np.zeros(0, np.int32), dtype=wp.int32, copy=False, device=device)
+               for c in obj._columns()]
     v_comments = wp.array(v_comments, dtype=wp.int64, device=device)
     f_comments = wp.array(f_comments, dtype=wp.int64, device=device)
     comment_text = wp.array(comment_text, dtype=wp.uint8, device=device)
@@ -306,7 +307,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         launch_rows(
             K.measure_units, m,
             [Rows(t_wp), Rows(a_wp), Rows(b_wp), window, text_end, missing_eol, wp.int64(eol_length),
-             v64, v32, extra64, n64, n32, t64, t32, face_offsets, corners, vn_from_v, v_comments, f_comments, *tables],
+             v64, v32, extra64, n64, n32, t64, t32, face_offsets, *corners, vn_from_v, v_comments, f_comments, *tables],
             [Rows(unit_digits[:m]), Rows(unit_meta[:m]), Rows(unit_numbers[:m]), Rows(unit_length_wp[:m])], device,
             min_rows=1024)
         offsets = np.zeros(m + 1, np.int64)
@@ -319,7 +320,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
             K.emit_units, m,
             [Rows(t_wp), Rows(a_wp), Rows(b_wp), Rows(wp.array(offsets[:-1], dtype=wp.int64, device=device)), window,
              text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), Rows(unit_digits[:m]),
-             Rows(unit_meta[:m]), Rows(unit_numbers[:m]), face_offsets, corners, vn_from_v, v_comments, f_comments],
+             Rows(unit_meta[:m]), Rows(unit_numbers[:m]), face_offsets, *corners, vn_from_v, v_comments, f_comments],
             [out_wp], device, min_rows=1024)
         f.write(memoryview(buffer[0])[:total])
         _release(layout.holder, w_lo, w_hi)  # the input's pages just copied (they stay in the file cache)
