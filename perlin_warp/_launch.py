@@ -169,13 +169,16 @@ def _split(arg: Rows, start: int, stop: int) -> wp.array:
     return array[:, start:stop] if axis else array[start:stop]
 
 
-def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: int = _MIN_ROWS_PER_THREAD) -> None:
+def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: int = _MIN_ROWS_PER_THREAD,
+                chunks_per_thread: int = 1) -> None:
     """``wp.launch(kernel, n, ...)`` for a kernel whose thread ``i`` only touches row ``i``.
 
     Arguments wrapped in :class:`Rows` are per-row arrays (sliced per chunk);
     the others are passed unchanged. On the CPU the rows are split across
     cores, each core getting at least ``min_rows`` rows (lower it for rows
-    that are each a lot of work); on CUDA this is one ordinary launch.
+    that are each a lot of work); ``chunks_per_thread > 1`` cuts them finer,
+    so that a core slowed by other work takes fewer chunks. On CUDA this is
+    one ordinary launch.
     """
     if n == 0:
         return
@@ -183,7 +186,8 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: i
     if threads <= 1:
         wp.launch(kernel, dim=n, inputs=_unwrap(inputs, 0, n), outputs=_unwrap(outputs, 0, n), device=device)
         return
-    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
+    chunks = min(n, threads * max(1, chunks_per_thread))
+    _launch_chunks(kernel, n, chunks, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
 
 
 class Accumulator:

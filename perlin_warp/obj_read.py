@@ -109,7 +109,7 @@ def read_obj(path) -> ObjFile:
         g_lo, text_wp = group_text(g0, g1)
         launch_rows(K.count_pieces, g1 - g0, [text_wp, Rows(relative(bounds[g0:g1], g_lo)),
                                                Rows(relative(bounds[g0 + 1:g1 + 1], g_lo))],
-                    [Rows(counts_wp[g0:g1])], device, min_rows=1)
+                    [Rows(counts_wp[g0:g1])], device, min_rows=1, chunks_per_thread=4)
         _release(holder, bounds[g0], bounds[g1])
     totals = counts[:, : K.N_BASES].sum(axis=0)
     n_v, n_vt, n_vn, n_f, n_corners, n_runs, n_vcom, n_fcom = (int(x) for x in totals)
@@ -156,7 +156,7 @@ def read_obj(path) -> ObjFile:
                     [text_wp, wp.int64(g_lo), Rows(relative(bounds[pieces], g_lo)),
                      Rows(relative(bounds[pieces + 1], g_lo)), Rows(warp_of(np.ascontiguousarray(base[pieces]))),
                      Rows(warp_of(fallback_base)), *scalars, *tables],
-                    [*outputs, records, Rows(out)], device, min_rows=1)
+                    [*outputs, records, Rows(out)], device, min_rows=1, chunks_per_thread=4)
 
     no_records = wp.empty((0, 5), dtype=wp.int64, device=device)
     out_wp = warp_of(piece_out)

@@ -20,7 +20,7 @@ import secrets
 
 import numpy as np
 
-from .obj_file import ELEMENT, F, MTLLIB, RAW, V, V_GEN, VN, VT, VT_GEN, ObjFile
+from .obj_file import ELEMENT, F, MTLLIB, RAW, V, V_GEN, VN, VT, VT_GEN, Layout, ObjFile
 from .obj_read import _release
 
 __all__ = ["write_obj"]
@@ -87,6 +87,10 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     n = obj.n_vertices
     layout = obj._layout
     copy_v = vertices is None and layout is not None and layout.text is not None
+    if layout is None:
+        # An ObjFile made from arrays: its v (vt) and f lines.
+        runs = [(V_GEN, 0, n)] + ([(VT_GEN, 0, len(obj.texcoords))] if len(obj.texcoords) else [])
+        obj._layout = Layout.built(runs + [(F, 0, len(obj.face_offsets) - 1)])
     vertices = obj.vertices if vertices is None else vertices
     vertices = _check_rows("vertices", vertices, n)
     if normals is not None:
@@ -309,7 +313,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
             [Rows(t_wp), Rows(a_wp), Rows(b_wp), window, text_end, missing_eol, wp.int64(eol_length),
              v64, v32, extra64, n64, n32, t64, t32, face_offsets, *corners, vn_from_v, v_comments, f_comments, *tables],
             [Rows(unit_digits[:m]), Rows(unit_meta[:m]), Rows(unit_numbers[:m]), Rows(unit_length_wp[:m])], device,
-            min_rows=1024)
+            min_rows=1024, chunks_per_thread=4)
         offsets = np.zeros(m + 1, np.int64)
         np.cumsum(unit_length[:m], out=offsets[1:])
         total = int(offsets[-1])
@@ -321,7 +325,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
             [Rows(t_wp), Rows(a_wp), Rows(b_wp), Rows(wp.array(offsets[:-1], dtype=wp.int64, device=device)), window,
              text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), Rows(unit_digits[:m]),
              Rows(unit_meta[:m]), Rows(unit_numbers[:m]), face_offsets, *corners, vn_from_v, v_comments, f_comments],
-            [out_wp], device, min_rows=1024)
+            [out_wp], device, min_rows=1024, chunks_per_thread=4)
         f.write(memoryview(buffer[0])[:total])
         _release(layout.holder, w_lo, w_hi)  # the input's pages just copied (they stay in the file cache)
 

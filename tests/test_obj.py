@@ -359,3 +359,43 @@ def test_split_by_texcoords_and_triangle_obj_round_trip(tmp_path):
     np.testing.assert_array_equal(back.corners[:, 0], triangles.reshape(-1))
     np.testing.assert_array_equal(back.corners[:, 1], triangles.reshape(-1))
     np.testing.assert_array_equal(back.corners[:, 2], triangles.reshape(-1))
+
+
+def test_unmappable_files_are_read_the_same(tmp_path, monkeypatch):
+    # Pipes and some file systems cannot be memory-mapped: the reader reads the bytes instead.
+    import mmap
+
+    from perlin_warp import obj_read
+
+    path = _file(tmp_path, F.NGON)
+    mapped = read_obj(path)
+
+    def refuse(*args, **kwargs):
+        raise OSError("not mappable")
+
+    monkeypatch.setattr(obj_read.mmap, "mmap", refuse)
+    read = read_obj(path)
+    for name in ("vertices", "texcoords", "normals", "face_offsets", "corners"):
+        np.testing.assert_array_equal(getattr(read, name), getattr(mapped, name))
+    write_obj(tmp_path / "out.obj", read, None)
+    assert _statements((tmp_path / "out.obj").read_text()) == _statements(F.NGON)
+    assert mmap.mmap is refuse  # (the patch was in effect)
+
+
+def test_an_obj_made_from_arrays_writes_its_v_vt_and_f(tmp_path):
+    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    made = objmod.ObjFile(vertices, np.array([[0.0, 0], [1, 0], [0, 1]]), np.zeros((0, 3)), np.array([0, 3]),
+                          np.array([[0, 0, -1], [1, 1, -1], [2, 2, -1]]))
+    write_obj(tmp_path / "m.obj", made, vertices)
+    assert (tmp_path / "m.obj").read_text() == "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n"
+
+
+def test_reading_and_writing_run_on_the_cpu_whatever_the_default_device(tmp_path, device):
+    # The kernels work on the file's bytes in host memory; a CUDA default device must not move them.
+    import warp as wp
+
+    with wp.ScopedDevice(device):
+        obj = read_obj(_file(tmp_path, F.CUBE))
+        write_obj(tmp_path / "out.obj", obj, obj.vertices)
+    np.testing.assert_array_equal(obj.vertices, F.CUBE_VERTICES)
+    assert (tmp_path / "out.obj").read_bytes() == F.CUBE.encode()
