@@ -393,53 +393,64 @@ def _parse_number(
 
 @wp.func
 def _parse_corner(text: wp.array(dtype=wp.uint8), a: wp.int64, hi: wp.int64):
-    """One face corner from ``a``: ``(status, (v, vt, vn) as written, parts, end)``.
+    """One face corner from ``a``: ``(status, (v, vt, vn) as written, field lengths, parts, end)``.
 
     ``parts`` = 1 + the number of '/'; status 0, ``ERR_MALFORMED`` (not ``v``,
     ``v/vt``, ``v//vn`` or ``v/vt/vn``) or ``ERR_NONINTEGER`` (a field that is
-    not ``[+-]? digits``). Values saturate at +-2**62. An absent vt is 0.
+    not ``[+-]? digits``). Values saturate at +-2**62; absent ones are 0.
     """
     values = wp.vector(wp.int64(0), wp.int64(0), wp.int64(0))
     lengths = wp.vector(wp.int64(0), wp.int64(0), wp.int64(0))
     part = wp.int32(0)
     negative = bool(False)
     digits = wp.int32(0)
+    length = wp.int64(0)
     bad = bool(False)
     value = wp.int64(0)
     i = a
     while True:
-        end = _ends_token(text, i, hi)
-        c = wp.int32(47)
-        if not end:
+        # One load per byte; a field closes at '/' or where the token ends.
+        close = bool(False)
+        stop = bool(False)
+        if i >= hi:
+            stop = True
+        else:
             c = _at(text, i)
-        if c >= 48 and c <= 57:
-            if value <= _SAT_10:
-                value = value * wp.int64(10) + wp.int64(c - 48)
-            digits += 1
+            if c >= 48 and c <= 57:
+                if value <= _SAT_10:
+                    value = value * wp.int64(10) + wp.int64(c - 48)
+                digits += 1
+                length += wp.int64(1)
+            elif c == 47:  # '/'
+                close = True
+            elif c > 35 and c != 92:
+                if (c == 43 or c == 45) and length == wp.int64(0):
+                    negative = c == 45
+                else:
+                    bad = True
+                length += wp.int64(1)
+            elif c == 10 or c == 35 or _blank(text, i, hi) > wp.int64(0):
+                stop = True
+            else:  # another byte in the token ('!', '"', a control character, a lone '\')
+                bad = True
+                length += wp.int64(1)
+        if close or stop:
             if part < 3:
-                lengths[part] += wp.int64(1)
-        elif c == 47:  # '/' (or the end): close the field
-            if part < 3:
-                if lengths[part] > wp.int64(0) and digits == 0:
+                if length > wp.int64(0) and digits == 0:
                     bad = True
                 if value > _SAT:
                     value = _SAT
                 if negative:
                     value = -value
                 values[part] = value
+                lengths[part] = length
             part += 1
             value = wp.int64(0)
             digits = 0
+            length = wp.int64(0)
             negative = False
-            if end:
+            if stop:
                 break
-        else:
-            if part < 3:
-                if (c == 43 or c == 45) and lengths[part] == wp.int64(0):
-                    negative = c == 45
-                else:
-                    bad = True
-                lengths[part] += wp.int64(1)
         i += wp.int64(1)
     status = wp.int32(0)
     if part > 3 or lengths[0] == wp.int64(0) or (part == 2 and lengths[1] == wp.int64(0)) or (
