@@ -4,13 +4,14 @@ How it works
 ------------
 The layout's runs become *units*: a generated ``v`` / ``vn`` / ``vt`` / ``f``
 line, or a piece of up to 256 KiB of the input copied byte for byte. Units go
-in batches (about 65536 lines' worth) through two Warp CPU
-kernels (:mod:`perlin_warp._obj_kernels`), split across the cores by
+in batches (about 65536 lines' worth) through two Warp CPU kernels
+(:mod:`perlin_warp._obj_kernels`), split across the cores by
 :func:`perlin_warp._launch.launch_rows`: the first finds the shortest
 round-trip decimals of the float lines (see :mod:`perlin_warp._obj_numbers`)
-and measures every unit, the second writes each unit's text at its offset (a prefix sum on the host) into one buffer, which
-goes to the file. No Python runs per line or value; batches keep the memory
-small (one batch buffer, never the whole file).
+and measures every unit, the second writes each unit's text at its offset (a
+prefix sum on the host) into one buffer, which goes to the file. No Python
+runs per line or value; batches keep the memory small (one batch buffer,
+never the whole file), and the input's pages a batch copied are released.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from .obj_read import _release
 __all__ = ["write_obj"]
 
 _COPY_PIECE = 1 << 18  # bytes of input per copy unit
-_BATCH = 1 << 16  # units per batch, a copy unit counting _COPY_WEIGHT
+_BATCH = 1 << 16  # weight of a batch (a line weighs 1, a copy unit its bytes / 64); also its most units
 _TABLES = {}
 
 
@@ -295,7 +296,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         unit_b = np.where(is_copy[owner], np.minimum(unit_a + _COPY_PIECE, stops[owner]), 0)
         # Warp indexes with 32-bit ints: each batch sees the window of the input it copies from.
         w_lo, w_hi = (int(unit_a[copy].min()), int(unit_b[copy].max())) if copy.any() else (0, 0)
-        if w_hi - w_lo >= 2**31 and u1 - u0 > 1:
+        if (w_hi - w_lo >= 2**31 or u1 - u0 > _BATCH) and u1 - u0 > 1:
             middle = (u0 + u1) // 2
             batch(u0, middle)
             batch(middle, u1)

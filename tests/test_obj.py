@@ -399,3 +399,28 @@ def test_reading_and_writing_run_on_the_cpu_whatever_the_default_device(tmp_path
         write_obj(tmp_path / "out.obj", obj, obj.vertices)
     np.testing.assert_array_equal(obj.vertices, F.CUBE_VERTICES)
     assert (tmp_path / "out.obj").read_bytes() == F.CUBE.encode()
+
+
+def test_batches_and_copy_pieces_do_not_change_the_bytes(tmp_path, monkeypatch, rng):
+    # Runs alternate (a material per face), comments are long: cut into many batches and tiny copy
+    # pieces, the output is the same bytes.
+    from perlin_warp import obj_write
+
+    lines = [f"v {x:.4f} {y:.4f} {z:.4f}" for x, y, z in rng.normal(size=(40, 3))]
+    for k in range(30):
+        lines += [f"usemtl m{k % 4}", "# " + "x" * (k * 37), f"f {k + 1} {k + 2} {k + 3} # face {k}"]
+    obj = read_obj(_file(tmp_path, "\n".join(lines) + "\n"))
+    normals = rng.normal(size=(40, 3)).astype(np.float32)
+    write_obj(tmp_path / "a.obj", obj, obj.vertices * 2, normals)
+    monkeypatch.setattr(obj_write, "_BATCH", 5)
+    monkeypatch.setattr(obj_write, "_COPY_PIECE", 7)
+    write_obj(tmp_path / "b.obj", obj, obj.vertices * 2, normals)
+    assert (tmp_path / "a.obj").read_bytes() == (tmp_path / "b.obj").read_bytes()
+    back = read_obj(tmp_path / "b.obj")
+    np.testing.assert_array_equal(back.vertices, obj.vertices * 2)
+    np.testing.assert_array_equal(back.normals.astype(np.float32), normals)
+    kept = [line for line in (tmp_path / "b.obj").read_text().splitlines() if line.split()[0] not in ("v", "vn")]
+    expected = [line for line in lines if line.split()[0] != "v"]
+    for k in range(30):  # faces get the new normals, their comments stay
+        expected[3 * k + 2] = f"f {k + 1}//{k + 1} {k + 2}//{k + 2} {k + 3}//{k + 3} # face {k}"
+    assert kept == expected
