@@ -43,6 +43,31 @@ def _check_rows(name, array, n):
     return np.ascontiguousarray(array)
 
 
+def _check_structure(obj: ObjFile) -> None:
+    """ValueError unless every index the kernels will follow stays inside its array (no out-of-bounds access)."""
+    offsets = np.asarray(obj.face_offsets)
+    cv, cvt, cvn = obj._columns()
+    if offsets.ndim != 1 or len(offsets) < 1 or offsets[0] != 0 or offsets[-1] != len(cv) or (np.diff(offsets) < 0).any():
+        raise ValueError("face_offsets must rise from 0 to the number of corners")
+    for name, column in (("vt", cvt), ("vn", cvn)):
+        if column is not None and len(column) != len(cv):
+            raise ValueError(f"the {name} column of corners has {len(column)} rows for {len(cv)} corners")
+    if len(cv) and (int(cv.min()) < 0):
+        raise ValueError("every face corner needs a vertex index")
+    if obj._v_extra is not None and obj._v_extra.shape[0] != obj.n_vertices:
+        raise ValueError("the extra v numbers do not match the vertices")
+    layout = obj._layout
+    sizes = {V: obj.n_vertices, V_GEN: obj.n_vertices, VT_GEN: len(obj.texcoords), F: len(offsets) - 1}
+    for kind, size in sizes.items():
+        at = layout.kind == kind
+        if at.any() and (int(layout.stop[at].max()) > size or int(layout.first[at].min()) < 0):
+            raise ValueError(f"the layout refers to elements beyond the arrays (run kind {kind})")
+    text_size = 0 if layout.text is None else len(layout.text)
+    copied = np.isin(layout.kind, (RAW, ELEMENT, MTLLIB, V, VT, VN))
+    if copied.any() and (layout.text is None or int(layout.hi[copied].max()) > text_size):
+        raise ValueError("the layout copies text the ObjFile does not hold")
+
+
 def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarray | None = None, *,
               header: str | None = None) -> None:
     """Write ``obj`` back with new vertex positions and, optionally, new normals.
@@ -72,7 +97,8 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     Raises
     ------
     ValueError
-        When ``vertices`` / ``normals`` do not have shape (n, 3) or are not finite.
+        When ``vertices`` / ``normals`` do not have shape (n, 3) or are not
+        finite, or ``obj`` is inconsistent (faces or runs beyond its arrays).
 
     Notes
     -----
@@ -92,6 +118,7 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
         # An ObjFile made from arrays: its v (vt) and f lines.
         runs = [(V_GEN, 0, n)] + ([(VT_GEN, 0, len(obj.texcoords))] if len(obj.texcoords) else [])
         obj._layout = Layout.built(runs + [(F, 0, len(obj.face_offsets) - 1)])
+    _check_structure(obj)
     vertices = obj.vertices if vertices is None else vertices
     vertices = _check_rows("vertices", vertices, n)
     if normals is not None:

@@ -424,3 +424,16 @@ def test_batches_and_copy_pieces_do_not_change_the_bytes(tmp_path, monkeypatch, 
     for k in range(30):  # faces get the new normals, their comments stay
         expected[3 * k + 2] = f"f {k + 1}//{k + 1} {k + 2}//{k + 2} {k + 3}//{k + 3} # face {k}"
     assert kept == expected
+
+
+def test_an_inconsistent_obj_is_refused_before_any_kernel_runs(tmp_path):
+    obj = read_obj(_file(tmp_path, F.CUBE))
+    broken = objmod.ObjFile(obj.vertices, obj.texcoords, obj.normals, obj.face_offsets + 1, obj.corners,
+                            _layout=obj._layout, _path=obj._path)
+    with pytest.raises(ValueError, match="face_offsets"):
+        write_obj(tmp_path / "o.obj", broken, obj.vertices)
+    short = objmod.ObjFile(obj.vertices[:4], obj.texcoords, obj.normals, obj.face_offsets, obj.corners,
+                           _layout=obj._layout, _path=obj._path)
+    with pytest.raises(ValueError, match="beyond"):
+        write_obj(tmp_path / "o.obj", short, obj.vertices[:4])
+    assert not (tmp_path / "o.obj").exists()
