@@ -5,9 +5,11 @@ start and end after a line end (found on the host). One thread reads one
 piece, line by line, in two passes:
 
 1. :func:`count_pieces` counts what the piece holds (``v`` / ``vt`` / ``vn``
-   lines, faces, face corners, runs of lines of one kind, trailing comments)
-   and the most numbers on a ``v`` / ``vt`` line, so that the host can size
-   every output exactly and give each piece its first output row (prefix sums).
+   lines, faces, face corners, runs of lines of one kind, trailing comments,
+   '/' in faces) and the most numbers on a ``v`` / ``vt`` line, so that the
+   host can size every output exactly and give each piece its first output
+   row (prefix sums). Per piece rather than per line: no array of line
+   offsets is ever made (it would be a quarter of the file's size).
 2. :func:`parse_pieces` parses the numbers and indices into those rows,
    resolves relative indices, checks every index against the final counts,
    and records runs and comments. The first problem of a piece stops it and
@@ -22,9 +24,12 @@ verbatim) in batches: :func:`measure_units` finds the shortest decimals of
 the float lines (kept per unit) and returns every unit's length; after a
 prefix sum on the host :func:`emit_units` writes each unit's text at its offset.
 
-Every array index is checked against the array's extent (the release build
-does no bounds checks), so a malformed file cannot make a kernel read or
-write out of bounds.
+The reading kernels check every array index against the array's extent (the
+release build does no bounds checks), so a malformed file cannot make them
+read or write out of bounds; the writing kernels follow offsets the host
+computed and indices :func:`perlin_warp.obj.write_obj` checked. Warp indexes
+arrays with 32-bit integers, so each launch gets a window of at most 2 GiB of
+the file and positions relative to it.
 """
 
 from __future__ import annotations

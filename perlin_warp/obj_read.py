@@ -15,7 +15,9 @@ subnormals, overflow) are parsed by Python's ``float``.
 
 Memory: the outputs, plus the file's pages while a group of pieces is being
 read (the pages of each 32 MiB group are released from this process once it is
-done; they stay in the operating system's file cache for the writer).
+done; they stay in the operating system's file cache for the writer). Limits:
+a line shorter than 2 GiB and fewer than 2**31 elements of each kind (Warp
+indexes with 32-bit integers); the file itself may be larger.
 """
 
 from __future__ import annotations
