@@ -437,3 +437,24 @@ def test_an_inconsistent_obj_is_refused_before_any_kernel_runs(tmp_path):
     with pytest.raises(ValueError, match="beyond"):
         write_obj(tmp_path / "o.obj", short, obj.vertices[:4])
     assert not (tmp_path / "o.obj").exists()
+
+
+def test_same_bytes_on_any_number_of_cores(tmp_path, monkeypatch, rng):
+    # Chunks depend on the core count; what is read and written must not.
+    from perlin_warp import _launch, obj_read
+
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in rng.normal(size=(3000, 3)).tolist()]
+    lines += [f"f {a} {b} {c}" for a, b, c in rng.integers(1, 3001, size=(6000, 3))]
+    src = _file(tmp_path, "\n".join(lines) + "\n")
+    monkeypatch.setattr(obj_read, "_PIECE", 4096)  # many pieces even for a small file
+    normals = rng.normal(size=(3000, 3)).astype(np.float32)
+    results = []
+    for threads in (1, 2, 3, 16):
+        monkeypatch.setattr(_launch, "cpu_threads", lambda threads=threads: threads)
+        obj = read_obj(src)
+        out = tmp_path / f"out{threads}.obj"
+        write_obj(out, obj, obj.vertices * 3.0, normals)
+        results.append((obj.vertices.tobytes(), obj.corners.tobytes(), out.read_bytes()))
+    assert all(r == results[0] for r in results[1:])
+    np.testing.assert_array_equal(np.frombuffer(results[0][0]).reshape(-1, 3),
+                                  [[float(t) for t in line.split()[1:]] for line in lines[:3000]])
