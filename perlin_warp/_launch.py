@@ -204,23 +204,28 @@ def _split(arg: Rows, start: int, stop: int) -> wp.array:
     return array[:, start:stop] if axis else array[start:stop]
 
 
-def launch_rows(kernel, n: int, inputs: list, outputs: list, device) -> None:
+def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: int = _MIN_ROWS_PER_THREAD,
+                chunks_per_thread: int = 1) -> None:
     """``wp.launch(kernel, n, ...)`` for a kernel whose thread ``i`` only touches row ``i``.
 
     Arguments wrapped in :class:`Rows` are per-row arrays (sliced per chunk),
     :data:`ROW_OFFSET` becomes the chunk's first row (for kernels that index
     whole arrays by ``wp.tid() + row_offset``); the others are passed
-    unchanged. On the CPU the rows are split across cores; on CUDA this is
-    one ordinary launch. A thread may also write rows other than its own as
-    long as no two threads write the same element.
+    unchanged. On the CPU the rows are split across cores, each core getting
+    at least ``min_rows`` rows (lower it for rows that are each a lot of
+    work); ``chunks_per_thread > 1`` cuts them finer, so that a core slowed
+    by other work takes fewer chunks. On CUDA this is one ordinary launch. A
+    thread may also write rows other than its own as long as no two threads
+    write the same element.
     """
     if n == 0:
         return
-    threads = min(cpu_threads(), n // _MIN_ROWS_PER_THREAD) if device.is_cpu else 1
+    threads = min(cpu_threads(), n // max(1, min_rows)) if device.is_cpu else 1
     if threads <= 1:
         launch(kernel, n, _unwrap(inputs, 0, n), _unwrap(outputs, 0, n), device)
         return
-    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
+    chunks = min(n, threads * max(1, chunks_per_thread))
+    _launch_chunks(kernel, n, chunks, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
 
 
 class Accumulator:

@@ -9,6 +9,7 @@ import pytest
 
 import obj_fixtures as F
 from perlin_warp import obj as objmod
+from perlin_warp import obj_file
 from perlin_warp.obj import ObjError, read_obj, write_obj
 
 
@@ -172,14 +173,18 @@ def test_writes_are_deterministic_and_header_is_comments(tmp_path, rng):
     assert a.startswith(b"# made by\n# perlin_warp\n# cube with seams\n")
 
 
-def test_faces_beyond_the_digit_table_are_written_the_same(tmp_path, monkeypatch, rng):
-    # Large meshes compute digits per chunk instead of gathering from a table; same text either way.
-    obj = read_obj(_file(tmp_path, F.NGON))
-    normals = rng.normal(size=(8, 3))
-    write_obj(tmp_path / "a.obj", obj, obj.vertices, normals)
-    monkeypatch.setattr(objmod, "_TABLE_MAX", 0)
-    write_obj(tmp_path / "b.obj", obj, obj.vertices, normals)
-    assert (tmp_path / "a.obj").read_bytes() == (tmp_path / "b.obj").read_bytes()
+def test_face_indices_of_any_size_are_written_in_decimal(tmp_path):
+    # Indices are formatted in the kernels digit by digit: every length up to the largest index (2**31 - 2).
+    obj = read_obj(_file(tmp_path, F.CUBE_PLAIN))
+    big = np.array([10**k - 1 for k in range(1, 10)] + [10**k for k in range(0, 10)] + [2**31 - 2, 2**30, 77, 5])
+    corners = np.stack([big, np.full(len(big), -1), big[::-1]], axis=1)[: 3 * (len(big) // 3)]
+    made = objmod.ObjFile(obj.vertices, obj.texcoords, obj.normals, np.arange(0, len(corners) + 1, 3), corners,
+                          _layout=obj_file.Layout.built([(obj_file.F, 0, len(corners) // 3)]))
+    write_obj(tmp_path / "big.obj", made, obj.vertices)
+    faces = [line.split()[1:] for line in (tmp_path / "big.obj").read_text().splitlines() if line.startswith("f ")]
+    assert [c for face in faces for c in face] == [f"{v + 1}//{n + 1}" for v, _, n in corners.tolist()]
+    with pytest.raises(ValueError, match="corners"):
+        objmod.ObjFile(obj.vertices, obj.texcoords, obj.normals, np.arange(0, 4, 3), np.full((3, 3), 2**31))
 
 
 def test_real_mesh_round_trip(tmp_path):
@@ -187,7 +192,20 @@ def test_real_mesh_round_trip(tmp_path):
     obj = read_obj(src)
     write_obj(tmp_path / "out.obj", obj, obj.vertices)
     with open(src) as f:
-        assert _statements((tmp_path / "out.obj").read_text()) == _statements(f.read())
+        written, read = _statements((tmp_path / "out.obj").read_text()), _statements(f.read())
+    # Everything as it was, but the material library is named relative to the new folder.
+    mtllib = [i for i, s in enumerate(read) if s[1:] and str(s[1]).startswith("mtllib")]
+    assert mtllib and [s for i, s in enumerate(written) if i not in mtllib] == [s for i, s in enumerate(read) if i not in mtllib]
+    for i in mtllib:
+        name = written[i][1].split(None, 1)[1]
+        assert os.path.samefile(tmp_path / name, os.path.join(os.path.dirname(src), read[i][1].split(None, 1)[1]))
+
+
+def test_mtllib_is_kept_byte_for_byte_beside_the_input(tmp_path):
+    (tmp_path / "cube.mtl").write_text("newmtl red\n")
+    obj = read_obj(_file(tmp_path, F.CUBE))
+    write_obj(tmp_path / "out.obj", obj, obj.vertices)
+    assert (tmp_path / "out.obj").read_bytes() == F.CUBE.encode()
 
 
 def test_bad_shapes_are_value_errors(tmp_path):
@@ -200,8 +218,10 @@ def test_bad_shapes_are_value_errors(tmp_path):
         write_obj(tmp_path / "o.obj", obj, np.full((8, 3), np.nan))
 
 
-@pytest.mark.parametrize("breaking", ["_format_faces", "replace"])
+@pytest.mark.parametrize("breaking", ["second batch", "replace"])
 def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch, breaking):
+    from perlin_warp import _launch, obj_write
+
     obj = read_obj(_file(tmp_path, F.CUBE))
     out = tmp_path / "out.obj"
     out.write_bytes(b"previous content\n")
@@ -210,9 +230,20 @@ def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch
         raise RuntimeError("simulated failure")
 
     if breaking == "replace":
-        monkeypatch.setattr(objmod.os, "replace", boom)  # everything written, then the rename fails
+        monkeypatch.setattr(obj_write.os, "replace", boom)  # everything written, then the rename fails
     else:
-        monkeypatch.setattr(objmod, breaking, boom)  # fails after the v lines are out
+        # Batches of 8 units: the first batches are written to the temporary file, then a launch fails.
+        monkeypatch.setattr(obj_write, "_BATCH", 8)
+        launches = []
+        launch_rows = _launch.launch_rows
+
+        def fail_later(*args, **kwargs):
+            launches.append(args[0])
+            if len(launches) > 4:
+                boom()
+            launch_rows(*args, **kwargs)
+
+        monkeypatch.setattr(_launch, "launch_rows", fail_later)
     with pytest.raises(RuntimeError, match="simulated"):
         write_obj(out, obj, obj.vertices)
     assert out.read_bytes() == b"previous content\n"
@@ -328,3 +359,102 @@ def test_split_by_texcoords_and_triangle_obj_round_trip(tmp_path):
     np.testing.assert_array_equal(back.corners[:, 0], triangles.reshape(-1))
     np.testing.assert_array_equal(back.corners[:, 1], triangles.reshape(-1))
     np.testing.assert_array_equal(back.corners[:, 2], triangles.reshape(-1))
+
+
+def test_unmappable_files_are_read_the_same(tmp_path, monkeypatch):
+    # Pipes and some file systems cannot be memory-mapped: the reader reads the bytes instead.
+    import mmap
+
+    from perlin_warp import obj_read
+
+    path = _file(tmp_path, F.NGON)
+    mapped = read_obj(path)
+
+    def refuse(*args, **kwargs):
+        raise OSError("not mappable")
+
+    monkeypatch.setattr(obj_read.mmap, "mmap", refuse)
+    read = read_obj(path)
+    for name in ("vertices", "texcoords", "normals", "face_offsets", "corners"):
+        np.testing.assert_array_equal(getattr(read, name), getattr(mapped, name))
+    write_obj(tmp_path / "out.obj", read, None)
+    assert _statements((tmp_path / "out.obj").read_text()) == _statements(F.NGON)
+    assert mmap.mmap is refuse  # (the patch was in effect)
+
+
+def test_an_obj_made_from_arrays_writes_its_v_vt_and_f(tmp_path):
+    vertices = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    made = objmod.ObjFile(vertices, np.array([[0.0, 0], [1, 0], [0, 1]]), np.zeros((0, 3)), np.array([0, 3]),
+                          np.array([[0, 0, -1], [1, 1, -1], [2, 2, -1]]))
+    write_obj(tmp_path / "m.obj", made, vertices)
+    assert (tmp_path / "m.obj").read_text() == "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 0 1\nf 1/1 2/2 3/3\n"
+
+
+def test_reading_and_writing_run_on_the_cpu_whatever_the_default_device(tmp_path, device):
+    # The kernels work on the file's bytes in host memory; a CUDA default device must not move them.
+    import warp as wp
+
+    with wp.ScopedDevice(device):
+        obj = read_obj(_file(tmp_path, F.CUBE))
+        write_obj(tmp_path / "out.obj", obj, obj.vertices)
+    np.testing.assert_array_equal(obj.vertices, F.CUBE_VERTICES)
+    assert (tmp_path / "out.obj").read_bytes() == F.CUBE.encode()
+
+
+def test_batches_and_copy_pieces_do_not_change_the_bytes(tmp_path, monkeypatch, rng):
+    # Runs alternate (a material per face), comments are long: cut into many batches and tiny copy
+    # pieces, the output is the same bytes.
+    from perlin_warp import obj_write
+
+    lines = [f"v {x:.4f} {y:.4f} {z:.4f}" for x, y, z in rng.normal(size=(40, 3))]
+    for k in range(30):
+        lines += [f"usemtl m{k % 4}", "# " + "x" * (k * 37), f"f {k + 1} {k + 2} {k + 3} # face {k}"]
+    obj = read_obj(_file(tmp_path, "\n".join(lines) + "\n"))
+    normals = rng.normal(size=(40, 3)).astype(np.float32)
+    write_obj(tmp_path / "a.obj", obj, obj.vertices * 2, normals)
+    monkeypatch.setattr(obj_write, "_BATCH", 5)
+    monkeypatch.setattr(obj_write, "_COPY_PIECE", 7)
+    write_obj(tmp_path / "b.obj", obj, obj.vertices * 2, normals)
+    assert (tmp_path / "a.obj").read_bytes() == (tmp_path / "b.obj").read_bytes()
+    back = read_obj(tmp_path / "b.obj")
+    np.testing.assert_array_equal(back.vertices, obj.vertices * 2)
+    np.testing.assert_array_equal(back.normals.astype(np.float32), normals)
+    kept = [line for line in (tmp_path / "b.obj").read_text().splitlines() if line.split()[0] not in ("v", "vn")]
+    expected = [line for line in lines if line.split()[0] != "v"]
+    for k in range(30):  # faces get the new normals, their comments stay
+        expected[3 * k + 2] = f"f {k + 1}//{k + 1} {k + 2}//{k + 2} {k + 3}//{k + 3} # face {k}"
+    assert kept == expected
+
+
+def test_an_inconsistent_obj_is_refused_before_any_kernel_runs(tmp_path):
+    obj = read_obj(_file(tmp_path, F.CUBE))
+    broken = objmod.ObjFile(obj.vertices, obj.texcoords, obj.normals, obj.face_offsets + 1, obj.corners,
+                            _layout=obj._layout, _path=obj._path)
+    with pytest.raises(ValueError, match="face_offsets"):
+        write_obj(tmp_path / "o.obj", broken, obj.vertices)
+    short = objmod.ObjFile(obj.vertices[:4], obj.texcoords, obj.normals, obj.face_offsets, obj.corners,
+                           _layout=obj._layout, _path=obj._path)
+    with pytest.raises(ValueError, match="beyond"):
+        write_obj(tmp_path / "o.obj", short, obj.vertices[:4])
+    assert not (tmp_path / "o.obj").exists()
+
+
+def test_same_bytes_on_any_number_of_cores(tmp_path, monkeypatch, rng):
+    # Chunks depend on the core count; what is read and written must not.
+    from perlin_warp import _launch, obj_read
+
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in rng.normal(size=(3000, 3)).tolist()]
+    lines += [f"f {a} {b} {c}" for a, b, c in rng.integers(1, 3001, size=(6000, 3))]
+    src = _file(tmp_path, "\n".join(lines) + "\n")
+    monkeypatch.setattr(obj_read, "_PIECE", 4096)  # many pieces even for a small file
+    normals = rng.normal(size=(3000, 3)).astype(np.float32)
+    results = []
+    for threads in (1, 2, 3, 16):
+        monkeypatch.setattr(_launch, "cpu_threads", lambda threads=threads: threads)
+        obj = read_obj(src)
+        out = tmp_path / f"out{threads}.obj"
+        write_obj(out, obj, obj.vertices * 3.0, normals)
+        results.append((obj.vertices.tobytes(), obj.corners.tobytes(), out.read_bytes()))
+    assert all(r == results[0] for r in results[1:])
+    np.testing.assert_array_equal(np.frombuffer(results[0][0]).reshape(-1, 3),
+                                  [[float(t) for t in line.split()[1:]] for line in lines[:3000]])
