@@ -69,7 +69,7 @@ def _check_structure(obj: ObjFile) -> None:
 
 
 def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarray | None = None, *,
-              header: str | None = None) -> None:
+              header: str | None = None, corner_normals: np.ndarray | None = None) -> None:
     """Write ``obj`` back with new vertex positions and, optionally, new normals.
 
     Parameters
@@ -91,6 +91,11 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
         vertex is written (after each block of ``v`` lines), and every face
         corner's normal index becomes its vertex index (``v/vt/v`` or
         ``v//v``). When None, the ``vn`` lines and indices are kept.
+    corner_normals : (c,) int, optional
+        Split normals (hard edges): with ``normals`` of shape (k, 3), k >= n,
+        the normal (0-based row of ``normals``) of each face corner, in the
+        order of ``obj.corners``. Rows below n are written after their ``v``
+        blocks as above, the others after the last block.
     header : str, optional
         Written first as ``#`` comment lines (one per line of ``header``).
 
@@ -121,7 +126,17 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     _check_structure(obj)
     vertices = obj.vertices if vertices is None else vertices
     vertices = _check_rows("vertices", vertices, n)
-    if normals is not None:
+    if corner_normals is not None:
+        if normals is None:
+            raise ValueError("corner_normals needs the normals they index")
+        normals = np.asarray(normals, dtype=np.float64)
+        normals = _check_rows("normals", normals, max(n, len(normals)))
+        corner_normals = np.ascontiguousarray(corner_normals, dtype=np.int32).reshape(-1)
+        if len(corner_normals) != len(obj._columns()[0]):
+            raise ValueError(f"corner_normals has {len(corner_normals)} entries for {len(obj._columns()[0])} corners")
+        if len(corner_normals) and (corner_normals.min() < 0 or corner_normals.max() >= len(normals)):
+            raise ValueError(f"corner_normals must index the {len(normals)} normals")
+    elif normals is not None:
         normals = _check_rows("normals", normals, n)
     path = os.fspath(path)
     directory = os.path.dirname(os.path.abspath(path))
@@ -130,7 +145,7 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
-            _write(f, obj, vertices, normals, copy_v, header, directory)
+            _write(f, obj, vertices, normals, copy_v, header, directory, corner_normals)
         os.replace(tmp, path)
     except BaseException:
         try:
@@ -140,8 +155,11 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
         raise
 
 
-def _segments(obj: ObjFile, copy_v: bool, with_normals: bool, aux_lines):
-    """``(type, a, b)`` arrays of the output in order: byte ranges to copy or element ranges to generate."""
+def _segments(obj: ObjFile, copy_v: bool, with_normals: bool, aux_lines, extra_normals=None):
+    """``(type, a, b)`` arrays of the output in order: byte ranges to copy or element ranges to generate.
+
+    ``extra_normals = (lo, hi)``: normals beyond the vertices' own, written after the last ``v`` block.
+    """
     from . import _obj_kernels as K
 
     layout = obj._layout
@@ -167,6 +185,12 @@ def _segments(obj: ObjFile, copy_v: bool, with_normals: bool, aux_lines):
     types = np.stack([primary, secondary], axis=1).reshape(-1)
     starts = np.stack([a, layout.first], axis=1).reshape(-1)
     stops = np.stack([b, layout.stop], axis=1).reshape(-1)
+    if extra_normals is not None and extra_normals[1] > extra_normals[0]:
+        blocks = np.flatnonzero((kind == V) | (kind == V_GEN))
+        at = 2 * int(blocks[-1]) + 2 if len(blocks) else 0
+        types = np.insert(types, at, K.U_VN)
+        starts = np.insert(starts, at, extra_normals[0])
+        stops = np.insert(stops, at, extra_normals[1])
     keep = (types >= 0) & (stops > starts)
     return types[keep], starts[keep], stops[keep]
 
@@ -251,7 +275,8 @@ def _bits(wp, array, device):
     return wp.array(array.view(np.uint64), dtype=wp.uint64, copy=False, device=device), empty32
 
 
-def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directory: str) -> None:
+def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directory: str,
+           corner_normals=None) -> None:
     import warp as wp
 
     from . import _obj_kernels as K
@@ -266,7 +291,8 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         f.write("".join((f"# {line}" if line else "#") + eol.decode() for line in header.split("\n")).encode())
 
     aux_runs, aux = _mtllib_rewrites(obj, out_directory)
-    types, starts, stops = _segments(obj, copy_v, normals is not None, aux_runs)
+    extra_normals = (obj.n_vertices, len(normals)) if corner_normals is not None else None
+    types, starts, stops = _segments(obj, copy_v, normals is not None, aux_runs, extra_normals)
     if not len(types):
         return
     is_copy = (types == K.U_COPY) | (types == K.U_AUX)
@@ -293,12 +319,15 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     t64, _ = _bits(wp, obj.texcoords, device)
     t32 = wp.empty((0, 0), dtype=wp.uint32, device=device)
     face_offsets = wp.array(np.ascontiguousarray(obj.face_offsets, dtype=np.int64), dtype=wp.int64, copy=False, device=device)
+    columns = list(obj._columns())
+    if corner_normals is not None:
+        columns[2] = corner_normals
     corners = [wp.array(c if c is not None else np.zeros(0, np.int32), dtype=wp.int32, copy=False, device=device)
-               for c in obj._columns()]
+               for c in columns]
     v_comments = wp.array(v_comments, dtype=wp.int64, device=device)
     f_comments = wp.array(f_comments, dtype=wp.int64, device=device)
     comment_text = wp.array(comment_text, dtype=wp.uint8, device=device)
-    vn_from_v = int(normals is not None)
+    vn_from_v = int(normals is not None and corner_normals is None)
     eol_length = len(eol)
     extras = 0 if obj._v_extra is None else obj._v_extra.shape[1]
     width = max(3 + extras, 3, obj.texcoords.shape[1])  # numbers on a line

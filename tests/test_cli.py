@@ -406,3 +406,65 @@ def test_outputs_get_the_usual_file_mode(sphere_ply, tmp_path):
             assert out.stat().st_mode & 0o777 == 0o644, ext
     finally:
         os.umask(umask)
+
+
+CUBE_WITH_COLOURS = "".join(
+    f"v {x} {y} {z} {0.5 + 0.5 * z} 0 0\n" for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)
+) + "g box\n" + "".join(f"f {a} {b} {c}\n" for a, b, c in (
+    (1, 3, 2), (2, 3, 4), (5, 6, 7), (6, 8, 7), (1, 2, 5), (2, 6, 5), (3, 7, 4), (4, 7, 8), (1, 5, 3), (3, 5, 7),
+    (2, 4, 6), (4, 8, 6)))
+
+
+def test_obj_creases_keep_v_lines_and_give_each_corner_its_normal(tmp_path):
+    src, out = write(tmp_path / "cube.obj", CUBE_WITH_COLOURS), tmp_path / "o.obj"
+    assert run("displace", src, out, "--crease-angle", "30", "--bump", "--device", "cpu", "-q") == 0
+    lines_in = [line for line in open(src) if line.startswith("v ")]
+    lines_out = [line for line in open(out) if line.startswith("v ")]
+    assert lines_out == lines_in  # 8 v lines, as written (colours too)
+    _, v, vn, faces = parse_obj_text(out)
+    assert len(vn) == 24  # 8 corners x 3 sides
+    # every corner's vn is its face's normal (independent: from the file's own positions)
+    normal_of = {}
+    for line in open(out):
+        if line.startswith("f "):
+            corners = [c.split("//") for c in line.split()[1:]]
+            idx = [int(c[0]) - 1 for c in corners]
+            n = np.cross(v[idx[1]] - v[idx[0]], v[idx[2]] - v[idx[0]])
+            n /= np.linalg.norm(n)
+            for c in corners:
+                np.testing.assert_allclose(vn[int(c[1]) - 1], n, atol=1e-6)
+                normal_of.setdefault(int(c[1]), n)
+    assert len(normal_of) == 24
+
+
+def test_obj_vertex_colours_as_a_mask(tmp_path):
+    src, out = write(tmp_path / "cube.obj", CUBE_WITH_COLOURS), tmp_path / "o.obj"
+    # red = 0.5 + 0.5 z: the bottom (z = -1) stays, the top moves
+    assert run("displace", src, out, "--mask", "red", "--no-antialias", "--device", "cpu", "-q", "--absolute",
+               "--feature-size", "1.3", "--amplitude", "0.3") == 0
+    _, v_in, _, _ = parse_obj_text(src)
+    _, v_out, _, _ = parse_obj_text(out)
+    bottom = v_in[:, 2] < 0
+    np.testing.assert_array_equal(v_out[bottom], v_in[bottom])
+    assert np.abs(v_out[~bottom] - v_in[~bottom]).max() > 1e-3
+    assert run("displace", src, out, "--mask", "alpha", "--device", "cpu") == 1  # 3 colour numbers, no alpha
+
+
+def test_obj_creases_keep_quads_and_ngons(cube, tmp_path):
+    out = tmp_path / "o.obj"
+    assert run("displace", cube, out, "--crease-angle", "20", "--bump", "--device", "cpu", "-q") == 0
+    _, v_in, _, faces_in = parse_obj_text(cube)
+    _, v_out, vn_out, faces_out = parse_obj_text(out)
+    assert faces_out == faces_in  # polygons and their v / vt indices as written
+    assert len(vn_out) > len(v_in)  # split at the box's edges
+    # a corner of a flat quad takes that quad's normal
+    for line in open(out):
+        tokens = line.split()
+        if tokens[:1] == ["f"] and len(tokens) == 5:
+            corners = [t.split("/") for t in tokens[1:]]
+            p = v_out[[int(c[0]) - 1 for c in corners]]
+            n = np.cross(p[1] - p[0], p[2] - p[0])
+            if np.linalg.norm(n) > 0 and abs(np.dot(p[3] - p[0], n)) < 1e-9:  # planar
+                n /= np.linalg.norm(n)
+                for c in corners:
+                    np.testing.assert_allclose(vn_out[int(c[2]) - 1], n, atol=1e-5)

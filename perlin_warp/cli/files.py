@@ -183,7 +183,14 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
     if loaded.obj is not None and extension(path) == ".obj":
         from ..obj import write_obj
 
-        write_obj(path, loaded.obj, None if keep_positions else result.vertices, result.normals, header=header)
+        n = loaded.n_vertices
+        vertices = None if keep_positions else np.asarray(result.vertices)[:n]
+        corner_normals = None
+        if len(result.vertices) > n:
+            # Split at creases: the input's vertices come first, in order; the copies only carry normals,
+            # so the v lines stay as they were and each face corner takes its own vn.
+            corner_normals = np.asarray(result.faces).reshape(-1)[_fan_corners(loaded.obj.face_offsets)]
+        write_obj(path, loaded.obj, vertices, result.normals, header=header, corner_normals=corner_normals)
         return loaded.n_vertices, loaded.n_faces
     mesh = result
     if extension(path) == ".obj" and loaded.source_obj is not None:
@@ -200,6 +207,23 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
     data = mesh.export(file_type=extension(path)[1:])
     write_atomically(path, data if isinstance(data, bytes) else data.encode())
     return len(mesh.vertices), len(mesh.faces)
+
+
+def _fan_corners(face_offsets: np.ndarray) -> np.ndarray:
+    """For each polygon corner, its triangle corner (``3 t + slot``) in the fan triangulation.
+
+    Polygon ``c0 .. c(k-1)`` becomes triangles ``(c0, cj, cj+1)``: ``c0`` is
+    slot 0 of the first, ``cj`` (0 < j < k-1) slot 1 of triangle j-1, and
+    ``c(k-1)`` slot 2 of the last (:func:`perlin_warp.polygons.fan_triangulate`).
+    """
+    offsets = np.asarray(face_offsets, dtype=np.int64)
+    sizes = np.diff(offsets)
+    first_triangle = np.concatenate([[0], np.cumsum(sizes - 2)[:-1]])
+    j = np.arange(offsets[-1]) - np.repeat(offsets[:-1], sizes)
+    k = np.repeat(sizes, sizes)
+    triangle = np.repeat(first_triangle, sizes) + np.clip(j - 1, 0, k - 3)
+    slot = np.where(j == 0, 0, np.where(j == k - 1, 2, 1))
+    return 3 * triangle + slot
 
 
 def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str) -> tuple[int, int] | None:
