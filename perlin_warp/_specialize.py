@@ -24,7 +24,8 @@ from typing import NamedTuple
 import warp as wp
 
 from ._launch import configure_kernel_module
-from .fractal import channel_seed, fractal, fractal_gradient, fractal_hessian
+from . import fractal as _fractal
+from .fractal import channel_seed
 from .fractal import field_functions as _variant_functions
 from .octaves import BASIS_NAMES, EROSION, FBM, PERLIN, RIDGED, TURBULENCE, NoiseParams
 
@@ -90,7 +91,7 @@ def field_functions(kind: FieldKind | None, seeded: int | None) -> tuple:
     pair for ``None, None``.
     """
     if kind is None and seeded is None:
-        return fractal, fractal_gradient
+        return _fractal.fractal, _fractal.fractal_gradient
     _check(kind, seeded)
     variant = _variant(kind)
     value_fn, gradient_fn = variant.value, variant.gradient
@@ -113,7 +114,7 @@ def field_functions(kind: FieldKind | None, seeded: int | None) -> tuple:
 def field_hessian_function(kind: FieldKind | None, seeded: int | None):
     """``@wp.func`` of ``(x, prm)`` returning ``(value, gradient, hessian)``, specialised as :func:`field_functions`."""
     if kind is None and seeded is None:
-        return fractal_hessian
+        return _fractal.fractal_hessian
     _check(kind, seeded)
     hessian_fn = _variant(kind).hessian
 

@@ -193,79 +193,6 @@ def _dispatch(order: int):
     return dispatch
 
 
-_value = _dispatch(0)
-_gradient = _dispatch(1)
-_hessian = _dispatch(2)
-
-
-@wp.func
-def fractal_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
-    """Fractal noise at world point ``x``, value only, for fractal ``kind`` and hash ``seeded``.
-
-    ``kind`` (FBM, RIDGED, TURBULENCE, EROSION) and ``seeded`` (0 or 1)
-    override ``prm.fractal`` and ``prm.seeded``; pass constants for a
-    specialised kernel. Exact adjoint (module docstring).
-    """
-    return _value(x, prm, kind, seeded, prm.seed)
-
-
-@wp.func_grad(fractal_of)
-def _adj_fractal_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int, adj_value: float):
-    v, g = _gradient(x, prm, kind, seeded, prm.seed)
-    wp.adjoint[x] += adj_value * g
-
-
-@wp.func
-def fractal_gradient_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
-    """Fractal noise at world point ``x`` and its gradient in world units, ``(value, gradient)``.
-
-    The gradient is the exact derivative of :func:`fractal_of`, from one
-    corner pass per octave. ``kind`` and ``seeded`` as in :func:`fractal_of`.
-    Exact adjoint for both outputs (through the Hessian).
-    """
-    return _gradient(x, prm, kind, seeded, prm.seed)
-
-
-@wp.func_grad(fractal_gradient_of)
-def _adj_fractal_gradient_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int, adj_value: float, adj_gradient: wp.vec3):
-    v, g, h = _hessian(x, prm, kind, seeded, prm.seed)
-    wp.adjoint[x] += adj_value * g + h * adj_gradient
-
-
-@wp.func
-def fractal_hessian_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
-    """``(value, gradient, hessian)`` of the fractal noise at world point ``x`` (world units; hessian symmetric).
-
-    ``kind`` and ``seeded`` as in :func:`fractal_of`. The adjoint carries the
-    value's and the gradient's adjoints exactly and drops the Hessian's.
-    """
-    return _hessian(x, prm, kind, seeded, prm.seed)
-
-
-@wp.func_grad(fractal_hessian_of)
-def _adj_fractal_hessian_of(
-    x: wp.vec3, prm: NoiseParams, kind: int, seeded: int, adj_value: float, adj_gradient: wp.vec3, adj_hessian: wp.mat33
-):
-    v, g, h = _hessian(x, prm, kind, seeded, prm.seed)
-    wp.adjoint[x] += adj_value * g + h * adj_gradient
-
-
-@wp.func
-def fractal(x: wp.vec3, prm: NoiseParams):
-    """Fractal noise of ``prm`` at world point ``x``, value only (everything read at run time)."""
-    return fractal_of(x, prm, prm.fractal, prm.seeded)
-
-
-@wp.func
-def fractal_gradient(x: wp.vec3, prm: NoiseParams):
-    """Fractal noise of ``prm`` at world point ``x`` and its gradient (everything read at run time)."""
-    return fractal_gradient_of(x, prm, prm.fractal, prm.seeded)
-
-
-@wp.func
-def fractal_hessian(x: wp.vec3, prm: NoiseParams):
-    """``(value, gradient, hessian)`` of the noise of ``prm`` at world point ``x`` (everything read at run time)."""
-    return fractal_hessian_of(x, prm, prm.fractal, prm.seeded)
 
 
 @wp.func
@@ -286,41 +213,134 @@ def curl_jacobian_of_hessians(h1: wp.mat33, h2: wp.mat33, h3: wp.mat33, waveleng
     return wavelength * rows(h3[1] - h2[2], h1[2] - h3[0], h2[0] - h1[1])
 
 
-@wp.func
-def curl_noise(x: wp.vec3, prm: NoiseParams):
-    """Divergence-free noise: the curl of the potential ``(h_1, h_2, h_3) / frequency`` at world point ``x``.
-
-    ``h_c`` is channel ``c`` of the noise (seeded hash, every fractal type,
-    basis and warp of ``prm``); dividing by the frequency makes the curl
-    dimensionless, of the order of the noise's gradient in lattice units.
-    Exact adjoint ``J^T adj`` (module docstring).
-    """
-    v1, g1 = _gradient(x, prm, prm.fractal, 1, channel_seed(prm.seed, 1))
-    v2, g2 = _gradient(x, prm, prm.fractal, 1, channel_seed(prm.seed, 2))
-    v3, g3 = _gradient(x, prm, prm.fractal, 1, channel_seed(prm.seed, 3))
-    return curl_of_gradients(g1, g2, g3, 1.0 / prm.frequency)
+# The run-time functions for users' kernels dispatch over every field variant: building those
+# @wp.func (parsing 24 variants) took about 0.9 s, so they are made on first use, not at import.
+_RUN_TIME_NAMES = (
+    "fractal_of", "fractal_gradient_of", "fractal_hessian_of", "fractal", "fractal_gradient", "fractal_hessian",
+    "curl_noise", "curl_noise_jacobian",
+)
 
 
-@wp.func
-def curl_noise_jacobian(x: wp.vec3, prm: NoiseParams):
-    """``(curl, jacobian)`` of :func:`curl_noise` at ``x``; ``jacobian[i, j] = d curl_i / d x_j`` (trace 0).
+@functools.cache
+def _run_time_functions() -> dict:
+    """The public run-time ``@wp.func`` (with their adjoints), built once."""
+    _value = _dispatch(0)
+    _gradient = _dispatch(1)
+    _hessian = _dispatch(2)
 
-    The adjoint carries the curl's adjoint exactly and drops the Jacobian's.
-    """
-    v1, g1, h1 = _hessian(x, prm, prm.fractal, 1, channel_seed(prm.seed, 1))
-    v2, g2, h2 = _hessian(x, prm, prm.fractal, 1, channel_seed(prm.seed, 2))
-    v3, g3, h3 = _hessian(x, prm, prm.fractal, 1, channel_seed(prm.seed, 3))
-    wavelength = 1.0 / prm.frequency
-    return curl_of_gradients(g1, g2, g3, wavelength), curl_jacobian_of_hessians(h1, h2, h3, wavelength)
+    @wp.func
+    def fractal_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
+        """Fractal noise at world point ``x``, value only, for fractal ``kind`` and hash ``seeded``.
+
+        ``kind`` (FBM, RIDGED, TURBULENCE, EROSION) and ``seeded`` (0 or 1)
+        override ``prm.fractal`` and ``prm.seeded``; pass constants for a
+        specialised kernel. Exact adjoint (module docstring).
+        """
+        return _value(x, prm, kind, seeded, prm.seed)
 
 
-@wp.func_grad(curl_noise)
-def _adj_curl_noise(x: wp.vec3, prm: NoiseParams, adj_curl: wp.vec3):
-    v, j = curl_noise_jacobian(x, prm)
-    wp.adjoint[x] += wp.transpose(j) * adj_curl
+    @wp.func_grad(fractal_of)
+    def _adj_fractal_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int, adj_value: float):
+        v, g = _gradient(x, prm, kind, seeded, prm.seed)
+        wp.adjoint[x] += adj_value * g
 
 
-@wp.func_grad(curl_noise_jacobian)
-def _adj_curl_noise_jacobian(x: wp.vec3, prm: NoiseParams, adj_curl: wp.vec3, adj_jacobian: wp.mat33):
-    v, j = curl_noise_jacobian(x, prm)
-    wp.adjoint[x] += wp.transpose(j) * adj_curl
+    @wp.func
+    def fractal_gradient_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
+        """Fractal noise at world point ``x`` and its gradient in world units, ``(value, gradient)``.
+
+        The gradient is the exact derivative of :func:`fractal_of`, from one
+        corner pass per octave. ``kind`` and ``seeded`` as in :func:`fractal_of`.
+        Exact adjoint for both outputs (through the Hessian).
+        """
+        return _gradient(x, prm, kind, seeded, prm.seed)
+
+
+    @wp.func_grad(fractal_gradient_of)
+    def _adj_fractal_gradient_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int, adj_value: float, adj_gradient: wp.vec3):
+        v, g, h = _hessian(x, prm, kind, seeded, prm.seed)
+        wp.adjoint[x] += adj_value * g + h * adj_gradient
+
+
+    @wp.func
+    def fractal_hessian_of(x: wp.vec3, prm: NoiseParams, kind: int, seeded: int):
+        """``(value, gradient, hessian)`` of the fractal noise at world point ``x`` (world units; hessian symmetric).
+
+        ``kind`` and ``seeded`` as in :func:`fractal_of`. The adjoint carries the
+        value's and the gradient's adjoints exactly and drops the Hessian's.
+        """
+        return _hessian(x, prm, kind, seeded, prm.seed)
+
+
+    @wp.func_grad(fractal_hessian_of)
+    def _adj_fractal_hessian_of(
+        x: wp.vec3, prm: NoiseParams, kind: int, seeded: int, adj_value: float, adj_gradient: wp.vec3, adj_hessian: wp.mat33
+    ):
+        v, g, h = _hessian(x, prm, kind, seeded, prm.seed)
+        wp.adjoint[x] += adj_value * g + h * adj_gradient
+
+
+    @wp.func
+    def fractal(x: wp.vec3, prm: NoiseParams):
+        """Fractal noise of ``prm`` at world point ``x``, value only (everything read at run time)."""
+        return fractal_of(x, prm, prm.fractal, prm.seeded)
+
+
+    @wp.func
+    def fractal_gradient(x: wp.vec3, prm: NoiseParams):
+        """Fractal noise of ``prm`` at world point ``x`` and its gradient (everything read at run time)."""
+        return fractal_gradient_of(x, prm, prm.fractal, prm.seeded)
+
+
+    @wp.func
+    def fractal_hessian(x: wp.vec3, prm: NoiseParams):
+        """``(value, gradient, hessian)`` of the noise of ``prm`` at world point ``x`` (everything read at run time)."""
+        return fractal_hessian_of(x, prm, prm.fractal, prm.seeded)
+
+
+    @wp.func
+    def curl_noise(x: wp.vec3, prm: NoiseParams):
+        """Divergence-free noise: the curl of the potential ``(h_1, h_2, h_3) / frequency`` at world point ``x``.
+
+        ``h_c`` is channel ``c`` of the noise (seeded hash, every fractal type,
+        basis and warp of ``prm``); dividing by the frequency makes the curl
+        dimensionless, of the order of the noise's gradient in lattice units.
+        Exact adjoint ``J^T adj`` (module docstring).
+        """
+        v1, g1 = _gradient(x, prm, prm.fractal, 1, channel_seed(prm.seed, 1))
+        v2, g2 = _gradient(x, prm, prm.fractal, 1, channel_seed(prm.seed, 2))
+        v3, g3 = _gradient(x, prm, prm.fractal, 1, channel_seed(prm.seed, 3))
+        return curl_of_gradients(g1, g2, g3, 1.0 / prm.frequency)
+
+
+    @wp.func
+    def curl_noise_jacobian(x: wp.vec3, prm: NoiseParams):
+        """``(curl, jacobian)`` of :func:`curl_noise` at ``x``; ``jacobian[i, j] = d curl_i / d x_j`` (trace 0).
+
+        The adjoint carries the curl's adjoint exactly and drops the Jacobian's.
+        """
+        v1, g1, h1 = _hessian(x, prm, prm.fractal, 1, channel_seed(prm.seed, 1))
+        v2, g2, h2 = _hessian(x, prm, prm.fractal, 1, channel_seed(prm.seed, 2))
+        v3, g3, h3 = _hessian(x, prm, prm.fractal, 1, channel_seed(prm.seed, 3))
+        wavelength = 1.0 / prm.frequency
+        return curl_of_gradients(g1, g2, g3, wavelength), curl_jacobian_of_hessians(h1, h2, h3, wavelength)
+
+
+    @wp.func_grad(curl_noise)
+    def _adj_curl_noise(x: wp.vec3, prm: NoiseParams, adj_curl: wp.vec3):
+        v, j = curl_noise_jacobian(x, prm)
+        wp.adjoint[x] += wp.transpose(j) * adj_curl
+
+
+    @wp.func_grad(curl_noise_jacobian)
+    def _adj_curl_noise_jacobian(x: wp.vec3, prm: NoiseParams, adj_curl: wp.vec3, adj_jacobian: wp.mat33):
+        v, j = curl_noise_jacobian(x, prm)
+        wp.adjoint[x] += wp.transpose(j) * adj_curl
+
+    return {name: value for name, value in locals().items() if name in _RUN_TIME_NAMES}
+
+
+def __getattr__(name: str):
+    if name in _RUN_TIME_NAMES:
+        return _run_time_functions()[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

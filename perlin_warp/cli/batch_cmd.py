@@ -8,7 +8,7 @@ the CLI never loads Dask).
 
 from __future__ import annotations
 
-from .displace_cmd import _formatter
+from .displace_cmd import help_formatter
 from .errors import EXIT_FAILURE, EXIT_OK
 from .options import add_common_options, add_displace_options, add_noise_options, settings
 
@@ -45,7 +45,7 @@ exit codes: 0 all ok (or done before), 1 some failed (see the manifest), 2 usage
 
 
 def add_parser(subparsers):
-    parser = subparsers.add_parser("batch", help=HELP, description=HELP, epilog=EXAMPLES, formatter_class=_formatter())
+    parser = subparsers.add_parser("batch", help=HELP, description=HELP, epilog=EXAMPLES, formatter_class=help_formatter())
     parser.add_argument("inputs", metavar="INPUT", nargs="+",
                         help="mesh files, folders (searched recursively) or glob patterns; local paths or fsspec URLs")
     job = parser.add_argument_group("batch")

@@ -56,7 +56,7 @@ OBJ -> OBJ keeps the file as written (vertex order, polygons, vt, groups, materi
 
 def add_parser(subparsers):
     parser = subparsers.add_parser("displace", help=HELP, description=HELP, epilog=EXAMPLES,
-                                   formatter_class=_formatter())
+                                   formatter_class=help_formatter())
     parser.add_argument("input", metavar="IN", help="mesh file: .obj .ply .stl .off .glb")
     parser.add_argument("output", metavar="OUT", help="mesh file to write (format from the extension)")
     add_noise_options(parser)
@@ -68,7 +68,7 @@ def add_parser(subparsers):
     return parser
 
 
-def _formatter():
+def help_formatter():
     import argparse
 
     return argparse.RawDescriptionHelpFormatter
@@ -107,7 +107,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     check_output(output_path, input_path, force)
     subdividing = bool(s.subdivide) or s.target_edge_length is not None
     faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
-    device = _device(s.device)
+    device = device_option(s.device)
 
     with progress.stage("load"):
         loaded = load(input_path, faithful_obj=faithful)
@@ -141,10 +141,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             raise CliError(f"{input_path!r}: {exc}") from None
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
-    fit = _octaves_fit(progress, s, noise, resolved, amplitude, prepared, diagonal)
+    fit = report_octaves(progress, s, noise, resolved, amplitude, prepared, diagonal)
 
     with progress.stage("bump" if s.bump else "displace"), warnings.catch_warnings():
-        warnings.simplefilter("ignore", CoarseMeshWarning)  # _octaves_fit said it already
+        warnings.simplefilter("ignore", CoarseMeshWarning)  # report_octaves said it already
         function = pw.bump if s.bump else pw.displace
         try:
             result = function(prepared, noise, amplitude=amplitude, direction=s.direction, normals=s.normals,
@@ -252,7 +252,7 @@ def extension_of_image(path: str) -> str | None:
     return {"png": ".png", "jpg": ".jpg", "jpeg": ".jpg"}.get(ext)
 
 
-def _device(name):
+def device_option(name):
     import warp as wp  # noqa: F401  (Warp is initialised by the CLI's main)
 
     from .._launch import device_name
@@ -263,7 +263,7 @@ def _device(name):
         raise UsageError(f"--device: {exc}") from None
 
 
-def _octaves_fit(progress: Progress, s, noise, resolved, amplitude, prepared, diagonal) -> tuple[float, int]:
+def report_octaves(progress: Progress, s, noise, resolved, amplitude, prepared, diagonal) -> tuple[float, int]:
     """Report how many octaves the mesh resolves; ``(sum of octave weights, levels of subdivision for all)``.
 
     With --verbose, prints the resolved values. Says it on stderr (unless

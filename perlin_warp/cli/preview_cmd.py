@@ -13,9 +13,9 @@ import warnings
 import numpy as np
 
 from ..displace import CoarseMeshWarning
-from .displace_cmd import _device, _formatter, _octaves_fit, extension_of_image
+from .displace_cmd import device_option, extension_of_image, help_formatter, report_octaves
 from .errors import CliError, UsageError
-from .files import check_input, check_output, load
+from .files import check_input, check_output, load, vertex_mask
 from .options import (
     add_common_options,
     add_displace_options,
@@ -49,7 +49,7 @@ data/WusonOBJ.obj does) when it clearly does (1.5 times the next); otherwise z.
 
 
 def add_parser(subparsers):
-    parser = subparsers.add_parser("preview", help=HELP, description=HELP, epilog=EXAMPLES, formatter_class=_formatter())
+    parser = subparsers.add_parser("preview", help=HELP, description=HELP, epilog=EXAMPLES, formatter_class=help_formatter())
     parser.add_argument("input", metavar="IN", help="mesh file: .obj .ply .stl .off .glb")
     add_noise_options(parser)
     add_displace_options(parser)
@@ -113,17 +113,17 @@ def run(args) -> int:
         import pyvista  # noqa: F401  (say it before the work, not after)
     except ImportError:
         raise CliError("the preview needs pyvista: pip install pyvista") from None
-    prepared = _prepare(args, s, loaded.mesh, diagonal, progress)
+    prepared = _prepare(args, s, loaded, diagonal, progress)
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
-    _octaves_fit(progress, s, noise, resolved, amplitude, prepared, diagonal)
+    report_octaves(progress, s, noise, resolved, amplitude, prepared, diagonal)
     options = dict(direction=s.direction, normals=s.normals, midlevel=s.midlevel, antialias=s.antialias)
     scalars = None if args.scalars == "none" else args.scalars
     if scalars == "resolution" and not args.tune:
         del options["normals"]  # the resolution view compares both kinds itself
 
     with progress.stage("render"), warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("ignore", CoarseMeshWarning)  # _octaves_fit has said it
+        warnings.simplefilter("ignore", CoarseMeshWarning)  # report_octaves has said it
         try:
             if args.tune:
                 _tune(args, s, prepared, noise, amplitude, scalars, diagonal, options)
@@ -145,13 +145,15 @@ def run(args) -> int:
     return 0
 
 
-def _prepare(args, s, mesh, diagonal, progress):
+def _prepare(args, s, loaded, diagonal, progress):
     """The mesh prepared once: on the host kinds for a picture, as a wp.array mesh for the tuner (out=)."""
     import perlin_warp as pw
 
+    mesh = loaded.mesh
     subdividing = bool(s.subdivide) or s.target_edge_length is not None
     kwargs = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
-                  target_edge_length=resolved_target_edge_length(s, diagonal), device=_device(s.device))  # fmt: skip
+                  target_edge_length=resolved_target_edge_length(s, diagonal), device=device_option(s.device),
+                  mask=None if s.mask is None else vertex_mask(loaded, s.mask), crease_angle=s.crease_angle)  # fmt: skip
     with progress.stage("prepare" + (" and subdivide" if subdividing else "")):
         try:
             if args.tune:
