@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import os
 import secrets
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -337,7 +338,12 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     unit_numbers = wp.empty(_BATCH, dtype=wp.int32, device=device)
     unit_length = np.empty(_BATCH, np.int64)
     unit_length_wp = wp.array(unit_length, dtype=wp.int64, copy=False, device=device)
-    buffer = [np.empty(0, np.uint8)]
+    # Two buffers: the file gets batch k from a writer thread while batch k + 1 is formatted (the
+    # write releases the GIL, as the kernels do).
+    buffers = [np.empty(0, np.uint8), np.empty(0, np.uint8)]
+    pending = [None, None]
+    turn = [0]
+    writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="perlin_warp_obj_write")
     unit_end = unit_start[1:]
 
     def batch(u0: int, u1: int) -> None:
@@ -374,20 +380,31 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         offsets = np.zeros(m + 1, np.int64)
         np.cumsum(unit_length[:m], out=offsets[1:])
         total = int(offsets[-1])
-        if total > len(buffer[0]):
-            buffer[0] = np.empty(max(total, 2 * len(buffer[0])), np.uint8)
-        out_wp = wp.array(buffer[0], dtype=wp.uint8, copy=False, device=device)
+        k = turn[0]
+        if pending[k] is not None:  # this buffer's previous batch must be on its way to the file first
+            pending[k].result()
+            pending[k] = None
+        if total > len(buffers[k]):
+            buffers[k] = np.empty(max(total, 2 * len(buffers[k])), np.uint8)
+        out_wp = wp.array(buffers[k], dtype=wp.uint8, copy=False, device=device)
         launch_rows(
             K.emit_units, m,
             [Rows(t_wp), Rows(a_wp), Rows(b_wp), Rows(wp.array(offsets[:-1], dtype=wp.int64, device=device)), window,
              text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), Rows(unit_digits[:m]),
              Rows(unit_meta[:m]), Rows(unit_numbers[:m]), face_offsets, *corners, vn_from_v, v_comments, f_comments],
             [out_wp], device, min_rows=1024, chunks_per_thread=4)
-        f.write(memoryview(buffer[0])[:total])
+        pending[k] = writer.submit(f.write, memoryview(buffers[k])[:total])
+        turn[0] = 1 - k
         _release(layout.holder, w_lo, w_hi)  # the input's pages just copied (they stay in the file cache)
 
-    for u0, u1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
-        batch(u0, u1)
+    try:
+        for u0, u1 in zip(cuts[:-1].tolist(), cuts[1:].tolist()):
+            batch(u0, u1)
+        for future in pending:  # the last batches reach the file (and their errors, if any, are raised)
+            if future is not None:
+                future.result()
+    finally:
+        writer.shutdown(wait=True)  # never leave a write running on a file about to be closed
 
 
 def _comments(layout, text, copy_v: bool):
