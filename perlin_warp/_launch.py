@@ -240,27 +240,41 @@ class Accumulator:
 def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     """``wp.launch`` of a kernel over ``n`` items that atomically adds into :class:`Accumulator` outputs.
 
-    ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` must be
-    :class:`Accumulator`, already zeroed (or holding a sum to add to). CPU
+    ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` are
+    :class:`Accumulator`, already zeroed (or holding a sum to add to),
+    :class:`Rows` written per item, or arrays passed whole. CPU
     only in the library (CUDA callers gather in a fixed order instead: float
     atomics there add in a different order each run); on CUDA this is one
     plain launch.
     """
     if n == 0:
         return
-    accumulators = [o.array for o in outputs]
+    accumulators = [o.array for o in outputs if isinstance(o, Accumulator)]
+
+    def chunk_outputs(t, start, stop):
+        # Accumulators: the output itself for chunk 0, a row of its part for the others; Rows: sliced.
+        out, k = [], 0
+        for o in outputs:
+            if isinstance(o, Accumulator):
+                out.append(o.array if t == 0 else parts[k][t - 1])
+                k += 1
+            else:
+                out.extend(_unwrap([o], start, stop))
+        return out
+
+    parts = []
     if device.is_cuda:
-        launch(kernel, n, _unwrap(inputs, 0, n), accumulators, device)
+        launch(kernel, n, _unwrap(inputs, 0, n), chunk_outputs(0, 0, n), device)
         return
     # The chunk count depends on n alone, never on the cores: each chunk sums
     # in its own order, so the same mesh gives the same bits on any machine.
     threads = min(n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
     if threads <= 1:
-        launch(kernel, n, _unwrap(inputs, 0, n), accumulators, device)
+        launch(kernel, n, _unwrap(inputs, 0, n), chunk_outputs(0, 0, n), device)
         return
     # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part.
-    parts = [wp.zeros((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
-    _launch_chunks(kernel, n, threads, inputs, lambda t, start, stop: [a if t == 0 else p[t - 1] for a, p in zip(accumulators, parts)], device)
+    parts.extend(wp.zeros((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators)
+    _launch_chunks(kernel, n, threads, inputs, chunk_outputs, device)
     for a, p in zip(accumulators, parts):
         launch_rows(_ADD_PARTS[a.dtype], a.shape[0], [Columns(p)], [Rows(a)], device)
 

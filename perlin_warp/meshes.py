@@ -309,8 +309,11 @@ def device_vertices(vertices, device) -> wp.array:
         if vertices.dtype != wp.vec3 or vertices.ndim != 1:
             raise ValueError("vertices as a wp.array must be 1-D wp.vec3 (float32)")
         return vertices
-    host = np.ascontiguousarray(_host_vertices(vertices), dtype=np.float32)
-    return wp.array(host, dtype=wp.vec3, device=device)
+    given = _host_vertices(vertices)
+    host = np.ascontiguousarray(given, dtype=np.float32)
+    # A fresh float32 copy (from float64 input) can become the CPU array itself; the caller's own
+    # float32 array is copied, so that changing it later changes nothing prepared.
+    return wp.array(host, dtype=wp.vec3, device=device, copy=not (device.is_cpu and host is not given))
 
 
 def device_mask(mask, n_vertices: int, device) -> wp.array:

@@ -141,15 +141,23 @@ def _scatter_face_normals(
     rep_in: wp.array(dtype=int),
     weighting: int,
     inv_scale: float,
+    write_edges: int,
     # outputs
     sums_out: wp.array(dtype=wp.vec4),
+    edges_out: wp.array(dtype=wp.float64),
 ):
     f = wp.tid()
     t = triangles_in[f]
-    wa, wb, wc = face_corner_weights(points_in[t[0]], points_in[t[1]], points_in[t[2]], weighting, inv_scale)
+    a = points_in[t[0]]
+    b = points_in[t[1]]
+    c = points_in[t[2]]
+    wa, wb, wc = face_corner_weights(a, b, c, weighting, inv_scale)
     wp.atomic_add(sums_out, rep_in[t[0]], _weighted(wa))
     wp.atomic_add(sums_out, rep_in[t[1]], _weighted(wb))
     wp.atomic_add(sums_out, rep_in[t[2]], _weighted(wc))
+    if write_edges == 1:
+        # The face's edge lengths (for the mean edge length), while its corners are loaded.
+        edges_out[f] = wp.float64(wp.length(b - a)) + wp.float64(wp.length(c - b)) + wp.float64(wp.length(a - c))
 
 
 @wp.kernel
@@ -604,14 +612,15 @@ def inverse_scale(diagonal: float) -> float:
 
 
 def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weighting: str = "area", *,
-                      inv_scale: float = 1.0, adjacency: Groups | None = None):
+                      inv_scale: float = 1.0, adjacency: Groups | None = None, edge_sums: wp.array | None = None):
     """Unit vertex normals of the triangle mesh, shared across weld groups.
 
     ``inv_scale``: :func:`inverse_scale` of the mesh's diagonal. ``adjacency``
     (:func:`corner_adjacency`) selects the fixed-order gather (CUDA); None
     scatters (the CPU). Returns ``(normals, valid)``: wp.vec3 and int8
     arrays of shape (n,) on the points' device; ``valid == 0`` marks the
-    fallback ``(0, 0, 1)``.
+    fallback ``(0, 0, 1)``. ``edge_sums`` (float64, one per triangle; the
+    scatter only): also filled with each triangle's perimeter.
     """
     device = points.device
     n = points.shape[0]
@@ -623,10 +632,22 @@ def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weig
         launch(_gather_face_normals, n, inputs, [normals, valid], device)
         return normals, valid
     sums = wp.zeros(n, dtype=wp.vec4, device=device)
-    launch_scatter(_scatter_face_normals, triangles.shape[0], [points, Rows(triangles), rep, code, float(inv_scale)],
-                   [Accumulator(sums)], device)
+    edges = edge_sums if edge_sums is not None else _no_edges(device)
+    launch_scatter(_scatter_face_normals, triangles.shape[0],
+                   [points, Rows(triangles), rep, code, float(inv_scale), int(edge_sums is not None)],
+                   [Accumulator(sums), Rows(edges) if edge_sums is not None else edges], device)
     launch_rows(_normals_of_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
     return normals, valid
+
+
+_NO_EDGES: dict = {}
+
+
+def _no_edges(device) -> wp.array:
+    """A stand-in for the edge sums the scatter does not write (one element, never touched)."""
+    if str(device) not in _NO_EDGES:
+        _NO_EDGES[str(device)] = wp.zeros(1, dtype=wp.float64, device=device)
+    return _NO_EDGES[str(device)]
 
 
 def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = None):

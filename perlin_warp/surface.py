@@ -200,13 +200,18 @@ class PreparedMesh:
         return normals
 
 
-def mean_edge_length(points: wp.array, triangles: wp.array) -> float:
-    """Mean edge length over the triangles' edges (interior edges counted twice); one scalar read back."""
+def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array | None = None) -> float:
+    """Mean edge length over the triangles' edges (interior edges counted twice); one scalar read back.
+
+    ``edge_sums``: each triangle's perimeter (float64), when already measured.
+    """
     m = triangles.shape[0]
     if m == 0:
         return 0.0
-    sums = wp.empty(m, dtype=wp.float64, device=points.device)
-    launch_rows(_edge_length_sums, m, [points, Rows(triangles)], [Rows(sums)], points.device)
+    sums = edge_sums
+    if sums is None:
+        sums = wp.empty(m, dtype=wp.float64, device=points.device)
+        launch_rows(_edge_length_sums, m, [points, Rows(triangles)], [Rows(sums)], points.device)
     total = wp.utils.array_sum(sums)
     return float(total) / (3 * m)
 
@@ -335,7 +340,10 @@ def prepare(
     # CUDA gathers each group's corners in a fixed order (reproducible without float atomics); the
     # crease classes need those lists on the CPU too.
     adjacency = corner_adjacency(triangles, rep) if dev.is_cuda or crease_angle is not None else None
-    normals, valid = geometric_normals(points, triangles, rep, weighting, inv_scale=inv_scale, adjacency=adjacency)
+    # The CPU's scatter measures the edges in the same pass (CUDA's gather does not: a pass of its own).
+    edge_sums = wp.empty(triangles.shape[0], dtype=wp.float64, device=dev) if adjacency is None else None
+    normals, valid = geometric_normals(points, triangles, rep, weighting, inv_scale=inv_scale, adjacency=adjacency,
+                                       edge_sums=edge_sums)
     crease = None
     if crease_angle is not None:
         crease = crease_split(points, triangles, rep, adjacency, weighting_code(weighting), inv_scale, float(crease_angle))
@@ -360,7 +368,7 @@ def prepare(
         vertices=vertices,
         attributes=attributes,
         triangle_face=triangle_face,
-        mean_edge_length=mean_edge_length(points, triangles),
+        mean_edge_length=mean_edge_length(points, triangles, edge_sums),
         bounds_min=bounds_min,
         bounds_max=bounds_max,
         adjacency=adjacency,

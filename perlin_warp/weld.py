@@ -50,6 +50,7 @@ def _same_position(a: wp.vec3, b: wp.vec3):
 def _position_keys(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
+    key_mask: wp.uint32,
     row_offset: int,
     # outputs
     keys_out: wp.array(dtype=wp.uint32),
@@ -57,9 +58,9 @@ def _position_keys(
 ):
     tid = wp.tid() + row_offset
     bx, by, bz = _position_bits(points_in[tid])
-    # A 32-bit key sorts in half the passes of a 64-bit one; positions whose
-    # keys collide are told apart in _weld_representatives.
-    keys_out[tid] = mix32(bx * _HASH_KX ^ mix32(by * _HASH_KY ^ mix32(bz * _HASH_KZ)))
+    # A short key sorts in few radix passes; positions whose keys collide are
+    # told apart in _weld_representatives (the mask keeps equal keys contiguous).
+    keys_out[tid] = mix32(bx * _HASH_KX ^ mix32(by * _HASH_KY ^ mix32(bz * _HASH_KZ))) & key_mask
     order_out[tid] = tid
 
 
@@ -177,8 +178,11 @@ def weld_map(points: wp.array) -> wp.array:
         return rep
     keys = wp.empty(2 * n, dtype=wp.uint32, device=device)
     order = wp.empty(2 * n, dtype=int, device=device)
-    launch_rows(_position_keys, n, [points, ROW_OFFSET], [keys, order], device)
-    starts, runs = sorted_runs(keys, order, device)
+    # About 16 key values per vertex: runs of one position but for a few collisions, in fewer radix
+    # passes than 32 bits (20-28 bits from 64k to 16M vertices).
+    bits = int(min(32, max(16, (n - 1).bit_length() + 4)))
+    launch_rows(_position_keys, n, [points, wp.uint32((1 << bits) - 1), ROW_OFFSET], [keys, order], device)
+    starts, runs = sorted_runs(keys, order, device, end_bit=bits)
     heads = wp.empty(n, dtype=int, device=device)
     launch_rows(_run_heads, n, [starts, runs, ROW_OFFSET], [heads], device)
     launch_rows(_weld_representatives, n, [points, runs, order, heads, ROW_OFFSET], [rep], device)

@@ -18,7 +18,8 @@ def _kernel_keys(points: np.ndarray) -> np.ndarray:
     pts = wp.array(points, dtype=wp.vec3, device="cpu")
     keys = wp.empty(2 * n, dtype=wp.uint32, device="cpu")
     order = wp.empty(2 * n, dtype=int, device="cpu")
-    _launch.launch_rows(weld._position_keys, n, [pts, _launch.ROW_OFFSET], [keys, order], pts.device)
+    _launch.launch_rows(weld._position_keys, n, [pts, wp.uint32(0xFFFFFFFF), _launch.ROW_OFFSET], [keys, order],
+                        pts.device)
     return keys.numpy()[:n]
 
 
