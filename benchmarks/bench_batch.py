@@ -133,6 +133,7 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=1)
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--keep", metavar="DIR", help="make the dataset (and outputs) here, not in a temporary folder")
+    parser.add_argument("--no-vtk", action="store_true", help="leave out the VTK row (for machines without VTK)")
     args = parser.parse_args(argv)
     counts = [int(w) for w in args.workers.split(",")]
 
@@ -153,9 +154,9 @@ def main(argv=None):
 
         py = sys.executable
         batch = [py, "-m", "perlin_warp", "batch"]
-        rows = [("VTK read + write loop, one process (I/O floor)", lambda: [py, "-c", VTK_LOOP, src, fresh()]),
-                ("displace_file loop, one process, no Dask",
-                 lambda: [py, "-c", DISPLACE_LOOP, src, fresh(), args.device])]
+        rows = [] if args.no_vtk else [("VTK read + write loop, one process (I/O floor)",
+                                        lambda: [py, "-c", VTK_LOOP, src, fresh()])]
+        rows += [("displace_file loop, one process, no Dask", lambda: [py, "-c", DISPLACE_LOOP, src, fresh(), args.device])]
         rows += [(f"perlin-warp batch --workers {n}",
                   lambda n=n: batch + [src, "--out-dir", fresh(), "--workers", str(n), "--device", args.device, "-q"])
                  for n in counts]
@@ -164,7 +165,7 @@ def main(argv=None):
                  for n in sorted({min(counts), max(counts)})]
         results = [(label, timed(cmd, args.repeat)) for label, cmd in rows]
 
-    floor = results[0][1][0]
+    floor = float("nan") if args.no_vtk else results[0][1][0]
     one = dict(results).get("perlin-warp batch --workers 1", (None,))[0]
     load = os.getloadavg()[0]
     print(f"# perlin-warp batch benchmark, {time.strftime('%Y-%m-%d')}, {platform.node()} ({os.cpu_count()} cores, "

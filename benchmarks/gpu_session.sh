@@ -43,7 +43,8 @@ for stage in $stages; do
         python3 benchmarks/profile_kernels.py > "$OUT/ncu.txt" 2>&1
       grep -E "_cuda_kernel|Duration|Throughput|Registers Per|Achieved Occupancy|Theoretical Occupancy|Issue Slots|L1/TEX Hit|Busy" "$OUT/ncu.txt" | head -80 ;;
     vocabulary) python3 benchmarks/bench_noise_vocabulary.py --points 16000000 --device cuda:0 --repeat 20 2>&1 | tee "$OUT/bench_noise_vocabulary_cuda.md" ;;
-    batch) python3 benchmarks/bench_batch.py --workers 1,2,4,8,16 --repeat 1 --device cpu 2>&1 | tee "$OUT/bench_batch_16cores.md" ;;
+    batch) python3 benchmarks/bench_batch.py --workers 1,2,4,8,16 --repeat 1 --device cpu --no-vtk 2>&1 | tee "$OUT/bench_batch_16cores.md" ;;
+    retest) python3 -m pytest -q -ra -p no:cacheprovider tests/test_specialize.py tests/test_curl.py tests/test_noise_gradient.py -k "cuda" 2>&1 | tee "$OUT/pytest_cuda_retest.log" | tail -8 ;;
     trimesh)
       # Where a host trimesh through cuda:0 spends its time (profile of the end-to-end call).
       python3 - <<'PY' 2>&1 | tee "$OUT/profile_trimesh_cuda.txt"

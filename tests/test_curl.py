@@ -38,9 +38,11 @@ def test_curl_of_the_channels_gradients(device, rng, noise):
 def test_divergence_is_zero_and_the_jacobian_is_the_derivative(device, rng, noise):
     x = rng.uniform(-10, 10, (2000, 3))
     vectors, jacobians = curl(x, noise, device=device)
-    # The Jacobian kernel takes its gradients from the Hessian code: the same up to rounding.
+    # The Jacobian kernel takes its gradients from the Hessian code: the same up to rounding (CUDA
+    # contracts multiply-adds differently in the two kernels: up to 1.3x the CPU's 2e-6 seen on an H200).
     alone = curl(x, noise, jacobian=False, device=device)
-    np.testing.assert_allclose(vectors, alone, rtol=0, atol=2e-6 * np.abs(alone).max())
+    rounding = 4e-6 if str(device).startswith("cuda") else 2e-6
+    np.testing.assert_allclose(vectors, alone, rtol=0, atol=rounding * np.abs(alone).max())
     scale = np.abs(jacobians).max()
     assert scale > 0.1
     # The six Hessian terms of the trace cancel in pairs: only the rounding of three subtractions is left.

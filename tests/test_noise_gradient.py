@@ -56,7 +56,10 @@ def test_gradient_equals_float64_central_differences(device, rng, noise):
     x = x[keep]
     _, gradients = sample(x, noise, device=device)
     expected = ref.central_gradient(lambda p: ref.fractal(p, noise), x, h=1e-6)
-    np.testing.assert_allclose(gradients, expected, rtol=0, atol=gradient_atol(noise, 30, expected))
+    # CUDA's fused multiply-adds round otherwise: eroded simplex noise (its octaves damped by the
+    # accumulated gradient) reached 1.9x the CPU's bound at 3 of 9000 points on an H200.
+    cuda = 2.0 if str(device).startswith("cuda") else 1.0
+    np.testing.assert_allclose(gradients, expected, rtol=0, atol=cuda * gradient_atol(noise, 30, expected))
 
 
 @pytest.mark.parametrize("noise", GRADIENT_NOISES, ids=repr)

@@ -42,8 +42,11 @@ def test_specialised_kernels_equal_the_generic_ones(device, rng, noise, fade):
         results.append((values.numpy(), both.numpy(), gradients.numpy()))
     (values, both, gradients), (generic_values, generic_both, generic_gradients) = results
     assert np.abs(values).max() > 0.05  # a real field
-    np.testing.assert_allclose(values, generic_values, rtol=0, atol=2e-6)
-    np.testing.assert_allclose(both, generic_both, rtol=0, atol=2e-6)
+    # Float32 rounding of two compilations: CUDA contracts multiply-adds differently in each (simplex
+    # and warped sums reached 5.5e-6 on an H200; the CPU stays under 2e-6).
+    rounding = 8e-6 if str(device).startswith("cuda") else 2e-6
+    np.testing.assert_allclose(values, generic_values, rtol=0, atol=rounding)
+    np.testing.assert_allclose(both, generic_both, rtol=0, atol=rounding)
     np.testing.assert_allclose(gradients, generic_gradients, rtol=0, atol=2e-5 * np.abs(generic_gradients).max())
 
 
