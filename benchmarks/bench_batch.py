@@ -117,7 +117,8 @@ def timed(argv, repeat: int) -> tuple[float, float]:
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
-        done = subprocess.run(argv(), capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=ROOT))
+        done = subprocess.run(argv(), capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [ROOT] + ([os.environ["PYTHONPATH"]] if os.environ.get("PYTHONPATH") else []))))
         times.append(time.perf_counter() - start)
         after = resource.getrusage(resource.RUSAGE_CHILDREN)
         cpus.append(after.ru_utime - before.ru_utime + after.ru_stime - before.ru_stime)
