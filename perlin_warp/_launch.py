@@ -343,9 +343,10 @@ def init_quietly() -> None:
         _initialised = True
 
 
-# Called as hook(device) before the first module of ours that must be compiled (not in Warp's
-# kernel cache) is built in this process; the CLI says it in one line on stderr.
+# Called as hook(device) before the first module of ours that must be compiled for a device (not in
+# Warp's kernel cache) is built in this process; the CLI says it in one line on stderr.
 first_compile_hook = None
+_announced: set = set()
 
 
 def _ensure_loaded(kernel, device) -> None:
@@ -353,10 +354,11 @@ def _ensure_loaded(kernel, device) -> None:
     if key in _loaded:
         return
     global first_compile_hook
-    binary = _cache_path(kernel.module, device) if first_compile_hook is not None else None
+    announce = first_compile_hook is not None and str(device) not in _announced
+    binary = _cache_path(kernel.module, device) if announce else None
     if binary is not None and not os.path.exists(binary):
-        hook, first_compile_hook = first_compile_hook, None
-        hook(device)
+        _announced.add(str(device))  # once per device: the OBJ kernels build for the CPU, the rest maybe for CUDA
+        first_compile_hook(device)
     # Loaded once here (compiled if need be), quietly, and not from several threads at once.
     with quiet_warp():
         wp.load_module(kernel.module, device=device)
