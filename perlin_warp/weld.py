@@ -19,10 +19,9 @@ sort-and-number primitive (:func:`sorted_runs`) numbers the edges in
 
 from __future__ import annotations
 
-import numpy as np
 import warp as wp
 
-from ._launch import ROW_OFFSET, configure_kernel_module, launch, launch_rows
+from ._launch import ROW_OFFSET, configure_kernel_module, launch_rows
 from .noise import mix32
 
 configure_kernel_module(__name__)

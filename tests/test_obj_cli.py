@@ -8,7 +8,6 @@ smoothing groups surviving ``--subdivide``.
 import os
 
 import numpy as np
-import pytest
 
 import perlin_warp as pw
 from meshes_for_tests import icosphere
@@ -193,7 +192,7 @@ def test_subdivide_keeps_groups_materials_and_smoothing(tmp_path):
                 count = 0
         return runs + [count]
 
-    expected_runs, k, sizes = [], 0, iter(sizes_in)
+    expected_runs, sizes = [], iter(sizes_in)
     for count in faces_between_statements(GROUPED.splitlines()):
         expected_runs.append(sum(4 * (next(sizes) - 2) for _ in range(count)))
     assert faces_between_statements(lines) == expected_runs

@@ -8,7 +8,6 @@ what ``displace`` writes with the same options.
 
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from dataclasses import dataclass
@@ -253,8 +252,7 @@ def extension_of_image(path: str) -> str | None:
 
 
 def device_option(name):
-    import warp as wp  # noqa: F401  (Warp is initialised by the CLI's main)
-
+    """``--device`` as the API takes it (None for auto); UsageError naming the flag otherwise."""
     from .._launch import device_name
 
     try:
