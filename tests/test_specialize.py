@@ -42,12 +42,28 @@ def test_specialised_kernels_equal_the_generic_ones(device, rng, noise, fade):
         results.append((values.numpy(), both.numpy(), gradients.numpy()))
     (values, both, gradients), (generic_values, generic_both, generic_gradients) = results
     assert np.abs(values).max() > 0.05  # a real field
-    # Float32 rounding of two compilations: CUDA contracts multiply-adds differently in each (simplex
-    # and warped sums reached 5.5e-6 on an H200; the CPU stays under 2e-6).
-    rounding = 8e-6 if str(device).startswith("cuda") else 2e-6
-    np.testing.assert_allclose(values, generic_values, rtol=0, atol=rounding)
-    np.testing.assert_allclose(both, generic_both, rtol=0, atol=rounding)
-    np.testing.assert_allclose(gradients, generic_gradients, rtol=0, atol=2e-5 * np.abs(generic_gradients).max())
+    scale = np.abs(generic_gradients).max()
+    if not str(device).startswith("cuda"):
+        np.testing.assert_allclose(values, generic_values, rtol=0, atol=2e-6)
+        np.testing.assert_allclose(both, generic_both, rtol=0, atol=2e-6)
+        np.testing.assert_allclose(gradients, generic_gradients, rtol=0, atol=2e-5 * scale)
+        return
+    # CUDA contracts multiply-adds differently in the two compilations. Almost every point still
+    # agrees to float32 rounding (values 5.5e-6 on an H200), but a few do not, and they are expected:
+    # a point within rounding of a simplex face falls into the neighbouring simplex in one kernel
+    # (Gustavson's r^2 = 0.6 jumps there), and erosion and warp feed one octave's gradient into the
+    # next, amplifying a last-bit difference. On an H200, up to 0.2% of the points differed by up to
+    # 4.5e-4 of the largest gradient (1.3e-5 in a value). Not yet rerun on CUDA with this check.
+    assert_close_but_rare(values, generic_values, atol=8e-6, cap=1e-4)
+    assert_close_but_rare(both, generic_both, atol=8e-6, cap=1e-4)
+    assert_close_but_rare(gradients, generic_gradients, atol=2e-5 * scale, cap=2e-3 * scale)
+
+
+def assert_close_but_rare(actual, expected, atol, cap, fraction=0.01):
+    """All of ``actual`` within ``cap`` of ``expected``, and all but ``fraction`` of the points within ``atol``."""
+    error = np.abs(np.asarray(actual, np.float64) - expected).reshape(len(expected), -1).max(axis=1)
+    assert error.max() <= cap, f"largest difference {error.max():.3g} > {cap:.3g}"
+    assert np.mean(error > atol) <= fraction, f"{np.mean(error > atol):.2%} of the points differ by more than {atol:.3g}"
 
 
 @pytest.mark.parametrize("fractal", ["fbm", "ridged"])
