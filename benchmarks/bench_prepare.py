@@ -7,7 +7,8 @@ on the same meshes: the 655,362-vertex icosphere of the other benchmarks and
 a 1M-vertex torus, as numpy tuples on Warp's CPU device. Rows: ``prepare``
 plus the shape operator (what a first analytic displacement needs), and a
 whole ``displace`` from the host mesh at 1 and 6 octaves. Median of
---repeat runs after a warm-up; the ratio column is before / now.
+--repeat runs after a warm-up, the fastest of --rounds alternating runs of
+the two checkouts; the ratio column is before / now.
 """
 
 from __future__ import annotations
@@ -55,16 +56,21 @@ for name, mesh in meshes.items():
         noise = pw.Noise(frequency=4.0, octaves=octaves, seed=1)
         out[f"{name}: displace, mesh in -> mesh out, {octaves} octave(s)"] = median(
             lambda: pw.displace(mesh, noise, amplitude=0.01, device="cpu"))
+print("MODULE " + pw.__file__)
 print("RESULT " + json.dumps(out))
 """
 
 
 def run(checkout: str, repeat: int) -> dict:
     env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout))
+    # cwd: ``python -c`` puts the working directory first on sys.path, ahead of PYTHONPATH.
     done = subprocess.run([sys.executable, "-c", WORKER, str(repeat), os.path.join(ROOT, "benchmarks")],
-                          capture_output=True, text=True, env=env, timeout=1800)
+                          capture_output=True, text=True, env=env, timeout=1800, cwd=os.path.abspath(checkout))
     if done.returncode != 0:
         raise SystemExit(f"{checkout}: {done.stderr[-2000:]}")
+    module = next(x for x in done.stdout.splitlines() if x.startswith("MODULE "))[len("MODULE "):]
+    if not os.path.abspath(module).startswith(os.path.abspath(checkout) + os.sep):
+        raise SystemExit(f"{checkout}: the worker imported perlin_warp from {module}")
     line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT "))
     return json.loads(line[len("RESULT "):])
 
@@ -73,9 +79,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", required=True, help="an older checkout of this repository")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=3, help="alternating runs of both checkouts; the fastest is kept")
     args = parser.parse_args(argv)
-    before = run(args.before, args.repeat)
-    now = run(ROOT, args.repeat)
+    # Alternate the two checkouts and keep each row's fastest round: a shared
+    # machine's load drifts over a minute, and it must not favour either side.
+    before, now = {}, {}
+    for _ in range(args.rounds):
+        for checkout, best in ((args.before, before), (ROOT, now)):
+            for key, seconds in run(checkout, args.repeat).items():
+                best[key] = min(seconds, best.get(key, float("inf")))
     print(f"# prepare() and mesh in -> mesh out, CPU, {time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores\n")
     print(f"| {'what':<64} | {'before ms':>9} | {'now ms':>8} | {'before / now':>12} |")
     print(f"|{'-' * 66}|{'-' * 10}:|{'-' * 9}:|{'-' * 13}:|")
