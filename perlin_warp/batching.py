@@ -347,13 +347,32 @@ def _engine(workers, client, scheduler, bar):
     # Each worker launches Warp CPU kernels on its share of the cores (N workers x N threads would
     # oversubscribe them); the bytes do not depend on it.
     threads = {f"distributed.nanny.pre-spawn-environ.{THREADS_VARIABLE}": str(max(1, cpu_threads() // n))}
-    with dask.config.set({**LOCAL_CLUSTER_CONFIG, **threads}):
+    with dask.config.set({**LOCAL_CLUSTER_CONFIG, **threads}), _environment_kept():
         # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
         with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                       dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
                                       silence_logs=logging.ERROR) as cluster:
             with distributed.Client(cluster, set_as_default=False) as local:
                 yield local, True
+
+
+@contextlib.contextmanager
+def _environment_kept():
+    """``os.environ`` restored as it was when the block ends.
+
+    Dask's nanny writes its workers' pre-spawn variables (OMP_NUM_THREADS=1,
+    MKL_NUM_THREADS=1, ...) into this process's own environment and leaves
+    them there: every process the caller starts afterwards would inherit them.
+    """
+    saved = dict(os.environ)
+    try:
+        yield
+    finally:
+        for key in set(os.environ) - set(saved):
+            del os.environ[key]
+        for key, value in saved.items():
+            if os.environ.get(key) != value:
+                os.environ[key] = value
 
 
 def _warm_up(client, job: Job, bar) -> None:

@@ -193,3 +193,12 @@ def test_outputs_keep_vertices_and_faces(client, tmp_path):
     np.testing.assert_array_equal(after.faces, before.faces)
     moved = np.linalg.norm(after.vertices - before.vertices, axis=1)
     assert record["vertices"] == len(before.vertices) and 0 < moved.max() < 0.5 * 3.0
+
+
+def test_a_local_cluster_leaves_the_callers_environment_as_it_was(tmp_path):
+    # Dask's nanny sets OMP_NUM_THREADS=1 and others in the parent process for its workers' sake.
+    data = dataset(tmp_path / "data", broken=False)
+    before = dict(os.environ)
+    records = pw.batch(str(data / "torus.obj"), str(tmp_path / "out"), workers=1, device="cpu")
+    assert [r["status"] for r in records] == ["ok"]
+    assert dict(os.environ) == before
