@@ -14,11 +14,11 @@ the two checkouts; the ratio column is before / now.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
 import sys
 import time
+
+from checkouts import run_in_checkout
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 
@@ -61,20 +61,6 @@ print("RESULT " + json.dumps(out))
 """
 
 
-def run(checkout: str, repeat: int) -> dict:
-    env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout))
-    # cwd: ``python -c`` puts the working directory first on sys.path, ahead of PYTHONPATH.
-    done = subprocess.run([sys.executable, "-c", WORKER, str(repeat), os.path.join(ROOT, "benchmarks")],
-                          capture_output=True, text=True, env=env, timeout=1800, cwd=os.path.abspath(checkout))
-    if done.returncode != 0:
-        raise SystemExit(f"{checkout}: {done.stderr[-2000:]}")
-    module = next(x for x in done.stdout.splitlines() if x.startswith("MODULE "))[len("MODULE "):]
-    if not os.path.abspath(module).startswith(os.path.abspath(checkout) + os.sep):
-        raise SystemExit(f"{checkout}: the worker imported perlin_warp from {module}")
-    line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT "))
-    return json.loads(line[len("RESULT "):])
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", required=True, help="an older checkout of this repository")
@@ -86,7 +72,7 @@ def main(argv=None) -> int:
     before, now = {}, {}
     for _ in range(args.rounds):
         for checkout, best in ((args.before, before), (ROOT, now)):
-            for key, seconds in run(checkout, args.repeat).items():
+            for key, seconds in run_in_checkout(WORKER, checkout, str(args.repeat), os.path.join(ROOT, "benchmarks")).items():
                 best[key] = min(seconds, best.get(key, float("inf")))
     print(f"# prepare() and mesh in -> mesh out, CPU, {time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores\n")
     print(f"| {'what':<64} | {'before ms':>9} | {'now ms':>8} | {'before / now':>12} |")

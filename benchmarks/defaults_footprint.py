@@ -13,11 +13,11 @@ all three columns. ``--before`` adds the same columns for an older checkout
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import subprocess
 import sys
 import time
+
+from checkouts import run_in_checkout
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 SCALES = (1e-3, 1.0, 1e10)
@@ -56,26 +56,13 @@ print("RESULT " + json.dumps(out))
 """
 
 
-def run(checkout: str) -> dict:
-    env = dict(os.environ, PYTHONPATH=os.path.abspath(checkout))
-    # cwd: ``python -c`` puts the working directory first on sys.path, ahead of PYTHONPATH.
-    done = subprocess.run([sys.executable, "-c", WORKER, os.path.join(ROOT, "tests"), os.path.join(ROOT, "data")],
-                          capture_output=True, text=True, env=env, timeout=1800, cwd=os.path.abspath(checkout))
-    if done.returncode != 0:
-        raise SystemExit(f"{checkout}: {done.stderr[-2000:]}")
-    module = next(x for x in done.stdout.splitlines() if x.startswith("MODULE "))[len("MODULE "):]
-    if not os.path.abspath(module).startswith(os.path.abspath(checkout) + os.sep):
-        raise SystemExit(f"{checkout}: the worker imported perlin_warp from {module}")
-    line = next(x for x in done.stdout.splitlines() if x.startswith("RESULT "))
-    return json.loads(line[len("RESULT "):])
-
-
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--before", help="an older checkout of this repository, for comparison")
     args = parser.parse_args(argv)
-    now = run(ROOT)
-    before = run(args.before) if args.before else None
+    paths = (os.path.join(ROOT, "tests"), os.path.join(ROOT, "data"))
+    now = run_in_checkout(WORKER, ROOT, *paths)
+    before = run_in_checkout(WORKER, args.before, *paths) if args.before else None
     print(f"# defaults: 95th percentile displacement, % of the diagonal, {time.strftime('%Y-%m-%d')}\n")
     heads = [f"x{s:g} now" for s in SCALES] + ([f"x{s:g} before" for s in SCALES] if before else [])
     print(f"| {'mesh':<26} | " + " | ".join(f"{h:>12}" for h in heads) + " |")
