@@ -51,7 +51,7 @@ import warp as wp
 from ._launch import configure_kernel_module
 from ._specialize import channel_functions, field_functions, specialized_module
 from .fractal import NoiseParams, curl_jacobian_of_hessians, curl_of_gradients
-from .normals import tangent_basis
+from .normals import cofactor_times, tangent_basis
 
 configure_kernel_module(__name__)
 
@@ -243,15 +243,11 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
                 hx, gx = _masked(hx, gx, midlevel, m, gm)
                 hy, gy = _masked(hy, gy, midlevel, m, gm)
                 hz, gz = _masked(hz, gz, midlevel, m, gm)
-            # Columns of J = I + A Dh (row c of Dh is grad h_c).
-            c0 = wp.vec3(1.0 + amplitude * gx[0], amplitude * gy[0], amplitude * gz[0])
-            c1 = wp.vec3(amplitude * gx[1], 1.0 + amplitude * gy[1], amplitude * gz[1])
-            c2 = wp.vec3(amplitude * gx[2], amplitude * gy[2], 1.0 + amplitude * gz[2])
-            # cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
-            bent = n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
-            normals_out[i] = _unit_or(bent, n)
+            # J = I + A Dh (row c of Dh is grad h_c).
+            jac = wp.identity(n=3, dtype=float) + amplitude * wp.mat33(gx[0], gx[1], gx[2], gy[0], gy[1], gy[2], gz[0], gz[1], gz[2])
+            normals_out[i] = _unit_or(cofactor_times(jac, n), n)
             if wp.static(jacobian):
-                jacobians_out[i] = wp.mat33(c0[0], c1[0], c2[0], c0[1], c1[1], c2[1], c0[2], c1[2], c2[2])
+                jacobians_out[i] = jac
         else:
             hx = _field(p, prm_x)
             hy = _channel(p, prm_y)
@@ -331,11 +327,8 @@ def displace_curl_kernel(kind, analytic: bool, masked: bool = False, jacobian: b
             dv = m * curl_jacobian_of_hessians(h1, h2, h3, wavelength)
             if wp.static(masked):
                 dv = dv + wp.outer(v - wp.vec3(midlevel), mask_gradient_in[i])
-            # Rows of J^T = I + A (dv/dx)^T are J's columns; cof(J) has the columns c1 x c2, c2 x c0, c0 x c1.
             jac = wp.identity(3, float) + amplitude * dv
-            columns = wp.transpose(jac)
-            bent = n[0] * wp.cross(columns[1], columns[2]) + n[1] * wp.cross(columns[2], columns[0]) + n[2] * wp.cross(columns[0], columns[1])
-            normals_out[i] = _unit_or(bent, n)
+            normals_out[i] = _unit_or(cofactor_times(jac, n), n)
             if wp.static(jacobian):
                 jacobians_out[i] = jac
         else:

@@ -37,7 +37,7 @@ import numpy as np
 import warp as wp
 
 from ._launch import ROW_OFFSET, configure_kernel_module, launch, launch_rows
-from .normals import WEIGHTINGS, Groups, face_corner_weights, normal_of_sum
+from .normals import WEIGHTINGS, Groups, cofactor_times, face_corner_weights, normal_of_sum
 
 configure_kernel_module(__name__)
 
@@ -239,15 +239,6 @@ def _unsplit_vertices(
     first_corner_out[i] = -1
 
 
-@wp.func
-def _cofactor_times(j: wp.mat33, n: wp.vec3):
-    """``cof(J) n``: how a surface normal ``n`` maps under the Jacobian ``J`` (unnormalised)."""
-    c0 = wp.vec3(j[0, 0], j[1, 0], j[2, 0])
-    c1 = wp.vec3(j[0, 1], j[1, 1], j[2, 1])
-    c2 = wp.vec3(j[0, 2], j[1, 2], j[2, 2])
-    return n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
-
-
 @wp.kernel
 def _analytic_outputs(
     # inputs
@@ -271,7 +262,7 @@ def _analytic_outputs(
     normal = smooth_normals_in[v]
     if c >= 0:
         if split_in[c] == wp.int8(1):
-            bent = _cofactor_times(jacobians_in[v], class_normals_in[c])
+            bent = cofactor_times(jacobians_in[v], class_normals_in[c])
             if wp.dot(bent, bent) > 0.0:
                 normal = wp.normalize(bent)
     moved_out[i] = moved_in[v]

@@ -84,6 +84,19 @@ def tangent_basis(n: wp.vec3):
 
 
 @wp.func
+def cofactor_times(j: wp.mat33, n: wp.vec3):
+    """``cof(J) n``: how a surface normal ``n`` maps under a deformation with Jacobian ``J`` (unnormalised).
+
+    Its columns are ``c1 x c2``, ``c2 x c0``, ``c0 x c1`` for J's columns
+    ``c0, c1, c2``: no inverse, defined (zero) where J is singular.
+    """
+    c0 = wp.vec3(j[0, 0], j[1, 0], j[2, 0])
+    c1 = wp.vec3(j[0, 1], j[1, 1], j[2, 1])
+    c2 = wp.vec3(j[0, 2], j[1, 2], j[2, 2])
+    return n[0] * wp.cross(c1, c2) + n[1] * wp.cross(c2, c0) + n[2] * wp.cross(c0, c1)
+
+
+@wp.func
 def corner_angle(u: wp.vec3, v: wp.vec3):
     """Angle between edge vectors ``u`` and ``v`` (0 if either is zero)."""
     return wp.atan2(wp.length(wp.cross(u, v)), wp.dot(u, v))
