@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 import warp as wp
+from map_normals import angles_deg, difference_normals
 from meshes_for_tests import icosphere, split_every_face
 
 import perlin_warp as pw
@@ -83,11 +84,7 @@ def test_displaced_crease_normals_match_differences_of_the_map(device):
     def F(q):
         return q + A * pw.sample(q, NOISE, gradient=False, device=device).astype(np.float64)[:, None] * d
 
-    du = (F(p + eps * t1) - F(p - eps * t1)) / (2 * eps)
-    dv = (F(p + eps * t2) - F(p - eps * t2)) / (2 * eps)
-    reference = np.cross(du, dv)
-    reference /= np.linalg.norm(reference, axis=1, keepdims=True)
-    angles = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", out.normals[has], reference), -1, 1)))
+    angles = angles_deg(out.normals[has], difference_normals(F, p, eps, t1, t2))
     assert np.percentile(angles, 99) < 0.05
     # off the creases: exactly the smooth result
     plain = pw.displace((vertices, faces), NOISE, amplitude=A, antialias=False, device=device)

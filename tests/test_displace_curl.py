@@ -2,17 +2,12 @@
 
 import numpy as np
 import pytest
+from map_normals import angles_deg, difference_normals
 from meshes_for_tests import grid_plane, icosphere
 
 from perlin_warp import Noise, bump, curl, displace
 
 NOISE = Noise(frequency=0.8, octaves=2, seed=6)
-
-
-def angles_deg(a, b):
-    """Angles between row vectors, in float64 and by atan2 (arccos of a dot near 1 loses half the digits)."""
-    a, b = np.asarray(a, dtype=np.float64), np.asarray(b, dtype=np.float64)
-    return np.degrees(np.arctan2(np.linalg.norm(np.cross(a, b), axis=1), (a * b).sum(axis=1)))
 
 
 def test_offsets_are_the_curl_and_normals_its_cofactor(device):
@@ -40,9 +35,7 @@ def test_normals_match_finite_differences_of_the_map(device):
     def F(p):
         return displace((p, faces), NOISE, amplitude=A, direction="curl", antialias=False, device=device).vertices
 
-    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
-    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
-    assert np.percentile(angles_deg(out.normals, np.cross(du, dv)), 99) < 0.1
+    assert np.percentile(angles_deg(out.normals, difference_normals(F, vertices, eps)), 99) < 0.1
 
 
 def test_geometric_normals_converge_to_the_analytic_ones(device):

@@ -5,16 +5,11 @@ import os
 import numpy as np
 import pytest
 import warp as wp
+from map_normals import angles_deg, difference_normals
 from meshes_for_tests import grid_plane, icosphere
 
 import perlin_warp as pw
 from perlin_warp import Noise, bump, displace, sample, vertex_normals
-
-
-def angles_deg(a, b):
-    a = a / np.linalg.norm(a, axis=1, keepdims=True)
-    b = b / np.linalg.norm(b, axis=1, keepdims=True)
-    return np.degrees(np.arccos(np.clip((a * b).sum(axis=1), -1.0, 1.0)))
 
 
 NOISE = Noise(frequency=1.3, octaves=3, seed=2)
@@ -57,9 +52,7 @@ def test_tilted_direction_normals_match_finite_differences_of_the_map(device):
     def F(p):
         return p + A * sample(p, NOISE, gradient=False, device=device)[:, None].astype(np.float64) * d
 
-    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
-    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
-    assert np.percentile(angles_deg(out.normals, np.cross(du, dv)), 99) < 0.05
+    assert np.percentile(angles_deg(out.normals, difference_normals(F, vertices, eps)), 99) < 0.05
 
 
 def test_vector_displacement_normals_match_finite_differences_of_the_map(device):
@@ -72,10 +65,8 @@ def test_vector_displacement_normals_match_finite_differences_of_the_map(device)
         shifted = displace((p, faces), NOISE, amplitude=A, direction="vector", antialias=False, device=device)
         return shifted.vertices
 
-    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
-    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
     assert np.abs(offsets).max() > 0.05  # a real 3D displacement
-    assert np.percentile(angles_deg(out.normals, np.cross(du, dv)), 99) < 0.1
+    assert np.percentile(angles_deg(out.normals, difference_normals(F, vertices, eps)), 99) < 0.1
     # the three channels are different fields
     assert np.corrcoef(offsets.T)[np.triu_indices(3, 1)].__abs__().max() < 0.5
 

@@ -3,6 +3,7 @@
 import numpy as np
 import pytest
 import warp as wp
+from map_normals import angles_deg, difference_normals
 from meshes_for_tests import grid_plane, icosphere, uv_seamed_sphere
 
 import perlin_warp as pw
@@ -58,15 +59,12 @@ def test_vector_displacement_with_a_mask_matches_differences_of_the_map(device):
 
     out = pw.displace((vertices, faces), NOISE, amplitude=A, direction="vector", antialias=False, device=device,
                       mask=mask_at(vertices))
-    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
-    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
-    reference = np.cross(du, dv)
-    reference /= np.linalg.norm(reference, axis=1, keepdims=True)
-    angles = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", out.normals, reference), -1, 1)))
+    reference = difference_normals(F, vertices, eps)
+    angles = angles_deg(out.normals, reference)
     assert np.percentile(angles, 99) < 0.1
     # the mask matters: the unmasked normals are far from these
     plain = pw.displace((vertices, faces), NOISE, amplitude=A, direction="vector", antialias=False, device=device)
-    off = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", plain.normals, reference), -1, 1)))
+    off = angles_deg(plain.normals, reference)
     assert np.percentile(off, 50) > 1.0
 
 
@@ -136,11 +134,7 @@ def test_curl_displacement_with_a_mask_matches_differences_of_the_map(device):
 
     out = pw.displace((vertices, faces), NOISE, amplitude=A, direction="curl", antialias=False, device=device,
                       mask=mask_at(vertices))
-    du = (F(vertices + [eps, 0, 0]) - F(vertices - [eps, 0, 0])) / (2 * eps)
-    dv = (F(vertices + [0, eps, 0]) - F(vertices - [0, eps, 0])) / (2 * eps)
-    reference = np.cross(du, dv)
-    reference /= np.linalg.norm(reference, axis=1, keepdims=True)
-    angles = np.degrees(np.arccos(np.clip(np.einsum("ij,ij->i", out.normals, reference), -1, 1)))
+    angles = angles_deg(out.normals, difference_normals(F, vertices, eps))
     assert np.percentile(angles, 50) < 0.03 and np.percentile(angles, 99) < 0.15
     zeros = pw.displace((vertices, faces), NOISE, amplitude=A, direction="curl", device=device,
                         mask=np.zeros(len(vertices)))
