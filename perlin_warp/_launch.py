@@ -165,6 +165,22 @@ def _add_vec4_parts(
 _ADD_PARTS = {wp.vec3: _add_vec3_parts, wp.vec4: _add_vec4_parts}
 
 
+_UNUSED: dict = {}
+
+
+def unused_argument(dtype, device) -> wp.array:
+    """A one-element zeroed array of ``dtype`` on ``device``, for an argument the launched kernel variant never reads.
+
+    Kernels keep one signature across their variants (with or without a
+    mask, edge sums, Jacobians); a variant that skips an array still needs
+    one of the right type. Cached per device and type.
+    """
+    key = (str(device), dtype)
+    if key not in _UNUSED:
+        _UNUSED[key] = wp.zeros(1, dtype=dtype, device=device)
+    return _UNUSED[key]
+
+
 class Rows:
     """Marks a launch argument whose first axis is split with the launch."""
 

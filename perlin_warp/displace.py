@@ -25,7 +25,7 @@ import numpy as np
 import warp as wp
 
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
-from ._launch import Rows, launch_rows, resolve_device
+from ._launch import Rows, launch_rows, resolve_device, unused_argument
 from ._noise_struct import fade_weights, noise_params
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
@@ -165,12 +165,12 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     outputs = [Rows(moved), Rows(normals), Rows(heights)]
     points, base = Rows(prepared.points), Rows(prepared.normals)
     if mask is None:
-        mask_arrays = [_no_mask(dev, "values"), _no_mask(dev, "gradients")]  # read by no kernel
+        mask_arrays = [unused_argument(float, dev), unused_argument(wp.vec3, dev)]
     else:
         mask_arrays = [Rows(mask[0]), Rows(mask[1])]
     scalars = [amplitude, midlevel, int(add_points)] + mask_arrays
     jacobians = wp.empty(n, dtype=wp.mat33, device=dev) if jacobian else None
-    outputs.append(Rows(jacobians) if jacobian else _no_mask(dev, "jacobians"))
+    outputs.append(Rows(jacobians) if jacobian else unused_argument(wp.mat33, dev))
     prm = noise_params(noise, dev, fade=fade)
     along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic), mask is not None,
                                                                     bool(jacobian))
@@ -188,18 +188,6 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         channels = [prm] + [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)]
         launch_rows(vector_field, n, [points, base] + channels + scalars, outputs, dev)
     return moved, normals, heights, jacobians
-
-
-_NO_MASK: dict = {}
-
-
-def _no_mask(device, kind: str) -> wp.array:
-    """A one-element stand-in for arrays a kernel variant never touches (mask, Jacobians)."""
-    key = (str(device), kind)
-    if key not in _NO_MASK:
-        dtype = {"values": float, "gradients": wp.vec3, "jacobians": wp.mat33}[kind]
-        _NO_MASK[key] = wp.zeros(1, dtype=dtype, device=device)
-    return _NO_MASK[key]
 
 
 def _mask_fields(prepared: PreparedMesh, mask):

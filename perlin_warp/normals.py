@@ -48,7 +48,8 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from ._launch import Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device
+from ._launch import (Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device,
+                      unused_argument)
 
 configure_kernel_module(__name__)
 # The fixed-order gathers (what CUDA runs) live in a module of their own, so that
@@ -645,22 +646,12 @@ def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weig
         launch(_gather_face_normals, n, inputs, [normals, valid], device)
         return normals, valid
     sums = wp.zeros(n, dtype=wp.vec4, device=device)
-    edges = edge_sums if edge_sums is not None else _no_edges(device)
+    edges = Rows(edge_sums) if edge_sums is not None else unused_argument(wp.float64, device)
     launch_scatter(_scatter_face_normals, triangles.shape[0],
                    [points, Rows(triangles), rep, code, float(inv_scale), int(edge_sums is not None)],
-                   [Accumulator(sums), Rows(edges) if edge_sums is not None else edges], device)
+                   [Accumulator(sums), edges], device)
     launch_rows(_normals_of_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
     return normals, valid
-
-
-_NO_EDGES: dict = {}
-
-
-def _no_edges(device) -> wp.array:
-    """A stand-in for the edge sums the scatter does not write (one element, never touched)."""
-    if str(device) not in _NO_EDGES:
-        _NO_EDGES[str(device)] = wp.zeros(1, dtype=wp.float64, device=device)
-    return _NO_EDGES[str(device)]
 
 
 def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = None):
