@@ -295,6 +295,11 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 signal.signal(signal.SIGTERM, signal.SIG_IGN)
             logging.getLogger("distributed").setLevel(logging.CRITICAL)
             bar.say("perlin-warp: interrupted: stopping the workers")
+            if local:
+                # Our workers share this terminal: quieted too before the cluster closes (a worker whose
+                # heartbeat meets the closed scheduler logs an error with a traceback).
+                with contextlib.suppress(Exception):
+                    engine.run(_quiet_distributed_logs)
             if futures:
                 with contextlib.suppress(Exception):
                     engine.cancel(futures)
@@ -310,6 +315,11 @@ def _failure_line(record: dict, variants: int) -> str:
 
 def _interrupt(signum, frame):
     raise KeyboardInterrupt
+
+
+def _quiet_distributed_logs() -> None:
+    """In a worker of the local cluster, on Ctrl-C: Dask's shutdown messages off, as in the driver."""
+    logging.getLogger("distributed").setLevel(logging.CRITICAL)
 
 
 def _record(future, task) -> dict:
