@@ -9,22 +9,34 @@ vertex (by index) of its group; everything that must agree across a seam
 from the representative, so coincident vertices get bit-identical results and
 the mesh stays crack-free. Positions that are merely close are not merged.
 
-How: sort 32-bit hashes of the positions (``wp.utils.radix_sort_pairs``),
+How, on CUDA: sort 32-bit hashes of the positions (``wp.utils.radix_sort_pairs``),
 mark where a run of equal keys starts, number the runs with a prefix sum;
 within a run each vertex takes the first vertex at its very position, so
 hash collisions cost a few comparisons, never a missed weld. The same
 sort-and-number primitive (:func:`sorted_runs`) numbers the edges in
 :mod:`perlin_warp.subdivision`.
+
+How, on the CPU (where Warp's radix sort runs on one core, 3x the rest of the
+weld): an open-addressing hash table of vertex indices, split into one
+contiguous block of slots per core. Each core walks all vertices in ascending
+order and inserts those whose slot falls in its block (linear probing inside
+the block), so no two threads touch one slot and each position's first
+inserted vertex is its smallest index: the same ``rep`` as the sort, on any
+core count. A block that fills up (possible only for pathological hashes)
+sends the weld back to the sort.
 """
 
 from __future__ import annotations
 
 import warp as wp
 
-from ._launch import ROW_OFFSET, configure_kernel_module, launch_rows
+from ._launch import ROW_OFFSET, configure_kernel_module, cpu_threads, launch_rows
 from .noise import mix32
 
 configure_kernel_module(__name__)
+
+# Below this many vertices per block, one block (one core) inserts them all.
+_MIN_VERTICES_PER_BLOCK = 65536
 
 # Odd multipliers that spread the three coordinates' bits before mixing.
 _HASH_KX = wp.constant(wp.uint32(0x9E3779B1))
@@ -141,6 +153,58 @@ def _weld_representatives(
     rep_out[v] = rep
 
 
+@wp.kernel
+def _position_hashes(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    slot_mask: wp.uint32,
+    row_offset: int,
+    # outputs
+    slots_out: wp.array(dtype=wp.uint32),
+):
+    tid = wp.tid() + row_offset
+    bx, by, bz = _position_bits(points_in[tid])
+    slots_out[tid] = mix32(bx * _HASH_KX ^ mix32(by * _HASH_KY ^ mix32(bz * _HASH_KZ))) & slot_mask
+
+
+@wp.kernel
+def _insert_block(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    slots_in: wp.array(dtype=wp.uint32),
+    block_bits: int,
+    row_offset: int,
+    # outputs
+    table_out: wp.array(dtype=int),
+    rep_out: wp.array(dtype=int),
+    full_out: wp.array(dtype=int),
+):
+    # One thread per block of 2^block_bits slots; it sees every vertex, in index order.
+    block = wp.tid() + row_offset
+    size = 1 << block_bits
+    lo = block * size
+    for i in range(points_in.shape[0]):
+        slot = int(slots_in[i])
+        if (slot >> block_bits) == block:
+            p = points_in[i]
+            s = slot - lo
+            placed = int(0)
+            for _probe in range(size):
+                u = table_out[lo + s]
+                if u < 0:
+                    table_out[lo + s] = i
+                    rep_out[i] = i
+                    placed = 1
+                    break
+                if _same_position(points_in[u], p):
+                    rep_out[i] = u
+                    placed = 1
+                    break
+                s = (s + 1) & (size - 1)
+            if placed == 0:
+                full_out[block] = 1
+
+
 def sorted_runs(keys: wp.array, order: wp.array, device, end_bit: int | None = None):
     """Sort ``keys`` (with ``order``) in place; return (starts, run numbers 1..R).
 
@@ -170,6 +234,45 @@ def weld_map(points: wp.array) -> wp.array:
     and the result does not depend on the device or the core count.
     Runs entirely on the points' device.
     """
+    device = points.device
+    n = points.shape[0]
+    if n == 0:
+        return wp.empty(0, dtype=int, device=device)
+    if device.is_cpu:
+        rep = table_weld_map(points)
+        if rep is not None:
+            return rep
+    return sorted_weld_map(points)
+
+
+def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int | None = None) -> wp.array | None:
+    """:func:`weld_map` by a hash table split into ``blocks`` (CPU); None if a block fills up.
+
+    ``slot_bits``: log2 of the table size (default: room for twice the
+    vertices); ``blocks``: a power of two, default one per core. The result
+    does not depend on either (tests shrink the table to force collisions
+    and full blocks).
+    """
+    device = points.device
+    n = points.shape[0]
+    if slot_bits is None:
+        slot_bits = max(4, (2 * n - 1).bit_length())
+    if blocks is None:
+        blocks = 1 << max(0, min(cpu_threads(), 16, n // _MIN_VERTICES_PER_BLOCK).bit_length() - 1)
+    block_bits = slot_bits - (blocks.bit_length() - 1)
+    if block_bits < 0 or blocks & (blocks - 1):
+        raise ValueError(f"blocks = {blocks} must be a power of two of at most 2^slot_bits")
+    slots = wp.empty(n, dtype=wp.uint32, device=device)
+    launch_rows(_position_hashes, n, [points, wp.uint32((1 << slot_bits) - 1), ROW_OFFSET], [slots], device)
+    table = wp.full(1 << slot_bits, -1, dtype=int, device=device)
+    rep = wp.empty(n, dtype=int, device=device)
+    full = wp.zeros(blocks, dtype=int, device=device)
+    launch_rows(_insert_block, blocks, [points, slots, block_bits, ROW_OFFSET], [table, rep, full], device, min_rows=1)
+    return None if full.numpy().any() else rep
+
+
+def sorted_weld_map(points: wp.array) -> wp.array:
+    """:func:`weld_map` by sorting position keys (any device; what CUDA runs)."""
     device = points.device
     n = points.shape[0]
     rep = wp.empty(n, dtype=int, device=device)

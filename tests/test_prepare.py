@@ -33,10 +33,29 @@ def test_weld_groups_exact_positions_even_when_keys_collide():
     # Each colliding position three times, interleaved with the others, plus -0.0 vs +0.0.
     points = np.concatenate([candidates[colliding]] * 3 + [[[0.0, -0.0, 1.0], [-0.0, 0.0, 1.0], [0.0, 0.0, 2.0]]])
     points = points[rng.permutation(len(points))].astype(np.float32)
-    rep = weld.weld_map(wp.array(points, dtype=wp.vec3, device="cpu")).numpy()
+    device_points = wp.array(points, dtype=wp.vec3, device="cpu")
     # Independent truth: the smallest index of each exact position (with -0.0 == 0.0).
     _, first, inverse = np.unique(points + np.float32(0.0), axis=0, return_index=True, return_inverse=True)
-    np.testing.assert_array_equal(rep, first[inverse.reshape(-1)])
+    truth = first[inverse.reshape(-1)]
+    np.testing.assert_array_equal(weld.weld_map(device_points).numpy(), truth)
+    np.testing.assert_array_equal(weld.sorted_weld_map(device_points).numpy(), truth)  # what CUDA runs
+    # The CPU's hash table, on any number of blocks (cores), and with a table barely larger than the
+    # distinct positions: long probe chains, slots shared by many positions.
+    slot_bits = int(len(first) - 1).bit_length() + 1
+    for blocks in (1, 2, 4, 16):
+        for bits in (None, slot_bits):
+            rep = weld.table_weld_map(device_points, slot_bits=bits, blocks=blocks)
+            np.testing.assert_array_equal(rep.numpy(), truth, err_msg=f"blocks={blocks}, slot_bits={bits}")
+
+
+def test_a_full_hash_table_block_falls_back_to_the_sort():
+    points = np.random.default_rng(2).random((5000, 3)).astype(np.float32)
+    points = np.concatenate([points, points[::7]])
+    device_points = wp.array(points, dtype=wp.vec3, device="cpu")
+    # 4096 slots in 4 blocks for 5000 distinct positions: some block must fill.
+    assert weld.table_weld_map(device_points, slot_bits=12, blocks=4) is None
+    _, first, inverse = np.unique(points, axis=0, return_index=True, return_inverse=True)
+    np.testing.assert_array_equal(weld.weld_map(device_points).numpy(), first[inverse.reshape(-1)])
 
 
 def _cpu_mesh(vertices, faces):
