@@ -257,8 +257,8 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     """``wp.launch`` of a kernel over ``n`` items that atomically adds into :class:`Accumulator` outputs.
 
     ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` are
-    :class:`Accumulator`, already zeroed (or holding a sum to add to),
-    :class:`Rows` written per item, or arrays passed whole. CPU
+    :class:`Accumulator` (zeroed here: pass ``wp.empty``), :class:`Rows`
+    written per item, or arrays passed whole. CPU
     only in the library (CUDA callers gather in a fixed order instead: float
     atomics there add in a different order each run); on CUDA this is one
     plain launch.
@@ -278,39 +278,42 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
                 out.extend(_unwrap([o], start, stop))
         return out
 
+    def zero_chunk(t):
+        for k, a in enumerate(accumulators):
+            (a if t == 0 else parts[k][t - 1]).zero_()
+
     parts = []
-    if device.is_cuda:
-        launch(kernel, n, _unwrap(inputs, 0, n), chunk_outputs(0, 0, n), device)
-        return
     # The chunk count depends on n alone, never on the cores: each chunk sums
     # in its own order, so the same mesh gives the same bits on any machine.
-    threads = min(n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
+    threads = 1 if device.is_cuda else min(n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
     if threads <= 1:
+        zero_chunk(0)
         launch(kernel, n, _unwrap(inputs, 0, n), chunk_outputs(0, 0, n), device)
         return
-    # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part.
-    parts.extend(wp.zeros((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators)
-    _launch_chunks(kernel, n, threads, inputs, chunk_outputs, device)
+    # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part; each chunk's
+    # thread zeroes its own rows first (in parallel: a memset of the whole output per chunk).
+    parts.extend(wp.empty((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators)
+    _launch_chunks(kernel, n, threads, inputs, chunk_outputs, device, before=zero_chunk)
     for a, p in zip(accumulators, parts):
         launch_rows(_ADD_PARTS[a.dtype], a.shape[0], [Columns(p)], [Rows(a)], device)
 
 
-def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device) -> None:
+def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device, before=None) -> None:
     """Launch ``kernel`` over ``threads`` contiguous chunks of ``range(n)`` from the pool, and wait.
 
-    ``chunk_outputs(t, start, stop)`` gives chunk ``t``'s output arguments.
+    ``chunk_outputs(t, start, stop)`` gives chunk ``t``'s output arguments;
+    ``before(t)``, if given, runs in chunk ``t``'s thread just before its launch.
     """
     _ensure_loaded(kernel, device)
     bounds = [n * t // threads for t in range(threads + 1)]
+
+    def run(t, dim, inputs, outputs):
+        if before is not None:
+            before(t)
+        wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device)
+
     futures = [
-        _executor().submit(
-            wp.launch,
-            kernel,
-            dim=stop - start,
-            inputs=_unwrap(inputs, start, stop),
-            outputs=chunk_outputs(t, start, stop),
-            device=device,
-        )
+        _executor().submit(run, t, stop - start, _unwrap(inputs, start, stop), chunk_outputs(t, start, stop))
         for t, (start, stop) in enumerate(zip(bounds[:-1], bounds[1:]))
     ]
     # Every chunk finishes before anything is returned or raised: a failed

@@ -114,12 +114,23 @@ def _host_vertices(vertices, name="vertices") -> np.ndarray:
 
 
 def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
+    """``triangles`` checked against ``n`` vertices, as an int32 C-contiguous array of our own.
+
+    Never the caller's memory, so that a CPU device array can use it without
+    a copy (:func:`own_triangles`).
+    """
     if triangles.size == 0:
         raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
     lo, hi = triangles.min(), triangles.max()
     if lo < 0 or hi >= n:
         raise ValueError(f"faces refer to vertex {int(lo if lo < 0 else hi)}, but the mesh has {n} vertices")
-    return np.ascontiguousarray(triangles, dtype=np.int32)
+    narrowed = np.ascontiguousarray(triangles, dtype=np.int32)
+    return narrowed.copy() if np.may_share_memory(narrowed, triangles) else narrowed
+
+
+def own_triangles(info: "MeshInput", device) -> wp.array:
+    """The host input's triangles as a wp.vec3i array on ``device``: on the CPU its own memory, no copy."""
+    return wp.array(info.triangles, dtype=wp.vec3i, device=device, copy=not device.is_cpu)
 
 
 def _read_tuple(mesh) -> MeshInput:

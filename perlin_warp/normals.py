@@ -645,7 +645,7 @@ def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weig
         inputs = [points, triangles, rep, adjacency.items, adjacency.first, adjacency.end, code, float(inv_scale)]
         launch(_gather_face_normals, n, inputs, [normals, valid], device)
         return normals, valid
-    sums = wp.zeros(n, dtype=wp.vec4, device=device)
+    sums = wp.empty(n, dtype=wp.vec4, device=device)
     edges = Rows(edge_sums) if edge_sums is not None else unused_argument(wp.float64, device)
     launch_scatter(_scatter_face_normals, triangles.shape[0],
                    [points, Rows(triangles), rep, code, float(inv_scale), int(edge_sums is not None)],
@@ -668,7 +668,7 @@ def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = 
         inputs = [vectors, rep, members.items, members.first, members.end]
         launch(_gather_unit_vectors, n, inputs, [normals, valid], device)
         return normals, valid
-    sums = wp.zeros(n, dtype=wp.vec4, device=device)
+    sums = wp.empty(n, dtype=wp.vec4, device=device)
     launch_scatter(_scatter_unit_vectors, n, [Rows(vectors), Rows(rep)], [Accumulator(sums)], device)
     launch_rows(_normals_of_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
     return normals, valid
@@ -690,8 +690,8 @@ def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep
         inputs = [points, normals, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
         launch(_gather_shape_fit, n, inputs, [shape], device)
         return shape
-    lhs = wp.zeros(n, dtype=wp.vec3, device=device)
-    rhs = wp.zeros(n, dtype=wp.vec3, device=device)
+    lhs = wp.empty(n, dtype=wp.vec3, device=device)
+    rhs = wp.empty(n, dtype=wp.vec3, device=device)
     launch_scatter(_scatter_shape_fit, triangles.shape[0], [points, normals, Rows(triangles), rep, float(inv_scale)],
                    [Accumulator(lhs), Accumulator(rhs)], device)
     launch_rows(_solve_scattered_fit, n, [lhs, rhs, Rows(rep), float(inv_scale)], [Rows(shape)], device)
@@ -706,7 +706,7 @@ def group_means(values: wp.array, rep: wp.array, members: Groups | None = None) 
     if members is not None:
         launch(_gather_values, n, [values, rep, members.items, members.first, members.end], [means], device)
         return means
-    sums = wp.zeros(n, dtype=wp.vec4, device=device)
+    sums = wp.empty(n, dtype=wp.vec4, device=device)
     launch_scatter(_scatter_values, n, [Rows(values), Rows(rep)], [Accumulator(sums)], device)
     launch_rows(_means_of_sums, n, [sums, Rows(rep)], [Rows(means)], device)
     return means
@@ -730,8 +730,8 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
         inputs = [points, normals, values, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
         launch(_gather_value_fit, n, inputs, [gradient], device)
         return gradient
-    lhs = wp.zeros(n, dtype=wp.vec3, device=device)
-    rhs = wp.zeros(n, dtype=wp.vec3, device=device)
+    lhs = wp.empty(n, dtype=wp.vec3, device=device)
+    rhs = wp.empty(n, dtype=wp.vec3, device=device)
     launch_scatter(_scatter_value_fit, triangles.shape[0], [points, normals, values, Rows(triangles), rep, float(inv_scale)],
                    [Accumulator(lhs), Accumulator(rhs)], device)
     launch_rows(_solve_scattered_value_fit, n, [lhs, rhs, Rows(normals), Rows(rep), float(inv_scale)], [Rows(gradient)],

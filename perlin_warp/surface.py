@@ -14,8 +14,8 @@ import warp as wp
 
 from ._checks import check_device_mesh
 from .creases import CreaseSplit, check_crease_angle, crease_split
-from ._launch import Rows, configure_kernel_module, launch, launch_rows, resolve_device
-from .meshes import MeshInput, device_mask, device_vertices, read_mesh
+from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
+from .meshes import MeshInput, device_mask, device_vertices, own_triangles, read_mesh
 from .normals import (
     Groups,
     averaged_normals,
@@ -212,8 +212,43 @@ def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array 
     if sums is None:
         sums = wp.empty(m, dtype=wp.float64, device=points.device)
         launch_rows(_edge_length_sums, m, [points, Rows(triangles)], [Rows(sums)], points.device)
-    total = wp.utils.array_sum(sums)
-    return float(total) / (3 * m)
+    return float(_total(sums)) / (3 * m)
+
+
+# Values per block of the CPU's sum: blocks summed in parallel, then their totals in numpy.
+_SUM_BLOCK = 4096
+
+
+@wp.kernel
+def _block_sums(
+    # inputs
+    values_in: wp.array(dtype=wp.float64),
+    block: int,
+    row_offset: int,
+    # outputs
+    sums_out: wp.array(dtype=wp.float64),
+):
+    b = wp.tid() + row_offset
+    start = b * block
+    s = wp.float64(0.0)
+    for i in range(start, wp.min(start + block, values_in.shape[0])):
+        s += values_in[i]
+    sums_out[b] = s
+
+
+def _total(values: wp.array) -> float:
+    """Sum of float64 ``values``, in an order fixed by their count (the same bits on any core count).
+
+    CUDA: Warp's reduction (one device, one order); CPU: blocks of
+    ``_SUM_BLOCK`` summed on all cores (Warp's own sum runs on one, 4 ms for
+    1.3M values here), then the block totals.
+    """
+    if values.device.is_cuda:
+        return float(wp.utils.array_sum(values))
+    blocks = -(-values.shape[0] // _SUM_BLOCK)
+    sums = wp.empty(blocks, dtype=wp.float64, device=values.device)
+    launch_rows(_block_sums, blocks, [values, _SUM_BLOCK, ROW_OFFSET], [sums], values.device, min_rows=4)
+    return float(np.sum(sums.numpy()))
 
 
 def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -314,7 +349,7 @@ def prepare(
     if info.kind == "warp":
         check_device_mesh(info.points, info.triangles, info.normals)
     points = info.points if info.kind == "warp" else device_vertices(info.vertices, dev)
-    triangles = info.triangles if info.kind == "warp" else wp.array(info.triangles, dtype=wp.vec3i, device=dev)
+    triangles = info.triangles if info.kind == "warp" else own_triangles(info, dev)
     given_normals = info.normals
     if given_normals is not None and not isinstance(given_normals, wp.array):
         given_normals = wp.array(np.ascontiguousarray(given_normals, dtype=np.float32), dtype=wp.vec3, device=dev)

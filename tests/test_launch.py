@@ -55,7 +55,7 @@ def test_launch_scatter_sums_equal_the_serial_sum(many_chunks):
     device = wp.get_device("cpu")
     targets = np.random.default_rng(3).integers(0, m, n).astype(np.int32)
     values = (np.arange(n) % 7).astype(np.float32)
-    sums = wp.zeros(m, dtype=wp.vec3, device=device)
+    sums = wp.array(np.full((m, 3), np.nan, dtype=np.float32), dtype=wp.vec3, device=device)  # zeroed by the launch
     inputs = [_launch.Rows(wp.array(targets, dtype=int, device=device)), _launch.Rows(wp.array(values, dtype=float, device=device))]
     _launch.launch_scatter(_scatter_rows, n, inputs, [_launch.Accumulator(sums)], device)
     expected = np.zeros((m, 3))
