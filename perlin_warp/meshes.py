@@ -35,8 +35,8 @@ from .polygons import fan_triangulate
 class DisplacedMesh(NamedTuple):
     """Result for tuple input: numpy arrays (host input) or ``wp.array`` (Warp input).
 
-    ``vertices`` (n, 3), ``faces`` as given (or (m, 3) triangles after
-    subdivision), unit ``normals`` (n, 3) float32, ``height`` (n,) float32:
+    ``vertices`` (n, 3), ``faces`` the input's own faces array, not a copy
+    (or new (m, 3) triangles after subdivision), unit ``normals`` (n, 3) float32, ``height`` (n,) float32:
     the scalar displacement in world units.
     """
 
@@ -423,7 +423,9 @@ def write_mesh(mesh: MeshInput, vertices, normals, heights, subdivided=None):
         faces = mesh.source[1] if subdivided is None else subdivided[0]
         return DisplacedMesh(vertices, faces, normals, heights)
     if mesh.kind == "tuple":
-        faces = np.asarray(mesh.source[1]).copy() if subdivided is None else subdivided[0]
+        # The caller's own faces, as for Warp input: displacement never changes them, and a copy of a
+        # large mesh's faces costs more than the displacement itself.
+        faces = np.asarray(mesh.source[1]) if subdivided is None else subdivided[0]
         return DisplacedMesh(vertices, faces, normals, heights)
     if mesh.kind == "trimesh":
         return _write_trimesh(mesh, vertices, normals, heights, subdivided)

@@ -318,3 +318,13 @@ def _no_warp_arrays(asarray):
         return asarray(a, *args, **kwargs)
 
     return checked
+
+
+def test_tuple_results_hand_back_the_input_faces_and_never_alias_the_input_vertices():
+    vertices, faces = icosphere(2)
+    faces = faces.astype(np.int64)
+    before = vertices.copy()
+    result = pw.displace((vertices, faces), pw.Noise(frequency=2.0, octaves=2, seed=1), amplitude=0.1, device="cpu")
+    assert result.faces is faces  # never changed by displacement: not copied
+    assert not np.shares_memory(result.vertices, vertices)
+    np.testing.assert_array_equal(vertices, before)
