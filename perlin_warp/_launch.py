@@ -132,8 +132,26 @@ def _get_device(device):
 
 
 # Parts are added in a fixed order: the same chunking gives the same bits. One
-# explicit kernel per accumulator type (a generic kernel would resolve its
-# overload at launch time, from several threads at once).
+# explicit function and kernel per accumulator type (a generic kernel would
+# resolve its overload at launch time, from several threads at once).
+@wp.func
+def total_vec3(sums: wp.array(dtype=wp.vec3), parts: wp.array2d(dtype=wp.vec3), i: int):
+    """``sums[i]`` plus the other chunks' parts of it (:func:`launch_scatter` with ``add_parts=False``)."""
+    s = sums[i]
+    for t in range(parts.shape[0]):
+        s += parts[t, i]
+    return s
+
+
+@wp.func
+def total_vec4(sums: wp.array(dtype=wp.vec4), parts: wp.array2d(dtype=wp.vec4), i: int):
+    """``sums[i]`` plus the other chunks' parts of it (:func:`launch_scatter` with ``add_parts=False``)."""
+    s = sums[i]
+    for t in range(parts.shape[0]):
+        s += parts[t, i]
+    return s
+
+
 @wp.kernel
 def _add_vec3_parts(
     # inputs
@@ -253,7 +271,7 @@ class Accumulator:
         self.array = array
 
 
-def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
+def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_parts: bool = True) -> list:
     """``wp.launch`` of a kernel over ``n`` items that atomically adds into :class:`Accumulator` outputs.
 
     ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` are
@@ -262,9 +280,19 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     only in the library (CUDA callers gather in a fixed order instead: float
     atomics there add in a different order each run); on CUDA this is one
     plain launch.
+
+    With ``add_parts=False`` the other chunks' sums are not added here:
+    returned, one 2-D array per accumulator (a row per extra chunk, maybe
+    none), for the kernel that reads the sums to add in this order,
+    ``out[i] + parts[0, i] + parts[1, i] + ...`` (:func:`total_vec3`,
+    :func:`total_vec4`; one pass over the sums fewer).
     """
+    accumulators = [o.array for o in outputs if isinstance(o, Accumulator)]
+    unadded = [wp.empty((0, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
     if n == 0:
-        return
+        for a in accumulators:
+            a.zero_()
+        return unadded
     accumulators = [o.array for o in outputs if isinstance(o, Accumulator)]
 
     def chunk_outputs(t, start, stop):
@@ -289,13 +317,16 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device) -> None:
     if threads <= 1:
         zero_chunk(0)
         launch(kernel, n, _unwrap(inputs, 0, n), chunk_outputs(0, 0, n), device)
-        return
+        return unadded
     # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part; each chunk's
     # thread zeroes its own rows first (in parallel: a memset of the whole output per chunk).
     parts.extend(wp.empty((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators)
     _launch_chunks(kernel, n, threads, inputs, chunk_outputs, device, before=zero_chunk)
+    if not add_parts:
+        return parts
     for a, p in zip(accumulators, parts):
         launch_rows(_ADD_PARTS[a.dtype], a.shape[0], [Columns(p)], [Rows(a)], device)
+    return [wp.empty((0, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
 
 
 def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device, before=None) -> None:

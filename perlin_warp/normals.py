@@ -49,7 +49,7 @@ import numpy as np
 import warp as wp
 
 from ._launch import (Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device,
-                      unused_argument)
+                      total_vec3, total_vec4, unused_argument)
 
 configure_kernel_module(__name__)
 # The fixed-order gathers (what CUDA runs) live in a module of their own, so that
@@ -178,13 +178,14 @@ def _scatter_face_normals(
 def _normals_of_sums(
     # inputs
     sums_in: wp.array(dtype=wp.vec4),
+    parts_in: wp.array2d(dtype=wp.vec4),
     rep_in: wp.array(dtype=int),
     # outputs
     normals_out: wp.array(dtype=wp.vec3),
     valid_out: wp.array(dtype=wp.int8),
 ):
     i = wp.tid()
-    normal, valid = normal_of_sum(sums_in[rep_in[i]])
+    normal, valid = normal_of_sum(total_vec4(sums_in, parts_in, rep_in[i]))
     normals_out[i] = normal
     valid_out[i] = valid
 
@@ -332,7 +333,9 @@ def _scatter_shape_fit(
 def _solve_scattered_fit(
     # inputs
     lhs_in: wp.array(dtype=wp.vec3),
+    lhs_parts_in: wp.array2d(dtype=wp.vec3),
     rhs_in: wp.array(dtype=wp.vec3),
+    rhs_parts_in: wp.array2d(dtype=wp.vec3),
     rep_in: wp.array(dtype=int),
     inv_scale: float,
     # outputs
@@ -340,7 +343,7 @@ def _solve_scattered_fit(
 ):
     i = wp.tid()
     r = rep_in[i]
-    shape_out[i] = _solve_fit(lhs_in[r], rhs_in[r], inv_scale)
+    shape_out[i] = _solve_fit(total_vec3(lhs_in, lhs_parts_in, r), total_vec3(rhs_in, rhs_parts_in, r), inv_scale)
 
 
 @wp.kernel(module=_GATHER_MODULE)
@@ -385,12 +388,13 @@ def _scatter_values(
 def _means_of_sums(
     # inputs
     sums_in: wp.array(dtype=wp.vec4),
+    parts_in: wp.array2d(dtype=wp.vec4),
     rep_in: wp.array(dtype=int),
     # outputs
     means_out: wp.array(dtype=float),
 ):
     i = wp.tid()
-    s = sums_in[rep_in[i]]
+    s = total_vec4(sums_in, parts_in, rep_in[i])
     means_out[i] = s[0] / s[3]
 
 
@@ -483,7 +487,9 @@ def _scatter_value_fit(
 def _solve_scattered_value_fit(
     # inputs
     lhs_in: wp.array(dtype=wp.vec3),
+    lhs_parts_in: wp.array2d(dtype=wp.vec3),
     rhs_in: wp.array(dtype=wp.vec3),
+    rhs_parts_in: wp.array2d(dtype=wp.vec3),
     normals_in: wp.array(dtype=wp.vec3),
     rep_in: wp.array(dtype=int),
     inv_scale: float,
@@ -492,7 +498,8 @@ def _solve_scattered_value_fit(
 ):
     i = wp.tid()
     r = rep_in[i]
-    gradient_out[i] = _solve_value_fit(lhs_in[r], rhs_in[r], normals_in[i], inv_scale)
+    gradient_out[i] = _solve_value_fit(total_vec3(lhs_in, lhs_parts_in, r), total_vec3(rhs_in, rhs_parts_in, r),
+                                       normals_in[i], inv_scale)
 
 
 @wp.kernel(module=_GATHER_MODULE)
@@ -647,10 +654,10 @@ def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weig
         return normals, valid
     sums = wp.empty(n, dtype=wp.vec4, device=device)
     edges = Rows(edge_sums) if edge_sums is not None else unused_argument(wp.float64, device)
-    launch_scatter(_scatter_face_normals, triangles.shape[0],
-                   [points, Rows(triangles), rep, code, float(inv_scale), int(edge_sums is not None)],
-                   [Accumulator(sums), edges], device)
-    launch_rows(_normals_of_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
+    (parts,) = launch_scatter(_scatter_face_normals, triangles.shape[0],
+                              [points, Rows(triangles), rep, code, float(inv_scale), int(edge_sums is not None)],
+                              [Accumulator(sums), edges], device, add_parts=False)
+    launch_rows(_normals_of_sums, n, [sums, parts, Rows(rep)], [Rows(normals), Rows(valid)], device)
     return normals, valid
 
 
@@ -669,8 +676,9 @@ def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = 
         launch(_gather_unit_vectors, n, inputs, [normals, valid], device)
         return normals, valid
     sums = wp.empty(n, dtype=wp.vec4, device=device)
-    launch_scatter(_scatter_unit_vectors, n, [Rows(vectors), Rows(rep)], [Accumulator(sums)], device)
-    launch_rows(_normals_of_sums, n, [sums, Rows(rep)], [Rows(normals), Rows(valid)], device)
+    (parts,) = launch_scatter(_scatter_unit_vectors, n, [Rows(vectors), Rows(rep)], [Accumulator(sums)], device,
+                              add_parts=False)
+    launch_rows(_normals_of_sums, n, [sums, parts, Rows(rep)], [Rows(normals), Rows(valid)], device)
     return normals, valid
 
 
@@ -692,9 +700,11 @@ def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep
         return shape
     lhs = wp.empty(n, dtype=wp.vec3, device=device)
     rhs = wp.empty(n, dtype=wp.vec3, device=device)
-    launch_scatter(_scatter_shape_fit, triangles.shape[0], [points, normals, Rows(triangles), rep, float(inv_scale)],
-                   [Accumulator(lhs), Accumulator(rhs)], device)
-    launch_rows(_solve_scattered_fit, n, [lhs, rhs, Rows(rep), float(inv_scale)], [Rows(shape)], device)
+    lhs_parts, rhs_parts = launch_scatter(_scatter_shape_fit, triangles.shape[0],
+                                          [points, normals, Rows(triangles), rep, float(inv_scale)],
+                                          [Accumulator(lhs), Accumulator(rhs)], device, add_parts=False)
+    launch_rows(_solve_scattered_fit, n, [lhs, lhs_parts, rhs, rhs_parts, Rows(rep), float(inv_scale)], [Rows(shape)],
+                device)
     return shape
 
 
@@ -707,8 +717,8 @@ def group_means(values: wp.array, rep: wp.array, members: Groups | None = None) 
         launch(_gather_values, n, [values, rep, members.items, members.first, members.end], [means], device)
         return means
     sums = wp.empty(n, dtype=wp.vec4, device=device)
-    launch_scatter(_scatter_values, n, [Rows(values), Rows(rep)], [Accumulator(sums)], device)
-    launch_rows(_means_of_sums, n, [sums, Rows(rep)], [Rows(means)], device)
+    (parts,) = launch_scatter(_scatter_values, n, [Rows(values), Rows(rep)], [Accumulator(sums)], device, add_parts=False)
+    launch_rows(_means_of_sums, n, [sums, parts, Rows(rep)], [Rows(means)], device)
     return means
 
 
@@ -732,10 +742,11 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
         return gradient
     lhs = wp.empty(n, dtype=wp.vec3, device=device)
     rhs = wp.empty(n, dtype=wp.vec3, device=device)
-    launch_scatter(_scatter_value_fit, triangles.shape[0], [points, normals, values, Rows(triangles), rep, float(inv_scale)],
-                   [Accumulator(lhs), Accumulator(rhs)], device)
-    launch_rows(_solve_scattered_value_fit, n, [lhs, rhs, Rows(normals), Rows(rep), float(inv_scale)], [Rows(gradient)],
-                device)
+    lhs_parts, rhs_parts = launch_scatter(_scatter_value_fit, triangles.shape[0],
+                                          [points, normals, values, Rows(triangles), rep, float(inv_scale)],
+                                          [Accumulator(lhs), Accumulator(rhs)], device, add_parts=False)
+    launch_rows(_solve_scattered_value_fit, n, [lhs, lhs_parts, rhs, rhs_parts, Rows(normals), Rows(rep), float(inv_scale)],
+                [Rows(gradient)], device)
     return gradient
 
 

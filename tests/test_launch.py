@@ -94,3 +94,17 @@ def test_thread_cap_from_the_environment(monkeypatch):
     assert _launch.cpu_threads() >= 1
     monkeypatch.setenv("PERLIN_WARP_THREADS", "zero")
     assert _launch.cpu_threads() >= 1
+
+
+def test_unadded_scatter_parts_sum_to_the_serial_sum(many_chunks):
+    n, m = 5000, 37
+    device = wp.get_device("cpu")
+    targets = np.random.default_rng(4).integers(0, m, n).astype(np.int32)
+    values = (np.arange(n) % 5).astype(np.float32)
+    sums = wp.array(np.full((m, 3), np.nan, dtype=np.float32), dtype=wp.vec3, device=device)
+    inputs = [_launch.Rows(wp.array(targets, dtype=int, device=device)), _launch.Rows(wp.array(values, dtype=float, device=device))]
+    (parts,) = _launch.launch_scatter(_scatter_rows, n, inputs, [_launch.Accumulator(sums)], device, add_parts=False)
+    assert parts.shape[0] >= 1  # several chunks: the parts are left for the reader to add
+    expected = np.zeros((m, 3))
+    np.add.at(expected, targets, np.stack([np.ones(n), np.arange(n) % 5, np.full(n, 0.5)], axis=1))
+    np.testing.assert_array_equal(sums.numpy() + parts.numpy().sum(axis=0), expected)
