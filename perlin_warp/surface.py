@@ -8,12 +8,12 @@ same mesh again (animation, parameter sweeps) only runs the noise kernel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
 
 from ._checks import check_device_mesh
-from .creases import CreaseSplit, check_crease_angle, crease_split
 from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
 from .meshes import MeshInput, device_mask, device_vertices, own_triangles, read_mesh
 from .normals import (
@@ -28,10 +28,13 @@ from .normals import (
     weighting_code,
     weld_members,
 )
-from .subdivision import columns_to_table, subdivide_midpoint, subdivision_levels, table_to_columns
 from .weld import weld_map
 
+if TYPE_CHECKING:
+    from .creases import CreaseSplit
+
 configure_kernel_module(__name__)
+# Creases and subdivision (their kernels: ~25 ms of Warp parsing at import) load when a mesh asks for them.
 
 # Subdivision stops before the mesh would exceed this many triangles.
 DEFAULT_MAX_TRIANGLES = 40_000_000
@@ -287,12 +290,17 @@ def device_diagonal(points: wp.array) -> float:
 def check_prepare_options(weighting, subdivide, target_edge_length, crease_angle=None) -> None:
     """ValueError naming the option, for options :func:`prepare` cannot take (before any mesh work)."""
     weighting_code(weighting)
-    check_crease_angle(crease_angle)
+    if crease_angle is not None:
+        from .creases import check_crease_angle
+
+        check_crease_angle(crease_angle)
     if isinstance(subdivide, bool) or not isinstance(subdivide, (int, np.integer)) or not 0 <= subdivide <= 8:
         raise ValueError(f"subdivide = {subdivide!r} is invalid: must be an integer in [0, 8]")
     if target_edge_length is not None and subdivide:
         raise ValueError("give either subdivide or target_edge_length, not both")
     if target_edge_length is not None:
+        from .subdivision import subdivision_levels
+
         subdivision_levels(1.0, target_edge_length, 0, 1)  # validates the value
 
 
@@ -356,6 +364,8 @@ def prepare(
 
     levels = int(subdivide)
     if target_edge_length is not None:
+        from .subdivision import subdivision_levels
+
         levels = subdivision_levels(mean_edge_length(points, triangles), float(target_edge_length), triangles.shape[0], max_triangles)
     vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
     mask = None if mask is None else device_mask(mask, points.shape[0], dev)
@@ -381,6 +391,8 @@ def prepare(
                                        edge_sums=edge_sums)
     crease = None
     if crease_angle is not None:
+        from .creases import crease_split
+
         crease = crease_split(points, triangles, rep, adjacency, weighting_code(weighting), inv_scale, float(crease_angle))
     if given_normals is not None:
         members = weld_members(rep) if dev.is_cuda else None
@@ -421,6 +433,8 @@ def _subdivide(info: MeshInput, points, triangles, given_normals, mask, levels):
     input stays on the device (its normals and mask are its only attributes).
     Returns ``(points, triangles, normals, mask, host vertices, attributes)``.
     """
+    from .subdivision import columns_to_table, subdivide_midpoint, table_to_columns
+
     dev = points.device
     if info.kind == "warp":
         columns = [c for c in (given_normals, mask) if c is not None]

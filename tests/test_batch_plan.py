@@ -149,7 +149,7 @@ def test_manifest_survives_a_cut_line(tmp_path):
         json.loads(line)
 
 
-def test_import_and_displace_do_not_load_dask(tmp_path):
+def test_import_and_displace_load_only_what_they_use(tmp_path):
     source = tmp_path / "cube.obj"
     source.write_text(CUBE)
     code = (
@@ -158,6 +158,8 @@ def test_import_and_displace_do_not_load_dask(tmp_path):
         "from perlin_warp.cli import main\n"
         f"assert main(['displace', {str(source)!r}, {str(tmp_path / 'out.obj')!r}, '--device', 'cpu', '-q']) == 0\n"
         "assert 'dask' not in sys.modules and 'distributed' not in sys.modules, 'displace loaded dask'\n"
+        "unused = [m for m in ('perlin_warp.creases', 'perlin_warp.subdivision') if m in sys.modules]\n"
+        "assert not unused, f'a plain displace loaded {unused}'\n"
         "assert callable(perlin_warp.batch) and perlin_warp.batch.__name__ == 'batch'\n"
         "assert 'distributed' in sys.modules\n"
     )
