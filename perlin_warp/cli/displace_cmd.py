@@ -17,6 +17,7 @@ import numpy as np
 from .. import __version__
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..meshes import result_arrays
+from ..surface import host_bounds
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, save, vertex_mask
 from .options import (
@@ -112,10 +113,13 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
-    if not np.isfinite(vertices).all():
+    # One cheap reduction first (as prepare() does); the row-wise count only when something is off.
+    if not np.isfinite(vertices.sum()):  # (a sum of huge finite values can overflow: then none is bad)
         bad = int((~np.isfinite(vertices).all(axis=1)).sum())
-        raise CliError(f"{input_path!r} has {bad} vertex(es) with NaN or infinite coordinates")
-    diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
+        if bad:
+            raise CliError(f"{input_path!r} has {bad} vertex(es) with NaN or infinite coordinates")
+    lo, hi = host_bounds(vertices)
+    diagonal = float(np.linalg.norm(hi - lo))
     if not diagonal > 0.0:
         raise CliError(f"{input_path!r} has all its vertices at one point: no size to scale by")
 
