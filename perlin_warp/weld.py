@@ -249,9 +249,9 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
     """:func:`weld_map` by a hash table split into ``blocks`` (CPU); None if a block fills up.
 
     ``slot_bits``: log2 of the table size (default: room for twice the
-    vertices); ``blocks``: a power of two, default one per core. The result
-    does not depend on either (tests shrink the table to force collisions
-    and full blocks).
+    vertices; above 31, more than int32 slots, None); ``blocks``: a power
+    of two, default one per core. The result does not depend on either
+    (tests shrink the table to force collisions and full blocks).
     """
     device = points.device
     n = points.shape[0]
@@ -260,8 +260,10 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
     if blocks is None:
         blocks = 1 << max(0, min(cpu_threads(), 16, n // _MIN_VERTICES_PER_BLOCK).bit_length() - 1)
     block_bits = slot_bits - (blocks.bit_length() - 1)
-    if block_bits < 0 or blocks & (blocks - 1):
+    if blocks < 1 or blocks & (blocks - 1) or block_bits < 0:
         raise ValueError(f"blocks = {blocks} must be a power of two of at most 2^slot_bits")
+    if slot_bits > 31:  # slots are int32 in the kernel
+        return None
     slots = wp.empty(n, dtype=wp.uint32, device=device)
     launch_rows(_position_hashes, n, [points, wp.uint32((1 << slot_bits) - 1), ROW_OFFSET], [slots], device)
     table = wp.full(1 << slot_bits, -1, dtype=int, device=device)

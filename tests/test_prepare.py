@@ -54,6 +54,10 @@ def test_a_full_hash_table_block_falls_back_to_the_sort():
     device_points = wp.array(points, dtype=wp.vec3, device="cpu")
     # 4096 slots in 4 blocks for 5000 distinct positions: some block must fill.
     assert weld.table_weld_map(device_points, slot_bits=12, blocks=4) is None
+    assert weld.table_weld_map(device_points, slot_bits=32) is None  # beyond int32 slots: the sort's job
+    for blocks in (0, 3, -2):
+        with pytest.raises(ValueError, match="power of two"):
+            weld.table_weld_map(device_points, blocks=blocks)
     _, first, inverse = np.unique(points, axis=0, return_index=True, return_inverse=True)
     np.testing.assert_array_equal(weld.weld_map(device_points).numpy(), first[inverse.reshape(-1)])
 
