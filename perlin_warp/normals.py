@@ -166,9 +166,15 @@ def _scatter_face_normals(
     b = points_in[t[1]]
     c = points_in[t[2]]
     wa, wb, wc = face_corner_weights(a, b, c, weighting, inv_scale)
-    wp.atomic_add(sums_out, rep_in[t[0]], _weighted(wa))
-    wp.atomic_add(sums_out, rep_in[t[1]], _weighted(wb))
-    wp.atomic_add(sums_out, rep_in[t[2]], _weighted(wc))
+    sa = _weighted(wa)
+    sb = sa
+    sc = sa
+    if weighting != AREA:  # area weighting gives the three corners one weight: its length once
+        sb = _weighted(wb)
+        sc = _weighted(wc)
+    wp.atomic_add(sums_out, rep_in[t[0]], sa)
+    wp.atomic_add(sums_out, rep_in[t[1]], sb)
+    wp.atomic_add(sums_out, rep_in[t[2]], sc)
     if write_edges == 1:
         # The face's edge lengths (for the mean edge length), while its corners are loaded.
         edges_out[f] = wp.float64(wp.length(b - a)) + wp.float64(wp.length(c - b)) + wp.float64(wp.length(a - c))
