@@ -31,13 +31,12 @@ one class), in a fixed order: the same bits on every device and run.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-
 import numpy as np
 import warp as wp
 
 from ._launch import ROW_OFFSET, configure_kernel_module, launch, launch_rows
-from .normals import WEIGHTINGS, Groups, cofactor_times, face_corner_weights, normal_of_sum
+from .crease_split import CreaseSplit
+from .normals import Groups, cofactor_times, face_corner_weights, normal_of_sum
 
 configure_kernel_module(__name__)
 
@@ -318,71 +317,6 @@ def _geometric_outputs(
     moved_out[i] = moved_in[v]
     normals_out[i] = normal
     heights_out[i] = heights_in[v]
-
-
-@dataclass
-class CreaseSplit:
-    """The smooth classes of a prepared mesh's corners and the vertices they split into.
-
-    Attributes
-    ----------
-    class_normals : wp.array of wp.vec3, (3 m,)
-        Unit base normal of each face corner's class.
-    split : wp.array of int8, (3 m,)
-        1 where the corner's class is only part of its weld group (it lies
-        on a crease), else 0 (the smooth normal applies).
-    corner_vertex : wp.array of int32, (3 m,)
-        Output vertex of each corner (``triangles`` re-indexed).
-    source : wp.array of int32, (n_out,)
-        Input vertex each output vertex copies (``source[i] == i`` for i < n).
-    first_corner : wp.array of int32, (n_out,)
-        One corner of each output vertex (-1 for vertices without a face).
-    n_out : int
-        Output vertices: n plus one per extra class.
-    classes : wp.array of int32, (3 m,)
-        Each corner's class: the smallest corner index in it.
-    """
-
-    class_normals: wp.array
-    split: wp.array
-    corner_vertex: wp.array
-    source: wp.array
-    first_corner: wp.array
-    n_out: int
-    classes: wp.array
-
-    def triangles(self) -> wp.array:
-        """The faces re-indexed to the output vertices: a new wp.vec3i (m,) array."""
-        m = self.corner_vertex.shape[0] // 3
-        triangles = wp.empty(m, dtype=wp.vec3i, device=self.corner_vertex.device)
-        launch_rows(_pack_triangles, m, [self.corner_vertex, ROW_OFFSET], [triangles], triangles.device)
-        return triangles
-
-    def rows_of(self, rows: wp.array) -> wp.array:
-        """Per-vertex wp.vec3 ``rows`` (n,) copied to the output vertices (n_out,)."""
-        out = wp.empty(self.n_out, dtype=wp.vec3, device=rows.device)
-        launch_rows(_copy_source_rows, self.n_out, [rows, self.source, ROW_OFFSET], [out], rows.device)
-        return out
-
-    def analytic_outputs(self, moved, smooth_normals, heights, jacobians, buffers=None):
-        """``(moved, normals, heights)`` per output vertex; class normals bent by each vertex's Jacobian."""
-        device = moved.device
-        out = buffers or _outputs(self.n_out, device)
-        inputs = [moved, smooth_normals, heights, jacobians, self.class_normals, self.split, self.source,
-                  self.first_corner, ROW_OFFSET]
-        launch_rows(_analytic_outputs, self.n_out, inputs, list(out), device)
-        return out
-
-    def geometric_outputs(self, moved, positions, smooth_normals, heights, prepared, buffers=None):
-        """``(moved, normals, heights)`` per output vertex; normals of the displaced ``positions`` per class."""
-        device = moved.device
-        out = buffers or _outputs(self.n_out, device)
-        adjacency = prepared.adjacency
-        inputs = [moved, positions, smooth_normals, heights, prepared.triangles, prepared.rep, adjacency.items,
-                  adjacency.first, adjacency.end, self.classes, self.source, self.first_corner,
-                  WEIGHTINGS[prepared.weighting], float(prepared.inv_scale), ROW_OFFSET]
-        launch_rows(_geometric_outputs, self.n_out, inputs, list(out), device)
-        return out
 
 
 @wp.kernel

@@ -8,13 +8,13 @@ same mesh again (animation, parameter sweeps) only runs the noise kernel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
 
 import numpy as np
 import warp as wp
 
 from ._checks import check_device_mesh
 from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
+from .crease_split import CreaseSplit
 from .meshes import MeshInput, device_mask, device_vertices, own_triangles, read_mesh
 from .normals import (
     Groups,
@@ -29,9 +29,6 @@ from .normals import (
     weld_members,
 )
 from .weld import weld_map
-
-if TYPE_CHECKING:
-    from .creases import CreaseSplit
 
 configure_kernel_module(__name__)
 # Creases and subdivision (their kernels: ~25 ms of Warp parsing at import) load when a mesh asks for them.
@@ -124,7 +121,7 @@ class PreparedMesh:
         The strength mask (after subdivision), averaged over weld groups.
     crease_angle, crease
         The crease angle in degrees and the split it makes
-        (:class:`perlin_warp.creases.CreaseSplit`), or None.
+        (:class:`perlin_warp.crease_split.CreaseSplit`), or None.
     adjacency : perlin_warp.normals.Groups or None
         CUDA only: each weld group's face corners in a fixed order, so that
         normals and curvature gather without float atomics (4 bytes per

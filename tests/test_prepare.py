@@ -175,3 +175,12 @@ def test_reading_trimesh_normals_does_not_change_the_result():
                             process=False)
     with_given = pw.displace(given, NOISE, amplitude=0.1, device="cpu")
     assert np.abs(with_given.vertices - before.vertices).max() > 1e-4
+
+
+def test_prepared_mesh_type_hints_resolve_without_the_crease_kernels():
+    import typing
+
+    from perlin_warp.crease_split import CreaseSplit
+
+    hints = typing.get_type_hints(pw.PreparedMesh)  # what documentation and validation tools call
+    assert hints["crease"] == CreaseSplit | None
