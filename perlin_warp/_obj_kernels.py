@@ -1033,6 +1033,7 @@ def measure_units(
     f_comments: wp.array2d(dtype=wp.int64),
     inverse: wp.array2d(dtype=wp.uint64),
     positive: wp.array2d(dtype=wp.uint64),
+    row_offset: int,
     # outputs
     unit_digits: wp.array2d(dtype=wp.uint64),
     unit_meta: wp.array2d(dtype=wp.int32),
@@ -1040,7 +1041,8 @@ def measure_units(
     unit_length: wp.array(dtype=wp.int64),
 ):
     # Float lines: the decimals are found here (Ryu) and kept per unit, so that emit_units only writes text.
-    u = wp.tid()
+    # Whole arrays, indexed from the chunk's first unit (ROW_OFFSET): no per-chunk array views to build.
+    u = wp.tid() + row_offset
     kind = unit_type[u]
     a = unit_a[u]
     b = unit_b[u]
@@ -1124,10 +1126,11 @@ def emit_units(
     vn_from_v: wp.int32,
     v_comments: wp.array2d(dtype=wp.int64),
     f_comments: wp.array2d(dtype=wp.int64),
+    row_offset: int,
     # outputs
     out: wp.array(dtype=wp.uint8),
 ):
-    u = wp.tid()
+    u = wp.tid() + row_offset
     kind = unit_type[u]
     a = unit_a[u]
     b = unit_b[u]

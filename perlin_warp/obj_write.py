@@ -281,7 +281,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     import warp as wp
 
     from . import _obj_kernels as K
-    from ._launch import Rows, launch_rows
+    from ._launch import ROW_OFFSET, launch_rows
 
     device = wp.get_device("cpu")
     layout = obj._layout
@@ -371,12 +371,13 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         t_wp = wp.array(unit_type, dtype=wp.int32, device=device)
         a_wp = wp.array(unit_a, dtype=wp.int64, device=device)
         b_wp = wp.array(unit_b, dtype=wp.int64, device=device)
+        # Whole arrays and ROW_OFFSET, not Rows: ~14 array views per chunk and batch cost ~35 ms a 655k-vertex file.
         launch_rows(
             K.measure_units, m,
-            [Rows(t_wp), Rows(a_wp), Rows(b_wp), window, text_end, missing_eol, wp.int64(eol_length),
-             v64, v32, extra64, n64, n32, t64, t32, face_offsets, *corners, vn_from_v, v_comments, f_comments, *tables],
-            [Rows(unit_digits[:m]), Rows(unit_meta[:m]), Rows(unit_numbers[:m]), Rows(unit_length_wp[:m])], device,
-            min_rows=1024, chunks_per_thread=4)
+            [t_wp, a_wp, b_wp, window, text_end, missing_eol, wp.int64(eol_length),
+             v64, v32, extra64, n64, n32, t64, t32, face_offsets, *corners, vn_from_v, v_comments, f_comments, *tables,
+             ROW_OFFSET],
+            [unit_digits, unit_meta, unit_numbers, unit_length_wp], device, min_rows=1024, chunks_per_thread=4)
         offsets = np.zeros(m + 1, np.int64)
         np.cumsum(unit_length[:m], out=offsets[1:])
         total = int(offsets[-1])
@@ -389,9 +390,9 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         out_wp = wp.array(buffers[k], dtype=wp.uint8, copy=False, device=device)
         launch_rows(
             K.emit_units, m,
-            [Rows(t_wp), Rows(a_wp), Rows(b_wp), Rows(wp.array(offsets[:-1], dtype=wp.int64, device=device)), window,
-             text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), Rows(unit_digits[:m]),
-             Rows(unit_meta[:m]), Rows(unit_numbers[:m]), face_offsets, *corners, vn_from_v, v_comments, f_comments],
+            [t_wp, a_wp, b_wp, wp.array(offsets[:-1], dtype=wp.int64, device=device), window,
+             text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), unit_digits,
+             unit_meta, unit_numbers, face_offsets, *corners, vn_from_v, v_comments, f_comments, ROW_OFFSET],
             [out_wp], device, min_rows=1024, chunks_per_thread=4)
         pending[k] = writer.submit(f.write, memoryview(buffers[k])[:total])
         turn[0] = 1 - k
