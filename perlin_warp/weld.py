@@ -57,6 +57,13 @@ def _same_position(a: wp.vec3, b: wp.vec3):
     return ax == bx and ay == by and az == bz
 
 
+@wp.func
+def _position_hash(p: wp.vec3):
+    """32 well-mixed bits of a position's exact float bits (equal positions, equal hashes)."""
+    bx, by, bz = _position_bits(p)
+    return mix32(bx * _HASH_KX ^ mix32(by * _HASH_KY ^ mix32(bz * _HASH_KZ)))
+
+
 @wp.kernel
 def _position_keys(
     # inputs
@@ -68,10 +75,9 @@ def _position_keys(
     order_out: wp.array(dtype=int),
 ):
     tid = wp.tid() + row_offset
-    bx, by, bz = _position_bits(points_in[tid])
     # A short key sorts in few radix passes; positions whose keys collide are
     # told apart in _weld_representatives (the mask keeps equal keys contiguous).
-    keys_out[tid] = mix32(bx * _HASH_KX ^ mix32(by * _HASH_KY ^ mix32(bz * _HASH_KZ))) & key_mask
+    keys_out[tid] = _position_hash(points_in[tid]) & key_mask
     order_out[tid] = tid
 
 
@@ -163,8 +169,7 @@ def _position_hashes(
     slots_out: wp.array(dtype=wp.uint32),
 ):
     tid = wp.tid() + row_offset
-    bx, by, bz = _position_bits(points_in[tid])
-    slots_out[tid] = mix32(bx * _HASH_KX ^ mix32(by * _HASH_KY ^ mix32(bz * _HASH_KZ))) & slot_mask
+    slots_out[tid] = _position_hash(points_in[tid]) & slot_mask
 
 
 @wp.kernel
