@@ -26,6 +26,7 @@ import threading
 import types
 from concurrent.futures import ThreadPoolExecutor, wait
 from contextlib import contextmanager
+from typing import Any
 
 import warp as wp
 
@@ -131,27 +132,22 @@ def _get_device(device):
         raise ValueError(f"device {str(device)!r} is not available here (available: {available})") from None
 
 
-# Parts are added in a fixed order: the same chunking gives the same bits. One
-# explicit function and kernel per accumulator type (a generic kernel would
-# resolve its overload at launch time, from several threads at once).
+# Parts are added in a fixed order: the same chunking gives the same bits.
 @wp.func
-def total_vec3(sums: wp.array(dtype=wp.vec3), parts: wp.array2d(dtype=wp.vec3), i: int):
-    """``sums[i]`` plus the other chunks' parts of it (:func:`launch_scatter` with ``add_parts=False``)."""
+def scatter_total(sums: wp.array(dtype=Any), parts: wp.array2d(dtype=Any), i: int):
+    """``sums[i]`` plus the other chunks' parts of it (:func:`launch_scatter` with ``add_parts=False``).
+
+    Generic over the accumulator type: a function's overload is resolved when
+    its caller compiles, not at launch.
+    """
     s = sums[i]
     for t in range(parts.shape[0]):
         s += parts[t, i]
     return s
 
 
-@wp.func
-def total_vec4(sums: wp.array(dtype=wp.vec4), parts: wp.array2d(dtype=wp.vec4), i: int):
-    """``sums[i]`` plus the other chunks' parts of it (:func:`launch_scatter` with ``add_parts=False``)."""
-    s = sums[i]
-    for t in range(parts.shape[0]):
-        s += parts[t, i]
-    return s
-
-
+# One explicit kernel per accumulator type (a generic kernel would resolve its
+# overload at launch time, from several threads at once).
 @wp.kernel
 def _add_vec3_parts(
     # inputs
@@ -160,10 +156,7 @@ def _add_vec3_parts(
     total_out: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
-    s = total_out[i]
-    for t in range(parts_in.shape[0]):
-        s += parts_in[t, i]
-    total_out[i] = s
+    total_out[i] = scatter_total(total_out, parts_in, i)
 
 
 @wp.kernel
@@ -174,10 +167,7 @@ def _add_vec4_parts(
     total_out: wp.array(dtype=wp.vec4),
 ):
     i = wp.tid()
-    s = total_out[i]
-    for t in range(parts_in.shape[0]):
-        s += parts_in[t, i]
-    total_out[i] = s
+    total_out[i] = scatter_total(total_out, parts_in, i)
 
 
 _ADD_PARTS = {wp.vec3: _add_vec3_parts, wp.vec4: _add_vec4_parts}
@@ -284,8 +274,8 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_part
     With ``add_parts=False`` the other chunks' sums are not added here:
     returned, one 2-D array per accumulator (a row per extra chunk, maybe
     none), for the kernel that reads the sums to add in this order,
-    ``out[i] + parts[0, i] + parts[1, i] + ...`` (:func:`total_vec3`,
-    :func:`total_vec4`; one pass over the sums fewer).
+    ``out[i] + parts[0, i] + parts[1, i] + ...`` (:func:`scatter_total`; one
+    pass over the sums fewer).
     """
     accumulators = [o.array for o in outputs if isinstance(o, Accumulator)]
     unadded = [wp.empty((0, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]

@@ -49,7 +49,7 @@ import numpy as np
 import warp as wp
 
 from ._launch import (Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device,
-                      total_vec3, total_vec4, unused_argument)
+                      scatter_total, unused_argument)
 
 configure_kernel_module(__name__)
 # The fixed-order gathers (what CUDA runs) live in a module of their own, so that
@@ -191,7 +191,7 @@ def _normals_of_sums(
     valid_out: wp.array(dtype=wp.int8),
 ):
     i = wp.tid()
-    normal, valid = normal_of_sum(total_vec4(sums_in, parts_in, rep_in[i]))
+    normal, valid = normal_of_sum(scatter_total(sums_in, parts_in, rep_in[i]))
     normals_out[i] = normal
     valid_out[i] = valid
 
@@ -349,7 +349,8 @@ def _solve_scattered_fit(
 ):
     i = wp.tid()
     r = rep_in[i]
-    shape_out[i] = _solve_fit(total_vec3(lhs_in, lhs_parts_in, r), total_vec3(rhs_in, rhs_parts_in, r), inv_scale)
+    shape_out[i] = _solve_fit(scatter_total(lhs_in, lhs_parts_in, r), scatter_total(rhs_in, rhs_parts_in, r),
+                              inv_scale)
 
 
 @wp.kernel(module=_GATHER_MODULE)
@@ -400,7 +401,7 @@ def _means_of_sums(
     means_out: wp.array(dtype=float),
 ):
     i = wp.tid()
-    s = total_vec4(sums_in, parts_in, rep_in[i])
+    s = scatter_total(sums_in, parts_in, rep_in[i])
     means_out[i] = s[0] / s[3]
 
 
@@ -504,7 +505,7 @@ def _solve_scattered_value_fit(
 ):
     i = wp.tid()
     r = rep_in[i]
-    gradient_out[i] = _solve_value_fit(total_vec3(lhs_in, lhs_parts_in, r), total_vec3(rhs_in, rhs_parts_in, r),
+    gradient_out[i] = _solve_value_fit(scatter_total(lhs_in, lhs_parts_in, r), scatter_total(rhs_in, rhs_parts_in, r),
                                        normals_in[i], inv_scale)
 
 
