@@ -104,13 +104,21 @@ def _host_vertices(vertices, name="vertices") -> np.ndarray:
         raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
     if not np.issubdtype(arr.dtype, np.floating):
         arr = arr.astype(np.float64)
-    # One cheap reduction first; the row-wise scan only when something is off.
-    if np.isfinite(arr.sum(dtype=np.float64)):
-        return arr
-    bad = ~np.isfinite(arr).all(axis=1)
-    if bad.any():
-        raise ValueError(f"{name} has {int(bad.sum())} vertex(es) with NaN or infinite coordinates (first: {int(np.argmax(bad))})")
+    bad = nonfinite_rows(arr)
+    if len(bad):
+        raise ValueError(f"{name} has {len(bad)} vertex(es) with NaN or infinite coordinates (first: {int(bad[0])})")
     return arr
+
+
+def nonfinite_rows(rows: np.ndarray) -> np.ndarray:
+    """Indices of the rows of a 2-D float array holding a NaN or an infinity (usually none).
+
+    One cheap reduction first; the row-wise scan only when the sum is not
+    finite (a sum of huge finite values can overflow: then no row is bad).
+    """
+    if np.isfinite(rows.sum(dtype=np.float64)):
+        return np.zeros(0, dtype=np.int64)
+    return np.flatnonzero(~np.isfinite(rows).all(axis=1))
 
 
 def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:

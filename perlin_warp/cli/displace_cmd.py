@@ -16,7 +16,7 @@ import numpy as np
 
 from .. import __version__
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
-from ..meshes import result_arrays
+from ..meshes import nonfinite_rows, result_arrays
 from ..surface import host_bounds
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, save, vertex_mask
@@ -91,6 +91,19 @@ class FileResult:
     seconds: float
 
 
+def checked_diagonal(path: str, vertices) -> float:
+    """The bounding-box diagonal of a loaded file's vertices; CliError if one is not finite or it is 0."""
+    vertices = np.asarray(vertices, dtype=np.float64)
+    bad = nonfinite_rows(vertices)
+    if len(bad):
+        raise CliError(f"{path!r} has {len(bad)} vertex(es) with NaN or infinite coordinates")
+    lo, hi = host_bounds(vertices)
+    diagonal = float(np.linalg.norm(hi - lo))
+    if not diagonal > 0.0:
+        raise CliError(f"{path!r} has all its vertices at one point: no size to scale by")
+    return diagonal
+
+
 def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool = False,
                   progress: Progress | None = None, preview_path: str | None = None) -> FileResult:
     """Displace the mesh file ``input_path`` and write ``output_path`` atomically.
@@ -112,16 +125,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     with progress.stage("load"):
         loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
-    vertices = np.asarray(loaded.vertices, dtype=np.float64)
-    # One cheap reduction first (as prepare() does); the row-wise count only when something is off.
-    if not np.isfinite(vertices.sum()):  # (a sum of huge finite values can overflow: then none is bad)
-        bad = int((~np.isfinite(vertices).all(axis=1)).sum())
-        if bad:
-            raise CliError(f"{input_path!r} has {bad} vertex(es) with NaN or infinite coordinates")
-    lo, hi = host_bounds(vertices)
-    diagonal = float(np.linalg.norm(hi - lo))
-    if not diagonal > 0.0:
-        raise CliError(f"{input_path!r} has all its vertices at one point: no size to scale by")
+    diagonal = checked_diagonal(input_path, loaded.vertices)
 
     import perlin_warp as pw
 

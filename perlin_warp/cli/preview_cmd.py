@@ -10,10 +10,8 @@ from __future__ import annotations
 import os
 import warnings
 
-import numpy as np
-
 from ..displace import CoarseMeshWarning
-from .displace_cmd import device_option, extension_of_image, help_formatter, report_octaves
+from .displace_cmd import checked_diagonal, device_option, extension_of_image, help_formatter, report_octaves
 from .errors import CliError, UsageError
 from .files import check_input, check_output, load, vertex_mask
 from .options import (
@@ -101,13 +99,7 @@ def run(args) -> int:
     with progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)
     progress.enable_for(loaded.n_vertices)
-    vertices = np.asarray(loaded.vertices, dtype=np.float64)
-    if not np.isfinite(vertices).all():
-        bad = int((~np.isfinite(vertices).all(axis=1)).sum())
-        raise CliError(f"{args.input!r} has {bad} vertex(es) with NaN or infinite coordinates")
-    diagonal = float(np.linalg.norm(vertices.max(axis=0) - vertices.min(axis=0)))
-    if not diagonal > 0.0:
-        raise CliError(f"{args.input!r} has all its vertices at one point: no size to scale by")
+    diagonal = checked_diagonal(args.input, loaded.vertices)
 
     try:
         import pyvista  # noqa: F401  (say it before the work, not after)
