@@ -36,7 +36,7 @@ import warp as wp
 
 from ._launch import ROW_OFFSET, configure_kernel_module, launch, launch_rows
 from .crease_split import CreaseSplit
-from .normals import Groups, cofactor_times, face_corner_weights, normal_of_sum
+from .normals import Groups, cofactor_times, normal_of_sum, weighted_corner
 
 configure_kernel_module(__name__)
 
@@ -141,11 +141,7 @@ def _class_normals(
     for j in range(first_in[r], end_in[r]):
         cj = corners_in[j]
         if class_in[cj] == mine:
-            tj = triangles_in[cj // 3]
-            wa, wb, wc = face_corner_weights(points_in[tj[0]], points_in[tj[1]], points_in[tj[2]], weighting, inv_scale)
-            k = cj % 3
-            w = wp.where(k == 0, wa, wp.where(k == 1, wb, wc))
-            s += wp.vec4(w[0], w[1], w[2], wp.length(w))
+            s += weighted_corner(points_in, triangles_in, cj, weighting, inv_scale)
         else:
             others += 1
     normal, valid = normal_of_sum(s)
@@ -305,12 +301,7 @@ def _geometric_outputs(
         for j in range(first_in[r], end_in[r]):
             cj = corners_in[j]
             if class_in[cj] == mine:
-                tj = triangles_in[cj // 3]
-                wa, wb, wc = face_corner_weights(positions_in[tj[0]], positions_in[tj[1]], positions_in[tj[2]],
-                                                 weighting, inv_scale)
-                k = cj % 3
-                w = wp.where(k == 0, wa, wp.where(k == 1, wb, wc))
-                s += wp.vec4(w[0], w[1], w[2], wp.length(w))
+                s += weighted_corner(positions_in, triangles_in, cj, weighting, inv_scale)
         n, valid = normal_of_sum(s)
         if valid == wp.int8(1):
             normal = n

@@ -147,6 +147,19 @@ def _weighted(w: wp.vec3):
     return wp.vec4(w[0], w[1], w[2], wp.length(w))
 
 
+@wp.func
+def weighted_corner(points_in: wp.array(dtype=wp.vec3), triangles_in: wp.array(dtype=wp.vec3i), corner: int,
+                    weighting: int, inv_scale: float):
+    """Face corner ``corner`` (``3 f + k``)'s term of its vertex's normal sum: ``(weight, |weight|)``.
+
+    What the gathers add per corner (the scatter adds a face's three at once).
+    """
+    t = triangles_in[corner // 3]
+    wa, wb, wc = face_corner_weights(points_in[t[0]], points_in[t[1]], points_in[t[2]], weighting, inv_scale)
+    k = corner % 3
+    return _weighted(wp.where(k == 0, wa, wp.where(k == 1, wb, wc)))
+
+
 @wp.kernel
 def _scatter_face_normals(
     # inputs
@@ -216,12 +229,7 @@ def _gather_face_normals(
     s = wp.vec4(0.0)
     # The group's corners in ascending order: every vertex of the group adds the same terms in the same order.
     for j in range(first_in[r], end_in[r]):
-        corner = corners_in[j]
-        t = triangles_in[corner // 3]
-        wa, wb, wc = face_corner_weights(points_in[t[0]], points_in[t[1]], points_in[t[2]], weighting, inv_scale)
-        k = corner % 3
-        w = wp.where(k == 0, wa, wp.where(k == 1, wb, wc))
-        s += _weighted(w)
+        s += weighted_corner(points_in, triangles_in, corners_in[j], weighting, inv_scale)
     normal, valid = normal_of_sum(s)
     normals_out[i] = normal
     valid_out[i] = valid
