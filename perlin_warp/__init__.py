@@ -14,6 +14,7 @@ from .curl import curl
 from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise
 from .meshes import DisplacedMesh
 from .normals import vertex_normals
+from ._pool import release as release_pooled_memory
 from .params import Noise
 from .resolution import normal_disagreement, resolution_summary
 from .sample import sample
@@ -44,6 +45,7 @@ __all__ = [
     "normal_disagreement",
     "prepare",
     "relative_noise",
+    "release_pooled_memory",
     "resolution_summary",
     "sample",
     "vertex_normals",

@@ -30,6 +30,8 @@ from typing import Any
 
 import warp as wp
 
+from ._pool import empty as pooled_empty
+
 # Below this many rows per core, a thread hand-off costs more than it saves.
 _MIN_ROWS_PER_THREAD = 16384
 # CPU chunks of a scatter. Each chunk past the first zeroes and re-reads a
@@ -310,7 +312,7 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_part
         return unadded
     # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part; each chunk's
     # thread zeroes its own rows first (in parallel: a memset of the whole output per chunk).
-    parts.extend(wp.empty((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators)
+    parts.extend(pooled_empty((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators)
     _launch_chunks(kernel, n, threads, inputs, chunk_outputs, device, before=zero_chunk)
     if not add_parts:
         return parts

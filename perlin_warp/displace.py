@@ -24,6 +24,7 @@ import warnings
 import numpy as np
 import warp as wp
 
+from . import _pool
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
 from ._noise_struct import fade_weights, noise_params
@@ -156,9 +157,9 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         )
     mode, vector = _direction(direction)
     if buffers is None:
-        moved = wp.empty(n, dtype=wp.vec3, device=dev)
-        normals = wp.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
-        heights = wp.empty(n, dtype=float, device=dev)
+        moved = _pool.empty(n, dtype=wp.vec3, device=dev)
+        normals = _pool.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
+        heights = _pool.empty(n, dtype=float, device=dev)
     else:
         moved, normals, heights = buffers
         normals = normals if analytic else prepared.normals
@@ -169,7 +170,7 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     else:
         mask_arrays = [Rows(mask[0]), Rows(mask[1])]
     scalars = [amplitude, midlevel, int(add_points)] + mask_arrays
-    jacobians = wp.empty(n, dtype=wp.mat33, device=dev) if jacobian else None
+    jacobians = _pool.empty(n, dtype=wp.mat33, device=dev) if jacobian else None
     outputs.append(Rows(jacobians) if jacobian else unused_argument(wp.mat33, dev))
     prm = noise_params(noise, dev, fade=fade)
     along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic), mask is not None,
@@ -206,7 +207,7 @@ def _displaced_points(prepared: PreparedMesh, moved: wp.array, add_points: bool)
     """Absolute displaced float32 positions (``moved`` itself, or the base plus these offsets)."""
     if add_points:
         return moved
-    positions = wp.empty_like(moved)
+    positions = _pool.empty(moved.shape, dtype=wp.vec3, device=prepared.device)
     launch_rows(add_offsets, moved.shape[0], [Rows(prepared.points), Rows(moved)], [Rows(positions)], prepared.device)
     return positions
 

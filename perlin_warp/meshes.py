@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import warp as wp
 
+from . import _pool
 from .polygons import fan_triangulate
 
 
@@ -329,6 +330,11 @@ def device_vertices(vertices, device) -> wp.array:
             raise ValueError("vertices as a wp.array must be 1-D wp.vec3 (float32)")
         return vertices
     given = _host_vertices(vertices)
+    if device.is_cpu and given.dtype != np.float32:
+        # The float32 copy is the CPU array itself: converted straight into reused memory.
+        points = _pool.empty(given.shape[0], dtype=wp.vec3, device=device)
+        np.copyto(points.numpy(), given, casting="unsafe")
+        return points
     host = np.ascontiguousarray(given, dtype=np.float32)
     # A fresh float32 copy (from float64 input) can become the CPU array itself; the caller's own
     # float32 array is copied, so that changing it later changes nothing prepared.

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
+from . import _pool
 from ._launch import (Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device,
                       scatter_total, unused_argument)
 
@@ -611,12 +612,12 @@ class Groups:
 
 
 def _groups(keys_kernel, count: int, inputs: list, n_vertices: int, device) -> Groups:
-    keys = wp.empty(2 * count, dtype=int, device=device)
-    items = wp.empty(2 * count, dtype=int, device=device)
-    first = wp.zeros(n_vertices, dtype=int, device=device)
-    end = wp.zeros(n_vertices, dtype=int, device=device)
+    keys = _pool.empty(2 * count, dtype=int, device=device)
+    items = _pool.empty(2 * count, dtype=int, device=device)
+    first = _pool.zeros(n_vertices, dtype=int, device=device)
+    end = _pool.zeros(n_vertices, dtype=int, device=device)
     if count == 0:
-        return Groups(wp.empty(0, dtype=int, device=device), first, end)
+        return Groups(_pool.empty(0, dtype=int, device=device), first, end)
     dim = inputs[0].shape[0]
     launch(keys_kernel, dim, inputs, [keys, items], device)
     # Stable: equal keys keep the ascending item order they were written in.
@@ -660,14 +661,14 @@ def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weig
     """
     device = points.device
     n = points.shape[0]
-    normals = wp.empty(n, dtype=wp.vec3, device=device)
-    valid = wp.empty(n, dtype=wp.int8, device=device)
+    normals = _pool.empty(n, dtype=wp.vec3, device=device)
+    valid = _pool.empty(n, dtype=wp.int8, device=device)
     code = weighting_code(weighting)
     if adjacency is not None:
         inputs = [points, triangles, rep, adjacency.items, adjacency.first, adjacency.end, code, float(inv_scale)]
         launch(_gather_face_normals, n, inputs, [normals, valid], device)
         return normals, valid
-    sums = wp.empty(n, dtype=wp.vec4, device=device)
+    sums = _pool.empty(n, dtype=wp.vec4, device=device)
     edges = Rows(edge_sums) if edge_sums is not None else unused_argument(wp.float64, device)
     (parts,) = launch_scatter(_scatter_face_normals, triangles.shape[0],
                               [points, Rows(triangles), rep, code, float(inv_scale), int(edge_sums is not None)],
@@ -684,13 +685,13 @@ def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = 
     """
     device = vectors.device
     n = vectors.shape[0]
-    normals = wp.empty(n, dtype=wp.vec3, device=device)
-    valid = wp.empty(n, dtype=wp.int8, device=device)
+    normals = _pool.empty(n, dtype=wp.vec3, device=device)
+    valid = _pool.empty(n, dtype=wp.int8, device=device)
     if members is not None:
         inputs = [vectors, rep, members.items, members.first, members.end]
         launch(_gather_unit_vectors, n, inputs, [normals, valid], device)
         return normals, valid
-    sums = wp.empty(n, dtype=wp.vec4, device=device)
+    sums = _pool.empty(n, dtype=wp.vec4, device=device)
     (parts,) = launch_scatter(_scatter_unit_vectors, n, [Rows(vectors), Rows(rep)], [Accumulator(sums)], device,
                               add_parts=False)
     launch_rows(_normals_of_sums, n, [sums, parts, Rows(rep)], [Rows(normals), Rows(valid)], device)
@@ -708,13 +709,13 @@ def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep
     """
     device = points.device
     n = points.shape[0]
-    shape = wp.empty(n, dtype=wp.vec3, device=device)
+    shape = _pool.empty(n, dtype=wp.vec3, device=device)
     if adjacency is not None:
         inputs = [points, normals, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
         launch(_gather_shape_fit, n, inputs, [shape], device)
         return shape
-    lhs = wp.empty(n, dtype=wp.vec3, device=device)
-    rhs = wp.empty(n, dtype=wp.vec3, device=device)
+    lhs = _pool.empty(n, dtype=wp.vec3, device=device)
+    rhs = _pool.empty(n, dtype=wp.vec3, device=device)
     lhs_parts, rhs_parts = launch_scatter(_scatter_shape_fit, triangles.shape[0],
                                           [points, normals, Rows(triangles), rep, float(inv_scale)],
                                           [Accumulator(lhs), Accumulator(rhs)], device, add_parts=False)
@@ -727,11 +728,11 @@ def group_means(values: wp.array, rep: wp.array, members: Groups | None = None) 
     """Per-vertex float ``values`` replaced by their mean over each weld group (``members``: CUDA's gather)."""
     device = values.device
     n = values.shape[0]
-    means = wp.empty(n, dtype=float, device=device)
+    means = _pool.empty(n, dtype=float, device=device)
     if members is not None:
         launch(_gather_values, n, [values, rep, members.items, members.first, members.end], [means], device)
         return means
-    sums = wp.empty(n, dtype=wp.vec4, device=device)
+    sums = _pool.empty(n, dtype=wp.vec4, device=device)
     (parts,) = launch_scatter(_scatter_values, n, [Rows(values), Rows(rep)], [Accumulator(sums)], device, add_parts=False)
     launch_rows(_means_of_sums, n, [sums, parts, Rows(rep)], [Rows(means)], device)
     return means
@@ -750,13 +751,13 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
     """
     device = points.device
     n = points.shape[0]
-    gradient = wp.empty(n, dtype=wp.vec3, device=device)
+    gradient = _pool.empty(n, dtype=wp.vec3, device=device)
     if adjacency is not None:
         inputs = [points, normals, values, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
         launch(_gather_value_fit, n, inputs, [gradient], device)
         return gradient
-    lhs = wp.empty(n, dtype=wp.vec3, device=device)
-    rhs = wp.empty(n, dtype=wp.vec3, device=device)
+    lhs = _pool.empty(n, dtype=wp.vec3, device=device)
+    rhs = _pool.empty(n, dtype=wp.vec3, device=device)
     lhs_parts, rhs_parts = launch_scatter(_scatter_value_fit, triangles.shape[0],
                                           [points, normals, values, Rows(triangles), rep, float(inv_scale)],
                                           [Accumulator(lhs), Accumulator(rhs)], device, add_parts=False)

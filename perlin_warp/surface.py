@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
+from . import _pool
 from ._checks import check_device_mesh
 from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
 from .crease_split import CreaseSplit
@@ -210,7 +211,7 @@ def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array 
         return 0.0
     sums = edge_sums
     if sums is None:
-        sums = wp.empty(m, dtype=wp.float64, device=points.device)
+        sums = _pool.empty(m, dtype=wp.float64, device=points.device)
         launch_rows(_edge_length_sums, m, [points, Rows(triangles)], [Rows(sums)], points.device)
     return float(_total(sums)) / (3 * m)
 
@@ -246,7 +247,7 @@ def _total(values: wp.array) -> float:
     if values.device.is_cuda:
         return float(wp.utils.array_sum(values))
     blocks = -(-values.shape[0] // _SUM_BLOCK)
-    sums = wp.empty(blocks, dtype=wp.float64, device=values.device)
+    sums = _pool.empty(blocks, dtype=wp.float64, device=values.device)
     launch_rows(_block_sums, blocks, [values, _SUM_BLOCK, ROW_OFFSET], [sums], values.device, min_rows=4)
     return float(np.sum(sums.numpy()))
 
@@ -269,8 +270,8 @@ def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def device_bounds(points: wp.array) -> tuple[np.ndarray, np.ndarray]:
     """Per-axis ``(min, max)`` of device points (two 3-vectors read back)."""
-    lo = wp.full(3, np.inf, dtype=float, device=points.device)
-    hi = wp.full(3, -np.inf, dtype=float, device=points.device)
+    lo = _pool.full(3, np.inf, dtype=float, device=points.device)
+    hi = _pool.full(3, -np.inf, dtype=float, device=points.device)
     if points.shape[0]:
         launch(_bounds, points.shape[0], [points], [lo, hi], points.device)
     return lo.numpy().astype(np.float64), hi.numpy().astype(np.float64)
@@ -383,7 +384,7 @@ def prepare(
     # crease classes need those lists on the CPU too.
     adjacency = corner_adjacency(triangles, rep) if dev.is_cuda or crease_angle is not None else None
     # The CPU's scatter measures the edges in the same pass (CUDA's gather does not: a pass of its own).
-    edge_sums = wp.empty(triangles.shape[0], dtype=wp.float64, device=dev) if adjacency is None else None
+    edge_sums = _pool.empty(triangles.shape[0], dtype=wp.float64, device=dev) if adjacency is None else None
     normals, valid = geometric_normals(points, triangles, rep, weighting, inv_scale=inv_scale, adjacency=adjacency,
                                        edge_sums=edge_sums)
     crease = None

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import warp as wp
 
+from . import _pool
 from ._launch import ROW_OFFSET, configure_kernel_module, cpu_threads, launch_rows
 from .noise import mix32
 
@@ -218,8 +219,8 @@ def sorted_runs(keys: wp.array, order: wp.array, device, end_bit: int | None = N
     """
     n = keys.shape[0] // 2
     wp.utils.radix_sort_pairs(keys, order, n, 0, end_bit)
-    starts = wp.empty(n, dtype=int, device=device)
-    runs = wp.empty(n, dtype=int, device=device)
+    starts = _pool.empty(n, dtype=int, device=device)
+    runs = _pool.empty(n, dtype=int, device=device)
     launch_rows(_RUN_STARTS[keys.dtype], n, [keys, ROW_OFFSET], [starts], device)
     wp.utils.array_scan(starts, runs, inclusive=True)
     return starts, runs
@@ -242,7 +243,7 @@ def weld_map(points: wp.array) -> wp.array:
     device = points.device
     n = points.shape[0]
     if n == 0:
-        return wp.empty(0, dtype=int, device=device)
+        return _pool.empty(0, dtype=int, device=device)
     if device.is_cpu:
         rep = table_weld_map(points)
         if rep is not None:
@@ -269,11 +270,11 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
         raise ValueError(f"blocks = {blocks} must be a power of two of at most 2^slot_bits")
     if slot_bits > 31:  # slots are int32 in the kernel
         return None
-    slots = wp.empty(n, dtype=wp.uint32, device=device)
+    slots = _pool.empty(n, dtype=wp.uint32, device=device)
     launch_rows(_position_hashes, n, [points, wp.uint32((1 << slot_bits) - 1), ROW_OFFSET], [slots], device)
-    table = wp.full(1 << slot_bits, -1, dtype=int, device=device)
-    rep = wp.empty(n, dtype=int, device=device)
-    full = wp.zeros(blocks, dtype=int, device=device)
+    table = _pool.full(1 << slot_bits, -1, dtype=int, device=device)
+    rep = _pool.empty(n, dtype=int, device=device)
+    full = _pool.zeros(blocks, dtype=int, device=device)
     launch_rows(_insert_block, blocks, [points, slots, block_bits, ROW_OFFSET], [table, rep, full], device, min_rows=1)
     return None if full.numpy().any() else rep
 
@@ -282,17 +283,17 @@ def sorted_weld_map(points: wp.array) -> wp.array:
     """:func:`weld_map` by sorting position keys (any device; what CUDA runs)."""
     device = points.device
     n = points.shape[0]
-    rep = wp.empty(n, dtype=int, device=device)
+    rep = _pool.empty(n, dtype=int, device=device)
     if n == 0:
         return rep
-    keys = wp.empty(2 * n, dtype=wp.uint32, device=device)
-    order = wp.empty(2 * n, dtype=int, device=device)
+    keys = _pool.empty(2 * n, dtype=wp.uint32, device=device)
+    order = _pool.empty(2 * n, dtype=int, device=device)
     # About 16 key values per vertex: runs of one position but for a few collisions, in fewer radix
     # passes than 32 bits (20-28 bits from 64k to 16M vertices).
     bits = int(min(32, max(16, (n - 1).bit_length() + 4)))
     launch_rows(_position_keys, n, [points, wp.uint32((1 << bits) - 1), ROW_OFFSET], [keys, order], device)
     starts, runs = sorted_runs(keys, order, device, end_bit=bits)
-    heads = wp.empty(n, dtype=int, device=device)
+    heads = _pool.empty(n, dtype=int, device=device)
     launch_rows(_run_heads, n, [starts, runs, ROW_OFFSET], [heads], device)
     launch_rows(_weld_representatives, n, [points, runs, order, heads, ROW_OFFSET], [rep], device)
     return rep

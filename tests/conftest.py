@@ -9,6 +9,12 @@ import warp as wp
 wp.config.log_level = wp.LOG_WARNING  # no banner, no module-load lines
 wp.init()
 
+from perlin_warp import _pool  # noqa: E402
+
+# Reused CPU buffers come back filled with 0xFF bytes (NaN, -1) in every test: a kernel that
+# reads memory it has not written gets garbage, not a previous call's plausible numbers.
+_pool.POISON = 0xFF
+
 DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 
 

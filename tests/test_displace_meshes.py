@@ -1,6 +1,8 @@
 """displace() on every mesh kind: same results, inputs untouched, seams welded, data carried over."""
 
 import copy
+import gc
+import weakref
 import warnings
 
 import numpy as np
@@ -328,3 +330,20 @@ def test_tuple_results_hand_back_the_input_faces_and_never_alias_the_input_verti
     assert result.faces is faces  # never changed by displacement: not copied
     assert not np.shares_memory(result.vertices, vertices)
     np.testing.assert_array_equal(vertices, before)
+
+
+def test_a_prepared_mesh_keeps_int32_warp_faces_alive(device):
+    # (m, 3) int32 faces are viewed as wp.vec3i by pointer, which owns nothing: the prepared mesh
+    # must hold the caller's array (it keeps the input mesh).
+    vertices, faces = icosphere(2)
+    points = wp.array(vertices, dtype=wp.vec3, device=device)
+    triangles = wp.array(faces.astype(np.int32), dtype=wp.int32, device=device)
+    alive = weakref.ref(triangles)
+    prepared = pw.prepare((points, triangles))
+    del triangles
+    gc.collect()
+    assert alive() is not None
+    np.testing.assert_array_equal(prepared.triangles.numpy(), faces)
+    del prepared
+    gc.collect()
+    assert alive() is None

@@ -1,0 +1,116 @@
+"""Reused host memory for the CPU device's large arrays.
+
+Every call of ``prepare()`` / ``displace()`` on a host mesh allocates a few
+hundred MB of per-vertex and per-face arrays (sums, their per-chunk parts,
+the weld table, results). A fresh allocation of that size is fresh pages,
+and touching a fresh page is a page fault: on the 2-core VM of
+benchmarks/RESULTS.md a 48 MB first touch took 20 ms against 2 ms for the
+same bytes reused, and up to 600 ms when the host had reclaimed them.
+
+:func:`empty` hands out CPU arrays of at least 1 MiB backed by buffers kept
+here once the array is gone (freed by Python's reference counting, so a
+buffer returns exactly when nothing can read it any more: views and
+``.numpy()`` keep their array alive). At most :data:`limit_bytes` of idle
+buffers are kept (default 1 GiB, ``PERLIN_WARP_POOL_MB`` to change it, 0
+to turn reuse off); :func:`release` frees them. CUDA arrays and small ones
+are plain ``wp.empty`` (Warp's CUDA allocator already pools).
+
+Contents are whatever the last user left: like ``wp.empty``, nothing may be
+read before it is written. ``POISON = byte`` (tests) fills every reused
+buffer with that byte first: with 0xFF a read of stale memory shows up as
+NaN or -1 instead of as plausible numbers, and results that differ between
+two bytes read memory they never wrote.
+"""
+
+from __future__ import annotations
+
+import os
+import threading
+import weakref
+
+import numpy as np
+import warp as wp
+
+_MIN_BYTES = 1 << 20
+_ALIGN = 64  # what Warp's own host allocations get
+
+limit_bytes = int(float(os.environ.get("PERLIN_WARP_POOL_MB", "1024")) * (1 << 20))
+POISON: int | None = None
+
+_lock = threading.Lock()
+_idle: dict[int, list[np.ndarray]] = {}
+_idle_bytes = 0
+
+
+def _size_class(nbytes: int) -> int:
+    """``nbytes`` rounded up to one of 8 steps per power of two (at most 12.5% more), so near sizes share buffers."""
+    step = 1 << max(0, nbytes.bit_length() - 4)
+    return -(-nbytes // step) * step
+
+
+def _take(size: int) -> np.ndarray | None:
+    global _idle_bytes
+    with _lock:
+        buffers = _idle.get(size)
+        if not buffers:
+            return None
+        _idle_bytes -= size
+        return buffers.pop()
+
+
+def _give_back(size: int, buffer: np.ndarray) -> None:
+    global _idle_bytes
+    with _lock:
+        if _idle_bytes + size > limit_bytes:
+            return  # dropped: numpy frees it
+        _idle.setdefault(size, []).append(buffer)
+        _idle_bytes += size
+
+
+def empty(shape, dtype, device) -> wp.array:
+    """``wp.empty(shape, dtype=dtype, device=device)``, from reused memory on the CPU (see the module docstring)."""
+    device = wp.get_device(device)
+    shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
+    nbytes = int(np.prod(shape, dtype=np.int64)) * wp.types.type_size_in_bytes(dtype)
+    if not device.is_cpu or nbytes < _MIN_BYTES or limit_bytes <= 0:
+        return wp.empty(shape, dtype=dtype, device=device)
+    size = _size_class(nbytes)
+    buffer = _take(size)
+    if buffer is None:
+        buffer = np.empty(size + _ALIGN, dtype=np.uint8)
+    elif POISON is not None:
+        buffer.fill(POISON)
+    offset = -buffer.ctypes.data % _ALIGN
+    array = wp.array(ptr=buffer.ctypes.data + offset, dtype=dtype, shape=shape, device=device)
+    # The buffer comes back when the array (and so every view of it) is gone.
+    weakref.finalize(array, _give_back, size, buffer).atexit = False
+    return array
+
+
+def full(shape, value, dtype, device) -> wp.array:
+    """:func:`empty` filled with ``value``."""
+    array = empty(shape, dtype, device)
+    array.fill_(value)
+    return array
+
+
+def zeros(shape, dtype, device) -> wp.array:
+    """:func:`empty` filled with zeros."""
+    array = empty(shape, dtype, device)
+    array.zero_()
+    return array
+
+
+def idle_bytes() -> int:
+    """Bytes of buffers kept for reuse, not in any array now."""
+    return _idle_bytes
+
+
+def release() -> int:
+    """Free every idle buffer; returns the bytes freed. Arrays in use are not affected."""
+    global _idle_bytes
+    with _lock:
+        freed = _idle_bytes
+        _idle.clear()
+        _idle_bytes = 0
+    return freed

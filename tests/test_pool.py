@@ -1,0 +1,93 @@
+"""perlin_warp._pool: reused CPU memory is returned only when unreachable, and never changes a result."""
+
+import gc
+
+import numpy as np
+import pytest
+import trimesh
+import warp as wp
+
+import perlin_warp as pw
+from perlin_warp import _pool
+
+
+@pytest.fixture
+def empty_pool(monkeypatch):
+    """A pool that starts empty, with room to keep buffers, and is emptied again after the test."""
+    monkeypatch.setattr(_pool, "limit_bytes", 1 << 30)
+    _pool.release()
+    yield
+    _pool.release()
+
+
+def test_a_buffer_comes_back_only_when_the_array_and_its_views_are_gone(empty_pool):
+    array = _pool.empty(1 << 18, dtype=wp.vec3, device="cpu")  # 3 MiB
+    view = array[10:20]
+    host = view.numpy()
+    del array, view
+    gc.collect()
+    assert _pool.idle_bytes() == 0, "a numpy view still reads the buffer"
+    del host
+    assert _pool.idle_bytes() >= 3 << 20
+
+
+def test_arrays_alive_at_once_never_share_memory(empty_pool):
+    first = _pool.empty(1 << 20, dtype=float, device="cpu")
+    second = _pool.empty(1 << 20, dtype=float, device="cpu")
+    assert abs(first.ptr - second.ptr) >= 4 << 20
+    ptr = second.ptr
+    del second
+    third = _pool.empty(1 << 20, dtype=float, device="cpu")  # reuses the freed one
+    assert third.ptr == ptr and third.ptr % 64 == 0
+    assert third.shape == (1 << 20,) and third.dtype == wp.float32
+
+
+def test_idle_buffers_stay_under_the_limit_and_release_frees_them(empty_pool, monkeypatch):
+    monkeypatch.setattr(_pool, "limit_bytes", 5 << 20)
+    arrays = [_pool.empty(1 << 20, dtype=float, device="cpu") for _ in range(3)]  # 4 MiB each
+    del arrays
+    assert 0 < _pool.idle_bytes() <= 5 << 20
+    assert _pool.release() > 0 and _pool.idle_bytes() == 0
+
+
+def test_small_arrays_are_plain_warp_arrays(empty_pool):
+    small = _pool.empty(100, dtype=float, device="cpu")
+    del small
+    assert _pool.idle_bytes() == 0
+
+
+def test_size_classes_round_up_by_at_most_an_eighth():
+    for nbytes in [1 << 20, (1 << 20) + 1, 3_000_001, 123_456_789]:
+        size = _pool._size_class(nbytes)
+        assert nbytes <= size <= nbytes * 1.125
+
+
+def _bumpy(mesh):
+    noise = pw.Noise(frequency=3.0, octaves=3, seed=7)
+    result = pw.displace(mesh, noise, amplitude=0.05, device="cpu")
+    return np.asarray(result.vertices).copy(), np.asarray(result.normals).copy()
+
+
+def test_results_do_not_depend_on_what_reused_memory_held(empty_pool, monkeypatch):
+    """prepare + displace on reused buffers filled with 0xFF, then with 0x00, then on a pool that keeps nothing.
+
+    Big enough (40k vertices, 80k faces) that every per-vertex and per-face
+    array goes through the pool and the scatters run in several chunks; a
+    kernel reading memory it has not written gives different bits for the
+    two fill bytes.
+    """
+    sphere = trimesh.creation.icosphere(subdivisions=6)
+    mesh = (np.asarray(sphere.vertices) * 3.0, np.asarray(sphere.faces))
+    _bumpy(mesh)
+    assert _pool.idle_bytes() > 0, "the first call left buffers to reuse"
+    results = []
+    for byte in (0xFF, 0x00):
+        monkeypatch.setattr(_pool, "POISON", byte)
+        results.append(_bumpy(mesh))
+    monkeypatch.setattr(_pool, "limit_bytes", 0)
+    _pool.release()
+    results.append(_bumpy(mesh))
+    for other in results[1:]:
+        for a, b in zip(results[0], other):
+            np.testing.assert_array_equal(a, b)
+    assert all(np.isfinite(a).all() for a in results[0])
