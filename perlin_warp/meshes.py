@@ -323,13 +323,16 @@ def as_triangle_array(faces, device) -> wp.array:
     raise ValueError(f"faces as a wp.array must be wp.vec3i of shape (m,) or int32 of shape (m, 3), got {faces.dtype} {faces.shape}")
 
 
-def device_vertices(vertices, device) -> wp.array:
-    """(n, 3) host array or wp.vec3 array -> wp.vec3 float32 array on ``device``."""
+def device_vertices(vertices, device, checked: bool = False) -> wp.array:
+    """(n, 3) host array or wp.vec3 array -> wp.vec3 float32 array on ``device``.
+
+    ``checked``: ``vertices`` is :attr:`MeshInput.vertices` (already a finite float array; not checked again).
+    """
     if isinstance(vertices, wp.array):
         if vertices.dtype != wp.vec3 or vertices.ndim != 1:
             raise ValueError("vertices as a wp.array must be 1-D wp.vec3 (float32)")
         return vertices
-    given = _host_vertices(vertices)
+    given = vertices if checked else _host_vertices(vertices)
     if device.is_cpu and given.dtype != np.float32:
         # The float32 copy is the CPU array itself: converted straight into reused memory.
         points = _pool.empty(given.shape[0], dtype=wp.vec3, device=device)

@@ -354,7 +354,7 @@ def prepare(
     dev = resolve_device(device, like=info.points)
     if info.kind == "warp":
         check_device_mesh(info.points, info.triangles, info.normals)
-    points = info.points if info.kind == "warp" else device_vertices(info.vertices, dev)
+    points = info.points if info.kind == "warp" else device_vertices(info.vertices, dev, checked=True)
     triangles = info.triangles if info.kind == "warp" else own_triangles(info, dev)
     given_normals = info.normals
     if given_normals is not None and not isinstance(given_normals, wp.array):
