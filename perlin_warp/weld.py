@@ -189,6 +189,8 @@ def _insert_block(
     block = wp.tid() + row_offset
     size = 1 << block_bits
     lo = block * size
+    for s in range(lo, lo + size):  # the block's slots start empty (cleared here: on all cores, in cache)
+        table_out[s] = -1
     for i in range(points_in.shape[0]):
         slot = int(slots_in[i])
         if (slot >> block_bits) == block:
@@ -272,7 +274,7 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
         return None
     slots = _pool.empty(n, dtype=wp.uint32, device=device)
     launch_rows(_position_hashes, n, [points, wp.uint32((1 << slot_bits) - 1), ROW_OFFSET], [slots], device)
-    table = _pool.full(1 << slot_bits, -1, dtype=int, device=device)
+    table = _pool.empty(1 << slot_bits, dtype=int, device=device)
     rep = _pool.empty(n, dtype=int, device=device)
     full = _pool.zeros(blocks, dtype=int, device=device)
     launch_rows(_insert_block, blocks, [points, slots, block_bits, ROW_OFFSET], [table, rep, full], device, min_rows=1)
