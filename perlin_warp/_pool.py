@@ -87,6 +87,23 @@ def empty(shape, dtype, device) -> wp.array:
     return array
 
 
+def host_empty(shape, dtype) -> np.ndarray:
+    """``np.empty(shape, dtype)`` from the same reused memory (Warp initialised; numeric dtypes).
+
+    A numpy view of a pooled CPU ``wp.array``: it, and every view of it,
+    keeps that array and so its buffer alive.
+    """
+    scalar = wp.dtype_from_numpy(np.dtype(dtype))
+    return empty(shape, scalar, wp.get_device("cpu")).numpy()
+
+
+def host_copy(array: np.ndarray, dtype=None) -> np.ndarray:
+    """A C-contiguous copy of ``array`` (converted to ``dtype`` if given) in reused memory."""
+    out = host_empty(array.shape, array.dtype if dtype is None else dtype)
+    np.copyto(out, array, casting="unsafe")
+    return out
+
+
 def full(shape, value, dtype, device) -> wp.array:
     """:func:`empty` filled with ``value``."""
     array = empty(shape, dtype, device)

@@ -424,7 +424,11 @@ def displace(
         weld, weighting, subdivide, target_edge_length, max_triangles, device, out, mask, crease_angle,
     )  # fmt: skip
     add_points = prepared.vertices is None
-    positions = moved if add_points else _host_base(prepared) + moved.numpy()
+    if add_points:
+        positions = moved
+    else:
+        base = _host_base(prepared)
+        positions = np.add(base, moved.numpy(), out=_pool.host_empty(base.shape, base.dtype))
     return _finish(prepared, positions, out_normals, heights)
 
 

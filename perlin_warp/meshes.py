@@ -456,7 +456,7 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
 
     src = mesh.source
     if subdivided is None:
-        faces = np.array(src.faces, copy=True)
+        faces = _pool.host_copy(np.asarray(src.faces))  # trimesh would alias the input's TrackedArray
         visual = _copied_visual(src.visual)
         vertex_attributes = {k: np.array(v, copy=True) for k, v in src.vertex_attributes.items()}
         face_attributes = {k: np.array(v, copy=True) for k, v in src.face_attributes.items()}
@@ -472,7 +472,7 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     out = trimesh.Trimesh(
         vertices=vertices,
         faces=faces,
-        vertex_normals=normals,
+        vertex_normals=_pool.host_copy(normals, np.float64),  # what trimesh keeps (it would convert)
         visual=visual,
         metadata=copy.deepcopy(src.metadata),
         process=False,
