@@ -11,8 +11,9 @@ same bytes reused, and up to 600 ms when the host had reclaimed them.
 here once the array is gone (freed by Python's reference counting, so a
 buffer returns exactly when nothing can read it any more: views and
 ``.numpy()`` keep their array alive). At most :data:`limit_bytes` of idle
-buffers are kept (default 1 GiB, ``PERLIN_WARP_POOL_MB`` to change it, 0
-to turn reuse off); :func:`release` frees them. CUDA arrays and small ones
+buffers are kept, the longest idle dropped first (default 1 GiB,
+``PERLIN_WARP_POOL_MB`` to change it, 0 to turn reuse off; a batch's local
+workers share the limit); :func:`release` frees them. CUDA arrays and small ones
 are plain ``wp.empty`` (Warp's CUDA allocator already pools).
 
 Contents are whatever the last user left: like ``wp.empty``, nothing may be
@@ -24,6 +25,7 @@ two bytes read memory they never wrote.
 
 from __future__ import annotations
 
+import collections
 import os
 import threading
 import weakref
@@ -34,11 +36,13 @@ import warp as wp
 _MIN_BYTES = 1 << 20
 _ALIGN = 64  # what Warp's own host allocations get
 
-limit_bytes = int(float(os.environ.get("PERLIN_WARP_POOL_MB", "1024")) * (1 << 20))
+LIMIT_VARIABLE = "PERLIN_WARP_POOL_MB"
+limit_bytes = int(float(os.environ.get(LIMIT_VARIABLE, "1024")) * (1 << 20))
 POISON: int | None = None
 
 _lock = threading.Lock()
-_idle: dict[int, list[np.ndarray]] = {}
+_idle: dict[int, list[np.ndarray]] = {}  # size class -> buffers, the most recently returned last
+_idle_order: collections.OrderedDict = collections.OrderedDict()  # id(buffer) -> size, oldest first
 _idle_bytes = 0
 
 
@@ -54,16 +58,25 @@ def _take(size: int) -> np.ndarray | None:
         buffers = _idle.get(size)
         if not buffers:
             return None
+        buffer = buffers.pop()
+        del _idle_order[id(buffer)]
         _idle_bytes -= size
-        return buffers.pop()
+        return buffer
 
 
 def _give_back(size: int, buffer: np.ndarray) -> None:
     global _idle_bytes
     with _lock:
-        if _idle_bytes + size > limit_bytes:
+        if size > limit_bytes:
             return  # dropped: numpy frees it
+        # The buffers idle longest go first (sizes of meshes no longer in use).
+        while _idle_bytes + size > limit_bytes:
+            oldest, oldest_size = _idle_order.popitem(last=False)
+            kept = _idle[oldest_size]
+            kept.pop(next(i for i, b in enumerate(kept) if id(b) == oldest))
+            _idle_bytes -= oldest_size
         _idle.setdefault(size, []).append(buffer)
+        _idle_order[id(buffer)] = size
         _idle_bytes += size
 
 
@@ -129,5 +142,6 @@ def release() -> int:
     with _lock:
         freed = _idle_bytes
         _idle.clear()
+        _idle_order.clear()
         _idle_bytes = 0
     return freed

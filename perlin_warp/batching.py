@@ -350,6 +350,7 @@ def _engine(workers, client, scheduler, bar):
         with remote:
             yield remote, False
         return
+    from . import _pool
     from ._launch import THREADS_VARIABLE, cpu_threads
 
     n = workers or cpu_threads()
@@ -357,6 +358,8 @@ def _engine(workers, client, scheduler, bar):
     # Each worker launches Warp CPU kernels on its share of the cores (N workers x N threads would
     # oversubscribe them); the bytes do not depend on it.
     threads = {f"distributed.nanny.pre-spawn-environ.{THREADS_VARIABLE}": str(max(1, cpu_threads() // n))}
+    # The workers share this process's limit of idle reused memory (N workers must not keep N times it).
+    threads[f"distributed.nanny.pre-spawn-environ.{_pool.LIMIT_VARIABLE}"] = str(_pool.limit_bytes / n / 2**20)
     with dask.config.set({**LOCAL_CLUSTER_CONFIG, **threads}), _environment_kept():
         # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
         with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",

@@ -91,3 +91,19 @@ def test_results_do_not_depend_on_what_reused_memory_held(empty_pool, monkeypatc
         for a, b in zip(results[0], other):
             np.testing.assert_array_equal(a, b)
     assert all(np.isfinite(a).all() for a in results[0])
+
+
+def test_the_buffers_idle_longest_are_dropped_first(empty_pool, monkeypatch):
+    monkeypatch.setattr(_pool, "limit_bytes", 9 << 20)
+    old = _pool.empty(1 << 20, dtype=float, device="cpu")  # 4 MiB
+    del old
+    newer = [_pool.empty(1 << 19, dtype=float, device="cpu") for _ in range(2)]  # 2 MiB each
+    newer_ptrs = {a.ptr for a in newer}
+    del newer
+    assert _pool.idle_bytes() == 8 << 20
+    bigger = _pool.empty(5 << 18, dtype=float, device="cpu")  # 5 MiB: only dropping the 4 MiB one makes room
+    del bigger
+    assert _pool.idle_bytes() == 9 << 20
+    again = [_pool.empty(1 << 19, dtype=float, device="cpu") for _ in range(2)]
+    assert {a.ptr for a in again} == newer_ptrs
+    assert _pool.idle_bytes() == 5 << 20
