@@ -44,6 +44,9 @@ _lock = threading.Lock()
 _idle: dict[int, list[np.ndarray]] = {}  # size class -> buffers, the most recently returned last
 _idle_order: collections.OrderedDict = collections.OrderedDict()  # id(buffer) -> size, oldest first
 _idle_bytes = 0
+# Buffers whose array is gone, not yet filed under _idle. A finalizer runs wherever the garbage
+# collector does, maybe inside this module's own locked code: it only appends here (no lock).
+_returned: collections.deque = collections.deque()
 
 
 def _size_class(nbytes: int) -> int:
@@ -52,9 +55,27 @@ def _size_class(nbytes: int) -> int:
     return -(-nbytes // step) * step
 
 
+def _file_returned() -> None:
+    """Move the returned buffers into ``_idle``, dropping the longest idle beyond the limit (``_lock`` held)."""
+    global _idle_bytes
+    while _returned:
+        size, buffer = _returned.popleft()
+        if size > limit_bytes:
+            continue  # dropped: numpy frees it
+        while _idle_bytes + size > limit_bytes:
+            oldest, oldest_size = _idle_order.popitem(last=False)
+            kept = _idle[oldest_size]
+            kept.pop(next(i for i, b in enumerate(kept) if id(b) == oldest))
+            _idle_bytes -= oldest_size
+        _idle.setdefault(size, []).append(buffer)
+        _idle_order[id(buffer)] = size
+        _idle_bytes += size
+
+
 def _take(size: int) -> np.ndarray | None:
     global _idle_bytes
     with _lock:
+        _file_returned()
         buffers = _idle.get(size)
         if not buffers:
             return None
@@ -65,19 +86,7 @@ def _take(size: int) -> np.ndarray | None:
 
 
 def _give_back(size: int, buffer: np.ndarray) -> None:
-    global _idle_bytes
-    with _lock:
-        if size > limit_bytes:
-            return  # dropped: numpy frees it
-        # The buffers idle longest go first (sizes of meshes no longer in use).
-        while _idle_bytes + size > limit_bytes:
-            oldest, oldest_size = _idle_order.popitem(last=False)
-            kept = _idle[oldest_size]
-            kept.pop(next(i for i, b in enumerate(kept) if id(b) == oldest))
-            _idle_bytes -= oldest_size
-        _idle.setdefault(size, []).append(buffer)
-        _idle_order[id(buffer)] = size
-        _idle_bytes += size
+    _returned.append((size, buffer))
 
 
 def empty(shape, dtype, device) -> wp.array:
@@ -133,13 +142,16 @@ def zeros(shape, dtype, device) -> wp.array:
 
 def idle_bytes() -> int:
     """Bytes of buffers kept for reuse, not in any array now."""
-    return _idle_bytes
+    with _lock:
+        _file_returned()
+        return _idle_bytes
 
 
 def release() -> int:
     """Free every idle buffer; returns the bytes freed. Arrays in use are not affected."""
     global _idle_bytes
     with _lock:
+        _file_returned()
         freed = _idle_bytes
         _idle.clear()
         _idle_order.clear()

@@ -107,3 +107,18 @@ def test_the_buffers_idle_longest_are_dropped_first(empty_pool, monkeypatch):
     again = [_pool.empty(1 << 19, dtype=float, device="cpu") for _ in range(2)]
     assert {a.ptr for a in again} == newer_ptrs
     assert _pool.idle_bytes() == 5 << 20
+
+
+def test_a_buffer_freed_by_the_garbage_collector_inside_the_pool_does_not_deadlock(empty_pool):
+    # A pooled array in a reference cycle comes back when the collector runs, which may be
+    # in the middle of the pool's own bookkeeping (any allocation can trigger it).
+    class Cycle:
+        pass
+
+    for _ in range(50):
+        holder = Cycle()
+        holder.me = holder
+        holder.array = _pool.empty(1 << 18, dtype=float, device="cpu")
+        del holder
+    gc.collect()
+    assert _pool.idle_bytes() >= 1 << 20
