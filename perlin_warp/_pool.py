@@ -34,14 +34,13 @@ import numpy as np
 import warp as wp
 
 _MIN_BYTES = 1 << 20
-_ALIGN = 64  # what Warp's own host allocations get
 
 LIMIT_VARIABLE = "PERLIN_WARP_POOL_MB"
 limit_bytes = int(float(os.environ.get(LIMIT_VARIABLE, "1024")) * (1 << 20))
 POISON: int | None = None
 
 _lock = threading.Lock()
-_idle: dict[int, list[np.ndarray]] = {}  # size class -> buffers, the most recently returned last
+_idle: dict[int, list[wp.array]] = {}  # size class -> buffers, the most recently returned last
 _idle_order: collections.OrderedDict = collections.OrderedDict()  # id(buffer) -> size, oldest first
 _idle_bytes = 0
 # Buffers whose array is gone, not yet filed under _idle. A finalizer runs wherever the garbage
@@ -61,7 +60,7 @@ def _file_returned() -> None:
     while _returned:
         size, buffer = _returned.popleft()
         if size > limit_bytes:
-            continue  # dropped: numpy frees it
+            continue  # dropped: Warp frees it
         while _idle_bytes + size > limit_bytes:
             oldest, oldest_size = _idle_order.popitem(last=False)
             kept = _idle[oldest_size]
@@ -72,7 +71,7 @@ def _file_returned() -> None:
         _idle_bytes += size
 
 
-def _take(size: int) -> np.ndarray | None:
+def _take(size: int) -> wp.array | None:
     global _idle_bytes
     with _lock:
         _file_returned()
@@ -85,7 +84,7 @@ def _take(size: int) -> np.ndarray | None:
         return buffer
 
 
-def _give_back(size: int, buffer: np.ndarray) -> None:
+def _give_back(size: int, buffer: wp.array) -> None:
     _returned.append((size, buffer))
 
 
@@ -99,11 +98,12 @@ def empty(shape, dtype, device) -> wp.array:
     size = _size_class(nbytes)
     buffer = _take(size)
     if buffer is None:
-        buffer = np.empty(size + _ALIGN, dtype=np.uint8)
+        # Warp's own allocation (64-byte aligned): numpy's asks the kernel for huge pages, whose
+        # first touch took 4-600 ms for 48 MB on this VM, against a steady 20 ms.
+        buffer = wp.empty(size, dtype=wp.uint8, device=device)
     elif POISON is not None:
-        buffer.fill(POISON)
-    offset = -buffer.ctypes.data % _ALIGN
-    array = wp.array(ptr=buffer.ctypes.data + offset, dtype=dtype, shape=shape, device=device)
+        buffer.fill_(POISON)
+    array = wp.array(ptr=buffer.ptr, dtype=dtype, shape=shape, device=device)
     # The buffer comes back when the array (and so every view of it) is gone.
     weakref.finalize(array, _give_back, size, buffer).atexit = False
     return array

@@ -468,3 +468,23 @@ def test_obj_creases_keep_quads_and_ngons(cube, tmp_path):
                 n /= np.linalg.norm(n)
                 for c in corners:
                     np.testing.assert_allclose(vn_out[int(c[2]) - 1], n, atol=1e-5)
+
+
+def test_displace_keeps_no_idle_reused_memory_and_restores_the_limit(tmp_path, monkeypatch):
+    # One mesh per command: pooled buffers would only raise its peak memory (a batch keeps them).
+    from perlin_warp import _pool
+
+    monkeypatch.delenv(_pool.LIMIT_VARIABLE, raising=False)
+    monkeypatch.setattr(_pool, "limit_bytes", 1 << 30)
+    vertices, faces = icosphere(6)  # 40k vertices: the chunk sums are pooled-size arrays
+    source, target = tmp_path / "in.obj", tmp_path / "out.obj"
+    trimesh.Trimesh(vertices, faces, process=False).export(source)
+    _pool.release()
+    assert main(["displace", str(source), str(target), "--quiet"]) == 0
+    assert target.exists()
+    assert _pool.idle_bytes() == 0
+    assert _pool.limit_bytes == 1 << 30
+    monkeypatch.setenv(_pool.LIMIT_VARIABLE, "1024")  # asked for by the user: kept
+    assert main(["displace", str(source), str(target), "--quiet", "--force"]) == 0
+    assert _pool.idle_bytes() > 0
+    _pool.release()

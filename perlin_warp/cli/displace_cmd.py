@@ -8,13 +8,14 @@ what ``displace`` writes with the same options.
 
 from __future__ import annotations
 
+import os
 import time
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 
-from .. import __version__
+from .. import __version__, _pool
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..meshes import nonfinite_rows, result_arrays
 from ..surface import host_bounds
@@ -192,6 +193,18 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
 
 
 def run(args) -> int:
+    limit = _pool.limit_bytes
+    if _pool.LIMIT_VARIABLE not in os.environ:
+        # One mesh: no buffer would be reused, and idle ones would only raise the peak memory
+        # (by ~85 MB on a 655k-vertex OBJ). A batch keeps reusing them from file to file.
+        _pool.limit_bytes = 0
+    try:
+        return _run(args)
+    finally:
+        _pool.limit_bytes = limit
+
+
+def _run(args) -> int:
     s = settings(args)
     progress = Progress(quiet=args.quiet, verbose=args.verbose)
     if args.preview:
