@@ -36,7 +36,19 @@ import warp as wp
 _MIN_BYTES = 1 << 20
 
 LIMIT_VARIABLE = "PERLIN_WARP_POOL_MB"
-limit_bytes = int(float(os.environ.get(LIMIT_VARIABLE, "1024")) * (1 << 20))
+_DEFAULT_LIMIT_MB = 1024
+
+
+def _limit_from_environment() -> int:
+    """``$PERLIN_WARP_POOL_MB`` in bytes; the default when it is unset or not a finite number >= 0."""
+    try:
+        mb = float(os.environ.get(LIMIT_VARIABLE, _DEFAULT_LIMIT_MB))
+    except ValueError:
+        mb = _DEFAULT_LIMIT_MB
+    return int(mb * (1 << 20)) if 0 <= mb < 1 << 40 else _DEFAULT_LIMIT_MB << 20
+
+
+limit_bytes = _limit_from_environment()
 POISON: int | None = None
 
 _lock = threading.Lock()
@@ -57,11 +69,12 @@ def _size_class(nbytes: int) -> int:
 def _file_returned() -> None:
     """Move the returned buffers into ``_idle``, dropping the longest idle beyond the limit (``_lock`` held)."""
     global _idle_bytes
+    limit = limit_bytes  # once: another thread may change it meanwhile
     while _returned:
         size, buffer = _returned.popleft()
-        if size > limit_bytes:
+        if size > limit:
             continue  # dropped: Warp frees it
-        while _idle_bytes + size > limit_bytes:
+        while _idle_order and _idle_bytes + size > limit:
             oldest, oldest_size = _idle_order.popitem(last=False)
             kept = _idle[oldest_size]
             kept.pop(next(i for i, b in enumerate(kept) if id(b) == oldest))
@@ -86,6 +99,13 @@ def _take(size: int) -> wp.array | None:
 
 def _give_back(size: int, buffer: wp.array) -> None:
     _returned.append((size, buffer))
+    # Filed now unless the lock is taken (by another thread, or by this one when the collector runs
+    # inside the pool's own code): then the next use files it. Never waits, so it cannot deadlock.
+    if _lock.acquire(blocking=False):
+        try:
+            _file_returned()
+        finally:
+            _lock.release()
 
 
 def empty(shape, dtype, device) -> wp.array:
@@ -110,12 +130,19 @@ def empty(shape, dtype, device) -> wp.array:
 
 
 def host_empty(shape, dtype) -> np.ndarray:
-    """``np.empty(shape, dtype)`` from the same reused memory (Warp initialised; numeric dtypes).
+    """``np.empty(shape, dtype)``, from the same reused memory when Warp has the type (Warp initialised).
 
     A numpy view of a pooled CPU ``wp.array``: it, and every view of it,
-    keeps that array and so its buffer alive.
+    keeps that array and so its buffer alive. Types Warp lacks (byte-swapped,
+    ``longdouble``, ...) get a plain ``np.empty``.
     """
-    scalar = wp.dtype_from_numpy(np.dtype(dtype))
+    dtype = np.dtype(dtype)
+    try:
+        scalar = wp.dtype_from_numpy(dtype) if dtype.isnative else None
+    except TypeError:
+        scalar = None
+    if scalar is None:
+        return np.empty(shape, dtype)
     return empty(shape, scalar, wp.get_device("cpu")).numpy()
 
 

@@ -428,7 +428,10 @@ def displace(
         positions = moved
     else:
         base = _host_base(prepared)
-        positions = np.add(base, moved.numpy(), out=_pool.host_empty(base.shape, base.dtype))
+        offsets = moved.numpy()
+        # numpy's type for base + offsets (float16 input gets float32 results, float64 stays float64).
+        out = _pool.host_empty(base.shape, np.result_type(base.dtype, offsets.dtype))
+        positions = np.add(base, offsets, out=out)
     return _finish(prepared, positions, out_normals, heights)
 
 

@@ -9,6 +9,7 @@ import warp as wp
 
 import perlin_warp as pw
 from perlin_warp import _pool
+from meshes_for_tests import icosphere
 
 
 @pytest.fixture
@@ -71,13 +72,14 @@ def _bumpy(mesh):
 def test_results_do_not_depend_on_what_reused_memory_held(empty_pool, monkeypatch):
     """prepare + displace on reused buffers filled with 0xFF, then with 0x00, then on a pool that keeps nothing.
 
-    Big enough (40k vertices, 80k faces) that every per-vertex and per-face
-    array goes through the pool and the scatters run in several chunks; a
-    kernel reading memory it has not written gives different bits for the
-    two fill bytes.
+    655k vertices, 1.3M faces: every array of 4 bytes or more per vertex or
+    face goes through the pool (the weld table, sums, chunk parts, normals,
+    results; only the int8 validity flags stay under 1 MiB), and the
+    scatters run in several chunks. A kernel reading memory it has not
+    written gives different bits for the two fill bytes.
     """
-    sphere = trimesh.creation.icosphere(subdivisions=6)
-    mesh = (np.asarray(sphere.vertices) * 3.0, np.asarray(sphere.faces))
+    vertices, faces = icosphere(8)
+    mesh = (vertices * 3.0, faces)
     _bumpy(mesh)
     assert _pool.idle_bytes() > 0, "the first call left buffers to reuse"
     results = []
@@ -122,3 +124,32 @@ def test_a_buffer_freed_by_the_garbage_collector_inside_the_pool_does_not_deadlo
         del holder
     gc.collect()
     assert _pool.idle_bytes() >= 1 << 20
+
+
+def test_the_limit_holds_as_soon_as_arrays_are_freed(empty_pool, monkeypatch):
+    # Not only at the next allocation: buffers beyond the limit are freed when their arrays go.
+    monkeypatch.setattr(_pool, "limit_bytes", 9 << 20)
+    arrays = [_pool.empty(1 << 20, dtype=float, device="cpu") for _ in range(6)]  # 4 MiB each
+    del arrays
+    assert not _pool._returned
+    assert _pool._idle_bytes <= 9 << 20
+
+
+@pytest.mark.parametrize("value, expected_mb", [("256", 256), ("0", 0), ("1.5", 1.5), ("", 1024), ("1G", 1024),
+                                                ("-3", 1024), ("inf", 1024), ("nan", 1024)])
+def test_the_limit_variable_is_read_forgivingly(monkeypatch, value, expected_mb):
+    monkeypatch.setenv(_pool.LIMIT_VARIABLE, value)
+    assert _pool._limit_from_environment() == int(expected_mb * (1 << 20))
+
+
+@pytest.mark.parametrize("dtype, result", [(">f8", np.float64), (np.longdouble, np.longdouble), (np.float16, np.float32),
+                                           (np.float32, np.float32), (np.float64, np.float64)])
+def test_host_vertices_of_any_float_type_keep_numpys_result_type(dtype, result):
+    # Positions are base + float32 offset, in the type numpy gives that sum; types Warp lacks are not pooled.
+    vertices, faces = icosphere(6)
+    noise = pw.Noise(frequency=2.0, octaves=2, seed=3)
+    reference = pw.displace((vertices, faces), noise, amplitude=0.05, device="cpu")
+    out = pw.displace((vertices.astype(dtype), faces), noise, amplitude=0.05, device="cpu")
+    assert out.vertices.dtype == np.dtype(result)
+    tolerance = 2e-3 if dtype == np.float16 else 1e-5
+    np.testing.assert_allclose(np.asarray(out.vertices, dtype=np.float64), reference.vertices, atol=tolerance)

@@ -195,8 +195,9 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
 def run(args) -> int:
     limit = _pool.limit_bytes
     if _pool.LIMIT_VARIABLE not in os.environ:
-        # One mesh: no buffer would be reused, and idle ones would only raise the peak memory
-        # (by ~85 MB on a 655k-vertex OBJ). A batch keeps reusing them from file to file.
+        # One mesh: reuse within the one call is rare, and idle buffers raised the peak memory by
+        # ~85 MB on a 655k-vertex OBJ. A batch keeps reusing them from file to file. (This sets the
+        # process-wide limit while the command runs: the CLI's process does nothing else.)
         _pool.limit_bytes = 0
     try:
         return _run(args)
