@@ -5,16 +5,17 @@ hundred MB of per-vertex and per-face arrays (sums, their per-chunk parts,
 the weld table, results). A fresh allocation of that size is fresh pages,
 and touching a fresh page is a page fault: on the 2-core VM of
 benchmarks/RESULTS.md a 48 MB first touch took 20 ms against 2 ms for the
-same bytes reused, and up to 600 ms when the host had reclaimed them.
+same bytes reused (and numpy's huge-page allocations up to 600 ms).
 
 :func:`empty` hands out CPU arrays of at least 1 MiB backed by buffers kept
-here once the array is gone (freed by Python's reference counting, so a
-buffer returns exactly when nothing can read it any more: views and
-``.numpy()`` keep their array alive). At most :data:`limit_bytes` of idle
-buffers are kept, the longest idle dropped first (default 1 GiB,
-``PERLIN_WARP_POOL_MB`` to change it, 0 to turn reuse off; a batch's local
-workers share the limit); :func:`release` frees them. CUDA arrays and small ones
-are plain ``wp.empty`` (Warp's CUDA allocator already pools).
+here once the array is gone (freed by Python's reference counting, or by
+the garbage collector for arrays held in reference cycles, so a buffer
+returns exactly when nothing can read it any more: views and ``.numpy()``
+keep their array alive). At most :data:`limit_bytes` of idle buffers are
+kept, the longest idle dropped first (default 1 GiB, ``PERLIN_WARP_POOL_MB``
+to change it, 0 to turn reuse off; a batch's local workers share the limit,
+the displace command keeps none); :func:`release` frees them. CUDA arrays
+and small ones are plain ``wp.empty`` (Warp's CUDA allocator already pools).
 
 Contents are whatever the last user left: like ``wp.empty``, nothing may be
 read before it is written. ``POISON = byte`` (tests) fills every reused
