@@ -285,7 +285,6 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_part
         for a in accumulators:
             a.zero_()
         return unadded
-    accumulators = [o.array for o in outputs if isinstance(o, Accumulator)]
 
     def chunk_outputs(t, start, stop):
         # Accumulators: the output itself for chunk 0, a row of its part for the others; Rows: sliced.
@@ -318,7 +317,7 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_part
         return parts
     for a, p in zip(accumulators, parts):
         launch_rows(_ADD_PARTS[a.dtype], a.shape[0], [Columns(p)], [Rows(a)], device)
-    return [wp.empty((0, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
+    return unadded
 
 
 def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device, before=None) -> None:
