@@ -154,13 +154,6 @@ def host_copy(array: np.ndarray, dtype=None) -> np.ndarray:
     return out
 
 
-def full(shape, value, dtype, device) -> wp.array:
-    """:func:`empty` filled with ``value``."""
-    array = empty(shape, dtype, device)
-    array.fill_(value)
-    return array
-
-
 def zeros(shape, dtype, device) -> wp.array:
     """:func:`empty` filled with zeros."""
     array = empty(shape, dtype, device)

@@ -617,7 +617,7 @@ def _groups(keys_kernel, count: int, inputs: list, n_vertices: int, device) -> G
     first = _pool.zeros(n_vertices, dtype=int, device=device)
     end = _pool.zeros(n_vertices, dtype=int, device=device)
     if count == 0:
-        return Groups(_pool.empty(0, dtype=int, device=device), first, end)
+        return Groups(wp.empty(0, dtype=int, device=device), first, end)
     dim = inputs[0].shape[0]
     launch(keys_kernel, dim, inputs, [keys, items], device)
     # Stable: equal keys keep the ascending item order they were written in.

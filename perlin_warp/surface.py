@@ -270,8 +270,8 @@ def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def device_bounds(points: wp.array) -> tuple[np.ndarray, np.ndarray]:
     """Per-axis ``(min, max)`` of device points (two 3-vectors read back)."""
-    lo = _pool.full(3, np.inf, dtype=float, device=points.device)
-    hi = _pool.full(3, -np.inf, dtype=float, device=points.device)
+    lo = wp.full(3, np.inf, dtype=float, device=points.device)
+    hi = wp.full(3, -np.inf, dtype=float, device=points.device)
     if points.shape[0]:
         launch(_bounds, points.shape[0], [points], [lo, hi], points.device)
     return lo.numpy().astype(np.float64), hi.numpy().astype(np.float64)

@@ -245,7 +245,7 @@ def weld_map(points: wp.array) -> wp.array:
     device = points.device
     n = points.shape[0]
     if n == 0:
-        return _pool.empty(0, dtype=int, device=device)
+        return wp.empty(0, dtype=int, device=device)
     if device.is_cpu:
         rep = table_weld_map(points)
         if rep is not None:
@@ -276,7 +276,7 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
     launch_rows(_position_hashes, n, [points, wp.uint32((1 << slot_bits) - 1), ROW_OFFSET], [slots], device)
     table = _pool.empty(1 << slot_bits, dtype=int, device=device)
     rep = _pool.empty(n, dtype=int, device=device)
-    full = _pool.zeros(blocks, dtype=int, device=device)
+    full = wp.zeros(blocks, dtype=int, device=device)
     launch_rows(_insert_block, blocks, [points, slots, block_bits, ROW_OFFSET], [table, rep, full], device, min_rows=1)
     return None if full.numpy().any() else rep
 
