@@ -357,10 +357,12 @@ def _engine(workers, client, scheduler, bar):
     bar.stage(f"starting {n} local worker{'s' if n > 1 else ''}")
     # Each worker launches Warp CPU kernels on its share of the cores (N workers x N threads would
     # oversubscribe them); the bytes do not depend on it.
-    threads = {f"distributed.nanny.pre-spawn-environ.{THREADS_VARIABLE}": str(max(1, cpu_threads() // n))}
-    # The workers share this process's limit of idle reused memory (N workers must not keep N times it).
-    threads[f"distributed.nanny.pre-spawn-environ.{_pool.LIMIT_VARIABLE}"] = str(_pool.limit_bytes / n / 2**20)
-    with dask.config.set({**LOCAL_CLUSTER_CONFIG, **threads}), _environment_kept():
+    # They also share this process's limit of idle reused memory (N workers must not keep N times it).
+    worker_environment = {
+        f"distributed.nanny.pre-spawn-environ.{THREADS_VARIABLE}": str(max(1, cpu_threads() // n)),
+        f"distributed.nanny.pre-spawn-environ.{_pool.LIMIT_VARIABLE}": str(_pool.limit_bytes / n / 2**20),
+    }
+    with dask.config.set({**LOCAL_CLUSTER_CONFIG, **worker_environment}), _environment_kept():
         # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
         with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
                                       dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
