@@ -472,12 +472,13 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     out = trimesh.Trimesh(
         vertices=vertices,
         faces=faces,
-        vertex_normals=_pool.host_copy(normals, np.float64),  # what trimesh keeps (it would convert)
         visual=visual,
         metadata=copy.deepcopy(src.metadata),
         process=False,
         validate=False,
     )
+    _give_content_hashes(out)  # before the first use of trimesh's cache: setting the normals is one
+    out.vertex_normals = _pool.host_copy(normals, np.float64)  # what trimesh keeps (it would convert)
     for key, value in vertex_attributes.items():
         out.vertex_attributes[key] = value
     for key, value in face_attributes.items():
@@ -486,6 +487,27 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     out.vertex_attributes[name] = heights
     out.metadata[HEIGHT_KEY] = name
     return out
+
+
+def _give_content_hashes(mesh) -> None:
+    """Hand a new Trimesh the content hashes of its vertices and faces, computed without a copy.
+
+    trimesh's cache checks its data by hashing every array (``TrackedArray.__hash__``:
+    its ``hash_fast`` of ``tobytes()``) the first time the cache is used. For a
+    1M-vertex result that copy of 72 MB took 40-80 ms, more than the rest of
+    the call on CUDA. The same function over the arrays' own C-contiguous
+    memory gives the same value (the same bytes) without the copy; a later
+    change to an array marks it modified as before, so trimesh then rehashes.
+    Skipped for any array without the bookkeeping this relies on (another
+    trimesh version): trimesh then hashes it itself, slower but correct.
+    """
+    from trimesh import caching
+
+    for array in (mesh.vertices, mesh.faces):
+        if (isinstance(array, caching.TrackedArray) and array.flags.c_contiguous
+                and getattr(array, "_dirty_hash", None) is True):
+            array._hashed = caching.hash_fast(array.view(np.ndarray).reshape(-1).view(np.uint8))
+            array._dirty_hash = False
 
 
 def _copied_visual(visual):

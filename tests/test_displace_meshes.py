@@ -347,3 +347,33 @@ def test_a_prepared_mesh_keeps_int32_warp_faces_alive(device):
     del prepared
     gc.collect()
     assert alive() is None
+
+
+def test_trimesh_results_carry_trimeshs_own_content_hashes_and_still_notice_changes():
+    # The result's vertex and face hashes are handed over without trimesh's copy of every byte: they must
+    # be exactly what trimesh computes, and a change to the result must still drop its cached normals.
+    from trimesh import caching
+
+    vertices, faces = icosphere(3)
+    result = displace(trimesh.Trimesh(vertices, faces, process=False), NOISE, amplitude=0.05, device="cpu")
+    for array in (result.vertices, result.faces):
+        assert array._dirty_hash is False
+        assert array.__hash__() == caching.hash_fast(np.asarray(array).tobytes(order="C"))  # hash() would fold it
+    given = np.array(result.vertex_normals, copy=True)
+    assert "vertex_normals" in result._cache.cache
+    result.vertices[0] += 0.5  # trimesh marks the array modified and rehashes at the next cache use
+    assert result.vertices.__hash__() == caching.hash_fast(np.asarray(result.vertices).tobytes(order="C"))
+    assert not np.array_equal(result.vertex_normals, given)  # recomputed by trimesh from the new geometry
+
+
+def test_trimesh_results_are_hashed_without_a_copy_of_their_arrays(monkeypatch):
+    from trimesh import caching
+
+    def copy_refused(self, *args, **kwargs):
+        raise AssertionError("TrackedArray.tobytes: a full copy of the array just to hash it")
+
+    vertices, faces = icosphere(3)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    monkeypatch.setattr(caching.TrackedArray, "tobytes", copy_refused)
+    result = displace(mesh, NOISE, amplitude=0.05, device="cpu")
+    assert result.vertex_normals.shape == (len(vertices), 3)
