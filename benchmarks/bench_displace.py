@@ -256,6 +256,18 @@ def bench_trimesh(device: str, n_vertices: int, repeat: int):
         ("trimesh in -> trimesh out (6 octaves, analytic normals)", whole_s),
         ("  prepare() of the trimesh (upload included)", upload_s),
     ]
+    if wp.get_device(device).is_cuda:
+        # The host path on CUDA: vertices and faces checked and narrowed by numpy, then uploaded.
+        from perlin_warp import meshes
+
+        meshes.CHECK_ON_DEVICE = False
+        try:
+            rows += [
+                ("  the same, checked and narrowed on the host", timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat)),
+                ("  its prepare()", timed(lambda: pw.prepare(mesh, device=device), device, repeat)),
+            ]
+        finally:
+            meshes.CHECK_ON_DEVICE = True
     table(f"{device}, trimesh torus of {len(vertices):,} vertices, host mesh in -> host mesh out", rows, len(vertices))
 
 

@@ -56,7 +56,8 @@ class MeshInput:
     # host inputs: float64 or float32 (n, 3) vertices as given; Warp input: None
     vertices: np.ndarray | None
     points: wp.array | None  # Warp input: the caller's array
-    # (m, 3) int32 triangles (host) or wp.vec3i array (Warp input)
+    # (m, 3) int32 triangles (host) or wp.vec3i array (Warp input); with ``values_checked`` False (host
+    # input read for a later check), the (m, 3) integer faces as given
     triangles: object
     # for each triangle, the input face (polygon / cell) it came from
     triangle_face: np.ndarray | None
@@ -64,6 +65,9 @@ class MeshInput:
     # per-vertex values interpolated by subdivision: name -> array with n rows
     # (as the input holds them; converted to float64 only when subdividing)
     attributes: dict = field(default_factory=dict)
+    # False: host vertices not yet checked for finiteness nor faces for their index range (read_mesh's
+    # check_values=False); :func:`check_host_values` or :func:`upload_checked` does it
+    values_checked: bool = True
 
     @property
     def n_vertices(self) -> int:
@@ -74,15 +78,21 @@ def _module_of(obj) -> str:
     return type(obj).__module__.split(".")[0]
 
 
-def read_mesh(mesh) -> MeshInput:
+def read_mesh(mesh, check_values: bool = True) -> MeshInput:
     """Validate ``mesh`` and describe it as a :class:`MeshInput`.
 
     Raises ``TypeError`` for unsupported objects and ``ValueError`` (one
     sentence naming the problem) for bad contents: wrong shapes, non-finite
     coordinates, face indices out of range, no faces.
+
+    ``check_values=False``: a trimesh or a (vertices, triangles) tuple keeps
+    its vertices and faces as given, and the two checks that read every
+    value (finite coordinates, indices in range) are left to
+    :func:`check_host_values` or :func:`upload_checked` (``values_checked``
+    is then False). Types and shapes are checked either way.
     """
     if _module_of(mesh) == "trimesh":
-        return _read_trimesh(mesh)
+        return _read_trimesh(mesh, check_values)
     if _module_of(mesh) == "pyvista":
         return _read_pyvista(mesh)
     if isinstance(mesh, DisplacedMesh):  # chaining: displace a displaced mesh again
@@ -90,14 +100,14 @@ def read_mesh(mesh) -> MeshInput:
     if isinstance(mesh, (tuple, list)) and len(mesh) in (2, 3):
         if isinstance(mesh[0], wp.array):
             return _read_warp(mesh)
-        return _read_tuple(mesh)
+        return _read_tuple(mesh, check_values)
     raise TypeError(
         "mesh must be a trimesh.Trimesh, a pyvista.PolyData, a (vertices, faces[, normals]) tuple of "
         f"arrays, or the same tuple of wp.array; got {type(mesh).__name__}"
     )
 
 
-def _host_vertices(vertices, name="vertices") -> np.ndarray:
+def _host_vertices(vertices, name="vertices", check_values: bool = True) -> np.ndarray:
     arr = np.asarray(vertices)
     if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
         raise ValueError(f"{name} must be a real-valued (n, 3) array, got dtype {arr.dtype}")
@@ -105,10 +115,15 @@ def _host_vertices(vertices, name="vertices") -> np.ndarray:
         raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
     if not np.issubdtype(arr.dtype, np.floating):
         arr = arr.astype(np.float64)
+    if check_values:
+        _check_finite(arr, name)
+    return arr
+
+
+def _check_finite(arr: np.ndarray, name: str) -> None:
     bad = nonfinite_rows(arr)
     if len(bad):
         raise ValueError(f"{name} has {len(bad)} vertex(es) with NaN or infinite coordinates (first: {int(bad[0])})")
-    return arr
 
 
 def nonfinite_rows(rows: np.ndarray) -> np.ndarray:
@@ -137,13 +152,54 @@ def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
     return narrowed.copy() if np.may_share_memory(narrowed, triangles) else narrowed
 
 
+def check_host_values(info: MeshInput) -> None:
+    """The value checks ``read_mesh(..., check_values=False)`` left: finite vertices, face indices in range.
+
+    Afterwards ``info.triangles`` is the int32 copy that :func:`own_triangles` uploads (or views).
+    """
+    if info.values_checked:
+        return
+    _check_finite(info.vertices, "vertices")
+    info.triangles = _checked_triangles(info.triangles, len(info.vertices))
+    info.values_checked = True
+
+
+# Host input on a CUDA device is narrowed and checked there (see upload_checked); False gives the
+# host path everywhere (benchmarks/bench_displace.py compares the two).
+CHECK_ON_DEVICE = True
+
+
+def upload_checked(info: MeshInput, device) -> tuple[wp.array, wp.array]:
+    """``(points, triangles)`` on ``device``: wp.vec3 and wp.vec3i, the input's values checked.
+
+    For an unchecked input (``values_checked`` False) of float64 / float32
+    vertices and int64 / int32 faces, the arrays go up as they are and are
+    narrowed and checked on the device (:func:`perlin_warp._checks.narrowed_on_device`):
+    the same results, bit for bit, as narrowing on the host. When a check
+    fails there, the host check raises its own message. Everything else goes
+    through :func:`check_host_values`, :func:`device_vertices` and :func:`own_triangles`.
+    """
+    from ._checks import NARROWED_ON_DEVICE, narrowed_on_device
+
+    vertices, faces = info.vertices, info.triangles
+    floats, ints = NARROWED_ON_DEVICE
+    if not info.values_checked and vertices.dtype in floats and faces.dtype in ints:
+        points, triangles, bad_rows, bad_faces = narrowed_on_device(vertices, faces, device)
+        if not (bad_rows or bad_faces):
+            info.values_checked = True  # info.triangles stays the caller's faces: they are in range
+            return points, triangles
+        check_host_values(info)  # raises, naming the first bad vertex or index
+    check_host_values(info)
+    return device_vertices(info.vertices, device, checked=True), own_triangles(info, device)
+
+
 def own_triangles(info: "MeshInput", device) -> wp.array:
     """The host input's triangles as a wp.vec3i array on ``device``: on the CPU its own memory, no copy."""
     return wp.array(info.triangles, dtype=wp.vec3i, device=device, copy=not device.is_cpu)
 
 
-def _read_tuple(mesh) -> MeshInput:
-    vertices = _host_vertices(mesh[0])
+def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
+    vertices = _host_vertices(mesh[0], check_values=check_values)
     faces = np.asarray(mesh[1])
     if faces.ndim != 2 or faces.shape[1] < 3 or not np.issubdtype(faces.dtype, np.integer):
         raise ValueError(f"faces must be an integer array of shape (m, k) with k >= 3, got {faces.dtype} {faces.shape}")
@@ -163,18 +219,28 @@ def _read_tuple(mesh) -> MeshInput:
         source=mesh,
         vertices=vertices,
         points=None,
-        triangles=_checked_triangles(triangles, len(vertices)),
+        triangles=_unchecked_triangles(triangles) if not check_values else _checked_triangles(triangles, len(vertices)),
         triangle_face=triangle_face,
         normals=normals,
+        values_checked=check_values,
     )
     return result
 
 
-def _read_trimesh(mesh) -> MeshInput:
-    vertices = _host_vertices(mesh.vertices)
-    faces = np.asarray(mesh.faces)
-    triangles = _checked_triangles(faces.reshape(-1, 3), len(vertices))
-    normals = _trimesh_given_normals(mesh, vertices, triangles)
+def _unchecked_triangles(triangles: np.ndarray) -> np.ndarray:
+    """``triangles`` as given, for a later value check; only the cheap one (some triangles) here."""
+    if triangles.size == 0:
+        raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
+    return triangles
+
+
+def _read_trimesh(mesh, check_values: bool = True) -> MeshInput:
+    # Cached normals are compared with trimesh's estimate right away, which needs checked values.
+    check_values = check_values or mesh._cache.cache.get("vertex_normals") is not None
+    vertices = _host_vertices(mesh.vertices, check_values=check_values)
+    faces = np.asarray(mesh.faces).reshape(-1, 3)
+    triangles = _checked_triangles(faces, len(vertices)) if check_values else _unchecked_triangles(faces)
+    normals = _trimesh_given_normals(mesh, vertices, triangles) if check_values else None
     result = MeshInput(
         kind="trimesh",
         source=mesh,
@@ -183,6 +249,7 @@ def _read_trimesh(mesh) -> MeshInput:
         triangles=triangles,
         triangle_face=np.arange(len(faces)),
         normals=normals,
+        values_checked=check_values,
     )
     visual = mesh.visual
     uv = getattr(visual, "uv", None)

@@ -12,11 +12,11 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from . import _pool
+from . import _pool, meshes
 from ._checks import check_device_mesh
 from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
 from .crease_split import CreaseSplit
-from .meshes import MeshInput, device_mask, device_vertices, own_triangles, read_mesh
+from .meshes import MeshInput, check_host_values, device_mask, device_vertices, own_triangles, read_mesh, upload_checked
 from .normals import (
     Groups,
     averaged_normals,
@@ -350,12 +350,17 @@ def prepare(
         vertices and normals), with a few scalars read back.
     """
     check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
-    info = read_mesh(mesh)
+    # The value checks of host input wait for the device: on CUDA they run there (upload_checked).
+    info = read_mesh(mesh, check_values=False)
     dev = resolve_device(device, like=info.points)
     if info.kind == "warp":
         check_device_mesh(info.points, info.triangles, info.normals)
-    points = info.points if info.kind == "warp" else device_vertices(info.vertices, dev, checked=True)
-    triangles = info.triangles if info.kind == "warp" else own_triangles(info, dev)
+        points, triangles = info.points, info.triangles
+    elif dev.is_cuda and meshes.CHECK_ON_DEVICE:
+        points, triangles = upload_checked(info, dev)
+    else:
+        check_host_values(info)
+        points, triangles = device_vertices(info.vertices, dev, checked=True), own_triangles(info, dev)
     given_normals = info.normals
     if given_normals is not None and not isinstance(given_normals, wp.array):
         given_normals = wp.array(np.ascontiguousarray(given_normals, dtype=np.float32), dtype=wp.vec3, device=dev)

@@ -401,9 +401,9 @@ def preview_calls(monkeypatch):
         calls.append((args, kwargs))
         return real_preview(*args, **kwargs)
 
-    def counting_read(mesh):  # prepare() reads its input once
+    def counting_read(mesh, **kwargs):  # prepare() reads its input once
         prepared.append(mesh)
-        return real_read(mesh)
+        return real_read(mesh, **kwargs)
 
     monkeypatch.setattr(preview_module, "preview", recording_preview)
     monkeypatch.setattr(surface, "read_mesh", counting_read)
