@@ -56,6 +56,11 @@ for name, mesh in meshes.items():
         noise = pw.Noise(frequency=4.0, octaves=octaves, seed=1)
         out[f"{name}: displace, mesh in -> mesh out, {octaves} octave(s)"] = median(
             lambda: pw.displace(mesh, noise, amplitude=0.01, device="cpu"))
+    # A trimesh in -> a trimesh out with its normals read (what a trimesh user's pipeline does).
+    tm = trimesh.Trimesh(*mesh, process=False)
+    noise = pw.Noise(frequency=4.0, octaves=1, seed=1)
+    out[f"{name}: trimesh in -> trimesh out + its normals, 1 octave"] = median(
+        lambda: pw.displace(tm, noise, amplitude=0.01, device="cpu").vertex_normals)
 print("MODULE " + pw.__file__)
 print("RESULT " + json.dumps(out))
 """
