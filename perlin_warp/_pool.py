@@ -154,6 +154,21 @@ def host_copy(array: np.ndarray, dtype=None) -> np.ndarray:
     return out
 
 
+def host_array(array: wp.array) -> np.ndarray:
+    """``array`` as a numpy array: a CPU array's own memory (no copy), a device array copied into reused host memory.
+
+    What ``array.numpy()`` gives, except that a CUDA result lands in pages
+    already touched (a fresh numpy array's first touch costs more than the
+    copy itself on some hosts). Complete when this returns.
+    """
+    if array.device.is_cpu or not array.is_contiguous:
+        return array.numpy()
+    host = empty(array.shape, array.dtype, wp.get_device("cpu"))
+    wp.copy(host, array)
+    wp.synchronize_stream(wp.get_stream(array.device))
+    return host.numpy()
+
+
 def zeros(shape, dtype, device) -> wp.array:
     """:func:`empty` filled with zeros."""
     array = empty(shape, dtype, device)

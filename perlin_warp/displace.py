@@ -276,7 +276,7 @@ def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.ar
             subdivided = (triangles.numpy().reshape(-1, 3), prepared.triangle_face, attributes)
     if info.kind == "warp":
         return write_mesh(info, positions, normals, heights, subdivided)
-    return write_mesh(info, positions, normals.numpy(), heights.numpy(), subdivided)
+    return write_mesh(info, positions, _pool.host_array(normals), _pool.host_array(heights), subdivided)
 
 
 def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device, mask=None,
@@ -428,7 +428,7 @@ def displace(
         positions = moved
     else:
         base = _host_base(prepared)
-        offsets = moved.numpy()
+        offsets = _pool.host_array(moved)
         # numpy's type for base + offsets (float16 input gets float32 results, float64 stays float64).
         out = _pool.host_empty(base.shape, np.result_type(base.dtype, offsets.dtype))
         positions = np.add(base, offsets, out=out)

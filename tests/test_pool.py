@@ -153,3 +153,15 @@ def test_host_vertices_of_any_float_type_keep_numpys_result_type(dtype, result):
     assert out.vertices.dtype == np.dtype(result)
     tolerance = 2e-3 if dtype == np.float16 else 1e-5
     np.testing.assert_allclose(np.asarray(out.vertices, dtype=np.float64), reference.vertices, atol=tolerance)
+
+
+def test_host_array_is_a_cpu_arrays_own_memory(device):
+    values = wp.array(np.arange(300_000, dtype=np.float32).reshape(-1, 3), dtype=wp.vec3, device=device)
+    host = _pool.host_array(values)
+    np.testing.assert_array_equal(host, values.numpy())
+    if wp.get_device(device).is_cpu:
+        assert np.shares_memory(host, values.numpy())
+    else:  # a copy in reused host memory, complete on return, that lives on after the device array
+        del values
+        gc.collect()
+        np.testing.assert_array_equal(host, np.arange(300_000, dtype=np.float32).reshape(-1, 3))
