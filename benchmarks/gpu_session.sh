@@ -44,7 +44,7 @@ for stage in $stages; do
       grep -E "_cuda_kernel|Duration|Throughput|Registers Per|Achieved Occupancy|Theoretical Occupancy|Issue Slots|L1/TEX Hit|Busy" "$OUT/ncu.txt" | head -80 ;;
     vocabulary) python3 benchmarks/bench_noise_vocabulary.py --points 16000000 --device cuda:0 --repeat 20 2>&1 | tee "$OUT/bench_noise_vocabulary_cuda.md" ;;
     batch) python3 benchmarks/bench_batch.py --workers 1,2,4,8,16 --repeat 1 --device cpu --no-vtk 2>&1 | tee "$OUT/bench_batch_16cores.md" ;;
-    prepare) python3 -m pytest -q -ra -p no:cacheprovider tests/test_prepare.py tests/test_launch.py tests/test_displace_meshes.py tests/test_displace_out.py tests/test_creases.py tests/test_mask.py tests/test_edges.py -k "cuda" 2>&1 | tee "$OUT/pytest_cuda_prepare.log" | tail -8 ;;
+    prepare) python3 -m pytest -q -ra -p no:cacheprovider tests/test_upload_checked.py tests/test_pool.py tests/test_prepare.py tests/test_launch.py tests/test_displace_meshes.py tests/test_displace_out.py tests/test_creases.py tests/test_mask.py tests/test_edges.py -k "cuda" 2>&1 | tee "$OUT/pytest_cuda_prepare.log" | tail -8 ;;
     retest) python3 -m pytest -q -ra -p no:cacheprovider tests/test_specialize.py tests/test_curl.py tests/test_noise_gradient.py -k "cuda" 2>&1 | tee "$OUT/pytest_cuda_retest.log" | tail -8 ;;
     trimesh)
       # Where a host trimesh through cuda:0 spends its time (profile of the end-to-end call).
