@@ -56,8 +56,9 @@ class MeshInput:
     # host inputs: float64 or float32 (n, 3) vertices as given; Warp input: None
     vertices: np.ndarray | None
     points: wp.array | None  # Warp input: the caller's array
-    # (m, 3) int32 triangles (host) or wp.vec3i array (Warp input); with ``values_checked`` False (host
-    # input read for a later check), the (m, 3) integer faces as given
+    # (m, 3) int32 triangles (host) or wp.vec3i array (Warp input, and host input checked on a CUDA
+    # device by upload_checked); with ``values_checked`` False (host input read for a later check),
+    # the (m, 3) integer faces as given
     triangles: object
     # for each triangle, the input face (polygon / cell) it came from
     triangle_face: np.ndarray | None
@@ -155,7 +156,7 @@ def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
 def check_host_values(info: MeshInput) -> None:
     """The value checks ``read_mesh(..., check_values=False)`` left: finite vertices, face indices in range.
 
-    Afterwards ``info.triangles`` is the int32 copy that :func:`own_triangles` uploads (or views).
+    Afterwards ``info.triangles`` is our own checked int32 copy, which :func:`own_triangles` uploads (or views).
     """
     if info.values_checked:
         return
@@ -186,7 +187,9 @@ def upload_checked(info: MeshInput, device) -> tuple[wp.array, wp.array]:
     if not info.values_checked and vertices.dtype in floats and faces.dtype in ints:
         points, triangles, bad_rows, bad_faces = narrowed_on_device(vertices, faces, device)
         if not (bad_rows or bad_faces):
-            info.values_checked = True  # info.triangles stays the caller's faces: they are in range
+            # Our own checked copy from now on, never the caller's faces (which they may still change).
+            info.triangles = triangles
+            info.values_checked = True
             return points, triangles
         check_host_values(info)  # raises, naming the first bad vertex or index
     check_host_values(info)
@@ -195,6 +198,8 @@ def upload_checked(info: MeshInput, device) -> tuple[wp.array, wp.array]:
 
 def own_triangles(info: "MeshInput", device) -> wp.array:
     """The host input's triangles as a wp.vec3i array on ``device``: on the CPU its own memory, no copy."""
+    if isinstance(info.triangles, wp.array):  # checked on a device already (upload_checked)
+        return info.triangles if info.triangles.device == device else info.triangles.to(device)
     return wp.array(info.triangles, dtype=wp.vec3i, device=device, copy=not device.is_cpu)
 
 
@@ -207,6 +212,8 @@ def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
     if k == 3:
         triangles, triangle_face = faces, np.arange(len(faces))
     else:
+        # Checked before the fans narrow the indices to int32 (an index of 2**32 + 5 would become 5).
+        _checked_triangles(faces, len(vertices))
         offsets = np.arange(0, faces.size + 1, k)
         triangles, triangle_face = fan_triangulate(offsets, faces.reshape(-1))
     normals = None

@@ -12,12 +12,19 @@ import perlin_warp as pw
 from perlin_warp import meshes
 from perlin_warp.meshes import read_mesh, upload_checked
 
+# The test meshes hold float64 values beyond float32's range on purpose (numpy warns when it narrows them).
+pytestmark = pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")
+
 
 def _sphere(float_type, int_type):
     vertices, faces = icosphere(3)
     # Values that float32 rounds (to nearest, ties to even) and that an int32 holds.
-    vertices = (vertices * 1.000000123 + 1e-9).astype(float_type)
-    return vertices, faces.astype(int_type)
+    vertices = vertices * 1.000000123 + 1e-9
+    # Values at float32's edges: -0.0, subnormal, a tie (1 + 2**-24 rounds to even: 1), beyond its range.
+    vertices[:4, 0] = [-0.0, 1e-40, 1.0 + 2.0**-24, 1.0 + 3 * 2.0**-24]
+    if float_type == np.float64:  # finite float64 beyond float32's range: infinite once narrowed, as numpy's
+        vertices[4:6, 0] = [3.5e38, -1e39]
+    return vertices.astype(float_type), faces.astype(int_type)
 
 
 @pytest.mark.parametrize("float_type", [np.float64, np.float32])
@@ -30,10 +37,14 @@ def test_narrowed_on_the_device_bit_for_bit_as_numpy_narrows(device, float_type,
     assert info.values_checked
     np.testing.assert_array_equal(points.numpy().view(np.uint32), vertices.astype(np.float32).view(np.uint32))
     np.testing.assert_array_equal(triangles.numpy(), faces.astype(np.int32))
+    # From now on our own checked copy: a later change to the caller's faces reaches nothing prepared.
+    assert info.triangles is triangles
+    faces[0, 0] = 10**9
+    assert meshes.own_triangles(info, wp.get_device(device)).numpy()[0, 0] != 10**9
 
 
-def _broken(kind):
-    vertices, faces = _sphere(np.float64, np.int64)
+def _broken(kind, float_type=np.float64):
+    vertices, faces = _sphere(float_type, np.int64)
     if kind == "nan":
         vertices[7, 1] = np.nan
     elif kind == "inf":
@@ -49,8 +60,9 @@ def _broken(kind):
 
 @pytest.mark.parametrize("kind", ["nan", "inf", "too large", "negative", "beyond int32"])
 @pytest.mark.parametrize("int_type", [np.int64, np.int32])
-def test_bad_values_raise_the_host_checks_message(device, kind, int_type):
-    vertices, faces = _broken(kind)
+@pytest.mark.parametrize("float_type", [np.float64, np.float32])
+def test_bad_values_raise_the_host_checks_message(device, kind, int_type, float_type):
+    vertices, faces = _broken(kind, float_type)
     if int_type == np.int32 and kind == "beyond int32":
         pytest.skip("an int32 array cannot hold it")
     faces = faces.astype(int_type)
@@ -65,7 +77,7 @@ def test_bad_values_raise_the_host_checks_message(device, kind, int_type):
 
 
 def test_other_types_take_the_host_path(device):
-    vertices, faces = _sphere(np.float64, np.int64)
+    vertices, faces = icosphere(3)
     info = read_mesh((vertices.astype(np.float16), faces.astype(np.int16)), check_values=False)
     points, triangles = upload_checked(info, wp.get_device(device))
     np.testing.assert_array_equal(points.numpy(), vertices.astype(np.float16).astype(np.float32))
@@ -92,3 +104,20 @@ def test_cuda_prepares_the_same_mesh_from_either_check(monkeypatch):
     on_host = pw.displace(mesh, noise, amplitude=0.05, device="cuda:0")
     np.testing.assert_array_equal(np.asarray(on_device.vertices), np.asarray(on_host.vertices))
     np.testing.assert_array_equal(np.asarray(on_device.vertex_normals), np.asarray(on_host.vertex_normals))
+
+
+def test_polygon_indices_beyond_int32_are_refused_not_wrapped(device):
+    vertices, faces = _sphere(np.float64, np.int64)
+    quads = np.concatenate([faces, faces[:, :1]], axis=1)  # (m, 4): fan-triangulated
+    quads[3, 3] = 2**32 + 5  # int32 would make it 5, a valid vertex
+    with pytest.raises(ValueError, match=f"faces refer to vertex {2**32 + 5}"):
+        pw.prepare((vertices, quads), device=device)
+
+
+def test_a_trimesh_and_a_fortran_order_tuple_take_the_device_path(device):
+    vertices, faces = _sphere(np.float64, np.int64)
+    for mesh in (trimesh.Trimesh(vertices, faces, process=False), (np.asfortranarray(vertices), faces[::-1][::-1])):
+        info = read_mesh(mesh, check_values=False)
+        points, triangles = upload_checked(info, wp.get_device(device))
+        np.testing.assert_array_equal(points.numpy().view(np.uint32), vertices.astype(np.float32).view(np.uint32))
+        np.testing.assert_array_equal(triangles.numpy(), faces)
