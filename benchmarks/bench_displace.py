@@ -257,17 +257,20 @@ def bench_trimesh(device: str, n_vertices: int, repeat: int):
         ("  prepare() of the trimesh (upload included)", upload_s),
     ]
     if wp.get_device(device).is_cuda:
-        # The host path on CUDA: vertices and faces checked and narrowed by numpy, then uploaded.
+        # The other path on CUDA (perlin_warp.meshes.CHECK_ON_DEVICE): vertices and faces uploaded as
+        # given and narrowed and checked on the device, or checked and narrowed by numpy, then uploaded.
         from perlin_warp import meshes
 
-        meshes.CHECK_ON_DEVICE = False
+        default = meshes.CHECK_ON_DEVICE
+        meshes.CHECK_ON_DEVICE = not default
+        where = "on the host" if default else "on the device"
         try:
             rows += [
-                ("  the same, checked and narrowed on the host", timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat)),
+                (f"  the same, checked and narrowed {where}", timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat)),
                 ("  its prepare()", timed(lambda: pw.prepare(mesh, device=device), device, repeat)),
             ]
         finally:
-            meshes.CHECK_ON_DEVICE = True
+            meshes.CHECK_ON_DEVICE = default
     table(f"{device}, trimesh torus of {len(vertices):,} vertices, host mesh in -> host mesh out", rows, len(vertices))
 
 

@@ -165,9 +165,10 @@ def check_host_values(info: MeshInput) -> None:
     info.values_checked = True
 
 
-# Host input on a CUDA device is narrowed and checked there (see upload_checked); False gives the
-# host path everywhere (benchmarks/bench_displace.py compares the two).
-CHECK_ON_DEVICE = True
+# True: host input on a CUDA device is narrowed and checked there (see upload_checked). Off until it
+# has run on a GPU: its kernels are tested on the CPU device (tests/test_upload_checked.py), and
+# benchmarks/bench_displace.py times both paths on CUDA.
+CHECK_ON_DEVICE = False
 
 
 def upload_checked(info: MeshInput, device) -> tuple[wp.array, wp.array]:

@@ -350,7 +350,7 @@ def prepare(
         vertices and normals), with a few scalars read back.
     """
     check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
-    # The value checks of host input wait for the device: on CUDA they run there (upload_checked).
+    # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
     info = read_mesh(mesh, check_values=False)
     dev = resolve_device(device, like=info.points)
     if info.kind == "warp":

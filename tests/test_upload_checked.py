@@ -99,6 +99,7 @@ def test_cuda_prepares_the_same_mesh_from_either_check(monkeypatch):
     vertices, faces = _sphere(np.float64, np.int64)
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     noise = pw.Noise(frequency=2.0, octaves=3, seed=4)
+    monkeypatch.setattr(meshes, "CHECK_ON_DEVICE", True)
     on_device = pw.displace(mesh, noise, amplitude=0.05, device="cuda:0")
     monkeypatch.setattr(meshes, "CHECK_ON_DEVICE", False)
     on_host = pw.displace(mesh, noise, amplitude=0.05, device="cuda:0")
