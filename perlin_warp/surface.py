@@ -268,6 +268,19 @@ def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return stacked.min(axis=0).astype(np.float64), stacked.max(axis=0).astype(np.float64)
 
 
+def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`host_bounds` of finite host vertices; ValueError when one lies beyond float32's range.
+
+    The kernels compute in float32: a float64 coordinate of 1e39 would
+    become an infinity there, and quietly flatten everything it touches.
+    """
+    lo, hi = host_bounds(vertices)
+    reach = float(max(np.abs(lo).max(), np.abs(hi).max())) if len(vertices) else 0.0
+    if reach > float(np.finfo(np.float32).max):
+        raise ValueError(f"vertices reach {reach:.3g}, beyond float32's range (3.4e38): the kernels compute in float32")
+    return lo, hi
+
+
 def device_bounds(points: wp.array) -> tuple[np.ndarray, np.ndarray]:
     """Per-axis ``(min, max)`` of device points (two 3-vectors read back)."""
     lo = wp.full(3, np.inf, dtype=float, device=points.device)
@@ -358,8 +371,10 @@ def prepare(
         points, triangles = info.points, info.triangles
     elif dev.is_cuda and meshes.CHECK_ON_DEVICE:
         points, triangles = upload_checked(info, dev)
+        input_bounds = _float32_bounds(info.vertices)
     else:
         check_host_values(info)
+        input_bounds = _float32_bounds(info.vertices)  # before the float32 copy (numpy would warn)
         points, triangles = device_vertices(info.vertices, dev, checked=True), own_triangles(info, dev)
     given_normals = info.normals
     if given_normals is not None and not isinstance(given_normals, wp.array):
@@ -379,7 +394,8 @@ def prepare(
             triangle_face = triangle_face[np.arange(triangles.shape[0]) // 4**levels]
 
     if vertices is not None:
-        bounds_min, bounds_max = host_bounds(vertices)
+        # Subdivision's midpoints stay inside the bounds, but they are measured again all the same.
+        bounds_min, bounds_max = host_bounds(vertices) if levels else input_bounds
     else:
         bounds_min, bounds_max = device_bounds(points)
     inv_scale = inverse_scale(float(np.linalg.norm(bounds_max - bounds_min)))

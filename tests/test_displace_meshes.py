@@ -252,11 +252,15 @@ def test_bad_options_raise_one_clear_error(kwargs, message):
         ((np.zeros((3, 2)), np.array([[0, 1, 2]])), r"shape \(n, 3\)"),
         ((np.zeros((3, 3)), np.array([[0.0, 1.0, 2.0]])), "integer"),
         ((np.zeros((3, 3)), np.array([[0, 1, 2]]), np.zeros((2, 3))), "normals"),
+        # Finite in float64, infinite in the kernels' float32.
+        ((np.array([[0, 0, 0], [-1e39, 0, 0], [0, 1, 0]]), np.array([[0, 1, 2]])), r"reach 1e\+39, beyond float32"),
     ],
 )
 def test_bad_meshes_raise_one_clear_error(mesh, message):
-    with pytest.raises(ValueError, match=message):
-        displace(mesh, NOISE, device="cpu")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the one message, not a numpy warning on the way to it
+        with pytest.raises(ValueError, match=message):
+            displace(mesh, NOISE, device="cpu")
 
 
 def test_unsupported_objects_raise_type_error():
