@@ -146,9 +146,20 @@ def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
     """
     if triangles.size == 0:
         raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
-    lo, hi = triangles.min(), triangles.max()
+    _check_indices(triangles, n)
+    return _own_int32(triangles)
+
+
+def _check_indices(indices: np.ndarray, n: int) -> None:
+    """ValueError unless every vertex index in ``indices`` (any integer array) lies in ``[0, n)``."""
+    if indices.size == 0:
+        return
+    lo, hi = indices.min(), indices.max()
     if lo < 0 or hi >= n:
         raise ValueError(f"faces refer to vertex {int(lo if lo < 0 else hi)}, but the mesh has {n} vertices")
+
+
+def _own_int32(triangles: np.ndarray) -> np.ndarray:
     narrowed = np.ascontiguousarray(triangles, dtype=np.int32)
     return narrowed.copy() if np.may_share_memory(narrowed, triangles) else narrowed
 
@@ -327,6 +338,13 @@ def _strip_triangles(offsets: np.ndarray, connectivity: np.ndarray):
     return np.stack([a, b, connectivity[base + 2]], axis=1).astype(np.int32), strip
 
 
+def _own_triangles_of_cells(triangles: np.ndarray) -> np.ndarray:
+    """The int32 triangles of cells whose indices were checked (:func:`_check_indices`)."""
+    if triangles.size == 0:
+        raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
+    return _own_int32(triangles)
+
+
 def _read_pyvista(mesh) -> MeshInput:
     # hasattr on the class: on the instance it would build the whole face array.
     if not hasattr(type(mesh), "faces") or not hasattr(type(mesh), "n_strips"):
@@ -334,10 +352,15 @@ def _read_pyvista(mesh) -> MeshInput:
     vertices = _host_vertices(np.asarray(mesh.points))
     # Cell ids run over verts, lines, polys, strips in this order (VTK).
     first_poly = mesh.n_verts + mesh.n_lines
-    triangles, poly = fan_triangulate(*_cell_array(mesh.GetPolys()))
+    polys = _cell_array(mesh.GetPolys())
+    # VTK's ids are 64-bit: checked before the triangles narrow them to int32 (2**32 + 5 would be 5).
+    _check_indices(polys[1], len(vertices))
+    triangles, poly = fan_triangulate(*polys)
     triangle_face = first_poly + poly
     if mesh.n_strips:
-        strip_triangles, strip = _strip_triangles(*_cell_array(mesh.GetStrips()))
+        strips = _cell_array(mesh.GetStrips())
+        _check_indices(strips[1], len(vertices))
+        strip_triangles, strip = _strip_triangles(*strips)
         triangles = np.concatenate([triangles, strip_triangles])
         triangle_face = np.concatenate([triangle_face, first_poly + mesh.GetPolys().GetNumberOfCells() + strip])
     normals = None
@@ -349,7 +372,7 @@ def _read_pyvista(mesh) -> MeshInput:
         source=mesh,
         vertices=vertices,
         points=None,
-        triangles=_checked_triangles(triangles, len(vertices)),
+        triangles=_own_triangles_of_cells(triangles),
         triangle_face=triangle_face,
         normals=normals,
     )

@@ -381,3 +381,19 @@ def test_trimesh_results_are_hashed_without_a_copy_of_their_arrays(monkeypatch):
     monkeypatch.setattr(caching.TrackedArray, "tobytes", copy_refused)
     result = displace(mesh, NOISE, amplitude=0.05, device="cpu")
     assert result.vertex_normals.shape == (len(vertices), 3)
+
+
+def test_polygon_indices_beyond_int32_are_refused_not_wrapped(device):
+    vertices, faces = icosphere(3)
+    quads = np.concatenate([faces, faces[:, :1]], axis=1)  # (m, 4): fan-triangulated
+    quads[3, 3] = 2**32 + 5  # int32 would make it 5, a valid vertex
+    with pytest.raises(ValueError, match=f"faces refer to vertex {2**32 + 5}"):
+        pw.prepare((vertices, quads), device=device)
+
+
+def test_pyvista_indices_beyond_int32_are_refused_not_wrapped():
+    pv = pytest.importorskip("pyvista")
+    points = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0], [2, 0, 0], [0, 2, 0]], float)
+    mesh = pv.PolyData(points, faces=np.array([3, 0, 1, 2, 3, 1, 3, 2**32 + 5], np.int64))
+    with pytest.raises(ValueError, match=f"faces refer to vertex {2**32 + 5}"):
+        pw.displace(mesh, pw.Noise(frequency=1.0), amplitude=0.1, device="cpu")

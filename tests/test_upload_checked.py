@@ -107,14 +107,6 @@ def test_cuda_prepares_the_same_mesh_from_either_check(monkeypatch):
     np.testing.assert_array_equal(np.asarray(on_device.vertex_normals), np.asarray(on_host.vertex_normals))
 
 
-def test_polygon_indices_beyond_int32_are_refused_not_wrapped(device):
-    vertices, faces = _sphere(np.float64, np.int64)
-    quads = np.concatenate([faces, faces[:, :1]], axis=1)  # (m, 4): fan-triangulated
-    quads[3, 3] = 2**32 + 5  # int32 would make it 5, a valid vertex
-    with pytest.raises(ValueError, match=f"faces refer to vertex {2**32 + 5}"):
-        pw.prepare((vertices, quads), device=device)
-
-
 def test_a_trimesh_and_a_fortran_order_tuple_take_the_device_path(device):
     vertices, faces = _sphere(np.float64, np.int64)
     for mesh in (trimesh.Trimesh(vertices, faces, process=False), (np.asfortranarray(vertices), faces[::-1][::-1])):
