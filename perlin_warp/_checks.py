@@ -115,19 +115,6 @@ def _points_from_float64(
 
 
 @wp.kernel
-def _points_from_float32(
-    # inputs
-    vertices_in: wp.array(dtype=wp.vec3),
-    # outputs
-    bad_out: wp.array(dtype=int),
-):
-    i = wp.tid()
-    v = vertices_in[i]
-    if not (wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])):
-        wp.atomic_add(bad_out, 0, 1)
-
-
-@wp.kernel
 def _triangles_from_int64(
     # inputs
     faces_in: wp.array2d(dtype=wp.int64),
@@ -183,7 +170,7 @@ def narrowed_on_device(vertices: np.ndarray, faces: np.ndarray, device) -> tuple
         del given  # its memory can go back before the faces go up
     else:
         points = wp.array(vertices, dtype=wp.vec3, device=device)
-        launch(_points_from_float32, n, [points], [bad], device)
+        launch(_non_finite_rows, n, [points], [bad], device)  # counts into bad[0]
     if faces.dtype == np.int64:
         given = wp.array(faces, dtype=wp.int64, device=device)
         triangles = wp.empty(m, dtype=wp.vec3i, device=device)
