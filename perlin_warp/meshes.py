@@ -144,10 +144,15 @@ def _checked_triangles(triangles: np.ndarray, n: int) -> np.ndarray:
     Never the caller's memory, so that a CPU device array can use it without
     a copy (:func:`own_triangles`).
     """
+    _check_indices(_some_triangles(triangles), n)
+    return _own_int32(triangles)
+
+
+def _some_triangles(triangles: np.ndarray) -> np.ndarray:
+    """``triangles`` as given; ValueError when there are none."""
     if triangles.size == 0:
         raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
-    _check_indices(triangles, n)
-    return _own_int32(triangles)
+    return triangles
 
 
 def _check_indices(indices: np.ndarray, n: int) -> None:
@@ -238,7 +243,7 @@ def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
         source=mesh,
         vertices=vertices,
         points=None,
-        triangles=_unchecked_triangles(triangles) if not check_values else _checked_triangles(triangles, len(vertices)),
+        triangles=_checked_triangles(triangles, len(vertices)) if check_values else _some_triangles(triangles),
         triangle_face=triangle_face,
         normals=normals,
         values_checked=check_values,
@@ -246,19 +251,12 @@ def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
     return result
 
 
-def _unchecked_triangles(triangles: np.ndarray) -> np.ndarray:
-    """``triangles`` as given, for a later value check; only the cheap one (some triangles) here."""
-    if triangles.size == 0:
-        raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
-    return triangles
-
-
 def _read_trimesh(mesh, check_values: bool = True) -> MeshInput:
     # Cached normals are compared with trimesh's estimate right away, which needs checked values.
     check_values = check_values or mesh._cache.cache.get("vertex_normals") is not None
     vertices = _host_vertices(mesh.vertices, check_values=check_values)
     faces = np.asarray(mesh.faces).reshape(-1, 3)
-    triangles = _checked_triangles(faces, len(vertices)) if check_values else _unchecked_triangles(faces)
+    triangles = _checked_triangles(faces, len(vertices)) if check_values else _some_triangles(faces)
     normals = _trimesh_given_normals(mesh, vertices, triangles) if check_values else None
     result = MeshInput(
         kind="trimesh",
@@ -338,13 +336,6 @@ def _strip_triangles(offsets: np.ndarray, connectivity: np.ndarray):
     return np.stack([a, b, connectivity[base + 2]], axis=1).astype(np.int32), strip
 
 
-def _own_triangles_of_cells(triangles: np.ndarray) -> np.ndarray:
-    """The int32 triangles of cells whose indices were checked (:func:`_check_indices`)."""
-    if triangles.size == 0:
-        raise ValueError("mesh has no faces: displacement needs at least one triangle or polygon")
-    return _own_int32(triangles)
-
-
 def _read_pyvista(mesh) -> MeshInput:
     # hasattr on the class: on the instance it would build the whole face array.
     if not hasattr(type(mesh), "faces") or not hasattr(type(mesh), "n_strips"):
@@ -372,7 +363,7 @@ def _read_pyvista(mesh) -> MeshInput:
         source=mesh,
         vertices=vertices,
         points=None,
-        triangles=_own_triangles_of_cells(triangles),
+        triangles=_own_int32(_some_triangles(triangles)),  # indices checked above
         triangle_face=triangle_face,
         normals=normals,
     )
