@@ -208,8 +208,7 @@ def upload_checked(info: MeshInput, device) -> tuple[wp.array, wp.array]:
             info.triangles = triangles
             info.values_checked = True
             return points, triangles
-        check_host_values(info)  # raises, naming the first bad vertex or index
-    check_host_values(info)
+    check_host_values(info)  # after a failed device check: raises, naming the first bad vertex or index
     return device_vertices(info.vertices, device, checked=True), own_triangles(info, device)
 
 
@@ -230,7 +229,7 @@ def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
         triangles, triangle_face = faces, np.arange(len(faces))
     else:
         # Checked before the fans narrow the indices to int32 (an index of 2**32 + 5 would become 5).
-        _checked_triangles(faces, len(vertices))
+        _check_indices(_some_triangles(faces), len(vertices))
         offsets = np.arange(0, faces.size + 1, k)
         triangles, triangle_face = fan_triangulate(offsets, faces.reshape(-1))
     normals = None
