@@ -476,7 +476,8 @@ def test_displace_keeps_no_idle_reused_memory_and_restores_the_limit(tmp_path, m
 
     monkeypatch.delenv(_pool.LIMIT_VARIABLE, raising=False)
     monkeypatch.setattr(_pool, "limit_bytes", 1 << 30)
-    vertices, faces = icosphere(6)  # 40k vertices: the chunk sums are pooled-size arrays
+    monkeypatch.setattr(_pool, "_MIN_BYTES", 1 << 16)  # a small mesh's arrays are pooled too
+    vertices, faces = icosphere(6)  # 40k vertices
     source, target = tmp_path / "in.obj", tmp_path / "out.obj"
     trimesh.Trimesh(vertices, faces, process=False).export(source)
     _pool.release()
