@@ -273,7 +273,10 @@ def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.ar
             if prepared.crease is not None:  # split vertices copy their source's attributes
                 source = prepared.crease.source.numpy()
                 attributes = {name: np.asarray(values)[source] for name, values in attributes.items()}
-            subdivided = (triangles.numpy().reshape(-1, 3), prepared.triangle_face, attributes)
+            face_of = prepared.triangle_face
+            if face_of is None:  # split by creases only: triangle i is still input face i
+                face_of = np.arange(prepared.n_triangles)
+            subdivided = (triangles.numpy().reshape(-1, 3), face_of, attributes)
     if info.kind == "warp":
         return write_mesh(info, positions, normals, heights, subdivided)
     return write_mesh(info, positions, _pool.host_array(normals), _pool.host_array(heights), subdivided)

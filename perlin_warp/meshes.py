@@ -60,7 +60,8 @@ class MeshInput:
     # device by upload_checked); with ``values_checked`` False (host input read for a later check),
     # the (m, 3) integer faces as given
     triangles: object
-    # for each triangle, the input face (polygon / cell) it came from
+    # for each triangle, the input face (polygon / cell) it came from; None when triangle i is face i
+    # (triangle input, no array built for it) and for Warp input
     triangle_face: np.ndarray | None
     normals: object | None  # explicit input normals, host (n, 3) or wp.array
     # per-vertex values interpolated by subdivision: name -> array with n rows
@@ -226,7 +227,7 @@ def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
         raise ValueError(f"faces must be an integer array of shape (m, k) with k >= 3, got {faces.dtype} {faces.shape}")
     k = faces.shape[1]
     if k == 3:
-        triangles, triangle_face = faces, np.arange(len(faces))
+        triangles, triangle_face = faces, None  # each face its own triangle
     else:
         # Checked before the fans narrow the indices to int32 (an index of 2**32 + 5 would become 5).
         _check_indices(_some_triangles(faces), len(vertices))
@@ -263,7 +264,7 @@ def _read_trimesh(mesh, check_values: bool = True) -> MeshInput:
         vertices=vertices,
         points=None,
         triangles=triangles,
-        triangle_face=np.arange(len(faces)),
+        triangle_face=None,  # each face its own triangle
         normals=normals,
         values_checked=check_values,
     )

@@ -115,7 +115,9 @@ class PreparedMesh:
     attributes : dict or None
         Subdivided per-vertex attributes (host), None without subdivision.
     triangle_face : (m,) int array or None
-        Input face each triangle comes from (host kinds).
+        Input face each triangle comes from (host kinds); None where
+        triangle ``i`` is input face ``i`` (triangles, not subdivided) and
+        for Warp input.
     mean_edge_length, bounds_min, bounds_max
         Measured on the prepared mesh (world units).
     mask : wp.array of float, (n,), or None
@@ -390,8 +392,9 @@ def prepare(
     if levels:
         points, triangles, given_normals, mask, vertices, attributes = _subdivide(info, points, triangles, given_normals,
                                                                                    mask, levels)
-        if triangle_face is not None:
-            triangle_face = triangle_face[np.arange(triangles.shape[0]) // 4**levels]
+        if vertices is not None:  # host kinds: each subdivided triangle's input face
+            parent = np.arange(triangles.shape[0]) // 4**levels
+            triangle_face = parent if triangle_face is None else triangle_face[parent]
 
     if vertices is not None:
         # Subdivision's midpoints stay inside the bounds, but they are measured again all the same.

@@ -56,15 +56,15 @@ def test_users_own_height_is_kept_in_pyvista_too():
     np.testing.assert_array_equal(height, out.point_data["perlin_warp_height"])
 
 
-@pytest.mark.parametrize("subdivide", ["0", "1"])
-def test_face_coloured_ply_keeps_its_colours(tmp_path, subdivide):
+@pytest.mark.parametrize("subdivide, creases", [("0", []), ("1", []), ("0", ["--crease-angle", "30"])])
+def test_face_coloured_ply_keeps_its_colours(tmp_path, subdivide, creases):
     mesh = trimesh.creation.icosphere(subdivisions=2)
     colours = np.random.default_rng(0).integers(0, 256, (len(mesh.faces), 4)).astype(np.uint8)
     colours[:, 3] = 255
     mesh.visual.face_colors = colours
     src, out = tmp_path / "c.ply", tmp_path / "o.ply"
     mesh.export(src)
-    assert main(["displace", str(src), str(out), "--device", "cpu", "-q", "--subdivide", subdivide]) == 0
+    assert main(["displace", str(src), str(out), "--device", "cpu", "-q", "--subdivide", subdivide, *creases]) == 0
     loaded = trimesh.load(out, process=False)
     assert loaded.visual.kind == "face"
     np.testing.assert_array_equal(loaded.visual.face_colors, np.repeat(colours, 4 ** int(subdivide), axis=0))
