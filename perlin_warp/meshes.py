@@ -160,6 +160,11 @@ def _check_indices(indices: np.ndarray, n: int) -> None:
     """ValueError unless every vertex index in ``indices`` (any integer array) lies in ``[0, n)``."""
     if indices.size == 0:
         return
+    info = np.iinfo(indices.dtype)
+    if info.min < 0 and n <= info.max + 1:
+        # One pass instead of min and max: read as unsigned, a negative index is at least 2^(bits-1) >= n.
+        if int(indices.view(indices.dtype.str.replace("i", "u")).max()) < n:
+            return
     lo, hi = indices.min(), indices.max()
     if lo < 0 or hi >= n:
         raise ValueError(f"faces refer to vertex {int(lo if lo < 0 else hi)}, but the mesh has {n} vertices")
