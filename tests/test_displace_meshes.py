@@ -397,3 +397,23 @@ def test_pyvista_indices_beyond_int32_are_refused_not_wrapped():
     mesh = pv.PolyData(points, faces=np.array([3, 0, 1, 2, 3, 1, 3, 2**32 + 5], np.int64))
     with pytest.raises(ValueError, match=f"faces refer to vertex {2**32 + 5}"):
         pw.displace(mesh, pw.Noise(frequency=1.0), amplitude=0.1, device="cpu")
+
+
+@pytest.mark.parametrize("dtype", ["int8", "int16", ">i4", "int64", "uint8", "uint32"])
+@pytest.mark.parametrize("n", [5, 127, 128, 129, 300])
+def test_face_indices_of_any_integer_type_are_checked_against_the_vertex_count(dtype, n):
+    from perlin_warp.meshes import _check_indices
+
+    top = min(n, int(np.iinfo(dtype).max) + 1)  # the indices this type can hold below n
+    faces = (np.arange(30).reshape(10, 3) % top).astype(dtype)
+    _check_indices(faces, n)  # all in range
+    bad_values = [n, -1, int(np.iinfo(dtype).min), int(np.iinfo(dtype).max)]
+    for bad in bad_values:
+        if not (bad < 0 or bad >= n) or not np.iinfo(dtype).min <= bad <= np.iinfo(dtype).max:
+            continue  # in range, or not representable in this type
+        broken = faces.copy()
+        broken[4, 2] = bad
+        with pytest.raises(ValueError, match=f"faces refer to vertex {bad}, but the mesh has {n} vertices"):
+            _check_indices(broken, n)
+        with pytest.raises(ValueError, match=f"faces refer to vertex {bad}"):
+            _check_indices(broken[:, ::-1], n)  # not contiguous
