@@ -37,9 +37,9 @@ _MIN_ROWS_PER_THREAD = 16384
 # CPU chunks of a scatter. Each chunk past the first zeroes and re-reads a
 # copy of the outputs: with one chunk per core, the H200 machine's 16 cores
 # took 3x longer over prepare() of a 1M-vertex mesh than this project's
-# 2-core machine, and 4 chunks cost that machine 15-20 ms of a 1M-vertex
-# prepare() over 2 (benchmarks/RESULTS.md). Two serve the 2-core machines and
-# the batch's one-thread workers best; more cores run the scatters on two.
+# 2-core machine, and there 4 chunks took 15-20 ms longer than 2
+# (benchmarks/RESULTS.md). Two serve 2-core machines and the batch's
+# one-thread workers best; machines with more cores run the scatters on two.
 MAX_SCATTER_THREADS = 2
 
 _pool = None
