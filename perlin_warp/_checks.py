@@ -38,7 +38,7 @@ def _non_finite_rows(
 ):
     i = wp.tid()
     v = vectors_in[i]
-    if not (wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])):
+    if not wp.isfinite(v):  # every component
         wp.atomic_add(count_out, 0, 1)
 
 
@@ -108,7 +108,7 @@ def _points_from_float64(
 ):
     i = wp.tid()
     v = vertices_in[i]
-    if not (wp.isfinite(v[0]) and wp.isfinite(v[1]) and wp.isfinite(v[2])):
+    if not wp.isfinite(v):  # every component
         wp.atomic_add(bad_out, 0, 1)
     # Round to nearest, as numpy's astype(float32).
     points_out[i] = wp.vec3(wp.float32(v[0]), wp.float32(v[1]), wp.float32(v[2]))
