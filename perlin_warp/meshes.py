@@ -243,12 +243,14 @@ def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
         normals = _host_vertices(mesh[2], "normals")
         if len(normals) != len(vertices):
             raise ValueError(f"normals has {len(normals)} rows but vertices has {len(vertices)}")
+    if k == 3:  # (the fans of k > 3 are a fresh int32 array of our own, their indices checked above)
+        triangles = _checked_triangles(triangles, len(vertices)) if check_values else _some_triangles(triangles)
     result = MeshInput(
         kind="tuple",
         source=mesh,
         vertices=vertices,
         points=None,
-        triangles=_checked_triangles(triangles, len(vertices)) if check_values else _some_triangles(triangles),
+        triangles=triangles,
         triangle_face=triangle_face,
         normals=normals,
         values_checked=check_values,
