@@ -45,8 +45,11 @@ MAX_CLASS_CORNERS = 64
 
 
 @wp.func
-def _face_unit(points_in: wp.array(dtype=wp.vec3), t: wp.vec3i):
-    n = wp.cross(points_in[t[1]] - points_in[t[0]], points_in[t[2]] - points_in[t[0]])
+def _face_unit(points_in: wp.array(dtype=wp.vec3), t: wp.vec3i, inv_scale: float):
+    # Edges in units of the scale: |n|^2 grows as the fourth power of the size, and in world units it
+    # would leave float32's range for meshes beyond 1e-10 .. 1e10 units (every edge a crease).
+    p = points_in[t[0]]
+    n = wp.cross((points_in[t[1]] - p) * inv_scale, (points_in[t[2]] - p) * inv_scale)
     d = wp.dot(n, n)
     if d > 0.0:
         return n / wp.sqrt(d)
@@ -73,6 +76,7 @@ def _corner_classes(
     first_in: wp.array(dtype=int),
     end_in: wp.array(dtype=int),
     cos_crease: float,
+    inv_scale: float,
     row_offset: int,
     # outputs
     class_out: wp.array(dtype=int),
@@ -97,13 +101,13 @@ def _corner_classes(
                 if (member & bit) == wp.uint64(0):
                     cj = corners_in[j]
                     tj = triangles_in[cj // 3]
-                    nj = _face_unit(points_in, tj)
+                    nj = _face_unit(points_in, tj, inv_scale)
                     for i in range(lo, hi):
                         if (member & (wp.uint64(1) << wp.uint64(i - lo))) != wp.uint64(0):
                             ci = corners_in[i]
                             ti = triangles_in[ci // 3]
                             if _share_an_edge(ti, ci % 3, tj, cj % 3, rep_in):
-                                if wp.dot(_face_unit(points_in, ti), nj) >= cos_crease:
+                                if wp.dot(_face_unit(points_in, ti, inv_scale), nj) >= cos_crease:
                                     member = member | bit
                                     grew = int(1)
                                     break
@@ -362,7 +366,8 @@ def crease_split(points: wp.array, triangles: wp.array, rep: wp.array, adjacency
     cos_crease = float(np.cos(np.radians(crease_angle)))
     group = [adjacency.items, adjacency.first, adjacency.end]
     classes = wp.empty(corners, dtype=int, device=device)
-    launch_rows(_corner_classes, corners, [points, triangles, rep] + group + [cos_crease, ROW_OFFSET], [classes], device)
+    launch_rows(_corner_classes, corners, [points, triangles, rep] + group + [cos_crease, float(inv_scale), ROW_OFFSET],
+                [classes], device)
     class_normals = wp.empty(corners, dtype=wp.vec3, device=device)
     split = wp.empty(corners, dtype=wp.int8, device=device)
     launch_rows(_class_normals, corners, [points, triangles, rep] + group + [classes, int(weighting), float(inv_scale),

@@ -15,7 +15,7 @@ The rule (the same for the Python API and the command line):
 With these, the 95th percentile of the displacement of fBm lies near 0.5% of
 the diagonal on fine meshes and stays under about 6% on the coarsest ones
 (tests/test_defaults.py measures it from a few hundred to a million vertices
-and from 1e-3 to 1e10 units).
+and from 1e-25 to 1e25 units).
 """
 
 from __future__ import annotations

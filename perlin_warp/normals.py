@@ -31,8 +31,11 @@ Scale
 -----
 Every threshold is relative to the mesh: positions enter the kernels divided
 by ``scale`` (the bounding-box diagonal), so a mesh scaled by ``s`` gets the
-same normals and ``S / s`` from 1e-10 to 1e10 units, without float32
-underflow or overflow in squared areas. A face counts as degenerate when
+same normals and ``S / s`` without float32 underflow or overflow in squared
+areas or lengths (edge lengths too): for a power of two ``s``, the same bits
+from 2^-60 to 2^90 units, and to float32 rounding from 1e-30 to 1e30
+(tests/test_scale.py; :func:`perlin_warp.prepare` refuses meshes under
+1e-30 units across). A face counts as degenerate when
 the sine of its angle at its first corner is under 1e-7 (float32 rounding
 decides its normal there).
 
@@ -190,8 +193,10 @@ def _scatter_face_normals(
     wp.atomic_add(sums_out, rep_in[t[1]], sb)
     wp.atomic_add(sums_out, rep_in[t[2]], sc)
     if write_edges == 1:
-        # The face's edge lengths (for the mean edge length), while its corners are loaded.
-        edges_out[f] = wp.float64(wp.length(b - a)) + wp.float64(wp.length(c - b)) + wp.float64(wp.length(a - c))
+        # The face's edge lengths in units of the scale (for the mean edge length), while its corners are
+        # loaded: the same expression as perlin_warp.surface._edge_length_sums.
+        edges_out[f] = (wp.float64(wp.length((b - a) * inv_scale)) + wp.float64(wp.length((c - b) * inv_scale))
+                        + wp.float64(wp.length((a - c) * inv_scale)))
 
 
 @wp.kernel
@@ -657,7 +662,8 @@ def geometric_normals(points: wp.array, triangles: wp.array, rep: wp.array, weig
     scatters (the CPU). Returns ``(normals, valid)``: wp.vec3 and int8
     arrays of shape (n,) on the points' device; ``valid == 0`` marks the
     fallback ``(0, 0, 1)``. ``edge_sums`` (float64, one per triangle; the
-    scatter only): also filled with each triangle's perimeter.
+    scatter only): also filled with each triangle's perimeter, in units of
+    ``1 / inv_scale``.
     """
     device = points.device
     n = points.shape[0]

@@ -43,6 +43,7 @@ def _edge_length_sums(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
     triangles_in: wp.array(dtype=wp.vec3i),
+    inv_scale: float,
     # outputs
     sums_out: wp.array(dtype=wp.float64),
 ):
@@ -51,9 +52,11 @@ def _edge_length_sums(
     a = points_in[t[0]]
     b = points_in[t[1]]
     c = points_in[t[2]]
-    # Summed in float64: the default feature size follows the mean edge, and
-    # it must scale with the mesh to the last float32 bits.
-    sums_out[f] = wp.float64(wp.length(b - a)) + wp.float64(wp.length(c - b)) + wp.float64(wp.length(a - c))
+    # Edges in units of the scale: a float32 |e|^2 would overflow above 1e19 units and underflow below
+    # 1e-19. Summed in float64: the default feature size follows the mean edge, and it must scale with
+    # the mesh to the last float32 bits.
+    sums_out[f] = (wp.float64(wp.length((b - a) * inv_scale)) + wp.float64(wp.length((c - b) * inv_scale))
+                   + wp.float64(wp.length((a - c) * inv_scale)))
 
 
 @wp.kernel
@@ -203,10 +206,14 @@ class PreparedMesh:
         return normals
 
 
-def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array | None = None) -> float:
+def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array | None = None, *,
+                     inv_scale: float = 1.0) -> float:
     """Mean edge length over the triangles' edges (interior edges counted twice); one scalar read back.
 
-    ``edge_sums``: each triangle's perimeter (float64), when already measured.
+    ``inv_scale``: :func:`perlin_warp.normals.inverse_scale` of the mesh's
+    diagonal; the edges are measured in units of it, so that any mesh size
+    float32 holds works. ``edge_sums``: each triangle's perimeter in those
+    units (float64), when already measured with the same ``inv_scale``.
     """
     m = triangles.shape[0]
     if m == 0:
@@ -214,8 +221,9 @@ def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array 
     sums = edge_sums
     if sums is None:
         sums = _pool.empty(m, dtype=wp.float64, device=points.device)
-        launch_rows(_edge_length_sums, m, [points, Rows(triangles)], [Rows(sums)], points.device)
-    return float(_total(sums)) / (3 * m)
+        launch_rows(_edge_length_sums, m, [points, Rows(triangles), float(inv_scale)], [Rows(sums)], points.device)
+    # The kernels scaled by the float32 inv_scale: divided by exactly that, a mesh scaled by 2 gets twice the bits.
+    return float(_total(sums)) / (3 * m) / float(np.float32(inv_scale))
 
 
 # Values per block of the CPU's sum: blocks summed in parallel, then their totals in numpy.
@@ -281,6 +289,18 @@ def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if reach > float(np.finfo(np.float32).max):
         raise ValueError(f"vertices reach {reach:.3g}, beyond float32's range (3.4e38): the kernels compute in float32")
     return lo, hi
+
+
+# Below this bounding-box diagonal (world units) the float32 positions no longer resolve the
+# edges: coordinates and edges approach float32's subnormals (1.2e-38).
+MIN_DIAGONAL = 1e-30
+
+
+def _check_size(diagonal: float) -> None:
+    """ValueError for a mesh too small for the float32 kernels (0: all vertices at one point, allowed)."""
+    if 0.0 < diagonal < MIN_DIAGONAL:
+        raise ValueError(f"the mesh is {diagonal:.3g} units across (bounding-box diagonal), under the "
+                         f"{MIN_DIAGONAL:g} the float32 kernels resolve: scale it up (and the noise with it)")
 
 
 def device_bounds(points: wp.array) -> tuple[np.ndarray, np.ndarray]:
@@ -360,9 +380,11 @@ def prepare(
     Raises
     ------
     TypeError, ValueError
-        For unsupported or invalid meshes and options (one sentence each).
-        Warp input is checked on its device (face indices in range, finite
-        vertices and normals), with a few scalars read back.
+        For unsupported or invalid meshes and options (one sentence each),
+        and meshes under 1e-30 units across (:data:`MIN_DIAGONAL`: float32
+        would not resolve their edges). Warp input is checked on its device
+        (face indices in range, finite vertices and normals), with a few
+        scalars read back.
     """
     check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
     # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
@@ -386,7 +408,9 @@ def prepare(
     if target_edge_length is not None:
         from .subdivision import subdivision_levels
 
-        levels = subdivision_levels(mean_edge_length(points, triangles), float(target_edge_length), triangles.shape[0], max_triangles)
+        lo, hi = input_bounds if info.vertices is not None else device_bounds(points)
+        edge = mean_edge_length(points, triangles, inv_scale=inverse_scale(float(np.linalg.norm(hi - lo))))
+        levels = subdivision_levels(edge, float(target_edge_length), triangles.shape[0], max_triangles)
     vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
     mask = None if mask is None else device_mask(mask, points.shape[0], dev)
     if levels:
@@ -401,7 +425,9 @@ def prepare(
         bounds_min, bounds_max = host_bounds(vertices) if levels else input_bounds
     else:
         bounds_min, bounds_max = device_bounds(points)
-    inv_scale = inverse_scale(float(np.linalg.norm(bounds_max - bounds_min)))
+    diagonal = float(np.linalg.norm(bounds_max - bounds_min))
+    _check_size(diagonal)
+    inv_scale = inverse_scale(diagonal)
     n = points.shape[0]
     rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)
     # CUDA gathers each group's corners in a fixed order (reproducible without float atomics); the
@@ -437,7 +463,7 @@ def prepare(
         vertices=vertices,
         attributes=attributes,
         triangle_face=triangle_face,
-        mean_edge_length=mean_edge_length(points, triangles, edge_sums),
+        mean_edge_length=mean_edge_length(points, triangles, edge_sums, inv_scale=inv_scale),
         bounds_min=bounds_min,
         bounds_max=bounds_max,
         adjacency=adjacency,

@@ -38,7 +38,7 @@ MESHES = meshes()
 
 
 @pytest.mark.parametrize("name", list(MESHES))
-@pytest.mark.parametrize("scale", [1e-3, 1.0, 1e10])
+@pytest.mark.parametrize("scale", [1e-25, 1e-3, 1.0, 1e10, 1e25])
 def test_default_bumps_show_on_every_mesh_at_any_scale(name, scale):
     vertices, faces = MESHES[name]
     vertices = vertices * scale
@@ -70,7 +70,7 @@ def test_api_defaults_follow_the_mesh_and_keep_the_first_octave():
     np.testing.assert_allclose(np.abs(given.height).max(), 0.0, atol=default_amplitude(1 / 20.0))
 
 
-@pytest.mark.parametrize("scale", [1e-3, 1e10])
+@pytest.mark.parametrize("scale", [1e-25, 1e-3, 1e10, 1e25])
 def test_cli_defaults_on_a_low_poly_file_at_tiny_and_huge_scale(tmp_path, scale, capsys):
     vertices, faces = MESHES["uv sphere 30x18 (589 v)"]
     src, out = tmp_path / "globe.ply", tmp_path / "out.ply"
