@@ -26,7 +26,7 @@ from ._noise_struct import noise_params
 from ._specialize import channel_functions, specialization, specialized_module
 from .fractal import curl_jacobian_of_hessians, curl_of_gradients
 from .octaves import NoiseParams
-from .params import Noise, check_noise
+from .params import Noise, check_hessian_frequencies, check_noise
 from .sample import evaluate_at_points
 
 
@@ -93,7 +93,10 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
         docstring); ``Noise()`` if omitted. Every option applies; the seed
         only selects the channels (they always use the seeded hash).
     jacobian : bool
-        Also return the Jacobian ``d v_i / d x_j``.
+        Also return the Jacobian ``d v_i / d x_j``. ValueError when an
+        octave's frequency lies outside 1e-18 .. 1e18 per unit length
+        (:data:`perlin_warp.params.HESSIAN_FREQUENCIES`: its world units
+        leave float32's range).
     device : str, optional
         As in :func:`perlin_warp.sample`.
 
@@ -118,6 +121,8 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
     wherever the channels' gradients are.
     """
     noise = check_noise(noise)
+    if jacobian:
+        check_hessian_frequencies(noise, "the curl's Jacobian")
     columns = [((3,), wp.vec3)] + ([((3, 3), wp.mat33)] if jacobian else [])
     results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_curl(pts, noise, outs, dev))
     return results if jacobian else results[0]

@@ -31,7 +31,7 @@ from ._noise_struct import fade_weights, noise_params
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
-from .params import Noise, check_noise
+from .params import Noise, check_hessian_frequencies, check_noise
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, prepare
 
 # Anti-aliasing: an octave has full weight at wavelengths of 4 mean edge
@@ -156,6 +156,8 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
             stacklevel=3,
         )
     mode, vector = _direction(direction)
+    if mode == "curl" and analytic:  # these normals need the curl's Jacobian (geometric ones do not)
+        check_hessian_frequencies(noise, 'direction="curl" with analytic normals')
     if buffers is None:
         moved = _pool.empty(n, dtype=wp.vec3, device=dev)
         normals = _pool.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
@@ -378,7 +380,9 @@ def displace(
         fixed unit direction (height fields: a plane displaced along "z"), by
         three decorrelated noise channels (a 3D offset), or by curl noise (a
         divergence-free 3D offset that swirls without compressing:
-        :func:`perlin_warp.curl`, ``midlevel`` subtracted per component).
+        :func:`perlin_warp.curl`, ``midlevel`` subtracted per component; its
+        analytic normals need octave frequencies within 1e-18 .. 1e18 per
+        unit, i.e. a mesh of about 1e-17 to 1e17 units with the default noise).
     normals : {"analytic", "geometric"}
         From the noise gradient (exact, see the module docstring) or from the
         displaced triangles (area/angle weighted, ``weighting``).

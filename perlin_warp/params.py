@@ -263,6 +263,29 @@ class Noise:
         return 1.0 / (self.frequency * self.lacunarity ** (self.octaves - 1))
 
 
+# Octave frequencies (per unit length) whose world-unit Hessians float32 holds: an octave's Hessian is
+# its frequency squared times the lattice Hessian (up to ~100), and float32 spans 1.2e-38 .. 3.4e38.
+HESSIAN_FREQUENCIES = (1e-18, 1e18)
+
+
+def check_hessian_frequencies(noise: Noise, what: str) -> None:
+    """ValueError naming ``what`` when an octave's frequency is outside :data:`HESSIAN_FREQUENCIES`.
+
+    For everything that computes second derivatives in world units (the
+    curl's Jacobian, ``sample(hessian=True)``): beyond that range they would
+    overflow to infinity or vanish in float32. Values and gradients have no
+    such limit.
+    """
+    octaves = max(noise.octaves, noise.warp_octave_count)
+    ends = (noise.frequency, noise.frequency * noise.lacunarity ** (octaves - 1))
+    lo, hi = HESSIAN_FREQUENCIES
+    if min(ends) < lo or max(ends) > hi:
+        raise ValueError(
+            f"{what} needs octave frequencies within {lo:g} .. {hi:g} per unit length (second derivatives in "
+            f"float32 world units); this noise spans {min(ends):.3g} .. {max(ends):.3g}: scale the points (or "
+            "mesh) and the noise by a power of ten")
+
+
 def check_noise(noise) -> Noise:
     """``noise`` itself, or ``Noise()`` for None; TypeError for anything else."""
     if noise is None:

@@ -11,7 +11,7 @@ from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
 from .octaves import NoiseParams
-from .params import Noise, check_noise
+from .params import Noise, check_hessian_frequencies, check_noise
 
 # Forward only. To differentiate through the noise with a wp.Tape, call the
 # @wp.func versions (perlin_warp.fractal) from kernels of your own.
@@ -124,7 +124,10 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
         type and warp. Where it does not exist (the kinks of ``|n|`` in
         turbulence and ridged noise, the clamp of the ridged weight) the
         one-sided conventions of :mod:`perlin_warp.octaves` apply; eroded
-        Perlin noise's Hessian jumps across lattice cell faces.
+        Perlin noise's Hessian jumps across lattice cell faces. ValueError
+        when an octave's frequency lies outside 1e-18 .. 1e18 per unit length
+        (:data:`perlin_warp.params.HESSIAN_FREQUENCIES`: world-unit second
+        derivatives would leave float32's range).
     device : str, optional
         Warp device. ``None`` follows a ``wp.array`` input, else picks ``cuda:0``
         when available, else ``cpu``.
@@ -154,6 +157,8 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
     noise = check_noise(noise)
     if hessian and not gradient:
         raise ValueError("hessian=True returns the gradients too: leave gradient=True")
+    if hessian:
+        check_hessian_frequencies(noise, "hessian=True")
     columns = [((), float), ((3,), wp.vec3), ((3, 3), wp.mat33)][: 1 + int(gradient) + int(hessian)]
     results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_sample(pts, noise, outs, dev))
     return results if gradient else results[0]

@@ -1,0 +1,144 @@
+"""Mesh size: the results follow the mesh exactly from 1e-30 to beyond 1e30 units, and what float32 cannot hold is refused.
+
+A power-of-two scale is exact in binary floating point: positions, the
+bounding-box diagonal, the default frequency and amplitude, and every
+product of a length and a frequency scale without rounding, as long as
+nothing leaves float32's range. So a mesh scaled by 2^k must give the same
+normals and heights, bit for bit, and positions scaled by exactly 2^k. Any
+length the kernels square in world units (edge lengths, face normals)
+breaks that far from 1.
+"""
+
+import re
+import warnings
+
+import numpy as np
+import pytest
+from meshes_for_tests import icosphere
+
+import perlin_warp as pw
+from perlin_warp.cli import main
+from perlin_warp.params import HESSIAN_FREQUENCIES
+from perlin_warp.surface import MIN_DIAGONAL
+
+VERTICES, FACES = icosphere(3)
+
+
+def displaced(scale: float, option: str):
+    mesh = (VERTICES * scale, FACES)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pw.CoarseMeshWarning)
+        if option == "bump":
+            return pw.bump(mesh, device="cpu")
+        if option == "target edge length":
+            return pw.displace(mesh, target_edge_length=0.05 * scale, device="cpu")
+        kwargs = {
+            "defaults": {},
+            "geometric normals": {"normals": "geometric"},
+            "crease angle": {"crease_angle": 30.0},
+            "subdivide": {"subdivide": 1},
+            "vector": {"direction": "vector"},
+            "curl": {"direction": "curl"},
+        }[option]
+        return pw.displace(mesh, device="cpu", **kwargs)
+
+
+OPTIONS = ["defaults", "geometric normals", "crease angle", "bump", "subdivide", "target edge length", "vector"]
+REFERENCE = {option: displaced(1.0, option) for option in OPTIONS + ["curl"]}
+
+
+def assert_scaled_exactly(result, reference, scale):
+    assert len(result.vertices) == len(reference.vertices)
+    np.testing.assert_array_equal(result.normals, reference.normals)
+    np.testing.assert_array_equal(result.height / np.float32(scale), reference.height)
+    np.testing.assert_array_equal(result.vertices / scale, reference.vertices)
+
+
+@pytest.mark.parametrize("exponent", [-60, -30, 30, 90])
+@pytest.mark.parametrize("option", OPTIONS)
+def test_a_mesh_scaled_by_a_power_of_two_gets_the_same_bits(option, exponent):
+    # 2^-60 ~ 9e-19 and 2^90 ~ 1.2e27 units. (Much smaller, offsets along normals with components near
+    # 1e-10 become float32 subnormals and lose their last bits: the decimal test below covers 1e-30.) Before the edges were measured in units of the diagonal,
+    # the mean edge length over- or underflowed beyond 1e-19 .. 1e19 units (other octaves faded) and
+    # the crease test beyond 1e-10 .. 1e10 (every edge a crease, 960 vertices instead of 162).
+    scale = 2.0**exponent
+    assert_scaled_exactly(displaced(scale, option), REFERENCE[option], scale)
+
+
+@pytest.mark.parametrize("exponent", [-40, 40])
+def test_curl_displacement_scales_exactly_within_its_frequency_range(exponent):
+    scale = 2.0**exponent
+    assert_scaled_exactly(displaced(scale, "curl"), REFERENCE["curl"], scale)
+
+
+@pytest.mark.parametrize("scale", [1e-30, 3e-25, 7e24, 1e30])
+def test_creases_and_normals_hold_at_decimal_scales(scale):
+    # Not powers of two: float32 rounds the scaled positions, so the normals agree to rounding only.
+    for option in ("defaults", "crease angle"):
+        result, reference = displaced(scale, option), REFERENCE[option]
+        assert len(result.vertices) == len(reference.vertices)
+        np.testing.assert_allclose(result.normals, reference.normals, atol=2e-5)
+        np.testing.assert_allclose(result.vertices / scale, reference.vertices, atol=1e-5)
+
+
+@pytest.mark.parametrize("scale", [1e-31, 1e-38])
+def test_a_mesh_too_small_for_float32_is_refused_with_its_size(scale):
+    with pytest.raises(ValueError, match=r"units across .* under the 1e-30"):
+        pw.displace((VERTICES * scale, FACES), device="cpu")
+    with pytest.raises(ValueError, match="units across"):
+        pw.prepare((VERTICES * scale, FACES), device="cpu")
+    # just above the limit it works
+    assert np.isfinite(pw.displace((VERTICES * (MIN_DIAGONAL / 3.0), FACES), device="cpu").normals).all()
+
+
+def test_the_cli_refuses_a_mesh_too_small_for_float32(tmp_path, capsys):
+    src, out = tmp_path / "dust.obj", tmp_path / "out.obj"
+    # written by hand: trimesh's OBJ export has fixed decimals, and would write zeros
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in (VERTICES * 1e-33).tolist()]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in FACES.tolist()]
+    src.write_text("\n".join(lines) + "\n")
+    assert main(["displace", str(src), str(out), "--device", "cpu"]) != 0
+    err = capsys.readouterr().err
+    assert "units across" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("exponent", [-56, 56])
+def test_hessians_scale_exactly_up_to_the_ends_of_their_range(exponent):
+    # Points divided by s and a frequency times s: the same lattice coordinates, so the same value,
+    # the gradient times s and the Hessian times s^2, exactly (s = 2^56 ~ 7e16 is inside 1e-18 .. 1e18).
+    points = np.random.default_rng(3).uniform(-2.0, 2.0, (64, 3))
+    noise = pw.Noise(frequency=1.0, octaves=2, seed=4)
+    scale = 2.0**exponent
+    v1, g1, h1 = pw.sample(points, noise, hessian=True, device="cpu")
+    v, g, h = pw.sample(points / scale, pw.Noise(frequency=scale, octaves=2, seed=4), hessian=True, device="cpu")
+    np.testing.assert_array_equal(v, v1)
+    np.testing.assert_array_equal(g, g1 * np.float32(scale))
+    np.testing.assert_array_equal(h, h1 * np.float32(scale) ** 2)
+    c1, j1 = pw.curl(points, noise, device="cpu")
+    c, j = pw.curl(points / scale, pw.Noise(frequency=scale, octaves=2, seed=4), device="cpu")
+    np.testing.assert_array_equal(c, c1)
+    np.testing.assert_array_equal(j, j1 * np.float32(scale))
+
+
+@pytest.mark.parametrize("frequency", [1e-19, 1e19])
+def test_hessians_beyond_float32_are_refused_not_returned_as_inf(frequency):
+    points = np.zeros((4, 3))
+    noise = pw.Noise(frequency=frequency, octaves=2)
+    lo, hi = HESSIAN_FREQUENCIES
+    with pytest.raises(ValueError, match=re.escape(f"hessian=True needs octave frequencies within {lo:g} .. {hi:g}")):
+        pw.sample(points, noise, hessian=True, device="cpu")
+    with pytest.raises(ValueError, match="the curl's Jacobian needs"):
+        pw.curl(points, noise, device="cpu")
+    # values and gradients have no such limit, nor does the curl without its Jacobian
+    value, gradient = pw.sample(points, noise, device="cpu")
+    assert np.isfinite(value).all() and np.isfinite(gradient).all()
+    assert np.isfinite(pw.curl(points, noise, jacobian=False, device="cpu")).all()
+
+
+def test_curl_displacement_of_a_huge_mesh_needs_geometric_normals():
+    mesh = (VERTICES * 2.0**90, FACES)
+    with pytest.raises(ValueError, match='direction="curl" with analytic normals needs octave frequencies'):
+        pw.displace(mesh, direction="curl", device="cpu")
+    result = pw.displace(mesh, direction="curl", normals="geometric", device="cpu")
+    assert np.isfinite(result.normals).all() and np.isfinite(result.vertices).all()
