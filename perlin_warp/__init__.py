@@ -18,7 +18,7 @@ from ._pool import release as release_pooled_memory
 from .params import Noise
 from .resolution import normal_disagreement, resolution_summary
 from .sample import sample
-from .surface import PreparedMesh, prepare
+from .surface import PrecisionWarning, PreparedMesh, prepare
 
 __version__ = "0.1.0"
 
@@ -36,6 +36,7 @@ __all__ = [
     "CoarseMeshWarning",
     "DisplacedMesh",
     "Noise",
+    "PrecisionWarning",
     "PreparedMesh",
     "batch",
     "bump",

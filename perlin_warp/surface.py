@@ -7,6 +7,7 @@ same mesh again (animation, parameter sweeps) only runs the noise kernel.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -291,6 +292,30 @@ def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+class PrecisionWarning(UserWarning):
+    """float32 positions do not resolve the mesh's edges: it lies too far from the origin for its size."""
+
+
+# Rounded to float32, a position moves by up to half an ulp of the largest coordinate (2^-24 of it).
+# Above this fraction of the mean edge length, normals tilt by about as many radians and the noise
+# is sampled as unevenly: warn.
+UNRESOLVED_FRACTION = 0.01
+
+
+def _warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
+    """PrecisionWarning when float32 rounding of the positions is a visible part of an edge."""
+    reach = float(max(np.abs(bounds_min).max(), np.abs(bounds_max).max()))
+    rounding = reach * 2.0**-24
+    if mean_edge > 0.0 and rounding > UNRESOLVED_FRACTION * mean_edge:
+        warnings.warn(
+            f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but its mean edge is "
+            f"{mean_edge:.3g} long, so positions round by up to {rounding:.2g} ({rounding / mean_edge:.0%} of an "
+            "edge) and normals and noise will be uneven; translate the mesh near the origin first",
+            PrecisionWarning,
+            stacklevel=4,
+        )
+
+
 # Below this bounding-box diagonal (world units) the float32 positions no longer resolve the
 # edges: coordinates and edges approach float32's subnormals (1.2e-38).
 MIN_DIAGONAL = 1e-30
@@ -450,6 +475,8 @@ def prepare(
         # Coincident vertices share one mask value: seams stay closed whatever was painted on each side.
         mask = group_means(mask, rep, weld_members(rep) if dev.is_cuda else None)
 
+    edge = mean_edge_length(points, triangles, edge_sums, inv_scale=inv_scale)
+    _warn_if_unresolved(bounds_min, bounds_max, edge)
     return PreparedMesh(
         mesh=info,
         device=dev,
@@ -463,7 +490,7 @@ def prepare(
         vertices=vertices,
         attributes=attributes,
         triangle_face=triangle_face,
-        mean_edge_length=mean_edge_length(points, triangles, edge_sums, inv_scale=inv_scale),
+        mean_edge_length=edge,
         bounds_min=bounds_min,
         bounds_max=bounds_max,
         adjacency=adjacency,

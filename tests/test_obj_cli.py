@@ -8,6 +8,7 @@ smoothing groups surviving ``--subdivide``.
 import os
 
 import numpy as np
+import pytest
 
 import perlin_warp as pw
 from meshes_for_tests import icosphere
@@ -80,8 +81,11 @@ def test_geo_referenced_coordinates_keep_millimetres(tmp_path):
     options = ["--absolute", "--feature-size", "40", "--amplitude", "3", "--seed", "5", "--no-antialias"]
     assert run("displace", src, out, "--device", "cpu", "-q", *options) == 0
     obj = read_obj(src)
-    api = pw.displace((obj.vertices, obj.triangles()[0]), pw.Noise(frequency=1 / 40, octaves=4, seed=5), amplitude=3.0,
-                      antialias=False, device="cpu")
+    # float32 rounds these coordinates by up to 0.3 m, 3% of the 10 m edges: said, not hidden (the
+    # offsets are computed from those positions; the file keeps the float64 base to the millimetre)
+    with pytest.warns(pw.PrecisionWarning, match="round by up to 0.3"):
+        api = pw.displace((obj.vertices, obj.triangles()[0]), pw.Noise(frequency=1 / 40, octaves=4, seed=5),
+                          amplitude=3.0, antialias=False, device="cpu")
     written = read_obj(out).vertices
     assert np.abs(written - api.vertices).max() <= 1e-4
     np.testing.assert_array_equal(written, api.vertices)  # in fact the same float64, bit for bit

@@ -142,3 +142,26 @@ def test_curl_displacement_of_a_huge_mesh_needs_geometric_normals():
         pw.displace(mesh, direction="curl", device="cpu")
     result = pw.displace(mesh, direction="curl", normals="geometric", device="cpu")
     assert np.isfinite(result.normals).all() and np.isfinite(result.vertices).all()
+
+
+def test_a_mesh_far_from_the_origin_for_its_size_is_warned_about():
+    # float32 rounds a coordinate of 1e6 by up to 0.06: most of an edge of this 0.1-edge sphere, so
+    # its normals and noise would be uneven without a word. Near the origin, or at 1e3, nothing is said.
+    for offset, expected in ((0.0, False), (1e3, False), (1e6, True)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            pw.displace((VERTICES + offset, FACES), device="cpu")
+        messages = [str(w.message) for w in caught if issubclass(w.category, pw.PrecisionWarning)]
+        assert bool(messages) == expected, (offset, messages)
+    assert "coordinates reach 1e+06" in messages[0] and "translate the mesh near the origin" in messages[0]
+
+
+def test_the_cli_says_so_in_one_line_when_float32_does_not_resolve_the_mesh(tmp_path, capsys):
+    src, out = tmp_path / "far.obj", tmp_path / "out.obj"
+    lines = [f"v {x!r} {y!r} {z!r}" for x, y, z in (VERTICES + [3e6, 5e6, 100.0]).tolist()]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in FACES.tolist()]
+    src.write_text("\n".join(lines) + "\n")
+    assert main(["displace", str(src), str(out), "--device", "cpu", "-q"]) == 0
+    err = capsys.readouterr().err
+    warned = [line for line in err.splitlines() if "float32 does not resolve this mesh" in line]
+    assert len(warned) == 1 and warned[0].startswith("perlin-warp: warning:") and "Warning:" not in err
