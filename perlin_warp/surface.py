@@ -292,6 +292,24 @@ def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
+# The kernels index with int32: a mesh's vertices, and its triangles' 3 corners each (creases, CUDA's
+# corner lists), must be numbered below 2^31.
+MAX_VERTICES = 2**31 - 1
+MAX_TRIANGLES = (2**31 - 1) // 3
+
+
+def _check_counts(n_vertices: int, n_triangles: int, levels: int) -> None:
+    """ValueError when the mesh, or what ``levels`` of subdivision make of it, is past int32 indices."""
+    if n_vertices > MAX_VERTICES:
+        raise ValueError(f"the mesh has {n_vertices:,} vertices: at most {MAX_VERTICES:,} (int32 indices); split it")
+    made = n_triangles * 4**levels
+    if made > MAX_TRIANGLES:
+        what = f"subdividing {n_triangles:,} triangles {levels} time{'s' if levels > 1 else ''} makes {made:,}" if levels else (
+            f"the mesh has {n_triangles:,} triangles")
+        raise ValueError(f"{what}: at most {MAX_TRIANGLES:,} (their corners need int32 indices); "
+                         + ("subdivide less" if levels else "split it"))
+
+
 class PrecisionWarning(UserWarning):
     """float32 positions do not resolve the mesh's edges: it lies too far from the origin for its size."""
 
@@ -414,6 +432,7 @@ def prepare(
     check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
     # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
     info = read_mesh(mesh, check_values=False)
+    _check_counts(info.n_vertices, info.triangles.shape[0], int(subdivide))
     dev = resolve_device(device, like=info.points)
     if info.kind == "warp":
         check_device_mesh(info.points, info.triangles, info.normals)
@@ -436,6 +455,7 @@ def prepare(
         lo, hi = input_bounds if info.vertices is not None else device_bounds(points)
         edge = mean_edge_length(points, triangles, inv_scale=inverse_scale(float(np.linalg.norm(hi - lo))))
         levels = subdivision_levels(edge, float(target_edge_length), triangles.shape[0], max_triangles)
+        _check_counts(points.shape[0], triangles.shape[0], levels)
     vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
     mask = None if mask is None else device_mask(mask, points.shape[0], dev)
     if levels:

@@ -165,3 +165,25 @@ def test_the_cli_says_so_in_one_line_when_float32_does_not_resolve_the_mesh(tmp_
     err = capsys.readouterr().err
     warned = [line for line in err.splitlines() if "float32 does not resolve this mesh" in line]
     assert len(warned) == 1 and warned[0].startswith("perlin-warp: warning:") and "Warning:" not in err
+
+
+def test_meshes_past_int32_indices_are_refused_before_any_work(monkeypatch):
+    from perlin_warp import surface
+
+    # the real limits: every corner (3 per triangle) and every vertex numbered by an int32
+    assert surface.MAX_TRIANGLES == (2**31 - 1) // 3 and surface.MAX_VERTICES == 2**31 - 1
+    # a mesh that large does not fit this machine's tests: lower the limits to see them applied
+    monkeypatch.setattr(surface, "MAX_TRIANGLES", 1000)
+    monkeypatch.setattr(surface, "MAX_VERTICES", 500)
+    assert len(FACES) == 1280 and len(VERTICES) == 642
+    with pytest.raises(ValueError, match="has 642 vertices: at most 500"):
+        pw.prepare((VERTICES, FACES), device="cpu")
+    monkeypatch.setattr(surface, "MAX_VERTICES", 10_000)
+    with pytest.raises(ValueError, match="has 1,280 triangles: at most 1,000 .* split it"):
+        pw.prepare((VERTICES, FACES), device="cpu")
+    few = FACES[:200]
+    with pytest.raises(ValueError, match="subdividing 200 triangles 2 times makes 3,200: at most 1,000 .* subdivide less"):
+        pw.prepare((VERTICES, few), subdivide=2, device="cpu")
+    with pytest.raises(ValueError, match="subdividing 200 triangles 2 times makes 3,200"):
+        pw.displace((VERTICES, few), target_edge_length=0.06, device="cpu")
+    assert pw.prepare((VERTICES, few), subdivide=1, device="cpu").n_triangles == 800
