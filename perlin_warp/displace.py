@@ -157,7 +157,8 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         )
     mode, vector = _direction(direction)
     if mode == "curl" and analytic:  # these normals need the curl's Jacobian (geometric ones do not)
-        check_hessian_frequencies(noise, 'direction="curl" with analytic normals')
+        check_hessian_frequencies(noise, 'direction="curl" with analytic normals',
+                                  ', or use normals="geometric" (--normals geometric)')
     if buffers is None:
         moved = _pool.empty(n, dtype=wp.vec3, device=dev)
         normals = _pool.empty(n, dtype=wp.vec3, device=dev) if analytic else prepared.normals
@@ -382,7 +383,8 @@ def displace(
         divergence-free 3D offset that swirls without compressing:
         :func:`perlin_warp.curl`, ``midlevel`` subtracted per component; its
         analytic normals need octave frequencies within 1e-18 .. 1e18 per
-        unit, i.e. a mesh of about 1e-17 to 1e17 units with the default noise).
+        unit: with the default noise, a mesh from about 1e-16 to 1e18 units
+        across; geometric normals work at any size).
     normals : {"analytic", "geometric"}
         From the noise gradient (exact, see the module docstring) or from the
         displaced triangles (area/angle weighted, ``weighting``).

@@ -268,22 +268,22 @@ class Noise:
 HESSIAN_FREQUENCIES = (1e-18, 1e18)
 
 
-def check_hessian_frequencies(noise: Noise, what: str) -> None:
+def check_hessian_frequencies(noise: Noise, what: str, instead: str = "") -> None:
     """ValueError naming ``what`` when an octave's frequency is outside :data:`HESSIAN_FREQUENCIES`.
 
     For everything that computes second derivatives in world units (the
     curl's Jacobian, ``sample(hessian=True)``): beyond that range they would
     overflow to infinity or vanish in float32. Values and gradients have no
-    such limit.
+    such limit. ``instead``: what else the caller could do, appended to the message.
     """
-    octaves = max(noise.octaves, noise.warp_octave_count)
+    octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
     ends = (noise.frequency, noise.frequency * noise.lacunarity ** (octaves - 1))
     lo, hi = HESSIAN_FREQUENCIES
     if min(ends) < lo or max(ends) > hi:
         raise ValueError(
             f"{what} needs octave frequencies within {lo:g} .. {hi:g} per unit length (second derivatives in "
             f"float32 world units); this noise spans {min(ends):.3g} .. {max(ends):.3g}: scale the points (or "
-            "mesh) and the noise by a power of ten")
+            f"mesh) and the noise by a power of ten{instead}")
 
 
 def check_noise(noise) -> Noise:

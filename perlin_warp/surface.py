@@ -7,6 +7,8 @@ same mesh again (animation, parameter sweeps) only runs the noise kernel.
 
 from __future__ import annotations
 
+import os
+import sys
 import warnings
 from dataclasses import dataclass, field
 
@@ -292,21 +294,23 @@ def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-# The kernels index with int32: a mesh's vertices, and its triangles' 3 corners each (creases, CUDA's
-# corner lists), must be numbered below 2^31.
-MAX_VERTICES = 2**31 - 1
-MAX_TRIANGLES = (2**31 - 1) // 3
+# Warp arrays have fewer than 2^31 entries and the kernels index with int32. The largest arrays: the
+# radix sorts' keys with their scratch, 2 per vertex (the weld) and 2 per triangle corner, 6 per
+# triangle (CUDA's corner lists, creases, subdivision's edges).
+MAX_VERTICES = (2**31 - 1) // 2
+MAX_TRIANGLES = (2**31 - 1) // 6
 
 
 def _check_counts(n_vertices: int, n_triangles: int, levels: int) -> None:
     """ValueError when the mesh, or what ``levels`` of subdivision make of it, is past int32 indices."""
     if n_vertices > MAX_VERTICES:
-        raise ValueError(f"the mesh has {n_vertices:,} vertices: at most {MAX_VERTICES:,} (int32 indices); split it")
+        raise ValueError(f"the mesh has {n_vertices:,} vertices: at most {MAX_VERTICES:,} (Warp's arrays and int32 "
+                         "indices); split it")
     made = n_triangles * 4**levels
     if made > MAX_TRIANGLES:
         what = f"subdividing {n_triangles:,} triangles {levels} time{'s' if levels > 1 else ''} makes {made:,}" if levels else (
             f"the mesh has {n_triangles:,} triangles")
-        raise ValueError(f"{what}: at most {MAX_TRIANGLES:,} (their corners need int32 indices); "
+        raise ValueError(f"{what}: at most {MAX_TRIANGLES:,} (Warp's arrays and int32 indices); "
                          + ("subdivide less" if levels else "split it"))
 
 
@@ -330,8 +334,17 @@ def _warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edg
             f"{mean_edge:.3g} long, so positions round by up to {rounding:.2g} ({rounding / mean_edge:.0%} of an "
             "edge) and normals and noise will be uneven; translate the mesh near the origin first",
             PrecisionWarning,
-            stacklevel=4,
+            stacklevel=_caller_level(),
         )
+
+
+def _caller_level() -> int:
+    """``warnings.warn``'s stacklevel of the first caller outside perlin_warp (its own frame being 1)."""
+    package = os.path.dirname(os.path.abspath(__file__))
+    frame, level = sys._getframe(2), 2  # 1: warnings.warn's caller, i.e. the function calling this one
+    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package + os.sep):
+        frame, level = frame.f_back, level + 1
+    return level
 
 
 # Below this bounding-box diagonal (world units) the float32 positions no longer resolve the
@@ -424,8 +437,9 @@ def prepare(
     ------
     TypeError, ValueError
         For unsupported or invalid meshes and options (one sentence each),
-        and meshes under 1e-30 units across (:data:`MIN_DIAGONAL`: float32
-        would not resolve their edges). Warp input is checked on its device
+        meshes under 1e-30 units across (:data:`MIN_DIAGONAL`: float32
+        would not resolve their edges), and meshes (or subdivisions) past
+        :data:`MAX_VERTICES` or :data:`MAX_TRIANGLES` (Warp's array limit). Warp input is checked on its device
         (face indices in range, finite vertices and normals), with a few
         scalars read back.
     """
@@ -448,14 +462,16 @@ def prepare(
     if given_normals is not None and not isinstance(given_normals, wp.array):
         given_normals = wp.array(np.ascontiguousarray(given_normals, dtype=np.float32), dtype=wp.vec3, device=dev)
 
+    # The input's bounds: the size check comes before any subdivision (and its work).
+    input_bounds = input_bounds if info.vertices is not None else device_bounds(points)
+    input_diagonal = float(np.linalg.norm(input_bounds[1] - input_bounds[0]))
+    _check_size(input_diagonal)
     levels = int(subdivide)
     if target_edge_length is not None:
         from .subdivision import subdivision_levels
 
-        lo, hi = input_bounds if info.vertices is not None else device_bounds(points)
-        edge = mean_edge_length(points, triangles, inv_scale=inverse_scale(float(np.linalg.norm(hi - lo))))
-        levels = subdivision_levels(edge, float(target_edge_length), triangles.shape[0], max_triangles)
-        _check_counts(points.shape[0], triangles.shape[0], levels)
+        edge = mean_edge_length(points, triangles, inv_scale=inverse_scale(input_diagonal))
+        levels = subdivision_levels(edge, float(target_edge_length), triangles.shape[0], min(max_triangles, MAX_TRIANGLES))
     vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
     mask = None if mask is None else device_mask(mask, points.shape[0], dev)
     if levels:
@@ -465,14 +481,11 @@ def prepare(
             parent = np.arange(triangles.shape[0]) // 4**levels
             triangle_face = parent if triangle_face is None else triangle_face[parent]
 
-    if vertices is not None:
+    bounds_min, bounds_max = input_bounds
+    if levels:
         # Subdivision's midpoints stay inside the bounds, but they are measured again all the same.
-        bounds_min, bounds_max = host_bounds(vertices) if levels else input_bounds
-    else:
-        bounds_min, bounds_max = device_bounds(points)
-    diagonal = float(np.linalg.norm(bounds_max - bounds_min))
-    _check_size(diagonal)
-    inv_scale = inverse_scale(diagonal)
+        bounds_min, bounds_max = host_bounds(vertices) if vertices is not None else device_bounds(points)
+    inv_scale = inverse_scale(float(np.linalg.norm(bounds_max - bounds_min)))
     n = points.shape[0]
     rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)
     # CUDA gathers each group's corners in a fixed order (reproducible without float atomics); the

@@ -469,3 +469,17 @@ def test_cli_preview_with_angle_weighting(pv, preview_calls, tmp_path):
                tmp_path / "p.png", "--device", "cpu", "-q") == 0  # fmt: skip
     (mesh,), _ = calls[0]
     assert mesh.weighting == "angle" and len(prepared) == 1
+
+
+def test_cli_says_in_one_line_when_float32_does_not_resolve_the_mesh(pv, tmp_path, capsys):
+    # a 0.1-edge sphere 5e6 units from the origin: the warning as one clean line after the prepare stage
+    from meshes_for_tests import icosphere
+
+    vertices, faces = icosphere(3)
+    src = tmp_path / "far.obj"
+    src.write_text("".join(f"v {x!r} {y!r} {z!r}\n" for x, y, z in (vertices + [3e6, 5e6, 100.0]).tolist())
+                   + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces.tolist()))
+    assert cli("preview", src, "--screenshot", tmp_path / "p.png", "--device", "cpu", "-v") == 0
+    err = capsys.readouterr().err
+    assert all(line.startswith("perlin-warp: ") for line in err.splitlines()), err
+    assert err.count("float32 does not resolve this mesh") == 1 and ".py:" not in err

@@ -54,13 +54,14 @@ def assert_scaled_exactly(result, reference, scale):
     np.testing.assert_array_equal(result.vertices / scale, reference.vertices)
 
 
-@pytest.mark.parametrize("exponent", [-60, -30, 30, 90])
+@pytest.mark.parametrize("exponent", [-80, -30, 30, 90])
 @pytest.mark.parametrize("option", OPTIONS)
 def test_a_mesh_scaled_by_a_power_of_two_gets_the_same_bits(option, exponent):
-    # 2^-60 ~ 9e-19 and 2^90 ~ 1.2e27 units. (Much smaller, offsets along normals with components near
-    # 1e-10 become float32 subnormals and lose their last bits: the decimal test below covers 1e-30.) Before the edges were measured in units of the diagonal,
-    # the mean edge length over- or underflowed beyond 1e-19 .. 1e19 units (other octaves faded) and
-    # the crease test beyond 1e-10 .. 1e10 (every edge a crease, 960 vertices instead of 162).
+    # 2^-80 ~ 8e-25 and 2^90 ~ 1.2e27 units. (Much smaller, offsets along normals with components near
+    # 1e-10 become float32 subnormals and lose their last bits: the decimal test below covers 1e-30.)
+    # Before the edges were measured in units of the diagonal, the mean edge length under- or
+    # overflowed beyond 1e-19 .. 1e19 units (other octaves faded), and the crease test beyond
+    # 1e-10 .. 1e10 (every edge a crease: 3840 vertices instead of 642).
     scale = 2.0**exponent
     assert_scaled_exactly(displaced(scale, option), REFERENCE[option], scale)
 
@@ -87,8 +88,11 @@ def test_a_mesh_too_small_for_float32_is_refused_with_its_size(scale):
         pw.displace((VERTICES * scale, FACES), device="cpu")
     with pytest.raises(ValueError, match="units across"):
         pw.prepare((VERTICES * scale, FACES), device="cpu")
-    # just above the limit it works
-    assert np.isfinite(pw.displace((VERTICES * (MIN_DIAGONAL / 3.0), FACES), device="cpu").normals).all()
+    # just above the limit (the unit sphere's diagonal is 2 sqrt(3)) it works, to float32 rounding
+    scale = MIN_DIAGONAL / 3.0
+    result = pw.displace((VERTICES * scale, FACES), device="cpu")
+    np.testing.assert_allclose(result.normals, REFERENCE["defaults"].normals, atol=2e-5)
+    np.testing.assert_allclose(result.vertices / scale, REFERENCE["defaults"].vertices, atol=1e-5)
 
 
 def test_the_cli_refuses_a_mesh_too_small_for_float32(tmp_path, capsys):
@@ -170,8 +174,9 @@ def test_the_cli_says_so_in_one_line_when_float32_does_not_resolve_the_mesh(tmp_
 def test_meshes_past_int32_indices_are_refused_before_any_work(monkeypatch):
     from perlin_warp import surface
 
-    # the real limits: every corner (3 per triangle) and every vertex numbered by an int32
-    assert surface.MAX_TRIANGLES == (2**31 - 1) // 3 and surface.MAX_VERTICES == 2**31 - 1
+    # the real limits: Warp's arrays hold under 2^31 entries, and the radix sorts take 2 per vertex and
+    # 2 per triangle corner (6 per triangle)
+    assert surface.MAX_TRIANGLES == (2**31 - 1) // 6 and surface.MAX_VERTICES == (2**31 - 1) // 2
     # a mesh that large does not fit this machine's tests: lower the limits to see them applied
     monkeypatch.setattr(surface, "MAX_TRIANGLES", 1000)
     monkeypatch.setattr(surface, "MAX_VERTICES", 500)
@@ -184,6 +189,28 @@ def test_meshes_past_int32_indices_are_refused_before_any_work(monkeypatch):
     few = FACES[:200]
     with pytest.raises(ValueError, match="subdividing 200 triangles 2 times makes 3,200: at most 1,000 .* subdivide less"):
         pw.prepare((VERTICES, few), subdivide=2, device="cpu")
-    with pytest.raises(ValueError, match="subdividing 200 triangles 2 times makes 3,200"):
-        pw.displace((VERTICES, few), target_edge_length=0.06, device="cpu")
     assert pw.prepare((VERTICES, few), subdivide=1, device="cpu").n_triangles == 800
+    # target_edge_length asks for 2 levels here (0.06 against edges of ~0.2) but stops at the limit
+    assert pw.prepare((VERTICES, few), target_edge_length=0.06, device="cpu").n_triangles == 800
+    assert pw.prepare((VERTICES, few), target_edge_length=0.06, max_triangles=10**9, device="cpu").n_triangles == 800
+
+
+def test_the_precision_warning_points_at_the_callers_line():
+    # not at a line inside perlin_warp, whichever entry point was called
+    for call in (pw.prepare, pw.displace, pw.bump):
+        with pytest.warns(pw.PrecisionWarning) as caught:
+            call((VERTICES + 1e6, FACES), device="cpu")
+        assert [w.filename for w in caught if issubclass(w.category, pw.PrecisionWarning)] == [__file__]
+
+
+def test_a_warp_octave_count_counts_only_when_the_noise_is_warped():
+    points = np.zeros((2, 3))
+    unwarped = pw.Noise(frequency=1e15, octaves=2, warp_octaves=12)  # warp = 0: no warp field evaluated
+    assert np.isfinite(pw.sample(points, unwarped, hessian=True, device="cpu")[2]).all()
+    with pytest.raises(ValueError, match=r"spans 1e\+15 .. 2.05e\+18"):
+        pw.sample(points, pw.Noise(frequency=1e15, octaves=2, warp=0.5, warp_octaves=12), hessian=True, device="cpu")
+
+
+def test_the_curl_refusal_names_geometric_normals_as_the_way_out():
+    with pytest.raises(ValueError, match='or use normals="geometric"'):
+        pw.displace((VERTICES * 2.0**90, FACES), direction="curl", device="cpu")

@@ -133,9 +133,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     target_edge_length = resolved_target_edge_length(s, diagonal)
     if subdividing and not force:
         _check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
-    with progress.stage("prepare" + (" and subdivide" if subdividing else "")), \
-            warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", PrecisionWarning)
+    stage = "prepare" + (" and subdivide" if subdividing else "")
+    with progress.warnings_as_lines(PrecisionWarning), progress.stage(stage):
         try:
             prepared = pw.prepare(
                 loaded.mesh,
@@ -149,12 +148,6 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             )
         except ValueError as exc:  # the options were checked: this is the mesh's content
             raise CliError(f"{input_path!r}: {exc}") from None
-    # After the stage's line is finished: a warning of ours as one line of ours, others as Python's.
-    for w in caught:
-        if issubclass(w.category, PrecisionWarning):
-            progress.warn(f"{input_path!r}: {w.message}")
-        else:
-            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
     fit = report_octaves(progress, s, noise, resolved, amplitude, prepared, diagonal)

@@ -11,6 +11,7 @@ import os
 import warnings
 
 from ..displace import CoarseMeshWarning
+from ..surface import PrecisionWarning
 from .displace_cmd import checked_diagonal, device_option, extension_of_image, help_formatter, report_octaves
 from .errors import CliError, UsageError
 from .files import check_input, check_output, load, vertex_mask
@@ -146,7 +147,8 @@ def _prepare(args, s, loaded, diagonal, progress):
     kwargs = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
                   target_edge_length=resolved_target_edge_length(s, diagonal), device=device_option(s.device),
                   mask=None if s.mask is None else vertex_mask(loaded, s.mask), crease_angle=s.crease_angle)  # fmt: skip
-    with progress.stage("prepare" + (" and subdivide" if subdividing else "")):
+    stage = "prepare" + (" and subdivide" if subdividing else "")
+    with progress.warnings_as_lines(PrecisionWarning), progress.stage(stage):
         try:
             if args.tune:
                 from ..tune import prepare_on_device

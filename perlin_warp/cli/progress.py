@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
+import warnings
 from contextlib import contextmanager
 
 # Meshes smaller than this finish each stage in a blink: no progress lines.
@@ -38,6 +39,27 @@ class Progress:
         finally:
             if self.enabled:
                 print(f" {time.perf_counter() - t0:.2f} s", file=self.stream, flush=True)
+
+    @contextmanager
+    def warnings_as_lines(self, *categories):
+        """Warnings of ``categories`` raised inside become one :meth:`warn` line each, after the block.
+
+        Put it around a :meth:`stage`, so that the lines follow the stage's
+        own. Each message once, in order, also when the block raises; other
+        warnings are issued again as they came.
+        """
+        caught = []
+        try:
+            with warnings.catch_warnings(record=True) as caught:
+                for category in categories:
+                    warnings.simplefilter("always", category)
+                yield
+        finally:
+            for w in caught:
+                if not issubclass(w.category, categories):
+                    warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            for message in dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, categories)):
+                self.warn(message)
 
     def note(self, message: str) -> None:
         if self.verbose:
