@@ -294,23 +294,30 @@ def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo, hi
 
 
-# Warp arrays have fewer than 2^31 entries and the kernels index with int32. The largest arrays: the
-# radix sorts' keys with their scratch, 2 per vertex (the weld) and 2 per triangle corner, 6 per
-# triangle (CUDA's corner lists, creases, subdivision's edges).
-MAX_VERTICES = (2**31 - 1) // 2
-MAX_TRIANGLES = (2**31 - 1) // 6
+# Warp arrays have fewer than 2^31 entries, and the kernels index with int32. The largest arrays:
+# the radix sorts' keys with their scratch, 2 per vertex (the weld's sort) and 2 per triangle corner,
+# i.e. 6 per triangle, wherever corner lists are built (CUDA, creases, subdivision's edges); else one
+# per triangle.
+MAX_ENTRIES = 2**31 - 1
+MAX_VERTICES = MAX_ENTRIES // 2
+MAX_TRIANGLES = MAX_ENTRIES // 6
 
 
-def _check_counts(n_vertices: int, n_triangles: int, levels: int) -> None:
-    """ValueError when the mesh, or what ``levels`` of subdivision make of it, is past int32 indices."""
+def _check_counts(n_vertices: int, n_triangles: int, levels: int, corner_lists: bool) -> None:
+    """ValueError when the mesh, or what ``levels`` of subdivision make of it, is past Warp's array limit.
+
+    ``corner_lists``: the triangles' corners get sorted (CUDA, creases, subdivision), 6 entries each.
+    """
     if n_vertices > MAX_VERTICES:
         raise ValueError(f"the mesh has {n_vertices:,} vertices: at most {MAX_VERTICES:,} (Warp's arrays and int32 "
                          "indices); split it")
+    limit = MAX_TRIANGLES if corner_lists or levels else MAX_ENTRIES
     made = n_triangles * 4**levels
-    if made > MAX_TRIANGLES:
+    if made > limit:
         what = f"subdividing {n_triangles:,} triangles {levels} time{'s' if levels > 1 else ''} makes {made:,}" if levels else (
             f"the mesh has {n_triangles:,} triangles")
-        raise ValueError(f"{what}: at most {MAX_TRIANGLES:,} (Warp's arrays and int32 indices); "
+        where = " with corner lists (CUDA, creases, subdivision)" if limit == MAX_TRIANGLES else ""
+        raise ValueError(f"{what}: at most {limit:,}{where} (Warp's arrays and int32 indices); "
                          + ("subdivide less" if levels else "split it"))
 
 
@@ -439,15 +446,16 @@ def prepare(
         For unsupported or invalid meshes and options (one sentence each),
         meshes under 1e-30 units across (:data:`MIN_DIAGONAL`: float32
         would not resolve their edges), and meshes (or subdivisions) past
-        :data:`MAX_VERTICES` or :data:`MAX_TRIANGLES` (Warp's array limit). Warp input is checked on its device
+        :data:`MAX_VERTICES` or :data:`MAX_TRIANGLES` (Warp's array limit;
+        on the CPU without creases or subdivision, 2^31 - 1 triangles). Warp input is checked on its device
         (face indices in range, finite vertices and normals), with a few
         scalars read back.
     """
     check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
     # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
     info = read_mesh(mesh, check_values=False)
-    _check_counts(info.n_vertices, info.triangles.shape[0], int(subdivide))
     dev = resolve_device(device, like=info.points)
+    _check_counts(info.n_vertices, info.triangles.shape[0], int(subdivide), dev.is_cuda or crease_angle is not None)
     if info.kind == "warp":
         check_device_mesh(info.points, info.triangles, info.normals)
         points, triangles = info.points, info.triangles

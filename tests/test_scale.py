@@ -174,18 +174,24 @@ def test_the_cli_says_so_in_one_line_when_float32_does_not_resolve_the_mesh(tmp_
 def test_meshes_past_int32_indices_are_refused_before_any_work(monkeypatch):
     from perlin_warp import surface
 
-    # the real limits: Warp's arrays hold under 2^31 entries, and the radix sorts take 2 per vertex and
-    # 2 per triangle corner (6 per triangle)
+    # the real limits: Warp's arrays hold under 2^31 entries, and the radix sorts take 2 per vertex and,
+    # where corner lists are built, 2 per triangle corner (6 per triangle)
+    assert surface.MAX_ENTRIES == 2**31 - 1
     assert surface.MAX_TRIANGLES == (2**31 - 1) // 6 and surface.MAX_VERTICES == (2**31 - 1) // 2
     # a mesh that large does not fit this machine's tests: lower the limits to see them applied
+    monkeypatch.setattr(surface, "MAX_ENTRIES", 1100)
     monkeypatch.setattr(surface, "MAX_TRIANGLES", 1000)
     monkeypatch.setattr(surface, "MAX_VERTICES", 500)
     assert len(FACES) == 1280 and len(VERTICES) == 642
     with pytest.raises(ValueError, match="has 642 vertices: at most 500"):
         pw.prepare((VERTICES, FACES), device="cpu")
     monkeypatch.setattr(surface, "MAX_VERTICES", 10_000)
-    with pytest.raises(ValueError, match="has 1,280 triangles: at most 1,000 .* split it"):
+    with pytest.raises(ValueError, match="has 1,280 triangles: at most 1,100 [(]Warp's arrays.* split it"):
         pw.prepare((VERTICES, FACES), device="cpu")
+    with pytest.raises(ValueError, match="has 1,280 triangles: at most 1,000 with corner lists"):
+        pw.prepare((VERTICES, FACES), crease_angle=30, device="cpu")
+    monkeypatch.setattr(surface, "MAX_ENTRIES", 10_000)
+    assert pw.prepare((VERTICES, FACES), device="cpu").n_triangles == 1280  # the CPU without corner lists
     few = FACES[:200]
     with pytest.raises(ValueError, match="subdividing 200 triangles 2 times makes 3,200: at most 1,000 .* subdivide less"):
         pw.prepare((VERTICES, few), subdivide=2, device="cpu")
