@@ -489,3 +489,20 @@ def test_displace_keeps_no_idle_reused_memory_and_restores_the_limit(tmp_path, m
     assert main(["displace", str(source), str(target), "--quiet", "--force"]) == 0
     assert _pool.idle_bytes() > 0
     _pool.release()
+
+
+def test_the_read_is_timed_too_for_a_large_file_or_with_verbose(sphere_ply, tmp_path, capsys, monkeypatch):
+    from perlin_warp.cli import progress
+
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--device", "cpu", "-v") == 0
+    assert capsys.readouterr().err.startswith("perlin-warp: load... ")
+    assert run("displace", sphere_ply, tmp_path / "b.ply", "--device", "cpu") == 0
+    assert "load..." not in capsys.readouterr().err  # a small file: no progress lines
+    # a file of the large size is timed from its read on (the size stands in for the vertex count)
+    monkeypatch.setattr(progress, "LARGE_FILE_BYTES", os.path.getsize(sphere_ply))
+    monkeypatch.setattr(progress, "LARGE_MESH_VERTICES", 1)
+    assert run("displace", sphere_ply, tmp_path / "c.ply", "--device", "cpu") == 0
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0].startswith("perlin-warp: load... ") and lines[1].startswith("perlin-warp: prepare... ")
+    assert run("displace", sphere_ply, tmp_path / "d.ply", "--device", "cpu", "-q") == 0
+    assert capsys.readouterr().err == ""

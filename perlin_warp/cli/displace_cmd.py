@@ -123,6 +123,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
     device = device_option(s.device)
 
+    progress.enable_for_file(input_path)
     with progress.stage("load"):
         loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)

@@ -97,6 +97,7 @@ def run(args) -> int:
             "add --screenshot out.png to render a picture off-screen"
         )
 
+    progress.enable_for_file(args.input)
     with progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)
     progress.enable_for(loaded.n_vertices)

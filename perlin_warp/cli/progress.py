@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 import warnings
@@ -9,6 +10,9 @@ from contextlib import contextmanager
 
 # Meshes smaller than this finish each stage in a blink: no progress lines.
 LARGE_MESH_VERTICES = 200_000
+# Before a file is read, its size stands in for the count: an OBJ of 200k vertices with its faces
+# takes about 15-20 MB.
+LARGE_FILE_BYTES = 16 * 2**20
 
 
 class Progress:
@@ -24,6 +28,14 @@ class Progress:
         self.stream = stream or sys.stderr
         self.enabled = False
         self.start = time.perf_counter()
+
+    def enable_for_file(self, path: str) -> None:
+        """Show stage timings (the read's first) if the file is large (or ``--verbose``)."""
+        try:
+            large = os.path.getsize(path) >= LARGE_FILE_BYTES
+        except OSError:
+            large = False
+        self.enabled = not self.quiet and (self.verbose or large)
 
     def enable_for(self, n_vertices: int) -> None:
         """Show stage timings from now on if the mesh is large (or ``--verbose``)."""
