@@ -20,7 +20,11 @@ and call, at a world point ``x``:
 Everything else (basis, warp, octaves, ...) is read from ``prm`` at run time,
 so one kernel serves every :class:`perlin_warp.Noise`; the price is that it
 compiles every variant (a few seconds on the CPU). Derivatives are in world
-units.
+units: Hessians and the curl's Jacobian are an octave's frequency squared
+(resp. once) times lattice-unit terms, so float32 holds them for octave
+frequencies within 1e-18 .. 1e18 per unit
+(:data:`perlin_warp.params.HESSIAN_FREQUENCIES`, which the library's own
+entry points check; your kernels get inf or 0 beyond).
 
 Differentiating with ``wp.Tape``
 --------------------------------
