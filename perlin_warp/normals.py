@@ -33,7 +33,7 @@ Every threshold is relative to the mesh: positions enter the kernels divided
 by ``scale`` (the bounding-box diagonal), so a mesh scaled by ``s`` gets the
 same normals and ``S / s`` without float32 underflow or overflow in squared
 areas or lengths (edge lengths too): for a power of two ``s``, the same bits
-from 2^-60 to 2^90 units, and to float32 rounding from 1e-30 to 1e30
+from 2^-80 to 2^90 units, and to float32 rounding from 1e-30 to 1e30
 (tests/test_scale.py; :func:`perlin_warp.prepare` refuses meshes under
 1e-30 units across). A face counts as degenerate when
 the sine of its angle at its first corner is under 1e-7 (float32 rounding

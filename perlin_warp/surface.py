@@ -314,7 +314,8 @@ def _check_counts(n_vertices: int, n_triangles: int, levels: int, corner_lists: 
     limit = MAX_TRIANGLES if corner_lists or levels else MAX_ENTRIES
     made = n_triangles * 4**levels
     if made > limit:
-        what = f"subdividing {n_triangles:,} triangles {levels} time{'s' if levels > 1 else ''} makes {made:,}" if levels else (
+        times = f"{levels} time{'s' if levels > 1 else ''}"
+        what = f"subdividing {n_triangles:,} triangles {times} makes {made:,}" if levels else (
             f"the mesh has {n_triangles:,} triangles")
         where = " with corner lists (CUDA, creases, subdivision)" if limit == MAX_TRIANGLES else ""
         raise ValueError(f"{what}: at most {limit:,}{where} (Warp's arrays and int32 indices); "
@@ -447,9 +448,9 @@ def prepare(
         meshes under 1e-30 units across (:data:`MIN_DIAGONAL`: float32
         would not resolve their edges), and meshes (or subdivisions) past
         :data:`MAX_VERTICES` or :data:`MAX_TRIANGLES` (Warp's array limit;
-        on the CPU without creases or subdivision, 2^31 - 1 triangles). Warp input is checked on its device
-        (face indices in range, finite vertices and normals), with a few
-        scalars read back.
+        on the CPU without creases or subdivision, 2^31 - 1 triangles).
+        Warp input is checked on its device (face indices in range, finite
+        vertices and normals), with a few scalars read back.
     """
     check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
     # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
@@ -479,7 +480,8 @@ def prepare(
         from .subdivision import subdivision_levels
 
         edge = mean_edge_length(points, triangles, inv_scale=inverse_scale(input_diagonal))
-        levels = subdivision_levels(edge, float(target_edge_length), triangles.shape[0], min(max_triangles, MAX_TRIANGLES))
+        levels = subdivision_levels(edge, float(target_edge_length), triangles.shape[0],
+                                    min(max_triangles, MAX_TRIANGLES))
     vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
     mask = None if mask is None else device_mask(mask, points.shape[0], dev)
     if levels:

@@ -1,4 +1,4 @@
-"""Mesh size: the results follow the mesh exactly from 1e-30 to beyond 1e30 units, and what float32 cannot hold is refused.
+"""Mesh size: results follow the mesh from 1e-30 to beyond 1e30 units; what float32 cannot hold is refused.
 
 A power-of-two scale is exact in binary floating point: positions, the
 bounding-box diagonal, the default frequency and amplitude, and every
@@ -193,7 +193,7 @@ def test_meshes_past_int32_indices_are_refused_before_any_work(monkeypatch):
     monkeypatch.setattr(surface, "MAX_ENTRIES", 10_000)
     assert pw.prepare((VERTICES, FACES), device="cpu").n_triangles == 1280  # the CPU without corner lists
     few = FACES[:200]
-    with pytest.raises(ValueError, match="subdividing 200 triangles 2 times makes 3,200: at most 1,000 .* subdivide less"):
+    with pytest.raises(ValueError, match="subdividing 200 triangles 2 times makes 3,200: at most 1,000 .* subdivide"):
         pw.prepare((VERTICES, few), subdivide=2, device="cpu")
     assert pw.prepare((VERTICES, few), subdivide=1, device="cpu").n_triangles == 800
     # target_edge_length asks for 2 levels here (0.06 against edges of ~0.2) but stops at the limit
