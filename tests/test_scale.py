@@ -73,9 +73,9 @@ def test_curl_displacement_scales_exactly_within_its_frequency_range(exponent):
 
 
 @pytest.mark.parametrize("scale", [1e-30, 3e-25, 7e24, 1e30])
-def test_creases_and_normals_hold_at_decimal_scales(scale):
+def test_every_option_holds_at_decimal_scales(scale):
     # Not powers of two: float32 rounds the scaled positions, so the normals agree to rounding only.
-    for option in ("defaults", "crease angle"):
+    for option in OPTIONS:
         result, reference = displaced(scale, option), REFERENCE[option]
         assert len(result.vertices) == len(reference.vertices)
         np.testing.assert_allclose(result.normals, reference.normals, atol=2e-5)
