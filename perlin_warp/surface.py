@@ -281,6 +281,11 @@ def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return stacked.min(axis=0).astype(np.float64), stacked.max(axis=0).astype(np.float64)
 
 
+def _reach(bounds_min: np.ndarray, bounds_max: np.ndarray) -> float:
+    """The largest absolute coordinate within these bounds."""
+    return float(max(np.abs(bounds_min).max(), np.abs(bounds_max).max()))
+
+
 def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`host_bounds` of finite host vertices; ValueError when one lies beyond float32's range.
 
@@ -288,7 +293,7 @@ def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     become an infinity there, and quietly flatten everything it touches.
     """
     lo, hi = host_bounds(vertices)
-    reach = float(max(np.abs(lo).max(), np.abs(hi).max())) if len(vertices) else 0.0
+    reach = _reach(lo, hi) if len(vertices) else 0.0
     if reach > float(np.finfo(np.float32).max):
         raise ValueError(f"vertices reach {reach:.3g}, beyond float32's range (3.4e38): the kernels compute in float32")
     return lo, hi
@@ -334,7 +339,7 @@ UNRESOLVED_FRACTION = 0.01
 
 def _warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
     """PrecisionWarning when float32 rounding of the positions is a visible part of an edge."""
-    reach = float(max(np.abs(bounds_min).max(), np.abs(bounds_max).max()))
+    reach = _reach(bounds_min, bounds_max)
     rounding = reach * 2.0**-24
     if mean_edge > 0.0 and rounding > UNRESOLVED_FRACTION * mean_edge:
         warnings.warn(
@@ -460,6 +465,7 @@ def prepare(
     if info.kind == "warp":
         check_device_mesh(info.points, info.triangles, info.normals)
         points, triangles = info.points, info.triangles
+        input_bounds = device_bounds(points)
     elif dev.is_cuda and meshes.CHECK_ON_DEVICE:
         points, triangles = upload_checked(info, dev)
         input_bounds = _float32_bounds(info.vertices)
@@ -471,8 +477,7 @@ def prepare(
     if given_normals is not None and not isinstance(given_normals, wp.array):
         given_normals = wp.array(np.ascontiguousarray(given_normals, dtype=np.float32), dtype=wp.vec3, device=dev)
 
-    # The input's bounds: the size check comes before any subdivision (and its work).
-    input_bounds = input_bounds if info.vertices is not None else device_bounds(points)
+    # The size check comes before any subdivision (and its work).
     input_diagonal = float(np.linalg.norm(input_bounds[1] - input_bounds[0]))
     _check_size(input_diagonal)
     levels = int(subdivide)
