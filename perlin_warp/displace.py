@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import math
 import numbers
-import warnings
 
 import numpy as np
 import warp as wp
@@ -28,6 +27,7 @@ from . import _pool
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
 from ._noise_struct import fade_weights, noise_params
+from ._warn import warn
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
@@ -148,12 +148,11 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     n = prepared.n_vertices
     fade = _fade(prepared.mean_edge_length, antialias)
     if first_octave_fades(noise, prepared.mean_edge_length, antialias):
-        warnings.warn(
+        warn(
             f"the mesh is too coarse for this noise: the first octave's wavelength {1.0 / noise.frequency:.4g} spans "
             f"under {FADE_FULL_EDGES:g} mean edge lengths ({prepared.mean_edge_length:.4g}), so anti-aliasing fades "
             "it out; subdivide (subdivide= or target_edge_length=) or lower the frequency",
             CoarseMeshWarning,
-            stacklevel=3,
         )
     mode, vector = _direction(direction)
     if mode == "curl" and analytic:  # these normals need the curl's Jacobian (geometric ones do not)

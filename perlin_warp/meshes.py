@@ -30,6 +30,7 @@ import numpy as np
 import warp as wp
 
 from . import _pool
+from ._warn import warn
 from .polygons import fan_triangulate
 
 
@@ -490,13 +491,10 @@ HEIGHT_KEY = "perlin_warp_height_name"
 def _height_name(existing_names, ours) -> str:
     """Where the height goes: "height", unless the input has a "height" that is not ours."""
     if HEIGHT in existing_names and ours != HEIGHT:
-        import warnings
-
-        warnings.warn(
+        warn(
             f"the mesh already has a {HEIGHT!r} attribute of its own: it is kept, and the displacement is "
             f"stored as {ALTERNATE_HEIGHT!r}",
             UserWarning,
-            stacklevel=5,
         )
         return ALTERNATE_HEIGHT
     return HEIGHT

@@ -7,9 +7,6 @@ same mesh again (animation, parameter sweeps) only runs the noise kernel.
 
 from __future__ import annotations
 
-import os
-import sys
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -18,6 +15,7 @@ import warp as wp
 from . import _pool, meshes
 from ._checks import check_device_mesh
 from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
+from ._warn import warn
 from .crease_split import CreaseSplit
 from .meshes import MeshInput, check_host_values, device_mask, device_vertices, own_triangles, read_mesh, upload_checked
 from .normals import (
@@ -342,22 +340,12 @@ def _warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edg
     reach = _reach(bounds_min, bounds_max)
     rounding = reach * 2.0**-24
     if mean_edge > 0.0 and rounding > UNRESOLVED_FRACTION * mean_edge:
-        warnings.warn(
+        warn(
             f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but its mean edge is "
             f"{mean_edge:.3g} long, so positions round by up to {rounding:.2g} ({rounding / mean_edge:.0%} of an "
             "edge) and normals and noise will be uneven; translate the mesh near the origin first",
             PrecisionWarning,
-            stacklevel=_caller_level(),
         )
-
-
-def _caller_level() -> int:
-    """``warnings.warn``'s stacklevel of the first caller outside perlin_warp (its own frame being 1)."""
-    package = os.path.dirname(os.path.abspath(__file__))
-    frame, level = sys._getframe(2), 2  # 1: warnings.warn's caller, i.e. the function calling this one
-    while frame is not None and os.path.abspath(frame.f_code.co_filename).startswith(package + os.sep):
-        frame, level = frame.f_back, level + 1
-    return level
 
 
 # Below this bounding-box diagonal (world units) the float32 positions no longer resolve the
