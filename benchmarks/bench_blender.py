@@ -14,7 +14,10 @@ re-evaluation after the texture changed.
 Ours, in this interpreter, on the same icosphere (trimesh's, the same
 vertex count): ``displace((vertices, faces), noise)`` mesh in -> mesh out
 (numpy in, numpy positions + normals out), the same from a trimesh.Trimesh,
-and ``displace(prepared, noise)`` on a mesh prepared once. Warp's CPU
+the numpy call doing Blender's work only (``normals="geometric", weld=False``:
+the displaced triangles' normals, nothing welded; ours by default welds
+coincident vertices and gives the exact normals of the curvature fit), and
+``displace(prepared, noise)`` on a mesh prepared once. Warp's CPU
 device, 1 and 6 octaves; medians of --repeat runs after a warm-up.
 """
 
@@ -113,6 +116,10 @@ def ours(repeat: int) -> dict:
             r = pw.displace((vertices, faces), noise, **kwargs)
             return r.vertices, r.normals
 
+        def blenders_work():
+            r = pw.displace((vertices, faces), noise, normals="geometric", weld=False, **kwargs)
+            return r.vertices, r.normals
+
         def trimesh_in_out():
             r = pw.displace(mesh, noise, **kwargs)
             return np.asarray(r.vertices), np.asarray(r.vertex_normals)
@@ -125,6 +132,7 @@ def ours(repeat: int) -> dict:
             return r.vertices, r.normals
 
         out[f"tuple {octaves}"] = median(tuple_in_out, repeat)
+        out[f"blenders {octaves}"] = median(blenders_work, repeat)
         out[f"trimesh {octaves}"] = median(trimesh_in_out, repeat)
         out[f"prepared {octaves}"] = median(prepared_in_out, repeat)
     return out
@@ -145,6 +153,7 @@ def main(argv=None) -> int:
         ("Blender: first evaluation of a fresh object", "first", b),
         ("Blender: warm re-evaluation (texture changed)", "warm", b),
         ("perlin_warp: numpy mesh in -> mesh out", "tuple", w),
+        ("perlin_warp: the same, Blender's work (geometric, no weld)", "blenders", w),
         ("perlin_warp: trimesh in -> trimesh out", "trimesh", w),
         ("perlin_warp: prepared mesh, displaced again", "prepared", w),
     ]
