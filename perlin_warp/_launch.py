@@ -347,31 +347,51 @@ def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, de
         f.result()
 
 
+_quiet_lock = threading.Lock()
+_quiet_depth = 0
+_quiet_saved = None
+
+
 @contextmanager
 def quiet_warp():
     """Warp's informational output (banner, module-load lines) off inside, unless the user asked for debug output.
 
     A library prints nothing but warnings unless asked: perlin_warp's own
-    Warp initialisation and module loads happen inside this scope.
+    Warp initialisation and module loads happen inside this scope. Warp's
+    setting is global, so overlapping scopes (modules loaded ahead from
+    several threads, :func:`prefetch`) count: the first raises it, the last
+    one out restores it.
     """
-    level = getattr(wp.config, "log_level", None)
-    if level is not None:
-        raise_to = getattr(wp, "LOG_WARNING", 30)
-        quieted = getattr(wp, "LOG_DEBUG", 10) < level < raise_to
-        if quieted:
-            wp.config.log_level = raise_to
-        try:
-            yield
-        finally:
-            if quieted:
-                wp.config.log_level = level
-        return
-    saved = getattr(wp.config, "quiet", True)  # Warp before log levels: a boolean
-    wp.config.quiet = True
+    global _quiet_depth, _quiet_saved
+    with _quiet_lock:
+        if _quiet_depth == 0:
+            _quiet_saved = _raise_warp_log_level()
+        _quiet_depth += 1
     try:
         yield
     finally:
-        wp.config.quiet = saved
+        with _quiet_lock:
+            _quiet_depth -= 1
+            if _quiet_depth == 0:
+                _restore_warp_log_level(_quiet_saved)
+
+
+def _raise_warp_log_level():
+    """Warp's log level raised to warnings; returns what restores it (None: nothing was changed)."""
+    level = getattr(wp.config, "log_level", None)
+    if level is not None:
+        if getattr(wp, "LOG_DEBUG", 10) < level < getattr(wp, "LOG_WARNING", 30):
+            wp.config.log_level = getattr(wp, "LOG_WARNING", 30)
+            return ("log_level", level)
+        return None
+    saved = getattr(wp.config, "quiet", True)  # Warp before log levels: a boolean
+    wp.config.quiet = True
+    return ("quiet", saved)
+
+
+def _restore_warp_log_level(saved) -> None:
+    if saved is not None:
+        setattr(wp.config, *saved)
 
 
 _initialised = False
@@ -396,6 +416,11 @@ def _ensure_loaded(kernel, device) -> None:
     key = (kernel.module.name, str(device))
     if key in _loaded:
         return
+    ahead = _loading_ahead.pop(key, None)
+    if ahead is not None and not ahead.cancel():  # still queued: cancelled, and loaded below instead of waiting
+        ahead.result()  # loaded by prefetch(); its build error, if any, is raised here, where it is needed
+        _loaded.add(key)
+        return
     global first_compile_hook
     announce = first_compile_hook is not None and str(device) not in _announced
     binary = _cache_path(kernel.module, device) if announce else None
@@ -408,6 +433,66 @@ def _ensure_loaded(kernel, device) -> None:
     if binary is not None and not os.path.exists(binary):
         first_compile_hook = None  # this Warp keeps its binaries elsewhere: never announce wrongly
     _loaded.add(key)
+
+
+# (module name, device) -> Future of its load started by prefetch(), until _ensure_loaded takes it.
+_loading_ahead: dict = {}
+_prefetcher = None
+
+
+def prefetch(modules, device) -> int:
+    """Start compiling the Warp ``modules`` that are not in Warp's kernel cache for ``device``, in parallel.
+
+    For a cold cache (a first run): compiling one module runs on one core,
+    and a command needs several (the OBJ kernels alone take ~4 s on the
+    2-core machine). Loads run on ``cpu_threads() - 1`` background threads
+    (at least one), beside the caller, which goes on and compiles what it
+    needs first itself; a launch of a module being loaded ahead waits for
+    it (or, while its load is still queued, loads it itself). Modules
+    already cached, loaded or being loaded are skipped, so with
+    a warm cache this does nothing. ``modules``: Warp modules (a kernel's
+    ``.module``) or their names; a hint only, anything missing still loads
+    on first use. Returns how many loads it started. Call it from the
+    thread that launches (the library's launches are not re-entrant).
+    """
+    global _prefetcher
+    device = wp.get_device(device)
+    cold = []
+    for module in modules:
+        module = wp.get_module(module) if isinstance(module, str) else module
+        key = (module.name, str(device))
+        if key in _loaded or key in _loading_ahead or any(m is module for m in cold):
+            continue
+        binary = _cache_path(module, device)
+        if binary is not None and not os.path.exists(binary):
+            cold.append(module)
+    if not cold:
+        return 0
+    if first_compile_hook is not None and str(device) not in _announced:
+        _announced.add(str(device))
+        first_compile_hook(device)
+    if _prefetcher is None:
+        _prefetcher = ThreadPoolExecutor(max_workers=max(1, cpu_threads() - 1),
+                                         thread_name_prefix="perlin_warp_compile")
+
+    def load(module):
+        with quiet_warp():
+            wp.load_module(module, device=device)
+
+    for module in cold:
+        _loading_ahead[(module.name, str(device))] = _prefetcher.submit(load, module)
+    return len(cold)
+
+
+def cancel_prefetch() -> None:
+    """Drop the loads :func:`prefetch` queued that have not started: a command ending early need not wait for them.
+
+    (Python waits for its worker threads' queued work at exit.) Loads
+    already running finish; their modules stay in Warp's cache.
+    """
+    for key, future in list(_loading_ahead.items()):
+        if future.cancel():
+            del _loading_ahead[key]
 
 
 def _cache_path(module, device) -> str | None:

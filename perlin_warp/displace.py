@@ -443,6 +443,52 @@ def displace(
     return _finish(prepared, positions, out_normals, heights)
 
 
+def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: str = "analytic", weld: bool = True,
+                   subdivide: bool = False, masked: bool = False, crease_angle: float | None = None,
+                   device=None) -> list:
+    """The Warp modules that :func:`displace` or :func:`bump` with these options loads on ``device``, biggest first.
+
+    For compiling them ahead and in parallel on a first run
+    (:func:`perlin_warp._launch.prefetch`); every module listed is loaded by
+    such a call on host input (a tuple, trimesh or pyvista mesh), but the list
+    may miss some (those then load on first use, as always). One exception:
+    on a mesh too coarse for every warp octave, anti-aliasing fades the domain
+    warp out and the call runs the unwarped kernels instead of the listed
+    warped ones. ``noise``: only its kind matters (fractal type, basis, warp,
+    seeded or not); None is the default noise's. ``subdivide``: whether the
+    call subdivides.
+    """
+    from .normals import _GATHER_MODULE
+
+    dev = resolve_device(device)
+    mode, _ = _direction(direction)
+    analytic = normals == "analytic"
+    jacobian = crease_angle is not None and analytic
+    kind = specialization(noise_params(noise if noise is not None else Noise(), dev))
+    if mode == "curl":
+        field = displace_curl_kernel(kind[0], analytic, masked, jacobian)
+    else:
+        field = displace_kernels(*kind, analytic, masked, jacobian)[0]
+    names = [field.module.name, "perlin_warp.surface"]
+    if crease_angle is None:
+        names.append("perlin_warp.normals")
+    if dev.is_cuda or crease_angle is not None:  # CUDA gathers in a fixed order; creases gather on the CPU too
+        names.append(_GATHER_MODULE)
+    if crease_angle is not None:  # imported only when used (so that a plain call does not import them)
+        from . import creases
+
+        names.append(creases.__name__)
+    if subdivide:
+        from . import subdivision
+
+        names.append(subdivision.__name__)
+    if weld:
+        names.append("perlin_warp.weld")
+    if not analytic:
+        names.append(add_offsets.module.name)
+    return [wp.get_module(name) for name in names]
+
+
 def _host_base(prepared: PreparedMesh) -> np.ndarray:
     """The base positions at the input's precision, one row per output vertex."""
     if prepared.crease is None:

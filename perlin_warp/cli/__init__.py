@@ -55,7 +55,12 @@ def main(argv=None) -> int:
             _quiet_warp()
             if not getattr(args, "quiet", False):
                 _announce_compiling()
-        return args.run(args)
+        try:
+            return args.run(args)
+        finally:
+            launch = sys.modules.get("perlin_warp._launch")  # (not imported for --help: Warp stays unloaded)
+            if launch is not None:
+                launch.cancel_prefetch()  # kernels queued to compile ahead that an early end no longer needs
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)
     except CliError as exc:

@@ -122,6 +122,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     subdividing = bool(s.subdivide) or s.target_edge_length is not None
     faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
     device = device_option(s.device)
+    compile_ahead(s, ".obj" in (extension(input_path), extension(output_path)), subdividing, device)
 
     progress.enable_for_file(input_path)
     with progress.stage("load"):
@@ -273,6 +274,32 @@ def extension_of_image(path: str) -> str | None:
     """``.png`` / ``.jpg`` (``.jpeg`` too) for an image path pyvista can write, else None."""
     ext = path.lower().rsplit(".", 1)[-1] if "." in path else ""
     return {"png": ".png", "jpg": ".jpg", "jpeg": ".jpg"}.get(ext)
+
+
+def compile_ahead(s: Settings, obj: bool, subdividing: bool, device) -> None:
+    """On a first run (a cold kernel cache), start compiling the kernels a command needs, in parallel.
+
+    ``obj``: an OBJ file is read or written. The OBJ kernels (~4 s to
+    compile on the 2-core machine) go last: the read needs them first, and
+    takes them from the queue to build them itself while the background
+    threads build the rest. With Warp's cache warm this does nothing. Only
+    a hint: options it cannot resolve are left to the command to report.
+    """
+    from .. import _launch
+    from ..displace import kernel_modules
+
+    try:
+        noise, _ = resolved_noise(s, 1.0)  # only its kind matters here
+        dev = _launch.resolve_device(device)
+        modules = kernel_modules(noise, direction=s.direction, normals=s.normals, weld=s.weld, subdivide=subdividing,
+                                 masked=s.mask is not None, crease_angle=s.crease_angle, device=dev)
+    except (UsageError, ValueError):
+        return  # said with the flag's name where the command resolves it
+    _launch.prefetch(modules, dev)
+    if obj:
+        from .._obj_kernels import measure_units
+
+        _launch.prefetch([measure_units.module], "cpu")
 
 
 def device_option(name):

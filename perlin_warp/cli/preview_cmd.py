@@ -12,9 +12,16 @@ import warnings
 
 from ..displace import CoarseMeshWarning
 from ..surface import PrecisionWarning
-from .displace_cmd import checked_diagonal, device_option, extension_of_image, help_formatter, report_octaves
+from .displace_cmd import (
+    checked_diagonal,
+    compile_ahead,
+    device_option,
+    extension_of_image,
+    help_formatter,
+    report_octaves,
+)
 from .errors import CliError, UsageError
-from .files import check_input, check_output, load, vertex_mask
+from .files import check_input, check_output, extension, load, vertex_mask
 from .options import (
     add_common_options,
     add_displace_options,
@@ -97,6 +104,8 @@ def run(args) -> int:
             "add --screenshot out.png to render a picture off-screen"
         )
 
+    compile_ahead(s, extension(args.input) == ".obj", bool(s.subdivide) or s.target_edge_length is not None,
+                  device_option(s.device))
     progress.enable_for_file(args.input)
     with progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)

@@ -1,0 +1,143 @@
+"""Compiling ahead on a first run: _launch.prefetch and displace.kernel_modules."""
+
+import numpy as np
+import pytest
+import warp as wp
+from meshes_for_tests import icosphere
+
+import perlin_warp as pw
+from perlin_warp import _launch
+from perlin_warp.displace import kernel_modules
+
+
+def _module_kernels(tag: str):
+    """Two tiny kernels in a module of their own (its name says which test made it)."""
+    module = f"perlin_warp_test_prefetch_{tag}"
+
+    @wp.kernel(module=module)
+    def scale(values: wp.array(dtype=float), factor: float, out: wp.array(dtype=float)):
+        i = wp.tid()
+        out[i] = values[i] * factor
+
+    return scale
+
+
+@pytest.fixture
+def cold_cache(tmp_path, monkeypatch):
+    """An empty Warp kernel cache for this test (what a first run on a fresh machine sees)."""
+    monkeypatch.setattr(wp.config, "kernel_cache_dir", str(tmp_path))
+    return tmp_path
+
+
+def _run(kernel):
+    values = wp.array(np.arange(5, dtype=np.float32), dtype=float, device="cpu")
+    out = wp.zeros(5, dtype=float, device="cpu")
+    _launch.launch(kernel, 5, [values, 3.0], [out], "cpu")
+    return out.numpy()
+
+
+def test_prefetch_compiles_cold_modules_once_and_launches_wait_for_them(cold_cache):
+    a, b = _module_kernels("a"), _module_kernels("b")
+    assert _launch.prefetch([a.module, b.module, a.module], "cpu") == 2  # duplicates count once
+    assert _launch.prefetch([a.module, b.module], "cpu") == 0  # already on their way
+    np.testing.assert_array_equal(_run(a), np.arange(5) * 3.0)
+    np.testing.assert_array_equal(_run(b), np.arange(5) * 3.0)
+    assert not any(name.startswith("perlin_warp_test_prefetch") for name, _ in _launch._loading_ahead)
+    assert _launch.prefetch([a.module, b.module], "cpu") == 0  # loaded
+    assert sorted(p.name.split("_")[-2] for p in cold_cache.iterdir() if "prefetch" in p.name) == ["a", "b"]
+
+
+def test_prefetch_skips_modules_in_the_cache(cold_cache):
+    c = _module_kernels("c")
+    wp.load_module(c.module, device="cpu")  # compiled into the cache, as by an earlier run
+    assert _launch.prefetch([c.module], "cpu") == 0
+
+
+def test_a_build_error_in_a_module_loaded_ahead_is_raised_where_it_is_launched(cold_cache):
+    @wp.kernel(module="perlin_warp_test_prefetch_broken")
+    def broken(values: wp.array(dtype=float), factor: float, out: wp.array(dtype=float)):
+        i = wp.tid()
+        out[i] = values[i] * wp.vec3(factor)  # a vec3 into a float: fails to build
+
+    assert _launch.prefetch([broken.module], "cpu") == 1
+    with pytest.raises(Exception, match="float|vec3|type"):
+        _run(broken)
+
+
+def test_overlapping_quiet_scopes_restore_warps_log_level_once_all_have_ended(monkeypatch):
+    if getattr(wp.config, "log_level", None) is None:
+        pytest.skip("this Warp has no log levels")
+    monkeypatch.setattr(wp.config, "log_level", wp.LOG_INFO)
+    first, second = _launch.quiet_warp(), _launch.quiet_warp()
+    first.__enter__()
+    second.__enter__()
+    assert wp.config.log_level == wp.LOG_WARNING
+    first.__exit__(None, None, None)  # another thread's load (second) is still running: stay quiet
+    assert wp.config.log_level == wp.LOG_WARNING
+    second.__exit__(None, None, None)
+    assert wp.config.log_level == wp.LOG_INFO
+
+
+OPTION_SETS = [
+    {},
+    {"normals": "geometric"},
+    {"direction": "curl"},
+    {"direction": "vector"},
+    {"direction": "z"},
+    {"weld": False},
+    {"subdivide": 1},
+    {"crease_angle": 30.0},
+    {"mask": "ramp"},
+    {"noise": pw.Noise(frequency=1.0, octaves=3, seed=5, fractal="ridged")},
+    {"noise": pw.Noise(frequency=1.0, octaves=3, basis="simplex", warp=0.5)},
+]
+
+
+@pytest.mark.parametrize("options", OPTION_SETS, ids=lambda o: ",".join(f"{k}={v}" for k, v in o.items()) or "defaults")
+def test_kernel_modules_lists_what_a_displace_call_loads(options):
+    vertices, faces = icosphere(3)  # fine enough for every octave and the warp (none faded out)
+    options = dict(options)
+    noise = options.pop("noise", pw.Noise(frequency=1.0, octaves=3))
+    if options.get("mask") == "ramp":
+        options["mask"] = (vertices[:, 0] + 1.0) / 2.0
+    predicted = {m.name for m in kernel_modules(
+        noise, direction=options.get("direction", "normal"), normals=options.get("normals", "analytic"),
+        weld=options.get("weld", True), subdivide=bool(options.get("subdivide")), masked="mask" in options,
+        crease_angle=options.get("crease_angle"), device="cpu")}
+    _launch._loaded.clear()  # forget what earlier tests loaded (loading again is cheap: all are compiled)
+    pw.displace((vertices, faces), noise, amplitude=0.05, device="cpu", **options)
+    loaded = {name for name, device in _launch._loaded if device == "cpu"}
+    assert predicted <= loaded, f"listed but not loaded: {predicted - loaded}"
+    if not options or list(options) in (["normals"], ["weld"]):
+        assert predicted == loaded  # the common calls: complete, so a first run compiles all of it in parallel
+
+
+@pytest.mark.skipif(not wp.get_cuda_device_count(), reason="no CUDA device here")
+def test_kernel_modules_lists_what_a_displace_call_loads_on_cuda():
+    vertices, faces = icosphere(2)
+    noise = pw.Noise(frequency=2.0, octaves=3)
+    predicted = {m.name for m in kernel_modules(noise, device="cuda:0")}
+    _launch._loaded.clear()
+    pw.displace((vertices, faces), noise, amplitude=0.05, device="cuda:0")
+    loaded = {name for name, device in _launch._loaded if device == "cuda:0"}
+    assert predicted <= loaded, f"listed but not loaded: {predicted - loaded}"
+
+
+def test_a_first_run_compiling_ahead_writes_what_a_warm_run_writes(tmp_path):
+    """The CLI on an empty kernel cache (its modules compiled in parallel) against the warm cache of this suite."""
+    import os
+    import subprocess
+    import sys
+
+    from perlin_warp.cli import main
+
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    source = os.path.join(root, "data", "WusonOBJ.obj")
+    cold, warm = tmp_path / "cold.obj", tmp_path / "warm.obj"
+    environment = dict(os.environ, WARP_CACHE_PATH=str(tmp_path / "cache"))
+    done = subprocess.run([sys.executable, "-m", "perlin_warp", "displace", source, str(cold), "--device", "cpu"],
+                          capture_output=True, text=True, env=environment, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert done.stderr.count("compiling kernels for cpu on first use") == 1
+    assert main(["displace", source, str(warm), "--device", "cpu", "-q"]) == 0
+    assert cold.read_bytes() == warm.read_bytes()
