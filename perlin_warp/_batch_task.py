@@ -187,7 +187,7 @@ def warm_up(settings: dict, formats: list) -> dict:
     this on one worker per host and waits for it. Raises what displace_file
     raises (a UsageError for options no file could satisfy).
     """
-    from ._launch import resolve_device
+    from ._launch import cancel_prefetch, resolve_device
     from .cli.displace_cmd import displace_file
     from .cli.options import Settings
     from .cli.progress import Progress
@@ -201,6 +201,7 @@ def warm_up(settings: dict, formats: list) -> dict:
             displace_file(source, os.path.join(folder, f"out{i}{out_ext}"), Settings(dict(settings)),
                           progress=Progress(quiet=True, stream=io.StringIO()))
     device = resolve_device(settings.get("device"))
+    cancel_prefetch(wait_running=True)  # no module built twice at once: the CLI's loads ahead end first
     wp.load_module("perlin_warp", device=device, recursive=True)
     return {"host": socket.gethostname(), "warp": warp_version, "perlin_warp": _version(), "device": str(device)}
 

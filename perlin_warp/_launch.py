@@ -22,9 +22,10 @@ a fixed order instead of scattering: :mod:`perlin_warp.normals`.)
 from __future__ import annotations
 
 import os
+import queue
 import threading
 import types
-from concurrent.futures import ThreadPoolExecutor, wait
+from concurrent.futures import Future, ThreadPoolExecutor, wait
 from contextlib import contextmanager
 from typing import Any
 
@@ -416,28 +417,36 @@ def _ensure_loaded(kernel, device) -> None:
     key = (kernel.module.name, str(device))
     if key in _loaded:
         return
-    ahead = _loading_ahead.pop(key, None)
-    if ahead is not None and not ahead.cancel():  # still queued: cancelled, and loaded below instead of waiting
-        ahead.result()  # loaded by prefetch(); its build error, if any, is raised here, where it is needed
+    with _load_lock:  # one load per module, also when several threads launch
+        if key in _loaded:
+            return
+        ahead = _loading_ahead.pop(key, None)
+        if ahead is not None and not ahead.cancel():  # still queued: cancelled, and loaded below instead of waiting
+            ahead.result()  # loaded by prefetch(); its build error, if any, is raised here, where it is needed
+            _loaded.add(key)
+            return
+        global first_compile_hook
+        announce = first_compile_hook is not None and str(device) not in _announced
+        binary = _cache_path(kernel.module, device) if announce else None
+        if binary is not None and not os.path.exists(binary):
+            _announced.add(str(device))  # once per device: the OBJ kernels build for the CPU, the rest maybe for CUDA
+            first_compile_hook(device)
+        # Loaded once here (compiled if need be), quietly.
+        with quiet_warp():
+            wp.load_module(kernel.module, device=device)
+        if binary is not None and not os.path.exists(binary):
+            first_compile_hook = None  # this Warp keeps its binaries elsewhere: never announce wrongly
         _loaded.add(key)
-        return
-    global first_compile_hook
-    announce = first_compile_hook is not None and str(device) not in _announced
-    binary = _cache_path(kernel.module, device) if announce else None
-    if binary is not None and not os.path.exists(binary):
-        _announced.add(str(device))  # once per device: the OBJ kernels build for the CPU, the rest maybe for CUDA
-        first_compile_hook(device)
-    # Loaded once here (compiled if need be), quietly, and not from several threads at once.
-    with quiet_warp():
-        wp.load_module(kernel.module, device=device)
-    if binary is not None and not os.path.exists(binary):
-        first_compile_hook = None  # this Warp keeps its binaries elsewhere: never announce wrongly
-    _loaded.add(key)
 
 
+_load_lock = threading.RLock()
 # (module name, device) -> Future of its load started by prefetch(), until _ensure_loaded takes it.
 _loading_ahead: dict = {}
-_prefetcher = None
+_compile_queue: queue.SimpleQueue = queue.SimpleQueue()
+_compile_threads: list = []
+# Set when a module built ahead is not where _cache_path said: this Warp's cache layout is unknown,
+# so "cold" cannot be told from "cached" and prefetch() stops (a warm run must not rebuild or announce).
+_layout_unknown = False
 
 
 def prefetch(modules, device) -> int:
@@ -449,50 +458,80 @@ def prefetch(modules, device) -> int:
     (at least one), beside the caller, which goes on and compiles what it
     needs first itself; a launch of a module being loaded ahead waits for
     it (or, while its load is still queued, loads it itself). Modules
-    already cached, loaded or being loaded are skipped, so with
-    a warm cache this does nothing. ``modules``: Warp modules (a kernel's
-    ``.module``) or their names; a hint only, anything missing still loads
-    on first use. Returns how many loads it started. Call it from the
-    thread that launches (the library's launches are not re-entrant).
+    already cached, loaded or being loaded are skipped, so with a warm cache
+    this does nothing. The threads are daemons: a command that ends early
+    does not wait for compiles it no longer needs (Warp builds in a folder
+    of its own per thread and renames it when done, so an interrupted
+    build leaves no broken cache entry). ``modules``: Warp modules (a
+    kernel's ``.module``); a hint only, anything missing still loads on
+    first use. Returns how many loads it started.
     """
-    global _prefetcher
     device = wp.get_device(device)
-    cold = []
-    for module in modules:
-        module = wp.get_module(module) if isinstance(module, str) else module
-        key = (module.name, str(device))
-        if key in _loaded or key in _loading_ahead or any(m is module for m in cold):
-            continue
-        binary = _cache_path(module, device)
-        if binary is not None and not os.path.exists(binary):
-            cold.append(module)
-    if not cold:
-        return 0
-    if first_compile_hook is not None and str(device) not in _announced:
-        _announced.add(str(device))
-        first_compile_hook(device)
-    if _prefetcher is None:
-        _prefetcher = ThreadPoolExecutor(max_workers=max(1, cpu_threads() - 1),
-                                         thread_name_prefix="perlin_warp_compile")
+    with _load_lock:
+        if _layout_unknown:
+            return 0
+        cold = []
+        for module in modules:
+            key = (module.name, str(device))
+            if key in _loaded or key in _loading_ahead or any(m is module for m in cold):
+                continue
+            binary = _cache_path(module, device)
+            if binary is not None and not os.path.exists(binary):
+                cold.append(module)
+        if not cold:
+            return 0
+        if first_compile_hook is not None and str(device) not in _announced:
+            _announced.add(str(device))
+            first_compile_hook(device)
+        while len(_compile_threads) < max(1, cpu_threads() - 1):
+            thread = threading.Thread(target=_compile_worker, name=f"perlin_warp_compile_{len(_compile_threads)}",
+                                      daemon=True)
+            thread.start()
+            _compile_threads.append(thread)
+        for module in cold:
+            future = Future()
+            _loading_ahead[(module.name, str(device))] = future
+            _compile_queue.put((future, module, device))
+        return len(cold)
 
-    def load(module):
-        with quiet_warp():
-            wp.load_module(module, device=device)
 
-    for module in cold:
-        _loading_ahead[(module.name, str(device))] = _prefetcher.submit(load, module)
-    return len(cold)
+def _compile_worker() -> None:
+    while True:
+        future, module, device = _compile_queue.get()
+        if not future.set_running_or_notify_cancel():
+            continue  # cancelled while queued
+        try:
+            _load_ahead(module, device)
+        except BaseException as error:  # handed to the launch that needs the module
+            future.set_exception(error)
+        else:
+            future.set_result(None)
 
 
-def cancel_prefetch() -> None:
-    """Drop the loads :func:`prefetch` queued that have not started: a command ending early need not wait for them.
+def _load_ahead(module, device) -> None:
+    """What a compile thread runs for one module (its own function, so that tests can hold it back)."""
+    global _layout_unknown, first_compile_hook
+    with quiet_warp():
+        wp.load_module(module, device=device)
+    binary = _cache_path(module, device)
+    if binary is not None and not os.path.exists(binary):
+        _layout_unknown = True
+        first_compile_hook = None
 
-    (Python waits for its worker threads' queued work at exit.) Loads
-    already running finish; their modules stay in Warp's cache.
+
+def cancel_prefetch(wait_running: bool = False) -> None:
+    """Drop the loads :func:`prefetch` queued that have not started; with ``wait_running``, wait for the others.
+
+    Loads already running finish (their modules stay in Warp's cache) or,
+    at exit, are dropped with their daemon threads.
     """
-    for key, future in list(_loading_ahead.items()):
-        if future.cancel():
-            del _loading_ahead[key]
+    with _load_lock:
+        for key, future in list(_loading_ahead.items()):
+            if future.cancel():
+                del _loading_ahead[key]
+        running = list(_loading_ahead.values())
+    if wait_running:
+        wait(running)
 
 
 def _cache_path(module, device) -> str | None:

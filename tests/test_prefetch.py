@@ -36,32 +36,83 @@ def _run(kernel):
     return out.numpy()
 
 
-def test_prefetch_compiles_cold_modules_once_and_launches_wait_for_them(cold_cache):
+@pytest.fixture
+def compiles(monkeypatch):
+    """``{module name: [thread name, ...]}`` of every module build (not cache hit) during the test."""
+    import threading
+
+    from warp._src.context import Module
+
+    seen = {}
+    original = Module._compile
+
+    def recorded(self, *args, **kwargs):
+        try:
+            built = original(self, *args, **kwargs)
+        except Exception:
+            seen.setdefault(self.name, []).append(threading.current_thread().name)
+            raise
+        if built:
+            seen.setdefault(self.name, []).append(threading.current_thread().name)
+        return built
+
+    monkeypatch.setattr(Module, "_compile", recorded)
+    return seen
+
+
+def test_prefetch_compiles_cold_modules_once_and_launches_wait_for_them(cold_cache, compiles):
     a, b = _module_kernels("a"), _module_kernels("b")
     assert _launch.prefetch([a.module, b.module, a.module], "cpu") == 2  # duplicates count once
     assert _launch.prefetch([a.module, b.module], "cpu") == 0  # already on their way
+    _launch._loading_ahead[(a.module.name, "cpu")].result(timeout=120)  # (else the launch may find it queued)
     np.testing.assert_array_equal(_run(a), np.arange(5) * 3.0)
     np.testing.assert_array_equal(_run(b), np.arange(5) * 3.0)
+    assert compiles[a.module.name][0].startswith("perlin_warp_compile")  # built ahead, the launch took it
+    assert len(compiles[a.module.name]) == 1 and len(compiles[b.module.name]) == 1  # each built once
     assert not any(name.startswith("perlin_warp_test_prefetch") for name, _ in _launch._loading_ahead)
     assert _launch.prefetch([a.module, b.module], "cpu") == 0  # loaded
-    assert sorted(p.name.split("_")[-2] for p in cold_cache.iterdir() if "prefetch" in p.name) == ["a", "b"]
 
 
-def test_prefetch_skips_modules_in_the_cache(cold_cache):
-    c = _module_kernels("c")
-    wp.load_module(c.module, device="cpu")  # compiled into the cache, as by an earlier run
-    assert _launch.prefetch([c.module], "cpu") == 0
+def test_a_launch_builds_a_module_still_queued_itself(cold_cache, compiles, monkeypatch):
+    import queue
+
+    monkeypatch.setattr(_launch, "_compile_queue", queue.SimpleQueue())  # no compile thread takes anything
+    c, d = _module_kernels("c"), _module_kernels("d")
+    assert _launch.prefetch([c.module, d.module], "cpu") == 2
+    queued_c = _launch._loading_ahead[(c.module.name, "cpu")]
+    np.testing.assert_array_equal(_run(c), np.arange(5) * 3.0)
+    assert queued_c.cancelled() and compiles[c.module.name] == ["MainThread"]
+    queued_d = _launch._loading_ahead[(d.module.name, "cpu")]
+    _launch.cancel_prefetch()  # a command ending early drops what is still queued
+    assert queued_d.cancelled() and (d.module.name, "cpu") not in _launch._loading_ahead
+    assert d.module.name not in compiles
 
 
-def test_a_build_error_in_a_module_loaded_ahead_is_raised_where_it_is_launched(cold_cache):
+def test_prefetch_skips_modules_in_the_cache_and_says_nothing(cold_cache, compiles, monkeypatch):
+    said = []
+    monkeypatch.setattr(_launch, "first_compile_hook", said.append)
+    monkeypatch.setattr(_launch, "_announced", set())
+    e = _module_kernels("e")
+    wp.load_module(e.module, device="cpu")  # compiled into the cache, as by an earlier run
+    assert _launch.prefetch([e.module], "cpu") == 0
+    assert said == [] and compiles[e.module.name] == ["MainThread"]  # the one build, by load_module above
+    f = _module_kernels("f")
+    assert _launch.prefetch([f.module], "cpu") == 1
+    _run(f)
+    assert [str(d) for d in said] == ["cpu"]  # a cold module: one line, once
+
+
+def test_a_build_error_in_a_module_loaded_ahead_is_raised_where_it_is_launched(cold_cache, compiles):
     @wp.kernel(module="perlin_warp_test_prefetch_broken")
     def broken(values: wp.array(dtype=float), factor: float, out: wp.array(dtype=float)):
         i = wp.tid()
         out[i] = values[i] * wp.vec3(factor)  # a vec3 into a float: fails to build
 
     assert _launch.prefetch([broken.module], "cpu") == 1
+    _launch._loading_ahead[(broken.module.name, "cpu")].exception(timeout=120)  # failed on the compile thread
     with pytest.raises(Exception, match="float|vec3|type"):
         _run(broken)
+    assert compiles[broken.module.name][0].startswith("perlin_warp_compile")
 
 
 def test_overlapping_quiet_scopes_restore_warps_log_level_once_all_have_ended(monkeypatch):

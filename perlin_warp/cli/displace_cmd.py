@@ -122,11 +122,16 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     subdividing = bool(s.subdivide) or s.target_edge_length is not None
     faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
     device = device_option(s.device)
-    compile_ahead(s, ".obj" in (extension(input_path), extension(output_path)), subdividing, device)
+    # Started before the read when the read itself compiles (OBJ kernels), else once the file has read well.
+    reads_obj = extension(input_path) == ".obj"
+    if reads_obj:
+        compile_ahead(s, True, subdividing, device)
 
     progress.enable_for_file(input_path)
     with progress.stage("load"):
         loaded = load(input_path, faithful_obj=faithful)
+    if not reads_obj:
+        compile_ahead(s, extension(output_path) == ".obj", subdividing, device)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(input_path, loaded.vertices)
 

@@ -104,11 +104,15 @@ def run(args) -> int:
             "add --screenshot out.png to render a picture off-screen"
         )
 
-    compile_ahead(s, extension(args.input) == ".obj", bool(s.subdivide) or s.target_edge_length is not None,
-                  device_option(s.device))
+    subdividing = bool(s.subdivide) or s.target_edge_length is not None
+    reads_obj = extension(args.input) == ".obj"
+    if reads_obj:  # before the read when the read itself compiles (OBJ kernels), else once it has read well
+        compile_ahead(s, True, subdividing, device_option(s.device))
     progress.enable_for_file(args.input)
     with progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)
+    if not reads_obj:
+        compile_ahead(s, False, subdividing, device_option(s.device))
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(args.input, loaded.vertices)
 
