@@ -509,7 +509,7 @@ def _compile_worker() -> None:
 
 
 def _load_ahead(module, device) -> None:
-    """What a compile thread runs for one module (its own function, so that tests can hold it back)."""
+    """What a compile thread runs for one module; a binary not where :func:`_cache_path` said stops prefetching."""
     global _layout_unknown, first_compile_hook
     with quiet_warp():
         wp.load_module(module, device=device)

@@ -446,9 +446,10 @@ def displace(
 def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: str = "analytic", weld: bool = True,
                    subdivide: bool = False, masked: bool = False, crease_angle: float | None = None,
                    device=None) -> list:
-    """The Warp modules that :func:`displace` or :func:`bump` with these options loads on ``device``, biggest first.
+    """The Warp modules that :func:`displace` or :func:`bump` with these options loads on ``device``.
 
-    For compiling them ahead and in parallel on a first run
+    Roughly the largest first (the noise kernels), the order a queue of
+    compiles wants. For compiling them ahead and in parallel on a first run
     (:func:`perlin_warp._launch.prefetch`); every module listed is loaded by
     such a call on host input (a tuple, trimesh or pyvista mesh), but the list
     may miss some (those then load on first use, as always). One exception:
@@ -469,7 +470,7 @@ def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: s
         field = displace_curl_kernel(kind[0], analytic, masked, jacobian)
     else:
         field = displace_kernels(*kind, analytic, masked, jacobian)[0]
-    names = [field.module.name, "perlin_warp.surface"]
+    names = [field.module.name]
     if crease_angle is None:
         names.append("perlin_warp.normals")
     if dev.is_cuda or crease_angle is not None:  # CUDA gathers in a fixed order; creases gather on the CPU too
@@ -484,6 +485,7 @@ def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: s
         names.append(subdivision.__name__)
     if weld:
         names.append("perlin_warp.weld")
+    names.append("perlin_warp.surface")
     if not analytic:
         names.append(add_offsets.module.name)
     return [wp.get_module(name) for name in names]
