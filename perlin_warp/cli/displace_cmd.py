@@ -11,6 +11,7 @@ from __future__ import annotations
 import os
 import time
 import warnings
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
@@ -119,19 +120,13 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     _check_options(s)  # bad option values fail before any file is read
     check_input(input_path)
     check_output(output_path, input_path, force)
-    subdividing = bool(s.subdivide) or s.target_edge_length is not None
+    subdividing = s.subdivides
     faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
     device = device_option(s.device)
-    # Started before the read when the read itself compiles (OBJ kernels), else once the file has read well.
-    reads_obj = extension(input_path) == ".obj"
-    if reads_obj:
-        compile_ahead(s, True, subdividing, device)
 
     progress.enable_for_file(input_path)
-    with progress.stage("load"):
+    with compiling_ahead(s, input_path, extension(output_path) == ".obj", device), progress.stage("load"):
         loaded = load(input_path, faithful_obj=faithful)
-    if not reads_obj:
-        compile_ahead(s, extension(output_path) == ".obj", subdividing, device)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(input_path, loaded.vertices)
 
@@ -281,23 +276,37 @@ def extension_of_image(path: str) -> str | None:
     return {"png": ".png", "jpg": ".jpg", "jpeg": ".jpg"}.get(ext)
 
 
-def compile_ahead(s: Settings, obj: bool, subdividing: bool, device) -> None:
-    """On a first run (a cold kernel cache), start compiling the kernels a command needs, in parallel.
+@contextmanager
+def compiling_ahead(s: Settings, input_path: str, writes_obj: bool, device):
+    """Around the read of ``input_path``: on a first run (a cold kernel cache), compile the kernels ahead.
 
-    ``obj``: an OBJ file is read or written. The OBJ kernels (~4 s to
-    compile on the 2-core machine) go last: the read needs them first, and
-    takes them from the queue to build them itself while the background
-    threads build the rest. With Warp's cache warm this does nothing. Only
-    a hint: options it cannot resolve are left to the command to report.
+    Starts :func:`perlin_warp._launch.prefetch` of the modules the command
+    will load, in parallel: before the read when the read itself compiles
+    (an OBJ: its kernels take ~4 s on the 2-core machine, and go last in
+    the queue, so that the read takes them back and builds them itself while
+    the background threads build the rest), else once the file has read
+    well (a file that fails to read compiles nothing). With Warp's cache
+    warm this does nothing. Only a hint: options it cannot resolve are left
+    to the command to report.
     """
+    reads_obj = extension(input_path) == ".obj"
+    if reads_obj:
+        _compile_ahead(s, True, device)
+    yield
+    if not reads_obj:
+        _compile_ahead(s, writes_obj, device)
+
+
+def _compile_ahead(s: Settings, obj: bool, device) -> None:
     from .. import _launch
     from ..displace import kernel_modules
 
     try:
         noise, _ = resolved_noise(s, 1.0)  # only its kind matters here
         dev = _launch.resolve_device(device)
-        modules = kernel_modules(noise, direction=s.direction, normals=s.normals, weld=s.weld, subdivide=subdividing,
-                                 masked=s.mask is not None, crease_angle=s.crease_angle, device=dev)
+        modules = kernel_modules(noise, direction=s.direction, normals=s.normals, weld=s.weld,
+                                 subdivide=s.subdivides, masked=s.mask is not None, crease_angle=s.crease_angle,
+                                 device=dev)
     except (UsageError, ValueError):
         return  # said with the flag's name where the command resolves it
     _launch.prefetch(modules, dev)

@@ -223,6 +223,11 @@ class Settings:
         except KeyError:
             raise AttributeError(name) from None
 
+    @property
+    def subdivides(self) -> bool:
+        """Whether the mesh gets subdivided (``--subdivide`` or ``--target-edge-length``)."""
+        return bool(self.values.get("subdivide")) or self.values.get("target_edge_length") is not None
+
 
 def settings(args: argparse.Namespace) -> Settings:
     preset = _read_preset(args.preset) if getattr(args, "preset", None) else {}

@@ -14,14 +14,14 @@ from ..displace import CoarseMeshWarning
 from ..surface import PrecisionWarning
 from .displace_cmd import (
     checked_diagonal,
-    compile_ahead,
+    compiling_ahead,
     device_option,
     extension_of_image,
     help_formatter,
     report_octaves,
 )
 from .errors import CliError, UsageError
-from .files import check_input, check_output, extension, load, vertex_mask
+from .files import check_input, check_output, load, vertex_mask
 from .options import (
     add_common_options,
     add_displace_options,
@@ -104,15 +104,9 @@ def run(args) -> int:
             "add --screenshot out.png to render a picture off-screen"
         )
 
-    subdividing = bool(s.subdivide) or s.target_edge_length is not None
-    reads_obj = extension(args.input) == ".obj"
-    if reads_obj:  # before the read when the read itself compiles (OBJ kernels), else once it has read well
-        compile_ahead(s, True, subdividing, device_option(s.device))
     progress.enable_for_file(args.input)
-    with progress.stage("load"):
+    with compiling_ahead(s, args.input, False, device_option(s.device)), progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)
-    if not reads_obj:
-        compile_ahead(s, False, subdividing, device_option(s.device))
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(args.input, loaded.vertices)
 
@@ -157,7 +151,7 @@ def _prepare(args, s, loaded, diagonal, progress):
     import perlin_warp as pw
 
     mesh = loaded.mesh
-    subdividing = bool(s.subdivide) or s.target_edge_length is not None
+    subdividing = s.subdivides
     kwargs = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
                   target_edge_length=resolved_target_edge_length(s, diagonal), device=device_option(s.device),
                   mask=None if s.mask is None else vertex_mask(loaded, s.mask), crease_angle=s.crease_angle)  # fmt: skip
