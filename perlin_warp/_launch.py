@@ -425,18 +425,23 @@ def _ensure_loaded(kernel, device) -> None:
             ahead.result()  # loaded by prefetch(); its build error, if any, is raised here, where it is needed
             _loaded.add(key)
             return
-        global first_compile_hook
         announce = first_compile_hook is not None and str(device) not in _announced
         binary = _cache_path(kernel.module, device) if announce else None
         if binary is not None and not os.path.exists(binary):
-            _announced.add(str(device))  # once per device: the OBJ kernels build for the CPU, the rest maybe for CUDA
-            first_compile_hook(device)
+            _announce(device)
         # Loaded once here (compiled if need be), quietly.
         with quiet_warp():
             wp.load_module(kernel.module, device=device)
         if binary is not None and not os.path.exists(binary):
-            first_compile_hook = None  # this Warp keeps its binaries elsewhere: never announce wrongly
+            _layout_proved_unknown()
         _loaded.add(key)
+
+
+def _announce(device) -> None:
+    """The first-compile hook, once per device: the OBJ kernels build for the CPU, the rest maybe for CUDA."""
+    if first_compile_hook is not None and str(device) not in _announced:
+        _announced.add(str(device))
+        first_compile_hook(device)
 
 
 _load_lock = threading.RLock()
@@ -444,8 +449,7 @@ _load_lock = threading.RLock()
 _loading_ahead: dict = {}
 _compile_queue: queue.SimpleQueue = queue.SimpleQueue()
 _compile_threads: list = []
-# Set when a module built ahead is not where _cache_path said: this Warp's cache layout is unknown,
-# so "cold" cannot be told from "cached" and prefetch() stops (a warm run must not rebuild or announce).
+# Set by _layout_proved_unknown: prefetch() stops (a warm run must not rebuild or announce).
 _layout_unknown = False
 
 
@@ -480,9 +484,7 @@ def prefetch(modules, device) -> int:
                 cold.append(module)
         if not cold:
             return 0
-        if first_compile_hook is not None and str(device) not in _announced:
-            _announced.add(str(device))
-            first_compile_hook(device)
+        _announce(device)
         while len(_compile_threads) < max(1, cpu_threads() - 1):
             thread = threading.Thread(target=_compile_worker, name=f"perlin_warp_compile_{len(_compile_threads)}",
                                       daemon=True)
@@ -509,14 +511,23 @@ def _compile_worker() -> None:
 
 
 def _load_ahead(module, device) -> None:
-    """What a compile thread runs for one module; a binary not where :func:`_cache_path` said stops prefetching."""
-    global _layout_unknown, first_compile_hook
+    """What a compile thread runs for one module."""
     with quiet_warp():
         wp.load_module(module, device=device)
     binary = _cache_path(module, device)
     if binary is not None and not os.path.exists(binary):
-        _layout_unknown = True
-        first_compile_hook = None
+        _layout_proved_unknown()
+
+
+def _layout_proved_unknown() -> None:
+    """A module just built is not where :func:`_cache_path` said: this Warp keeps its binaries elsewhere.
+
+    Cold can then not be told from cached: no more announcing (it would be
+    wrong on every warm run) and no more prefetching.
+    """
+    global _layout_unknown, first_compile_hook
+    _layout_unknown = True
+    first_compile_hook = None
 
 
 def cancel_prefetch(wait_running: bool = False) -> None:
