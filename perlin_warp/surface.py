@@ -484,11 +484,12 @@ def prepare(
             parent = np.arange(triangles.shape[0]) // 4**levels
             triangle_face = parent if triangle_face is None else triangle_face[parent]
 
-    bounds_min, bounds_max = input_bounds
+    (bounds_min, bounds_max), diagonal = input_bounds, input_diagonal
     if levels:
         # Subdivision's midpoints stay inside the bounds, but they are measured again all the same.
         bounds_min, bounds_max = host_bounds(vertices) if vertices is not None else device_bounds(points)
-    inv_scale = inverse_scale(float(np.linalg.norm(bounds_max - bounds_min)))
+        diagonal = float(np.linalg.norm(bounds_max - bounds_min))
+    inv_scale = inverse_scale(diagonal)
     n = points.shape[0]
     rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)
     # CUDA gathers each group's corners in a fixed order (reproducible without float atomics); the
