@@ -1,6 +1,6 @@
 """The whole ``perlin-warp displace`` process against a Python script that reads and writes the same OBJ with VTK.
 
-    python benchmarks/bench_cli.py [--subdivisions 8] [--repeat 3] [--layouts vvtvn,vf] [--keep DIR]
+    python benchmarks/bench_cli.py [--subdivisions 8] [--repeat 3] [--layouts vvtvn,vf] [--keep DIR] [--out-folder DIR]
 
 Meshes: ``trimesh.creation.icosphere(subdivisions)`` (8: 655,362 vertices) as
 OBJ in two layouts: ``vvtvn``, what bench_obj_io.py writes (``%.8f`` v, vt,
@@ -72,6 +72,8 @@ def main(argv=None):
     parser.add_argument("--repeat", type=int, default=3)
     parser.add_argument("--layouts", default="vvtvn,vf", help="comma-separated: vvtvn, vf")
     parser.add_argument("--keep", help="folder for the meshes (default: a temporary one)")
+    parser.add_argument("--out-folder", help="where every command writes its output (default: the meshes' folder); "
+                        "/dev/shm keeps the disk's dirty-page throttling out of the times")
     args = parser.parse_args(argv)
     from bench_obj_io import make_mesh_file
 
@@ -86,7 +88,7 @@ def main(argv=None):
         src = os.path.join(folder, f"sphere{args.subdivisions}_{layout}.obj")
         if not os.path.exists(src):
             (make_mesh_file if layout == "vvtvn" else make_vf)(src, args.subdivisions)
-        out = os.path.join(folder, "out.obj")
+        out = os.path.join(args.out_folder or folder, "out.obj")
         ours = [py, "-m", "perlin_warp", "displace", src, out, "--device", "cpu", "-q", "--force"]
         rows = [
             ("VTK vtkOBJReader + vtkOBJWriter (bare read + write)", [py, "-c", VTK, src, out]),

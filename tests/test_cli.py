@@ -231,6 +231,23 @@ def test_help_and_version(capsys):
     assert capsys.readouterr().out.startswith("perlin-warp ")
 
 
+def test_console_entry_returns_mains_exit_code_and_freezes_the_heap(monkeypatch, capsys):
+    import gc
+
+    from perlin_warp.cli import console_main
+
+    monkeypatch.setattr(sys, "argv", ["perlin-warp", "--version"])
+    try:
+        assert console_main() == 0
+        assert gc.get_freeze_count() > 0  # the collections at interpreter exit will skip what is alive now
+        gc.unfreeze()
+        monkeypatch.setattr(sys, "argv", ["perlin-warp", "displace"])  # missing IN and OUT: a usage error
+        assert console_main() == 2
+        assert "error" in capsys.readouterr().err
+    finally:
+        gc.unfreeze()  # this test process goes on
+
+
 def test_python_dash_m_entry_point(cube, tmp_path):
     out = tmp_path / "m.obj"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(os.path.dirname(__file__))] + sys.path))

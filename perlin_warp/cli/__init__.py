@@ -78,6 +78,23 @@ def main(argv=None) -> int:
         return EXIT_FAILURE
 
 
+def console_main() -> int:
+    """The installed ``perlin-warp`` script and ``python -m perlin_warp``: :func:`main`, then a quick exit.
+
+    Python's shutdown runs full garbage collections over every object still
+    alive: after a command that is Warp's ~170,000 (its builtins, the loaded
+    kernels), and the collections took 0.15 s of a 1.4 s command on a
+    655k-vertex OBJ (benchmarks/RESULTS.md). Frozen, they are skipped. Nothing
+    else changes: atexit handlers, flushes and file closes run as before.
+    (Not in :func:`main`, which tests and scripts call in a process that goes on.)
+    """
+    import gc
+
+    code = main()
+    gc.freeze()
+    return code
+
+
 def _announce_compiling() -> None:
     """One stderr line when a first run must compile kernels (seconds, once), instead of a silent pause."""
     from .. import _launch
@@ -112,4 +129,4 @@ def _quiet_warp() -> None:
         os.close(devnull)
 
 
-__all__ = ["main", "EXIT_USAGE", "EXIT_FAILURE"]
+__all__ = ["main", "console_main", "EXIT_USAGE", "EXIT_FAILURE"]
