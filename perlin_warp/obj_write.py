@@ -104,7 +104,8 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     ------
     ValueError
         When ``vertices`` / ``normals`` do not have shape (n, 3) or are not
-        finite, or ``obj`` is inconsistent (faces or runs beyond its arrays).
+        finite, ``obj`` is inconsistent (faces or runs beyond its arrays), or
+        ``path`` exists and is not a regular file (a device, a pipe).
 
     Notes
     -----
@@ -140,6 +141,9 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     elif normals is not None:
         normals = _check_rows("normals", normals, n)
     path = os.fspath(path)
+    if os.path.exists(path) and not os.path.isfile(path):
+        # os.replace would swap the node itself for a file (as root: /dev/null becomes a plain file)
+        raise ValueError(f"{path!r} exists and is not a regular file (write_obj replaces files atomically)")
     directory = os.path.dirname(os.path.abspath(path))
     tmp = os.path.join(directory, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
     # os.open with 0o666 lets the umask decide the mode, as for a normal file (mkstemp would force 0o600).

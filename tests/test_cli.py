@@ -1,6 +1,7 @@
 """The perlin-warp CLI, in-process: round trips, failure behaviour, determinism, presets."""
 
 import os
+import stat
 import subprocess
 import sys
 
@@ -340,6 +341,13 @@ def test_output_location_failures(cube, tmp_path, capsys):
     before = open(cube).read()
     assert run("displace", cube, cube, "--force", "--device", "cpu", "-q") == 0
     assert open(cube).read() != before
+    if hasattr(os, "mkfifo"):
+        # not a file to replace: renaming the result over it would swap the pipe (or, as root, a device) away
+        pipe = tmp_path / "pipe.obj"
+        os.mkfifo(pipe)
+        assert run("displace", cube, pipe, "--device", "cpu") == 1
+        assert "not a regular file" in capsys.readouterr().err
+        assert stat.S_ISFIFO(os.stat(pipe).st_mode)
 
 
 def test_interrupted_write_leaves_no_partial_file(cube, tmp_path, monkeypatch, capsys):

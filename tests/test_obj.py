@@ -218,6 +218,19 @@ def test_bad_shapes_are_value_errors(tmp_path):
         write_obj(tmp_path / "o.obj", obj, np.full((8, 3), np.nan))
 
 
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs named pipes")
+def test_a_path_that_is_not_a_regular_file_is_refused_and_left_alone(tmp_path):
+    import stat
+
+    obj = read_obj(_file(tmp_path, F.CUBE))
+    pipe = tmp_path / "pipe.obj"
+    os.mkfifo(pipe)
+    with pytest.raises(ValueError, match="not a regular file"):
+        write_obj(pipe, obj, obj.vertices)
+    assert stat.S_ISFIFO(os.stat(pipe).st_mode)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["mesh.obj", "pipe.obj"]  # no temporary left
+
+
 @pytest.mark.parametrize("breaking", ["second batch", "replace"])
 def test_failed_write_leaves_the_old_file_and_no_temporary(tmp_path, monkeypatch, breaking):
     from perlin_warp import _launch, obj_write

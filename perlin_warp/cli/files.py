@@ -59,6 +59,10 @@ def check_output(path: str, input_path: str | None, force: bool, mesh: bool = Tr
         raise CliError(f"cannot write to output directory {directory!r}: permission denied")
     if os.path.isdir(path):
         raise CliError(f"output {path!r} is a directory")
+    if os.path.exists(path) and not os.path.isfile(path):
+        # The output replaces a file by renaming a finished one over it: that would swap out a device node
+        # or a pipe (when run as root), not write into it.
+        raise CliError(f"output {path!r} is not a regular file (a device, pipe or socket); name a file")
     if input_path is not None and os.path.exists(path) and os.path.samefile(path, input_path) and not force:
         raise UsageError(f"output {path!r} is the input file; refusing to overwrite it (use --force)")
 
