@@ -472,58 +472,74 @@ def ryu_shortest(
 
 
 @wp.func
-def _put_digits(out: wp.array(dtype=wp.uint8), at: wp.int64, v: wp.uint64, n: wp.int32):
-    """Write the ``n`` decimal digits of ``v`` to ``out[at : at + n]`` (two per division)."""
-    k = wp.int64(n) - wp.int64(1)
-    while k >= wp.int64(1):
+def _put2(out: wp.array(dtype=wp.uint8), at: wp.int64, x: wp.uint32):
+    """The two digits of ``x < 100`` (a leading zero kept) at ``out[at], out[at + 1]``."""
+    tens = (x * wp.uint32(103)) >> wp.uint32(10)  # x // 10 for x < 179, without a division
+    out[at] = wp.uint8(wp.uint32(48) + tens)
+    out[at + wp.int64(1)] = wp.uint8(wp.uint32(48) + x - tens * wp.uint32(10))
+
+
+@wp.func
+def _put4(out: wp.array(dtype=wp.uint8), at: wp.int64, x: wp.uint32):
+    """The four digits of ``x < 10**4`` (leading zeros kept) at ``out[at : at + 4]``."""
+    hi = (x * wp.uint32(5243)) >> wp.uint32(19)  # x // 100 for x < 43699
+    _put2(out, at, hi)
+    _put2(out, at + wp.int64(2), x - hi * wp.uint32(100))
+
+
+@wp.func
+def _put_low_digits(out: wp.array(dtype=wp.uint8), end: wp.int64, v: wp.uint64, count: wp.int32) -> wp.uint64:
+    """Write the ``count`` lowest decimal digits of ``v`` (leading zeros kept) to end at ``out[end - 1]``.
+
+    Returns ``v // 10**count``. Eight digits per 64-bit division, then
+    32-bit arithmetic: the two halves of a block of eight do not wait on each
+    other, unlike a chain of one division per digit pair.
+    """
+    k = end
+    c = count
+    while c >= 8:
+        q = v // wp.uint64(100000000)
+        r = wp.uint32(v - q * wp.uint64(100000000))
+        hi = r // wp.uint32(10000)
+        _put4(out, k - wp.int64(8), hi)
+        _put4(out, k - wp.int64(4), r - hi * wp.uint32(10000))
+        v = q
+        k -= wp.int64(8)
+        c -= 8
+    if c >= 4:
+        q = v // wp.uint64(10000)
+        _put4(out, k - wp.int64(4), wp.uint32(v - q * wp.uint64(10000)))
+        v = q
+        k -= wp.int64(4)
+        c -= 4
+    if c >= 2:
         q = v // _U100
-        r = v - q * _U100
-        tens = r // _U10
-        out[at + k] = wp.uint8(wp.uint64(48) + r - tens * _U10)
-        out[at + k - wp.int64(1)] = wp.uint8(wp.uint64(48) + tens)
+        _put2(out, k - wp.int64(2), wp.uint32(v - q * _U100))
         v = q
         k -= wp.int64(2)
-    if k == wp.int64(0):
-        out[at] = wp.uint8(wp.uint64(48) + v % _U10)
+        c -= 2
+    if c == 1:
+        q = v // _U10
+        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + v - q * _U10)
+        v = q
+    return v
+
+
+@wp.func
+def _put_digits(out: wp.array(dtype=wp.uint8), at: wp.int64, v: wp.uint64, n: wp.int32):
+    """Write the ``n`` decimal digits of ``v`` to ``out[at : at + n]``."""
+    _put_low_digits(out, at + wp.int64(n), v, n)
 
 
 @wp.func
 def _put_point_digits(out: wp.array(dtype=wp.uint8), end: wp.int64, v: wp.uint64, n: wp.int32, frac: wp.int32):
-    """Write the ``n`` digits of ``v`` ending at ``out[end - 1]``, a '.' before the last ``frac`` (0: none).
-
-    Right to left, two digits per division.
-    """
+    """Write the ``n`` digits of ``v`` ending at ``out[end - 1]``, a '.' before the last ``frac`` (0: none)."""
     k = end
-    f = frac
-    while f >= 2:
-        q = v // _U100
-        r = v - q * _U100
-        tens = r // _U10
-        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + r - tens * _U10)
-        out[k - wp.int64(2)] = wp.uint8(wp.uint64(48) + tens)
-        v = q
-        k -= wp.int64(2)
-        f -= 2
-    if f == 1:
-        q = v // _U10
-        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + v - q * _U10)
-        v = q
-        k -= wp.int64(1)
     if frac > 0:
-        out[k - wp.int64(1)] = wp.uint8(46)  # '.'
-        k -= wp.int64(1)
-    m = n - frac
-    while m >= 2:
-        q = v // _U100
-        r = v - q * _U100
-        tens = r // _U10
-        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + r - tens * _U10)
-        out[k - wp.int64(2)] = wp.uint8(wp.uint64(48) + tens)
-        v = q
-        k -= wp.int64(2)
-        m -= 2
-    if m == 1:
-        out[k - wp.int64(1)] = wp.uint8(wp.uint64(48) + v)
+        v = _put_low_digits(out, k, v, frac)
+        k -= wp.int64(frac + 1)
+        out[k] = wp.uint8(46)  # '.'
+    _put_low_digits(out, k, v, n - frac)
 
 
 @wp.func
