@@ -48,7 +48,9 @@ def _check_structure(obj: ObjFile) -> None:
     """ValueError unless every index the kernels will follow stays inside its array (no out-of-bounds access)."""
     offsets = np.asarray(obj.face_offsets)
     cv, cvt, cvn = obj._columns()
-    if offsets.ndim != 1 or len(offsets) < 1 or offsets[0] != 0 or offsets[-1] != len(cv) or (np.diff(offsets) < 0).any():
+    ends_right = offsets.ndim == 1 and len(offsets) >= 1 and offsets[0] == 0 and offsets[-1] == len(cv)
+    # (a comparison, not np.diff: a bool temporary instead of an int64 copy of the offsets)
+    if not ends_right or (offsets[1:] < offsets[:-1]).any():
         raise ValueError("face_offsets must rise from 0 to the number of corners")
     for name, column in (("vt", cvt), ("vn", cvn)):
         if column is not None and len(column) != len(cv):
