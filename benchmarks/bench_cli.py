@@ -15,7 +15,8 @@ process's, read by ``os.wait4``) is that command's alone:
 
 Each row: median wall time of --repeat runs, its ratio to the VTK row of the
 same layout, and the largest peak RSS with its ratio. The commands of one
-repeat run back to back (VTK, then ours), so a busy machine slows them alike.
+repeat run back to back, so a busy machine slows them alike, in an order
+rotated from repeat to repeat (use a multiple of 4 for --repeat).
 """
 
 from __future__ import annotations
@@ -52,11 +53,16 @@ def make_vf(path: str, subdivisions: int) -> None:
                 out.write((fmt * len(part)) % tuple(part.ravel().tolist()))
 
 
+# As an installed command runs: Python keeps compiled bytecode (pip writes it at install). A
+# PYTHONDONTWRITEBYTECODE=1 from the caller's shell would recompile this checkout's ~45 modules on
+# every run (60 ms measured) while VTK's site-packages bytecode is cached.
+ENV = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"} | {"PYTHONPATH": ROOT}
+
+
 def run(argv) -> tuple[float, float]:
     """(wall seconds, peak RSS MiB) of one process."""
     start = time.perf_counter()
-    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                               env=dict(os.environ, PYTHONPATH=ROOT))
+    process = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=ENV)
     _, status, usage = os.wait4(process.pid, 0)
     seconds = time.perf_counter() - start
     stderr = process.stderr.read().decode(errors="replace")
@@ -96,9 +102,14 @@ def main(argv=None):
             ("perlin-warp displace --octaves 1 --normals geometric", ours + ["--octaves", "1", "--normals", "geometric"]),
             ("perlin-warp displace --bump", ours + ["--bump"]),
         ]
+        for _, cmd in rows:  # untimed: Warp's kernel cache and the bytecode are warm for every timed run
+            run(cmd)
         samples = {label: [] for label, _ in rows}
-        for _ in range(args.repeat):
-            for label, cmd in rows:
+        for r in range(args.repeat):
+            # Rotated each repeat: the command run right after another's exit meets the memory and file
+            # cache state that one left (measured here: up to 0.2 s for the same command), so no command
+            # may always have the same place.
+            for label, cmd in rows[r % len(rows):] + rows[:r % len(rows)]:
                 samples[label].append(run(cmd))
         base_s = statistics.median(s for s, _ in samples[rows[0][0]])
         base_m = max(m for _, m in samples[rows[0][0]])
