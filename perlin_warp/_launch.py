@@ -407,8 +407,10 @@ def init_quietly() -> None:
         _initialised = True
 
 
-# Called as hook(device) before the first module of ours that must be compiled for a device (not in
-# Warp's kernel cache) is built in this process; the CLI says it in one line on stderr.
+# Called as hook(device), once per device, when a launch of ours first waits for a compile for that
+# device (a module not in Warp's kernel cache, built by the launch itself or still building ahead):
+# the CLI says it in one line on stderr. Not when prefetch() merely queues builds: a command that
+# then fails on its input, or whose builds finished ahead, never waited for them.
 first_compile_hook = None
 _announced: set = set()
 
@@ -422,6 +424,8 @@ def _ensure_loaded(kernel, device) -> None:
             return
         ahead = _loading_ahead.pop(key, None)
         if ahead is not None and not ahead.cancel():  # still queued: cancelled, and loaded below instead of waiting
+            if not ahead.done():
+                _announce(device)  # a compile started ahead is not finished: the command waits for it
             ahead.result()  # loaded by prefetch(); its build error, if any, is raised here, where it is needed
             _loaded.add(key)
             return
@@ -484,7 +488,6 @@ def prefetch(modules, device) -> int:
                 cold.append(module)
         if not cold:
             return 0
-        _announce(device)
         while len(_compile_threads) < max(1, cpu_threads() - 1):
             thread = threading.Thread(target=_compile_worker, name=f"perlin_warp_compile_{len(_compile_threads)}",
                                       daemon=True)

@@ -471,7 +471,7 @@ def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: s
     else:
         field = displace_kernels(*kind, analytic, masked, jacobian)[0]
     names = [field.module.name]
-    if crease_angle is None:
+    if crease_angle is None and not dev.is_cuda:  # the CPU's scatters (CUDA's gathers: the next module)
         names.append("perlin_warp.normals")
     if dev.is_cuda or crease_angle is not None:  # CUDA gathers in a fixed order; creases gather on the CPU too
         names.append(_GATHER_MODULE)

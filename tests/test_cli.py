@@ -323,6 +323,8 @@ def test_failures_one_line_exit_code_no_output(tmp_path, capsys, setup, argv_tai
     out = tmp_path / "out.obj"
     assert run("displace", source, out, *argv_tail) == code
     err = capsys.readouterr().err
+    # (a read that had to compile its kernels first said so: a progress line, before the file was known bad)
+    err = "".join(line for line in err.splitlines(True) if not line.startswith("perlin-warp: compiling kernels"))
     assert err.count("\n") == 1 and err.startswith("perlin-warp: error: ")
     assert message in err
     assert "Traceback" not in err

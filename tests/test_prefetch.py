@@ -98,8 +98,24 @@ def test_prefetch_skips_modules_in_the_cache_and_says_nothing(cold_cache, compil
     assert said == [] and compiles[e.module.name] == ["MainThread"]  # the one build, by load_module above
     f = _module_kernels("f")
     assert _launch.prefetch([f.module], "cpu") == 1
+    assert said == []  # only queued: a command that fails on its input now never waited for it
+    _launch._loading_ahead[(f.module.name, "cpu")].result(timeout=120)
     _run(f)
-    assert [str(d) for d in said] == ["cpu"]  # a cold module: one line, once
+    assert said == []  # built ahead, before it was needed: nothing was waited for
+
+
+def test_a_launch_that_waits_for_a_compile_says_it_once(cold_cache, compiles, monkeypatch):
+    import queue
+
+    said = []
+    monkeypatch.setattr(_launch, "first_compile_hook", said.append)
+    monkeypatch.setattr(_launch, "_announced", set())
+    monkeypatch.setattr(_launch, "_compile_queue", queue.SimpleQueue())  # no compile thread takes anything
+    g, h = _module_kernels("g"), _module_kernels("h")
+    assert _launch.prefetch([g.module, h.module], "cpu") == 2 and said == []
+    _run(g)  # still queued: the launch builds it itself, and says so
+    _run(h)
+    assert [str(d) for d in said] == ["cpu"]  # one line, once per device
 
 
 def test_a_build_error_in_a_module_loaded_ahead_is_raised_where_it_is_launched(cold_cache, compiles):

@@ -97,6 +97,7 @@ def test_a_trimesh_with_cached_normals_is_checked_when_read():
 @pytest.mark.skipif(not wp.is_cuda_available(), reason="no CUDA device here")
 def test_cuda_prepares_the_same_mesh_from_either_check(monkeypatch):
     vertices, faces = _sphere(np.float64, np.int64)
+    vertices[4:6, 0] = [0.25, -0.25]  # within float32's range: prepare() refuses the two beyond it, either way
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     noise = pw.Noise(frequency=2.0, octaves=3, seed=4)
     monkeypatch.setattr(meshes, "CHECK_ON_DEVICE", True)
@@ -105,6 +106,11 @@ def test_cuda_prepares_the_same_mesh_from_either_check(monkeypatch):
     on_host = pw.displace(mesh, noise, amplitude=0.05, device="cuda:0")
     np.testing.assert_array_equal(np.asarray(on_device.vertices), np.asarray(on_host.vertices))
     np.testing.assert_array_equal(np.asarray(on_device.vertex_normals), np.asarray(on_host.vertex_normals))
+    far, _ = _sphere(np.float64, np.int64)  # a vertex at -1e39: the kernels would meet an infinity
+    for on_the_device in (True, False):
+        monkeypatch.setattr(meshes, "CHECK_ON_DEVICE", on_the_device)
+        with pytest.raises(ValueError, match="beyond float32's range"):
+            pw.displace(trimesh.Trimesh(far, faces, process=False), noise, amplitude=0.05, device="cuda:0")
 
 
 def test_a_trimesh_and_a_fortran_order_tuple_take_the_device_path(device):
