@@ -149,9 +149,10 @@ def host_empty(shape, dtype) -> np.ndarray:
 
 def host_copy(array: np.ndarray, dtype=None) -> np.ndarray:
     """A C-contiguous copy of ``array`` (converted to ``dtype`` if given) in reused memory."""
+    from . import _host_parallel  # (here: it imports _launch, which imports this module)
+
     out = host_empty(array.shape, array.dtype if dtype is None else dtype)
-    np.copyto(out, array, casting="unsafe")
-    return out
+    return _host_parallel.copyto(out, np.asarray(array))
 
 
 def host_array(array: wp.array) -> np.ndarray:

@@ -23,7 +23,7 @@ import numbers
 import numpy as np
 import warp as wp
 
-from . import _pool
+from . import _host_parallel, _pool
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
 from ._noise_struct import fade_weights, noise_params
@@ -439,7 +439,7 @@ def displace(
         offsets = _pool.host_array(moved)
         # numpy's type for base + offsets (float16 input gets float32 results, float64 stays float64).
         out = _pool.host_empty(base.shape, np.result_type(base.dtype, offsets.dtype))
-        positions = np.add(base, offsets, out=out)
+        positions = _host_parallel.add(base, offsets, out)
     return _finish(prepared, positions, out_normals, heights)
 
 

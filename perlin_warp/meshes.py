@@ -29,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 import warp as wp
 
-from . import _pool
+from . import _host_parallel, _pool
 from ._warn import warn
 from .polygons import fan_triangulate
 
@@ -132,10 +132,11 @@ def _check_finite(arr: np.ndarray, name: str) -> None:
 def nonfinite_rows(rows: np.ndarray) -> np.ndarray:
     """Indices of the rows of a 2-D float array holding a NaN or an infinity (usually none).
 
-    One cheap reduction first; the row-wise scan only when the sum is not
-    finite (a sum of huge finite values can overflow: then no row is bad).
+    Cheap sums first (of spans of rows, side by side); the row-wise scan only
+    when one is not finite (a sum of huge finite values can overflow: then no
+    row is bad).
     """
-    if np.isfinite(rows.sum(dtype=np.float64)):
+    if _host_parallel.sums_are_finite(rows):
         return np.zeros(0, dtype=np.int64)
     return np.flatnonzero(~np.isfinite(rows).all(axis=1))
 
@@ -164,7 +165,7 @@ def _check_indices(indices: np.ndarray, n: int) -> None:
     info = np.iinfo(indices.dtype)
     if info.min < 0 and n <= info.max + 1:
         # One pass instead of min and max: read as unsigned, a negative index is at least 2^(bits-1) >= n.
-        if int(indices.view(indices.dtype.str.replace("i", "u")).max()) < n:
+        if int(_host_parallel.maximum(indices.view(indices.dtype.str.replace("i", "u")))) < n:
             return
     lo, hi = indices.min(), indices.max()
     if lo < 0 or hi >= n:
@@ -172,8 +173,7 @@ def _check_indices(indices: np.ndarray, n: int) -> None:
 
 
 def _own_int32(triangles: np.ndarray) -> np.ndarray:
-    narrowed = np.ascontiguousarray(triangles, dtype=np.int32)
-    return narrowed.copy() if np.may_share_memory(narrowed, triangles) else narrowed
+    return _pool.host_copy(triangles, np.int32)  # a C-contiguous int32 copy, never the caller's memory
 
 
 def check_host_values(info: MeshInput) -> None:

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import warp as wp
 
-from . import _pool, meshes
+from . import _host_parallel, _pool, meshes
 from ._checks import check_device_mesh
 from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
 from ._warn import warn
@@ -264,19 +264,9 @@ def _total(values: wp.array) -> float:
 
 
 def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-axis ``(min, max)`` of (n, 3) host vertices, in float64.
-
-    numpy reduces an (n, 3) array along axis 0 three numbers at a time;
-    viewed as rows of 3 * 1024 numbers the same reduction runs ~10x faster.
-    """
-    v = np.ascontiguousarray(vertices)
-    k = (len(v) // 1024) * 1024
-    parts = [v[k:]] if k < len(v) else []
-    if k:
-        block = v[:k].reshape(-1, 3 * 1024)
-        parts += [block.min(axis=0).reshape(-1, 3), block.max(axis=0).reshape(-1, 3)]
-    stacked = np.concatenate(parts)
-    return stacked.min(axis=0).astype(np.float64), stacked.max(axis=0).astype(np.float64)
+    """Per-axis ``(min, max)`` of (n, 3) host vertices, n >= 1, in float64."""
+    lo, hi = _host_parallel.column_extremes(np.asarray(vertices))
+    return lo.astype(np.float64), hi.astype(np.float64)
 
 
 def _reach(bounds_min: np.ndarray, bounds_max: np.ndarray) -> float:
