@@ -6,10 +6,11 @@ bounds, the displaced positions (base + offsets), the result's own copy of
 the faces, its normals in float64. numpy runs each on one core; it releases
 the GIL inside these loops, so here slices of the rows go through the
 threads of the launch pool (:func:`perlin_warp._launch._executor`) side by
-side. On the lent 16-core GPU hosts one core copied 2.5 GB/s (a 1M-vertex
-trimesh through ``cuda:0`` spent half its time in such passes); on a 2-core
-machine, where one core nearly fills the memory bandwidth, copies gain
-little and casts and extremes about 1.5x (benchmarks/RESULTS.md).
+side. On the lent 16-core H200 host a 1M-vertex trimesh through ``cuda:0``
+spent about half of its 80 ms in such passes on one core (19 ms for each of
+the result's copies of faces and normals); on a 2-core machine, where one
+core nearly fills the memory bandwidth, copies gain little and casts and
+extremes about 1.5x (benchmarks/RESULTS.md, 2026-12-17).
 
 Same results as the one-core call, bit for bit, on any number of cores:
 every element of a copy, cast or add is computed on its own, and a minimum
