@@ -71,7 +71,8 @@ def _one(op, src, folder):
         wp.init()
         from perlin_warp.obj import read_obj, write_obj
 
-        import perlin_warp._obj_kernels  # noqa: F401  (imported, as the CLI does before it reads)
+        import perlin_warp._obj_kernels  # noqa: F401  (imported, as the CLI does before it reads or writes)
+        import perlin_warp._obj_write_kernels  # noqa: F401
     t0 = time.perf_counter()
     if op == "ours_read":
         read_obj(src)

@@ -5,7 +5,7 @@ How it works
 The layout's runs become *units*: a generated ``v`` / ``vn`` / ``vt`` / ``f``
 line, or a piece of up to 256 KiB of the input copied byte for byte. Units go
 in batches (about 65536 lines' worth) through two Warp CPU kernels
-(:mod:`perlin_warp._obj_kernels`), split across the cores by
+(:mod:`perlin_warp._obj_write_kernels`), split across the cores by
 :func:`perlin_warp._launch.launch_rows`: the first finds the shortest
 round-trip decimals of the float lines (see :mod:`perlin_warp._obj_numbers`)
 and measures every unit, the second writes each unit's text at its offset (a
@@ -167,7 +167,7 @@ def _segments(obj: ObjFile, copy_v: bool, with_normals: bool, aux_lines, extra_n
 
     ``extra_normals = (lo, hi)``: normals beyond the vertices' own, written after the last ``v`` block.
     """
-    from . import _obj_kernels as K
+    from . import _obj_write_kernels as K
 
     layout = obj._layout
     kind = layout.kind
@@ -286,7 +286,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
            corner_normals=None) -> None:
     import warp as wp
 
-    from . import _obj_kernels as K
+    from . import _obj_write_kernels as K
     from ._launch import ROW_OFFSET, launch_rows
 
     device = wp.get_device("cpu")

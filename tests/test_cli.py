@@ -232,6 +232,18 @@ def test_help_and_version(capsys):
     assert capsys.readouterr().out.startswith("perlin-warp ")
 
 
+def test_a_command_loads_only_the_obj_kernels_it_uses(cube, sphere_ply, tmp_path):
+    from perlin_warp import _launch, _obj_kernels, _obj_write_kernels
+
+    reader, writer = (_obj_kernels.count_pieces.module.name, "cpu"), (_obj_write_kernels.measure_units.module.name, "cpu")
+    _launch._loaded.clear()  # (everything is compiled by now: loading again is cheap)
+    assert run("displace", sphere_ply, tmp_path / "from_ply.obj", "--device", "cpu", "-q") == 0
+    assert writer in _launch._loaded and reader not in _launch._loaded
+    _launch._loaded.clear()
+    assert run("displace", cube, tmp_path / "from_obj.ply", "--device", "cpu", "-q") == 0
+    assert reader in _launch._loaded and writer not in _launch._loaded
+
+
 def test_console_entry_returns_mains_exit_code_and_freezes_the_heap(monkeypatch, capsys):
     import gc
 

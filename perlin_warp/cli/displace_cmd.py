@@ -282,22 +282,23 @@ def compiling_ahead(s: Settings, input_path: str, writes_obj: bool, device):
 
     Starts :func:`perlin_warp._launch.prefetch` of the modules the command
     will load, in parallel: before the read when the read itself compiles
-    (an OBJ: its kernels take ~4 s on the 2-core machine, and go last in
-    the queue, so that the read takes them back and builds them itself while
-    the background threads build the rest), else once the file has read
+    (an OBJ: its reading kernels take ~3 s on the 2-core machine, and go
+    last in the queue, so that the read takes them back and builds them
+    itself while the background threads build the rest, the writing
+    kernels among them), else once the file has read
     well (a file that fails to read compiles nothing). With Warp's cache
     warm this does nothing. Only a hint: options it cannot resolve are left
     to the command to report.
     """
     reads_obj = extension(input_path) == ".obj"
     if reads_obj:
-        _compile_ahead(s, True, device)
+        _compile_ahead(s, True, writes_obj, device)
     yield
     if not reads_obj:
-        _compile_ahead(s, writes_obj, device)
+        _compile_ahead(s, False, writes_obj, device)
 
 
-def _compile_ahead(s: Settings, obj: bool, device) -> None:
+def _compile_ahead(s: Settings, reads_obj: bool, writes_obj: bool, device) -> None:
     from .. import _launch
     from ..displace import kernel_modules
 
@@ -310,10 +311,16 @@ def _compile_ahead(s: Settings, obj: bool, device) -> None:
     except (UsageError, ValueError):
         return  # said with the flag's name where the command resolves it
     _launch.prefetch(modules, dev)
-    if obj:
-        from .._obj_kernels import measure_units
+    obj_modules = []
+    if writes_obj:
+        from .._obj_write_kernels import measure_units
 
-        _launch.prefetch([measure_units.module], "cpu")
+        obj_modules.append(measure_units.module)
+    if reads_obj:  # last in the queue: the read, which needs it first, takes it back and builds it itself
+        from .._obj_kernels import count_pieces
+
+        obj_modules.append(count_pieces.module)
+    _launch.prefetch(obj_modules, "cpu")
 
 
 def device_option(name):
