@@ -8,9 +8,9 @@ offset. The kernels follow offsets the host computed and indices
 :func:`perlin_warp.obj.write_obj` checked.
 
 A module apart from the reader's (:mod:`perlin_warp._obj_kernels`): Warp
-builds every function of a module, so one module for both made a command
-that only writes build the reader too, and a first run that does both built
-them one after the other on one core.
+builds a module whole, so with one module for both a command that only
+writes built the reader too, and a first run that does both built them one
+after the other on one core (now side by side where there are cores to spare).
 """
 
 from __future__ import annotations
