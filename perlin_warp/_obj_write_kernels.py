@@ -32,11 +32,6 @@ U_F = wp.constant(5)  # f line of face a
 
 
 @wp.func
-def _byte(text: wp.array(dtype=wp.uint8), i: wp.int64) -> wp.int32:
-    return wp.int32(text[i])
-
-
-@wp.func
 def _comment_of(comments: wp.array2d(dtype=wp.int64), element: wp.int64) -> wp.int64:
     """Row of ``comments`` (sorted by column 0) for ``element``, or -1."""
     lo = wp.int64(0)
@@ -65,9 +60,9 @@ def _comment_length(comments: wp.array2d(dtype=wp.int64), element: wp.int64) -> 
 @wp.func
 def _dangling_continuation(text: wp.array(dtype=wp.uint8), b: wp.int64) -> wp.int64:
     """1 when ``text[:b]`` ends with ``\\`` (or ``\\`` CR): a line end added after it would continue the line."""
-    if b >= wp.int64(1) and _byte(text, b - wp.int64(1)) == 92:
+    if b >= wp.int64(1) and text[b - wp.int64(1)] == wp.uint8(92):
         return wp.int64(1)
-    if b >= wp.int64(2) and _byte(text, b - wp.int64(1)) == 13 and _byte(text, b - wp.int64(2)) == 92:
+    if b >= wp.int64(2) and text[b - wp.int64(1)] == wp.uint8(13) and text[b - wp.int64(2)] == wp.uint8(92):
         return wp.int64(1)
     return wp.int64(0)
 
