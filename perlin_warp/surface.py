@@ -325,7 +325,7 @@ class PrecisionWarning(UserWarning):
 UNRESOLVED_FRACTION = 0.01
 
 
-def _warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
+def warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
     """PrecisionWarning when float32 rounding of the positions is a visible part of an edge."""
     reach = _reach(bounds_min, bounds_max)
     rounding = reach * 2.0**-24
@@ -439,6 +439,18 @@ def prepare(
     # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
     info = read_mesh(mesh, check_values=False)
     dev = resolve_device(device, like=info.points)
+    return prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
+                        target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
+                        crease_angle=crease_angle)
+
+
+def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide: int,
+                 target_edge_length: float | None, max_triangles: int, mask, crease_angle: float | None
+                 ) -> PreparedMesh:
+    """:func:`prepare` of a mesh already read by ``read_mesh(mesh, check_values=False)``, on device ``dev``.
+
+    The options as :func:`prepare` takes them, already checked by :func:`check_prepare_options`.
+    """
     _check_counts(info.n_vertices, info.triangles.shape[0], int(subdivide), dev.is_cuda or crease_angle is not None)
     if info.kind == "warp":
         check_device_mesh(info.points, info.triangles, info.normals)
@@ -503,7 +515,7 @@ def prepare(
         mask = group_means(mask, rep, weld_members(rep) if dev.is_cuda else None)
 
     edge = mean_edge_length(points, triangles, edge_sums, inv_scale=inv_scale)
-    _warn_if_unresolved(bounds_min, bounds_max, edge)
+    warn_if_unresolved(bounds_min, bounds_max, edge)
     return PreparedMesh(
         mesh=info,
         device=dev,
