@@ -15,6 +15,7 @@ from .displace import CoarseMeshWarning, bump, displace, octave_weights, relativ
 from .meshes import DisplacedMesh
 from .normals import vertex_normals
 from ._pool import release as release_pooled_memory
+from . import prepare_cache
 from .params import Noise
 from .resolution import normal_disagreement, resolution_summary
 from .sample import sample
@@ -45,6 +46,7 @@ __all__ = [
     "octave_weights",
     "normal_disagreement",
     "prepare",
+    "prepare_cache",
     "relative_noise",
     "release_pooled_memory",
     "resolution_summary",

@@ -23,7 +23,7 @@ import numbers
 import numpy as np
 import warp as wp
 
-from . import _host_parallel, _pool
+from . import _host_parallel, _pool, prepare_cache
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
 from ._noise_struct import fade_weights, noise_params
@@ -32,7 +32,7 @@ from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, defa
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
 from .params import Noise, check_hessian_frequencies, check_noise
-from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, prepare
+from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh
 
 # Anti-aliasing: an octave has full weight at wavelengths of 4 mean edge
 # lengths or more and fades out linearly to 0 at 2 (the Nyquist limit).
@@ -285,7 +285,8 @@ def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.ar
 
 
 def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device, mask=None,
-              crease_angle=None) -> PreparedMesh:
+              crease_angle=None) -> tuple:
+    """``(prepared mesh, reuse key)``: ``mesh`` itself when prepared, else its (maybe kept) preparation."""
     if isinstance(mesh, PreparedMesh):
         if (subdivide or target_edge_length is not None or not weld or weighting not in (None, mesh.weighting)
                 or crease_angle not in (None, mesh.crease_angle)):
@@ -293,8 +294,9 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
                              "pass them there")
         if device is not None and str(device).lower() != "auto" and mesh.device != resolve_device(device):
             raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
-        return mesh
-    return prepare(
+        return mesh, None
+    # The last preparation of the same host arrays is reused (perlin_warp.prepare_cache).
+    return prepare_cache.prepare_reusing(
         mesh,
         weld=weld,
         weighting="area" if weighting is None else weighting,
@@ -316,8 +318,8 @@ def _displaced_normals(
     All three per output vertex (after a crease split, if any).
     """
     prepared_here = not isinstance(mesh, PreparedMesh)
-    prepared = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device,
-                         mask if prepared_here else None, crease_angle)
+    prepared, reuse_key = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device,
+                                    mask if prepared_here else None, crease_angle)
     noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, direction, midlevel, normals)
     buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
@@ -339,6 +341,8 @@ def _displaced_normals(
         else:
             moved, out_normals, heights = crease.geometric_outputs(moved, positions, out_normals, heights, prepared,
                                                                    buffers)
+    if reuse_key is not None:  # the curvature (or mask gradient) this call computed serves the next one too
+        prepare_cache.keep_computed(reuse_key, prepared)
     return prepared, buffers, moved, out_normals, heights
 
 
@@ -367,6 +371,9 @@ def displace(
     ----------
     mesh : trimesh.Trimesh, pyvista.PolyData, (vertices, faces[, normals]), the same of wp.array, or PreparedMesh
         Not modified. See :mod:`perlin_warp.meshes` for what each kind keeps.
+        A host mesh's preparation is kept for the next call on the same
+        arrays and options (:mod:`perlin_warp.prepare_cache`: same results,
+        faster).
     noise : Noise, optional
         The field, in world units. Default (:func:`default_noise`): 4 octaves
         of the reference noise whose first wavelength is the larger of 10% of

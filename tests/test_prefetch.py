@@ -6,7 +6,7 @@ import warp as wp
 from meshes_for_tests import icosphere
 
 import perlin_warp as pw
-from perlin_warp import _launch
+from perlin_warp import _launch, prepare_cache
 from perlin_warp.displace import kernel_modules
 
 
@@ -172,6 +172,7 @@ def test_kernel_modules_lists_what_a_displace_call_loads(options):
         weld=options.get("weld", True), subdivide=bool(options.get("subdivide")), masked="mask" in options,
         crease_angle=options.get("crease_angle"), device="cpu")}
     _launch._loaded.clear()  # forget what earlier tests loaded (loading again is cheap: all are compiled)
+    prepare_cache.clear()  # a first call on this mesh: it prepares it
     pw.displace((vertices, faces), noise, amplitude=0.05, device="cpu", **options)
     loaded = {name for name, device in _launch._loaded if device == "cpu"}
     assert predicted <= loaded, f"listed but not loaded: {predicted - loaded}"

@@ -1,0 +1,148 @@
+"""The last preparation of host arrays, kept while the same arrays come back.
+
+``displace(mesh, noise)`` on a mesh that is not a :class:`PreparedMesh`
+prepares it first (weld, base normals, curvature: about three quarters of a
+one-octave call on 655k vertices). Calling it again on the same mesh with
+other noise (a slider, a seed sweep, augmenting one mesh many ways) would
+redo all of that; Blender's Displace modifier likewise keeps its base mesh's
+normals between evaluations. This module keeps the last preparation and
+reuses it when a call reads the same arrays with the same options.
+
+Contract
+--------
+* Same bytes: a reused preparation is the one the same call would make
+  (prepare() is deterministic), so results are identical with or without it.
+* Keyed by content, not identity: a 128-bit xxh3 digest of every array the
+  preparation reads (vertices, faces, explicit normals, mask; their dtypes and
+  shapes) plus every option and the device. Changing an array in place gives
+  a new digest and a fresh preparation; ~4 ms per 655k vertices on one core.
+* What is kept: the device arrays only (our own copies; never the caller's
+  memory or mesh object). Results never share memory with the kept arrays.
+* Kept for host input (numpy, trimesh, pyvista) without subdivision or
+  creases; Warp input, subdivided and creased meshes are prepared each call
+  (use :func:`perlin_warp.prepare` to keep those).
+* One preparation at a time, at most :data:`max_bytes` of arrays (on its
+  device: GPU memory for CUDA runs); :func:`clear` lets it go. Thread-safe.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+
+import numpy as np
+import warp as wp
+
+# The largest preparation kept, in bytes of its arrays (a 655k-vertex mesh takes ~43 MB, 10M ~650 MB).
+# 0 turns the reuse off.
+max_bytes = 1 << 30
+
+_lock = threading.Lock()
+_kept: tuple | None = None  # (key, PreparedMesh with its host parts removed)
+
+
+def clear() -> None:
+    """Forget the kept preparation (its arrays go back to the memory pool)."""
+    global _kept
+    with _lock:
+        _kept = None
+
+
+def kept_bytes() -> int:
+    """Bytes of arrays held by the kept preparation (0 when none)."""
+    with _lock:
+        return 0 if _kept is None else _nbytes(_kept[1])
+
+
+def _digest(array) -> tuple:
+    import xxhash  # (here: the CLI never reuses a preparation, and need not import it)
+
+    a = np.ascontiguousarray(array)
+    return a.dtype.str, a.shape, xxhash.xxh3_128_intdigest(a.view(np.uint8).reshape(-1) if a.size else b"")
+
+
+def key_of(info, mask, options: tuple, device) -> tuple | None:
+    """The reuse key of a host input read by ``read_mesh(..., check_values=False)``; None: not reusable."""
+    if max_bytes <= 0 or info.kind == "warp" or isinstance(info.normals, wp.array) or isinstance(mask, wp.array):
+        return None
+    parts = [info.kind, _digest(info.vertices), _digest(info.triangles)]
+    parts.append(None if info.normals is None else _digest(info.normals))
+    parts.append(None if mask is None else _digest(np.asarray(mask)))
+    parts.append(None if info.triangle_face is None else _digest(info.triangle_face))
+    return tuple(parts) + options + (str(device),)
+
+
+def reuse(key, info):
+    """The kept preparation for ``key``, as a PreparedMesh of this call's ``info``; None if not kept."""
+    with _lock:
+        kept = _kept if _kept is not None and _kept[0] == key else None
+    if kept is None:
+        return None
+    prepared = kept[1]
+    # This call's host arrays (equal to the kept ones' by digest) and our checked faces.
+    own = dataclasses.replace(info, triangles=prepared.mesh.triangles, values_checked=True)
+    return dataclasses.replace(prepared, mesh=own, vertices=info.vertices, triangle_face=info.triangle_face)
+
+
+def keep(key, prepared) -> None:
+    """Keep ``prepared`` (made for ``key``) for later calls, if it qualifies and fits."""
+    global _kept
+    if key is None or prepared.levels or prepared.crease is not None or _nbytes(prepared) > max_bytes:
+        return
+    info = prepared.mesh
+    # Without the caller's objects: only our own arrays stay alive.
+    # Without the caller's objects (only our own arrays stay alive); the faces as the device array,
+    # as upload_checked leaves them (on the CPU the same memory as the host int32 copy).
+    bare = dataclasses.replace(info, source=None, vertices=None, normals=None, attributes={},
+                               triangles=prepared.triangles)
+    stripped = dataclasses.replace(prepared, mesh=bare, vertices=None, triangle_face=None)
+    with _lock:
+        _kept = (key, stripped)
+
+
+def keep_computed(key, prepared) -> None:
+    """Give the kept preparation for ``key`` what ``prepared`` computed on first use (curvature, mask gradient)."""
+    with _lock:
+        if _kept is None or _kept[0] != key:
+            return
+        kept = _kept[1]
+        if kept._shape is None:
+            kept._shape = prepared._shape
+        if kept._mask_gradient is None:
+            kept._mask_gradient = prepared._mask_gradient
+
+
+def _nbytes(prepared) -> int:
+    arrays = [prepared.points, prepared.triangles, prepared.rep, prepared.normals, prepared.normals_valid,
+              prepared.mask, prepared._shape, prepared._mask_gradient]
+    if prepared.adjacency is not None:
+        arrays += [prepared.adjacency.items, prepared.adjacency.first, prepared.adjacency.end]
+    return sum(a.capacity for a in arrays if a is not None)
+
+
+def prepare_reusing(mesh, *, weld: bool, weighting: str, subdivide: int, target_edge_length, max_triangles: int,
+                    mask, crease_angle, device):
+    """``(prepare(mesh, ...), key)``: the kept preparation when this is the same input, else a new one (then kept).
+
+    ``key`` (None when the input cannot be kept) is for :func:`keep_computed`
+    once the call has used the preparation.
+    """
+    from ._launch import resolve_device
+    from .meshes import read_mesh
+    from .surface import check_prepare_options, prepare_read, warn_if_unresolved
+
+    check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
+    info = read_mesh(mesh, check_values=False)
+    dev = resolve_device(device, like=info.points)
+    options = (bool(weld), weighting, int(subdivide), target_edge_length, int(max_triangles), crease_angle)
+    key = None if subdivide or crease_angle is not None else key_of(info, mask, options, dev)
+    prepared = None if key is None else reuse(key, info)
+    if prepared is not None:
+        # What prepare() would say again about this mesh.
+        warn_if_unresolved(prepared.bounds_min, prepared.bounds_max, prepared.mean_edge_length)
+        return prepared, key
+    prepared = prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
+                            target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
+                            crease_angle=crease_angle)
+    keep(key, prepared)
+    return prepared, key
