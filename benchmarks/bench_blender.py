@@ -17,8 +17,12 @@ vertex count): ``displace((vertices, faces), noise)`` mesh in -> mesh out
 the numpy call doing Blender's work only (``normals="geometric", weld=False``:
 the displaced triangles' normals, nothing welded; ours by default welds
 coincident vertices and gives the exact normals of the curvature fit), and
-``displace(prepared, noise)`` on a mesh prepared once. Warp's CPU
-device, 1 and 6 octaves; medians of --repeat runs after a warm-up.
+``displace(prepared, noise)`` on a mesh prepared once. Each of the first
+three is timed twice: "first call" with nothing kept from an earlier call
+(what a new mesh costs; compare with Blender's first evaluation), and "again"
+on the same arrays with new noise each run, whose preparation
+:mod:`perlin_warp.prepare_cache` kept (what Blender's warm re-evaluation is).
+Warp's CPU device, 1 and 6 octaves; medians of --repeat runs after a warm-up.
 """
 
 from __future__ import annotations
@@ -85,12 +89,17 @@ def blender_times(python: str, repeat: int) -> dict:
     return json.loads(line[len("RESULT "):])
 
 
-def median(fn, repeat: int) -> float:
-    fn()
+def median(fn, repeat: int, before=None) -> float:
+    """Median seconds of ``fn(i)`` over ``repeat`` runs after a warm-up; ``before()`` runs untimed ahead of each."""
+    if before is not None:
+        before()
+    fn(0)
     times = []
-    for _ in range(repeat):
+    for i in range(repeat):
+        if before is not None:
+            before()
         t = time.perf_counter()
-        fn()
+        fn(i + 1)
         times.append(time.perf_counter() - t)
     return statistics.median(times)
 
@@ -103,37 +112,47 @@ def ours(repeat: int) -> dict:
     wp.init()
     sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
     import perlin_warp as pw
+    from perlin_warp import prepare_cache
 
     sphere = trimesh.creation.icosphere(subdivisions=8)
     vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     out = {"vertices": len(vertices)}
     for octaves in (1, 6):
-        noise = pw.Noise(frequency=4.0, octaves=octaves, seed=1)
         kwargs = dict(amplitude=0.05, device="cpu")
 
-        def tuple_in_out():
-            r = pw.displace((vertices, faces), noise, **kwargs)
+        def noise(i):
+            # A new field each run, as Blender's warm runs change the texture.
+            return pw.Noise(frequency=4.0 + 0.001 * i, octaves=octaves, seed=1)
+
+        def tuple_in_out(i):
+            r = pw.displace((vertices, faces), noise(i), **kwargs)
             return r.vertices, r.normals
 
-        def blenders_work():
-            r = pw.displace((vertices, faces), noise, normals="geometric", weld=False, **kwargs)
+        def blenders_work(i):
+            r = pw.displace((vertices, faces), noise(i), normals="geometric", weld=False, **kwargs)
             return r.vertices, r.normals
 
-        def trimesh_in_out():
-            r = pw.displace(mesh, noise, **kwargs)
+        def trimesh_in_out(i):
+            r = pw.displace(mesh, noise(i), **kwargs)
             return np.asarray(r.vertices), np.asarray(r.vertex_normals)
 
         prepared = pw.prepare((vertices, faces), device="cpu")
         _ = prepared.shape
 
-        def prepared_in_out():
-            r = pw.displace(prepared, noise, amplitude=0.05)
+        def prepared_in_out(i):
+            r = pw.displace(prepared, noise(i), amplitude=0.05)
             return r.vertices, r.normals
 
-        out[f"tuple {octaves}"] = median(tuple_in_out, repeat)
-        out[f"blenders {octaves}"] = median(blenders_work, repeat)
-        out[f"trimesh {octaves}"] = median(trimesh_in_out, repeat)
+        # "first": nothing kept from an earlier call (as for a new mesh); "again": the same arrays
+        # once more, their preparation kept (perlin_warp.prepare_cache).
+        first = prepare_cache.clear
+        out[f"tuple {octaves}"] = median(tuple_in_out, repeat, before=first)
+        out[f"tuple again {octaves}"] = median(tuple_in_out, repeat)
+        out[f"blenders {octaves}"] = median(blenders_work, repeat, before=first)
+        out[f"blenders again {octaves}"] = median(blenders_work, repeat)
+        out[f"trimesh {octaves}"] = median(trimesh_in_out, repeat, before=first)
+        out[f"trimesh again {octaves}"] = median(trimesh_in_out, repeat)
         out[f"prepared {octaves}"] = median(prepared_in_out, repeat)
     return out
 
@@ -152,10 +171,13 @@ def main(argv=None) -> int:
     rows = [
         ("Blender: first evaluation of a fresh object", "first", b),
         ("Blender: warm re-evaluation (texture changed)", "warm", b),
-        ("perlin_warp: numpy mesh in -> mesh out", "tuple", w),
-        ("perlin_warp: the same, Blender's work (geometric, no weld)", "blenders", w),
-        ("perlin_warp: trimesh in -> trimesh out", "trimesh", w),
-        ("perlin_warp: prepared mesh, displaced again", "prepared", w),
+        ("perlin_warp: numpy mesh in -> mesh out, first call", "tuple", w),
+        ("  the same arrays again, new noise (preparation kept)", "tuple again", w),
+        ("perlin_warp: Blender's work (geometric, no weld), first", "blenders", w),
+        ("  the same arrays again, new noise", "blenders again", w),
+        ("perlin_warp: trimesh in -> trimesh out, first call", "trimesh", w),
+        ("  the same trimesh again, new noise", "trimesh again", w),
+        ("perlin_warp: prepare()d mesh, displaced again", "prepared", w),
     ]
     for label, key, source in rows:
         one, six = source[f"{key} 1"], source[f"{key} 6"]

@@ -86,6 +86,9 @@ def bench_pyvista(subdivisions: int, repeat: int):
 
     one = pw.Noise(frequency=4.0, octaves=1)
     six = pw.Noise(frequency=4.0, octaves=6)
+    from perlin_warp import prepare_cache  # (here: bench_prepare imports this file into older checkouts)
+
+    first = prepare_cache.clear
     kwargs = dict(amplitude=0.05, device="cpu", antialias=False)
     vertices, faces = np.asarray(sphere.vertices), np.asarray(sphere.faces)
     prepared = pw.prepare((vertices, faces, vertices), device="cpu")
@@ -93,9 +96,11 @@ def bench_pyvista(subdivisions: int, repeat: int):
     rows = [
         ("pyvista: perlin_noise loop + warp_by_scalar + compute_normals", loop),
         ("pyvista: vtkSampleImplicitFunctionFilter + warp + normals", timed(pyvista_filter, "cpu", repeat)),
-        ("perlin_warp PolyData, 1 octave, geometric normals", timed(lambda: pw.displace(mesh, one, normals="geometric", **kwargs), "cpu", repeat)),
-        ("perlin_warp PolyData, 1 octave, analytic normals", timed(lambda: pw.displace(mesh, one, **kwargs), "cpu", repeat)),
-        ("perlin_warp PolyData, 6 octaves, analytic normals", timed(lambda: pw.displace(mesh, six, **kwargs), "cpu", repeat)),
+        # A first call on the mesh (nothing kept from the one before: perlin_warp.prepare_cache).
+        ("perlin_warp PolyData, 1 octave, geometric normals", timed(lambda: pw.displace(mesh, one, normals="geometric", **kwargs), "cpu", repeat, first)),
+        ("perlin_warp PolyData, 1 octave, analytic normals", timed(lambda: pw.displace(mesh, one, **kwargs), "cpu", repeat, first)),
+        ("perlin_warp PolyData, 6 octaves, analytic normals", timed(lambda: pw.displace(mesh, six, **kwargs), "cpu", repeat, first)),
+        ("  the same PolyData again, 1 octave (preparation kept)", timed(lambda: pw.displace(mesh, one, **kwargs), "cpu", repeat)),
         ("perlin_warp prepared mesh, 1 octave, analytic normals", timed(lambda: pw.displace(prepared, one, amplitude=0.05, antialias=False), "cpu", repeat)),
         ("perlin_warp prepared mesh, 6 octaves, analytic normals", timed(lambda: pw.displace(prepared, six, amplitude=0.05, antialias=False), "cpu", repeat)),
     ]
@@ -249,11 +254,16 @@ def bench_trimesh(device: str, n_vertices: int, repeat: int):
     vertices, faces = torus(n_vertices)
     mesh = trimesh.Trimesh(vertices.astype(np.float64), faces, process=False)
     noise = pw.Noise(frequency=3.0, octaves=6, seed=1)
+    from perlin_warp import prepare_cache
+
+    first = prepare_cache.clear  # each timed call prepares the mesh, as a first call on it does
     pw.displace(mesh, noise, amplitude=0.02, device=device)
-    whole_s = timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat)
+    whole_s = timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat, first)
+    again_s = timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat)
     upload_s = timed(lambda: pw.prepare(mesh, device=device), device, repeat)
     rows = [
         ("trimesh in -> trimesh out (6 octaves, analytic normals)", whole_s),
+        ("  the same trimesh again (preparation kept)", again_s),
         ("  prepare() of the trimesh (upload included)", upload_s),
     ]
     if wp.get_device(device).is_cuda:
@@ -266,7 +276,7 @@ def bench_trimesh(device: str, n_vertices: int, repeat: int):
         where = "on the host" if default else "on the device"
         try:
             rows += [
-                (f"  the same, checked and narrowed {where}", timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat)),
+                (f"  the same, checked and narrowed {where}", timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat, first)),
                 ("  its prepare()", timed(lambda: pw.prepare(mesh, device=device), device, repeat)),
             ]
         finally:

@@ -39,10 +39,16 @@ meshes = {"icosphere 655k": (np.asarray(sphere.vertices), np.asarray(sphere.face
 v, f = torus(1_000_000)
 meshes["torus 1M"] = (v.astype(np.float64), f.astype(np.int64))
 
+try:  # a first call on each mesh: nothing kept from the call before (checkouts since 2026-12-17)
+    from perlin_warp.prepare_cache import clear as forget
+except ImportError:
+    forget = lambda: None
+
 def median(fn):
     fn()
     times = []
     for _ in range(repeat):
+        forget()
         t = time.perf_counter(); fn(); times.append(time.perf_counter() - t)
     return statistics.median(times)
 
