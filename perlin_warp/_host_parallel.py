@@ -118,3 +118,21 @@ def sums_are_finite(array: np.ndarray) -> bool:
     """
     parts = _each_span(lambda a, b: bool(np.isfinite(array[a:b].sum(dtype=np.float64))), len(array), array.nbytes)
     return all(parts)
+
+
+def digest(array: np.ndarray) -> int:
+    """A 128-bit xxh3 digest of ``array``'s bytes (C order), blocks of them hashed side by side.
+
+    The bytes are cut into blocks of :data:`MIN_PARALLEL_BYTES` (fixed, so the
+    value does not depend on the cores); more than one block gives the digest
+    of the blocks' digests. Equal bytes give equal digests; xxh3 is not
+    cryptographic (a key for reuse within a process, not a signature).
+    """
+    import xxhash  # (here: only the preparation reuse needs it)
+
+    data = np.ascontiguousarray(array).reshape(-1).view(np.uint8)
+    if data.size <= MIN_PARALLEL_BYTES:
+        return xxhash.xxh3_128_intdigest(data)
+    starts = range(0, data.size, MIN_PARALLEL_BYTES)
+    futures = [_executor().submit(xxhash.xxh3_128_digest, data[s:s + MIN_PARALLEL_BYTES]) for s in starts]
+    return xxhash.xxh3_128_intdigest(b"".join(f.result() for f in futures))

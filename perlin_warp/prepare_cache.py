@@ -15,7 +15,8 @@ Contract
 * Keyed by content, not identity: a 128-bit xxh3 digest of every array the
   preparation reads (vertices, faces, explicit normals, mask; their dtypes and
   shapes) plus every option and the device. Changing an array in place gives
-  a new digest and a fresh preparation; ~4 ms per 655k vertices on one core.
+  a new digest and a fresh preparation; ~4 ms per 655k vertices on one core
+  (blocks hashed side by side: :func:`perlin_warp._host_parallel.digest`).
 * What is kept: the device arrays only (our own copies; never the caller's
   memory or mesh object). Results never share memory with the kept arrays.
 * Kept for host input (numpy, trimesh, pyvista) without subdivision or
@@ -32,6 +33,8 @@ import threading
 
 import numpy as np
 import warp as wp
+
+from . import _host_parallel
 
 # The largest preparation kept, in bytes of its arrays (a 655k-vertex mesh takes ~43 MB, 10M ~650 MB).
 # 0 turns the reuse off.
@@ -55,10 +58,8 @@ def kept_bytes() -> int:
 
 
 def _digest(array) -> tuple:
-    import xxhash  # (here: the CLI never reuses a preparation, and need not import it)
-
-    a = np.ascontiguousarray(array)
-    return a.dtype.str, a.shape, xxhash.xxh3_128_intdigest(a.view(np.uint8).reshape(-1) if a.size else b"")
+    a = np.asarray(array)
+    return a.dtype.str, a.shape, _host_parallel.digest(a)
 
 
 def key_of(info, mask, options: tuple, device) -> tuple | None:

@@ -88,3 +88,31 @@ def test_an_error_in_one_span_is_raised_after_every_span_is_done(monkeypatch):
         _host_parallel._each_span(part, 8, 1 << 20)
     assert sorted(finished) == [2, 4, 6]  # the others ran to their end first
     assert _launch._executor() is not None  # the pool itself is fine afterwards
+
+
+@pytest.mark.parametrize("nbytes", [0, 24, 4 << 20, (4 << 20) + 8, (13 << 20) + 16])
+def test_digest_is_xxh3_of_the_bytes_or_of_the_blocks_digests(nbytes):
+    import xxhash
+
+    data = np.random.default_rng(nbytes).integers(0, 256, nbytes, dtype=np.uint8)
+    block = _host_parallel.MIN_PARALLEL_BYTES
+    if nbytes <= block:
+        want = xxhash.xxh3_128_intdigest(data.tobytes())
+    else:
+        raw = data.tobytes()
+        want = xxhash.xxh3_128_intdigest(b"".join(xxhash.xxh3_128_digest(raw[s:s + block])
+                                                  for s in range(0, nbytes, block)))
+    assert _host_parallel.digest(data) == want
+    assert _host_parallel.digest(data.view(np.float64) if nbytes % 8 == 0 else data) == want  # bytes, not values
+
+
+def test_digest_sees_one_changed_byte_in_any_block_and_reads_non_contiguous_arrays_in_c_order():
+    a = np.random.default_rng(1).random((700_000, 3))  # 16.8 MB: five blocks
+    base = _host_parallel.digest(a)
+    for row in (0, 200_000, 699_999):
+        b = a.copy()
+        b.view(np.uint8).reshape(-1)[row * 24 + 3] ^= 1
+        assert _host_parallel.digest(b) != base
+    fortran = np.asfortranarray(a)
+    assert _host_parallel.digest(fortran) == base
+    assert _host_parallel.digest(a[::2]) == _host_parallel.digest(np.ascontiguousarray(a[::2]))
