@@ -60,10 +60,12 @@ mesh = trimesh.Trimesh(v.astype(np.float64), f, process=False)
 noise = pw.Noise(frequency=3.0, octaves=6, seed=1)
 for _ in range(3):
     pw.displace(mesh, noise, amplitude=0.02, device="cuda:0")
-pr = cProfile.Profile(); pr.enable()
-for _ in range(5):
+pr = cProfile.Profile()
+for _ in range(5):  # first calls: nothing kept from the call before (perlin_warp.prepare_cache)
+    pw.prepare_cache.clear()
+    pr.enable()
     out = pw.displace(mesh, noise, amplitude=0.02, device="cuda:0"); _ = out.vertex_normals
-pr.disable()
+    pr.disable()
 pstats.Stats(pr).sort_stats("tottime").print_stats(25)
 PY
       ;;
