@@ -326,8 +326,9 @@ def _cell_array(cells):
     """CSR ``(offsets, connectivity)`` of a vtkCellArray."""
     from vtkmodules.util.numpy_support import vtk_to_numpy
 
-    offsets = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64)
-    connectivity = vtk_to_numpy(cells.GetConnectivityArray()).astype(np.int64)
+    # Views of VTK's own (64-bit) ids where they are int64: callers only read them.
+    offsets = vtk_to_numpy(cells.GetOffsetsArray()).astype(np.int64, copy=False)
+    connectivity = vtk_to_numpy(cells.GetConnectivityArray()).astype(np.int64, copy=False)
     return offsets, connectivity
 
 
@@ -344,6 +345,22 @@ def _strip_triangles(offsets: np.ndarray, connectivity: np.ndarray):
     return np.stack([a, b, connectivity[base + 2]], axis=1).astype(np.int32), strip
 
 
+def _triangle_connectivity(cells) -> np.ndarray | None:
+    """The (m, 3) corner ids of a vtkCellArray whose m >= 1 cells are all triangles (a view); else None."""
+    from vtkmodules.util.numpy_support import vtk_to_numpy
+
+    n = cells.GetNumberOfCells()
+    if n == 0 or cells.GetNumberOfConnectivityIds() != 3 * n:
+        return None
+    fixed = getattr(cells, "IsStorageFixedSize", None)  # VTK >= 9.6: implicit offsets, nothing to read
+    if fixed is not None and fixed():
+        if cells.GetCellSize(0) != 3:
+            return None
+    elif not np.array_equal(vtk_to_numpy(cells.GetOffsetsArray()), np.arange(0, 3 * n + 1, 3)):
+        return None
+    return vtk_to_numpy(cells.GetConnectivityArray()).reshape(-1, 3)
+
+
 def _read_pyvista(mesh) -> MeshInput:
     # hasattr on the class: on the instance it would build the whole face array.
     if not hasattr(type(mesh), "faces") or not hasattr(type(mesh), "n_strips"):
@@ -351,17 +368,26 @@ def _read_pyvista(mesh) -> MeshInput:
     vertices = _host_vertices(np.asarray(mesh.points))
     # Cell ids run over verts, lines, polys, strips in this order (VTK).
     first_poly = mesh.n_verts + mesh.n_lines
-    polys = _cell_array(mesh.GetPolys())
-    # VTK's ids are 64-bit: checked before the triangles narrow them to int32 (2**32 + 5 would be 5).
-    _check_indices(polys[1], len(vertices))
-    triangles, poly = fan_triangulate(*polys)
-    triangle_face = first_poly + poly
-    if mesh.n_strips:
-        strips = _cell_array(mesh.GetStrips())
-        _check_indices(strips[1], len(vertices))
-        strip_triangles, strip = _strip_triangles(*strips)
-        triangles = np.concatenate([triangles, strip_triangles])
-        triangle_face = np.concatenate([triangle_face, first_poly + mesh.GetPolys().GetNumberOfCells() + strip])
+    corners = None if mesh.n_strips else _triangle_connectivity(mesh.GetPolys())
+    if corners is not None:
+        # Triangles only: narrowed once, straight into our own int32 copy (in parallel), after the
+        # range check of VTK's 64-bit ids (2**32 + 5 would narrow to 5). Triangle i is cell
+        # first_poly + i, and needs no map when the polys are the only cells.
+        _check_indices(corners, len(vertices))
+        triangles = _own_int32(corners)
+        triangle_face = None if first_poly == 0 else first_poly + np.arange(len(corners))
+    else:
+        polys = _cell_array(mesh.GetPolys())
+        _check_indices(polys[1], len(vertices))  # (before the triangles narrow them to int32)
+        triangles, poly = fan_triangulate(*polys)
+        triangle_face = first_poly + poly
+        if mesh.n_strips:
+            strips = _cell_array(mesh.GetStrips())
+            _check_indices(strips[1], len(vertices))
+            strip_triangles, strip = _strip_triangles(*strips)
+            triangles = np.concatenate([triangles, strip_triangles])
+            triangle_face = np.concatenate([triangle_face, first_poly + mesh.GetPolys().GetNumberOfCells() + strip])
+        triangles = _own_int32(_some_triangles(triangles))  # indices checked above
     normals = None
     name = mesh.point_data.active_normals_name or ("Normals" if "Normals" in mesh.point_data else None)
     if name is not None:
@@ -371,7 +397,7 @@ def _read_pyvista(mesh) -> MeshInput:
         source=mesh,
         vertices=vertices,
         points=None,
-        triangles=_own_int32(_some_triangles(triangles)),  # indices checked above
+        triangles=triangles,
         triangle_face=triangle_face,
         normals=normals,
     )

@@ -417,3 +417,53 @@ def test_face_indices_of_any_integer_type_are_checked_against_the_vertex_count(d
             _check_indices(broken, n)
         with pytest.raises(ValueError, match=f"faces refer to vertex {bad}"):
             _check_indices(broken[:, ::-1], n)  # not contiguous
+
+
+def _explicit_triangle_cells(faces):
+    """A vtkCellArray of triangles with explicit (stored) offsets, as VTK before 9.6 always kept them."""
+    from vtkmodules.util.numpy_support import numpy_to_vtk
+    from vtkmodules.vtkCommonDataModel import vtkCellArray
+
+    offsets = numpy_to_vtk(np.arange(0, 3 * len(faces) + 1, 3, dtype=np.int64), deep=True)
+    connectivity = numpy_to_vtk(np.ascontiguousarray(faces, dtype=np.int64).reshape(-1), deep=True)
+    cells = vtkCellArray()
+    cells.SetData(offsets, connectivity)
+    return cells
+
+
+@pytest.mark.parametrize("offsets", ["as pyvista builds them", "explicit"])
+def test_pyvista_triangles_read_the_same_as_the_same_tuple(offsets):
+    pv = pytest.importorskip("pyvista")
+    from perlin_warp.meshes import read_mesh
+
+    vertices, faces = icosphere(2)
+    mesh = pv.PolyData.from_regular_faces(vertices, faces)
+    if offsets == "explicit":
+        mesh.SetPolys(_explicit_triangle_cells(faces))
+    info = read_mesh(mesh)
+    np.testing.assert_array_equal(info.triangles, faces)
+    assert info.triangles.dtype == np.int32 and info.triangle_face is None
+    np.testing.assert_array_equal(pw.displace(mesh, NOISE, amplitude=0.05, device="cpu").points,
+                                  pw.displace((mesh.points, faces), NOISE, amplitude=0.05, device="cpu").vertices)
+
+
+def test_pyvista_vertex_cells_before_the_triangles_keep_their_cell_data_through_subdivision():
+    pv = pytest.importorskip("pyvista")
+    vertices, faces = icosphere(1)
+    mesh = pv.PolyData.from_regular_faces(vertices, faces)
+    mesh.verts = np.array([1, 0, 1, 5])  # two vertex cells: cell ids 0 and 1, the triangles 2 ..
+    mesh.cell_data["cell_id"] = np.arange(mesh.n_cells)
+    out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
+    # Each input triangle becomes 4, in order; each keeps its cell's data (vertex cells are not surface).
+    np.testing.assert_array_equal(out.cell_data["cell_id"], 2 + np.repeat(np.arange(len(faces)), 4))
+
+
+def test_pyvista_triangle_indices_out_of_range_are_refused():
+    pv = pytest.importorskip("pyvista")
+    vertices, faces = icosphere(1)
+    bad = faces.copy()
+    bad[3, 2] = len(vertices)
+    mesh = pv.PolyData.from_regular_faces(vertices, faces)
+    mesh.SetPolys(_explicit_triangle_cells(bad))
+    with pytest.raises(ValueError, match=f"faces refer to vertex {len(vertices)}"):
+        pw.displace(mesh, NOISE, amplitude=0.05, device="cpu")
