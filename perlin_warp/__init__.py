@@ -14,8 +14,8 @@ from .curl import curl
 from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise
 from .meshes import DisplacedMesh
 from .normals import vertex_normals
-from ._pool import release as release_pooled_memory
 from . import prepare_cache
+from .prepare_cache import release_memory as release_pooled_memory
 from .params import Noise
 from .resolution import normal_disagreement, resolution_summary
 from .sample import sample

@@ -133,6 +133,8 @@ def digest(array: np.ndarray) -> int:
     data = np.ascontiguousarray(array).reshape(-1).view(np.uint8)
     if data.size <= MIN_PARALLEL_BYTES:
         return xxhash.xxh3_128_intdigest(data)
-    starts = range(0, data.size, MIN_PARALLEL_BYTES)
-    futures = [_executor().submit(xxhash.xxh3_128_digest, data[s:s + MIN_PARALLEL_BYTES]) for s in starts]
+    blocks = [data[s:s + MIN_PARALLEL_BYTES] for s in range(0, data.size, MIN_PARALLEL_BYTES)]
+    if cpu_threads() == 1:
+        return xxhash.xxh3_128_intdigest(b"".join(xxhash.xxh3_128_digest(b) for b in blocks))
+    futures = [_executor().submit(xxhash.xxh3_128_digest, b) for b in blocks]
     return xxhash.xxh3_128_intdigest(b"".join(f.result() for f in futures))

@@ -352,11 +352,10 @@ def _triangle_connectivity(cells) -> np.ndarray | None:
     n = cells.GetNumberOfCells()
     if n == 0 or cells.GetNumberOfConnectivityIds() != 3 * n:
         return None
-    fixed = getattr(cells, "IsStorageFixedSize", None)  # VTK >= 9.6: implicit offsets, nothing to read
-    if fixed is not None and fixed():
-        if cells.GetCellSize(0) != 3:
-            return None
-    elif not np.array_equal(vtk_to_numpy(cells.GetOffsetsArray()), np.arange(0, 3 * n + 1, 3)):
+    # VTK >= 9.6 stores cells of one size with implicit offsets: with 3n ids, that size is 3.
+    fixed = getattr(cells, "IsStorageFixedSize", None)
+    if (fixed is None or not fixed()) and not np.array_equal(vtk_to_numpy(cells.GetOffsetsArray()),
+                                                             np.arange(0, 3 * n + 1, 3)):
         return None
     return vtk_to_numpy(cells.GetConnectivityArray()).reshape(-1, 3)
 

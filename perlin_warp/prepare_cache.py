@@ -62,15 +62,43 @@ def _digest(array) -> tuple:
     return a.dtype.str, a.shape, _host_parallel.digest(a)
 
 
+def _mask_digest(mask):
+    """The digest of a host mask as its check will read it; None when it is not a plain numeric array.
+
+    (Such masks are prepared afresh each call, so that the mask's own check gives its message.)
+    """
+    try:
+        m = np.asarray(mask)
+    except (TypeError, ValueError):  # ragged lists and the like
+        return None
+    return _digest(m) if m.dtype.kind in "biuf" else None
+
+
+def _settings() -> tuple:
+    """Module settings a preparation's bits or checks depend on (changed only by tests and benchmarks)."""
+    from . import _launch, meshes, surface
+
+    return (_launch.MAX_SCATTER_THREADS, _launch._MIN_ROWS_PER_THREAD, meshes.CHECK_ON_DEVICE,
+            surface.MAX_VERTICES, surface.MAX_TRIANGLES, surface.MIN_DIAGONAL)
+
+
 def key_of(info, mask, options: tuple, device) -> tuple | None:
     """The reuse key of a host input read by ``read_mesh(..., check_values=False)``; None: not reusable."""
     if max_bytes <= 0 or info.kind == "warp" or isinstance(info.normals, wp.array) or isinstance(mask, wp.array):
         return None
+    # Too large to be kept (its points, normals, rep, validity flags and faces alone): not even hashed.
+    if info.n_vertices * 29 + len(info.triangles) * 12 > max_bytes:
+        return None
+    mask_part = None
+    if mask is not None:
+        mask_part = _mask_digest(mask)
+        if mask_part is None:
+            return None
     parts = [info.kind, _digest(info.vertices), _digest(info.triangles)]
     parts.append(None if info.normals is None else _digest(info.normals))
-    parts.append(None if mask is None else _digest(np.asarray(mask)))
+    parts.append(mask_part)
     parts.append(None if info.triangle_face is None else _digest(info.triangle_face))
-    return tuple(parts) + options + (str(device),)
+    return tuple(parts) + options + _settings() + (str(device),)
 
 
 def reuse(key, info):
@@ -91,7 +119,6 @@ def keep(key, prepared) -> None:
     if key is None or prepared.levels or prepared.crease is not None or _nbytes(prepared) > max_bytes:
         return
     info = prepared.mesh
-    # Without the caller's objects: only our own arrays stay alive.
     # Without the caller's objects (only our own arrays stay alive); the faces as the device array,
     # as upload_checked leaves them (on the CPU the same memory as the host int32 copy).
     bare = dataclasses.replace(info, source=None, vertices=None, normals=None, attributes={},
@@ -103,14 +130,19 @@ def keep(key, prepared) -> None:
 
 def keep_computed(key, prepared) -> None:
     """Give the kept preparation for ``key`` what ``prepared`` computed on first use (curvature, mask gradient)."""
+    global _kept
+    if prepared.device.is_cuda:
+        # Finished before another thread (maybe on another stream) can read it.
+        wp.synchronize_stream(wp.get_stream(prepared.device))
     with _lock:
         if _kept is None or _kept[0] != key:
             return
         kept = _kept[1]
-        if kept._shape is None:
-            kept._shape = prepared._shape
-        if kept._mask_gradient is None:
-            kept._mask_gradient = prepared._mask_gradient
+        shape = kept._shape if kept._shape is not None else prepared._shape
+        gradient = kept._mask_gradient if kept._mask_gradient is not None else prepared._mask_gradient
+        grown = dataclasses.replace(kept, _shape=shape, _mask_gradient=gradient)
+        # Still within max_bytes with them, or not kept at all.
+        _kept = (key, grown) if _nbytes(grown) <= max_bytes else None
 
 
 def _nbytes(prepared) -> int:
@@ -135,15 +167,26 @@ def prepare_reusing(mesh, *, weld: bool, weighting: str, subdivide: int, target_
     check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
     info = read_mesh(mesh, check_values=False)
     dev = resolve_device(device, like=info.points)
-    options = (bool(weld), weighting, int(subdivide), target_edge_length, int(max_triangles), crease_angle)
+    # (max_triangles only matters with target_edge_length; the values as given: prepare checks them.)
+    options = (bool(weld), weighting, target_edge_length, None if target_edge_length is None else max_triangles)
     key = None if subdivide or crease_angle is not None else key_of(info, mask, options, dev)
     prepared = None if key is None else reuse(key, info)
     if prepared is not None:
         # What prepare() would say again about this mesh.
         warn_if_unresolved(prepared.bounds_min, prepared.bounds_max, prepared.mean_edge_length)
         return prepared, key
+    if key is not None:
+        clear()  # the kept preparation goes before the new one is made: one of them in memory, not two
     prepared = prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
                             target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
                             crease_angle=crease_angle)
     keep(key, prepared)
     return prepared, key
+
+
+def release_memory() -> int:
+    """:func:`clear`, then free every idle pooled buffer (``perlin_warp.release_pooled_memory``); returns the bytes freed."""
+    from . import _pool
+
+    clear()
+    return _pool.release()

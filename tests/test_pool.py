@@ -8,7 +8,7 @@ import trimesh
 import warp as wp
 
 import perlin_warp as pw
-from perlin_warp import _pool
+from perlin_warp import _pool, prepare_cache
 from meshes_for_tests import icosphere
 
 
@@ -85,8 +85,10 @@ def test_results_do_not_depend_on_what_reused_memory_held(empty_pool, monkeypatc
     results = []
     for byte in (0xFF, 0x00):
         monkeypatch.setattr(_pool, "POISON", byte)
+        prepare_cache.clear()  # each call prepares the mesh again, in the poisoned memory
         results.append(_bumpy(mesh))
     monkeypatch.setattr(_pool, "limit_bytes", 0)
+    prepare_cache.clear()
     _pool.release()
     results.append(_bumpy(mesh))
     for other in results[1:]:

@@ -256,3 +256,59 @@ def test_a_pyvista_mesh_changed_in_place_is_prepared_again(count_preparations):
     want = _fresh(mesh.copy(), NOISE)
     np.testing.assert_array_equal(got.points, want.points)
     np.testing.assert_array_equal(got.point_data["Normals"], want.point_data["Normals"])
+
+
+@pytest.mark.parametrize("mask", [(x for x in range(3)), [[0.5], [0.5, 0.5]], {}], ids=["generator", "ragged", "dict"])
+def test_bad_masks_get_the_masks_own_message_after_a_good_call(mask):
+    v, f = icosphere(3)
+    pw.displace((v, f), NOISE, device="cpu", mask=np.ones(len(v)))
+    with pytest.raises(ValueError, match="mask must be one number per vertex"):
+        pw.displace((v, f), NOISE, device="cpu", mask=mask)
+
+
+def test_a_mask_of_python_numbers_works_as_without_reuse():
+    from fractions import Fraction
+
+    v, f = icosphere(3)
+    mask = np.array([Fraction(1, 2)] * len(v), dtype=object)  # not hashed as bytes: prepared each call
+    want = _fresh((v, f), NOISE, mask=np.full(len(v), 0.5))
+    for _ in range(2):
+        _same(pw.displace((v, f), NOISE, device="cpu", mask=mask), want)
+
+
+def test_max_triangles_is_read_only_with_target_edge_length(count_preparations):
+    v, f = icosphere(3)
+    first = pw.displace((v, f), NOISE, device="cpu", max_triangles=None)  # not read: no target_edge_length
+    _same(pw.displace((v, f), NOISE, device="cpu", max_triangles=10), first)
+    assert len(count_preparations) == 1
+    edge = pw.prepare((v, f), device="cpu").mean_edge_length
+    unlimited = pw.displace((v, f), NOISE, device="cpu", target_edge_length=10 * edge, max_triangles=float("inf"))
+    _same(unlimited, first)  # already fine enough: no subdivision
+
+
+def test_a_changed_scatter_setting_prepares_again(monkeypatch, count_preparations):
+    from perlin_warp import _launch
+
+    v, f = icosphere(6)  # enough faces for two scatter chunks
+    pw.displace((v, f), NOISE, device="cpu")
+    monkeypatch.setattr(_launch, "MAX_SCATTER_THREADS", 1)  # other chunks, other rounding
+    got = pw.displace((v, f), NOISE, device="cpu")
+    assert len(count_preparations) == 2
+    _same(got, _fresh((v, f), NOISE))
+
+
+def test_what_a_call_adds_stays_within_max_bytes(monkeypatch):
+    v, f = icosphere(4)
+    pw.displace((v, f), NOISE, device="cpu", normals="geometric")
+    # Room for the mesh, not for its curvature (12 bytes a vertex) too.
+    monkeypatch.setattr(prepare_cache, "max_bytes", prepare_cache.kept_bytes() + 6 * len(v))
+    pw.displace((v, f), NOISE, device="cpu")
+    assert prepare_cache.kept_bytes() == 0
+
+
+def test_release_pooled_memory_lets_the_kept_preparation_go():
+    v, f = icosphere(4)
+    pw.displace((v, f), NOISE, device="cpu")
+    assert prepare_cache.kept_bytes() > 0
+    pw.release_pooled_memory()
+    assert prepare_cache.kept_bytes() == 0

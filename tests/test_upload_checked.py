@@ -103,6 +103,7 @@ def test_cuda_prepares_the_same_mesh_from_either_check(monkeypatch):
     monkeypatch.setattr(meshes, "CHECK_ON_DEVICE", True)
     on_device = pw.displace(mesh, noise, amplitude=0.05, device="cuda:0")
     monkeypatch.setattr(meshes, "CHECK_ON_DEVICE", False)
+    pw.prepare_cache.clear()  # (the setting is part of the reuse key too: prepared again either way)
     on_host = pw.displace(mesh, noise, amplitude=0.05, device="cuda:0")
     np.testing.assert_array_equal(np.asarray(on_device.vertices), np.asarray(on_host.vertices))
     np.testing.assert_array_equal(np.asarray(on_device.vertex_normals), np.asarray(on_host.vertex_normals))
