@@ -456,11 +456,12 @@ def device_vertices(vertices, device, checked: bool = False) -> wp.array:
         return vertices
     given = vertices if checked else _host_vertices(vertices)
     if device.is_cpu and given.dtype != np.float32:
-        # The float32 copy is the CPU array itself: converted straight into reused memory.
+        # The float32 copy is the CPU array itself: converted straight into reused memory (over the cores).
         points = _pool.empty(given.shape[0], dtype=wp.vec3, device=device)
-        np.copyto(points.numpy(), given, casting="unsafe")
+        _host_parallel.copyto(points.numpy(), given)
         return points
-    host = np.ascontiguousarray(given, dtype=np.float32)
+    # For CUDA, converted over the cores into reused host memory, then uploaded.
+    host = given if given.dtype == np.float32 and given.flags.c_contiguous else _pool.host_copy(given, np.float32)
     # A fresh float32 copy (from float64 input) can become the CPU array itself; the caller's own
     # float32 array is copied, so that changing it later changes nothing prepared.
     return wp.array(host, dtype=wp.vec3, device=device, copy=not (device.is_cpu and host is not given))
@@ -596,7 +597,8 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
         process=False,
         validate=False,
     )
-    _give_content_hashes(out)  # before the first use of trimesh's cache: setting the normals is one
+    # Before the first use of trimesh's cache (setting the normals is one).
+    _give_content_hashes(out, src.faces if subdivided is None else None)
     out.vertex_normals = _pool.host_copy(normals, np.float64)  # what trimesh keeps (it would convert)
     for key, value in vertex_attributes.items():
         out.vertex_attributes[key] = value
@@ -608,7 +610,7 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     return out
 
 
-def _give_content_hashes(mesh) -> None:
+def _give_content_hashes(mesh, faces_copied_from=None) -> None:
     """Hand a new Trimesh the content hashes of its vertices and faces, computed without a copy.
 
     trimesh's cache checks its data by hashing every array (``TrackedArray.__hash__``:
@@ -617,14 +619,26 @@ def _give_content_hashes(mesh) -> None:
     the call on CUDA. The same function over the arrays' own C-contiguous
     memory gives the same value (the same bytes) without the copy; a later
     change to an array marks it modified as before, so trimesh then rehashes.
-    Skipped for any array without the bookkeeping this relies on (another
-    trimesh version): trimesh then hashes it itself, slower but correct.
+    ``faces_copied_from``: the TrackedArray the faces are a byte-for-byte copy
+    of; its hash, when trimesh holds a current one, is the faces' hash too (the
+    larger of the two arrays, not hashed again). Skipped for any array without
+    the bookkeeping this relies on (another trimesh version): trimesh then
+    hashes it itself, slower but correct.
     """
     from trimesh import caching
 
+    def tracked(array):
+        return (isinstance(array, caching.TrackedArray) and array.flags.c_contiguous
+                and getattr(array, "_dirty_hash", None) is True)
+
+    source = faces_copied_from
+    if (tracked(mesh.faces) and isinstance(source, caching.TrackedArray)
+            and getattr(source, "_dirty_hash", None) is False and isinstance(getattr(source, "_hashed", None), int)
+            and source.dtype == mesh.faces.dtype and source.shape == mesh.faces.shape):
+        mesh.faces._hashed = source._hashed
+        mesh.faces._dirty_hash = False
     for array in (mesh.vertices, mesh.faces):
-        if (isinstance(array, caching.TrackedArray) and array.flags.c_contiguous
-                and getattr(array, "_dirty_hash", None) is True):
+        if tracked(array):
             array._hashed = caching.hash_fast(array.view(np.ndarray).reshape(-1).view(np.uint8))
             array._dirty_hash = False
 

@@ -359,10 +359,13 @@ def test_trimesh_results_carry_trimeshs_own_content_hashes_and_still_notice_chan
     from trimesh import caching
 
     vertices, faces = icosphere(3)
-    result = displace(trimesh.Trimesh(vertices, faces, process=False), NOISE, amplitude=0.05, device="cpu")
-    for array in (result.vertices, result.faces):
-        assert array._dirty_hash is False
-        assert array.__hash__() == caching.hash_fast(np.asarray(array).tobytes(order="C"))  # hash() would fold it
+    hashed = trimesh.Trimesh(vertices, faces, process=False)
+    hashed.faces.__hash__()  # a trimesh that hashed its faces already: the result's copy takes that value
+    for source in (trimesh.Trimesh(vertices, faces, process=False), hashed):
+        result = displace(source, NOISE, amplitude=0.05, device="cpu")
+        for array in (result.vertices, result.faces):
+            assert array._dirty_hash is False
+            assert array.__hash__() == caching.hash_fast(np.asarray(array).tobytes(order="C"))  # hash() would fold it
     given = np.array(result.vertex_normals, copy=True)
     assert "vertex_normals" in result._cache.cache
     result.vertices[0] += 0.5  # trimesh marks the array modified and rehashes at the next cache use
