@@ -14,16 +14,24 @@ Contract
   (prepare() is deterministic), so results are identical with or without it.
 * Keyed by content, not identity: a 128-bit xxh3 digest of every array the
   preparation reads (vertices, faces, explicit normals, mask; their dtypes and
-  shapes) plus every option and the device. Changing an array in place gives
-  a new digest and a fresh preparation; ~4 ms per 655k vertices on one core
-  (blocks hashed side by side: :func:`perlin_warp._host_parallel.digest`).
+  shapes) plus every option, the device and the module settings that change
+  a preparation's bits. Changing an array in place gives a new digest and a
+  fresh preparation. The digest of a 655k-vertex float64 / int64 mesh (47 MB)
+  took 2-4 ms on the 2-core dev VM (blocks hashed side by side:
+  :func:`perlin_warp._host_parallel.digest`).
+* Inputs it cannot key exactly (a mask that is not a numeric array, Warp
+  arrays) are prepared each call, with the same checks and messages.
 * What is kept: the device arrays only (our own copies; never the caller's
   memory or mesh object). Results never share memory with the kept arrays.
 * Kept for host input (numpy, trimesh, pyvista) without subdivision or
   creases; Warp input, subdivided and creased meshes are prepared each call
   (use :func:`perlin_warp.prepare` to keep those).
 * One preparation at a time, at most :data:`max_bytes` of arrays (on its
-  device: GPU memory for CUDA runs); :func:`clear` lets it go. Thread-safe.
+  device: GPU memory for CUDA runs; 42.6 MB for a 655k-vertex mesh with its
+  curvature); :func:`clear` or ``perlin_warp.release_pooled_memory()`` lets
+  it go, and a new mesh replaces it (the old one is dropped before the new
+  one is made). Thread-safe: threads on different meshes take turns at the
+  one place, each still getting its own correct preparation.
 """
 
 from __future__ import annotations
@@ -36,7 +44,7 @@ import warp as wp
 
 from . import _host_parallel
 
-# The largest preparation kept, in bytes of its arrays (a 655k-vertex mesh takes ~43 MB, 10M ~650 MB).
+# The largest preparation kept, in bytes of its arrays (a 655k-vertex mesh takes 42.6 MB, so 10M ~650 MB).
 # 0 turns the reuse off.
 max_bytes = 1 << 30
 
