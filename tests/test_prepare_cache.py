@@ -312,3 +312,23 @@ def test_release_pooled_memory_lets_the_kept_preparation_go():
     assert prepare_cache.kept_bytes() > 0
     pw.release_pooled_memory()
     assert prepare_cache.kept_bytes() == 0
+
+
+@pytest.mark.parametrize("options", [
+    dict(direction="z"), dict(direction="vector"), dict(direction="curl"), dict(normals="geometric", weighting="angle"),
+    dict(midlevel=0.25, antialias=False), dict(mask="ramp"), dict(weld=False),
+], ids=lambda o: ",".join(o))
+def test_every_kind_of_call_gets_the_bytes_of_a_fresh_preparation(options):
+    v, f = seamed()
+    options = dict(options)
+    if options.get("mask") == "ramp":
+        options["mask"] = (v[:, 2] - v[:, 2].min()) / np.ptp(v[:, 2])
+    for function in (pw.displace, pw.bump):
+        want = []
+        for noise in (NOISE, OTHER_NOISE):
+            prepare_cache.clear()
+            want.append(function((v, f), noise, device="cpu", **options))  # each from a fresh preparation
+        prepare_cache.clear()
+        function((v, f), OTHER_NOISE, device="cpu", **options)  # kept, with whatever it computed
+        for noise, expected in zip((NOISE, OTHER_NOISE), want):
+            _same(function((v, f), noise, device="cpu", **options), expected)
