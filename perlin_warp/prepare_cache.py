@@ -168,13 +168,9 @@ def prepare_reusing(mesh, *, weld: bool, weighting: str, subdivide: int, target_
     ``key`` (None when the input cannot be kept) is for :func:`keep_computed`
     once the call has used the preparation.
     """
-    from ._launch import resolve_device
-    from .meshes import read_mesh
-    from .surface import check_prepare_options, prepare_read, warn_if_unresolved
+    from .surface import prepare_read, read_for_prepare, warn_if_unresolved
 
-    check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
-    info = read_mesh(mesh, check_values=False)
-    dev = resolve_device(device, like=info.points)
+    info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device)
     # (max_triangles only matters with target_edge_length; the values as given: prepare checks them.)
     options = (bool(weld), weighting, target_edge_length, None if target_edge_length is None else max_triangles)
     key = None if subdivide or crease_angle is not None else key_of(info, mask, options, dev)

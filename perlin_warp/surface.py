@@ -435,13 +435,18 @@ def prepare(
         Warp input is checked on its device (face indices in range, finite
         vertices and normals), with a few scalars read back.
     """
-    check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
-    # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
-    info = read_mesh(mesh, check_values=False)
-    dev = resolve_device(device, like=info.points)
+    info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device)
     return prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
                         target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
                         crease_angle=crease_angle)
+
+
+def read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device) -> tuple:
+    """``(MeshInput, device)`` for :func:`prepare_read`, after the option checks that need no mesh work."""
+    check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
+    # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
+    info = read_mesh(mesh, check_values=False)
+    return info, resolve_device(device, like=info.points)
 
 
 def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide: int,
