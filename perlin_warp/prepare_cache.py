@@ -139,9 +139,11 @@ def keep(key, prepared) -> None:
 def keep_computed(key, prepared) -> None:
     """Give the kept preparation for ``key`` what ``prepared`` computed on first use (curvature, mask gradient)."""
     global _kept
-    if prepared.device.is_cuda:
-        # Finished before another thread (maybe on another stream) can read it.
-        wp.synchronize_stream(wp.get_stream(prepared.device))
+    with _lock:
+        kept = _kept[1] if _kept is not None and _kept[0] == key else None
+    if kept is None or not _adds_to(kept, prepared):
+        return  # nothing new to publish (the usual reused call): no wait on the stream either
+    _wait_for_stream(prepared.device)
     with _lock:
         if _kept is None or _kept[0] != key:
             return
@@ -151,6 +153,18 @@ def keep_computed(key, prepared) -> None:
         grown = dataclasses.replace(kept, _shape=shape, _mask_gradient=gradient)
         # Still within max_bytes with them, or not kept at all.
         _kept = (key, grown) if _nbytes(grown) <= max_bytes else None
+
+
+def _wait_for_stream(device) -> None:
+    """Finish the work queued on ``device`` before another thread (maybe on another stream) can read it."""
+    if device.is_cuda:
+        wp.synchronize_stream(wp.get_stream(device))
+
+
+def _adds_to(kept, prepared) -> bool:
+    """Whether ``prepared`` computed a part that ``kept`` lacks."""
+    return ((kept._shape is None and prepared._shape is not None)
+            or (kept._mask_gradient is None and prepared._mask_gradient is not None))
 
 
 def _nbytes(prepared) -> int:

@@ -332,3 +332,19 @@ def test_every_kind_of_call_gets_the_bytes_of_a_fresh_preparation(options):
         function((v, f), OTHER_NOISE, device="cpu", **options)  # kept, with whatever it computed
         for noise, expected in zip((NOISE, OTHER_NOISE), want):
             _same(function((v, f), noise, device="cpu", **options), expected)
+
+
+def test_only_a_call_that_computed_something_new_publishes_it(monkeypatch, device):
+    """A reused call whose curvature is already kept neither waits on the CUDA stream nor republishes."""
+    waits = []
+    real_wait = prepare_cache._wait_for_stream
+    monkeypatch.setattr(prepare_cache, "_wait_for_stream", lambda d: (waits.append(d), real_wait(d)))
+    v, f = icosphere(3)
+    pw.displace((v, f), NOISE, device=device)  # prepares, then computes and publishes the curvature
+    kept_after_first = prepare_cache._kept[1]
+    assert kept_after_first._shape is not None
+    published_waits = len(waits)
+    for noise in (OTHER_NOISE, NOISE):
+        pw.displace((v, f), noise, device=device)
+    assert prepare_cache._kept[1] is kept_after_first  # not replaced by an equal copy
+    assert published_waits == 1 and len(waits) == 1  # the first call's curvature; none after
