@@ -1,6 +1,7 @@
 """``perlin-warp batch`` on a dataset of ~80 meshes (2k-100k vertices) against the I/O floor, in one run.
 
     python benchmarks/bench_batch.py [--files 80] [--workers 1,2] [--repeat 1] [--device cpu] [--keep DIR]
+                                     [--variants K]
 
 The dataset (made in a temporary folder, or in --keep DIR): tori of exact
 vertex counts spread log-uniformly over 2k-100k and a few icospheres, half
@@ -9,9 +10,13 @@ fresh process (interpreter start, imports and, for the batch, cluster
 start-up and kernel warm-up counted), median of --repeat:
 
 * VTK loop: one process reading and writing every file with VTK's readers and
-  writers (vtkOBJReader / vtkPLYReader, vtkOBJWriter / vtkPLYWriter): the I/O floor;
+  writers (vtkOBJReader / vtkPLYReader, vtkOBJWriter / vtkPLYWriter): the I/O floor
+  (with ``--variants K``: each file read once and written K times);
 * displace_file loop: one process running perlin-warp's per-file job on every
-  file, no Dask (the batch's work without its engine);
+  file, no Dask (the batch's work without its engine); with ``--variants K``
+  > 1, K jobs per file, each reading the file afresh, and again keeping the
+  file and its preparation between a file's variants (``keep_input``, what a
+  batch worker does);
 * ``perlin-warp batch --workers N`` for each N of --workers;
 * ``perlin-warp batch`` over one tiny file: the fixed cost of a batch (cluster
   start, Warp start-up, warm-up, shutdown), with the fewest and the most workers.
@@ -42,14 +47,15 @@ ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 
 VTK_LOOP = """
 import os, sys, vtk
-src, dst = sys.argv[1], sys.argv[2]
+src, dst, variants = sys.argv[1], sys.argv[2], int(sys.argv[3])
 for name in sorted(os.listdir(src)):
-    ext = os.path.splitext(name)[1]
+    stem, ext = os.path.splitext(name)
     reader = vtk.vtkOBJReader() if ext == ".obj" else vtk.vtkPLYReader()
     reader.SetFileName(os.path.join(src, name)); reader.Update()
-    writer = vtk.vtkOBJWriter() if ext == ".obj" else vtk.vtkPLYWriter()
-    if ext == ".ply": writer.SetFileTypeToBinary()
-    writer.SetFileName(os.path.join(dst, name)); writer.SetInputData(reader.GetOutput()); writer.Write()
+    for v in range(variants):  # one read, one write per output
+        writer = vtk.vtkOBJWriter() if ext == ".obj" else vtk.vtkPLYWriter()
+        if ext == ".ply": writer.SetFileTypeToBinary()
+        writer.SetFileName(os.path.join(dst, f"{stem}_v{v}{ext}")); writer.SetInputData(reader.GetOutput()); writer.Write()
 """
 
 DISPLACE_LOOP = """
@@ -58,9 +64,12 @@ from perlin_warp.cli import _quiet_warp
 from perlin_warp.cli.displace_cmd import displace_file
 from perlin_warp.cli.options import DEFAULTS, Settings
 _quiet_warp()
-src, dst, device = sys.argv[1], sys.argv[2], sys.argv[3]
+src, dst, device, variants, keep = sys.argv[1], sys.argv[2], sys.argv[3], int(sys.argv[4]), sys.argv[5] == "keep"
 for i, name in enumerate(sorted(os.listdir(src))):
-    displace_file(os.path.join(src, name), os.path.join(dst, name), Settings(dict(DEFAULTS, seed=i, device=device)))
+    stem, ext = os.path.splitext(name)
+    for v in range(variants):
+        displace_file(os.path.join(src, name), os.path.join(dst, f"{stem}_v{v}{ext}"),
+                      Settings(dict(DEFAULTS, seed=i * variants + v, device=device)), keep_input=keep)
 """
 
 
@@ -135,6 +144,7 @@ def main(argv=None):
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--keep", metavar="DIR", help="make the dataset (and outputs) here, not in a temporary folder")
     parser.add_argument("--no-vtk", action="store_true", help="leave out the VTK row (for machines without VTK)")
+    parser.add_argument("--variants", type=int, default=1, help="outputs per input (perlin-warp batch --variants)")
     args = parser.parse_args(argv)
     counts = [int(w) for w in args.workers.split(",")]
 
@@ -156,10 +166,16 @@ def main(argv=None):
         py = sys.executable
         batch = [py, "-m", "perlin_warp", "batch"]
         rows = [] if args.no_vtk else [("VTK read + write loop, one process (I/O floor)",
-                                        lambda: [py, "-c", VTK_LOOP, src, fresh()])]
-        rows += [("displace_file loop, one process, no Dask", lambda: [py, "-c", DISPLACE_LOOP, src, fresh(), args.device])]
+                                        lambda: [py, "-c", VTK_LOOP, src, fresh(), str(args.variants)])]
+        k = str(args.variants)
+        rows += [("displace_file loop, one process, no Dask",
+                  lambda: [py, "-c", DISPLACE_LOOP, src, fresh(), args.device, k, "read"])]
+        if args.variants > 1:
+            rows += [("  the same, each file kept for its variants",
+                      lambda: [py, "-c", DISPLACE_LOOP, src, fresh(), args.device, k, "keep"])]
         rows += [(f"perlin-warp batch --workers {n}",
-                  lambda n=n: batch + [src, "--out-dir", fresh(), "--workers", str(n), "--device", args.device, "-q"])
+                  lambda n=n: batch + [src, "--out-dir", fresh(), "--workers", str(n), "--device", args.device, "-q",
+                                       "--variants", k])
                  for n in counts]
         rows += [(f"  fixed cost: batch of 1 tiny file, --workers {n}",
                   lambda n=n: batch + [tiny, "--out-dir", fresh(), "--workers", str(n), "--device", args.device, "-q"])
@@ -171,13 +187,13 @@ def main(argv=None):
     load = os.getloadavg()[0]
     print(f"# perlin-warp batch benchmark, {time.strftime('%Y-%m-%d')}, {platform.node()} ({os.cpu_count()} cores, "
           f"load {load:.1f} at the end), device {args.device}: {n_files} files, {n_vertices:,} vertices, "
-          f"{size_mb:.0f} MB; whole commands, median of {args.repeat}\n")
-    print(f"| {'command':<52} | {'s':>6} | {'x VTK loop':>10} | {'x 1 worker':>10} | {'files/s':>7} | {'CPU s':>6} |")
-    print(f"|{'-' * 54}|{'-' * 7}:|{'-' * 11}:|{'-' * 11}:|{'-' * 8}:|{'-' * 7}:|")
+          f"{size_mb:.0f} MB, {args.variants} output(s) each; whole commands, median of {args.repeat}\n")
+    print(f"| {'command':<52} | {'s':>6} | {'x VTK loop':>10} | {'x 1 worker':>10} | {'outputs/s':>9} | {'CPU s':>6} |")
+    print(f"|{'-' * 54}|{'-' * 7}:|{'-' * 11}:|{'-' * 11}:|{'-' * 10}:|{'-' * 7}:|")
     for label, (seconds, cpu) in results:
         fixed = label.strip().startswith("fixed")
         rel = f"{seconds / one:>10.2f}" if one and label.startswith("perlin-warp batch") else f"{'':>10}"
-        rate = f"{'':>7}" if fixed else f"{n_files / seconds:>7.1f}"
+        rate = f"{'':>9}" if fixed else f"{n_files * args.variants / seconds:>9.1f}"
         print(f"| {label:<52} | {seconds:>6.2f} | {seconds / floor:>10.2f} | {rel} | {rate} | {cpu:>6.2f} |")
     print("\nCPU s: user + system time of the command's whole process tree (less sensitive to a shared machine's "
           "load).")

@@ -5,7 +5,10 @@
 record; nothing in it depends on the worker or on the order of tasks, so a
 batch output is byte for byte what ``perlin-warp displace IN OUT --seed S``
 writes with the same options. It never raises for a bad input: the record
-says ``failed`` with the one-sentence message.
+says ``failed`` with the one-sentence message. A worker keeps the last local
+input it read, and its preparation, for the next task on the same bytes
+(:mod:`perlin_warp.cli.kept_input`): the variants of one input read it once
+per worker, with the same outputs.
 
 Writing: a local output is made inside the run's staging folder (see
 :class:`perlin_warp._batch_plan.Task`) and renamed into place, so the output
@@ -70,8 +73,10 @@ def run_task(task: Task) -> dict:
         warnings.simplefilter("always")
         try:
             paths = _Paths(task)
+            # The next variant of a local input on this worker reads and prepares it no more (a URL's
+            # scratch copy is a new file each time: not kept).
             done = displace_file(paths.local_input(), paths.staged, Settings(dict(task.settings)),
-                                 progress=Progress(quiet=True, stream=notes))
+                                 progress=Progress(quiet=True, stream=notes), keep_input="://" not in task.input)
             record["output_size"] = paths.publish()
             record.update(status="ok", vertices=done.n_vertices, faces=done.n_faces,
                           resolved=normalized(done.resolved), device=done.resolved.get("device"))

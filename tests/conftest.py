@@ -10,6 +10,7 @@ wp.config.log_level = wp.LOG_WARNING  # no banner, no module-load lines
 wp.init()
 
 from perlin_warp import _pool, prepare_cache  # noqa: E402
+from perlin_warp.cli import kept_input  # noqa: E402
 
 # Reused CPU buffers come back filled with 0xFF bytes (NaN, -1) in every test: a kernel that
 # reads memory it has not written gets garbage, not a previous call's plausible numbers.
@@ -20,8 +21,9 @@ DEVICES = ["cpu"] + (["cuda:0"] if wp.is_cuda_available() else [])
 
 @pytest.fixture(autouse=True)
 def no_kept_preparation():
-    """Every test starts with no preparation kept from another test (perlin_warp.prepare_cache)."""
+    """Every test starts with no preparation and no file kept from another test (prepare_cache, cli.kept_input)."""
     prepare_cache.clear()
+    kept_input.clear()
     yield
 
 

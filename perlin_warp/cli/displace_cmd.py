@@ -16,10 +16,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import __version__, _pool
+from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..meshes import nonfinite_rows, result_arrays
-from ..surface import PrecisionWarning, host_bounds
+from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, host_bounds
+from . import kept_input
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, save, vertex_mask
 from .options import (
@@ -107,13 +108,19 @@ def checked_diagonal(path: str, vertices) -> float:
 
 
 def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool = False,
-                  progress: Progress | None = None, preview_path: str | None = None) -> FileResult:
+                  progress: Progress | None = None, preview_path: str | None = None,
+                  keep_input: bool = False) -> FileResult:
     """Displace the mesh file ``input_path`` and write ``output_path`` atomically.
 
     ``s`` holds the merged options (:func:`perlin_warp.cli.options.settings`);
     lengths are resolved against this file's own size. Raises
     :class:`UsageError` for bad options and :class:`CliError` for files that
     cannot be read or written; ``output_path`` is then untouched.
+
+    ``keep_input``: keep the file read and its preparation for the next call
+    on the same bytes (:mod:`perlin_warp.cli.kept_input`,
+    :mod:`perlin_warp.prepare_cache`; what a batch worker does between the
+    variants of one input). The output is the same bytes either way.
     """
     start = time.perf_counter()
     progress = progress or Progress(quiet=True)
@@ -126,7 +133,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
 
     progress.enable_for_file(input_path)
     with compiling_ahead(s, input_path, extension(output_path) == ".obj", device), progress.stage("load"):
-        loaded = load(input_path, faithful_obj=faithful)
+        if keep_input:
+            loaded, _ = kept_input.load_keeping(input_path, faithful)
+        else:
+            loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(input_path, loaded.vertices)
 
@@ -137,17 +147,16 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         _check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
     stage = "prepare" + (" and subdivide" if subdividing else "")
     with progress.warnings_as_lines(PrecisionWarning), progress.stage(stage):
+        options = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
+                       target_edge_length=target_edge_length, mask=None if s.mask is None else vertex_mask(loaded, s.mask),
+                       crease_angle=s.crease_angle, device=device)
+        reuse_key = None
         try:
-            prepared = pw.prepare(
-                loaded.mesh,
-                weld=s.weld,
-                weighting=s.weighting,
-                subdivide=int(s.subdivide),
-                target_edge_length=target_edge_length,
-                mask=None if s.mask is None else vertex_mask(loaded, s.mask),
-                crease_angle=s.crease_angle,
-                device=device,
-            )
+            if keep_input:
+                prepared, reuse_key = prepare_cache.prepare_reusing(loaded.mesh, max_triangles=DEFAULT_MAX_TRIANGLES,
+                                                                    **options)
+            else:
+                prepared = pw.prepare(loaded.mesh, **options)
         except ValueError as exc:  # the options were checked: this is the mesh's content
             raise CliError(f"{input_path!r}: {exc}") from None
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
@@ -162,6 +171,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                               midlevel=s.midlevel, antialias=s.antialias)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
+    if reuse_key is not None:
+        prepare_cache.keep_computed(reuse_key, prepared)  # the curvature this job computed, for the next variant
     heights = result_arrays(result)[2]
 
     with progress.stage("save"):

@@ -1,0 +1,166 @@
+"""The file a batch worker keeps between jobs (perlin_warp.cli.kept_input): same bytes as a fresh job, never stale."""
+
+import io
+import os
+
+import numpy as np
+import pytest
+import trimesh
+
+from meshes_for_tests import icosphere, uv_seamed_sphere
+from perlin_warp import prepare_cache, surface
+from perlin_warp.cli import displace_cmd, files, kept_input
+from perlin_warp.cli.displace_cmd import displace_file
+from perlin_warp.cli.errors import CliError
+from perlin_warp.cli.options import DEFAULTS, Settings
+from perlin_warp.cli.progress import Progress
+
+
+def seamed_obj(path, scale=1.0):
+    """A sphere with a UV seam (coincident vertices), written as v / vt / f v/vt lines, with a group."""
+    v, f, uv = uv_seamed_sphere()
+    with open(path, "w") as out:
+        out.write("# seamed\no sphere\n")
+        out.writelines(f"v {a * scale:.9g} {b * scale:.9g} {c * scale:.9g}\n" for a, b, c in v)
+        out.writelines(f"vt {a:.9g} {b:.9g}\n" for a, b in uv)
+        out.write("g half\n")
+        out.writelines(f"f {a}/{a} {b}/{b} {c}/{c}\n" for a, b, c in f + 1)
+    return str(path)
+
+
+def job(source, output, keep, **options):
+    values = dict(DEFAULTS, device="cpu", quiet=True)
+    values.update(options)
+    notes = io.StringIO()
+    done = displace_file(str(source), str(output), Settings(values), progress=Progress(quiet=True, stream=notes),
+                         keep_input=keep)
+    return done, notes.getvalue()
+
+
+@pytest.fixture
+def counted(monkeypatch):
+    """``{"load": n, "prepare": m}``: how often a file was really read and a mesh really prepared."""
+    counts = {"load": 0, "prepare": 0}
+    real_load, real_prepare = files.load, surface.prepare_read
+
+    def load(*args, **kwargs):
+        counts["load"] += 1
+        return real_load(*args, **kwargs)
+
+    def prepare_read(*args, **kwargs):
+        counts["prepare"] += 1
+        return real_prepare(*args, **kwargs)
+
+    monkeypatch.setattr(files, "load", load)
+    monkeypatch.setattr(displace_cmd, "load", load)
+    monkeypatch.setattr(surface, "prepare_read", prepare_read)
+    return counts
+
+
+@pytest.mark.parametrize("options", [
+    {},  # faithful OBJ -> OBJ
+    {"bump": True},
+    {"octaves": 6, "fractal": "ridged", "normals": "geometric"},
+    {"subdivide": 1},  # read for a topology change (split at the seam), prepared again each job
+    {"crease_angle": 40.0},
+], ids=["faithful", "bump", "ridged-geometric", "subdivide", "creases"])
+def test_variants_write_the_bytes_of_fresh_jobs(tmp_path, options, counted):
+    source = seamed_obj(tmp_path / "in.obj")
+    fresh = []
+    for seed in (1, 2, 3):
+        job(source, tmp_path / f"fresh{seed}.obj", False, seed=seed, **options)
+        fresh.append((tmp_path / f"fresh{seed}.obj").read_bytes())
+    loads = counted["load"]
+    kept = []
+    for seed in (1, 2, 3):
+        job(source, tmp_path / f"kept{seed}.obj", True, seed=seed, **options)
+        kept.append((tmp_path / f"kept{seed}.obj").read_bytes())
+    assert kept == fresh
+    assert len(set(kept)) == 3  # the seeds did change the outputs
+    assert counted["load"] - loads == 1  # read once for the three jobs
+
+
+def test_the_preparation_and_its_curvature_are_made_once(tmp_path, counted):
+    source = seamed_obj(tmp_path / "in.obj")
+    for seed in range(3):
+        job(source, tmp_path / f"out{seed}.obj", True, seed=seed)
+    assert counted["prepare"] == 1
+    assert prepare_cache._kept[1]._shape is not None  # the first job's curvature, kept for the others
+
+
+def test_other_formats_and_a_mask(tmp_path):
+    v, f = icosphere(3)
+    colours = np.zeros((len(v), 4), np.uint8)
+    colours[:, 0] = (255 * (v[:, 2] > 0)).astype(np.uint8)
+    colours[:, 3] = 255
+    source = tmp_path / "in.ply"
+    trimesh.Trimesh(v, f, vertex_colors=colours, process=False).export(source)
+    for seed in (4, 5):
+        job(source, tmp_path / f"fresh{seed}.ply", False, seed=seed, mask="red")
+        job(source, tmp_path / f"kept{seed}.ply", True, seed=seed, mask="red")
+        assert (tmp_path / f"kept{seed}.ply").read_bytes() == (tmp_path / f"fresh{seed}.ply").read_bytes()
+
+
+def test_a_rewritten_file_is_read_again_whatever_its_size_and_times_say(tmp_path, counted):
+    source = seamed_obj(tmp_path / "in.obj", scale=1.0)
+    job(source, tmp_path / "first.obj", True, seed=1)
+    stat = os.stat(source)
+    text = open(source).read()
+    assert "\nv 0 0 1\n" in text
+    text = text.replace("\nv 0 0 1\n", "\nv 0 0 2\n", 1)  # a pole vertex moved: other bytes, the same size
+    with open(source, "w") as out:
+        out.write(text)
+    os.utime(source, ns=(stat.st_atime_ns, stat.st_mtime_ns))
+    assert os.stat(source).st_size == stat.st_size and os.stat(source).st_mtime_ns == stat.st_mtime_ns
+    loads = counted["load"]
+    job(source, tmp_path / "kept.obj", True, seed=1)
+    assert counted["load"] == loads + 1
+    job(source, tmp_path / "fresh.obj", False, seed=1)
+    assert (tmp_path / "kept.obj").read_bytes() == (tmp_path / "fresh.obj").read_bytes()
+    assert (tmp_path / "kept.obj").read_bytes() != (tmp_path / "first.obj").read_bytes()
+
+
+def test_a_bad_file_is_refused_at_every_job_and_not_kept(tmp_path):
+    source = tmp_path / "bad.obj"
+    source.write_text("v 0 0 0\nf 1 2 3\n")
+    for _ in range(2):
+        with pytest.raises(CliError, match="out of range"):
+            job(source, tmp_path / "out.obj", True)
+    assert kept_input._kept is None
+    assert not (tmp_path / "out.obj").exists()
+
+
+def test_a_new_file_replaces_the_kept_one_which_goes_first(tmp_path, monkeypatch):
+    a = seamed_obj(tmp_path / "a.obj")
+    b = seamed_obj(tmp_path / "b.obj", scale=2.0)
+    job(a, tmp_path / "a_out.obj", True)
+    held_while_reading = []
+    real_load = files.load
+
+    def load(*args, **kwargs):
+        held_while_reading.append(kept_input._kept)
+        return real_load(*args, **kwargs)
+
+    monkeypatch.setattr(files, "load", load)
+    job(b, tmp_path / "b_out.obj", True)
+    assert held_while_reading == [None]
+    assert kept_input._kept[0][0] == os.path.abspath(b)
+    kept_input.clear()
+    assert kept_input._kept is None
+
+
+def test_the_kept_arrays_are_read_only(tmp_path):
+    source = seamed_obj(tmp_path / "in.obj")
+    job(source, tmp_path / "out.obj", True)
+    loaded = kept_input._kept[1]
+    for array in (loaded.obj.vertices, loaded.mesh[0], loaded.mesh[1], loaded.obj.face_offsets):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0
+
+
+def test_files_over_the_limit_are_read_each_time(tmp_path, monkeypatch, counted):
+    source = seamed_obj(tmp_path / "in.obj")
+    monkeypatch.setattr(kept_input, "max_file_bytes", os.path.getsize(source) - 1)
+    for seed in range(2):
+        job(source, tmp_path / f"out{seed}.obj", True, seed=seed)
+    assert counted["load"] == 2 and kept_input._kept is None
