@@ -93,6 +93,15 @@ def run_task(task: Task) -> dict:
     return record
 
 
+def release_kept() -> None:
+    """Let go of the input file and preparation this worker kept for the next variant (end of a run)."""
+    from . import prepare_cache
+    from .cli import kept_input
+
+    kept_input.clear()
+    prepare_cache.clear()
+
+
 def new_record(task: Task, warp_version: str | None = None) -> dict:
     """The manifest record of ``task`` before it ran: status ``failed``, nothing measured yet."""
     return {

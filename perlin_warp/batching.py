@@ -44,7 +44,7 @@ from ._batch_manifest import ManifestWriter
 from ._batch_plan import Job, plan_job
 from ._batch_progress import BatchProgress
 from ._batch_staging import StagingArea
-from ._batch_task import ignore_interrupts, init_worker, new_record, run_task, warm_up
+from ._batch_task import ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
 from .cli.errors import CliError, UsageError
 from .cli.files import extension
 from .cli.options import DEFAULTS, settings
@@ -288,6 +288,10 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 elif verbose:
                     bar.say(f"perlin-warp: wrote {task.output}: {record['vertices']} vertices, "
                             f"{record['faces']} faces, {record['seconds']:.2f} s")
+            if not local:
+                # Workers that outlive this run let go of the last input and preparation they kept.
+                with contextlib.suppress(Exception):
+                    engine.run(release_kept)
         except KeyboardInterrupt:
             # Stop scheduling; a second Ctrl-C must not cut the shutdown (and the staging clean-up) short.
             if threading.current_thread() is threading.main_thread():

@@ -102,6 +102,22 @@ def test_failures_stay_local_and_records_reproduce_through_displace(client, tmp_
         sorted((r["output"], r["status"], r["seed"]) for r in records)
 
 
+def _kept_on_worker():
+    from perlin_warp import prepare_cache
+    from perlin_warp.cli import kept_input
+
+    return kept_input._kept is not None, prepare_cache.kept_bytes()
+
+
+def test_workers_of_a_callers_cluster_keep_nothing_after_the_run(client, tmp_path):
+    data = dataset(tmp_path / "data", broken=False)
+    records = pw.batch(str(data), str(tmp_path / "out"), client=client, variants=3, device="cpu")
+    assert {r["status"] for r in records} == {"ok"}
+    # (during the run each worker kept its last input: the variants' bytes are checked above and in
+    # tests/test_kept_input.py)
+    assert set(client.run(_kept_on_worker).values()) == {(False, 0)}
+
+
 def test_resume_skips_what_is_done_and_redoes_what_changed(client, tmp_path):
     data = dataset(tmp_path / "data", broken=False)
     out = tmp_path / "out"
