@@ -164,3 +164,15 @@ def test_files_over_the_limit_are_read_each_time(tmp_path, monkeypatch, counted)
     for seed in range(2):
         job(source, tmp_path / f"out{seed}.obj", True, seed=seed)
     assert counted["load"] == 2 and kept_input._kept is None
+
+
+def test_every_variant_says_what_a_fresh_job_says(tmp_path):
+    v, f = icosphere(3)
+    source = tmp_path / "far.obj"
+    with open(source, "w") as out:  # 0.1 units across, 2e4 from the origin: float32 does not resolve it
+        out.writelines(f"v {a * 0.05 + 2e4:.12g} {b * 0.05:.12g} {c * 0.05:.12g}\n" for a, b, c in v)
+        out.writelines(f"f {a} {b} {c}\n" for a, b, c in f + 1)
+    _, fresh = job(source, tmp_path / "fresh.obj", False, seed=1)
+    assert "float32 does not resolve" in fresh
+    said = [job(source, tmp_path / f"kept{seed}.obj", True, seed=seed)[1] for seed in (1, 2, 3)]
+    assert said == [fresh] * 3  # the reused preparation says it again (the batch records it per output)
