@@ -6,9 +6,10 @@ record; nothing in it depends on the worker or on the order of tasks, so a
 batch output is byte for byte what ``perlin-warp displace IN OUT --seed S``
 writes with the same options. It never raises for a bad input: the record
 says ``failed`` with the one-sentence message. A worker keeps the last local
-input it read, and its preparation, for the next task on the same bytes
-(:mod:`perlin_warp.cli.kept_input`): the variants of one input read it once
-per worker, with the same outputs.
+input it read, and its preparation, for its next task on the same bytes
+(:mod:`perlin_warp.cli.kept_input`): the variants of one input that reach a
+worker one after another are read once there. The outputs do not depend on
+it (a worker that runs tasks in several threads may read a file in each).
 
 Writing: a local output is made inside the run's staging folder (see
 :class:`perlin_warp._batch_plan.Task`) and renamed into place, so the output
@@ -75,8 +76,10 @@ def run_task(task: Task) -> dict:
             paths = _Paths(task)
             # The next variant of a local input on this worker reads and prepares it no more (a URL's
             # scratch copy is a new file each time: not kept).
-            done = displace_file(paths.local_input(), paths.staged, Settings(dict(task.settings)),
-                                 progress=Progress(quiet=True, stream=notes), keep_input="://" not in task.input)
+            source = paths.local_input()
+            done = displace_file(source, paths.staged, Settings(dict(task.settings)),
+                                 progress=Progress(quiet=True, stream=notes), keep_input="://" not in task.input,
+                                 mtllib_folder=paths.mtllib_folder(source))
             record["output_size"] = paths.publish()
             record.update(status="ok", vertices=done.n_vertices, faces=done.n_faces,
                           resolved=normalized(done.resolved), device=done.resolved.get("device"))
@@ -159,6 +162,16 @@ class _Paths:
         except OSError as exc:
             raise CliError(f"cannot read input {self.task.input!r}: {exc}") from None
         return self.source
+
+    def mtllib_folder(self, source: str) -> str:
+        """The folder an OBJ output's ``mtllib`` paths are made relative to: the output's own.
+
+        With a URL input or output there is no local path between them: the
+        lines stay as written (the folder given is the input's own).
+        """
+        if "://" in self.task.input or "://" in self.task.output:
+            return os.path.dirname(os.path.abspath(source))
+        return os.path.dirname(os.path.abspath(self.task.output))
 
     def publish(self) -> int:
         """Move the finished output into place (one rename, or one upload); its size in bytes."""

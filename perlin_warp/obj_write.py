@@ -72,7 +72,8 @@ def _check_structure(obj: ObjFile) -> None:
 
 
 def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarray | None = None, *,
-              header: str | None = None, corner_normals: np.ndarray | None = None) -> None:
+              header: str | None = None, corner_normals: np.ndarray | None = None,
+              folder: str | None = None) -> None:
     """Write ``obj`` back with new vertex positions and, optionally, new normals.
 
     Parameters
@@ -101,6 +102,10 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
         blocks as above, the others after the last block.
     header : str, optional
         Written first as ``#`` comment lines (one per line of ``header``).
+    folder : str, optional
+        The folder the file is meant for, when it is written elsewhere first
+        and moved there afterwards (a batch's staging folder): ``mtllib``
+        paths are made relative to it. Default: ``path``'s own folder.
 
     Raises
     ------
@@ -152,7 +157,8 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
     try:
         with os.fdopen(fd, "wb") as f:
-            _write(f, obj, vertices, normals, copy_v, header, directory, corner_normals)
+            _write(f, obj, vertices, normals, copy_v, header, directory if folder is None else os.path.abspath(folder),
+                   corner_normals)
         os.replace(tmp, path)
     except BaseException:
         try:

@@ -74,3 +74,18 @@ def test_remote_output_needs_a_local_manifest(tmp_path):
     write_obj(tmp_path / "a.obj")
     with pytest.raises(UsageError, match="give --manifest a local file"):
         plan_job([str(tmp_path / "a.obj")], "memory://bumpy", dict(DEFAULTS))
+
+
+def test_mtllib_paths_are_made_relative_to_the_final_output_not_the_staging_folder(tmp_path):
+    (tmp_path / "in").mkdir()
+    source = write_obj(tmp_path / "in" / "a.obj")
+    source.write_text("mtllib a.mtl\nusemtl rock\n" + source.read_text())
+    (tmp_path / "in" / "a.mtl").write_text("newmtl rock\nKd 0.5 0.5 0.5\n")
+    job = plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS, device="cpu", seed=3))
+    (task,) = job.tasks
+    assert run_task(task)["status"] == "ok"
+    reference = tmp_path / "out" / "reference.obj"
+    assert main(["displace", task.input, str(reference), "--device", "cpu", "--seed", str(task.seed), "-q"]) == 0
+    written = (tmp_path / "out" / "a.obj").read_bytes()
+    assert b"\nmtllib ../in/a.mtl\n" in written
+    assert written == reference.read_bytes()

@@ -37,6 +37,12 @@ def job(source, output, keep, **options):
     return done, notes.getvalue()
 
 
+@pytest.fixture(autouse=True)
+def settled_at_once(monkeypatch):
+    """Files made by a test just now count as settled (kept_input waits SETTLED_SECONDS after a change)."""
+    monkeypatch.setattr(kept_input, "SETTLED_SECONDS", -1.0)
+
+
 @pytest.fixture
 def counted(monkeypatch):
     """``{"load": n, "prepare": m}``: how often a file was really read and a mesh really prepared."""
@@ -176,3 +182,86 @@ def test_every_variant_says_what_a_fresh_job_says(tmp_path):
     assert "float32 does not resolve" in fresh
     said = [job(source, tmp_path / f"kept{seed}.obj", True, seed=seed)[1] for seed in (1, 2, 3)]
     assert said == [fresh] * 3  # the reused preparation says it again (the batch records it per output)
+
+
+def test_a_file_that_changed_while_it_was_read_is_not_kept(tmp_path, monkeypatch, counted):
+    """A rewrite in place (cp, rsync --inplace) caught half way: the job reads what it read; nothing is kept."""
+    source = seamed_obj(tmp_path / "in.obj")
+    whole = open(source, "rb").read()
+    faces_from = whole.index(b"\nf ")
+    half = whole[:whole.index(b"\nf ", (faces_from + len(whole)) // 2) + 1]  # a valid OBJ with half the faces
+    real_load = files.load
+
+    def load_during_a_rewrite(path, faithful_obj):
+        with open(path, "r+b") as f:
+            f.truncate(0)
+            f.write(half)
+        try:
+            return real_load(path, faithful_obj=faithful_obj)
+        finally:
+            with open(path, "r+b") as f:
+                f.write(whole)  # the rewrite ends: the bytes the file had before
+
+    monkeypatch.setattr(files, "load", load_during_a_rewrite)
+    job(source, tmp_path / "racing.obj", True, seed=1)
+    assert kept_input._kept is None
+    monkeypatch.setattr(files, "load", real_load)
+    assert open(source, "rb").read() == whole
+    for seed in (2, 3):
+        job(source, tmp_path / f"kept{seed}.obj", True, seed=seed)
+        job(source, tmp_path / f"fresh{seed}.obj", False, seed=seed)
+        assert (tmp_path / f"kept{seed}.obj").read_bytes() == (tmp_path / f"fresh{seed}.obj").read_bytes()
+
+
+def test_a_file_changed_moments_ago_is_not_kept_yet(tmp_path, monkeypatch):
+    monkeypatch.setattr(kept_input, "SETTLED_SECONDS", 3600.0)
+    source = seamed_obj(tmp_path / "in.obj")
+    job(source, tmp_path / "out.obj", True)
+    assert kept_input._kept is None
+
+
+def test_a_ply_that_names_a_texture_image_is_not_kept(tmp_path):
+    """trimesh reads the image the PLY names; the key covers the PLY's bytes only."""
+    from PIL import Image
+
+    v, f, uv = uv_seamed_sphere()
+    Image.new("RGB", (8, 8), (255, 0, 0)).save(tmp_path / "tex.png")
+    source = tmp_path / "in.ply"
+    with open(source, "w") as out:
+        out.write(f"ply\nformat ascii 1.0\ncomment TextureFile tex.png\nelement vertex {len(v)}\n"
+                  "property float x\nproperty float y\nproperty float z\nproperty float s\nproperty float t\n"
+                  f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n")
+        out.writelines(f"{a:.7g} {b:.7g} {c:.7g} {p:.7g} {q:.7g}\n" for (a, b, c), (p, q) in zip(v, uv))
+        out.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
+    job(source, tmp_path / "red.glb", True)
+    assert kept_input._kept is None
+    Image.new("RGB", (8, 8), (0, 0, 255)).save(tmp_path / "tex.png")  # repainted; the PLY's bytes the same
+    job(source, tmp_path / "kept.glb", True)
+    job(source, tmp_path / "fresh.glb", False)
+    assert (tmp_path / "kept.glb").read_bytes() == (tmp_path / "fresh.glb").read_bytes()
+    assert (tmp_path / "kept.glb").read_bytes() != (tmp_path / "red.glb").read_bytes()
+
+
+def test_the_last_files_preparation_goes_before_another_file_is_read(tmp_path, monkeypatch):
+    a = seamed_obj(tmp_path / "a.obj")
+    b = seamed_obj(tmp_path / "b.obj", scale=2.0)
+    job(a, tmp_path / "a_out.obj", True)
+    assert prepare_cache.kept_bytes() > 0
+    held_while_reading = []
+    real_load = files.load
+
+    def load(*args, **kwargs):
+        held_while_reading.append(prepare_cache.kept_bytes())
+        return real_load(*args, **kwargs)
+
+    monkeypatch.setattr(files, "load", load)
+    job(b, tmp_path / "b_out.obj", True, subdivide=1)  # a job that keeps no preparation of its own
+    assert held_while_reading == [0] and prepare_cache.kept_bytes() == 0
+
+
+def test_messages_name_the_path_as_this_job_spells_it(tmp_path, monkeypatch):
+    source = seamed_obj(tmp_path / "in.obj")
+    monkeypatch.chdir(tmp_path)
+    job("in.obj", tmp_path / "out.obj", True)
+    with pytest.raises(CliError, match=r"'\./in\.obj' has no vertex colour"):
+        job("./in.obj", tmp_path / "out2.obj", True, mask="red")

@@ -109,7 +109,7 @@ def checked_diagonal(path: str, vertices) -> float:
 
 def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool = False,
                   progress: Progress | None = None, preview_path: str | None = None,
-                  keep_input: bool = False) -> FileResult:
+                  keep_input: bool = False, mtllib_folder: str | None = None) -> FileResult:
     """Displace the mesh file ``input_path`` and write ``output_path`` atomically.
 
     ``s`` holds the merged options (:func:`perlin_warp.cli.options.settings`);
@@ -121,6 +121,9 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     on the same bytes (:mod:`perlin_warp.cli.kept_input`,
     :mod:`perlin_warp.prepare_cache`; what a batch worker does between the
     variants of one input). The output is the same bytes either way.
+    ``mtllib_folder``: where the output is meant to be, when ``output_path``
+    is a staging copy moved there afterwards (an OBJ's ``mtllib`` paths are
+    made relative to it).
     """
     start = time.perf_counter()
     progress = progress or Progress(quiet=True)
@@ -178,7 +181,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     with progress.stage("save"):
         header = f"perlin-warp {__version__}: displaced by {noise!r}, amplitude {amplitude:.6g}"
         try:
-            n_vertices, n_faces = save(loaded, result, output_path, header, keep_positions=bool(s.bump))
+            n_vertices, n_faces = save(loaded, result, output_path, header, keep_positions=bool(s.bump),
+                                       mtllib_folder=mtllib_folder)
         except OSError as exc:
             raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
 

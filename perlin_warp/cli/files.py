@@ -176,13 +176,16 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     return values[:, 0]
 
 
-def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False) -> tuple[int, int]:
+def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False,
+         mtllib_folder: str | None = None) -> tuple[int, int]:
     """Write ``result`` (from displace/bump on ``loaded.mesh``) to ``path`` atomically.
 
     ``keep_positions``: the result is a bump (positions unchanged), so a
-    faithful OBJ keeps its ``v`` lines as written. Returns (vertices, faces)
-    written. The file appears complete or not at all: everything goes to a
-    temporary file in the same directory first.
+    faithful OBJ keeps its ``v`` lines as written. ``mtllib_folder``: the
+    folder an OBJ output is meant for when ``path`` is a staging copy (its
+    ``mtllib`` paths are made relative to it; default ``path``'s folder).
+    Returns (vertices, faces) written. The file appears complete or not at
+    all: everything goes to a temporary file in the same directory first.
     """
     if loaded.obj is not None and extension(path) == ".obj":
         from ..obj import write_obj
@@ -194,11 +197,12 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
             # Split at creases: the input's vertices come first, in order; the copies only carry normals,
             # so the v lines stay as they were and each face corner takes its own vn.
             corner_normals = np.asarray(result.faces).reshape(-1)[_fan_corners(loaded.obj.face_offsets)]
-        write_obj(path, loaded.obj, vertices, result.normals, header=header, corner_normals=corner_normals)
+        write_obj(path, loaded.obj, vertices, result.normals, header=header, corner_normals=corner_normals,
+                  folder=mtllib_folder)
         return loaded.n_vertices, loaded.n_faces
     mesh = result
     if extension(path) == ".obj" and loaded.source_obj is not None:
-        written = _save_subdivided_obj(loaded, mesh, path, header)
+        written = _save_subdivided_obj(loaded, mesh, path, header, mtllib_folder)
         if written is not None:
             return written
     if extension(path) == ".obj":
@@ -230,7 +234,8 @@ def _fan_corners(face_offsets: np.ndarray) -> np.ndarray:
     return 3 * triangle + slot
 
 
-def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str) -> tuple[int, int] | None:
+def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str,
+                         mtllib_folder: str | None = None) -> tuple[int, int] | None:
     """Write a subdivided OBJ with the input's groups, materials and smoothing groups; None if not subdivided.
 
     Subdivision splits triangle ``f`` of the input into triangles
@@ -247,7 +252,7 @@ def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str) -> tu
     triangle_face = loaded.triangle_face[np.arange(len(faces)) // ratio]
     uv = getattr(mesh.visual, "uv", None)
     obj = subdivided_obj(loaded.source_obj, mesh.vertices, faces, triangle_face, uv)
-    write_obj(path, obj, mesh.vertices, mesh.vertex_normals, header=header)
+    write_obj(path, obj, mesh.vertices, mesh.vertex_normals, header=header, folder=mtllib_folder)
     return len(mesh.vertices), len(faces)
 
 

@@ -3,25 +3,37 @@
 A batch with ``--variants K`` runs K jobs on each input that differ only in
 their seed. Each would read the file again (the 55 MB, 655k-vertex OBJ: a
 third of its job on the 2-core dev VM) and prepare the same mesh again. A
-worker keeps the file it read last, and :func:`perlin_warp.prepare_cache`
+worker keeps the file it read last, and :mod:`perlin_warp.prepare_cache`
 keeps that mesh's preparation, so the variants after the first start at
-the noise.
+the noise (or at the subdivision, for jobs that subdivide or keep creases:
+those are prepared at every job).
 
 Contract
 --------
 * Keyed by content: the file's absolute path, how it is read (faithful OBJ
-  or not) and a 128-bit xxh3 digest of its bytes, hashed at every job (a
-  few ms for 55 MB from the page cache: :func:`perlin_warp._host_parallel.digest`).
-  A file rewritten between two jobs is read again, whatever its size and
-  timestamps say.
-* The same result as a fresh read: nothing of a job writes into the kept
-  :class:`~perlin_warp.cli.files.LoadedMesh` (its arrays are read-only
-  while kept), so every job's output is the bytes a fresh ``perlin-warp
-  displace`` writes.
-* One file at a time, at most :data:`max_file_bytes`; the kept one goes
-  before a new file is read (one of them in memory, not two). :func:`clear`
-  lets it go. Errors are never kept: a bad file is read (and refused) at
-  every job, with its own message.
+  or not) and a 128-bit xxh3 digest of its bytes, read and hashed at every
+  job (a few ms for 55 MB from the page cache, with ``read`` calls: a file
+  truncated meanwhile gives short reads, never a SIGBUS). A file rewritten
+  between two jobs is read again, whatever its size and timestamps say.
+* Kept only when its bytes could not change while they were hashed and
+  parsed: its status (size, modification and change times, inode) is the
+  same before the hash and after the parse, and it last changed more than
+  :data:`SETTLED_SECONDS` before (a write in the same clock tick as the
+  first look leaves the change time as it was: the rule git uses for its
+  "racy" index entries). Otherwise the job uses what it read, as a fresh
+  job does, and keeps nothing.
+* Not kept: meshes that read other files too (a PLY naming a texture
+  image; trimesh opens it), and files over :data:`max_file_bytes`.
+* The same result as a fresh read: no job writes into the kept
+  :class:`~perlin_warp.cli.files.LoadedMesh` (a faithful OBJ's arrays, the
+  mesh tuple and the triangles' faces are made read-only, so a stray write
+  raises instead of reaching the next job).
+* One file at a time: on a miss the kept file and the kept preparation go
+  before the new file is read (with one job at a time per process: a worker
+  running jobs in several threads may read one file in each). :func:`clear`
+  lets it go. A file that cannot be read is read (and refused) at every job.
+  One refused after reading (NaN coordinates, no size) stays kept, and is
+  refused at every job with the same message.
 
 Only the batch uses this (its workers run one job after another); a single
 ``perlin-warp displace`` reads its file once and keeps nothing.
@@ -29,14 +41,18 @@ Only the batch uses this (its workers run one job after another); a single
 
 from __future__ import annotations
 
-import mmap
+import dataclasses
 import os
 import threading
-
-import numpy as np
+import time
 
 # The largest file kept (its arrays take about as much again as its bytes).
 max_file_bytes = 1 << 30
+
+# A file changed less than this long ago is not kept (its change time may not show a write yet).
+SETTLED_SECONDS = 2.0
+
+_READ_BLOCK = 1 << 22
 
 _lock = threading.Lock()
 _kept: tuple | None = None  # (key, LoadedMesh)
@@ -49,48 +65,90 @@ def clear() -> None:
         _kept = None
 
 
+def _status(st: os.stat_result) -> tuple:
+    return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
+
+
 def content_key(path: str, faithful_obj: bool) -> tuple | None:
-    """The key of ``path``'s current bytes read this way; None when it cannot be kept (unreadable, too large)."""
-    from .._host_parallel import digest
+    """``(key, status)`` of ``path``'s current bytes read this way; None when it cannot be kept.
+
+    ``status`` is the file's status when it was opened, for :func:`load_keeping`
+    to compare with its status after the parse.
+    """
+    import xxhash
 
     try:
+        if not os.path.isfile(path):  # (a pipe would block the open)
+            return None
         with open(path, "rb") as f:
-            size = os.fstat(f.fileno()).st_size
-            if size > max_file_bytes:
+            st = os.fstat(f.fileno())
+            if not 0 < st.st_size <= max_file_bytes:
                 return None
-            if size == 0:
-                data = np.zeros(0, np.uint8)
-                return os.path.abspath(path), bool(faithful_obj), 0, digest(data)
-            with mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) as mapped:
-                view = np.frombuffer(mapped, dtype=np.uint8)
-                try:
-                    return os.path.abspath(path), bool(faithful_obj), size, digest(view)
-                finally:
-                    del view  # the map cannot close while an array still points into it
-    except (OSError, ValueError):  # not a regular, mappable file: read as usual, not kept
+            hasher = xxhash.xxh3_128()
+            block = bytearray(_READ_BLOCK)
+            view = memoryview(block)
+            size = 0
+            while True:
+                got = f.readinto(block)
+                if not got:
+                    break
+                hasher.update(view[:got])
+                size += got
+    except (OSError, ValueError):  # unreadable: read as usual (and refused there), not kept
         return None
+    return (os.path.abspath(path), bool(faithful_obj), size, hasher.intdigest()), _status(st)
 
 
 def load_keeping(path: str, faithful_obj: bool):
     """``(LoadedMesh, reused)``: :func:`perlin_warp.cli.files.load` of ``path``, the kept one when its bytes are the same."""
-    from .files import load
+    from .. import prepare_cache
+    from . import files
 
     global _kept
-    key = content_key(path, faithful_obj)
+    found = content_key(path, faithful_obj)
+    key = None if found is None else found[0]
     with _lock:
-        if key is not None and _kept is not None and _kept[0] == key:
-            return _kept[1], True
-        _kept = None  # before the new file is read: one of them in memory
-    loaded = load(path, faithful_obj=faithful_obj)
-    if key is not None:
+        kept = _kept if key is not None and _kept is not None and _kept[0] == key else None
+        if kept is None:
+            _kept = None  # before the new file is read: one of them in memory
+    if kept is not None:
+        # This job's spelling of the path (its messages name it).
+        return dataclasses.replace(kept[1], path=path), True
+    prepare_cache.clear()  # the old file's preparation goes with it, before the new one is read
+    loaded = files.load(path, faithful_obj=faithful_obj)
+    if found is not None and _unchanged_since(path, found[1]) and not _reads_other_files(loaded):
         _freeze(loaded)
         with _lock:
             _kept = (key, loaded)
     return loaded, False
 
 
+def _unchanged_since(path: str, status: tuple) -> bool:
+    """Whether ``path`` still has ``status`` and had it for :data:`SETTLED_SECONDS` before it was first seen."""
+    try:
+        now = _status(os.stat(path))
+    except OSError:
+        return False
+    changed = max(status[3], status[4]) / 1e9
+    return now == status and time.time() - changed > SETTLED_SECONDS
+
+
+def _reads_other_files(loaded) -> bool:
+    """Whether the mesh holds what trimesh read from other files (a texture image), which the key does not cover."""
+    if loaded.obj is not None or loaded.source_obj is not None:
+        return False  # our OBJ reader opens no other file (mtllib is rewritten, never read)
+    material = getattr(getattr(loaded.mesh, "visual", None), "material", None)
+    if material is None:
+        return False
+    images = [getattr(material, name, None) for name in ("image", "baseColorTexture", "metallicRoughnessTexture",
+                                                          "normalTexture", "occlusionTexture", "emissiveTexture")]
+    return any(image is not None for image in images) and not loaded.path.lower().endswith(".glb")
+
+
 def _freeze(loaded) -> None:
     """Make the numpy arrays a job reads from ``loaded`` read-only: a stray write raises instead of leaking into the next job."""
+    import numpy as np
+
     arrays = []
     if loaded.obj is not None:
         arrays += [v for v in vars(loaded.obj).values() if isinstance(v, np.ndarray)]
