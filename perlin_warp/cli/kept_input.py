@@ -70,10 +70,11 @@ def _status(st: os.stat_result) -> tuple:
 
 
 def content_key(path: str, faithful_obj: bool) -> tuple | None:
-    """``(key, status)`` of ``path``'s current bytes read this way; None when it cannot be kept.
+    """``(key, status, seen_at)`` of ``path``'s current bytes read this way; None when it cannot be kept.
 
-    ``status`` is the file's status when it was opened, for :func:`load_keeping`
-    to compare with its status after the parse.
+    ``status`` is the file's status when it was opened and ``seen_at`` the
+    time (``time.time()``) just before, for :func:`load_keeping` to compare
+    with its status after the parse.
     """
     import xxhash
 
@@ -81,6 +82,7 @@ def content_key(path: str, faithful_obj: bool) -> tuple | None:
         if not os.path.isfile(path):  # (a pipe would block the open)
             return None
         with open(path, "rb") as f:
+            seen_at = time.time()
             st = os.fstat(f.fileno())
             if not 0 < st.st_size <= max_file_bytes:
                 return None
@@ -96,7 +98,7 @@ def content_key(path: str, faithful_obj: bool) -> tuple | None:
                 size += got
     except (OSError, ValueError):  # unreadable: read as usual (and refused there), not kept
         return None
-    return (os.path.abspath(path), bool(faithful_obj), size, hasher.intdigest()), _status(st)
+    return (os.path.abspath(path), bool(faithful_obj), size, hasher.intdigest()), _status(st), seen_at
 
 
 def load_keeping(path: str, faithful_obj: bool):
@@ -116,21 +118,21 @@ def load_keeping(path: str, faithful_obj: bool):
         return dataclasses.replace(kept[1], path=path), True
     prepare_cache.clear()  # the old file's preparation goes with it, before the new one is read
     loaded = files.load(path, faithful_obj=faithful_obj)
-    if found is not None and _unchanged_since(path, found[1]) and not _reads_other_files(loaded):
+    if found is not None and _unchanged_since(path, *found[1:]) and not _reads_other_files(loaded):
         _freeze(loaded)
         with _lock:
             _kept = (key, loaded)
     return loaded, False
 
 
-def _unchanged_since(path: str, status: tuple) -> bool:
-    """Whether ``path`` still has ``status`` and had it for :data:`SETTLED_SECONDS` before it was first seen."""
+def _unchanged_since(path: str, status: tuple, seen_at: float) -> bool:
+    """Whether ``path`` still has ``status``, which it had for :data:`SETTLED_SECONDS` when first seen at ``seen_at``."""
     try:
         now = _status(os.stat(path))
     except OSError:
         return False
     changed = max(status[3], status[4]) / 1e9
-    return now == status and time.time() - changed > SETTLED_SECONDS
+    return now == status and seen_at - changed > SETTLED_SECONDS
 
 
 def _reads_other_files(loaded) -> bool:
