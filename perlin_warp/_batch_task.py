@@ -75,10 +75,13 @@ def run_task(task: Task) -> dict:
         try:
             paths = _Paths(task)
             # The next variant of a local input on this worker reads and prepares it no more (a URL's
-            # scratch copy is a new file each time: not kept).
+            # scratch copy is a new file each time: not kept, and what an earlier task kept goes).
+            keep = "://" not in task.input
+            if not keep:
+                release_kept()
             source = paths.local_input()
             done = displace_file(source, paths.staged, Settings(dict(task.settings)),
-                                 progress=Progress(quiet=True, stream=notes), keep_input="://" not in task.input,
+                                 progress=Progress(quiet=True, stream=notes), keep_input=keep,
                                  mtllib_folder=paths.mtllib_folder(source))
             record["output_size"] = paths.publish()
             record.update(status="ok", vertices=done.n_vertices, faces=done.n_faces,

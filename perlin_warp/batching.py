@@ -288,6 +288,12 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 elif verbose:
                     bar.say(f"perlin-warp: wrote {task.output}: {record['vertices']} vertices, "
                             f"{record['faces']} faces, {record['seconds']:.2f} s")
+            if not local:
+                # Workers that outlive this run let go of the last input and preparation they kept (all
+                # of the process's kept preparation: perlin_warp.prepare_cache). Not after Ctrl-C: the
+                # exit must not wait on busy workers, and a cancelled task still running keeps again.
+                with contextlib.suppress(Exception):
+                    engine.run(release_kept)
         except KeyboardInterrupt:
             # Stop scheduling; a second Ctrl-C must not cut the shutdown (and the staging clean-up) short.
             if threading.current_thread() is threading.main_thread():
@@ -304,12 +310,6 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 with contextlib.suppress(Exception):
                     engine.cancel(futures)
             raise
-        finally:
-            if not local and engine.status == "running":
-                # Workers that outlive this run (interrupted or not) let go of the last input and
-                # preparation they kept (all of the process's kept preparation: perlin_warp.prepare_cache).
-                with contextlib.suppress(Exception):
-                    engine.run(release_kept)
 
 
 def _failure_line(record: dict, variants: int) -> str:

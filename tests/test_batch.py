@@ -110,11 +110,22 @@ def _kept_on_worker():
 
 
 def test_workers_of_a_callers_cluster_keep_nothing_after_the_run(client, tmp_path):
+    import time
+
+    from perlin_warp._batch_plan import plan_job
+    from perlin_warp._batch_task import run_task
+    from perlin_warp.cli import kept_input
+    from perlin_warp.cli.options import DEFAULTS
+
     data = dataset(tmp_path / "data", broken=False)
+    time.sleep(kept_input.SETTLED_SECONDS + 0.2)  # files changed moments ago are never kept
+    # A task alone keeps its input on its worker ...
+    task = plan_job([str(data)], str(tmp_path / "alone"), dict(DEFAULTS, device="cpu")).tasks[0]
+    assert client.submit(run_task, task, pure=False).result()["status"] == "ok"
+    assert (True, True) in {(kept, size > 0) for kept, size in client.run(_kept_on_worker).values()}
+    # ... and a run lets go of everything its workers kept.
     records = pw.batch(str(data), str(tmp_path / "out"), client=client, variants=3, device="cpu")
     assert {r["status"] for r in records} == {"ok"}
-    # (during the run each worker kept its last input: the variants' bytes are checked above and in
-    # tests/test_kept_input.py)
     assert set(client.run(_kept_on_worker).values()) == {(False, 0)}
 
 

@@ -150,7 +150,7 @@ def test_a_new_file_replaces_the_kept_one_which_goes_first(tmp_path, monkeypatch
     monkeypatch.setattr(files, "load", load)
     job(b, tmp_path / "b_out.obj", True)
     assert held_while_reading == [None]
-    assert kept_input._kept[0][0] == os.path.abspath(b)
+    assert kept_input._kept[0][0] == (b, None)  # (the path as spelled: absolute here)
     kept_input.clear()
     assert kept_input._kept is None
 
@@ -265,3 +265,58 @@ def test_messages_name_the_path_as_this_job_spells_it(tmp_path, monkeypatch):
     job("in.obj", tmp_path / "out.obj", True)
     with pytest.raises(CliError, match=r"'\./in\.obj' has no vertex colour"):
         job("./in.obj", tmp_path / "out2.obj", True, mask="red")
+    with pytest.raises(CliError, match=repr(source).replace(".", r"\.") + " has no vertex colour"):
+        job(source, tmp_path / "out3.obj", True, mask="red")
+
+
+def test_a_relative_path_from_another_folder_is_another_file(tmp_path, monkeypatch):
+    """Kept by the path as given and the folder it is relative to: an OBJ's mtllib is resolved from it."""
+    for folder in ("a", "b"):
+        (tmp_path / folder).mkdir()
+        seamed_obj(tmp_path / folder / "in.obj")
+        with open(tmp_path / folder / "in.obj", "r+") as f:
+            text = f.read()
+            f.seek(0)
+            f.write("mtllib in.mtl\n" + text)
+        (tmp_path / folder / "in.mtl").write_text("newmtl rock\n")
+    (tmp_path / "out").mkdir()
+    monkeypatch.chdir(tmp_path / "a")
+    job("in.obj", tmp_path / "out" / "from_a.obj", True)
+    monkeypatch.chdir(tmp_path / "b")
+    job("in.obj", tmp_path / "out" / "from_b.obj", True)  # the same bytes, another file
+    assert b"mtllib ../b/in.mtl" in (tmp_path / "out" / "from_b.obj").read_bytes()
+
+
+def test_a_glb_with_an_outside_buffer_is_not_kept_and_one_without_is(tmp_path):
+    import json
+    import struct
+
+    v, f = icosphere(2)
+    parts = trimesh.Trimesh(v, f, process=False).export(file_type="gltf", merge_buffers=True)
+    tree = json.loads(parts["model.gltf"])
+    (bin_name,) = [k for k in parts if k.endswith(".bin")]
+    (tmp_path / "geometry.bin").write_bytes(parts[bin_name])
+    tree["buffers"][0]["uri"] = "geometry.bin"  # valid glTF 2.0: the geometry in a file beside the GLB
+    text = json.dumps(tree).encode()
+    text += b" " * (-len(text) % 4)
+    outside = tmp_path / "outside.glb"
+    outside.write_bytes(struct.pack("<4sII", b"glTF", 2, 20 + len(text)) + struct.pack("<I4s", len(text), b"JSON") + text)
+    job(outside, tmp_path / "out.glb", True)
+    assert kept_input._kept is None
+    inside = tmp_path / "inside.glb"
+    trimesh.Trimesh(v, f, process=False).export(inside)
+    job(inside, tmp_path / "out2.glb", True)
+    assert kept_input._kept is not None
+
+
+def test_a_ply_with_texture_coordinates_but_no_image_is_kept(tmp_path):
+    v, f, uv = uv_seamed_sphere()
+    source = tmp_path / "uv.ply"
+    with open(source, "w") as out:
+        out.write(f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\n"
+                  "property float z\nproperty float s\nproperty float t\n"
+                  f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n")
+        out.writelines(f"{a:.7g} {b:.7g} {c:.7g} {p:.7g} {q:.7g}\n" for (a, b, c), (p, q) in zip(v, uv))
+        out.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
+    job(source, tmp_path / "out.ply", True)
+    assert kept_input._kept is not None

@@ -79,6 +79,9 @@ class LoadedMesh:
     # An OBJ read for a topology change: the file, and the face of each of the trimesh's triangles.
     source_obj: object | None = None
     triangle_face: np.ndarray | None = None
+    # Whether reading it also looked at other files (a PLY's texture image, a glTF buffer): trimesh asked
+    # its resolver for them.
+    read_other_files: bool = False
 
     @property
     def vertices(self) -> np.ndarray:
@@ -121,8 +124,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
     import trimesh
 
     kind = extension(path)[1:].upper()
+    resolver = _recording_resolver(path)
     try:
-        loaded = trimesh.load(path, process=False)
+        loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
                 raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} geometries)")
@@ -137,7 +141,35 @@ def _load_trimesh(path: str) -> LoadedMesh:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
-    return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces))
+    return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
+                      read_other_files=bool(resolver.asked))
+
+
+def _recording_resolver(path: str):
+    """The resolver trimesh makes for ``path`` (files beside it), noting in ``.asked`` every file asked for."""
+    from trimesh.resolvers import FilePathResolver
+
+    class Recording(FilePathResolver):
+        def __init__(self, source, asked):
+            super().__init__(source)
+            self.asked = asked
+
+        def get(self, name):
+            self.asked.append(name)
+            return super().get(name)
+
+        def absolute(self, name):
+            self.asked.append(name)
+            return super().absolute(name)
+
+        def keys(self):
+            self.asked.append("*")
+            return super().keys()
+
+        def namespaced(self, namespace):
+            return Recording(os.path.join(self.parent, namespace), self.asked)
+
+    return Recording(path, [])
 
 
 COLOUR_CHANNELS = {"red": 0, "green": 1, "blue": 2, "alpha": 3}

@@ -10,20 +10,27 @@ those are prepared at every job).
 
 Contract
 --------
-* Keyed by content: the file's absolute path, how it is read (faithful OBJ
-  or not) and a 128-bit xxh3 digest of its bytes, read and hashed at every
-  job (a few ms for 55 MB from the page cache, with ``read`` calls: a file
-  truncated meanwhile gives short reads, never a SIGBUS). A file rewritten
-  between two jobs is read again, whatever its size and timestamps say.
-* Kept only when its bytes could not change while they were hashed and
+* Keyed by content: the path as spelled (with the working folder, when it
+  is relative), how it is read (faithful OBJ or not) and a 128-bit xxh3
+  digest of its bytes, read and hashed at every job (about 12 ms for 55 MB
+  from the page cache on the dev VM, with ``read`` calls: a file truncated
+  meanwhile gives short reads, never a SIGBUS). A file rewritten between
+  two jobs is read again, whatever its size and timestamps say.
+* Kept only when no write reached the file while it was hashed and
   parsed: its status (size, modification and change times, inode) is the
   same before the hash and after the parse, and it last changed more than
-  :data:`SETTLED_SECONDS` before (a write in the same clock tick as the
-  first look leaves the change time as it was: the rule git uses for its
-  "racy" index entries). Otherwise the job uses what it read, as a fresh
-  job does, and keeps nothing.
-* Not kept: meshes that read other files too (a PLY naming a texture
-  image; trimesh opens it), and files over :data:`max_file_bytes`.
+  :data:`SETTLED_SECONDS` before it was first looked at (a write in the
+  same clock tick as that look leaves the change time as it was: the rule
+  git uses for its "racy" index entries). Otherwise the job uses what it
+  read, as a fresh job does, and keeps nothing. Not seen: a program that
+  changes the file through a memory map of its own (on ext4 such writes
+  need not touch the times), or a file system whose times are cached or
+  skewed (NFS, SMB); if such a change is undone before the next job, the
+  digest cannot tell either.
+* Not kept: meshes whose reading looked at other files too (a PLY's
+  texture image, a GLB's outside buffer: trimesh asked its resolver for
+  them, :attr:`~perlin_warp.cli.files.LoadedMesh.read_other_files`), and
+  files over :data:`max_file_bytes`.
 * The same result as a fresh read: no job writes into the kept
   :class:`~perlin_warp.cli.files.LoadedMesh` (a faithful OBJ's arrays, the
   mesh tuple and the triangles' faces are made read-only, so a stray write
@@ -41,7 +48,6 @@ Only the batch uses this (its workers run one job after another); a single
 
 from __future__ import annotations
 
-import dataclasses
 import os
 import threading
 import time
@@ -98,7 +104,10 @@ def content_key(path: str, faithful_obj: bool) -> tuple | None:
                 size += got
     except (OSError, ValueError):  # unreadable: read as usual (and refused there), not kept
         return None
-    return (os.path.abspath(path), bool(faithful_obj), size, hasher.intdigest()), _status(st), seen_at
+    # The path as spelled (and the folder it is relative to): the kept mesh names it in messages and
+    # resolves the OBJ's mtllib from it.
+    where = (path, None if os.path.isabs(path) else os.getcwd())
+    return (where, bool(faithful_obj), size, hasher.intdigest()), _status(st), seen_at
 
 
 def load_keeping(path: str, faithful_obj: bool):
@@ -114,11 +123,10 @@ def load_keeping(path: str, faithful_obj: bool):
         if kept is None:
             _kept = None  # before the new file is read: one of them in memory
     if kept is not None:
-        # This job's spelling of the path (its messages name it).
-        return dataclasses.replace(kept[1], path=path), True
+        return kept[1], True
     prepare_cache.clear()  # the old file's preparation goes with it, before the new one is read
     loaded = files.load(path, faithful_obj=faithful_obj)
-    if found is not None and _unchanged_since(path, *found[1:]) and not _reads_other_files(loaded):
+    if found is not None and _unchanged_since(path, *found[1:]) and not loaded.read_other_files:
         _freeze(loaded)
         with _lock:
             _kept = (key, loaded)
@@ -133,18 +141,6 @@ def _unchanged_since(path: str, status: tuple, seen_at: float) -> bool:
         return False
     changed = max(status[3], status[4]) / 1e9
     return now == status and seen_at - changed > SETTLED_SECONDS
-
-
-def _reads_other_files(loaded) -> bool:
-    """Whether the mesh holds what trimesh read from other files (a texture image), which the key does not cover."""
-    if loaded.obj is not None or loaded.source_obj is not None:
-        return False  # our OBJ reader opens no other file (mtllib is rewritten, never read)
-    material = getattr(getattr(loaded.mesh, "visual", None), "material", None)
-    if material is None:
-        return False
-    images = [getattr(material, name, None) for name in ("image", "baseColorTexture", "metallicRoughnessTexture",
-                                                          "normalTexture", "occlusionTexture", "emissiveTexture")]
-    return any(image is not None for image in images) and not loaded.path.lower().endswith(".glb")
 
 
 def _freeze(loaded) -> None:
