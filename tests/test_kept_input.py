@@ -320,3 +320,14 @@ def test_a_ply_with_texture_coordinates_but_no_image_is_kept(tmp_path):
         out.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
     job(source, tmp_path / "out.ply", True)
     assert kept_input._kept is not None
+
+
+def test_a_file_that_cannot_be_kept_still_reuses_its_preparation(tmp_path, monkeypatch, counted):
+    monkeypatch.setattr(kept_input, "SETTLED_SECONDS", 3600.0)  # never settled: read at every job
+    source = seamed_obj(tmp_path / "in.obj")
+    for seed in range(3):
+        job(source, tmp_path / f"kept{seed}.obj", True, seed=seed)
+        job(source, tmp_path / f"fresh{seed}.obj", False, seed=seed)
+        assert (tmp_path / f"kept{seed}.obj").read_bytes() == (tmp_path / f"fresh{seed}.obj").read_bytes()
+    assert counted["load"] == 6  # 3 kept-input jobs + 3 fresh ones
+    assert counted["prepare"] == 3 + 1  # the fresh jobs', and one for the three others

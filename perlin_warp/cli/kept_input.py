@@ -35,8 +35,11 @@ Contract
   :class:`~perlin_warp.cli.files.LoadedMesh` (a faithful OBJ's arrays, the
   mesh tuple and the triangles' faces are made read-only, so a stray write
   raises instead of reaching the next job).
-* One file at a time: on a miss the kept file and the kept preparation go
-  before the new file is read (with one job at a time per process: a worker
+* One file at a time: on a miss the kept file goes before the new file is
+  read, and the kept preparation too when the new file is another input
+  (the same file read again, because it changed or cannot be kept, may
+  still reuse the preparation: :mod:`perlin_warp.prepare_cache` compares
+  the arrays themselves) (with one job at a time per process: a worker
   running jobs in several threads may read one file in each). :func:`clear`
   lets it go. A file that cannot be read is read (and refused) at every job.
   One refused after reading (NaN coordinates, no size) stays kept, and is
@@ -62,13 +65,20 @@ _READ_BLOCK = 1 << 22
 
 _lock = threading.Lock()
 _kept: tuple | None = None  # (key, LoadedMesh)
+_last_read: tuple | None = None  # (path, working folder) of the file read last
 
 
 def clear() -> None:
     """Forget the kept file."""
-    global _kept
+    global _kept, _last_read
     with _lock:
         _kept = None
+        _last_read = None
+
+
+def _where(path: str) -> tuple:
+    """``path`` as spelled, with the folder it is relative to (None when absolute)."""
+    return path, None if os.path.isabs(path) else os.getcwd()
 
 
 def _status(st: os.stat_result) -> tuple:
@@ -106,8 +116,7 @@ def content_key(path: str, faithful_obj: bool) -> tuple | None:
         return None
     # The path as spelled (and the folder it is relative to): the kept mesh names it in messages and
     # resolves the OBJ's mtllib from it.
-    where = (path, None if os.path.isabs(path) else os.getcwd())
-    return (where, bool(faithful_obj), size, hasher.intdigest()), _status(st), seen_at
+    return (_where(path), bool(faithful_obj), size, hasher.intdigest()), _status(st), seen_at
 
 
 def load_keeping(path: str, faithful_obj: bool):
@@ -115,7 +124,7 @@ def load_keeping(path: str, faithful_obj: bool):
     from .. import prepare_cache
     from . import files
 
-    global _kept
+    global _kept, _last_read
     found = content_key(path, faithful_obj)
     key = None if found is None else found[0]
     with _lock:
@@ -124,7 +133,12 @@ def load_keeping(path: str, faithful_obj: bool):
             _kept = None  # before the new file is read: one of them in memory
     if kept is not None:
         return kept[1], True
-    prepare_cache.clear()  # the old file's preparation goes with it, before the new one is read
+    where = _where(path)
+    if where != _last_read:
+        # Another input: the old one's preparation goes before this one is read. (The same file again,
+        # changed or not keepable, may still match the kept preparation, which compares the arrays.)
+        prepare_cache.clear()
+    _last_read = where
     loaded = files.load(path, faithful_obj=faithful_obj)
     if found is not None and _unchanged_since(path, *found[1:]) and not loaded.read_other_files:
         _freeze(loaded)
