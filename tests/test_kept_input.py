@@ -28,6 +28,19 @@ def seamed_obj(path, scale=1.0):
     return str(path)
 
 
+def uv_ply(path, texture=None):
+    """An ASCII PLY of the seamed sphere with per-vertex (s, t), naming ``texture`` as its image if given."""
+    v, f, uv = uv_seamed_sphere()
+    comment = f"comment TextureFile {texture}\n" if texture else ""
+    with open(path, "w") as out:
+        out.write(f"ply\nformat ascii 1.0\n{comment}element vertex {len(v)}\n"
+                  "property float x\nproperty float y\nproperty float z\nproperty float s\nproperty float t\n"
+                  f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n")
+        out.writelines(f"{a:.7g} {b:.7g} {c:.7g} {p:.7g} {q:.7g}\n" for (a, b, c), (p, q) in zip(v, uv))
+        out.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
+    return path
+
+
 def job(source, output, keep, **options):
     values = dict(DEFAULTS, device="cpu", quiet=True)
     values.update(options)
@@ -224,15 +237,8 @@ def test_a_ply_that_names_a_texture_image_is_not_kept(tmp_path):
     """trimesh reads the image the PLY names; the key covers the PLY's bytes only."""
     from PIL import Image
 
-    v, f, uv = uv_seamed_sphere()
     Image.new("RGB", (8, 8), (255, 0, 0)).save(tmp_path / "tex.png")
-    source = tmp_path / "in.ply"
-    with open(source, "w") as out:
-        out.write(f"ply\nformat ascii 1.0\ncomment TextureFile tex.png\nelement vertex {len(v)}\n"
-                  "property float x\nproperty float y\nproperty float z\nproperty float s\nproperty float t\n"
-                  f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n")
-        out.writelines(f"{a:.7g} {b:.7g} {c:.7g} {p:.7g} {q:.7g}\n" for (a, b, c), (p, q) in zip(v, uv))
-        out.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
+    source = uv_ply(tmp_path / "in.ply", texture="tex.png")
     job(source, tmp_path / "red.glb", True)
     assert kept_input._kept is None
     Image.new("RGB", (8, 8), (0, 0, 255)).save(tmp_path / "tex.png")  # repainted; the PLY's bytes the same
@@ -310,14 +316,7 @@ def test_a_glb_with_an_outside_buffer_is_not_kept_and_one_without_is(tmp_path):
 
 
 def test_a_ply_with_texture_coordinates_but_no_image_is_kept(tmp_path):
-    v, f, uv = uv_seamed_sphere()
-    source = tmp_path / "uv.ply"
-    with open(source, "w") as out:
-        out.write(f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\n"
-                  "property float z\nproperty float s\nproperty float t\n"
-                  f"element face {len(f)}\nproperty list uchar int vertex_indices\nend_header\n")
-        out.writelines(f"{a:.7g} {b:.7g} {c:.7g} {p:.7g} {q:.7g}\n" for (a, b, c), (p, q) in zip(v, uv))
-        out.writelines(f"3 {a} {b} {c}\n" for a, b, c in f)
+    source = uv_ply(tmp_path / "uv.ply")
     job(source, tmp_path / "out.ply", True)
     assert kept_input._kept is not None
 
