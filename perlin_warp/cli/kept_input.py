@@ -36,14 +36,14 @@ Contract
   mesh tuple and the triangles' faces are made read-only, so a stray write
   raises instead of reaching the next job).
 * One file at a time: on a miss the kept file goes before the new file is
-  read, and the kept preparation too when the new file is another input
-  (the same file read again, because it changed or cannot be kept, may
+  read, and the kept preparation too when the new file is another input.
+  (The same file read again, because it changed or cannot be kept, may
   still reuse the preparation: :mod:`perlin_warp.prepare_cache` compares
-  the arrays themselves) (with one job at a time per process: a worker
-  running jobs in several threads may read one file in each). :func:`clear`
-  lets it go. A file that cannot be read is read (and refused) at every job.
-  One refused after reading (NaN coordinates, no size) stays kept, and is
-  refused at every job with the same message.
+  the arrays themselves.) That holds with one job at a time per process; a
+  worker running jobs in several threads may read one file in each.
+  :func:`clear` lets it go. A file that cannot be read is read (and
+  refused) at every job. One refused after reading (NaN coordinates, no
+  size) stays kept, and is refused at every job with the same message.
 
 Only the batch uses this (its workers run one job after another); a single
 ``perlin-warp displace`` reads its file once and keeps nothing.
@@ -89,8 +89,8 @@ def content_key(path: str, faithful_obj: bool) -> tuple | None:
     """``(key, status, seen_at)`` of ``path``'s current bytes read this way; None when it cannot be kept.
 
     ``status`` is the file's status when it was opened and ``seen_at`` the
-    time (``time.time()``) just before, for :func:`load_keeping` to compare
-    with its status after the parse.
+    time (``time.time()``) it was read at, for :func:`load_keeping` to
+    compare with its status after the parse.
     """
     import xxhash
 
