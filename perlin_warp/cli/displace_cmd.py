@@ -137,7 +137,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     progress.enable_for_file(input_path)
     with compiling_ahead(s, input_path, extension(output_path) == ".obj", device), progress.stage("load"):
         if keep_input:
-            loaded, _ = kept_input.load_keeping(input_path, faithful)
+            loaded = kept_input.load_keeping(input_path, faithful)
         else:
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)

@@ -120,7 +120,7 @@ def content_key(path: str, faithful_obj: bool) -> tuple | None:
 
 
 def load_keeping(path: str, faithful_obj: bool):
-    """``(LoadedMesh, reused)``: :func:`perlin_warp.cli.files.load` of ``path``, the kept one when its bytes are the same."""
+    """:func:`perlin_warp.cli.files.load` of ``path``: the kept LoadedMesh when its bytes are the same."""
     from .. import prepare_cache
     from . import files
 
@@ -132,7 +132,7 @@ def load_keeping(path: str, faithful_obj: bool):
         if kept is None:
             _kept = None  # before the new file is read: one of them in memory
     if kept is not None:
-        return kept[1], True
+        return kept[1]
     where = _where(path)
     if where != _last_read:
         # Another input: the old one's preparation goes before this one is read. (The same file again,
@@ -144,7 +144,7 @@ def load_keeping(path: str, faithful_obj: bool):
         _freeze(loaded)
         with _lock:
             _kept = (key, loaded)
-    return loaded, False
+    return loaded
 
 
 def _unchanged_since(path: str, status: tuple, seen_at: float) -> bool:
