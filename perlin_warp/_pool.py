@@ -62,7 +62,10 @@ _returned: collections.deque = collections.deque()
 
 
 def _size_class(nbytes: int) -> int:
-    """``nbytes`` rounded up to one of 8 steps per power of two (at most 12.5% more), so near sizes share buffers."""
+    """``nbytes`` rounded up to one of 8 steps per power of two (at most 12.5% more), so near sizes share buffers.
+
+    For ``nbytes >= _MIN_BYTES`` the step, and so the size, is a multiple of 8.
+    """
     step = 1 << max(0, nbytes.bit_length() - 4)
     return -(-nbytes // step) * step
 
@@ -121,9 +124,10 @@ def empty(shape, dtype, device) -> wp.array:
     if buffer is None:
         # Warp's own allocation (64-byte aligned): numpy's asks the kernel for huge pages, whose
         # first touch took 4-600 ms for 48 MB on this VM, against a steady 20 ms.
-        buffer = wp.empty(size, dtype=wp.uint8, device=device)
+        # In 8-byte words: a Warp array has fewer than 2^31 elements, so bytes would cap buffers at 2 GiB.
+        buffer = wp.empty(size // 8, dtype=wp.int64, device=device)
     elif POISON is not None:
-        buffer.fill_(POISON)
+        buffer.fill_(int.from_bytes(bytes([POISON]) * 8, "little", signed=True))
     array = wp.array(ptr=buffer.ptr, dtype=dtype, shape=shape, device=device)
     # The buffer comes back when the array (and so every view of it) is gone.
     weakref.finalize(array, _give_back, size, buffer).atexit = False

@@ -257,7 +257,7 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
     """:func:`weld_map` by a hash table split into ``blocks`` (CPU); None if a block fills up.
 
     ``slot_bits``: log2 of the table size (default: room for twice the
-    vertices; above 31, more than int32 slots, None); ``blocks``: a power
+    vertices; above 30, None: a Warp array has fewer than 2^31 elements); ``blocks``: a power
     of two, default one per core. The result does not depend on either
     (tests shrink the table to force collisions and full blocks).
     """
@@ -270,7 +270,7 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
     block_bits = slot_bits - (blocks.bit_length() - 1)
     if blocks < 1 or blocks & (blocks - 1) or block_bits < 0:
         raise ValueError(f"blocks = {blocks} must be a power of two of at most 2^slot_bits")
-    if slot_bits > 31:  # slots are int32 in the kernel
+    if slot_bits > 30:  # a table of 2^31 slots is past Warp's array limit (and int32 slot numbers)
         return None
     slots = _pool.empty(n, dtype=wp.uint32, device=device)
     launch_rows(_position_hashes, n, [points, wp.uint32((1 << slot_bits) - 1), ROW_OFFSET], [slots], device)

@@ -167,3 +167,20 @@ def test_host_array_is_a_cpu_arrays_own_memory(device):
         del values
         gc.collect()
         np.testing.assert_array_equal(host, np.arange(300_000, dtype=np.float32).reshape(-1, 3))
+
+
+def test_a_pooled_array_of_more_than_2_gib():
+    # Warp arrays hold fewer than 2^31 elements: the pool's byte buffers must not be counted in bytes.
+    n = (1 << 29) + 1  # int32: just over 2 GiB (memory is only touched where written)
+    array = _pool.empty(n, dtype=wp.int32, device="cpu")
+    assert array.shape == (n,)
+    view = array.numpy()
+    view[0], view[-1] = 7, 9
+    assert (view[0], view[-1]) == (7, 9)
+
+
+def test_the_weld_table_stays_within_warps_array_limit():
+    from perlin_warp import weld
+
+    points = wp.zeros(3, dtype=wp.vec3, device="cpu")
+    assert weld.table_weld_map(points, slot_bits=31) is None  # 2^31 slots: the sort's turn
