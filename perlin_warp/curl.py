@@ -124,7 +124,8 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
     if jacobian:
         check_hessian_frequencies(noise, "the curl's Jacobian")
     columns = [((3,), wp.vec3)] + ([((3, 3), wp.mat33)] if jacobian else [])
-    results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_curl(pts, noise, outs, dev))
+    results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_curl(pts, noise, outs, dev),
+                                 noise)
     return results if jacobian else results[0]
 
 

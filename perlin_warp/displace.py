@@ -32,6 +32,7 @@ from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, defa
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
 from .params import Noise, check_hessian_frequencies, check_noise
+from ._float32_range import check_displacement_range, mask_reach
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh
 
 # Anti-aliasing: an octave has full weight at wavelengths of 4 mean edge
@@ -60,7 +61,13 @@ def relative_noise(diagonal: float, *, feature_size: float = FEATURE_FRACTION, *
 
 
 def octave_weights(noise: Noise, edge_length: float, antialias: bool = True) -> list:
-    """Anti-aliasing weight of each octave on a mesh with this mean edge length (host mirror of the kernels)."""
+    """Anti-aliasing weight of each octave on a mesh with this mean edge length (host mirror of the kernels).
+
+    ``edge_length``: a finite number >= 0 (0: nothing to fade by, all weights 1).
+    """
+    if isinstance(edge_length, bool) or not isinstance(edge_length, numbers.Real) or not (
+            math.isfinite(edge_length) and edge_length >= 0):
+        raise ValueError(f"edge_length = {edge_length!r} is invalid: must be a finite number >= 0")
     return fade_weights(noise, _fade(edge_length, antialias))
 
 
@@ -107,8 +114,9 @@ def _direction(direction):
         d = np.asarray(direction, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         d = np.zeros(0)
-    if d.shape != (3,) or not np.isfinite(d).all() or np.linalg.norm(d) == 0:
+    if d.shape != (3,) or not np.isfinite(d).all() or not np.abs(d).max() > 0:
         raise ValueError(f"direction = {direction!r} is invalid: a direction vector must be 3 finite numbers, not all 0")
+    d = d / np.abs(d).max()  # first: the norm of (1e200, 1e200, 0) overflows, that of (1e-200, 0, 0) underflows
     return "constant", tuple(d / np.linalg.norm(d))
 
 
@@ -249,8 +257,8 @@ def _output_buffers(prepared: PreparedMesh, out):
     for name, array in zip(("vertices", "normals", "height"), arrays):
         if any(_overlaps(array, a) for a in inputs if a is not None):
             raise ValueError(f"out.{name} shares memory with the mesh being displaced; pass another result as out=")
-    if len({a.ptr for a in arrays}) < 3:
-        raise ValueError("out's vertices, normals and height must be three separate arrays")
+    if any(_overlaps(a, b) for i, a in enumerate(arrays) for b in arrays[i + 1:]):
+        raise ValueError("out's vertices, normals and height must be three separate arrays (no shared memory)")
     return tuple(arrays)
 
 
@@ -317,10 +325,17 @@ def _displaced_normals(
 
     All three per output vertex (after a crease split, if any).
     """
+    for name, value in (("weld", weld), ("antialias", antialias)):
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{name} = {value!r} is invalid: must be True or False")
     prepared_here = not isinstance(mesh, PreparedMesh)
     prepared, reuse_key = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device,
                                     mask if prepared_here else None, crease_angle)
     noise, amplitude, midlevel = _resolve(prepared, noise, amplitude, direction, midlevel, normals)
+    given_mask = mask if not prepared_here else None
+    check_displacement_range(noise, amplitude, midlevel,
+                             mask_reach(given_mask) if given_mask is not None else prepared.mask_reach,
+                             prepared.bounds_min, prepared.bounds_max, prepared.mean_edge_length)
     buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
     analytic = normals == "analytic"

@@ -95,6 +95,10 @@ def read_mesh(mesh, check_values: bool = True) -> MeshInput:
     is then False). Types and shapes are checked either way.
     """
     if _module_of(mesh) == "trimesh":
+        if type(mesh).__name__ != "Trimesh" and not hasattr(mesh, "faces"):
+            hint = (": join its meshes first, scene.to_geometry() (or scene.dump(concatenate=True))"
+                    if hasattr(mesh, "geometry") else ": it has no faces to displace")
+            raise TypeError(f"mesh must be a trimesh.Trimesh, got a trimesh {type(mesh).__name__}{hint}")
         return _read_trimesh(mesh, check_values)
     if _module_of(mesh) == "pyvista":
         return _read_pyvista(mesh)
@@ -482,6 +486,8 @@ def device_mask(mask, n_vertices: int, device) -> wp.array:
             raise ValueError(f"mask is on {mask.device} but the mesh on {device}")
         check_device_values(mask, "mask")
         return mask
+    if isinstance(mask, np.ndarray) and mask.dtype.kind in "cUS":  # complex (its imaginary part dropped), text
+        raise ValueError(f"mask must be real numbers, one per vertex, got dtype {mask.dtype}")
     try:
         host = np.asarray(mask, dtype=np.float64)
     except (TypeError, ValueError):
@@ -492,6 +498,9 @@ def device_mask(mask, n_vertices: int, device) -> wp.array:
         raise ValueError(f"mask must have one value per vertex, shape ({n_vertices},), got {host.shape}")
     if not np.isfinite(host).all():
         raise ValueError(f"mask has {int((~np.isfinite(host)).sum())} NaN or infinite value(s)")
+    if host.size and np.abs(host).max() > np.finfo(np.float32).max:
+        raise ValueError(f"mask reaches {np.abs(host).max():.3g}, beyond float32's range (3.4e38): the kernels "
+                         "compute in float32")
     return wp.array(host.astype(np.float32), dtype=float, device=device)
 
 
@@ -696,7 +705,9 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
                 name = key.split("/", 1)[1]
                 out.point_data[name] = _restore(values, src.point_data[name])
         for name in src.cell_data.keys():
-            out.cell_data[name] = np.asarray(src.cell_data[name])[triangle_face]
+            values = np.asarray(src.cell_data[name])
+            if len(values) == src.n_cells:  # pyvista lets an array fall out of step with the cells: not carried
+                out.cell_data[name] = values[triangle_face]
         for name in src.field_data.keys():
             out.field_data[name] = src.field_data[name]
     out.point_data["Normals"] = normals

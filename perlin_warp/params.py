@@ -16,6 +16,13 @@ MAX_LACUNARITY = 16.0
 MAX_GAIN = 4.0
 # Lattice coordinates beyond 2^24 have no fractional bits left in float32.
 MAX_LATTICE_PERIOD = 2**24
+# The kernels compute in float32: its largest finite value and its smallest normal one.
+FLOAT32_MAX = 3.4028234663852886e38
+FLOAT32_TINY = 1.1754943508222875e-38
+# Bounds of one octave of the bases in lattice units, with room for the fractal kinds (ridged
+# noise's 2 s w factor, turbulence's |n|): |value| <= VALUE_BOUND, |gradient| <= GRADIENT_BOUND.
+VALUE_BOUND = 4.0
+GRADIENT_BOUND = 8.0
 
 
 def _fail(name, value, allowed):
@@ -194,6 +201,8 @@ class Noise:
                 _fail("warp_octaves", self.warp_octaves, allowed)
             set_("warp_octaves", warp_octaves)
 
+        self._check_float32_reach()
+
         given_period = self.period
         set_("period", self._checked_period())
         if self.period is not None and self.basis == "simplex":
@@ -204,6 +213,42 @@ class Noise:
                 "use basis='perlin' for periodic noise",
             )
         set_("lattice_period", self._lattice_period())
+
+    def _check_float32_reach(self):
+        """ValueError when an octave's frequency or the summed gradient leaves float32's range.
+
+        The kernels sum the octaves' gradients before normalising, each octave
+        scaled by ``gain^k`` and its frequency: past float32's largest value
+        that sum is infinite and every normal NaN.
+        """
+        octaves = max(self.octaves, self.warp_octave_count) if self.warp else self.octaves
+        top = self.frequency * self.lacunarity ** (octaves - 1)
+        if self.frequency < FLOAT32_TINY or top > FLOAT32_MAX:
+            _fail("frequency", self.frequency,
+                  f"its octaves span {self.frequency:.3g} .. {top:.3g} per unit length, beyond float32's range "
+                  f"({FLOAT32_TINY:.2g} .. {FLOAT32_MAX:.2g}): scale the mesh and the noise by a power of ten")
+        if self.gradient_bound > FLOAT32_MAX:
+            _fail("gain", self.gain,
+                  f"with lacunarity {self.lacunarity:g}, {octaves} octaves and frequency {self.frequency:g} the "
+                  f"summed gradient reaches about {self.gradient_bound:.2g} per unit length, beyond float32's "
+                  f"range: lower the gain, the lacunarity{', the warp' if self.warp else ''} or the octaves")
+        if any(abs(c) > FLOAT32_MAX for c in self.offset):
+            _fail("offset", self.offset, f"must be within float32's range (+-{FLOAT32_MAX:.2g})")
+
+    @property
+    def gradient_bound(self) -> float:
+        """An upper bound of the kernels' summed gradient magnitude (per unit length, before normalising).
+
+        ``GRADIENT_BOUND * sum_k gain^k * frequency * lacunarity^k``; with a
+        domain warp, times ``1 + warp / frequency`` times the warp fields' own bound.
+        """
+        def summed(octaves):
+            return GRADIENT_BOUND * sum(self.gain**k * self.frequency * self.lacunarity**k for k in range(octaves))
+
+        bound = summed(self.octaves)
+        if self.warp:
+            bound *= 1.0 + self.warp / self.frequency * summed(self.warp_octave_count)
+        return bound
 
     def _checked_period(self):
         if self.period is None:

@@ -184,7 +184,7 @@ def prepare_reusing(mesh, *, weld: bool, weighting: str, subdivide: int, target_
     """
     from .surface import prepare_read, read_for_prepare, warn_if_unresolved
 
-    info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device)
+    info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device, max_triangles)
     # (max_triangles only matters with target_edge_length; the values as given: prepare checks them.)
     options = (bool(weld), weighting, target_edge_length, None if target_edge_length is None else max_triangles)
     key = None if subdivide or crease_angle is not None else key_of(info, mask, options, dev)

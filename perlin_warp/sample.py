@@ -11,7 +11,8 @@ from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
 from .octaves import NoiseParams
-from .params import Noise, check_hessian_frequencies, check_noise
+from ._float32_range import check_lattice_range
+from .params import FLOAT32_MAX, Noise, check_hessian_frequencies, check_noise
 
 # Forward only. To differentiate through the noise with a wp.Tape, call the
 # @wp.func versions (perlin_warp.fractal) from kernels of your own.
@@ -97,7 +98,11 @@ def host_points(points, name: str = "points") -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         bad = int(np.count_nonzero(~np.isfinite(arr).all(axis=-1)))
         raise ValueError(f"{name} has {bad} point(s) with NaN or infinite coordinates")
+    reach = float(np.abs(arr).max()) if arr.size else 0.0
+    if reach > FLOAT32_MAX:
+        raise ValueError(f"{name} reach {reach:.3g}, beyond float32's range (3.4e38): the kernels compute in float32")
     return arr
+
 
 
 def check_vec3_array(arr: wp.array, name: str) -> None:
@@ -160,11 +165,12 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
     if hessian:
         check_hessian_frequencies(noise, "hessian=True")
     columns = [((), float), ((3,), wp.vec3), ((3, 3), wp.mat33)][: 1 + int(gradient) + int(hessian)]
-    results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_sample(pts, noise, outs, dev))
+    results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_sample(pts, noise, outs, dev),
+                                 noise)
     return results if gradient else results[0]
 
 
-def evaluate_at_points(points, device, columns: list, launch) -> tuple:
+def evaluate_at_points(points, device, columns: list, launch, noise: Noise | None = None) -> tuple:
     """Allocate per-point outputs, call ``launch(points_wp, outputs, device)``, and return them like the input.
 
     ``columns``: ``(trailing shape, Warp dtype)`` per output. A ``wp.array``
@@ -180,6 +186,8 @@ def evaluate_at_points(points, device, columns: list, launch) -> tuple:
         return tuple(outputs)
 
     arr = host_points(points)
+    if noise is not None and arr.size:
+        check_lattice_range(float(np.abs(arr).max()), noise)
     dev = resolve_device(device)
     flat = np.ascontiguousarray(arr.reshape(-1, 3), dtype=np.float32)
     n = flat.shape[0]

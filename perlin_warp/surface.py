@@ -8,12 +8,14 @@ same mesh again (animation, parameter sweeps) only runs the noise kernel.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from numbers import Real
 
 import numpy as np
 import warp as wp
 
 from . import _host_parallel, _pool, meshes
 from ._checks import check_device_mesh
+from ._float32_range import mask_reach
 from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_rows, resolve_device
 from ._warn import warn
 from .crease_split import CreaseSplit
@@ -126,6 +128,9 @@ class PreparedMesh:
         Measured on the prepared mesh (world units).
     mask : wp.array of float, (n,), or None
         The strength mask (after subdivision), averaged over weld groups.
+    mask_reach : float
+        The mask's largest ``|value|`` (1 without one, or for a mask given as
+        a CUDA array, which is not read back): bounds the displacement.
     crease_angle, crease
         The crease angle in degrees and the split it makes
         (:class:`perlin_warp.crease_split.CreaseSplit`), or None.
@@ -152,6 +157,7 @@ class PreparedMesh:
     bounds_max: np.ndarray
     adjacency: Groups | None = None
     mask: wp.array | None = None
+    mask_reach: float = 1.0
     crease_angle: float | None = None
     crease: CreaseSplit | None = None
     _shape: wp.array | None = field(default=None, repr=False)
@@ -269,6 +275,21 @@ def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return lo.astype(np.float64), hi.astype(np.float64)
 
 
+def float32_directions(vectors) -> np.ndarray:
+    """(n, 3) direction vectors in float32, each row divided by its largest ``|component|`` first.
+
+    Only their directions count (the kernels normalise them): scaled this
+    way, given normals of any finite length, 1e-30 or 1e30 (or float64's
+    1e300), keep their direction instead of underflowing or overflowing in
+    float32. All-zero rows stay zero (no normal).
+    """
+    v = np.asarray(vectors, dtype=np.float64)
+    largest = np.abs(v).max(axis=1, keepdims=True) if len(v) else np.ones((0, 1))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        scaled = np.where(largest > 0, v / largest, 0.0)
+    return np.ascontiguousarray(scaled, dtype=np.float32)
+
+
 def _reach(bounds_min: np.ndarray, bounds_max: np.ndarray) -> float:
     """The largest absolute coordinate within these bounds."""
     return float(max(np.abs(bounds_min).max(), np.abs(bounds_max).max()))
@@ -326,14 +347,29 @@ UNRESOLVED_FRACTION = 0.01
 
 
 def warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
-    """PrecisionWarning when float32 rounding of the positions is a visible part of an edge."""
+    """PrecisionWarning when float32 rounding of the positions is a visible part of an edge.
+
+    ``mean_edge`` is measured on the float32 positions; 0 there while the
+    (float64) bounds span a distance means the rounding merged the vertices,
+    which is judged against the bounds' diagonal instead.
+    """
     reach = _reach(bounds_min, bounds_max)
     rounding = reach * 2.0**-24
-    if mean_edge > 0.0 and rounding > UNRESOLVED_FRACTION * mean_edge:
+    if mean_edge > 0.0:
+        if rounding > UNRESOLVED_FRACTION * mean_edge:
+            warn(
+                f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but its mean edge is "
+                f"{mean_edge:.3g} long, so positions round by up to {rounding:.2g} ({rounding / mean_edge:.0%} of "
+                "an edge) and normals and noise will be uneven; translate the mesh near the origin first",
+                PrecisionWarning,
+            )
+        return
+    diagonal = float(np.linalg.norm(np.asarray(bounds_max, np.float64) - np.asarray(bounds_min, np.float64)))
+    if diagonal > 0.0 and rounding > UNRESOLVED_FRACTION * diagonal:
         warn(
-            f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but its mean edge is "
-            f"{mean_edge:.3g} long, so positions round by up to {rounding:.2g} ({rounding / mean_edge:.0%} of an "
-            "edge) and normals and noise will be uneven; translate the mesh near the origin first",
+            f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but it is {diagonal:.3g} "
+            f"across, so positions round by up to {rounding:.2g} and its edges to length 0: it comes out flat, "
+            "with one normal; translate the mesh near the origin first",
             PrecisionWarning,
         )
 
@@ -367,9 +403,14 @@ def device_diagonal(points: wp.array) -> float:
     return float(np.linalg.norm(hi - lo))
 
 
-def check_prepare_options(weighting, subdivide, target_edge_length, crease_angle=None) -> None:
+def check_prepare_options(weighting, subdivide, target_edge_length, crease_angle=None,
+                          max_triangles=DEFAULT_MAX_TRIANGLES) -> None:
     """ValueError naming the option, for options :func:`prepare` cannot take (before any mesh work)."""
     weighting_code(weighting)
+    if target_edge_length is not None and (isinstance(max_triangles, bool) or not isinstance(max_triangles, Real)
+                                           or not max_triangles >= 1):  # (NaN too)
+        raise ValueError(f"max_triangles = {max_triangles!r} is invalid: must be a number >= 1 (inf: no limit "
+                         "but MAX_TRIANGLES)")
     if crease_angle is not None:
         from .creases import check_crease_angle
 
@@ -412,6 +453,10 @@ def prepare(
     target_edge_length : float, optional
         Instead of ``subdivide``: subdivide until the mean edge length is at
         most this (world units), within ``max_triangles``.
+    max_triangles : int
+        With ``target_edge_length`` (else unused), a number >= 1: the
+        subdivision stops before the mesh would have more triangles than
+        this (or than :data:`MAX_TRIANGLES`); the mesh as given is never reduced.
     crease_angle : float, optional
         Degrees (0, 180): keep edges where faces meet at more than this
         angle sharp (split normals, welded positions; see
@@ -435,15 +480,23 @@ def prepare(
         Warp input is checked on its device (face indices in range, finite
         vertices and normals), with a few scalars read back.
     """
-    info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device)
-    return prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
-                        target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
-                        crease_angle=crease_angle)
+    if not isinstance(weld, (bool, np.bool_)):
+        raise ValueError(f"weld = {weld!r} is invalid: must be True or False")
+    info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device, max_triangles)
+    prepared = prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
+                            target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
+                            crease_angle=crease_angle)
+    if prepared.vertices is not None and prepared.vertices is info.vertices:
+        # The base that later displacements add their offsets to: the caller's array may change after this
+        # returns, the rest of the preparation would not follow it.
+        prepared.vertices = _pool.host_copy(info.vertices)
+    return prepared
 
 
-def read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device) -> tuple:
+def read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device,
+                     max_triangles=DEFAULT_MAX_TRIANGLES) -> tuple:
     """``(MeshInput, device)`` for :func:`prepare_read`, after the option checks that need no mesh work."""
-    check_prepare_options(weighting, subdivide, target_edge_length, crease_angle)
+    check_prepare_options(weighting, subdivide, target_edge_length, crease_angle, max_triangles)
     # The value checks of host input wait for the device: on CUDA they can run there (upload_checked).
     info = read_mesh(mesh, check_values=False)
     return info, resolve_device(device, like=info.points)
@@ -470,7 +523,7 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         points, triangles = device_vertices(info.vertices, dev, checked=True), own_triangles(info, dev)
     given_normals = info.normals
     if given_normals is not None and not isinstance(given_normals, wp.array):
-        given_normals = wp.array(np.ascontiguousarray(given_normals, dtype=np.float32), dtype=wp.vec3, device=dev)
+        given_normals = wp.array(float32_directions(given_normals), dtype=wp.vec3, device=dev)
 
     # The size check comes before any subdivision (and its work).
     input_diagonal = float(np.linalg.norm(input_bounds[1] - input_bounds[0]))
@@ -483,7 +536,10 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         levels = subdivision_levels(edge, float(target_edge_length), triangles.shape[0],
                                     min(max_triangles, MAX_TRIANGLES))
     vertices, attributes, triangle_face = info.vertices, None, info.triangle_face
+    given_mask = mask
     mask = None if mask is None else device_mask(mask, points.shape[0], dev)
+    # Read from the mask as given, once device_mask has checked it (interpolation and means stay within it).
+    largest_mask = mask_reach(given_mask)
     if levels:
         points, triangles, given_normals, mask, vertices, attributes = _subdivide(info, points, triangles, given_normals,
                                                                                    mask, levels)
@@ -539,6 +595,7 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         bounds_max=bounds_max,
         adjacency=adjacency,
         mask=mask,
+        mask_reach=largest_mask,
         crease_angle=None if crease_angle is None else float(crease_angle),
         crease=crease,
     )
@@ -584,7 +641,7 @@ def _subdivide(info: MeshInput, points, triangles, given_normals, mask, levels):
     vertices = unpacked.pop("__vertices__").astype(info.vertices.dtype)
     if "__normals__" in unpacked:
         normals = unpacked.pop("__normals__")
-        given_normals = wp.array(np.ascontiguousarray(normals, dtype=np.float32), dtype=wp.vec3, device=dev)
+        given_normals = wp.array(float32_directions(normals), dtype=wp.vec3, device=dev)
     if "__mask__" in unpacked:
         mask = wp.array(np.ascontiguousarray(unpacked.pop("__mask__")[:, 0], dtype=np.float32), dtype=float, device=dev)
     return points, triangles, given_normals, mask, vertices, unpacked

@@ -97,3 +97,76 @@ def test_a_prepared_mesh_keeps_its_weighting(tmp_path):
     src = tmp_path / "s.ply"
     trimesh.Trimesh(vertices, faces, process=False).export(src)
     assert main(["displace", str(src), str(tmp_path / "o.ply"), "--weighting", "angle", "--device", "cpu", "-q"]) == 0
+
+
+def test_trimesh_objects_without_faces_get_a_type_error_naming_them():
+    scene = trimesh.Scene([trimesh.Trimesh(*icosphere(1), process=False)])
+    with pytest.raises(TypeError, match="Scene: join its meshes first"):
+        pw.displace(scene, NOISE, amplitude=0.05, device="cpu")
+    with pytest.raises(TypeError, match="PointCloud: it has no faces"):
+        pw.displace(trimesh.PointCloud(icosphere(1)[0]), NOISE, amplitude=0.05, device="cpu")
+
+
+@pytest.mark.parametrize("option", ["weld", "antialias"])
+def test_flags_take_booleans_only(option):
+    with pytest.raises(ValueError, match=f"{option} = 'no' is invalid"):
+        pw.displace(icosphere(2), NOISE, amplitude=0.05, device="cpu", **{option: "no"})
+    pw.displace(icosphere(2), NOISE, amplitude=0.05, device="cpu", **{option: np.bool_(False)})
+
+
+def test_prepare_refuses_a_weld_that_is_not_a_flag():
+    with pytest.raises(ValueError, match="weld = 0 is invalid"):
+        pw.prepare(icosphere(2), weld=0, device="cpu")
+
+
+@pytest.mark.parametrize("value", [float("nan"), 0, -5, "x"])
+def test_max_triangles_is_checked_with_a_target_edge_length(value):
+    with pytest.raises(ValueError, match="max_triangles"):
+        pw.displace(icosphere(2), NOISE, amplitude=0.05, device="cpu", target_edge_length=1e-3, max_triangles=value)
+
+
+def test_a_prepared_mesh_keeps_its_own_copy_of_the_vertices():
+    v, f = icosphere(3)
+    reference = pw.displace((v.copy(), f), NOISE, amplitude=0.05, device="cpu")
+    prepared = pw.prepare((v, f), device="cpu")
+    v += 10.0  # the caller's array changes after prepare(): the preparation must not follow
+    again = pw.displace(prepared, NOISE, amplitude=0.05)
+    np.testing.assert_array_equal(again.vertices, reference.vertices)
+    np.testing.assert_array_equal(again.normals, reference.normals)
+
+
+def test_out_arrays_that_share_memory_are_refused():
+    import warp as wp
+
+    v, f = icosphere(2)
+    mesh = (wp.array(v, dtype=wp.vec3, device="cpu"), wp.array(f.astype(np.int32), dtype=wp.vec3i, device="cpu"))
+    out = pw.displace(mesh, NOISE, amplitude=0.05)
+    n = len(v)
+    big = wp.zeros(n + 1, dtype=wp.vec3, device="cpu")
+    overlapping = pw.DisplacedMesh(big[0:n], out.faces, big[1:n + 1], out.height)
+    with pytest.raises(ValueError, match="no shared memory"):
+        pw.displace(mesh, NOISE, amplitude=0.05, out=overlapping)
+    apart = pw.DisplacedMesh(wp.zeros(n, dtype=wp.vec3, device="cpu"), out.faces, big[1:n + 1], out.height)
+    pw.displace(mesh, NOISE, amplitude=0.05, out=apart)  # separate arrays, one of them a slice: fine
+
+
+def test_a_complex_mask_is_refused():
+    with pytest.raises(ValueError, match="complex128"):
+        pw.displace(icosphere(2), NOISE, amplitude=0.05, device="cpu", mask=np.ones(162, dtype=complex))
+
+
+@pytest.mark.parametrize("edge", [float("nan"), -1.0, float("inf")])
+def test_octave_weights_refuses_a_bad_edge_length(edge):
+    with pytest.raises(ValueError, match="edge_length"):
+        pw.octave_weights(NOISE, edge)
+
+
+def test_pyvista_cell_data_out_of_step_with_the_cells_is_left_behind_on_subdivision():
+    pv = pytest.importorskip("pyvista")
+    v, f = icosphere(2)
+    mesh = pv.PolyData.from_regular_faces(v, f)
+    mesh.cell_data["id"] = np.arange(mesh.n_cells)
+    mesh.cell_data["kept"] = np.arange(mesh.n_cells) * 2.0
+    mesh.strips = np.array([3, 0, 1, 2])  # one more cell: "id" and "kept" are now one short
+    out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
+    assert "id" not in out.cell_data and out.n_points > mesh.n_points

@@ -1,0 +1,82 @@
+"""Checks that a displacement's numbers stay inside float32, before anything is launched.
+
+The options are validated as float64 numbers, but the kernels compute in
+float32: an amplitude of 1e39, a mask of 1e30 times an amplitude of 1e10 or
+lattice coordinates past 3.4e38 are finite on the host and infinite in the
+kernels, and would come back as NaN positions and normals. These bounds are
+cheap (scalars, the prepared bounds, the mask's largest value) and
+conservative: they reject only displacements far beyond any visible use, by
+many orders of magnitude.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import warp as wp
+
+from .params import FLOAT32_MAX, VALUE_BOUND, Noise
+
+# Room left above each bound for the few sums and products the kernels form from it (a position
+# plus its offset, an octave's shift, the tangent matrix ``I + k S``).
+HEADROOM = 4.0
+# A displacement this many mean edges long would square past float32 in the normals' 2x2 tangent
+# matrix ``I + k S`` (S, the curvature, is about 1 / edge at most).
+MAX_EDGES_DISPLACED = 1e18
+
+
+def mask_reach(mask) -> float:
+    """Largest ``|value|`` of a mask as given (1.0 for None, or a CUDA ``wp.array``, which is not read back)."""
+    if mask is None:
+        return 1.0
+    if isinstance(mask, wp.array):
+        if not mask.device.is_cpu or mask.size == 0:
+            return 1.0
+        values = mask.numpy()
+    else:
+        try:
+            values = np.asarray(mask, dtype=np.float64)
+        except (TypeError, ValueError):
+            return 1.0  # not a mask at all: device_mask names the problem
+    if values.size == 0:
+        return 1.0
+    with np.errstate(invalid="ignore"):
+        return float(np.max(np.abs(values)))
+
+
+def check_lattice_range(reach: float, noise: Noise, name: str = "points") -> None:
+    """ValueError when points reaching ``reach`` from the origin give lattice coordinates past float32's range.
+
+    The kernels look the noise up at ``(x + offset) * frequency * lacunarity^k``
+    (plus the domain warp's shift, at most ``warp / frequency``).
+    """
+    octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
+    top = noise.frequency * noise.lacunarity ** (octaves - 1)
+    lattice = (reach + max(abs(c) for c in noise.offset) + noise.warp / noise.frequency) * top
+    if lattice > FLOAT32_MAX / HEADROOM:
+        raise ValueError(f"{name} reach {reach:.3g}: at the noise's highest octave frequency {top:.3g} their lattice "
+                         f"coordinates ({lattice:.2g}) leave float32's range; lower the frequency or move them "
+                         "near the origin")
+
+
+def check_displacement_range(noise: Noise, amplitude: float, midlevel: float, mask_largest: float,
+                             bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
+    """ValueError naming the option when this displacement would leave float32's range in the kernels.
+
+    ``mask_largest``: the largest ``|mask|`` (1 without a mask);
+    ``bounds_min``, ``bounds_max``, ``mean_edge``: of the prepared mesh.
+    """
+    limit = FLOAT32_MAX / HEADROOM
+    reach = float(max(np.abs(bounds_min).max(), np.abs(bounds_max).max())) if np.size(bounds_min) else 0.0
+    check_lattice_range(reach, noise, "the mesh's vertices")
+    height = abs(amplitude) * mask_largest * (abs(midlevel) + VALUE_BOUND)
+    slope = abs(amplitude) * mask_largest * noise.gradient_bound
+    what = f"amplitude {amplitude:.3g}" + (f" with a mask up to {mask_largest:.3g}" if mask_largest != 1.0 else "")
+    if reach + height > limit:
+        raise ValueError(f"{what} and midlevel {midlevel:.3g} displace by up to {height:.2g}, too near float32's largest value "
+                         "(3.4e38) for the kernels: lower them")
+    if slope > limit:
+        raise ValueError(f"{what} tilts the normals by slopes up to {slope:.2g} at this noise's frequencies, beyond "
+                         "float32's range in the kernels: lower the amplitude or the noise's frequency")
+    if mean_edge > 0.0 and height > MAX_EDGES_DISPLACED * mean_edge:
+        raise ValueError(f"{what} and midlevel {midlevel:.3g} displace by up to {height / mean_edge:.2g} mean edges "
+                         f"({mean_edge:.3g} long): past float32's range in the normals; lower the amplitude or the midlevel")

@@ -1,0 +1,131 @@
+"""Options that are finite in float64 but would overflow the float32 kernels get one clear ValueError.
+
+Each case below came back as NaN or infinite positions, normals or values
+before the range checks (:mod:`perlin_warp._float32_range`, ``Noise``'s own
+checks); the cases just inside the range must still give finite results.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+from meshes_for_tests import icosphere
+
+import perlin_warp as pw
+from perlin_warp.params import FLOAT32_MAX
+
+SPHERE = icosphere(3)
+POINTS = np.random.default_rng(0).random((50, 3))
+
+
+def _finite(result):
+    arrays = (result.vertices, result.normals, result.height) if hasattr(result, "vertices") else result
+    return all(np.isfinite(np.asarray(a)).all() for a in arrays)
+
+
+@pytest.mark.parametrize("noise, match", [
+    (dict(frequency=1e39), "frequency"),
+    (dict(frequency=1e-40), "frequency"),
+    (dict(frequency=1e30, lacunarity=16, octaves=9), "frequency"),  # the top octave: 4.3e39
+    (dict(offset=(1e39, 0, 0)), "offset"),
+    (dict(gain=4, lacunarity=16, octaves=24), "summed gradient"),
+    (dict(warp=16, lacunarity=16, octaves=24), "warp"),
+])
+def test_noise_beyond_float32_is_refused(noise, match):
+    with pytest.raises(ValueError, match=match):
+        pw.Noise(**noise)
+
+
+def test_the_gradient_bound_holds_for_the_sampled_gradients():
+    # The bound the checks use must bound what the kernels compute (here: gain > 1, a large lacunarity).
+    noise = pw.Noise(frequency=3.0, octaves=8, lacunarity=4.0, gain=2.0, fractal="ridged", seed=3)
+    normalization = 1.0 / noise.amplitude_sum
+    _, gradients = pw.sample(np.random.default_rng(1).uniform(-3, 3, (4000, 3)), noise, device="cpu")
+    assert np.abs(gradients).max() <= noise.gradient_bound * normalization
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(amplitude=1e39), "amplitude"),
+    (dict(amplitude=0.1, midlevel=1e39), "midlevel"),
+    (dict(amplitude=1e10, midlevel=1e30), "midlevel"),
+    (dict(amplitude=1e10, mask=np.full(162, 1e30)), "mask up to 1e\\+30"),
+    (dict(amplitude=1e20), "mean edges"),  # squares past float32 in the normals' tangent matrix
+])
+def test_displacements_beyond_float32_are_refused(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        pw.displace(icosphere(2), pw.Noise(), device="cpu", **kwargs)
+
+
+def test_a_mask_beyond_float32_is_refused_by_its_own_check():
+    with pytest.raises(ValueError, match="mask reaches 1e\\+39"):
+        pw.displace(icosphere(2), pw.Noise(), amplitude=0.1, mask=np.full(162, 1e39), device="cpu")
+
+
+def test_a_prepared_mask_counts_too():
+    prepared = pw.prepare(icosphere(2), mask=np.full(162, 1e30), device="cpu")
+    assert prepared.mask_reach == 1e30
+    with pytest.raises(ValueError, match="mask up to"):
+        pw.displace(prepared, pw.Noise(), amplitude=1e10)
+
+
+def test_the_default_amplitude_of_a_tiny_frequency_is_refused():
+    with pytest.raises(ValueError, match="mean edges"):
+        pw.displace(SPHERE, pw.Noise(frequency=1e-30), device="cpu")
+
+
+@pytest.mark.parametrize("points, noise, match", [
+    (np.full((5, 3), 1e39), pw.Noise(), "beyond float32's range"),
+    (np.full((5, 3), 1e38), pw.Noise(frequency=10), "lattice"),
+])
+def test_sample_and_curl_refuse_points_beyond_float32(points, noise, match):
+    with pytest.raises(ValueError, match=match):
+        pw.sample(points, noise, device="cpu")
+    with pytest.raises(ValueError, match=match):
+        pw.curl(points, noise, device="cpu")
+
+
+@pytest.mark.parametrize("scale", [1e-29, 1e30, 3e37])
+def test_meshes_at_the_ends_of_the_range_still_displace(scale):
+    v, f = SPHERE
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        out = pw.displace((v * scale, f), device="cpu")
+    assert _finite(out)
+    base = pw.displace((v, f), device="cpu")
+    np.testing.assert_allclose(np.asarray(out.vertices) / scale, base.vertices, rtol=1e-5, atol=1e-5)
+
+
+def test_displacement_near_the_limit_is_finite():
+    # Just inside: a mesh of coordinates ~1e37 moved by ~1e37.
+    v, f = SPHERE
+    out = pw.displace((v * 1e37, f), pw.Noise(frequency=1e-37), amplitude=1e37, device="cpu")
+    assert _finite(out)
+    assert np.abs(out.vertices).max() < FLOAT32_MAX
+
+
+def test_a_direction_with_overflowing_norm_keeps_its_direction():
+    v, f = SPHERE
+    huge = pw.displace((v, f), NOISE, amplitude=0.1, direction=(1e200, 1e200, 0), device="cpu")
+    plain = pw.displace((v, f), NOISE, amplitude=0.1, direction=(1, 1, 0), device="cpu")
+    np.testing.assert_array_equal(huge.vertices, plain.vertices)
+    tiny = pw.displace((v, f), NOISE, amplitude=0.1, direction=(1e-300, 1e-300, 0), device="cpu")
+    np.testing.assert_array_equal(tiny.vertices, plain.vertices)
+
+
+NOISE = pw.Noise(frequency=1.5, octaves=3, seed=2)
+
+
+@pytest.mark.parametrize("length", [1e-30, 1e30, 1e300])
+def test_given_normals_of_any_finite_length_are_used(length):
+    v, f = SPHERE
+    tilted = v + 0.3 * np.array([1.0, 0.0, 0.0])  # not the geometric normals: using them shows
+    reference = pw.displace((v, f, tilted), NOISE, amplitude=0.05, device="cpu")
+    scaled = pw.displace((v, f, tilted * length), NOISE, amplitude=0.05, device="cpu")
+    np.testing.assert_allclose(scaled.normals, reference.normals, atol=2e-6)
+    np.testing.assert_allclose(scaled.vertices, reference.vertices, atol=2e-6)
+
+
+def test_a_mesh_that_float32_merges_to_one_point_warns():
+    v, f = SPHERE
+    with pytest.warns(pw.PrecisionWarning, match="comes out flat"):
+        pw.displace((v + 3e7, f), device="cpu")
