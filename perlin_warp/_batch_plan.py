@@ -43,6 +43,8 @@ from .cli.options import Settings, resolved_noise
 # Names of a run's private folder under the output folder (see Task.staging).
 STAGING_DIR = ".perlin-warp-staging"
 MANIFEST_NAME = "manifest.jsonl"
+# One task per input and variant is planned in memory: past this, a typo (1e11) would exhaust it.
+MAX_VARIANTS = 100_000
 _WILDCARDS = "*?["
 
 
@@ -172,8 +174,8 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     ``seed`` is the base seed). Creates ``out_dir``. Raises UsageError /
     CliError with one sentence naming the problem.
     """
-    if isinstance(variants, bool) or not isinstance(variants, int) or variants < 1:
-        raise UsageError(f"--variants must be an integer >= 1, got {variants!r}")
+    if isinstance(variants, bool) or not isinstance(variants, int) or not 1 <= variants <= MAX_VARIANTS:
+        raise UsageError(f"--variants must be an integer in [1, {MAX_VARIANTS:,}], got {variants!r}")
     resolved_noise(Settings(dict(settings)), 1.0)  # bad noise options fail before any cluster starts
     ext = format_extension(fmt)
     fs, root = _filesystem(out_dir)
@@ -204,6 +206,10 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
                 skipped.append(dict(record, status="skipped", error=None, seconds=0.0))
             else:
                 tasks.append(task)
+    if local and _names_file(manifest_path, inputs_at, input_files):
+        raise UsageError(f"--manifest {manifest_path!r} is one of the inputs: name another file")
+    if local and _names_file(manifest_path, set(made_from)):
+        raise UsageError(f"--manifest {manifest_path!r} is one of the outputs: name another file")
     try:  # only once the plan holds: a refused command creates nothing
         fs.makedirs(root, exist_ok=True)
     except OSError as exc:
@@ -211,6 +217,14 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
     return Job(tasks, skipped, out_base, manifest_path, staging, variants)
+
+
+def _names_file(path: str, paths: set, files: "_FileIds | None" = None) -> bool:
+    """Whether local ``path`` is one of ``paths`` (after normalising) or, by inode, one of ``files``."""
+    absolute = os.path.abspath(path)
+    if any(os.path.abspath(p) == absolute for p in paths):
+        return True
+    return files is not None and files.holds(path)
 
 
 def _done(record: dict, task: Task, output_size) -> bool:

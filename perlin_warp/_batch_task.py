@@ -225,10 +225,13 @@ def warm_up(settings: dict, formats: list) -> dict:
     warp_version = init_worker()
     import warp as wp
 
+    # The tiny mesh has no attribute of the job's mask name, but vertex colours: a colour channel as the
+    # mask builds the same masked kernels.
+    warm = dict(settings, mask="red") if settings.get("mask") else dict(settings)
     with tempfile.TemporaryDirectory(prefix="perlin-warp-warm-up-") as folder:
         for i, (in_ext, out_ext) in enumerate(formats):
-            source = _tiny_mesh(os.path.join(folder, f"in{i}{in_ext}"))
-            displace_file(source, os.path.join(folder, f"out{i}{out_ext}"), Settings(dict(settings)),
+            source = _tiny_mesh(os.path.join(folder, f"in{i}{in_ext}"), coloured="mask" in warm)
+            displace_file(source, os.path.join(folder, f"out{i}{out_ext}"), Settings(warm),
                           progress=Progress(quiet=True, stream=io.StringIO()))
     device = resolve_device(settings.get("device"))
     cancel_prefetch(wait_running=True)  # no module built twice at once: the CLI's loads ahead end first
@@ -236,20 +239,30 @@ def warm_up(settings: dict, formats: list) -> dict:
     return {"host": socket.gethostname(), "warp": warp_version, "perlin_warp": _version(), "device": str(device)}
 
 
-def _tiny_mesh(path: str) -> str:
-    """A 162-vertex icosphere at ``path`` (OBJ with ``vt``, so the textured path runs too)."""
+def _tiny_mesh(path: str, coloured: bool = False) -> str:
+    """A 162-vertex icosphere at ``path`` (OBJ with ``vt``, so the textured path runs too).
+
+    ``coloured``: with vertex colours (OBJ ``v x y z r g b``), for a job with a mask.
+    """
     import numpy as np
     import trimesh
 
     sphere = trimesh.creation.icosphere(subdivisions=2)
+    colours = np.clip(np.asarray(sphere.vertices) * 0.5 + 0.5, 0.0, 1.0)
     if path.endswith(".obj"):
         v, f = np.asarray(sphere.vertices), np.asarray(sphere.faces) + 1
         uv = np.stack([np.arctan2(v[:, 1], v[:, 0]) / (2 * np.pi) + 0.5, np.arccos(np.clip(v[:, 2], -1, 1)) / np.pi], 1)
         with open(path, "w") as out:
-            out.writelines(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v)
+            if coloured:
+                out.writelines(f"v {a:.9g} {b:.9g} {c:.9g} {r:.4g} {g:.4g} {b_:.4g}\n"
+                               for (a, b, c), (r, g, b_) in zip(v, colours))
+            else:
+                out.writelines(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in v)
             out.writelines(f"vt {a:.9g} {b:.9g}\n" for a, b in uv)
             out.writelines(f"f {a}/{a} {b}/{b} {c}/{c}\n" for a, b, c in f)
     else:
+        if coloured:
+            sphere.visual.vertex_colors = np.round(colours * 255).astype(np.uint8)
         sphere.export(path)
     return path
 

@@ -153,8 +153,7 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
         raise ValueError(f"{path!r} exists and is not a regular file (write_obj replaces files atomically)")
     directory = os.path.dirname(os.path.abspath(path))
     tmp = os.path.join(directory, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
-    # os.open with 0o666 lets the umask decide the mode, as for a normal file (mkstemp would force 0o600).
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+    fd = open_replacement(tmp, path)
     try:
         with os.fdopen(fd, "wb") as f:
             _write(f, obj, vertices, normals, copy_v, header, directory if folder is None else os.path.abspath(folder),
@@ -166,6 +165,27 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
         except FileNotFoundError:
             pass
         raise
+
+
+def open_replacement(tmp: str, path: str) -> int:
+    """Create ``tmp`` (exclusively) to be renamed over ``path``; returns its file descriptor.
+
+    It gets the mode a plain ``open(path, "w")`` would leave: an existing
+    file's own (a private 0600 output stays private), else 0o666 less the
+    umask (``mkstemp`` would force 0o600).
+    """
+    try:
+        existing = os.stat(path)
+        mode = existing.st_mode & 0o7777 if os.path.isfile(path) else None
+    except OSError:
+        mode = None
+    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+    if mode is not None:
+        try:
+            os.fchmod(fd, mode)
+        except (AttributeError, OSError):  # (no fchmod on Windows; a file system without modes)
+            pass
+    return fd
 
 
 def _segments(obj: ObjFile, copy_v: bool, with_normals: bool, aux_lines, extra_normals=None):

@@ -97,6 +97,27 @@ def test_plan_refuses_bad_options_before_any_work(tmp_path):
     assert not (tmp_path / "out").exists()  # nothing created for a refused command
 
 
+def test_the_manifest_may_not_be_an_input_or_an_output(tmp_path):
+    make_tree(tmp_path / "in", ["a.obj", "b.obj"])
+    before = (tmp_path / "in" / "a.obj").read_bytes()
+    values = dict(DEFAULTS)
+    with pytest.raises(UsageError, match="is one of the inputs"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), values, manifest=str(tmp_path / "in" / "a.obj"))
+    os.link(tmp_path / "in" / "a.obj", tmp_path / "link.obj")  # the same file by another name
+    with pytest.raises(UsageError, match="is one of the inputs"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), values, manifest=str(tmp_path / "link.obj"))
+    (tmp_path / "out").mkdir()
+    with pytest.raises(UsageError, match="is one of the outputs"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), values, manifest=str(tmp_path / "out" / "b.obj"))
+    assert (tmp_path / "in" / "a.obj").read_bytes() == before
+
+
+def test_a_huge_variant_count_is_refused_at_once(tmp_path):
+    make_tree(tmp_path / "in", ["a.obj"])
+    with pytest.raises(UsageError, match="--variants must be an integer in"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS), variants=100_000_000_000)
+
+
 def test_plan_names_outputs_and_seeds(tmp_path):
     make_tree(tmp_path / "in", ["a.obj", "sub/b.obj"])
     job = plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS, seed=5), variants=2, fmt="ply")

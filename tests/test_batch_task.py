@@ -89,3 +89,22 @@ def test_mtllib_paths_are_made_relative_to_the_final_output_not_the_staging_fold
     written = (tmp_path / "out" / "a.obj").read_bytes()
     assert b"\nmtllib ../in/a.mtl\n" in written
     assert written == reference.read_bytes()
+
+
+@pytest.mark.parametrize("mask", ["red", "quality"])
+def test_the_warm_up_runs_a_masked_job_whatever_the_mask_is_named(mask):
+    # The warm-up's own mesh has neither the job's attribute nor, before, any colours: every --mask batch failed.
+    from perlin_warp._batch_task import warm_up
+
+    host = warm_up(dict(DEFAULTS, device="cpu", mask=mask), [(".obj", ".obj"), (".ply", ".ply")])
+    assert host["device"] == "cpu"
+
+
+def test_a_masked_task_reads_the_mask_from_its_own_file(tmp_path):
+    v, f = icosphere(2)
+    with open(tmp_path / "in.obj", "w") as out:
+        out.writelines(f"v {a:.9g} {b:.9g} {c:.9g} {abs(a):.3g} 0 0\n" for a, b, c in v)
+        out.writelines(f"f {a} {b} {c}\n" for a, b, c in f + 1)
+    job = plan_job([str(tmp_path / "in.obj")], str(tmp_path / "out"), dict(DEFAULTS, device="cpu", mask="red", seed=1))
+    record = run_task(job.tasks[0])
+    assert record["status"] == "ok", record["error"]

@@ -249,7 +249,10 @@ def test_console_entry_returns_mains_exit_code_and_freezes_the_heap(monkeypatch,
 
     from perlin_warp.cli import console_main
 
+    import signal
+
     monkeypatch.setattr(sys, "argv", ["perlin-warp", "--version"])
+    handlers = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
     try:
         assert console_main() == 0
         assert gc.get_freeze_count() > 0  # the collections at interpreter exit will skip what is alive now
@@ -259,6 +262,8 @@ def test_console_entry_returns_mains_exit_code_and_freezes_the_heap(monkeypatch,
         assert "error" in capsys.readouterr().err
     finally:
         gc.unfreeze()  # this test process goes on
+        signal.signal(signal.SIGINT, handlers[0])
+        signal.signal(signal.SIGTERM, handlers[1])
 
 
 def test_python_dash_m_entry_point(cube, tmp_path):
@@ -545,3 +550,89 @@ def test_the_read_is_timed_too_for_a_large_file_or_with_verbose(sphere_ply, tmp_
     assert lines[0].startswith("perlin-warp: load... ") and lines[1].startswith("perlin-warp: prepare... ")
     assert run("displace", sphere_ply, tmp_path / "d.ply", "--device", "cpu", "-q") == 0
     assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("text, key", [
+    ('bump = "no"\n', "bump"), ('absolute = "false"\n', "absolute"), ("weld = 1\n", "weld"),
+    ('feature_size = "abc"\n', "feature_size"), ("feature_size = 0\n", "feature_size"), ("period = 0\n", "period"),
+    ("mask = 5\n", "mask"),
+])
+def test_preset_values_of_the_wrong_kind_are_usage_errors(sphere_ply, tmp_path, capsys, text, key):
+    preset = write(tmp_path / "p.toml", text)
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", preset, "--device", "cpu") == 2
+    err = capsys.readouterr().err
+    assert f"{key} = " in err and "is invalid" in err and "Traceback" not in err
+    assert not (tmp_path / "a.ply").exists()
+
+
+def test_a_preset_that_is_not_utf8_is_a_usage_error(sphere_ply, tmp_path, capsys):
+    (tmp_path / "p.toml").write_bytes(b"\xff\xfeoctaves = 2\n")
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", str(tmp_path / "p.toml")) == 2
+    assert "not valid TOML" in capsys.readouterr().err
+
+
+def test_a_period_of_none_on_every_axis_is_not_periodic(sphere_ply, tmp_path):
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--period", "none", "--device", "cpu", "-q", "--seed", "2") == 0
+    assert run("displace", sphere_ply, tmp_path / "b.ply", "--device", "cpu", "-q", "--seed", "2") == 0
+    assert (tmp_path / "a.ply").read_bytes() == (tmp_path / "b.ply").read_bytes()
+
+
+def test_an_overwritten_output_keeps_its_mode(cube, sphere_ply, tmp_path):
+    for source, name in ((cube, "private.obj"), (sphere_ply, "private.ply")):
+        out = tmp_path / name
+        out.write_text("old")
+        out.chmod(0o600)
+        assert run("displace", source, out, "--device", "cpu", "-q") == 0
+        assert stat.S_IMODE(out.stat().st_mode) == 0o600 and out.read_bytes() != b"old"
+
+
+def test_a_failed_preview_leaves_the_old_output(cube, tmp_path, monkeypatch, capsys):
+    from perlin_warp import preview
+
+    def no_space(*args, **kwargs):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(preview, "save_preview", no_space)
+    out = tmp_path / "out.obj"
+    out.write_text("old")
+    assert run("displace", cube, out, "--device", "cpu", "--preview", str(tmp_path / "p.png")) == 1
+    err = capsys.readouterr().err
+    assert "cannot render the preview" in err and "p.png" in err and "No space left" in err
+    assert out.read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cube.obj", "out.obj"]  # no preview, no temporary file
+
+
+def test_a_swallowed_ctrl_c_is_raised_after_the_read(sphere_ply, tmp_path, monkeypatch, capsys):
+    # trimesh's lazy imports catch BaseException: the signal the installed command noted is raised again.
+    import signal
+
+    from perlin_warp.cli import errors
+
+    monkeypatch.setattr(errors, "_signal_received", signal.SIGINT)
+    assert run("displace", sphere_ply, tmp_path / "a.obj", "--device", "cpu") == 130
+    assert "interrupted" in capsys.readouterr().err and not (tmp_path / "a.obj").exists()
+    monkeypatch.setattr(errors, "_signal_received", signal.SIGTERM)
+    assert run("displace", sphere_ply, tmp_path / "a.obj", "--device", "cpu") == 143
+    assert "terminated" in capsys.readouterr().err
+
+
+def test_sigterm_while_writing_leaves_no_temporary_file(tmp_path):
+    # The installed command turns SIGTERM into an unwinding exception: the writer's clean-up runs.
+    script = (
+        "import os, signal, sys\n"
+        "from perlin_warp import obj_write\n"
+        "original = obj_write._write\n"
+        "def slow(*args):\n"
+        "    os.kill(os.getpid(), signal.SIGTERM)\n"
+        "    return original(*args)\n"
+        "obj_write._write = slow\n"
+        "from perlin_warp.cli import console_main\n"
+        "sys.argv = ['perlin-warp'] + sys.argv[1:]\n"
+        "sys.exit(console_main())\n"
+    )
+    source = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "WusonOBJ.obj")
+    done = subprocess.run([sys.executable, "-c", script, "displace", source, str(tmp_path / "o.obj"), "--device", "cpu",
+                           "-q"], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 143, done.stderr
+    assert "terminated" in done.stderr and "Traceback" not in done.stderr
+    assert list(tmp_path.iterdir()) == []

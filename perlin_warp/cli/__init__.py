@@ -11,7 +11,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from .errors import EXIT_FAILURE, EXIT_USAGE, CliError, UsageError
+from .errors import EXIT_FAILURE, EXIT_USAGE, CliError, Terminated, UsageError, handle_signals
 
 DESCRIPTION = """\
 Make meshes bumpy the right way: fractal 3D Perlin noise with its exact analytic
@@ -68,9 +68,10 @@ def main(argv=None) -> int:
             raise
         print(f"perlin-warp: error: {exc}", file=sys.stderr)
         return exc.exit_code
-    except KeyboardInterrupt:
-        print("perlin-warp: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        terminated = isinstance(exc, Terminated)
+        print(f"perlin-warp: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
+        return Terminated.exit_code if terminated else 130
     except Exception as exc:
         if debug:
             raise
@@ -90,6 +91,7 @@ def console_main() -> int:
     """
     import gc
 
+    handle_signals()
     code = main()
     gc.freeze()
     return code

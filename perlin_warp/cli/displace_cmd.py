@@ -107,6 +107,26 @@ def checked_diagonal(path: str, vertices) -> float:
     return diagonal
 
 
+def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> str:
+    """Render the preview to a new file beside ``preview_path``; returns that file's path."""
+    import secrets
+
+    from ..preview import save_preview
+
+    folder, name = os.path.split(os.path.abspath(preview_path))
+    stem, ext = os.path.splitext(name)
+    rendered = os.path.join(folder, f".{stem}.{secrets.token_hex(6)}.tmp{ext}")  # (the extension picks the format)
+    with progress.stage("preview"):
+        try:
+            save_preview(loaded.mesh, result, rendered, bump=bump)
+        except (ImportError, RuntimeError, OSError) as exc:
+            if os.path.exists(rendered):
+                os.unlink(rendered)
+            detail = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise CliError(f"cannot render the preview {preview_path!r}: {detail}") from None
+    return rendered
+
+
 def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool = False,
                   progress: Progress | None = None, preview_path: str | None = None,
                   keep_input: bool = False, mtllib_folder: str | None = None) -> FileResult:
@@ -178,22 +198,26 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         prepare_cache.keep_computed(reuse_key, prepared)  # the curvature this job computed, for the next variant
     heights = result_arrays(result)[2]
 
-    with progress.stage("save"):
-        header = f"perlin-warp {__version__}: displaced by {noise!r}, amplitude {amplitude:.6g}"
-        try:
-            n_vertices, n_faces = save(loaded, result, output_path, header, keep_positions=bool(s.bump),
-                                       mtllib_folder=mtllib_folder)
-        except OSError as exc:
-            raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
-
-    if preview_path:
-        with progress.stage("preview"):
-            from ..preview import save_preview
-
+    # The preview is rendered first, beside its place, and moved there once OUT is saved: a command that
+    # fails leaves neither a new OUT nor a new preview.
+    rendered = _render_preview(loaded, result, preview_path, bool(s.bump), progress) if preview_path else None
+    try:
+        with progress.stage("save"):
+            header = f"perlin-warp {__version__}: displaced by {noise!r}, amplitude {amplitude:.6g}"
             try:
-                save_preview(loaded.mesh, result, preview_path, bump=bool(s.bump))
-            except (ImportError, RuntimeError) as exc:
-                raise CliError(f"cannot render the preview: {exc}") from None
+                n_vertices, n_faces = save(loaded, result, output_path, header, keep_positions=bool(s.bump),
+                                           mtllib_folder=mtllib_folder)
+            except OSError as exc:
+                raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
+        if rendered is not None:
+            try:
+                os.replace(rendered, preview_path)
+            except OSError as exc:
+                raise CliError(f"cannot write the preview {preview_path!r}: {exc.strerror or exc}") from None
+            rendered = None
+    finally:
+        if rendered is not None and os.path.exists(rendered):
+            os.unlink(rendered)
 
     settings_out = dict(s.values)
     settings_out.update(

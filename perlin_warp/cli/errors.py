@@ -15,3 +15,41 @@ class UsageError(CliError):
     """A bad command line: one line on stderr, exit code ``EXIT_USAGE``."""
 
     exit_code = EXIT_USAGE
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM: unwinds like Ctrl-C (temporary files go), then exit code 143."""
+
+    exit_code = 143
+
+
+# The signal received, if any: the installed command notes it as well as raising, because trimesh's
+# lazy imports catch BaseException and would swallow the KeyboardInterrupt (the command then ran to
+# its end and wrote its output).
+_signal_received = None
+
+
+def _raise_for_signal(signum, frame):
+    import signal
+
+    global _signal_received
+    _signal_received = signum
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def handle_signals() -> None:
+    """Ctrl-C and SIGTERM raise (KeyboardInterrupt, :class:`Terminated`) and are remembered (the installed command)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, _raise_for_signal)
+        signal.signal(signal.SIGTERM, _raise_for_signal)
+
+
+def raise_if_signalled() -> None:
+    """Raise again for a Ctrl-C or SIGTERM that arrived and was swallowed (called after third-party reads)."""
+    import signal
+
+    if _signal_received is not None:
+        raise Terminated() if _signal_received == signal.SIGTERM else KeyboardInterrupt()

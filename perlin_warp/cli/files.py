@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import CliError, UsageError
+from .errors import CliError, UsageError, raise_if_signalled
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -97,7 +97,9 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
     vertices are split at UV seams into a trimesh.Trimesh with per-vertex UVs.
     """
     if extension(path) != ".obj":
-        return _load_trimesh(path)
+        loaded = _load_trimesh(path)
+        raise_if_signalled()  # a Ctrl-C that trimesh's lazy imports swallowed
+        return loaded
     from ..obj import ObjError, read_obj, split_by_texcoords
 
     try:
@@ -117,6 +119,7 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
     vertices, triangles, texcoords, normals = split_by_texcoords(obj)
     visual = trimesh.visual.TextureVisuals(uv=texcoords[:, :2]) if texcoords is not None else None
     mesh = trimesh.Trimesh(vertices, triangles, vertex_normals=normals, visual=visual, process=False, validate=False)
+    raise_if_signalled()
     return LoadedMesh(path, mesh, None, len(vertices), n_faces, source_obj=obj, triangle_face=obj.triangles()[1])
 
 
@@ -219,6 +222,7 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
     Returns (vertices, faces) written. The file appears complete or not at
     all: everything goes to a temporary file in the same directory first.
     """
+    raise_if_signalled()
     if loaded.obj is not None and extension(path) == ".obj":
         from ..obj import write_obj
 
@@ -244,7 +248,11 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
         uv = getattr(mesh.visual, "uv", None)
         write_obj(path, triangle_obj(mesh.vertices, mesh.faces, uv), mesh.vertices, mesh.vertex_normals, header=header)
         return len(mesh.vertices), len(mesh.faces)
+    for name, values in (("vertices", mesh.vertices), ("normals", mesh.vertex_normals)):
+        if not np.isfinite(np.asarray(values)).all():  # (the OBJ writer refuses them itself)
+            raise CliError(f"the result's {name} are not all finite: nothing written to {path!r}")
     data = mesh.export(file_type=extension(path)[1:])
+    raise_if_signalled()
     write_atomically(path, data if isinstance(data, bytes) else data.encode())
     return len(mesh.vertices), len(mesh.faces)
 
@@ -291,12 +299,14 @@ def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str,
 def write_atomically(path: str, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it over ``path``.
 
-    The file gets the mode a plain ``open(path, "wb")`` would (0o666 less the
-    umask; ``mkstemp`` would force 0o600).
+    The file gets the mode a plain ``open(path, "wb")`` would leave
+    (:func:`perlin_warp.obj_write.open_replacement`).
     """
     directory = os.path.dirname(os.path.abspath(path))
     tmp = os.path.join(directory, f".perlin-warp-{secrets.token_hex(6)}.tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)
+    from ..obj_write import open_replacement
+
+    fd = open_replacement(tmp, path)
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)

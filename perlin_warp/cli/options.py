@@ -194,7 +194,7 @@ def _read_preset(path: str) -> dict:
             data = tomllib.load(f)
     except OSError as exc:
         raise UsageError(f"cannot read preset {path!r}: {exc.strerror}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise UsageError(f"preset {path!r} is not valid TOML: {exc}") from None
     flat = {}
     for key, value in data.items():
@@ -208,7 +208,34 @@ def _read_preset(path: str) -> dict:
         if name not in DEFAULTS:
             raise UsageError(f"preset {path!r}: unknown option {key!r} (known: {', '.join(sorted(DEFAULTS))})")
         result[name] = tuple(value) if isinstance(value, list) else value
+        _check_preset_value(path, key, name, result[name])
     return result
+
+
+# Preset values skip argparse's types: the options whose values nothing later checks as strictly.
+_PRESET_FLAGS = ("bump", "antialias", "weld", "absolute")
+_PRESET_POSITIVE = ("frequency", "feature_size")
+
+
+def _check_preset_value(path: str, key: str, name: str, value) -> None:
+    """UsageError naming the preset key when its value has the wrong kind (a flag given as "no", ...)."""
+    def number(v):
+        return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
+
+    problem = None
+    if name in _PRESET_FLAGS and not isinstance(value, bool):
+        problem = "must be true or false"
+    elif name in _PRESET_POSITIVE and value is not None and not (number(value) and value > 0):
+        problem = "must be a finite number > 0"
+    elif name == "period" and value is not None:
+        axes = value if isinstance(value, tuple) else (value,)
+        if len(axes) not in (1, 3) or not all((isinstance(v, str) and v.lower() == "none") or (number(v) and v > 0)
+                                              for v in axes):
+            problem = 'must be a number > 0 or 3 of them (x, y, z; "none" for an axis)'
+    elif name == "mask" and value is not None and not isinstance(value, str):
+        problem = "must be the name of a vertex colour channel or attribute"
+    if problem is not None:
+        raise UsageError(f"preset {path!r}: {key} = {value!r} is invalid: {problem}")
 
 
 @dataclass
@@ -254,7 +281,7 @@ def resolved_noise(s: Settings, diagonal: float, mean_edge_length: float = 0.0) 
     scale = 1.0 if s.absolute else diagonal
     period = None
     if s.period is not None:
-        period = tuple(None if p is None else float(p) * scale for p in _as_triple(s.period))
+        period = tuple(None if p is None or isinstance(p, str) else float(p) * scale for p in _as_triple(s.period))
     if s.frequency is not None:
         frequency = float(s.frequency)
     elif s.feature_size is not None:
@@ -288,7 +315,9 @@ def _whole_cells(frequency: float, period) -> float:
     """A default frequency nudged down so that the first periodic axis holds a whole number of cells."""
     if period is None:
         return frequency
-    first = next(p for p in period if p is not None)
+    first = next((p for p in period if p is not None), None)
+    if first is None:  # "none" on every axis: not periodic
+        return frequency
     return max(1, math.floor(first * frequency)) / first
 
 
