@@ -68,14 +68,15 @@ def read_manifest(path: str) -> dict:
 def read_records(path: str) -> list:
     """Every record of the manifest at ``path``, in the order written.
 
-    Lines that are not JSON (a line cut short by a crash) are left out.
+    Lines that are not JSON (a line cut short by a crash or a full disk, bytes
+    that are not UTF-8) are left out.
     """
     records = []
-    with open(path, encoding="utf-8") as handle:
+    with open(path, "rb") as handle:
         for line in handle:
             try:
-                records.append(json.loads(line))
-            except ValueError:
+                records.append(json.loads(line.decode("utf-8")))
+            except ValueError:  # (UnicodeDecodeError is one)
                 continue
     return records
 

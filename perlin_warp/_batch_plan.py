@@ -177,12 +177,21 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     if isinstance(variants, bool) or not isinstance(variants, int) or not 1 <= variants <= MAX_VARIANTS:
         raise UsageError(f"--variants must be an integer in [1, {MAX_VARIANTS:,}], got {variants!r}")
     resolved_noise(Settings(dict(settings)), 1.0)  # bad noise options fail before any cluster starts
+    _check_mesh_options(Settings(dict(settings)))
     ext = format_extension(fmt)
     fs, root = _filesystem(out_dir)
     local = _is_local(fs)
     out_base = root if local else fs.unstrip_protocol(root)
+    if local and os.path.exists(root) and not os.path.isdir(root):
+        raise UsageError(f"--out-dir {out_dir!r} is a file, not a folder")
     manifest_path = _manifest_path(manifest, out_base, local)
     found = find_inputs(list(inputs), out_dir)
+    for item in found:
+        try:
+            item.path.encode("utf-8")
+        except UnicodeEncodeError:  # (Dask's messages carry text as UTF-8)
+            shown = os.fsencode(item.path) if local else item.path
+            raise UsageError(f"input {shown!r} has a name that is not UTF-8: rename it (or leave it out)") from None
     staging = posixpath.join(root, STAGING_DIR, uuid.uuid4().hex) if local else None
     previous = {} if overwrite else read_manifest(manifest_path)
     existing = _sizes(fs, root) if previous else {}
@@ -217,6 +226,18 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
     return Job(tasks, skipped, out_base, manifest_path, staging, variants)
+
+
+def _check_mesh_options(s: Settings) -> None:
+    """UsageError for preparation and displacement options no input could take (as ``displace`` checks them)."""
+    from .displace import check_displace_options
+    from .surface import check_prepare_options
+
+    try:
+        check_prepare_options(s.weighting, s.subdivide, s.target_edge_length, s.crease_angle)
+        check_displace_options(s.direction, s.normals, s.midlevel)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def _names_file(path: str, paths: set, files: "_FileIds | None" = None) -> bool:

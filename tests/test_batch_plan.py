@@ -112,6 +112,31 @@ def test_the_manifest_may_not_be_an_input_or_an_output(tmp_path):
     assert (tmp_path / "in" / "a.obj").read_bytes() == before
 
 
+def test_plan_refuses_what_displace_would_refuse_before_starting_workers(tmp_path):
+    make_tree(tmp_path / "in", ["a.obj"])
+    with pytest.raises(UsageError, match="subdivide = 9"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS, subdivide=9))
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(UsageError, match="is a file, not a folder"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "afile"), dict(DEFAULTS))
+
+
+def test_an_input_name_that_is_not_utf8_is_named(tmp_path):
+    make_tree(tmp_path / "in", ["a.obj"])
+    try:
+        (tmp_path / "in" / os.fsdecode(b"caf\xe9.obj")).write_text(CUBE)
+    except (OSError, UnicodeEncodeError):
+        pytest.skip("this file system takes UTF-8 names only")
+    with pytest.raises(UsageError, match="caf\\\\xe9.obj.* not UTF-8"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS))
+
+
+def test_a_manifest_line_that_is_not_utf8_is_left_out(tmp_path):
+    path = tmp_path / "m.jsonl"
+    path.write_bytes(b'{"output": "a"}\n\xff\xfe garbage\n{"output": "b"}\n')
+    assert [r["output"] for r in read_records(str(path))] == ["a", "b"]
+
+
 def test_a_huge_variant_count_is_refused_at_once(tmp_path):
     make_tree(tmp_path / "in", ["a.obj"])
     with pytest.raises(UsageError, match="--variants must be an integer in"):

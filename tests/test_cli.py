@@ -636,3 +636,29 @@ def test_sigterm_while_writing_leaves_no_temporary_file(tmp_path):
     assert done.returncode == 143, done.stderr
     assert "terminated" in done.stderr and "Traceback" not in done.stderr
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_mask_from_an_ascii_ply_matches_the_binary_one(tmp_path):
+    v, f = icosphere(2)
+    v = v.astype(np.float32).astype(np.float64)  # what both files hold exactly
+    quality = ((v[:, 2] + 1.0) / 2.0).astype(np.float32).astype(np.float64)
+    header = ["ply", "format {} 1.0", f"element vertex {len(v)}", "property float x", "property float y",
+              "property float z", "property float quality", f"element face {len(f)}",
+              "property list uchar int vertex_indices", "end_header"]
+    ascii_lines = "\n".join(header).format("ascii") + "\n"
+    ascii_lines += "".join(f"{a:.9g} {b:.9g} {c:.9g} {q:.9g}\n" for (a, b, c), q in zip(v, quality))
+    ascii_lines += "".join(f"3 {a} {b} {c}\n" for a, b, c in f)
+    write(tmp_path / "a.ply", ascii_lines)
+    rows = np.zeros(len(v), dtype=[("x", "<f4"), ("y", "<f4"), ("z", "<f4"), ("quality", "<f4")])
+    for name, column in zip(("x", "y", "z"), v.T):
+        rows[name] = column
+    rows["quality"] = quality
+    faces = np.zeros(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+    faces["n"], faces["i"] = 3, f
+    with open(tmp_path / "b.ply", "wb") as out:
+        out.write(("\n".join(header).format("binary_little_endian") + "\n").encode())
+        out.write(rows.tobytes() + faces.tobytes())
+    for name in ("a", "b"):
+        assert run("displace", tmp_path / f"{name}.ply", tmp_path / f"{name}.obj", "--mask", "quality",
+                   "--device", "cpu", "-q", "--seed", "1") == 0
+    assert (tmp_path / "a.obj").read_bytes() == (tmp_path / "b.obj").read_bytes()

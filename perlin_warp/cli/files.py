@@ -201,6 +201,8 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     raw = mesh.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
     if raw is not None and getattr(raw, "dtype", None) is not None and raw.dtype.names:
         attributes.update({k: raw[k] for k in raw.dtype.names if k not in ("x", "y", "z")})
+    elif isinstance(raw, dict):  # trimesh keeps an ASCII PLY's properties as a dict of arrays
+        attributes.update({k: v for k, v in raw.items() if k not in ("x", "y", "z")})
     if name not in attributes:
         known = ", ".join(sorted(attributes)) or "none"
         raise CliError(f"{loaded.path!r} has no vertex attribute {name!r} (it has: {known}; or a colour channel: "
