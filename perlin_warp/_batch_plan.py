@@ -38,7 +38,8 @@ from dataclasses import dataclass
 from ._batch_manifest import read_manifest
 from .cli.errors import CliError, UsageError
 from .cli.files import FORMATS
-from .cli.options import Settings, resolved_noise
+from .cli.displace_cmd import check_options
+from .cli.options import Settings
 
 # Names of a run's private folder under the output folder (see Task.staging).
 STAGING_DIR = ".perlin-warp-staging"
@@ -176,8 +177,7 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     """
     if isinstance(variants, bool) or not isinstance(variants, int) or not 1 <= variants <= MAX_VARIANTS:
         raise UsageError(f"--variants must be an integer in [1, {MAX_VARIANTS:,}], got {variants!r}")
-    resolved_noise(Settings(dict(settings)), 1.0)  # bad noise options fail before any cluster starts
-    _check_mesh_options(Settings(dict(settings)))
+    check_options(Settings(dict(settings)))  # bad options fail before any cluster starts, as in displace
     ext = format_extension(fmt)
     fs, root = _filesystem(out_dir)
     local = _is_local(fs)
@@ -226,18 +226,6 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
     return Job(tasks, skipped, out_base, manifest_path, staging, variants)
-
-
-def _check_mesh_options(s: Settings) -> None:
-    """UsageError for preparation and displacement options no input could take (as ``displace`` checks them)."""
-    from .displace import check_displace_options
-    from .surface import check_prepare_options
-
-    try:
-        check_prepare_options(s.weighting, s.subdivide, s.target_edge_length, s.crease_angle)
-        check_displace_options(s.direction, s.normals, s.midlevel)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
 
 
 def _names_file(path: str, paths: set, files: "_FileIds | None" = None) -> bool:

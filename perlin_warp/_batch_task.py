@@ -226,17 +226,24 @@ def warm_up(settings: dict, formats: list) -> dict:
     import warp as wp
 
     # The tiny mesh has no attribute of the job's mask name, but vertex colours: a colour channel as the
-    # mask builds the same masked kernels.
-    warm = dict(settings, mask="red") if settings.get("mask") else dict(settings)
+    # mask builds the same masked kernels. Formats without vertex colours (STL) warm up unmasked: a
+    # masked job fails on such a file by itself, with its own message.
+    masked = dict(settings, mask="red") if settings.get("mask") else dict(settings)
+    unmasked = dict(settings, mask=None)
     with tempfile.TemporaryDirectory(prefix="perlin-warp-warm-up-") as folder:
         for i, (in_ext, out_ext) in enumerate(formats):
-            source = _tiny_mesh(os.path.join(folder, f"in{i}{in_ext}"), coloured="mask" in warm)
+            warm = masked if in_ext.lower() in _COLOURED_FORMATS else unmasked
+            source = _tiny_mesh(os.path.join(folder, f"in{i}{in_ext}"), coloured=bool(warm.get("mask")))
             displace_file(source, os.path.join(folder, f"out{i}{out_ext}"), Settings(warm),
                           progress=Progress(quiet=True, stream=io.StringIO()))
     device = resolve_device(settings.get("device"))
     cancel_prefetch(wait_running=True)  # no module built twice at once: the CLI's loads ahead end first
     wp.load_module("perlin_warp", device=device, recursive=True)
     return {"host": socket.gethostname(), "warp": warp_version, "perlin_warp": _version(), "device": str(device)}
+
+
+# Input formats whose vertex colours the warm-up's tiny mesh keeps (written by us or by trimesh).
+_COLOURED_FORMATS = (".obj", ".ply", ".glb")
 
 
 def _tiny_mesh(path: str, coloured: bool = False) -> str:

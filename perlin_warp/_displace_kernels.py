@@ -55,13 +55,22 @@ from .normals import cofactor_times, tangent_basis
 
 configure_kernel_module(__name__)
 
-_TINY = wp.constant(1.0e-30)
+# Below this largest component a bent normal has no direction left (it was 1e-30 on |v|^2).
+_TINY = wp.constant(1.0e-15)
+_HUGE = wp.constant(3.4028234e38)
 
 
 @wp.func
 def _unit_or(v: wp.vec3, fallback: wp.vec3):
-    if wp.dot(v, v) > _TINY:
-        return wp.normalize(v)
+    """``v`` normalised, or ``fallback`` when it has no direction (zero, or not finite).
+
+    Divided by its largest component first: the squared length of a bent
+    normal of 1e20 (large displacements on curved meshes) would overflow
+    float32, and normalising would give 0 instead of its direction.
+    """
+    m = wp.max(wp.abs(v[0]), wp.max(wp.abs(v[1]), wp.abs(v[2])))
+    if m > _TINY and m <= _HUGE:
+        return wp.normalize(v * (1.0 / m))
     return fallback
 
 

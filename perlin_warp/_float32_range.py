@@ -14,14 +14,16 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .params import FLOAT32_MAX, VALUE_BOUND, Noise
+from .params import FLOAT32_MAX, GRADIENT_BOUND, VALUE_BOUND, Noise
 
 # Room left above each bound for the few sums and products the kernels form from it (a position
 # plus its offset, an octave's shift, the tangent matrix ``I + k S``).
 HEADROOM = 4.0
-# A displacement this many mean edges long would square past float32 in the normals' 2x2 tangent
-# matrix ``I + k S`` (S, the curvature, is about 1 / edge at most).
-MAX_EDGES_DISPLACED = 1e18
+# Each factor of the normals' formulas (the displacement in mean edges, ``k S`` in ``I + k S`` with S
+# the curvature, about 1 / edge at most; the slope ``A |grad h|``; the entries of ``I + A Dh``) at most
+# this, and any product of two at most MAX_PRODUCT: what float32 holds with room (3.4e38).
+MAX_FACTOR = 1e18
+MAX_PRODUCT = 1e37
 
 
 def mask_reach(mask) -> float:
@@ -58,25 +60,57 @@ def check_lattice_range(reach: float, noise: Noise, name: str = "points") -> Non
                          "near the origin")
 
 
+def check_gradient_range(noise: Noise, what: str = "the gradient") -> None:
+    """ValueError when the octaves' summed gradient (before normalising) could pass float32's range.
+
+    For everything that evaluates gradients (analytic normals, ``sample``,
+    ``curl``); values alone have no such limit.
+    """
+    if noise.gradient_bound > FLOAT32_MAX / HEADROOM:
+        octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
+        raise ValueError(
+            f"{what} of this noise (gain {noise.gain:g}, lacunarity {noise.lacunarity:g}, {octaves} octaves, "
+            f"frequency {noise.frequency:.3g}{f', warp {noise.warp:g}' if noise.warp else ''}) sums to about "
+            f"{noise.gradient_bound:.2g} per unit length, beyond float32's range: lower the gain, the lacunarity, "
+            "the octaves or the frequency")
+
+
 def check_displacement_range(noise: Noise, amplitude: float, midlevel: float, mask_largest: float,
-                             bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
+                             bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float, *,
+                             analytic: bool = True, direction_kind: str = "normal") -> None:
     """ValueError naming the option when this displacement would leave float32's range in the kernels.
 
     ``mask_largest``: the largest ``|mask|`` (1 without a mask);
-    ``bounds_min``, ``bounds_max``, ``mean_edge``: of the prepared mesh.
+    ``bounds_min``, ``bounds_max``, ``mean_edge``: of the prepared mesh;
+    ``analytic``: the normals come from the gradient; ``direction_kind``:
+    ``"normal"``, ``"constant"``, ``"vector"`` or ``"curl"``.
+
+    The normals' formulas multiply at most two such factors before the
+    normalisation, which scales by the largest component first
+    (``_displace_kernels._unit_or``): the displacement in mean edges
+    (``|k S|``, S the curvature) and the slope ``A |grad h|`` must each stay
+    under 1e18, their product under 1e37.
     """
     limit = FLOAT32_MAX / HEADROOM
     reach = float(max(np.abs(bounds_min).max(), np.abs(bounds_max).max())) if np.size(bounds_min) else 0.0
     check_lattice_range(reach, noise, "the mesh's vertices")
     height = abs(amplitude) * mask_largest * (abs(midlevel) + VALUE_BOUND)
-    slope = abs(amplitude) * mask_largest * noise.gradient_bound
     what = f"amplitude {amplitude:.3g}" + (f" with a mask up to {mask_largest:.3g}" if mask_largest != 1.0 else "")
     if reach + height > limit:
-        raise ValueError(f"{what} and midlevel {midlevel:.3g} displace by up to {height:.2g}, too near float32's largest value "
-                         "(3.4e38) for the kernels: lower them")
-    if slope > limit:
+        raise ValueError(f"{what} and midlevel {midlevel:.3g} displace by up to {height:.2g}, too near float32's "
+                         "largest value (3.4e38) for the kernels: lower them")
+    bend = height / mean_edge if mean_edge > 0.0 else 0.0
+    if bend > MAX_FACTOR:
+        raise ValueError(f"{what} and midlevel {midlevel:.3g} displace by up to {bend:.2g} mean edges "
+                         f"({mean_edge:.3g} long): past float32's range in the normals; lower the amplitude or the "
+                         "midlevel")
+    if not analytic and direction_kind != "curl":
+        return  # the geometric normals see only the displaced positions
+    check_gradient_range(noise, "the gradient the normals need")
+    slope = abs(amplitude) * mask_largest * noise.gradient_bound
+    if direction_kind == "curl":  # the curl's Jacobian: second derivatives, one more frequency factor
+        octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
+        slope *= GRADIENT_BOUND * noise.frequency * noise.lacunarity ** (octaves - 1)
+    if slope > MAX_FACTOR or slope * bend > MAX_PRODUCT:
         raise ValueError(f"{what} tilts the normals by slopes up to {slope:.2g} at this noise's frequencies, beyond "
                          "float32's range in the kernels: lower the amplitude or the noise's frequency")
-    if mean_edge > 0.0 and height > MAX_EDGES_DISPLACED * mean_edge:
-        raise ValueError(f"{what} and midlevel {midlevel:.3g} displace by up to {height / mean_edge:.2g} mean edges "
-                         f"({mean_edge:.3g} long): past float32's range in the normals; lower the amplitude or the midlevel")

@@ -27,6 +27,7 @@ from ._specialize import channel_functions, specialization, specialized_module
 from .fractal import curl_jacobian_of_hessians, curl_of_gradients
 from .octaves import NoiseParams
 from .params import Noise, check_hessian_frequencies, check_noise
+from ._float32_range import check_gradient_range
 from .sample import evaluate_at_points
 
 
@@ -123,6 +124,7 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
     noise = check_noise(noise)
     if jacobian:
         check_hessian_frequencies(noise, "the curl's Jacobian")
+    check_gradient_range(noise, "the curl (a gradient)")
     columns = [((3,), wp.vec3)] + ([((3, 3), wp.mat33)] if jacobian else [])
     results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_curl(pts, noise, outs, dev),
                                  noise)

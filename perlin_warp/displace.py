@@ -335,7 +335,8 @@ def _displaced_normals(
     given_mask = mask if not prepared_here else None
     check_displacement_range(noise, amplitude, midlevel,
                              mask_reach(given_mask) if given_mask is not None else prepared.mask_reach,
-                             prepared.bounds_min, prepared.bounds_max, prepared.mean_edge_length)
+                             prepared.bounds_min, prepared.bounds_max, prepared.mean_edge_length,
+                             analytic=normals == "analytic", direction_kind=_direction(direction)[0])
     buffers = _output_buffers(prepared, out)
     add_points = prepared.vertices is None
     analytic = normals == "analytic"

@@ -176,7 +176,7 @@ def open_replacement(tmp: str, path: str) -> int:
     """
     try:
         existing = os.stat(path)
-        mode = existing.st_mode & 0o7777 if os.path.isfile(path) else None
+        mode = existing.st_mode & 0o1777 if os.path.isfile(path) else None  # (new content: no setuid/setgid)
     except OSError:
         mode = None
     fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0), 0o666)

@@ -19,10 +19,11 @@ MAX_LATTICE_PERIOD = 2**24
 # The kernels compute in float32: its largest finite value and its smallest normal one.
 FLOAT32_MAX = 3.4028234663852886e38
 FLOAT32_TINY = 1.1754943508222875e-38
-# Bounds of one octave of the bases in lattice units, with room for the fractal kinds (ridged
-# noise's 2 s w factor, turbulence's |n|): |value| <= VALUE_BOUND, |gradient| <= GRADIENT_BOUND.
+# Bounds of one octave in lattice units, for every basis and fractal kind, with room: |value| <=
+# VALUE_BOUND, |gradient| <= GRADIENT_BOUND. Measured maxima of the gradient: 27.9 (simplex, ridged,
+# ridge_offset 2), 27.3 (simplex erosion, whose gradient has a Hessian term); Perlin fBm under 3.
 VALUE_BOUND = 4.0
-GRADIENT_BOUND = 8.0
+GRADIENT_BOUND = 64.0
 
 
 def _fail(name, value, allowed):
@@ -215,11 +216,10 @@ class Noise:
         set_("lattice_period", self._lattice_period())
 
     def _check_float32_reach(self):
-        """ValueError when an octave's frequency or the summed gradient leaves float32's range.
+        """ValueError when an octave's frequency or the offset leaves float32's range.
 
-        The kernels sum the octaves' gradients before normalising, each octave
-        scaled by ``gain^k`` and its frequency: past float32's largest value
-        that sum is infinite and every normal NaN.
+        (The summed gradient's range is checked where gradients are evaluated:
+        :func:`perlin_warp._float32_range.check_gradient_range`.)
         """
         octaves = max(self.octaves, self.warp_octave_count) if self.warp else self.octaves
         top = self.frequency * self.lacunarity ** (octaves - 1)
@@ -227,11 +227,6 @@ class Noise:
             _fail("frequency", self.frequency,
                   f"its octaves span {self.frequency:.3g} .. {top:.3g} per unit length, beyond float32's range "
                   f"({FLOAT32_TINY:.2g} .. {FLOAT32_MAX:.2g}): scale the mesh and the noise by a power of ten")
-        if self.gradient_bound > FLOAT32_MAX:
-            _fail("gain", self.gain,
-                  f"with lacunarity {self.lacunarity:g}, {octaves} octaves and frequency {self.frequency:g} the "
-                  f"summed gradient reaches about {self.gradient_bound:.2g} per unit length, beyond float32's "
-                  f"range: lower the gain, the lacunarity{', the warp' if self.warp else ''} or the octaves")
         if any(abs(c) > FLOAT32_MAX for c in self.offset):
             _fail("offset", self.offset, f"must be within float32's range (+-{FLOAT32_MAX:.2g})")
 

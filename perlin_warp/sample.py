@@ -11,7 +11,7 @@ from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
 from .octaves import NoiseParams
-from ._float32_range import check_lattice_range
+from ._float32_range import check_gradient_range, check_lattice_range
 from .params import FLOAT32_MAX, Noise, check_hessian_frequencies, check_noise
 
 # Forward only. To differentiate through the noise with a wp.Tape, call the
@@ -164,6 +164,8 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
         raise ValueError("hessian=True returns the gradients too: leave gradient=True")
     if hessian:
         check_hessian_frequencies(noise, "hessian=True")
+    if gradient:
+        check_gradient_range(noise, "the gradient")
     columns = [((), float), ((3,), wp.vec3), ((3, 3), wp.mat33)][: 1 + int(gradient) + int(hessian)]
     results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_sample(pts, noise, outs, dev),
                                  noise)

@@ -96,7 +96,7 @@ def test_the_warm_up_runs_a_masked_job_whatever_the_mask_is_named(mask):
     # The warm-up's own mesh has neither the job's attribute nor, before, any colours: every --mask batch failed.
     from perlin_warp._batch_task import warm_up
 
-    host = warm_up(dict(DEFAULTS, device="cpu", mask=mask), [(".obj", ".obj"), (".ply", ".ply")])
+    host = warm_up(dict(DEFAULTS, device="cpu", mask=mask), [(".obj", ".obj"), (".ply", ".ply"), (".stl", ".stl")])
     assert host["device"] == "cpu"
 
 

@@ -28,20 +28,39 @@ def _finite(result):
     (dict(frequency=1e-40), "frequency"),
     (dict(frequency=1e30, lacunarity=16, octaves=9), "frequency"),  # the top octave: 4.3e39
     (dict(offset=(1e39, 0, 0)), "offset"),
-    (dict(gain=4, lacunarity=16, octaves=24), "summed gradient"),
-    (dict(warp=16, lacunarity=16, octaves=24), "warp"),
 ])
 def test_noise_beyond_float32_is_refused(noise, match):
     with pytest.raises(ValueError, match=match):
         pw.Noise(**noise)
 
 
-def test_the_gradient_bound_holds_for_the_sampled_gradients():
-    # The bound the checks use must bound what the kernels compute (here: gain > 1, a large lacunarity).
-    noise = pw.Noise(frequency=3.0, octaves=8, lacunarity=4.0, gain=2.0, fractal="ridged", seed=3)
-    normalization = 1.0 / noise.amplitude_sum
-    _, gradients = pw.sample(np.random.default_rng(1).uniform(-3, 3, (4000, 3)), noise, device="cpu")
-    assert np.abs(gradients).max() <= noise.gradient_bound * normalization
+@pytest.mark.parametrize("noise", [dict(gain=4, lacunarity=16, octaves=24), dict(warp=16, lacunarity=16, octaves=24),
+                                   dict(frequency=3e37, basis="simplex", fractal="erosion")])
+def test_a_gradient_beyond_float32_is_refused_where_gradients_are_evaluated(noise):
+    noise = pw.Noise(**noise)  # values alone are fine
+    values = pw.sample(POINTS, noise, gradient=False, device="cpu")
+    assert np.isfinite(values).all()
+    with pytest.raises(ValueError, match="sums to about"):
+        pw.sample(POINTS, noise, device="cpu")
+    with pytest.raises(ValueError, match="sums to about|second derivatives"):
+        pw.curl(POINTS, noise, device="cpu")
+    with pytest.raises(ValueError, match="sums to about"):
+        pw.displace(SPHERE, noise, amplitude=1e-3, device="cpu")
+    pw.displace(SPHERE, noise, amplitude=1e-3, normals="geometric", device="cpu")  # no gradient needed
+
+
+@pytest.mark.parametrize("basis", ["perlin", "simplex"])
+@pytest.mark.parametrize("fractal, ridge_offset", [("fbm", 1.0), ("turbulence", 1.0), ("ridged", 2.0),
+                                                   ("erosion", 1.0)])
+def test_the_gradient_bound_holds_for_the_sampled_gradients(basis, fractal, ridge_offset):
+    # The bound the checks use must bound what the kernels compute: one octave, and a large gain and lacunarity.
+    points = np.random.default_rng(1).uniform(-3, 3, (20000, 3))
+    for octaves, lacunarity, gain in ((1, 2.0, 0.5), (6, 4.0, 2.0)):
+        noise = pw.Noise(frequency=3.0, octaves=octaves, lacunarity=lacunarity, gain=gain, fractal=fractal,
+                         basis=basis, ridge_offset=ridge_offset, seed=3)
+        _, gradients = pw.sample(points, noise, device="cpu")
+        largest = np.linalg.norm(gradients, axis=1).max() * noise.amplitude_sum  # before normalising
+        assert largest <= noise.gradient_bound / 2  # with room left
 
 
 @pytest.mark.parametrize("kwargs, match", [
@@ -129,3 +148,21 @@ def test_a_mesh_that_float32_merges_to_one_point_warns():
     v, f = SPHERE
     with pytest.warns(pw.PrecisionWarning, match="comes out flat"):
         pw.displace((v + 3e7, f), device="cpu")
+
+
+@pytest.mark.parametrize("direction", ["normal", "z", "vector", "curl"])
+def test_normals_stay_unit_up_to_the_refused_amplitudes(direction):
+    # The normalisation scales by the largest component first: bent normals of 1e20 and more keep their
+    # direction (they came back as zero vectors from amplitude 1e10 on a unit sphere).
+    noise = pw.Noise(frequency=1.0, octaves=2, seed=3)
+    for exponent in range(0, 20, 3):
+        try:
+            out = pw.displace(SPHERE, noise, amplitude=10.0**exponent, direction=direction, antialias=False,
+                              device="cpu")
+        except ValueError as exc:
+            assert "float32" in str(exc)
+            assert exponent >= 12, f"refused already at 1e{exponent}"
+            return
+        lengths = np.linalg.norm(out.normals, axis=1)
+        np.testing.assert_allclose(lengths, 1.0, atol=1e-5, err_msg=f"amplitude 1e{exponent}")
+    pytest.fail("no amplitude up to 1e18 was refused")

@@ -119,9 +119,11 @@ def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> 
     with progress.stage("preview"):
         try:
             save_preview(loaded.mesh, result, rendered, bump=bump)
-        except (ImportError, RuntimeError, OSError) as exc:
+        except BaseException as exc:
             if os.path.exists(rendered):
                 os.unlink(rendered)
+            if not isinstance(exc, (ImportError, RuntimeError, OSError)):
+                raise
             detail = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
             raise CliError(f"cannot render the preview {preview_path!r}: {detail}") from None
     return rendered
@@ -147,7 +149,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     """
     start = time.perf_counter()
     progress = progress or Progress(quiet=True)
-    _check_options(s)  # bad option values fail before any file is read
+    check_options(s)  # bad option values fail before any file is read
     check_input(input_path)
     check_output(output_path, input_path, force)
     subdividing = s.subdivides
@@ -272,8 +274,8 @@ MAX_OUTPUT_VERTICES = 4_000_000
 OBJ_BYTES_PER_VERTEX = 110
 
 
-def _check_options(s: Settings) -> None:
-    """UsageError for option values that cannot work, whatever the mesh."""
+def check_options(s: Settings) -> None:
+    """UsageError for option values that cannot work, whatever the mesh (``displace``, and a batch's plan)."""
     from ..displace import check_displace_options
     from ..surface import check_prepare_options
 
