@@ -55,8 +55,7 @@ from .normals import cofactor_times, tangent_basis
 
 configure_kernel_module(__name__)
 
-# Below this largest component a bent normal has no direction left (it was 1e-30 on |v|^2).
-_TINY = wp.constant(1.0e-15)
+_TINY = wp.constant(1.0e-30)
 _HUGE = wp.constant(3.4028234e38)
 
 
@@ -64,13 +63,17 @@ _HUGE = wp.constant(3.4028234e38)
 def _unit_or(v: wp.vec3, fallback: wp.vec3):
     """``v`` normalised, or ``fallback`` when it has no direction (zero, or not finite).
 
-    Divided by its largest component first: the squared length of a bent
-    normal of 1e20 (large displacements on curved meshes) would overflow
-    float32, and normalising would give 0 instead of its direction.
+    When its squared length overflows float32 (a bent normal of 1e20, from a
+    large displacement on a curved mesh) ``v`` is divided by its largest
+    component first: normalising it directly would give 0, not its direction.
     """
-    m = wp.max(wp.abs(v[0]), wp.max(wp.abs(v[1]), wp.abs(v[2])))
-    if m > _TINY and m <= _HUGE:
-        return wp.normalize(v * (1.0 / m))
+    d = wp.dot(v, v)
+    if d > _TINY:
+        if d <= _HUGE:
+            return wp.normalize(v)
+        m = wp.max(wp.abs(v[0]), wp.max(wp.abs(v[1]), wp.abs(v[2])))
+        if m <= _HUGE:  # (not for an infinite or NaN component)
+            return wp.normalize(v * (1.0 / m))
     return fallback
 
 
