@@ -480,17 +480,31 @@ def prepare(
         Warp input is checked on its device (face indices in range, finite
         vertices and normals), with a few scalars read back.
     """
+    prepared = prepare_uncopied(mesh, weld=weld, weighting=weighting, subdivide=subdivide,
+                                target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
+                                crease_angle=crease_angle, device=device)
+    if prepared.vertices is not None and prepared.vertices is prepared.mesh.vertices:
+        # The base that later displacements add their offsets to: the caller's array may change after this
+        # returns, the rest of the preparation would not follow it.
+        prepared.vertices = _pool.host_copy(prepared.vertices)
+    return prepared
+
+
+def prepare_uncopied(mesh, *, weld: bool = True, weighting: str = "area", subdivide: int = 0,
+                     target_edge_length: float | None = None, max_triangles: int = DEFAULT_MAX_TRIANGLES, mask=None,
+                     crease_angle: float | None = None, device=None) -> PreparedMesh:
+    """:func:`prepare` that keeps a host mesh's own vertex array as the base (no copy of it).
+
+    For callers that own ``mesh`` and do not change it while the preparation
+    lives (the command line: a copy of a 655k-vertex mesh's float64 vertices
+    is 15 MB more at its memory peak).
+    """
     if not isinstance(weld, (bool, np.bool_)):
         raise ValueError(f"weld = {weld!r} is invalid: must be True or False")
     info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device, max_triangles)
-    prepared = prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
-                            target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
-                            crease_angle=crease_angle)
-    if prepared.vertices is not None and prepared.vertices is info.vertices:
-        # The base that later displacements add their offsets to: the caller's array may change after this
-        # returns, the rest of the preparation would not follow it.
-        prepared.vertices = _pool.host_copy(info.vertices)
-    return prepared
+    return prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
+                        target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
+                        crease_angle=crease_angle)
 
 
 def read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device,

@@ -19,7 +19,7 @@ import numpy as np
 from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..meshes import nonfinite_rows, result_arrays
-from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, host_bounds
+from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, host_bounds, prepare_uncopied
 from . import kept_input
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, save, vertex_mask
@@ -181,7 +181,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                 prepared, reuse_key = prepare_cache.prepare_reusing(loaded.mesh, max_triangles=DEFAULT_MAX_TRIANGLES,
                                                                     **options)
             else:
-                prepared = pw.prepare(loaded.mesh, **options)
+                prepared = prepare_uncopied(loaded.mesh, **options)  # (the loaded mesh is ours: no copy)
         except ValueError as exc:  # the options were checked: this is the mesh's content
             raise CliError(f"{input_path!r}: {exc}") from None
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
