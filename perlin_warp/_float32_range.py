@@ -86,8 +86,8 @@ def check_displacement_range(noise: Noise, amplitude: float, midlevel: float, ma
     ``"normal"``, ``"constant"``, ``"vector"`` or ``"curl"``.
 
     The normals' formulas multiply at most two such factors before the
-    normalisation, which scales by the largest component first
-    (``_displace_kernels._unit_or``): the displacement in mean edges
+    normalisation, which divides by the largest component first when the
+    squared length would overflow (``_displace_kernels._unit_or``): the displacement in mean edges
     (``|k S|``, S the curvature) and the slope ``A |grad h|`` must each stay
     under 1e18, their product under 1e37.
     """
