@@ -140,7 +140,9 @@ def nonfinite_rows(rows: np.ndarray) -> np.ndarray:
     when one is not finite (a sum of huge finite values can overflow: then no
     row is bad).
     """
-    if _host_parallel.sums_are_finite(rows):
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflowing sum is an expected answer, not news
+        finite = _host_parallel.sums_are_finite(rows)
+    if finite:
         return np.zeros(0, dtype=np.int64)
     return np.flatnonzero(~np.isfinite(rows).all(axis=1))
 

@@ -662,3 +662,15 @@ def test_a_mask_from_an_ascii_ply_matches_the_binary_one(tmp_path):
         assert run("displace", tmp_path / f"{name}.ply", tmp_path / f"{name}.obj", "--mask", "quality",
                    "--device", "cpu", "-q", "--seed", "1") == 0
     assert (tmp_path / "a.obj").read_bytes() == (tmp_path / "b.obj").read_bytes()
+
+
+@pytest.mark.parametrize("value", ["1e200", "1e308"])
+def test_a_coordinate_past_float32_gets_one_line_and_no_numpy_warning(tmp_path, capsys, value):
+    import warnings
+
+    source = write(tmp_path / "in.obj", f"v 0 0 0\nv 1 0 0\nv 0 1 0\nv {value} 0 0\nf 1 2 3\n")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # a numpy overflow warning would end the command here
+        assert run("displace", source, tmp_path / "out.obj", "--device", "cpu") == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "beyond float32's range" in err, err

@@ -101,6 +101,10 @@ def checked_diagonal(path: str, vertices) -> float:
     if len(bad):
         raise CliError(f"{path!r} has {len(bad)} vertex(es) with NaN or infinite coordinates")
     lo, hi = host_bounds(vertices)
+    reach = float(max(np.abs(lo).max(), np.abs(hi).max())) if len(vertices) else 0.0
+    if reach > float(np.finfo(np.float32).max):  # (before the diagonal, which would overflow with a numpy warning)
+        raise CliError(f"{path!r}: vertices reach {reach:.3g}, beyond float32's range (3.4e38): the kernels compute "
+                       "in float32")
     diagonal = float(np.linalg.norm(hi - lo))
     if not diagonal > 0.0:
         raise CliError(f"{path!r} has all its vertices at one point: no size to scale by")

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import secrets
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,7 +130,11 @@ def _load_trimesh(path: str) -> LoadedMesh:
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
     try:
-        loaded = trimesh.load(path, process=False, resolver=resolver)
+        with warnings.catch_warnings():
+            # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
+            # name the problem in one line.
+            warnings.simplefilter("ignore", RuntimeWarning)
+            loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
                 raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} geometries)")
