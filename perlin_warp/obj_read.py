@@ -184,6 +184,15 @@ def read_obj(path) -> ObjFile:
             parse(g0, g1, pieces, fb_base, records_wp, warp_of(np.zeros((len(pieces), K.N_OUT), np.int64)))
             done += int(n_fallback[pieces].sum())
         values = np.array([float(bytes(text[a:b])) for a, b in records[:, 3:5].tolist()])
+        # A 'v' line's values past x y z (colours, w) stand for themselves in the rewrite, where NaN marks
+        # a value the line did not have: a written nan or inf there cannot be kept, so it is refused.
+        bad = np.flatnonzero((records[:, 0] == K.T_EXTRA) & ~np.isfinite(values))
+        if len(bad):
+            a, b = (int(x) for x in records[bad[0], 3:5])
+            number = int(np.count_nonzero(text[:a] == 10)) + 1
+            token = bytes(text[a:b]).decode("utf-8", errors="replace")
+            raise ObjError(f"{path}, line {number}: a 'v' value after x y z (a colour or w) is {token!r}, not a "
+                           "finite number.")
         for target, array in enumerate((vertices, extras, texcoords, normals)):
             mask = records[:, 0] == target
             array[records[mask, 1], records[mask, 2]] = values[mask]

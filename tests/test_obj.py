@@ -471,3 +471,21 @@ def test_same_bytes_on_any_number_of_cores(tmp_path, monkeypatch, rng):
     assert all(r == results[0] for r in results[1:])
     np.testing.assert_array_equal(np.frombuffer(results[0][0]).reshape(-1, 3),
                                   [[float(t) for t in line.split()[1:]] for line in lines[:3000]])
+
+
+@pytest.mark.parametrize("token", ["nan", "inf", "-Infinity"])
+def test_a_non_finite_colour_is_refused_with_its_line(tmp_path, token):
+    # NaN marks a value a 'v' line does not have (a shorter line in a coloured file): a written one could
+    # not be kept by the rewrite (it lost its token and left a 5-number line).
+    path = tmp_path / "c.obj"
+    path.write_text(f"v 0 0 0 1 0 0\nv 1 0 0 0 1 0\nv 0 1 0 {token} 1 1\nf 1 2 3\n")
+    with pytest.raises(ObjError, match=f"line 3: a 'v' value after x y z .* is '{token}'"):
+        read_obj(str(path))
+
+
+def test_colours_on_some_v_lines_only_still_read(tmp_path):
+    path = tmp_path / "m.obj"
+    path.write_text("v 0 0 0 1 0 0\nv 1 0 0\nv 0 1 0 0.5 0.5 0.5\nf 1 2 3\n")
+    obj = read_obj(str(path))
+    np.testing.assert_array_equal(obj._v_extra[[0, 2]], [[1, 0, 0], [0.5, 0.5, 0.5]])
+    assert np.isnan(obj._v_extra[1]).all()  # the line without colours
