@@ -125,18 +125,21 @@ def default_noise(prepared: PreparedMesh) -> Noise:
 
     The feature size is :func:`perlin_warp.defaults.default_feature_size` of
     the prepared mesh (after subdivision, if any): the larger of 10% of the
-    bounding-box diagonal and 6 mean edge lengths, at most the diagonal.
+    bounding-box diagonal and 6 mean edge lengths, at most the diagonal. The
+    diagonal is that of the vertices with a normal
+    (:attr:`PreparedMesh.surface_diagonal`: stray vertices no face uses do not count).
     """
-    if not prepared.diagonal > 0:
+    diagonal = prepared.surface_diagonal  # (vertices no face uses do not count)
+    if not diagonal > 0:
         return Noise(octaves=DEFAULT_OCTAVES)  # all vertices at one point: nothing to scale by
-    feature = default_feature_size(prepared.diagonal, prepared.mean_edge_length)
+    feature = default_feature_size(diagonal, prepared.mean_edge_length)
     return Noise(frequency=1.0 / feature, octaves=DEFAULT_OCTAVES)
 
 
 def _resolve(prepared: PreparedMesh, noise, amplitude, direction, midlevel, normals):
     noise = default_noise(prepared) if noise is None else check_noise(noise)
     if amplitude is None:
-        amplitude = default_amplitude(1.0 / noise.frequency) if prepared.diagonal > 0 else 0.0
+        amplitude = default_amplitude(1.0 / noise.frequency) if prepared.surface_diagonal > 0 else 0.0
     if isinstance(amplitude, bool) or not isinstance(amplitude, numbers.Real) or not math.isfinite(amplitude):
         raise ValueError(f"amplitude = {amplitude!r} is invalid: must be a finite number (world units)")
     check_displace_options(direction, normals, midlevel)

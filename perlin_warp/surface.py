@@ -162,6 +162,7 @@ class PreparedMesh:
     crease: CreaseSplit | None = None
     _shape: wp.array | None = field(default=None, repr=False)
     _mask_gradient: wp.array | None = field(default=None, repr=False)
+    _surface_diagonal: float | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
@@ -180,6 +181,26 @@ class PreparedMesh:
     def diagonal(self) -> float:
         """Length of the bounding-box diagonal (world units)."""
         return float(np.linalg.norm(self.bounds_max - self.bounds_min))
+
+    @property
+    def surface_diagonal(self) -> float:
+        """Bounding-box diagonal of the vertices that have a normal (world units): the defaults' scale.
+
+        Vertices that no face with an area uses (stray points an exporter
+        left behind) do not count: one such point far away would otherwise
+        size the default bumps to it. Equal to :attr:`diagonal` when every
+        vertex has a normal; computed once (on CUDA: the flags read back once).
+        """
+        if self._surface_diagonal is None:
+            valid = self.normals_valid.numpy().astype(bool)
+            if valid.all() or not valid.any():
+                self._surface_diagonal = self.diagonal
+            else:
+                points = self.vertices if self.vertices is not None else self.points.numpy()
+                used = np.asarray(points)[valid]
+                self._surface_diagonal = float(np.linalg.norm(used.max(axis=0).astype(np.float64)
+                                                              - used.min(axis=0).astype(np.float64)))
+        return self._surface_diagonal
 
     @property
     def inv_scale(self) -> float:

@@ -81,3 +81,28 @@ def test_cli_defaults_on_a_low_poly_file_at_tiny_and_huge_scale(tmp_path, scale,
     moved = np.asarray(trimesh.load(out, process=False).vertices)
     p95 = relative_p95(vertices * scale, moved)
     assert 0.001 <= p95 <= 0.1
+
+
+def test_a_stray_vertex_no_face_uses_does_not_size_the_defaults(tmp_path):
+    # One point an exporter left 1000 units away made the unit sphere's default bumps 18x larger.
+    v, f = icosphere(4)
+    stray = np.vstack([v, [[1000.0, 0.0, 0.0]]])
+    alone = pw.displace((v, f), device="cpu")
+    with_stray = pw.displace((stray, f), device="cpu")
+    np.testing.assert_allclose(with_stray.vertices[:-1], alone.vertices, atol=1e-6)
+    np.testing.assert_array_equal(with_stray.vertices[-1], stray[-1])  # no normal: it stays put
+    prepared = pw.prepare((stray, f), device="cpu")
+    assert prepared.diagonal > 900 and prepared.surface_diagonal == pytest.approx(np.sqrt(12), rel=1e-6)
+    # The command line too (its relative units and defaults).
+    for name, vertices in (("alone", v), ("stray", stray)):
+        with open(tmp_path / f"{name}.obj", "w") as out:
+            out.writelines(f"v {a:.9g} {b:.9g} {c:.9g}\n" for a, b, c in vertices)
+            out.writelines(f"f {a} {b} {c}\n" for a, b, c in f + 1)
+        assert main(["displace", str(tmp_path / f"{name}.obj"), str(tmp_path / f"{name}_out.obj"), "--device", "cpu",
+                     "-q", "--seed", "3"]) == 0
+
+    def moved(name, count):
+        lines = [line.split()[1:4] for line in open(tmp_path / f"{name}_out.obj") if line.startswith("v ")][:count]
+        return np.array(lines, dtype=np.float64)
+
+    np.testing.assert_allclose(moved("stray", len(v)), moved("alone", len(v)), atol=1e-6)

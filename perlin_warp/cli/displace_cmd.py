@@ -188,6 +188,9 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                 prepared = prepare_uncopied(loaded.mesh, **options)  # (the loaded mesh is ours: no copy)
         except ValueError as exc:  # the options were checked: this is the mesh's content
             raise CliError(f"{input_path!r}: {exc}") from None
+    if prepared.surface_diagonal != prepared.diagonal:
+        # Vertices no face uses (left by an exporter) do not size the bumps, as in the API's defaults.
+        diagonal = prepared.surface_diagonal
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
     fit = report_octaves(progress, s, noise, resolved, amplitude, prepared, diagonal)
