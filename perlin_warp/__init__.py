@@ -12,7 +12,7 @@ Warp kernels on CUDA or the CPU. The pyvista preview lives in
 from ._noise_struct import warp_params
 from .curl import curl
 from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise
-from .meshes import DisplacedMesh
+from .meshes import DisplacedMesh, SubdivisionWarning
 from .normals import vertex_normals
 from . import prepare_cache
 from .prepare_cache import release_memory as release_pooled_memory
@@ -38,6 +38,7 @@ __all__ = [
     "DisplacedMesh",
     "Noise",
     "PrecisionWarning",
+    "SubdivisionWarning",
     "PreparedMesh",
     "batch",
     "bump",

@@ -599,6 +599,7 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
             for k, v in attributes.items()
             if k.startswith("vertex_attributes/")
         }
+        _warn_dropped("vertex attribute", set(src.vertex_attributes) - set(vertex_attributes))
         face_attributes = {k: np.asarray(v)[triangle_face] for k, v in src.face_attributes.items()}
     out = trimesh.Trimesh(
         vertices=vertices,
@@ -706,6 +707,10 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
             if key.startswith("point_data/"):
                 name = key.split("/", 1)[1]
                 out.point_data[name] = _restore(values, src.point_data[name])
+        _warn_dropped("point data array", set(src.point_data.keys()) - set(out.point_data.keys())
+                      - {"Normals", HEIGHT, _pyvista_height_name(src)})
+        if src.n_lines or src.n_verts:
+            _warn_dropped("cell kind", {kind for kind, n in (("lines", src.n_lines), ("vertices", src.n_verts)) if n})
         for name in src.cell_data.keys():
             values = np.asarray(src.cell_data[name])
             if len(values) == src.n_cells:  # pyvista lets an array fall out of step with the cells: not carried
@@ -718,6 +723,19 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
     out.point_data[name] = heights
     out.field_data[HEIGHT_KEY] = [name]
     return out
+
+
+class SubdivisionWarning(UserWarning):
+    """Subdivision left out per-vertex data it cannot interpolate (text, booleans) or cells that are not faces."""
+
+
+def _warn_dropped(what: str, names: set) -> None:
+    """One warning naming what a subdivision did not carry over (nothing when ``names`` is empty)."""
+    names = sorted(str(n) for n in names if n is not None)
+    if names:
+        listed = ", ".join(repr(n) for n in names)
+        warn(f"subdivision leaves out the {what}{'s' if len(names) > 1 else ''} {listed}: only numeric per-vertex "
+             "data is interpolated, and only faces are subdivided", SubdivisionWarning)
 
 
 def _pyvista_height_name(mesh) -> str | None:

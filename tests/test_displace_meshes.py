@@ -456,7 +456,8 @@ def test_pyvista_vertex_cells_before_the_triangles_keep_their_cell_data_through_
     mesh = pv.PolyData.from_regular_faces(vertices, faces)
     mesh.verts = np.array([1, 0, 1, 5])  # two vertex cells: cell ids 0 and 1, the triangles 2 ..
     mesh.cell_data["cell_id"] = np.arange(mesh.n_cells)
-    out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
+    with pytest.warns(pw.SubdivisionWarning, match="cell kind 'vertices'"):
+        out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
     # Each input triangle becomes 4, in order; each keeps its cell's data (vertex cells are not surface).
     np.testing.assert_array_equal(out.cell_data["cell_id"], 2 + np.repeat(np.arange(len(faces)), 4))
 

@@ -170,3 +170,18 @@ def test_pyvista_cell_data_out_of_step_with_the_cells_is_left_behind_on_subdivis
     mesh.strips = np.array([3, 0, 1, 2])  # one more cell: "id" and "kept" are now one short
     out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
     assert "id" not in out.cell_data and out.n_points > mesh.n_points
+
+
+def test_subdivision_says_what_it_leaves_out():
+    v, f = icosphere(2)
+    mesh = trimesh.Trimesh(v, f, process=False)
+    mesh.vertex_attributes["label"] = np.array(["a"] * len(v))
+    mesh.vertex_attributes["weight"] = np.linspace(0.0, 1.0, len(v))
+    with pytest.warns(pw.SubdivisionWarning, match="vertex attribute 'label'"):
+        out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
+    assert "weight" in out.vertex_attributes and "label" not in out.vertex_attributes
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pw.SubdivisionWarning)
+        pw.displace(trimesh.Trimesh(v, f, process=False), NOISE, amplitude=0.05, device="cpu", subdivide=1)

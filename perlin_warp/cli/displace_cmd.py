@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
-from ..meshes import nonfinite_rows, result_arrays
+from ..meshes import SubdivisionWarning, nonfinite_rows, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, host_bounds, prepare_uncopied
 from . import kept_input
 from .errors import CliError, UsageError
@@ -195,7 +195,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     amplitude = resolved_amplitude(s, diagonal, noise)
     fit = report_octaves(progress, s, noise, resolved, amplitude, prepared, diagonal)
 
-    with progress.stage("bump" if s.bump else "displace"), warnings.catch_warnings():
+    with progress.warnings_as_lines(SubdivisionWarning), progress.stage("bump" if s.bump else "displace"), \
+            warnings.catch_warnings():
         warnings.simplefilter("ignore", CoarseMeshWarning)  # report_octaves said it already
         function = pw.bump if s.bump else pw.displace
         try:
