@@ -674,3 +674,11 @@ def test_a_coordinate_past_float32_gets_one_line_and_no_numpy_warning(tmp_path, 
         assert run("displace", source, tmp_path / "out.obj", "--device", "cpu") == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "beyond float32's range" in err, err
+
+
+def test_a_broken_stl_says_it_is_broken(sphere_ply, tmp_path, capsys):
+    trimesh.load(sphere_ply, process=False).export(tmp_path / "good.stl")
+    data = (tmp_path / "good.stl").read_bytes()
+    (tmp_path / "cut.stl").write_bytes(data[: len(data) // 2])  # the triangle count promises more
+    assert run("displace", tmp_path / "cut.stl", tmp_path / "out.obj", "--device", "cpu") == 1
+    assert "no mesh in it (an empty, truncated or invalid STL file)" in capsys.readouterr().err

@@ -136,8 +136,11 @@ def _load_trimesh(path: str) -> LoadedMesh:
             warnings.simplefilter("ignore", RuntimeWarning)
             loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):
+            if not loaded.geometry:
+                raise CliError(f"cannot read {path!r}: no mesh in it (an empty, truncated or invalid {kind} file)")
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
-                raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} geometries)")
+                raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} "
+                               "geometries: points or lines only)")
             loaded = loaded.to_mesh()
     except CliError:
         raise
