@@ -138,6 +138,9 @@ def _reference(data: bytes):
         raise Problem(max(1, data.count(b"\n") + (0 if data.endswith(b"\n") else 1)))
     v, extra, vt, vn, corners, offsets = [], [], [], [], [], [0]
     seen = {"v": 0, "vt": 0, "vn": 0}
+    # A nan or inf after a v line's x y z is refused once the whole file has parsed (the reader checks
+    # the values its kernels left to Python after the parse): any other problem comes first.
+    non_finite_extra = None
     ranges = {"v": (3, 7), "vt": (1, 3), "vn": (3, 3)}
     for number, key, words in statements:
         if key in ranges:
@@ -151,6 +154,8 @@ def _reference(data: bytes):
             if key == "v":
                 v.append(values[:3])
                 extra.append(values[3:])
+                if non_finite_extra is None and not all(math.isfinite(x) for x in values[3:]):
+                    non_finite_extra = number
             elif key == "vt":
                 vt.append(values)
             else:
@@ -183,6 +188,8 @@ def _reference(data: bytes):
                     corner.append(resolved)
                 corners.append(corner)
             offsets.append(len(corners))
+    if non_finite_extra is not None:
+        raise Problem(non_finite_extra)
     width = max((len(e) for e in extra), default=0)
     extras = None if width == 0 else np.array([e + [math.nan] * (width - len(e)) for e in extra])
     k = max((len(t) for t in vt), default=2)
