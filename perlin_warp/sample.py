@@ -98,11 +98,16 @@ def host_points(points, name: str = "points") -> np.ndarray:
     if not np.all(np.isfinite(arr)):
         bad = int(np.count_nonzero(~np.isfinite(arr).all(axis=-1)))
         raise ValueError(f"{name} has {bad} point(s) with NaN or infinite coordinates")
-    reach = float(np.abs(arr).max()) if arr.size else 0.0
+    reach = _reach(arr)
     if reach > FLOAT32_MAX:
         raise ValueError(f"{name} reach {reach:.3g}, beyond float32's range (3.4e38): the kernels compute in float32")
     return arr
 
+
+
+def _reach(arr: np.ndarray) -> float:
+    """The largest ``|coordinate|`` (two reductions, no temporary array of the points' size)."""
+    return max(-float(arr.min()), float(arr.max())) if arr.size else 0.0  # (float first: unsigned arrays)
 
 
 def check_vec3_array(arr: wp.array, name: str) -> None:
@@ -189,7 +194,7 @@ def evaluate_at_points(points, device, columns: list, launch, noise: Noise | Non
 
     arr = host_points(points)
     if noise is not None and arr.size:
-        check_lattice_range(float(np.abs(arr).max()), noise)
+        check_lattice_range(_reach(arr), noise)
     dev = resolve_device(device)
     flat = np.ascontiguousarray(arr.reshape(-1, 3), dtype=np.float32)
     n = flat.shape[0]
