@@ -51,8 +51,7 @@ def check_lattice_range(reach: float, noise: Noise, name: str = "points") -> Non
     The kernels look the noise up at ``(x + offset) * frequency * lacunarity^k``
     (plus the domain warp's shift, at most ``warp / frequency``).
     """
-    octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
-    top = noise.frequency * noise.lacunarity ** (octaves - 1)
+    top = noise.highest_frequency
     lattice = (reach + max(abs(c) for c in noise.offset) + noise.warp / noise.frequency) * top
     if lattice > FLOAT32_MAX / HEADROOM:
         raise ValueError(f"{name} reach {reach:.3g}: at the noise's highest octave frequency {top:.3g} their lattice "
@@ -67,9 +66,9 @@ def check_gradient_range(noise: Noise, what: str = "the gradient") -> None:
     ``curl``); values alone have no such limit.
     """
     if noise.gradient_bound > FLOAT32_MAX / HEADROOM:
-        octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
         raise ValueError(
-            f"{what} of this noise (gain {noise.gain:g}, lacunarity {noise.lacunarity:g}, {octaves} octaves, "
+            f"{what} of this noise (gain {noise.gain:g}, lacunarity {noise.lacunarity:g}, "
+            f"{noise.evaluated_octaves} octaves, "
             f"frequency {noise.frequency:.3g}{f', warp {noise.warp:g}' if noise.warp else ''}) sums to about "
             f"{noise.gradient_bound:.2g} per unit length, beyond float32's range: lower the gain, the lacunarity, "
             "the octaves or the frequency")
@@ -109,8 +108,7 @@ def check_displacement_range(noise: Noise, amplitude: float, midlevel: float, ma
     check_gradient_range(noise, "the gradient the normals need")
     slope = abs(amplitude) * mask_largest * noise.gradient_bound
     if direction_kind == "curl":  # the curl's Jacobian: second derivatives, one more frequency factor
-        octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
-        slope *= GRADIENT_BOUND * noise.frequency * noise.lacunarity ** (octaves - 1)
+        slope *= GRADIENT_BOUND * noise.highest_frequency
     if slope > MAX_FACTOR or slope * bend > MAX_PRODUCT:
         raise ValueError(f"{what} tilts the normals by slopes up to {slope:.2g} at this noise's frequencies, beyond "
                          "float32's range in the kernels: lower the amplitude or the noise's frequency")

@@ -221,8 +221,7 @@ class Noise:
         (The summed gradient's range is checked where gradients are evaluated:
         :func:`perlin_warp._float32_range.check_gradient_range`.)
         """
-        octaves = max(self.octaves, self.warp_octave_count) if self.warp else self.octaves
-        top = self.frequency * self.lacunarity ** (octaves - 1)
+        top = self.highest_frequency
         if self.frequency < FLOAT32_TINY or top > FLOAT32_MAX:
             _fail("frequency", self.frequency,
                   f"its octaves span {self.frequency:.3g} .. {top:.3g} per unit length, beyond float32's range "
@@ -298,6 +297,16 @@ class Noise:
         return self.octaves if self.warp_octaves is None else self.warp_octaves
 
     @property
+    def evaluated_octaves(self) -> int:
+        """Octaves the kernels evaluate: ``octaves``, or the warp fields' when there are more of those."""
+        return max(self.octaves, self.warp_octave_count) if self.warp else self.octaves
+
+    @property
+    def highest_frequency(self) -> float:
+        """Frequency of the highest octave evaluated (warp fields included), ``frequency * lacunarity^(n-1)``."""
+        return self.frequency * self.lacunarity ** (self.evaluated_octaves - 1)
+
+    @property
     def finest_wavelength(self) -> float:
         """World-space wavelength of the highest octave, ``1 / (frequency * lacunarity^(octaves-1))``."""
         return 1.0 / (self.frequency * self.lacunarity ** (self.octaves - 1))
@@ -316,8 +325,7 @@ def check_hessian_frequencies(noise: Noise, what: str, instead: str = "") -> Non
     overflow to infinity or vanish in float32. Values and gradients have no
     such limit. ``instead``: what else the caller could do, appended to the message.
     """
-    octaves = max(noise.octaves, noise.warp_octave_count) if noise.warp else noise.octaves
-    ends = (noise.frequency, noise.frequency * noise.lacunarity ** (octaves - 1))
+    ends = (noise.frequency, noise.highest_frequency)
     lo, hi = HESSIAN_FREQUENCIES
     if min(ends) < lo or max(ends) > hi:
         raise ValueError(

@@ -316,7 +316,7 @@ def _reach(bounds_min: np.ndarray, bounds_max: np.ndarray) -> float:
     return float(max(np.abs(bounds_min).max(), np.abs(bounds_max).max()))
 
 
-def _float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def float32_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """:func:`host_bounds` of finite host vertices; ValueError when one lies beyond float32's range.
 
     The kernels compute in float32: a float64 coordinate of 1e39 would
@@ -551,10 +551,10 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         input_bounds = device_bounds(points)
     elif dev.is_cuda and meshes.CHECK_ON_DEVICE:
         points, triangles = upload_checked(info, dev)
-        input_bounds = _float32_bounds(info.vertices)
+        input_bounds = float32_bounds(info.vertices)
     else:
         check_host_values(info)
-        input_bounds = _float32_bounds(info.vertices)  # before the float32 copy (numpy would warn)
+        input_bounds = float32_bounds(info.vertices)  # before the float32 copy (numpy would warn)
         points, triangles = device_vertices(info.vertices, dev, checked=True), own_triangles(info, dev)
     given_normals = info.normals
     if given_normals is not None and not isinstance(given_normals, wp.array):

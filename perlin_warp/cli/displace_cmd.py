@@ -19,7 +19,7 @@ import numpy as np
 from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..meshes import SubdivisionWarning, nonfinite_rows, result_arrays
-from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, host_bounds, prepare_uncopied
+from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, save, vertex_mask
@@ -100,11 +100,10 @@ def checked_diagonal(path: str, vertices) -> float:
     bad = nonfinite_rows(vertices)
     if len(bad):
         raise CliError(f"{path!r} has {len(bad)} vertex(es) with NaN or infinite coordinates")
-    lo, hi = host_bounds(vertices)
-    reach = float(max(np.abs(lo).max(), np.abs(hi).max())) if len(vertices) else 0.0
-    if reach > float(np.finfo(np.float32).max):  # (before the diagonal, which would overflow with a numpy warning)
-        raise CliError(f"{path!r}: vertices reach {reach:.3g}, beyond float32's range (3.4e38): the kernels compute "
-                       "in float32")
+    try:  # (the range first: a diagonal past it would overflow, with a numpy warning)
+        lo, hi = float32_bounds(vertices)
+    except ValueError as exc:
+        raise CliError(f"{path!r}: {exc}") from None
     diagonal = float(np.linalg.norm(hi - lo))
     if not diagonal > 0.0:
         raise CliError(f"{path!r} has all its vertices at one point: no size to scale by")
