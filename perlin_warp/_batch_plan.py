@@ -74,6 +74,8 @@ class Task:
     # A folder of this run inside the output folder: the task writes there and renames into place,
     # so whatever a killed worker leaves behind is inside it. None for outputs on remote filesystems.
     staging: str | None
+    # Subdivide past displace's output size check (``--force``); the bytes do not depend on it.
+    force: bool = False
 
 
 @dataclass
@@ -168,11 +170,12 @@ def find_inputs(arguments: list, out_dir: str) -> list:
 
 
 def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, fmt: str | None = None,
-             manifest: str | None = None, overwrite: bool = False) -> Job:
+             manifest: str | None = None, overwrite: bool = False, force: bool = False) -> Job:
     """Find the inputs, name the outputs, derive the seeds, and split what is to do from what is done.
 
     ``settings`` are :class:`perlin_warp.cli.options.Settings` values (their
-    ``seed`` is the base seed). Creates ``out_dir``. Raises UsageError /
+    ``seed`` is the base seed); ``force`` lets every task subdivide past
+    ``displace``'s output size check. Creates ``out_dir``. Raises UsageError /
     CliError with one sentence naming the problem.
     """
     if isinstance(variants, bool) or not isinstance(variants, int) or not 1 <= variants <= MAX_VARIANTS:
@@ -192,6 +195,7 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
         except UnicodeEncodeError:  # (Dask's messages carry text as UTF-8)
             shown = os.fsencode(item.path) if local else item.path
             raise UsageError(f"input {shown!r} has a name that is not UTF-8: rename it (or leave it out)") from None
+    _check_mask_formats(found, settings.get("mask"))
     staging = posixpath.join(root, STAGING_DIR, uuid.uuid4().hex) if local else None
     previous = {} if overwrite else read_manifest(manifest_path)
     existing = _sizes(fs, root) if previous else {}
@@ -209,7 +213,7 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
                 raise UsageError(f"output {output!r} would overwrite an input: choose another --out-dir")
             seed = derive_seed(settings.get("seed"), item.relative, variant)
             task = Task(item.path, output, item.relative, variant, seed, dict(settings, seed=seed),
-                        item.size, item.modified, staging)
+                        item.size, item.modified, staging, bool(force))
             record = previous.get(output)
             if record is not None and _done(record, task, existing.get(_strip(fs, output))):
                 skipped.append(dict(record, status="skipped", error=None, seconds=0.0))
@@ -226,6 +230,20 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
     return Job(tasks, skipped, out_base, manifest_path, staging, variants)
+
+
+def _check_mask_formats(found: list, mask: str | None) -> None:
+    """UsageError when ``--mask`` is given and some inputs are STL files, which hold no per-vertex data.
+
+    Said once before the cluster starts, rather than as one failed output per STL file.
+    """
+    if mask is None:
+        return
+    stl = [item.path for item in found if posixpath.splitext(item.path)[1].lower() == ".stl"]
+    if stl:
+        more = f" (and {len(stl) - 1} more)" if len(stl) > 1 else ""
+        raise UsageError(f"--mask {mask!r} reads per-vertex data, which STL files cannot hold: {stl[0]!r}{more}; "
+                         "leave the STL files out, or run them without --mask")
 
 
 def _names_file(path: str, paths: set, files: "_FileIds | None" = None) -> bool:

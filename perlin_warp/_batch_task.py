@@ -80,7 +80,7 @@ def run_task(task: Task) -> dict:
             if not keep:
                 release_kept()
             source = paths.local_input()
-            done = displace_file(source, paths.staged, Settings(dict(task.settings)),
+            done = displace_file(source, paths.staged, Settings(dict(task.settings)), force=task.force,
                                  progress=Progress(quiet=True, stream=notes), keep_input=keep,
                                  mtllib_folder=paths.mtllib_folder(source))
             record["output_size"] = paths.publish()
@@ -226,8 +226,9 @@ def warm_up(settings: dict, formats: list) -> dict:
     import warp as wp
 
     # The tiny mesh has no attribute of the job's mask name, but vertex colours: a colour channel as the
-    # mask builds the same masked kernels. Formats without vertex colours (STL) warm up unmasked: a
-    # masked job fails on such a file by itself, with its own message.
+    # mask builds the same masked kernels. Formats the tiny mesh keeps no colours in (OFF) warm up
+    # unmasked: a masked job fails on such a file by itself, with its own message (STL, which holds no
+    # per-vertex data at all, the plan refuses with a mask).
     masked = dict(settings, mask="red") if settings.get("mask") else dict(settings)
     unmasked = dict(settings, mask=None)
     with tempfile.TemporaryDirectory(prefix="perlin-warp-warm-up-") as folder:

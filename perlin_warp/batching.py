@@ -45,7 +45,7 @@ from ._batch_plan import Job, plan_job
 from ._batch_progress import BatchProgress
 from ._batch_staging import StagingArea
 from ._batch_task import ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
-from .cli.errors import CliError, UsageError
+from .cli.errors import CliError, Terminated, UsageError
 from .cli.files import extension
 from .cli.options import DEFAULTS, settings
 
@@ -92,6 +92,7 @@ class Outcome:
     failed: int = 0
     left: int = 0  # outputs neither made nor failed (the run was interrupted)
     interrupted: bool = False
+    terminated: bool = False  # the interruption was SIGTERM (the CLI exits 143 then, 130 for Ctrl-C)
 
     def add(self, record: dict) -> None:
         self.records.append(record)
@@ -110,7 +111,7 @@ class Outcome:
 
 
 def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None, manifest=None, overwrite=False,
-          format=None, preset=None, progress=False, **options) -> list:
+          format=None, preset=None, progress=False, force=False, **options) -> list:
     """Displace every mesh file of ``inputs`` into ``out_dir`` on Dask workers; return this run's manifest records.
 
     The Python face of ``perlin-warp batch`` (same rules: see the README's
@@ -146,6 +147,9 @@ def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None,
         TOML preset, as ``--preset`` (keywords override it).
     progress : bool
         Show the progress bar, and a line per failed output, on stderr.
+    force : bool
+        Subdivide even where an output would pass ``perlin-warp displace``'s
+        size check (about 4M vertices), as ``--force``.
     **options
         The options of ``perlin-warp displace`` by their Python names, with the
         same meanings (lengths relative to the bounding-box diagonal unless
@@ -170,13 +174,15 @@ def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None,
     try:
         check_engine(workers, None, client)
         arguments = [inputs] if isinstance(inputs, (str, os.PathLike)) else list(inputs)
+        if not isinstance(force, bool):
+            raise UsageError(f"force must be True or False, got {force!r}")
         job = plan_job([os.fspath(a) for a in arguments], os.fspath(out_dir), values, variants=variants, fmt=format,
-                       manifest=manifest, overwrite=overwrite)
+                       manifest=manifest, overwrite=overwrite, force=force)
         outcome = run_job(job, workers=workers, client=client, quiet=not progress, say_failures=progress)
     except CliError as exc:
         raise ValueError(str(exc)) from None
     if outcome.interrupted:
-        raise KeyboardInterrupt
+        raise Terminated() if outcome.terminated else KeyboardInterrupt()
     return sorted(outcome.records, key=lambda r: r["output"])
 
 
@@ -211,7 +217,8 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
     (an address) or ``client`` run on an existing cluster instead. ``quiet``
     hides the progress bar; ``say_failures`` prints one stderr line per
     failed output; ``verbose`` one per output made. Ctrl-C
-    (or SIGTERM) returns an outcome with ``interrupted`` set, after a clean stop. Raises
+    (or SIGTERM) returns an outcome with ``interrupted`` set (and ``terminated`` for SIGTERM), after a clean stop.
+    Raises
     CliError / UsageError for what stops the whole job (no workers, options
     the workers reject).
     """
@@ -232,8 +239,9 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
         try:
             with StagingArea(job.staging) if job.staging else contextlib.nullcontext():
                 _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as exc:
             outcome.interrupted = True
+            outcome.terminated = isinstance(exc, Terminated)
         finally:
             bar.close()
             logging.getLogger("distributed").setLevel(log_level)
@@ -320,7 +328,7 @@ def _failure_line(record: dict, variants: int) -> str:
 
 
 def _interrupt(signum, frame):
-    raise KeyboardInterrupt
+    raise Terminated()  # (installed for SIGTERM only)
 
 
 def _quiet_distributed_logs() -> None:
@@ -349,11 +357,7 @@ def _engine(workers, client, scheduler, bar):
         return
     if scheduler is not None:
         bar.stage(f"connecting to {scheduler}")
-        try:
-            remote = distributed.Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
-        except (OSError, TimeoutError, ValueError) as exc:
-            raise CliError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
-        with remote:
+        with connect(scheduler) as remote:
             yield remote, False
         return
     from . import _pool
@@ -375,6 +379,18 @@ def _engine(workers, client, scheduler, bar):
                                       silence_logs=logging.ERROR) as cluster:
             with distributed.Client(cluster, set_as_default=False) as local:
                 yield local, True
+
+
+def connect(scheduler: str):
+    """A ``distributed.Client`` of the scheduler at address ``scheduler``; CliError if it cannot be reached.
+
+    The CLI connects before planning, so that an unreachable cluster leaves
+    no output folder or manifest behind.
+    """
+    try:
+        return distributed.Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise CliError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
 
 
 @contextlib.contextmanager

@@ -211,6 +211,18 @@ def test_usage_errors_exit_2_without_starting_workers(tmp_path, capsys):
     assert main(["batch", str(tmp_path / "nothing"), "--out-dir", str(tmp_path / "out")]) == 1
 
 
+def test_an_unreachable_scheduler_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
+    from perlin_warp import batching
+
+    monkeypatch.setattr(batching, "CONNECT_TIMEOUT", 1)
+    data = dataset(tmp_path / "data", broken=False)
+    out = tmp_path / "out"
+    assert main(["batch", str(data), "--out-dir", str(out), "--scheduler", "tcp://127.0.0.1:1", "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "cannot reach the Dask scheduler at 'tcp://127.0.0.1:1'" in err, err
+    assert not out.exists()  # no output folder and no manifest for a job that never started
+
+
 def test_outputs_keep_vertices_and_faces(client, tmp_path):
     # An independent look at one output: trimesh reads it back with the input's topology, moved by the noise.
     data = dataset(tmp_path / "data", broken=False)

@@ -146,3 +146,32 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     last = read_manifest(str(manifest))
     assert len(last) == 80 and {r["status"] for r in last.values()} <= {"ok", "skipped"}
     assert not [p for p in out.rglob("*") if p.name.startswith(".")]
+
+
+def test_sigterm_to_the_driver_stops_cleanly_with_exit_143(tmp_path):
+    # What a job scheduler or `kill PID` sends: to the driver alone, which stops its workers itself.
+    data = meshes(tmp_path / "data", 40, level=4)
+    out = tmp_path / "out"
+    manifest = out / "manifest.jsonl"
+    argv = [sys.executable, "-c", DRIVER, "batch", str(data), "--out-dir", str(out), "--workers", "2",
+            "--device", "cpu", "--octaves", "2"]
+    driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and driver.poll() is None:
+            if manifest.exists() and manifest.read_text().count("\n") >= 2:
+                break
+            time.sleep(0.02)
+        assert driver.poll() is None, "the batch ended before it could be stopped: " + driver.stderr.read()
+        driver.send_signal(signal.SIGTERM)
+        stdout, stderr = driver.communicate(timeout=60)
+    finally:
+        if driver.poll() is None:
+            os.killpg(driver.pid, signal.SIGKILL)
+            driver.wait()
+    assert driver.returncode == 143, stderr
+    assert "Traceback" not in stderr and "perlin-warp: terminated" in stderr
+    assert "not done (interrupted" in stdout
+    assert [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"] == []
+    done = read_records(str(manifest))
+    assert 2 <= len(done) < 40 and {r["status"] for r in done} == {"ok"}

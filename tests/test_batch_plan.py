@@ -213,3 +213,21 @@ def test_import_and_displace_load_only_what_they_use(tmp_path):
                  "assert 'distributed' in sys.modules\n")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+def test_a_mask_with_stl_inputs_is_refused_before_any_work(tmp_path):
+    make_tree(tmp_path / "in", ["a.obj", "b.stl", "c.STL"])
+    with pytest.raises(UsageError, match=r"--mask 'red' reads per-vertex data, which STL files cannot hold: .*b\.stl.* "
+                                         r"\(and 1 more\)"):
+        plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS, mask="red"))
+    assert not (tmp_path / "out").exists()
+    assert len(plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS)).tasks) == 3  # unmasked: fine
+
+
+def test_force_reaches_every_task_and_not_the_recorded_settings(tmp_path):
+    make_tree(tmp_path / "in", ["a.obj", "b.obj"])
+    forced = plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS), force=True)
+    plain = plan_job([str(tmp_path / "in")], str(tmp_path / "out"), dict(DEFAULTS))
+    assert [t.force for t in forced.tasks] == [True, True] and [t.force for t in plain.tasks] == [False, False]
+    # The bytes do not depend on it: a forced run resumes an unforced one and the other way round.
+    assert [t.settings for t in forced.tasks] == [t.settings for t in plain.tasks]

@@ -108,3 +108,15 @@ def test_a_masked_task_reads_the_mask_from_its_own_file(tmp_path):
     job = plan_job([str(tmp_path / "in.obj")], str(tmp_path / "out"), dict(DEFAULTS, device="cpu", mask="red", seed=1))
     record = run_task(job.tasks[0])
     assert record["status"] == "ok", record["error"]
+
+
+def test_force_lets_a_task_subdivide_past_the_size_check(tmp_path, monkeypatch):
+    from perlin_warp.cli import displace_cmd
+
+    write_obj(tmp_path / "in.obj")  # 162 vertices; one subdivision makes 642
+    monkeypatch.setattr(displace_cmd, "MAX_OUTPUT_VERTICES", 500)
+    settings = dict(DEFAULTS, device="cpu", subdivide=1)
+    refused = run_task(plan_job([str(tmp_path / "in.obj")], str(tmp_path / "out"), settings).tasks[0])
+    assert refused["status"] == "failed" and "pass --force to make it anyway" in refused["error"]
+    made = run_task(plan_job([str(tmp_path / "in.obj")], str(tmp_path / "out"), settings, force=True).tasks[0])
+    assert made["status"] == "ok" and made["vertices"] == 642, made["error"]

@@ -8,8 +8,11 @@ the CLI never loads Dask).
 
 from __future__ import annotations
 
+import contextlib
+import sys
+
 from .displace_cmd import help_formatter
-from .errors import EXIT_FAILURE, EXIT_OK
+from .errors import EXIT_FAILURE, EXIT_OK, Terminated
 from .options import add_common_options, add_displace_options, add_noise_options, settings
 
 HELP = "displace a whole dataset (files, folders, globs) on Dask workers, resumable, with a manifest"
@@ -39,8 +42,8 @@ resume: a rerun skips an output whose last record is ok (or skipped) for the sam
   size and modification time), the same settings, and whose file still has the recorded size;
   it makes the missing, failed and changed ones. --overwrite redoes everything.
 
-exit codes: 0 all ok (or done before), 1 some failed (see the manifest), 2 usage error, 130 Ctrl-C or
-  SIGTERM (no temporary or half-written file is left; run the same command again to finish).
+exit codes: 0 all ok (or done before), 1 some failed (see the manifest), 2 usage error, 130 Ctrl-C,
+  143 SIGTERM (no temporary or half-written file is left; run the same command again to finish).
 """
 
 
@@ -57,6 +60,8 @@ def add_parser(subparsers):
                      help="run on an existing Dask cluster (tcp://host:port) instead of local workers")
     job.add_argument("--manifest", metavar="FILE", help="JSON Lines manifest to append to (default DIR/manifest.jsonl)")
     job.add_argument("--overwrite", action="store_true", help="redo every output, even those done before")
+    job.add_argument("--force", action="store_true",
+                     help="subdivide even where an output would pass displace's size check (about 4M vertices)")
     job.add_argument("--format", metavar="EXT", help="output format (obj ply stl off glb; default: the input's)")
     add_noise_options(parser)
     add_displace_options(parser)
@@ -74,11 +79,17 @@ def run(args) -> int:
 
     values = settings(args).values
     batching.check_engine(args.workers, args.scheduler, None)
-    job = plan_job(args.inputs, args.out_dir, values, variants=args.variants, fmt=args.format,
-                   manifest=args.manifest, overwrite=args.overwrite)
-    outcome = batching.run_job(job, workers=args.workers, scheduler=args.scheduler, quiet=args.quiet,
-                               verbose=args.verbose)
+    # An existing cluster is reached before planning: if it cannot be, nothing is created.
+    if args.scheduler is not None and not args.quiet:
+        print(f"perlin-warp: connecting to {args.scheduler}", file=sys.stderr, flush=True)
+    client = batching.connect(args.scheduler) if args.scheduler is not None else contextlib.nullcontext()
+    with client:
+        job = plan_job(args.inputs, args.out_dir, values, variants=args.variants, fmt=args.format,
+                       manifest=args.manifest, overwrite=args.overwrite, force=args.force)
+        outcome = batching.run_job(job, workers=args.workers, client=client if args.scheduler else None,
+                                   quiet=args.quiet, verbose=args.verbose)
     print(outcome.summary(job.manifest), flush=True)
     if outcome.interrupted:
-        raise KeyboardInterrupt  # perlin-warp's main: "interrupted" on stderr, exit 130
+        # perlin-warp's main: "interrupted" / "terminated" on stderr, exit 130 / 143
+        raise Terminated() if outcome.terminated else KeyboardInterrupt()
     return EXIT_FAILURE if outcome.failed else EXIT_OK
