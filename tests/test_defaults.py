@@ -106,3 +106,18 @@ def test_a_stray_vertex_no_face_uses_does_not_size_the_defaults(tmp_path):
         return np.array(lines, dtype=np.float64)
 
     np.testing.assert_allclose(moved("stray", len(v)), moved("alone", len(v)), atol=1e-6)
+
+
+def test_a_relative_target_edge_length_ignores_a_stray_vertex(tmp_path):
+    # --target-edge-length is a fraction of the diagonal of what the faces use, like the other relative units:
+    # the stray point 1000 units away would otherwise make the target ~290x longer (no subdivision at all).
+    v, f = icosphere(1)  # edges ~0.6 on a diagonal of 2 sqrt(3)
+    counts = {}
+    for name, vertices in (("alone", v), ("stray", np.vstack([v, [[1000.0, 0.0, 0.0]]]))):
+        # PLY: trimesh keeps a PLY's unused vertices (its OBJ reader drops them when it subdivides)
+        trimesh.Trimesh(vertices, f, process=False).export(tmp_path / f"{name}.ply")
+        assert main(["displace", str(tmp_path / f"{name}.ply"), str(tmp_path / f"{name}_out.ply"), "--device", "cpu",
+                     "-q", "--target-edge-length", "0.05"]) == 0
+        counts[name] = len(trimesh.load(tmp_path / f"{name}_out.ply", process=False).faces)
+    assert counts["alone"] == len(f) * 4**2  # 0.6 / 0.17: two levels
+    assert counts["stray"] == counts["alone"]

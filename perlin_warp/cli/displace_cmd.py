@@ -110,6 +110,22 @@ def checked_diagonal(path: str, vertices) -> float:
     return diagonal
 
 
+def _used_diagonal(loaded, diagonal: float) -> float:
+    """The bounding-box diagonal of the vertices some face uses (``diagonal``, all of them, when every one is)."""
+    vertices = np.asarray(loaded.vertices)
+    used = np.zeros(len(vertices), dtype=bool)
+    used[np.asarray(_triangles(loaded)).ravel()] = True
+    if used.all() or not used.any():
+        return diagonal
+    corners = vertices[used].astype(np.float64)
+    return float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
+
+
+def _triangles(loaded):
+    """The loaded mesh's triangles (m, 3) (a faithful OBJ's, or trimesh's)."""
+    return loaded.mesh[1] if loaded.obj is not None else loaded.mesh.faces
+
+
 def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> str:
     """Render the preview to a new file beside ``preview_path``; returns that file's path."""
     import secrets
@@ -170,7 +186,9 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
 
     import perlin_warp as pw
 
-    target_edge_length = resolved_target_edge_length(s, diagonal)
+    # A relative target edge length is taken of the vertices the faces use, as the defaults are below.
+    relative_target = s.target_edge_length is not None and not s.absolute
+    target_edge_length = resolved_target_edge_length(s, _used_diagonal(loaded, diagonal) if relative_target else diagonal)
     if subdividing and not force:
         _check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
     stage = "prepare" + (" and subdivide" if subdividing else "")
@@ -301,7 +319,7 @@ def _check_output_size(path: str, loaded, subdivide: int, target_edge_length: fl
     from ..subdivision import subdivision_levels
 
     vertices = np.asarray(loaded.vertices, dtype=np.float64)
-    triangles = np.asarray(loaded.mesh[1] if loaded.obj is not None else loaded.mesh.faces)
+    triangles = np.asarray(_triangles(loaded))
     levels = subdivide
     if target_edge_length is not None:
         corners = vertices[triangles]
