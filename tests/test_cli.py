@@ -301,6 +301,11 @@ def point_cloud_ply(folder):
     return path
 
 
+def fifo(path):
+    os.mkfifo(path)  # (nothing ever writes to it: a read would wait forever)
+    return str(path)
+
+
 NAN_OBJ = "v 0 0 0\nv 1 0 nan\nv 0 1 0\nf 1 2 3\n"
 NO_FACES_OBJ = "v 0 0 0\nv 1 0 0\nv 0 1 0\n"
 GARBAGE = "this is not a mesh\n\x00\x01\x02"
@@ -333,6 +338,9 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
         (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2, "pass --force"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--amplitude", "1e308"], 2,
+         "--amplitude 1e+308 times the mesh's diagonal (3.77492) is past the float range"),
+        (lambda d: fifo(d / "pipe.obj"), [], 1, "is not a regular file (a pipe or a device)"),
     ],
 )
 def test_failures_one_line_exit_code_no_output(tmp_path, capsys, setup, argv_tail, code, message):

@@ -40,6 +40,8 @@ def check_input(path: str) -> None:
         raise CliError(f"input file {path!r} does not exist")
     if os.path.isdir(path):
         raise CliError(f"input {path!r} is a directory, not a mesh file")
+    if not os.path.isfile(path):  # the readers seek and map their input: a pipe or device cannot be read so
+        raise CliError(f"input {path!r} is not a regular file (a pipe or a device): save it to a file first")
     if not os.access(path, os.R_OK):
         raise CliError(f"cannot read input file {path!r}: permission denied")
     if os.path.getsize(path) == 0:

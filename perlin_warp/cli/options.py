@@ -333,11 +333,21 @@ def resolved_amplitude(s: Settings, diagonal: float, noise: Noise) -> float:
         return default_amplitude(1.0 / noise.frequency)
     if isinstance(s.amplitude, bool) or not isinstance(s.amplitude, (int, float)) or not math.isfinite(s.amplitude):
         raise UsageError(f"--amplitude must be a finite number, got {s.amplitude!r}")
-    return float(s.amplitude) * (1.0 if s.absolute else diagonal)
+    return _scaled("--amplitude", float(s.amplitude), s.absolute, diagonal)
 
 
 def resolved_target_edge_length(s: Settings, diagonal: float) -> float | None:
     """Absolute target edge length for subdivision, or None."""
     if s.target_edge_length is None:
         return None
-    return float(s.target_edge_length) * (1.0 if s.absolute else diagonal)
+    return _scaled("--target-edge-length", float(s.target_edge_length), s.absolute, diagonal)
+
+
+def _scaled(option: str, value: float, absolute: bool, diagonal: float) -> float:
+    """``value`` in world units (times ``diagonal`` unless ``absolute``); UsageError if that is past float range."""
+    if absolute:
+        return value
+    scaled = value * diagonal
+    if not math.isfinite(scaled):
+        raise UsageError(f"{option} {value:g} times the mesh's diagonal ({diagonal:.6g}) is past the float range")
+    return scaled
