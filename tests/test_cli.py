@@ -205,6 +205,10 @@ def test_coarse_mesh_warning_suggests_subdivision(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "too coarse" not in err
     assert len(trimesh.load(tmp_path / "s.ply", process=False).faces) == len(faces) * 4**4
+    # Features no subdivision within 8 levels could resolve: the advice is the feature size, said once.
+    assert run("displace", src, tmp_path / "t.ply", "--device", "cpu", "--feature-size", "0.00001") == 0
+    err = capsys.readouterr().err
+    assert "too coarse" in err and "--subdivide" not in err and err.count("--feature-size") == 1, err
 
 
 def test_presets_and_flags_override_them(sphere_ply, tmp_path, capsys):

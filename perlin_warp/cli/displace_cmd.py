@@ -420,10 +420,11 @@ def report_octaves(progress: Progress, s, noise, resolved, amplitude, prepared, 
     levels = _levels_for_all_octaves(s, noise, diagonal, edge) if s.antialias else 0
     more = f"--subdivide {levels}" if levels is not None else "a larger --feature-size"
     if first_octave_fades(noise, edge, s.antialias):
+        advice = (f"subdivide first (--subdivide {levels}, or --target-edge-length), or use a larger --feature-size"
+                  if levels is not None else "use a larger --feature-size (or subdivide, with --target-edge-length)")
         progress.warn(
             f"the mesh is too coarse for this feature size: features of {wavelength:.4g} span under "
-            f"{FADE_FULL_EDGES:g} edges (mean edge {edge:.4g}), so the bumps will barely show; subdivide first "
-            f"({more}, or --target-edge-length), or use a larger --feature-size"
+            f"{FADE_FULL_EDGES:g} edges (mean edge {edge:.4g}), so the bumps will barely show; {advice}"
         )
     elif fit < noise.octaves - 1e-9:
         progress.tell(f"{fit:.1f} of {noise.octaves} octaves fit this mesh (finer ones would alias); {more} for all")
