@@ -24,6 +24,10 @@ HEADROOM = 4.0
 # this, and any product of two at most MAX_PRODUCT: what float32 holds with room (3.4e38).
 MAX_FACTOR = 1e18
 MAX_PRODUCT = 1e37
+# Periodic noise reduces each lattice cell index modulo the period as a 32-bit integer: points must stay
+# within this many cells of the origin at the highest octave (half of int32's range, for the octaves'
+# shifts and the cell's far corner).
+PERIODIC_LATTICE_REACH = 2.0**30
 
 
 def mask_reach(mask) -> float:
@@ -57,6 +61,10 @@ def check_lattice_range(reach: float, noise: Noise, name: str = "points") -> Non
         raise ValueError(f"{name} reach {reach:.3g}: at the noise's highest octave frequency {top:.3g} their lattice "
                          f"coordinates ({lattice:.2g}) leave float32's range; lower the frequency or move them "
                          "near the origin")
+    if noise.period is not None and lattice > PERIODIC_LATTICE_REACH:
+        raise ValueError(f"{name} reach {reach:.3g}: periodic noise tiles exactly only within {PERIODIC_LATTICE_REACH:.3g} "
+                         f"lattice cells of the origin at its highest octave (these reach {lattice:.3g}; the kernels "
+                         "index cells with 32-bit integers): move them toward the origin by a whole number of periods")
 
 
 def check_gradient_range(noise: Noise, what: str = "the gradient") -> None:

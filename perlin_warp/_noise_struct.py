@@ -30,17 +30,19 @@ def lattice_tables(device) -> tuple:
     return _tables[key]
 
 
-def fade_weights(noise: Noise, fade: tuple | None = None) -> list:
+def fade_weights(noise: Noise, fade: tuple | None = None, octaves: int | None = None) -> list:
     """Anti-aliasing weight in [0, 1] of each octave (all 1 for ``fade=None``).
 
     ``fade = (zero, full)``: an octave's weight falls linearly from 1 at
-    wavelength ``full`` to 0 at ``zero`` (``0 <= zero < full``).
+    wavelength ``full`` to 0 at ``zero`` (``0 <= zero < full``). ``octaves``:
+    how many (default ``noise.octaves``; the warp fields may have more).
     """
+    octaves = noise.octaves if octaves is None else octaves
     if fade is None:
-        return [1.0] * noise.octaves
+        return [1.0] * octaves
     zero, full = float(fade[0]), float(fade[1])
     weights, freq = [], noise.frequency
-    for _ in range(noise.octaves):
+    for _ in range(octaves):
         weights.append(min(1.0, max(0.0, (1.0 / freq - zero) / (full - zero))))
         freq *= noise.lacunarity
     return weights
@@ -98,10 +100,12 @@ def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = No
     prm.period = wp.vec3i(*noise.lattice_period)
     prm.period_growth = int(round(noise.lacunarity)) if noise.period is not None else 1
     prm.normalization = 1.0 / noise.amplitude_sum
-    # Warp fields: octave k shares octave k's wavelength, hence its fade weight.
+    # Warp fields: octave k shares octave k's wavelength, hence its fade weight (they may have more
+    # octaves than the main sum: the finest faded ones are skipped the same way).
     warp_octaves = noise.warp_octave_count
     prm.warp = noise.warp / noise.frequency
-    prm.warp_octaves = min(warp_octaves, prm.active_octaves) if noise.warp > 0.0 else 0
+    warp_weights = weights if warp_octaves == noise.octaves else fade_weights(noise, fade, warp_octaves)
+    prm.warp_octaves = sum(1 for w in warp_weights if w > 0.0) if noise.warp > 0.0 else 0
     prm.warp_normalization = 1.0 / sum(noise.gain**k for k in range(warp_octaves))
     if fade is None:
         prm.fade_slope, prm.fade_bias = 0.0, 1.0

@@ -30,7 +30,6 @@ one class), in a fixed order: the same bits on every device and run.
 
 from __future__ import annotations
 
-import math
 import numpy as np
 import warp as wp
 
@@ -348,8 +347,9 @@ def check_crease_angle(crease_angle) -> float | None:
     """The crease angle in degrees, checked (None: no creases)."""
     if crease_angle is None:
         return None
+    # (NaN fails the comparison; an int past float's range compares exactly, without overflowing)
     if isinstance(crease_angle, bool) or not isinstance(crease_angle, (int, float, np.floating, np.integer)) or not (
-            math.isfinite(crease_angle) and 0.0 < crease_angle < 180.0):
+            0.0 < crease_angle < 180.0):
         raise ValueError(f"crease_angle = {crease_angle!r} is invalid: must be a number of degrees in (0, 180), or None")
     return float(crease_angle)
 

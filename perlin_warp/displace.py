@@ -57,16 +57,21 @@ def relative_noise(diagonal: float, *, feature_size: float = FEATURE_FRACTION, *
     _positive("feature_size", feature_size)
     _positive("diagonal", diagonal)
     noise_options.setdefault("octaves", DEFAULT_OCTAVES)
-    return Noise(frequency=1.0 / (feature_size * diagonal), **noise_options)
+    wavelength = float(feature_size) * float(diagonal)
+    if not 0.0 < wavelength < math.inf:
+        raise ValueError(f"feature_size * diagonal = {float(feature_size):g} * {float(diagonal):g}, the first octave's "
+                         "wavelength, is outside the float range")
+    return Noise(frequency=1.0 / wavelength, **noise_options)
 
 
 def octave_weights(noise: Noise, edge_length: float, antialias: bool = True) -> list:
     """Anti-aliasing weight of each octave on a mesh with this mean edge length (host mirror of the kernels).
 
-    ``edge_length``: a finite number >= 0 (0: nothing to fade by, all weights 1).
+    ``edge_length``: a finite number >= 0 (0: nothing to fade by, all weights 1);
+    ``noise``: a :class:`Noise` (None: ``Noise()``).
     """
-    if isinstance(edge_length, bool) or not isinstance(edge_length, numbers.Real) or not (
-            math.isfinite(edge_length) and edge_length >= 0):
+    noise = check_noise(noise)
+    if not (_finite_real(edge_length) and edge_length >= 0):
         raise ValueError(f"edge_length = {edge_length!r} is invalid: must be a finite number >= 0")
     return fade_weights(noise, _fade(edge_length, antialias))
 
@@ -84,7 +89,7 @@ def first_octave_fades(noise: Noise, edge_length: float, antialias: bool = True)
 def check_displace_options(direction, normals, midlevel) -> None:
     """ValueError naming the option, for ``direction``, ``normals`` or ``midlevel`` values displace cannot take."""
     _direction(direction)
-    if isinstance(midlevel, bool) or not isinstance(midlevel, numbers.Real) or not math.isfinite(midlevel):
+    if not _finite_real(midlevel):
         raise ValueError(f"midlevel = {midlevel!r} is invalid: must be a finite number")
     if normals not in ("analytic", "geometric"):
         raise ValueError(f"normals = {normals!r} is invalid: must be 'analytic' or 'geometric'")
@@ -97,8 +102,18 @@ def _fade(edge_length: float, antialias: bool):
 
 
 def _positive(name, value):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+    if not _finite_real(value) or value <= 0:
         raise ValueError(f"{name} = {value!r} is invalid: must be a finite number > 0")
+
+
+def _finite_real(value) -> bool:
+    """Whether ``value`` is a real number (not a bool) that is finite as a float (an int past float's range is not)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
 
 
 def _direction(direction):
@@ -140,7 +155,7 @@ def _resolve(prepared: PreparedMesh, noise, amplitude, direction, midlevel, norm
     noise = default_noise(prepared) if noise is None else check_noise(noise)
     if amplitude is None:
         amplitude = default_amplitude(1.0 / noise.frequency) if prepared.surface_diagonal > 0 else 0.0
-    if isinstance(amplitude, bool) or not isinstance(amplitude, numbers.Real) or not math.isfinite(amplitude):
+    if not _finite_real(amplitude):
         raise ValueError(f"amplitude = {amplitude!r} is invalid: must be a finite number (world units)")
     check_displace_options(direction, normals, midlevel)
     return noise, float(amplitude), float(midlevel)

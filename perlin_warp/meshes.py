@@ -116,7 +116,7 @@ def read_mesh(mesh, check_values: bool = True) -> MeshInput:
 
 def _host_vertices(vertices, name="vertices", check_values: bool = True) -> np.ndarray:
     arr = np.asarray(vertices)
-    if not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+    if arr.dtype.kind not in "fiu":  # (numpy counts timedelta64 as an integer type)
         raise ValueError(f"{name} must be a real-valued (n, 3) array, got dtype {arr.dtype}")
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise ValueError(f"{name} must have shape (n, 3), got {arr.shape}")
@@ -235,7 +235,7 @@ def own_triangles(info: "MeshInput", device) -> wp.array:
 def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
     vertices = _host_vertices(mesh[0], check_values=check_values)
     faces = np.asarray(mesh[1])
-    if faces.ndim != 2 or faces.shape[1] < 3 or not np.issubdtype(faces.dtype, np.integer):
+    if faces.ndim != 2 or faces.shape[1] < 3 or faces.dtype.kind not in "iu":
         raise ValueError(f"faces must be an integer array of shape (m, k) with k >= 3, got {faces.dtype} {faces.shape}")
     k = faces.shape[1]
     if k == 3:
@@ -511,7 +511,7 @@ def device_triangles(faces, n_vertices: int, device) -> wp.array:
     if isinstance(faces, wp.array):
         return as_triangle_array(faces, device)
     faces = np.asarray(faces)
-    if faces.ndim != 2 or faces.shape[1] != 3 or not np.issubdtype(faces.dtype, np.integer):
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu":
         raise ValueError(f"faces must be an integer array of shape (m, 3), got {faces.dtype} {faces.shape}")
     return wp.array(_checked_triangles(faces, n_vertices), dtype=wp.vec3i, device=device)
 

@@ -144,7 +144,7 @@ class ObjFile:
     @corners.setter
     def corners(self, value) -> None:
         value = np.asarray(value)
-        if value.ndim != 2 or value.shape[1] != 3 or not np.issubdtype(value.dtype, np.integer):
+        if value.ndim != 2 or value.shape[1] != 3 or value.dtype.kind not in "iu":
             raise ValueError(f"corners must be an integer array of shape (c, 3), got {value.dtype} {value.shape}")
         if value.size and (int(value.min()) < -1 or int(value.max()) >= 2**31 - 1):
             raise ValueError("corners must hold indices in [-1, 2**31 - 1)")

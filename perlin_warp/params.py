@@ -27,7 +27,10 @@ GRADIENT_BOUND = 64.0
 
 
 def _fail(name, value, allowed):
-    raise ValueError(f"Noise.{name} = {value!r} is invalid: {allowed}")
+    shown = repr(value)
+    if isinstance(value, int) and len(shown) > 24:  # an int past float's range: its size, not its 400 digits
+        shown = f"an integer of {len(str(abs(value)))} digits"
+    raise ValueError(f"Noise.{name} = {shown} is invalid: {allowed}")
 
 
 def _finite_real(name, value, allowed, shown=None):
@@ -35,7 +38,10 @@ def _finite_real(name, value, allowed, shown=None):
     shown = value if shown is None else shown
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         _fail(name, shown, allowed)
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an int too large for a float
+        _fail(name, shown, allowed)
     if not math.isfinite(value):
         _fail(name, shown, allowed)
     return value
@@ -228,6 +234,12 @@ class Noise:
                   f"({FLOAT32_TINY:.2g} .. {FLOAT32_MAX:.2g}): scale the mesh and the noise by a power of ten")
         if any(abs(c) > FLOAT32_MAX for c in self.offset):
             _fail("offset", self.offset, f"must be within float32's range (+-{FLOAT32_MAX:.2g})")
+        # The kernels hold the warp's world-space shift, warp / frequency, as a float32 (and scale a warp
+        # field of a few units by it).
+        if self.warp and self.warp / self.frequency > FLOAT32_MAX / 16.0:
+            _fail("warp", self.warp,
+                  f"over the frequency ({self.frequency:.3g}) is a shift of {self.warp / self.frequency:.3g} world "
+                  "units, beyond float32's range: raise the frequency (scale the mesh and the noise)")
 
     @property
     def gradient_bound(self) -> float:
@@ -264,7 +276,8 @@ class Noise:
     def _lattice_period(self):
         if self.period is None:
             return (0, 0, 0)
-        if self.octaves > 1 and self.lacunarity != round(self.lacunarity):
+        octaves = self.evaluated_octaves  # (the warp fields' octaves tile too)
+        if octaves > 1 and self.lacunarity != round(self.lacunarity):
             _fail("lacunarity", self.lacunarity, "must be an integer when period is set (octave periods must nest)")
         cells = []
         for c in self.period:
@@ -273,15 +286,17 @@ class Noise:
                 continue
             exact = c * self.frequency
             whole = round(exact)
-            if whole < 1 or abs(exact - whole) > 1e-6 * max(1.0, exact):
+            # Within a millionth of a cell (not relative: at 10^6 cells a relative tolerance let the noise
+            # tile at a period a whole cell away from the one asked for).
+            if whole < 1 or abs(exact - whole) > 1e-6:
                 nearest = max(1, whole) / c
                 _fail(
                     "period",
                     self.period,
-                    f"period * frequency must be a whole number of cells (got {exact:g}); "
-                    f"for example frequency={nearest:g}",
+                    f"period * frequency must be a whole number of cells (got {exact:.10g}); "
+                    f"for example frequency={nearest:.10g}",
                 )
-            if whole * self.lacunarity ** (self.octaves - 1) > MAX_LATTICE_PERIOD:
+            if whole * self.lacunarity ** (octaves - 1) > MAX_LATTICE_PERIOD:
                 _fail("period", self.period, "is too many lattice cells for float32 at the highest octave")
             cells.append(int(whole))
         return tuple(cells)

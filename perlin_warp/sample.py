@@ -91,7 +91,7 @@ def host_points(points, name: str = "points") -> np.ndarray:
         arr = np.asarray(points)
     except Exception as exc:  # ragged lists and the like
         raise ValueError(f"{name} must be an array of shape (..., 3): {exc}") from None
-    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)):
+    if arr.dtype.kind not in "fiu":  # (not object, bool, complex, text, dates; numpy counts timedelta64 as integer)
         raise ValueError(f"{name} must be a real-valued array of shape (..., 3), got dtype {arr.dtype}")
     if arr.ndim < 1 or arr.shape[-1] != 3:
         raise ValueError(f"{name} must have shape (..., 3), got {arr.shape}")

@@ -155,7 +155,7 @@ def test_a_complex_mask_is_refused():
         pw.displace(icosphere(2), NOISE, amplitude=0.05, device="cpu", mask=np.ones(162, dtype=complex))
 
 
-@pytest.mark.parametrize("edge", [float("nan"), -1.0, float("inf")])
+@pytest.mark.parametrize("edge", [float("nan"), -1.0, float("inf"), 10**400])
 def test_octave_weights_refuses_a_bad_edge_length(edge):
     with pytest.raises(ValueError, match="edge_length"):
         pw.octave_weights(NOISE, edge)
@@ -185,3 +185,39 @@ def test_subdivision_says_what_it_leaves_out():
     with warnings.catch_warnings():
         warnings.simplefilter("error", pw.SubdivisionWarning)
         pw.displace(trimesh.Trimesh(v, f, process=False), NOISE, amplitude=0.05, device="cpu", subdivide=1)
+
+
+def test_octave_weights_takes_noise_as_sample_does():
+    assert pw.octave_weights(None, 0.1) == pw.octave_weights(pw.Noise(), 0.1)
+    with pytest.raises(TypeError, match="noise must be a perlin_warp.Noise, got dict"):
+        pw.octave_weights({}, 0.1)
+
+
+@pytest.mark.parametrize("diagonal, feature_size", [(1e-200, 1e-200), (1e200, 1e200)])
+def test_relative_noise_names_a_wavelength_past_the_float_range(diagonal, feature_size):
+    with pytest.raises(ValueError, match=r"feature_size \* diagonal = .* the first octave's wavelength"):
+        pw.relative_noise(diagonal, feature_size=feature_size)
+
+
+@pytest.mark.parametrize("name", ["diagonal", "feature_size"])
+def test_relative_noise_names_an_int_past_the_float_range(name):
+    with pytest.raises(ValueError, match=rf"^{name} = 1000"):
+        pw.relative_noise(**{"diagonal": 1.0, name: 10**400})
+
+
+def test_timedelta_faces_and_vertices_are_refused_by_name():
+    v, f = icosphere(1)
+    with pytest.raises(ValueError, match="faces must be an integer array"):
+        pw.displace((v, f.astype("m8[s]")), NOISE, amplitude=0.05, device="cpu")
+    with pytest.raises(ValueError, match="vertices must be a real-valued"):
+        pw.displace((v.astype(np.int64).astype("m8[s]"), f), NOISE, amplitude=0.05, device="cpu")
+
+
+def test_periodic_noise_is_refused_where_its_cell_index_would_pass_32_bits():
+    noise = pw.Noise(period=(3.0, None, None), seed=7)
+    near = np.array([[0.0, 0.5, 0.25], [3.0 * 2**28, 0.5, 0.25]])
+    values, _ = pw.sample(near, noise, device="cpu")
+    assert values[0] == values[1]  # still tiles exactly here
+    with pytest.raises(ValueError, match="periodic noise tiles exactly only within"):
+        pw.sample(np.array([[3.0 * 2**30, 0.5, 0.25]]), noise, device="cpu")
+    pw.sample(np.array([[3.0 * 2**30, 0.5, 0.25]]), pw.Noise(seed=7), device="cpu")  # unperiodic: no such limit

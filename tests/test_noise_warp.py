@@ -25,6 +25,8 @@ def warp_field(noise: Noise, m: int) -> Noise:
         Noise(octaves=3, frequency=0.4, warp=0.8, seed=5),
         Noise(octaves=3, frequency=0.4, warp=1.5, warp_octaves=1, fractal="ridged", offset=(1.0, -2.0, 0.5)),
         Noise(octaves=2, frequency=0.6, warp=0.5, basis="simplex", seed=9, fractal="erosion"),
+        # More warp octaves than octaves: each warp field has all of them (they were cut to `octaves`).
+        Noise(octaves=1, frequency=0.4, warp=1.0, warp_octaves=4, seed=5),
     ],
     ids=repr,
 )

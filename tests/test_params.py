@@ -73,6 +73,36 @@ def test_period_must_be_whole_cells():
     assert Noise(period=2.5, frequency=0.4).lattice_period == (1, 1, 1)
 
 
+def test_period_a_fraction_of_a_cell_off_is_refused_at_any_size():
+    # The tolerance is in cells, not relative: 1000000.5 cells would tile at 1000000.
+    with pytest.raises(ValueError, match=r"whole number of cells \(got 1000000.5\)"):
+        Noise(period=1000000.5)
+    with pytest.raises(ValueError, match="whole number of cells"):
+        Noise(frequency=1000.0, period=200.0001)
+    # Rounding of the product in float64 is still fine: 3 periods of 0.1 at frequency 10 are whole cells.
+    assert Noise(period=0.1 * 3, frequency=10.0).lattice_period == (3, 3, 3)
+
+
+def test_period_rules_cover_the_warp_fields_octaves():
+    # One main octave, but three warp octaves at lacunarity 2.5 cannot nest.
+    with pytest.raises(ValueError, match=r"Noise.lacunarity.*integer when period"):
+        Noise(period=4, octaves=1, lacunarity=2.5, warp=1.0, warp_octaves=3)
+    with pytest.raises(ValueError, match="float32"):
+        Noise(period=2**20, octaves=1, warp=1.0, warp_octaves=8)
+
+
+def test_a_warp_shift_past_float32_is_refused():
+    with pytest.raises(ValueError, match=r"Noise.warp = 16.0 is invalid: over the frequency"):
+        Noise(frequency=1.2e-38, warp=16)
+    assert Noise(frequency=1e-30, warp=16).warp == 16.0
+
+
+@pytest.mark.parametrize("name", ["frequency", "offset", "gain", "lacunarity", "ridge_offset", "warp", "period"])
+def test_an_int_past_the_float_range_is_named(name):
+    with pytest.raises(ValueError, match=rf"Noise.{name} = an integer of 401 digits is invalid"):
+        Noise(**{name: 10**400})
+
+
 def test_period_needs_integer_lacunarity_with_octaves():
     with pytest.raises(ValueError, match=r"Noise.lacunarity.*integer when period"):
         Noise(period=4.0, octaves=3, lacunarity=2.5)

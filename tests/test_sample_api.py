@@ -73,6 +73,7 @@ def test_large_input_split_across_threads_matches_one_launch(rng, monkeypatch):
         (np.array([["a", "b", "c"]]), "real-valued"),
         ([[1, 2, 3], [4, 5]], "array of shape"),
         (np.zeros((4, 3), dtype=complex), "real-valued"),
+        (np.ones((2, 3), dtype="m8[s]"), r"real-valued .* got dtype timedelta64"),  # (numpy's "integer" kind)
     ],
 )
 def test_bad_host_points(points, message):
