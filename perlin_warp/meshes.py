@@ -316,10 +316,13 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     from .surface import host_bounds
 
     device = wp.get_device("cpu")
-    points = device_vertices(vertices, device)
+    lo, hi = host_bounds(vertices)
+    # Centred before the float32 copy: normals do not depend on where the mesh is, but float32's rounding
+    # of a mesh far from the origin does (at 100 units from it, enough to miss the estimate).
+    center = 0.5 * (np.asarray(lo, dtype=np.float64) + np.asarray(hi, dtype=np.float64))
+    points = device_vertices(np.asarray(vertices, dtype=np.float64) - center, device)
     triangles = wp.array(faces, dtype=wp.vec3i, device=device)
     unwelded = wp.array(np.arange(len(vertices), dtype=np.int32), dtype=int, device=device)
-    lo, hi = host_bounds(vertices)
     estimate, valid = geometric_normals(points, triangles, unwelded, "angle", inv_scale=inverse_scale(np.linalg.norm(hi - lo)))
     # Rows trimesh could not estimate (no face, degenerate faces) are zero there and are not compared.
     compared = (valid.numpy() == 1) & (np.einsum("ij,ij->i", cached, cached) > 0.5)

@@ -772,6 +772,26 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
     return gradient
 
 
+def _unit_sized(vertices):
+    """Host vertices centred and scaled to a unit box in float64 (normals do not change), before float32.
+
+    So a mesh of 1e39 or 1e-45 units, or one far from the origin, gets its
+    normals rather than float32's overflow, underflow or rounding. Anything
+    else (bad shapes, NaN) is returned as it came, for the vertex checks to name.
+    """
+    try:
+        v = np.asarray(vertices, dtype=np.float64)
+    except (TypeError, ValueError):
+        return vertices
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0 or not np.isfinite(v).all():
+        return vertices
+    lo, hi = v.min(axis=0), v.max(axis=0)
+    size = float(np.max(hi - lo))
+    if not 0.0 < size < np.inf:
+        return vertices
+    return (v - 0.5 * (lo + hi)) / size
+
+
 def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = True, device=None):
     """Geometric vertex normals of a triangle mesh, computed in Warp kernels.
 
@@ -790,7 +810,9 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     -------
     (n, 3) float32 numpy array, or wp.array of wp.vec3 for wp.array input.
     Vertices without a non-degenerate face get ``(0, 0, 1)``. Scale-free: a
-    mesh scaled by any factor gets the same normals.
+    mesh scaled by any factor gets the same normals (host vertices are
+    centred and scaled in float64 first, so any finite float64 mesh works;
+    wp.array vertices are used as they are).
     """
     from .meshes import device_triangles, device_vertices
     from .surface import device_diagonal
@@ -799,6 +821,8 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     weighting_code(weighting)
     device_in = vertices.device if isinstance(vertices, wp.array) else None
     dev = resolve_device(device, like=vertices)
+    if device_in is None:
+        vertices = _unit_sized(vertices)
     points = device_vertices(vertices, dev)
     triangles = device_triangles(faces, points.shape[0], dev)
     rep = weld_map(points) if weld else wp.array(np.arange(points.shape[0], dtype=np.int32), dtype=int, device=dev)

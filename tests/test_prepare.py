@@ -160,9 +160,11 @@ def test_scaling_the_mesh_scales_the_result(device, scale):
     np.testing.assert_allclose(det[0], det[1], rtol=1e-4, atol=1e-4)
 
 
-def test_reading_trimesh_normals_does_not_change_the_result():
+@pytest.mark.parametrize("offset", [0.0, 100.0, 1e4], ids=["at-origin", "100-away", "1e4-away"])
+def test_reading_trimesh_normals_does_not_change_the_result(offset):
+    # (Away from the origin float32's rounding of the positions had made the estimate look given.)
     vertices, faces = icosphere(3)
-    vertices = vertices * np.array([1.0, 0.6, 1.4])
+    vertices = vertices * np.array([1.0, 0.6, 1.4]) + np.array([offset, 0.0, 0.0])
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     before = pw.displace(mesh, NOISE, amplitude=0.1, weighting="area", device="cpu")
     _ = mesh.vertex_normals  # trimesh computes and caches its estimate
@@ -171,7 +173,8 @@ def test_reading_trimesh_normals_does_not_change_the_result():
     np.testing.assert_array_equal(after.vertices, before.vertices)
     np.testing.assert_array_equal(after.vertex_normals, before.vertex_normals)
     # normals the mesh was given are still used
-    given = trimesh.Trimesh(vertices, faces, vertex_normals=vertices / np.linalg.norm(vertices, axis=1)[:, None],
+    radial = vertices - [offset, 0.0, 0.0]
+    given = trimesh.Trimesh(vertices, faces, vertex_normals=radial / np.linalg.norm(radial, axis=1)[:, None],
                             process=False)
     with_given = pw.displace(given, NOISE, amplitude=0.1, device="cpu")
     assert np.abs(with_given.vertices - before.vertices).max() > 1e-4

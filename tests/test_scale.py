@@ -220,3 +220,15 @@ def test_a_warp_octave_count_counts_only_when_the_noise_is_warped():
 def test_the_curl_refusal_names_geometric_normals_as_the_way_out():
     with pytest.raises(ValueError, match='or use normals="geometric"'):
         pw.displace((VERTICES * 2.0**90, FACES), direction="curl", device="cpu")
+
+
+@pytest.mark.parametrize("scale, offset", [(1e39, 0.0), (1e-45, 0.0), (1e300, 0.0), (1.0, 1e6)],
+                         ids=["past-float32", "under-float32", "1e300", "1e6-away"])
+def test_vertex_normals_of_any_finite_float64_mesh(scale, offset):
+    # vertex_normals() is scale-free: float64 meshes past float32's range, or far from the origin, had come
+    # back with (0, 0, 1) everywhere (and an overflow warning) or with float32's rounding.
+    vertices, faces = icosphere(2)
+    reference = vertices / np.linalg.norm(vertices, axis=1)[:, None]  # a sphere's normals, independently
+    normals = pw.vertex_normals(vertices * scale + offset, faces, device="cpu")
+    assert np.abs(normals - reference).max() < 0.05  # (area-weighted: within 0.02 of radial on this sphere)
+    np.testing.assert_allclose(normals, pw.vertex_normals(vertices, faces, device="cpu"), atol=1e-6)
