@@ -17,6 +17,8 @@ so both meshes get their ``"Normals"`` set active before ``add_mesh``.
 
 from __future__ import annotations
 
+import numbers
+
 import warnings
 
 import numpy as np
@@ -136,6 +138,7 @@ def preview(
         raise ValueError(f"scalars = {scalars!r} is invalid: must be 'height', 'resolution' or None")
     if up not in UP_CHOICES:
         raise ValueError(f"up = {up!r} is invalid: must be 'auto', 'x', 'y' or 'z'")
+    _check_window_size(window_size)
     try:
         import pyvista  # noqa: F401  (fail early with the plain ImportError)
     except ImportError as error:
@@ -155,7 +158,11 @@ def preview(
     check_extent(base_points)
     if displaced is None:
         displaced = (bump_mesh if bump else displace)(work, noise, amplitude=amplitude, **options)
-    _, normals, height = result_arrays(displaced)
+    try:
+        _, normals, height = result_arrays(displaced)
+    except (AttributeError, KeyError, TypeError):
+        raise TypeError(f"displaced must be what displace() or bump() returned for mesh (with its normals and "
+                        f"height), got {type(displaced).__name__}") from None
     left = polydata(base_points, base_triangles, normals=base.normals.numpy())
     right = _result_polydata(displaced, normals, height)
 
@@ -192,6 +199,24 @@ def preview(
     finally:
         shown.close()
     return image
+
+
+# The largest preview window side in pixels (a typo of 100000 x 100000 aborted the interpreter in VTK).
+MAX_WINDOW_SIDE = 8192
+
+
+def _check_window_size(window_size) -> None:
+    """ValueError unless ``window_size`` is None or ``(width, height)``, whole pixels in [1, MAX_WINDOW_SIDE]."""
+    if window_size is None:
+        return
+    try:
+        sides = list(window_size)
+    except TypeError:
+        sides = None
+    if sides is None or len(sides) != 2 or not all(
+            isinstance(v, numbers.Integral) and not isinstance(v, bool) and 1 <= v <= MAX_WINDOW_SIDE for v in sides):
+        raise ValueError(f"window_size = {window_size!r} is invalid: must be (width, height), whole pixels in "
+                         f"[1, {MAX_WINDOW_SIDE}]")
 
 
 def _result_polydata(displaced, normals, height):

@@ -26,7 +26,8 @@ from .surface import PreparedMesh, prepare
 
 # Keyword arguments of displace() that belong to prepare(): the base work
 # (upload, weld, subdivision, base normals) is then done once for both calls.
-PREPARE_OPTIONS = ("weld", "weighting", "subdivide", "target_edge_length", "max_triangles", "device")
+PREPARE_OPTIONS = ("weld", "weighting", "subdivide", "target_edge_length", "max_triangles", "crease_angle", "mask",
+                   "device")
 # Vertices whose normals disagree by more than this count as unresolved.
 UNRESOLVED_DEGREES = 5.0
 

@@ -483,3 +483,28 @@ def test_cli_says_in_one_line_when_float32_does_not_resolve_the_mesh(pv, tmp_pat
     err = capsys.readouterr().err
     assert all(line.startswith("perlin-warp: ") for line in err.splitlines()), err
     assert err.count("float32 does not resolve this mesh") == 1 and ".py:" not in err
+
+
+@pytest.mark.parametrize("window_size", [(0, 0), (300.5, 150), (-5, 100), (100000, 100000), (300,), "big", (True, 2)])
+def test_a_bad_window_size_is_named_before_any_window_opens(tmp_path, window_size):
+    # (0, 0) divided by zero in the framing; (-5, 100) ran out of memory; 100000 x 100000 aborted the interpreter.
+    with pytest.raises(ValueError, match=r"window_size = .* is invalid: must be \(width, height\), whole pixels"):
+        preview(icosphere(1), noise=NOISE, screenshot=str(tmp_path / "x.png"), window_size=window_size)
+
+
+def test_a_displaced_that_is_no_displace_result_is_named(tmp_path):
+    pytest.importorskip("pyvista")
+    trimesh = pytest.importorskip("trimesh")
+    v, f = icosphere(1)
+    for wrong in ((v, f), trimesh.Trimesh(v, f, process=False)):
+        with pytest.raises(TypeError, match="displaced must be what displace.. or bump.. returned"):
+            save_preview((v, f), wrong, str(tmp_path / "x.png"))
+
+
+def test_preview_takes_the_prepare_options_displace_takes(tmp_path):
+    pytest.importorskip("pyvista")
+    v, f = icosphere(1)
+    for options in (dict(crease_angle=30), dict(subdivide=1, mask=np.linspace(0, 1, len(v)))):
+        image = preview((v, f), noise=NOISE, screenshot=str(tmp_path / "x.png"), window_size=SMALL, device="cpu",
+                        **options)
+        assert image.shape[:2] == (SMALL[1], SMALL[0])

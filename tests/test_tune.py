@@ -321,3 +321,16 @@ def test_tuning_a_mesh_prepared_with_angle_weighting(pv):
         np.testing.assert_array_equal(np.asarray(t.poly.points), fresh.vertices.numpy())
     finally:
         t.close()
+
+
+def test_normal_disagreement_takes_every_prepare_option_displace_takes():
+    # crease_angle and mask belong to the preparation (they were passed on to displace(PreparedMesh), refused).
+    v, f = icosphere(2)
+    noise = pw.Noise(frequency=2.0, seed=1)
+    creased = pw.normal_disagreement((v, f), noise, amplitude=0.05, crease_angle=30, device="cpu")
+    prepared = pw.prepare((v, f), crease_angle=30, device="cpu")
+    np.testing.assert_array_equal(creased, pw.normal_disagreement(prepared, noise, amplitude=0.05))
+    mask = np.linspace(0.0, 1.0, len(v))  # one value per input vertex, as displace() takes it
+    masked = pw.normal_disagreement((v, f), noise, amplitude=0.05, subdivide=1, mask=mask, device="cpu")
+    prepared = pw.prepare((v, f), subdivide=1, mask=mask, device="cpu")
+    np.testing.assert_array_equal(masked, pw.normal_disagreement(prepared, noise, amplitude=0.05))
