@@ -725,7 +725,30 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
     name = _height_name(src.point_data.keys(), _pyvista_height_name(src))
     out.point_data[name] = heights
     out.field_data[HEIGHT_KEY] = [name]
+    if subdivided is not None:
+        _carry_active_roles(src, out, name)
     return out
+
+
+def _carry_active_roles(src, out, height_name: str) -> None:
+    """The source's active scalars, vectors and texture coordinates, on a rebuilt (subdivided) PolyData.
+
+    As a copy keeps them: its arrays are carried, but a new PolyData marks
+    none of them as the UVs (texturing and writers then ignore them). Where
+    the source has no active point scalars, the height is, as on a copy.
+    """
+    point, cell = src.point_data, src.cell_data
+    uv = point.active_texture_coordinates_name
+    if uv is not None and uv in out.point_data.keys():
+        out.point_data.active_texture_coordinates_name = uv
+    scalars = point.active_scalars_name
+    out.point_data.active_scalars_name = scalars if scalars in out.point_data.keys() else height_name
+    for data, source in ((out.point_data, point), (out.cell_data, cell)):
+        vectors = source.active_vectors_name
+        if vectors is not None and vectors in data.keys():
+            data.active_vectors_name = vectors
+    if cell.active_scalars_name is not None and cell.active_scalars_name in out.cell_data.keys():
+        out.cell_data.active_scalars_name = cell.active_scalars_name
 
 
 class SubdivisionWarning(UserWarning):

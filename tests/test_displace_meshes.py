@@ -471,3 +471,18 @@ def test_pyvista_triangle_indices_out_of_range_are_refused():
     mesh.SetPolys(_explicit_triangle_cells(bad))
     with pytest.raises(ValueError, match=f"faces refer to vertex {len(vertices)}"):
         pw.displace(mesh, NOISE, amplitude=0.05, device="cpu")
+
+
+@pytest.mark.parametrize("options", [{}, {"subdivide": 1}, {"crease_angle": 30.0}], ids=["copy", "subdivided", "creased"])
+def test_pyvista_active_roles_survive_a_rebuilt_polydata(options):
+    # A subdivided (or creased) result is a new PolyData: its UVs were carried but no longer marked as the UVs.
+    pv = pytest.importorskip("pyvista")
+    plane = pv.Plane(i_resolution=4, j_resolution=4).triangulate()
+    plane.point_data["elevation"] = plane.points[:, 0]
+    plane.point_data.active_scalars_name = "elevation"
+    plane.cell_data["part"] = np.arange(plane.n_cells)
+    plane.cell_data.active_scalars_name = "part"
+    out = pw.displace(plane, pw.Noise(frequency=2.0, seed=1), amplitude=0.05, device="cpu", **options)
+    assert out.point_data.active_texture_coordinates_name == plane.point_data.active_texture_coordinates_name
+    assert out.point_data.active_scalars_name == "elevation" and out.cell_data.active_scalars_name == "part"
+    assert out.point_data.active_normals_name == "Normals"
