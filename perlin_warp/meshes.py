@@ -114,6 +114,15 @@ def read_mesh(mesh, check_values: bool = True) -> MeshInput:
     )
 
 
+def _face_array(faces, allowed: str) -> np.ndarray:
+    """``np.asarray(faces)``; ValueError with ``allowed`` for rows of different lengths (numpy's own says neither)."""
+    try:
+        return np.asarray(faces)
+    except ValueError:
+        raise ValueError(f"{allowed}: its rows have different lengths (mixed polygons: pass a trimesh or pyvista "
+                         "mesh, or split them by size)") from None
+
+
 def _host_vertices(vertices, name="vertices", check_values: bool = True) -> np.ndarray:
     arr = np.asarray(vertices)
     if arr.dtype.kind not in "fiu":  # (numpy counts timedelta64 as an integer type)
@@ -234,7 +243,7 @@ def own_triangles(info: "MeshInput", device) -> wp.array:
 
 def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
     vertices = _host_vertices(mesh[0], check_values=check_values)
-    faces = np.asarray(mesh[1])
+    faces = _face_array(mesh[1], "faces must be an integer array of shape (m, k) with k >= 3")
     if faces.ndim != 2 or faces.shape[1] < 3 or faces.dtype.kind not in "iu":
         raise ValueError(f"faces must be an integer array of shape (m, k) with k >= 3, got {faces.dtype} {faces.shape}")
     k = faces.shape[1]
@@ -513,7 +522,7 @@ def device_triangles(faces, n_vertices: int, device) -> wp.array:
     """(m, 3) host ints or Warp faces -> wp.vec3i array on ``device``, indices checked on the host."""
     if isinstance(faces, wp.array):
         return as_triangle_array(faces, device)
-    faces = np.asarray(faces)
+    faces = _face_array(faces, "faces must be an integer array of shape (m, 3)")
     if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu":
         raise ValueError(f"faces must be an integer array of shape (m, 3), got {faces.dtype} {faces.shape}")
     return wp.array(_checked_triangles(faces, n_vertices), dtype=wp.vec3i, device=device)

@@ -221,3 +221,15 @@ def test_periodic_noise_is_refused_where_its_cell_index_would_pass_32_bits():
     with pytest.raises(ValueError, match="periodic noise tiles exactly only within"):
         pw.sample(np.array([[3.0 * 2**30, 0.5, 0.25]]), noise, device="cpu")
     pw.sample(np.array([[3.0 * 2**30, 0.5, 0.25]]), pw.Noise(seed=7), device="cpu")  # unperiodic: no such limit
+
+
+@pytest.mark.parametrize("target", [True, "0.1", 10**400, float("nan")])
+def test_target_edge_length_takes_only_a_finite_positive_number(target):
+    with pytest.raises(ValueError, match="target_edge_length = .* is invalid: must be a finite number > 0"):
+        pw.displace(icosphere(1), NOISE, amplitude=0.05, target_edge_length=target, device="cpu")
+
+
+def test_ragged_face_rows_in_a_tuple_are_named():
+    v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]])
+    with pytest.raises(ValueError, match="faces must be an integer array .*: its rows have different lengths"):
+        pw.displace((v, [[0, 1, 2], [0, 2, 3, 1]]), NOISE, amplitude=0.05, device="cpu")
