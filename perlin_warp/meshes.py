@@ -702,6 +702,8 @@ def _subdivided_visual(visual, attributes, triangle_face):
         return trimesh.visual.ColorVisuals(vertex_colors=_restore(attributes["vertex_colors"], visual.vertex_colors))
     if getattr(visual, "kind", None) == "face":
         return trimesh.visual.ColorVisuals(face_colors=np.asarray(visual.face_colors)[triangle_face])
+    if isinstance(visual, trimesh.visual.TextureVisuals) and getattr(visual, "material", None) is not None:
+        return trimesh.visual.TextureVisuals(material=visual.material)  # a material without UVs: kept as is
     return None
 
 
@@ -761,7 +763,8 @@ def _carry_active_roles(src, out, height_name: str) -> None:
 
 
 class SubdivisionWarning(UserWarning):
-    """Subdivision left out per-vertex data it cannot interpolate (text, booleans) or cells that are not faces."""
+    """A new topology (subdivision, or vertices split at creases) left out per-vertex data it cannot carry
+    (text, booleans) or cells that are not faces."""
 
 
 def _warn_dropped(what: str, names: set) -> None:
@@ -769,8 +772,9 @@ def _warn_dropped(what: str, names: set) -> None:
     names = sorted(str(n) for n in names if n is not None)
     if names:
         listed = ", ".join(repr(n) for n in names)
-        warn(f"subdivision leaves out the {what}{'s' if len(names) > 1 else ''} {listed}: only numeric per-vertex "
-             "data is interpolated, and only faces are subdivided", SubdivisionWarning)
+        warn(f"the new topology (subdivide / target_edge_length / crease_angle) leaves out the {what}"
+             f"{'s' if len(names) > 1 else ''} {listed}: only numeric per-vertex data is carried to the new "
+             "vertices, and only faces are kept", SubdivisionWarning)
 
 
 def _pyvista_height_name(mesh) -> str | None:

@@ -233,3 +233,23 @@ def test_ragged_face_rows_in_a_tuple_are_named():
     v = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0.0]])
     with pytest.raises(ValueError, match="faces must be an integer array .*: its rows have different lengths"):
         pw.displace((v, [[0, 1, 2], [0, 2, 3, 1]]), NOISE, amplitude=0.05, device="cpu")
+
+
+@pytest.mark.parametrize("options", [{"subdivide": 1}, {"crease_angle": 30.0}])
+def test_a_material_without_uvs_survives_a_new_topology(options):
+    # trimesh TextureVisuals with a material but no UVs came back as default colours after subdivide/crease_angle.
+    v, f = icosphere(1)
+    mesh = trimesh.Trimesh(v, f, process=False)
+    material = trimesh.visual.material.PBRMaterial(baseColorFactor=[255, 0, 0, 255])
+    mesh.visual = trimesh.visual.TextureVisuals(material=material)
+    out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", **options)
+    assert isinstance(out.visual, trimesh.visual.TextureVisuals) and out.visual.material is material
+
+
+def test_a_crease_split_names_itself_in_the_warning_of_what_it_leaves_out():
+    pv = pytest.importorskip("pyvista")
+    cube = pv.Cube().triangulate().clean()
+    poly = pv.PolyData(np.asarray(cube.points), faces=cube.faces, lines=[2, 0, 1])
+    with pytest.warns(pw.SubdivisionWarning, match=r"new topology \(subdivide / target_edge_length / crease_angle\) "
+                                                    r"leaves out the cell kind 'lines'"):
+        pw.displace(poly, NOISE, amplitude=0.05, crease_angle=30.0, device="cpu")
