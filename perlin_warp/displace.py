@@ -148,7 +148,14 @@ def default_noise(prepared: PreparedMesh) -> Noise:
     if not diagonal > 0:
         return Noise(octaves=DEFAULT_OCTAVES)  # all vertices at one point: nothing to scale by
     feature = default_feature_size(diagonal, prepared.mean_edge_length)
-    return Noise(frequency=1.0 / feature, octaves=DEFAULT_OCTAVES)
+    try:
+        return Noise(frequency=1.0 / feature, octaves=DEFAULT_OCTAVES)
+    except ValueError:
+        size = "large" if feature > 1.0 else "small"
+        raise ValueError(f"the mesh is too {size} for the default noise in float32 (diagonal "
+                         f"{diagonal:.3g}: its octaves would span {1.0 / feature:.3g} .. "
+                         f"{2.0 ** (DEFAULT_OCTAVES - 1) / feature:.3g} per unit length): scale the mesh by a power "
+                         "of ten, or pass a noise") from None
 
 
 def _resolve(prepared: PreparedMesh, noise, amplitude, direction, midlevel, normals):

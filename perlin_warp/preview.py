@@ -155,7 +155,7 @@ def preview(
 
     base, work, options = prepared_pair(mesh, displace_kwargs)
     base_points, base_triangles = base.points.numpy(), base.triangles.numpy()
-    check_extent(base_points)
+    lo, hi = check_extent(base_points)
     if displaced is None:
         displaced = (bump_mesh if bump else displace)(work, noise, amplitude=amplitude, **options)
     try:
@@ -180,6 +180,7 @@ def preview(
             )
         right.point_data["resolution"] = values
 
+    left, right, base_points = _shown_at_a_renderable_size(left, right, base_points, lo, hi)
     shown = plotter(use_off_screen(off_screen, screenshot), window_size or WINDOW)
     shown.subplot(0, 0)
     shown.add_text("original", font_size=font_size(shown, 10))
@@ -199,6 +200,26 @@ def preview(
     finally:
         shown.close()
     return image
+
+
+# Meshes whose size lies outside this range are drawn scaled to a unit box: VTK's camera and depth
+# buffer lose a mesh under ~1e-20 units across (empty panels, no error). Only the picture changes.
+RENDERABLE_SIZES = (1e-6, 1e12)
+
+
+def _shown_at_a_renderable_size(left, right, base_points, lo, hi):
+    """``(left, right, base_points)``, centred and scaled to a unit box when the mesh's size is outside RENDERABLE_SIZES."""
+    size = float(np.max(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64)))
+    if RENDERABLE_SIZES[0] <= size <= RENDERABLE_SIZES[1]:
+        return left, right, base_points
+    center = 0.5 * (np.asarray(lo, dtype=np.float64) + np.asarray(hi, dtype=np.float64))
+
+    def scaled(points):
+        return ((np.asarray(points, dtype=np.float64) - center) / size).astype(np.float32)
+
+    left, right = left.copy(deep=True), right.copy(deep=True)  # (right may share the caller's points)
+    left.points, right.points = scaled(left.points), scaled(right.points)
+    return left, right, scaled(base_points)
 
 
 # The largest preview window side in pixels (a typo of 100000 x 100000 aborted the interpreter in VTK).

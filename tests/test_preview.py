@@ -508,3 +508,19 @@ def test_preview_takes_the_prepare_options_displace_takes(tmp_path):
         image = preview((v, f), noise=NOISE, screenshot=str(tmp_path / "x.png"), window_size=SMALL, device="cpu",
                         **options)
         assert image.shape[:2] == (SMALL[1], SMALL[0])
+
+
+@pytest.mark.parametrize("scale", [1e-28, 1e30])
+def test_meshes_of_any_accepted_size_fill_the_picture_as_a_unit_one_does(tmp_path, scale):
+    # Under ~1e-20 units VTK drew nothing (empty panels, no error); such meshes are drawn scaled to a unit box.
+    pytest.importorskip("pyvista")
+    v, f = icosphere(2)
+
+    def covered(image):
+        return float((np.abs(image[20:].astype(int) - image[0, 0].astype(int)).sum(-1) > 10).mean())
+
+    unit = preview((v, f), noise=NOISE, screenshot=str(tmp_path / "u.png"), window_size=SMALL, device="cpu")
+    sized = preview((v * scale, f), noise=pw.Noise(frequency=1.5 / scale, octaves=3, seed=7),
+                    screenshot=str(tmp_path / "s.png"), window_size=SMALL, device="cpu")
+    assert covered(unit) > 0.2
+    assert covered(sized) == pytest.approx(covered(unit), abs=0.03)

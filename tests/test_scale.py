@@ -232,3 +232,9 @@ def test_vertex_normals_of_any_finite_float64_mesh(scale, offset):
     normals = pw.vertex_normals(vertices * scale + offset, faces, device="cpu")
     assert np.abs(normals - reference).max() < 0.05  # (area-weighted: within 0.02 of radial on this sphere)
     np.testing.assert_allclose(normals, pw.vertex_normals(vertices, faces, device="cpu"), atol=1e-6)
+
+
+def test_a_mesh_too_large_for_the_default_noise_says_so():
+    # (It was refused with an error about a Noise.frequency the caller never gave.)
+    with pytest.raises(ValueError, match=r"the mesh is too large for the default noise in float32 \(diagonal 3.46e\+38"):
+        pw.displace((VERTICES * 1e38, FACES), device="cpu")
