@@ -773,11 +773,14 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
 
 
 def _unit_sized(vertices):
-    """Host vertices centred and scaled to a unit box in float64 (normals do not change), before float32.
+    """Host vertices scaled by a power of two to about unit size in float64, and centred when the box
+    does not hold the origin (normals do not change), before float32.
 
     So a mesh of 1e39 or 1e-45 units, or one far from the origin, gets its
-    normals rather than float32's overflow, underflow or rounding. Anything
-    else (bad shapes, NaN) is returned as it came, for the vertex checks to name.
+    normals rather than float32's overflow, underflow or rounding. The scale
+    is exact; a mesh around the origin is not moved (float32 is most precise
+    there). Anything else (bad shapes, NaN) is returned as it came, for the
+    vertex checks to name.
     """
     try:
         v = np.asarray(vertices, dtype=np.float64)
@@ -789,7 +792,9 @@ def _unit_sized(vertices):
     size = float(np.max(hi - lo))
     if not 0.0 < size < np.inf:
         return vertices
-    return (v - 0.5 * (lo + hi)) / size
+    if not ((lo <= 0.0) & (hi >= 0.0)).all():
+        v = v - 0.5 * (lo + hi)
+    return np.ldexp(v, -int(np.round(np.log2(size))))
 
 
 def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = True, device=None):
@@ -811,8 +816,10 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     (n, 3) float32 numpy array, or wp.array of wp.vec3 for wp.array input.
     Vertices without a non-degenerate face get ``(0, 0, 1)``. Scale-free: a
     mesh scaled by any factor gets the same normals (host vertices are
-    centred and scaled in float64 first, so any finite float64 mesh works;
-    wp.array vertices are used as they are).
+    scaled by a power of two in float64 first, and centred when their box
+    does not hold the origin, so meshes past float32's range or far from the
+    origin work; within a mesh, float32's rounding at the largest coordinate
+    still limits the smallest feature; wp.array vertices are used as they are).
     """
     from .meshes import device_triangles, device_vertices
     from .surface import device_diagonal

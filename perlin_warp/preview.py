@@ -257,7 +257,8 @@ def prepared_pair(mesh, displace_kwargs):
     """``(base, work, options)``: the base mesh as shown, the mesh to displace, displace()'s other options.
 
     Each is prepared once. ``work`` differs from ``base`` only when displace
-    must subdivide; the left panel shows the mesh before subdivision.
+    must subdivide, split creases or apply a mask; the left panel shows the
+    mesh as given.
     """
     options = dict(displace_kwargs)
     if isinstance(mesh, PreparedMesh):
@@ -266,8 +267,11 @@ def prepared_pair(mesh, displace_kwargs):
         prepare_kwargs = {k: options.pop(k) for k in PREPARE_OPTIONS if k in options}
         base_kwargs = {k: v for k, v in prepare_kwargs.items() if k in ("weld", "weighting", "device")}
         base = prepare(mesh, **base_kwargs)
-        subdivides = prepare_kwargs.get("subdivide") or prepare_kwargs.get("target_edge_length") is not None
-        work = prepare(mesh, **prepare_kwargs) if subdivides else base
+        # Its own preparation when the options change the mesh displaced (subdivision, crease splits) or
+        # ride on it (a mask).
+        own = (prepare_kwargs.get("subdivide") or prepare_kwargs.get("target_edge_length") is not None
+               or prepare_kwargs.get("crease_angle") is not None or prepare_kwargs.get("mask") is not None)
+        work = prepare(mesh, **prepare_kwargs) if own else base
     return base, work, options
 
 

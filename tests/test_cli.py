@@ -339,6 +339,8 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--direction", "up"], 2, "normal, x, y, z, vector"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--direction", "0,0,0"], 2, "not all 0"),
         (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), [], 1, "faces refer to vertex 7"),
+        (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), ["--target-edge-length", "0.1", "--force"], 1,
+         "faces refer to vertex 7"),
         (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
         (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2, "pass --force"),

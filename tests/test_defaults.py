@@ -2,6 +2,8 @@
 
 import os
 
+import re
+
 import numpy as np
 import pytest
 import trimesh
@@ -121,3 +123,16 @@ def test_a_relative_target_edge_length_ignores_a_stray_vertex(tmp_path):
         counts[name] = len(trimesh.load(tmp_path / f"{name}_out.ply", process=False).faces)
     assert counts["alone"] == len(f) * 4**2  # 0.6 / 0.17: two levels
     assert counts["stray"] == counts["alone"]
+    # The preview command subdivides the same way (it resolves the target as displace does).
+    pytest.importorskip("pyvista")
+    import contextlib
+    import io
+
+    triangles = {}
+    for name in ("alone", "stray"):
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            assert main(["preview", str(tmp_path / f"{name}.ply"), "--screenshot", str(tmp_path / f"{name}.png"),
+                         "--device", "cpu", "-v", "--target-edge-length", "0.05"]) == 0
+        triangles[name] = re.search(r"(\d+) triangles", err.getvalue()).group(1)
+    assert triangles["stray"] == triangles["alone"] == str(len(f) * 4**2)

@@ -503,11 +503,25 @@ def test_a_displaced_that_is_no_displace_result_is_named(tmp_path):
 
 def test_preview_takes_the_prepare_options_displace_takes(tmp_path):
     pytest.importorskip("pyvista")
+    from perlin_warp.preview import prepared_pair
+
     v, f = icosphere(1)
     for options in (dict(crease_angle=30), dict(subdivide=1, mask=np.linspace(0, 1, len(v)))):
         image = preview((v, f), noise=NOISE, screenshot=str(tmp_path / "x.png"), window_size=SMALL, device="cpu",
                         **options)
         assert image.shape[:2] == (SMALL[1], SMALL[0])
+    # What is displaced carries them, with or without a subdivision (alone they had been dropped).
+    cube = (np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)], dtype=float),
+            np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]]))
+    base, work, rest = prepared_pair(cube, dict(crease_angle=30.0, device="cpu"))
+    sizes = [len(pw.displace(m, NOISE, amplitude=0.1).vertices) for m in (base, work)]
+    assert (sizes, rest) == ([8, 24], {})  # the creased cube has a vertex per side at each corner
+    zeros = np.zeros(8)
+    base, work, rest = prepared_pair(cube, dict(mask=zeros, device="cpu"))
+    assert work.mask is not None and rest == {}
+    flat = pw.displace(work, NOISE, amplitude=0.1)
+    assert np.abs(flat.height).max() == 0.0
 
 
 @pytest.mark.parametrize("scale", [1e-28, 1e30])

@@ -110,12 +110,34 @@ def checked_diagonal(path: str, vertices) -> float:
     return diagonal
 
 
+def target_edge_length_of(s: Settings, loaded, diagonal: float) -> float | None:
+    """``--target-edge-length`` in world units; a relative one is taken of the vertices the faces use.
+
+    (As the relative units are after preparing, :func:`scale_of`: a stray
+    vertex no face uses would otherwise lengthen it; ``displace`` and
+    ``preview`` both resolve it here.)
+    """
+    relative = s.target_edge_length is not None and not s.absolute
+    return resolved_target_edge_length(s, _used_diagonal(loaded, diagonal) if relative else diagonal)
+
+
+def scale_of(prepared, diagonal: float) -> float:
+    """The diagonal the relative units and defaults follow: of the vertices with a normal once prepared.
+
+    Vertices no face uses (left by an exporter) do not size the bumps, as in the API's defaults.
+    """
+    return prepared.surface_diagonal if prepared.surface_diagonal != prepared.diagonal else diagonal
+
+
 def _used_diagonal(loaded, diagonal: float) -> float:
     """The bounding-box diagonal of the vertices some face uses (``diagonal``, all of them, when every one is)."""
     vertices = np.asarray(loaded.vertices)
+    triangles = np.asarray(_triangles(loaded)).ravel()
+    if len(triangles) == 0 or triangles.min() < 0 or triangles.max() >= len(vertices):
+        return diagonal  # (bad indices: the preparation names them)
     used = np.zeros(len(vertices), dtype=bool)
-    used[np.asarray(_triangles(loaded)).ravel()] = True
-    if used.all() or not used.any():
+    used[triangles] = True
+    if used.all():
         return diagonal
     corners = vertices[used].astype(np.float64)
     return float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
@@ -186,9 +208,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
 
     import perlin_warp as pw
 
-    # A relative target edge length is taken of the vertices the faces use, as the defaults are below.
-    relative_target = s.target_edge_length is not None and not s.absolute
-    target_edge_length = resolved_target_edge_length(s, _used_diagonal(loaded, diagonal) if relative_target else diagonal)
+    target_edge_length = target_edge_length_of(s, loaded, diagonal)
     if subdividing and not force:
         _check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
     stage = "prepare" + (" and subdivide" if subdividing else "")
@@ -205,9 +225,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                 prepared = prepare_uncopied(loaded.mesh, **options)  # (the loaded mesh is ours: no copy)
         except ValueError as exc:  # the options were checked: this is the mesh's content
             raise CliError(f"{input_path!r}: {exc}") from None
-    if prepared.surface_diagonal != prepared.diagonal:
-        # Vertices no face uses (left by an exporter) do not size the bumps, as in the API's defaults.
-        diagonal = prepared.surface_diagonal
+    diagonal = scale_of(prepared, diagonal)
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
     fit = report_octaves(progress, s, noise, resolved, amplitude, prepared, diagonal)

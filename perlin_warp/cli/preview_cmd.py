@@ -19,6 +19,8 @@ from .displace_cmd import (
     extension_of_image,
     help_formatter,
     report_octaves,
+    scale_of,
+    target_edge_length_of,
 )
 from .errors import CliError, UsageError
 from .files import check_input, check_output, load, vertex_mask
@@ -28,7 +30,6 @@ from .options import (
     add_noise_options,
     resolved_amplitude,
     resolved_noise,
-    resolved_target_edge_length,
     settings,
 )
 from .progress import Progress
@@ -115,6 +116,7 @@ def run(args) -> int:
     except ImportError:
         raise CliError("the preview needs pyvista: pip install pyvista") from None
     prepared = _prepare(args, s, loaded, diagonal, progress)
+    diagonal = scale_of(prepared, diagonal)  # (as displace does: vertices no face uses do not count)
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
     report_octaves(progress, s, noise, resolved, amplitude, prepared, diagonal)
@@ -153,7 +155,7 @@ def _prepare(args, s, loaded, diagonal, progress):
     mesh = loaded.mesh
     subdividing = s.subdivides
     kwargs = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
-                  target_edge_length=resolved_target_edge_length(s, diagonal), device=device_option(s.device),
+                  target_edge_length=target_edge_length_of(s, loaded, diagonal), device=device_option(s.device),
                   mask=None if s.mask is None else vertex_mask(loaded, s.mask), crease_angle=s.crease_angle)  # fmt: skip
     stage = "prepare" + (" and subdivide" if subdividing else "")
     with progress.warnings_as_lines(PrecisionWarning), progress.stage(stage):
