@@ -104,13 +104,18 @@ def test_dask_scheduler_and_workers(dask_cluster, tmp_path, capsys):
     assert sorted(os.listdir(out)) == sorted(["manifest.jsonl"] + [os.path.basename(r["output"]) for r in records])
 
 
-def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
-    data = meshes(tmp_path / "data", 80, level=4)
+def batch_driver(tmp_path, n):
+    """``(out, manifest, argv)`` of a 2-worker CPU batch over ``n`` level-4 spheres, run by DRIVER."""
+    data = meshes(tmp_path / "data", n, level=4)
     out = tmp_path / "out"
-    manifest = out / "manifest.jsonl"
     argv = [sys.executable, "-c", DRIVER, "batch", str(data), "--out-dir", str(out), "--workers", "2",
             "--device", "cpu", "--octaves", "2"]
-    # A session of its own, and SIGINT to the whole group: what a terminal's Ctrl-C does to the driver and its workers.
+    return out, out / "manifest.jsonl", argv
+
+
+def interrupted_batch(argv, manifest, interrupt):
+    """Start the batch driver ``argv`` in a session of its own, call ``interrupt(driver)`` once two outputs
+    are recorded in ``manifest``; ``(returncode, stdout, stderr)``."""
     driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
@@ -119,13 +124,20 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
                 break
             time.sleep(0.02)
         assert driver.poll() is None, "the batch ended before it could be interrupted: " + driver.stderr.read()
-        os.killpg(driver.pid, signal.SIGINT)
+        interrupt(driver)
         stdout, stderr = driver.communicate(timeout=60)
     finally:
         if driver.poll() is None:
             os.killpg(driver.pid, signal.SIGKILL)
             driver.wait()
-    assert driver.returncode == 130, stderr
+    return driver.returncode, stdout, stderr
+
+
+def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
+    out, manifest, argv = batch_driver(tmp_path, 80)
+    # SIGINT to the whole group: what a terminal's Ctrl-C does to the driver and its workers.
+    code, stdout, stderr = interrupted_batch(argv, manifest, lambda driver: os.killpg(driver.pid, signal.SIGINT))
+    assert code == 130, stderr
     assert "Traceback" not in stderr and "perlin-warp: interrupted" in stderr
     assert "not done (interrupted" in stdout
 
@@ -150,26 +162,9 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
 
 def test_sigterm_to_the_driver_stops_cleanly_with_exit_143(tmp_path):
     # What a job scheduler or `kill PID` sends: to the driver alone, which stops its workers itself.
-    data = meshes(tmp_path / "data", 40, level=4)
-    out = tmp_path / "out"
-    manifest = out / "manifest.jsonl"
-    argv = [sys.executable, "-c", DRIVER, "batch", str(data), "--out-dir", str(out), "--workers", "2",
-            "--device", "cpu", "--octaves", "2"]
-    driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    try:
-        deadline = time.monotonic() + 120
-        while time.monotonic() < deadline and driver.poll() is None:
-            if manifest.exists() and manifest.read_text().count("\n") >= 2:
-                break
-            time.sleep(0.02)
-        assert driver.poll() is None, "the batch ended before it could be stopped: " + driver.stderr.read()
-        driver.send_signal(signal.SIGTERM)
-        stdout, stderr = driver.communicate(timeout=60)
-    finally:
-        if driver.poll() is None:
-            os.killpg(driver.pid, signal.SIGKILL)
-            driver.wait()
-    assert driver.returncode == 143, stderr
+    out, manifest, argv = batch_driver(tmp_path, 40)
+    code, stdout, stderr = interrupted_batch(argv, manifest, lambda driver: driver.send_signal(signal.SIGTERM))
+    assert code == 143, stderr
     assert "Traceback" not in stderr and "perlin-warp: terminated" in stderr
     assert "not done (interrupted" in stdout
     assert [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"] == []
