@@ -216,11 +216,10 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
     ``workers`` sizes a local cluster (default: the cores here); ``scheduler``
     (an address) or ``client`` run on an existing cluster instead. ``quiet``
     hides the progress bar; ``say_failures`` prints one stderr line per
-    failed output; ``verbose`` one per output made. Ctrl-C
-    (or SIGTERM) returns an outcome with ``interrupted`` set (and ``terminated`` for SIGTERM), after a clean stop.
-    Raises
-    CliError / UsageError for what stops the whole job (no workers, options
-    the workers reject).
+    failed output; ``verbose`` one per output made. Ctrl-C (or SIGTERM)
+    returns an outcome with ``interrupted`` set (and ``terminated`` for
+    SIGTERM), after a clean stop. Raises CliError / UsageError for what stops
+    the whole job (no workers, options the workers reject).
     """
     check_engine(workers, scheduler, client)
     outcome = Outcome()
