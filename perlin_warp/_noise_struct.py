@@ -76,12 +76,14 @@ def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = No
     anti-aliasing fade (see :class:`~perlin_warp.fractal.NoiseParams`).
     """
     prm = NoiseParams()
-    weights = fade_weights(noise, fade)
+    warp_octaves = noise.warp_octave_count
+    # One weight per octave of the main sum and of the warp fields, whichever has more.
+    weights = fade_weights(noise, fade, max(noise.octaves, warp_octaves))
     prm.frequency = noise.frequency
     prm.octaves = noise.octaves
     # The finest octaves with weight 0 are skipped; a weight of 0 never
     # comes back at finer octaves (wavelengths only shrink).
-    prm.active_octaves = sum(1 for w in weights if w > 0.0)
+    prm.active_octaves = sum(1 for w in weights[: noise.octaves] if w > 0.0)
     prm.inverse_lacunarity = 1.0 / noise.lacunarity
     prm.lacunarity = noise.lacunarity
     prm.gain = noise.gain
@@ -102,10 +104,8 @@ def noise_params(noise: Noise, device, channel: int = 0, fade: tuple | None = No
     prm.normalization = 1.0 / noise.amplitude_sum
     # Warp fields: octave k shares octave k's wavelength, hence its fade weight (they may have more
     # octaves than the main sum: the finest faded ones are skipped the same way).
-    warp_octaves = noise.warp_octave_count
     prm.warp = noise.warp / noise.frequency
-    warp_weights = weights if warp_octaves == noise.octaves else fade_weights(noise, fade, warp_octaves)
-    prm.warp_octaves = sum(1 for w in warp_weights if w > 0.0) if noise.warp > 0.0 else 0
+    prm.warp_octaves = sum(1 for w in weights[:warp_octaves] if w > 0.0) if noise.warp > 0.0 else 0
     prm.warp_normalization = 1.0 / sum(noise.gain**k for k in range(warp_octaves))
     if fade is None:
         prm.fade_slope, prm.fade_bias = 0.0, 1.0

@@ -18,7 +18,6 @@ normal).
 from __future__ import annotations
 
 import math
-import numbers
 
 import numpy as np
 import warp as wp
@@ -31,7 +30,7 @@ from ._warn import warn
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
 from .meshes import DisplacedMesh, write_mesh
-from .params import Noise, check_hessian_frequencies, check_noise
+from .params import Noise, check_hessian_frequencies, check_noise, is_finite_real
 from ._float32_range import check_displacement_range, mask_reach
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh
 
@@ -71,7 +70,7 @@ def octave_weights(noise: Noise, edge_length: float, antialias: bool = True) -> 
     ``noise``: a :class:`Noise` (None: ``Noise()``).
     """
     noise = check_noise(noise)
-    if not (_finite_real(edge_length) and edge_length >= 0):
+    if not (is_finite_real(edge_length) and edge_length >= 0):
         raise ValueError(f"edge_length = {edge_length!r} is invalid: must be a finite number >= 0")
     return fade_weights(noise, _fade(edge_length, antialias))
 
@@ -89,7 +88,7 @@ def first_octave_fades(noise: Noise, edge_length: float, antialias: bool = True)
 def check_displace_options(direction, normals, midlevel) -> None:
     """ValueError naming the option, for ``direction``, ``normals`` or ``midlevel`` values displace cannot take."""
     _direction(direction)
-    if not _finite_real(midlevel):
+    if not is_finite_real(midlevel):
         raise ValueError(f"midlevel = {midlevel!r} is invalid: must be a finite number")
     if normals not in ("analytic", "geometric"):
         raise ValueError(f"normals = {normals!r} is invalid: must be 'analytic' or 'geometric'")
@@ -102,18 +101,8 @@ def _fade(edge_length: float, antialias: bool):
 
 
 def _positive(name, value):
-    if not _finite_real(value) or value <= 0:
+    if not is_finite_real(value) or value <= 0:
         raise ValueError(f"{name} = {value!r} is invalid: must be a finite number > 0")
-
-
-def _finite_real(value) -> bool:
-    """Whether ``value`` is a real number (not a bool) that is finite as a float (an int past float's range is not)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        return False
-    try:
-        return math.isfinite(value)
-    except OverflowError:
-        return False
 
 
 def _direction(direction):
@@ -162,7 +151,7 @@ def _resolve(prepared: PreparedMesh, noise, amplitude, direction, midlevel, norm
     noise = default_noise(prepared) if noise is None else check_noise(noise)
     if amplitude is None:
         amplitude = default_amplitude(1.0 / noise.frequency) if prepared.surface_diagonal > 0 else 0.0
-    if not _finite_real(amplitude):
+    if not is_finite_real(amplitude):
         raise ValueError(f"amplitude = {amplitude!r} is invalid: must be a finite number (world units)")
     check_displace_options(direction, normals, midlevel)
     return noise, float(amplitude), float(midlevel)

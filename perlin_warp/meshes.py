@@ -321,15 +321,15 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     cached = np.asarray(cached, dtype=np.float64)
     if cached.shape != vertices.shape or not np.isfinite(cached).all():
         return None
-    from .normals import geometric_normals, inverse_scale
+    from .normals import geometric_normals, inverse_scale, unit_sized
     from .surface import host_bounds
 
     device = wp.get_device("cpu")
-    lo, hi = host_bounds(vertices)
-    # Centred before the float32 copy: normals do not depend on where the mesh is, but float32's rounding
-    # of a mesh far from the origin does (at 100 units from it, enough to miss the estimate).
-    center = 0.5 * (np.asarray(lo, dtype=np.float64) + np.asarray(hi, dtype=np.float64))
-    points = device_vertices(np.asarray(vertices, dtype=np.float64) - center, device)
+    # Normals do not depend on where the mesh is or its size, but float32's rounding of a mesh far from
+    # the origin does (at 100 units from it, enough to miss the estimate): as vertex_normals() does.
+    sized = unit_sized(vertices)
+    lo, hi = host_bounds(sized)
+    points = device_vertices(sized, device)
     triangles = wp.array(faces, dtype=wp.vec3i, device=device)
     unwelded = wp.array(np.arange(len(vertices), dtype=np.int32), dtype=int, device=device)
     estimate, valid = geometric_normals(points, triangles, unwelded, "angle", inv_scale=inverse_scale(np.linalg.norm(hi - lo)))

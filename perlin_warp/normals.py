@@ -772,7 +772,7 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
     return gradient
 
 
-def _unit_sized(vertices):
+def unit_sized(vertices):
     """Host vertices scaled by a power of two to about unit size in float64, and centred when the box
     does not hold the origin (normals do not change), before float32.
 
@@ -829,7 +829,7 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     device_in = vertices.device if isinstance(vertices, wp.array) else None
     dev = resolve_device(device, like=vertices)
     if device_in is None:
-        vertices = _unit_sized(vertices)
+        vertices = unit_sized(vertices)
     points = device_vertices(vertices, dev)
     triangles = device_triangles(faces, points.shape[0], dev)
     rep = weld_map(points) if weld else wp.array(np.arange(points.shape[0], dtype=np.int32), dtype=int, device=dev)

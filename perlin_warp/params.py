@@ -33,18 +33,21 @@ def _fail(name, value, allowed):
     raise ValueError(f"Noise.{name} = {shown} is invalid: {allowed}")
 
 
+def is_finite_real(value) -> bool:
+    """Whether ``value`` is a real number (not a bool) that is finite as a float (an int past float's range is not)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:
+        return False
+
+
 def _finite_real(name, value, allowed, shown=None):
     """``value`` as a finite float; the error shows ``shown`` (the whole argument) if given."""
-    shown = value if shown is None else shown
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        _fail(name, shown, allowed)
-    try:
-        value = float(value)
-    except OverflowError:  # an int too large for a float
-        _fail(name, shown, allowed)
-    if not math.isfinite(value):
-        _fail(name, shown, allowed)
-    return value
+    if not is_finite_real(value):
+        _fail(name, value if shown is None else shown, allowed)
+    return float(value)
 
 
 def _integer(name, value, allowed):

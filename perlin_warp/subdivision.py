@@ -11,13 +11,11 @@ Its own kernel module: only a subdividing run compiles it.
 
 from __future__ import annotations
 
-import math
-import numbers
-
 import numpy as np
 import warp as wp
 
 from ._launch import configure_kernel_module, launch
+from .params import is_finite_real
 from .weld import sorted_runs
 
 configure_kernel_module(__name__)
@@ -229,23 +227,13 @@ def subdivide_midpoint(points: wp.array, triangles: wp.array, attributes: wp.arr
     return new_points, new_triangles, new_attributes
 
 
-def _positive_finite(value) -> bool:
-    """A real number (not a bool or a string) in (0, inf) as a float (an int past float's range is not)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real):
-        return False
-    try:
-        return 0.0 < float(value) < math.inf  # (NaN fails the comparison)
-    except OverflowError:
-        return False
-
-
 def subdivision_levels(mean_edge: float, target_edge: float, n_triangles: int, max_triangles: int) -> int:
     """Levels of midpoint subdivision that bring ``mean_edge`` to ``target_edge`` or below.
 
     Each level halves edges and quadruples triangles; the count stops before
     the mesh would exceed ``max_triangles``.
     """
-    if not _positive_finite(target_edge):
+    if not (is_finite_real(target_edge) and target_edge > 0):
         raise ValueError(f"target_edge_length = {target_edge!r} is invalid: must be a finite number > 0")
     levels = max(0, int(np.ceil(np.log2(mean_edge / target_edge)))) if mean_edge > 0 else 0
     while levels > 0 and n_triangles * 4**levels > max_triangles:
