@@ -60,6 +60,8 @@ def _triple(name, value, allowed):
     """A scalar broadcast to three axes, or exactly three items."""
     if value is None or isinstance(value, (numbers.Number, str)):
         return (value, value, value)
+    if isinstance(value, (set, frozenset, dict)):  # no order of their own: which axis gets what is chance
+        _fail(name, value, allowed + " in order (a tuple or list; not a set or dict)")
     try:
         items = tuple(value)
     except TypeError:
@@ -89,9 +91,10 @@ class Noise:
         ``None`` uses Ken Perlin's reference permutation: with one octave and
         frequency 1 the value equals his ``ImprovedNoise.noise(x, y, z)``
         (``basis="perlin"``) or Stefan Gustavson's ``SimplexNoise.noise(x, y,
-        z)`` (``basis="simplex"``). An integer in ``[-2**31, 2**32)`` (taken
-        modulo 2**32) selects a seeded lattice hash with the same gradient
-        set; seeds give independent fields.
+        z)`` (``basis="simplex"``). An integer in ``[-2**31, 2**32)`` selects
+        a seeded lattice hash with the same gradient set; seeds give
+        independent fields. Stored modulo 2**32 (``Noise(seed=-1).seed ==
+        2**32 - 1``: the same field).
     fractal : {"fbm", "ridged", "turbulence", "erosion"}
         How octaves combine (see :mod:`perlin_warp.octaves`). The sum is
         normalised by the total octave amplitude: fbm lies in about [-1, 1],
@@ -178,7 +181,8 @@ class Noise:
             seed = _integer("seed", self.seed, allowed)
             if not -(2**31) <= seed < 2**32:
                 _fail("seed", self.seed, allowed)
-            set_("seed", seed)
+            # Stored modulo 2**32, as the hash takes it: seeds that give one field compare (and hash) equal.
+            set_("seed", seed % 2**32)
 
         if not isinstance(self.fractal, str) or self.fractal.lower() not in FRACTALS:
             _fail("fractal", self.fractal, f"must be one of {', '.join(FRACTALS)}")

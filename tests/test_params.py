@@ -141,3 +141,18 @@ def test_period_needs_the_perlin_basis():
     with pytest.raises(ValueError, match=r"Noise.period = \(4.0, None, 2.0\) is invalid: must be None with basis='simplex'"):
         Noise(basis="simplex", period=(4.0, None, 2.0))
     assert Noise(basis="simplex", period=None).period is None
+
+
+def test_seeds_of_one_field_compare_and_hash_equal():
+    # The hash takes seeds modulo 2**32, so -1 and 2**32 - 1 are one field: one Noise.
+    assert Noise(seed=-1) == Noise(seed=2**32 - 1)
+    assert hash(Noise(seed=-(2**31))) == hash(Noise(seed=2**31))
+    assert Noise(seed=-1).seed == 2**32 - 1
+    assert Noise(seed=5) != Noise(seed=-5)
+
+
+@pytest.mark.parametrize("name", ["offset", "period"])
+@pytest.mark.parametrize("unordered", [{1.0, 2.0, 3.0}, frozenset({1.0, 2.0, 3.0}), {"x": 1.0, "y": 2.0, "z": 3.0}])
+def test_per_axis_values_without_an_order_are_refused(name, unordered):
+    with pytest.raises(ValueError, match=f"Noise.{name} .*not a set or dict"):
+        Noise(**{name: unordered})
