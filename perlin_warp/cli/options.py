@@ -16,7 +16,7 @@ import sys
 from dataclasses import dataclass
 
 from ..defaults import default_amplitude, default_feature_size
-from ..params import BASES, FRACTALS, Noise
+from ..params import BASES, FRACTALS, Noise, is_finite_real
 from .errors import UsageError
 
 if sys.version_info >= (3, 11):
@@ -219,17 +219,14 @@ _PRESET_POSITIVE = ("frequency", "feature_size")
 
 def _check_preset_value(path: str, key: str, name: str, value) -> None:
     """UsageError naming the preset key when its value has the wrong kind (a flag given as "no", ...)."""
-    def number(v):
-        return not isinstance(v, bool) and isinstance(v, (int, float)) and math.isfinite(v)
-
     problem = None
     if name in _PRESET_FLAGS and not isinstance(value, bool):
         problem = "must be true or false"
-    elif name in _PRESET_POSITIVE and value is not None and not (number(value) and value > 0):
+    elif name in _PRESET_POSITIVE and value is not None and not (is_finite_real(value) and value > 0):
         problem = "must be a finite number > 0"
     elif name == "period" and value is not None:
         axes = value if isinstance(value, tuple) else (value,)
-        if len(axes) not in (1, 3) or not all((isinstance(v, str) and v.lower() == "none") or (number(v) and v > 0)
+        if len(axes) not in (1, 3) or not all((isinstance(v, str) and v.lower() == "none") or (is_finite_real(v) and v > 0)
                                               for v in axes):
             problem = 'must be a number > 0 or 3 of them (x, y, z; "none" for an axis)'
     elif name == "mask" and value is not None and not isinstance(value, str):
@@ -331,7 +328,7 @@ def resolved_amplitude(s: Settings, diagonal: float, noise: Noise) -> float:
     """Absolute amplitude: the given one (times the diagonal unless ``--absolute``), else 0.2 feature sizes."""
     if s.amplitude is None:
         return default_amplitude(1.0 / noise.frequency)
-    if isinstance(s.amplitude, bool) or not isinstance(s.amplitude, (int, float)) or not math.isfinite(s.amplitude):
+    if not is_finite_real(s.amplitude):
         raise UsageError(f"--amplitude must be a finite number, got {s.amplitude!r}")
     return _scaled("--amplitude", float(s.amplitude), s.absolute, diagonal)
 
