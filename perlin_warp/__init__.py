@@ -9,6 +9,18 @@ Warp kernels on CUDA or the CPU. The pyvista preview lives in
 :mod:`perlin_warp.preview` (imported on demand: ``import perlin_warp`` loads no VTK).
 """
 
+import os as _os
+
+if _os.environ.get("PERLIN_WARP_BATCH_WORKER") == "1":
+    # A worker process of a local batch cluster (perlin_warp._batch_task.WORKER_VARIABLE), spawned from
+    # the driver's main module, which imports this first: it shares the terminal, and Ctrl-C is the
+    # driver's to handle (a worker still starting printed dozens of traceback lines).
+    import signal as _signal
+    import threading as _threading
+
+    if _threading.current_thread() is _threading.main_thread():
+        _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
+
 from ._noise_struct import warp_params
 from .curl import curl
 from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise

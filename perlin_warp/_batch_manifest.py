@@ -27,6 +27,8 @@ class ManifestWriter:
 
     def __init__(self, path: str):
         self.path = path
+        self.created = not os.path.exists(path)  # (for a job refused at its start: see discard_if_unused)
+        self.records_written = 0
         self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
         # A line cut short by a crash (power loss, kill -9 of a writer) must not swallow the next record.
         size = os.fstat(self._fd).st_size
@@ -41,7 +43,17 @@ class ManifestWriter:
         written = os.write(self._fd, data)
         while written < len(data):  # short writes happen only on full disks and the like
             written += os.write(self._fd, data[written:])
+        self.records_written += 1
         return record
+
+    def discard_if_unused(self) -> None:
+        """Close, and remove the file if this writer created it and wrote nothing (a job that never started)."""
+        self.close()
+        if self.created and not self.records_written:
+            try:
+                os.unlink(self.path)
+            except OSError:
+                pass
 
     def close(self) -> None:
         if self._fd is not None:

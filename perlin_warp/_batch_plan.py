@@ -23,7 +23,10 @@ Rules (stated in ``perlin-warp batch --help`` and the README):
   being ``--seed`` (0 when not given): :func:`derive_seed`.
 * **Done before** (resume): the output's last manifest record is ``ok`` or
   ``skipped`` for the same input path, input size and modification time, the
-  same settings (seed included), and the output exists with the size recorded.
+  same settings (seed included), and the output exists as it was made: the
+  size and the stamp recorded (modification time, and the inode of a local
+  file), so that a file written over it since (by a task of an interrupted run
+  that finished late, say) is made again even at the same size.
 """
 
 from __future__ import annotations
@@ -88,6 +91,7 @@ class Job:
     manifest: str
     staging: str | None  # this run's staging folder (removed at the end), None for a remote output folder
     variants: int = 1
+    created_out_dir: bool = False  # the plan made the (local) output folder: a job refused at its start removes it
 
 
 def derive_seed(base: int | None, relative: str, variant: int) -> int:
@@ -135,6 +139,7 @@ def find_inputs(arguments: list, out_dir: str) -> list:
     if not arguments:
         raise UsageError("no INPUT given: name mesh files, folders or glob patterns")
     out_fs, out_root = _filesystem(out_dir)
+    in_output = _OutputFolder(out_fs, out_root)
     found, plain = [], []
     for argument in arguments:
         fs, path = _filesystem(argument)
@@ -142,7 +147,10 @@ def find_inputs(arguments: list, out_dir: str) -> list:
             if not fs.exists(path):
                 raise CliError(f"input {argument!r} does not exist")
             if fs.isdir(path):
-                matches = _search(fs, path, path, out_fs, out_root)
+                if in_output.is_the_folder(fs, path):
+                    raise UsageError(f"--out-dir {out_dir!r} is the input folder {argument!r}: its outputs would be "
+                                     "found as inputs by the next run; choose another --out-dir")
+                matches = _search(fs, path, path, in_output)
                 if not matches:
                     raise CliError(f"no mesh files ({' '.join(FORMATS)}) in folder {argument!r}")
                 found += matches
@@ -152,10 +160,14 @@ def find_inputs(arguments: list, out_dir: str) -> list:
         root = _glob_root(path)
         matches = []
         for match in sorted(fs.glob(path)):
+            if in_output.leaves_out(fs, match, root):
+                continue
             if fs.isdir(match):
-                matches += _search(fs, match, root, out_fs, out_root)
+                matches += _search(fs, match, root, in_output)
             elif _is_mesh(match) and not _hidden(_relative(match, root)):
-                matches.append(_input(fs, match, root, fs.info(match)))
+                info = _file_info(fs, match)
+                if info is not None:  # (a link to nothing names no file)
+                    matches.append(_input(fs, match, root, info))
         if not matches:
             raise CliError(f"no mesh files ({' '.join(FORMATS)}) match {argument!r}")
         found += matches
@@ -198,7 +210,7 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     _check_mask_formats(found, settings.get("mask"))
     staging = posixpath.join(root, STAGING_DIR, uuid.uuid4().hex) if local else None
     previous = {} if overwrite else read_manifest(manifest_path)
-    existing = _sizes(fs, root) if previous else {}
+    existing = _existing(fs, root) if previous else {}
     inputs_at = {item.path for item in found}
     input_files = _FileIds(inputs_at) if local else None
     tasks, skipped, made_from = [], [], {}
@@ -223,13 +235,15 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
         raise UsageError(f"--manifest {manifest_path!r} is one of the inputs: name another file")
     if local and _names_file(manifest_path, set(made_from)):
         raise UsageError(f"--manifest {manifest_path!r} is one of the outputs: name another file")
+    created_out_dir = local and not os.path.exists(root)
     try:  # only once the plan holds: a refused command creates nothing
         fs.makedirs(root, exist_ok=True)
+        os.makedirs(os.path.dirname(os.path.abspath(manifest_path)), exist_ok=True)
     except OSError as exc:
         raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
-    return Job(tasks, skipped, out_base, manifest_path, staging, variants)
+    return Job(tasks, skipped, out_base, manifest_path, staging, variants, created_out_dir)
 
 
 def _check_mask_formats(found: list, mask: str | None) -> None:
@@ -254,15 +268,18 @@ def _names_file(path: str, paths: set, files: "_FileIds | None" = None) -> bool:
     return files is not None and files.holds(path)
 
 
-def _done(record: dict, task: Task, output_size) -> bool:
+def _done(record: dict, task: Task, output: dict | None) -> bool:
+    """Whether ``record`` says ``task``'s output was made and the file ``output`` (fsspec info, None if absent) is it."""
+    stamp = record.get("output_stamp")  # (None in records of older versions and where the stamp was unknown)
     return (
         record.get("status") in ("ok", "skipped")
         and record.get("input") == task.input
         and record.get("input_size") == task.input_size
         and record.get("input_modified") == task.input_modified
         and record.get("settings") == normalized(task.settings)
-        and output_size is not None
-        and record.get("output_size") == output_size
+        and output is not None
+        and record.get("output_size") == int(output.get("size") or 0)
+        and (stamp is None or stamp == output_stamp(output))
     )
 
 
@@ -276,7 +293,9 @@ def _manifest_path(manifest: str | None, out_base: str, local: bool) -> str:
         raise UsageError(f"--manifest must be a local file (the driver appends to it line by line), got {manifest!r}")
     if os.path.isdir(path):
         raise UsageError(f"--manifest {manifest!r} is a folder: name a file")
-    if not os.path.isdir(os.path.dirname(path)):
+    folder = os.path.abspath(os.path.dirname(path))
+    made_with_the_output = local and (folder + "/").startswith(os.path.abspath(out_base).rstrip("/") + "/")
+    if not os.path.isdir(folder) and not made_with_the_output:  # (a folder inside --out-dir is made with it)
         raise CliError(f"the folder of --manifest {manifest!r} does not exist")
     return path
 
@@ -340,16 +359,73 @@ def _stamp(info: dict) -> str:
     return ""
 
 
-def _search(fs, folder: str, root: str, out_fs, out_root: str) -> list:
-    """Mesh files under ``folder`` (recursively), relative to ``root``; hidden ones and the output folder left out."""
-    skip_output = type(fs) is type(out_fs)
+def output_stamp(info: dict) -> str:
+    """The identity of an output file as made, from its fsspec info: its modification stamp and local inode.
+
+    A rename keeps both; any other file written over it (a late task of an
+    interrupted run, a copy) changes them, whatever its size.
+    """
+    return f"{_stamp(info)}:{info.get('ino', '')}"
+
+
+def _search(fs, folder: str, root: str, in_output: "_OutputFolder") -> list:
+    """Mesh files under ``folder`` (recursively), relative to ``root``; hidden ones and the output folder left out.
+
+    Links to files count as the files (as a glob's matches do); links to nothing are left out.
+    """
     matches = []
     for path, info in sorted(fs.find(folder, detail=True).items()):
-        if skip_output and (path == out_root or path.startswith(out_root.rstrip("/") + "/")):
+        if in_output.leaves_out(fs, path, folder):
             continue
-        if _is_mesh(path) and not _hidden(_relative(path, folder)) and info.get("type", "file") == "file":
+        if not _is_mesh(path) or _hidden(_relative(path, folder)):
+            continue
+        if info.get("type", "file") != "file":
+            info = _file_info(fs, path) if info.get("islink") else None  # (fsspec says "other" for a link)
+        if info is not None:
             matches.append(_input(fs, path, root, info))
     return matches
+
+
+def _file_info(fs, path: str) -> dict | None:
+    """fsspec info of the file at ``path``, following links; None for a link to nothing or to a folder."""
+    if _is_local(fs):
+        if not os.path.isfile(path):
+            return None
+        st = os.stat(path)
+        return {"name": path, "size": st.st_size, "type": "file", "mtime": st.st_mtime, "ino": st.st_ino}
+    try:
+        info = fs.info(path)
+    except FileNotFoundError:
+        return None
+    return info if info.get("type", "file") == "file" else None
+
+
+class _OutputFolder:
+    """Which found paths lie in the output folder (left out of folder searches and globs, so reruns find only inputs).
+
+    Local paths are compared with links resolved: an output folder reached
+    through a link into the input folder is still the output folder.
+    """
+
+    def __init__(self, out_fs, out_root: str):
+        self._fs = out_fs
+        self._root = self._resolved(out_fs, out_root)
+
+    def _resolved(self, fs, path: str) -> str:
+        return os.path.realpath(path) if _is_local(fs) else path.rstrip("/")
+
+    def _holds(self, fs, path: str) -> bool:
+        if type(fs) is not type(self._fs):
+            return False
+        path = self._resolved(fs, path)
+        return path == self._root or path.startswith(self._root.rstrip("/") + "/")
+
+    def is_the_folder(self, fs, path: str) -> bool:
+        return type(fs) is type(self._fs) and self._resolved(fs, path) == self._root
+
+    def leaves_out(self, fs, path: str, searched: str) -> bool:
+        """Whether ``path``, found searching ``searched``, is in the output folder (and ``searched`` is not)."""
+        return self._holds(fs, path) and not self._holds(fs, searched)
 
 
 def _plain_files(plain: list) -> list:
@@ -369,10 +445,10 @@ def _plain_files(plain: list) -> list:
     return result
 
 
-def _sizes(fs, root: str) -> dict:
-    """Sizes of the files already under the output folder (one listing, not one request per output)."""
+def _existing(fs, root: str) -> dict:
+    """fsspec infos of the files already under the output folder (one listing, not one request per output)."""
     try:
-        return {path: int(info.get("size") or 0) for path, info in fs.find(root, detail=True).items()}
+        return fs.find(root, detail=True)
     except (FileNotFoundError, OSError):
         return {}
 

@@ -6,6 +6,11 @@ removes its folder (whatever a stopped worker left half-written is in it).
 A run killed outright (SIGKILL, power loss) cannot, so each run first removes
 the folders of runs whose lock nobody holds any more; folders of runs still
 going (another batch on the same output folder) are left alone.
+
+A run that stops early (Ctrl-C) first moves its folder aside
+(:meth:`StagingArea.withdraw`): a task still running on a worker then has no
+file left to rename into place, so no output appears that the manifest does
+not record.
 """
 
 from __future__ import annotations
@@ -28,18 +33,30 @@ class StagingArea:
         self.folder = folder
         self.root = os.path.dirname(folder)
         self._lock = None
+        self._lock_path = folder + LOCK_SUFFIX
+        self._now_at = folder  # where the folder is: moved aside by withdraw()
 
     def __enter__(self):
         os.makedirs(self.root, exist_ok=True)
-        self._lock = _hold(self.folder + LOCK_SUFFIX)
+        self._lock = _hold(self._lock_path)
         os.makedirs(self.folder, exist_ok=True)
         self._sweep()
         return self
 
+    def withdraw(self) -> None:
+        """Move the folder aside (one rename): the tasks' staged files can no longer be renamed into place."""
+        aside = self.folder + ".stopped"
+        try:
+            os.rename(self.folder, aside)
+            self._now_at = aside
+        except OSError:
+            pass  # (gone already): nothing left to publish from it either
+
     def __exit__(self, *exc):
-        shutil.rmtree(self.folder, ignore_errors=True)
+        shutil.rmtree(self._now_at, ignore_errors=True)
+        shutil.rmtree(self.folder, ignore_errors=True)  # (after withdraw(): made again by nothing of ours)
         if self._lock is not None:
-            _release(self.folder + LOCK_SUFFIX, self._lock)
+            _release(self._lock_path, self._lock)
         try:
             os.rmdir(self.root)  # only when no other run is using it
         except OSError:

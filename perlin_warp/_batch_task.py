@@ -22,11 +22,13 @@ Nothing here imports Dask.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import io
 import os
 import shutil
 import signal
+import stat
 import socket
 import tempfile
 import threading
@@ -34,7 +36,7 @@ import time
 import uuid
 import warnings
 
-from ._batch_plan import Task, normalized
+from ._batch_plan import Task, normalized, output_stamp
 from .cli.errors import CliError
 
 
@@ -47,6 +49,11 @@ def init_worker() -> str:
     import warp as wp
 
     return wp.config.version
+
+
+# Set to "1" in the environment of a local cluster's workers: ``import perlin_warp`` there (the spawned
+# process's first import of the driver's main module, before Dask's worker starts) ignores Ctrl-C at once.
+WORKER_VARIABLE = "PERLIN_WARP_BATCH_WORKER"
 
 
 def ignore_interrupts() -> None:
@@ -83,7 +90,7 @@ def run_task(task: Task) -> dict:
             done = displace_file(source, paths.staged, Settings(dict(task.settings)), force=task.force,
                                  progress=Progress(quiet=True, stream=notes), keep_input=keep,
                                  mtllib_folder=paths.mtllib_folder(source))
-            record["output_size"] = paths.publish()
+            record["output_size"], record["output_stamp"] = paths.publish()
             record.update(status="ok", vertices=done.n_vertices, faces=done.n_faces,
                           resolved=normalized(done.resolved), device=done.resolved.get("device"))
         except CliError as exc:
@@ -126,6 +133,7 @@ def new_record(task: Task, warp_version: str | None = None) -> dict:
         "input_size": task.input_size,
         "input_modified": task.input_modified,
         "output_size": None,
+        "output_stamp": None,
         "warnings": [],
         "warp": warp_version,
         "device": None,
@@ -144,7 +152,10 @@ class _Paths:
             self._folder = self._scratch_folder()
         else:
             self._folder = os.path.join(task.staging, uuid.uuid4().hex)
-            os.makedirs(self._folder)
+            try:  # mkdir, not makedirs: a run that has withdrawn its staging folder must not get it back
+                os.mkdir(self._folder)
+            except FileNotFoundError:
+                raise CliError("the batch run was stopped before this output started") from None
         # The final name, in a private folder: a writer that names the file in it writes the same bytes.
         self.staged = os.path.join(self._folder, task.output.rsplit("/", 1)[-1])
 
@@ -176,23 +187,37 @@ class _Paths:
             return os.path.dirname(os.path.abspath(source))
         return os.path.dirname(os.path.abspath(self.task.output))
 
-    def publish(self) -> int:
-        """Move the finished output into place (one rename, or one upload); its size in bytes."""
+    def publish(self) -> tuple[int, str | None]:
+        """Move the finished output into place (one rename, or one upload); ``(size in bytes, stamp)``.
+
+        The stamp (:func:`perlin_warp._batch_plan.output_stamp`) tells a later
+        run that the file is still this one; None where the filesystem cannot
+        say (the next run then compares the size alone). An output written over
+        keeps its permission bits, as ``perlin-warp displace`` keeps them.
+        """
+        import fsspec.core
+
         size = os.path.getsize(self.staged)
         output = self.task.output
+        fs, path = fsspec.core.url_to_fs(output)
         try:
             if "://" in output:
-                import fsspec.core
-
-                fs, path = fsspec.core.url_to_fs(output)
                 fs.makedirs(path.rsplit("/", 1)[0], exist_ok=True)
                 fs.put_file(self.staged, path)
             else:
                 os.makedirs(os.path.dirname(output), exist_ok=True)
+                with contextlib.suppress(OSError):  # (no file there yet: the new file's own mode)
+                    os.chmod(self.staged, stat.S_IMODE(os.stat(output).st_mode))
+                # A run stopped by Ctrl-C first moves its staging folder away, so a task still running
+                # then finds no file to rename here and publishes nothing the manifest does not record.
                 os.replace(self.staged, output)
         except OSError as exc:
             raise CliError(f"cannot write {output!r}: {exc.strerror or exc}") from None
-        return size
+        try:
+            stamp = output_stamp(fs.info(path))
+        except (OSError, ValueError):
+            stamp = None
+        return size, stamp
 
     def clean(self) -> None:
         shutil.rmtree(self._folder, ignore_errors=True)
@@ -207,16 +232,31 @@ def _shown(paths: _Paths | None, message: str) -> str:
     return message.replace(paths.staged, paths.task.output).replace(paths.source, paths.task.input)
 
 
-def warm_up(settings: dict, formats: list) -> dict:
+def warm_up(settings: dict, formats: list, folder: str | None = None) -> dict:
     """Compile (or load from Warp's cache) every kernel a job needs, on this host, before the fan-out.
 
     Runs :func:`displace_file` with the job's ``settings`` on a tiny mesh for
     each ``(input extension, output extension)`` in ``formats``, then loads
     every perlin_warp kernel module. Several processes compiling into one cold
     kernel cache at once have crashed NVRTC (an old Warp), so the driver runs
-    this on one worker per host and waits for it. Raises what displace_file
-    raises (a UsageError for options no file could satisfy).
+    this on one worker per host and waits for it. ``folder``: where its
+    temporary files go (the run's staging folder, which the driver removes
+    even when a signal kills this worker; None: the system's temporary folder).
+
+    Returns the host's ``{"host", "warp", "perlin_warp", "device"}``, or, when
+    the job's options fail here (a device this host lacks, values no file could
+    satisfy), ``{"error": message, "usage": True for a UsageError}``: returned,
+    not raised, so that Dask logs no traceback for what is the user's one-line error.
     """
+    from .cli.errors import UsageError
+
+    try:
+        return _warm_up(settings, formats, folder)
+    except CliError as exc:
+        return {"error": str(exc), "usage": isinstance(exc, UsageError)}
+
+
+def _warm_up(settings: dict, formats: list, folder: str | None) -> dict:
     from ._launch import cancel_prefetch, resolve_device
     from .cli.displace_cmd import displace_file
     from .cli.options import Settings
@@ -231,11 +271,12 @@ def warm_up(settings: dict, formats: list) -> dict:
     # per-vertex data at all, the plan refuses with a mask).
     masked = dict(settings, mask="red") if settings.get("mask") else dict(settings)
     unmasked = dict(settings, mask=None)
-    with tempfile.TemporaryDirectory(prefix="perlin-warp-warm-up-") as folder:
+    parent = folder if folder is not None and os.path.isdir(folder) else None
+    with tempfile.TemporaryDirectory(prefix="perlin-warp-warm-up-", dir=parent) as scratch:
         for i, (in_ext, out_ext) in enumerate(formats):
             warm = masked if in_ext.lower() in _COLOURED_FORMATS else unmasked
-            source = _tiny_mesh(os.path.join(folder, f"in{i}{in_ext}"), coloured=bool(warm.get("mask")))
-            displace_file(source, os.path.join(folder, f"out{i}{out_ext}"), Settings(warm),
+            source = _tiny_mesh(os.path.join(scratch, f"in{i}{in_ext}"), coloured=bool(warm.get("mask")))
+            displace_file(source, os.path.join(scratch, f"out{i}{out_ext}"), Settings(warm),
                           progress=Progress(quiet=True, stream=io.StringIO()))
     device = resolve_device(settings.get("device"))
     cancel_prefetch(wait_running=True)  # no module built twice at once: the CLI's loads ahead end first

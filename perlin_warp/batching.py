@@ -32,6 +32,7 @@ import logging
 import os
 import signal
 import threading
+import time
 import uuid
 from dataclasses import dataclass, field
 
@@ -44,10 +45,10 @@ from ._batch_manifest import ManifestWriter
 from ._batch_plan import Job, plan_job
 from ._batch_progress import BatchProgress
 from ._batch_staging import StagingArea
-from ._batch_task import ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
+from ._batch_task import WORKER_VARIABLE, ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
 from .cli.errors import CliError, Terminated, UsageError
 from .cli.files import extension
-from .cli.options import DEFAULTS, settings
+from .cli.options import DEFAULTS, option_problem, settings
 
 # Seconds to wait for a scheduler given by address before saying it cannot be reached.
 CONNECT_TIMEOUT = 30
@@ -68,7 +69,9 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.admin.system-monitor.interval": "2s",
     "distributed.admin.tick.interval": "100ms",
 }
-_NOISE_FIELDS = ("frequency", "octaves", "lacunarity", "gain", "seed", "fractal", "period", "offset", "ridge_offset")
+# Every field of Noise, each an option of the same name (tests/test_batch.py checks the two lists agree).
+_NOISE_FIELDS = ("frequency", "octaves", "lacunarity", "gain", "seed", "fractal", "period", "offset", "ridge_offset",
+                 "basis", "warp", "warp_octaves")
 
 
 class WarpSetup(WorkerPlugin):
@@ -191,7 +194,11 @@ def _api_settings(noise, preset, options) -> dict:
     unknown = sorted(set(options) - set(DEFAULTS))
     if unknown:
         raise ValueError(f"unknown option(s) {', '.join(unknown)} (known: {', '.join(sorted(DEFAULTS))})")
-    options = dict(options)
+    options = {name: tuple(value) if isinstance(value, list) else value for name, value in options.items()}
+    for name, value in options.items():
+        problem = option_problem(name, value)
+        if problem is not None:
+            raise ValueError(f"{name} = {value!r} is invalid: {problem}")
     if noise is not None:
         from .params import check_noise
 
@@ -223,32 +230,53 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
     """
     check_engine(workers, scheduler, client)
     outcome = Outcome()
-    with ManifestWriter(job.manifest) as manifest:
-        for record in job.skipped:
-            outcome.add(manifest.write(record))
-        if not job.tasks:
-            return outcome
-        bar = BatchProgress(len(job.tasks), quiet=quiet)
-        handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-        log_level = logging.getLogger("distributed").level
-        if threading.current_thread() is threading.main_thread() and handlers[signal.SIGTERM] == signal.SIG_DFL:
-            # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C, unless the
-            # program calling us handles it its own way.
-            signal.signal(signal.SIGTERM, _interrupt)
-        try:
-            with StagingArea(job.staging) if job.staging else contextlib.nullcontext():
-                _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures)
-        except KeyboardInterrupt as exc:
-            outcome.interrupted = True
-            outcome.terminated = isinstance(exc, Terminated)
-        finally:
-            bar.close()
-            logging.getLogger("distributed").setLevel(log_level)
-            if threading.current_thread() is threading.main_thread():
-                for sig, handler in handlers.items():
-                    signal.signal(sig, handler)
+    try:
+        _run_job(job, outcome, workers, client, scheduler, quiet, verbose, say_failures)
+    except CliError:
+        # Refused at its start (a device or options the workers reject): nothing of it is left behind.
+        if job.created_out_dir:
+            with contextlib.suppress(OSError):
+                os.rmdir(job.out_dir)  # (only if empty)
+        raise
     outcome.left = len(job.tasks) - (outcome.ok + outcome.failed)
     return outcome
+
+
+def _run_job(job, outcome, workers, client, scheduler, quiet, verbose, say_failures) -> None:
+    """The run of :func:`run_job`: the manifest records (skipped ones first), then the fan-out; Ctrl-C caught."""
+    manifest = ManifestWriter(job.manifest)
+    try:
+        for record in job.skipped:
+            outcome.add(manifest.write(record))
+        if job.tasks:
+            _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, quiet, verbose, say_failures)
+    except CliError:
+        manifest.discard_if_unused()
+        raise
+    finally:
+        manifest.close()
+
+
+def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, quiet, verbose, say_failures):
+    bar = BatchProgress(len(job.tasks), quiet=quiet)
+    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    log_level = logging.getLogger("distributed").level
+    if threading.current_thread() is threading.main_thread() and handlers[signal.SIGTERM] == signal.SIG_DFL:
+        # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C, unless the
+        # program calling us handles it its own way.
+        signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        with StagingArea(job.staging) if job.staging else contextlib.nullcontext() as staging:
+            _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging)
+    except KeyboardInterrupt as exc:
+        outcome.interrupted = True
+        outcome.terminated = isinstance(exc, Terminated)
+    finally:
+        bar.close()
+        logging.getLogger("distributed").setLevel(log_level)
+        if threading.current_thread() is threading.main_thread():
+            for sig, handler in handlers.items():
+                signal.signal(sig, handler)
 
 
 def check_engine(workers, scheduler, client) -> None:
@@ -269,7 +297,7 @@ def check_engine(workers, scheduler, client) -> None:
             raise UsageError(f"--scheduler {scheduler!r} is not an address like tcp://host:8786 ({exc})") from None
 
 
-def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures) -> None:
+def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging) -> None:
     with _engine(workers, client, scheduler, bar) as (engine, local):
         futures = []
         try:
@@ -306,6 +334,8 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
             if threading.current_thread() is threading.main_thread():
                 signal.signal(signal.SIGINT, signal.SIG_IGN)
                 signal.signal(signal.SIGTERM, signal.SIG_IGN)
+            if staging is not None:
+                staging.withdraw()  # first: a task finishing from now on publishes nothing unrecorded
             logging.getLogger("distributed").setLevel(logging.CRITICAL)
             bar.say("perlin-warp: interrupted: stopping the workers")
             if local:
@@ -368,16 +398,54 @@ def _engine(workers, client, scheduler, bar):
     # oversubscribe them); the bytes do not depend on it.
     # They also share this process's limit of idle reused memory (N workers must not keep N times it).
     worker_environment = {
+        f"distributed.nanny.pre-spawn-environ.{WORKER_VARIABLE}": "1",
         f"distributed.nanny.pre-spawn-environ.{THREADS_VARIABLE}": str(max(1, cpu_threads() // n)),
         f"distributed.nanny.pre-spawn-environ.{_pool.LIMIT_VARIABLE}": str(_pool.limit_bytes / n / 2**20),
     }
+    cluster = local = None
     with dask.config.set({**LOCAL_CLUSTER_CONFIG, **worker_environment}), _environment_kept():
-        # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
-        with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                      dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
-                                      silence_logs=logging.ERROR) as cluster:
-            with distributed.Client(cluster, set_as_default=False) as local:
-                yield local, True
+        try:
+            # Signals wait until the cluster is up (one cut short left workers behind). The workers ignore
+            # the terminal's Ctrl-C from their first import of perlin_warp (WORKER_VARIABLE).
+            with _signals_held():
+                # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
+                cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                   host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                                   scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
+                local = distributed.Client(cluster, set_as_default=False)
+            yield local, True
+        finally:
+            with _signals_held():  # a signal cutting the close short left workers behind for seconds
+                if local is not None:
+                    local.close()
+                if cluster is not None:
+                    cluster.close()
+
+
+@contextlib.contextmanager
+def _signals_held():
+    """SIGINT and SIGTERM held off a block that must not be cut short, and raised once it is done.
+
+    A signal the process ignores already stays ignored. After the block,
+    the first signal held is raised as KeyboardInterrupt (Terminated for
+    SIGTERM). Only in the main thread, where Python runs signal handlers;
+    elsewhere the block runs as it is.
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    held = []
+    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    for sig, handler in saved.items():
+        if handler != signal.SIG_IGN:
+            signal.signal(sig, lambda signum, frame: held.append(signum))
+    try:
+        yield
+    finally:
+        for sig, handler in saved.items():
+            signal.signal(sig, handler)
+    if held:
+        raise Terminated() if held[0] == signal.SIGTERM else KeyboardInterrupt()
 
 
 def connect(scheduler: str):
@@ -425,15 +493,23 @@ def _warm_up(client, job: Job, bar) -> None:
     # same kernels as any level, and no subdivision limit that only the tiny mesh would hit.
     subdivides = bool(job.tasks[0].settings["subdivide"]) or job.tasks[0].settings["target_edge_length"] is not None
     settings_ = dict(job.tasks[0].settings, subdivide=int(subdivides), target_edge_length=None)
-    futures = [client.submit(warm_up, settings_, formats, workers=[address], allow_other_workers=False, pure=False,
-                             key=f"perlin-warp-warm-up-{uuid.uuid4().hex[:8]}") for address in first.values()]
+    futures = [client.submit(warm_up, settings_, formats, job.staging, workers=[address], allow_other_workers=False,
+                             pure=False, key=f"perlin-warp-warm-up-{uuid.uuid4().hex[:8]}")
+               for address in first.values()]
     try:
+        # Polled, not a blocking gather: a gather cut by Ctrl-C left an asyncio task whose exception
+        # (distributed's AllExit) was printed with a traceback as the client closed.
+        while not all(future.done() for future in futures):
+            time.sleep(0.05)
         hosts = client.gather(futures)
-    except CliError:
-        raise
     except Exception as exc:
         raise CliError(f"the workers cannot run perlin-warp ({type(exc).__name__}: {exc}); "
                        f"is perlin-warp {__version__} installed where they run?") from None
+    finally:
+        client.cancel(futures)  # (after Ctrl-C: no warm-up left running, or its result unread)
+    for host in hosts:
+        if "error" in host:  # the job's options fail on this host: the user's error, said once
+            raise (UsageError if host["usage"] else CliError)(host["error"])
     versions = sorted({h["perlin_warp"] for h in hosts} - {__version__})
     if versions:
         bar.say(f"perlin-warp: warning: workers run perlin-warp {', '.join(versions)}, this driver {__version__}")

@@ -121,6 +121,7 @@ def test_workers_of_a_callers_cluster_keep_nothing_after_the_run(client, tmp_pat
     time.sleep(kept_input.SETTLED_SECONDS + 0.2)  # files changed moments ago are never kept
     # A task alone keeps its input on its worker ...
     task = plan_job([str(data)], str(tmp_path / "alone"), dict(DEFAULTS, device="cpu")).tasks[0]
+    os.makedirs(task.staging)  # (what the driver's StagingArea makes)
     assert client.submit(run_task, task, pure=False).result()["status"] == "ok"
     assert (True, True) in {(kept, size > 0) for kept, size in client.run(_kept_on_worker).values()}
     # ... and a run lets go of everything its workers kept.
@@ -184,6 +185,11 @@ def test_options_no_file_can_satisfy_stop_the_job(client, tmp_path):
     data = dataset(tmp_path / "data", broken=False)
     with pytest.raises(ValueError, match="cuda:99"):
         pw.batch(str(data), str(tmp_path / "out"), client=client, device="cuda:99")
+    assert not (tmp_path / "out").exists()  # refused at its start: no output folder, no empty manifest left
+    (tmp_path / "kept").mkdir()
+    with pytest.raises(ValueError, match="cuda:99"):
+        pw.batch(str(data), str(tmp_path / "kept"), client=client, device="cuda:99")
+    assert (tmp_path / "kept").is_dir() and not list((tmp_path / "kept").iterdir())  # the user's folder stays
     with pytest.raises(ValueError, match="unknown option"):
         pw.batch(str(data), str(tmp_path / "out"), client=client, wobble=3)
     with pytest.raises(ValueError, match="--octaves"):
@@ -199,6 +205,39 @@ def test_noise_object_sets_the_noise(client, tmp_path):
     reference = displace_reference(record, tmp_path, ["--frequency", "0.7", "--octaves", "2", "--amplitude", "0.05",
                                                       "--device", "cpu"])
     assert Path(record["output"]).read_bytes() == reference
+
+
+def test_every_noise_field_reaches_the_tasks(client, tmp_path):
+    import dataclasses
+
+    from perlin_warp import batching
+
+    # A field added to Noise and not to the batch would be dropped silently (basis and warp once were).
+    assert set(batching._NOISE_FIELDS) == {f.name for f in dataclasses.fields(pw.Noise) if f.init}
+    data = dataset(tmp_path / "data", broken=False)
+    noise = pw.Noise(frequency=0.7, octaves=2, basis="simplex", warp=0.4, warp_octaves=3, seed=4)
+    (record,) = pw.batch(str(data / "torus.obj"), str(tmp_path / "out"), client=client, noise=noise,
+                         amplitude=0.05, device="cpu")
+    assert record["resolved"]["basis"] == "simplex" and record["settings"]["warp"] == 0.4
+    reference = displace_reference(record, tmp_path, ["--frequency", "0.7", "--octaves", "2", "--basis", "simplex",
+                                                      "--warp", "0.4", "--warp-octaves", "3", "--amplitude", "0.05",
+                                                      "--device", "cpu"])
+    assert Path(record["output"]).read_bytes() == reference
+
+
+@pytest.mark.parametrize("name, value, problem", [
+    ("bump", "no", "must be true or false"),  # a non-empty string is truthy: it ran a bump
+    ("absolute", "false", "must be true or false"),
+    ("weld", 0, "must be true or false"),
+    ("mask", 3, "must be the name of a vertex colour"),
+    ("feature_size", -1, "must be a finite number > 0"),  # it was blamed on --frequency
+    ("period", -1.0, "must be a number > 0"),
+])
+def test_keywords_of_the_wrong_kind_are_refused_by_name_before_any_work(tmp_path, name, value, problem):
+    data = dataset(tmp_path / "data", broken=False)
+    with pytest.raises(ValueError, match=rf"^{name} = .* is invalid: {problem}"):
+        pw.batch(str(data), str(tmp_path / "out"), **{name: value})
+    assert not (tmp_path / "out").exists()
 
 
 def test_usage_errors_exit_2_without_starting_workers(tmp_path, capsys):

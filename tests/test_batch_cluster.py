@@ -170,3 +170,40 @@ def test_sigterm_to_the_driver_stops_cleanly_with_exit_143(tmp_path):
     assert [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"] == []
     done = read_records(str(manifest))
     assert 2 <= len(done) < 40 and {r["status"] for r in done} == {"ok"}
+
+
+# DRIVER as a script file: the local cluster's spawned workers first import the driver's main module (as
+# the installed `perlin-warp` script, this imports perlin_warp at its top).
+SCRIPT_DRIVER = "from perlin_warp.cli import main\n" + DRIVER
+
+
+@pytest.mark.parametrize("delay", [0.5, 2.0])
+def test_ctrl_c_while_the_workers_start_stops_without_tracebacks(tmp_path, delay):
+    script = tmp_path / "driver.py"
+    script.write_text(SCRIPT_DRIVER)
+    out, manifest, argv = batch_driver(tmp_path, 6)
+    argv = [sys.executable, str(script), *argv[3:]]
+    driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not manifest.exists() and time.monotonic() < deadline and driver.poll() is None:
+            time.sleep(0.01)  # (the manifest opens just before the cluster starts)
+        time.sleep(delay)
+        os.killpg(driver.pid, signal.SIGINT)  # the terminal's Ctrl-C: the driver and every worker
+        stdout, stderr = driver.communicate(timeout=60)
+    finally:
+        if driver.poll() is None:
+            os.killpg(driver.pid, signal.SIGKILL)
+            driver.wait()
+    assert driver.returncode == 130, stderr
+    assert "Traceback" not in stderr and "Exception" not in stderr, stderr
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline:  # no worker outlives the driver (by more than its own exit takes)
+        try:
+            os.killpg(driver.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("processes of the batch are still running 15 s after the driver ended")
+    assert [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"] == []

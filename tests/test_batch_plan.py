@@ -231,3 +231,70 @@ def test_force_reaches_every_task_and_not_the_recorded_settings(tmp_path):
     assert [t.force for t in forced.tasks] == [True, True] and [t.force for t in plain.tasks] == [False, False]
     # The bytes do not depend on it: a forced run resumes an unforced one and the other way round.
     assert [t.settings for t in forced.tasks] == [t.settings for t in plain.tasks]
+
+
+def test_an_output_replaced_since_its_record_is_made_again_even_at_the_same_size(tmp_path):
+    # Binary PLY and STL sizes depend only on the counts: a file written over the recorded one (by a late
+    # task of an interrupted run with other settings, say) must not pass for it.
+    import fsspec
+
+    from perlin_warp._batch_plan import output_stamp
+
+    make_tree(tmp_path / "in", ["a.obj", "b.obj", "c.obj"])
+    out = tmp_path / "out"
+    job = plan_job([str(tmp_path / "in")], str(out), dict(DEFAULTS))
+    local = fsspec.filesystem("file")
+    with ManifestWriter(job.manifest) as manifest:
+        for task in job.tasks:
+            with open(task.output, "w") as f:
+                f.write("made by the task")
+            manifest.write(dict(done_record(task, len("made by the task")),
+                                output_stamp=output_stamp(local.info(task.output))))
+    replacement = out / "new"
+    replacement.write_text("made elsewhere!!")  # the same size
+    os.replace(replacement, out / "b.obj")
+    os.utime(out / "c.obj", ns=(10**18, 10**18))  # the same file, changed since
+    again = plan_job([str(tmp_path / "in")], str(out), dict(DEFAULTS))
+    assert [os.path.basename(r["output"]) for r in again.skipped] == ["a.obj"]
+    assert sorted(os.path.basename(t.output) for t in again.tasks) == ["b.obj", "c.obj"]
+
+
+def test_the_output_folder_is_left_out_of_globs_and_links_too(tmp_path):
+    make_tree(tmp_path / "data", ["a.obj", "sub/b.obj", "out/a.obj", "out/sub/b.obj"])  # out/: an earlier run's
+    pattern = str(tmp_path / "data" / "**" / "*.obj")
+    assert relatives(find_inputs([pattern], str(tmp_path / "data" / "out"))) == ["a.obj", "sub/b.obj"]
+    # The same output folder reached through a link: still the output folder.
+    os.symlink(tmp_path / "data" / "out", tmp_path / "link")
+    assert relatives(find_inputs([str(tmp_path / "data")], str(tmp_path / "link"))) == ["a.obj", "sub/b.obj"]
+    assert relatives(find_inputs([pattern], str(tmp_path / "link"))) == ["a.obj", "sub/b.obj"]
+
+
+def test_an_input_folder_inside_the_output_folder_is_searched(tmp_path):
+    make_tree(tmp_path / "par" / "raw", ["a.obj", "sub/b.obj"])
+    found = find_inputs([str(tmp_path / "par" / "raw")], str(tmp_path / "par"))
+    assert relatives(found) == ["a.obj", "sub/b.obj"]
+
+
+def test_the_input_folder_as_output_folder_is_refused(tmp_path):
+    make_tree(tmp_path / "ds", ["a.ply"])
+    with pytest.raises(UsageError, match="is the input folder"):
+        plan_job([str(tmp_path / "ds")], str(tmp_path / "ds"), dict(DEFAULTS), fmt="obj")
+
+
+def test_links_to_files_count_and_links_to_nothing_are_left_out(tmp_path):
+    make_tree(tmp_path / "elsewhere", ["real.obj"])
+    make_tree(tmp_path / "in", ["a.obj"])
+    os.symlink(tmp_path / "elsewhere" / "real.obj", tmp_path / "in" / "linked.obj")
+    os.symlink(tmp_path / "missing.obj", tmp_path / "in" / "dangling.obj")
+    out = str(tmp_path / "out")
+    assert relatives(find_inputs([str(tmp_path / "in")], out)) == ["a.obj", "linked.obj"]
+    assert relatives(find_inputs([str(tmp_path / "in" / "*.obj")], out)) == ["a.obj", "linked.obj"]
+
+
+def test_a_manifest_inside_the_output_folder_to_be_made_is_accepted(tmp_path):
+    make_tree(tmp_path / "in", ["a.obj"])
+    out = tmp_path / "out"
+    job = plan_job([str(tmp_path / "in")], str(out), dict(DEFAULTS), manifest=str(out / "logs" / "run.jsonl"))
+    assert job.manifest == str(out / "logs" / "run.jsonl") and (out / "logs").is_dir()
+    with pytest.raises(CliError, match="the folder of --manifest .* does not exist"):
+        plan_job([str(tmp_path / "in")], str(out), dict(DEFAULTS), manifest=str(tmp_path / "nowhere" / "m.jsonl"))

@@ -212,25 +212,31 @@ def _read_preset(path: str) -> dict:
     return result
 
 
-# Preset values skip argparse's types: the options whose values nothing later checks as strictly.
-_PRESET_FLAGS = ("bump", "antialias", "weld", "absolute")
-_PRESET_POSITIVE = ("frequency", "feature_size")
+# Preset values and the batch API's keywords skip argparse's types: the options whose values nothing
+# later checks as strictly.
+_FLAGS = ("bump", "antialias", "weld", "absolute")
+_POSITIVE = ("frequency", "feature_size")
+
+
+def option_problem(name: str, value) -> str | None:
+    """What is wrong with ``value`` for option ``name`` (a preset's or a keyword's, not argparse's); None if fine."""
+    if name in _FLAGS and not isinstance(value, bool):
+        return "must be true or false"
+    if name in _POSITIVE and value is not None and not (is_finite_real(value) and value > 0):
+        return "must be a finite number > 0"
+    if name == "period" and value is not None:
+        axes = value if isinstance(value, tuple) else (value,)
+        if len(axes) not in (1, 3) or not all((isinstance(v, str) and v.lower() == "none") or (is_finite_real(v) and v > 0)
+                                              for v in axes):
+            return 'must be a number > 0 or 3 of them (x, y, z; "none" for an axis)'
+    if name == "mask" and value is not None and not isinstance(value, str):
+        return "must be the name of a vertex colour channel or attribute"
+    return None
 
 
 def _check_preset_value(path: str, key: str, name: str, value) -> None:
     """UsageError naming the preset key when its value has the wrong kind (a flag given as "no", ...)."""
-    problem = None
-    if name in _PRESET_FLAGS and not isinstance(value, bool):
-        problem = "must be true or false"
-    elif name in _PRESET_POSITIVE and value is not None and not (is_finite_real(value) and value > 0):
-        problem = "must be a finite number > 0"
-    elif name == "period" and value is not None:
-        axes = value if isinstance(value, tuple) else (value,)
-        if len(axes) not in (1, 3) or not all((isinstance(v, str) and v.lower() == "none") or (is_finite_real(v) and v > 0)
-                                              for v in axes):
-            problem = 'must be a number > 0 or 3 of them (x, y, z; "none" for an axis)'
-    elif name == "mask" and value is not None and not isinstance(value, str):
-        problem = "must be the name of a vertex colour channel or attribute"
+    problem = option_problem(name, value)
     if problem is not None:
         raise UsageError(f"preset {path!r}: {key} = {value!r} is invalid: {problem}")
 
