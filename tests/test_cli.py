@@ -413,6 +413,50 @@ def test_preview_command_writes_a_png(sphere_ply, tmp_path, capsys, scalars):
     assert code == 0 and png.stat().st_size > 1000
 
 
+def test_a_failed_screenshot_leaves_the_old_picture(sphere_ply, tmp_path, capsys, monkeypatch):
+    pytest.importorskip("pyvista")
+    from perlin_warp import preview
+
+    png = tmp_path / "p.png"
+    png.write_bytes(b"the old picture")
+    real = preview.preview
+
+    def render_then_fail(*args, screenshot=None, **kwargs):  # a disk that fills up mid-write
+        real(*args, screenshot=screenshot, **kwargs)
+        with open(screenshot, "r+b") as f:
+            f.truncate(10)
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(preview, "preview", render_then_fail)
+    assert run("preview", sphere_ply, "--screenshot", png, "--device", "cpu") == 1
+    err = capsys.readouterr().err
+    if "cannot render" in err:
+        pytest.skip("VTK cannot render off-screen here")
+    assert f"cannot write {str(png)!r}: No space left on device" in err
+    assert png.read_bytes() == b"the old picture" and sorted(os.listdir(tmp_path)) == ["p.png", "sphere.ply"]
+
+
+def test_image_extensions_in_upper_case(cube, sphere_ply, tmp_path, capsys):
+    pytest.importorskip("pyvista")
+    code = run("preview", sphere_ply, "--screenshot", tmp_path / "A.PNG", "--device", "cpu", "-q")
+    if code == 1 and "cannot render" in capsys.readouterr().err:
+        pytest.skip("VTK cannot render off-screen here")
+    assert code == 0 and (tmp_path / "A.PNG").read_bytes()[:4] == b"\x89PNG"
+    assert run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "B.JPEG", "--device", "cpu", "-q") == 0
+    assert (tmp_path / "B.JPEG").read_bytes()[:2] == b"\xff\xd8"
+
+
+def test_preview_says_a_broken_mesh_is_the_files_fault(tmp_path, capsys):
+    pytest.importorskip("pyvista")
+    bad = tmp_path / "bad.ply"  # trimesh reads it; its face 2 names vertex 9, which does not exist
+    bad.write_text("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                   "element face 2\nproperty list uchar int vertex_indices\nend_header\n"
+                   "0 0 0\n1 0 0\n0 1 0\n0 0 1\n3 0 1 2\n3 0 2 9\n")
+    assert run("preview", bad, "--screenshot", tmp_path / "p.png", "--device", "cpu") == 1
+    err = capsys.readouterr().err
+    assert "bad.ply" in err and err.count("\n") == 1 and not (tmp_path / "p.png").exists()
+
+
 def test_displace_with_preview(cube, tmp_path, capsys):
     pytest.importorskip("pyvista")
     code = run("displace", cube, tmp_path / "o.obj", "--preview", tmp_path / "p.png", "--device", "cpu", "-q")
@@ -569,7 +613,7 @@ def test_the_read_is_timed_too_for_a_large_file_or_with_verbose(sphere_ply, tmp_
 @pytest.mark.parametrize("text, key", [
     ('bump = "no"\n', "bump"), ('absolute = "false"\n', "absolute"), ("weld = 1\n", "weld"),
     ('feature_size = "abc"\n', "feature_size"), ("feature_size = 0\n", "feature_size"), ("period = 0\n", "period"),
-    ("mask = 5\n", "mask"),
+    ("mask = 5\n", "mask"), ('target_edge_length = "abc"\n', "target_edge_length"),
 ])
 def test_preset_values_of_the_wrong_kind_are_usage_errors(sphere_ply, tmp_path, capsys, text, key):
     preset = write(tmp_path / "p.toml", text)
@@ -577,6 +621,33 @@ def test_preset_values_of_the_wrong_kind_are_usage_errors(sphere_ply, tmp_path, 
     err = capsys.readouterr().err
     assert f"{key} = " in err and "is invalid" in err and "Traceback" not in err
     assert not (tmp_path / "a.ply").exists()
+
+
+@pytest.mark.parametrize("text, problem", [
+    ("octaves = 2\n[noise]\noctaves = 3\n", "octaves is given twice"),  # which one was meant?
+    ("[noise]\nfeature_size = 0.1\n[displace]\nfeature-size = 0.2\n", "is given twice"),
+    ("feature_size = 0.1\nfrequency = 3.0\n", "give frequency or feature_size, not both"),
+    ("subdivide = 1\ntarget_edge_length = 0.01\n", "give subdivide or target_edge_length, not both"),
+])
+def test_a_preset_that_says_two_things_at_once_is_a_usage_error(sphere_ply, tmp_path, capsys, text, problem):
+    preset = write(tmp_path / "p.toml", text)
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", preset, "--device", "cpu") == 2
+    assert problem in capsys.readouterr().err
+
+
+def test_a_flag_wins_over_the_other_of_its_pair_from_a_preset(sphere_ply, tmp_path, capsys):
+    # As --feature-size over a preset's frequency: --target-edge-length over its subdivide, and back.
+    subdivide = write(tmp_path / "s.toml", "subdivide = 1\n")
+    target = write(tmp_path / "t.toml", "target_edge_length = 0.02\n")
+    common = ("--device", "cpu", "-q", "--seed", "4")
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", subdivide, "--target-edge-length", "0.02",
+               *common) == 0
+    assert run("displace", sphere_ply, tmp_path / "b.ply", "--target-edge-length", "0.02", *common) == 0
+    assert (tmp_path / "a.ply").read_bytes() == (tmp_path / "b.ply").read_bytes()
+    assert run("displace", sphere_ply, tmp_path / "c.ply", "--preset", target, "--subdivide", "1", *common) == 0
+    assert run("displace", sphere_ply, tmp_path / "d.ply", "--subdivide", "1", *common) == 0
+    assert (tmp_path / "c.ply").read_bytes() == (tmp_path / "d.ply").read_bytes()
+    assert (tmp_path / "a.ply").read_bytes() != (tmp_path / "c.ply").read_bytes()
 
 
 def test_a_preset_that_is_not_utf8_is_a_usage_error(sphere_ply, tmp_path, capsys):
@@ -696,3 +767,83 @@ def test_a_broken_stl_says_it_is_broken(sphere_ply, tmp_path, capsys):
     (tmp_path / "cut.stl").write_bytes(data[: len(data) // 2])  # the triangle count promises more
     assert run("displace", tmp_path / "cut.stl", tmp_path / "out.obj", "--device", "cpu") == 1
     assert "no mesh in it (an empty, truncated or invalid STL file)" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("asked", [[], ["--subdivide", "2"], ["--target-edge-length", "0.02"]])
+def test_the_octave_advice_counts_from_the_mesh_as_given(tmp_path, capsys, asked):
+    # "--subdivide K for all": following it, in the option the user chose, makes every octave fit.
+    import re
+
+    vertices, faces = icosphere(2)
+    src = tmp_path / "sphere.ply"
+    trimesh.Trimesh(vertices, faces, process=False).export(src)
+    assert run("displace", src, tmp_path / "a.ply", "--device", "cpu", *asked) == 0
+    line = capsys.readouterr().err.splitlines()[0]
+    advice = re.search(r"(--subdivide \d+|--target-edge-length [0-9.e-]+)( \(instead of \d+\))? for all", line)
+    assert advice is not None, line
+    assert advice.group(1).split()[0] == (asked[0] if asked else "--subdivide")
+    assert run("displace", src, tmp_path / "b.ply", "--device", "cpu", "--force", *advice.group(1).split()) == 0
+    assert "octaves fit this mesh" not in capsys.readouterr().err
+
+
+def test_the_default_frequency_fits_every_periodic_axis(sphere_ply, tmp_path, capsys):
+    # 0.5 and 0.25 of the diagonal: one frequency holds whole cells across both (it once fit the first only).
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--period", "0.5,0.25,none", "--device", "cpu", "-v") == 0
+    err = capsys.readouterr().err
+    frequency = float(err.split("frequency ")[1].split()[0])
+    diagonal = float(err.split("bounding-box diagonal ")[1].split(",")[0])
+    for fraction in (0.5, 0.25):
+        cells = frequency * fraction * diagonal  # (from values printed to 6 digits)
+        assert round(cells) >= 1 and abs(cells - round(cells)) < 1e-4 * cells, (fraction, cells)
+
+
+@pytest.mark.parametrize("argv, named", [
+    (["--feature-size", "1e-300"], "--feature-size 1e-300 gives the frequency"),
+    (["--period", "1e-300"], "the default feature size with --period"),
+    (["--frequency", "8", "--period", "0.5"], "give --feature-size instead, or --absolute"),
+])
+def test_a_frequency_nobody_typed_is_blamed_on_what_made_it(sphere_ply, tmp_path, capsys, argv, named):
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--device", "cpu", *argv) == 2
+    err = capsys.readouterr().err
+    assert named in err and err.count("\n") == 1, err
+
+
+def test_a_mesh_of_only_zero_area_faces_is_refused_along_normals(tmp_path, capsys):
+    flat = write(tmp_path / "flat.obj", "v 0 0 0\nv 1 0 0\nv 2 0 0\nv 3 0 0\nf 1 2 3\nf 2 3 4\n")  # collinear
+    assert run("displace", flat, tmp_path / "a.obj", "--device", "cpu") == 1
+    err = capsys.readouterr().err
+    assert "every face has zero area" in err and err.count("\n") == 1 and not (tmp_path / "a.obj").exists()
+    assert run("displace", flat, tmp_path / "b.obj", "--direction", "z", "--device", "cpu", "-q") == 0
+
+
+@pytest.mark.parametrize("argv, said", [
+    (["--ridge-offset", "0.5"], "--ridge-offset 0.5 does nothing without --fractal ridged"),
+    (["--warp-octaves", "3"], "--warp-octaves does nothing without --warp"),
+])
+def test_options_that_the_others_make_do_nothing_are_said(sphere_ply, tmp_path, capsys, argv, said):
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--device", "cpu", "-q", *argv) == 0
+    assert f"warning: {said}" in capsys.readouterr().err
+    assert run("displace", sphere_ply, tmp_path / "b.ply", "--device", "cpu", "-q", "--fractal", "ridged",
+               "--warp", "0.3", *argv) == 0
+    assert "does nothing" not in capsys.readouterr().err
+
+
+def test_two_sigterms_close_together_end_with_one_clean_line(sphere_ply, tmp_path):
+    # GNU timeout signals the command, then its process group: the second SIGTERM lands in the first's clean-up.
+    import signal
+    import time
+
+    out = tmp_path / "o.ply"
+    command = subprocess.Popen([sys.executable, "-m", "perlin_warp", "displace", sphere_ply, str(out), "--subdivide", "6",
+                                "--force", "--device", "cpu", "-q"], stderr=subprocess.PIPE, text=True,
+                               env=dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(__file__))))
+    time.sleep(4.0)
+    if command.poll() is not None:
+        pytest.skip("the command ended before the signals")
+    command.send_signal(signal.SIGTERM)
+    time.sleep(0.05)
+    command.send_signal(signal.SIGTERM)
+    _, err = command.communicate(timeout=60)
+    assert command.returncode == 143, err
+    assert err.strip() == "perlin-warp: terminated", err
+    assert sorted(os.listdir(tmp_path)) == ["sphere.ply"]

@@ -43,7 +43,7 @@ def test_command_line_reads_back_as_the_same_settings(argv):
     assert again == values
 
 
-@pytest.mark.parametrize("argv", [a for a in COMMANDS if "none" not in " ".join(a)])
+@pytest.mark.parametrize("argv", COMMANDS)
 def test_preset_reads_back_as_the_same_settings(argv, tmp_path):
     values = parsed(argv)
     path = tmp_path / "p.toml"
@@ -59,9 +59,19 @@ def test_only_changed_options_are_written():
     assert displace_arguments(values) == ["--frequency", "2.0"]
 
 
-def test_preset_refuses_what_toml_cannot_hold():
-    with pytest.raises(ValueError, match="period"):
-        preset_toml(parsed(["--period", "1,none,1"]))
+def test_a_preset_period_with_a_none_axis_is_the_flags_period(tmp_path):
+    # The tuner writes the command line (key c) and the preset (key t) of what it read from a preset.
+    path = tmp_path / "p.toml"
+    path.write_text('period = [0.5, "none", 0.5]\n')
+    from_preset = parsed(["--preset", str(path)])
+    assert from_preset == parsed(["--period", "0.5,none,0.5"])
+    assert displace_arguments(from_preset) == ["--period", "0.5,none,0.5"]
+    assert 'period = [0.5, "none", 0.5]' in preset_toml(from_preset)
+    path.write_text('period = "none"\n')
+    assert parsed(["--preset", str(path)]) == parsed([])
+
+
+def test_unknown_options_are_refused():
     with pytest.raises(ValueError, match="unknown"):
         displace_arguments({"colour": "red"})
 

@@ -103,8 +103,8 @@ def displace_command(values: dict, input_path: str = "IN", output_path: str = "O
 def preset_toml(values: dict, header: str | None = None) -> str:
     """A ``--preset`` TOML file (text) for ``values``: one ``name = value`` line per changed option.
 
-    Raises ValueError for values TOML cannot hold: a ``period`` with a
-    ``none`` axis (TOML has no null; pass that period on the command line).
+    A ``period`` axis that is not periodic is written ``"none"`` (TOML has
+    no null), as the preset reader takes it.
     """
     lines = [f"# {line}" for line in (header or "").splitlines()]
     for name, value in changed_values(values).items():
@@ -118,9 +118,7 @@ def _toml_value(name: str, value) -> str:
     if isinstance(value, str):
         return json.dumps(value)  # a JSON string is a valid TOML basic string
     if isinstance(value, (tuple, list)):
-        if any(v is None for v in value):
-            raise ValueError(f"{name} = {value!r} cannot be written to a TOML preset: TOML has no 'none'")
-        return "[" + ", ".join(_number(v) for v in value) + "]"
+        return "[" + ", ".join('"none"' if v is None else _number(v) for v in value) + "]"
     return _number(value)
 
 

@@ -24,6 +24,7 @@ from . import kept_input
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, save, vertex_mask
 from .options import (
+    DEFAULTS,
     Settings,
     add_common_options,
     add_displace_options,
@@ -148,15 +149,25 @@ def _triangles(loaded):
     return loaded.mesh[1] if loaded.obj is not None else loaded.mesh.faces
 
 
-def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> str:
-    """Render the preview to a new file beside ``preview_path``; returns that file's path."""
+def image_beside(path: str) -> str:
+    """A new temporary name beside the image ``path``, ending in its format's lower-case extension.
+
+    What a picture is rendered to before it is moved into place (so a
+    failed render never replaces an existing picture with part of one).
+    pyvista picks the image writer by the extension, and knows only lower case.
+    """
     import secrets
 
+    folder, name = os.path.split(os.path.abspath(path))
+    stem = os.path.splitext(name)[0]
+    return os.path.join(folder, f".{stem}.{secrets.token_hex(6)}.tmp{extension_of_image(path)}")
+
+
+def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> str:
+    """Render the preview to a new file beside ``preview_path``; returns that file's path."""
     from ..preview import save_preview
 
-    folder, name = os.path.split(os.path.abspath(preview_path))
-    stem, ext = os.path.splitext(name)
-    rendered = os.path.join(folder, f".{stem}.{secrets.token_hex(6)}.tmp{ext}")  # (the extension picks the format)
+    rendered = image_beside(preview_path)
     with progress.stage("preview"):
         try:
             save_preview(loaded.mesh, result, rendered, bump=bump)
@@ -191,6 +202,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     start = time.perf_counter()
     progress = progress or Progress(quiet=True)
     check_options(s)  # bad option values fail before any file is read
+    warn_unused_options(progress, s)
     check_input(input_path)
     check_output(output_path, input_path, force)
     subdividing = s.subdivides
@@ -210,7 +222,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
 
     target_edge_length = target_edge_length_of(s, loaded, diagonal)
     if subdividing and not force:
-        _check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
+        check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
     stage = "prepare" + (" and subdivide" if subdividing else "")
     with progress.warnings_as_lines(PrecisionWarning), progress.stage(stage):
         options = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
@@ -225,6 +237,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                 prepared = prepare_uncopied(loaded.mesh, **options)  # (the loaded mesh is ours: no copy)
         except ValueError as exc:  # the options were checked: this is the mesh's content
             raise CliError(f"{input_path!r}: {exc}") from None
+    check_surface(input_path, prepared, s)
     diagonal = scale_of(prepared, diagonal)
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
@@ -322,7 +335,10 @@ def check_options(s: Settings) -> None:
     from ..displace import check_displace_options
     from ..surface import check_prepare_options
 
-    resolved_noise(s, 1.0)
+    # At a diagonal of 1: relative lengths scale with the mesh, so what fails here fails on every mesh. Not
+    # a relative period with an absolute frequency: whether they fit together depends on each mesh's size.
+    mesh_dependent = s.period is not None and s.frequency is not None and not s.absolute
+    resolved_noise(Settings(dict(s.values, period=None)) if mesh_dependent else s, 1.0)
     try:
         target = None if s.target_edge_length is None else float(s.target_edge_length)
         check_prepare_options(s.weighting, s.subdivide, target, s.crease_angle)
@@ -331,7 +347,24 @@ def check_options(s: Settings) -> None:
         raise UsageError(str(exc)) from None
 
 
-def _check_output_size(path: str, loaded, subdivide: int, target_edge_length: float | None) -> None:
+def warn_unused_options(progress, s: Settings) -> None:
+    """A warning line for each option given that the others make do nothing (it was likely meant to)."""
+    if s.ridge_offset != DEFAULTS["ridge_offset"] and s.fractal != "ridged":
+        progress.warn(f"--ridge-offset {s.ridge_offset:g} does nothing without --fractal ridged")
+    if s.warp_octaves is not None and not s.warp:
+        progress.warn("--warp-octaves does nothing without --warp")
+
+
+def check_surface(path: str, prepared, s: Settings) -> None:
+    """CliError when no vertex has a normal to move along: every face is degenerate (zero area)."""
+    along_normals = s.direction == "normal" or s.bump
+    if along_normals and prepared.n_triangles and not prepared.normals_valid.numpy().any():
+        raise CliError(f"{path!r}: every face has zero area, so no vertex has a normal to displace along "
+                       "(--direction x, y, z or a vector moves them anyway)")
+
+
+def check_output_size(path: str, loaded, subdivide: int, target_edge_length: float | None,
+                      advice: str = "pass --force to make it anyway, or subdivide less") -> None:
     """UsageError when subdividing would make more than MAX_OUTPUT_VERTICES vertices (``--force`` skips this)."""
     from ..surface import DEFAULT_MAX_TRIANGLES
     from ..subdivision import subdivision_levels
@@ -350,7 +383,7 @@ def _check_output_size(path: str, loaded, subdivide: int, target_edge_length: fl
         raise UsageError(
             f"subdividing {path!r} {levels} times would make about {out_vertices / 1e6:.1f}M vertices and "
             f"{out_triangles / 1e6:.1f}M triangles (~{out_vertices * OBJ_BYTES_PER_VERTEX / 1e9:.1f} GB as OBJ); "
-            "pass --force to make it anyway, or subdivide less"
+            f"{advice}"
         )
 
 
@@ -436,9 +469,9 @@ def report_octaves(progress: Progress, s, noise, resolved, amplitude, prepared, 
     progress.note("octave weights after anti-aliasing: " + ", ".join(f"{w:.2f}" for w in weights))
     fit = float(sum(weights))
     levels = _levels_for_all_octaves(s, noise, diagonal, edge) if s.antialias else 0
-    more = f"--subdivide {levels}" if levels is not None else "a larger --feature-size"
+    more = _finer_mesh(s, levels, edge, diagonal) if levels is not None else "a larger --feature-size"
     if first_octave_fades(noise, edge, s.antialias):
-        advice = (f"subdivide first (--subdivide {levels}, or --target-edge-length), or use a larger --feature-size"
+        advice = (f"subdivide first ({_finer_mesh(s, levels, edge, diagonal)}), or use a larger --feature-size"
                   if levels is not None else "use a larger --feature-size (or subdivide, with --target-edge-length)")
         progress.warn(
             f"the mesh is too coarse for this feature size: features of {wavelength:.4g} span under "
@@ -447,6 +480,19 @@ def report_octaves(progress: Progress, s, noise, resolved, amplitude, prepared, 
     elif fit < noise.octaves - 1e-9:
         progress.tell(f"{fit:.1f} of {noise.octaves} octaves fit this mesh (finer ones would alias); {more} for all")
     return fit, levels if levels is not None else -1
+
+
+def _finer_mesh(s, levels: int, edge: float, diagonal: float) -> str:
+    """The option that subdivides ``levels`` more times than this command did (``edge``: the mean edge now).
+
+    Counted from the mesh as given, in the option the user chose: ``--subdivide N`` with what was asked
+    added, or ``--target-edge-length`` (in the user's units) when that was the one given.
+    """
+    if s.target_edge_length is not None:
+        target = edge / 2**levels / (1.0 if s.absolute else diagonal)
+        return f"--target-edge-length {target:.3g}"
+    asked = int(s.subdivide)
+    return f"--subdivide {asked + levels}" + (f" (instead of {asked})" if asked else "")
 
 
 def _levels_for_all_octaves(s, noise, diagonal: float, edge: float) -> int | None:

@@ -27,13 +27,23 @@ class Terminated(KeyboardInterrupt):
 # lazy imports catch BaseException and would swallow the KeyboardInterrupt (the command then ran to
 # its end and wrote its output).
 _signal_received = None
+_signal_time = None
+# A signal this soon after the one being handled is not raised again: GNU timeout sends SIGTERM to the
+# command and then to its process group, and a second raise inside the first one's clean-up printed
+# "Exception ignored ... Terminated" with a traceback. Later ones raise (a swallowed first one must not
+# leave the command deaf to Ctrl-C).
+REPEAT_SECONDS = 2.0
 
 
 def _raise_for_signal(signum, frame):
     import signal
+    import time
 
-    global _signal_received
-    _signal_received = signum
+    global _signal_received, _signal_time
+    now = time.monotonic()
+    if _signal_time is not None and now - _signal_time < REPEAT_SECONDS:
+        return
+    _signal_received, _signal_time = signum, now
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 

@@ -10,6 +10,7 @@ so one command suits a 30-unit ant and a 1500-unit airplane alike.
 from __future__ import annotations
 
 import argparse
+import fractions
 import math
 import re
 import sys
@@ -196,26 +197,41 @@ def _read_preset(path: str) -> dict:
         raise UsageError(f"cannot read preset {path!r}: {exc.strerror}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise UsageError(f"preset {path!r} is not valid TOML: {exc}") from None
-    flat = {}
+    items = []
     for key, value in data.items():
         if isinstance(value, dict):  # [noise] / [displace] tables are just grouping
-            flat.update(value)
+            items += value.items()
         else:
-            flat[key] = value
-    result = {}
-    for key, value in flat.items():
+            items.append((key, value))
+    result, keys = {}, {}
+    for key, value in items:
         name = key.replace("-", "_")
         if name not in DEFAULTS:
             raise UsageError(f"preset {path!r}: unknown option {key!r} (known: {', '.join(sorted(DEFAULTS))})")
+        if name in keys:  # in two tables, or as feature-size and feature_size: which one was meant?
+            raise UsageError(f"preset {path!r}: {key} is given twice (as {keys[name]!r} too): keep one")
+        keys[name] = key
         result[name] = tuple(value) if isinstance(value, list) else value
         _check_preset_value(path, key, name, result[name])
+    for a, b in _EXCLUSIVE:
+        if result.get(a) not in (None, 0) and result.get(b) is not None:  # (subdivide = 0 subdivides nothing)
+            raise UsageError(f"preset {path!r}: give {keys[a]} or {keys[b]}, not both")
+    if isinstance(result.get("period"), tuple):  # "none" axes as None, as --period gives them
+        result["period"] = tuple(None if isinstance(v, str) else v for v in result["period"])
+    elif isinstance(result.get("period"), str):
+        result["period"] = None
     return result
+
+
+# Pairs of options of which one at most applies: a preset gives one at most, and a flag wins over the
+# other one from a preset.
+_EXCLUSIVE = (("subdivide", "target_edge_length"), ("frequency", "feature_size"))
 
 
 # Preset values and the batch API's keywords skip argparse's types: the options whose values nothing
 # later checks as strictly.
 _FLAGS = ("bump", "antialias", "weld", "absolute")
-_POSITIVE = ("frequency", "feature_size")
+_POSITIVE = ("frequency", "feature_size", "target_edge_length")
 
 
 def option_problem(name: str, value) -> str | None:
@@ -267,9 +283,11 @@ def settings(args: argparse.Namespace) -> Settings:
         given = getattr(args, name, None)
         if given is not None:
             values[name] = given
-    # A frequency wins over a feature size, except a preset's frequency over --feature-size.
-    if preset.get("frequency") is not None and getattr(args, "feature_size", None) is not None:
-        values["frequency"] = None
+    # A flag wins over the other of its pair given by the preset (--feature-size over its frequency, ...).
+    for pair in _EXCLUSIVE:
+        for flag, other in (pair, pair[::-1]):
+            if getattr(args, flag, None) is not None and other in preset and getattr(args, other, None) is None:
+                values[other] = DEFAULTS[other]
     return Settings(values)
 
 
@@ -308,20 +326,42 @@ def resolved_noise(s: Settings, diagonal: float, mean_edge_length: float = 0.0) 
             warp_octaves=s.warp_octaves,
         )
     except ValueError as exc:
+        message = str(exc)
+        if message.startswith("Noise.frequency = ") and s.frequency is None:
+            # The frequency nobody typed: name what made it (a feature size, or the default and a period).
+            source = (f"--feature-size {s.feature_size!r}" if s.feature_size is not None
+                      else "the default feature size" + (f" with --period {s.period!r}" if period else ""))
+            message = re.sub(r"^Noise\.frequency = (\S+) is invalid", rf"{source} gives the frequency \1, which is invalid",
+                             message)
         # "Noise.ridge_offset = ..." -> "--ridge-offset = ...": name the flag the user typed.
-        message = re.sub(r"Noise\.(\w+)", lambda m: "--" + m.group(1).replace("_", "-"), str(exc))
+        message = re.sub(r"Noise\.(\w+)", lambda m: "--" + m.group(1).replace("_", "-"), message)
+        if message.startswith("--period") and s.frequency is not None and not s.absolute:
+            message += (" (a relative --period is a fraction of each mesh's diagonal, a --frequency is not: give "
+                        "--feature-size instead, or --absolute)")
         raise UsageError(message) from None
     return noise, {"frequency": frequency, "feature size": 1.0 / frequency, "period": period}
 
 
 def _whole_cells(frequency: float, period) -> float:
-    """A default frequency nudged down so that the first periodic axis holds a whole number of cells."""
+    """A default frequency nudged down so that every periodic axis holds a whole number of cells.
+
+    Periods in simple ratios (0.5 and 0.25; 3 and 2) share such frequencies:
+    the cells across the first periodic axis are then a multiple of each
+    ratio's denominator. Periods in no ratio of denominator up to 1000 share
+    none; only the first axis is then made whole (and Noise says what is wrong).
+    """
     if period is None:
         return frequency
-    first = next((p for p in period if p is not None), None)
-    if first is None:  # "none" on every axis: not periodic
+    axes = [p for p in period if p is not None]
+    if not axes:  # "none" on every axis: not periodic
         return frequency
-    return max(1, math.floor(first * frequency)) / first
+    first = axes[0]
+    step = 1
+    for p in axes[1:]:
+        ratio = fractions.Fraction(p / first).limit_denominator(1000)
+        if abs(float(ratio) - p / first) <= 1e-9 * (p / first):
+            step = math.lcm(step, ratio.denominator)
+    return max(step, math.floor(first * frequency / step) * step) / first
 
 
 def _as_triple(value):

@@ -13,14 +13,19 @@ import warnings
 from ..displace import CoarseMeshWarning
 from ..surface import PrecisionWarning
 from .displace_cmd import (
+    check_options,
+    check_output_size,
+    check_surface,
     checked_diagonal,
     compiling_ahead,
     device_option,
     extension_of_image,
     help_formatter,
+    image_beside,
     report_octaves,
     scale_of,
     target_edge_length_of,
+    warn_unused_options,
 )
 from .errors import CliError, UsageError
 from .files import check_input, check_output, load, vertex_mask
@@ -95,7 +100,8 @@ def run(args) -> int:
     s = settings(args)
     progress = Progress(quiet=args.quiet, verbose=args.verbose)
     _check_args(args)
-    resolved_noise(s, 1.0)  # bad noise options fail before any file is read, as in displace
+    check_options(s)  # bad option values fail before any file is read, as in displace
+    warn_unused_options(progress, s)
     check_input(args.input)
     from .. import preview as preview_module  # no VTK yet: pyvista is imported when drawing
 
@@ -110,12 +116,16 @@ def run(args) -> int:
         loaded = load(args.input, faithful_obj=True)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(args.input, loaded.vertices)
+    if s.subdivides:  # as displace's, without its --force: a window of millions of vertices is no preview
+        check_output_size(args.input, loaded, int(s.subdivide), target_edge_length_of(s, loaded, diagonal),
+                          advice="subdivide less (perlin-warp displace --force makes such a mesh)")
 
     try:
         import pyvista  # noqa: F401  (say it before the work, not after)
     except ImportError:
         raise CliError("the preview needs pyvista: pip install pyvista") from None
     prepared = _prepare(args, s, loaded, diagonal, progress)
+    check_surface(args.input, prepared, s)
     diagonal = scale_of(prepared, diagonal)  # (as displace does: vertices no face uses do not count)
     noise, resolved = resolved_noise(s, diagonal, prepared.mean_edge_length)
     amplitude = resolved_amplitude(s, diagonal, noise)
@@ -125,6 +135,8 @@ def run(args) -> int:
     if scalars == "resolution" and not args.tune:
         del options["normals"]  # the resolution view compares both kinds itself
 
+    # A screenshot is rendered beside its place and moved there: a failed render leaves the old picture.
+    shot = image_beside(args.screenshot) if args.screenshot else None
     with progress.stage("render"), warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("ignore", CoarseMeshWarning)  # report_octaves has said it
         try:
@@ -133,14 +145,21 @@ def run(args) -> int:
             else:
                 shown = preview_module.preview(
                     prepared, noise=noise, amplitude=amplitude, bump=bool(s.bump), scalars=scalars, up=args.up,
-                    screenshot=args.screenshot, show_normals=args.show_normals, **options,
+                    screenshot=shot, show_normals=args.show_normals, **options,
                 )  # fmt: skip
-                if not args.screenshot:
+                if shot is None:
                     shown.show()
+                else:
+                    os.replace(shot, args.screenshot)
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         except RuntimeError as exc:
             raise CliError(f"cannot render: {exc}") from None
+        except OSError as exc:
+            raise CliError(f"cannot write {args.screenshot!r}: {exc.strerror or exc}") from None
+        finally:
+            if shot is not None and os.path.exists(shot):
+                os.unlink(shot)
     for message in dict.fromkeys(str(w.message) for w in caught):  # one clean line each, in order
         progress.warn(message)
     if args.screenshot and not args.quiet:
@@ -165,8 +184,8 @@ def _prepare(args, s, loaded, diagonal, progress):
 
                 return prepare_on_device(mesh, **kwargs)
             return pw.prepare(mesh, **kwargs)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+        except ValueError as exc:  # the options were checked: this is the mesh's content, as in displace
+            raise CliError(f"{args.input!r}: {exc}") from None
 
 
 def _tune(args, s, prepared, noise, amplitude, scalars, diagonal, options) -> None:
