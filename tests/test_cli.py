@@ -837,13 +837,14 @@ def test_two_sigterms_close_together_end_with_one_clean_line(sphere_ply, tmp_pat
     command = subprocess.Popen([sys.executable, "-m", "perlin_warp", "displace", sphere_ply, str(out), "--subdivide", "6",
                                 "--force", "--device", "cpu", "-q"], stderr=subprocess.PIPE, text=True,
                                env=dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(__file__))))
-    time.sleep(4.0)
+    time.sleep(2.0)  # (imports take about 1 s; the 2.6M-vertex subdivision, displacement and save some more)
     if command.poll() is not None:
         pytest.skip("the command ended before the signals")
     command.send_signal(signal.SIGTERM)
     time.sleep(0.05)
     command.send_signal(signal.SIGTERM)
     _, err = command.communicate(timeout=60)
-    assert command.returncode == 143, err
+    # 143, or killed by the second SIGTERM once Python's exit has reset its handler (a shell sees 143 too).
+    assert command.returncode in (143, -signal.SIGTERM), err
     assert err.strip() == "perlin-warp: terminated", err
     assert sorted(os.listdir(tmp_path)) == ["sphere.ply"]

@@ -8,7 +8,10 @@ topology changes (subdivision) or the formats differ, the mesh travels as a
 trimesh.Trimesh (vertices split at UV seams, per-vertex UVs). OBJ -> OBJ with
 subdivision then writes each input face's triangles where that face was, so
 ``usemtl`` / ``g`` / ``o`` / ``s`` and ``mtllib`` still apply
-(:func:`perlin_warp.obj.subdivided_obj`); other formats are written by trimesh.
+(:func:`perlin_warp.obj.subdivided_obj`). OFF and PLY are written by
+:mod:`perlin_warp.cli.mesh_formats` (OFF coordinates that read back exactly;
+PLY positions in the input's precision, and a PLY input's own properties kept
+while its topology is), STL and GLB by trimesh.
 """
 
 from __future__ import annotations
@@ -85,6 +88,12 @@ class LoadedMesh:
     # Whether reading it also looked at other files (a PLY's texture image, a glTF buffer): trimesh asked
     # its resolver for them.
     read_other_files: bool = False
+    # The float type of the file's positions, which a PLY output writes them in: float64 for text (OBJ,
+    # OFF) and double PLY, float32 for STL, glTF and float PLY.
+    vertex_dtype: np.dtype = np.dtype(np.float64)
+    # An OBJ read for a topology change, with numbers after x y z on its v lines (colours): for each of the
+    # trimesh's vertices (split at UV seams), the v line it comes from (-1: used by no triangle).
+    source_vertex: np.ndarray | None = None
 
     @property
     def vertices(self) -> np.ndarray:
@@ -120,10 +129,40 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
     import trimesh
 
     vertices, triangles, texcoords, normals = split_by_texcoords(obj)
+    obj_triangles, triangle_face = obj.triangles()
+    source_vertex = None if obj._v_extra is None else _source_vertices(triangles, obj_triangles, len(vertices))
     visual = trimesh.visual.TextureVisuals(uv=texcoords[:, :2]) if texcoords is not None else None
+    if visual is None and source_vertex is not None:
+        visual = _obj_colours(obj._v_extra, source_vertex)
     mesh = trimesh.Trimesh(vertices, triangles, vertex_normals=normals, visual=visual, process=False, validate=False)
     raise_if_signalled()
-    return LoadedMesh(path, mesh, None, len(vertices), n_faces, source_obj=obj, triangle_face=obj.triangles()[1])
+    return LoadedMesh(path, mesh, None, len(vertices), n_faces, source_obj=obj, triangle_face=triangle_face,
+                      source_vertex=source_vertex)
+
+
+def _source_vertices(split_triangles: np.ndarray, obj_triangles: np.ndarray, n: int) -> np.ndarray:
+    """For each vertex of :func:`perlin_warp.obj.split_by_texcoords`, the OBJ ``v`` it is a copy of (-1: none).
+
+    Both triangulations fan the same faces in the same order, so corner ``k``
+    of triangle ``i`` is the same face corner in each: the split vertex there
+    is a copy of the ``v`` there. (A split vertex only polygons of under 3
+    corners use is in no triangle.)
+    """
+    source = np.full(n, -1, np.int64)
+    source[np.asarray(split_triangles).reshape(-1)] = np.asarray(obj_triangles).reshape(-1)
+    return source
+
+
+def _obj_colours(extra: np.ndarray, source_vertex: np.ndarray):
+    """``v x y z r g b [a]`` colours as trimesh vertex colours of the split vertices; None unless every line has them in 0..1."""
+    import trimesh
+
+    if extra.shape[1] not in (3, 4):
+        return None  # other numbers than a colour
+    colours = extra[np.maximum(source_vertex, 0)]
+    if not (np.isfinite(colours).all() and (colours >= 0).all() and (colours <= 1).all()):
+        return None
+    return trimesh.visual.ColorVisuals(vertex_colors=colours)
 
 
 def _load_trimesh(path: str) -> LoadedMesh:
@@ -155,7 +194,23 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
-                      read_other_files=bool(resolver.asked))
+                      read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded))
+
+
+def _vertex_dtype(path: str, mesh) -> np.dtype:
+    """The float type ``path`` holds its positions in (trimesh reads all of them as float64)."""
+    kind = extension(path)
+    if kind == ".off":
+        return np.dtype(np.float64)  # text
+    if kind != ".ply":
+        return np.dtype(np.float32)  # STL and glTF positions are float32
+    spelled = mesh.metadata.get("_ply_raw", {}).get("vertex", {}).get("properties", {})
+    try:
+        types = [np.dtype(spelled[name]) for name in ("x", "y", "z")]
+    except (KeyError, TypeError):
+        return np.dtype(np.float32)
+    # float32 holds float and the small integer types exactly; double, int and int64 need float64.
+    return np.dtype(np.float64) if np.result_type(np.float32, *types).itemsize >= 8 else np.dtype(np.float32)
 
 
 def _recording_resolver(path: str):
@@ -191,16 +246,22 @@ COLOUR_CHANNELS = {"red": 0, "green": 1, "blue": 2, "alpha": 3}
 def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     """Per-vertex strength from the file: a vertex colour channel or a named vertex attribute, as float64 (n,).
 
-    Colours stored as 0..255 integers are divided by 255 (OBJ ``v x y z r g b``
-    colours are 0..1 already). Raises CliError naming what the file has.
+    One value per vertex of ``loaded.mesh``. Colours stored as 0..255
+    integers are divided by 255 (OBJ ``v x y z r g b`` colours are 0..1
+    already, and are read as written, also when the OBJ was split at UV seams
+    for a topology change). Raises CliError naming what the file has.
     """
     key = name.lower()
-    if loaded.obj is not None:
-        extra = getattr(loaded.obj, "_v_extra", None)
+    obj = loaded.obj if loaded.obj is not None else loaded.source_obj
+    if obj is not None:
+        extra = getattr(obj, "_v_extra", None)
         if key in COLOUR_CHANNELS and extra is not None and extra.shape[1] >= 3 and COLOUR_CHANNELS[key] < extra.shape[1]:
-            values = extra[:, COLOUR_CHANNELS[key]]
+            values = extra[:, COLOUR_CHANNELS[key]].astype(np.float64)
             if np.isfinite(values).all():
-                return values.astype(np.float64)
+                if loaded.obj is None:  # the vertices were split at UV seams: each copy takes its v line's value
+                    source = loaded.source_vertex
+                    values = np.where(source >= 0, values[np.maximum(source, 0)], 0.0)
+                return values
         raise CliError(f"{loaded.path!r} has no vertex colour {name!r} (OBJ colours are 'v x y z r g b' lines)")
     mesh = loaded.mesh
     if key in COLOUR_CHANNELS:
@@ -208,12 +269,18 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
             raise CliError(f"{loaded.path!r} has no vertex colours to take {name!r} from")
         return np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, COLOUR_CHANNELS[key]] / 255.0
     attributes = {k: v for k, v in mesh.vertex_attributes.items()}
-    raw = mesh.metadata.get("_ply_raw", {}).get("vertex", {}).get("data")
-    if raw is not None and getattr(raw, "dtype", None) is not None and raw.dtype.names:
-        attributes.update({k: raw[k] for k in raw.dtype.names if k not in ("x", "y", "z")})
-    elif isinstance(raw, dict):  # trimesh keeps an ASCII PLY's properties as a dict of arrays
-        attributes.update({k: v for k, v in raw.items() if k not in ("x", "y", "z")})
+    source, one_for_one = _ply_source(mesh)
+    vertex = next((e for e in source if e.name == "vertex"), None)
+    properties = {p.name: p for p in vertex.properties if p.name not in ("x", "y", "z")} if vertex else {}
+    if name in properties and name not in attributes:
+        if not one_for_one:
+            raise CliError(f"{loaded.path!r}: its vertices were split at texture seams when read, so its vertex "
+                           f"attribute {name!r} no longer matches them (a colour channel still does)")
+        if properties[name].values is None:
+            raise CliError(f"vertex attribute {name!r} of {loaded.path!r} is a list of varying length, not one value")
+        attributes[name] = properties[name].values
     if name not in attributes:
+        attributes.update(properties)  # (for the names only)
         known = ", ".join(sorted(attributes)) or "none"
         raise CliError(f"{loaded.path!r} has no vertex attribute {name!r} (it has: {known}; or a colour channel: "
                        f"{', '.join(COLOUR_CHANNELS)})")
@@ -221,6 +288,27 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     if values.shape[1] != 1:
         raise CliError(f"vertex attribute {name!r} of {loaded.path!r} has {values.shape[1]} values per vertex, not 1")
     return values[:, 0]
+
+
+def _ply_source(mesh) -> tuple[list, bool]:
+    """A PLY input's elements (:func:`perlin_warp.cli.mesh_formats.read_ply_elements`; [] for other files),
+    and whether its vertex rows are ``mesh``'s vertices, one for one.
+
+    They are unless trimesh split the vertices at texture seams as it read
+    them (a PLY with per-face UVs): then the positions differ.
+    """
+    from .mesh_formats import read_ply_elements
+
+    raw = getattr(mesh, "metadata", {}).get("_ply_raw")
+    if not raw:
+        return [], False
+    source = read_ply_elements(raw)
+    vertex = next((e for e in source if e.name == "vertex"), None)
+    columns = [vertex.get(c) for c in ("x", "y", "z")] if vertex is not None else [None]
+    if any(c is None or c.values is None or c.values.ndim != 1 for c in columns) or vertex.size != len(mesh.vertices):
+        return source, False
+    positions = np.stack([c.values for c in columns], axis=1).astype(np.float64)
+    return source, bool(np.array_equal(positions, np.asarray(mesh.vertices)))
 
 
 def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False,
@@ -263,10 +351,71 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
     for name, values in (("vertices", mesh.vertices), ("normals", mesh.vertex_normals)):
         if not np.isfinite(np.asarray(values)).all():  # (the OBJ writer refuses them itself)
             raise CliError(f"the result's {name} are not all finite: nothing written to {path!r}")
-    data = mesh.export(file_type=extension(path)[1:])
+    if extension(path) == ".off":
+        from .mesh_formats import off_bytes
+
+        data = off_bytes(mesh.vertices, mesh.faces)  # (trimesh's OFF rounds to 10 decimal places)
+    elif extension(path) == ".ply":
+        data = _ply_bytes(loaded, mesh, header)
+    else:
+        data = mesh.export(file_type=extension(path)[1:])
     raise_if_signalled()
     write_atomically(path, data if isinstance(data, bytes) else data.encode())
     return len(mesh.vertices), len(mesh.faces)
+
+
+def _ply_bytes(loaded: LoadedMesh, result, header: str) -> bytes:
+    """``result`` as PLY: positions in the input's precision, a PLY input's properties kept with its topology.
+
+    The input's own vertex (and face) properties are carried, unchanged, when
+    the result has the input's vertices and triangles (no subdivision, no
+    vertices split at creases) and the file's rows are those vertices (and
+    triangles). Otherwise they are left out with one warning naming them: a
+    new topology carries positions, normals, colours, UVs and the height only
+    (:func:`perlin_warp.displace` interpolates no more for a file). The height
+    never takes the name of one of the input's properties (``height`` becomes
+    ``perlin_warp_height``, with a warning, as in the API).
+    """
+    from .._warn import warn
+    from ..meshes import HEIGHT, HEIGHT_KEY, SubdivisionWarning
+    from .mesh_formats import listed, result_ply
+
+    source_mesh = loaded.mesh
+    source, one_for_one = _ply_source(source_mesh)
+    same_topology = (len(result.vertices) == len(source_mesh.vertices)
+                     and np.array_equal(np.asarray(result.faces), np.asarray(source_mesh.faces)))
+    keep_vertices = same_topology and one_for_one
+    keep_faces = keep_vertices and _face_rows_match(source, np.asarray(source_mesh.faces))
+    written = result_ply(result, loaded.vertex_dtype, source=source, keep_vertices=keep_vertices,
+                         keep_faces=keep_faces, comments=[header])
+    if written.height_name is not None:
+        ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
+        kept = "it is kept, and " if keep_vertices else ""
+        warn(f"{loaded.path!r} already has a vertex property {ours!r} of its own: {kept}the displacement is "
+             f"stored as {written.height_name!r}", UserWarning)
+    if written.dropped:
+        what = listed(written.dropped)
+        if not same_topology:
+            warn(f"the new topology (--subdivide / --target-edge-length / --crease-angle) leaves out the {what} "
+                 f"of {loaded.path!r}: only positions, normals, colours, texture coordinates and the height are "
+                 "carried to the new vertices", SubdivisionWarning)
+        elif not one_for_one:
+            warn(f"the PLY output leaves out the {what} of {loaded.path!r}: its vertices were split at texture "
+                 "seams when read, so they no longer match the file's rows", UserWarning)
+        else:
+            warn(f"the PLY output leaves out the {what} of {loaded.path!r}: they cannot be written back as read "
+                 "(lists of varying length, or faces read as triangles)", UserWarning)
+    return written.data
+
+
+def _face_rows_match(source: list, triangles: np.ndarray) -> bool:
+    """Whether the input's face rows are ``triangles``, one for one (not polygons trimesh triangulated)."""
+    face = next((e for e in source if e.name == "face"), None)
+    if face is None or face.size != len(triangles):
+        return False
+    indices = next((p for p in face.properties if p.name in ("vertex_indices", "vertex_index")), None)
+    return (indices is not None and indices.values is not None and indices.values.shape == triangles.shape
+            and bool(np.array_equal(indices.values, triangles)))
 
 
 def _fan_corners(face_offsets: np.ndarray) -> np.ndarray:

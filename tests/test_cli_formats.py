@@ -1,0 +1,336 @@
+"""The CLI's OFF and PLY outputs and OBJ colour masks, in-process.
+
+OFF coordinates read back as the exact result at any scale, PLY keeps the
+input's precision and its own properties, and ``--mask red`` reads an OBJ's
+``v x y z r g b`` colours on every path. Files are written and read back here
+with numpy and trimesh's readers, independently of the writers under test.
+"""
+
+import warnings
+
+import numpy as np
+import pytest
+import trimesh
+from meshes_for_tests import icosphere
+
+from perlin_warp.cli import main
+from perlin_warp.meshes import SubdivisionWarning
+
+FAST = ["--device", "cpu", "-q"]
+# Explicit settings: the same noise whatever the output format or the path through the CLI.
+FIXED = ["--absolute", "--feature-size", "0.7", "--amplitude", "0.1", "--no-antialias", "--seed", "3"]
+
+
+def run(*argv):
+    return main([str(a) for a in argv])
+
+
+def write_ply(path, elements: dict, fmt="binary_little_endian"):
+    """A binary PLY written here with numpy: ``elements`` is {element: {property: (ply type, values)}}.
+
+    (n,) values are one number per row, (n, k) ones a ``list uchar`` property of k.
+    """
+    endian = ">" if fmt == "binary_big_endian" else "<"
+    types = {"float": "f4", "double": "f8", "short": "i2", "uchar": "u1", "int": "i4"}
+    header, blobs = ["ply", f"format {fmt} 1.0"], []
+    for name, columns in elements.items():
+        n = len(next(iter(columns.values()))[1])
+        header.append(f"element {name} {n}")
+        fields = []
+        for prop, (kind, values) in columns.items():
+            if np.ndim(values) == 2:
+                header.append(f"property list uchar {kind} {prop}")
+                fields += [(prop + "_n", "u1"), (prop, endian + types[kind], (np.shape(values)[1],))]
+            else:
+                header.append(f"property {kind} {prop}")
+                fields.append((prop, endian + types[kind]))
+        rows = np.zeros(n, dtype=fields)
+        for prop, (_, values) in columns.items():
+            rows[prop] = values
+            if prop + "_n" in rows.dtype.names:
+                rows[prop + "_n"] = np.shape(values)[1]
+        blobs.append(rows.tobytes())
+    with open(path, "wb") as f:
+        f.write(("\n".join(header + ["end_header"]) + "\n").encode() + b"".join(blobs))
+    return str(path)
+
+
+def mesh_ply(path, vertices, faces, kind="double"):
+    vertex = {c: (kind, vertices[:, j]) for j, c in enumerate("xyz")}
+    return write_ply(path, {"vertex": vertex, "face": {"vertex_indices": ("int", faces)}})
+
+
+def ply_header(path) -> list[str]:
+    data = open(path, "rb").read()
+    return [line for line in data[:data.index(b"end_header")].decode().splitlines() if not line.startswith("comment")]
+
+
+def ply_raw(path):
+    """trimesh's reading of a PLY's elements: {element: structured array}."""
+    raw = trimesh.load(path, process=False).metadata["_ply_raw"]
+    return {name: element["data"] for name, element in raw.items()}
+
+
+def read_off(path):
+    """The text of an OFF file, parsed here: (first two lines, vertices float64, face rows int)."""
+    lines = open(path).read().splitlines()
+    n, m, _ = (int(t) for t in lines[1].split())
+    vertices = np.array([line.split() for line in lines[2:2 + n]], dtype=np.float64)
+    faces = np.array([line.split() for line in lines[2 + n:2 + n + m]], dtype=np.int64)
+    assert len(lines) == 2 + n + m
+    return lines[:2], vertices, faces
+
+
+def obj_vertices(path):
+    return np.array([line.split()[1:4] for line in open(path) if line.startswith("v ")], dtype=np.float64)
+
+
+def vertices_of(path):
+    return obj_vertices(path) if str(path).endswith(".obj") else np.asarray(trimesh.load(path, process=False).vertices)
+
+
+# --------------------------------------------------------------------------- OFF
+
+
+@pytest.mark.parametrize("scale", [1e-30, 1e-20, 1e-6, 1e20, 1e30])
+def test_off_holds_the_exact_result_at_any_scale(tmp_path, scale):
+    v, f = icosphere(2)
+    src = mesh_ply(tmp_path / "in.ply", v * scale, f)
+    assert run("displace", src, tmp_path / "out.off", *FAST) == 0
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 0
+    head, off, faces = read_off(tmp_path / "out.off")
+    # The OBJ writer (Ryu, in Warp kernels) writes the shortest decimal of each float64 result: an independent
+    # writer of the same values.
+    np.testing.assert_array_equal(off, obj_vertices(tmp_path / "out.obj"))
+    moved = np.abs(off / scale - v).max()
+    assert 1e-3 < moved < 0.5  # displaced, and at this scale (a rounding to 10 places would leave 0 or noise)
+    assert head == ["OFF", f"{len(v)} {len(f)} 0"]  # trimesh's layout
+    np.testing.assert_array_equal(faces, np.column_stack([np.full(len(f), 3), f]))
+    np.testing.assert_array_equal(np.asarray(trimesh.load(tmp_path / "out.off", process=False).vertices), off)
+
+
+def test_an_off_bump_holds_the_input_positions_exactly(tmp_path):
+    v, f = icosphere(2)
+    v = v * 1e-20 + 3e-19  # digits far below 10 decimal places
+    src = mesh_ply(tmp_path / "in.ply", v, f)
+    assert run("displace", src, tmp_path / "out.off", "--bump", *FAST) == 0
+    _, off, _ = read_off(tmp_path / "out.off")
+    np.testing.assert_array_equal(off, v)
+    # and it reads back as a mesh of its own size
+    assert run("displace", tmp_path / "out.off", tmp_path / "again.off", *FAST) == 0
+
+
+def test_off_writes_no_colours_as_trimesh_does(tmp_path):
+    sphere = trimesh.Trimesh(*icosphere(1), process=False)
+    sphere.visual.vertex_colors = np.tile([255, 0, 0, 255], (len(sphere.vertices), 1)).astype(np.uint8)
+    src = tmp_path / "painted.ply"
+    sphere.export(src)
+    assert run("displace", src, tmp_path / "out.off", *FAST) == 0
+    theirs = trimesh.exchange.off.export_off(trimesh.load(tmp_path / "out.off", process=False))
+    ours = open(tmp_path / "out.off").read()
+    assert [len(line.split()) for line in ours.splitlines()] == [len(line.split()) for line in theirs.splitlines()]
+
+
+# --------------------------------------------------------------------------- PLY precision
+
+
+def geo_sphere():
+    """A 10 m sphere 200 km from the origin: float32 would move it by up to 8 mm."""
+    v, f = icosphere(3)
+    return v * 10 + np.array([200000.123456, 200000.654321, 100.0]), f
+
+
+def test_a_double_ply_stays_double_and_a_bump_keeps_its_positions(tmp_path):
+    v, f = geo_sphere()
+    src = mesh_ply(tmp_path / "geo.ply", v, f)
+    assert run("displace", src, tmp_path / "bump.ply", "--bump", *FAST) == 0
+    assert ply_header(tmp_path / "bump.ply")[3:6] == ["property double x", "property double y", "property double z"]
+    np.testing.assert_array_equal(vertices_of(tmp_path / "bump.ply"), v)
+    # displaced: the same float64 values as the OBJ writer's shortest decimals
+    assert run("displace", src, tmp_path / "out.ply", *FAST) == 0
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 0
+    np.testing.assert_array_equal(vertices_of(tmp_path / "out.ply"), obj_vertices(tmp_path / "out.obj"))
+
+
+def test_a_float_ply_stays_float(tmp_path):
+    v, f = icosphere(2)
+    v32 = v.astype(np.float32)
+    src = mesh_ply(tmp_path / "in.ply", v32, f, "float")
+    assert run("displace", src, tmp_path / "bump.ply", "--bump", *FAST) == 0
+    assert ply_header(tmp_path / "bump.ply")[3:6] == ["property float x", "property float y", "property float z"]
+    np.testing.assert_array_equal(vertices_of(tmp_path / "bump.ply"), v32)
+    assert run("displace", src, tmp_path / "out.ply", *FAST) == 0
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 0
+    np.testing.assert_array_equal(vertices_of(tmp_path / "out.ply"),
+                                  obj_vertices(tmp_path / "out.obj").astype(np.float32).astype(np.float64))
+
+
+# --------------------------------------------------------------------------- PLY properties
+
+
+def painted_ply(tmp_path, name="in.ply"):
+    """An ASCII PLY with a 'height' of its own, a 'quality', and a face property."""
+    v, f = icosphere(2)
+    lines = ["ply", "format ascii 1.0", f"element vertex {len(v)}", "property float x", "property float y",
+             "property float z", "property float height", "property float quality", f"element face {len(f)}",
+             "property list uchar int vertex_indices", "property uchar flags", "end_header"]
+    v32 = v.astype(np.float32).tolist()
+    lines += [f"{a!r} {b!r} {c!r} 7.5 {i / 4}" for i, (a, b, c) in enumerate(v32)]
+    lines += [f"3 {a} {b} {c} {i % 5}" for i, (a, b, c) in enumerate(f.tolist())]
+    path = tmp_path / name
+    path.write_text("\n".join(lines) + "\n")
+    return str(path), np.asarray(v32, dtype=np.float64), f
+
+
+def test_ply_properties_are_kept_and_the_height_is_stored_beside_them(tmp_path):
+    src, v, f = painted_ply(tmp_path)
+    with pytest.warns(UserWarning, match="'height' of its own: it is kept, and the displacement is stored as "
+                                         "'perlin_warp_height'"):
+        assert run("displace", src, tmp_path / "out.ply", *FAST) == 0
+    raw = ply_raw(tmp_path / "out.ply")
+    np.testing.assert_array_equal(raw["vertex"]["height"], 7.5)
+    np.testing.assert_array_equal(raw["vertex"]["quality"], np.arange(len(v)) / 4)
+    np.testing.assert_array_equal(raw["face"]["flags"], np.arange(len(f)) % 5)
+    # the noise's height is the displacement: each vertex moved that far along its unit normal
+    out = np.column_stack([raw["vertex"][c] for c in "xyz"]).astype(np.float64)
+    np.testing.assert_allclose(np.linalg.norm(out - v, axis=1), np.abs(raw["vertex"]["perlin_warp_height"]), atol=1e-6)
+    assert np.abs(raw["vertex"]["perlin_warp_height"]).max() > 1e-3
+    # a mask from a carried property reads it
+    with pytest.warns(UserWarning, match="'perlin_warp_height_2'"):
+        assert run("displace", tmp_path / "out.ply", tmp_path / "masked.ply", "--mask", "quality", *FAST) == 0
+
+
+def test_displacing_an_output_again_keeps_both_heights(tmp_path):
+    src, v, f = painted_ply(tmp_path)
+    with pytest.warns(UserWarning):
+        assert run("displace", src, tmp_path / "once.ply", *FAST) == 0
+    first = ply_raw(tmp_path / "once.ply")["vertex"]
+    with pytest.warns(UserWarning, match="'perlin_warp_height_2'"):
+        assert run("displace", tmp_path / "once.ply", tmp_path / "twice.ply", "--seed", "5", *FAST) == 0
+    second = ply_raw(tmp_path / "twice.ply")["vertex"]
+    for name in ("height", "quality", "perlin_warp_height"):
+        np.testing.assert_array_equal(second[name], first[name])
+    assert not np.array_equal(second["perlin_warp_height_2"], first["perlin_warp_height"])
+
+
+def test_binary_ply_types_lists_and_other_elements_are_kept(tmp_path):
+    v, f = icosphere(2)
+    n, m = len(v), len(f)
+    edges = np.array([[0, 1], [1, 2]])
+    src = write_ply(tmp_path / "in.ply", {
+        "vertex": {**{c: ("double", v[:, j]) for j, c in enumerate("xyz")}, "label": ("short", np.arange(n) % 7 - 3),
+                   "w": ("float", np.stack([np.arange(n), -np.arange(n)], 1)),
+                   **{c: ("double", v[:, j]) for j, c in enumerate(("nx", "ny", "nz"))}},
+        "face": {"vertex_indices": ("int", f), "flags": ("uchar", np.arange(m) % 4)},
+        "edge": {"vertex1": ("int", edges[:, 0]), "vertex2": ("int", edges[:, 1])},
+    }, fmt="binary_big_endian")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # nothing to say: everything is carried
+        assert run("displace", src, tmp_path / "out.ply", "--bump", *FAST) == 0
+    header = ply_header(tmp_path / "out.ply")
+    for line in ("property short label", "property list uchar float w", "property double nx", "property uchar flags",
+                 "element edge 2", "property int vertex1"):
+        assert line in header
+    raw = ply_raw(tmp_path / "out.ply")
+    np.testing.assert_array_equal(raw["vertex"]["label"], np.arange(n) % 7 - 3)
+    np.testing.assert_array_equal(raw["vertex"]["w"]["f1"], np.stack([np.arange(n), -np.arange(n)], 1))
+    np.testing.assert_array_equal(np.column_stack([raw["vertex"][c] for c in "xyz"]), v)
+    np.testing.assert_array_equal(raw["face"]["flags"], np.arange(m) % 4)
+    np.testing.assert_array_equal(raw["face"]["vertex_indices"]["f1"], f)
+    np.testing.assert_array_equal(np.column_stack([raw["edge"]["vertex1"], raw["edge"]["vertex2"]]), edges)
+    # the bumped normals replace the file's, in its type: unit vectors, not the input's exact ones
+    normals = np.column_stack([raw["vertex"][c] for c in ("nx", "ny", "nz")])
+    np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-6)
+    assert not np.allclose(normals, v, atol=1e-4)
+
+
+def test_a_new_topology_leaves_the_input_properties_out_with_one_warning(tmp_path):
+    src, v, f = painted_ply(tmp_path)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert run("displace", src, tmp_path / "out.ply", "--subdivide", "1", *FAST) == 0
+    dropped = [str(w.message) for w in caught if issubclass(w.category, SubdivisionWarning)]
+    assert len(dropped) == 1, dropped
+    assert "vertex properties 'height', 'quality' and face property 'flags'" in dropped[0]
+    raw = ply_raw(tmp_path / "out.ply")
+    names = raw["vertex"].dtype.names
+    assert "quality" not in names and "height" not in names and "perlin_warp_height" in names  # (as in the API)
+    assert len(raw["vertex"]) > len(v) and raw["face"].dtype.names == ("vertex_indices",)
+
+
+# --------------------------------------------------------------------------- OBJ colours as a mask
+
+
+def coloured_obj(tmp_path, seams=True):
+    """An icosphere OBJ with ``v x y z r g b`` colours, red = (z + 1) / 2; with ``seams`` every vertex has two
+    ``vt`` that alternate between faces, so reading it for a topology change splits most vertices in two."""
+    v, f = icosphere(2)
+    red = (v[:, 2] + 1) / 2
+    lines = [f"v {a!r} {b!r} {c!r} {r!r} 0.5 0.25" for (a, b, c), r in zip(v.tolist(), red.tolist())]
+    if seams:
+        lines += [f"vt {i / len(v)!r} {k / 2}" for i in range(len(v)) for k in range(2)]
+        lines += ["f " + " ".join(f"{a + 1}/{2 * a + 1 + j % 2}" for a in face) for j, face in enumerate(f.tolist())]
+    else:
+        lines += ["f " + " ".join(str(a + 1) for a in face) for face in f.tolist()]
+    path = tmp_path / ("seams.obj" if seams else "plain.obj")
+    path.write_text("\n".join(lines) + "\n")
+    return str(path), v, f
+
+
+def test_an_obj_colour_mask_works_into_ply_and_matches_the_obj_path(tmp_path):
+    src, v, _ = coloured_obj(tmp_path)
+    assert run("displace", src, tmp_path / "a.obj", "--mask", "red", *FIXED, *FAST) == 0  # faithful: per v line
+    assert run("displace", src, tmp_path / "a.ply", "--mask", "red", *FIXED, *FAST) == 0
+    assert run("displace", src, tmp_path / "u.ply", *FIXED, *FAST) == 0
+    assert run("displace", src, tmp_path / "b.ply", "--bump", *FIXED, *FAST) == 0
+    masked, unmasked, base = (vertices_of(tmp_path / p) for p in ("a.ply", "u.ply", "b.ply"))
+    assert len(base) > len(v)  # split at the seams, in another order
+    # The PLY's vertices are copies of v lines: the one at the same place in the input.
+    source = np.array([np.flatnonzero((v == b).all(axis=1))[0] for b in base])
+    np.testing.assert_allclose(masked, vertices_of(tmp_path / "a.obj")[source], rtol=0, atol=1e-9)
+    # the displacement is the unmasked one times red = (z + 1) / 2, vertex by vertex
+    red = (base[:, 2] + 1) / 2
+    np.testing.assert_allclose(masked - base, red[:, None] * (unmasked - base), rtol=0, atol=1e-7)
+    assert np.abs(unmasked - base).max() > 1e-2
+
+
+@pytest.mark.parametrize("ext", [".obj", ".ply"])
+def test_an_obj_colour_mask_works_with_subdivision(tmp_path, ext):
+    src, v, _ = coloured_obj(tmp_path)
+    sub = ["--subdivide", "1", *FIXED, *FAST]
+    assert run("displace", src, tmp_path / f"a{ext}", "--mask", "red", *sub) == 0
+    assert run("displace", src, tmp_path / f"u{ext}", *sub) == 0
+    assert run("displace", src, tmp_path / f"b{ext}", "--bump", *sub) == 0
+    masked, unmasked, base = (vertices_of(tmp_path / f"{p}{ext}") for p in "aub")
+    assert len(base) > 2 * len(v)
+    # Midpoint subdivision interpolates the mask linearly, as it does z: the mask is still (z + 1) / 2.
+    red = (base[:, 2] + 1) / 2
+    np.testing.assert_allclose(masked - base, red[:, None] * (unmasked - base), rtol=0, atol=1e-7)
+    assert np.abs(unmasked - base).max() > 1e-2
+
+
+@pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])
+@pytest.mark.parametrize("ext", [".ply", ".glb"])
+def test_obj_colours_reach_ply_and_glb(tmp_path, ext, subdivide):
+    src, v, _ = coloured_obj(tmp_path, seams=False)
+    out = tmp_path / f"out{ext}"
+    assert run("displace", src, out, "--mask", "red", *subdivide, *FAST) == 0
+    colours = trimesh.load(out, process=False, force="mesh").visual.vertex_colors
+    expected = np.round(np.column_stack([(v[:, 2] + 1) / 2, np.full(len(v), 0.5), np.full(len(v), 0.25),
+                                         np.ones(len(v))]) * 255)
+    np.testing.assert_array_equal(colours[:len(v)], expected)  # (subdivision keeps the input's vertices first)
+
+
+@pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])
+@pytest.mark.parametrize("ext", [".ply", ".glb"])
+def test_ply_colours_still_reach_ply_and_glb_with_a_mask(tmp_path, ext, subdivide):
+    v, f = icosphere(2)
+    sphere = trimesh.Trimesh(v, f, process=False)
+    colours = np.zeros((len(v), 4), np.uint8)
+    colours[:, 0] = np.round((v[:, 2] + 1) / 2 * 255)
+    colours[:, 1], colours[:, 3] = 7, 200
+    sphere.visual.vertex_colors = colours
+    sphere.export(tmp_path / "painted.ply")
+    out = tmp_path / f"out{ext}"
+    assert run("displace", tmp_path / "painted.ply", out, "--mask", "red", *subdivide, *FAST) == 0
+    np.testing.assert_array_equal(trimesh.load(out, process=False, force="mesh").visual.vertex_colors[:len(v)], colours)
