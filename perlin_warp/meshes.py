@@ -538,15 +538,26 @@ HEIGHT_KEY = "perlin_warp_height_name"
 
 
 def _height_name(existing_names, ours) -> str:
-    """Where the height goes: "height", unless the input has a "height" that is not ours."""
-    if HEIGHT in existing_names and ours != HEIGHT:
-        warn(
-            f"the mesh already has a {HEIGHT!r} attribute of its own: it is kept, and the displacement is "
-            f"stored as {ALTERNATE_HEIGHT!r}",
-            UserWarning,
-        )
-        return ALTERNATE_HEIGHT
-    return HEIGHT
+    """Where the height goes: "height", unless the input has a "height" that is not ours.
+
+    ``ours``: the name an earlier displacement stored its height under (the
+    mesh's ``HEIGHT_KEY`` metadata), written over again. Otherwise the first
+    of ``perlin_warp_height``, ``perlin_warp_height_2``, ... the mesh does not
+    hold: an attribute of the user's is never written over.
+    """
+    existing_names = set(existing_names)
+    if HEIGHT not in existing_names or ours == HEIGHT:
+        return HEIGHT
+    name, k = ALTERNATE_HEIGHT, 1
+    while name in existing_names and name != ours:
+        k += 1
+        name = f"{ALTERNATE_HEIGHT}_{k}"
+    warn(
+        f"the mesh already has a {HEIGHT!r} attribute of its own: it is kept, and the displacement is "
+        f"stored as {name!r}",
+        UserWarning,
+    )
+    return name
 
 
 def result_arrays(result):
@@ -617,7 +628,9 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
         vertices=vertices,
         faces=faces,
         visual=visual,
-        metadata=copy.deepcopy(src.metadata),
+        # A copy, but for the PLY reader's own record of the file (every value it read: copied per call,
+        # it cost as much as the displacement on large meshes); the result only shares it.
+        metadata={k: v if k == "_ply_raw" else copy.deepcopy(v) for k, v in src.metadata.items()},
         process=False,
         validate=False,
     )

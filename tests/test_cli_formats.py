@@ -6,7 +6,6 @@ input's precision and its own properties, and ``--mask red`` reads an OBJ's
 with numpy and trimesh's readers, independently of the writers under test.
 """
 
-import warnings
 
 import numpy as np
 import pytest
@@ -14,7 +13,6 @@ import trimesh
 from meshes_for_tests import icosphere
 
 from perlin_warp.cli import main
-from perlin_warp.meshes import SubdivisionWarning
 
 FAST = ["--device", "cpu", "-q"]
 # Explicit settings: the same noise whatever the output format or the path through the CLI.
@@ -182,11 +180,11 @@ def painted_ply(tmp_path, name="in.ply"):
     return str(path), np.asarray(v32, dtype=np.float64), f
 
 
-def test_ply_properties_are_kept_and_the_height_is_stored_beside_them(tmp_path):
+def test_ply_properties_are_kept_and_the_height_is_stored_beside_them(tmp_path, capsys):
     src, v, f = painted_ply(tmp_path)
-    with pytest.warns(UserWarning, match="'height' of its own: it is kept, and the displacement is stored as "
-                                         "'perlin_warp_height'"):
-        assert run("displace", src, tmp_path / "out.ply", *FAST) == 0
+    assert run("displace", src, tmp_path / "out.ply", *FAST) == 0
+    assert ("warning: " in capsys.readouterr().err.split("'height' of its own: it is kept, and the displacement is "
+                                                        "stored as 'perlin_warp_height'")[0])
     raw = ply_raw(tmp_path / "out.ply")
     np.testing.assert_array_equal(raw["vertex"]["height"], 7.5)
     np.testing.assert_array_equal(raw["vertex"]["quality"], np.arange(len(v)) / 4)
@@ -196,24 +194,23 @@ def test_ply_properties_are_kept_and_the_height_is_stored_beside_them(tmp_path):
     np.testing.assert_allclose(np.linalg.norm(out - v, axis=1), np.abs(raw["vertex"]["perlin_warp_height"]), atol=1e-6)
     assert np.abs(raw["vertex"]["perlin_warp_height"]).max() > 1e-3
     # a mask from a carried property reads it
-    with pytest.warns(UserWarning, match="'perlin_warp_height_2'"):
-        assert run("displace", tmp_path / "out.ply", tmp_path / "masked.ply", "--mask", "quality", *FAST) == 0
+    assert run("displace", tmp_path / "out.ply", tmp_path / "masked.ply", "--mask", "quality", *FAST) == 0
+    assert "stored as 'perlin_warp_height_2'" in capsys.readouterr().err
 
 
-def test_displacing_an_output_again_keeps_both_heights(tmp_path):
+def test_displacing_an_output_again_keeps_both_heights(tmp_path, capsys):
     src, v, f = painted_ply(tmp_path)
-    with pytest.warns(UserWarning):
-        assert run("displace", src, tmp_path / "once.ply", *FAST) == 0
+    assert run("displace", src, tmp_path / "once.ply", *FAST) == 0
     first = ply_raw(tmp_path / "once.ply")["vertex"]
-    with pytest.warns(UserWarning, match="'perlin_warp_height_2'"):
-        assert run("displace", tmp_path / "once.ply", tmp_path / "twice.ply", "--seed", "5", *FAST) == 0
+    assert run("displace", tmp_path / "once.ply", tmp_path / "twice.ply", "--seed", "5", *FAST) == 0
+    assert "stored as 'perlin_warp_height_2'" in capsys.readouterr().err
     second = ply_raw(tmp_path / "twice.ply")["vertex"]
     for name in ("height", "quality", "perlin_warp_height"):
         np.testing.assert_array_equal(second[name], first[name])
     assert not np.array_equal(second["perlin_warp_height_2"], first["perlin_warp_height"])
 
 
-def test_binary_ply_types_lists_and_other_elements_are_kept(tmp_path):
+def test_binary_ply_types_lists_and_other_elements_are_kept(tmp_path, capsys):
     v, f = icosphere(2)
     n, m = len(v), len(f)
     edges = np.array([[0, 1], [1, 2]])
@@ -224,9 +221,8 @@ def test_binary_ply_types_lists_and_other_elements_are_kept(tmp_path):
         "face": {"vertex_indices": ("int", f), "flags": ("uchar", np.arange(m) % 4)},
         "edge": {"vertex1": ("int", edges[:, 0]), "vertex2": ("int", edges[:, 1])},
     }, fmt="binary_big_endian")
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")  # nothing to say: everything is carried
-        assert run("displace", src, tmp_path / "out.ply", "--bump", *FAST) == 0
+    assert run("displace", src, tmp_path / "out.ply", "--bump", *FAST) == 0
+    assert "warning" not in capsys.readouterr().err  # nothing to say: everything is carried
     header = ply_header(tmp_path / "out.ply")
     for line in ("property short label", "property list uchar float w", "property double nx", "property uchar flags",
                  "element edge 2", "property int vertex1"):
@@ -244,13 +240,11 @@ def test_binary_ply_types_lists_and_other_elements_are_kept(tmp_path):
     assert not np.allclose(normals, v, atol=1e-4)
 
 
-def test_a_new_topology_leaves_the_input_properties_out_with_one_warning(tmp_path):
+def test_a_new_topology_leaves_the_input_properties_out_with_one_warning(tmp_path, capsys):
     src, v, f = painted_ply(tmp_path)
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        assert run("displace", src, tmp_path / "out.ply", "--subdivide", "1", *FAST) == 0
-    dropped = [str(w.message) for w in caught if issubclass(w.category, SubdivisionWarning)]
-    assert len(dropped) == 1, dropped
+    assert run("displace", src, tmp_path / "out.ply", "--subdivide", "1", *FAST) == 0
+    dropped = [line for line in capsys.readouterr().err.splitlines() if "leaves out" in line]
+    assert len(dropped) == 1 and dropped[0].startswith("perlin-warp: warning: "), dropped
     assert "vertex properties 'height', 'quality' and face property 'flags'" in dropped[0]
     raw = ply_raw(tmp_path / "out.ply")
     names = raw["vertex"].dtype.names

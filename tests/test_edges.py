@@ -253,3 +253,17 @@ def test_a_crease_split_names_itself_in_the_warning_of_what_it_leaves_out():
     with pytest.warns(pw.SubdivisionWarning, match=r"new topology \(subdivide / target_edge_length / crease_angle\) "
                                                     r"leaves out the cell kind 'lines'"):
         pw.displace(poly, NOISE, amplitude=0.05, crease_angle=30.0, device="cpu")
+
+
+def test_a_users_own_perlin_warp_height_is_not_written_over_either():
+    vertices, faces = icosphere(2)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    theirs = np.arange(len(vertices), dtype=np.float64)
+    mesh.vertex_attributes["height"] = theirs
+    mesh.vertex_attributes["perlin_warp_height"] = -theirs
+    with pytest.warns(UserWarning, match="'perlin_warp_height_2'"):
+        out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu")
+    np.testing.assert_array_equal(out.vertex_attributes["height"], theirs)
+    np.testing.assert_array_equal(out.vertex_attributes["perlin_warp_height"], -theirs)
+    ours = out.vertex_attributes["perlin_warp_height_2"]
+    np.testing.assert_allclose(ours, pw.displace((vertices, faces), NOISE, amplitude=0.05, device="cpu").height)

@@ -260,7 +260,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     # fails leaves neither a new OUT nor a new preview.
     rendered = _render_preview(loaded, result, preview_path, bool(s.bump), progress) if preview_path else None
     try:
-        with progress.stage("save"):
+        # (What the writers warn of, a file's property left out or renamed, as one line each.)
+        with progress.warnings_as_lines(SubdivisionWarning, UserWarning), progress.stage("save"):
             header = f"perlin-warp {__version__}: displaced by {noise!r}, amplitude {amplitude:.6g}"
             try:
                 n_vertices, n_faces = save(loaded, result, output_path, header, keep_positions=bool(s.bump),
