@@ -260,7 +260,7 @@ def _run_job(job, outcome, workers, client, scheduler, quiet, verbose, say_failu
 def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, quiet, verbose, say_failures):
     bar = BatchProgress(len(job.tasks), quiet=quiet)
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    log_level = logging.getLogger("distributed").level
+    log_levels = {name: logging.getLogger(name).level for name in _SHUTDOWN_LOGGERS}
     if threading.current_thread() is threading.main_thread() and handlers[signal.SIGTERM] == signal.SIG_DFL:
         # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C, unless the
         # program calling us handles it its own way.
@@ -273,7 +273,8 @@ def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, q
         outcome.terminated = isinstance(exc, Terminated)
     finally:
         bar.close()
-        logging.getLogger("distributed").setLevel(log_level)
+        for name, level in log_levels.items():
+            logging.getLogger(name).setLevel(level)
         if threading.current_thread() is threading.main_thread():
             for sig, handler in handlers.items():
                 signal.signal(sig, handler)
@@ -323,7 +324,12 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 elif verbose:
                     bar.say(f"perlin-warp: wrote {task.output}: {record['vertices']} vertices, "
                             f"{record['faces']} faces, {record['seconds']:.2f} s")
-            if not local:
+            if local:
+                # The work is done: what the closing cluster says (a worker's heartbeat meeting the closed
+                # scheduler logs an error with a traceback, on a busy machine) is noise.
+                with contextlib.suppress(Exception):
+                    engine.run(_quiet_distributed_logs)
+            else:
                 # Workers that outlive this run let go of the last input and preparation they kept (all
                 # of the process's kept preparation: perlin_warp.prepare_cache). Not after Ctrl-C: the
                 # exit must not wait on busy workers, and a cancelled task still running keeps again.
@@ -336,7 +342,7 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 signal.signal(signal.SIGTERM, signal.SIG_IGN)
             if staging is not None:
                 staging.withdraw()  # first: a task finishing from now on publishes nothing unrecorded
-            logging.getLogger("distributed").setLevel(logging.CRITICAL)
+            _quiet_distributed_logs()
             bar.say("perlin-warp: interrupted: stopping the workers")
             if local:
                 # Our workers share this terminal: quieted too before the cluster closes (a worker whose
@@ -360,9 +366,15 @@ def _interrupt(signum, frame):
     raise Terminated()  # (installed for SIGTERM only)
 
 
+# Loggers of what a stopping cluster says: Dask's own, and tornado's (a callback of a worker's event loop
+# that meets the closed scheduler logs "Exception in callback" with a traceback through it).
+_SHUTDOWN_LOGGERS = ("distributed", "tornado")
+
+
 def _quiet_distributed_logs() -> None:
-    """In a worker of the local cluster, on Ctrl-C: Dask's shutdown messages off, as in the driver."""
-    logging.getLogger("distributed").setLevel(logging.CRITICAL)
+    """In the driver and in each worker of the local cluster, on Ctrl-C: the shutdown's messages off."""
+    for name in _SHUTDOWN_LOGGERS:
+        logging.getLogger(name).setLevel(logging.CRITICAL)
 
 
 def _record(future, task) -> dict:

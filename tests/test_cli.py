@@ -297,6 +297,8 @@ end_header
 3 0 1 7
 """
 SHORT_PLY = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1 2\n"
+EDGES_PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+             "element edge 2\nproperty int vertex1\nproperty int vertex2\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 1\n1 2\n")
 
 
 def point_cloud_ply(folder):
@@ -343,6 +345,7 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
          "faces refer to vertex 7"),
         (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
         (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
+        (lambda d: write(d / "edges.ply", EDGES_PLY), [], 1, "holds lines or points but no faces"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2, "pass --force"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--amplitude", "1e308"], 2,
          "--amplitude 1e+308 times the mesh's diagonal (3.77492) is past the float range"),

@@ -189,7 +189,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
         raise CliError(f"cannot read {path!r}: not a valid {kind} mesh file ({type(exc).__name__}: {exc})") from None
     if isinstance(loaded, trimesh.PointCloud):
         raise CliError(f"{path!r} is a point cloud ({len(loaded.vertices)} points, no faces): there is no surface to displace")
-    if not isinstance(loaded, trimesh.Trimesh) or len(loaded.vertices) == 0:
+    if not isinstance(loaded, trimesh.Trimesh):  # (a Path3D: an edges-only PLY, lines of an OBJ read by trimesh)
+        raise CliError(f"{path!r} holds lines or points but no faces: there is no surface to displace")
+    if len(loaded.vertices) == 0:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
