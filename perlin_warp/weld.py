@@ -23,7 +23,10 @@ order and inserts those whose slot falls in its block (linear probing inside
 the block), so no two threads touch one slot and each position's first
 inserted vertex is its smallest index: the same ``rep`` as the sort, on any
 core count. A block that fills up (possible only for pathological hashes)
-sends the weld back to the sort.
+sends the weld back to the sort. Each slot has a tag byte beside it (8 bits
+of the position's hash), so a probe of a slot that holds another position
+mostly stops there, without loading that vertex: the insert of a 655k-vertex
+icosphere took 14 ms instead of 20 (the whole weld, 2 cores; benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations
@@ -164,24 +167,25 @@ def _weld_representatives(
 def _position_hashes(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
-    slot_mask: wp.uint32,
     row_offset: int,
     # outputs
-    slots_out: wp.array(dtype=wp.uint32),
+    hashes_out: wp.array(dtype=wp.uint32),
 ):
     tid = wp.tid() + row_offset
-    slots_out[tid] = _position_hash(points_in[tid]) & slot_mask
+    hashes_out[tid] = _position_hash(points_in[tid])
 
 
 @wp.kernel
 def _insert_block(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
-    slots_in: wp.array(dtype=wp.uint32),
+    hashes_in: wp.array(dtype=wp.uint32),
+    slot_mask: wp.uint32,
     block_bits: int,
     row_offset: int,
     # outputs
     table_out: wp.array(dtype=int),
+    tags_out: wp.array(dtype=wp.uint8),
     rep_out: wp.array(dtype=int),
     full_out: wp.array(dtype=int),
 ):
@@ -190,24 +194,32 @@ def _insert_block(
     size = 1 << block_bits
     lo = block * size
     for s in range(lo, lo + size):  # the block's slots start empty (cleared here: on all cores, in cache)
-        table_out[s] = -1
+        tags_out[s] = wp.uint8(0)
     for i in range(points_in.shape[0]):
-        slot = int(slots_in[i])
+        h = hashes_in[i]
+        slot = int(h & slot_mask)
         if (slot >> block_bits) == block:
             p = points_in[i]
+            # A byte of the hash's top bits (never 0: 0 marks an empty slot) beside each slot: most probes
+            # of other positions stop at it, without loading their index and point (cache misses, most of
+            # the insert's time on a 655k-vertex mesh).
+            tag = wp.uint8((h >> wp.uint32(24)) | wp.uint32(1))
             s = slot - lo
             placed = int(0)
             for _probe in range(size):
-                u = table_out[lo + s]
-                if u < 0:
+                t = tags_out[lo + s]
+                if t == wp.uint8(0):
+                    tags_out[lo + s] = tag
                     table_out[lo + s] = i
                     rep_out[i] = i
                     placed = 1
                     break
-                if _same_position(points_in[u], p):
-                    rep_out[i] = u
-                    placed = 1
-                    break
+                if t == tag:
+                    u = table_out[lo + s]
+                    if _same_position(points_in[u], p):
+                        rep_out[i] = u
+                        placed = 1
+                        break
                 s = (s + 1) & (size - 1)
             if placed == 0:
                 full_out[block] = 1
@@ -272,12 +284,14 @@ def table_weld_map(points: wp.array, slot_bits: int | None = None, blocks: int |
         raise ValueError(f"blocks = {blocks} must be a power of two of at most 2^slot_bits")
     if slot_bits > 30:  # a table of 2^31 slots is past Warp's array limit (and int32 slot numbers)
         return None
-    slots = _pool.empty(n, dtype=wp.uint32, device=device)
-    launch_rows(_position_hashes, n, [points, wp.uint32((1 << slot_bits) - 1), ROW_OFFSET], [slots], device)
+    hashes = _pool.empty(n, dtype=wp.uint32, device=device)
+    launch_rows(_position_hashes, n, [points, ROW_OFFSET], [hashes], device)
     table = _pool.empty(1 << slot_bits, dtype=int, device=device)
+    tags = _pool.empty(1 << slot_bits, dtype=wp.uint8, device=device)
     rep = _pool.empty(n, dtype=int, device=device)
     full = wp.zeros(blocks, dtype=int, device=device)
-    launch_rows(_insert_block, blocks, [points, slots, block_bits, ROW_OFFSET], [table, rep, full], device, min_rows=1)
+    launch_rows(_insert_block, blocks, [points, hashes, wp.uint32((1 << slot_bits) - 1), block_bits, ROW_OFFSET],
+                [table, tags, rep, full], device, min_rows=1)
     return None if full.numpy().any() else rep
 
 
