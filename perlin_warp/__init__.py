@@ -14,11 +14,14 @@ import os as _os
 if _os.environ.get("PERLIN_WARP_BATCH_WORKER") == "1":
     # A worker process of a local batch cluster (perlin_warp._batch_task.WORKER_VARIABLE), spawned from
     # the driver's main module, which imports this first: it shares the terminal, and Ctrl-C is the
-    # driver's to handle (a worker still starting printed dozens of traceback lines).
+    # driver's to handle (a worker still starting printed dozens of traceback lines). Only in a spawned
+    # process: Dask also leaves the variable in the driver's own environment while the cluster runs,
+    # where a program the caller starts must keep its Ctrl-C.
+    import multiprocessing as _multiprocessing
     import signal as _signal
     import threading as _threading
 
-    if _threading.current_thread() is _threading.main_thread():
+    if _multiprocessing.parent_process() is not None and _threading.current_thread() is _threading.main_thread():
         _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
 
 from ._noise_struct import warp_params

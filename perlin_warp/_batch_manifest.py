@@ -7,7 +7,7 @@ null), ``vertices``, ``faces``, ``seconds``, ``resolved`` (the absolute
 settings used: feature size, amplitude, ... in world units), ``settings`` (the
 settings asked for, compared on resume), ``input_size`` / ``input_modified``
 (the input as it was read), ``output_size`` / ``output_stamp`` (the output
-as made: its modification time and inode, compared on resume), ``warnings``, ``warp`` (Warp's
+as made: its modification time, compared on resume), ``warnings``, ``warp`` (Warp's
 version), ``device``, ``perlin_warp`` (version) and ``time`` (UTC, when the
 driver wrote the record).
 

@@ -24,9 +24,9 @@ Rules (stated in ``perlin-warp batch --help`` and the README):
 * **Done before** (resume): the output's last manifest record is ``ok`` or
   ``skipped`` for the same input path, input size and modification time, the
   same settings (seed included), and the output exists as it was made: the
-  size and the stamp recorded (modification time, and the inode of a local
-  file), so that a file written over it since (by a task of an interrupted run
-  that finished late, say) is made again even at the same size.
+  size and the modification time recorded, so that a file written over it
+  since (by a task of an interrupted run that finished late, say) is made
+  again even at the same size.
 """
 
 from __future__ import annotations
@@ -91,7 +91,9 @@ class Job:
     manifest: str
     staging: str | None  # this run's staging folder (removed at the end), None for a remote output folder
     variants: int = 1
-    created_out_dir: bool = False  # the plan made the (local) output folder: a job refused at its start removes it
+    # Folders the plan made (the local output folder, the manifest's inside it), innermost first: a job
+    # refused at its start removes them again (those still empty).
+    created_folders: tuple = ()
 
 
 def derive_seed(base: int | None, relative: str, variant: int) -> int:
@@ -235,15 +237,31 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
         raise UsageError(f"--manifest {manifest_path!r} is one of the inputs: name another file")
     if local and _names_file(manifest_path, set(made_from)):
         raise UsageError(f"--manifest {manifest_path!r} is one of the outputs: name another file")
-    created_out_dir = local and not os.path.exists(root)
+    manifest_folder = os.path.dirname(os.path.abspath(manifest_path))
+    created = [] if not local else [f for f in _missing_folders(manifest_folder) if f == os.path.abspath(root)
+                                    or f.startswith(os.path.abspath(root).rstrip("/") + "/")]
+    if local and not os.path.exists(root):
+        created = sorted(set(created) | set(_missing_folders(os.path.abspath(root))), key=len, reverse=True)
     try:  # only once the plan holds: a refused command creates nothing
         fs.makedirs(root, exist_ok=True)
-        os.makedirs(os.path.dirname(os.path.abspath(manifest_path)), exist_ok=True)
+        os.makedirs(manifest_folder, exist_ok=True)
     except OSError as exc:
         raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
     if local and not os.access(root, os.W_OK):
         raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
-    return Job(tasks, skipped, out_base, manifest_path, staging, variants, created_out_dir)
+    return Job(tasks, skipped, out_base, manifest_path, staging, variants, tuple(created))
+
+
+def _missing_folders(folder: str) -> list:
+    """``folder`` and those of its parents that do not exist yet, innermost first."""
+    missing = []
+    while folder and not os.path.exists(folder):
+        missing.append(folder)
+        parent = os.path.dirname(folder)
+        if parent == folder:
+            break
+        folder = parent
+    return missing
 
 
 def _check_mask_formats(found: list, mask: str | None) -> None:
@@ -360,12 +378,15 @@ def _stamp(info: dict) -> str:
 
 
 def output_stamp(info: dict) -> str:
-    """The identity of an output file as made, from its fsspec info: its modification stamp and local inode.
+    """The output file as made, from its fsspec info: its modification stamp (as for inputs).
 
-    A rename keeps both; any other file written over it (a late task of an
-    interrupted run, a copy) changes them, whatever its size.
+    A rename keeps it, and so does a restore that keeps times (``cp -a``,
+    rsync); a file written over it later (a late task of an interrupted run)
+    changes it, whatever its size. Not the inode: Windows' directory listings
+    report none, and a restored folder has new ones. (On a filesystem with
+    2-second times, FAT, a file written over within the same 2 s passes.)
     """
-    return f"{_stamp(info)}:{info.get('ino', '')}"
+    return _stamp(info)
 
 
 def _search(fs, folder: str, root: str, in_output: "_OutputFolder") -> list:
@@ -375,9 +396,9 @@ def _search(fs, folder: str, root: str, in_output: "_OutputFolder") -> list:
     """
     matches = []
     for path, info in sorted(fs.find(folder, detail=True).items()):
-        if in_output.leaves_out(fs, path, folder):
-            continue
         if not _is_mesh(path) or _hidden(_relative(path, folder)):
+            continue
+        if in_output.leaves_out(fs, path, folder):
             continue
         if info.get("type", "file") != "file":
             info = _file_info(fs, path) if info.get("islink") else None  # (fsspec says "other" for a link)
@@ -404,28 +425,44 @@ class _OutputFolder:
     """Which found paths lie in the output folder (left out of folder searches and globs, so reruns find only inputs).
 
     Local paths are compared with links resolved: an output folder reached
-    through a link into the input folder is still the output folder.
+    through a link into the input folder is still the output folder. Folders
+    are resolved once each (a tree of 50k files costs a resolution per folder,
+    not per file); a file that is itself a link counts where it is.
     """
 
     def __init__(self, out_fs, out_root: str):
         self._fs = out_fs
-        self._root = self._resolved(out_fs, out_root)
+        self._local = _is_local(out_fs)
+        self._real = {}  # local folder -> its real path
+        self._root = self._folder(out_root)
 
-    def _resolved(self, fs, path: str) -> str:
-        return os.path.realpath(path) if _is_local(fs) else path.rstrip("/")
+    def _folder(self, path: str) -> str:
+        if not self._local:
+            return path.rstrip("/")
+        path = os.path.abspath(path)
+        real = self._real.get(path)
+        if real is None:
+            real = self._real[path] = os.path.realpath(path)
+        return real
 
-    def _holds(self, fs, path: str) -> bool:
-        if type(fs) is not type(self._fs):
-            return False
-        path = self._resolved(fs, path)
-        return path == self._root or path.startswith(self._root.rstrip("/") + "/")
+    def _file(self, path: str) -> str:
+        if not self._local:
+            return path.rstrip("/")
+        folder, name = os.path.split(os.path.abspath(path))
+        return os.path.join(self._folder(folder), name)
+
+    def _inside(self, resolved: str) -> bool:
+        return resolved == self._root or resolved.startswith(self._root.rstrip("/") + "/")
 
     def is_the_folder(self, fs, path: str) -> bool:
-        return type(fs) is type(self._fs) and self._resolved(fs, path) == self._root
+        return type(fs) is type(self._fs) and self._folder(path) == self._root
 
     def leaves_out(self, fs, path: str, searched: str) -> bool:
         """Whether ``path``, found searching ``searched``, is in the output folder (and ``searched`` is not)."""
-        return self._holds(fs, path) and not self._holds(fs, searched)
+        if type(fs) is not type(self._fs):
+            return False
+        resolved = self._folder(path) if self._local and os.path.isdir(path) else self._file(path)
+        return self._inside(resolved) and not self._inside(self._folder(searched))
 
 
 def _plain_files(plain: list) -> list:

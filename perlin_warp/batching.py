@@ -234,9 +234,9 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
         _run_job(job, outcome, workers, client, scheduler, quiet, verbose, say_failures)
     except CliError:
         # Refused at its start (a device or options the workers reject): nothing of it is left behind.
-        if job.created_out_dir:
+        for folder in job.created_folders:  # innermost first
             with contextlib.suppress(OSError):
-                os.rmdir(job.out_dir)  # (only if empty)
+                os.rmdir(folder)  # (only if empty)
         raise
     outcome.left = len(job.tasks) - (outcome.ok + outcome.failed)
     return outcome
@@ -438,10 +438,11 @@ def _engine(workers, client, scheduler, bar):
 def _signals_held():
     """SIGINT and SIGTERM held off a block that must not be cut short, and raised once it is done.
 
-    A signal the process ignores already stays ignored. After the block,
-    the first signal held is raised as KeyboardInterrupt (Terminated for
-    SIGTERM). Only in the main thread, where Python runs signal handlers;
-    elsewhere the block runs as it is.
+    A signal the process ignores already stays ignored. After the block, the
+    handlers are restored and the first signal held is sent again, so its
+    own handler runs (the caller's, or ours: KeyboardInterrupt, Terminated).
+    Only in the main thread, where Python runs signal handlers; elsewhere the
+    block runs as it is.
     """
     if threading.current_thread() is not threading.main_thread():
         yield
@@ -457,7 +458,7 @@ def _signals_held():
         for sig, handler in saved.items():
             signal.signal(sig, handler)
     if held:
-        raise Terminated() if held[0] == signal.SIGTERM else KeyboardInterrupt()
+        signal.raise_signal(held[0])
 
 
 def connect(scheduler: str):

@@ -106,10 +106,10 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
     vectors : (..., 3) float32
         Dimensionless: the potential is the noise divided by its frequency,
         so ``|v|`` is of the order of the noise's lattice-unit gradient:
-        measured under about 3 for Perlin fBm and up to about 30 for simplex
-        ridged and erosion fractals (each component is a difference of two
-        gradient components, each within
-        :data:`perlin_warp.params.GRADIENT_BOUND`).
+        its largest measured over 2M points was about 5 for Perlin fBm, 31
+        for simplex ridged, 43 for erosion and 64 for ridged with
+        ``ridge_offset`` 2 (each component is a difference of two gradient
+        components, each bounded by :data:`perlin_warp.params.GRADIENT_BOUND`).
     jacobians : (..., 3, 3) float32
         Only when ``jacobian`` is true; world units (1 / length), trace zero
         up to float32 rounding. numpy input gives numpy output shaped like

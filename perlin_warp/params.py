@@ -93,8 +93,8 @@ class Noise:
         (``basis="perlin"``) or Stefan Gustavson's ``SimplexNoise.noise(x, y,
         z)`` (``basis="simplex"``). An integer in ``[-2**31, 2**32)`` selects
         a seeded lattice hash with the same gradient set; seeds give
-        independent fields. Stored modulo 2**32 (``Noise(seed=-1).seed ==
-        2**32 - 1``: the same field).
+        independent fields. Compared modulo 2**32 (``Noise(seed=-1) ==
+        Noise(seed=2**32 - 1)``: the same field).
     fractal : {"fbm", "ridged", "turbulence", "erosion"}
         How octaves combine (see :mod:`perlin_warp.octaves`). The sum is
         normalised by the total octave amplitude: fbm lies in about [-1, 1],
@@ -139,7 +139,7 @@ class Noise:
     octaves: int = 1
     lacunarity: float = 2.0
     gain: float = 0.5
-    seed: int | None = None
+    seed: int | None = field(default=None, compare=False)  # (compared as seed_modulo: the field's own seed)
     fractal: str = "fbm"
     period: float | tuple | None = None
     offset: float | tuple = (0.0, 0.0, 0.0)
@@ -149,6 +149,9 @@ class Noise:
     warp_octaves: int | None = None
     # Derived lattice periods of octave 0 (0 = not periodic), set in __post_init__.
     lattice_period: tuple = field(init=False, repr=False, compare=False)
+    # The seed modulo 2**32, as the hash takes it (None: Perlin's table): seeds that give one field
+    # (-1 and 2**32 - 1) compare and hash equal, while ``seed`` stays as given.
+    seed_modulo: int | None = field(init=False, repr=False)
 
     def __post_init__(self):
         def set_(name, value):
@@ -181,8 +184,8 @@ class Noise:
             seed = _integer("seed", self.seed, allowed)
             if not -(2**31) <= seed < 2**32:
                 _fail("seed", self.seed, allowed)
-            # Stored modulo 2**32, as the hash takes it: seeds that give one field compare (and hash) equal.
-            set_("seed", seed % 2**32)
+            set_("seed", seed)
+        set_("seed_modulo", None if self.seed is None else self.seed % 2**32)
 
         if not isinstance(self.fractal, str) or self.fractal.lower() not in FRACTALS:
             _fail("fractal", self.fractal, f"must be one of {', '.join(FRACTALS)}")

@@ -190,6 +190,10 @@ def test_options_no_file_can_satisfy_stop_the_job(client, tmp_path):
     with pytest.raises(ValueError, match="cuda:99"):
         pw.batch(str(data), str(tmp_path / "kept"), client=client, device="cuda:99")
     assert (tmp_path / "kept").is_dir() and not list((tmp_path / "kept").iterdir())  # the user's folder stays
+    with pytest.raises(ValueError, match="cuda:99"):  # a manifest folder the plan made inside goes too
+        pw.batch(str(data), str(tmp_path / "new" / "out"), client=client, device="cuda:99",
+                 manifest=str(tmp_path / "new" / "out" / "logs" / "m.jsonl"))
+    assert not (tmp_path / "new").exists()
     with pytest.raises(ValueError, match="unknown option"):
         pw.batch(str(data), str(tmp_path / "out"), client=client, wobble=3)
     with pytest.raises(ValueError, match="--octaves"):
@@ -280,3 +284,19 @@ def test_a_local_cluster_leaves_the_callers_environment_as_it_was(tmp_path):
     records = pw.batch(str(data / "torus.obj"), str(tmp_path / "out"), workers=1, device="cpu")
     assert [r["status"] for r in records] == ["ok"]
     assert dict(os.environ) == before
+
+
+def test_a_signal_held_through_the_clusters_start_reaches_the_callers_own_handler():
+    import signal
+
+    from perlin_warp.batching import _signals_held
+
+    seen = []
+    saved = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
+    try:
+        with _signals_held():
+            os.kill(os.getpid(), signal.SIGTERM)
+            assert seen == []  # held while the block runs
+        assert seen == [signal.SIGTERM]  # then the caller's handler, not an exception of ours
+    finally:
+        signal.signal(signal.SIGTERM, saved)

@@ -254,6 +254,10 @@ def test_an_output_replaced_since_its_record_is_made_again_even_at_the_same_size
     replacement.write_text("made elsewhere!!")  # the same size
     os.replace(replacement, out / "b.obj")
     os.utime(out / "c.obj", ns=(10**18, 10**18))  # the same file, changed since
+    import shutil
+
+    shutil.copy2(out / "a.obj", tmp_path / "backup.obj")  # a restore that keeps times (cp -a, rsync): still done
+    os.replace(tmp_path / "backup.obj", out / "a.obj")
     again = plan_job([str(tmp_path / "in")], str(out), dict(DEFAULTS))
     assert [os.path.basename(r["output"]) for r in again.skipped] == ["a.obj"]
     assert sorted(os.path.basename(t.output) for t in again.tasks) == ["b.obj", "c.obj"]

@@ -851,3 +851,10 @@ def test_two_sigterms_close_together_end_with_one_clean_line(sphere_ply, tmp_pat
     assert command.returncode in (143, -signal.SIGTERM), err
     assert err.strip() == "perlin-warp: terminated", err
     assert sorted(os.listdir(tmp_path)) == ["sphere.ply"]
+
+
+def test_periods_that_share_whole_cells_only_at_tiny_features_are_refused(sphere_ply, tmp_path, capsys):
+    # 0.5 and 0.499 hold whole cells together only at 1000 cells per diagonal: features 1/100 of the default's.
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--period", "0.5,0.499,none", "--device", "cpu") == 2
+    err = capsys.readouterr().err
+    assert "hold whole numbers of cells together only at frequencies of" in err and err.count("\n") == 1

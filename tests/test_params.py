@@ -144,11 +144,14 @@ def test_period_needs_the_perlin_basis():
 
 
 def test_seeds_of_one_field_compare_and_hash_equal():
+    import dataclasses
+
     # The hash takes seeds modulo 2**32, so -1 and 2**32 - 1 are one field: one Noise.
     assert Noise(seed=-1) == Noise(seed=2**32 - 1)
     assert hash(Noise(seed=-(2**31))) == hash(Noise(seed=2**31))
-    assert Noise(seed=-1).seed == 2**32 - 1
-    assert Noise(seed=5) != Noise(seed=-5)
+    assert Noise(seed=-1).seed == -1 and repr(Noise(seed=-1)).count("seed=-1") == 1  # kept as given
+    assert Noise(seed=5) != Noise(seed=-5) and Noise(seed=0) != Noise(seed=None)
+    assert dataclasses.replace(Noise(seed=-1), octaves=2) == Noise(seed=2**32 - 1, octaves=2)
 
 
 @pytest.mark.parametrize("name", ["offset", "period"])

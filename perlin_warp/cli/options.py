@@ -343,12 +343,15 @@ def resolved_noise(s: Settings, diagonal: float, mean_edge_length: float = 0.0) 
 
 
 def _whole_cells(frequency: float, period) -> float:
-    """A default frequency nudged down so that every periodic axis holds a whole number of cells.
+    """The default frequency made to hold a whole number of cells across every periodic axis.
 
-    Periods in simple ratios (0.5 and 0.25; 3 and 2) share such frequencies:
-    the cells across the first periodic axis are then a multiple of each
-    ratio's denominator. Periods in no ratio of denominator up to 1000 share
-    none; only the first axis is then made whole (and Noise says what is wrong).
+    The cells across the first periodic axis are rounded down (to at least
+    one), to a multiple of each other axis's ratio's denominator: periods in
+    simple ratios (0.5 and 0.25; 3 and 2) share such frequencies. UsageError
+    when the smallest such frequency is over twice the default (periods 0.5
+    and 0.499 share one only at 500 cells: the features would be 1/100 of
+    the size asked for). Periods in no ratio of denominator up to 1000 make
+    only the first axis whole (and Noise says what is wrong).
     """
     if period is None:
         return frequency
@@ -361,6 +364,10 @@ def _whole_cells(frequency: float, period) -> float:
         ratio = fractions.Fraction(p / first).limit_denominator(1000)
         if abs(float(ratio) - p / first) <= 1e-9 * (p / first):
             step = math.lcm(step, ratio.denominator)
+    if step > 1 and step / first > 2.0 * frequency:
+        raise UsageError(f"the periods {tuple(period)} hold whole numbers of cells together only at frequencies of "
+                         f"{step / first:.6g} and its multiples, over twice the default {frequency:.3g}: give "
+                         "--frequency or --feature-size, or periods in a simpler ratio")
     return max(step, math.floor(first * frequency / step) * step) / first
 
 
