@@ -163,6 +163,7 @@ class PreparedMesh:
     _shape: wp.array | None = field(default=None, repr=False)
     _mask_gradient: wp.array | None = field(default=None, repr=False)
     _surface_diagonal: float | None = field(default=None, repr=False)
+    _any_normal: bool | None = field(default=None, repr=False)
 
     @property
     def n_vertices(self) -> int:
@@ -189,18 +190,30 @@ class PreparedMesh:
         Vertices that no face with an area uses (stray points an exporter
         left behind) do not count: one such point far away would otherwise
         size the default bumps to it. Equal to :attr:`diagonal` when every
-        vertex has a normal; computed once (on CUDA: the flags read back once).
+        vertex has a normal, or none has; computed once, with
+        :attr:`any_normal` (on CUDA: the flags read back once).
         """
         if self._surface_diagonal is None:
-            valid = self.normals_valid.numpy().astype(bool)
-            if valid.all() or not valid.any():
-                self._surface_diagonal = self.diagonal
-            else:
-                points = self.vertices if self.vertices is not None else self.points.numpy()
-                used = np.asarray(points)[valid]
-                self._surface_diagonal = float(np.linalg.norm(used.max(axis=0).astype(np.float64)
-                                                              - used.min(axis=0).astype(np.float64)))
+            self._read_normal_flags()
         return self._surface_diagonal
+
+    @property
+    def any_normal(self) -> bool:
+        """Whether some vertex has a normal (some face has an area); read with :attr:`surface_diagonal`."""
+        if self._any_normal is None:
+            self._read_normal_flags()
+        return self._any_normal
+
+    def _read_normal_flags(self) -> None:
+        valid = self.normals_valid.numpy().astype(bool)
+        self._any_normal = bool(valid.any())
+        if valid.all() or not self._any_normal:
+            self._surface_diagonal = self.diagonal
+        else:
+            points = self.vertices if self.vertices is not None else self.points.numpy()
+            used = np.asarray(points)[valid]
+            self._surface_diagonal = float(np.linalg.norm(used.max(axis=0).astype(np.float64)
+                                                          - used.min(axis=0).astype(np.float64)))
 
     @property
     def inv_scale(self) -> float:

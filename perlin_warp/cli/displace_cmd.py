@@ -359,7 +359,7 @@ def warn_unused_options(progress, s: Settings) -> None:
 def check_surface(path: str, prepared, s: Settings) -> None:
     """CliError when no vertex has a normal to move along: every face is degenerate (zero area)."""
     along_normals = s.direction == "normal" or s.bump
-    if along_normals and prepared.n_triangles and not prepared.normals_valid.numpy().any():
+    if along_normals and prepared.n_triangles and not prepared.any_normal:
         raise CliError(f"{path!r}: every face has zero area, so no vertex has a normal to displace along "
                        "(--direction x, y, z or a vector moves them anyway)")
 
