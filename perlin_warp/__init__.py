@@ -10,6 +10,8 @@ Warp kernels on CUDA or the CPU. The pyvista preview lives in
 """
 
 import os as _os
+import sys as _sys
+import types as _types
 
 if _os.environ.get("PERLIN_WARP_BATCH_WORKER") == "1":
     # A worker process of a local batch cluster (perlin_warp._batch_task.WORKER_VARIABLE), spawned from
@@ -24,28 +26,70 @@ if _os.environ.get("PERLIN_WARP_BATCH_WORKER") == "1":
     if _multiprocessing.parent_process() is not None and _threading.current_thread() is _threading.main_thread():
         _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
 
-from ._noise_struct import warp_params
-from .curl import curl
-from .displace import CoarseMeshWarning, bump, displace, octave_weights, relative_noise
-from .meshes import DisplacedMesh, SubdivisionWarning
-from .normals import vertex_normals
-from . import prepare_cache
-from .prepare_cache import release_memory as release_pooled_memory
-from .params import Noise
-from .resolution import normal_disagreement, resolution_summary
-from .sample import sample
-from .surface import PrecisionWarning, PreparedMesh, prepare
-
 __version__ = "0.1.0"
+
+# Public name -> the module that defines it, imported on first use (PEP 562). `import perlin_warp`
+# then loads neither Warp nor numpy: the command line imports its package first, and a Ctrl-C during
+# Warp's import (half a second) must reach its handler, not print a traceback; --help stays quick.
+_PUBLIC = {
+    "warp_params": "._noise_struct",
+    "curl": ".curl",
+    "CoarseMeshWarning": ".displace",
+    "bump": ".displace",
+    "displace": ".displace",
+    "octave_weights": ".displace",
+    "relative_noise": ".displace",
+    "DisplacedMesh": ".meshes",
+    "SubdivisionWarning": ".meshes",
+    "vertex_normals": ".normals",
+    "prepare_cache": ".prepare_cache",
+    "release_pooled_memory": ".prepare_cache",
+    "Noise": ".params",
+    "normal_disagreement": ".resolution",
+    "resolution_summary": ".resolution",
+    "sample": ".sample",
+    "PrecisionWarning": ".surface",
+    "PreparedMesh": ".surface",
+    "prepare": ".surface",
+    "batch": ".batching",  # with Dask: only on first use
+}
+_ATTRIBUTE = {"release_pooled_memory": "release_memory", "prepare_cache": None}
+
+
+class _Package(_types.ModuleType):
+    """This package's module type: public names stay bound to their functions.
+
+    The import system binds each submodule, once loaded, as an attribute of its
+    package; where a public function has its module's name (``displace``,
+    ``curl``, ``sample``), the first internal import of that module would put
+    the module where the function was.
+    """
+
+    def __setattr__(self, name, value):
+        if (isinstance(value, _types.ModuleType) and _PUBLIC.get(name) == "." + name
+                and _ATTRIBUTE.get(name, name) == name and value.__name__ == f"{__name__}.{name}"):
+            value = getattr(value, name)
+        super().__setattr__(name, value)
 
 
 def __getattr__(name):
-    # batch() lives with Dask in perlin_warp.batching, imported on first use: `import perlin_warp` stays light.
-    if name == "batch":
-        from .batching import batch
+    module_name = _PUBLIC.get(name)
+    if module_name is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    import importlib
 
-        return batch
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    module = importlib.import_module(module_name, __name__)
+    attribute = _ATTRIBUTE.get(name, name)
+    value = module if attribute is None else getattr(module, attribute)
+    globals()[name] = value  # later lookups skip this function
+    return value
+
+
+def __dir__():
+    return sorted(set(globals()) | set(_PUBLIC))
+
+
+_sys.modules[__name__].__class__ = _Package
 
 
 __all__ = [

@@ -726,6 +726,49 @@ def test_sigterm_while_writing_leaves_no_temporary_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+def test_ctrl_c_while_warp_is_imported_is_one_line(tmp_path):
+    # Warp's import takes half a second of every command: Ctrl-C there must reach the command's handler.
+    # `import perlin_warp` (which the installed script's `from perlin_warp.cli import ...` runs) loads no
+    # Warp, so the signal comes inside main(); it printed a KeyboardInterrupt traceback when it loaded Warp.
+    script = (
+        "import os, signal, sys\n"
+        "class InterruptWarpsImport:\n"
+        "    def find_spec(self, name, path=None, target=None):\n"
+        "        if name == 'warp':\n"
+        "            os.kill(os.getpid(), signal.SIGINT)\n"
+        "        return None\n"
+        "sys.meta_path.insert(0, InterruptWarpsImport())\n"
+        "from perlin_warp.cli import console_main\n"
+        "assert 'warp' not in sys.modules and 'numpy' not in sys.modules\n"
+        "sys.argv = ['perlin-warp'] + sys.argv[1:]\n"
+        "sys.exit(console_main())\n"
+    )
+    source = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "WusonOBJ.obj")
+    done = subprocess.run([sys.executable, "-c", script, "displace", source, str(tmp_path / "o.obj"), "--device", "cpu"],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 130, done.stderr
+    assert done.stderr == "perlin-warp: interrupted\n"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_public_names_stay_bound_after_their_modules_load():
+    # displace, curl and sample share their modules' names: loading a module must not replace the function.
+    code = (
+        "import importlib, pkgutil, sys, types, perlin_warp\n"
+        "for info in pkgutil.iter_modules(perlin_warp.__path__):\n"
+        "    if info.name not in ('__main__', 'batching', 'preview', '_batch_task'):\n"
+        "        importlib.import_module('perlin_warp.' + info.name)\n"
+        "for name in perlin_warp.__all__:\n"
+        "    value = getattr(perlin_warp, name)\n"
+        "    assert name == 'prepare_cache' or not isinstance(value, types.ModuleType), name\n"
+        "assert perlin_warp.displace.__module__ == 'perlin_warp.displace'\n"
+        "assert perlin_warp.release_pooled_memory is perlin_warp.prepare_cache.release_memory\n"
+        "assert sorted(perlin_warp.__all__) == sorted(set(perlin_warp.__all__)) and set(perlin_warp.__all__) <= set(dir(perlin_warp))\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+
+
 def test_a_mask_from_an_ascii_ply_matches_the_binary_one(tmp_path):
     v, f = icosphere(2)
     v = v.astype(np.float32).astype(np.float64)  # what both files hold exactly
@@ -829,6 +872,16 @@ def test_options_that_the_others_make_do_nothing_are_said(sphere_ply, tmp_path, 
     assert run("displace", sphere_ply, tmp_path / "b.ply", "--device", "cpu", "-q", "--fractal", "ridged",
                "--warp", "0.3", *argv) == 0
     assert "does nothing" not in capsys.readouterr().err
+
+
+def test_octave_ratios_with_one_octave_are_said(sphere_ply, tmp_path, capsys):
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--device", "cpu", "-q", "--octaves", "1",
+               "--lacunarity", "3", "--gain", "0.25") == 0
+    assert "warning: --lacunarity 3 and --gain 0.25 do nothing with --octaves 1" in capsys.readouterr().err
+    # Warp fields of more octaves use them; so do more octaves.
+    for extra in (["--octaves", "1", "--warp", "0.3", "--warp-octaves", "3"], ["--octaves", "2"]):
+        assert run("displace", sphere_ply, tmp_path / "b.ply", "--device", "cpu", "-q", "--gain", "0.25", *extra) == 0
+        assert "does nothing" not in capsys.readouterr().err
 
 
 def test_two_sigterms_close_together_end_with_one_clean_line(sphere_ply, tmp_path):
