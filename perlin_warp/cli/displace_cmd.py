@@ -354,6 +354,11 @@ def warn_unused_options(progress, s: Settings) -> None:
         progress.warn(f"--ridge-offset {s.ridge_offset:g} does nothing without --fractal ridged")
     if s.warp_octaves is not None and not s.warp:
         progress.warn("--warp-octaves does nothing without --warp")
+    # One octave (and warp fields of one) has no next octave for the ratios to scale.
+    single = s.octaves == 1 and (not s.warp or (s.warp_octaves or s.octaves) == 1)
+    unused = [f"--{key} {getattr(s, key):g}" for key in ("lacunarity", "gain") if getattr(s, key) != DEFAULTS[key]]
+    if single and unused:
+        progress.warn(f"{' and '.join(unused)} {'do' if len(unused) > 1 else 'does'} nothing with --octaves 1")
 
 
 def check_surface(path: str, prepared, s: Settings) -> None:
