@@ -226,12 +226,14 @@ class ObjFile:
         return acc
 
 
-def triangle_obj(vertices: np.ndarray, triangles: np.ndarray, texcoords: np.ndarray | None = None) -> ObjFile:
+def triangle_obj(vertices: np.ndarray, triangles: np.ndarray, texcoords: np.ndarray | None = None,
+                 v_extra: np.ndarray | None = None) -> ObjFile:
     """A new OBJ of triangles with per-vertex texture coordinates, for :func:`perlin_warp.obj.write_obj`.
 
     The result has ``v`` (and ``vt``, one per vertex, when ``texcoords``
     (n, k) is given) and ``f`` lines whose corners use the same index for
-    ``v`` and ``vt``.
+    ``v`` and ``vt``. ``v_extra`` (n, e): numbers written after x y z on each
+    ``v`` line (colours ``r g b [a]``); a NaN ends its line's numbers there.
     """
     vertices = np.ascontiguousarray(vertices, dtype=np.float64)
     triangles = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
@@ -246,18 +248,22 @@ def triangle_obj(vertices: np.ndarray, triangles: np.ndarray, texcoords: np.ndar
     else:
         texcoords = np.zeros((0, 2))
     runs.append((F, 0, m))
+    if v_extra is not None:
+        v_extra = np.ascontiguousarray(v_extra, dtype=np.float64).reshape(n, -1)
+        v_extra = v_extra if v_extra.shape[1] and not np.isnan(v_extra).all() else None
     return ObjFile(
         vertices=vertices,
         texcoords=texcoords,
         normals=np.zeros((0, 3)),
         face_offsets=np.arange(0, 3 * m + 1, 3, dtype=np.int64),
         corners=corners,
+        _v_extra=v_extra,
         _layout=Layout.built(runs),
     )
 
 
 def subdivided_obj(obj: ObjFile, vertices: np.ndarray, triangles: np.ndarray, triangle_face: np.ndarray,
-                   texcoords: np.ndarray | None = None) -> ObjFile:
+                   texcoords: np.ndarray | None = None, v_extra: np.ndarray | None = None) -> ObjFile:
     """``obj`` with its faces replaced by the triangles they were subdivided into, everything else in place.
 
     Parameters
@@ -265,7 +271,8 @@ def subdivided_obj(obj: ObjFile, vertices: np.ndarray, triangles: np.ndarray, tr
     obj : ObjFile
         As read (its layout and text are reused).
     vertices : (n, 3) float
-        The new vertices; ``texcoords`` (n, k) optional, one per vertex.
+        The new vertices; ``texcoords`` (n, k) and ``v_extra`` (n, e) optional, one
+        row per vertex (``v_extra``: as for :func:`triangle_obj`).
     triangles : (t, 3) int
         The new triangles, grouped by the input face they came from, in face order.
     triangle_face : (t,) int
@@ -297,7 +304,7 @@ def subdivided_obj(obj: ObjFile, vertices: np.ndarray, triangles: np.ndarray, tr
         raise ValueError(f"triangle_face has {len(triangle_face)} entries for {len(triangles)} triangles")
     if len(triangle_face) and (np.any(np.diff(triangle_face) < 0) or triangle_face[0] < 0 or triangle_face[-1] >= n_faces):
         raise ValueError(f"triangle_face must be non-decreasing face indices in [0, {n_faces})")
-    base = triangle_obj(vertices, triangles, texcoords)
+    base = triangle_obj(vertices, triangles, texcoords, v_extra)
     n = len(base.vertices)
     kind = layout.kind
     v_runs = np.flatnonzero(kind == V)

@@ -328,3 +328,51 @@ def test_ply_colours_still_reach_ply_and_glb_with_a_mask(tmp_path, ext, subdivid
     out = tmp_path / f"out{ext}"
     assert run("displace", tmp_path / "painted.ply", out, "--mask", "red", *subdivide, *FAST) == 0
     np.testing.assert_array_equal(trimesh.load(out, process=False, force="mesh").visual.vertex_colors[:len(v)], colours)
+
+
+def obj_v_rows(path):
+    """Every number on the v lines of an OBJ (rows of equal length asserted)."""
+    rows = [line.split()[1:] for line in open(path) if line.startswith("v ")]
+    assert len({len(r) for r in rows}) == 1
+    return np.array(rows, dtype=np.float64)
+
+
+@pytest.mark.parametrize("seams", [False, True])
+def test_obj_colours_survive_subdivision_into_obj(tmp_path, seams):
+    src, v, _ = coloured_obj(tmp_path, seams=seams)
+    out = tmp_path / "out.obj"
+    assert run("displace", src, out, "--subdivide", "2", "--bump", *FAST) == 0  # (a bump: positions are the midpoints')
+    rows = obj_v_rows(out)
+    assert rows.shape[1] == 6 and len(rows) > 4 * len(v)
+    # Colours are interpolated like the positions, in float64: red = (z + 1) / 2 holds at every new vertex.
+    np.testing.assert_allclose(rows[:, 3], (rows[:, 2] + 1) / 2, rtol=0, atol=1e-12)
+    assert (rows[:, 4] == 0.5).all() and (rows[:, 5] == 0.25).all()
+    # The input's own vertices keep their colour exactly (not through trimesh's 0..255 bytes).
+    for original in v[:5]:
+        at = np.flatnonzero((rows[:, :3] == original).all(axis=1))
+        assert len(at) and (rows[at, 3] == (original[2] + 1) / 2).all()
+
+
+@pytest.mark.parametrize("alpha", [255, 200])
+def test_ply_colours_reach_an_obj_and_come_back(tmp_path, alpha):
+    v, f = icosphere(2)
+    sphere = trimesh.Trimesh(v, f, process=False)
+    colours = np.zeros((len(v), 4), np.uint8)
+    colours[:, 0] = np.round((v[:, 2] + 1) / 2 * 255)
+    colours[:, 1], colours[:, 2], colours[:, 3] = 7, 255, alpha
+    sphere.visual.vertex_colors = colours
+    sphere.export(tmp_path / "painted.ply")
+    assert run("displace", tmp_path / "painted.ply", tmp_path / "out.obj", *FAST) == 0
+    rows = obj_v_rows(tmp_path / "out.obj")
+    assert rows.shape[1] == (6 if alpha == 255 else 7)  # alpha written only where some vertex is not opaque
+    np.testing.assert_array_equal(np.round(rows[:, 3:] * 255), colours[:, :rows.shape[1] - 3])
+    assert run("displace", tmp_path / "out.obj", tmp_path / "back.ply", "--bump", *FAST) == 0
+    np.testing.assert_array_equal(trimesh.load(tmp_path / "back.ply", process=False).visual.vertex_colors, colours)
+
+
+@pytest.mark.parametrize("ext", [".ply", ".glb", ".obj"])
+def test_the_carried_obj_numbers_reach_no_output_as_an_attribute(tmp_path, ext):
+    src, _, _ = coloured_obj(tmp_path)
+    out = tmp_path / f"out{ext}"
+    assert run("displace", src, out, "--subdivide", "1", *FAST) == 0
+    assert b"_perlin_warp" not in open(out, "rb").read()

@@ -8,7 +8,8 @@ topology changes (subdivision) or the formats differ, the mesh travels as a
 trimesh.Trimesh (vertices split at UV seams, per-vertex UVs). OBJ -> OBJ with
 subdivision then writes each input face's triangles where that face was, so
 ``usemtl`` / ``g`` / ``o`` / ``s`` and ``mtllib`` still apply
-(:func:`perlin_warp.obj.subdivided_obj`). OFF and PLY are written by
+(:func:`perlin_warp.obj.subdivided_obj`), and the numbers after x y z on
+``v`` lines (colours) are interpolated to the new vertices (:data:`OBJ_V_EXTRA`). OFF and PLY are written by
 :mod:`perlin_warp.cli.mesh_formats` (OFF coordinates that read back exactly;
 PLY positions in the input's precision, and a PLY input's own properties kept
 while its topology is), STL and GLB by trimesh.
@@ -26,6 +27,11 @@ import numpy as np
 from .errors import CliError, UsageError, raise_if_signalled
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
+
+# The numbers after x y z on an OBJ's v lines (colours), carried through a topology change as a vertex
+# attribute of the loaded trimesh, so that subdivision interpolates them in float64 like the positions
+# (trimesh's colours are 0..255 bytes); an OBJ output writes them back, other outputs never see them.
+OBJ_V_EXTRA = "_perlin_warp_obj_v_extra"
 
 
 def extension(path: str) -> str:
@@ -135,6 +141,10 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
     if visual is None and source_vertex is not None:
         visual = _obj_colours(obj._v_extra, source_vertex)
     mesh = trimesh.Trimesh(vertices, triangles, vertex_normals=normals, visual=visual, process=False, validate=False)
+    if source_vertex is not None:
+        extra = obj._v_extra[np.maximum(source_vertex, 0)]
+        extra[source_vertex < 0] = np.nan  # (in no triangle: written with no numbers)
+        mesh.vertex_attributes[OBJ_V_EXTRA] = extra
     raise_if_signalled()
     return LoadedMesh(path, mesh, None, len(vertices), n_faces, source_obj=obj, triangle_face=triangle_face,
                       source_vertex=source_vertex)
@@ -338,17 +348,30 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
         write_obj(path, loaded.obj, vertices, result.normals, header=header, corner_normals=corner_normals,
                   folder=mtllib_folder)
         return loaded.n_vertices, loaded.n_faces
-    mesh = result
+    v_extra = result.vertex_attributes.pop(OBJ_V_EXTRA, None)  # (no other format writes it)
+    try:
+        return _save_mesh(loaded, result, path, header, mtllib_folder, v_extra)
+    finally:
+        if v_extra is not None:
+            result.vertex_attributes[OBJ_V_EXTRA] = v_extra  # the result stays as it was
+
+
+def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: str | None,
+               v_extra: np.ndarray | None) -> tuple[int, int]:
+    """:func:`save` of a trimesh result; ``v_extra``: the OBJ numbers after x y z of its vertices, if any."""
     if extension(path) == ".obj" and loaded.source_obj is not None:
-        written = _save_subdivided_obj(loaded, mesh, path, header, mtllib_folder)
+        written = _save_subdivided_obj(loaded, mesh, path, header, mtllib_folder, v_extra)
         if written is not None:
             return written
     if extension(path) == ".obj":
-        # trimesh's OBJ export is slow on big meshes: our writer, triangles + per-vertex UVs.
+        # trimesh's OBJ export is slow on big meshes: our writer, triangles + per-vertex UVs (and colours).
         from ..obj import triangle_obj, write_obj
 
         uv = getattr(mesh.visual, "uv", None)
-        write_obj(path, triangle_obj(mesh.vertices, mesh.faces, uv), mesh.vertices, mesh.vertex_normals, header=header)
+        if v_extra is None:
+            v_extra = _obj_colour_numbers(mesh.visual)
+        write_obj(path, triangle_obj(mesh.vertices, mesh.faces, uv, v_extra), mesh.vertices, mesh.vertex_normals,
+                  header=header)
         return len(mesh.vertices), len(mesh.faces)
     for name, values in (("vertices", mesh.vertices), ("normals", mesh.vertex_normals)):
         if not np.isfinite(np.asarray(values)).all():  # (the OBJ writer refuses them itself)
@@ -437,8 +460,18 @@ def _fan_corners(face_offsets: np.ndarray) -> np.ndarray:
     return 3 * triangle + slot
 
 
-def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str,
-                         mtllib_folder: str | None = None) -> tuple[int, int] | None:
+def _obj_colour_numbers(visual) -> np.ndarray | None:
+    """Vertex colours as OBJ ``v x y z r g b [a]`` numbers in 0..1 (alpha only where not all opaque); None without."""
+    if getattr(visual, "kind", None) != "vertex":
+        return None
+    colours = np.asarray(visual.vertex_colors)
+    if colours.shape[1] == 4 and (colours[:, 3] == 255).all():
+        colours = colours[:, :3]
+    return colours / 255.0
+
+
+def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: str | None = None,
+                         v_extra: np.ndarray | None = None) -> tuple[int, int] | None:
     """Write a subdivided OBJ with the input's groups, materials and smoothing groups; None if not subdivided.
 
     Subdivision splits triangle ``f`` of the input into triangles
@@ -454,7 +487,7 @@ def _save_subdivided_obj(loaded: LoadedMesh, mesh, path: str, header: str,
         return None  # not a 4**levels split of the input's triangles
     triangle_face = loaded.triangle_face[np.arange(len(faces)) // ratio]
     uv = getattr(mesh.visual, "uv", None)
-    obj = subdivided_obj(loaded.source_obj, mesh.vertices, faces, triangle_face, uv)
+    obj = subdivided_obj(loaded.source_obj, mesh.vertices, faces, triangle_face, uv, v_extra)
     write_obj(path, obj, mesh.vertices, mesh.vertex_normals, header=header, folder=mtllib_folder)
     return len(mesh.vertices), len(faces)
 
