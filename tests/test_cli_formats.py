@@ -376,3 +376,14 @@ def test_the_carried_obj_numbers_reach_no_output_as_an_attribute(tmp_path, ext):
     out = tmp_path / f"out{ext}"
     assert run("displace", src, out, "--subdivide", "1", *FAST) == 0
     assert b"_perlin_warp" not in open(out, "rb").read()
+
+
+@pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])
+def test_an_obj_with_texture_coordinates_and_colours_keeps_both_in_a_ply(tmp_path, subdivide):
+    src, v, _ = coloured_obj(tmp_path, seams=True)
+    out = tmp_path / "out.ply"
+    assert run("displace", src, out, "--bump", *subdivide, *FAST) == 0  # (a bump: positions as read, or midpoints)
+    assert {"red", "green", "blue", "s", "t"} <= set(" ".join(ply_header(out)).split())
+    rows = ply_raw(out)["vertex"]
+    np.testing.assert_array_equal(rows["red"], np.rint((rows["z"] + 1) / 2 * 255))
+    assert (rows["green"] == 128).all() and (rows["blue"] == 64).all()  # 0.5 and 0.25 of 255, rounded

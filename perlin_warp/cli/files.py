@@ -30,7 +30,8 @@ FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
 
 # The numbers after x y z on an OBJ's v lines (colours), carried through a topology change as a vertex
 # attribute of the loaded trimesh, so that subdivision interpolates them in float64 like the positions
-# (trimesh's colours are 0..255 bytes); an OBJ output writes them back, other outputs never see them.
+# (trimesh's colours are 0..255 bytes); an OBJ output writes them back, a PLY output takes its colours
+# from them beside texture coordinates (a trimesh holds one or the other), no output sees the attribute.
 OBJ_V_EXTRA = "_perlin_warp_obj_v_extra"
 
 
@@ -381,7 +382,7 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
         data = off_bytes(mesh.vertices, mesh.faces)  # (trimesh's OFF rounds to 10 decimal places)
     elif extension(path) == ".ply":
-        data = _ply_bytes(loaded, mesh, header)
+        data = _ply_bytes(loaded, mesh, header, _colour_bytes(v_extra))
     else:
         data = mesh.export(file_type=extension(path)[1:])
     raise_if_signalled()
@@ -389,7 +390,17 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
     return len(mesh.vertices), len(mesh.faces)
 
 
-def _ply_bytes(loaded: LoadedMesh, result, header: str) -> bytes:
+def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
+    """OBJ ``v x y z r g b [a]`` numbers as (n, 3|4) uint8 colours; None unless they are colours (all in 0..1)."""
+    if v_extra is None or v_extra.shape[1] not in (3, 4):
+        return None
+    v_extra = np.where(np.isnan(v_extra).all(axis=1, keepdims=True), 0.0, v_extra)  # (vertices in no triangle)
+    if not (np.isfinite(v_extra).all() and (v_extra >= 0).all() and (v_extra <= 1).all()):
+        return None
+    return np.rint(v_extra * 255.0).astype(np.uint8)
+
+
+def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | None = None) -> bytes:
     """``result`` as PLY: positions in the input's precision, a PLY input's properties kept with its topology.
 
     The input's own vertex (and face) properties are carried, unchanged, when
@@ -412,7 +423,7 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str) -> bytes:
     keep_vertices = same_topology and one_for_one
     keep_faces = keep_vertices and _face_rows_match(source, np.asarray(source_mesh.faces))
     written = result_ply(result, loaded.vertex_dtype, source=source, keep_vertices=keep_vertices,
-                         keep_faces=keep_faces, comments=[header])
+                         keep_faces=keep_faces, comments=[header], colours=colours)
     if written.height_name is not None:
         ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
         kept = "it is kept, and " if keep_vertices else ""

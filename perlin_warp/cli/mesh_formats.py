@@ -217,7 +217,7 @@ class PlyResult:
 
 
 def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_vertices: bool = False,
-               keep_faces: bool = False, comments=()) -> PlyResult:
+               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None) -> PlyResult:
     """A displaced ``trimesh.Trimesh`` as PLY bytes.
 
     Parameters
@@ -236,6 +236,9 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     keep_faces : bool
         The result's triangles are the input file's face rows, in order: its
         face element is written with all its properties.
+    colours : (n, 3 or 4) uint8, optional
+        Vertex colours for a result whose visual holds none (a trimesh holds
+        colours or texture coordinates, not both; an OBJ can have both).
 
     Returns
     -------
@@ -258,7 +261,8 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     if height in attributes and height_name != height:
         attributes = {height_name if k == height else k: v for k, v in attributes.items()}
 
-    vertices = _vertex_properties(result, positions_dtype, vertex_in if keep_vertices else None, attributes, dropped)
+    vertices = _vertex_properties(result, positions_dtype, vertex_in if keep_vertices else None, attributes, dropped,
+                                  colours)
     faces = _face_properties(result, face_in if keep_faces else None, dropped)
     elements = []
     for element in source if keep_vertices else ():
@@ -319,7 +323,7 @@ def _uv(result):
     return uv if uv is not None and np.shape(uv) == (len(result.vertices), 2) else None
 
 
-def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped) -> list[PlyProperty]:
+def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, colours=None) -> list[PlyProperty]:
     positions = np.asarray(result.vertices)
     normals = np.asarray(result.vertex_normals)
     own = [PlyProperty(name, np.ascontiguousarray(positions[:, j], dtype=positions_dtype))
@@ -327,7 +331,8 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped) 
     own += [PlyProperty(name, np.ascontiguousarray(normals[:, j], dtype=np.float32)) for j, name in enumerate(NORMAL)]
     if getattr(result.visual, "kind", None) == "vertex":
         colours = np.asarray(result.visual.vertex_colors, dtype=np.uint8)
-        own += [PlyProperty(name, colours[:, j]) for j, name in enumerate(COLOUR)]
+    if colours is not None:
+        own += [PlyProperty(name, np.ascontiguousarray(colours[:, j])) for j, name in enumerate(COLOUR[:colours.shape[1]])]
     uv = _uv(result)
     if uv is not None:
         own += [PlyProperty("s", np.asarray(uv[:, 0])), PlyProperty("t", np.asarray(uv[:, 1]))]
