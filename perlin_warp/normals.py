@@ -821,17 +821,25 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     origin work; within a mesh, float32's rounding at the largest coordinate
     still limits the smallest feature; wp.array vertices are used as they are).
     """
-    from .meshes import device_triangles, device_vertices
+    from ._checks import check_device_mesh
+    from .meshes import _host_vertices, device_triangles, device_vertices
     from .surface import device_diagonal
     from .weld import weld_map
 
     weighting_code(weighting)
+    if not isinstance(weld, (bool, np.bool_)):
+        raise ValueError(f"weld = {weld!r} is invalid: must be True or False")
     device_in = vertices.device if isinstance(vertices, wp.array) else None
     dev = resolve_device(device, like=vertices)
     if device_in is None:
-        vertices = unit_sized(vertices)
-    points = device_vertices(vertices, dev)
+        vertices = unit_sized(_host_vertices(vertices))  # (checked before the scaling converts bools and the like)
+    points = device_vertices(vertices, dev, checked=device_in is None)
+    if (faces.shape[0] if isinstance(faces, wp.array) else np.asarray(faces).size) == 0:
+        up = np.tile(np.float32([0.0, 0.0, 1.0]), (points.shape[0], 1))  # no face: every vertex, as documented
+        return wp.array(up, dtype=wp.vec3, device=dev) if device_in is not None else up
     triangles = device_triangles(faces, points.shape[0], dev)
+    if isinstance(faces, wp.array) or device_in is not None:
+        check_device_mesh(points, triangles)  # (host faces are checked on the host; a bad index would crash)
     rep = weld_map(points) if weld else wp.array(np.arange(points.shape[0], dtype=np.int32), dtype=int, device=dev)
     adjacency = corner_adjacency(triangles, rep) if dev.is_cuda else None
     normals, _ = geometric_normals(points, triangles, rep, weighting, inv_scale=inverse_scale(device_diagonal(points)),

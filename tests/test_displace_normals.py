@@ -146,6 +146,29 @@ def test_vertex_normals_on_warp_arrays_stay_on_device(device):
     np.testing.assert_allclose(normals.numpy(), vertex_normals(vertices, faces, device=device), atol=1e-7)
 
 
+def test_vertex_normals_check_their_input_as_displace_does(device):
+    vertices, faces = icosphere(1)
+    wv = wp.array(vertices, dtype=wp.vec3, device=device)
+    for bad in (len(vertices), 2**30, -1):  # a bad index read memory it does not own (2**30: a crash)
+        wf = wp.array(np.array([[0, 1, bad]], np.int32), dtype=wp.vec3i, device=device)
+        with pytest.raises(ValueError, match=f"faces refer to vertex {bad}, but the mesh has {len(vertices)} vertices"):
+            vertex_normals(wv, wf)
+    holed = vertices.astype(np.float32).copy()
+    holed[3, 1] = np.nan
+    wf = wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device)
+    with pytest.raises(ValueError, match="vertices has 1 row"):
+        vertex_normals(wp.array(holed, dtype=wp.vec3, device=device), wf)
+    with pytest.raises(ValueError, match="weld = 'no' is invalid"):
+        vertex_normals(vertices, faces, weld="no", device=device)
+    with pytest.raises(ValueError, match="real-valued"):
+        vertex_normals(vertices > 0, faces, device=device)
+    # No face: every vertex gets (0, 0, 1), as documented, for host and Warp input.
+    np.testing.assert_array_equal(vertex_normals(vertices, np.zeros((0, 3), int), device=device),
+                                  np.tile([0, 0, 1.0], (len(vertices), 1)))
+    none = vertex_normals(wv, wp.empty(0, dtype=wp.vec3i, device=device))
+    assert isinstance(none, wp.array) and (none.numpy() == [0, 0, 1]).all()
+
+
 def test_cpu_results_have_the_same_bits_on_any_core_count(monkeypatch):
     # The scatter's chunk count depends on the mesh alone, so 1, 2, 3 or 16 cores sum in the same order.
     from perlin_warp import _launch
