@@ -29,7 +29,7 @@ from ._noise_struct import fade_weights, noise_params
 from ._warn import warn
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
-from .meshes import DisplacedMesh, write_mesh
+from .meshes import DisplacedMesh, check_source_unchanged, write_mesh
 from .params import Noise, check_hessian_frequencies, check_noise, is_finite_real
 from ._float32_range import check_displacement_range, mask_reach
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh
@@ -316,6 +316,7 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
                              "pass them there")
         if device is not None and str(device).lower() != "auto" and mesh.device != resolve_device(device):
             raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
+        check_source_unchanged(mesh.mesh)
         return mesh, None
     # The last preparation of the same host arrays is reused (perlin_warp.prepare_cache).
     return prepare_cache.prepare_reusing(

@@ -71,6 +71,9 @@ class MeshInput:
     # False: host vertices not yet checked for finiteness nor faces for their index range (read_mesh's
     # check_values=False); :func:`check_host_values` or :func:`upload_checked` does it
     values_checked: bool = True
+    # Set by prepare() for trimesh and pyvista input (:func:`source_stamp`): what the source's topology
+    # was, compared when the PreparedMesh is displaced (results are rebuilt from the source object).
+    source_stamp: tuple | None = None
 
     @property
     def n_vertices(self) -> int:
@@ -618,12 +621,14 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
         faces, triangle_face, attributes = subdivided
         visual = _subdivided_visual(src.visual, attributes, triangle_face)
         vertex_attributes = {
-            k.split("/", 1)[1]: _restore(v, src.vertex_attributes[k.split("/", 1)[1]])
+            k.split("/", 1)[1]: _restore(v, src.vertex_attributes.get(k.split("/", 1)[1]))
             for k, v in attributes.items()
             if k.startswith("vertex_attributes/")
         }
         _warn_dropped("vertex attribute", set(src.vertex_attributes) - set(vertex_attributes))
-        face_attributes = {k: np.asarray(v)[triangle_face] for k, v in src.face_attributes.items()}
+        n_faces = len(src.faces)
+        face_attributes = {k: np.asarray(v)[triangle_face] for k, v in src.face_attributes.items() if len(v) == n_faces}
+        _warn_out_of_step("face attribute", set(src.face_attributes) - set(face_attributes))
     out = trimesh.Trimesh(
         vertices=vertices,
         faces=faces,
@@ -645,6 +650,56 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     out.vertex_attributes[name] = heights
     out.metadata[HEIGHT_KEY] = name
     return out
+
+
+def source_stamp(info: MeshInput) -> tuple | None:
+    """The topology of a trimesh or pyvista source in a few numbers (None for other kinds).
+
+    A host mesh's result is rebuilt from its source object (faces, cells,
+    visual, attributes), so a PreparedMesh whose source was changed after
+    :func:`perlin_warp.prepare` would give a result mixing two meshes:
+    :func:`check_source_unchanged` compares this. A trimesh's faces are
+    hashed as trimesh hashes them, and trimesh's own record of that hash is
+    set (it is the value trimesh would compute), so checking an unchanged
+    mesh again costs nothing; a PolyData's cell arrays are digested each time
+    (a few ms per million cells).
+    """
+    src = info.source
+    if info.kind == "trimesh":
+        return "trimesh", len(src.vertices), _tracked_hash(src.faces)
+    if info.kind == "pyvista":
+        parts = ["pyvista", src.n_points]
+        for cells in (src.GetVerts(), src.GetLines(), src.GetPolys(), src.GetStrips()):
+            parts += [_host_parallel.digest(a) for a in _cell_array(cells)]
+        return tuple(parts)
+    return None
+
+
+def check_source_unchanged(info: MeshInput) -> None:
+    """ValueError when a prepared trimesh or pyvista source no longer has the topology it was prepared with."""
+    if info.source_stamp is not None and source_stamp(info) != info.source_stamp:
+        what = "trimesh.Trimesh" if info.kind == "trimesh" else "pyvista.PolyData"
+        raise ValueError(f"the {what} this PreparedMesh was made from has changed since prepare() (its faces, "
+                         "cells or vertex count): its result would mix the two meshes; prepare() it again")
+
+
+def _tracked_hash(array) -> int:
+    """trimesh's content hash of a TrackedArray (of any array: the same function of its bytes), computed without a copy.
+
+    trimesh hashes ``tobytes()``, a copy; ``hash_fast`` of the array's own
+    C-contiguous memory is the same value. A TrackedArray keeps it, as its own
+    ``__hash__`` would, until it is modified.
+    """
+    from trimesh import caching
+
+    tracked = isinstance(array, caching.TrackedArray) and hasattr(array, "_dirty_hash")
+    if tracked and array._dirty_hash is False and isinstance(getattr(array, "_hashed", None), int):
+        return array._hashed
+    value = caching.hash_fast(np.ascontiguousarray(array.view(np.ndarray)).reshape(-1).view(np.uint8))
+    if tracked and array.flags.c_contiguous:
+        array._hashed = value
+        array._dirty_hash = False
+    return value
 
 
 def _give_content_hashes(mesh, faces_copied_from=None) -> None:
@@ -676,8 +731,7 @@ def _give_content_hashes(mesh, faces_copied_from=None) -> None:
         mesh.faces._dirty_hash = False
     for array in (mesh.vertices, mesh.faces):
         if tracked(array):
-            array._hashed = caching.hash_fast(array.view(np.ndarray).reshape(-1).view(np.uint8))
-            array._dirty_hash = False
+            _tracked_hash(array)
 
 
 def _copied_visual(visual):
@@ -699,7 +753,9 @@ def _copied_visual(visual):
 
 
 def _restore(values: np.ndarray, like) -> np.ndarray:
-    """Interpolated float values back to the shape and dtype of the original attribute."""
+    """Interpolated float values back to the shape and dtype of the original attribute (None: as they are)."""
+    if like is None:  # (taken from the source after its preparation)
+        return values
     like = np.asarray(like)
     if np.issubdtype(like.dtype, np.integer):
         values = np.rint(values)
@@ -733,7 +789,7 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
         for key, values in attributes.items():
             if key.startswith("point_data/"):
                 name = key.split("/", 1)[1]
-                out.point_data[name] = _restore(values, src.point_data[name])
+                out.point_data[name] = _restore(values, src.point_data[name] if name in src.point_data.keys() else None)
         _warn_dropped("point data array", set(src.point_data.keys()) - set(out.point_data.keys())
                       - {"Normals", HEIGHT, _pyvista_height_name(src)})
         if src.n_lines or src.n_verts:
@@ -742,6 +798,7 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
             values = np.asarray(src.cell_data[name])
             if len(values) == src.n_cells:  # pyvista lets an array fall out of step with the cells: not carried
                 out.cell_data[name] = values[triangle_face]
+        _warn_out_of_step("cell data array", set(src.cell_data.keys()) - set(out.cell_data.keys()))
         for name in src.field_data.keys():
             out.field_data[name] = src.field_data[name]
     out.point_data["Normals"] = normals
@@ -778,6 +835,16 @@ def _carry_active_roles(src, out, height_name: str) -> None:
 class SubdivisionWarning(UserWarning):
     """A new topology (subdivision, or vertices split at creases) left out per-vertex data it cannot carry
     (text, booleans) or cells that are not faces."""
+
+
+def _warn_out_of_step(what: str, names: set) -> None:
+    """One warning naming per-face data whose length is not the number of faces (a new topology cannot map it)."""
+    names = sorted(str(n) for n in names)
+    if names:
+        warn(f"the new topology (subdivide / target_edge_length / crease_angle) leaves out the {what}"
+             f"{'s' if len(names) > 1 else ''} {', '.join(repr(n) for n in names)}: "
+             f"{'their lengths differ' if len(names) > 1 else 'its length differs'} from the number of faces",
+             SubdivisionWarning)
 
 
 def _warn_dropped(what: str, names: set) -> None:

@@ -521,6 +521,7 @@ def prepare(
         # The base that later displacements add their offsets to: the caller's array may change after this
         # returns, the rest of the preparation would not follow it.
         prepared.vertices = _pool.host_copy(prepared.vertices)
+    prepared.mesh.source_stamp = meshes.source_stamp(prepared.mesh)
     return prepared
 
 

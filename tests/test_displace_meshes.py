@@ -207,6 +207,50 @@ def test_prepared_mesh_reuse_gives_identical_results(device):
         np.testing.assert_array_equal(x, y)
 
 
+def test_a_source_changed_after_prepare_is_refused_not_mixed_into_the_result():
+    # A host mesh's result is rebuilt from its source object: a changed topology would mix two meshes.
+    pv = pytest.importorskip("pyvista")
+    vertices, faces = icosphere(2)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    prepared = pw.prepare(mesh, device="cpu")
+    first = displace(prepared, NOISE, amplitude=0.1)
+    mesh.vertices[0] += 0.5  # positions: the preparation keeps its own copy (documented), still fine
+    np.testing.assert_array_equal(displace(prepared, NOISE, amplitude=0.1).vertices, first.vertices)
+    mesh.faces[:, [0, 1]] = mesh.faces[:, [1, 0]]  # the winding flipped in place
+    with pytest.raises(ValueError, match="trimesh.Trimesh this PreparedMesh was made from has changed since prepare"):
+        displace(prepared, NOISE, amplitude=0.1)
+    mesh.faces[:, [0, 1]] = mesh.faces[:, [1, 0]]  # and back: as prepared again
+    np.testing.assert_array_equal(displace(prepared, NOISE, amplitude=0.1).faces, faces)
+    fewer = pw.prepare(mesh, device="cpu")
+    mesh.faces = mesh.faces[:10]
+    with pytest.raises(ValueError, match="has changed since prepare"):
+        pw.bump(fewer, NOISE, amplitude=0.1)
+    poly = pv.PolyData.from_regular_faces(vertices, faces)
+    prepared = pw.prepare(poly, device="cpu")
+    assert displace(prepared, NOISE, amplitude=0.1).n_cells == len(faces)
+    poly.copy_from(poly.merge(pv.Sphere(center=(3, 0, 0))))
+    with pytest.raises(ValueError, match="pyvista.PolyData this PreparedMesh was made from has changed"):
+        displace(prepared, NOISE, amplitude=0.1)
+
+
+def test_per_face_data_out_of_step_and_data_removed_after_prepare_are_handled():
+    pv = pytest.importorskip("pyvista")
+    vertices, faces = icosphere(2)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh.face_attributes["short"] = np.arange(len(faces) - 5)  # trimesh allows it; no face can be mapped
+    mesh.face_attributes["good"] = np.arange(len(faces))
+    with pytest.warns(pw.SubdivisionWarning, match="face attribute 'short': its length differs from the number of faces"):
+        out = displace(mesh, NOISE, amplitude=0.1, subdivide=1, device="cpu")
+    assert "short" not in out.face_attributes
+    np.testing.assert_array_equal(out.face_attributes["good"], np.repeat(np.arange(len(faces)), 4))
+    poly = pv.PolyData.from_regular_faces(vertices, faces)
+    poly.point_data["temp"] = np.arange(len(vertices), dtype=float)
+    prepared = pw.prepare(poly, subdivide=1, device="cpu")
+    poly.point_data.remove("temp")  # the preparation interpolated it already: the result still has it
+    out = displace(prepared, NOISE, amplitude=0.1)
+    np.testing.assert_array_equal(out.point_data["temp"][:len(vertices)], np.arange(len(vertices)))
+
+
 def test_scale_relative_defaults(device):
     # The same call gives the same relative bumps on a 2 cm and a 3 km sphere.
     vertices, faces = icosphere(5)
