@@ -26,7 +26,7 @@ from ._noise_struct import noise_params
 from ._specialize import channel_functions, specialization, specialized_module
 from .fractal import curl_jacobian_of_hessians, curl_of_gradients
 from .octaves import NoiseParams
-from .params import Noise, check_hessian_frequencies, check_noise
+from .params import Noise, check_flag, check_hessian_frequencies, check_noise
 from ._float32_range import check_gradient_range
 from .sample import evaluate_at_points
 
@@ -115,7 +115,7 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
         up to float32 rounding. numpy input gives numpy output shaped like
         the input; ``wp.array`` input gives ``wp.array`` (``wp.vec3``,
         ``wp.mat33``) of shape ``(n,)`` on the same device, without any host
-        copy.
+        copy (its points unchecked, as in :func:`perlin_warp.sample`).
 
     Notes
     -----
@@ -125,7 +125,7 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
     wherever the channels' gradients are.
     """
     noise = check_noise(noise)
-    if jacobian:
+    if check_flag("jacobian", jacobian):
         check_hessian_frequencies(noise, "the curl's Jacobian")
     check_gradient_range(noise, "the curl (a gradient)")
     columns = [((3,), wp.vec3)] + ([((3, 3), wp.mat33)] if jacobian else [])

@@ -30,7 +30,7 @@ from ._warn import warn
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
 from .meshes import DisplacedMesh, check_source_unchanged, write_mesh
-from .params import Noise, check_hessian_frequencies, check_noise, is_finite_real
+from .params import Noise, check_flag, check_hessian_frequencies, check_noise, is_finite_real
 from ._float32_range import check_displacement_range, mask_reach
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh
 
@@ -72,7 +72,7 @@ def octave_weights(noise: Noise, edge_length: float, antialias: bool = True) -> 
     noise = check_noise(noise)
     if not (is_finite_real(edge_length) and edge_length >= 0):
         raise ValueError(f"edge_length = {edge_length!r} is invalid: must be a finite number >= 0")
-    return fade_weights(noise, _fade(edge_length, antialias))
+    return fade_weights(noise, _fade(edge_length, check_flag("antialias", antialias)))
 
 
 def first_octave_fades(noise: Noise, edge_length: float, antialias: bool = True) -> bool:
@@ -288,14 +288,17 @@ def _finish(prepared: PreparedMesh, positions, normals: wp.array, heights: wp.ar
     """The output object: host kinds get numpy results, Warp input keeps wp.arrays."""
     info = prepared.mesh
     subdivided = None
-    triangles = prepared.triangles if prepared.crease is None else prepared.crease.triangles()
-    if prepared.levels or prepared.crease is not None:
+    # A crease split that split no vertex (a smooth mesh, or one split at its creases already) keeps the
+    # topology: its faces are the input's, and so is everything carried with them.
+    crease = prepared.crease if prepared.crease is not None and prepared.crease.n_out != prepared.n_vertices else None
+    triangles = prepared.triangles if crease is None else crease.triangles()
+    if prepared.levels or crease is not None:
         if info.kind == "warp":
             subdivided = (triangles, None, None)
         else:
             attributes = prepared.attributes if prepared.levels else info.attributes
-            if prepared.crease is not None:  # split vertices copy their source's attributes
-                source = prepared.crease.source.numpy()
+            if crease is not None:  # split vertices copy their source's attributes
+                source = crease.source.numpy()
                 attributes = {name: np.asarray(values)[source] for name, values in attributes.items()}
             face_of = prepared.triangle_face
             if face_of is None:  # split by creases only: triangle i is still input face i
@@ -340,9 +343,8 @@ def _displaced_normals(
 
     All three per output vertex (after a crease split, if any).
     """
-    for name, value in (("weld", weld), ("antialias", antialias)):
-        if not isinstance(value, (bool, np.bool_)):
-            raise ValueError(f"{name} = {value!r} is invalid: must be True or False")
+    check_flag("weld", weld)
+    check_flag("antialias", antialias)
     prepared_here = not isinstance(mesh, PreparedMesh)
     prepared, reuse_key = _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, device,
                                     mask if prepared_here else None, crease_angle)

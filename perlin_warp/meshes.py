@@ -503,12 +503,16 @@ def device_mask(mask, n_vertices: int, device) -> wp.array:
             raise ValueError(f"mask is on {mask.device} but the mesh on {device}")
         check_device_values(mask, "mask")
         return mask
-    if isinstance(mask, np.ndarray) and mask.dtype.kind in "cUS":  # complex (its imaginary part dropped), text
+    # Complex (its imaginary part dropped), text, dates and durations (day counts as strengths).
+    if isinstance(mask, np.ndarray) and mask.dtype.kind in "cUSmM":
         raise ValueError(f"mask must be real numbers, one per vertex, got dtype {mask.dtype}")
     try:
         host = np.asarray(mask, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"mask must be one number per vertex, got {type(mask).__name__}") from None
+    missing = np.equal(np.asarray(mask, dtype=object), None) if host.size and np.isnan(host).any() else None
+    if missing is not None and missing.any():  # (None reads as NaN)
+        raise ValueError(f"mask has {int(missing.sum())} missing value(s) (None): one number per vertex is needed")
     if host.ndim == 2 and host.shape[1] == 1:
         host = host[:, 0]
     if host.shape != (n_vertices,):
@@ -765,15 +769,21 @@ def _restore(values: np.ndarray, like) -> np.ndarray:
 def _subdivided_visual(visual, attributes, triangle_face):
     import trimesh
 
+    material = getattr(visual, "material", None)
     if "uv" in attributes:
-        return trimesh.visual.TextureVisuals(uv=attributes["uv"], material=getattr(visual, "material", None))
+        return trimesh.visual.TextureVisuals(uv=attributes["uv"], material=_copied(material))
     if "vertex_colors" in attributes:
         return trimesh.visual.ColorVisuals(vertex_colors=_restore(attributes["vertex_colors"], visual.vertex_colors))
     if getattr(visual, "kind", None) == "face":
         return trimesh.visual.ColorVisuals(face_colors=np.asarray(visual.face_colors)[triangle_face])
-    if isinstance(visual, trimesh.visual.TextureVisuals) and getattr(visual, "material", None) is not None:
-        return trimesh.visual.TextureVisuals(material=visual.material)  # a material without UVs: kept as is
+    if isinstance(visual, trimesh.visual.TextureVisuals) and material is not None:
+        return trimesh.visual.TextureVisuals(material=_copied(material))  # a material without UVs: kept as is
     return None
+
+
+def _copied(material):
+    """A copy of a trimesh material (and its image): shared, an edit of the result's would reach the input's."""
+    return None if material is None else material.copy()
 
 
 def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
@@ -792,15 +802,16 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
                 out.point_data[name] = _restore(values, src.point_data[name] if name in src.point_data.keys() else None)
         _warn_dropped("point data array", set(src.point_data.keys()) - set(out.point_data.keys())
                       - {"Normals", HEIGHT, _pyvista_height_name(src)})
-        if src.n_lines or src.n_verts:
-            _warn_dropped("cell kind", {kind for kind, n in (("lines", src.n_lines), ("vertices", src.n_verts)) if n})
+        degenerate = int((np.diff(_cell_array(src.GetPolys())[0]) < 3).sum())  # (no triangle: nothing to carry)
+        _warn_dropped("cell kind", {kind for kind, n in (("lines", src.n_lines), ("vertices", src.n_verts),
+                                                         ("polygons of under 3 points", degenerate)) if n})
         for name in src.cell_data.keys():
             values = np.asarray(src.cell_data[name])
             if len(values) == src.n_cells:  # pyvista lets an array fall out of step with the cells: not carried
                 out.cell_data[name] = values[triangle_face]
         _warn_out_of_step("cell data array", set(src.cell_data.keys()) - set(out.cell_data.keys()))
         for name in src.field_data.keys():
-            out.field_data[name] = src.field_data[name]
+            out.field_data[name] = np.array(src.field_data[name], copy=True)  # (pyvista would share the array)
     out.point_data["Normals"] = normals
     out.point_data.active_normals_name = "Normals"
     name = _height_name(src.point_data.keys(), _pyvista_height_name(src))

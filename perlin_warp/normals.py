@@ -52,6 +52,7 @@ import numpy as np
 import warp as wp
 
 from . import _pool
+from .params import check_flag
 from ._launch import (Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device,
                       scatter_total, unused_argument)
 
@@ -827,8 +828,7 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     from .weld import weld_map
 
     weighting_code(weighting)
-    if not isinstance(weld, (bool, np.bool_)):
-        raise ValueError(f"weld = {weld!r} is invalid: must be True or False")
+    check_flag("weld", weld)
     device_in = vertices.device if isinstance(vertices, wp.array) else None
     dev = resolve_device(device, like=vertices)
     if device_in is None:

@@ -43,6 +43,17 @@ def is_finite_real(value) -> bool:
         return False
 
 
+def check_flag(name: str, value) -> bool:
+    """``value`` as a bool; ValueError naming ``name`` unless it is True or False (numpy's too).
+
+    (Truthiness would read ``"no"`` as True and ``2`` as a second flag.)
+    """
+    numpy_bool = type(value).__module__ == "numpy" and type(value).__name__ in ("bool_", "bool")  # (no numpy import)
+    if not (isinstance(value, bool) or numpy_bool):
+        raise ValueError(f"{name} = {value!r} is invalid: must be True or False")
+    return bool(value)
+
+
 def _finite_real(name, value, allowed, shown=None):
     """``value`` as a finite float; the error shows ``shown`` (the whole argument) if given."""
     if not is_finite_real(value):

@@ -103,7 +103,17 @@ def resolution_summary(angles) -> dict:
       (long thin triangles, the finest octaves, folds where the displacement
       turns the surface over).
     """
-    angles = np.asarray(angles, dtype=np.float64).reshape(-1)
+    try:
+        if angles is None:
+            raise TypeError
+        angles = np.asarray(angles, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise ValueError(f"angles must be numbers (degrees), as normal_disagreement() returns, got {type(angles).__name__}"
+                         ) from None
+    outside = ~((angles >= 0.0) & (angles <= 180.0))  # (NaN too)
+    if outside.any():
+        raise ValueError(f"angles must be degrees in [0, 180], as normal_disagreement() returns: "
+                         f"{int(outside.sum())} are not (first: {float(angles[outside][0]):g})")
     if angles.size == 0:
         return {"median": float("nan"), "p95": float("nan"), "over_5deg": float("nan")}
     return {

@@ -12,7 +12,7 @@ from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
 from .octaves import NoiseParams
 from ._float32_range import check_gradient_range, check_lattice_range
-from .params import FLOAT32_MAX, Noise, check_hessian_frequencies, check_noise
+from .params import FLOAT32_MAX, Noise, check_flag, check_hessian_frequencies, check_noise
 
 # Forward only. To differentiate through the noise with a wp.Tape, call the
 # @wp.func versions (perlin_warp.fractal) from kernels of your own.
@@ -160,11 +160,15 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
     error is about 1e-6 while ``|frequency * lacunarity^k * x|`` stays under
     ~1e3 lattice cells, growing in proportion beyond; the gradient's error
     relative to its magnitude is about 1e-5 there, the Hessian's about 1e-4.
-    CPU and CUDA results may differ in the last bits. Non-finite coordinates
-    in a ``wp.array`` are not checked (no host round trip) and give NaN at
-    those points.
+    CPU and CUDA results may differ in the last bits. The coordinates in a
+    ``wp.array`` are not checked (no host round trip, so no wait for the
+    device): non-finite ones, and ones whose lattice coordinates leave
+    float32's range (``|x + offset|`` times the highest octave frequency past
+    about 1e37, which numpy input gets a ValueError for), give NaN at those
+    points.
     """
     noise = check_noise(noise)
+    gradient, hessian = check_flag("gradient", gradient), check_flag("hessian", hessian)
     if hessian and not gradient:
         raise ValueError("hessian=True returns the gradients too: leave gradient=True")
     if hessian:

@@ -20,6 +20,7 @@ from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_r
 from ._warn import warn
 from .crease_split import CreaseSplit
 from .meshes import MeshInput, check_host_values, device_mask, device_vertices, own_triangles, read_mesh, upload_checked
+from .params import check_flag
 from .normals import (
     Groups,
     averaged_normals,
@@ -534,8 +535,7 @@ def prepare_uncopied(mesh, *, weld: bool = True, weighting: str = "area", subdiv
     lives (the command line: a copy of a 655k-vertex mesh's float64 vertices
     is 15 MB more at its memory peak).
     """
-    if not isinstance(weld, (bool, np.bool_)):
-        raise ValueError(f"weld = {weld!r} is invalid: must be True or False")
+    check_flag("weld", weld)
     info, dev = read_for_prepare(mesh, weighting, subdivide, target_edge_length, crease_angle, device, max_triangles)
     return prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
                         target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,

@@ -506,6 +506,53 @@ def test_pyvista_vertex_cells_before_the_triangles_keep_their_cell_data_through_
     np.testing.assert_array_equal(out.cell_data["cell_id"], 2 + np.repeat(np.arange(len(faces)), 4))
 
 
+def test_pyvista_polygons_of_under_three_points_are_said_to_be_left_out_by_a_subdivision():
+    pv = pytest.importorskip("pyvista")
+    points = np.array([[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0], [0.5, 0.5, 1.0]])
+    mesh = pv.PolyData(points, faces=[2, 0, 1, 3, 0, 1, 4])  # a 2-point polygon, then a triangle
+    mesh.cell_data["id"] = np.array([7, 8])
+    with pytest.warns(pw.SubdivisionWarning, match="cell kind 'polygons of under 3 points'"):
+        out = pw.displace(mesh, NOISE, amplitude=0.05, subdivide=1, device="cpu")
+    np.testing.assert_array_equal(out.cell_data["id"], [8, 8, 8, 8])
+
+
+def test_a_rebuilt_result_shares_no_data_with_its_input():
+    # A subdivided (or split) result is built anew: arrays and materials it carries are copies.
+    pv = pytest.importorskip("pyvista")
+    from PIL import Image
+
+    vertices, faces = icosphere(2)
+    poly = pv.PolyData.from_regular_faces(vertices, faces)
+    poly.field_data["run"] = np.arange(5.0)
+    out = pw.displace(poly, NOISE, amplitude=0.05, subdivide=1, device="cpu")
+    out.field_data["run"][0] = 99.0
+    assert poly.field_data["run"][0] == 0.0
+    tri = trimesh.Trimesh(vertices, faces, process=False)
+    tri.visual = trimesh.visual.TextureVisuals(uv=vertices[:, :2], material=trimesh.visual.material.SimpleMaterial(
+        image=Image.new("RGB", (4, 4))))
+    for options in ({"subdivide": 1}, {"crease_angle": 20}):
+        out = pw.displace(tri, NOISE, amplitude=0.05, device="cpu", **options)
+        out.visual.material.image.putpixel((0, 0), (255, 0, 0))
+        assert tri.visual.material.image.getpixel((0, 0)) == (0, 0, 0)
+
+
+def test_a_crease_split_that_splits_nothing_keeps_the_topology_and_its_data():
+    vertices, faces = icosphere(3)
+    mesh = trimesh.Trimesh(vertices, faces, process=False)
+    mesh.vertex_attributes["selected"] = np.arange(len(vertices)) % 2 == 0  # (a new topology cannot carry bools)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", pw.SubdivisionWarning)
+        out = pw.displace(mesh, NOISE, amplitude=0.05, crease_angle=60, device="cpu")  # a smooth sphere
+    assert len(out.vertices) == len(vertices)
+    np.testing.assert_array_equal(out.faces, faces)
+    np.testing.assert_array_equal(out.vertex_attributes["selected"], mesh.vertex_attributes["selected"])
+    np.testing.assert_array_equal(out.vertices, pw.displace(mesh, NOISE, amplitude=0.05, device="cpu").vertices)
+    with pytest.warns(pw.SubdivisionWarning, match="'selected'"):  # a cube's edges do split
+        cube = trimesh.creation.box()
+        cube.vertex_attributes["selected"] = np.ones(len(cube.vertices), bool)
+        assert len(pw.displace(cube, NOISE, amplitude=0.05, crease_angle=60, device="cpu").vertices) > 8
+
+
 def test_pyvista_triangle_indices_out_of_range_are_refused():
     pv = pytest.importorskip("pyvista")
     vertices, faces = icosphere(1)

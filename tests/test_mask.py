@@ -111,6 +111,10 @@ def test_masks_on_warp_arrays_stay_on_the_device(device):
         (np.ones(5), "one value per vertex"),
         (np.full(42, np.nan), "NaN"),
         ("soft", "one number per vertex"),
+        ((np.arange(42) % 7).astype("datetime64[D]"), "real numbers, one per vertex, got dtype datetime64"),
+        (np.ones(42).astype("m8[s]"), "real numbers, one per vertex, got dtype timedelta64"),
+        (np.array([None] * 42), r"42 missing value\(s\) \(None\)"),
+        ([None] + [1.0] * 41, r"1 missing value\(s\) \(None\)"),
     ],
 )
 def test_bad_masks_are_one_clear_error(mask, message):

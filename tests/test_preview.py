@@ -87,6 +87,15 @@ def test_resolution_summary():
     assert np.isnan(resolution_summary([])["median"])
 
 
+@pytest.mark.parametrize("angles, message", [
+    (None, "must be numbers"), (["a"], "must be numbers"),
+    ([np.nan, 1.0], r"in \[0, 180\].*1 are not \(first: nan\)"), ([-30.0, 400.0], r"2 are not \(first: -30\)"),
+])
+def test_resolution_summary_refuses_what_no_angle_is(angles, message):
+    with pytest.raises(ValueError, match=message):
+        resolution_summary(angles)
+
+
 # --- framing: the up axis and the camera (numpy only) ----------------------------------------
 
 

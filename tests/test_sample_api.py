@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 import warp as wp
 
+import perlin_warp as pw
 from perlin_warp import Noise, sample
 
 
@@ -86,6 +87,21 @@ def test_bad_warp_points():
         sample(wp.zeros(10, dtype=float, device="cpu"))
     with pytest.raises(ValueError, match="dtype wp.vec3"):
         sample(wp.zeros(10, dtype=wp.vec3d, device="cpu"))
+
+
+@pytest.mark.parametrize("options, message", [
+    (dict(gradient=2), "gradient = 2 is invalid: must be True or False"),  # (it returned Hessians)
+    (dict(gradient=None), "gradient = None is invalid"),
+    (dict(hessian="x"), "hessian = 'x' is invalid"),
+])
+def test_flags_are_bools(options, message):
+    with pytest.raises(ValueError, match=message):
+        sample(np.zeros((2, 3)), device="cpu", **options)
+    assert len(sample(np.zeros((2, 3)), gradient=np.bool_(True), hessian=np.True_, device="cpu")) == 3
+    with pytest.raises(ValueError, match="jacobian = 'no' is invalid"):
+        pw.curl(np.zeros((2, 3)), jacobian="no", device="cpu")
+    with pytest.raises(ValueError, match="antialias = 'no' is invalid"):
+        pw.octave_weights(Noise(octaves=3), 0.01, antialias="no")
 
 
 def test_device_conflicts_and_unknown_devices():
