@@ -7,6 +7,7 @@ same mesh again (animation, parameter sweeps) only runs the noise kernel.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass, field
 from numbers import Real
 
@@ -514,6 +515,15 @@ def prepare(
         on the CPU without creases or subdivision, 2^31 - 1 triangles).
         Warp input is checked on its device (face indices in range, finite
         vertices and normals), with a few scalars read back.
+
+    Notes
+    -----
+    The vertices are copied (host arrays on the host, a ``wp.array`` on its
+    device): the preparation describes the mesh as it was, whatever the
+    caller does with its arrays afterwards. Faces are not copied (results
+    share a Warp input's faces): a trimesh or PolyData whose faces or cells
+    changed since is refused when displaced; a tuple's or ``wp.array``'s
+    faces must not change while the preparation is used.
     """
     prepared = prepare_uncopied(mesh, weld=weld, weighting=weighting, subdivide=subdivide,
                                 target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
@@ -522,6 +532,11 @@ def prepare(
         # The base that later displacements add their offsets to: the caller's array may change after this
         # returns, the rest of the preparation would not follow it.
         prepared.vertices = _pool.host_copy(prepared.vertices)
+    if prepared.mesh.kind == "warp" and prepared.points is prepared.mesh.points:
+        # The same for Warp input (its positions are the base): a device copy, 12 bytes a vertex.
+        base = wp.clone(prepared.points)
+        prepared.points = base
+        prepared.mesh = dataclasses.replace(prepared.mesh, points=base)
     prepared.mesh.source_stamp = meshes.source_stamp(prepared.mesh)
     return prepared
 

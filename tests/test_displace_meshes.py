@@ -233,6 +233,20 @@ def test_a_source_changed_after_prepare_is_refused_not_mixed_into_the_result():
         displace(prepared, NOISE, amplitude=0.1)
 
 
+def test_a_prepared_warp_mesh_keeps_its_vertices_when_the_callers_array_changes(device):
+    vertices, faces = icosphere(3)
+    points = wp.array(vertices, dtype=wp.vec3, device=device)
+    triangles = wp.array(faces.astype(np.int32), dtype=wp.vec3i, device=device)
+    prepared = pw.prepare((points, triangles))
+    before = displace(prepared, NOISE, amplitude=0.1)
+    points.assign(wp.array(vertices * [3.0, 1.0, 1.0], dtype=wp.vec3, device=device))  # the caller's next frame
+    for result in (displace(prepared, NOISE, amplitude=0.1), pw.bump(prepared, NOISE, amplitude=0.1)):
+        # All of it the mesh as prepared (positions and normals alike), not new positions with old normals.
+        np.testing.assert_array_equal(result.normals.numpy(), before.normals.numpy())
+    np.testing.assert_array_equal(displace(prepared, NOISE, amplitude=0.1).vertices.numpy(), before.vertices.numpy())
+    np.testing.assert_array_equal(pw.bump(prepared, NOISE, amplitude=0.1).vertices.numpy(), vertices.astype(np.float32))
+
+
 def test_per_face_data_out_of_step_and_data_removed_after_prepare_are_handled():
     pv = pytest.importorskip("pyvista")
     vertices, faces = icosphere(2)
