@@ -243,7 +243,10 @@ def test_a_material_without_uvs_survives_a_new_topology(options):
     material = trimesh.visual.material.PBRMaterial(baseColorFactor=[255, 0, 0, 255])
     mesh.visual = trimesh.visual.TextureVisuals(material=material)
     out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", **options)
-    assert isinstance(out.visual, trimesh.visual.TextureVisuals) and out.visual.material is material
+    assert isinstance(out.visual, trimesh.visual.TextureVisuals)
+    # A copy: an edit of the result's material must not reach the input's.
+    assert out.visual.material is not material and isinstance(out.visual.material, trimesh.visual.material.PBRMaterial)
+    np.testing.assert_array_equal(out.visual.material.baseColorFactor, [255, 0, 0, 255])
 
 
 def test_a_crease_split_names_itself_in_the_warning_of_what_it_leaves_out():
