@@ -168,7 +168,8 @@ def test_pyvista_cell_data_out_of_step_with_the_cells_is_left_behind_on_subdivis
     mesh.cell_data["id"] = np.arange(mesh.n_cells)
     mesh.cell_data["kept"] = np.arange(mesh.n_cells) * 2.0
     mesh.strips = np.array([3, 0, 1, 2])  # one more cell: "id" and "kept" are now one short
-    out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
+    with pytest.warns(pw.SubdivisionWarning, match="cell data arrays 'id', 'kept': their lengths differ from the number"):
+        out = pw.displace(mesh, NOISE, amplitude=0.05, device="cpu", subdivide=1)
     assert "id" not in out.cell_data and out.n_points > mesh.n_points
 
 
