@@ -114,7 +114,10 @@ class Noise:
         within [-1, 1] and mostly smaller.
     period : None, float or 3 of (float or None)
         World-space period per axis (``None`` = not periodic on that axis). The
-        noise then tiles exactly, for negative coordinates too. Each period
+        lattice then wraps exactly, for negative coordinates too: values at
+        ``x`` and ``x + period`` are equal in the first octave and to float32
+        rounding (about 2e-6) in later ones, whose per-octave shifts are not
+        whole cells, so ``x + period`` rounds differently there. Each period
         times ``frequency`` must be a whole number of lattice cells. Perlin
         basis only.
     offset : float or 3 floats

@@ -825,11 +825,33 @@ def test_the_octave_advice_counts_from_the_mesh_as_given(tmp_path, capsys, asked
     trimesh.Trimesh(vertices, faces, process=False).export(src)
     assert run("displace", src, tmp_path / "a.ply", "--device", "cpu", *asked) == 0
     line = capsys.readouterr().err.splitlines()[0]
-    advice = re.search(r"(--subdivide \d+|--target-edge-length [0-9.e-]+)( \(instead of \d+\))? for all", line)
+    advice = re.search(r"(--subdivide \d+|--target-edge-length [0-9.e-]+)( rather than \d+)? for all", line)
     assert advice is not None, line
     assert advice.group(1).split()[0] == (asked[0] if asked else "--subdivide")
     assert run("displace", src, tmp_path / "b.ply", "--device", "cpu", "--force", *advice.group(1).split()) == 0
     assert "octaves fit this mesh" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("asked", [[], ["--subdivide", "1"]])
+def test_the_coarse_mesh_advice_names_what_clears_it_and_what_fits_all(tmp_path, capsys, asked):
+    # An 8-vertex box: the first octave clears the warning at fewer levels than all octaves need.
+    import re
+
+    src = tmp_path / "box.obj"
+    trimesh.creation.box().export(src)
+    fixed = ["--device", "cpu", "--force", "--feature-size", "0.5"]
+    assert run("displace", src, tmp_path / "a.obj", *fixed, *asked) == 0
+    line = capsys.readouterr().err.splitlines()[0]
+    found = re.search(r"subdivide first \(--subdivide (\d+)( rather than 1)? for the first octave, "
+                      r"--subdivide (\d+)( rather than 1)? for all\)", line)
+    assert found is not None and "((" not in line, line
+    first, every = int(found.group(1)), int(found.group(3))
+    assert first < every
+    assert run("displace", src, tmp_path / "b.obj", *fixed, "--subdivide", str(first)) == 0
+    err = capsys.readouterr().err
+    assert "too coarse" not in err and "octaves fit this mesh" in err  # the first fits, finer ones still fade
+    assert run("displace", src, tmp_path / "b.obj", *fixed, "--subdivide", str(first - 1)) == 0
+    assert "too coarse" in capsys.readouterr().err  # (and one level fewer does not do)
 
 
 def test_the_default_frequency_fits_every_periodic_axis(sphere_ply, tmp_path, capsys):

@@ -42,13 +42,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _command_parser(parser: argparse.ArgumentParser, argv: list) -> argparse.ArgumentParser:
+    """The subcommand's parser for ``argv`` (the first word naming one), else ``parser``."""
+    commands = next((a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction)), {})
+    return next((commands[word] for word in argv if word in commands), parser)
+
+
 def main(argv=None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
     debug = "--debug" in argv
     try:
         parser = build_parser()
-        args = parser.parse_args(argv)
+        args, unknown = parser.parse_known_args(argv)
+        if unknown:  # said by the command's own parser, so that the message points at its --help
+            _command_parser(parser, argv).error(f"unrecognized arguments: {' '.join(unknown)}")
         if not hasattr(args, "run"):
             raise UsageError("a command is required: displace, preview or batch (see 'perlin-warp --help')")
         if getattr(args, "init_warp", True):

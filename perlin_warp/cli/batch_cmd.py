@@ -39,7 +39,8 @@ manifest: JSON Lines (default DIR/manifest.jsonl), one record per output and run
   Warp version, device. Runs append; the last record of an output is its state.
 
 resume: a rerun skips an output whose last record is ok (or skipped) for the same input (same path,
-  size and modification time), the same settings, and whose file still has the recorded size;
+  size and modification time), the same settings, and whose file still has the recorded size and
+  modification time;
   it makes the missing, failed and changed ones. --overwrite redoes everything.
 
 exit codes: 0 all ok (or done before), 1 some failed (see the manifest), 2 usage error, 130 Ctrl-C,

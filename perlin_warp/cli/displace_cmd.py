@@ -65,7 +65,7 @@ def add_parser(subparsers):
     parser.add_argument("output", metavar="OUT", help="mesh file to write (format from the extension)")
     add_noise_options(parser)
     add_displace_options(parser)
-    parser.add_argument("--preview", metavar="PNG", help="also render a side-by-side preview to this PNG (needs pyvista)")
+    parser.add_argument("--preview", metavar="IMAGE", help="also render a side-by-side preview to this .png or .jpg (needs pyvista)")
     parser.add_argument("--force", action="store_true", help="allow OUT to be IN (overwrite the input)")
     add_common_options(parser)
     parser.set_defaults(run=run)
@@ -474,11 +474,17 @@ def report_octaves(progress: Progress, s, noise, resolved, amplitude, prepared, 
                   + (f", period {resolved['period']}" if resolved["period"] else ""))
     progress.note("octave weights after anti-aliasing: " + ", ".join(f"{w:.2f}" for w in weights))
     fit = float(sum(weights))
-    levels = _levels_for_all_octaves(s, noise, diagonal, edge) if s.antialias else 0
+    levels = _levels_until_octave_fits(s, noise, diagonal, edge, noise.octaves - 1) if s.antialias else 0
     more = _finer_mesh(s, levels, edge, diagonal) if levels is not None else "a larger --feature-size"
     if first_octave_fades(noise, edge, s.antialias):
-        advice = (f"subdivide first ({_finer_mesh(s, levels, edge, diagonal)}), or use a larger --feature-size"
-                  if levels is not None else "use a larger --feature-size (or subdivide, with --target-edge-length)")
+        first = _levels_until_octave_fits(s, noise, diagonal, edge, 0)
+        if first is None:
+            advice = "use a larger --feature-size (or subdivide, with --target-edge-length)"
+        else:
+            advice = f"subdivide first ({_finer_mesh(s, first, edge, diagonal)} for the first octave"
+            if levels is not None and levels > first:
+                advice += f", {_finer_mesh(s, levels, edge, diagonal)} for all"
+            advice += "), or use a larger --feature-size"
         progress.warn(
             f"the mesh is too coarse for this feature size: features of {wavelength:.4g} span under "
             f"{FADE_FULL_EDGES:g} edges (mean edge {edge:.4g}), so the bumps will barely show; {advice}"
@@ -498,11 +504,11 @@ def _finer_mesh(s, levels: int, edge: float, diagonal: float) -> str:
         target = edge / 2**levels / (1.0 if s.absolute else diagonal)
         return f"--target-edge-length {target:.3g}"
     asked = int(s.subdivide)
-    return f"--subdivide {asked + levels}" + (f" (instead of {asked})" if asked else "")
+    return f"--subdivide {asked + levels}" + (f" rather than {asked}" if asked else "")
 
 
-def _levels_for_all_octaves(s, noise, diagonal: float, edge: float) -> int | None:
-    """Levels of subdivision after which every octave keeps full weight (None: not within 8 levels).
+def _levels_until_octave_fits(s, noise, diagonal: float, edge: float, octave: int) -> int | None:
+    """Levels of subdivision after which octave ``octave`` (0: the first) keeps full weight (None: not within 8).
 
     With the default feature size, the feature size itself shrinks with the
     edges (6 mean edges) down to 10% of the diagonal: the count follows it.
@@ -513,6 +519,6 @@ def _levels_for_all_octaves(s, noise, diagonal: float, edge: float) -> int | Non
     for levels in range(9):
         e = edge / 2**levels
         wavelength = 1.0 / noise.frequency if given else default_feature_size(diagonal, e)
-        if wavelength / noise.lacunarity ** (noise.octaves - 1) >= FADE_FULL_EDGES * e:
+        if wavelength / noise.lacunarity ** octave >= FADE_FULL_EDGES * e:
             return levels
     return None

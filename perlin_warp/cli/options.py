@@ -166,7 +166,7 @@ def add_displace_options(parser: argparse.ArgumentParser) -> None:
     sub.add_argument("--target-edge-length", type=_positive_float, metavar="E",
                      help="subdivide until the mean edge is at most E (relative to the diagonal unless --absolute)")
     g.add_argument("--no-antialias", dest="antialias", action="store_false", default=None,
-                   help="keep octaves finer than 2 edge lengths (they alias)")
+                   help="keep octaves of under 4 edge lengths at full weight (by default they fade out, gone at 2: they alias)")
     g.add_argument("--no-weld", dest="weld", action="store_false", default=None,
                    help="do not treat coincident vertices as one (seams may crack)")
     g.add_argument("--weighting", choices=("area", "angle"), help="face-normal weighting (default area)")
