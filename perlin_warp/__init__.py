@@ -65,6 +65,13 @@ class _Package(_types.ModuleType):
     the module where the function was.
     """
 
+    def __reduce__(self):
+        # By name, as pickle and cloudpickle treat a plain module: cloudpickle ships functions that refer
+        # to ``pw`` (Dask, joblib, Ray) and cannot pickle a module of another type.
+        import importlib
+
+        return importlib.import_module, (self.__name__,)
+
     def __setattr__(self, name, value):
         if (isinstance(value, _types.ModuleType) and _PUBLIC.get(name) == "." + name
                 and _ATTRIBUTE.get(name, name) == name and value.__name__ == f"{__name__}.{name}"):

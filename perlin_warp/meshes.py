@@ -510,14 +510,14 @@ def device_mask(mask, n_vertices: int, device) -> wp.array:
         host = np.asarray(mask, dtype=np.float64)
     except (TypeError, ValueError):
         raise ValueError(f"mask must be one number per vertex, got {type(mask).__name__}") from None
-    missing = np.equal(np.asarray(mask, dtype=object), None) if host.size and np.isnan(host).any() else None
-    if missing is not None and missing.any():  # (None reads as NaN)
-        raise ValueError(f"mask has {int(missing.sum())} missing value(s) (None): one number per vertex is needed")
     if host.ndim == 2 and host.shape[1] == 1:
         host = host[:, 0]
     if host.shape != (n_vertices,):
         raise ValueError(f"mask must have one value per vertex, shape ({n_vertices},), got {host.shape}")
     if not np.isfinite(host).all():
+        missing = np.equal(np.asarray(mask, dtype=object), None)  # (None reads as NaN)
+        if missing.any():
+            raise ValueError(f"mask has {int(missing.sum())} missing value(s) (None): one number per vertex is needed")
         raise ValueError(f"mask has {int((~np.isfinite(host)).sum())} NaN or infinite value(s)")
     if host.size and np.abs(host).max() > np.finfo(np.float32).max:
         raise ValueError(f"mask reaches {np.abs(host).max():.3g}, beyond float32's range (3.4e38): the kernels "
@@ -670,7 +670,7 @@ def source_stamp(info: MeshInput) -> tuple | None:
     """
     src = info.source
     if info.kind == "trimesh":
-        return "trimesh", len(src.vertices), _tracked_hash(src.faces)
+        return "trimesh", len(src.vertices), _tracked_hash(src.faces, trust_record=False)
     if info.kind == "pyvista":
         parts = ["pyvista", src.n_points]
         for cells in (src.GetVerts(), src.GetLines(), src.GetPolys(), src.GetStrips()):
@@ -681,23 +681,37 @@ def source_stamp(info: MeshInput) -> tuple | None:
 
 def check_source_unchanged(info: MeshInput) -> None:
     """ValueError when a prepared trimesh or pyvista source no longer has the topology it was prepared with."""
-    if info.source_stamp is not None and source_stamp(info) != info.source_stamp:
+    if info.source_stamp is not None and _stamp_now(info) != info.source_stamp:
         what = "trimesh.Trimesh" if info.kind == "trimesh" else "pyvista.PolyData"
         raise ValueError(f"the {what} this PreparedMesh was made from has changed since prepare() (its faces, "
                          "cells or vertex count): its result would mix the two meshes; prepare() it again")
 
 
-def _tracked_hash(array) -> int:
+def _stamp_now(info: MeshInput) -> tuple | None:
+    """:func:`source_stamp` as the source is now, trusting a trimesh's record of its faces' hash.
+
+    (The record is current unless the faces were edited through a plain
+    numpy view, which trimesh's own caches do not see either.)
+    """
+    if info.kind == "trimesh":
+        return "trimesh", len(info.source.vertices), _tracked_hash(info.source.faces)
+    return source_stamp(info)
+
+
+def _tracked_hash(array, trust_record: bool = True) -> int:
     """trimesh's content hash of a TrackedArray (of any array: the same function of its bytes), computed without a copy.
 
     trimesh hashes ``tobytes()``, a copy; ``hash_fast`` of the array's own
     C-contiguous memory is the same value. A TrackedArray keeps it, as its own
-    ``__hash__`` would, until it is modified.
+    ``__hash__`` would, until it is modified. ``trust_record``: return that
+    kept value when it is current (else the bytes are hashed again, and the
+    record set to the value).
     """
     from trimesh import caching
 
     tracked = isinstance(array, caching.TrackedArray) and hasattr(array, "_dirty_hash")
-    if tracked and array._dirty_hash is False and isinstance(getattr(array, "_hashed", None), int):
+    if (trust_record and tracked and array._dirty_hash is False
+            and isinstance(getattr(array, "_hashed", None), int)):
         return array._hashed
     value = caching.hash_fast(np.ascontiguousarray(array.view(np.ndarray)).reshape(-1).view(np.uint8))
     if tracked and array.flags.c_contiguous:

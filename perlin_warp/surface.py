@@ -522,8 +522,11 @@ def prepare(
     device): the preparation describes the mesh as it was, whatever the
     caller does with its arrays afterwards. Faces are not copied (results
     share a Warp input's faces): a trimesh or PolyData whose faces or cells
-    changed since is refused when displaced; a tuple's or ``wp.array``'s
-    faces must not change while the preparation is used.
+    changed since is refused when displaced (for a trimesh, a change made
+    through its own arrays, which record their edits: one made through a
+    plain numpy view of them is not seen, as trimesh's own caches do not see
+    it); a tuple's or ``wp.array``'s faces must not change while the
+    preparation is used.
     """
     prepared = prepare_uncopied(mesh, weld=weld, weighting=weighting, subdivide=subdivide,
                                 target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,

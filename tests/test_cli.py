@@ -1,6 +1,7 @@
 """The perlin-warp CLI, in-process: round trips, failure behaviour, determinism, presets."""
 
 import os
+import pickle
 import stat
 import subprocess
 import sys
@@ -749,6 +750,18 @@ def test_ctrl_c_while_warp_is_imported_is_one_line(tmp_path):
     assert done.returncode == 130, done.stderr
     assert done.stderr == "perlin-warp: interrupted\n"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_functions_that_use_the_package_can_be_shipped_to_workers():
+    # cloudpickle (Dask, joblib, Ray) pickles a module a function refers to by name: ours too.
+    cloudpickle = pytest.importorskip("cloudpickle")
+    import perlin_warp as pw
+
+    def frame(t):
+        return pw.Noise(offset=(t, 0.0, 0.0))
+
+    assert cloudpickle.loads(cloudpickle.dumps(frame))(1.5) == pw.Noise(offset=(1.5, 0.0, 0.0))
+    assert pickle.loads(pickle.dumps(pw)) is pw and pickle.loads(pickle.dumps(pw.displace)) is pw.displace
 
 
 def test_public_names_stay_bound_after_their_modules_load():

@@ -247,6 +247,16 @@ def test_a_prepared_warp_mesh_keeps_its_vertices_when_the_callers_array_changes(
     np.testing.assert_array_equal(pw.bump(prepared, NOISE, amplitude=0.1).vertices.numpy(), vertices.astype(np.float32))
 
 
+def test_a_stale_trimesh_hash_record_before_prepare_does_not_refuse_an_unchanged_mesh():
+    # Faces edited through a plain numpy view leave trimesh's record of their hash stale: prepare() hashes them.
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    _ = mesh.face_normals  # (trimesh records the faces' hash)
+    np.asarray(mesh.faces)[:] = np.asarray(mesh.faces)[:, [0, 2, 1]]
+    prepared = pw.prepare(mesh, device="cpu")
+    _ = mesh.faces[:, 0]  # a read that marks trimesh's record out of date
+    np.testing.assert_array_equal(displace(prepared, NOISE, amplitude=0.1).faces, mesh.faces)
+
+
 def test_per_face_data_out_of_step_and_data_removed_after_prepare_are_handled():
     pv = pytest.importorskip("pyvista")
     vertices, faces = icosphere(2)

@@ -42,10 +42,13 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _command_parser(parser: argparse.ArgumentParser, argv: list) -> argparse.ArgumentParser:
-    """The subcommand's parser for ``argv`` (the first word naming one), else ``parser``."""
+def _command_parser(parser: argparse.ArgumentParser, argv: list, unknown: str) -> argparse.ArgumentParser:
+    """The parser ``unknown`` was given to: the subcommand's when it came after the command's name."""
     commands = next((a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction)), {})
-    return next((commands[word] for word in argv if word in commands), parser)
+    at = next((i for i, word in enumerate(argv) if word in commands), None)
+    if at is None or unknown not in argv[at + 1:]:
+        return parser
+    return commands[argv[at]]
 
 
 def main(argv=None) -> int:
@@ -56,7 +59,7 @@ def main(argv=None) -> int:
         parser = build_parser()
         args, unknown = parser.parse_known_args(argv)
         if unknown:  # said by the command's own parser, so that the message points at its --help
-            _command_parser(parser, argv).error(f"unrecognized arguments: {' '.join(unknown)}")
+            _command_parser(parser, argv, unknown[0]).error(f"unrecognized arguments: {' '.join(unknown)}")
         if not hasattr(args, "run"):
             raise UsageError("a command is required: displace, preview or batch (see 'perlin-warp --help')")
         if getattr(args, "init_warp", True):
