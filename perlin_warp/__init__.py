@@ -40,7 +40,7 @@ _PUBLIC = {
     "octave_weights": ".displace",
     "relative_noise": ".displace",
     "DisplacedMesh": ".meshes",
-    "SubdivisionWarning": ".meshes",
+    "SubdivisionWarning": ".results",
     "vertex_normals": ".normals",
     "prepare_cache": ".prepare_cache",
     "release_pooled_memory": ".prepare_cache",

@@ -29,7 +29,8 @@ from ._noise_struct import fade_weights, noise_params
 from ._warn import warn
 from .defaults import DEFAULT_OCTAVES, FEATURE_FRACTION, default_amplitude, default_feature_size
 from ._specialize import specialization
-from .meshes import DisplacedMesh, check_source_unchanged, write_mesh
+from .meshes import DisplacedMesh
+from .results import check_source_unchanged, write_mesh
 from .params import Noise, check_flag, check_hessian_frequencies, check_noise, is_finite_real
 from ._float32_range import check_displacement_range, mask_reach
 from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh
@@ -403,7 +404,8 @@ def displace(
     Parameters
     ----------
     mesh : trimesh.Trimesh, pyvista.PolyData, (vertices, faces[, normals]), the same of wp.array, or PreparedMesh
-        Not modified. See :mod:`perlin_warp.meshes` for what each kind keeps.
+        Not modified. See :mod:`perlin_warp.meshes` for what each kind keeps
+        (:mod:`perlin_warp.results` builds the output).
         A host mesh's preparation is kept for the next call on the same
         arrays and options (:mod:`perlin_warp.prepare_cache`: same results,
         faster).

@@ -26,7 +26,7 @@ import numpy as np
 from .displace import CoarseMeshWarning, displace
 from .displace import bump as bump_mesh
 from .framing import check_extent
-from .meshes import result_arrays
+from .results import result_arrays
 from .resolution import PREPARE_OPTIONS, normal_disagreement
 from .scene import (
     BASE_COLOR,

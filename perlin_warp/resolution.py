@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .displace import displace
-from .meshes import result_arrays
+from .results import result_arrays
 from .surface import PreparedMesh, prepare
 
 # Keyword arguments of displace() that belong to prepare(): the base work

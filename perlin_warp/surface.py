@@ -21,6 +21,7 @@ from ._launch import ROW_OFFSET, Rows, configure_kernel_module, launch, launch_r
 from ._warn import warn
 from .crease_split import CreaseSplit
 from .meshes import MeshInput, check_host_values, device_mask, device_vertices, own_triangles, read_mesh, upload_checked
+from .results import source_stamp
 from .params import check_flag
 from .normals import (
     Groups,
@@ -540,7 +541,7 @@ def prepare(
         base = wp.clone(prepared.points)
         prepared.points = base
         prepared.mesh = dataclasses.replace(prepared.mesh, points=base)
-    prepared.mesh.source_stamp = meshes.source_stamp(prepared.mesh)
+    prepared.mesh.source_stamp = source_stamp(prepared.mesh)
     return prepared
 
 

@@ -52,7 +52,9 @@ def test_users_own_height_is_kept_in_pyvista_too():
     with pytest.warns(UserWarning, match="perlin_warp_height"):
         out = pw.displace(poly, NOISE, amplitude=0.05, device="cpu")
     np.testing.assert_array_equal(out.point_data["height"], 1.0)
-    _, _, height = pw.meshes.result_arrays(out)
+    from perlin_warp.results import result_arrays
+
+    _, _, height = result_arrays(out)
     np.testing.assert_array_equal(height, out.point_data["perlin_warp_height"])
 
 

@@ -18,7 +18,8 @@ import numpy as np
 
 from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
-from ..meshes import SubdivisionWarning, nonfinite_rows, result_arrays
+from ..meshes import nonfinite_rows
+from ..results import SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
 from .errors import CliError, UsageError

@@ -413,7 +413,7 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
     ``perlin_warp_height``, with a warning, as in the API).
     """
     from .._warn import warn
-    from ..meshes import HEIGHT, HEIGHT_KEY, SubdivisionWarning
+    from ..results import HEIGHT, HEIGHT_KEY, SubdivisionWarning
     from .mesh_formats import listed, result_ply
 
     source_mesh = loaded.mesh

@@ -45,7 +45,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..meshes import ALTERNATE_HEIGHT, HEIGHT, HEIGHT_KEY
+from ..results import ALTERNATE_HEIGHT, HEIGHT, HEIGHT_KEY
 
 POSITION = ("x", "y", "z")
 NORMAL = ("nx", "ny", "nz")
