@@ -343,7 +343,7 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     return cached
 
 
-def _cell_array(cells):
+def cell_arrays(cells):
     """CSR ``(offsets, connectivity)`` of a vtkCellArray."""
     from vtkmodules.util.numpy_support import vtk_to_numpy
 
@@ -397,12 +397,12 @@ def _read_pyvista(mesh) -> MeshInput:
         triangles = _own_int32(corners)
         triangle_face = None if first_poly == 0 else first_poly + np.arange(len(corners))
     else:
-        polys = _cell_array(mesh.GetPolys())
+        polys = cell_arrays(mesh.GetPolys())
         _check_indices(polys[1], len(vertices))  # (before the triangles narrow them to int32)
         triangles, poly = fan_triangulate(*polys)
         triangle_face = first_poly + poly
         if mesh.n_strips:
-            strips = _cell_array(mesh.GetStrips())
+            strips = cell_arrays(mesh.GetStrips())
             _check_indices(strips[1], len(vertices))
             strip_triangles, strip = _strip_triangles(*strips)
             triangles = np.concatenate([triangles, strip_triangles])

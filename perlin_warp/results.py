@@ -16,7 +16,7 @@ import warp as wp
 
 from . import _host_parallel, _pool
 from ._warn import warn
-from .meshes import DisplacedMesh, MeshInput, _cell_array
+from .meshes import DisplacedMesh, MeshInput, cell_arrays
 
 
 # The scalar displacement's attribute name on trimesh / pyvista results; the alternative when the
@@ -158,7 +158,7 @@ def source_stamp(info: MeshInput) -> tuple | None:
     if info.kind == "pyvista":
         parts = ["pyvista", src.n_points]
         for cells in (src.GetVerts(), src.GetLines(), src.GetPolys(), src.GetStrips()):
-            parts += [_host_parallel.digest(a) for a in _cell_array(cells)]
+            parts += [_host_parallel.digest(a) for a in cell_arrays(cells)]
         return tuple(parts)
     return None
 
@@ -300,7 +300,7 @@ def _write_pyvista(mesh: MeshInput, vertices, normals, heights, subdivided):
                 out.point_data[name] = _restore(values, src.point_data[name] if name in src.point_data.keys() else None)
         _warn_dropped("point data array", set(src.point_data.keys()) - set(out.point_data.keys())
                       - {"Normals", HEIGHT, _pyvista_height_name(src)})
-        degenerate = int((np.diff(_cell_array(src.GetPolys())[0]) < 3).sum())  # (no triangle: nothing to carry)
+        degenerate = int((np.diff(cell_arrays(src.GetPolys())[0]) < 3).sum())  # (no triangle: nothing to carry)
         _warn_dropped("cell kind", {kind for kind, n in (("lines", src.n_lines), ("vertices", src.n_verts),
                                                          ("polygons of under 3 points", degenerate)) if n})
         for name in src.cell_data.keys():
