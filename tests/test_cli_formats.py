@@ -387,3 +387,20 @@ def test_an_obj_with_texture_coordinates_and_colours_keeps_both_in_a_ply(tmp_pat
     rows = ply_raw(out)["vertex"]
     np.testing.assert_array_equal(rows["red"], np.rint((rows["z"] + 1) / 2 * 255))
     assert (rows["green"] == 128).all() and (rows["blue"] == 64).all()  # 0.5 and 0.25 of 255, rounded
+
+
+def test_a_float_ply_colour_mask_is_read_as_written(tmp_path):
+    # trimesh rounds PLY colours to 0..255 bytes (1/510 off at worst): the mask takes the file's floats.
+    v, f = icosphere(2)
+    red = ((v[:, 2] + 1) / 2).astype(np.float32)
+    ply = write_ply(tmp_path / "float_colours.ply", {
+        "vertex": {"x": ("float", v[:, 0]), "y": ("float", v[:, 1]), "z": ("float", v[:, 2]), "red": ("float", red),
+                   "green": ("float", 0 * red), "blue": ("float", 0 * red)},
+        "face": {"vertex_indices": ("int", f)}})
+    fixed = [*FIXED, *FAST]
+    assert run("displace", ply, tmp_path / "m.ply", "--mask", "red", *fixed) == 0
+    assert run("displace", ply, tmp_path / "u.ply", *fixed) == 0
+    assert run("displace", ply, tmp_path / "b.ply", "--bump", *fixed) == 0
+    masked, unmasked, base = (vertices_of(tmp_path / f"{p}.ply") for p in "mub")
+    np.testing.assert_allclose(masked - base, red[:, None].astype(np.float64) * (unmasked - base), rtol=0, atol=2e-7)
+    assert np.abs(unmasked - base).max() > 1e-2

@@ -260,9 +260,10 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     """Per-vertex strength from the file: a vertex colour channel or a named vertex attribute, as float64 (n,).
 
     One value per vertex of ``loaded.mesh``. Colours stored as 0..255
-    integers are divided by 255 (OBJ ``v x y z r g b`` colours are 0..1
-    already, and are read as written, also when the OBJ was split at UV seams
-    for a topology change). Raises CliError naming what the file has.
+    integers are divided by 255 (OBJ ``v x y z r g b`` colours and a PLY's
+    float colours are 0..1 already, and are read as written, an OBJ's also
+    when it was split at UV seams for a topology change). Raises CliError
+    naming what the file has.
     """
     key = name.lower()
     obj = loaded.obj if loaded.obj is not None else loaded.source_obj
@@ -278,6 +279,9 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
         raise CliError(f"{loaded.path!r} has no vertex colour {name!r} (OBJ colours are 'v x y z r g b' lines)")
     mesh = loaded.mesh
     if key in COLOUR_CHANNELS:
+        exact = _float_ply_channel(loaded, key)
+        if exact is not None:
+            return exact
         if getattr(mesh.visual, "kind", None) != "vertex":
             raise CliError(f"{loaded.path!r} has no vertex colours to take {name!r} from")
         return np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, COLOUR_CHANNELS[key]] / 255.0
@@ -301,6 +305,22 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     if values.shape[1] != 1:
         raise CliError(f"vertex attribute {name!r} of {loaded.path!r} has {values.shape[1]} values per vertex, not 1")
     return values[:, 0]
+
+
+def _float_ply_channel(loaded: LoadedMesh, key: str) -> np.ndarray | None:
+    """A PLY's float colour property ``key`` as read (trimesh rounds colours to 0..255 bytes); None otherwise.
+
+    Only when the file's vertex rows are the loaded mesh's vertices, one for one.
+    """
+    source, one_for_one = _ply_source(loaded.mesh)
+    vertex = next((e for e in source if e.name == "vertex"), None)
+    prop = vertex.get(key) if vertex is not None and one_for_one else None
+    if prop is None or prop.values is None or prop.values.ndim != 1 or prop.values.dtype.kind != "f":
+        return None
+    values = prop.values.astype(np.float64)
+    if not np.isfinite(values).all():
+        raise CliError(f"{loaded.path!r}: its vertex colour {key!r} has NaN or infinite values")
+    return values
 
 
 def _ply_source(mesh) -> tuple[list, bool]:
