@@ -4,7 +4,8 @@
 :class:`perlin_warp.meshes.MeshInput` and the results, carrying over what
 :mod:`perlin_warp.meshes` says each kind keeps (UVs, colours, attributes,
 point / cell / field data; interpolated or mapped through a subdivision or a
-crease split), and never sharing writable memory with the input. A
+crease split); a trimesh or PolyData result shares no memory with the
+input (a tuple's result hands back the input's own faces, as documented). A
 PreparedMesh's results are rebuilt from its source object:
 :func:`source_stamp` and :func:`check_source_unchanged` keep them true to it.
 """
