@@ -4,8 +4,9 @@
 :class:`perlin_warp.meshes.MeshInput` and the results, carrying over what
 :mod:`perlin_warp.meshes` says each kind keeps (UVs, colours, attributes,
 point / cell / field data; interpolated or mapped through a subdivision or a
-crease split); a trimesh or PolyData result shares no memory with the
-input (a tuple's result hands back the input's own faces, as documented). A
+crease split). A trimesh or PolyData result shares no array with the
+input but trimesh's record of a PLY file's values (``metadata["_ply_raw"]``);
+a tuple's result hands back the input's own faces, as documented. A
 PreparedMesh's results are rebuilt from its source object:
 :func:`source_stamp` and :func:`check_source_unchanged` keep them true to it.
 """
