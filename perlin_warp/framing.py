@@ -57,6 +57,18 @@ def check_extent(points: np.ndarray) -> np.ndarray:
     return lo, hi
 
 
+def face_points(points, triangles) -> np.ndarray:
+    """The ``points`` (n, 3) that some of ``triangles`` (m, 3) use; all of them when there are none.
+
+    What a picture is sized and framed by: a stray vertex that an exporter
+    left far away, in no face, would shrink the mesh to a dot (the command
+    line's lengths leave such vertices out too).
+    """
+    points = np.asarray(points)
+    triangles = np.asarray(triangles).reshape(-1)
+    return points[np.unique(triangles)] if triangles.size else points
+
+
 def up_axis(points, triangles=None) -> int:
     """The axis (0 x, 1 y, 2 z) the preview shows as up, by the rule of the module docstring.
 

@@ -18,14 +18,15 @@ so both meshes get their ``"Normals"`` set active before ``add_mesh``.
 from __future__ import annotations
 
 import numbers
-
+import os
 import warnings
 
 import numpy as np
 
 from .displace import CoarseMeshWarning, displace
 from .displace import bump as bump_mesh
-from .framing import check_extent
+from .framing import check_extent, face_points
+from .image_files import image_extension, temporary_beside
 from .results import result_arrays
 from .resolution import PREPARE_OPTIONS, normal_disagreement
 from .scene import (
@@ -103,8 +104,9 @@ def preview(
         displaced mesh alone, with sliders for amplitude, feature size,
         octaves and seed. Not with ``displaced`` or ``screenshot``.
     screenshot : str or path-like, optional
-        Render off-screen, write this image (.png, or .jpg/.jpeg), close the
-        plotter and return the image.
+        Render off-screen, write this image (.png, or .jpg/.jpeg, in any case),
+        close the plotter and return the image. Written beside its place and
+        moved in: an existing picture is replaced whole or kept.
     off_screen : bool, optional
         None: off-screen when ``screenshot`` is given or no display is
         available (Linux without ``DISPLAY``/``WAYLAND_DISPLAY``), else an
@@ -139,6 +141,12 @@ def preview(
     if up not in UP_CHOICES:
         raise ValueError(f"up = {up!r} is invalid: must be 'auto', 'x', 'y' or 'z'")
     _check_window_size(window_size)
+    if screenshot is not None:
+        if image_extension(screenshot) is None:
+            raise ValueError(f"screenshot must name a .png or .jpg file, got {os.fspath(screenshot)!r}")
+        folder = os.path.dirname(os.path.abspath(os.fspath(screenshot)))
+        if not os.path.isdir(folder):  # (before the render; its error would name the temporary file)
+            raise FileNotFoundError(f"no folder {folder!r} to write the screenshot {os.fspath(screenshot)!r} in")
     try:
         import pyvista  # noqa: F401  (fail early with the plain ImportError)
     except ImportError as error:
@@ -155,7 +163,7 @@ def preview(
 
     base, work, options = prepared_pair(mesh, displace_kwargs)
     base_points, base_triangles = base.points.numpy(), base.triangles.numpy()
-    lo, hi = check_extent(base_points)
+    lo, hi = check_extent(face_points(base_points, base_triangles))
     if displaced is None:
         displaced = (bump_mesh if bump else displace)(work, noise, amplitude=amplitude, **options)
     try:
@@ -192,13 +200,17 @@ def preview(
         add_glyphs(shown, right, normals)
     shown.link_views()
     up_index = resolve_up(up, base_points, base_triangles)
-    frame(shown, np.concatenate([base_points, np.asarray(right.points)]), up_index)
+    frame(shown, np.concatenate([face_points(base_points, base_triangles), _face_points_of(right)]), up_index)
     if screenshot is None:
         return shown
+    rendered = temporary_beside(screenshot)  # then moved into place: an old picture is replaced whole, or kept
     try:
-        image = shown.screenshot(str(screenshot), return_img=True)
+        image = shown.screenshot(rendered, return_img=True)
+        os.replace(rendered, os.fspath(screenshot))
     finally:
         shown.close()
+        if os.path.exists(rendered):
+            os.unlink(rendered)
     return image
 
 
@@ -238,6 +250,14 @@ def _check_window_size(window_size) -> None:
             isinstance(v, numbers.Integral) and not isinstance(v, bool) and 1 <= v <= MAX_WINDOW_SIDE for v in sides):
         raise ValueError(f"window_size = {window_size!r} is invalid: must be (width, height), whole pixels in "
                          f"[1, {MAX_WINDOW_SIDE}]")
+
+
+def _face_points_of(poly) -> np.ndarray:
+    """The points of a PolyData that its polygons and strips use (:func:`perlin_warp.framing.face_points`)."""
+    from .meshes import cell_arrays
+
+    ids = np.concatenate([cell_arrays(cells)[1] for cells in (poly.GetPolys(), poly.GetStrips())])
+    return face_points(poly.points, ids)
 
 
 def _result_polydata(displaced, normals, height):

@@ -27,7 +27,7 @@ import warp as wp
 from .cli.command_line import displace_command, preset_toml, values_from_api
 from .defaults import default_amplitude
 from .displace import CoarseMeshWarning, bump, default_noise, displace, octave_weights
-from .framing import check_extent
+from .framing import check_extent, face_points
 from .meshes import read_mesh
 from .params import check_noise
 from .resolution import PREPARE_OPTIONS, normal_disagreement
@@ -163,7 +163,7 @@ class Tuner:
         options = dict(displace_kwargs)
         prepare_kwargs = {k: options.pop(k) for k in PREPARE_OPTIONS if k in options}
         prepared = prepare_on_device(mesh, **prepare_kwargs)
-        check_extent(prepared.points.numpy())
+        check_extent(face_points(prepared.points.numpy(), prepared.triangles.numpy()))
         noise = default_noise(prepared) if noise is None else check_noise(noise)
         if amplitude is None:
             amplitude = default_amplitude(1.0 / noise.frequency)
@@ -201,7 +201,7 @@ class Tuner:
         self.plotter.add_key_event("t", self._save_preset_key)
         self._show_status()
         up_index = scene.resolve_up(up, self.prepared.points.numpy(), triangles)
-        scene.frame(self.plotter, np.asarray(self.poly.points), up_index, margins=SLIDER_MARGINS)
+        scene.frame(self.plotter, face_points(np.asarray(self.poly.points), triangles), up_index, margins=SLIDER_MARGINS)
 
     def _add_sliders(self) -> None:
         unit = "world units" if self.values.get("absolute") else "x diagonal"
@@ -218,7 +218,7 @@ class Tuner:
                              "%.3g", (0.54, 0.92), (0.96, 0.92)),
             "octaves": ((1, max(MIN_OCTAVE_RANGE, self.noise.octaves)), self.noise.octaves, "octaves", "%.0f",
                         (0.04, 0.79), (0.46, 0.79)),
-            "seed": ((REFERENCE_SEED, max(MIN_SEED_RANGE, seed)), seed, "seed (-1: Perlin's reference)", "%.0f",
+            "seed": ((min(REFERENCE_SEED, seed), max(MIN_SEED_RANGE, seed)), seed, "seed (-1: Perlin's reference)", "%.0f",
                      (0.54, 0.79), (0.96, 0.79)),
         }  # fmt: skip
         self._shown = {name: spec[1] for name, spec in specs.items()}
@@ -272,15 +272,25 @@ class Tuner:
             feature_size = self._whole_cells(float(feature_size))
             values["feature_size"], values["frequency"] = feature_size, None
             changes["frequency"] = 1.0 / (feature_size * self.scale)  # as the CLI resolves --feature-size
+            if values.get("amplitude") is None:
+                # The window keeps the amplitude it shows; the command must say it, or displace would work
+                # out a default from the new feature size.
+                values["amplitude"] = _round(self.amplitude / self.scale)  # (as a slider would: a short number)
+                amplitude_world = values["amplitude"] * self.scale
         if octaves is not None:
             values["octaves"] = changes["octaves"] = int(octaves)
         if seed is not self._UNSET:
             values["seed"] = changes["seed"] = seed
         noise = dataclasses.replace(self.noise, **changes) if changes else self.noise  # ValueError: nothing changed
         start = time.perf_counter()
+        before = self.values, self.noise, self.amplitude, dict(self._shown)
         self.values, self.noise, self.amplitude = values, noise, amplitude_world
         self._shown.update(self._slider_values(amplitude, feature_size, octaves, seed))
-        self.result = self._displaced(out=self.result)
+        try:
+            self.result = self._displaced(out=self.result)  # (its checks come before it writes)
+        except ValueError:
+            self.values, self.noise, self.amplitude, self._shown = before  # refused: nothing changed
+            raise
         if self.poly is not None:
             self._update_mesh()
         self.seconds = time.perf_counter() - start
@@ -298,13 +308,24 @@ class Tuner:
         return shown
 
     def _whole_cells(self, feature_size: float) -> float:
-        """``feature_size`` (slider units) nudged so that the first periodic axis holds a whole number of cells."""
+        """``feature_size`` (slider units) nudged so that every periodic axis holds a whole number of cells.
+
+        The nearest feature size that the first periodic axis divides into
+        whole cells and the others do too (a common divisor of the periods;
+        unchanged when none is found within 64 cells of the first axis: the
+        Noise then says why).
+        """
         period = self.noise.period
         if period is None:
             return feature_size
-        first = next(p for p in period if p is not None)
-        cells = max(1, round(first / (feature_size * self.scale)))
-        return first / cells / self.scale
+        axes = [p for p in period if p is not None]
+        first = axes[0]
+        wanted = max(1, round(first / (feature_size * self.scale)))
+        for cells in sorted(range(1, wanted + 64), key=lambda c: (abs(c - wanted), c)):
+            size = first / cells
+            if all(round(p / size) >= 1 and abs(p / size - round(p / size)) <= 1e-7 for p in axes[1:]):  # (Noise: 1e-6)
+                return size / self.scale
+        return feature_size
 
     def _displaced(self, out):
         function = bump if self.bump else displace

@@ -311,6 +311,50 @@ def test_jpeg_screenshot(pv, sphere, tmp_path):
     assert path.read_bytes()[:2] == b"\xff\xd8"
 
 
+def test_screenshots_from_python_are_checked_and_replace_the_old_picture_whole(pv, sphere, tmp_path, monkeypatch):
+    path = tmp_path / "p.PNG"  # any case, as the command line takes it
+    preview(sphere, noise=NOISE, amplitude=0.1, screenshot=path, window_size=SMALL, device="cpu")
+    good = path.read_bytes()
+    assert good[:4] == b"\x89PNG"
+    for bad in ("p.bmp", "p", "p.tiff"):  # (pyvista would write these, or add .png to the name)
+        with pytest.raises(ValueError, match="screenshot must name a .png or .jpg file"):
+            preview(sphere, noise=NOISE, amplitude=0.1, screenshot=tmp_path / bad, window_size=SMALL, device="cpu")
+    with pytest.raises(FileNotFoundError, match="no folder .*nowhere"):
+        preview(sphere, noise=NOISE, screenshot=tmp_path / "nowhere" / "p.png", window_size=SMALL, device="cpu")
+    import pyvista
+
+    def broken(self, filename, **kwargs):  # a write cut off part way
+        with open(filename, "wb") as f:
+            f.write(b"\x89PNG...")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(pyvista.Plotter, "screenshot", broken)
+    with pytest.raises(OSError, match="disk full"):
+        preview(sphere, noise=NOISE, amplitude=0.2, screenshot=path, window_size=SMALL, device="cpu")
+    assert path.read_bytes() == good and sorted(p.name for p in tmp_path.iterdir()) == ["p.PNG"]
+
+
+def test_a_stray_vertex_does_not_shrink_the_picture(pv, tmp_path):
+    # One vertex no face uses, far away: the picture is framed by the faces, as if it were not there.
+    v, f = icosphere(2)
+    images = []
+    for extra in ([], [[100.0, 100.0, 100.0]]):
+        vertices = np.vstack([v, extra]) if extra else v
+        images.append(preview((vertices, f), noise=NOISE, amplitude=0.1, screenshot=tmp_path / "p.png",
+                              window_size=SMALL, device="cpu"))
+    # The same picture but a few pixels (the camera's depth range still spans the stray point); framed by
+    # all points, the sphere was a dot.
+    assert np.mean(images[0] != images[1]) < 1e-3
+    covered = [float(np.mean(image != 255)) for image in images]
+    assert covered[0] > 0.2 and covered[1] == pytest.approx(covered[0], abs=1e-3)
+
+
+def test_a_long_screenshot_name_that_the_folder_takes_is_written(pv, sphere, tmp_path, capsys):
+    name = tmp_path / ("a" * 240 + ".png")  # 244 characters: the temporary name beside it must fit too
+    assert main(["preview", WUSON, "--screenshot", str(name), "--device", "cpu", "-q"]) == 0
+    assert name.read_bytes()[:4] == b"\x89PNG"
+
+
 @pytest.mark.parametrize("up, axis", [("auto", 1), ("z", 2), ("x", 0)])
 def test_up_axis_reaches_the_camera(pv, up, axis):
     plotter = preview(_obj(WUSON), noise=NOISE, amplitude=0.0, up=up, off_screen=True, window_size=SMALL, device="cpu")

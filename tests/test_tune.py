@@ -92,6 +92,11 @@ def test_api_arguments_give_the_same_noise_and_amplitude():
     assert resolved_amplitude(s, diagonal, noise) == 0.0625
     assert s.bump is True and s.direction == (0.0, 0.0, 1.0) and s.midlevel == 0.5 and s.antialias is False
     assert s.subdivide == 1 and s.device == "cpu"
+    # The rest of the Noise, and a crease angle (they were left out).
+    warped = pw.Noise(frequency=1.5, octaves=3, seed=5, basis="simplex", warp=0.8, warp_octaves=2)
+    values = values_from_api(warped, 0.07, crease_angle=20, device="cpu")
+    s = settings(build_parser().parse_args(["displace", "i.obj", "o.obj", *displace_arguments(values)]))
+    assert resolved_noise(s, diagonal)[0] == warped and s.crease_angle == 20.0
 
 
 # --- the tuner, off-screen -------------------------------------------------------------------
@@ -206,6 +211,32 @@ def test_an_invalid_value_changes_nothing(tuner):
     np.testing.assert_array_equal(np.asarray(tuner.poly.points), before[3])
 
 
+def test_a_change_the_displacement_refuses_changes_nothing(tuner):
+    # Noise takes amplitude 1e30; displace() refuses it (past float32 in the normals): the tuner stays as it was.
+    before = (tuner.noise, tuner.amplitude, dict(tuner.values), dict(tuner._shown), tuner.command())
+    with pytest.raises(ValueError, match="float32"):
+        tuner.set(amplitude=1e30)
+    assert (tuner.noise, tuner.amplitude, tuner.values, tuner._shown, tuner.command()) == before
+    tuner.set(octaves=2)  # and the next change works
+    assert tuner.noise.octaves == 2
+
+
+def test_periodic_noise_keeps_whole_cells_on_every_axis(pv):
+    from perlin_warp.preview import preview
+
+    v, f = icosphere(2)
+    noise = pw.Noise(frequency=10.0, octaves=2, period=(0.2, None, 0.3))  # (2 and 3 cells)
+    t = preview((v, f), noise=noise, amplitude=0.05, tune=True, off_screen=True, window_size=SMALL, device="cpu")
+    try:
+        for size in (0.0633, 0.07, 0.2):  # the first axis alone would take 0.2/3 (4.5 cells on the second), ...
+            t.set(feature_size=size)
+            for period in (0.2, 0.3):
+                cells = period * t.noise.frequency
+                assert cells == pytest.approx(round(cells), abs=1e-6) and round(cells) >= 1
+    finally:
+        t.close()
+
+
 def test_periodic_noise_keeps_whole_cells(pv):
     from perlin_warp.preview import preview
 
@@ -277,7 +308,14 @@ def test_tune_refuses_what_it_cannot_do(pv, tmp_path):
             preview(on_device, tune=True, off_screen=True, **fixed)
 
 
-def test_cli_tune_end_to_end(pv, monkeypatch, tmp_path, capsys):
+@pytest.mark.parametrize("moves, tuned", [
+    ([("amplitude", 0.0123), ("feature_size", 0.2), ("seed", 4)],
+     ("--amplitude", "0.0123", "--feature-size", "0.2", "--seed", "4")),
+    # The feature size alone: the window keeps the amplitude it showed, so the command must say it (displace
+    # would work out another from the new feature size).
+    ([("feature_size", 0.2)], ("--feature-size", "0.2", "--amplitude")),
+])
+def test_cli_tune_end_to_end(pv, monkeypatch, tmp_path, capsys, moves, tuned):
     """``preview --tune``: drag the sliders, press c and t; the printed command and the preset give the same file."""
     import perlin_warp.preview as preview_module
     import perlin_warp.scene as scene
@@ -286,9 +324,8 @@ def test_cli_tune_end_to_end(pv, monkeypatch, tmp_path, capsys):
     seen = {}
 
     def user(self):  # what a user does in the window, instead of opening it
-        drag(self, "amplitude", 0.0123)
-        drag(self, "feature_size", 0.2)
-        drag(self, "seed", 4)
+        for name, value in moves:
+            drag(self, name, value)
         self.print_command()  # the c key
         self._save_preset_key()  # the t key
         seen["points"] = np.array(self.poly.points)
@@ -304,8 +341,8 @@ def test_cli_tune_end_to_end(pv, monkeypatch, tmp_path, capsys):
     argv = shlex.split(lines[0])
     assert argv[:3] == ["perlin-warp", "displace", WUSON]
     assert [a for a in started if a in argv] == started  # the options the preview started with ...
-    for tuned in ("--amplitude", "0.0123", "--feature-size", "0.2", "--seed", "4"):  # ... and the tuned values
-        assert tuned in argv
+    for option in tuned:  # ... and the tuned values
+        assert option in argv
 
     by_command, by_preset = tmp_path / "a.obj", tmp_path / "b.obj"
     assert main(argv[1:3] + [str(by_command)] + argv[4:] + ["-q"]) == 0

@@ -20,7 +20,8 @@ from .options import DEFAULTS
 # Boolean options whose flag says the opposite of the value name.
 _NEGATED_FLAGS = {"antialias": "--no-antialias", "weld": "--no-weld"}
 # displace() keywords that are options of the same name.
-_API_OPTIONS = ("direction", "normals", "midlevel", "antialias", "weld", "weighting", "subdivide", "target_edge_length")
+_API_OPTIONS = ("direction", "normals", "midlevel", "antialias", "weld", "weighting", "subdivide", "target_edge_length",
+                "crease_angle")
 # Options of the displace command, in the order --help lists them.
 OPTION_ORDER = tuple(DEFAULTS)
 
@@ -96,7 +97,9 @@ def displace_arguments(values: dict) -> list:
 
 def displace_command(values: dict, input_path: str = "IN", output_path: str = "OUT") -> str:
     """The shell command ``perlin-warp displace IN OUT ...`` for ``values``, quoted for a POSIX shell."""
-    argv = ["perlin-warp", "displace", str(input_path), str(output_path)] + displace_arguments(values)
+    # A path that starts with '-' would read as an option: "./-name" is the same file.
+    paths = [f"./{p}" if str(p).startswith("-") else str(p) for p in (input_path, output_path)]
+    argv = ["perlin-warp", "displace", *paths] + displace_arguments(values)
     return shlex.join(argv)
 
 
@@ -141,6 +144,9 @@ def values_from_api(noise, amplitude: float, *, bump: bool = False, **displace_o
         period=None if noise.period is None else tuple(None if p is None else float(p) for p in noise.period),
         offset=tuple(float(o) for o in noise.offset),
         ridge_offset=float(noise.ridge_offset),
+        basis=noise.basis,
+        warp=float(noise.warp),
+        warp_octaves=noise.warp_octaves,
         amplitude=float(amplitude),
         bump=bool(bump),
     )
@@ -149,7 +155,7 @@ def values_from_api(noise, amplitude: float, *, bump: bool = False, **displace_o
             value = displace_options[name]
             if name == "direction" and not isinstance(value, str):
                 value = tuple(float(v) for v in value)
-            elif name in ("midlevel", "target_edge_length") and value is not None:
+            elif name in ("midlevel", "target_edge_length", "crease_angle") and value is not None:
                 value = float(value)
             values[name] = value
     device = displace_options.get("device")

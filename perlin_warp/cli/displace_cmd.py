@@ -151,17 +151,10 @@ def _triangles(loaded):
 
 
 def image_beside(path: str) -> str:
-    """A new temporary name beside the image ``path``, ending in its format's lower-case extension.
+    """A new temporary name beside the image ``path`` (:func:`perlin_warp.image_files.temporary_beside`)."""
+    from ..image_files import temporary_beside
 
-    What a picture is rendered to before it is moved into place (so a
-    failed render never replaces an existing picture with part of one).
-    pyvista picks the image writer by the extension, and knows only lower case.
-    """
-    import secrets
-
-    folder, name = os.path.split(os.path.abspath(path))
-    stem = os.path.splitext(name)[0]
-    return os.path.join(folder, f".{stem}.{secrets.token_hex(6)}.tmp{extension_of_image(path)}")
+    return temporary_beside(path)
 
 
 def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> str:
@@ -396,8 +389,9 @@ def check_output_size(path: str, loaded, subdivide: int, target_edge_length: flo
 
 def extension_of_image(path: str) -> str | None:
     """``.png`` / ``.jpg`` (``.jpeg`` too) for an image path pyvista can write, else None."""
-    ext = path.lower().rsplit(".", 1)[-1] if "." in path else ""
-    return {"png": ".png", "jpg": ".jpg", "jpeg": ".jpg"}.get(ext)
+    from ..image_files import image_extension
+
+    return image_extension(path)
 
 
 @contextmanager
