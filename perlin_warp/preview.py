@@ -234,12 +234,14 @@ def _shown_at_a_renderable_size(left, right, base_points, lo, hi):
     return left, right, scaled(base_points)
 
 
-# The largest preview window side in pixels (a typo of 100000 x 100000 aborted the interpreter in VTK).
+# The largest preview window side in pixels (a typo of 100000 x 100000 aborted the interpreter in VTK),
+# and the smallest (under 4 pixels VTK's colour bar printed texture errors; 8 shows nothing useful either).
 MAX_WINDOW_SIDE = 8192
+MIN_WINDOW_SIDE = 8
 
 
 def _check_window_size(window_size) -> None:
-    """ValueError unless ``window_size`` is None or ``(width, height)``, whole pixels in [1, MAX_WINDOW_SIDE]."""
+    """ValueError unless ``window_size`` is None or ``(width, height)``, whole pixels in [MIN_WINDOW_SIDE, MAX_WINDOW_SIDE]."""
     if window_size is None:
         return
     try:
@@ -247,9 +249,10 @@ def _check_window_size(window_size) -> None:
     except TypeError:
         sides = None
     if sides is None or len(sides) != 2 or not all(
-            isinstance(v, numbers.Integral) and not isinstance(v, bool) and 1 <= v <= MAX_WINDOW_SIDE for v in sides):
+            isinstance(v, numbers.Integral) and not isinstance(v, bool) and MIN_WINDOW_SIDE <= v <= MAX_WINDOW_SIDE
+            for v in sides):
         raise ValueError(f"window_size = {window_size!r} is invalid: must be (width, height), whole pixels in "
-                         f"[1, {MAX_WINDOW_SIDE}]")
+                         f"[{MIN_WINDOW_SIDE}, {MAX_WINDOW_SIDE}]")
 
 
 def _face_points_of(poly) -> np.ndarray:

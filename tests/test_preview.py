@@ -538,7 +538,7 @@ def test_cli_says_in_one_line_when_float32_does_not_resolve_the_mesh(pv, tmp_pat
     assert err.count("float32 does not resolve this mesh") == 1 and ".py:" not in err
 
 
-@pytest.mark.parametrize("window_size", [(0, 0), (300.5, 150), (-5, 100), (100000, 100000), (300,), "big", (True, 2)])
+@pytest.mark.parametrize("window_size", [(0, 0), (3, 3), (300.5, 150), (-5, 100), (100000, 100000), (300,), "big", (True, 2)])
 def test_a_bad_window_size_is_named_before_any_window_opens(tmp_path, window_size):
     # (0, 0) divided by zero in the framing; (-5, 100) ran out of memory; 100000 x 100000 aborted the interpreter.
     with pytest.raises(ValueError, match=r"window_size = .* is invalid: must be \(width, height\), whole pixels"):
