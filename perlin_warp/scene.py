@@ -25,10 +25,37 @@ TITLES = {"height": "height (world units)", "resolution": "normal error (degrees
 
 
 def has_display() -> bool:
-    """Whether an interactive window can open: False on Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY``."""
+    """Whether an interactive window can open: False on Linux without ``DISPLAY`` or ``WAYLAND_DISPLAY``.
+
+    With only ``DISPLAY`` set, the X server is asked (Xlib's ``XOpenDisplay``,
+    when libX11 loads): a display left over from a closed session gave two
+    VTK warnings, no window and exit code 0.
+    """
     if not sys.platform.startswith("linux"):
         return True
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+    if os.environ.get("WAYLAND_DISPLAY"):
+        return True
+    return bool(os.environ.get("DISPLAY")) and _x_server_answers()
+
+
+def _x_server_answers() -> bool:
+    """Whether the X server of ``DISPLAY`` accepts a connection (True when libX11 cannot be loaded to ask)."""
+    import ctypes
+    import ctypes.util
+
+    name = ctypes.util.find_library("X11")
+    try:
+        xlib = ctypes.CDLL(name or "libX11.so.6")
+    except OSError:
+        return True  # (VTK then says what it finds)
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    display = xlib.XOpenDisplay(None)
+    if not display:
+        return False
+    xlib.XCloseDisplay(display)
+    return True
 
 
 def host(array) -> np.ndarray:

@@ -427,6 +427,25 @@ def test_no_display_and_no_screenshot_says_so_and_fails(monkeypatch, capsys):
     assert cli("preview", WUSON, "--tune", "--device", "cpu") == 1  # the tuner needs a window too
 
 
+def test_a_display_whose_x_server_does_not_answer_is_no_display(monkeypatch, tmp_path):
+    # A DISPLAY left over from a closed session: a window cannot open (VTK printed two warnings, exit 0).
+    import ctypes.util
+
+    from perlin_warp import scene
+
+    if ctypes.util.find_library("X11") is None:
+        pytest.skip("no libX11 here to ask an X server with")
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    monkeypatch.setenv("DISPLAY", ":987")  # (no server there)
+    monkeypatch.setenv("XAUTHORITY", str(tmp_path / "none"))
+    assert scene.has_display() is False
+    monkeypatch.delenv("DISPLAY")
+    assert scene.has_display() is False
+    monkeypatch.setenv("WAYLAND_DISPLAY", "wayland-0")
+    assert scene.has_display() is True
+
+
 def test_zero_size_mesh_is_one_clear_line(zero_size_obj, tmp_path, capsys):
     assert cli("preview", zero_size_obj, "--screenshot", tmp_path / "p.png", "--device", "cpu") == 1
     err = capsys.readouterr().err

@@ -106,10 +106,12 @@ def run(args) -> int:
     from .. import preview as preview_module  # no VTK yet: pyvista is imported when drawing
 
     if not args.screenshot and not preview_module.has_display():
-        raise CliError(
-            "no display to open a window on (DISPLAY and WAYLAND_DISPLAY are not set); "
-            "add --screenshot out.png to render a picture off-screen"
-        )
+        import os
+
+        why = (f"the X server of DISPLAY={os.environ['DISPLAY']} does not answer" if os.environ.get("DISPLAY")
+               else "DISPLAY and WAYLAND_DISPLAY are not set")
+        raise CliError(f"no display to open a window on ({why}); add --screenshot out.png to render a picture "
+                       "off-screen")
 
     progress.enable_for_file(args.input)
     with compiling_ahead(s, args.input, False, device_option(s.device)), progress.stage("load"):
