@@ -66,7 +66,11 @@ def face_points(points, triangles) -> np.ndarray:
     """
     points = np.asarray(points)
     triangles = np.asarray(triangles).reshape(-1)
-    return points[np.unique(triangles)] if triangles.size else points
+    if not triangles.size:
+        return points
+    used = np.zeros(len(points), dtype=bool)
+    used[triangles] = True  # (a mask, not np.unique: no sort of every corner)
+    return points[used]
 
 
 def up_axis(points, triangles=None) -> int:

@@ -196,6 +196,7 @@ def test_off_screen_choice(monkeypatch):
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
     assert use_off_screen(None, None) is sys.platform.startswith("linux")
     monkeypatch.setenv("DISPLAY", ":0")
+    monkeypatch.setattr("perlin_warp.scene._x_server_answers", lambda: True)  # (an X server there)
     assert use_off_screen(None, None) is False
 
 

@@ -106,8 +106,6 @@ def run(args) -> int:
     from .. import preview as preview_module  # no VTK yet: pyvista is imported when drawing
 
     if not args.screenshot and not preview_module.has_display():
-        import os
-
         why = (f"the X server of DISPLAY={os.environ['DISPLAY']} does not answer" if os.environ.get("DISPLAY")
                else "DISPLAY and WAYLAND_DISPLAY are not set")
         raise CliError(f"no display to open a window on ({why}); add --screenshot out.png to render a picture "
