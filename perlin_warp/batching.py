@@ -75,13 +75,21 @@ _NOISE_FIELDS = ("frequency", "octaves", "lacunarity", "gain", "seed", "fractal"
 
 
 class WarpSetup(WorkerPlugin):
-    """On each worker of the local cluster: Warp initialised (quietly), and Ctrl-C left to the driver."""
+    """On each worker of the local cluster: Warp initialised (quietly), and Ctrl-C left to the driver.
+
+    Also tornado's log off: these workers share the driver's terminal, and a
+    callback of a worker's event loop that meets the closed scheduler after
+    Ctrl-C logs "Exception in callback" with a traceback. The driver quiets it
+    on Ctrl-C, but a worker busy then (on a slow, cold start: once in CI) hears
+    too late. Task failures reach the driver as results, not through this log.
+    """
 
     idempotent = True
     name = "perlin-warp-setup"
 
     def setup(self, worker):
         ignore_interrupts()
+        logging.getLogger("tornado").setLevel(logging.CRITICAL)
         init_worker()
 
 
