@@ -168,12 +168,14 @@ def _obj_colours(extra: np.ndarray, source_vertex: np.ndarray):
     """``v x y z r g b [a]`` colours as trimesh vertex colours of the split vertices; None unless every line has them in 0..1."""
     import trimesh
 
-    if extra.shape[1] not in (3, 4):
-        return None  # other numbers than a colour
     colours = extra[np.maximum(source_vertex, 0)]
-    if not (np.isfinite(colours).all() and (colours >= 0).all() and (colours <= 1).all()):
-        return None
-    return trimesh.visual.ColorVisuals(vertex_colors=colours)
+    return trimesh.visual.ColorVisuals(vertex_colors=colours) if _are_colours(colours) else None
+
+
+def _are_colours(numbers: np.ndarray) -> bool:
+    """Whether an OBJ's numbers after x y z, (n, k), are colours: ``r g b [a]``, every one finite in 0..1."""
+    return numbers.shape[1] in (3, 4) and bool(np.isfinite(numbers).all() and (numbers >= 0).all()
+                                               and (numbers <= 1).all())
 
 
 def _load_trimesh(path: str) -> LoadedMesh:
@@ -412,12 +414,10 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
 def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
     """OBJ ``v x y z r g b [a]`` numbers as (n, 3|4) uint8 colours; None unless they are colours (all in 0..1)."""
-    if v_extra is None or v_extra.shape[1] not in (3, 4):
+    if v_extra is None:
         return None
     v_extra = np.where(np.isnan(v_extra).all(axis=1, keepdims=True), 0.0, v_extra)  # (vertices in no triangle)
-    if not (np.isfinite(v_extra).all() and (v_extra >= 0).all() and (v_extra <= 1).all()):
-        return None
-    return np.rint(v_extra * 255.0).astype(np.uint8)
+    return np.rint(v_extra * 255.0).astype(np.uint8) if _are_colours(v_extra) else None
 
 
 def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | None = None) -> bytes:
