@@ -142,7 +142,7 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     return out
 
 
-def source_stamp(info: MeshInput) -> tuple | None:
+def source_stamp(info: MeshInput, trust_record: bool = False) -> tuple | None:
     """The topology of a trimesh or pyvista source in a few numbers (None for other kinds).
 
     A host mesh's result is rebuilt from its source object (faces, cells,
@@ -152,11 +152,14 @@ def source_stamp(info: MeshInput) -> tuple | None:
     hashed as trimesh hashes them, and trimesh's own record of that hash is
     set (it is the value trimesh would compute), so checking an unchanged
     mesh again costs nothing; a PolyData's cell arrays are digested each time
-    (a few ms per million cells).
+    (a few ms per million cells). ``trust_record``: take trimesh's record of
+    the faces' hash when it is current (it is, unless the faces were edited
+    through a plain numpy view, which trimesh's own caches do not see either);
+    :func:`perlin_warp.prepare` hashes them afresh.
     """
     src = info.source
     if info.kind == "trimesh":
-        return "trimesh", len(src.vertices), _tracked_hash(src.faces, trust_record=False)
+        return "trimesh", len(src.vertices), _tracked_hash(src.faces, trust_record=trust_record)
     if info.kind == "pyvista":
         parts = ["pyvista", src.n_points]
         for cells in (src.GetVerts(), src.GetLines(), src.GetPolys(), src.GetStrips()):
@@ -167,21 +170,10 @@ def source_stamp(info: MeshInput) -> tuple | None:
 
 def check_source_unchanged(info: MeshInput) -> None:
     """ValueError when a prepared trimesh or pyvista source no longer has the topology it was prepared with."""
-    if info.source_stamp is not None and _stamp_now(info) != info.source_stamp:
+    if info.source_stamp is not None and source_stamp(info, trust_record=True) != info.source_stamp:
         what = "trimesh.Trimesh" if info.kind == "trimesh" else "pyvista.PolyData"
         raise ValueError(f"the {what} this PreparedMesh was made from has changed since prepare() (its faces, "
                          "cells or vertex count): its result would mix the two meshes; prepare() it again")
-
-
-def _stamp_now(info: MeshInput) -> tuple | None:
-    """:func:`source_stamp` as the source is now, trusting a trimesh's record of its faces' hash.
-
-    (The record is current unless the faces were edited through a plain
-    numpy view, which trimesh's own caches do not see either.)
-    """
-    if info.kind == "trimesh":
-        return "trimesh", len(info.source.vertices), _tracked_hash(info.source.faces)
-    return source_stamp(info)
 
 
 def _tracked_hash(array, trust_record: bool = True) -> int:
