@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fractions
 import math
 import numbers
 from dataclasses import dataclass, field
@@ -41,6 +42,24 @@ def is_finite_real(value) -> bool:
         return math.isfinite(value)
     except OverflowError:
         return False
+
+
+def whole_cell_step(period) -> int:
+    """What the cells across the first periodic axis of ``period`` must be a multiple of, for every axis to hold
+    whole cells at the same frequency.
+
+    The least common multiple of the denominators of the other axes' ratios
+    to the first (as fractions of denominator up to 1000: periods 0.5 and
+    0.25 give 1, 0.2 and 0.3 give 2). An axis in no such ratio adds nothing
+    (only the first axis can then be made whole; Noise says what is wrong).
+    """
+    axes = [p for p in (period or ()) if p is not None]
+    step = 1
+    for p in axes[1:]:
+        ratio = fractions.Fraction(p / axes[0]).limit_denominator(1000)
+        if abs(float(ratio) - p / axes[0]) <= 1e-9 * (p / axes[0]):
+            step = math.lcm(step, ratio.denominator)
+    return step
 
 
 def check_flag(name: str, value) -> bool:

@@ -29,7 +29,7 @@ from .defaults import default_amplitude
 from .displace import CoarseMeshWarning, bump, default_noise, displace, octave_weights
 from .framing import check_extent, face_points
 from .meshes import read_mesh
-from .params import check_noise
+from .params import check_noise, whole_cell_step
 from .resolution import PREPARE_OPTIONS, normal_disagreement
 from .surface import PreparedMesh, prepare
 
@@ -310,22 +310,17 @@ class Tuner:
     def _whole_cells(self, feature_size: float) -> float:
         """``feature_size`` (slider units) nudged so that every periodic axis holds a whole number of cells.
 
-        The nearest feature size that the first periodic axis divides into
-        whole cells and the others do too (a common divisor of the periods;
-        unchanged when none is found within 64 cells of the first axis: the
-        Noise then says why).
+        The cells across the first periodic axis are rounded to the nearest
+        multiple of :func:`perlin_warp.params.whole_cell_step` (at least one
+        such multiple), as the command line's default frequency is.
         """
         period = self.noise.period
         if period is None:
             return feature_size
-        axes = [p for p in period if p is not None]
-        first = axes[0]
-        wanted = max(1, round(first / (feature_size * self.scale)))
-        for cells in sorted(range(1, wanted + 64), key=lambda c: (abs(c - wanted), c)):
-            size = first / cells
-            if all(round(p / size) >= 1 and abs(p / size - round(p / size)) <= 1e-7 for p in axes[1:]):  # (Noise: 1e-6)
-                return size / self.scale
-        return feature_size
+        first = next(p for p in period if p is not None)
+        step = whole_cell_step(period)
+        cells = max(step, round(first / (feature_size * self.scale) / step) * step)
+        return first / cells / self.scale
 
     def _displaced(self, out):
         function = bump if self.bump else displace

@@ -10,14 +10,13 @@ so one command suits a 30-unit ant and a 1500-unit airplane alike.
 from __future__ import annotations
 
 import argparse
-import fractions
 import math
 import re
 import sys
 from dataclasses import dataclass
 
 from ..defaults import default_amplitude, default_feature_size
-from ..params import BASES, FRACTALS, Noise, is_finite_real
+from ..params import BASES, FRACTALS, Noise, is_finite_real, whole_cell_step
 from .errors import UsageError
 
 if sys.version_info >= (3, 11):
@@ -359,11 +358,7 @@ def _whole_cells(frequency: float, period) -> float:
     if not axes:  # "none" on every axis: not periodic
         return frequency
     first = axes[0]
-    step = 1
-    for p in axes[1:]:
-        ratio = fractions.Fraction(p / first).limit_denominator(1000)
-        if abs(float(ratio) - p / first) <= 1e-9 * (p / first):
-            step = math.lcm(step, ratio.denominator)
+    step = whole_cell_step(period)
     if step > 1 and step / first > 2.0 * frequency:
         raise UsageError(f"the periods {tuple(period)} hold whole numbers of cells together only at frequencies of "
                          f"{step / first:.6g} and its multiples, over twice the default {frequency:.3g}: give "
