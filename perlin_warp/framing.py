@@ -21,7 +21,11 @@ downward axis. Pass the axis (``up=`` / ``--up``) when the guess is wrong.
 Camera (:func:`camera`): looking at the mesh from 30 degrees above the
 horizon, halfway between the positive directions of the two other axes, at
 the distance where the mesh's points just fit the panel inside its margins
-(room for a title above and a colour bar below).
+(room for a title above and a colour bar below). A one-sided surface
+(:func:`facing`: a relief, a terrain patch, a scan) that this view would
+see edge-on or from behind, because it is tilted off the axes, is looked at
+from 30 degrees above its own mean plane instead, on the side it faces; the
+up axis stays up on screen.
 """
 
 from __future__ import annotations
@@ -106,6 +110,31 @@ def _height_field_axis(points: np.ndarray, triangles: np.ndarray):
     return None
 
 
+def facing(points, triangles) -> np.ndarray | None:
+    """The unit direction a one-sided surface faces, or None for any other.
+
+    The direction of the area-weighted mean normal of ``triangles`` (m, 3)
+    over ``points`` (n, 3), when the surface passes rule 1's test along it
+    rather than along an axis: of the area projected along it, at least
+    :data:`HEIGHT_FIELD_SIDEDNESS` faces one way. A terrain, relief or
+    gently curved sheet at any tilt. None for closed or folded surfaces
+    (their normals cancel), no faces, or no area.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    triangles = np.asarray(triangles).reshape(-1, 3)
+    if not len(triangles):
+        return None
+    a, b, c = points[triangles[:, 0]], points[triangles[:, 1]], points[triangles[:, 2]]
+    n = np.cross(b - a, c - a)  # twice the area times the unit normal
+    mean = n.sum(axis=0)
+    length = float(np.linalg.norm(mean))
+    if not (length > 0.0 and np.isfinite(length)):
+        return None
+    direction = mean / length
+    projected = float(np.abs(n @ direction).sum())  # the signed sum along it is the length
+    return direction if length >= HEIGHT_FIELD_SIDEDNESS * projected else None
+
+
 def footprint_fractions(points: np.ndarray, lo=None, hi=None) -> np.ndarray:
     """Rule 2's footprint per axis: (3,) fractions in [0, 1]."""
     points = np.asarray(points, dtype=np.float64)
@@ -122,17 +151,39 @@ def footprint_fractions(points: np.ndarray, lo=None, hi=None) -> np.ndarray:
     return fractions
 
 
-def view_direction(up: int) -> np.ndarray:
-    """Unit vector from the focal point to the camera: 30 degrees above the horizon, between the other two axes."""
+def view_direction(up: int, faces_toward=None) -> np.ndarray:
+    """Unit vector from the focal point to the camera: 30 degrees above the horizon, between the other two axes.
+
+    ``faces_toward`` (:func:`facing`; None for a surface of two sides): when
+    that view sees the surface at less than 30 degrees from its plane (or
+    from behind), it is turned toward the surface's normal, in the plane of
+    the two, until it is 30 degrees above the surface: the least change that
+    sees a tilted sheet as an axis-aligned terrain is seen. A surface that
+    faces down along ``up`` counts as facing up (a terrain exported with its
+    winding flipped is still looked at from above).
+    """
     horizontal = np.zeros(3)
     horizontal[[k for k in range(3) if k != up]] = 1.0 / math.sqrt(2.0)
     vertical = np.zeros(3)
     vertical[up] = 1.0
     elevation = math.radians(ELEVATION_DEGREES)
-    return math.cos(elevation) * horizontal + math.sin(elevation) * vertical
+    usual = math.cos(elevation) * horizontal + math.sin(elevation) * vertical
+    if faces_toward is None:
+        return usual
+    normal = np.array(faces_toward, dtype=np.float64)
+    normal[up] = abs(normal[up])
+    if usual @ normal >= math.sin(elevation) - 1e-12:
+        return usual
+    # The usual view's part in the surface's plane (the up axis's when the usual view is the surface's back).
+    for candidate in (usual, vertical, horizontal):
+        along = candidate - normal * (candidate @ normal)
+        if np.linalg.norm(along) > 1e-6:
+            break
+    return math.cos(elevation) * along / np.linalg.norm(along) + math.sin(elevation) * normal
 
 
-def camera(points, up: int, *, aspect: float, view_angle: float = 30.0, margins=(0.08, 0.05, 0.05, 0.05)):
+def camera(points, up: int, *, aspect: float, view_angle: float = 30.0, margins=(0.08, 0.05, 0.05, 0.05),
+           faces_toward=None):
     """``(position, focal_point, view_up)`` that fit ``points`` into a perspective view.
 
     Parameters
@@ -148,6 +199,9 @@ def camera(points, up: int, *, aspect: float, view_angle: float = 30.0, margins=
     margins : (top, right, bottom, left)
         Fractions of the panel's height (top, bottom) and width (sides) kept
         free: the title sits in the top one, the colour bar in the bottom one.
+    faces_toward : (3,) float, optional
+        The direction a one-sided surface faces (:func:`facing`): see
+        :func:`view_direction`.
 
     Every point projects inside the panel less its margins, and the mesh
     touches the margins' box on at least one side (it fills the panel as far
@@ -156,10 +210,12 @@ def camera(points, up: int, *, aspect: float, view_angle: float = 30.0, margins=
     """
     points = np.asarray(points, dtype=np.float64)
     lo, hi = check_extent(points)
-    back = view_direction(up)
+    back = view_direction(up, faces_toward)
     view_up = np.zeros(3)
     view_up[up] = 1.0
     view_up = view_up - back * (view_up @ back)
+    if np.linalg.norm(view_up) < 1e-6:  # looking straight down the up axis (a steep sheet): its normal is up on screen
+        view_up = np.asarray(faces_toward, dtype=np.float64) - back * (np.asarray(faces_toward) @ back)
     view_up /= np.linalg.norm(view_up)
     right = np.cross(view_up, back)
     top, right_margin, bottom, left_margin = margins

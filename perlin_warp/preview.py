@@ -200,7 +200,8 @@ def preview(
         add_glyphs(shown, right, normals)
     shown.link_views()
     up_index = resolve_up(up, base_points, base_triangles)
-    frame(shown, np.concatenate([face_points(base_points, base_triangles), _face_points_of(right)]), up_index)
+    frame(shown, np.concatenate([face_points(base_points, base_triangles), _face_points_of(right)]), up_index,
+          surface=(base_points, base_triangles))
     if screenshot is None:
         return shown
     rendered = temporary_beside(screenshot)  # then moved into place: an old picture is replaced whole, or kept

@@ -11,7 +11,7 @@ import sys
 
 import numpy as np
 
-from .framing import AXES, camera, up_axis
+from .framing import AXES, camera, facing, up_axis
 
 UP_CHOICES = ("auto", "x", "y", "z")
 # Normal glyphs: at most this many arrows, each this fraction of the diagonal long.
@@ -200,11 +200,13 @@ def resolve_up(up, points, triangles) -> int:
     return up_axis(points, triangles) if up == "auto" else AXES.index(up)
 
 
-def frame(plotter, points, up: int, margins=None) -> None:
+def frame(plotter, points, up: int, margins=None, surface=None) -> None:
     """Point the (linked) camera of ``plotter`` so ``points`` fill each panel (:func:`perlin_warp.framing.camera`).
 
     ``margins`` (top, right, bottom, left; fractions of the panel) default
     to :data:`MARGINS_WITH_BAR` when the plotter has a colour bar, else :data:`MARGINS`.
+    ``surface``: ``(points, triangles)`` of the mesh shown, so that a
+    one-sided one is looked at from the side it faces (:func:`perlin_warp.framing.facing`).
     """
     width, height = plotter.window_size
     rows, cols = plotter.shape
@@ -212,7 +214,9 @@ def frame(plotter, points, up: int, margins=None) -> None:
     if margins is None:
         margins = MARGINS_WITH_BAR if plotter.scalar_bars else MARGINS
     view_angle = plotter.camera.view_angle
-    position, focal, view_up = camera(points, up, aspect=aspect, view_angle=view_angle, margins=margins)
+    faces_toward = facing(*surface) if surface is not None else None
+    position, focal, view_up = camera(points, up, aspect=aspect, view_angle=view_angle, margins=margins,
+                                      faces_toward=faces_toward)
     plotter.camera.position = tuple(position)
     plotter.camera.focal_point = tuple(focal)
     plotter.camera.up = tuple(view_up)

@@ -200,8 +200,10 @@ class Tuner:
         self.plotter.add_key_event("c", self.print_command)
         self.plotter.add_key_event("t", self._save_preset_key)
         self._show_status()
-        up_index = scene.resolve_up(up, self.prepared.points.numpy(), triangles)
-        scene.frame(self.plotter, face_points(np.asarray(self.poly.points), triangles), up_index, margins=SLIDER_MARGINS)
+        base = self.prepared.points.numpy()
+        up_index = scene.resolve_up(up, base, triangles)
+        scene.frame(self.plotter, face_points(np.asarray(self.poly.points), triangles), up_index, margins=SLIDER_MARGINS,
+                    surface=(base, triangles))
 
     def _add_sliders(self) -> None:
         unit = "world units" if self.values.get("absolute") else "x diagonal"

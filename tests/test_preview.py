@@ -13,7 +13,7 @@ import pytest
 import perlin_warp as pw
 from meshes_for_tests import grid_plane, icosphere
 from perlin_warp.cli import main
-from perlin_warp.framing import camera, check_extent, up_axis
+from perlin_warp.framing import camera, check_extent, facing, up_axis, view_direction
 from perlin_warp.obj import read_obj
 from perlin_warp.preview import preview, save_preview
 from perlin_warp.resolution import angles_between, normal_disagreement, resolution_summary
@@ -178,6 +178,68 @@ def test_camera_fits_the_points_in_the_margins_and_fills_them(path, up, aspect):
     # It fills the box: it spans it fully along one direction, and is centred in it along both.
     assert max((x.max() - x.min()) / (hi_x - lo_x), (y.max() - y.min()) / (hi_y - lo_y)) > 0.995
     assert abs((x.min() + x.max()) - (lo_x + hi_x)) < 0.01 and abs((y.min() + y.max()) - (lo_y + hi_y)) < 0.01
+
+
+def _rotation(axis, degrees):
+    """Rodrigues' rotation matrix about ``axis`` (independent of the code under test)."""
+    k = np.asarray(axis, dtype=np.float64) / np.linalg.norm(axis)
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    t = math.radians(degrees)
+    return np.eye(3) + math.sin(t) * K + (1 - math.cos(t)) * K @ K
+
+
+# Sheets tilted off the axes, toward the usual camera and away from it (the z axis rotated is their normal).
+TILTS = [([1, 0, 0], 45), ([1, 0, 0], -45), ([1, 0.3, 0], -50), ([1, -2, 0.5], 60), ([0, 1, 0], 55), ([1, -1, 0], 70)]
+
+
+@pytest.mark.parametrize("axis, degrees", TILTS)
+@pytest.mark.parametrize("up", ["auto", 0, 1, 2])
+def test_a_tilted_sheet_is_seen_from_30_degrees_above_its_plane(axis, degrees, up):
+    rotation = _rotation(axis, degrees)
+    v, f = grid_plane(24, 2.0)
+    v = v @ rotation.T + [3.0, -1.0, 2.0]
+    normal = rotation[:, 2]
+    assert facing(v, f) == pytest.approx(normal, abs=1e-12)
+    up = up_axis(v, f) if up == "auto" else up
+    normal[up] = abs(normal[up])  # one facing down along the up axis is looked at from above (flipped winding)
+    position, focal, view_up = camera(v, up, aspect=1.5, faces_toward=facing(v, f))
+    back = (position - focal) / np.linalg.norm(position - focal)
+    assert view_up[up] > 0 and abs(view_up @ back) < 1e-12
+    usual = view_direction(up)
+    if usual @ normal >= 0.5:  # seen at least as an axis-aligned terrain is: the usual view
+        assert back == pytest.approx(usual, abs=1e-12)
+    else:  # turned toward the normal, in the plane of the two, to 30 degrees above the sheet
+        assert back @ normal == pytest.approx(0.5, abs=1e-9)
+        assert np.linalg.det(np.array([back, usual, normal])) == pytest.approx(0.0, abs=1e-9)
+        assert back @ usual > usual @ normal
+
+
+def test_the_tilts_tried_include_sheets_the_usual_view_sees_edge_on_or_from_behind():
+    seen = [view_direction(2) @ _rotation(axis, degrees)[:, 2] for axis, degrees in TILTS]
+    assert min(seen) < 0.0 and any(abs(d) < 0.1 for d in seen) and max(seen) > 0.5
+
+
+def test_sheets_facing_an_axis_or_away_from_it_and_closed_shapes_keep_the_usual_view():
+    v, f = grid_plane(16, 2.0)
+    for up in range(3):
+        for sign in (1.0, -1.0):  # a terrain with flipped winding is still looked at from above
+            normal = np.zeros(3)
+            normal[up] = sign
+            assert view_direction(up, normal) == pytest.approx(view_direction(up), abs=1e-15)
+    assert facing(v, f) == pytest.approx([0, 0, 1]) and facing(v, f[:, ::-1]) == pytest.approx([0, 0, -1])
+    sphere = icosphere(2)
+    assert facing(*sphere) is None and facing(_terrain()[0], _terrain()[1]) is not None
+    assert facing(v, np.zeros((0, 3), dtype=int)) is None and facing(np.zeros((3, 3)), [[0, 1, 2]]) is None
+
+
+def test_a_sheet_steep_enough_to_be_looked_at_straight_down_keeps_a_view_up():
+    # 60 degrees from z, leaning away from the usual azimuth: 30 degrees above its plane is straight down z.
+    normal = np.array([-math.sqrt(0.5) * math.sin(math.radians(60)), -math.sqrt(0.5) * math.sin(math.radians(60)), 0.5])
+    back = view_direction(2, normal)
+    assert back == pytest.approx([0, 0, 1], abs=1e-12)
+    points = np.random.default_rng(0).normal(size=(50, 3))
+    position, focal, view_up = camera(points, 2, aspect=1.0, faces_toward=normal)
+    assert np.isfinite(view_up).all() and abs(np.linalg.norm(view_up) - 1) < 1e-12 and abs(view_up @ back) < 1e-9
 
 
 # --- preview ------------------------------------------------------------------------------
@@ -348,6 +410,20 @@ def test_a_stray_vertex_does_not_shrink_the_picture(pv, tmp_path):
     assert np.mean(images[0] != images[1]) < 1e-3
     covered = [float(np.mean(image != 255)) for image in images]
     assert covered[0] > 0.2 and covered[1] == pytest.approx(covered[0], abs=1e-3)
+
+
+def test_a_tilted_relief_fills_its_panel_rather_than_showing_an_edge(pv, tmp_path):
+    v, f = _terrain(32, 4.0)
+    v[:, 2] *= 0.1  # a shallow relief plate
+    v = v @ _rotation([1, 0, 0], 40).T  # tilted away from the usual camera
+    image = preview((v, f), noise=NOISE, amplitude=0.0, scalars=None, screenshot=tmp_path / "p.png",
+                    window_size=(400, 200), device="cpu")
+    for panel in (image[:, 3:197], image[:, 203:-3]):
+        panel = panel.copy()
+        panel[: int(0.07 * 200), : int(0.4 * 200)] = 255  # the panel's title
+        ink = np.abs(panel[..., :3].astype(float) - 255.0).sum(axis=2) > 60
+        # Seen nearly edge-on (as before), the plate covered under 2% of the panel.
+        assert ink.mean() > 0.3
 
 
 def test_a_long_screenshot_name_that_the_folder_takes_is_written(pv, sphere, tmp_path, capsys):
