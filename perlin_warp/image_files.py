@@ -5,6 +5,8 @@ from __future__ import annotations
 import os
 import secrets
 
+from .file_targets import replaced_file
+
 # What pyvista (VTK) writes by the extension, which it knows in lower case only.
 IMAGE_EXTENSIONS = {"png": ".png", "jpg": ".jpg", "jpeg": ".jpg"}
 
@@ -22,6 +24,8 @@ def temporary_beside(path) -> str:
     What a picture is rendered to before it is moved into place (so a failed
     render never replaces an existing picture with part of one). Of fixed
     length: a valid target name of any length has a valid temporary one.
+    Beside the file a symbolic link ``path`` names, which the picture then
+    replaces (:func:`perlin_warp.file_targets.replaced_file`).
     """
-    folder = os.path.dirname(os.path.abspath(os.fspath(path)))
+    folder = os.path.dirname(os.path.abspath(replaced_file(path)))
     return os.path.join(folder, f".perlin-warp-{secrets.token_hex(6)}.tmp{image_extension(path)}")

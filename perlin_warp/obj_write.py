@@ -22,6 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
+from .file_targets import replaced_file
 from .obj_file import ELEMENT, F, MTLLIB, RAW, V, V_GEN, VN, VT, VT_GEN, Layout, ObjFile
 from .obj_read import _release
 
@@ -81,7 +82,8 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     path : str or os.PathLike
         Destination; replaced atomically (written to a temporary file in the
         same directory, then ``os.replace``). On any error the temporary file
-        is removed and an existing ``path`` is left untouched.
+        is removed and an existing ``path`` is left untouched. A symbolic
+        link is written through: the file it names is replaced.
     obj : ObjFile
         What :func:`perlin_warp.obj.read_obj` (or :func:`triangle_obj`,
         :func:`subdivided_obj`) returned.
@@ -147,7 +149,7 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
             raise ValueError(f"corner_normals must index the {len(normals)} normals")
     elif normals is not None:
         normals = _check_rows("normals", normals, n)
-    path = os.fspath(path)
+    path = replaced_file(path)  # (through a symbolic link, to the file it names)
     if os.path.exists(path) and not os.path.isfile(path):
         # os.replace would swap the node itself for a file (as root: /dev/null becomes a plain file)
         raise ValueError(f"{path!r} exists and is not a regular file (write_obj replaces files atomically)")

@@ -25,6 +25,7 @@ import numpy as np
 
 from .displace import CoarseMeshWarning, displace
 from .displace import bump as bump_mesh
+from .file_targets import replaced_file
 from .framing import check_extent, face_points
 from .image_files import image_extension, temporary_beside
 from .results import result_arrays
@@ -207,7 +208,7 @@ def preview(
     rendered = temporary_beside(screenshot)  # then moved into place: an old picture is replaced whole, or kept
     try:
         image = shown.screenshot(rendered, return_img=True)
-        os.replace(rendered, os.fspath(screenshot))
+        os.replace(rendered, replaced_file(screenshot))
     finally:
         shown.close()
         if os.path.exists(rendered):

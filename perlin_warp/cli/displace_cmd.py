@@ -18,6 +18,7 @@ import numpy as np
 
 from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
+from ..file_targets import replaced_file
 from ..meshes import nonfinite_rows
 from ..results import SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
@@ -264,7 +265,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                 raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
         if rendered is not None:
             try:
-                os.replace(rendered, preview_path)
+                os.replace(rendered, replaced_file(preview_path))
             except OSError as exc:
                 raise CliError(f"cannot write the preview {preview_path!r}: {exc.strerror or exc}") from None
             rendered = None

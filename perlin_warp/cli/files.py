@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..file_targets import replaced_file
 from .errors import CliError, UsageError, raise_if_signalled
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -65,6 +66,7 @@ def check_output(path: str, input_path: str | None, force: bool, mesh: bool = Tr
     """
     if mesh:
         extension(path)
+    path = replaced_file(path)  # what is written: through a symbolic link, the file it names
     directory = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(directory):
         raise CliError(f"output directory {directory!r} does not exist")
@@ -527,8 +529,10 @@ def write_atomically(path: str, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``path``, then rename it over ``path``.
 
     The file gets the mode a plain ``open(path, "wb")`` would leave
-    (:func:`perlin_warp.obj_write.open_replacement`).
+    (:func:`perlin_warp.obj_write.open_replacement`); a symbolic link is
+    written through (:func:`perlin_warp.file_targets.replaced_file`).
     """
+    path = replaced_file(path)
     directory = os.path.dirname(os.path.abspath(path))
     tmp = os.path.join(directory, f".perlin-warp-{secrets.token_hex(6)}.tmp")
     from ..obj_write import open_replacement

@@ -11,6 +11,7 @@ import os
 import warnings
 
 from ..displace import CoarseMeshWarning
+from ..file_targets import replaced_file
 from ..surface import PrecisionWarning
 from .displace_cmd import (
     check_options,
@@ -150,7 +151,7 @@ def run(args) -> int:
                 if shot is None:
                     shown.show()
                 else:
-                    os.replace(shot, args.screenshot)
+                    os.replace(shot, replaced_file(args.screenshot))
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         except RuntimeError as exc:
