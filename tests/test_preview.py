@@ -602,6 +602,15 @@ def test_cli_resolution_view_prints_no_raw_python_warnings(pv, tmp_path, capsys)
     assert "Warning:" not in err and ".py:" not in err
 
 
+def test_cli_resolution_view_says_that_normals_does_nothing(pv, tmp_path, capsys):
+    png = tmp_path / "r.png"
+    assert cli("preview", WUSON, "--scalars", "resolution", "--normals", "geometric", "--screenshot", png,
+               "--device", "cpu", "-q") == 0  # fmt: skip
+    assert "--normals geometric does nothing with --scalars resolution" in capsys.readouterr().err
+    assert cli("preview", WUSON, "--normals", "geometric", "--screenshot", png, "--device", "cpu", "-q") == 0
+    assert "does nothing" not in capsys.readouterr().err  # the height view shows them
+
+
 def test_cli_jpeg_screenshot(pv, tmp_path, capsys):
     path = tmp_path / "p.jpeg"
     assert cli("preview", SPIDER, "--screenshot", path, "--device", "cpu") == 0

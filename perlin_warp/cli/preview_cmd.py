@@ -31,6 +31,7 @@ from .displace_cmd import (
 from .errors import CliError, UsageError
 from .files import check_input, check_output, load, vertex_mask
 from .options import (
+    DEFAULTS,
     add_common_options,
     add_displace_options,
     add_noise_options,
@@ -135,6 +136,9 @@ def run(args) -> int:
     scalars = None if args.scalars == "none" else args.scalars
     if scalars == "resolution" and not args.tune:
         del options["normals"]  # the resolution view compares both kinds itself
+        if s.normals != DEFAULTS["normals"]:
+            progress.warn(f"--normals {s.normals} does nothing with --scalars resolution (it compares the analytic "
+                          "and the geometric normals)")
 
     # A screenshot is rendered beside its place and moved there: a failed render leaves the old picture.
     shot = image_beside(args.screenshot) if args.screenshot else None
