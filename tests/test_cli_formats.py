@@ -252,6 +252,52 @@ def test_a_new_topology_leaves_the_input_properties_out_with_one_warning(tmp_pat
     assert len(raw["vertex"]) > len(v) and raw["face"].dtype.names == ("vertex_indices",)
 
 
+def seams_ply(tmp_path, index_type="int"):
+    """A PLY with per-face texture coordinates that differ between faces at shared vertices (so a reader
+    splits those vertices), a vertex property, a face property and an edge element."""
+    v, f = icosphere(2)
+    n, m = len(v), len(f)
+    texcoord = np.tile(np.arange(6, dtype=np.float64) / 8.0, (m, 1)) + (np.arange(m) % 3)[:, None] * 0.1
+    return write_ply(tmp_path / "seams.ply", {
+        "vertex": {**{c: ("float", v[:, j]) for j, c in enumerate("xyz")}, "quality": ("float", np.arange(n) / 4)},
+        "face": {"vertex_indices": (index_type, f), "texcoord": ("float", texcoord), "flags": ("uchar", np.arange(m) % 5)},
+        "edge": {"vertex1": ("int", [0, 1]), "vertex2": ("int", [1, 2])},
+    }), v, f, texcoord
+
+
+@pytest.mark.parametrize("bump", [False, True])
+def test_vertex_properties_of_a_ply_split_at_texture_seams_follow_each_split_vertex(tmp_path, capsys, bump):
+    src, v, f, texcoord = seams_ply(tmp_path)
+    assert len(trimesh.load(src, process=False).vertices) > len(v)  # the reader splits them
+    assert run("displace", src, tmp_path / "out.ply", *(["--bump"] if bump else []), *FAST) == 0
+    dropped = [line for line in capsys.readouterr().err.splitlines() if "leaves out" in line]
+    # Only the edge element, whose vertex numbers name the file's rows, cannot follow (it used to be
+    # 'quality' too, with every face property).
+    assert len(dropped) == 1 and "element 'edge'" in dropped[0] and "quality" not in dropped[0], dropped
+    raw = ply_raw(tmp_path / "out.ply")
+    out_faces = raw["face"]["vertex_indices"]["f1"]
+    # Corner by corner: the vertex at corner k of face i carries the file row f[i, k]'s property.
+    np.testing.assert_array_equal(raw["vertex"]["quality"][out_faces], (np.arange(len(v)) / 4)[f])
+    np.testing.assert_array_equal(raw["face"]["flags"], np.arange(len(f)) % 5)
+    np.testing.assert_array_equal(raw["face"]["texcoord"]["f1"], texcoord.astype(np.float32))
+    positions = np.column_stack([raw["vertex"][c] for c in "xyz"]).astype(np.float64)
+    if bump:
+        np.testing.assert_array_equal(positions[out_faces], v.astype(np.float32)[f])
+    assert "edge" not in raw
+    # A carried property works as a mask on such a file too (it was refused: "split at texture seams").
+    assert run("displace", src, tmp_path / "masked.ply", "--mask", "quality", *FAST) == 0
+
+
+def test_a_split_beyond_the_files_index_type_writes_wider_indices(tmp_path):
+    src, v, f, _ = seams_ply(tmp_path, index_type="uchar")  # 162 rows fit a uchar; the split vertices do not
+    assert len(trimesh.load(src, process=False).vertices) > 256
+    assert run("displace", src, tmp_path / "out.ply", "--bump", *FAST) == 0
+    raw = ply_raw(tmp_path / "out.ply")
+    out_faces = raw["face"]["vertex_indices"]["f1"]
+    assert out_faces.max() > 255
+    np.testing.assert_array_equal(raw["vertex"]["quality"][out_faces], (np.arange(len(v)) / 4)[f])
+
+
 # --------------------------------------------------------------------------- OBJ colours as a mask
 
 

@@ -331,10 +331,12 @@ def _ply_source(mesh) -> tuple[list, bool]:
     """A PLY input's elements (:func:`perlin_warp.cli.mesh_formats.read_ply_elements`; [] for other files),
     and whether its vertex rows are ``mesh``'s vertices, one for one.
 
-    They are unless trimesh split the vertices at texture seams as it read
-    them (a PLY with per-face UVs): then the positions differ.
+    When trimesh split the vertices at texture seams as it read them (a PLY
+    with per-face UVs), the elements are renumbered to its vertices where
+    they can be (:func:`perlin_warp.cli.mesh_formats.split_at_seams`), and
+    are then one for one too.
     """
-    from .mesh_formats import read_ply_elements
+    from .mesh_formats import read_ply_elements, split_at_seams
 
     raw = getattr(mesh, "metadata", {}).get("_ply_raw")
     if not raw:
@@ -342,10 +344,13 @@ def _ply_source(mesh) -> tuple[list, bool]:
     source = read_ply_elements(raw)
     vertex = next((e for e in source if e.name == "vertex"), None)
     columns = [vertex.get(c) for c in ("x", "y", "z")] if vertex is not None else [None]
-    if any(c is None or c.values is None or c.values.ndim != 1 for c in columns) or vertex.size != len(mesh.vertices):
-        return source, False
-    positions = np.stack([c.values for c in columns], axis=1).astype(np.float64)
-    return source, bool(np.array_equal(positions, np.asarray(mesh.vertices)))
+    if (not any(c is None or c.values is None or c.values.ndim != 1 for c in columns)
+            and vertex.size == len(mesh.vertices)
+            and np.array_equal(np.stack([c.values for c in columns], axis=1).astype(np.float64),
+                               np.asarray(mesh.vertices))):
+        return source, True
+    split = split_at_seams(source, mesh.vertices, mesh.faces)
+    return (split, True) if split is not None else (source, False)
 
 
 def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False,

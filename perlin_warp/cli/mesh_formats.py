@@ -175,6 +175,63 @@ def _read_property(name: str, spelled: str, data, size: int) -> PlyProperty:
     return PlyProperty(name, np.ascontiguousarray(values, dtype=item), count)
 
 
+def split_at_seams(elements: list[PlyElement], vertices, faces) -> list[PlyElement] | None:
+    """The file's ``elements`` renumbered for a mesh whose vertices the reader split at texture seams, or None.
+
+    A PLY with per-face texture coordinates has one vertex row per position;
+    trimesh gives each (position, UV) pair a vertex of its own, so its
+    ``vertices`` (n, 3) outnumber the file's rows. Where the file's face rows
+    are ``faces`` (m, 3) one for one (triangles, in order), each corner names
+    the file row of its vertex: the vertex element becomes one row per split
+    vertex (a copy of its file row, every property), and the face element
+    takes ``faces`` as its indices (in the file's index type where it holds
+    them). None when that does not hold: polygons that were triangulated, a
+    vertex no face uses, a position that is not its row's. Another element
+    with a property named ``vertex...`` refers to rows by number and cannot
+    be renumbered: its values become None (left out, and said).
+    """
+    by_name = {e.name: e for e in elements}
+    vertex_in, face_in = by_name.get("vertex"), by_name.get("face")
+    faces = np.asarray(faces)
+    if vertex_in is None or face_in is None or faces.ndim != 2 or not len(faces):
+        return None
+    indices = next((face_in.get(name) for name in FACE_INDICES if face_in.get(name) is not None), None)
+    if indices is None or indices.values is None or indices.values.shape != faces.shape:
+        return None
+    old, new = indices.values.astype(np.int64).reshape(-1), faces.reshape(-1).astype(np.int64)
+    n = len(vertices)
+    if old.min() < 0 or old.max() >= vertex_in.size or new.min() < 0 or new.max() >= n:
+        return None
+    rows = np.full(n, -1, dtype=np.int64)
+    rows[new] = old
+    if (rows < 0).any() or not np.array_equal(rows[new], old):
+        return None  # a vertex no face uses, or one vertex for two rows
+    columns = [vertex_in.get(c) for c in POSITION]
+    if any(c is None or c.values is None or c.values.ndim != 1 for c in columns):
+        return None
+    if not np.array_equal(np.stack([c.values[rows] for c in columns], axis=1).astype(np.float64),
+                          np.asarray(vertices, dtype=np.float64)):
+        return None
+    index_type = indices.values.dtype
+    if index_type.kind not in "iu" or n - 1 > np.iinfo(index_type).max:
+        index_type = np.dtype("<i4")  # (more vertices than the file's index type holds)
+    out = []
+    for element in elements:
+        if element is vertex_in:
+            out.append(PlyElement("vertex", n, [PlyProperty(p.name, None if p.values is None else p.values[rows],
+                                                            p.count_type) for p in element.properties]))
+        elif element is face_in:
+            out.append(PlyElement("face", element.size, [
+                PlyProperty(p.name, np.ascontiguousarray(faces, dtype=index_type), p.count_type) if p is indices else p
+                for p in element.properties]))
+        elif any(p.name.startswith("vertex") for p in element.properties):
+            out.append(PlyElement(element.name, element.size,
+                                  [PlyProperty(p.name, None, p.count_type) for p in element.properties]))
+        else:
+            out.append(element)
+    return out
+
+
 def ply_bytes(elements: list[PlyElement], comments=()) -> bytes:
     """A binary little-endian PLY file of ``elements`` (every property's ``values`` set), with header ``comments``."""
     header = ["ply", "format binary_little_endian 1.0"]
