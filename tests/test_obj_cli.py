@@ -212,3 +212,21 @@ def test_subdivide_keeps_groups_materials_and_smoothing(tmp_path):
     back = read_obj(out)
     tris = back.corners[:, 0].reshape(-1, 3)
     np.testing.assert_array_equal(back.vertices[tris[:8], 2], -1.0)
+
+
+@pytest.mark.parametrize("ext", [".obj", ".ply"])
+def test_texture_coordinates_with_nan_are_said_and_written_as_read(tmp_path, capsys, ext):
+    v, f = icosphere(1)
+    src = tmp_path / "in.obj"
+    text = "".join(f"v {x:.17g} {y:.17g} {z:.17g}\n" for x, y, z in v) + "vt nan 0.5\nvt 0.25 inf\n"
+    text += "".join(f"f {a + 1}/1 {b + 1}/2 {c + 1}/1\n" for a, b, c in f)
+    src.write_text(text)
+    out = tmp_path / f"out{ext}"
+    assert run("displace", src, out, "--device", "cpu", "-q") == 0
+    err = capsys.readouterr().err
+    assert "has 2 texture coordinates with NaN or infinite numbers: written as read" in err
+    if ext == ".obj":
+        assert [line for line in out.read_text().splitlines() if line.startswith("vt")] == ["vt nan 0.5", "vt 0.25 inf"]
+    src.write_text(text.replace("nan", "0").replace("inf", "1"))
+    assert run("displace", src, out, "--device", "cpu", "-q") == 0
+    assert "texture coordinate" not in capsys.readouterr().err

@@ -24,7 +24,7 @@ from ..results import SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
 from .errors import CliError, UsageError
-from .files import check_input, check_output, extension, load, save, vertex_mask
+from .files import check_input, check_output, extension, load, nonfinite_texture_coordinates, save, vertex_mask
 from .options import (
     DEFAULTS,
     Settings,
@@ -212,6 +212,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(input_path, loaded.vertices)
+    bad_uv = nonfinite_texture_coordinates(loaded)
+    if bad_uv:
+        progress.warn(f"{input_path!r} has {bad_uv} texture coordinate{'s' if bad_uv > 1 else ''} with NaN or "
+                      "infinite numbers: written as read")
 
     import perlin_warp as pw
 

@@ -260,6 +260,20 @@ def _recording_resolver(path: str):
 COLOUR_CHANNELS = {"red": 0, "green": 1, "blue": 2, "alpha": 3}
 
 
+def nonfinite_texture_coordinates(loaded: LoadedMesh) -> int:
+    """How many texture coordinates of ``loaded`` hold NaN or infinity (an OBJ's ``vt`` rows, a mesh's UVs).
+
+    They are not positions, so nothing refuses them: they are written as
+    read (an OBJ's ``vt`` lines copied, another format's UVs carried), and
+    the command says so.
+    """
+    obj = loaded.obj if loaded.obj is not None else loaded.source_obj
+    rows = obj.texcoords if obj is not None else getattr(getattr(loaded.mesh, "visual", None), "uv", None)
+    if rows is None or np.ndim(rows) != 2 or not np.size(rows):
+        return 0
+    return int((~np.isfinite(np.asarray(rows, dtype=np.float64))).any(axis=1).sum())
+
+
 def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     """Per-vertex strength from the file: a vertex colour channel or a named vertex attribute, as float64 (n,).
 
