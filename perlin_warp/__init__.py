@@ -18,12 +18,20 @@ if _os.environ.get("PERLIN_WARP_BATCH_WORKER") == "1":
     # the driver's main module, which imports this first: it shares the terminal, and Ctrl-C is the
     # driver's to handle (a worker still starting printed dozens of traceback lines). Only in a spawned
     # process: Dask also leaves the variable in the driver's own environment while the cluster runs,
-    # where a program the caller starts must keep its Ctrl-C.
+    # where a program the caller starts must keep its Ctrl-C. A spawned process imports this while
+    # multiprocessing prepares it (runs the driver's main module): then current_process()._inheriting is
+    # set (multiprocessing's own marker of that phase); parent_process() is set only later, after Dask's
+    # import, which left a Ctrl-C window of a second or two on 2 cores (tracebacks, "Nanny failed to start").
+    # Left: the interpreter's own start before this import (tens of ms), where a Ctrl-C still kills the
+    # worker with Python's "init_import_site" traceback; the driver then stops as interrupted all the same
+    # (perlin_warp.batching._engine).
     import multiprocessing as _multiprocessing
     import signal as _signal
     import threading as _threading
 
-    if _multiprocessing.parent_process() is not None and _threading.current_thread() is _threading.main_thread():
+    _spawned = (getattr(_multiprocessing.current_process(), "_inheriting", False)
+                or _multiprocessing.parent_process() is not None)
+    if _spawned and _threading.current_thread() is _threading.main_thread():
         _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
 
 __version__ = "0.1.0"

@@ -427,12 +427,23 @@ def _engine(workers, client, scheduler, bar):
         try:
             # Signals wait until the cluster is up (one cut short left workers behind). The workers ignore
             # the terminal's Ctrl-C from their first import of perlin_warp (WORKER_VARIABLE).
-            with _signals_held():
-                # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no dashboard.
-                cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                                   host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                                   scheduler_kwargs={"dashboard": False}, silence_logs=logging.ERROR)
-                local = distributed.Client(cluster, set_as_default=False)
+            with _signals_held() as held:
+                try:
+                    # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no
+                    # dashboard.
+                    cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                                       host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                                       scheduler_kwargs={"dashboard": False},
+                                                       silence_logs=logging.ERROR)
+                    local = distributed.Client(cluster, set_as_default=False)
+                except Exception:
+                    if not held:
+                        raise
+                    # The terminal's Ctrl-C also reached a worker whose interpreter was still starting,
+                    # before that import: it died, and its nanny failed to start. The interruption is
+                    # the cause: it is raised instead, as the block ends (Dask closed what had started).
+            if local is None:
+                raise KeyboardInterrupt  # (a caller's own handler took the held signal)
             yield local, True
         finally:
             with _signals_held():  # a signal cutting the close short left workers behind for seconds
@@ -450,10 +461,10 @@ def _signals_held():
     handlers are restored and the first signal held is sent again, so its
     own handler runs (the caller's, or ours: KeyboardInterrupt, Terminated).
     Only in the main thread, where Python runs signal handlers; elsewhere the
-    block runs as it is.
+    block runs as it is. Yields the list of the signals held so far.
     """
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield []
         return
     held = []
     saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
@@ -461,7 +472,7 @@ def _signals_held():
         if handler != signal.SIG_IGN:
             signal.signal(sig, lambda signum, frame: held.append(signum))
     try:
-        yield
+        yield held
     finally:
         for sig, handler in saved.items():
             signal.signal(sig, handler)

@@ -177,11 +177,71 @@ def test_sigterm_to_the_driver_stops_cleanly_with_exit_143(tmp_path):
 SCRIPT_DRIVER = "from perlin_warp.cli import main\n" + DRIVER
 
 
+def _spawned_workers(group: int) -> list[int]:
+    """Pids of the processes of session ``group`` that multiprocessing is spawning or has spawned (Linux /proc)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit() or int(entry) == group:
+            continue
+        try:
+            with open(f"/proc/{entry}/stat") as f:
+                fields = f.read().rsplit(")", 1)[1].split()
+            with open(f"/proc/{entry}/cmdline", "rb") as f:
+                command = f.read()
+        except OSError:
+            continue
+        if int(fields[3]) == group and b"spawn_main" in command:  # (fields[3]: the process group)
+            pids.append(int(entry))
+    return pids
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="finds the spawned workers through /proc")
+def test_ctrl_c_while_the_workers_are_spawned_stops_without_tracebacks(tmp_path):
+    # The moment the first worker process exists: it is still importing (the driver's main module, then
+    # Dask, for a second or two on 2 cores). It used to die there with a KeyboardInterrupt traceback, and
+    # the driver then failed with "Nanny failed to start" (exit 1) instead of stopping (130); it stops now
+    # even when the worker dies of it.
+    script = tmp_path / "driver.py"
+    script.write_text(SCRIPT_DRIVER)
+    out, manifest, argv = batch_driver(tmp_path, 6)
+    argv = [sys.executable, str(script), *argv[3:]]
+    driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not _spawned_workers(driver.pid) and time.monotonic() < deadline:
+            assert driver.poll() is None, driver.stderr.read()
+            time.sleep(0.005)
+        os.killpg(driver.pid, signal.SIGINT)  # the terminal's Ctrl-C: the driver and every worker
+        stdout, stderr = driver.communicate(timeout=60)
+    finally:
+        if driver.poll() is None:
+            os.killpg(driver.pid, signal.SIGKILL)
+            driver.wait()
+    assert driver.returncode == 130, stderr
+    assert "Nanny failed" not in stderr and "perlin-warp: interrupted" in stderr, stderr
+    # No traceback through the imports (Dask's); the interpreter's own start, before any import can
+    # ignore the signal, stays a window of tens of ms (its "init_import_site" error, then the same exit).
+    assert "Traceback" not in stderr or ("init_import_site" in stderr and "distributed" not in stderr), stderr
+    assert not manifest.exists() or {r["status"] for r in read_records(str(manifest))} <= {"ok"}
+    _no_process_outlives(driver.pid)
+
+
+def _no_process_outlives(group: int, seconds: float = 15.0) -> None:
+    """Fail unless every process of session ``group`` is gone within ``seconds`` (a worker left running)."""
+    deadline = time.monotonic() + seconds
+    while time.monotonic() < deadline:
+        try:
+            os.killpg(group, 0)
+        except ProcessLookupError:
+            return
+        time.sleep(0.1)
+    pytest.fail(f"processes of the batch are still running {seconds:g} s after the driver ended")
+
+
 def test_ctrl_c_while_the_kernels_warm_up_stops_without_tracebacks(tmp_path):
     # After the workers started, while one compiles: the warm-up's gather was cut, and its asyncio task's
     # AllExit was printed with a traceback as the client closed. (Workers ignore Ctrl-C from their first
-    # import of perlin_warp on; a Ctrl-C in the split second a worker process is being spawned, before
-    # that import, can still print its traceback: see perlin_warp/__init__.py.)
+    # import of perlin_warp on, the test above: see perlin_warp/__init__.py.)
     import threading
 
     script = tmp_path / "driver.py"
@@ -209,13 +269,5 @@ def test_ctrl_c_while_the_kernels_warm_up_stops_without_tracebacks(tmp_path):
     assert driver.returncode == 130, stderr
     assert "Traceback" not in stderr and "Exception" not in stderr, stderr
     assert "not done (interrupted" in stdout
-    deadline = time.monotonic() + 15
-    while time.monotonic() < deadline:  # no worker outlives the driver (by more than its own exit takes)
-        try:
-            os.killpg(driver.pid, 0)
-        except ProcessLookupError:
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail("processes of the batch are still running 15 s after the driver ended")
+    _no_process_outlives(driver.pid)  # (by more than its own exit takes)
     assert [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"] == []
