@@ -22,9 +22,9 @@ if _os.environ.get("PERLIN_WARP_BATCH_WORKER") == "1":
     # multiprocessing prepares it (runs the driver's main module): then current_process()._inheriting is
     # set (multiprocessing's own marker of that phase); parent_process() is set only later, after Dask's
     # import, which left a Ctrl-C window of a second or two on 2 cores (tracebacks, "Nanny failed to start").
-    # Left: the interpreter's own start before this import (tens of ms), where a Ctrl-C still kills the
-    # worker with Python's "init_import_site" traceback; the driver then stops as interrupted all the same
-    # (perlin_warp.batching._engine).
+    # Left: the worker's start before this import (the interpreter's, then multiprocessing's imports: tens
+    # of ms), where a Ctrl-C still kills it with a traceback of those; the driver then stops as
+    # interrupted all the same (perlin_warp.batching._engine).
     import multiprocessing as _multiprocessing
     import signal as _signal
     import threading as _threading

@@ -219,9 +219,10 @@ def test_ctrl_c_while_the_workers_are_spawned_stops_without_tracebacks(tmp_path)
             driver.wait()
     assert driver.returncode == 130, stderr
     assert "Nanny failed" not in stderr and "perlin-warp: interrupted" in stderr, stderr
-    # No traceback through the imports (Dask's); the interpreter's own start, before any import can
-    # ignore the signal, stays a window of tens of ms (its "init_import_site" error, then the same exit).
-    assert "Traceback" not in stderr or ("init_import_site" in stderr and "distributed" not in stderr), stderr
+    # No traceback from Dask's import or later. The worker's start before perlin_warp's import (the
+    # interpreter's, then multiprocessing's own imports) stays a window of tens of ms, where the worker
+    # still dies of the signal with a traceback of those; the driver stops as interrupted all the same.
+    assert "distributed" not in stderr and "perlin_warp" not in stderr, stderr
     assert not manifest.exists() or {r["status"] for r in read_records(str(manifest))} <= {"ok"}
     _no_process_outlives(driver.pid)
 
