@@ -435,6 +435,39 @@ def test_an_obj_with_texture_coordinates_and_colours_keeps_both_in_a_ply(tmp_pat
     assert (rows["green"] == 128).all() and (rows["blue"] == 64).all()  # 0.5 and 0.25 of 255, rounded
 
 
+def glb_attributes(path) -> dict:
+    """The first primitive's vertex attributes of a GLB, decoded here from its JSON and binary chunks."""
+    import json
+    import struct
+
+    data = open(path, "rb").read()
+    (json_length,) = struct.unpack_from("<I", data, 12)
+    gltf = json.loads(data[20:20 + json_length])
+    binary = data[20 + json_length + 8:]
+    kinds = {5121: np.uint8, 5123: np.uint16, 5125: np.uint32, 5126: np.float32}
+    widths = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+    out = {}
+    for name, index in gltf["meshes"][0]["primitives"][0]["attributes"].items():
+        accessor = gltf["accessors"][index]
+        view = gltf["bufferViews"][accessor["bufferView"]]
+        start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+        count, width, kind = accessor["count"], widths[accessor["type"]], kinds[accessor["componentType"]]
+        out[name] = np.frombuffer(binary, dtype=kind, count=count * width, offset=start).reshape(count, width)
+    return out
+
+
+def test_an_obj_with_texture_coordinates_and_colours_keeps_both_in_a_glb(tmp_path):
+    # trimesh reads such an OBJ as a texture (one visual): the colours used to be dropped from a GLB.
+    src, v, _ = coloured_obj(tmp_path, seams=True)
+    out = tmp_path / "out.glb"
+    assert run("displace", src, out, "--bump", *FAST) == 0
+    attributes = glb_attributes(out)
+    assert {"POSITION", "TEXCOORD_0", "COLOR_0"} <= set(attributes)
+    colours, z = attributes["COLOR_0"], attributes["POSITION"][:, 2].astype(np.float64)
+    np.testing.assert_array_equal(colours[:, 0], np.rint((z + 1) / 2 * 255))
+    assert (colours[:, 1] == 128).all() and (colours[:, 2] == 64).all() and (colours[:, 3] == 255).all()
+
+
 def test_a_float_ply_colour_mask_is_read_as_written(tmp_path):
     # trimesh rounds PLY colours to 0..255 bytes (1/510 off at worst): the mask takes the file's floats.
     v, f = icosphere(2)

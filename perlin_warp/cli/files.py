@@ -426,11 +426,35 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
         data = off_bytes(mesh.vertices, mesh.faces)  # (trimesh's OFF rounds to 10 decimal places)
     elif extension(path) == ".ply":
         data = _ply_bytes(loaded, mesh, header, _colour_bytes(v_extra))
+    elif extension(path) == ".glb":
+        data = _glb_bytes(mesh, _colour_bytes(v_extra))
     else:
         data = mesh.export(file_type=extension(path)[1:])
     raise_if_signalled()
     write_atomically(path, data if isinstance(data, bytes) else data.encode())
     return len(mesh.vertices), len(mesh.faces)
+
+
+def _glb_bytes(mesh, colours: np.ndarray | None) -> bytes:
+    """``mesh`` as GLB, with ``colours`` (n, 3|4 uint8: an OBJ's) as its COLOR_0 beside a texture's UVs.
+
+    A trimesh holds one visual: an OBJ with both ``vt`` and colours reads as
+    a texture, and its colours reach trimesh's glTF writer only as the
+    texture visual's ``color`` vertex attribute (set for the export alone).
+    """
+    visual = mesh.visual
+    attributes = getattr(visual, "vertex_attributes", None)  # (a trimesh DataStore)
+    carried = (colours is not None and getattr(visual, "kind", None) == "texture" and attributes is not None
+               and "color" not in attributes and len(colours) == len(mesh.vertices))
+    if not carried:
+        return mesh.export(file_type="glb")
+    if colours.shape[1] == 3:
+        colours = np.column_stack([colours, np.full(len(colours), 255, dtype=np.uint8)])
+    attributes["color"] = colours
+    try:
+        return mesh.export(file_type="glb")
+    finally:
+        del attributes["color"]
 
 
 def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
