@@ -316,7 +316,10 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     angle-weighted mean of the face normals at each vertex (trimesh's
     ``weighted_vertex_normals``); cached normals equal to it, to float32
     rounding, are that estimate and are ignored (the mesh's own geometry then
-    gives the normals, with the ``weighting`` asked for).
+    gives the normals, with the ``weighting`` asked for). Rows further off
+    than that are computed again in float64 (:func:`_angle_weighted_normals`):
+    where a vertex's face normals nearly cancel (a knife edge), float32's
+    rounding of the positions alone moves the estimate by 1e-3.
     """
     cached = mesh._cache.cache.get("vertex_normals")
     if cached is None:
@@ -325,22 +328,72 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     if cached.shape != vertices.shape or not np.isfinite(cached).all():
         return None
     from .normals import geometric_normals, inverse_scale, unit_sized
-    from .surface import host_bounds
 
+    vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    if _given_at_a_sample(cached, vertices, faces):
+        return cached
     device = wp.get_device("cpu")
     # Normals do not depend on where the mesh is or its size, but float32's rounding of a mesh far from
     # the origin does (at 100 units from it, enough to miss the estimate): as vertex_normals() does.
-    sized = unit_sized(vertices)
-    lo, hi = host_bounds(sized)
+    sized, (lo, hi) = unit_sized(vertices, with_bounds=True)
     points = device_vertices(sized, device)
     triangles = wp.array(faces, dtype=wp.vec3i, device=device)
     unwelded = wp.array(np.arange(len(vertices), dtype=np.int32), dtype=int, device=device)
     estimate, valid = geometric_normals(points, triangles, unwelded, "angle", inv_scale=inverse_scale(np.linalg.norm(hi - lo)))
     # Rows trimesh could not estimate (no face, degenerate faces) are zero there and are not compared.
     compared = (valid.numpy() == 1) & (np.einsum("ij,ij->i", cached, cached) > 0.5)
-    if np.abs(cached[compared] - estimate.numpy()[compared]).max(initial=0.0) <= 1e-5:
+    off = np.flatnonzero(compared & (np.abs(cached - estimate.numpy()).max(axis=1) > 1e-5))
+    if not len(off):
         return None
-    return cached
+    # A few rows first: given normals differ almost everywhere, and one row tells (a pass over the faces).
+    for rows in (off[:64], off[64:]):
+        if len(rows) and np.abs(cached[rows] - _angle_weighted_normals(vertices, faces, rows)).max() > 1e-8:
+            return cached
+    return None
+
+
+# The sample of :func:`_given_at_a_sample`, and how many of its rows must be off the estimate.
+GIVEN_SAMPLE_ROWS = 64
+GIVEN_SAMPLE_OFF = 8
+
+
+def _given_at_a_sample(cached: np.ndarray, vertices: np.ndarray, faces: np.ndarray) -> bool:
+    """Whether the cached normals are plainly not trimesh's estimate: off it by more than 1e-5 (float32's
+    test below) at :data:`GIVEN_SAMPLE_OFF` of :data:`GIVEN_SAMPLE_ROWS` vertices spread over the mesh.
+
+    Given normals (a file's ``vn``, an assignment) differ from the estimate
+    almost everywhere; the whole check (a float32 estimate of every normal)
+    then costs nothing more. A few rows off are not enough: trimesh may have
+    estimated from a file's float32 face normals (STL), a little off the
+    float64 ones here, most at knife edges.
+    """
+    if len(vertices) <= GIVEN_SAMPLE_ROWS or not len(faces):
+        return False
+    rows = np.unique(np.linspace(0, len(vertices) - 1, GIVEN_SAMPLE_ROWS).astype(np.int64))
+    exact = _angle_weighted_normals(vertices, faces, rows)
+    compared = np.einsum("ij,ij->i", exact, exact) > 0.5  # (rows in no face, or whose faces cancel: not)
+    off = np.abs(cached[rows] - exact).max(axis=1) > 1e-5
+    return int((off & compared).sum()) >= GIVEN_SAMPLE_OFF
+
+
+def _angle_weighted_normals(vertices: np.ndarray, faces: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """trimesh's vertex-normal estimate at vertex ``rows`` (sorted), in float64: unit face normals summed,
+    weighted by each face's angle at the vertex, then normalised (zero where they cancel)."""
+    marked = np.zeros(len(vertices), dtype=bool)
+    marked[rows] = True
+    corner_face, corner = np.nonzero(marked[faces])  # (np.isin sorts every corner: 3x slower)
+    triangle = vertices[faces[corner_face]]  # (k, 3, 3): the faces at those rows
+    normal = np.cross(triangle[:, 1] - triangle[:, 0], triangle[:, 2] - triangle[:, 0])
+    normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), np.finfo(np.float64).tiny)
+    k = np.arange(len(corner))
+    at = triangle[k, corner]
+    edges = [triangle[k, (corner + step) % 3] - at for step in (1, 2)]
+    edges = [e / np.maximum(np.linalg.norm(e, axis=1, keepdims=True), np.finfo(np.float64).tiny) for e in edges]
+    angle = np.arccos(np.clip(np.einsum("ij,ij->i", edges[0], edges[1]), -1.0, 1.0))
+    sums = np.zeros((len(rows), 3))
+    np.add.at(sums, np.searchsorted(rows, faces[corner_face, corner]), normal * angle[:, None])
+    length = np.linalg.norm(sums, axis=1, keepdims=True)
+    return np.divide(sums, length, out=np.zeros_like(sums), where=length > 0)
 
 
 def cell_arrays(cells):

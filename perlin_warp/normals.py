@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 import warp as wp
 
-from . import _pool
+from . import _host_parallel, _pool
 from .params import check_flag
 from ._launch import (Accumulator, Rows, configure_kernel_module, launch, launch_rows, launch_scatter, resolve_device,
                       scatter_total, unused_argument)
@@ -773,7 +773,7 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
     return gradient
 
 
-def unit_sized(vertices):
+def unit_sized(vertices, with_bounds: bool = False):
     """Host vertices scaled by a power of two to about unit size in float64, and centred when the box
     does not hold the origin (normals do not change), before float32.
 
@@ -781,21 +781,26 @@ def unit_sized(vertices):
     normals rather than float32's overflow, underflow or rounding. The scale
     is exact; a mesh around the origin is not moved (float32 is most precise
     there). Anything else (bad shapes, NaN) is returned as it came, for the
-    vertex checks to name.
+    vertex checks to name. ``with_bounds``: ``(vertices, (lo, hi))``, the
+    per-axis bounds of what is returned (float64; None when returned as it
+    came), from the one pass that measured them.
     """
     try:
         v = np.asarray(vertices, dtype=np.float64)
     except (TypeError, ValueError):
-        return vertices
-    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0 or not np.isfinite(v).all():
-        return vertices
-    lo, hi = v.min(axis=0), v.max(axis=0)
+        return (vertices, None) if with_bounds else vertices
+    if v.ndim != 2 or v.shape[1] != 3 or len(v) == 0:
+        return (vertices, None) if with_bounds else vertices
+    lo, hi = _host_parallel.column_extremes(v)  # (a NaN or an infinity makes its axis's extremes non-finite)
     size = float(np.max(hi - lo))
-    if not 0.0 < size < np.inf:
-        return vertices
+    if not (np.isfinite(lo).all() and np.isfinite(hi).all() and 0.0 < size < np.inf):
+        return (vertices, None) if with_bounds else vertices
     if not ((lo <= 0.0) & (hi >= 0.0)).all():
-        v = v - 0.5 * (lo + hi)
-    return np.ldexp(v, -int(np.round(np.log2(size))))
+        centre = 0.5 * (lo + hi)
+        v, lo, hi = v - centre, lo - centre, hi - centre  # (rounding is monotonic: still the extremes)
+    exponent = -int(np.round(np.log2(size)))
+    sized = np.ldexp(v, exponent)
+    return (sized, (np.ldexp(lo, exponent), np.ldexp(hi, exponent))) if with_bounds else sized
 
 
 def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = True, device=None):

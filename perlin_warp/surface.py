@@ -320,11 +320,13 @@ def float32_directions(vectors) -> np.ndarray:
     1e300), keep their direction instead of underflowing or overflowing in
     float32. All-zero rows stay zero (no normal).
     """
-    v = np.asarray(vectors, dtype=np.float64)
-    largest = np.abs(v).max(axis=1, keepdims=True) if len(v) else np.ones((0, 1))
+    v = np.asarray(vectors, dtype=np.float64).reshape(-1, 3)
+    magnitude = np.abs(v)
+    # (Column by column: numpy's max along a 3-wide axis is several times slower.)
+    largest = np.maximum(np.maximum(magnitude[:, 0], magnitude[:, 1]), magnitude[:, 2])[:, None]
     with np.errstate(invalid="ignore", divide="ignore"):
-        scaled = np.where(largest > 0, v / largest, 0.0)
-    return np.ascontiguousarray(scaled, dtype=np.float32)
+        scaled = np.divide(v, largest, out=np.zeros_like(v), where=largest > 0)
+    return scaled.astype(np.float32)
 
 
 def _reach(bounds_min: np.ndarray, bounds_max: np.ndarray) -> float:

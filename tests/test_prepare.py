@@ -1,5 +1,7 @@
 """prepare(): welding, fixed-order gathers, device input checks, scale-free thresholds, trimesh's cached normals."""
 
+import os
+
 import numpy as np
 import pytest
 import trimesh
@@ -178,6 +180,31 @@ def test_reading_trimesh_normals_does_not_change_the_result(offset):
                             process=False)
     with_given = pw.displace(given, NOISE, amplitude=0.1, device="cpu")
     assert np.abs(with_given.vertices - before.vertices).max() > 1e-4
+
+
+def test_reading_trimesh_normals_at_knife_edges_does_not_change_the_result():
+    # The Wuson has vertices whose face normals nearly cancel (a thin fin at x = 0): float32's rounding
+    # of the positions moves the estimate there by up to 8e-4, and every normal of the result had
+    # changed (some flipped) once mesh.vertex_normals had been read.
+    path = os.path.join(os.path.dirname(__file__), "..", "data", "WusonOBJ.obj")
+    source = trimesh.load(path, process=False, force="mesh")  # (force="mesh": without the file's vn)
+    vertices, faces = np.array(source.vertices), np.array(source.faces)
+    fresh, read = (trimesh.Trimesh(vertices, faces, process=False) for _ in range(2))
+    _ = read.vertex_normals
+    results = [pw.displace(m, NOISE, amplitude=0.05, device="cpu") for m in (fresh, read)]
+    np.testing.assert_array_equal(results[1].vertices, results[0].vertices)
+    np.testing.assert_array_equal(results[1].vertex_normals, results[0].vertex_normals)
+    # The float64 re-check is trimesh's own estimate (an independent computation, to float64 rounding).
+    from perlin_warp.meshes import _angle_weighted_normals
+
+    np.testing.assert_allclose(_angle_weighted_normals(vertices, faces, np.arange(len(vertices))),
+                               read.vertex_normals, rtol=0, atol=1e-10)
+    # Normals that differ from the estimate at one knife-edge vertex only are given normals, and used.
+    given = np.array(read.vertex_normals)
+    worst = int(np.argmax(np.abs(pw.vertex_normals(vertices, faces, weighting="angle", weld=False) - given).max(axis=1)))
+    given[worst] = -given[worst]
+    edited = trimesh.Trimesh(vertices, faces, vertex_normals=given, process=False)
+    assert not np.array_equal(pw.displace(edited, NOISE, amplitude=0.05, device="cpu").vertices, results[0].vertices)
 
 
 def test_prepared_mesh_type_hints_resolve_without_the_crease_kernels():
