@@ -422,7 +422,7 @@ def _engine(workers, client, scheduler, bar):
         f"distributed.nanny.pre-spawn-environ.{THREADS_VARIABLE}": str(max(1, cpu_threads() // n)),
         f"distributed.nanny.pre-spawn-environ.{_pool.LIMIT_VARIABLE}": str(_pool.limit_bytes / n / 2**20),
     }
-    cluster = local = None
+    cluster = local = failure = None
     with dask.config.set({**LOCAL_CLUSTER_CONFIG, **worker_environment}), _environment_kept():
         try:
             # Signals wait until the cluster is up (one cut short left workers behind). The workers ignore
@@ -436,14 +436,15 @@ def _engine(workers, client, scheduler, bar):
                                                        scheduler_kwargs={"dashboard": False},
                                                        silence_logs=logging.ERROR)
                     local = distributed.Client(cluster, set_as_default=False)
-                except Exception:
+                except Exception as exc:
                     if not held:
                         raise
                     # The terminal's Ctrl-C also reached a worker whose interpreter was still starting,
                     # before that import: it died, and its nanny failed to start. The interruption is
                     # the cause: it is raised instead, as the block ends (Dask closed what had started).
-            if local is None:
-                raise KeyboardInterrupt  # (a caller's own handler took the held signal)
+                    failure = exc
+            if failure is not None:
+                raise failure  # (a caller's own handler took the held signal without raising)
             yield local, True
         finally:
             with _signals_held():  # a signal cutting the close short left workers behind for seconds

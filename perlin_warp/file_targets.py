@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
+import errno
 import os
+import stat
+
+# As the kernel's own limit on the links one path may pass through (Linux: 40).
+MAX_LINKS = 40
+# Extensions that name the same format (what a link and the file it names may differ by).
+_SAME_FORMAT = {".jpeg": ".jpg"}
 
 
 def replaced_file(path) -> str:
@@ -15,6 +22,63 @@ def replaced_file(path) -> str:
     rename goes to the named file instead, and the temporary file beside it
     (a rename cannot cross file systems). A link to nothing names the file
     to create; a path that is no link is returned as given.
+
+    Raises OSError as ``open`` would: ``ELOOP`` for a loop of links (or more
+    than :data:`MAX_LINKS`), ``EACCES`` for a link that Linux's
+    ``fs.protected_symlinks`` would not follow (one in a world-writable
+    sticky folder such as ``/tmp``, owned neither by this user nor by the
+    folder's owner: planted there, it could aim a write at this user's files).
     """
     path = os.fspath(path)
-    return os.path.realpath(path) if os.path.islink(path) else path
+    current, passed = path, 0
+    while os.path.islink(current):
+        passed += 1
+        if passed > MAX_LINKS:
+            raise OSError(errno.ELOOP, os.strerror(errno.ELOOP), path)
+        _check_may_follow(current, path)
+        current = os.path.join(os.path.dirname(current), os.readlink(current))  # (relative: to the link's folder)
+    return current
+
+
+def checked_target(path, what: str = "output") -> str:
+    """:func:`replaced_file` of ``path``, refused (ValueError, naming both) where writing there is not writing a file.
+
+    A target that exists and is not a regular file (a device, a pipe, a
+    folder: renaming over it would replace the node itself), and a link to a
+    file of another extension (``shot.png`` naming ``pic.jpg`` would get PNG
+    bytes under a JPEG name) are refused.
+    """
+    path = os.fspath(path)
+    target = replaced_file(path)
+    named = f"{what} {path!r}" if target == path else f"{what} {path!r} (a link to {target!r})"
+    if os.path.exists(target) and not os.path.isfile(target):
+        raise ValueError(f"{named} is not a regular file (a folder, device, pipe or socket); name a file")
+    if target != path and _format(target) != _format(path):
+        raise ValueError(f"{named} names a file of another format; name the file itself")
+    return target
+
+
+def same_file(a, b) -> bool:
+    """Whether writing ``a`` and writing ``b`` would replace the same file (through links, existing or not)."""
+    a, b = replaced_file(a), replaced_file(b)
+    if os.path.exists(a) and os.path.exists(b):
+        return os.path.samefile(a, b)
+    return os.path.realpath(a) == os.path.realpath(b)
+
+
+def _format(path: str) -> str:
+    ext = os.path.splitext(path)[1].lower()
+    return _SAME_FORMAT.get(ext, ext)
+
+
+def _check_may_follow(link: str, path: str) -> None:
+    """EACCES where ``fs.protected_symlinks`` would refuse to follow ``link`` (see :func:`replaced_file`)."""
+    try:
+        folder = os.stat(os.path.dirname(os.path.abspath(link)))
+        owner = os.lstat(link).st_uid
+    except OSError:
+        return  # (the write that follows fails with the reason)
+    sticky_and_open = folder.st_mode & stat.S_ISVTX and folder.st_mode & stat.S_IWOTH
+    if sticky_and_open and owner not in (getattr(os, "geteuid", lambda: owner)(), folder.st_uid):
+        raise OSError(errno.EACCES, "a symbolic link in a world-writable sticky folder, owned by another user "
+                      "(not followed)", path)

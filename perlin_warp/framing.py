@@ -171,7 +171,8 @@ def view_direction(up: int, faces_toward=None) -> np.ndarray:
     if faces_toward is None:
         return usual
     normal = np.array(faces_toward, dtype=np.float64)
-    normal[up] = abs(normal[up])
+    if normal[up] < 0.0:
+        normal = -normal  # its other side: the one above
     if usual @ normal >= math.sin(elevation) - 1e-12:
         return usual
     # The usual view's part in the surface's plane (the up axis's when the usual view is the surface's back).

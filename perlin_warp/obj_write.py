@@ -22,7 +22,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-from .file_targets import replaced_file
+from .file_targets import checked_target
 from .obj_file import ELEMENT, F, MTLLIB, RAW, V, V_GEN, VN, VT, VT_GEN, Layout, ObjFile
 from .obj_read import _release
 
@@ -114,7 +114,9 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
     ValueError
         When ``vertices`` / ``normals`` do not have shape (n, 3) or are not
         finite, ``obj`` is inconsistent (faces or runs beyond its arrays), or
-        ``path`` exists and is not a regular file (a device, a pipe).
+        ``path`` exists and is not a regular file (a device, a pipe), or is a
+        link to a file of another extension
+        (:func:`perlin_warp.file_targets.checked_target`).
 
     Notes
     -----
@@ -149,10 +151,9 @@ def write_obj(path, obj: ObjFile, vertices: np.ndarray | None, normals: np.ndarr
             raise ValueError(f"corner_normals must index the {len(normals)} normals")
     elif normals is not None:
         normals = _check_rows("normals", normals, n)
-    path = replaced_file(path)  # (through a symbolic link, to the file it names)
-    if os.path.exists(path) and not os.path.isfile(path):
-        # os.replace would swap the node itself for a file (as root: /dev/null becomes a plain file)
-        raise ValueError(f"{path!r} exists and is not a regular file (write_obj replaces files atomically)")
+    # Through a symbolic link, to the file it names; not over a device or pipe (os.replace would swap the
+    # node itself for a file: as root, /dev/null would become a plain file).
+    path = checked_target(path, "path")
     directory = os.path.dirname(os.path.abspath(path))
     tmp = os.path.join(directory, f".{os.path.basename(path)}.{secrets.token_hex(6)}.tmp")
     fd = open_replacement(tmp, path)

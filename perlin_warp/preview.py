@@ -25,7 +25,7 @@ import numpy as np
 
 from .displace import CoarseMeshWarning, displace
 from .displace import bump as bump_mesh
-from .file_targets import replaced_file
+from .file_targets import checked_target, replaced_file
 from .framing import check_extent, face_points
 from .image_files import image_extension, temporary_beside
 from .results import result_arrays
@@ -145,7 +145,8 @@ def preview(
     if screenshot is not None:
         if image_extension(screenshot) is None:
             raise ValueError(f"screenshot must name a .png or .jpg file, got {os.fspath(screenshot)!r}")
-        folder = os.path.dirname(os.path.abspath(os.fspath(screenshot)))
+        # Through a link, the file it names: not a device or pipe, nor a file of another format.
+        folder = os.path.dirname(os.path.abspath(checked_target(screenshot, "screenshot")))
         if not os.path.isdir(folder):  # (before the render; its error would name the temporary file)
             raise FileNotFoundError(f"no folder {folder!r} to write the screenshot {os.fspath(screenshot)!r} in")
     try:

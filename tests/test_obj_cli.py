@@ -224,9 +224,13 @@ def test_texture_coordinates_with_nan_are_said_and_written_as_read(tmp_path, cap
     out = tmp_path / f"out{ext}"
     assert run("displace", src, out, "--device", "cpu", "-q") == 0
     err = capsys.readouterr().err
-    assert "has 2 texture coordinates with NaN or infinite numbers: written as read" in err
+    assert "has 2 texture coordinates with NaN or infinite numbers: the output carries them, as they are" in err
     if ext == ".obj":
         assert [line for line in out.read_text().splitlines() if line.startswith("vt")] == ["vt nan 0.5", "vt 0.25 inf"]
+    assert run("displace", src, tmp_path / "out.stl", "--device", "cpu", "-q") == 0  # (no UVs there: nothing to say)
+    assert run("displace", src, tmp_path / "fine.obj", "--subdivide", "1", "--device", "cpu", "-q") == 0
+    err = capsys.readouterr().err
+    assert err.count("texture coordinate") == 1 and "interpolated where the subdivision adds vertices" in err
     src.write_text(text.replace("nan", "0").replace("inf", "1"))
     assert run("displace", src, out, "--device", "cpu", "-q") == 0
     assert "texture coordinate" not in capsys.readouterr().err

@@ -4,6 +4,7 @@ Every output is written beside its target and renamed over it; renamed over a li
 link with a file and leave the named file (with ``--force``, the input itself) as it was.
 """
 
+import importlib.util
 import os
 
 import numpy as np
@@ -108,3 +109,77 @@ def test_a_preview_picture_through_a_link_replaces_the_picture_it_names(tmp_path
     preview(icosphere(2), screenshot=link, window_size=(64, 48), device="cpu")
     assert os.path.islink(link) and target.read_bytes()[:4] == b"\x89PNG"
     assert sorted(os.listdir(target.parent)) == ["p.png"]
+
+
+def test_a_picture_through_a_link_never_lands_on_a_mesh(tmp_path, capsys):
+    pytest.importorskip("pyvista")
+    src = tmp_path / "in.obj"
+    v = _obj(src)
+    before = src.read_bytes()
+    _link(tmp_path / "pin.png", src.name)  # a picture name that links to the input mesh
+    assert main(["displace", str(src), str(tmp_path / "out.obj"), "--preview", str(tmp_path / "pin.png"),
+                 "--device", "cpu", "-q"]) == 2
+    assert "names a file of another format" in capsys.readouterr().err
+    assert main(["preview", str(src), "--screenshot", str(tmp_path / "pin.png"), "--device", "cpu", "-q"]) == 2
+    assert src.read_bytes() == before and not (tmp_path / "out.obj").exists()
+    assert read_obj(src).n_vertices == len(v)
+
+
+def test_links_to_pipes_loops_and_missing_folders_are_refused_by_name(tmp_path, capsys):
+    src = tmp_path / "in.obj"
+    _obj(src)
+    out = ["--device", "cpu", "-q"]
+    _link(tmp_path / "loop.obj", "loop.obj")
+    assert main(["displace", str(src), str(tmp_path / "loop.obj"), *out]) == 1
+    assert "symbolic links" in capsys.readouterr().err and os.path.islink(tmp_path / "loop.obj")
+    _link(tmp_path / "nd.obj", tmp_path / "nodir" / "x.obj")
+    assert main(["displace", str(src), str(tmp_path / "nd.obj"), *out]) == 1
+    err = capsys.readouterr().err
+    assert "nd.obj' (a link to" in err and "does not exist" in err
+    if hasattr(os, "mkfifo"):
+        os.mkfifo(tmp_path / "fifo")
+        _link(tmp_path / "f.obj", tmp_path / "fifo")
+        assert main(["displace", str(src), str(tmp_path / "f.obj"), *out]) == 1
+        assert "not a regular file" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="no named pipes here")
+def test_python_writers_refuse_a_link_to_a_pipe(tmp_path):
+    from perlin_warp.cli.files import write_atomically
+
+    os.mkfifo(tmp_path / "fifo")
+    for name in ("p.toml", "l.obj"):
+        _link(tmp_path / name, tmp_path / "fifo")
+    with pytest.raises(ValueError, match="not a regular file"):
+        write_atomically(str(tmp_path / "p.toml"), b"x = 1\n")
+    v, f = icosphere(1)
+    with pytest.raises(ValueError, match="not a regular file"):
+        write_obj(tmp_path / "l.obj", triangle_obj(v, f), v)
+    assert (tmp_path / "fifo").is_fifo()
+    if importlib.util.find_spec("pyvista") is not None:
+        from perlin_warp.preview import preview
+
+        _link(tmp_path / "s.png", tmp_path / "fifo")
+        with pytest.raises(ValueError, match="not a regular file"):
+            preview(icosphere(2), screenshot=tmp_path / "s.png", window_size=(64, 48), device="cpu")
+        assert (tmp_path / "fifo").is_fifo()
+
+
+@pytest.mark.skipif(getattr(os, "geteuid", lambda: 1)() != 0, reason="needs root to own a link as another user")
+def test_a_link_planted_by_another_user_in_a_sticky_folder_is_not_followed(tmp_path, capsys):
+    # As Linux's fs.protected_symlinks: /tmp-like folders, a link someone else owns, aimed at our files.
+    src = tmp_path / "in.obj"
+    _obj(src)
+    victim = tmp_path / "mine.obj"
+    victim.write_text("keep\n")
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o1777)
+    link = _link(shared / "out.obj", victim)
+    os.lchown(link, 4321, 4321)
+    assert main(["displace", str(src), str(link), "--device", "cpu", "-q"]) == 1
+    assert "not followed" in capsys.readouterr().err
+    assert victim.read_text() == "keep\n"
+    os.lchown(link, 0, 0)  # our own link there is followed
+    assert main(["displace", str(src), str(link), "--device", "cpu", "-q"]) == 0
+    assert read_obj(victim).n_vertices > 0

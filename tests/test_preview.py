@@ -194,24 +194,28 @@ TILTS = [([1, 0, 0], 45), ([1, 0, 0], -45), ([1, 0.3, 0], -50), ([1, -2, 0.5], 6
 
 @pytest.mark.parametrize("axis, degrees", TILTS)
 @pytest.mark.parametrize("up", ["auto", 0, 1, 2])
-def test_a_tilted_sheet_is_seen_from_30_degrees_above_its_plane(axis, degrees, up):
-    rotation = _rotation(axis, degrees)
+@pytest.mark.parametrize("winding", [1, -1])
+def test_a_tilted_sheet_is_seen_from_30_degrees_above_its_plane(axis, degrees, up, winding):
+    rotation = _rotation(axis, degrees) * [1, 1, winding]  # (winding -1: the sheet faces the other way)
     v, f = grid_plane(24, 2.0)
+    f = f[:, ::winding]
     v = v @ rotation.T + [3.0, -1.0, 2.0]
     normal = rotation[:, 2]
     assert facing(v, f) == pytest.approx(normal, abs=1e-12)
     up = up_axis(v, f) if up == "auto" else up
-    normal[up] = abs(normal[up])  # one facing down along the up axis is looked at from above (flipped winding)
+    # The side of the sheet looked at: the one the up axis points to (a sheet with flipped winding, facing
+    # down, is still looked at from above).
+    seen = normal if normal[up] >= 0 else -normal
     position, focal, view_up = camera(v, up, aspect=1.5, faces_toward=facing(v, f))
     back = (position - focal) / np.linalg.norm(position - focal)
     assert view_up[up] > 0 and abs(view_up @ back) < 1e-12
     usual = view_direction(up)
-    if usual @ normal >= 0.5:  # seen at least as an axis-aligned terrain is: the usual view
+    if usual @ seen >= 0.5:  # seen at least as an axis-aligned terrain is: the usual view
         assert back == pytest.approx(usual, abs=1e-12)
     else:  # turned toward the normal, in the plane of the two, to 30 degrees above the sheet
-        assert back @ normal == pytest.approx(0.5, abs=1e-9)
-        assert np.linalg.det(np.array([back, usual, normal])) == pytest.approx(0.0, abs=1e-9)
-        assert back @ usual > usual @ normal
+        assert back @ seen == pytest.approx(0.5, abs=1e-9)
+        assert np.linalg.det(np.array([back, usual, seen])) == pytest.approx(0.0, abs=1e-9)
+        assert back @ usual > usual @ seen
 
 
 def test_the_tilts_tried_include_sheets_the_usual_view_sees_edge_on_or_from_behind():

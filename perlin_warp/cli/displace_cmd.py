@@ -212,10 +212,11 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(input_path, loaded.vertices)
-    bad_uv = nonfinite_texture_coordinates(loaded)
-    if bad_uv:
+    bad_uv = nonfinite_texture_coordinates(loaded) if extension(output_path) in (".obj", ".ply", ".glb") else 0
+    if bad_uv:  # (STL and OFF outputs hold no texture coordinates)
+        how = "interpolated where the subdivision adds vertices" if subdividing else "as they are"
         progress.warn(f"{input_path!r} has {bad_uv} texture coordinate{'s' if bad_uv > 1 else ''} with NaN or "
-                      "infinite numbers: written as read")
+                      f"infinite numbers: the output carries them, {how}")
 
     import perlin_warp as pw
 
@@ -311,7 +312,7 @@ def _run(args) -> int:
     if args.preview:
         if extension_of_image(args.preview) is None:
             raise UsageError(f"--preview must name a .png or .jpg file, got {args.preview!r}")
-        check_output(args.preview, None, True, mesh=False)
+        check_output(args.preview, None, True, mesh=False, others=[("the input", args.input), ("OUT", args.output)])
     done = displace_file(args.input, args.output, s, force=args.force, progress=progress, preview_path=args.preview)
     if not args.quiet:
         low, high = done.height_range

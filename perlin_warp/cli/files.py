@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..file_targets import replaced_file
+from ..file_targets import checked_target, replaced_file, same_file
 from .errors import CliError, UsageError, raise_if_signalled
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -59,27 +59,43 @@ def check_input(path: str) -> None:
         raise CliError(f"input file {path!r} is empty")
 
 
-def check_output(path: str, input_path: str | None, force: bool, mesh: bool = True) -> None:
+def check_output(path: str, input_path: str | None, force: bool, mesh: bool = True, others=()) -> None:
     """Fail before any work if ``path`` cannot be written, or would overwrite the input.
 
-    ``mesh=False`` skips the mesh-format check (for PNG previews).
+    ``mesh=False`` skips the mesh-format check (for PNG previews). A
+    symbolic link is checked as the file it names, which is what is written
+    (:func:`perlin_warp.file_targets.replaced_file`). ``others``: ``(name,
+    path)`` of files the output must never replace (a picture must not land
+    on the input or on OUT through a link), ``--force`` or not.
     """
     if mesh:
         extension(path)
-    path = replaced_file(path)  # what is written: through a symbolic link, the file it names
-    directory = os.path.dirname(os.path.abspath(path))
+    try:
+        target = replaced_file(path)
+    except OSError as exc:
+        raise CliError(f"cannot write {path!r}: {exc.strerror}") from None
+    named = f"output {path!r}" if target == path else f"output {path!r} (a link to {target!r})"
+    directory = os.path.dirname(os.path.abspath(target))
     if not os.path.isdir(directory):
-        raise CliError(f"output directory {directory!r} does not exist")
+        raise CliError(f"{named}: its directory {directory!r} does not exist")
     if not os.access(directory, os.W_OK):
         raise CliError(f"cannot write to output directory {directory!r}: permission denied")
-    if os.path.isdir(path):
-        raise CliError(f"output {path!r} is a directory")
-    if os.path.exists(path) and not os.path.isfile(path):
+    if os.path.isdir(target):
+        raise CliError(f"{named} is a directory")
+    if os.path.exists(target) and not os.path.isfile(target):
         # The output replaces a file by renaming a finished one over it: that would swap out a device node
         # or a pipe (when run as root), not write into it.
-        raise CliError(f"output {path!r} is not a regular file (a device, pipe or socket); name a file")
-    if input_path is not None and os.path.exists(path) and os.path.samefile(path, input_path) and not force:
-        raise UsageError(f"output {path!r} is the input file; refusing to overwrite it (use --force)")
+        raise CliError(f"{named} is not a regular file (a device, pipe or socket); name a file")
+    if target != path:
+        try:
+            checked_target(path)
+        except ValueError as exc:
+            raise UsageError(str(exc)) from None
+    if input_path is not None and os.path.exists(target) and os.path.samefile(target, input_path) and not force:
+        raise UsageError(f"{named} is the input file; refusing to overwrite it (use --force)")
+    for name, other in others:
+        if other is not None and same_file(path, other):
+            raise UsageError(f"{named} is {name} {other!r}: name another file")
 
 
 @dataclass
@@ -573,9 +589,10 @@ def write_atomically(path: str, data: bytes) -> None:
 
     The file gets the mode a plain ``open(path, "wb")`` would leave
     (:func:`perlin_warp.obj_write.open_replacement`); a symbolic link is
-    written through (:func:`perlin_warp.file_targets.replaced_file`).
+    written through, and refused as :func:`perlin_warp.file_targets.checked_target`
+    refuses it (ValueError).
     """
-    path = replaced_file(path)
+    path = checked_target(path)
     directory = os.path.dirname(os.path.abspath(path))
     tmp = os.path.join(directory, f".perlin-warp-{secrets.token_hex(6)}.tmp")
     from ..obj_write import open_replacement
