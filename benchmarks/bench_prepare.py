@@ -5,8 +5,9 @@
 Each checkout runs in its own process (its own imports and kernel modules),
 on the same meshes: the 655,362-vertex icosphere of the other benchmarks and
 a 1M-vertex torus, as numpy tuples on Warp's CPU device. Rows: ``prepare``
-plus the shape operator (what a first analytic displacement needs), and a
-whole ``displace`` from the host mesh at 1 and 6 octaves. Median of
+plus the shape operator (what a first analytic displacement needs), a
+whole ``displace`` from the host mesh at 1 and 6 octaves, and from a trimesh
+(plain, with its estimated normals read first, with normals of its own). Median of
 --repeat runs after a warm-up, the fastest of --rounds alternating runs of
 the two checkouts; the ratio column is before / now.
 """
@@ -67,6 +68,16 @@ for name, mesh in meshes.items():
     noise = pw.Noise(frequency=4.0, octaves=1, seed=1)
     out[f"{name}: trimesh in -> trimesh out + its normals, 1 octave"] = median(
         lambda: pw.displace(tm, noise, amplitude=0.01, device="cpu").vertex_normals)
+    # A trimesh whose normals were read before (trimesh's own estimate in its cache: ignored), and one
+    # with normals of its own (a file's vn; here the estimate tilted a little: used).
+    read = trimesh.Trimesh(*mesh, process=False)
+    estimate = np.array(read.vertex_normals)
+    out[f"{name}: trimesh whose normals were read first, 1 octave"] = median(
+        lambda: pw.displace(read, noise, amplitude=0.01, device="cpu"))
+    tilted = estimate + 0.05 * np.random.default_rng(0).normal(size=estimate.shape)
+    given = trimesh.Trimesh(*mesh, vertex_normals=tilted / np.linalg.norm(tilted, axis=1)[:, None], process=False)
+    out[f"{name}: trimesh with normals of its own, 1 octave"] = median(
+        lambda: pw.displace(given, noise, amplitude=0.01, device="cpu"))
 print("MODULE " + pw.__file__)
 print("RESULT " + json.dumps(out))
 """
