@@ -138,9 +138,10 @@ class PreparedMesh:
         The crease angle in degrees and the split it makes
         (:class:`perlin_warp.crease_split.CreaseSplit`), or None.
     adjacency : perlin_warp.normals.Groups or None
-        CUDA only: each weld group's face corners in a fixed order, so that
-        normals and curvature gather without float atomics (4 bytes per
-        corner and 8 per vertex). None on the CPU, which scatters.
+        Each weld group's face corners in a fixed order (4 bytes per corner
+        and 8 per vertex): CUDA gathers normals and curvature over them,
+        without float atomics (:attr:`gather`); on the CPU, which scatters,
+        only the crease classes use them (None without a crease angle).
     """
 
     mesh: MeshInput
@@ -224,11 +225,19 @@ class PreparedMesh:
         return inverse_scale(self.diagonal)
 
     @property
+    def gather(self) -> Groups | None:
+        """:attr:`adjacency` where normals and curvature are gathered (CUDA); None where they are scattered (CPU).
+
+        So a crease angle that splits nothing gives the bits of no crease angle.
+        """
+        return self.adjacency if self.device.is_cuda else None
+
+    @property
     def shape(self) -> wp.array:
         """Per-vertex shape operator of :attr:`normals` (computed on first use, then kept)."""
         if self._shape is None:
             self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep,
-                                         inv_scale=self.inv_scale, adjacency=self.adjacency)
+                                         inv_scale=self.inv_scale, adjacency=self.gather)
         return self._shape
 
     @property
@@ -241,12 +250,12 @@ class PreparedMesh:
     def surface_gradient(self, values: wp.array) -> wp.array:
         """Per-vertex surface gradient of ``values`` (one float per vertex, shared by weld groups)."""
         return surface_gradient(self.points, self.normals, self.triangles, self.rep, values, inv_scale=self.inv_scale,
-                                adjacency=self.adjacency)
+                                adjacency=self.gather)
 
     def geometric_normals(self, positions: wp.array) -> wp.array:
         """Normals of this mesh's triangles at other ``positions`` (e.g. displaced), weld groups shared."""
         normals, _ = geometric_normals(positions, self.triangles, self.rep, self.weighting, inv_scale=self.inv_scale,
-                                       adjacency=self.adjacency)
+                                       adjacency=self.gather)
         return normals
 
 
@@ -628,9 +637,10 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
     # CUDA gathers each group's corners in a fixed order (reproducible without float atomics); the
     # crease classes need those lists on the CPU too.
     adjacency = corner_adjacency(triangles, rep) if dev.is_cuda or crease_angle is not None else None
+    gather = adjacency if dev.is_cuda else None  # (the CPU scatters, creases or not: PreparedMesh.gather)
     # The CPU's scatter measures the edges in the same pass (CUDA's gather does not: a pass of its own).
-    edge_sums = _pool.empty(triangles.shape[0], dtype=wp.float64, device=dev) if adjacency is None else None
-    normals, valid = geometric_normals(points, triangles, rep, weighting, inv_scale=inv_scale, adjacency=adjacency,
+    edge_sums = _pool.empty(triangles.shape[0], dtype=wp.float64, device=dev) if gather is None else None
+    normals, valid = geometric_normals(points, triangles, rep, weighting, inv_scale=inv_scale, adjacency=gather,
                                        edge_sums=edge_sums)
     crease = None
     if crease_angle is not None:

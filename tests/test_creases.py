@@ -49,8 +49,9 @@ def test_cube_keeps_its_faces_flat_shaded(device, split_input):
     assert np.abs(smooth.normals).max(axis=1).max() < 0.95
 
 
-def test_smooth_surfaces_are_untouched_bit_for_bit(device):
-    vertices, faces = icosphere(3)
+@pytest.mark.parametrize("level", [3, 6])  # (6: 81,920 faces, which the CPU scatters in two chunks)
+def test_smooth_surfaces_are_untouched_bit_for_bit(device, level):
+    vertices, faces = icosphere(level)
     plain = pw.displace((vertices, faces), NOISE, amplitude=0.1, device=device)
     creased = pw.displace((vertices, faces), NOISE, amplitude=0.1, crease_angle=40.0, device=device)
     assert len(creased.vertices) == len(vertices)
