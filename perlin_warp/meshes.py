@@ -330,6 +330,9 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     from .normals import geometric_normals, inverse_scale, unit_sized
 
     vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
+    recomputed = _is_trimesh_estimate(mesh, cached)
+    if recomputed is not None:
+        return None if recomputed else cached
     if _given_at_a_sample(cached, vertices, faces):
         return cached
     device = wp.get_device("cpu")
@@ -350,6 +353,28 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
         if len(rows) and np.abs(cached[rows] - _angle_weighted_normals(vertices, faces, rows)).max() > 1e-8:
             return cached
     return None
+
+
+def _is_trimesh_estimate(mesh, cached: np.ndarray) -> bool | None:
+    """Whether ``cached`` is bit for bit what trimesh estimates from the face normals and angles in its cache.
+
+    Estimating the normals caches those two first, so a mesh whose normals
+    were read holds them: the same function of the same arrays settles it
+    (a third of the float32 check's time). None when they are not cached (a
+    file's normals, an assignment) or this trimesh computes otherwise.
+    """
+    store = mesh._cache.cache
+    face_normals, face_angles = store.get("face_normals"), store.get("face_angles")
+    if face_normals is None or face_angles is None:
+        return None
+    try:
+        from trimesh import geometry
+
+        estimate = geometry.weighted_vertex_normals(vertex_count=len(cached), faces=mesh.faces,
+                                                    face_normals=face_normals, face_angles=face_angles)
+    except Exception:  # (another trimesh's signature or checks: the float32 check decides)
+        return None
+    return bool(np.array_equal(np.asarray(estimate, dtype=np.float64), cached))
 
 
 # The sample of :func:`_given_at_a_sample`, and how many of its rows must be off the estimate.
