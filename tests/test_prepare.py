@@ -191,9 +191,14 @@ def test_reading_trimesh_normals_at_knife_edges_does_not_change_the_result():
     vertices, faces = np.array(source.vertices), np.array(source.faces)
     fresh, read = (trimesh.Trimesh(vertices, faces, process=False) for _ in range(2))
     _ = read.vertex_normals
-    results = [pw.displace(m, NOISE, amplitude=0.05, device="cpu") for m in (fresh, read)]
-    np.testing.assert_array_equal(results[1].vertices, results[0].vertices)
-    np.testing.assert_array_equal(results[1].vertex_normals, results[0].vertex_normals)
+    # The estimate handed over as normals (as a file written by trimesh holds them): no face angles in the
+    # cache to recompute it from, so the float32 estimate decides, and the float64 one at the knife edges.
+    handed = trimesh.Trimesh(vertices, faces, vertex_normals=np.array(read.vertex_normals), process=False)
+    assert "face_angles" in read._cache.cache and "face_angles" not in handed._cache.cache
+    results = [pw.displace(m, NOISE, amplitude=0.05, device="cpu") for m in (fresh, read, handed)]
+    for result in results[1:]:
+        np.testing.assert_array_equal(result.vertices, results[0].vertices)
+        np.testing.assert_array_equal(result.vertex_normals, results[0].vertex_normals)
     # The float64 re-check is trimesh's own estimate (an independent computation, to float64 rounding).
     from perlin_warp.meshes import _angle_weighted_normals
 
