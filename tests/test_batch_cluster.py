@@ -195,36 +195,37 @@ def _spawned_workers(group: int) -> list[int]:
     return pids
 
 
-@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="finds the spawned workers through /proc")
-def test_ctrl_c_while_the_workers_are_spawned_stops_without_tracebacks(tmp_path):
-    # The moment the first worker process exists: it is still importing (the driver's main module, then
-    # Dask, for a second or two on 2 cores). It used to die there with a KeyboardInterrupt traceback, and
-    # the driver then failed with "Nanny failed to start" (exit 1) instead of stopping (130); it stops now
-    # even when the worker dies of it.
+def _script_batch(tmp_path, n):
+    """:func:`batch_driver` run as a script file (SCRIPT_DRIVER): ``(out, manifest, argv)``."""
     script = tmp_path / "driver.py"
     script.write_text(SCRIPT_DRIVER)
-    out, manifest, argv = batch_driver(tmp_path, 6)
-    argv = [sys.executable, str(script), *argv[3:]]
+    out, manifest, argv = batch_driver(tmp_path, n)
+    return out, manifest, [sys.executable, str(script), *argv[3:]]
+
+
+def _ctrl_c_when(argv, ready):
+    """Start the batch driver ``argv`` in a session of its own and send the terminal's Ctrl-C (SIGINT to
+    the driver and every worker) once ``ready(driver, stderr_lines)`` holds; ``(driver, stdout, stderr)``."""
+    import threading
+
     driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = []
+    reader = threading.Thread(target=lambda: lines.extend(driver.stderr), daemon=True)
+    reader.start()
     try:
         deadline = time.monotonic() + 60
-        while not _spawned_workers(driver.pid) and time.monotonic() < deadline:
-            assert driver.poll() is None, driver.stderr.read()
+        while not ready(driver, lines) and time.monotonic() < deadline:
+            assert driver.poll() is None, "".join(lines)
             time.sleep(0.005)
-        os.killpg(driver.pid, signal.SIGINT)  # the terminal's Ctrl-C: the driver and every worker
-        stdout, stderr = driver.communicate(timeout=60)
+        os.killpg(driver.pid, signal.SIGINT)
+        stdout = driver.stdout.read()
+        driver.wait(timeout=60)
+        reader.join(timeout=10)
     finally:
         if driver.poll() is None:
             os.killpg(driver.pid, signal.SIGKILL)
             driver.wait()
-    assert driver.returncode == 130, stderr
-    assert "Nanny failed" not in stderr and "perlin-warp: interrupted" in stderr, stderr
-    # No traceback from Dask's import or later. The worker's start before perlin_warp's import (the
-    # interpreter's, then multiprocessing's own imports) stays a window of tens of ms, where the worker
-    # still dies of the signal with a traceback of those; the driver stops as interrupted all the same.
-    assert "distributed" not in stderr and "perlin_warp" not in stderr, stderr
-    assert not manifest.exists() or {r["status"] for r in read_records(str(manifest))} <= {"ok"}
-    _no_process_outlives(driver.pid)
+    return driver, stdout, "".join(lines)
 
 
 def _no_process_outlives(group: int, seconds: float = 15.0) -> None:
@@ -239,34 +240,30 @@ def _no_process_outlives(group: int, seconds: float = 15.0) -> None:
     pytest.fail(f"processes of the batch are still running {seconds:g} s after the driver ended")
 
 
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="finds the spawned workers through /proc")
+def test_ctrl_c_while_the_workers_are_spawned_stops_without_tracebacks(tmp_path):
+    # The moment the first worker process exists: it is still importing (the driver's main module, then
+    # Dask, for a second or two on 2 cores). It used to die there with a KeyboardInterrupt traceback, and
+    # the driver then failed with "Nanny failed to start" (exit 1) instead of stopping (130); it stops now
+    # even when the worker dies of it.
+    out, manifest, argv = _script_batch(tmp_path, 6)
+    driver, stdout, stderr = _ctrl_c_when(argv, lambda driver, lines: _spawned_workers(driver.pid))
+    assert driver.returncode == 130, stderr
+    assert "Nanny failed" not in stderr and "perlin-warp: interrupted" in stderr, stderr
+    # No traceback from Dask's import or later. The worker's start before perlin_warp's import (the
+    # interpreter's, then multiprocessing's own imports) stays a window of tens of ms, where the worker
+    # still dies of the signal with a traceback of those; the driver stops as interrupted all the same.
+    assert "distributed" not in stderr and "perlin_warp" not in stderr, stderr
+    assert not manifest.exists() or {r["status"] for r in read_records(str(manifest))} <= {"ok"}
+    _no_process_outlives(driver.pid)
+
+
 def test_ctrl_c_while_the_kernels_warm_up_stops_without_tracebacks(tmp_path):
     # After the workers started, while one compiles: the warm-up's gather was cut, and its asyncio task's
     # AllExit was printed with a traceback as the client closed. (Workers ignore Ctrl-C from their first
     # import of perlin_warp on, the test above: see perlin_warp/__init__.py.)
-    import threading
-
-    script = tmp_path / "driver.py"
-    script.write_text(SCRIPT_DRIVER)
-    out, manifest, argv = batch_driver(tmp_path, 6)
-    argv = [sys.executable, str(script), *argv[3:]]
-    driver = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    lines = []
-    reader = threading.Thread(target=lambda: lines.extend(driver.stderr), daemon=True)
-    reader.start()
-    try:
-        deadline = time.monotonic() + 60
-        while not any("compiling kernels" in line for line in lines) and time.monotonic() < deadline:
-            assert driver.poll() is None, "".join(lines)
-            time.sleep(0.01)
-        os.killpg(driver.pid, signal.SIGINT)  # the terminal's Ctrl-C: the driver and every worker
-        stdout = driver.stdout.read()
-        driver.wait(timeout=60)
-        reader.join(timeout=10)
-    finally:
-        if driver.poll() is None:
-            os.killpg(driver.pid, signal.SIGKILL)
-            driver.wait()
-    stderr = "".join(lines)
+    out, manifest, argv = _script_batch(tmp_path, 6)
+    driver, stdout, stderr = _ctrl_c_when(argv, lambda driver, lines: any("compiling kernels" in s for s in lines))
     assert driver.returncode == 130, stderr
     assert "Traceback" not in stderr and "Exception" not in stderr, stderr
     assert "not done (interrupted" in stdout
