@@ -314,12 +314,16 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     same cache, so their presence says nothing: reading ``mesh.vertex_normals``
     once would otherwise change every later result. The estimate is the
     angle-weighted mean of the face normals at each vertex (trimesh's
-    ``weighted_vertex_normals``); cached normals equal to it, to float32
-    rounding, are that estimate and are ignored (the mesh's own geometry then
-    gives the normals, with the ``weighting`` asked for). Rows further off
-    than that are computed again in float64 (:func:`_angle_weighted_normals`):
-    where a vertex's face normals nearly cancel (a knife edge), float32's
-    rounding of the positions alone moves the estimate by 1e-3.
+    ``weighted_vertex_normals``); cached normals that are that estimate are
+    ignored (the mesh's own geometry then gives the normals, with the
+    ``weighting`` asked for). Told, cheapest first: trimesh's own function
+    of the face normals and angles it cached while estimating
+    (:func:`_is_trimesh_estimate`, bit for bit); else a sample of rows
+    plainly off the estimate (:func:`_given_at_a_sample`: given normals);
+    else every row against a float32 estimate, to 1e-5, and the rows further
+    off computed again in float64 (:func:`_angle_weighted_normals`): where a
+    vertex's face normals nearly cancel (a knife edge), float32's rounding
+    of the positions alone moves the estimate by 1e-3.
     """
     cached = mesh._cache.cache.get("vertex_normals")
     if cached is None:
