@@ -279,9 +279,9 @@ COLOUR_CHANNELS = {"red": 0, "green": 1, "blue": 2, "alpha": 3}
 def nonfinite_texture_coordinates(loaded: LoadedMesh) -> int:
     """How many texture coordinates of ``loaded`` hold NaN or infinity (an OBJ's ``vt`` rows, a mesh's UVs).
 
-    They are not positions, so nothing refuses them: they are written as
-    read (an OBJ's ``vt`` lines copied, another format's UVs carried), and
-    the command says so.
+    They are not positions, so nothing refuses them: an output that holds
+    texture coordinates carries them (an OBJ's ``vt`` lines copied, or
+    interpolated by a subdivision), and the command says so.
     """
     obj = loaded.obj if loaded.obj is not None else loaded.source_obj
     rows = obj.texcoords if obj is not None else getattr(getattr(loaded.mesh, "visual", None), "uv", None)
