@@ -268,7 +268,7 @@ def _run_job(job, outcome, workers, client, scheduler, quiet, verbose, say_failu
 def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, quiet, verbose, say_failures):
     bar = BatchProgress(len(job.tasks), quiet=quiet)
     handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    log_levels = {name: logging.getLogger(name).level for name in _SHUTDOWN_LOGGERS}
+    log_levels = {name: logging.getLogger(name).level for name in _shutdown_loggers()}
     if threading.current_thread() is threading.main_thread() and handlers[signal.SIGTERM] == signal.SIG_DFL:
         # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C, unless the
         # program calling us handles it its own way.
@@ -379,9 +379,23 @@ def _interrupt(signum, frame):
 _SHUTDOWN_LOGGERS = ("distributed", "tornado")
 
 
+def _shutdown_loggers() -> list[str]:
+    """:data:`_SHUTDOWN_LOGGERS` and every logger under them with a level of its own.
+
+    Dask's logging config gives some their own (``tornado.application``:
+    error, ``distributed.client``: warning), which a parent's level does not
+    override: a Ctrl-C during ``sync()`` had tornado log Dask's NameError of
+    its cancel callback, with a traceback, though "tornado" was quieted.
+    """
+    loggers = logging.root.manager.loggerDict
+    own = [name for name, logger in loggers.items() if isinstance(logger, logging.Logger) and logger.level
+           and any(name.startswith(prefix + ".") for prefix in _SHUTDOWN_LOGGERS)]
+    return list(_SHUTDOWN_LOGGERS) + sorted(own)
+
+
 def _quiet_distributed_logs() -> None:
     """In the driver and in each worker of the local cluster, on Ctrl-C: the shutdown's messages off."""
-    for name in _SHUTDOWN_LOGGERS:
+    for name in _shutdown_loggers():
         logging.getLogger(name).setLevel(logging.CRITICAL)
 
 

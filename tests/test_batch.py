@@ -300,3 +300,24 @@ def test_a_signal_held_through_the_clusters_start_reaches_the_callers_own_handle
         assert seen == [signal.SIGTERM]  # then the caller's handler, not an exception of ours
     finally:
         signal.signal(signal.SIGTERM, saved)
+
+
+def test_quieting_the_shutdown_reaches_the_loggers_dask_gives_levels_of_their_own():
+    # Dask's logging config sets tornado.application to error: a parent's CRITICAL does not silence it, and
+    # a Ctrl-C during sync() had tornado log Dask's cancel-callback NameError with a traceback.
+    import logging
+
+    import distributed  # noqa: F401  (its logging config)
+
+    from perlin_warp.batching import _quiet_distributed_logs, _shutdown_loggers
+
+    names = _shutdown_loggers()
+    saved = {name: logging.getLogger(name).level for name in names}
+    assert "tornado.application" in names and logging.getLogger("tornado.application").isEnabledFor(logging.ERROR)
+    try:
+        _quiet_distributed_logs()
+        for name in ("tornado.application", "distributed.client", "distributed.core", "tornado.general"):
+            assert not logging.getLogger(name).isEnabledFor(logging.ERROR), name
+    finally:
+        for name, level in saved.items():
+            logging.getLogger(name).setLevel(level)
