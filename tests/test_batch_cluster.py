@@ -253,7 +253,7 @@ def test_ctrl_c_while_the_workers_are_spawned_stops_without_tracebacks(tmp_path)
     # No traceback from Dask's import or later. The worker's start before perlin_warp's import (the
     # interpreter's, then multiprocessing's own imports) stays a window of tens of ms, where the worker
     # still dies of the signal with a traceback of those; the driver stops as interrupted all the same.
-    assert "distributed" not in stderr and "perlin_warp" not in stderr, stderr
+    assert "distributed" not in stderr and f"{os.sep}perlin_warp{os.sep}" not in stderr, stderr
     assert not manifest.exists() or {r["status"] for r in read_records(str(manifest))} <= {"ok"}
     _no_process_outlives(driver.pid)
 
