@@ -25,7 +25,7 @@ import numpy as np
 
 from .displace import CoarseMeshWarning, displace
 from .displace import bump as bump_mesh
-from .file_targets import checked_target, replaced_file
+from .file_targets import checked_target
 from .framing import check_extent, face_points
 from .image_files import image_extension, temporary_beside
 from .results import result_arrays
@@ -142,11 +142,13 @@ def preview(
     if up not in UP_CHOICES:
         raise ValueError(f"up = {up!r} is invalid: must be 'auto', 'x', 'y' or 'z'")
     _check_window_size(window_size)
+    target = None
     if screenshot is not None:
         if image_extension(screenshot) is None:
             raise ValueError(f"screenshot must name a .png or .jpg file, got {os.fspath(screenshot)!r}")
         # Through a link, the file it names: not a device or pipe, nor a file of another format.
-        folder = os.path.dirname(os.path.abspath(checked_target(screenshot, "screenshot")))
+        target = checked_target(screenshot, "screenshot")
+        folder = os.path.dirname(os.path.abspath(target))
         if not os.path.isdir(folder):  # (before the render; its error would name the temporary file)
             raise FileNotFoundError(f"no folder {folder!r} to write the screenshot {os.fspath(screenshot)!r} in")
     try:
@@ -206,10 +208,10 @@ def preview(
           surface=(base_points, base_triangles))
     if screenshot is None:
         return shown
-    rendered = temporary_beside(screenshot)  # then moved into place: an old picture is replaced whole, or kept
+    rendered = temporary_beside(target)  # then moved into place: an old picture is replaced whole, or kept
     try:
         image = shown.screenshot(rendered, return_img=True)
-        os.replace(rendered, replaced_file(screenshot))
+        os.replace(rendered, target)
     finally:
         shown.close()
         if os.path.exists(rendered):
