@@ -46,7 +46,26 @@ def _each_span(fn, rows: int, nbytes: int) -> list:
         with np.errstate(**caller_errstate):
             return fn(a, b)
 
-    futures = [_executor().submit(run, a, b) for a, b in spans]
+    return side_by_side([lambda a=a, b=b: run(a, b) for a, b in spans])
+
+
+def side_by_side(calls) -> list:
+    """``[call() for call in calls]``, the calls run side by side (for work that leaves the GIL, like hashing).
+
+    Every call is done before anything is raised; the first error is raised.
+    """
+    calls = list(calls)
+    if len(calls) < 2 or cpu_threads() == 1:
+        results, errors = [], []
+        for call in calls:
+            try:
+                results.append(call())
+            except Exception as error:  # (raised once every call has run, as from the pool)
+                errors.append(error)
+        if errors:
+            raise errors[0]
+        return results
+    futures = [_executor().submit(call) for call in calls]
     errors = [f.exception() for f in futures]
     for error in errors:
         if error is not None:

@@ -131,7 +131,7 @@ def _write_trimesh(mesh: MeshInput, vertices, normals, heights, subdivided):
     )
     # Before the first use of trimesh's cache (setting the normals is one).
     _give_content_hashes(out, src.faces if subdivided is None else None)
-    out.vertex_normals = _pool.host_copy(normals, np.float64)  # what trimesh keeps (it would convert)
+    _set_vertex_normals(out, _pool.host_copy(normals, np.float64))  # what trimesh keeps (it would convert)
     for key, value in vertex_attributes.items():
         out.vertex_attributes[key] = value
     for key, value in face_attributes.items():
@@ -225,9 +225,27 @@ def _give_content_hashes(mesh, faces_copied_from=None) -> None:
             and source.dtype == mesh.faces.dtype and source.shape == mesh.faces.shape):
         mesh.faces._hashed = source._hashed
         mesh.faces._dirty_hash = False
-    for array in (mesh.vertices, mesh.faces):
-        if tracked(array):
-            _tracked_hash(array)
+    unhashed = [array for array in (mesh.vertices, mesh.faces) if tracked(array)]
+    # xxh3 leaves the GIL while it hashes: the two arrays side by side (an array cannot be split, the
+    # value is trimesh's hash of all its bytes).
+    _host_parallel.side_by_side([lambda a=a: _tracked_hash(a) for a in unhashed])
+
+
+def _set_vertex_normals(mesh, values: np.ndarray) -> None:
+    """``mesh.vertex_normals = values`` (float64, the vertices' shape), without the setter's debug-only pass.
+
+    trimesh's setter takes ``np.ptp`` of every value to log all-zero normals
+    at debug level (5 ms at 1M vertices, a quarter of building the result),
+    then files them in its cache: filed there directly. Through the setter
+    when the cache is not what this trimesh version is known to keep.
+    """
+    from trimesh import caching
+
+    cache = getattr(mesh, "_cache", None)
+    if isinstance(cache, caching.Cache) and values.dtype == np.float64 and values.shape == mesh.vertices.shape:
+        cache["vertex_normals"] = values
+    else:
+        mesh.vertex_normals = values
 
 
 def _copied_visual(visual):

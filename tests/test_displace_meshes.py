@@ -441,6 +441,21 @@ def test_trimesh_results_carry_trimeshs_own_content_hashes_and_still_notice_chan
     assert not np.array_equal(result.vertex_normals, given)  # recomputed by trimesh from the new geometry
 
 
+def test_trimesh_results_hold_the_normals_trimeshs_own_setter_would_keep():
+    # The result's normals are filed in trimesh's cache directly (the setter's pass over them only logs):
+    # what the setter would keep, float64, and still dropped when the mesh changes.
+    vertices, faces = icosphere(3)
+    result = displace(trimesh.Trimesh(vertices, faces, process=False), NOISE, amplitude=0.05, device="cpu")
+    kept = result._cache.cache["vertex_normals"]
+    through_setter = trimesh.Trimesh(np.array(result.vertices), np.array(result.faces), process=False)
+    through_setter.vertex_normals = np.array(kept, dtype=np.float32)
+    assert kept.dtype == np.float64 and kept.flags.c_contiguous
+    np.testing.assert_array_equal(through_setter.vertex_normals, kept)
+    np.testing.assert_array_equal(result.vertex_normals, kept)
+    result.faces = result.faces[::-1].copy()
+    assert "vertex_normals" not in result._cache  # (the check rehashes the data)
+
+
 def test_trimesh_results_are_hashed_without_a_copy_of_their_arrays(monkeypatch):
     from trimesh import caching
 

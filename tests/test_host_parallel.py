@@ -90,6 +90,22 @@ def test_an_error_in_one_span_is_raised_after_every_span_is_done(monkeypatch):
     assert _launch._executor() is not None  # the pool itself is fine afterwards
 
 
+@pytest.mark.parametrize("threads", [1, 4])
+def test_side_by_side_returns_in_order_and_raises_the_first_error_once_every_call_ran(monkeypatch, threads):
+    monkeypatch.setattr(_host_parallel, "cpu_threads", lambda: threads)
+    assert _host_parallel.side_by_side([lambda k=k: k * k for k in range(5)]) == [0, 1, 4, 9, 16]
+    finished = []
+
+    def call(k):
+        if k in (1, 3):
+            raise RuntimeError(f"call {k} failed")
+        finished.append(k)
+
+    with pytest.raises(RuntimeError, match="call 1 failed"):
+        _host_parallel.side_by_side([lambda k=k: call(k) for k in range(5)])
+    assert sorted(finished) == [0, 2, 4]
+
+
 @pytest.mark.parametrize("nbytes", [0, 24, 4 << 20, (4 << 20) + 8, (13 << 20) + 16])
 def test_digest_is_xxh3_of_the_bytes_or_of_the_blocks_digests(nbytes):
     import xxhash
