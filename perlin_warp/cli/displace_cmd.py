@@ -408,8 +408,8 @@ def compiling_ahead(s: Settings, input_path: str, writes_obj: bool, device):
     will load, in parallel: before the read when the read itself compiles
     (an OBJ: its reading kernels take ~3 s on the 2-core machine, and go
     last in the queue, so that the read takes them back and builds them
-    itself while the background threads build the rest, the writing
-    kernels among them), else once the file has read
+    itself while the background threads build the rest, the noise and the
+    writing kernels first), else once the file has read
     well (a file that fails to read compiles nothing). With Warp's cache
     warm this does nothing. Only a hint: options it cannot resolve are left
     to the command to report.
@@ -434,17 +434,20 @@ def _compile_ahead(s: Settings, reads_obj: bool, writes_obj: bool, device) -> No
                                  device=dev)
     except (UsageError, ValueError):
         return  # said with the flag's name where the command resolves it
-    _launch.prefetch(modules, dev)
-    obj_modules = []
+    # The queue's order is the background threads' (one on 2 cores): the noise kernels, the largest and
+    # needed once the mesh is prepared; then the writing kernels, needed last but the next largest; then
+    # the preparation's small modules, which the command, needing them first, mostly takes back and
+    # builds itself meanwhile; the reading kernels last, taken back at once by the read.
+    _launch.prefetch(modules[:1], dev)
     if writes_obj:
         from .._obj_write_kernels import measure_units
 
-        obj_modules.append(measure_units.module)
-    if reads_obj:  # last in the queue: the read, which needs it first, takes it back and builds it itself
+        _launch.prefetch([measure_units.module], "cpu")
+    _launch.prefetch(modules[1:], dev)
+    if reads_obj:
         from .._obj_kernels import count_pieces
 
-        obj_modules.append(count_pieces.module)
-    _launch.prefetch(obj_modules, "cpu")
+        _launch.prefetch([count_pieces.module], "cpu")
 
 
 def device_option(name):
