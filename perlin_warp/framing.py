@@ -56,7 +56,7 @@ def check_extent(points: np.ndarray) -> np.ndarray:
     lo, hi = points.min(axis=0), points.max(axis=0)
     if not (np.isfinite(lo).all() and np.isfinite(hi).all()):
         raise ValueError("cannot frame a mesh with NaN or infinite coordinates")
-    if not np.linalg.norm(hi - lo) > 0.0:
+    if not np.max(hi - lo) > 0.0:  # (not a norm: its squares underflow for a mesh of 1e-200 units)
         raise ValueError("the mesh has all its vertices at one point: it has no size to show")
     return lo, hi
 

@@ -331,7 +331,7 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     cached = np.asarray(cached, dtype=np.float64)
     if cached.shape != vertices.shape or not np.isfinite(cached).all():
         return None
-    from .normals import geometric_normals, inverse_scale, unit_sized
+    from .normals import box_diagonal, geometric_normals, inverse_scale, unit_sized
 
     vertices, faces = np.asarray(vertices, dtype=np.float64), np.asarray(faces)
     recomputed = _is_trimesh_estimate(mesh, cached)
@@ -346,7 +346,7 @@ def _trimesh_given_normals(mesh, vertices: np.ndarray, faces: np.ndarray) -> np.
     points = device_vertices(sized, device)
     triangles = wp.array(faces, dtype=wp.vec3i, device=device)
     unwelded = wp.array(np.arange(len(vertices), dtype=np.int32), dtype=int, device=device)
-    estimate, valid = geometric_normals(points, triangles, unwelded, "angle", inv_scale=inverse_scale(np.linalg.norm(hi - lo)))
+    estimate, valid = geometric_normals(points, triangles, unwelded, "angle", inv_scale=inverse_scale(box_diagonal(lo, hi)))
     # Rows trimesh could not estimate (no face, degenerate faces) are zero there and are not compared.
     compared = (valid.numpy() == 1) & (np.einsum("ij,ij->i", cached, cached) > 0.5)
     off = np.flatnonzero(compared & (np.abs(cached - estimate.numpy()).max(axis=1) > 1e-5))

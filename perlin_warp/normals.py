@@ -649,6 +649,20 @@ def weighting_code(weighting: str) -> int:
     return WEIGHTINGS[weighting]
 
 
+def box_diagonal(lo, hi) -> float:
+    """Length of the diagonal of the box from ``lo`` to ``hi`` (3-vectors, in float64; NaN and inf propagate).
+
+    ``np.linalg.norm`` squares the extents: under about 1e-154 they underflow
+    to 0, and a mesh of 1e-200 units read as one of no size at all. Scaled by
+    the largest extent first, any finite box gets its length.
+    """
+    extent = np.abs(np.asarray(hi, dtype=np.float64) - np.asarray(lo, dtype=np.float64))
+    largest = float(np.max(extent)) if extent.size else 0.0
+    if not (0.0 < largest < np.inf):
+        return largest
+    return largest * float(np.linalg.norm(extent / largest))
+
+
 def inverse_scale(diagonal: float) -> float:
     """``1 / diagonal``, the factor positions are divided by in the kernels (1 for a mesh of no size)."""
     return 1.0 / diagonal if np.isfinite(diagonal) and diagonal > 0 else 1.0

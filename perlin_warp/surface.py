@@ -26,6 +26,7 @@ from .params import check_flag
 from .normals import (
     Groups,
     averaged_normals,
+    box_diagonal,
     corner_adjacency,
     geometric_normals,
     group_means,
@@ -185,7 +186,7 @@ class PreparedMesh:
     @property
     def diagonal(self) -> float:
         """Length of the bounding-box diagonal (world units)."""
-        return float(np.linalg.norm(self.bounds_max - self.bounds_min))
+        return box_diagonal(self.bounds_min, self.bounds_max)
 
     @property
     def surface_diagonal(self) -> float:
@@ -412,7 +413,7 @@ def warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge
                 PrecisionWarning,
             )
         return
-    diagonal = float(np.linalg.norm(np.asarray(bounds_max, np.float64) - np.asarray(bounds_min, np.float64)))
+    diagonal = box_diagonal(bounds_min, bounds_max)
     if diagonal > 0.0 and rounding > UNRESOLVED_FRACTION * diagonal:
         warn(
             f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but it is {diagonal:.3g} "
@@ -448,7 +449,7 @@ def device_diagonal(points: wp.array) -> float:
     if points.shape[0] == 0:
         return 0.0
     lo, hi = device_bounds(points)
-    return float(np.linalg.norm(hi - lo))
+    return box_diagonal(lo, hi)
 
 
 def check_prepare_options(weighting, subdivide, target_edge_length, crease_angle=None,
@@ -605,7 +606,7 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         given_normals = wp.array(float32_directions(given_normals), dtype=wp.vec3, device=dev)
 
     # The size check comes before any subdivision (and its work).
-    input_diagonal = float(np.linalg.norm(input_bounds[1] - input_bounds[0]))
+    input_diagonal = box_diagonal(*input_bounds)
     _check_size(input_diagonal)
     levels = int(subdivide)
     if target_edge_length is not None:
@@ -630,7 +631,7 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
     if levels:
         # Subdivision's midpoints stay inside the bounds, but they are measured again all the same.
         bounds_min, bounds_max = host_bounds(vertices) if vertices is not None else device_bounds(points)
-        diagonal = float(np.linalg.norm(bounds_max - bounds_min))
+        diagonal = box_diagonal(bounds_min, bounds_max)
     inv_scale = inverse_scale(diagonal)
     n = points.shape[0]
     rep = weld_map(points) if weld else wp.array(np.arange(n, dtype=np.int32), dtype=int, device=dev)

@@ -82,7 +82,8 @@ def test_every_option_holds_at_decimal_scales(scale):
         np.testing.assert_allclose(result.vertices / scale, reference.vertices, atol=1e-5)
 
 
-@pytest.mark.parametrize("scale", [1e-31, 1e-38])
+# 1e-200 and 1e-300: a plain norm of the box squares its extents, which underflow to 0 (no size at all)
+@pytest.mark.parametrize("scale", [1e-31, 1e-38, 1e-200, 1e-300])
 def test_a_mesh_too_small_for_float32_is_refused_with_its_size(scale):
     with pytest.raises(ValueError, match=r"units across .* under the 1e-30"):
         pw.displace((VERTICES * scale, FACES), device="cpu")

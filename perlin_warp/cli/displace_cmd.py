@@ -20,6 +20,7 @@ from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..file_targets import replaced_file
 from ..meshes import nonfinite_rows
+from ..normals import box_diagonal
 from ..results import SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
@@ -107,7 +108,7 @@ def checked_diagonal(path: str, vertices) -> float:
         lo, hi = float32_bounds(vertices)
     except ValueError as exc:
         raise CliError(f"{path!r}: {exc}") from None
-    diagonal = float(np.linalg.norm(hi - lo))
+    diagonal = box_diagonal(lo, hi)
     if not diagonal > 0.0:
         raise CliError(f"{path!r} has all its vertices at one point: no size to scale by")
     return diagonal
