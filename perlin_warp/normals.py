@@ -242,6 +242,22 @@ def _gather_face_normals(
     valid_out[i] = valid
 
 
+@wp.func
+def _scaled_direction(v: wp.vec3):
+    """``v`` divided by its largest ``|component|`` (zero stays zero), so that its squared length is in [1, 3].
+
+    A given normal of length 1e20 or 1e-25 would overflow or underflow
+    float32 when squared, and count as none. Host normals come scaled so
+    already (:func:`perlin_warp.surface.float32_directions`: their largest
+    component is 1, divided by 1 here); for float32 rows it is the same
+    division, so numpy and Warp input give the same bits.
+    """
+    m = wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+    if m > 0.0:
+        return v / m
+    return v
+
+
 @wp.kernel
 def _scatter_unit_vectors(
     # inputs
@@ -251,7 +267,7 @@ def _scatter_unit_vectors(
     sums_out: wp.array(dtype=wp.vec4),
 ):
     i = wp.tid()
-    v = vectors_in[i]
+    v = _scaled_direction(vectors_in[i])
     # Unit length first, so every vertex of a weld group counts the same.
     if wp.dot(v, v) > 0.0:
         u = wp.normalize(v)
@@ -274,7 +290,7 @@ def _gather_unit_vectors(
     r = rep_in[i]
     s = wp.vec4(0.0)
     for j in range(first_in[r], end_in[r]):
-        v = vectors_in[members_in[j]]
+        v = _scaled_direction(vectors_in[members_in[j]])
         if wp.dot(v, v) > 0.0:
             u = wp.normalize(v)
             s += wp.vec4(u[0], u[1], u[2], 1.0)

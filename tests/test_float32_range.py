@@ -8,6 +8,7 @@ checks); the cases just inside the range must still give finite results.
 import warnings
 
 import numpy as np
+import warp as wp
 import pytest
 from meshes_for_tests import icosphere
 
@@ -142,6 +143,23 @@ def test_given_normals_of_any_finite_length_are_used(length):
     scaled = pw.displace((v, f, tilted * length), NOISE, amplitude=0.05, device="cpu")
     np.testing.assert_allclose(scaled.normals, reference.normals, atol=2e-6)
     np.testing.assert_allclose(scaled.vertices, reference.vertices, atol=2e-6)
+
+
+@pytest.mark.parametrize("length", [1e-25, 1.0, 1e20, 1e38])
+def test_given_normals_as_a_warp_array_of_any_length_are_used_as_numpy_ones_are(length):
+    # Squared in float32, lengths past ~1e19 overflow and under ~1e-19 underflow: the Warp path scales
+    # each row by its largest component first, as the host path does, and so gives the same bits.
+    v, f = SPHERE
+    tilted = ((v + 0.3 * np.array([1.0, 0.0, 0.0])) * length).astype(np.float32)
+    host = pw.displace((v.astype(np.float32), f, tilted), NOISE, amplitude=0.05, device="cpu")
+    warp_input = (wp.array(v.astype(np.float32), dtype=wp.vec3, device="cpu"),
+                  wp.array(f.astype(np.int32), dtype=wp.vec3i, device="cpu"),
+                  wp.array(tilted, dtype=wp.vec3, device="cpu"))
+    on_device = pw.displace(warp_input, NOISE, amplitude=0.05)
+    np.testing.assert_array_equal(on_device.vertices.numpy(), host.vertices)
+    np.testing.assert_array_equal(on_device.normals.numpy(), host.normals)
+    unit = pw.displace((v, f, v + 0.3 * np.array([1.0, 0.0, 0.0])), NOISE, amplitude=0.05, device="cpu")
+    np.testing.assert_allclose(on_device.normals.numpy(), unit.normals, atol=2e-6)
 
 
 def test_a_mesh_that_float32_merges_to_one_point_warns():
