@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import warp as wp
 
-from .params import FLOAT32_MAX, GRADIENT_BOUND, VALUE_BOUND, Noise
+from .params import FLOAT32_MAX, VALUE_BOUND, Noise, noise_knobs
 
 # Room left above each bound for the few sums and products the kernels form from it (a position
 # plus its offset, an octave's shift, the tangent matrix ``I + k S``).
@@ -75,11 +75,8 @@ def check_gradient_range(noise: Noise, what: str = "the gradient") -> None:
     """
     if noise.gradient_bound > FLOAT32_MAX / HEADROOM:
         raise ValueError(
-            f"{what} of this noise (gain {noise.gain:g}, lacunarity {noise.lacunarity:g}, "
-            f"{noise.evaluated_octaves} octaves, "
-            f"frequency {noise.frequency:.3g}{f', warp {noise.warp:g}' if noise.warp else ''}) sums to about "
-            f"{noise.gradient_bound:.2g} per unit length, beyond float32's range: lower the gain, the lacunarity, "
-            "the octaves or the frequency")
+            f"{what} of this noise ({noise_knobs(noise)}) sums to about {noise.gradient_bound:.2g} per unit length, "
+            f"beyond float32's range: lower {noise_knobs(noise, names_only=True)}")
 
 
 def check_displacement_range(noise: Noise, amplitude: float, midlevel: float, mask_largest: float,
@@ -111,12 +108,16 @@ def check_displacement_range(noise: Noise, amplitude: float, midlevel: float, ma
         raise ValueError(f"{what} and midlevel {midlevel:.3g} displace by up to {bend:.2g} mean edges "
                          f"({mean_edge:.3g} long): past float32's range in the normals; lower the amplitude or the "
                          "midlevel")
-    if not analytic and direction_kind != "curl":
-        return  # the geometric normals see only the displaced positions
+    if not analytic:
+        if direction_kind == "curl":  # its positions are the potential's gradients (the normals see only them)
+            check_gradient_range(noise, "the gradient the curl field needs")
+        return
     check_gradient_range(noise, "the gradient the normals need")
     slope = abs(amplitude) * mask_largest * noise.gradient_bound
-    if direction_kind == "curl":  # the curl's Jacobian: second derivatives, one more frequency factor
-        slope *= GRADIENT_BOUND * noise.highest_frequency
+    if direction_kind == "curl":
+        # The curl of potentials h / frequency: its Jacobian is the Hessians over the frequency (of the
+        # mesh's own scale, like the slope of any other direction), bounded by hessian_bound.
+        slope = abs(amplitude) * mask_largest * noise.hessian_bound / noise.frequency
     if slope > MAX_FACTOR or slope * bend > MAX_PRODUCT:
         raise ValueError(f"{what} tilts the normals by slopes up to {slope:.2g} at this noise's frequencies, beyond "
                          "float32's range in the kernels: lower the amplitude or the noise's frequency")

@@ -97,7 +97,8 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
         Also return the Jacobian ``d v_i / d x_j``. ValueError when an
         octave's frequency lies outside 1e-18 .. 1e18 per unit length
         (:data:`perlin_warp.params.HESSIAN_FREQUENCIES`: its world units
-        leave float32's range).
+        leave float32's range), or when the octaves' second derivatives
+        could sum past float32's range (:attr:`Noise.hessian_bound`).
     device : str, optional
         As in :func:`perlin_warp.sample`.
 

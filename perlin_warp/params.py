@@ -25,6 +25,15 @@ FLOAT32_TINY = 1.1754943508222875e-38
 # ridge_offset 2), 27.3 (simplex erosion, whose gradient has a Hessian term); Perlin fBm under 3.
 VALUE_BOUND = 4.0
 GRADIENT_BOUND = 64.0
+# Bounds of one octave's lattice-unit Hessian (its Frobenius norm), per basis and fractal kind, with
+# at least 2x room over the maxima measured at 400k random points (2026-12-17; ridged at ridge_offset
+# 2): Perlin fBm / turbulence 15, ridged 52, erosion 178; simplex 54, 198, 3424. Octaves summed stay
+# under the sum of their bounds (measured at 3-6 octaves).
+HESSIAN_BOUNDS = {
+    ("perlin", "fbm"): 32.0, ("perlin", "turbulence"): 32.0, ("perlin", "ridged"): 128.0, ("perlin", "erosion"): 512.0,
+    ("simplex", "fbm"): 128.0, ("simplex", "turbulence"): 128.0, ("simplex", "ridged"): 512.0,
+    ("simplex", "erosion"): 8192.0,
+}
 
 
 def _fail(name, value, allowed):
@@ -299,6 +308,27 @@ class Noise:
             bound *= 1.0 + self.warp / self.frequency * summed(self.warp_octave_count)
         return bound
 
+    @property
+    def hessian_bound(self) -> float:
+        """An upper bound of the kernels' summed Hessian (per unit length squared), for float32's range.
+
+        ``HESSIAN_BOUNDS[basis, fractal] * sum_k gain^k (frequency lacunarity^k)^2``;
+        with a domain warp ``w(x)`` (fBm fields of the same basis), the chain
+        rule's ``J^T H J + sum_i g_i H_w,i`` bounded term by term.
+        """
+        def summed(octaves, per_octave, power):
+            return per_octave * sum(self.gain**k * (self.frequency * self.lacunarity**k) ** power
+                                    for k in range(octaves))
+
+        bound = summed(self.octaves, HESSIAN_BOUNDS[self.basis, self.fractal], 2)
+        if self.warp:
+            shift = self.warp / self.frequency  # world units per unit of the warp fields
+            warp_gradient = shift * summed(self.warp_octave_count, GRADIENT_BOUND, 1)
+            warp_hessian = shift * summed(self.warp_octave_count, HESSIAN_BOUNDS[self.basis, "fbm"], 2)
+            gradient = summed(self.octaves, GRADIENT_BOUND, 1)
+            bound = bound * (1.0 + warp_gradient) ** 2 + gradient * warp_hessian
+        return bound
+
     def _checked_period(self):
         if self.period is None:
             return None
@@ -390,6 +420,26 @@ def check_hessian_frequencies(noise: Noise, what: str, instead: str = "") -> Non
             f"{what} needs octave frequencies within {lo:g} .. {hi:g} per unit length (second derivatives in "
             f"float32 world units); this noise spans {min(ends):.3g} .. {max(ends):.3g}: scale the points (or "
             f"mesh) and the noise by a power of ten{instead}")
+    # Inside that range, gains, lacunarities, octaves and a warp can still sum second derivatives past float32.
+    if noise.hessian_bound > FLOAT32_MAX / 4.0:
+        raise ValueError(
+            f"{what}: this noise's second derivatives sum to about {noise.hessian_bound:.2g} per unit length "
+            f"squared ({noise.basis} {noise.fractal}, {noise_knobs(noise)}), beyond float32's range: lower "
+            f"{noise_knobs(noise, names_only=True)}{instead}")
+
+
+def noise_knobs(noise: Noise, names_only: bool = False) -> str:
+    """The parameters that set a noise's derivative sums, as ``name value`` pairs or (``names_only``) 'a, b or c'."""
+    pairs = [("the frequency", f"frequency {noise.frequency:.3g}")]
+    if noise.evaluated_octaves > 1:
+        pairs += [("the octaves", f"{noise.evaluated_octaves} octaves"), ("the gain", f"gain {noise.gain:g}"),
+                  ("the lacunarity", f"lacunarity {noise.lacunarity:g}")]
+    if noise.warp:
+        pairs.append(("the warp", f"warp {noise.warp:g}"))
+    if not names_only:
+        return ", ".join(value for _, value in pairs)
+    names = [name for name, _ in pairs]
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " or " + names[-1]
 
 
 def check_noise(noise) -> Noise:

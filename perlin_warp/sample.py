@@ -137,7 +137,8 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
         Perlin noise's Hessian jumps across lattice cell faces. ValueError
         when an octave's frequency lies outside 1e-18 .. 1e18 per unit length
         (:data:`perlin_warp.params.HESSIAN_FREQUENCIES`: world-unit second
-        derivatives would leave float32's range).
+        derivatives would leave float32's range), or when the octaves' second
+        derivatives could sum past it (:attr:`perlin_warp.Noise.hessian_bound`).
     device : str, optional
         Warp device. ``None`` follows a ``wp.array`` input, else picks ``cuda:0``
         when available, else ``cpu``.

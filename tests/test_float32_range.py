@@ -184,3 +184,35 @@ def test_normals_stay_unit_up_to_the_refused_amplitudes(direction):
         lengths = np.linalg.norm(out.normals, axis=1)
         np.testing.assert_allclose(lengths, 1.0, atol=1e-5, err_msg=f"amplitude 1e{exponent}")
     pytest.fail("no amplitude up to 1e18 was refused")
+
+
+def test_second_derivatives_past_float32_are_refused_not_returned_as_inf():
+    # Every octave inside 1e-18 .. 1e18 per unit, but gain 4 over 24 octaves sums the Hessians past 3.4e38
+    # (they came back inf / NaN); a warp of 16 near 1e17 likewise.
+    points = np.random.default_rng(0).random((100, 3)) * 1e-6
+    steep = pw.Noise(frequency=1e6, gain=4.0, octaves=24, seed=1)
+    with pytest.raises(ValueError, match="second derivatives sum to about .* beyond float32's range"):
+        pw.sample(points, steep, hessian=True, device="cpu")
+    with pytest.raises(ValueError, match="the curl's Jacobian: this noise's second derivatives"):
+        pw.curl(points, steep, device="cpu")
+    with pytest.raises(ValueError, match="lower the frequency or the warp"):
+        pw.sample(points * 1e-11, pw.Noise(frequency=5e17, warp=16.0), hessian=True, device="cpu")
+    # Near the bound, what is allowed is finite (simplex erosion has the largest lattice Hessians).
+    near = pw.Noise(frequency=1e17, basis="simplex", fractal="erosion", seed=1)
+    values, gradients, hessians = pw.sample(np.random.default_rng(1).random((2000, 3)) * 1e-16, near, hessian=True,
+                                            device="cpu")
+    assert np.isfinite(hessians).all() and np.abs(hessians).max() > 1e34
+
+
+@pytest.mark.parametrize("basis", ["perlin", "simplex"])
+@pytest.mark.parametrize("fractal", ["fbm", "ridged", "turbulence", "erosion"])
+def test_the_hessian_bound_bounds_the_sampled_hessians(basis, fractal):
+    # The table behind the check, against the kernels: every sampled Hessian's norm stays under it,
+    # at one octave and summed over several, with a warp too.
+    points = np.random.default_rng(5).uniform(-20.0, 20.0, (20000, 3))
+    for kwargs in [dict(), dict(octaves=5, gain=0.7, lacunarity=1.7), dict(octaves=3, gain=1.5, lacunarity=1.3),
+                   dict(octaves=2, warp=0.8), dict(ridge_offset=2.0) if fractal == "ridged" else dict(octaves=2)]:
+        noise = pw.Noise(frequency=1.3, basis=basis, fractal=fractal, seed=7, **kwargs)
+        _, _, hessians = pw.sample(points, noise, hessian=True, device="cpu")
+        largest = float(np.linalg.norm(hessians.reshape(-1, 9), axis=1).max())
+        assert 0.0 < largest < noise.hessian_bound, (kwargs, largest, noise.hessian_bound)

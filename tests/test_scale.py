@@ -39,12 +39,13 @@ def displaced(scale: float, option: str):
             "subdivide": {"subdivide": 1},
             "vector": {"direction": "vector"},
             "curl": {"direction": "curl"},
+            "curl, geometric normals": {"direction": "curl", "normals": "geometric"},
         }[option]
         return pw.displace(mesh, device="cpu", **kwargs)
 
 
 OPTIONS = ["defaults", "geometric normals", "crease angle", "bump", "subdivide", "target edge length", "vector"]
-REFERENCE = {option: displaced(1.0, option) for option in OPTIONS + ["curl"]}
+REFERENCE = {option: displaced(1.0, option) for option in OPTIONS + ["curl", "curl, geometric normals"]}
 
 
 def assert_scaled_exactly(result, reference, scale):
@@ -66,10 +67,18 @@ def test_a_mesh_scaled_by_a_power_of_two_gets_the_same_bits(option, exponent):
     assert_scaled_exactly(displaced(scale, option), REFERENCE[option], scale)
 
 
-@pytest.mark.parametrize("exponent", [-40, 40])
+@pytest.mark.parametrize("exponent", [-50, -40, 40])
 def test_curl_displacement_scales_exactly_within_its_frequency_range(exponent):
+    # 2^-50 (a mesh 3e-15 across) was refused: the check took the curl's slope as growing with the
+    # frequency squared, while the curl of potentials h / frequency has the slope of any other direction.
     scale = 2.0**exponent
     assert_scaled_exactly(displaced(scale, "curl"), REFERENCE["curl"], scale)
+
+
+@pytest.mark.parametrize("exponent", [-80, 90])
+def test_curl_displacement_with_geometric_normals_scales_exactly_at_any_size(exponent):
+    scale = 2.0**exponent
+    assert_scaled_exactly(displaced(scale, "curl, geometric normals"), REFERENCE["curl, geometric normals"], scale)
 
 
 @pytest.mark.parametrize("scale", [1e-30, 3e-25, 7e24, 1e30])
