@@ -127,7 +127,10 @@ def _face_array(faces, allowed: str) -> np.ndarray:
 
 
 def _host_vertices(vertices, name="vertices", check_values: bool = True) -> np.ndarray:
-    arr = np.asarray(vertices)
+    try:
+        arr = np.asarray(vertices)
+    except ValueError:  # numpy's own message ("inhomogeneous shape") names neither the array nor the fix
+        raise ValueError(f"{name} must be an (n, 3) array of numbers: its rows have different lengths") from None
     if arr.dtype.kind not in "fiu":  # (numpy counts timedelta64 as an integer type)
         raise ValueError(f"{name} must be a real-valued (n, 3) array, got dtype {arr.dtype}")
     if arr.ndim != 2 or arr.shape[1] != 3:

@@ -858,7 +858,7 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     still limits the smallest feature; wp.array vertices are used as they are).
     """
     from ._checks import check_device_mesh
-    from .meshes import _host_vertices, device_triangles, device_vertices
+    from .meshes import _face_array, _host_vertices, device_triangles, device_vertices
     from .surface import device_diagonal
     from .weld import weld_map
 
@@ -869,7 +869,9 @@ def vertex_normals(vertices, faces, *, weighting: str = "area", weld: bool = Tru
     if device_in is None:
         vertices = unit_sized(_host_vertices(vertices))  # (checked before the scaling converts bools and the like)
     points = device_vertices(vertices, dev, checked=device_in is None)
-    if (faces.shape[0] if isinstance(faces, wp.array) else np.asarray(faces).size) == 0:
+    if not isinstance(faces, wp.array):
+        faces = _face_array(faces, "faces must be an integer array of shape (m, 3)")
+    if (faces.shape[0] if isinstance(faces, wp.array) else faces.size) == 0:
         up = np.tile(np.float32([0.0, 0.0, 1.0]), (points.shape[0], 1))  # no face: every vertex, as documented
         return wp.array(up, dtype=wp.vec3, device=dev) if device_in is not None else up
     triangles = device_triangles(faces, points.shape[0], dev)

@@ -616,3 +616,14 @@ def test_pyvista_active_roles_survive_a_rebuilt_polydata(options):
     assert out.point_data.active_texture_coordinates_name == plane.point_data.active_texture_coordinates_name
     assert out.point_data.active_scalars_name == "elevation" and out.cell_data.active_scalars_name == "part"
     assert out.point_data.active_normals_name == "Normals"
+
+
+@pytest.mark.parametrize("call", ["displace", "prepare", "vertex_normals"])
+def test_ragged_vertex_or_face_lists_are_named_in_the_message(call):
+    # numpy's own "inhomogeneous shape" message named neither the array nor the fix.
+    run = {"displace": lambda v, f: pw.displace((v, f), device="cpu"), "prepare": lambda v, f: pw.prepare((v, f)),
+           "vertex_normals": lambda v, f: pw.vertex_normals(v, f, device="cpu")}[call]
+    with pytest.raises(ValueError, match=r"^vertices must be an \(n, 3\) array of numbers: its rows have different"):
+        run([[0, 0, 0], [1, 0, 0], [0, 1]], [[0, 1, 2]])
+    with pytest.raises(ValueError, match=r"^faces must be .*its rows have different lengths"):
+        run([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2], [0, 1]])
