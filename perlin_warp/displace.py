@@ -314,10 +314,7 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
               crease_angle=None) -> tuple:
     """``(prepared mesh, reuse key)``: ``mesh`` itself when prepared, else its (maybe kept) preparation."""
     if isinstance(mesh, PreparedMesh):
-        if (subdivide or target_edge_length is not None or not weld or weighting not in (None, mesh.weighting)
-                or crease_angle not in (None, mesh.crease_angle)):
-            raise ValueError("weld, weighting, subdivide, target_edge_length and crease_angle are fixed by prepare(); "
-                             "pass them there")
+        check_prepared_options(mesh, weld, weighting, subdivide, target_edge_length, max_triangles, crease_angle)
         if device is not None and str(device).lower() != "auto" and mesh.device != resolve_device(device):
             raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
         check_source_unchanged(mesh.mesh)
@@ -334,6 +331,30 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
         crease_angle=crease_angle,
         device=device,
     )
+
+
+def check_prepared_options(mesh: PreparedMesh, weld, weighting, subdivide, target_edge_length, max_triangles,
+                            crease_angle) -> None:
+    """ValueError naming an option given to displace() that differs from what ``mesh`` was prepared with.
+
+    The defaults (weld on, no subdivision, the default triangle limit) cannot
+    be told from options left out: they are accepted; the same value again is too.
+    """
+    given = [
+        ("weld", weld, mesh.weld, not weld and mesh.weld),
+        ("weighting", weighting, mesh.weighting, weighting not in (None, mesh.weighting)),
+        ("subdivide", subdivide, mesh.levels, bool(subdivide) and subdivide != mesh.levels),
+        ("target_edge_length", target_edge_length, mesh.target_edge_length,
+         target_edge_length is not None and target_edge_length != mesh.target_edge_length),
+        ("max_triangles", max_triangles, mesh.max_triangles,
+         max_triangles != DEFAULT_MAX_TRIANGLES and max_triangles != mesh.max_triangles),
+        ("crease_angle", crease_angle, mesh.crease_angle, crease_angle not in (None, mesh.crease_angle)),
+    ]
+    for name, value, prepared, differs in given:
+        if differs:
+            raise ValueError(f"{name}={value!r} differs from the prepared mesh's {prepared!r}: weld, weighting, "
+                             "subdivide, target_edge_length, max_triangles and crease_angle are fixed by prepare(); "
+                             "pass them there")
 
 
 def _displaced_normals(

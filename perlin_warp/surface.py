@@ -138,6 +138,9 @@ class PreparedMesh:
     crease_angle, crease
         The crease angle in degrees and the split it makes
         (:class:`perlin_warp.crease_split.CreaseSplit`), or None.
+    weld, target_edge_length, max_triangles
+        As given to :func:`prepare` (a displacement of the prepared mesh
+        refuses others).
     adjacency : perlin_warp.normals.Groups or None
         Each weld group's face corners in a fixed order (4 bytes per corner
         and 8 per vertex): CUDA gathers normals and curvature over them,
@@ -165,6 +168,9 @@ class PreparedMesh:
     mask_reach: float = 1.0
     crease_angle: float | None = None
     crease: CreaseSplit | None = None
+    weld: bool = True
+    target_edge_length: float | None = None
+    max_triangles: float = DEFAULT_MAX_TRIANGLES
     _shape: wp.array | None = field(default=None, repr=False)
     _mask_gradient: wp.array | None = field(default=None, repr=False)
     _surface_diagonal: float | None = field(default=None, repr=False)
@@ -456,8 +462,8 @@ def check_prepare_options(weighting, subdivide, target_edge_length, crease_angle
                           max_triangles=DEFAULT_MAX_TRIANGLES) -> None:
     """ValueError naming the option, for options :func:`prepare` cannot take (before any mesh work)."""
     weighting_code(weighting)
-    if target_edge_length is not None and (isinstance(max_triangles, bool) or not isinstance(max_triangles, Real)
-                                           or not max_triangles >= 1):  # (NaN too)
+    # (Checked even when no target edge length uses it: a typo there would pass unseen.)
+    if isinstance(max_triangles, bool) or not isinstance(max_triangles, Real) or not max_triangles >= 1:  # (NaN too)
         raise ValueError(f"max_triangles = {max_triangles!r} is invalid: must be a number >= 1 (inf: no limit "
                          "but MAX_TRIANGLES)")
     if crease_angle is not None:
@@ -679,6 +685,9 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         mask_reach=largest_mask,
         crease_angle=None if crease_angle is None else float(crease_angle),
         crease=crease,
+        weld=bool(weld),
+        target_edge_length=None if target_edge_length is None else float(target_edge_length),
+        max_triangles=max_triangles,
     )
 
 

@@ -26,12 +26,12 @@ import warp as wp
 
 from .cli.command_line import displace_command, preset_toml, values_from_api
 from .defaults import default_amplitude
-from .displace import CoarseMeshWarning, bump, default_noise, displace, octave_weights
+from .displace import CoarseMeshWarning, bump, check_prepared_options, default_noise, displace, octave_weights
 from .framing import check_extent, face_points
 from .meshes import read_mesh
 from .params import check_noise, whole_cell_step
 from .resolution import PREPARE_OPTIONS, normal_disagreement
-from .surface import PreparedMesh, prepare
+from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, prepare
 
 SLIDERS = ("amplitude", "feature_size", "octaves", "seed")
 # Slider ranges around the starting value.
@@ -46,8 +46,6 @@ DISPLACE_OPTIONS = ("direction", "normals", "midlevel", "antialias")
 # Sliders follow the mouse while dragging when a change takes less than this; else they apply on release.
 LIVE_DRAG_SECONDS = 0.1
 KEYS = {"c": "print the displace command", "t": "save a preset"}
-# In the words displace() uses for the same mistake.
-FIXED_BY_PREPARE = "weld, weighting, subdivide and target_edge_length are fixed by prepare(); pass them there"
 
 
 def prepare_on_device(mesh, **prepare_kwargs) -> PreparedMesh:
@@ -59,9 +57,9 @@ def prepare_on_device(mesh, **prepare_kwargs) -> PreparedMesh:
     """
     if isinstance(mesh, PreparedMesh):
         k = prepare_kwargs  # refused as displace() refuses them for a PreparedMesh
-        fixed = k.get("subdivide") or k.get("target_edge_length") is not None or k.get("weld", True) is not True
-        if fixed or k.get("weighting", mesh.weighting) != mesh.weighting:
-            raise ValueError(FIXED_BY_PREPARE)
+        check_prepared_options(mesh, k.get("weld", True), k.get("weighting"), k.get("subdivide", 0),
+                               k.get("target_edge_length"), k.get("max_triangles", DEFAULT_MAX_TRIANGLES),
+                               k.get("crease_angle"))
         if mesh.mesh.kind != "warp":
             raise ValueError(
                 "tune takes the mesh itself (or a PreparedMesh of a wp.array mesh), not a PreparedMesh of a "

@@ -273,3 +273,30 @@ def test_a_users_own_perlin_warp_height_is_not_written_over_either():
     np.testing.assert_array_equal(out.vertex_attributes["perlin_warp_height"], -theirs)
     ours = out.vertex_attributes["perlin_warp_height_2"]
     np.testing.assert_allclose(ours, pw.displace((vertices, faces), NOISE, amplitude=0.05, device="cpu").height)
+
+
+def test_a_prepared_mesh_takes_its_own_options_again_and_refuses_others_by_name():
+    vertices, faces = icosphere(2)
+    unwelded = pw.prepare((vertices, faces), weld=False, device="cpu")
+    again = pw.displace(unwelded, NOISE, amplitude=0.05, weld=False)  # the same option restated (was refused)
+    np.testing.assert_array_equal(again.vertices, pw.displace(unwelded, NOISE, amplitude=0.05).vertices)
+    subdivided = pw.prepare((vertices, faces), subdivide=1, max_triangles=10**6, device="cpu")
+    pw.displace(subdivided, NOISE, amplitude=0.05, subdivide=1, max_triangles=10**6)
+    welded = pw.prepare((vertices, faces), device="cpu")
+    for option, message in [({"weld": False}, "weld=False differs from the prepared mesh's True"),
+                            ({"subdivide": 2}, "subdivide=2 differs from the prepared mesh's 0"),
+                            ({"max_triangles": 100}, "max_triangles=100 differs"),
+                            ({"max_triangles": "junk"}, "max_triangles='junk' differs"),
+                            ({"target_edge_length": 0.1}, "target_edge_length=0.1 differs"),
+                            ({"crease_angle": 30.0}, "crease_angle=30.0 differs")]:
+        with pytest.raises(ValueError, match=f"^{message}.*fixed by prepare"):
+            pw.displace(welded, NOISE, amplitude=0.05, **option)
+    with pytest.raises(ValueError, match="subdivide=2 differs from the prepared mesh's 1"):
+        pw.displace(subdivided, NOISE, subdivide=2)
+
+
+@pytest.mark.parametrize("value", ["1", None, 0, float("nan"), True])
+def test_max_triangles_is_checked_even_when_no_target_edge_length_uses_it(value):
+    vertices, faces = icosphere(1)
+    with pytest.raises(ValueError, match="max_triangles = .* is invalid"):
+        pw.displace((vertices, faces), NOISE, amplitude=0.05, max_triangles=value, device="cpu")
