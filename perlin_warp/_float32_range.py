@@ -56,11 +56,14 @@ def check_lattice_range(reach: float, noise: Noise, name: str = "points") -> Non
     (plus the domain warp's shift, at most ``warp / frequency``).
     """
     top = noise.highest_frequency
-    lattice = (reach + max(abs(c) for c in noise.offset) + noise.warp / noise.frequency) * top
+    offset = max(abs(c) for c in noise.offset)
+    lattice = (reach + offset + noise.warp / noise.frequency) * top
     if lattice > FLOAT32_MAX / HEADROOM:
-        raise ValueError(f"{name} reach {reach:.3g}: at the noise's highest octave frequency {top:.3g} their lattice "
-                         f"coordinates ({lattice:.2g}) leave float32's range; lower the frequency or move them "
-                         "near the origin")
+        reach = abs(reach) + 0.0  # (never "-0")
+        shifted = f" shifted by the noise's offset {offset:.3g}" if offset else ""
+        fix = "lower the frequency or the offset" if offset > reach else "lower the frequency or move them near the origin"
+        raise ValueError(f"{name} reach {reach:.3g}{shifted}: at the noise's highest octave frequency {top:.3g} "
+                         f"their lattice coordinates ({lattice:.2g}) leave float32's range; {fix}")
     if noise.period is not None and lattice > PERIODIC_LATTICE_REACH:
         raise ValueError(f"{name} reach {reach:.3g}: periodic noise tiles exactly only within {PERIODIC_LATTICE_REACH:.3g} "
                          f"lattice cells of the origin at its highest octave (these reach {lattice:.3g}; the kernels "

@@ -286,6 +286,9 @@ class Noise:
                   f"({FLOAT32_TINY:.2g} .. {FLOAT32_MAX:.2g}): scale the mesh and the noise by a power of ten")
         if any(abs(c) > FLOAT32_MAX for c in self.offset):
             _fail("offset", self.offset, f"must be within float32's range (+-{FLOAT32_MAX:.2g})")
+        if max(abs(c) for c in self.offset) * top > FLOAT32_MAX / 4.0:  # (no point could be sampled)
+            _fail("offset", self.offset, f"times the highest octave's frequency ({top:.3g}) leaves float32's lattice "
+                  "range: lower the offset or the frequency")
         # The kernels hold the warp's world-space shift, warp / frequency, as a float32 (and scale a warp
         # field of a few units by it).
         if self.warp and self.warp / self.frequency > FLOAT32_MAX / 16.0:

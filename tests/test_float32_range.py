@@ -216,3 +216,11 @@ def test_the_hessian_bound_bounds_the_sampled_hessians(basis, fractal):
         _, _, hessians = pw.sample(points, noise, hessian=True, device="cpu")
         largest = float(np.linalg.norm(hessians.reshape(-1, 9), axis=1).max())
         assert 0.0 < largest < noise.hessian_bound, (kwargs, largest, noise.hessian_bound)
+
+
+def test_a_lattice_overflow_from_the_offset_names_the_offset():
+    with pytest.raises(ValueError, match=r"Noise.offset .* times the highest octave's frequency \(10\) leaves"):
+        pw.Noise(offset=1e37, frequency=10.0)  # no point could ever be sampled
+    with pytest.raises(ValueError, match=r"^points reach 4e\+37 shifted by the noise's offset 5e\+37: .*lower the "
+                                         r"frequency or the offset$"):
+        pw.sample(np.full((2, 3), 4e37), pw.Noise(offset=5e37), device="cpu")
