@@ -546,7 +546,10 @@ def as_triangle_array(faces, device) -> wp.array:
         raise ValueError(f"faces are on {faces.device} but vertices on {device}")
     if faces.dtype == wp.vec3i and faces.ndim == 1:
         return faces
-    if faces.dtype == wp.int32 and faces.ndim == 2 and faces.shape[1] == 3 and faces.is_contiguous:
+    if faces.dtype == wp.int32 and faces.ndim == 2 and faces.shape[1] == 3:
+        if not faces.is_contiguous:  # (viewed as wp.vec3i by pointer: rows must follow one another)
+            raise ValueError("faces as an int32 wp.array of shape (m, 3) must be contiguous (this one is a strided "
+                             "view): pass faces.contiguous(), or wp.vec3i faces")
         return wp.array(ptr=faces.ptr, dtype=wp.vec3i, shape=(faces.shape[0],), device=device, copy=False)
     raise ValueError(f"faces as a wp.array must be wp.vec3i of shape (m,) or int32 of shape (m, 3), got {faces.dtype} {faces.shape}")
 

@@ -627,3 +627,14 @@ def test_ragged_vertex_or_face_lists_are_named_in_the_message(call):
         run([[0, 0, 0], [1, 0, 0], [0, 1]], [[0, 1, 2]])
     with pytest.raises(ValueError, match=r"^faces must be .*its rows have different lengths"):
         run([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2], [0, 1]])
+
+
+def test_strided_int32_warp_faces_are_refused_for_being_strided():
+    vertices, faces = icosphere(1)
+    wide = wp.array(np.hstack([faces, faces]).astype(np.int32), dtype=wp.int32, device="cpu")
+    points = wp.array(vertices.astype(np.float32), dtype=wp.vec3, device="cpu")
+    with pytest.raises(ValueError, match=r"must be contiguous \(this one is a strided view\)"):
+        pw.displace((points, wide[:, :3]), NOISE, amplitude=0.05)
+    np.testing.assert_array_equal(pw.displace((points, wide[:, :3].contiguous()), NOISE, amplitude=0.05).vertices.numpy(),
+                                  pw.displace((vertices.astype(np.float32), faces), NOISE, amplitude=0.05,
+                                              device="cpu").vertices)
