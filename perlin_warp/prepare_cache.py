@@ -52,6 +52,15 @@ _lock = threading.Lock()
 _kept: tuple | None = None  # (key, PreparedMesh with its host parts removed)
 
 
+def _limit() -> float:
+    """:data:`max_bytes` as set; ValueError naming it when it is not a number of bytes >= 0."""
+    limit = max_bytes
+    if isinstance(limit, bool) or not isinstance(limit, (int, float, np.integer, np.floating)) or not limit >= 0:
+        raise ValueError(f"perlin_warp.prepare_cache.max_bytes = {limit!r} is invalid: must be a number of bytes "
+                         ">= 0 (0 turns the reuse off)")
+    return limit
+
+
 def clear() -> None:
     """Forget the kept preparation (its arrays go back to the memory pool)."""
     global _kept
@@ -92,10 +101,10 @@ def _settings() -> tuple:
 
 def key_of(info, mask, options: tuple, device) -> tuple | None:
     """The reuse key of a host input read by ``read_mesh(..., check_values=False)``; None: not reusable."""
-    if max_bytes <= 0 or info.kind == "warp" or isinstance(info.normals, wp.array) or isinstance(mask, wp.array):
+    if _limit() <= 0 or info.kind == "warp" or isinstance(info.normals, wp.array) or isinstance(mask, wp.array):
         return None
     # Too large to be kept (its points, normals, rep, validity flags and faces alone): not even hashed.
-    if info.n_vertices * 29 + len(info.triangles) * 12 > max_bytes:
+    if info.n_vertices * 29 + len(info.triangles) * 12 > _limit():
         return None
     mask_part = None
     if mask is not None:
@@ -124,7 +133,7 @@ def reuse(key, info):
 def keep(key, prepared) -> None:
     """Keep ``prepared`` (made for ``key``) for later calls, if it qualifies and fits."""
     global _kept
-    if key is None or prepared.levels or prepared.crease is not None or _nbytes(prepared) > max_bytes:
+    if key is None or prepared.levels or prepared.crease is not None or _nbytes(prepared) > _limit():
         return
     info = prepared.mesh
     # Without the caller's objects (only our own arrays stay alive); the faces as the device array,
@@ -152,7 +161,7 @@ def keep_computed(key, prepared) -> None:
         gradient = kept._mask_gradient if kept._mask_gradient is not None else prepared._mask_gradient
         grown = dataclasses.replace(kept, _shape=shape, _mask_gradient=gradient)
         # Still within max_bytes with them, or not kept at all.
-        _kept = (key, grown) if _nbytes(grown) <= max_bytes else None
+        _kept = (key, grown) if _nbytes(grown) <= _limit() else None
 
 
 def _wait_for_stream(device) -> None:

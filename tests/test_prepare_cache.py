@@ -348,3 +348,11 @@ def test_only_a_call_that_computed_something_new_publishes_it(monkeypatch, devic
         pw.displace((v, f), noise, device=device)
     assert prepare_cache._kept[1] is kept_after_first  # not replaced by an equal copy
     assert published_waits == 1 and len(waits) == 1  # the first call's curvature; none after
+
+
+@pytest.mark.parametrize("value", ["x", None, -1, float("nan"), True])
+def test_a_bad_max_bytes_is_named_when_it_is_read(monkeypatch, value):
+    monkeypatch.setattr(pw.prepare_cache, "max_bytes", value)
+    v, f = icosphere(1)
+    with pytest.raises(ValueError, match=r"prepare_cache.max_bytes = .* is invalid: must be a number of bytes >= 0"):
+        pw.displace((v, f), NOISE, device="cpu")
