@@ -56,6 +56,8 @@ def relative_noise(diagonal: float, *, feature_size: float = FEATURE_FRACTION, *
     """
     _positive("feature_size", feature_size)
     _positive("diagonal", diagonal)
+    if "frequency" in noise_options:  # (Noise() would say it got two, naming itself)
+        raise TypeError("relative_noise() sets the frequency from diagonal and feature_size; do not pass frequency=")
     noise_options.setdefault("octaves", DEFAULT_OCTAVES)
     wavelength = float(feature_size) * float(diagonal)
     if not 0.0 < wavelength < math.inf:

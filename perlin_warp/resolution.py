@@ -18,6 +18,8 @@ Numpy and perlin_warp only: no pyvista/VTK here.
 
 from __future__ import annotations
 
+import inspect
+
 import numpy as np
 
 from .displace import displace
@@ -71,6 +73,9 @@ def normal_disagreement(mesh, noise=None, *, amplitude=None, direction="normal",
     """
     if "normals" in displace_kwargs:
         raise TypeError("normal_disagreement() compares both kinds of normals; do not pass normals=")
+    unknown = sorted(set(displace_kwargs) - set(inspect.signature(displace).parameters))
+    if unknown:  # (displace() would name itself)
+        raise TypeError(f"normal_disagreement() got an unexpected keyword argument {unknown[0]!r}")
     if not isinstance(mesh, PreparedMesh):
         prepare_kwargs = {k: displace_kwargs.pop(k) for k in PREPARE_OPTIONS if k in displace_kwargs}
         mesh = prepare(mesh, **prepare_kwargs)

@@ -300,3 +300,12 @@ def test_max_triangles_is_checked_even_when_no_target_edge_length_uses_it(value)
     vertices, faces = icosphere(1)
     with pytest.raises(ValueError, match="max_triangles = .* is invalid"):
         pw.displace((vertices, faces), NOISE, amplitude=0.05, max_triangles=value, device="cpu")
+
+
+def test_keyword_mistakes_are_named_by_the_function_called():
+    vertices, faces = icosphere(1)
+    with pytest.raises(TypeError, match=r"^normal_disagreement\(\) got an unexpected keyword argument 'amplitud'"):
+        pw.normal_disagreement((vertices, faces), NOISE, amplitud=0.05, device="cpu")
+    with pytest.raises(TypeError, match=r"^relative_noise\(\) sets the frequency .* do not pass frequency="):
+        pw.relative_noise(2.0, frequency=3.0)
+    assert pw.relative_noise(2.0, feature_size=0.25, octaves=2).frequency == 2.0
