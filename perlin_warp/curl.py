@@ -28,7 +28,7 @@ from .fractal import curl_jacobian_of_hessians, curl_of_gradients
 from .octaves import NoiseParams
 from .params import Noise, check_flag, check_hessian_frequencies, check_noise
 from ._float32_range import check_gradient_range
-from .sample import evaluate_at_points
+from .sample import check_second_derivatives, evaluate_at_points
 
 
 @functools.cache
@@ -132,6 +132,8 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
     columns = [((3,), wp.vec3)] + ([((3, 3), wp.mat33)] if jacobian else [])
     results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_curl(pts, noise, outs, dev),
                                  noise)
+    if jacobian:
+        check_second_derivatives(results[1], "the curl's Jacobian")
     return results if jacobian else results[0]
 
 

@@ -33,7 +33,7 @@ from .meshes import DisplacedMesh
 from .results import check_source_unchanged, write_mesh
 from .params import Noise, check_flag, check_hessian_frequencies, check_noise, is_finite_real
 from ._float32_range import check_displacement_range, mask_reach
-from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh
+from .surface import DEFAULT_MAX_TRIANGLES, PreparedMesh, check_prepare_options
 
 # Anti-aliasing: an octave has full weight at wavelengths of 4 mean edge
 # lengths or more and fades out linearly to 0 at 2 (the Nyquist limit).
@@ -342,14 +342,17 @@ def check_prepared_options(mesh: PreparedMesh, weld, weighting, subdivide, targe
     The defaults (weld on, no subdivision, the default triangle limit) cannot
     be told from options left out: they are accepted; the same value again is too.
     """
+    check_prepare_options(mesh.weighting if weighting is None else weighting, 0, None, crease_angle, max_triangles)
+    by_edge = mesh.target_edge_length is not None  # (its levels came from the edge length, not subdivide=)
     given = [
         ("weld", weld, mesh.weld, not weld and mesh.weld),
         ("weighting", weighting, mesh.weighting, weighting not in (None, mesh.weighting)),
-        ("subdivide", subdivide, mesh.levels, bool(subdivide) and subdivide != mesh.levels),
+        ("subdivide", subdivide, None if by_edge else mesh.levels, bool(subdivide) and (by_edge or subdivide != mesh.levels)),
         ("target_edge_length", target_edge_length, mesh.target_edge_length,
          target_edge_length is not None and target_edge_length != mesh.target_edge_length),
+        # (read only with a target edge length, as prepare() reads it)
         ("max_triangles", max_triangles, mesh.max_triangles,
-         max_triangles != DEFAULT_MAX_TRIANGLES and max_triangles != mesh.max_triangles),
+         by_edge and max_triangles != DEFAULT_MAX_TRIANGLES and max_triangles != mesh.max_triangles),
         ("crease_angle", crease_angle, mesh.crease_angle, crease_angle not in (None, mesh.crease_angle)),
     ]
     for name, value, prepared, differs in given:

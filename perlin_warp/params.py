@@ -27,13 +27,19 @@ VALUE_BOUND = 4.0
 GRADIENT_BOUND = 64.0
 # Bounds of one octave's lattice-unit Hessian (its Frobenius norm), per basis and fractal kind, with
 # at least 2x room over the maxima measured at 400k random points (2026-12-17; ridged at ridge_offset
-# 2): Perlin fBm / turbulence 15, ridged 52, erosion 178; simplex 54, 198, 3424. Octaves summed stay
-# under the sum of their bounds (measured at 3-6 octaves).
+# 2): Perlin fBm / turbulence 15, ridged 52, erosion 178; simplex 54, 198, 3424. Summed over octaves
+# the fBm and turbulence sums stay under the sum of their bounds; the ridged and erosion ones need not
+# (each octave's weight or damping carries the earlier octaves' Hessians: 9.5x the sum at 24 ridged
+# octaves of gain 4, 1.3x at 8 eroded ones of gain 3), so host results are checked as well
+# (perlin_warp.sample.check_second_derivatives).
 HESSIAN_BOUNDS = {
     ("perlin", "fbm"): 32.0, ("perlin", "turbulence"): 32.0, ("perlin", "ridged"): 128.0, ("perlin", "erosion"): 512.0,
     ("simplex", "fbm"): 128.0, ("simplex", "turbulence"): 128.0, ("simplex", "ridged"): 512.0,
     ("simplex", "erosion"): 8192.0,
 }
+# One fBm octave's lattice-unit gradient, per basis, with 2x room (measured maxima 3.05 and 6.95): the
+# domain warp's fields.
+FBM_GRADIENT_BOUNDS = {"perlin": 8.0, "simplex": 16.0}
 
 
 def _fail(name, value, allowed):
@@ -286,9 +292,6 @@ class Noise:
                   f"({FLOAT32_TINY:.2g} .. {FLOAT32_MAX:.2g}): scale the mesh and the noise by a power of ten")
         if any(abs(c) > FLOAT32_MAX for c in self.offset):
             _fail("offset", self.offset, f"must be within float32's range (+-{FLOAT32_MAX:.2g})")
-        if max(abs(c) for c in self.offset) * top > FLOAT32_MAX / 4.0:  # (no point could be sampled)
-            _fail("offset", self.offset, f"times the highest octave's frequency ({top:.3g}) leaves float32's lattice "
-                  "range: lower the offset or the frequency")
         # The kernels hold the warp's world-space shift, warp / frequency, as a float32 (and scale a warp
         # field of a few units by it).
         if self.warp and self.warp / self.frequency > FLOAT32_MAX / 16.0:
@@ -326,7 +329,7 @@ class Noise:
         bound = summed(self.octaves, HESSIAN_BOUNDS[self.basis, self.fractal], 2)
         if self.warp:
             shift = self.warp / self.frequency  # world units per unit of the warp fields
-            warp_gradient = shift * summed(self.warp_octave_count, GRADIENT_BOUND, 1)
+            warp_gradient = shift * summed(self.warp_octave_count, FBM_GRADIENT_BOUNDS[self.basis], 1)
             warp_hessian = shift * summed(self.warp_octave_count, HESSIAN_BOUNDS[self.basis, "fbm"], 2)
             gradient = summed(self.octaves, GRADIENT_BOUND, 1)
             bound = bound * (1.0 + warp_gradient) ** 2 + gradient * warp_hessian
@@ -435,7 +438,8 @@ def noise_knobs(noise: Noise, names_only: bool = False) -> str:
     """The parameters that set a noise's derivative sums, as ``name value`` pairs or (``names_only``) 'a, b or c'."""
     pairs = [("the frequency", f"frequency {noise.frequency:.3g}")]
     if noise.evaluated_octaves > 1:
-        pairs += [("the octaves", f"{noise.evaluated_octaves} octaves"), ("the gain", f"gain {noise.gain:g}"),
+        octaves = "the octaves" if noise.evaluated_octaves == noise.octaves else "the warp octaves"
+        pairs += [(octaves, f"{noise.evaluated_octaves} {octaves[4:]}"), ("the gain", f"gain {noise.gain:g}"),
                   ("the lacunarity", f"lacunarity {noise.lacunarity:g}")]
     if noise.warp:
         pairs.append(("the warp", f"warp {noise.warp:g}"))

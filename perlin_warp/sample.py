@@ -138,7 +138,8 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
         when an octave's frequency lies outside 1e-18 .. 1e18 per unit length
         (:data:`perlin_warp.params.HESSIAN_FREQUENCIES`: world-unit second
         derivatives would leave float32's range), or when the octaves' second
-        derivatives could sum past it (:attr:`perlin_warp.Noise.hessian_bound`).
+        derivatives could sum past it (:attr:`perlin_warp.Noise.hessian_bound`;
+        host results are checked too: ridged and eroded octaves compound).
     device : str, optional
         Warp device. ``None`` follows a ``wp.array`` input, else picks ``cuda:0``
         when available, else ``cpu``.
@@ -179,7 +180,26 @@ def sample(points, noise: Noise | None = None, *, gradient: bool = True, hessian
     columns = [((), float), ((3,), wp.vec3), ((3, 3), wp.mat33)][: 1 + int(gradient) + int(hessian)]
     results = evaluate_at_points(points, device, columns, lambda pts, outs, dev: _launch_sample(pts, noise, outs, dev),
                                  noise)
+    if hessian:
+        check_second_derivatives(results[2], "hessian=True")
     return results if gradient else results[0]
+
+
+def check_second_derivatives(values, what: str) -> None:
+    """ValueError when host 3x3 second derivatives came out non-finite (float32 overflow; a wp.array is not read).
+
+    The points were finite and inside the lattice's range, and the checks
+    before the launch bound every sum but the ridged fractal's (each
+    octave's weight carries the last one's Hessian: perlin_warp.params.HESSIAN_BOUNDS):
+    a NaN or inf here can only be an overflow, which is refused, not returned.
+    """
+    if isinstance(values, wp.array):
+        return
+    bad = int(np.count_nonzero(~np.isfinite(values.reshape(-1, 9)).all(axis=1)))  # (trailing (3, 3) per point)
+    if not bad:
+        return
+    raise ValueError(f"{what}: the second derivatives overflowed float32 at {bad} point(s) (a ridged noise's octaves "
+                     "compound them): lower the frequency, the octaves, the gain or the lacunarity")
 
 
 def evaluate_at_points(points, device, columns: list, launch, noise: Noise | None = None) -> tuple:

@@ -223,8 +223,7 @@ class PreparedMesh:
         else:
             points = self.vertices if self.vertices is not None else self.points.numpy()
             used = np.asarray(points)[valid]
-            self._surface_diagonal = float(np.linalg.norm(used.max(axis=0).astype(np.float64)
-                                                          - used.min(axis=0).astype(np.float64)))
+            self._surface_diagonal = box_diagonal(used.min(axis=0), used.max(axis=0))
 
     @property
     def inv_scale(self) -> float:
@@ -509,7 +508,7 @@ def prepare(
         Instead of ``subdivide``: subdivide until the mean edge length is at
         most this (world units), within ``max_triangles``.
     max_triangles : int
-        With ``target_edge_length`` (else unused), a number >= 1: the
+        A number >= 1 (checked even when unused), read with ``target_edge_length``: the
         subdivision stops before the mesh would have more triangles than
         this (or than :data:`MAX_TRIANGLES`); the mesh as given is never reduced.
     crease_angle : float, optional

@@ -281,18 +281,24 @@ def test_a_prepared_mesh_takes_its_own_options_again_and_refuses_others_by_name(
     again = pw.displace(unwelded, NOISE, amplitude=0.05, weld=False)  # the same option restated (was refused)
     np.testing.assert_array_equal(again.vertices, pw.displace(unwelded, NOISE, amplitude=0.05).vertices)
     subdivided = pw.prepare((vertices, faces), subdivide=1, max_triangles=10**6, device="cpu")
-    pw.displace(subdivided, NOISE, amplitude=0.05, subdivide=1, max_triangles=10**6)
+    pw.displace(subdivided, NOISE, amplitude=0.05, subdivide=1, max_triangles=10**5)  # unread without an edge length
     welded = pw.prepare((vertices, faces), device="cpu")
     for option, message in [({"weld": False}, "weld=False differs from the prepared mesh's True"),
                             ({"subdivide": 2}, "subdivide=2 differs from the prepared mesh's 0"),
-                            ({"max_triangles": 100}, "max_triangles=100 differs"),
-                            ({"max_triangles": "junk"}, "max_triangles='junk' differs"),
                             ({"target_edge_length": 0.1}, "target_edge_length=0.1 differs"),
                             ({"crease_angle": 30.0}, "crease_angle=30.0 differs")]:
         with pytest.raises(ValueError, match=f"^{message}.*fixed by prepare"):
             pw.displace(welded, NOISE, amplitude=0.05, **option)
+    with pytest.raises(ValueError, match="max_triangles = 'junk' is invalid"):
+        pw.displace(welded, NOISE, amplitude=0.05, max_triangles="junk")
     with pytest.raises(ValueError, match="subdivide=2 differs from the prepared mesh's 1"):
         pw.displace(subdivided, NOISE, subdivide=2)
+    edge = welded.mean_edge_length
+    by_edge = pw.prepare((vertices, faces), target_edge_length=edge / 3, max_triangles=10**6, device="cpu")
+    with pytest.raises(ValueError, match="max_triangles=100 differs from the prepared mesh's 1000000"):
+        pw.displace(by_edge, NOISE, max_triangles=100)
+    with pytest.raises(ValueError, match=r"subdivide=2 differs"):  # (prepare() takes one or the other, not both)
+        pw.displace(by_edge, NOISE, subdivide=by_edge.levels)
 
 
 @pytest.mark.parametrize("value", ["1", None, 0, float("nan"), True])

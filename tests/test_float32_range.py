@@ -207,20 +207,44 @@ def test_second_derivatives_past_float32_are_refused_not_returned_as_inf():
 @pytest.mark.parametrize("basis", ["perlin", "simplex"])
 @pytest.mark.parametrize("fractal", ["fbm", "ridged", "turbulence", "erosion"])
 def test_the_hessian_bound_bounds_the_sampled_hessians(basis, fractal):
-    # The table behind the check, against the kernels: every sampled Hessian's norm stays under it,
-    # at one octave and summed over several, with a warp too.
+    # The table behind the check, against the kernels' raw sums (sample() divides by the amplitude sum):
+    # every sampled Hessian's norm stays under it, at one octave and, but for the ridged and erosion
+    # fractals (whose octaves compound: checked on the results, below), summed over several, warped too.
     points = np.random.default_rng(5).uniform(-20.0, 20.0, (20000, 3))
-    for kwargs in [dict(), dict(octaves=5, gain=0.7, lacunarity=1.7), dict(octaves=3, gain=1.5, lacunarity=1.3),
-                   dict(octaves=2, warp=0.8), dict(ridge_offset=2.0) if fractal == "ridged" else dict(octaves=2)]:
+    settings = [dict(ridge_offset=2.0) if fractal == "ridged" else dict()]
+    if fractal in ("fbm", "turbulence"):
+        settings += [dict(octaves=5, gain=0.7, lacunarity=1.7), dict(octaves=3, gain=1.5, lacunarity=1.3),
+                     dict(octaves=8, gain=3.0, lacunarity=1.05), dict(octaves=2, warp=0.8)]
+    for kwargs in settings:
         noise = pw.Noise(frequency=1.3, basis=basis, fractal=fractal, seed=7, **kwargs)
         _, _, hessians = pw.sample(points, noise, hessian=True, device="cpu")
-        largest = float(np.linalg.norm(hessians.reshape(-1, 9), axis=1).max())
-        assert 0.0 < largest < noise.hessian_bound, (kwargs, largest, noise.hessian_bound)
+        raw = float(np.linalg.norm(hessians.reshape(-1, 9), axis=1).max()) * noise.amplitude_sum
+        assert 0.0 < raw < noise.hessian_bound, (kwargs, raw, noise.hessian_bound)
+
+
+def test_a_ridged_noise_whose_compounded_hessians_overflow_is_refused_on_its_results():
+    # Under the bound (each octave's weight carries the last one's Hessian, which the table does not
+    # count), yet past float32 at some points: refused, not returned as inf or NaN.
+    noise = pw.Noise(frequency=3.2e10, basis="simplex", fractal="ridged", seed=7, octaves=24, lacunarity=1.01,
+                     gain=4.0, ridge_offset=1.2)
+    assert noise.hessian_bound < 3.4e38 / 4.0
+    points = np.random.default_rng(5).uniform(-20.0, 20.0, (200000, 3)) / 3.2e10
+    with pytest.raises(ValueError, match=r"second derivatives overflowed float32 at \d+ point"):
+        pw.sample(points, noise, hessian=True, device="cpu")
+    with pytest.raises(ValueError, match=r"^the curl's Jacobian: the second derivatives overflowed"):
+        pw.curl(points, noise, device="cpu")
+
+
+def test_a_warped_noise_is_not_refused_for_second_derivatives_float32_holds():
+    # The warp fields' gradients are fBm's (a few lattice units), not the worst fractal's: at 1e15 a
+    # warp of 16 was refused, though every Hessian is finite (at most ~2e34).
+    points = np.random.default_rng(2).random((2000, 3)) * 1e-15
+    _, _, hessians = pw.sample(points, pw.Noise(frequency=1e15, warp=16.0, octaves=2, seed=3), hessian=True,
+                               device="cpu")
+    assert np.isfinite(hessians).all()
 
 
 def test_a_lattice_overflow_from_the_offset_names_the_offset():
-    with pytest.raises(ValueError, match=r"Noise.offset .* times the highest octave's frequency \(10\) leaves"):
-        pw.Noise(offset=1e37, frequency=10.0)  # no point could ever be sampled
     with pytest.raises(ValueError, match=r"^points reach 4e\+37 shifted by the noise's offset 5e\+37: .*lower the "
                                          r"frequency or the offset$"):
         pw.sample(np.full((2, 3), 4e37), pw.Noise(offset=5e37), device="cpu")

@@ -276,7 +276,7 @@ def test_a_mask_of_python_numbers_works_as_without_reuse():
         _same(pw.displace((v, f), NOISE, device="cpu", mask=mask), want)
 
 
-def test_max_triangles_is_read_only_with_target_edge_length(count_preparations):
+def test_max_triangles_is_checked_always_but_read_only_with_target_edge_length(count_preparations):
     v, f = icosphere(3)
     first = pw.displace((v, f), NOISE, device="cpu", max_triangles=3)  # checked, but no target_edge_length uses it
     _same(pw.displace((v, f), NOISE, device="cpu", max_triangles=10), first)

@@ -144,7 +144,7 @@ def _used_diagonal(loaded, diagonal: float) -> float:
     if used.all():
         return diagonal
     corners = vertices[used].astype(np.float64)
-    return float(np.linalg.norm(corners.max(axis=0) - corners.min(axis=0)))
+    return box_diagonal(corners.min(axis=0), corners.max(axis=0))
 
 
 def _triangles(loaded):
