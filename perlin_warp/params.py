@@ -316,11 +316,13 @@ class Noise:
 
     @property
     def hessian_bound(self) -> float:
-        """An upper bound of the kernels' summed Hessian (per unit length squared), for float32's range.
+        """The kernels' summed Hessian at most (per unit length squared), for float32's range.
 
         ``HESSIAN_BOUNDS[basis, fractal] * sum_k gain^k (frequency lacunarity^k)^2``;
         with a domain warp ``w(x)`` (fBm fields of the same basis), the chain
-        rule's ``J^T H J + sum_i g_i H_w,i`` bounded term by term.
+        rule's ``J^T H J + sum_i g_i H_w,i`` bounded term by term. A bound for
+        fBm and turbulence; for ridged and eroded octaves, which compound, an
+        estimate (host results are checked as well).
         """
         def summed(octaves, per_octave, power):
             return per_octave * sum(self.gain**k * (self.frequency * self.lacunarity**k) ** power

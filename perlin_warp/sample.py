@@ -189,17 +189,18 @@ def check_second_derivatives(values, what: str) -> None:
     """ValueError when host 3x3 second derivatives came out non-finite (float32 overflow; a wp.array is not read).
 
     The points were finite and inside the lattice's range, and the checks
-    before the launch bound every sum but the ridged fractal's (each
-    octave's weight carries the last one's Hessian: perlin_warp.params.HESSIAN_BOUNDS):
-    a NaN or inf here can only be an overflow, which is refused, not returned.
+    before the launch bound every sum but the ridged and eroded fractals'
+    (each octave's weight or damping carries the earlier ones' Hessians:
+    perlin_warp.params.HESSIAN_BOUNDS): a NaN or inf here can only be an
+    overflow, which is refused, not returned.
     """
     if isinstance(values, wp.array):
         return
     bad = int(np.count_nonzero(~np.isfinite(values.reshape(-1, 9)).all(axis=1)))  # (trailing (3, 3) per point)
     if not bad:
         return
-    raise ValueError(f"{what}: the second derivatives overflowed float32 at {bad} point(s) (a ridged noise's octaves "
-                     "compound them): lower the frequency, the octaves, the gain or the lacunarity")
+    raise ValueError(f"{what}: the second derivatives overflowed float32 at {bad} point(s) (ridged and eroded "
+                     "octaves compound them): lower the frequency, the octaves, the gain or the lacunarity")
 
 
 def evaluate_at_points(points, device, columns: list, launch, noise: Noise | None = None) -> tuple:
