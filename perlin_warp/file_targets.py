@@ -12,6 +12,14 @@ MAX_LINKS = 40
 _SAME_FORMAT = {".jpeg": ".jpg"}
 
 
+class NotAFileError(ValueError):
+    """The target exists and is not a regular file (renaming over it would replace the node itself)."""
+
+
+class OtherFormatError(ValueError):
+    """A link names a file of another extension than its own."""
+
+
 def replaced_file(path) -> str:
     """The file a write to ``path`` replaces: the one a symbolic link names (followed to its end), else ``path``.
 
@@ -46,15 +54,16 @@ def checked_target(path, what: str = "output") -> str:
     A target that exists and is not a regular file (a device, a pipe, a
     folder: renaming over it would replace the node itself), and a link to a
     file of another extension (``shot.png`` naming ``pic.jpg`` would get PNG
-    bytes under a JPEG name) are refused.
+    bytes under a JPEG name) are refused: :class:`NotAFileError` and
+    :class:`OtherFormatError`, both ValueErrors.
     """
     path = os.fspath(path)
     target = replaced_file(path)
     named = f"{what} {path!r}" if target == path else f"{what} {path!r} (a link to {target!r})"
     if os.path.exists(target) and not os.path.isfile(target):
-        raise ValueError(f"{named} is not a regular file (a folder, device, pipe or socket); name a file")
+        raise NotAFileError(f"{named} is not a regular file (a folder, device, pipe or socket); name a file")
     if target != path and _format(target) != _format(path):
-        raise ValueError(f"{named} names a file of another format; name the file itself")
+        raise OtherFormatError(f"{named} names a file of another format; name the file itself")
     return target
 
 

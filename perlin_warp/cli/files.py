@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..file_targets import checked_target, replaced_file, same_file
+from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file
 from .errors import CliError, UsageError, raise_if_signalled
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -82,15 +82,14 @@ def check_output(path: str, input_path: str | None, force: bool, mesh: bool = Tr
         raise CliError(f"cannot write to output directory {directory!r}: permission denied")
     if os.path.isdir(target):
         raise CliError(f"{named} is a directory")
-    if os.path.exists(target) and not os.path.isfile(target):
+    try:
+        checked_target(path)
+    except NotAFileError:
         # The output replaces a file by renaming a finished one over it: that would swap out a device node
         # or a pipe (when run as root), not write into it.
-        raise CliError(f"{named} is not a regular file (a device, pipe or socket); name a file")
-    if target != path:
-        try:
-            checked_target(path)
-        except ValueError as exc:
-            raise UsageError(str(exc)) from None
+        raise CliError(f"{named} is not a regular file (a device, pipe or socket); name a file") from None
+    except OtherFormatError as exc:  # (a usage error: another name fixes it)
+        raise UsageError(str(exc)) from None
     if input_path is not None and os.path.exists(target) and os.path.samefile(target, input_path) and not force:
         raise UsageError(f"{named} is the input file; refusing to overwrite it (use --force)")
     for name, other in others:
