@@ -118,11 +118,15 @@ def _direction(direction):
             return "constant", _AXES[key]
         raise ValueError(f"direction = {direction!r} is invalid: must be 'normal', 'x', 'y', 'z', 'vector', 'curl' or a 3-vector")
     try:
-        d = np.asarray(direction, dtype=np.float64).reshape(-1)
+        given = np.asarray(direction)
+        # True is no direction component, though numpy would convert it (alone or among numbers)
+        has_bool = given.dtype.kind == "b" or (isinstance(direction, (list, tuple))
+                                               and any(isinstance(c, (bool, np.bool_)) for c in direction))
+        d = np.zeros(0) if has_bool or given.dtype.kind not in "iuf" else given.astype(np.float64).reshape(-1)
     except (TypeError, ValueError):
         d = np.zeros(0)
     if d.shape != (3,) or not np.isfinite(d).all() or not np.abs(d).max() > 0:
-        raise ValueError(f"direction = {direction!r} is invalid: a direction vector must be 3 finite numbers, not all 0")
+        raise ValueError(f"direction = {direction!r} is invalid: a direction vector must be 3 finite numbers (not bools), not all 0")
     d = d / np.abs(d).max()  # first: the norm of (1e200, 1e200, 0) overflows, that of (1e-200, 0, 0) underflows
     return "constant", tuple(d / np.linalg.norm(d))
 
@@ -347,7 +351,7 @@ def check_prepared_options(mesh: PreparedMesh, weld, weighting, subdivide, targe
     given = [
         ("weld", weld, mesh.weld, not weld and mesh.weld),
         ("weighting", weighting, mesh.weighting, weighting not in (None, mesh.weighting)),
-        ("subdivide", subdivide, None if by_edge else mesh.levels, bool(subdivide) and (by_edge or subdivide != mesh.levels)),
+        ("subdivide", subdivide, mesh.levels, bool(subdivide) and subdivide != mesh.levels),
         ("target_edge_length", target_edge_length, mesh.target_edge_length,
          target_edge_length is not None and target_edge_length != mesh.target_edge_length),
         # (read only with a target edge length, as prepare() reads it)
@@ -355,6 +359,11 @@ def check_prepared_options(mesh: PreparedMesh, weld, weighting, subdivide, targe
          by_edge and max_triangles != DEFAULT_MAX_TRIANGLES and max_triangles != mesh.max_triangles),
         ("crease_angle", crease_angle, mesh.crease_angle, crease_angle not in (None, mesh.crease_angle)),
     ]
+    if by_edge and subdivide:
+        raise ValueError(f"subdivide={subdivide!r} cannot be given for a mesh prepared with target_edge_length="
+                         f"{mesh.target_edge_length!r} (its {mesh.levels} levels came from the edge length): weld, "
+                         "weighting, subdivide, target_edge_length, max_triangles and crease_angle are fixed by "
+                         "prepare(); pass them there")
     for name, value, prepared, differs in given:
         if differs:
             raise ValueError(f"{name}={value!r} differs from the prepared mesh's {prepared!r}: weld, weighting, "

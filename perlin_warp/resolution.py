@@ -91,6 +91,8 @@ def resolution_summary(angles) -> dict:
     Parameters
     ----------
     angles : (n,) array-like of degrees
+        Numbers in [0, 180]; entries of a masked array that are masked are
+        left out. Booleans, scalars and 2-D arrays are refused.
 
     Returns
     -------
@@ -108,13 +110,16 @@ def resolution_summary(angles) -> dict:
       (long thin triangles, the finest octaves, folds where the displacement
       turns the surface over).
     """
+    if isinstance(angles, np.ma.MaskedArray):
+        angles = angles.compressed()  # (np.asarray would read the masked entries too)
     try:
-        if angles is None:
-            raise TypeError
-        angles = np.asarray(angles, dtype=np.float64).reshape(-1)
-    except (TypeError, ValueError):
-        raise ValueError(f"angles must be numbers (degrees), as normal_disagreement() returns, got {type(angles).__name__}"
-                         ) from None
+        given = np.asarray(angles)
+    except ValueError:  # (ragged lists)
+        given = np.asarray(None)
+    if angles is None or given.dtype.kind not in "iuf" or given.ndim != 1:
+        raise ValueError("angles must be a 1-D array of numbers (degrees), as normal_disagreement() returns, got "
+                         f"{type(angles).__name__} of shape {given.shape} and type {given.dtype}")
+    angles = given.astype(np.float64)
     outside = ~((angles >= 0.0) & (angles <= 180.0))  # (NaN too)
     if outside.any():
         raise ValueError(f"angles must be degrees in [0, 180], as normal_disagreement() returns: "

@@ -297,7 +297,10 @@ def test_a_prepared_mesh_takes_its_own_options_again_and_refuses_others_by_name(
     by_edge = pw.prepare((vertices, faces), target_edge_length=edge / 3, max_triangles=10**6, device="cpu")
     with pytest.raises(ValueError, match="max_triangles=100 differs from the prepared mesh's 1000000"):
         pw.displace(by_edge, NOISE, max_triangles=100)
-    with pytest.raises(ValueError, match=r"subdivide=2 differs"):  # (prepare() takes one or the other, not both)
+    # (prepare() takes one or the other, not both)
+    with pytest.raises(ValueError, match=rf"^subdivide={by_edge.levels} cannot be given for a mesh prepared with "
+                                         rf"target_edge_length=.* \(its {by_edge.levels} levels came from the edge "
+                                         "length\).*fixed by prepare"):
         pw.displace(by_edge, NOISE, subdivide=by_edge.levels)
 
 

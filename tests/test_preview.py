@@ -85,10 +85,15 @@ def test_resolution_summary():
     assert summary["over_5deg"] == 0.25
     np.testing.assert_allclose(summary["p95"], np.percentile([0, 1, 2, 10], 95))
     assert np.isnan(resolution_summary([])["median"])
+    # masked entries are left out (np.asarray alone would read them): the same as the unmasked ones alone
+    masked = np.ma.array([0.0, 1.0, 170.0, 2.0, 10.0], mask=[0, 0, 1, 0, 0])
+    assert resolution_summary(masked) == summary
 
 
 @pytest.mark.parametrize("angles, message", [
-    (None, "must be numbers"), (["a"], "must be numbers"),
+    (None, "must be a 1-D array of numbers"), (["a"], "must be a 1-D array of numbers"),
+    ([True, False], "type bool"), (3.0, r"shape \(\)"), (np.ones((2, 2)), r"shape \(2, 2\)"),
+    ([[1.0, 2.0], [3.0]], "must be a 1-D array of numbers"),
     ([np.nan, 1.0], r"in \[0, 180\].*1 are not \(first: nan\)"), ([-30.0, 400.0], r"2 are not \(first: -30\)"),
 ])
 def test_resolution_summary_refuses_what_no_angle_is(angles, message):
