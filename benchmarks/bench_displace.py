@@ -215,6 +215,19 @@ def bench_device(device: str, n_vertices: int, repeat: int, trimesh_vertices: in
         wp.set_mempool_release_threshold(device, 0)
     upload_s = timed(upload, device, repeat)
     download_s = timed(lambda: (out.vertices.numpy(), out.normals.numpy()), device, repeat)
+    # What a host result gets (perlin_warp._pool.host_array): reused pageable buffers, or reused pinned ones.
+    from perlin_warp import _pool
+
+    def pooled_download(pinned):
+        default = _pool.PINNED_DOWNLOADS
+        _pool.PINNED_DOWNLOADS = pinned
+        try:
+            return timed(lambda: (_pool.host_array(out.vertices), _pool.host_array(out.normals)), device, repeat)
+        finally:
+            _pool.PINNED_DOWNLOADS = default
+
+    reused_download_s = pooled_download(False) if dev.is_cuda else float("nan")
+    pinned_download_s = pooled_download(True) if dev.is_cuda else float("nan")
     floor_bytes = BYTES_PER_VERTEX * n / bandwidth
 
     rows = [
@@ -237,6 +250,8 @@ def bench_device(device: str, n_vertices: int, repeat: int, trimesh_vertices: in
         ("displace from raw wp.arrays (prepare included)", full_s),
         ("host -> device: vertices + faces", upload_s),
         ("device -> host: vertices + normals", download_s),
+        ("  the same into reused host memory (a host result's)", reused_download_s),
+        ("  the same into reused pinned host memory", pinned_download_s),
     ]
     table(f"{device} ({dev.name}), torus of {n:,} vertices, {len(faces):,} triangles, device-resident", rows, n)
     if trimesh_vertices:
@@ -281,6 +296,15 @@ def bench_trimesh(device: str, n_vertices: int, repeat: int):
             ]
         finally:
             meshes.CHECK_ON_DEVICE = default
+    if wp.get_device(device).is_cuda:
+        from perlin_warp import _pool
+
+        _pool.PINNED_DOWNLOADS = True  # (perlin_warp._pool: results copied into page-locked buffers)
+        try:
+            rows.append(("  the same, results read back into pinned memory",
+                         timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat, first)))
+        finally:
+            _pool.PINNED_DOWNLOADS = False
     table(f"{device}, trimesh torus of {len(vertices):,} vertices, host mesh in -> host mesh out", rows, len(vertices))
 
 

@@ -51,10 +51,15 @@ def _limit_from_environment() -> int:
 
 limit_bytes = _limit_from_environment()
 POISON: int | None = None
+# CUDA results copied into page-locked host buffers (kept in the pool like the others) instead of
+# pageable ones: the driver then copies straight into them, without its own staging. Off until
+# timed on a GPU host (benchmarks/bench_displace.py device prints both).
+PINNED_DOWNLOADS = False
 
 _lock = threading.Lock()
-_idle: dict[int, list[wp.array]] = {}  # size class -> buffers, the most recently returned last
-_idle_order: collections.OrderedDict = collections.OrderedDict()  # id(buffer) -> size, oldest first
+# (size class, pinned) -> buffers, the most recently returned last
+_idle: dict[tuple[int, bool], list[wp.array]] = {}
+_idle_order: collections.OrderedDict = collections.OrderedDict()  # id(buffer) -> (size, pinned), oldest first
 _idle_bytes = 0
 # Buffers whose array is gone, not yet filed under _idle. A finalizer runs wherever the garbage
 # collector does, maybe inside this module's own locked code: it only appends here (no lock).
@@ -75,34 +80,35 @@ def _file_returned() -> None:
     global _idle_bytes
     limit = limit_bytes  # once: another thread may change it meanwhile
     while _returned:
-        size, buffer = _returned.popleft()
+        key, buffer = _returned.popleft()
+        size = key[0]
         if size > limit:
             continue  # dropped: Warp frees it
         while _idle_order and _idle_bytes + size > limit:
-            oldest, oldest_size = _idle_order.popitem(last=False)
-            kept = _idle[oldest_size]
+            oldest, oldest_key = _idle_order.popitem(last=False)
+            kept = _idle[oldest_key]
             kept.pop(next(i for i, b in enumerate(kept) if id(b) == oldest))
-            _idle_bytes -= oldest_size
-        _idle.setdefault(size, []).append(buffer)
-        _idle_order[id(buffer)] = size
+            _idle_bytes -= oldest_key[0]
+        _idle.setdefault(key, []).append(buffer)
+        _idle_order[id(buffer)] = key
         _idle_bytes += size
 
 
-def _take(size: int) -> wp.array | None:
+def _take(key: tuple[int, bool]) -> wp.array | None:
     global _idle_bytes
     with _lock:
         _file_returned()
-        buffers = _idle.get(size)
+        buffers = _idle.get(key)
         if not buffers:
             return None
         buffer = buffers.pop()
         del _idle_order[id(buffer)]
-        _idle_bytes -= size
+        _idle_bytes -= key[0]
         return buffer
 
 
-def _give_back(size: int, buffer: wp.array) -> None:
-    _returned.append((size, buffer))
+def _give_back(key: tuple[int, bool], buffer: wp.array) -> None:
+    _returned.append((key, buffer))
     # Filed now unless the lock is taken (by another thread, or by this one when the collector runs
     # inside the pool's own code): then the next use files it. Never waits, so it cannot deadlock.
     if _lock.acquire(blocking=False):
@@ -112,25 +118,30 @@ def _give_back(size: int, buffer: wp.array) -> None:
             _lock.release()
 
 
-def empty(shape, dtype, device) -> wp.array:
-    """``wp.empty(shape, dtype=dtype, device=device)``, from reused memory on the CPU (see the module docstring)."""
+def empty(shape, dtype, device, pinned: bool = False) -> wp.array:
+    """``wp.empty(shape, dtype=dtype, device=device, pinned=pinned)``, from reused memory on the CPU (see the module docstring).
+
+    ``pinned`` (page-locked host memory, for copies from and to a CUDA
+    device; only where CUDA is available) buffers are kept apart from the others.
+    """
     device = wp.get_device(device)
     shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
     nbytes = int(np.prod(shape, dtype=np.int64)) * wp.types.type_size_in_bytes(dtype)
     if not device.is_cpu or nbytes < _MIN_BYTES or limit_bytes <= 0:
-        return wp.empty(shape, dtype=dtype, device=device)
-    size = _size_class(nbytes)
-    buffer = _take(size)
+        return wp.empty(shape, dtype=dtype, device=device, pinned=pinned and device.is_cpu)
+    key = (_size_class(nbytes), bool(pinned))
+    size = key[0]
+    buffer = _take(key)
     if buffer is None:
         # Warp's own allocation (64-byte aligned): numpy's asks the kernel for huge pages, whose
         # first touch took 4-600 ms for 48 MB on this VM, against a steady 20 ms.
         # In 8-byte words: a Warp array has fewer than 2^31 elements, so bytes would cap buffers at 2 GiB.
-        buffer = wp.empty(size // 8, dtype=wp.int64, device=device)
+        buffer = wp.empty(size // 8, dtype=wp.int64, device=device, pinned=key[1])
     elif POISON is not None:
         buffer.fill_(int.from_bytes(bytes([POISON]) * 8, "little", signed=True))
-    array = wp.array(ptr=buffer.ptr, dtype=dtype, shape=shape, device=device)
+    array = wp.array(ptr=buffer.ptr, dtype=dtype, shape=shape, device=device, pinned=key[1])
     # The buffer comes back when the array (and so every view of it) is gone.
-    weakref.finalize(array, _give_back, size, buffer).atexit = False
+    weakref.finalize(array, _give_back, key, buffer).atexit = False
     return array
 
 
@@ -164,11 +175,12 @@ def host_array(array: wp.array) -> np.ndarray:
 
     What ``array.numpy()`` gives, except that a CUDA result lands in pages
     already touched (on the 2-core dev VM the first touch of a fresh 48 MB
-    numpy array took 4-600 ms, reused memory 2 ms). Complete when this returns.
+    numpy array took 4-600 ms, reused memory 2 ms); in page-locked ones
+    when :data:`PINNED_DOWNLOADS` is set. Complete when this returns.
     """
     if array.device.is_cpu or not array.is_contiguous:
         return array.numpy()
-    host = empty(array.shape, array.dtype, wp.get_device("cpu"))
+    host = empty(array.shape, array.dtype, wp.get_device("cpu"), pinned=PINNED_DOWNLOADS)
     wp.copy(host, array)
     wp.synchronize_stream(wp.get_stream(array.device))
     return host.numpy()

@@ -184,3 +184,24 @@ def test_the_weld_table_stays_within_warps_array_limit():
 
     points = wp.zeros(3, dtype=wp.vec3, device="cpu")
     assert weld.table_weld_map(points, slot_bits=31) is None  # 2^31 slots: the sort's turn
+
+
+@pytest.mark.skipif(not wp.is_cuda_available(), reason="pinned host memory needs CUDA")
+def test_pinned_buffers_are_kept_apart_and_downloads_into_them_read_the_same(empty_pool, monkeypatch):
+    pinned = _pool.empty(1 << 20, dtype=float, device="cpu", pinned=True)
+    assert pinned.pinned
+    ptr = pinned.ptr
+    del pinned
+    pageable = _pool.empty(1 << 20, dtype=float, device="cpu")  # same size class: not the pinned buffer
+    assert pageable.ptr != ptr and not pageable.pinned
+    again = _pool.empty(1 << 20, dtype=float, device="cpu", pinned=True)
+    assert again.ptr == ptr and again.pinned
+    del again
+    values = np.random.default_rng(0).random((1 << 18, 3)).astype(np.float32)
+    on_device = wp.array(values, dtype=wp.vec3, device="cuda:0")
+    monkeypatch.setattr(_pool, "PINNED_DOWNLOADS", True)
+    first = _pool.host_array(on_device)
+    np.testing.assert_array_equal(first, values)
+    del first
+    second = _pool.host_array(on_device)  # the same pinned buffer again, overwritten
+    np.testing.assert_array_equal(second, values)
