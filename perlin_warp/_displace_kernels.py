@@ -44,10 +44,9 @@ Kernels are built per fractal type and hash kind, and per normals mode
 
 from __future__ import annotations
 
-import functools
-
 import warp as wp
 
+from . import _once
 from ._launch import configure_kernel_module
 from ._specialize import channel_functions, field_functions, specialized_module
 from .fractal import NoiseParams, curl_jacobian_of_hessians, curl_of_gradients
@@ -116,7 +115,7 @@ def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitud
     return _unit_or((m11 * m22 - m12 * m12) * n - wx * e1 - wy * e2, n)
 
 
-@functools.cache
+@_once.cache
 def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, masked: bool = False,
                      jacobian: bool = False) -> tuple:
     """``(along_normals, along_direction, vector)`` kernels for fractal ``kind`` and hash ``seeded``.
@@ -288,7 +287,7 @@ def add_offsets(
     points_out[i] = points_in[i] + offsets_in[i]
 
 
-@functools.cache
+@_once.cache
 def displace_curl_kernel(kind, analytic: bool, masked: bool = False, jacobian: bool = False):
     """The kernel displacing by curl noise, ``p' = p + A (curl(p) - midlevel)``, for field kind ``kind``.
 

@@ -18,11 +18,11 @@ everything at run time (kept to measure what specialisation buys, in
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import warp as wp
 
+from . import _once
 from ._launch import configure_kernel_module
 from . import fractal as _fractal
 from .fractal import channel_seed
@@ -82,7 +82,7 @@ def _variant(kind: FieldKind):
     return _variant_functions(kind.basis, kind.fractal == int(EROSION), kind.warped)
 
 
-@functools.cache
+@_once.cache
 def field_functions(kind: FieldKind | None, seeded: int | None) -> tuple:
     """``(value, value_and_gradient)``: ``@wp.func`` of ``(x, prm)`` for this specialisation.
 
@@ -110,7 +110,7 @@ def field_functions(kind: FieldKind | None, seeded: int | None) -> tuple:
     return field, field_gradient
 
 
-@functools.cache
+@_once.cache
 def field_hessian_function(kind: FieldKind | None, seeded: int | None):
     """``@wp.func`` of ``(x, prm)`` returning ``(value, gradient, hessian)``, specialised as :func:`field_functions`."""
     if kind is None and seeded is None:
@@ -125,7 +125,7 @@ def field_hessian_function(kind: FieldKind | None, seeded: int | None):
     return field_hessian
 
 
-@functools.cache
+@_once.cache
 def channel_functions(kind: FieldKind) -> tuple:
     """``(gradient, hessian)``: ``@wp.func`` of ``(x, prm, channel)`` for channel ``channel`` of ``prm``'s noise.
 

@@ -12,17 +12,17 @@ erosion damping, the warp); only the loops differ. One kernel module per
 ``(octaves, basis, erosion, warp octaves)``.
 """
 
-import functools
 
 import warp as wp
 
+from . import _once
 from ._launch import kernel_module_options
 from .domain_warp import warp_seed
 from .octaves import FBM, PERLIN, SIMPLEX, NoiseParams, basis_functions, octave_contribution, octave_fade, octave_seed, octave_shift
 from .params import Noise
 
 
-@functools.cache
+@_once.cache
 def _unrolled_sum(octaves: int, basis: int, erosion: bool):
     """The octave sum of ``perlin_warp.octaves`` with ``octaves`` unrolled: ``(z, prm, kind, seeded, seed, active, normalization)``."""
     basis_value, basis_gradient = basis_functions(basis)[:2]
@@ -57,7 +57,7 @@ def _unrolled_sum(octaves: int, basis: int, erosion: bool):
     return unrolled
 
 
-@functools.cache
+@_once.cache
 def fractal_value_kernel(octaves: int, basis: int = int(PERLIN), erosion: bool = False, warp_octaves: int = 0):
     """A kernel ``(points_in, prm, values_out)`` computing the field with its loops unrolled.
 

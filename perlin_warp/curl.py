@@ -17,10 +17,9 @@ rounding of three subtractions.
 
 from __future__ import annotations
 
-import functools
-
 import warp as wp
 
+from . import _once
 from ._launch import Rows, launch_rows
 from ._noise_struct import noise_params
 from ._specialize import channel_functions, specialization, specialized_module
@@ -31,7 +30,7 @@ from ._float32_range import check_gradient_range
 from .sample import check_second_derivatives, evaluate_at_points
 
 
-@functools.cache
+@_once.cache
 def curl_kernels(kind, with_jacobian: bool):
     """The kernel ``(points_in, prm) -> vectors_out[, jacobians_out]`` for field kind ``kind``.
 

@@ -25,11 +25,11 @@ unwarped kernels (bit-identical to a noise that never had a warp).
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import warp as wp
 
+from . import _once
 from .noise import mix32
 from .octaves import BASIS_NAMES, FBM, NoiseParams, octave_sums
 
@@ -62,7 +62,7 @@ class WarpFunctions(NamedTuple):
     hessian: object
 
 
-@functools.cache
+@_once.cache
 def warp_functions(basis: int) -> WarpFunctions:
     """The domain warp of ``basis`` (PERLIN or SIMPLEX), built once."""
     sums = octave_sums(basis)

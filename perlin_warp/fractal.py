@@ -54,11 +54,11 @@ combination, built on first use) instead of reading them at run time.
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import warp as wp
 
+from . import _once
 from .domain_warp import rows, warp_functions
 from .octaves import (
     BASIS_NAMES,
@@ -125,7 +125,7 @@ def symmetrized(h: wp.mat33):
     return 0.5 * (h + wp.transpose(h))
 
 
-@functools.cache
+@_once.cache
 def field_functions(basis: int, erosion: bool, warped: bool) -> FieldFunctions:
     """The field of ``basis`` with (``erosion``) the erosion sum and (``warped``) the domain warp, built once."""
     sums = octave_sums(basis)
@@ -225,7 +225,7 @@ _RUN_TIME_NAMES = (
 )
 
 
-@functools.cache
+@_once.cache
 def _run_time_functions() -> dict:
     """The public run-time ``@wp.func`` (with their adjoints), built once."""
     _value = _dispatch(0)

@@ -72,11 +72,11 @@ separate functions because they need one more derivative per octave.
 
 from __future__ import annotations
 
-import functools
 from typing import NamedTuple
 
 import warp as wp
 
+from . import _once
 from .noise import mix32, perlin, perlin_gradient, perlin_hessian, perlin_third
 from .simplex import simplex, simplex_gradient, simplex_hessian, simplex_third
 
@@ -227,7 +227,7 @@ class OctaveSums(NamedTuple):
     erosion_hessian: object
 
 
-@functools.cache
+@_once.cache
 def octave_sums(basis: int) -> OctaveSums:
     """The octave sums of ``basis`` (PERLIN or SIMPLEX), built once (module docstring)."""
     basis_value, basis_gradient, basis_hessian, basis_third = basis_functions(basis)

@@ -2,11 +2,10 @@
 
 from __future__ import annotations
 
-import functools
-
 import numpy as np
 import warp as wp
 
+from . import _once
 from ._launch import Rows, launch_rows, resolve_device
 from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
@@ -18,7 +17,7 @@ from .params import FLOAT32_MAX, Noise, check_flag, check_hessian_frequencies, c
 # @wp.func versions (perlin_warp.fractal) from kernels of your own.
 
 
-@functools.cache
+@_once.cache
 def sample_kernels(kind, seeded: int | None) -> tuple:
     """``(values_kernel, values_gradients_kernel)`` specialised for field ``kind`` and hash ``seeded``.
 
@@ -58,7 +57,7 @@ def sample_kernels(kind, seeded: int | None) -> tuple:
     return sample_values, sample_values_gradients
 
 
-@functools.cache
+@_once.cache
 def sample_hessian_kernel(kind, seeded: int | None):
     """The kernel ``(points_in, prm) -> (values_out, gradients_out, hessians_out)`` for ``(kind, seeded)``.
 
