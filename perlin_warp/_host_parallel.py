@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._launch import _executor, cpu_threads
+from ._launch import _executor, cpu_threads, in_pool_thread
 
 # Below this a pass takes under a millisecond: splitting it costs more than it saves.
 MIN_PARALLEL_BYTES = 4 << 20
@@ -55,7 +55,7 @@ def side_by_side(calls) -> list:
     Every call is done before anything is raised; the first error is raised.
     """
     calls = list(calls)
-    if len(calls) < 2 or cpu_threads() == 1:
+    if len(calls) < 2 or cpu_threads() == 1 or in_pool_thread():
         results, errors = [], []
         for call in calls:
             try:
@@ -153,7 +153,7 @@ def digest(array: np.ndarray) -> int:
     if data.size <= MIN_PARALLEL_BYTES:
         return xxhash.xxh3_128_intdigest(data)
     blocks = [data[s:s + MIN_PARALLEL_BYTES] for s in range(0, data.size, MIN_PARALLEL_BYTES)]
-    if cpu_threads() == 1:
+    if cpu_threads() == 1 or in_pool_thread():
         return xxhash.xxh3_128_intdigest(b"".join(xxhash.xxh3_128_digest(b) for b in blocks))
     futures = [_executor().submit(xxhash.xxh3_128_digest, b) for b in blocks]
     return xxhash.xxh3_128_intdigest(b"".join(f.result() for f in futures))

@@ -337,10 +337,13 @@ def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, de
             before(t)
         wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device)
 
-    futures = [
-        _executor().submit(run, t, stop - start, _unwrap(inputs, start, stop), chunk_outputs(t, start, stop))
-        for t, (start, stop) in enumerate(zip(bounds[:-1], bounds[1:]))
-    ]
+    chunks = [(t, stop - start, _unwrap(inputs, start, stop), chunk_outputs(t, start, stop))
+              for t, (start, stop) in enumerate(zip(bounds[:-1], bounds[1:]))]
+    if in_pool_thread():  # (the same chunks one after another: see in_pool_thread)
+        for chunk in chunks:
+            run(*chunk)
+        return
+    futures = [_executor().submit(run, *chunk) for chunk in chunks]
     # Every chunk finishes before anything is returned or raised: a failed
     # chunk must not hand back outputs that other chunks are still writing.
     wait(futures)
@@ -396,15 +399,26 @@ def _restore_warp_log_level(saved) -> None:
 
 
 _initialised = False
+_init_lock = threading.Lock()
 
 
 def init_quietly() -> None:
-    """``wp.init()`` without Warp's banner (once; cheap afterwards)."""
+    """``wp.init()`` without Warp's banner (once, also from several threads at once; cheap afterwards).
+
+    Call it before anything else of Warp's on a path a process may take
+    first: Warp initialises itself on first use (``wp.get_device``,
+    ``wp.array``...) without a lock, so threads making a process's first
+    calls each built a runtime, and one's start marked every module changed
+    while another loaded one (a KeyError inside Warp).
+    """
     global _initialised
-    if not _initialised:
-        with quiet_warp():
-            wp.init()
-        _initialised = True
+    if _initialised:
+        return
+    with _init_lock:
+        if not _initialised:
+            with quiet_warp():
+                wp.init()
+            _initialised = True
 
 
 # Called as hook(device), once per device, when a launch of ours first waits for a compile for that
@@ -572,9 +586,27 @@ def launch(kernel, dim: int, inputs: list, outputs: list, device) -> None:
     wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device)
 
 
+_pool_thread = threading.local()
+
+
+def _mark_pool_thread() -> None:
+    _pool_thread.active = True
+
+
+def in_pool_thread() -> bool:
+    """Whether this thread is one of the launch pool's.
+
+    Work running there that splits itself over the pool again must run its
+    parts inline instead: waiting on parts queued behind itself deadlocks
+    once every pool thread waits so.
+    """
+    return getattr(_pool_thread, "active", False)
+
+
 def _executor() -> ThreadPoolExecutor:
     global _pool
     with _pool_lock:
         if _pool is None:
-            _pool = ThreadPoolExecutor(max_workers=cpu_threads(), thread_name_prefix="perlin_warp")
+            _pool = ThreadPoolExecutor(max_workers=cpu_threads(), thread_name_prefix="perlin_warp",
+                                       initializer=_mark_pool_thread)
         return _pool

@@ -124,6 +124,9 @@ def empty(shape, dtype, device, pinned: bool = False) -> wp.array:
     ``pinned`` (page-locked host memory, for copies from and to a CUDA
     device; only where CUDA is available) buffers are kept apart from the others.
     """
+    from ._launch import init_quietly  # (here: _launch imports this module)
+
+    init_quietly()  # (before wp.get_device, which starts Warp without a lock)
     device = wp.get_device(device)
     shape = (shape,) if isinstance(shape, (int, np.integer)) else tuple(shape)
     nbytes = int(np.prod(shape, dtype=np.int64)) * wp.types.type_size_in_bytes(dtype)
@@ -159,7 +162,7 @@ def host_empty(shape, dtype) -> np.ndarray:
         scalar = None
     if scalar is None:
         return np.empty(shape, dtype)
-    return empty(shape, scalar, wp.get_device("cpu")).numpy()
+    return empty(shape, scalar, "cpu").numpy()
 
 
 def host_copy(array: np.ndarray, dtype=None) -> np.ndarray:

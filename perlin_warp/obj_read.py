@@ -91,8 +91,9 @@ def read_obj(path) -> ObjFile:
     import warp as wp
 
     from . import _obj_kernels as K
-    from ._launch import Rows, launch_rows
+    from ._launch import Rows, init_quietly, launch_rows
 
+    init_quietly()  # (a read may be a process's first call into Warp, from several threads)
     device = wp.get_device("cpu")
     n_pieces = len(bounds) - 1
     groups = _groups(bounds)

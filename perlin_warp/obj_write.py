@@ -316,8 +316,9 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     import warp as wp
 
     from . import _obj_write_kernels as K
-    from ._launch import ROW_OFFSET, launch_rows
+    from ._launch import ROW_OFFSET, init_quietly, launch_rows
 
+    init_quietly()  # (a write may be a process's first call into Warp, from several threads)
     device = wp.get_device("cpu")
     layout = obj._layout
     eol = layout.eol
