@@ -237,13 +237,18 @@ def test_pooled_buffers_are_never_handed_to_two_threads(monkeypatch):
         _pool.release()
 
 
+def _small_launch_pool(monkeypatch, threads: int) -> None:
+    """A launch pool of ``threads`` threads for this test, and small meshes split into many chunks."""
+    monkeypatch.setattr(_launch, "cpu_threads", lambda: threads)
+    monkeypatch.setattr(_launch, "_MIN_ROWS_PER_THREAD", 256)
+    monkeypatch.setattr(_launch, "_pool", None)
+    monkeypatch.setattr(_host_parallel, "cpu_threads", lambda: threads)
+    monkeypatch.setattr(_host_parallel, "MIN_PARALLEL_BYTES", 1 << 16)
+
+
 def test_many_callers_on_the_launch_pool_finish_with_the_serial_bits(monkeypatch):
     # Many more chunks than pool threads, queued by many callers at once; every caller waits on its own.
-    monkeypatch.setattr(_launch, "cpu_threads", lambda: 3)
-    monkeypatch.setattr(_launch, "_MIN_ROWS_PER_THREAD", 256)
-    monkeypatch.setattr(_launch, "_pool", None)  # a pool of 3 threads for this test
-    monkeypatch.setattr(_host_parallel, "cpu_threads", lambda: 3)
-    monkeypatch.setattr(_host_parallel, "MIN_PARALLEL_BYTES", 1 << 16)
+    _small_launch_pool(monkeypatch, 3)
     sphere = icosphere(4)
     points = np.random.default_rng(6).uniform(-2.0, 2.0, (20_000, 3))
     table = np.random.default_rng(7).random((200_000, 3))
@@ -262,11 +267,7 @@ def test_many_callers_on_the_launch_pool_finish_with_the_serial_bits(monkeypatch
 def test_library_calls_made_on_the_launch_pools_own_threads_run_there_without_waiting_on_it(monkeypatch):
     # Every pool thread busy with a call that would split itself over the pool again: its parts run
     # inline there (they used to be queued behind the calls themselves, and wait forever).
-    monkeypatch.setattr(_launch, "cpu_threads", lambda: 2)
-    monkeypatch.setattr(_launch, "_MIN_ROWS_PER_THREAD", 256)
-    monkeypatch.setattr(_launch, "_pool", None)  # a pool of 2 threads for this test
-    monkeypatch.setattr(_host_parallel, "cpu_threads", lambda: 2)
-    monkeypatch.setattr(_host_parallel, "MIN_PARALLEL_BYTES", 1 << 16)
+    _small_launch_pool(monkeypatch, 2)
     points = np.random.default_rng(10).uniform(-2.0, 2.0, (20_000, 3))
     table = np.random.default_rng(11).random((100_000, 3))
     calls = {
