@@ -433,15 +433,31 @@ def _ensure_loaded(kernel, device) -> None:
     key = (kernel.module.name, str(device))
     if key in _loaded:
         return
-    with _load_lock:  # one load per module, also when several threads launch
+    with _load_lock:  # (held briefly: never over a compile or a wait, so other modules load meanwhile)
         if key in _loaded:
             return
-        ahead = _loading_ahead.pop(key, None)
-        if ahead is not None and not ahead.cancel():  # still queued: cancelled, and loaded below instead of waiting
-            if not ahead.done():
-                _announce(device)  # a compile started ahead is not finished: the command waits for it
+        ahead = _loading_ahead.get(key)
+        if ahead is not None and ahead.cancel():  # still queued: cancelled, and loaded below instead of waiting
+            del _loading_ahead[key]
+            ahead = None
+        module_lock = _module_locks.setdefault(key, threading.Lock())
+    if ahead is not None:
+        if not ahead.done():
+            _announce(device)  # a compile started ahead is not finished: the command waits for it
+        try:
             ahead.result()  # loaded by prefetch(); its build error, if any, is raised here, where it is needed
+        except BaseException:
+            with _load_lock:
+                if ahead.done() and _loading_ahead.get(key) is ahead:
+                    del _loading_ahead[key]  # (a build error: the next launch loads it itself)
+            raise
+        with _load_lock:
+            if _loading_ahead.get(key) is ahead:
+                del _loading_ahead[key]
             _loaded.add(key)
+        return
+    with module_lock:  # one load per module, also when several threads launch it
+        if key in _loaded:
             return
         announce = first_compile_hook is not None and str(device) not in _announced
         binary = _cache_path(kernel.module, device) if announce else None
@@ -457,12 +473,16 @@ def _ensure_loaded(kernel, device) -> None:
 
 def _announce(device) -> None:
     """The first-compile hook, once per device: the OBJ kernels build for the CPU, the rest maybe for CUDA."""
-    if first_compile_hook is not None and str(device) not in _announced:
+    with _load_lock:
+        if first_compile_hook is None or str(device) in _announced:
+            return
         _announced.add(str(device))
-        first_compile_hook(device)
+        hook = first_compile_hook
+    hook(device)
 
 
-_load_lock = threading.RLock()
+_load_lock = threading.RLock()  # over _loaded, _loading_ahead, _module_locks, _announced (never over a compile)
+_module_locks: dict = {}  # (module name, device) -> Lock held while that module loads
 # (module name, device) -> Future of its load started by prefetch(), until _ensure_loaded takes it.
 _loading_ahead: dict = {}
 _compile_queue: queue.SimpleQueue = queue.SimpleQueue()

@@ -118,6 +118,40 @@ def test_a_launch_that_waits_for_a_compile_says_it_once(cold_cache, compiles, mo
     assert [str(d) for d in said] == ["cpu"]  # one line, once per device
 
 
+def test_a_module_loading_on_one_thread_holds_up_only_launches_of_that_module(cold_cache, compiles, monkeypatch):
+    import threading
+
+    slow, other = _module_kernels("slow"), _module_kernels("other")
+    release, loading, slow_loaded = threading.Event(), threading.Event(), threading.Event()
+    real_load = wp.load_module
+
+    def load_module(module, *args, **kwargs):
+        if module is not slow.module:
+            return real_load(module, *args, **kwargs)
+        loading.set()
+        release.wait(timeout=20)  # (a long compile, until the other module is done)
+        loaded = real_load(module, *args, **kwargs)
+        slow_loaded.set()
+        return loaded
+
+    monkeypatch.setattr(wp, "load_module", load_module)
+    results = {}
+    threads = [threading.Thread(target=lambda k=k: results.setdefault(k, _run(slow))) for k in range(2)]
+    threads[0].start()
+    assert loading.wait(timeout=60)
+    threads[1].start()  # the same module: waits for the first thread's load, never builds it again
+    np.testing.assert_array_equal(_run(other), np.arange(5) * 3.0)  # meanwhile, another module loads
+    slow_still_loading = not slow_loaded.is_set()
+    release.set()
+    for t in threads:
+        t.join(timeout=120)
+    assert slow_still_loading, "the other module's launch waited for the slow module's load"
+    assert all(not t.is_alive() for t in threads)
+    for k in range(2):
+        np.testing.assert_array_equal(results[k], np.arange(5) * 3.0)
+    assert len(compiles[slow.module.name]) == 1 and len(compiles[other.module.name]) == 1
+
+
 def test_a_build_error_in_a_module_loaded_ahead_is_raised_where_it_is_launched(cold_cache, compiles):
     @wp.kernel(module="perlin_warp_test_prefetch_broken")
     def broken(values: wp.array(dtype=float), factor: float, out: wp.array(dtype=float)):
