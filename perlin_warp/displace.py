@@ -325,7 +325,7 @@ def _prepared(mesh, weld, weighting, subdivide, target_edge_length, max_triangle
             raise ValueError(f"device={str(device)!r} differs from the prepared mesh's device {str(mesh.device)!r}")
         check_source_unchanged(mesh.mesh)
         return mesh, None
-    # The last preparation of the same host arrays is reused (perlin_warp.prepare_cache).
+    # A kept preparation of the same host arrays is reused (perlin_warp.prepare_cache).
     return prepare_cache.prepare_reusing(
         mesh,
         weld=weld,

@@ -1,12 +1,12 @@
-"""The last preparation of host arrays, kept while the same arrays come back.
+"""The last preparations of host arrays, kept while the same arrays come back.
 
 ``displace(mesh, noise)`` on a mesh that is not a :class:`PreparedMesh`
 prepares it first (weld, base normals, curvature: about three quarters of a
 one-octave call on 655k vertices). Calling it again on the same mesh with
 other noise (a slider, a seed sweep, augmenting one mesh many ways) would
 redo all of that; Blender's Displace modifier likewise keeps its base mesh's
-normals between evaluations. This module keeps the last preparation and
-reuses it when a call reads the same arrays with the same options.
+normals between evaluations. This module keeps the last few preparations
+and reuses one when a call reads the same arrays with the same options.
 
 Contract
 --------
@@ -26,16 +26,21 @@ Contract
 * Kept for host input (numpy, trimesh, pyvista) without subdivision or
   creases; Warp input, subdivided and creased meshes are prepared each call
   (use :func:`perlin_warp.prepare` to keep those).
-* One preparation at a time, at most :data:`max_bytes` of arrays (on its
-  device: GPU memory for CUDA runs; 42.6 MB for a 655k-vertex mesh with its
-  curvature); :func:`clear` or ``perlin_warp.release_pooled_memory()`` lets
-  it go, and a new mesh replaces it (the old one is dropped before the new
-  one is made). Thread-safe: threads on different meshes take turns at the
-  one place, each still getting its own correct preparation.
+* At most :data:`max_entries` preparations (4; so that threads, or calls
+  alternating between a few meshes, each find theirs) and at most
+  :data:`max_bytes` of arrays in all (on their devices: GPU memory for CUDA
+  runs; 42.6 MB for a 655k-vertex mesh with its curvature). The least
+  recently used go first, and before a new mesh is prepared, as many go as
+  its arrays need room (an estimate from its sizes): the memory of the old
+  ones and the new one never adds up past the limit (beyond the estimate's
+  error). ``max_entries = 1`` keeps one at a time. :func:`clear` or
+  ``perlin_warp.release_pooled_memory()`` lets them go. Thread-safe, each
+  thread getting its own correct preparation.
 """
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import threading
 
@@ -44,12 +49,15 @@ import warp as wp
 
 from . import _host_parallel
 
-# The largest preparation kept, in bytes of its arrays (a 655k-vertex mesh takes 42.6 MB, so 10M ~650 MB).
-# 0 turns the reuse off.
+# The kept preparations' arrays, in bytes, all together (a 655k-vertex mesh takes 42.6 MB, so 10M
+# ~650 MB). 0 turns the reuse off.
 max_bytes = 1 << 30
+# How many preparations are kept at most (the least recently used dropped first). 0 turns the reuse off.
+max_entries = 4
 
 _lock = threading.Lock()
-_kept: tuple | None = None  # (key, PreparedMesh with its host parts removed)
+# key -> PreparedMesh with its host parts removed, the least recently used first
+_kept: collections.OrderedDict = collections.OrderedDict()
 
 
 def _limit() -> float:
@@ -61,17 +69,45 @@ def _limit() -> float:
     return limit
 
 
+def _entries() -> int:
+    """:data:`max_entries` as set; ValueError naming it when it is not a whole number >= 0."""
+    limit = max_entries
+    if isinstance(limit, bool) or not isinstance(limit, (int, np.integer)) or not limit >= 0:
+        raise ValueError(f"perlin_warp.prepare_cache.max_entries = {limit!r} is invalid: must be a whole number "
+                         ">= 0 (0 turns the reuse off)")
+    return int(limit)
+
+
 def clear() -> None:
-    """Forget the kept preparation (its arrays go back to the memory pool)."""
-    global _kept
+    """Forget the kept preparations (their arrays go back to the memory pool)."""
     with _lock:
-        _kept = None
+        _kept.clear()
 
 
 def kept_bytes() -> int:
-    """Bytes of arrays held by the kept preparation (0 when none)."""
+    """Bytes of arrays held by the kept preparations (0 when none)."""
     with _lock:
-        return 0 if _kept is None else _nbytes(_kept[1])
+        return sum(_nbytes(p) for p in _kept.values())
+
+
+def kept_count() -> int:
+    """How many preparations are kept."""
+    with _lock:
+        return len(_kept)
+
+
+def _make_room(count: int, nbytes: float, keep_key=None) -> None:
+    """Drop the least recently used until ``count`` more entries of ``nbytes`` fit both limits (``_lock`` held).
+
+    ``keep_key``: an entry that stays (the one being grown).
+    """
+    entries, limit = _entries(), _limit()
+    total = sum(_nbytes(p) for p in _kept.values())
+    for key in list(_kept):
+        if len(_kept) + count <= entries and total + nbytes <= limit:
+            return
+        if key != keep_key:
+            total -= _nbytes(_kept.pop(key))
 
 
 def _digest(array) -> tuple:
@@ -101,10 +137,10 @@ def _settings() -> tuple:
 
 def key_of(info, mask, options: tuple, device) -> tuple | None:
     """The reuse key of a host input read by ``read_mesh(..., check_values=False)``; None: not reusable."""
-    if _limit() <= 0 or info.kind == "warp" or isinstance(info.normals, wp.array) or isinstance(mask, wp.array):
+    if _limit() <= 0 or _entries() == 0 or info.kind == "warp" or isinstance(info.normals, wp.array) or isinstance(mask, wp.array):
         return None
     # Too large to be kept (its points, normals, rep, validity flags and faces alone): not even hashed.
-    if info.n_vertices * 29 + len(info.triangles) * 12 > _limit():
+    if _least_bytes(info) > _limit():
         return None
     mask_part = None
     if mask is not None:
@@ -118,13 +154,19 @@ def key_of(info, mask, options: tuple, device) -> tuple | None:
     return tuple(parts) + options + _settings() + (str(device),)
 
 
+def _least_bytes(info) -> int:
+    """Bytes a preparation of ``info`` holds at least (points, normals, rep, validity flags, faces)."""
+    return info.n_vertices * 29 + len(info.triangles) * 12
+
+
 def reuse(key, info):
     """The kept preparation for ``key``, as a PreparedMesh of this call's ``info``; None if not kept."""
     with _lock:
-        kept = _kept if _kept is not None and _kept[0] == key else None
-    if kept is None:
+        prepared = _kept.get(key)
+        if prepared is not None:
+            _kept.move_to_end(key)  # (the most recently used)
+    if prepared is None:
         return None
-    prepared = kept[1]
     # This call's host arrays (equal to the kept ones' by digest) and our checked faces.
     own = dataclasses.replace(info, triangles=prepared.mesh.triangles, values_checked=True)
     return dataclasses.replace(prepared, mesh=own, vertices=info.vertices, triangle_face=info.triangle_face)
@@ -132,7 +174,6 @@ def reuse(key, info):
 
 def keep(key, prepared) -> None:
     """Keep ``prepared`` (made for ``key``) for later calls, if it qualifies and fits."""
-    global _kept
     if key is None or prepared.levels or prepared.crease is not None or _nbytes(prepared) > _limit():
         return
     info = prepared.mesh
@@ -142,26 +183,30 @@ def keep(key, prepared) -> None:
                                triangles=prepared.triangles)
     stripped = dataclasses.replace(prepared, mesh=bare, vertices=None, triangle_face=None)
     with _lock:
-        _kept = (key, stripped)
+        _kept.pop(key, None)  # (another thread's equal preparation: replaced)
+        _make_room(1, _nbytes(stripped))
+        _kept[key] = stripped
 
 
 def keep_computed(key, prepared) -> None:
     """Give the kept preparation for ``key`` what ``prepared`` computed on first use (curvature, mask gradient)."""
-    global _kept
     with _lock:
-        kept = _kept[1] if _kept is not None and _kept[0] == key else None
+        kept = _kept.get(key)
     if kept is None or not _adds_to(kept, prepared):
         return  # nothing new to publish (the usual reused call): no wait on the stream either
     _wait_for_stream(prepared.device)
     with _lock:
-        if _kept is None or _kept[0] != key:
+        kept = _kept.get(key)
+        if kept is None:
             return
-        kept = _kept[1]
         shape = kept._shape if kept._shape is not None else prepared._shape
         gradient = kept._mask_gradient if kept._mask_gradient is not None else prepared._mask_gradient
         grown = dataclasses.replace(kept, _shape=shape, _mask_gradient=gradient)
-        # Still within max_bytes with them, or not kept at all.
-        _kept = (key, grown) if _nbytes(grown) <= _limit() else None
+        if _nbytes(grown) > _limit():  # too large with them: not kept at all
+            del _kept[key]
+            return
+        _make_room(0, _nbytes(grown) - _nbytes(kept), keep_key=key)  # (older ones make way for them)
+        _kept[key] = grown
 
 
 def _wait_for_stream(device) -> None:
@@ -203,7 +248,8 @@ def prepare_reusing(mesh, *, weld: bool, weighting: str, subdivide: int, target_
         warn_if_unresolved(prepared.bounds_min, prepared.bounds_max, prepared.mean_edge_length)
         return prepared, key
     if key is not None:
-        clear()  # the kept preparation goes before the new one is made: one of them in memory, not two
+        with _lock:  # the oldest kept go before the new one is made, as many as it needs room
+            _make_room(1, _least_bytes(info))
     prepared = prepare_read(info, dev, weld=weld, weighting=weighting, subdivide=subdivide,
                             target_edge_length=target_edge_length, max_triangles=max_triangles, mask=mask,
                             crease_angle=crease_angle)

@@ -104,7 +104,8 @@ def test_the_preparation_and_its_curvature_are_made_once(tmp_path, counted):
     for seed in range(3):
         job(source, tmp_path / f"out{seed}.obj", True, seed=seed)
     assert counted["prepare"] == 1
-    assert prepare_cache._kept[1]._shape is not None  # the first job's curvature, kept for the others
+    (kept,) = prepare_cache._kept.values()  # (one input: one preparation)
+    assert kept._shape is not None  # the first job's curvature, kept for the others
 
 
 def test_other_formats_and_a_mask(tmp_path):

@@ -341,12 +341,12 @@ def test_only_a_call_that_computed_something_new_publishes_it(monkeypatch, devic
     monkeypatch.setattr(prepare_cache, "_wait_for_stream", lambda d: (waits.append(d), real_wait(d)))
     v, f = icosphere(3)
     pw.displace((v, f), NOISE, device=device)  # prepares, then computes and publishes the curvature
-    kept_after_first = prepare_cache._kept[1]
+    (kept_after_first,) = prepare_cache._kept.values()
     assert kept_after_first._shape is not None
     published_waits = len(waits)
     for noise in (OTHER_NOISE, NOISE):
         pw.displace((v, f), noise, device=device)
-    assert prepare_cache._kept[1] is kept_after_first  # not replaced by an equal copy
+    assert list(prepare_cache._kept.values()) == [kept_after_first]  # not replaced by an equal copy
     assert published_waits == 1 and len(waits) == 1  # the first call's curvature; none after
 
 
@@ -356,3 +356,65 @@ def test_a_bad_max_bytes_is_named_when_it_is_read(monkeypatch, value):
     v, f = icosphere(1)
     with pytest.raises(ValueError, match=r"prepare_cache.max_bytes = .* is invalid: must be a number of bytes >= 0"):
         pw.displace((v, f), NOISE, device="cpu")
+
+
+def test_calls_alternating_between_meshes_reuse_each_ones_preparation(count_preparations):
+    meshes = [icosphere(3), seamed(), icosphere(4)]
+    want = [_fresh(m, NOISE) for m in meshes]
+    count_preparations.clear()
+    for _ in range(3):
+        for mesh, expected in zip(meshes, want):
+            _same(pw.displace(mesh, NOISE, device="cpu"), expected)
+    assert len(count_preparations) == 3 and prepare_cache.kept_count() == 3
+
+
+def test_the_least_recently_used_preparation_goes_first(monkeypatch, count_preparations):
+    monkeypatch.setattr(prepare_cache, "max_entries", 2)
+    a, b, c = icosphere(2), icosphere(3), seamed()
+    for mesh in (a, b, a, c):  # c's preparation pushes out b's (a was used after it)
+        pw.displace(mesh, NOISE, device="cpu")
+    assert len(count_preparations) == 3
+    pw.displace(a, NOISE, device="cpu")
+    assert len(count_preparations) == 3
+    pw.displace(b, NOISE, device="cpu")
+    assert len(count_preparations) == 4 and prepare_cache.kept_count() == 2
+
+
+def test_max_entries_one_keeps_one_preparation_at_a_time(monkeypatch, count_preparations):
+    monkeypatch.setattr(prepare_cache, "max_entries", 1)
+    a, b = icosphere(3), seamed()
+    for mesh in (a, b, a, a):
+        pw.displace(mesh, NOISE, device="cpu")
+    assert len(count_preparations) == 3 and prepare_cache.kept_count() == 1
+
+
+def test_the_kept_preparations_stay_within_max_bytes_in_all(monkeypatch):
+    small, large = icosphere(3), icosphere(5)
+    pw.displace(large, NOISE, device="cpu", normals="geometric")
+    large_bytes = prepare_cache.kept_bytes()
+    prepare_cache.clear()
+    pw.displace(small, NOISE, device="cpu", normals="geometric")
+    small_bytes = prepare_cache.kept_bytes()
+    # Room for the large one, not for both: making it drops the small one first.
+    monkeypatch.setattr(prepare_cache, "max_bytes", large_bytes + small_bytes // 2)
+    pw.displace(large, NOISE, device="cpu", normals="geometric")
+    assert prepare_cache.kept_count() == 1 and prepare_cache.kept_bytes() == large_bytes
+    # Its curvature (12 bytes a vertex) does not fit beside it: the large one goes, none is kept.
+    pw.displace(large, NOISE, device="cpu")
+    assert prepare_cache.kept_bytes() == 0
+
+
+@pytest.mark.parametrize("value", ["x", None, -1, 2.0, True])
+def test_a_bad_max_entries_is_named_when_it_is_read(monkeypatch, value):
+    monkeypatch.setattr(pw.prepare_cache, "max_entries", value)
+    v, f = icosphere(1)
+    with pytest.raises(ValueError, match=r"prepare_cache.max_entries = .* is invalid: must be a whole number >= 0"):
+        pw.displace((v, f), NOISE, device="cpu")
+
+
+def test_max_entries_zero_keeps_nothing(monkeypatch, count_preparations):
+    monkeypatch.setattr(prepare_cache, "max_entries", 0)
+    v, f = icosphere(3)
+    for _ in range(2):
+        pw.displace((v, f), NOISE, device="cpu")
+    assert prepare_cache.kept_bytes() == 0 and len(count_preparations) == 2
