@@ -233,7 +233,7 @@ def _split(arg: Rows, start: int, stop: int) -> wp.array:
     return array[:, start:stop] if axis else array[start:stop]
 
 
-def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: int = _MIN_ROWS_PER_THREAD,
+def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: int | None = None,
                 chunks_per_thread: int = 1) -> None:
     """``wp.launch(kernel, n, ...)`` for a kernel whose thread ``i`` only touches row ``i``.
 
@@ -241,7 +241,7 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: i
     :data:`ROW_OFFSET` becomes the chunk's first row (for kernels that index
     whole arrays by ``wp.tid() + row_offset``); the others are passed
     unchanged. On the CPU the rows are split across cores, each core getting
-    at least ``min_rows`` rows (lower it for rows that are each a lot of
+    at least ``min_rows`` rows (default :data:`_MIN_ROWS_PER_THREAD`; lower it for rows that are each a lot of
     work); ``chunks_per_thread > 1`` cuts them finer, so that a core slowed
     by other work takes fewer chunks. On CUDA this is one ordinary launch. A
     thread may also write rows other than its own as long as no two threads
@@ -249,6 +249,7 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: i
     """
     if n == 0:
         return
+    min_rows = _MIN_ROWS_PER_THREAD if min_rows is None else min_rows
     threads = min(cpu_threads(), n // max(1, min_rows)) if device.is_cpu else 1
     if threads <= 1:
         launch(kernel, n, _unwrap(inputs, 0, n), _unwrap(outputs, 0, n), device)
@@ -433,7 +434,7 @@ def _ensure_loaded(kernel, device) -> None:
     key = (kernel.module.name, str(device))
     if key in _loaded:
         return
-    with _load_lock:  # (held briefly: never over a compile or a wait, so other modules load meanwhile)
+    with _load_lock:  # (never held over a compile or a wait for one, so other modules load meanwhile)
         if key in _loaded:
             return
         ahead = _loading_ahead.get(key)
@@ -441,6 +442,8 @@ def _ensure_loaded(kernel, device) -> None:
             del _loading_ahead[key]
             ahead = None
         module_lock = _module_locks.setdefault(key, threading.Lock())
+        if ahead is None:  # loaded below, by this thread or one before it: prefetch() leaves it alone
+            _loading_here[key] = _loading_here.get(key, 0) + 1
     if ahead is not None:
         if not ahead.done():
             _announce(device)  # a compile started ahead is not finished: the command waits for it
@@ -456,19 +459,27 @@ def _ensure_loaded(kernel, device) -> None:
                 del _loading_ahead[key]
             _loaded.add(key)
         return
-    with module_lock:  # one load per module, also when several threads launch it
-        if key in _loaded:
-            return
-        announce = first_compile_hook is not None and str(device) not in _announced
-        binary = _cache_path(kernel.module, device) if announce else None
-        if binary is not None and not os.path.exists(binary):
-            _announce(device)
-        # Loaded once here (compiled if need be), quietly.
-        with quiet_warp():
-            wp.load_module(kernel.module, device=device)
-        if binary is not None and not os.path.exists(binary):
-            _layout_proved_unknown()
-        _loaded.add(key)
+    try:
+        with module_lock:  # one load per module, also when several threads launch it
+            if key in _loaded:
+                return
+            announce = first_compile_hook is not None and str(device) not in _announced
+            binary = _cache_path(kernel.module, device) if announce else None
+            if binary is not None and not os.path.exists(binary):
+                _announce(device)
+            # Loaded once here (compiled if need be), quietly.
+            with quiet_warp():
+                wp.load_module(kernel.module, device=device)
+            if binary is not None and not os.path.exists(binary):
+                _layout_proved_unknown()
+            with _load_lock:
+                _loaded.add(key)
+    finally:
+        with _load_lock:
+            if _loading_here[key] == 1:
+                del _loading_here[key]
+            else:
+                _loading_here[key] -= 1
 
 
 def _announce(device) -> None:
@@ -481,8 +492,11 @@ def _announce(device) -> None:
     hook(device)
 
 
-_load_lock = threading.RLock()  # over _loaded, _loading_ahead, _module_locks, _announced (never over a compile)
+# Over _loaded, _loading_ahead, _loading_here, _module_locks and _announced; never over a compile (but
+# prefetch() hashes modules under it, for their cache paths).
+_load_lock = threading.RLock()
 _module_locks: dict = {}  # (module name, device) -> Lock held while that module loads
+_loading_here: dict = {}  # (module name, device) -> threads in _ensure_loaded loading it themselves
 # (module name, device) -> Future of its load started by prefetch(), until _ensure_loaded takes it.
 _loading_ahead: dict = {}
 _compile_queue: queue.SimpleQueue = queue.SimpleQueue()
@@ -515,7 +529,7 @@ def prefetch(modules, device) -> int:
         cold = []
         for module in modules:
             key = (module.name, str(device))
-            if key in _loaded or key in _loading_ahead or any(m is module for m in cold):
+            if key in _loaded or key in _loading_ahead or key in _loading_here or any(m is module for m in cold):
                 continue
             binary = _cache_path(module, device)
             if binary is not None and not os.path.exists(binary):

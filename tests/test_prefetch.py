@@ -140,6 +140,7 @@ def test_a_module_loading_on_one_thread_holds_up_only_launches_of_that_module(co
     threads[0].start()
     assert loading.wait(timeout=60)
     threads[1].start()  # the same module: waits for the first thread's load, never builds it again
+    assert _launch.prefetch([slow.module], "cpu") == 0  # (being loaded: not queued for a second build)
     np.testing.assert_array_equal(_run(other), np.arange(5) * 3.0)  # meanwhile, another module loads
     slow_still_loading = not slow_loaded.is_set()
     release.set()
@@ -149,7 +150,9 @@ def test_a_module_loading_on_one_thread_holds_up_only_launches_of_that_module(co
     assert all(not t.is_alive() for t in threads)
     for k in range(2):
         np.testing.assert_array_equal(results[k], np.arange(5) * 3.0)
+    _launch.cancel_prefetch(wait_running=True)
     assert len(compiles[slow.module.name]) == 1 and len(compiles[other.module.name]) == 1
+    assert not _launch._loading_here  # (every count given back)
 
 
 def test_a_build_error_in_a_module_loaded_ahead_is_raised_where_it_is_launched(cold_cache, compiles):
