@@ -108,6 +108,17 @@ def _positive(name, value):
         raise ValueError(f"{name} = {value!r} is invalid: must be a finite number > 0")
 
 
+def has_bool(values) -> bool:
+    """Whether ``values`` is a bool or holds one at any depth (numpy would convert True to 1.0)."""
+    if isinstance(values, (bool, np.bool_)):
+        return True
+    if isinstance(values, np.ndarray):
+        return values.dtype.kind == "b" or (values.dtype.kind == "O" and any(has_bool(v) for v in values.flat))
+    if isinstance(values, (list, tuple)):
+        return any(has_bool(v) for v in values)
+    return False
+
+
 def _direction(direction):
     """``("normal" | "vector" | "curl" | "constant", unit vector or None)``."""
     if isinstance(direction, str):
@@ -118,11 +129,7 @@ def _direction(direction):
             return "constant", _AXES[key]
         raise ValueError(f"direction = {direction!r} is invalid: must be 'normal', 'x', 'y', 'z', 'vector', 'curl' or a 3-vector")
     try:
-        given = np.asarray(direction)
-        # True is no direction component, though numpy would convert it (alone or among numbers)
-        has_bool = given.dtype.kind == "b" or (isinstance(direction, (list, tuple))
-                                               and any(isinstance(c, (bool, np.bool_)) for c in direction))
-        d = np.zeros(0) if has_bool or given.dtype.kind not in "iuf" else given.astype(np.float64).reshape(-1)
+        d = np.zeros(0) if has_bool(direction) else np.asarray(direction, dtype=np.float64).reshape(-1)
     except (TypeError, ValueError):
         d = np.zeros(0)
     if d.shape != (3,) or not np.isfinite(d).all() or not np.abs(d).max() > 0:

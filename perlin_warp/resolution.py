@@ -22,7 +22,7 @@ import inspect
 
 import numpy as np
 
-from .displace import displace
+from .displace import displace, has_bool
 from .results import result_arrays
 from .surface import PreparedMesh, prepare
 
@@ -110,13 +110,13 @@ def resolution_summary(angles) -> dict:
       (long thin triangles, the finest octaves, folds where the displacement
       turns the surface over).
     """
-    if isinstance(angles, np.ma.MaskedArray):
+    if isinstance(angles, np.ma.MaskedArray) and angles.ndim == 1:
         angles = angles.compressed()  # (np.asarray would read the masked entries too)
     try:
         given = np.asarray(angles)
     except ValueError:  # (ragged lists)
         given = np.asarray(None)
-    if angles is None or given.dtype.kind not in "iuf" or given.ndim != 1:
+    if angles is None or given.dtype.kind not in "iuf" or given.ndim != 1 or has_bool(angles):
         raise ValueError("angles must be a 1-D array of numbers (degrees), as normal_disagreement() returns, got "
                          f"{type(angles).__name__} of shape {given.shape} and type {given.dtype}")
     angles = given.astype(np.float64)

@@ -297,6 +297,7 @@ def test_scale_relative_defaults(device):
         ({"direction": (True, False, False)}, r"direction = \(True, False, False\) is invalid.*not bools"),
         ({"direction": [1.0, True, 0.5]}, r"direction = .* is invalid.*not bools"),
         ({"direction": np.array([0, 0, 1], dtype=bool)}, "not bools"),
+        ({"direction": [[1.0, True, 0.0]]}, "not bools"), ({"direction": (np.array(True), 0, 1)}, "not bools"),
         ({"normals": "smooth"}, "normals"),
         ({"amplitude": np.nan}, "amplitude"),
         ({"amplitude": "1"}, "amplitude"),

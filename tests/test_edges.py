@@ -300,7 +300,7 @@ def test_a_prepared_mesh_takes_its_own_options_again_and_refuses_others_by_name(
     # (prepare() takes one or the other, not both)
     with pytest.raises(ValueError, match=rf"^subdivide={by_edge.levels} cannot be given for a mesh prepared with "
                                          rf"target_edge_length=.* \(its {by_edge.levels} levels came from the edge "
-                                         "length\).*fixed by prepare"):
+                                         r"length\).*fixed by prepare"):
         pw.displace(by_edge, NOISE, subdivide=by_edge.levels)
 
 

@@ -93,7 +93,8 @@ def test_resolution_summary():
 @pytest.mark.parametrize("angles, message", [
     (None, "must be a 1-D array of numbers"), (["a"], "must be a 1-D array of numbers"),
     ([True, False], "type bool"), (3.0, r"shape \(\)"), (np.ones((2, 2)), r"shape \(2, 2\)"),
-    ([[1.0, 2.0], [3.0]], "must be a 1-D array of numbers"),
+    ([[1.0, 2.0], [3.0]], "must be a 1-D array of numbers"), ([True, 2.0], "must be a 1-D array of numbers"),
+    (np.ma.array(np.ones((2, 2)), mask=[[0, 1], [0, 0]]), r"shape \(2, 2\)"),
     ([np.nan, 1.0], r"in \[0, 180\].*1 are not \(first: nan\)"), ([-30.0, 400.0], r"2 are not \(first: -30\)"),
 ])
 def test_resolution_summary_refuses_what_no_angle_is(angles, message):
