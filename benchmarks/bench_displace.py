@@ -299,12 +299,13 @@ def bench_trimesh(device: str, n_vertices: int, repeat: int):
     if wp.get_device(device).is_cuda:
         from perlin_warp import _pool
 
+        default = _pool.PINNED_DOWNLOADS
         _pool.PINNED_DOWNLOADS = True  # (perlin_warp._pool: results copied into page-locked buffers)
         try:
             rows.append(("  the same, results read back into pinned memory",
                          timed(lambda: pw.displace(mesh, noise, amplitude=0.02, device=device), device, repeat, first)))
         finally:
-            _pool.PINNED_DOWNLOADS = False
+            _pool.PINNED_DOWNLOADS = default
     table(f"{device}, trimesh torus of {len(vertices):,} vertices, host mesh in -> host mesh out", rows, len(vertices))
 
 

@@ -28,12 +28,16 @@ Contract
   (use :func:`perlin_warp.prepare` to keep those).
 * At most :data:`max_entries` preparations (4; so that threads, or calls
   alternating between a few meshes, each find theirs) and at most
-  :data:`max_bytes` of arrays in all (on their devices: GPU memory for CUDA
-  runs; 42.6 MB for a 655k-vertex mesh with its curvature). The least
-  recently used go first, and before a new mesh is prepared, as many go as
-  its arrays need room (an estimate from its sizes): the memory of the old
-  ones and the new one never adds up past the limit (beyond the estimate's
-  error). ``max_entries = 1`` keeps one at a time. :func:`clear` or
+  :data:`max_bytes` of kept arrays in all, as :func:`kept_bytes` counts
+  them (on their devices: GPU memory for CUDA runs; 42.6 MB for a
+  655k-vertex mesh with its curvature). The least recently used go first.
+  Before a mesh is prepared, as many go as its points, normals and faces
+  need room for; what a call then computes (curvature, a mask's gradient:
+  up to a quarter more) makes room again when it is kept, and preparations
+  being made at the same moment by other threads are not counted. So the
+  kept ones stay within the limit, and one call's new arrays come on top.
+  (Pooled CPU buffers may be up to 1/8 larger than the arrays in them.)
+  ``max_entries = 1`` keeps one at a time. :func:`clear` or
   ``perlin_warp.release_pooled_memory()`` lets them go. Thread-safe, each
   thread getting its own correct preparation.
 """

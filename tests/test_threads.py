@@ -167,8 +167,8 @@ def test_one_prepared_mesh_serves_threads_as_it_serves_one():
 
 
 def test_threads_on_several_meshes_each_get_their_own_preparation():
-    # The kept preparation is one for the whole process: threads on different meshes replace it, and
-    # publish the curvature and mask gradients they compute into it, all the time.
+    # 3 meshes, masked and not: 6 preparations against prepare_cache's 4 places, so threads replace each
+    # other's, and publish the curvature and mask gradients they compute into them, all the time.
     meshes = [icosphere(4), uv_seamed_sphere()[:2], icosphere(5)]
     calls = {}
     for k, mesh in enumerate(meshes):
@@ -237,18 +237,27 @@ def test_pooled_buffers_are_never_handed_to_two_threads(monkeypatch):
         _pool.release()
 
 
-def _small_launch_pool(monkeypatch, threads: int) -> None:
-    """A launch pool of ``threads`` threads for this test, and small meshes split into many chunks."""
-    monkeypatch.setattr(_launch, "cpu_threads", lambda: threads)
-    monkeypatch.setattr(_launch, "_MIN_ROWS_PER_THREAD", 256)
-    monkeypatch.setattr(_launch, "_pool", None)
-    monkeypatch.setattr(_host_parallel, "cpu_threads", lambda: threads)
-    monkeypatch.setattr(_host_parallel, "MIN_PARALLEL_BYTES", 1 << 16)
+@pytest.fixture
+def small_launch_pool(monkeypatch):
+    """``make(threads)``: a launch pool of that many threads for this test, small inputs split into many chunks.
+
+    The test's pool is shut down after it (before monkeypatch puts the usual one back).
+    """
+    def make(threads: int) -> None:
+        monkeypatch.setattr(_launch, "cpu_threads", lambda: threads)
+        monkeypatch.setattr(_launch, "_MIN_ROWS_PER_THREAD", 256)
+        monkeypatch.setattr(_launch, "_pool", None)
+        monkeypatch.setattr(_host_parallel, "cpu_threads", lambda: threads)
+        monkeypatch.setattr(_host_parallel, "MIN_PARALLEL_BYTES", 1 << 16)
+
+    yield make
+    if _launch._pool is not None:
+        _launch._pool.shutdown(wait=True)
 
 
-def test_many_callers_on_the_launch_pool_finish_with_the_serial_bits(monkeypatch):
+def test_many_callers_on_the_launch_pool_finish_with_the_serial_bits(small_launch_pool):
     # Many more chunks than pool threads, queued by many callers at once; every caller waits on its own.
-    _small_launch_pool(monkeypatch, 3)
+    small_launch_pool(3)
     sphere = icosphere(4)
     points = np.random.default_rng(6).uniform(-2.0, 2.0, (20_000, 3))
     table = np.random.default_rng(7).random((200_000, 3))
@@ -264,10 +273,10 @@ def test_many_callers_on_the_launch_pool_finish_with_the_serial_bits(monkeypatch
     _in_threads(_each_in_turn(calls, want, rounds=4), n=16)
 
 
-def test_library_calls_made_on_the_launch_pools_own_threads_run_there_without_waiting_on_it(monkeypatch):
+def test_library_calls_made_on_the_launch_pools_own_threads_run_there_without_waiting_on_it(small_launch_pool):
     # Every pool thread busy with a call that would split itself over the pool again: its parts run
     # inline there (they used to be queued behind the calls themselves, and wait forever).
-    _small_launch_pool(monkeypatch, 2)
+    small_launch_pool(2)
     points = np.random.default_rng(10).uniform(-2.0, 2.0, (20_000, 3))
     table = np.random.default_rng(11).random((100_000, 3))
     calls = {
