@@ -366,16 +366,14 @@ def check_prepared_options(mesh: PreparedMesh, weld, weighting, subdivide, targe
          by_edge and max_triangles != DEFAULT_MAX_TRIANGLES and max_triangles != mesh.max_triangles),
         ("crease_angle", crease_angle, mesh.crease_angle, crease_angle not in (None, mesh.crease_angle)),
     ]
+    fixed = ("weld, weighting, subdivide, target_edge_length, max_triangles and crease_angle are fixed by "
+             "prepare(); pass them there")
     if by_edge and subdivide:
         raise ValueError(f"subdivide={subdivide!r} cannot be given for a mesh prepared with target_edge_length="
-                         f"{mesh.target_edge_length!r} (its {mesh.levels} levels came from the edge length): weld, "
-                         "weighting, subdivide, target_edge_length, max_triangles and crease_angle are fixed by "
-                         "prepare(); pass them there")
+                         f"{mesh.target_edge_length!r} (its {mesh.levels} levels came from the edge length): {fixed}")
     for name, value, prepared, differs in given:
         if differs:
-            raise ValueError(f"{name}={value!r} differs from the prepared mesh's {prepared!r}: weld, weighting, "
-                             "subdivide, target_edge_length, max_triangles and crease_angle are fixed by prepare(); "
-                             "pass them there")
+            raise ValueError(f"{name}={value!r} differs from the prepared mesh's {prepared!r}: {fixed}")
 
 
 def _displaced_normals(
