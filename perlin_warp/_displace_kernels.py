@@ -86,6 +86,14 @@ def _store(p: wp.vec3, offset: wp.vec3, add_points: int):
 
 
 @wp.func
+def _height(k: float):
+    # A zero height is +0.0: -0.0 (a zero amplitude or mask times a negative
+    # noise value) would print as "-0" in the user's CSV or PLY. IEEE round to
+    # nearest gives -0 + 0 = +0 and leaves every other value as it is.
+    return k + 0.0
+
+
+@wp.func
 def _masked(h: float, g: wp.vec3, midlevel: float, m: float, gm: wp.vec3):
     """The field ``midlevel + m (h - midlevel)`` and its gradient ``m g + (h - midlevel) gm``.
 
@@ -179,7 +187,7 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
                 h = midlevel + mask_in[i] * (h - midlevel)
             k = scale * (h - midlevel)
         moved_out[i] = _store(p, k * n, add_points)
-        heights_out[i] = k
+        heights_out[i] = _height(k)
 
     @wp.kernel(module=module)
     def displace_along_direction(
@@ -217,7 +225,7 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
                 h = midlevel + mask_in[i] * (h - midlevel)
         k = amplitude * (h - midlevel)
         moved_out[i] = _store(p, k * direction, add_points)
-        heights_out[i] = k
+        heights_out[i] = _height(k)
 
     @wp.kernel(module=module)
     def displace_vector(
@@ -270,7 +278,7 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
                 hz = midlevel + m * (hz - midlevel)
         offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
         moved_out[i] = _store(p, offset, add_points)
-        heights_out[i] = wp.dot(offset, n)
+        heights_out[i] = _height(wp.dot(offset, n))
 
     return displace_along_normals, displace_along_direction, displace_vector
 
@@ -349,6 +357,6 @@ def displace_curl_kernel(kind, analytic: bool, masked: bool = False, jacobian: b
             v = curl_of_gradients(g1, g2, g3, wavelength)
         offset = amplitude * m * (v - wp.vec3(midlevel))
         moved_out[i] = _store(p, offset, add_points)
-        heights_out[i] = wp.dot(offset, n)
+        heights_out[i] = _height(wp.dot(offset, n))
 
     return displace_curl

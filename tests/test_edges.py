@@ -318,3 +318,18 @@ def test_keyword_mistakes_are_named_by_the_function_called():
     with pytest.raises(TypeError, match=r"^relative_noise\(\) sets the frequency .* do not pass frequency="):
         pw.relative_noise(2.0, frequency=3.0)
     assert pw.relative_noise(2.0, feature_size=0.25, octaves=2).frequency == 2.0
+
+
+@pytest.mark.parametrize("direction", ["normal", "x", "vector", "curl"])
+def test_a_zero_displacement_gives_positive_zero_heights_and_the_input_positions(direction):
+    # 0 x a negative noise value is -0.0, which a CSV or PLY of the heights would print as "-0".
+    vertices, faces = icosphere(3)
+    noise = pw.Noise(frequency=0.5, seed=3)
+    for options in ({"amplitude": 0.0}, {"amplitude": 0.1, "mask": np.zeros(len(vertices))}):
+        result = pw.displace((vertices, faces), noise, direction=direction, **options)
+        assert not np.signbit(result.height).any(), options
+        np.testing.assert_array_equal(result.height, 0.0)
+        np.testing.assert_array_equal(result.vertices, vertices)
+    # the fix changes no other height: +0.0 is added to each, exact for every nonzero value
+    moved = pw.displace((vertices, faces), noise, direction=direction, amplitude=0.1).height
+    assert np.count_nonzero(moved < 0) > 0 and np.count_nonzero(moved > 0) > 0
