@@ -1,7 +1,9 @@
 """Warp CPU kernels of the OBJ writer (a kernel module of their own, compiled on the first OBJ write).
 
 Writing works on *units* (one generated line, or a piece of the input copied
-verbatim) in batches: :func:`measure_units` finds the shortest decimals of
+verbatim) in batches: :func:`locate_units` gives each unit of a batch its
+type and range from the output's segments (runs of one line type),
+:func:`measure_units` finds the shortest decimals of
 the float lines (kept per unit) and returns every unit's length; after a
 prefix sum on the host :func:`emit_units` writes each unit's text at its
 offset. The kernels follow offsets the host computed and indices
@@ -188,6 +190,52 @@ def _store_row(
             meta_out[count] = meta
             count += 1
     return count
+
+
+@wp.kernel
+def locate_units(
+    # inputs
+    segment_type: wp.array(dtype=wp.int32),
+    segment_start: wp.array(dtype=wp.int64),
+    segment_stop: wp.array(dtype=wp.int64),
+    segment_first_unit: wp.array(dtype=wp.int64),
+    first_segment: int,
+    last_segment: int,
+    first_unit: wp.int64,
+    copy_piece: wp.int64,
+    window_start: wp.int64,
+    row_offset: int,
+    # outputs
+    unit_type: wp.array(dtype=wp.int32),
+    unit_a: wp.array(dtype=wp.int64),
+    unit_b: wp.array(dtype=wp.int64),
+):
+    # Unit first_unit + j of the output: its segment (the last in [first_segment, last_segment] whose
+    # first unit is at most it: segments are never empty), and from it the unit's type and range.
+    # Copied pieces are cut every copy_piece bytes, and their ranges made relative to window_start.
+    j = wp.tid() + row_offset
+    u = first_unit + wp.int64(j)
+    lo = first_segment
+    hi = last_segment
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        if segment_first_unit[mid] <= u:
+            lo = mid
+        else:
+            hi = mid - 1
+    kind = segment_type[lo]
+    k = u - segment_first_unit[lo]
+    a = segment_start[lo] + k
+    b = wp.int64(0)
+    if kind == U_COPY or kind == U_AUX:
+        a = segment_start[lo] + k * copy_piece
+        b = wp.min(a + copy_piece, segment_stop[lo])
+        if kind == U_COPY:
+            a -= window_start
+            b -= window_start
+    unit_type[j] = kind
+    unit_a[j] = a
+    unit_b[j] = b
 
 
 @wp.kernel

@@ -381,32 +381,43 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
     turn = [0]
     writer = ThreadPoolExecutor(max_workers=1, thread_name_prefix="perlin_warp_obj_write")
     unit_end = unit_start[1:]
+    # The segments, and each batch's units (type, range) found from them by locate_units.
+    types_wp = wp.array(types.astype(np.int32), dtype=wp.int32, device=device)
+    starts_wp = wp.array(starts.astype(np.int64), dtype=wp.int64, device=device)
+    stops_wp = wp.array(stops.astype(np.int64), dtype=wp.int64, device=device)
+    unit_start_wp = wp.array(unit_start, dtype=wp.int64, copy=False, device=device)
+    t_wp = wp.empty(_BATCH, dtype=wp.int32, device=device)
+    a_wp = wp.empty(_BATCH, dtype=wp.int64, device=device)
+    b_wp = wp.empty(_BATCH, dtype=wp.int64, device=device)
+    offsets = np.zeros(_BATCH + 1, np.int64)
+    offsets_wp = wp.array(offsets[:-1], dtype=wp.int64, copy=False, device=device)
 
     def batch(u0: int, u1: int) -> None:
         s0 = int(np.searchsorted(unit_end, u0, side="right"))
         s1 = int(np.searchsorted(unit_start[:-1], u1, side="left"))
-        counts = np.minimum(u1, unit_end[s0:s1]) - np.maximum(u0, unit_start[s0:s1])
-        owner = np.repeat(np.arange(s0, s1), counts)
-        k = np.arange(u0, u1) - unit_start[owner]
-        copy = types[owner] == K.U_COPY
-        unit_type = types[owner].astype(np.int32)
-        unit_a = np.where(is_copy[owner], starts[owner] + k * _COPY_PIECE, starts[owner] + k)
-        unit_b = np.where(is_copy[owner], np.minimum(unit_a + _COPY_PIECE, stops[owner]), 0)
-        # Warp indexes with 32-bit ints: each batch sees the window of the input it copies from.
-        w_lo, w_hi = (int(unit_a[copy].min()), int(unit_b[copy].max())) if copy.any() else (0, 0)
+        # Warp indexes with 32-bit ints: each batch sees the window of the input it copies from, the
+        # bytes from its first copied unit's start to its last one's end (from the segments: few).
+        in_batch = np.arange(s0, s1)
+        copied = in_batch[types[in_batch] == K.U_COPY]
+        w_lo = w_hi = 0
+        if len(copied):
+            first_piece = np.maximum(u0, unit_start[copied]) - unit_start[copied]
+            end_piece = np.minimum(u1, unit_end[copied]) - unit_start[copied]
+            w_lo = int((starts[copied] + first_piece * _COPY_PIECE).min())
+            w_hi = int(np.minimum(starts[copied] + end_piece * _COPY_PIECE, stops[copied]).max())
         if (w_hi - w_lo >= 2**31 or u1 - u0 > _BATCH) and u1 - u0 > 1:
             middle = (u0 + u1) // 2
             batch(u0, middle)
             batch(middle, u1)
             return
-        unit_a = np.where(copy, unit_a - w_lo, unit_a)
-        unit_b = np.where(copy, unit_b - w_lo, unit_b)
         window = wp.array(text[w_lo:w_hi], dtype=wp.uint8, copy=False, device=device)
         text_end = wp.int64(len(text) - w_lo)
         m = u1 - u0
-        t_wp = wp.array(unit_type, dtype=wp.int32, device=device)
-        a_wp = wp.array(unit_a, dtype=wp.int64, device=device)
-        b_wp = wp.array(unit_b, dtype=wp.int64, device=device)
+        launch_rows(
+            K.locate_units, m,
+            [types_wp, starts_wp, stops_wp, unit_start_wp, s0, s1 - 1, wp.int64(u0), wp.int64(_COPY_PIECE),
+             wp.int64(w_lo), ROW_OFFSET],
+            [t_wp, a_wp, b_wp], device, min_rows=8192)
         # Whole arrays and ROW_OFFSET, not Rows: ~14 array views per chunk and batch cost ~35 ms a 655k-vertex file.
         launch_rows(
             K.measure_units, m,
@@ -414,9 +425,8 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
              v64, v32, extra64, n64, n32, t64, t32, face_offsets, *corners, vn_from_v, v_comments, f_comments, *tables,
              ROW_OFFSET],
             [unit_digits, unit_meta, unit_numbers, unit_length_wp], device, min_rows=1024, chunks_per_thread=4)
-        offsets = np.zeros(m + 1, np.int64)
-        np.cumsum(unit_length[:m], out=offsets[1:])
-        total = int(offsets[-1])
+        np.cumsum(unit_length[:m], out=offsets[1:m + 1])
+        total = int(offsets[m])
         k = turn[0]
         if pending[k] is not None:  # this buffer's previous batch must be on its way to the file first
             pending[k].result()
@@ -426,7 +436,7 @@ def _write(f, obj: ObjFile, vertices, normals, copy_v: bool, header, out_directo
         out_wp = wp.array(buffers[k], dtype=wp.uint8, copy=False, device=device)
         launch_rows(
             K.emit_units, m,
-            [t_wp, a_wp, b_wp, wp.array(offsets[:-1], dtype=wp.int64, device=device), window,
+            [t_wp, a_wp, b_wp, offsets_wp, window,
              text_end, aux_wp, comment_text, missing_eol, wp.int64(eol_length), unit_digits,
              unit_meta, unit_numbers, face_offsets, *corners, vn_from_v, v_comments, f_comments, ROW_OFFSET],
             [out_wp], device, min_rows=1024, chunks_per_thread=4)
