@@ -31,6 +31,7 @@ from typing import Any
 
 import warp as wp
 
+from . import _pch_store
 from ._pool import empty as pooled_empty
 
 # Below this many rows per core, a thread hand-off costs more than it saves.
@@ -464,12 +465,18 @@ def _ensure_loaded(kernel, device) -> None:
             if key in _loaded:
                 return
             announce = first_compile_hook is not None and str(device) not in _announced
-            binary = _cache_path(kernel.module, device) if announce else None
-            if binary is not None and not os.path.exists(binary):
+            # (the module's hash, computed here for its cache path, is the one its load uses)
+            binary = _cache_path(kernel.module, device) if announce or wp.get_device(device).is_cpu else None
+            building = binary is not None and not os.path.exists(binary)
+            if announce and building:
                 _announce(device)
+            if building:
+                _pch_store.before_compile(device)
             # Loaded once here (compiled if need be), quietly.
             with quiet_warp():
                 wp.load_module(kernel.module, device=device)
+            if building:
+                _pch_store.after_compile(device)
             if binary is not None and not os.path.exists(binary):
                 _layout_proved_unknown()
             with _load_lock:
@@ -562,9 +569,11 @@ def _compile_worker() -> None:
 
 
 def _load_ahead(module, device) -> None:
-    """What a compile thread runs for one module."""
+    """What a compile thread runs for one module (one :func:`prefetch` found not in the cache)."""
+    _pch_store.before_compile(device)
     with quiet_warp():
         wp.load_module(module, device=device)
+    _pch_store.after_compile(device)
     binary = _cache_path(module, device)
     if binary is not None and not os.path.exists(binary):
         _layout_proved_unknown()
