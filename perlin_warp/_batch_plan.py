@@ -43,6 +43,7 @@ from .cli.errors import CliError, UsageError
 from .cli.files import FORMATS
 from .cli.displace_cmd import check_options
 from .cli.options import Settings
+from .file_targets import unwritable_reason
 
 # Names of a run's private folder under the output folder (see Task.staging).
 STAGING_DIR = ".perlin-warp-staging"
@@ -248,7 +249,7 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
     except OSError as exc:
         raise CliError(f"cannot create the output folder {out_dir!r}: {exc.strerror or exc}") from None
     if local and not os.access(root, os.W_OK):
-        raise CliError(f"cannot write to the output folder {out_dir!r}: permission denied")
+        raise CliError(f"cannot write to the output folder {out_dir!r}: {unwritable_reason(root)}")
     return Job(tasks, skipped, out_base, manifest_path, staging, variants, tuple(created))
 
 

@@ -91,3 +91,13 @@ def _check_may_follow(link: str, path: str) -> None:
     if sticky_and_open and owner not in (getattr(os, "geteuid", lambda: owner)(), folder.st_uid):
         raise OSError(errno.EACCES, "a symbolic link in a world-writable sticky folder, owned by another user "
                       "(not followed)", path)
+
+
+def unwritable_reason(folder: str) -> str:
+    """Why a folder ``os.access(folder, os.W_OK)`` refused cannot be written: a read-only file system, or permissions."""
+    try:
+        if os.statvfs(folder).f_flag & os.ST_RDONLY:
+            return "it is on a read-only file system"
+    except (OSError, AttributeError):  # (no statvfs on Windows)
+        pass
+    return "permission denied"

@@ -347,7 +347,10 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
         (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
         (lambda d: write(d / "edges.ply", EDGES_PLY), [], 1, "holds lines or points but no faces"),
-        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2, "pass --force"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2,
+         "the target edge length (3.775e-05 world units) subdivides"),
+        (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2,
+         "pass --force to make it anyway, or a longer --target-edge-length"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--amplitude", "1e308"], 2,
          "--amplitude 1e+308 times the mesh's diagonal (3.77492) is past the float range"),
         (lambda d: fifo(d / "pipe.obj"), [], 1, "is not a regular file (a pipe or a device)"),
@@ -385,6 +388,26 @@ def test_output_location_failures(cube, tmp_path, capsys):
         assert run("displace", cube, pipe, "--device", "cpu") == 1
         assert "not a regular file" in capsys.readouterr().err
         assert stat.S_ISFIFO(os.stat(pipe).st_mode)
+
+
+@pytest.mark.skipif(not hasattr(os, "statvfs"), reason="no statvfs here")
+def test_an_unwritable_output_folder_says_whether_it_is_read_only(cube, tmp_path, monkeypatch, capsys):
+    import types
+
+    folder = tmp_path / "out"
+    folder.mkdir()
+    real_access, real_statvfs = os.access, os.statvfs
+    monkeypatch.setattr(os, "access", lambda p, mode, **kw: False if mode == os.W_OK and str(p) == str(folder)
+                        else real_access(p, mode, **kw))
+    assert run("displace", cube, folder / "o.obj") == 1
+    err = capsys.readouterr().err
+    assert "cannot write to output directory" in err and err.rstrip().endswith("permission denied")
+    read_only = types.SimpleNamespace(f_flag=os.ST_RDONLY)
+    monkeypatch.setattr(os, "statvfs", lambda p: read_only if str(p) == str(folder) else real_statvfs(p))
+    assert run("displace", cube, folder / "o.obj") == 1
+    err = capsys.readouterr().err
+    assert "it is on a read-only file system" in err and "permission denied" not in err
+    assert not os.listdir(folder)
 
 
 def test_interrupted_write_leaves_no_partial_file(cube, tmp_path, monkeypatch, capsys):

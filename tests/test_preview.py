@@ -512,6 +512,9 @@ def test_no_display_and_no_screenshot_says_so_and_fails(monkeypatch, capsys):
     assert out == "" and len(err.splitlines()) == 1
     assert "no display" in err and "--screenshot" in err
     assert cli("preview", WUSON, "--tune", "--device", "cpu") == 1  # the tuner needs a window too
+    err = capsys.readouterr().err
+    # not "add --screenshot": --tune refuses it (a usage error); the advice is a picture without --tune
+    assert len(err.splitlines()) == 1 and "--tune opens a window" in err and "without --tune, --screenshot" in err
 
 
 def test_a_display_whose_x_server_does_not_answer_is_no_display(monkeypatch, tmp_path):

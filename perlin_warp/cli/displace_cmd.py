@@ -372,7 +372,12 @@ def check_surface(path: str, prepared, s: Settings) -> None:
 
 def check_output_size(path: str, loaded, subdivide: int, target_edge_length: float | None,
                       advice: str = "pass --force to make it anyway, or subdivide less") -> None:
-    """UsageError when subdividing would make more than MAX_OUTPUT_VERTICES vertices (``--force`` skips this)."""
+    """UsageError when subdividing would make more than MAX_OUTPUT_VERTICES vertices (``--force`` skips this).
+
+    With a target edge length the message names it (the levels came from it,
+    not from --subdivide) and "subdivide less" in ``advice`` becomes "a longer
+    --target-edge-length".
+    """
     from ..surface import DEFAULT_MAX_TRIANGLES
     from ..subdivision import subdivision_levels
 
@@ -387,8 +392,13 @@ def check_output_size(path: str, loaded, subdivide: int, target_edge_length: flo
     # Each level adds one vertex per edge, about 1.5 per triangle of the level before.
     out_vertices = len(vertices) + int(1.5 * len(triangles) * (4**levels - 1) / 3)
     if out_vertices > MAX_OUTPUT_VERTICES:
+        what = f"subdividing {path!r} {levels} times"
+        if target_edge_length is not None:
+            what = (f"the target edge length ({target_edge_length:.4g} world units) subdivides {path!r} {levels} "
+                    "times, which")
+            advice = advice.replace("subdivide less", "a longer --target-edge-length")
         raise UsageError(
-            f"subdividing {path!r} {levels} times would make about {out_vertices / 1e6:.1f}M vertices and "
+            f"{what} would make about {out_vertices / 1e6:.1f}M vertices and "
             f"{out_triangles / 1e6:.1f}M triangles (~{out_vertices * OBJ_BYTES_PER_VERTEX / 1e9:.1f} GB as OBJ); "
             f"{advice}"
         )

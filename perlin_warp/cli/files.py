@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file
+from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -79,7 +79,7 @@ def check_output(path: str, input_path: str | None, force: bool, mesh: bool = Tr
     if not os.path.isdir(directory):
         raise CliError(f"{named}: its directory {directory!r} does not exist")
     if not os.access(directory, os.W_OK):
-        raise CliError(f"cannot write to output directory {directory!r}: permission denied")
+        raise CliError(f"cannot write to output directory {directory!r}: {unwritable_reason(directory)}")
     if os.path.isdir(target):
         raise CliError(f"{named} is a directory")
     try:

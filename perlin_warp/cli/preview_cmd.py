@@ -110,6 +110,9 @@ def run(args) -> int:
     if not args.screenshot and not preview_module.has_display():
         why = (f"the X server of DISPLAY={os.environ['DISPLAY']} does not answer" if os.environ.get("DISPLAY")
                else "DISPLAY and WAYLAND_DISPLAY are not set")
+        if args.tune:  # (--tune cannot take --screenshot: say what to run instead)
+            raise CliError(f"--tune opens a window with sliders, and there is no display ({why}); without --tune, "
+                           "--screenshot out.png renders a picture off-screen")
         raise CliError(f"no display to open a window on ({why}); add --screenshot out.png to render a picture "
                        "off-screen")
 
