@@ -251,10 +251,11 @@ def test_a_first_run_compiling_ahead_writes_what_a_warm_run_writes(tmp_path):
 @pytest.mark.parametrize("out_suffix", [".obj", ".ply"])
 def test_the_cli_queues_the_noise_then_the_writer_then_the_rest_and_the_reader_last(tmp_path, monkeypatch, out_suffix):
     # The order the background threads build in (one of them on 2 cores): the noise kernels first (the
-    # largest), the writing kernels next (needed last but long), the small ones the command takes back.
+    # largest), the writing kernels next (needed last but long), the small ones the command takes back
+    # (the fold check's among them, needed after the displacement).
     import os
 
-    from perlin_warp import _obj_kernels, _obj_write_kernels
+    from perlin_warp import _obj_kernels, _obj_write_kernels, folds
     from perlin_warp.cli import main
 
     queued = []
@@ -264,4 +265,5 @@ def test_the_cli_queues_the_noise_then_the_writer_then_the_rest_and_the_reader_l
     assert main(["displace", source, str(tmp_path / f"out{out_suffix}"), "--device", "cpu", "-q"]) == 0
     listed = [m.name for m in kernel_modules(device="cpu")]
     writer = [_obj_write_kernels.measure_units.module.name] if out_suffix == ".obj" else []
-    assert queued == listed[:1] + writer + listed[1:] + [_obj_kernels.count_pieces.module.name]
+    assert queued == (listed[:1] + writer + listed[1:] + [folds.fold_kernel_module().name]
+                      + [_obj_kernels.count_pieces.module.name])

@@ -8,6 +8,7 @@ what ``displace`` writes with the same options.
 
 from __future__ import annotations
 
+import math
 import os
 import time
 import warnings
@@ -255,7 +256,9 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             raise UsageError(str(exc)) from None
     if reuse_key is not None:
         prepare_cache.keep_computed(reuse_key, prepared)  # the curvature this job computed, for the next variant
-    heights = result_arrays(result)[2]
+    moved, _, heights = result_arrays(result)
+    if not s.bump:
+        warn_folds(progress, s, prepared, moved, amplitude, diagonal)
 
     # The preview is rendered first, beside its place, and moved there once OUT is saved: a command that
     # fails leaves neither a new OUT nor a new preview.
@@ -370,6 +373,27 @@ def check_surface(path: str, prepared, s: Settings) -> None:
                        "(--direction x, y, z or a vector moves them anyway)")
 
 
+def warn_folds(progress, s: Settings, prepared, moved: np.ndarray, amplitude: float, diagonal: float) -> None:
+    """A warning line when the displacement turned faces over, naming the ``--amplitude`` that turns none.
+
+    ``moved``: the result's vertices; its first ``prepared``'s vertices are
+    the prepared ones (a crease split appends copies, at the same places).
+    The amplitude named is in the user's units (of the diagonal unless
+    ``--absolute``), rounded toward 0 to two digits.
+    """
+    from ..folds import folds
+
+    found = folds(prepared.vertices, moved[: len(prepared.vertices)], prepared.triangles)
+    if not found.count:
+        return
+    limit = abs(amplitude) * found.safe_scale / (1.0 if s.absolute else diagonal)
+    step = 10.0 ** (math.floor(math.log10(limit)) - 1) if limit > 0 else 1.0
+    safe = math.copysign(math.floor(limit / step) * step, amplitude)
+    progress.warn(f"{found.count} of {found.faces} faces turned over (their normals by more than 90 degrees: the "
+                  f"displacement is deeper than the surface is curved or thick there); at --amplitude {safe:.2g} "
+                  "or nearer 0 none do")
+
+
 def check_output_size(path: str, loaded, subdivide: int, target_edge_length: float | None,
                       advice: str = "pass --force to make it anyway, or subdivide less") -> None:
     """UsageError when subdividing would make more than MAX_OUTPUT_VERTICES vertices (``--force`` skips this).
@@ -412,7 +436,7 @@ def extension_of_image(path: str) -> str | None:
 
 
 @contextmanager
-def compiling_ahead(s: Settings, input_path: str, writes_obj: bool, device):
+def compiling_ahead(s: Settings, input_path: str, writes_obj: bool, device, checks_folds: bool = True):
     """Around the read of ``input_path``: on a first run (a cold kernel cache), compile the kernels ahead.
 
     Starts :func:`perlin_warp._launch.prefetch` of the modules the command
@@ -423,17 +447,19 @@ def compiling_ahead(s: Settings, input_path: str, writes_obj: bool, device):
     writing kernels first), else once the file has read
     well (a file that fails to read compiles nothing). With Warp's cache
     warm this does nothing. Only a hint: options it cannot resolve are left
-    to the command to report.
+    to the command to report. ``checks_folds``: the command counts the faces
+    the displacement turns over (:func:`warn_folds`; not with ``--bump``).
     """
     reads_obj = extension(input_path) == ".obj"
+    folds = checks_folds and not s.bump
     if reads_obj:
-        _compile_ahead(s, True, writes_obj, device)
+        _compile_ahead(s, True, writes_obj, device, folds)
     yield
     if not reads_obj:
-        _compile_ahead(s, False, writes_obj, device)
+        _compile_ahead(s, False, writes_obj, device, folds)
 
 
-def _compile_ahead(s: Settings, reads_obj: bool, writes_obj: bool, device) -> None:
+def _compile_ahead(s: Settings, reads_obj: bool, writes_obj: bool, device, checks_folds: bool) -> None:
     from .. import _launch
     from ..displace import kernel_modules
 
@@ -455,6 +481,10 @@ def _compile_ahead(s: Settings, reads_obj: bool, writes_obj: bool, device) -> No
 
         _launch.prefetch([measure_units.module], "cpu")
     _launch.prefetch(modules[1:], dev)
+    if checks_folds:
+        from ..folds import fold_kernel_module
+
+        _launch.prefetch([fold_kernel_module()], "cpu")
     if reads_obj:
         from .._obj_kernels import count_pieces
 

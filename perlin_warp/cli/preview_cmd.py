@@ -117,7 +117,7 @@ def run(args) -> int:
                        "off-screen")
 
     progress.enable_for_file(args.input)
-    with compiling_ahead(s, args.input, False, device_option(s.device)), progress.stage("load"):
+    with compiling_ahead(s, args.input, False, device_option(s.device), checks_folds=False), progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(args.input, loaded.vertices)

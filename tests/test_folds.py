@@ -1,0 +1,79 @@
+"""Faces a displacement turns over (perlin_warp.folds) and the CLI's warning of them."""
+
+import os
+import re
+
+import numpy as np
+import trimesh
+from meshes_for_tests import icosphere
+
+from perlin_warp.cli import main
+from perlin_warp.folds import fold_scales, folds
+
+DATA = os.path.join(os.path.dirname(__file__), "..", "data")
+
+
+def _face_normals(vertices, faces):
+    v = np.asarray(vertices, dtype=np.float64)
+    return np.cross(v[faces[:, 1]] - v[faces[:, 0]], v[faces[:, 2]] - v[faces[:, 0]])
+
+
+def test_a_squeeze_along_x_turns_each_face_over_where_its_normal_says():
+    # x -> (1 - 2 s) x maps a face normal (nx, ny, nz) to (nx, (1 - 2s) ny, (1 - 2s) nz): its component
+    # along the old one is 1 - 2s (1 - nx^2), zero at s = 1 / (2 (1 - nx^2)).
+    vertices, faces = icosphere(3)
+    moved = vertices * np.array([-1.0, 1.0, 1.0])  # s = 1
+    scales, folded = fold_scales(vertices, moved, faces)
+    n = _face_normals(vertices, faces)
+    nx2 = n[:, 0] ** 2 / (n * n).sum(1)
+    np.testing.assert_allclose(scales, 1.0 / (2.0 * (1.0 - nx2)), rtol=1e-9)
+    np.testing.assert_array_equal(folded, (1.0 - 2.0 * (1.0 - nx2) < 0).astype(np.int8))
+    assert folds(vertices, moved, faces).count == int(folded.sum()) > 0
+
+
+def test_the_first_fold_scale_is_where_a_random_displacement_first_turns_a_face_over():
+    vertices, faces = icosphere(2)
+    offsets = np.random.default_rng(5).normal(scale=0.3, size=vertices.shape)
+    scales, folded = fold_scales(vertices, vertices + offsets, faces)
+    base = _face_normals(vertices, faces)
+
+    def along(s):  # each face's displaced normal, along its base normal (unnormalised)
+        return (_face_normals(vertices + s * offsets, faces) * base).sum(1)
+
+    np.testing.assert_array_equal(folded, (along(1.0) < 0).astype(np.int8))
+    finite = np.isfinite(scales)
+    assert finite.any() and (~finite).any()
+    for f in np.flatnonzero(finite)[:40]:
+        s = scales[f]
+        grid = np.linspace(0.0, s, 50)[1:-1]
+        g = [along(x)[f] for x in grid]
+        assert min(g) > 0  # positive up to its scale
+        assert abs(along(s)[f]) <= 1e-9 * np.abs(base[f]).sum() + 1e-12  # and zero there
+    assert folds(vertices, vertices + offsets, faces).safe_scale == scales.min()
+
+
+def _run(*argv):
+    return main([str(a) for a in argv])
+
+
+def _turned_over(before, after):
+    a = trimesh.load(before, process=False, force="mesh")
+    b = trimesh.load(after, process=False, force="mesh")
+    return int(((_face_normals(a.vertices, a.faces) * _face_normals(b.vertices, b.faces)).sum(1) < 0).sum())
+
+
+def test_the_cli_says_when_faces_turn_over_and_its_amplitude_turns_none(tmp_path, capsys):
+    spider = os.path.join(DATA, "spider.obj")  # thin legs: the default amplitude pushes them through themselves
+    out = tmp_path / "default.obj"
+    assert _run("displace", spider, out, "--device", "cpu") == 0
+    err = capsys.readouterr().err
+    found = re.search(r"warning: (\d+) of (\d+) faces turned over .* at --amplitude (\S+) or nearer 0 none do", err)
+    assert found, err
+    assert int(found.group(1)) == _turned_over(spider, out) > 0  # the count is what the file shows
+    safe = tmp_path / "safe.obj"
+    assert _run("displace", spider, safe, "--device", "cpu", "--amplitude", found.group(3)) == 0
+    assert "turned over" not in capsys.readouterr().err
+    assert _turned_over(spider, safe) == 0
+    bump = tmp_path / "bump.obj"
+    assert _run("displace", spider, bump, "--device", "cpu", "--bump") == 0  # positions kept: nothing turns
+    assert "turned over" not in capsys.readouterr().err
