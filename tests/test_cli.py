@@ -720,12 +720,47 @@ def test_a_swallowed_ctrl_c_is_raised_after_the_read(sphere_ply, tmp_path, monke
 
     from perlin_warp.cli import errors
 
+    monkeypatch.setattr(errors, "_signal_time", None)  # (restored after: the raise below notes its time)
     monkeypatch.setattr(errors, "_signal_received", signal.SIGINT)
     assert run("displace", sphere_ply, tmp_path / "a.obj", "--device", "cpu") == 130
     assert "interrupted" in capsys.readouterr().err and not (tmp_path / "a.obj").exists()
     monkeypatch.setattr(errors, "_signal_received", signal.SIGTERM)
     assert run("displace", sphere_ply, tmp_path / "a.obj", "--device", "cpu") == 143
     assert "terminated" in capsys.readouterr().err
+
+
+def test_a_signal_landing_in_a_finalizer_is_sent_again_not_dropped(monkeypatch):
+    # Raised inside a __del__ (a wp.array freeing its memory), Python prints "Exception ignored" with a
+    # traceback and drops the exception: the handler sends the signal again instead, to land outside it.
+    import signal
+    import threading
+
+    from perlin_warp.cli import errors
+
+    monkeypatch.setattr(errors, "_signal_received", None)
+    monkeypatch.setattr(errors, "_signal_time", None)
+    scheduled = []
+
+    class Timer:
+        def __init__(self, delay, function, args):
+            scheduled.append((delay, function, args))
+            self.daemon = False
+
+        def start(self):
+            pass
+
+    monkeypatch.setattr(threading, "Timer", Timer)
+
+    class Freed:
+        def __del__(self):
+            errors._raise_for_signal(signal.SIGTERM, sys._getframe())  # must not raise here
+
+    Freed()  # (freed at once: its __del__ runs now)
+    assert len(scheduled) == 1 and scheduled[0][2] == (os.getpid(), signal.SIGTERM)
+    assert errors._signal_received == signal.SIGTERM and errors._signal_time is None
+    with pytest.raises(errors.Terminated):  # sent again, outside a finalizer: raised
+        errors._raise_for_signal(signal.SIGTERM, sys._getframe())
+    errors._raise_for_signal(signal.SIGTERM, sys._getframe())  # a second one close behind: ignored
 
 
 def test_sigterm_while_writing_leaves_no_temporary_file(tmp_path):

@@ -35,6 +35,10 @@ _signal_time = None
 REPEAT_SECONDS = 2.0
 
 
+# How soon a signal that landed in a finalizer is delivered again (see _raise_for_signal).
+REDELIVER_SECONDS = 0.02
+
+
 def _raise_for_signal(signum, frame):
     import signal
     import time
@@ -43,8 +47,29 @@ def _raise_for_signal(signum, frame):
     now = time.monotonic()
     if _signal_time is not None and now - _signal_time < REPEAT_SECONDS:
         return
+    if _in_finalizer(frame):
+        # Raised inside a __del__ (a wp.array freeing its memory), the exception would be printed as
+        # "Exception ignored in ..." with a traceback and dropped: the signal is sent again in a moment,
+        # to land outside it (and remembered meanwhile, for raise_if_signalled).
+        import os
+        import threading
+
+        _signal_received = signum
+        timer = threading.Timer(REDELIVER_SECONDS, os.kill, (os.getpid(), signum))
+        timer.daemon = True
+        timer.start()
+        return
     _signal_received, _signal_time = signum, now
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def _in_finalizer(frame) -> bool:
+    """Whether ``frame`` or one of its callers is a ``__del__`` (where a raise is printed and dropped)."""
+    while frame is not None:
+        if frame.f_code.co_name == "__del__":
+            return True
+        frame = frame.f_back
+    return False
 
 
 def handle_signals() -> None:
@@ -61,5 +86,9 @@ def raise_if_signalled() -> None:
     """Raise again for a Ctrl-C or SIGTERM that arrived and was swallowed (called after third-party reads)."""
     import signal
 
+    global _signal_time
     if _signal_received is not None:
+        import time
+
+        _signal_time = time.monotonic()  # (a signal sent again meanwhile lands in this raise's clean-up: ignored)
         raise Terminated() if _signal_received == signal.SIGTERM else KeyboardInterrupt()
