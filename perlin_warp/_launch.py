@@ -465,7 +465,9 @@ def _ensure_loaded(kernel, device) -> None:
             if key in _loaded:
                 return
             announce = first_compile_hook is not None and str(device) not in _announced
-            # (the module's hash, computed here for its cache path, is the one its load uses)
+            # (The module's hash, computed here for its cache path, is the one its load uses. A CPU module
+            # whose cache entry went since Warp loaded it, wp.clear_kernel_cache() meanwhile, reads as not
+            # built where expected: prefetching then stops for the process, which costs only speed.)
             binary = _cache_path(kernel.module, device) if announce or wp.get_device(device).is_cpu else None
             building = binary is not None and not os.path.exists(binary)
             if announce and building:

@@ -10,7 +10,7 @@ variant, a test run on a fresh cache) paid the 2.4 s again, in each thread
 that compiled.
 
 Here the PCH Warp built is kept in the kernel cache (a folder per Warp
-version and CPU target, named ``wp_...`` so that ``wp.clear_kernel_cache()``
+install and CPU target, named ``wp_...`` so that ``wp.clear_kernel_cache()``
 removes it with the modules), and copied into a thread's own PCH folder before
 that thread compiles one of our modules: Warp then finds it there and uses
 it (its file name says what it was built for: block size, optimisation
@@ -40,6 +40,7 @@ import threading
 
 import warp as wp
 
+_PREFIX = "builtin_"
 _SUFFIX = ".pch"
 _thread = threading.local()  # .seeded: names this thread's PCH folder got from the store
 
@@ -49,18 +50,43 @@ def enabled() -> bool:
 
 
 def store_folder() -> str | None:
-    """The folder of kept PCH files for this Warp and CPU target; None when this Warp cannot say."""
+    """The folder of kept PCH files for this Warp install and CPU target; None when this Warp cannot say.
+
+    A PCH holds the paths, sizes and times of the headers it was built
+    from, and clang refuses it when they differ: two installs of one Warp
+    version (two virtual environments, a reinstall) share the kernel cache
+    but not their headers, so the folder is named by a digest of those too.
+    """
     try:
         from warp._src import context
 
         flags = context._resolve_cpu_compiler_flags(None, wp.config.cpu_compiler_flags)
         target = context._get_cpu_target_hash(flags)
         cache = wp.config.kernel_cache_dir
+        headers = _headers_digest(os.path.join(os.path.dirname(os.path.abspath(wp.__file__)), "native"))
     except Exception:
         return None
-    if not target or not cache:
+    if not target or not cache or headers is None:
         return None
-    return os.path.join(cache, f"wp_perlin_warp_pch_{wp.__version__}_{target}")
+    return os.path.join(cache, f"wp_perlin_warp_pch_{wp.__version__}_{target}_{headers}")
+
+
+def _headers_digest(include: str) -> str | None:
+    """A digest of the real path, size and modification time of every header under ``include``."""
+    import hashlib
+
+    root = os.path.realpath(include)
+    if not os.path.isdir(root):
+        return None
+    digest = hashlib.sha256(root.encode())
+    for folder, subfolders, files in os.walk(root):
+        subfolders.sort()
+        for name in sorted(files):
+            if name.endswith((".h", ".hpp", ".cuh")):
+                path = os.path.join(folder, name)
+                st = os.stat(path)
+                digest.update(f"{os.path.relpath(path, root)}:{st.st_size}:{st.st_mtime_ns};".encode())
+    return digest.hexdigest()[:12]
 
 
 def _thread_folder() -> str | None:
@@ -75,10 +101,25 @@ def _thread_folder() -> str | None:
 
 
 def _names(folder: str) -> set:
+    """The CPU PCH files in ``folder`` (Warp names them ``builtin_bd...``; NVRTC's may share the folder)."""
     try:
-        return {name for name in os.listdir(folder) if name.endswith(_SUFFIX)}
+        return {name for name in os.listdir(folder) if name.startswith(_PREFIX) and name.endswith(_SUFFIX)}
     except OSError:
         return set()
+
+
+def _remove_stale_parts(folder: str) -> None:
+    """Partial copies left by a process killed while copying (older than an hour: none is still being written)."""
+    import time
+
+    try:
+        names = [name for name in os.listdir(folder) if name.endswith(".part")]
+        for name in names:
+            path = os.path.join(folder, name)
+            if time.time() - os.stat(path).st_mtime > 3600:
+                os.remove(path)
+    except OSError:
+        pass
 
 
 def _copy_whole(source: str, folder: str, name: str) -> None:
@@ -137,3 +178,4 @@ def after_compile(device) -> None:
             _copy_whole(os.path.join(folder, name), store, name)
     except OSError:
         pass  # a cache that cannot be written: nothing kept
+    _remove_stale_parts(store)

@@ -16,7 +16,8 @@ is proportional to its amplitude (along the normals, a direction, a vector
 field or a curl; with a mask and a midlevel too), so the smallest positive
 root over the faces is the factor by which the amplitude could grow (or must
 shrink, below 1) before a first face turns over. Exact in float64 for the
-positions given; degenerate base faces (no normal) never count.
+positions given. Slivers never count: faces whose height is under
+:data:`SLIVER` (1/1000) of their longest edge, degenerate ones included.
 """
 
 from __future__ import annotations
@@ -29,6 +30,10 @@ import warp as wp
 from ._launch import Rows, configure_kernel_module, launch_rows
 
 configure_kernel_module(__name__)
+
+# Faces whose height is under this fraction of their longest edge never count: such slivers (a
+# T-junction's, a CAD export's) turn over at the slightest sideways wobble, and cannot be seen.
+SLIVER = wp.constant(1.0e-3)
 
 
 @wp.func
@@ -76,9 +81,11 @@ def _fold_scales(
     f2 = moved_in[t[2]] - base_in[t[2]] - da
     c0 = wp.cross(e1, e2)
     area2 = wp.length(c0)
+    e3 = e2 - e1
+    longest2 = wp.max(wp.dot(e1, e1), wp.max(wp.dot(e2, e2), wp.dot(e3, e3)))
     scale = wp.float64(wp.inf)
     folded = wp.int8(0)
-    if area2 > wp.float64(0.0):
+    if area2 > wp.float64(SLIVER) * longest2:  # (twice the area over the longest edge squared: the face's height ratio)
         n = c0 / area2
         beta = wp.dot(wp.cross(e1, f2) + wp.cross(f1, e2), n)
         gamma = wp.dot(wp.cross(f1, f2), n)

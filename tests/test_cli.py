@@ -350,7 +350,7 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2,
          "the target edge length (3.775e-05 world units) subdivides"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2,
-         "pass --force to make it anyway, or a longer --target-edge-length"),
+         "pass --force to make it anyway, or use a longer --target-edge-length"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--amplitude", "1e308"], 2,
          "--amplitude 1e+308 times the mesh's diagonal (3.77492) is past the float range"),
         (lambda d: fifo(d / "pipe.obj"), [], 1, "is not a regular file (a pipe or a device)"),

@@ -330,6 +330,6 @@ def test_a_zero_displacement_gives_positive_zero_heights_and_the_input_positions
         assert not np.signbit(result.height).any(), options
         np.testing.assert_array_equal(result.height, 0.0)
         np.testing.assert_array_equal(result.vertices, vertices)
-    # the fix changes no other height: +0.0 is added to each, exact for every nonzero value
+    # (a nonzero amplitude still moves vertices both ways: the +0.0 changes only zeros' signs)
     moved = pw.displace((vertices, faces), noise, direction=direction, amplitude=0.1).height
     assert np.count_nonzero(moved < 0) > 0 and np.count_nonzero(moved > 0) > 0

@@ -52,6 +52,19 @@ def test_the_first_fold_scale_is_where_a_random_displacement_first_turns_a_face_
     assert folds(vertices, vertices + offsets, faces).safe_scale == scales.min()
 
 
+def test_slivers_never_count():
+    # A sliver (height 1/10^4 of its length, a T-junction's) turns over when its apex moves a hair sideways.
+    vertices = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0.5, 1e-4, 0], [2, 0, 0], [1.5, 1e-4, 0.0]], float)
+    faces = np.array([[0, 1, 2], [1, 4, 5]])  # a proper triangle, then the sliver
+    moved = vertices.copy()
+    moved[5, 1] -= 3e-4  # the sliver's apex through its base
+    moved[2, 0] += 3.0  # the proper one sheared, not turned over
+    scales, folded = fold_scales(vertices, moved, faces)
+    assert folded.tolist() == [0, 0] and scales[1] == np.inf
+    moved[2] = [0.2, -1.0, 0.0]  # the proper one through its base: counted
+    assert folds(vertices, moved, faces).count == 1
+
+
 def _run(*argv):
     return main([str(a) for a in argv])
 
@@ -67,7 +80,7 @@ def test_the_cli_says_when_faces_turn_over_and_its_amplitude_turns_none(tmp_path
     out = tmp_path / "default.obj"
     assert _run("displace", spider, out, "--device", "cpu") == 0
     err = capsys.readouterr().err
-    found = re.search(r"warning: (\d+) of (\d+) faces turned over .* at --amplitude (\S+) or nearer 0 none do", err)
+    found = re.search(r"warning: (\d+) of (\d+) triangles turned over .* at --amplitude (\S+) or nearer 0 none do", err)
     assert found, err
     assert int(found.group(1)) == _turned_over(spider, out) > 0  # the count is what the file shows
     safe = tmp_path / "safe.obj"

@@ -33,8 +33,9 @@ def _compile_in_new_process(folder, name, factor, **env):
     """Output and store folder of a new process that builds a one-kernel module on a kernel cache in ``folder``."""
     script = folder / "compile_one_kernel.py"  # (Warp reads a kernel's source from its file)
     script.write_text(_COMPILE_ONE_KERNEL)
+    env = dict(os.environ, WARP_CACHE_PATH=str(folder / "cache"), PERLIN_WARP_KEEP_PCH="1", **env)
     done = subprocess.run([sys.executable, str(script), name, str(factor)], capture_output=True, text=True,
-                          timeout=600, env=dict(os.environ, WARP_CACHE_PATH=str(folder / "cache"), **env))
+                          timeout=600, env=env)
     assert done.returncode == 0, done.stderr[-3000:]
     store = next(line[len("STORE "):] for line in done.stdout.splitlines() if line.startswith("STORE "))
     return done.stdout + done.stderr, store
@@ -88,3 +89,28 @@ def test_nothing_is_copied_or_kept_when_turned_off(folders, monkeypatch):
     _pch_store.after_compile("cpu")
     assert sorted(os.listdir(thread)) == ["builtin_b.pch"]
     assert sorted(os.listdir(store)) == ["builtin_a.pch"]
+
+
+def test_the_store_is_named_by_the_headers_a_pch_was_built_from(tmp_path):
+    # Two installs of one Warp version share the kernel cache, not their headers (clang refuses a PCH of
+    # other headers, after printing its errors): each gets a store of its own, and so does a reinstall.
+    import shutil
+    import time
+
+    first = tmp_path / "a" / "native"
+    first.mkdir(parents=True)
+    (first / "builtin.h").write_text("// header\n")
+    (first / "notes.txt").write_text("not a header")
+    second = tmp_path / "b" / "native"
+    shutil.copytree(first, second)
+    times = os.stat(first / "builtin.h")
+    os.utime(second / "builtin.h", ns=(times.st_atime_ns, times.st_mtime_ns))  # the same size and time
+    digest = _pch_store._headers_digest(str(first))
+    assert digest == _pch_store._headers_digest(str(first))
+    assert _pch_store._headers_digest(str(second)) != digest  # same files, another place
+    time.sleep(0.01)
+    (first / "builtin.h").touch()  # what a reinstall does
+    touched = _pch_store._headers_digest(str(first))
+    assert touched != digest
+    (first / "notes.txt").write_text("still not a header")  # other files do not count
+    assert _pch_store._headers_digest(str(first)) == touched

@@ -374,11 +374,12 @@ def check_surface(path: str, prepared, s: Settings) -> None:
 
 
 def warn_folds(progress, s: Settings, prepared, moved: np.ndarray, amplitude: float, diagonal: float) -> None:
-    """A warning line when the displacement turned faces over, naming the ``--amplitude`` that turns none.
+    """A warning line when the displacement turned triangles over, naming the ``--amplitude`` that turns none.
 
     ``moved``: the result's vertices; its first ``prepared``'s vertices are
     the prepared ones (a crease split appends copies, at the same places).
-    The amplitude named is in the user's units (of the diagonal unless
+    Counted in the prepared triangles (polygons are split into them). The
+    amplitude named is in the user's units (of the diagonal unless
     ``--absolute``), rounded toward 0 to two digits.
     """
     from ..folds import folds
@@ -386,12 +387,15 @@ def warn_folds(progress, s: Settings, prepared, moved: np.ndarray, amplitude: fl
     found = folds(prepared.vertices, moved[: len(prepared.vertices)], prepared.triangles)
     if not found.count:
         return
+    what = (f"{found.count} of {found.faces} triangles turned over (their normals by more than 90 degrees: the "
+            "displacement folds the surface over itself there)")
     limit = abs(amplitude) * found.safe_scale / (1.0 if s.absolute else diagonal)
-    step = 10.0 ** (math.floor(math.log10(limit)) - 1) if limit > 0 else 1.0
+    if not (0.0 < limit < abs(amplitude) / (1.0 if s.absolute else diagonal)):  # (no smaller amplitude to name)
+        progress.warn(what)
+        return
+    step = 10.0 ** (math.floor(math.log10(limit)) - 1)
     safe = math.copysign(math.floor(limit / step) * step, amplitude)
-    progress.warn(f"{found.count} of {found.faces} faces turned over (their normals by more than 90 degrees: the "
-                  f"displacement is deeper than the surface is curved or thick there); at --amplitude {safe:.2g} "
-                  "or nearer 0 none do")
+    progress.warn(f"{what}; at --amplitude {safe:.2g} or nearer 0 none do")
 
 
 def check_output_size(path: str, loaded, subdivide: int, target_edge_length: float | None,
@@ -420,7 +424,7 @@ def check_output_size(path: str, loaded, subdivide: int, target_edge_length: flo
         if target_edge_length is not None:
             what = (f"the target edge length ({target_edge_length:.4g} world units) subdivides {path!r} {levels} "
                     "times, which")
-            advice = advice.replace("subdivide less", "a longer --target-edge-length")
+            advice = advice.replace("subdivide less", "use a longer --target-edge-length")
         raise UsageError(
             f"{what} would make about {out_vertices / 1e6:.1f}M vertices and "
             f"{out_triangles / 1e6:.1f}M triangles (~{out_vertices * OBJ_BYTES_PER_VERTEX / 1e9:.1f} GB as OBJ); "
