@@ -346,7 +346,10 @@ def split_by_texcoords(obj: ObjFile):
     Returns ``(vertices (n', 3), triangles (t, 3) int32, texcoords (n', k) or None,
     normals (n', 3) or None)``: the faces fan-triangulated over the split
     vertices (triangle ``i`` comes from face ``obj.triangles()[1][i]``); a
-    split vertex takes the ``vn`` of its first corner.
+    split vertex takes its ``v``'s normal from :meth:`ObjFile.vertex_normals`
+    (the mean of the ``vn`` of every corner of that ``v``), as the faithful
+    path does, so that both give the mesh the same base normals (normals
+    None unless every split vertex's first corner has a ``vn``).
     """
     cv, cvt, cvn = obj._columns()
     has_vt = len(obj.texcoords) > 0 and cvt is not None and (cvt >= 0).all()
@@ -357,6 +360,6 @@ def split_by_texcoords(obj: ObjFile):
     texcoords = obj.texcoords[cvt[first]] if has_vt else None
     normals = None
     if len(obj.normals) and cvn is not None and (cvn[first] >= 0).all():
-        normals = obj.normals[cvn[first]]
+        normals = obj.vertex_normals()[cv[first]]
     triangles, _ = fan_triangulate(obj.face_offsets, inverse)
     return vertices, triangles, texcoords, normals

@@ -483,3 +483,26 @@ def test_a_float_ply_colour_mask_is_read_as_written(tmp_path):
     masked, unmasked, base = (vertices_of(tmp_path / f"{p}.ply") for p in "mub")
     np.testing.assert_allclose(masked - base, red[:, None].astype(np.float64) * (unmasked - base), rtol=0, atol=2e-7)
     assert np.abs(unmasked - base).max() > 1e-2
+
+
+def test_an_obj_gets_the_same_shape_written_as_obj_or_as_ply(tmp_path):
+    # The faithful OBJ path (v as written) and the split one (a vertex per v/vt pair, for other formats)
+    # must give the mesh the same base normals: each v the mean of its corners' vn. With the split
+    # vertices taking their first corner's vn, the spider's legs came out up to 1.1 (of 193) apart.
+    import os
+
+    from perlin_warp.obj import read_obj, split_by_texcoords
+
+    spider = os.path.join(os.path.dirname(__file__), "..", "data", "spider.obj")
+    for ext in ("obj", "ply"):
+        assert main(["displace", spider, str(tmp_path / f"out.{ext}"), "--device", "cpu", "-q", "--seed", "2",
+                     "--amplitude", "0.005"]) == 0
+    source = read_obj(spider)
+    split = split_by_texcoords(source)[0]
+    as_obj = read_obj(tmp_path / "out.obj").vertices  # v by v, in the file's order
+    as_ply = np.asarray(trimesh.load(tmp_path / "out.ply", process=False).vertices)  # the split vertices, in order
+    assert len(as_ply) == len(split) > len(as_obj)
+    # each split vertex against a v at its base position (coincident ones are welded: moved alike)
+    v_at = {tuple(p): v for v, p in enumerate(source.vertices)}
+    sources = np.array([v_at[tuple(p)] for p in split])
+    np.testing.assert_allclose(as_ply, as_obj[sources], rtol=0, atol=1e-5 * np.ptp(as_obj, axis=0).max())
