@@ -191,10 +191,25 @@ def batch(inputs, out_dir, *, noise=None, variants=1, workers=None, client=None,
                        manifest=manifest, overwrite=overwrite, force=force)
         outcome = run_job(job, workers=workers, client=client, quiet=not progress, say_failures=progress)
     except CliError as exc:
-        raise ValueError(str(exc)) from None
+        raise ValueError(_keyword_names(str(exc), set(options) | _BATCH_KEYWORDS)) from None
     if outcome.interrupted:
         raise Terminated() if outcome.terminated else KeyboardInterrupt()
     return sorted(outcome.records, key=lambda r: r["output"])
+
+
+# batch()'s own keywords that the command line's messages name as flags.
+_BATCH_KEYWORDS = {"workers", "variants", "format", "manifest", "overwrite", "force"}
+
+
+def _keyword_names(message: str, names: set) -> str:
+    """The command line's message with ``--octaves`` as ``octaves`` for the ``names`` given as keywords here."""
+    import re
+
+    def named(match):
+        name = match.group(1).replace("-", "_")
+        return name if name in names else match.group(0)
+
+    return re.sub(r"--([a-z][a-z0-9-]*)", named, message)
 
 
 def _api_settings(noise, preset, options) -> dict:

@@ -196,7 +196,7 @@ def test_options_no_file_can_satisfy_stop_the_job(client, tmp_path):
     assert not (tmp_path / "new").exists()
     with pytest.raises(ValueError, match="unknown option"):
         pw.batch(str(data), str(tmp_path / "out"), client=client, wobble=3)
-    with pytest.raises(ValueError, match="--octaves"):
+    with pytest.raises(ValueError, match=r"^octaves = -1 is invalid"):  # (the keyword, not the CLI's --octaves)
         pw.batch(str(data), str(tmp_path / "out"), client=client, octaves=-1)
 
 
