@@ -297,6 +297,9 @@ end_header
 0 1 0
 3 0 1 7
 """
+# An ASCII PLY cut short in its vertex rows (trimesh reads the rows it finds, and no faces).
+TRUNCATED_ASCII_PLY = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                       "element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n")
 SHORT_PLY = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1 2\n"
 EDGES_PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
              "element edge 2\nproperty int vertex1\nproperty int vertex2\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 1\n1 2\n")
@@ -345,6 +348,7 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), ["--target-edge-length", "0.1", "--force"], 1,
          "faces refer to vertex 7"),
         (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
+        (lambda d: write(d / "trunc.ply", TRUNCATED_ASCII_PLY), [], 1, "its header declares 2 faces but none could be read"),
         (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
         (lambda d: write(d / "edges.ply", EDGES_PLY), [], 1, "holds lines or points but no faces"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2,

@@ -224,9 +224,27 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if len(loaded.vertices) == 0:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
     if len(loaded.faces) == 0:
+        declared = _ply_declared_faces(path) if kind == "PLY" else None
+        if declared:  # (trimesh reads a truncated ASCII PLY as the rows it found)
+            raise CliError(f"cannot read {path!r}: its header declares {declared} faces but none could be read "
+                           "(a truncated or invalid PLY file)")
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded))
+
+
+def _ply_declared_faces(path: str) -> int | None:
+    """The face count a PLY header declares (``element face N``); None when it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            header = f.read(1 << 16).split(b"end_header", 1)[0]
+    except OSError:
+        return None
+    for line in header.splitlines():
+        words = line.split()
+        if len(words) == 3 and words[0] == b"element" and words[1] == b"face" and words[2].isdigit():
+            return int(words[2])
+    return None
 
 
 def _vertex_dtype(path: str, mesh) -> np.dtype:
