@@ -390,7 +390,7 @@ def warn_folds(progress, s: Settings, prepared, moved: np.ndarray, amplitude: fl
     what = (f"{found.count} of {found.faces} triangles turned over (their normals by more than 90 degrees: the "
             "displacement folds the surface over itself there)")
     limit = abs(amplitude) * found.safe_scale / (1.0 if s.absolute else diagonal)
-    if not (0.0 < limit < abs(amplitude) / (1.0 if s.absolute else diagonal)):  # (no smaller amplitude to name)
+    if not (found.safe_scale < 1.0 and limit > 0.0):  # (no smaller amplitude to name)
         progress.warn(what)
         return
     step = 10.0 ** (math.floor(math.log10(limit)) - 1)
