@@ -218,8 +218,10 @@ def _ctrl_c_when(argv, ready):
             assert driver.poll() is None, "".join(lines)
             time.sleep(0.005)
         os.killpg(driver.pid, signal.SIGINT)
-        stdout = driver.stdout.read()
+        # Bounded: a driver that hangs fails the test (TimeoutExpired) instead of holding the suite up; its
+        # few stdout lines fit the pipe, so it can exit before they are read.
         driver.wait(timeout=60)
+        stdout = driver.stdout.read()
         reader.join(timeout=10)
     finally:
         if driver.poll() is None:
