@@ -21,7 +21,9 @@ How a batch runs:
    the manifest (written by the driver alone) and the progress bar.
 5. Ctrl-C (or SIGTERM): scheduling stops, the workers are shut down, the run's staging
    folder (every temporary file of its tasks) is removed, the manifest is
-   already whole; the next run does the rest.
+   already whole; the next run does the rest. The driver notes the signal
+   and stops at its next look at the cluster, never inside a call into Dask
+   (:mod:`perlin_warp._batch_signals`).
 """
 
 from __future__ import annotations
@@ -32,7 +34,6 @@ import logging
 import os
 import signal
 import threading
-import time
 import uuid
 from dataclasses import dataclass, field
 
@@ -44,6 +45,7 @@ from . import __version__
 from ._batch_manifest import ManifestWriter
 from ._batch_plan import Job, plan_job
 from ._batch_progress import BatchProgress
+from ._batch_signals import signals_held, signals_noted
 from ._batch_staging import StagingArea
 from ._batch_task import WORKER_VARIABLE, ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
 from .cli.errors import CliError, Terminated, UsageError
@@ -282,15 +284,15 @@ def _run_job(job, outcome, workers, client, scheduler, quiet, verbose, say_failu
 
 def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, quiet, verbose, say_failures):
     bar = BatchProgress(len(job.tasks), quiet=quiet)
-    handlers = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
     log_levels = {name: logging.getLogger(name).level for name in _shutdown_loggers()}
-    if threading.current_thread() is threading.main_thread() and handlers[signal.SIGTERM] == signal.SIG_DFL:
-        # SIGTERM (what job schedulers and `kill` send) stops as cleanly as Ctrl-C, unless the
-        # program calling us handles it its own way.
-        signal.signal(signal.SIGTERM, _interrupt)
     try:
-        with StagingArea(job.staging) if job.staging else contextlib.nullcontext() as staging:
-            _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging)
+        # Ctrl-C and SIGTERM are noted, and raised by the loops below between their calls into Dask
+        # (raised inside one, they could leave a lock of it taken: perlin_warp._batch_signals).
+        with signals_noted() as signals:
+            with StagingArea(job.staging) if job.staging else contextlib.nullcontext() as staging:
+                _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging,
+                         signals)
+            signals.poll()  # (one noted as the cluster or the staging area closed)
     except KeyboardInterrupt as exc:
         outcome.interrupted = True
         outcome.terminated = isinstance(exc, Terminated)
@@ -298,9 +300,6 @@ def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, q
         bar.close()
         for name, level in log_levels.items():
             logging.getLogger(name).setLevel(level)
-        if threading.current_thread() is threading.main_thread():
-            for sig, handler in handlers.items():
-                signal.signal(sig, handler)
 
 
 def check_engine(workers, scheduler, client) -> None:
@@ -321,14 +320,16 @@ def check_engine(workers, scheduler, client) -> None:
             raise UsageError(f"--scheduler {scheduler!r} is not an address like tcp://host:8786 ({exc})") from None
 
 
-def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging) -> None:
-    with _engine(workers, client, scheduler, bar) as (engine, local):
+def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging,
+             signals) -> None:
+    with _engine(workers, client, scheduler, bar, signals) as (engine, local):
         futures = []
         try:
+            signals.poll()
             if local:  # on a cluster of others, each task's cached initialiser starts Warp
                 engine.register_plugin(WarpSetup())
             bar.stage("compiling kernels (once per host)")
-            _warm_up(engine, job, bar)
+            _warm_up(engine, job, bar, signals)
             order = sorted(job.tasks, key=lambda t: (-t.input_size, t.relative, t.variant))
             token = uuid.uuid4().hex[:8]
             # Keys in submission order (zero-padded, so ordering by key agrees): the largest inputs first.
@@ -336,7 +337,7 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
             futures = engine.map(run_task, order, key=keys, pure=False, retries=0)
             tasks = dict(zip(keys, order))
             bar.started()
-            for future in distributed.as_completed(futures, loop=engine.loop):
+            for future in _completed(futures, engine, signals):
                 task = tasks[future.key]
                 record = manifest.write(_record(future, task))
                 future.release()
@@ -385,8 +386,16 @@ def _failure_line(record: dict, variants: int) -> str:
     return f"perlin-warp: failed: {error if source in error else source + ': ' + error}{which}"
 
 
-def _interrupt(signum, frame):
-    raise Terminated()  # (installed for SIGTERM only)
+def _completed(futures, engine, signals):
+    """The futures as they complete (``distributed.as_completed``), the noted signals polled in between."""
+    completed = distributed.as_completed(futures, loop=engine.loop)
+    while not completed.is_empty():
+        ready = completed.next_batch(block=False)
+        if not ready:
+            signals.wait()
+        for future in ready:
+            yield future
+            signals.poll()
 
 
 # Loggers of what a stopping cluster says: Dask's own, and tornado's (a callback of a worker's event loop
@@ -428,8 +437,11 @@ def _record(future, task) -> dict:
 
 
 @contextlib.contextmanager
-def _engine(workers, client, scheduler, bar):
-    """``(client, local)``: the caller's client, a client of the scheduler at ``scheduler``, or a local cluster's."""
+def _engine(workers, client, scheduler, bar, signals):
+    """``(client, local)``: the caller's client, a client of the scheduler at ``scheduler``, or a local cluster's.
+
+    ``signals``: the fan-out's :class:`perlin_warp._batch_signals.NotedSignals`.
+    """
     if client is not None:
         yield client, False
         return
@@ -456,7 +468,7 @@ def _engine(workers, client, scheduler, bar):
         try:
             # Signals wait until the cluster is up (one cut short left workers behind). The workers ignore
             # the terminal's Ctrl-C from their first import of perlin_warp (WORKER_VARIABLE).
-            with _signals_held() as held:
+            with signals_held() as held:
                 try:
                     # Everything on 127.0.0.1, on ports the OS picks; the scheduler's HTTP endpoint serves no
                     # dashboard.
@@ -473,41 +485,15 @@ def _engine(workers, client, scheduler, bar):
                     # the cause: it is raised instead, as the block ends (Dask closed what had started).
                     failure = exc
             if failure is not None:
+                signals.poll()  # the signal, noted as the block ended
                 raise failure  # (a caller's own handler took the held signal without raising)
             yield local, True
         finally:
-            with _signals_held():  # a signal cutting the close short left workers behind for seconds
+            with signals_held():  # a signal cutting the close short left workers behind for seconds
                 if local is not None:
                     local.close()
                 if cluster is not None:
                     cluster.close()
-
-
-@contextlib.contextmanager
-def _signals_held():
-    """SIGINT and SIGTERM held off a block that must not be cut short, and raised once it is done.
-
-    A signal the process ignores already stays ignored. After the block, the
-    handlers are restored and the first signal held is sent again, so its
-    own handler runs (the caller's, or ours: KeyboardInterrupt, Terminated).
-    Only in the main thread, where Python runs signal handlers; elsewhere the
-    block runs as it is. Yields the list of the signals held so far.
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield []
-        return
-    held = []
-    saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
-    for sig, handler in saved.items():
-        if handler != signal.SIG_IGN:
-            signal.signal(sig, lambda signum, frame: held.append(signum))
-    try:
-        yield held
-    finally:
-        for sig, handler in saved.items():
-            signal.signal(sig, handler)
-    if held:
-        signal.raise_signal(held[0])
 
 
 def connect(scheduler: str):
@@ -541,11 +527,12 @@ def _environment_kept():
                 os.environ[key] = value
 
 
-def _warm_up(client, job: Job, bar) -> None:
+def _warm_up(client, job: Job, bar, signals) -> None:
     """Compile the job's kernels on one worker per host, and wait, before any task runs."""
     if not _workers(client):
         bar.stage("waiting for a worker to join the cluster")
-        client.wait_for_workers(1)
+        while not _workers(client):
+            signals.wait(0.2)
     first = {}
     for address, info in sorted(_workers(client).items()):
         first.setdefault(info.get("host", address), address)
@@ -562,7 +549,7 @@ def _warm_up(client, job: Job, bar) -> None:
         # Polled, not a blocking gather: a gather cut by Ctrl-C left an asyncio task whose exception
         # (distributed's AllExit) was printed with a traceback as the client closed.
         while not all(future.done() for future in futures):
-            time.sleep(0.05)
+            signals.wait()
         hosts = client.gather(futures)
     except Exception as exc:
         raise CliError(f"the workers cannot run perlin-warp ({type(exc).__name__}: {exc}); "

@@ -289,12 +289,12 @@ def test_a_local_cluster_leaves_the_callers_environment_as_it_was(tmp_path):
 def test_a_signal_held_through_the_clusters_start_reaches_the_callers_own_handler():
     import signal
 
-    from perlin_warp.batching import _signals_held
+    from perlin_warp._batch_signals import signals_held
 
     seen = []
     saved = signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
     try:
-        with _signals_held():
+        with signals_held():
             os.kill(os.getpid(), signal.SIGTERM)
             assert seen == []  # held while the block runs
         assert seen == [signal.SIGTERM]  # then the caller's handler, not an exception of ours

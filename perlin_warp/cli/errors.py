@@ -63,6 +63,17 @@ def _raise_for_signal(signum, frame):
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
+def raises_interrupt(handler) -> bool:
+    """Whether ``handler`` is a signal handler that raises KeyboardInterrupt: Python's default for SIGINT, or ours.
+
+    (The batch's driver notes such signals instead, while it waits on its
+    cluster: :mod:`perlin_warp._batch_signals`.)
+    """
+    import signal
+
+    return handler is signal.default_int_handler or handler is _raise_for_signal
+
+
 def _in_finalizer(frame) -> bool:
     """Whether ``frame`` or one of its callers is a ``__del__`` (where a raise is printed and dropped)."""
     while frame is not None:
