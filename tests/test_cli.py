@@ -645,6 +645,7 @@ def test_the_read_is_timed_too_for_a_large_file_or_with_verbose(sphere_ply, tmp_
     ('bump = "no"\n', "bump"), ('absolute = "false"\n', "absolute"), ("weld = 1\n", "weld"),
     ('feature_size = "abc"\n', "feature_size"), ("feature_size = 0\n", "feature_size"), ("period = 0\n", "period"),
     ("mask = 5\n", "mask"), ('target_edge_length = "abc"\n', "target_edge_length"),
+    ('amplitude = "big"\n', "amplitude"), ("amplitude = 1e999\n", "amplitude"),
 ])
 def test_preset_values_of_the_wrong_kind_are_usage_errors(sphere_ply, tmp_path, capsys, text, key):
     preset = write(tmp_path / "p.toml", text)
@@ -652,6 +653,25 @@ def test_preset_values_of_the_wrong_kind_are_usage_errors(sphere_ply, tmp_path, 
     err = capsys.readouterr().err
     assert f"{key} = " in err and "is invalid" in err and "Traceback" not in err
     assert not (tmp_path / "a.ply").exists()
+
+
+@pytest.mark.parametrize("text, says, flag", [
+    ("octaves = 40\n", "octaves = 40 is invalid", ["--octaves", "3"]),
+    ("[noise]\nridge-offset = 9\n", "ridge-offset = 9 is invalid", ["--ridge-offset", "1"]),
+    ('direction = "up"\n', "direction = 'up' is invalid", ["--direction", "z"]),
+    ("crease_angle = 400\n", "crease_angle = 400 is invalid", ["--crease-angle", "30"]),
+])
+def test_a_preset_value_checked_with_the_others_names_the_preset_and_its_key(sphere_ply, tmp_path, capsys, text,
+                                                                             says, flag):
+    # These values are checked with the rest of the options, whose messages name the flags ("--octaves = 40
+    # is invalid"): the user typed no such flag, so the message names the file and the key as written.
+    preset = write(tmp_path / "p.toml", text)
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", preset, "--device", "cpu") == 2
+    err = capsys.readouterr().err
+    assert f"preset {str(preset)!r}: {says}" in err and "--" not in err.split(says)[0], err
+    assert not (tmp_path / "a.ply").exists()
+    # The flag given on the command line wins over the preset's value, which is then not checked.
+    assert run("displace", sphere_ply, tmp_path / "b.ply", "--preset", preset, *flag, "--device", "cpu", "-q") == 0
 
 
 @pytest.mark.parametrize("text, problem", [

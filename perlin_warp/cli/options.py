@@ -188,7 +188,8 @@ def add_common_options(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--debug", action="store_true", help="show tracebacks")
 
 
-def _read_preset(path: str) -> dict:
+def _read_preset(path: str) -> tuple[dict, dict]:
+    """``(values, keys)`` of the TOML preset at ``path``: option values, and each option's key as written."""
     try:
         with open(path, "rb") as f:
             data = tomllib.load(f)
@@ -219,7 +220,7 @@ def _read_preset(path: str) -> dict:
         result["period"] = tuple(None if isinstance(v, str) else v for v in result["period"])
     elif isinstance(result.get("period"), str):
         result["period"] = None
-    return result
+    return result, keys
 
 
 # Pairs of options of which one at most applies: a preset gives one at most, and a flag wins over the
@@ -239,6 +240,8 @@ def option_problem(name: str, value) -> str | None:
         return "must be true or false"
     if name in _POSITIVE and value is not None and not (is_finite_real(value) and value > 0):
         return "must be a finite number > 0"
+    if name == "amplitude" and value is not None and not is_finite_real(value):
+        return "must be a finite number"
     if name == "period" and value is not None:
         axes = value if isinstance(value, tuple) else (value,)
         if len(axes) not in (1, 3) or not all((isinstance(v, str) and v.lower() == "none") or (is_finite_real(v) and v > 0)
@@ -275,19 +278,44 @@ class Settings:
 
 
 def settings(args: argparse.Namespace) -> Settings:
-    preset = _read_preset(args.preset) if getattr(args, "preset", None) else {}
+    path = getattr(args, "preset", None)
+    preset, keys = _read_preset(path) if path else ({}, {})
     values = dict(DEFAULTS)
     values.update(preset)
+    kept = dict(preset)  # the preset's values that the command line leaves as they are
     for name in DEFAULTS:
         given = getattr(args, name, None)
         if given is not None:
             values[name] = given
+            kept.pop(name, None)
     # A flag wins over the other of its pair given by the preset (--feature-size over its frequency, ...).
     for pair in _EXCLUSIVE:
         for flag, other in (pair, pair[::-1]):
             if getattr(args, flag, None) is not None and other in preset and getattr(args, other, None) is None:
                 values[other] = DEFAULTS[other]
+                kept.pop(other, None)
+    if kept:
+        _check_preset_options(path, kept, keys)
     return Settings(values)
+
+
+def _check_preset_options(path: str, preset: dict, keys: dict) -> None:
+    """UsageError naming the preset file and key when the preset's values (with the defaults) cannot work.
+
+    ``preset``: the values the command line did not override. Their checks
+    are those of every command (``check_options``), whose messages name
+    the flags: here they name the preset's keys instead.
+    """
+    from .displace_cmd import check_options
+
+    try:
+        check_options(Settings(dict(DEFAULTS, **preset)))
+    except UsageError as exc:
+        def key(match):
+            name = match.group(1).replace("-", "_")
+            return keys[name] if name in preset else match.group(0)
+
+        raise UsageError(f"preset {path!r}: {re.sub(r'--([a-z][a-z0-9-]*)', key, str(exc))}") from None
 
 
 def resolved_noise(s: Settings, diagonal: float, mean_edge_length: float = 0.0) -> tuple[Noise, dict]:
