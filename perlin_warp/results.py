@@ -48,7 +48,7 @@ def _height_name(existing_names, ours) -> str:
     warn(
         f"the mesh already has a {HEIGHT!r} attribute of its own: it is kept, and the displacement is "
         f"stored as {name!r}",
-        UserWarning,
+        HeightRenamedWarning,
     )
     return name
 
@@ -351,6 +351,10 @@ def _carry_active_roles(src, out, height_name: str) -> None:
             data.active_vectors_name = vectors
     if cell.active_scalars_name is not None and cell.active_scalars_name in out.cell_data.keys():
         out.cell_data.active_scalars_name = cell.active_scalars_name
+
+
+class HeightRenamedWarning(UserWarning):
+    """The input has a ``height`` of its own (kept): the displacement's height is stored under another name."""
 
 
 class SubdivisionWarning(UserWarning):

@@ -240,16 +240,54 @@ def test_binary_ply_types_lists_and_other_elements_are_kept(tmp_path, capsys):
     assert not np.allclose(normals, v, atol=1e-4)
 
 
-def test_a_new_topology_leaves_the_input_properties_out_with_one_warning(tmp_path, capsys):
+def test_a_new_topology_carries_the_input_properties_interpolated(tmp_path, capsys):
     src, v, f = painted_ply(tmp_path)
+    assert run("displace", src, tmp_path / "out.ply", "--subdivide", "1", "--amplitude", "0", *FAST) == 0
+    err = capsys.readouterr().err
+    assert "leaves out" not in err and "UserWarning" not in err, err
+    # One line, naming the file, for the file's own 'height' (as when the topology is kept).
+    assert err.count("already has a vertex property 'height' of its own: it is kept, and the displacement is "
+                     "stored as 'perlin_warp_height'") == 1, err
+    raw = ply_raw(tmp_path / "out.ply")
+    out = raw["vertex"]
+    assert len(out) > len(v) and {"height", "quality", "perlin_warp_height"} <= set(out.dtype.names)
+    np.testing.assert_array_equal(out["height"], 7.5)
+    np.testing.assert_array_equal(out["perlin_warp_height"], 0.0)
+    # A midpoint's value is the mean of its edge's ends': with no displacement each new vertex is its edge's
+    # midpoint, so both give the same affine function of position (quality is one of the vertex index, so
+    # test it through the input rows: an edge midpoint's quality is the mean of its two ends' indices / 4).
+    positions = np.column_stack([out[c] for c in "xyz"]).astype(np.float64)
+    ends = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    ends = np.unique(ends, axis=0)
+    midpoints = (v[ends[:, 0]] + v[ends[:, 1]]) / 2
+    nearest = np.array([np.argmin(np.linalg.norm(positions - p, axis=1)) for p in midpoints])
+    np.testing.assert_allclose(positions[nearest], midpoints, atol=1e-6)
+    np.testing.assert_allclose(out["quality"][nearest], (ends[:, 0] + ends[:, 1]) / 8, rtol=1e-6)
+    # Every triangle made from an input face carries that face's number.
+    faces = raw["face"]
+    assert len(faces) == 4 * len(f)
+    corners = positions[faces["vertex_indices"]["f1"]].mean(axis=1)  # inside its input face
+    centroids = v[f].mean(axis=1)
+    parent = np.array([np.argmin(np.linalg.norm(centroids - c, axis=1)) for c in corners])
+    np.testing.assert_array_equal(faces["flags"], parent % 5)
+
+
+def test_a_new_topology_leaves_out_what_it_cannot_carry_with_one_warning(tmp_path, capsys):
+    v, f = icosphere(2)
+    n = len(v)
+    src = write_ply(tmp_path / "in.ply", {
+        "vertex": {**{c: ("float", v[:, j]) for j, c in enumerate("xyz")}, "label": ("short", np.full(n, -3)),
+                   "w": ("float", np.stack([np.arange(n), -np.arange(n)], 1))},
+        "face": {"vertex_indices": ("int", f)},
+        "edge": {"vertex1": ("int", [0, 1]), "vertex2": ("int", [1, 2])},
+    })
     assert run("displace", src, tmp_path / "out.ply", "--subdivide", "1", *FAST) == 0
     dropped = [line for line in capsys.readouterr().err.splitlines() if "leaves out" in line]
-    assert len(dropped) == 1 and dropped[0].startswith("perlin-warp: warning: "), dropped
-    assert "vertex properties 'height', 'quality' and face property 'flags'" in dropped[0]
+    assert len(dropped) == 1 and "vertex property 'w' and element 'edge'" in dropped[0], dropped
     raw = ply_raw(tmp_path / "out.ply")
-    names = raw["vertex"].dtype.names
-    assert "quality" not in names and "height" not in names and "perlin_warp_height" in names  # (as in the API)
-    assert len(raw["vertex"]) > len(v) and raw["face"].dtype.names == ("vertex_indices",)
+    assert "property short label" in ply_header(tmp_path / "out.ply")  # its type kept
+    np.testing.assert_array_equal(raw["vertex"]["label"], -3)
+    assert "w" not in raw["vertex"].dtype.names and "edge" not in raw
 
 
 def seams_ply(tmp_path, index_type="int"):

@@ -22,11 +22,12 @@ from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..file_targets import replaced_file
 from ..meshes import nonfinite_rows
 from ..normals import box_diagonal
-from ..results import SubdivisionWarning, result_arrays
+from ..results import HeightRenamedWarning, SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
 from .errors import CliError, UsageError
-from .files import check_input, check_output, extension, load, nonfinite_texture_coordinates, save, vertex_mask
+from .files import (carry_ply_properties, check_input, check_output, extension, load, nonfinite_texture_coordinates,
+                    save, vertex_mask)
 from .options import (
     DEFAULTS,
     Settings,
@@ -213,6 +214,9 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         else:
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
+    carried = False  # the file's own numbers are carried as attributes (their warnings are the PLY writer's)
+    if extension(input_path) == extension(output_path) == ".ply" and (subdividing or s.crease_angle is not None):
+        carried = bool(carry_ply_properties(loaded))  # the new vertices get the file's other numbers, interpolated
     diagonal = checked_diagonal(input_path, loaded.vertices)
     bad_uv = nonfinite_texture_coordinates(loaded) if extension(output_path) in (".obj", ".ply", ".glb") else 0
     if bad_uv:  # (STL and OFF outputs hold no texture coordinates)
@@ -248,6 +252,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     with progress.warnings_as_lines(SubdivisionWarning), progress.stage("bump" if s.bump else "displace"), \
             warnings.catch_warnings():
         warnings.simplefilter("ignore", CoarseMeshWarning)  # report_octaves said it already
+        if carried:
+            warnings.simplefilter("ignore", HeightRenamedWarning)  # the PLY writer says it, naming the file
         function = pw.bump if s.bump else pw.displace
         try:
             result = function(prepared, noise, amplitude=amplitude, direction=s.direction, normals=s.normals,

@@ -400,6 +400,42 @@ def _ply_source(mesh) -> tuple[list, bool]:
     return (split, True) if split is not None else (source, False)
 
 
+def carry_ply_properties(loaded: LoadedMesh) -> list[tuple[str, str]]:
+    """A PLY input's own numbers put where :func:`perlin_warp.displace` carries them to a new topology.
+
+    For a PLY written as PLY with a new topology (subdivision, vertices split
+    at creases). Each vertex property of one number per row that is not a
+    position, normal, colour or texture coordinate (``quality``, ``label``,
+    ...) becomes a ``vertex_attributes`` entry of the loaded mesh, so that
+    new vertices get it interpolated (integers rounded, the input's type
+    kept) as the API does for a trimesh's attributes; each such face property
+    (when the file's face rows are the mesh's triangles) a ``face_attributes``
+    entry, which every triangle made from a face takes. Returns the
+    ``(element, name)`` carried. Lists of numbers per row, and other
+    elements, are not carried (the output's warning names them).
+    """
+    from .mesh_formats import COLOUR, FACE_INDICES, FACE_UV, NORMAL, POSITION, UV_NAMES
+
+    mesh = loaded.mesh
+    source, one_for_one = _ply_source(mesh) if loaded.obj is None and loaded.source_obj is None else ([], False)
+    if not one_for_one:
+        return []
+    by_name = {e.name: e for e in source}
+    faces = np.asarray(mesh.faces)
+    targets = [("vertex", mesh.vertex_attributes, len(mesh.vertices), POSITION + NORMAL + COLOUR + UV_NAMES)]
+    if _face_rows_match(source, faces):
+        targets.append(("face", mesh.face_attributes, len(faces), FACE_INDICES + COLOUR + (FACE_UV,)))
+    carried = []
+    for element, attributes, rows, own in targets:
+        for prop in by_name[element].properties if element in by_name else ():
+            values = prop.values
+            if prop.name in own or prop.name in attributes or values is None or values.shape != (rows,):
+                continue
+            attributes[prop.name] = values
+            carried.append((element, prop.name))
+    return carried
+
+
 def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False,
          mtllib_folder: str | None = None) -> tuple[int, int]:
     """Write ``result`` (from displace/bump on ``loaded.mesh``) to ``path`` atomically.
@@ -506,7 +542,8 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
     vertices split at creases) and the file's rows are those vertices (and
     triangles). Otherwise they are left out with one warning naming them: a
     new topology carries positions, normals, colours, UVs and the height only
-    (:func:`perlin_warp.displace` interpolates no more for a file). The height
+    (with the input's other per-vertex numbers when :func:`carry_ply_properties`
+    put them in ``vertex_attributes``). The height
     never takes the name of one of the input's properties (``height`` becomes
     ``perlin_warp_height``, with a warning, as in the API).
     """
@@ -522,11 +559,14 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
     keep_faces = keep_vertices and _face_rows_match(source, np.asarray(source_mesh.faces))
     written = result_ply(result, loaded.vertex_dtype, source=source, keep_vertices=keep_vertices,
                          keep_faces=keep_faces, comments=[header], colours=colours)
-    if written.height_name is not None:
-        ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
-        kept = "it is kept, and " if keep_vertices else ""
-        warn(f"{loaded.path!r} already has a vertex property {ours!r} of its own: {kept}the displacement is "
-             f"stored as {written.height_name!r}", UserWarning)
+    ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
+    # Renamed here (the file's rows written as they are), or by the displacement itself, when the file's
+    # own height was carried to a new topology as an attribute (carry_ply_properties).
+    renamed = written.height_name or (ours if ours != HEIGHT and HEIGHT in result.vertex_attributes else None)
+    if renamed is not None:
+        kept = "it is kept, and " if keep_vertices or HEIGHT in result.vertex_attributes else ""
+        warn(f"{loaded.path!r} already has a vertex property {HEIGHT!r} of its own: {kept}the displacement is "
+             f"stored as {renamed!r}", UserWarning)
     if written.dropped:
         what = listed(written.dropped)
         if not same_topology:

@@ -369,9 +369,12 @@ def _covered(result) -> dict:
     """The input properties the result's own data stands for, per element, when the input's are not written."""
     kind = getattr(result.visual, "kind", None)
     uv = _uv(result) is not None
+    # The input's own numbers, when they were carried as attributes (perlin_warp.cli.files.carry_ply_properties).
+    vertex_carried = tuple(str(name) for name in result.vertex_attributes)
+    face_carried = tuple(str(name) for name in result.face_attributes)
     return {
-        "vertex": set(POSITION + NORMAL + (COLOUR if kind == "vertex" else ()) + (UV_NAMES if uv else ())),
-        "face": set(FACE_INDICES + (COLOUR if kind == "face" else ()) + ((FACE_UV,) if uv else ())),
+        "vertex": set(POSITION + NORMAL + (COLOUR if kind == "vertex" else ()) + (UV_NAMES if uv else ()) + vertex_carried),
+        "face": set(FACE_INDICES + (COLOUR if kind == "face" else ()) + ((FACE_UV,) if uv else ()) + face_carried),
     }
 
 
