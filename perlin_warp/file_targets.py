@@ -75,6 +75,19 @@ def same_file(a, b) -> bool:
     return os.path.realpath(a) == os.path.realpath(b)
 
 
+def other_names(path) -> int:
+    """How many other hard links name the file a write to ``path`` replaces (0 when it does not exist).
+
+    The write renames a new file over that name: the other names keep the
+    old content (as ``sed -i`` and most editors do), where ``cp`` would
+    write into the file every name shares.
+    """
+    try:
+        return max(0, os.stat(replaced_file(path)).st_nlink - 1)
+    except OSError:
+        return 0
+
+
 def _format(path: str) -> str:
     ext = os.path.splitext(path)[1].lower()
     return _SAME_FORMAT.get(ext, ext)

@@ -374,6 +374,20 @@ def test_failures_one_line_exit_code_no_output(tmp_path, capsys, setup, argv_tai
     assert not [p for p in os.listdir(tmp_path) if p.startswith(".perlin-warp-")]
 
 
+def test_an_output_with_other_hard_links_is_replaced_and_the_warning_says_they_keep_the_old_file(cube, tmp_path,
+                                                                                                  capsys):
+    out, other = tmp_path / "out.obj", tmp_path / "other-name.obj"
+    out.write_text("old\n")
+    os.link(out, other)
+    assert run("displace", cube, out, "--device", "cpu", "-q") == 0
+    assert (f"warning: {str(out)!r} has 1 other hard link: it is replaced by a new file, and that one keeps the old "
+            "content") in capsys.readouterr().err
+    assert other.read_text() == "old\n" and out.read_text() != "old\n"
+    assert os.stat(out).st_nlink == 1
+    assert run("displace", cube, out, "--device", "cpu", "-q") == 0  # now a file of its own: nothing to say
+    assert "hard link" not in capsys.readouterr().err
+
+
 def test_output_location_failures(cube, tmp_path, capsys):
     assert run("displace", cube, tmp_path / "no" / "dir" / "out.obj") == 1
     assert "does not exist" in capsys.readouterr().err

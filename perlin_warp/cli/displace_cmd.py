@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
-from ..file_targets import replaced_file
+from ..file_targets import other_names, replaced_file
 from ..meshes import nonfinite_rows
 from ..normals import box_diagonal
 from ..results import HeightRenamedWarning, SubdivisionWarning, result_arrays
@@ -203,6 +203,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     warn_unused_options(progress, s)
     check_input(input_path)
     check_output(output_path, input_path, force)
+    shared = other_names(output_path)
+    if shared:  # (the write is a rename, so that a failed one leaves the old file whole)
+        progress.warn(f"{output_path!r} has {shared} other hard link{'s' if shared > 1 else ''}: it is replaced by a "
+                      f"new file, and {'they keep' if shared > 1 else 'that one keeps'} the old content")
     subdividing = s.subdivides
     faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
     device = device_option(s.device)
