@@ -42,9 +42,9 @@ def _polydata(mesh):
 
 def render(panels, path, window_size=(900, 300)) -> None:
     """Write ``panels`` (``[(title, Trimesh), ...]``) side by side, linked cameras, to the PNG ``path``."""
-    import pyvista as pv
+    from perlin_warp.scene import plotter as new_plotter  # (VTK's "bad X server" note kept off a headless run)
 
-    plotter = pv.Plotter(shape=(1, len(panels)), off_screen=True, window_size=window_size)
+    plotter = new_plotter(True, window_size, shape=(1, len(panels)))
     try:
         for column, (title, mesh) in enumerate(panels):
             plotter.subplot(0, column)

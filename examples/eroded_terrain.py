@@ -48,7 +48,9 @@ def render(fbm: trimesh.Trimesh, eroded: trimesh.Trimesh, path: Path) -> None:
     """Two panels with linked cameras, shaded with the analytic normals, coloured by height."""
     import pyvista as pv
 
-    plotter = pv.Plotter(shape=(1, 2), off_screen=True, window_size=(1000, 440), border=False)
+    from perlin_warp.scene import plotter as new_plotter  # (VTK's "bad X server" note kept off a headless run)
+
+    plotter = new_plotter(True, (1000, 440), shape=(1, 2), border=False)
     heights = np.concatenate([fbm.vertex_attributes["height"], eroded.vertex_attributes["height"]])
     for column, (mesh, label) in enumerate(((fbm, "fBm"), (eroded, "erosion fBm"))):
         poly = pv.PolyData.from_regular_faces(np.asarray(mesh.vertices), np.asarray(mesh.faces))

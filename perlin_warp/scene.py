@@ -89,8 +89,11 @@ def use_off_screen(off_screen, screenshot=None) -> bool:
     return not has_display()  # an interactive window could not open
 
 
-def plotter(off_screen: bool, window_size, shape=(1, 2)):
-    """A pyvista.Plotter of ``shape`` subplots; RuntimeError when VTK cannot render here."""
+def plotter(off_screen: bool, window_size, shape=(1, 2), **options):
+    """A pyvista.Plotter of ``shape`` subplots; RuntimeError when VTK cannot render here.
+
+    ``options``: other keywords of ``pyvista.Plotter`` (``border``, ...).
+    """
     try:
         import pyvista as pv
         from vtkmodules.vtkCommonCore import vtkLogger
@@ -101,7 +104,7 @@ def plotter(off_screen: bool, window_size, shape=(1, 2)):
         if off_screen:
             vtkLogger.SetStderrVerbosity(vtkLogger.VERBOSITY_ERROR)
         try:
-            result = pv.Plotter(shape=shape, off_screen=off_screen, window_size=tuple(window_size))
+            result = pv.Plotter(shape=shape, off_screen=off_screen, window_size=tuple(window_size), **options)
             supported = bool(result.ren_win.SupportsOpenGL())
         finally:
             vtkLogger.SetStderrVerbosity(verbosity)
