@@ -26,6 +26,7 @@ import signal
 import threading
 import time
 
+from .cli import errors
 from .cli.errors import Terminated, raises_interrupt
 
 # How long the driver waits between two looks at the cluster (and at the noted signals).
@@ -37,9 +38,12 @@ class NotedSignals:
 
     def __init__(self) -> None:
         self.noted: list[int] = []
+        self.commands = set()  # the signals whose handler was the command's own (it keeps a record of them)
 
     def note(self, signum, frame) -> None:
         self.noted.append(signum)
+        if signum in self.commands:
+            errors.remember_signal(signum)  # (so that the command does not raise a quick second one again)
 
     def poll(self) -> None:
         """Raise KeyboardInterrupt (SIGINT) or :class:`Terminated` (SIGTERM) once a signal was noted."""
@@ -63,7 +67,8 @@ def signals_noted():
     """Yields a :class:`NotedSignals`: SIGINT and SIGTERM noted in it, not raised, until the block ends.
 
     The handlers are restored when it ends. A signal noted and not yet
-    polled for is then lost to the handlers: callers poll before leaving.
+    polled for is then lost to the handlers: callers poll before leaving,
+    also when they leave by an exception (the interruption was its cause).
     """
     noted = NotedSignals()
     if threading.current_thread() is not threading.main_thread():
@@ -73,6 +78,8 @@ def signals_noted():
     for sig, handler in saved.items():
         if _replaced(sig, handler):
             signal.signal(sig, noted.note)
+            if handler is errors._raise_for_signal:
+                noted.commands.add(sig)
     try:
         yield noted
     finally:

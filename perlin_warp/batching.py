@@ -289,9 +289,13 @@ def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, q
         # Ctrl-C and SIGTERM are noted, and raised by the loops below between their calls into Dask
         # (raised inside one, they could leave a lock of it taken: perlin_warp._batch_signals).
         with signals_noted() as signals:
-            with StagingArea(job.staging) if job.staging else contextlib.nullcontext() as staging:
-                _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging,
-                         signals)
+            try:
+                with StagingArea(job.staging) if job.staging else contextlib.nullcontext() as staging:
+                    _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures,
+                             staging, signals)
+            except CliError:
+                signals.poll()  # a signal noted as the run failed (its workers killed by it, say): an interruption
+                raise
             signals.poll()  # (one noted as the cluster or the staging area closed)
     except KeyboardInterrupt as exc:
         outcome.interrupted = True

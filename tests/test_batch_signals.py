@@ -17,15 +17,18 @@ from perlin_warp import __version__  # noqa: E402
 from perlin_warp._batch_plan import plan_job  # noqa: E402
 from perlin_warp._batch_signals import signals_noted  # noqa: E402
 from perlin_warp.batching import _api_settings, run_job  # noqa: E402
+from perlin_warp.cli import errors  # noqa: E402
 from perlin_warp.cli.errors import Terminated, handle_signals  # noqa: E402
 
 
 @pytest.fixture
 def handlers_restored():
     saved = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    record = errors._signal_received, errors._signal_time
     yield
     for sig, handler in saved.items():
         signal.signal(sig, handler)
+    errors._signal_received, errors._signal_time = record
 
 
 def test_a_noted_signal_raises_only_when_polled(handlers_restored):
@@ -52,6 +55,8 @@ def test_the_commands_handler_is_noted_too_and_a_callers_own_is_left_alone(handl
         os.kill(os.getpid(), signal.SIGTERM)
         time.sleep(0.01)
         assert signals.noted == [signal.SIGINT] and seen == [signal.SIGTERM]
+        # Recorded as the command's handler records it: a quick second one will not be raised again.
+        assert errors._signal_received == signal.SIGINT and time.monotonic() - errors._signal_time < 1
         with pytest.raises(KeyboardInterrupt):
             signals.poll()
 
@@ -60,8 +65,9 @@ class _SignalledClient:
     """A stand-in for a ``distributed.Client`` whose first call gets ``sig`` while it runs (as a
     terminal's Ctrl-C can land inside Dask's own waiting), and records any exception raised inside it."""
 
-    def __init__(self, sig):
+    def __init__(self, sig, warm_up_fails=False):
         self.sig = sig
+        self.warm_up_fails = warm_up_fails
         self.raised_inside = []
         self.cancelled = False
 
@@ -75,9 +81,11 @@ class _SignalledClient:
         return {"workers": {"tcp://127.0.0.1:1": {"host": "127.0.0.1"}}}
 
     def submit(self, *args, **kwargs):
-        return _Pending()
+        return _Done() if self.warm_up_fails else _Pending()
 
     def gather(self, futures):
+        if self.warm_up_fails:  # (a worker killed by the same Ctrl-C)
+            raise OSError("the worker died")
         return [{"perlin_warp": __version__} for _ in futures]
 
     def cancel(self, futures):
@@ -87,6 +95,11 @@ class _SignalledClient:
 class _Pending:
     def done(self):
         return False  # a warm-up still compiling
+
+
+class _Done:
+    def done(self):
+        return True
 
 
 @pytest.mark.parametrize("sig, terminated", [(signal.SIGINT, False), (signal.SIGTERM, True)])
@@ -111,3 +124,14 @@ def test_a_signal_inside_a_call_into_the_cluster_stops_the_run_after_that_call(t
         assert client.cancelled  # the warm-up was cancelled, as after any interruption
         assert outcome.ok == 0 and outcome.left == 1
         assert not [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"]
+
+
+def test_a_signal_noted_as_the_run_fails_stops_it_as_interrupted(tmp_path, handlers_restored):
+    # The warm-up fails (its worker died of the same Ctrl-C): the interruption is the cause, exit 130 not 1.
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    source = tmp_path / "box.ply"
+    trimesh.creation.box().export(source)
+    job = plan_job([str(source)], str(tmp_path / "out"), _api_settings(None, None, {"device": "cpu"}))
+    client = _SignalledClient(signal.SIGINT, warm_up_fails=True)
+    outcome = run_job(job, client=client, quiet=True)
+    assert client.raised_inside == [] and outcome.interrupted and not outcome.terminated

@@ -63,6 +63,19 @@ def _raise_for_signal(signum, frame):
     raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
 
 
+def remember_signal(signum) -> None:
+    """Record ``signum`` as received now, as the command's own handler does before it raises.
+
+    For a signal another handler took on its behalf (the batch's driver notes
+    them while it waits on its cluster): a second one within
+    :data:`REPEAT_SECONDS` is then not raised again.
+    """
+    import time
+
+    global _signal_received, _signal_time
+    _signal_received, _signal_time = signum, time.monotonic()
+
+
 def raises_interrupt(handler) -> bool:
     """Whether ``handler`` is a signal handler that raises KeyboardInterrupt: Python's default for SIGINT, or ours.
 
