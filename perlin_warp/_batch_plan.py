@@ -41,8 +41,7 @@ from dataclasses import dataclass
 from ._batch_manifest import read_manifest
 from .cli.errors import CliError, UsageError
 from .cli.files import FORMATS
-from .cli.displace_cmd import check_options
-from .cli.options import Settings
+from .cli.options import Settings, check_options
 from .file_targets import unwritable_reason
 
 # Names of a run's private folder under the output folder (see Task.staging).

@@ -673,7 +673,7 @@ def test_preset_values_of_the_wrong_kind_are_usage_errors(sphere_ply, tmp_path, 
     ("octaves = 40\n", "octaves = 40 is invalid", ["--octaves", "3"]),
     ("[noise]\nridge-offset = 9\n", "ridge-offset = 9 is invalid", ["--ridge-offset", "1"]),
     ('direction = "up"\n', "direction = 'up' is invalid", ["--direction", "z"]),
-    ("crease_angle = 400\n", "crease_angle = 400 is invalid", ["--crease-angle", "30"]),
+    ("[displace]\ncrease-angle = 400\n", "crease-angle = 400 is invalid", ["--crease-angle", "30"]),
 ])
 def test_a_preset_value_checked_with_the_others_names_the_preset_and_its_key(sphere_ply, tmp_path, capsys, text,
                                                                              says, flag):
@@ -686,6 +686,18 @@ def test_a_preset_value_checked_with_the_others_names_the_preset_and_its_key(sph
     assert not (tmp_path / "a.ply").exists()
     # The flag given on the command line wins over the preset's value, which is then not checked.
     assert run("displace", sphere_ply, tmp_path / "b.ply", "--preset", preset, *flag, "--device", "cpu", "-q") == 0
+
+
+def test_a_preset_is_checked_with_the_flags_given(sphere_ply, tmp_path, capsys):
+    # A periodic lacunarity must be a whole number unless there is one octave: --octaves 1 makes this preset fine.
+    preset = write(tmp_path / "p.toml", "lacunarity = 1.5\nperiod = 1\n")
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", preset, "--octaves", "1", "--device", "cpu",
+               "-q") == 0
+    # A failure that the command line's own value causes names the flag, not the preset.
+    preset = write(tmp_path / "q.toml", "period = 1\n")
+    assert run("displace", sphere_ply, tmp_path / "b.ply", "--preset", preset, "--basis", "simplex") == 2
+    err = capsys.readouterr().err
+    assert "preset" in err and "period = (1.0, 1.0, 1.0) is invalid" in err  # (the preset's period is the one named)
 
 
 @pytest.mark.parametrize("text, problem", [

@@ -34,6 +34,7 @@ from .options import (
     add_common_options,
     add_displace_options,
     add_noise_options,
+    check_options,
     resolved_amplitude,
     resolved_noise,
     resolved_target_edge_length,
@@ -343,23 +344,6 @@ def _run(args) -> int:
 MAX_OUTPUT_VERTICES = 4_000_000
 # Roughly what a vertex costs in an OBJ with v, vn and vt, faces included.
 OBJ_BYTES_PER_VERTEX = 110
-
-
-def check_options(s: Settings) -> None:
-    """UsageError for option values that cannot work, whatever the mesh (``displace``, and a batch's plan)."""
-    from ..displace import check_displace_options
-    from ..surface import check_prepare_options
-
-    # At a diagonal of 1: relative lengths scale with the mesh, so what fails here fails on every mesh. Not
-    # a relative period with an absolute frequency: whether they fit together depends on each mesh's size.
-    mesh_dependent = s.period is not None and s.frequency is not None and not s.absolute
-    resolved_noise(Settings(dict(s.values, period=None)) if mesh_dependent else s, 1.0)
-    try:
-        target = None if s.target_edge_length is None else float(s.target_edge_length)
-        check_prepare_options(s.weighting, s.subdivide, target, s.crease_angle)
-        check_displace_options(s.direction, s.normals, s.midlevel)
-    except ValueError as exc:
-        raise UsageError(str(exc)) from None
 
 
 def warn_unused_options(progress, s: Settings) -> None:

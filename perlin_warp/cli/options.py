@@ -282,40 +282,71 @@ def settings(args: argparse.Namespace) -> Settings:
     preset, keys = _read_preset(path) if path else ({}, {})
     values = dict(DEFAULTS)
     values.update(preset)
-    kept = dict(preset)  # the preset's values that the command line leaves as they are
+    kept = set(preset)  # the options whose values are the preset's (the command line leaves them as they are)
     for name in DEFAULTS:
         given = getattr(args, name, None)
         if given is not None:
             values[name] = given
-            kept.pop(name, None)
+            kept.discard(name)
     # A flag wins over the other of its pair given by the preset (--feature-size over its frequency, ...).
     for pair in _EXCLUSIVE:
         for flag, other in (pair, pair[::-1]):
             if getattr(args, flag, None) is not None and other in preset and getattr(args, other, None) is None:
                 values[other] = DEFAULTS[other]
-                kept.pop(other, None)
+                kept.discard(other)
+    result = Settings(values)
     if kept:
-        _check_preset_options(path, kept, keys)
-    return Settings(values)
+        _check_preset_values(path, result, kept, keys)
+    return result
 
 
-def _check_preset_options(path: str, preset: dict, keys: dict) -> None:
-    """UsageError naming the preset file and key when the preset's values (with the defaults) cannot work.
+def _check_preset_values(path: str, s: Settings, kept: set, keys: dict) -> None:
+    """UsageError naming the preset file and key when a value the preset gave makes the options fail.
 
-    ``preset``: the values the command line did not override. Their checks
-    are those of every command (``check_options``), whose messages name
-    the flags: here they name the preset's keys instead.
+    ``s``: every value, the command line's over the preset's; ``kept``: the
+    options whose values are the preset's. Their checks are those of every
+    command (:func:`check_options`), whose messages name an option as its
+    flag (``--octaves = 40 is invalid``) or its keyword (``crease_angle =
+    400 is invalid``): when the option named is one of ``kept``, the message
+    names the file and the key as written there instead. Other failures are
+    left to the command's own check (they are the command line's).
     """
-    from .displace_cmd import check_options
-
     try:
-        check_options(Settings(dict(DEFAULTS, **preset)))
+        check_options(s)
     except UsageError as exc:
-        def key(match):
-            name = match.group(1).replace("-", "_")
-            return keys[name] if name in preset else match.group(0)
+        message = str(exc)
+    else:
+        return
 
-        raise UsageError(f"preset {path!r}: {re.sub(r'--([a-z][a-z0-9-]*)', key, str(exc))}") from None
+    def key(name: str) -> str | None:
+        name = name.replace("-", "_")
+        return keys[name] if name in kept else None
+
+    flags = re.findall(r"--([a-z][a-z0-9-]*)", message)
+    keyword = re.match(r"([a-z][a-z0-9_]*) = ", message)  # (the surface's and displacement's own checks)
+    if not any(key(name) for name in flags + ([keyword.group(1)] if keyword else [])):
+        return
+    message = re.sub(r"--([a-z][a-z0-9-]*)", lambda m: key(m.group(1)) or m.group(0), message)
+    if keyword and key(keyword.group(1)):
+        message = key(keyword.group(1)) + message[keyword.end(1):]
+    raise UsageError(f"preset {path!r}: {message}")
+
+
+def check_options(s: Settings) -> None:
+    """UsageError for option values that cannot work, whatever the mesh (``displace``, and a batch's plan)."""
+    from ..displace import check_displace_options
+    from ..surface import check_prepare_options
+
+    # At a diagonal of 1: relative lengths scale with the mesh, so what fails here fails on every mesh. Not
+    # a relative period with an absolute frequency: whether they fit together depends on each mesh's size.
+    mesh_dependent = s.period is not None and s.frequency is not None and not s.absolute
+    resolved_noise(Settings(dict(s.values, period=None)) if mesh_dependent else s, 1.0)
+    try:
+        target = None if s.target_edge_length is None else float(s.target_edge_length)
+        check_prepare_options(s.weighting, s.subdivide, target, s.crease_angle)
+        check_displace_options(s.direction, s.normals, s.midlevel)
+    except ValueError as exc:
+        raise UsageError(str(exc)) from None
 
 
 def resolved_noise(s: Settings, diagonal: float, mean_edge_length: float = 0.0) -> tuple[Noise, dict]:

@@ -14,7 +14,6 @@ from ..displace import CoarseMeshWarning
 from ..file_targets import replaced_file
 from ..surface import PrecisionWarning
 from .displace_cmd import (
-    check_options,
     check_output_size,
     check_surface,
     checked_diagonal,
@@ -35,6 +34,7 @@ from .options import (
     add_common_options,
     add_displace_options,
     add_noise_options,
+    check_options,
     resolved_amplitude,
     resolved_noise,
     settings,
