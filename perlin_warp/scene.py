@@ -108,6 +108,8 @@ def plotter(off_screen: bool, window_size, shape=(1, 2), **options):
             supported = bool(result.ren_win.SupportsOpenGL())
         finally:
             vtkLogger.SetStderrVerbosity(verbosity)
+    except TypeError:  # (a keyword pyvista.Plotter does not take: the caller's mistake, not the machine's)
+        raise
     except Exception as error:  # VTK raises many kinds here; all mean "no rendering"
         raise RuntimeError(f"pyvista cannot open a VTK render window here ({error})") from error
     if not supported:

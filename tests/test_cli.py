@@ -380,8 +380,8 @@ def test_an_output_with_other_hard_links_is_replaced_and_the_warning_says_they_k
     out.write_text("old\n")
     os.link(out, other)
     assert run("displace", cube, out, "--device", "cpu", "-q") == 0
-    assert (f"warning: {str(out)!r} has 1 other hard link: it is replaced by a new file, and that one keeps the old "
-            "content") in capsys.readouterr().err
+    assert (f"warning: {str(out)!r} had 1 other hard link: it was replaced by a new file, and that one keeps the "
+            "old content") in capsys.readouterr().err
     assert other.read_text() == "old\n" and out.read_text() != "old\n"
     assert os.stat(out).st_nlink == 1
     assert run("displace", cube, out, "--device", "cpu", "-q") == 0  # now a file of its own: nothing to say

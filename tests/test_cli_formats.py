@@ -272,6 +272,39 @@ def test_a_new_topology_carries_the_input_properties_interpolated(tmp_path, caps
     np.testing.assert_array_equal(faces["flags"], parent % 5)
 
 
+def test_carrying_leaves_the_loaded_mesh_as_it_was(tmp_path):
+    # A batch's worker keeps the loaded file for the next job (perlin_warp.cli.kept_input): no job writes into it.
+    from perlin_warp.cli.files import load
+    from perlin_warp.cli.ply_carry import carry_ply_properties
+
+    src, v, f = painted_ply(tmp_path)
+    loaded = load(src, faithful_obj=False)
+    carried = carry_ply_properties(loaded)
+    assert carried.carried == (("vertex", "height"), ("vertex", "quality"), ("face", "flags"))
+    assert set(carried.mesh.vertex_attributes) == {"height", "quality"} and set(carried.mesh.face_attributes) == {"flags"}
+    assert carried.mesh is not loaded.mesh and carried.mesh.vertices is loaded.mesh.vertices  # (shared, not copied)
+    assert dict(loaded.mesh.vertex_attributes) == {} and dict(loaded.mesh.face_attributes) == {} and loaded.carried == ()
+    again = carry_ply_properties(loaded)  # the next job: the same, from the same unchanged mesh
+    assert again.carried == carried.carried
+
+
+def test_a_ply_whose_rows_are_not_its_vertices_says_what_a_new_topology_leaves_out(tmp_path, capsys):
+    # A cube of quads with per-face texture coordinates: read split at the seams and triangulated, so the
+    # file's rows (its own height among them) cannot follow. Its height is said to be left out, not kept.
+    corners = np.array([[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)])
+    quads = np.array([[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]])
+    src = write_ply(tmp_path / "quads.ply", {
+        "vertex": {**{c: ("float", corners[:, j]) for j, c in enumerate("xyz")}, "height": ("float", np.full(8, 0.5))},
+        "face": {"vertex_indices": ("int", quads), "texcoord": ("float", np.tile([0, 0, 1, 0, 1, 1, 0, 1], (6, 1)))},
+    })
+    assert run("displace", src, tmp_path / "out.ply", "--subdivide", "1", *FAST) == 0
+    err = capsys.readouterr().err
+    assert "it is kept" not in err and "stored as 'perlin_warp_height'" in err, err
+    (dropped,) = [line for line in err.splitlines() if "leaves out" in line]
+    assert "'height'" in dropped and "split at texture seams" in dropped, dropped
+    assert "height" not in ply_raw(tmp_path / "out.ply")["vertex"].dtype.names
+
+
 def test_a_new_topology_leaves_out_what_it_cannot_carry_with_one_warning(tmp_path, capsys):
     v, f = icosphere(2)
     n = len(v)

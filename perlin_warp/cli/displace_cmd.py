@@ -26,8 +26,7 @@ from ..results import HeightRenamedWarning, SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
 from .errors import CliError, UsageError
-from .files import (carry_ply_properties, check_input, check_output, extension, load, nonfinite_texture_coordinates,
-                    save, vertex_mask)
+from .files import check_input, check_output, extension, load, nonfinite_texture_coordinates, save, vertex_mask
 from .options import (
     DEFAULTS,
     Settings,
@@ -204,10 +203,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     warn_unused_options(progress, s)
     check_input(input_path)
     check_output(output_path, input_path, force)
-    shared = other_names(output_path)
-    if shared:  # (the write is a rename, so that a failed one leaves the old file whole)
-        progress.warn(f"{output_path!r} has {shared} other hard link{'s' if shared > 1 else ''}: it is replaced by a "
-                      f"new file, and {'they keep' if shared > 1 else 'that one keeps'} the old content")
+    shared = other_names(output_path)  # (counted before the write replaces the file; said once it has)
     subdividing = s.subdivides
     faithful = extension(input_path) == ".obj" and extension(output_path) == ".obj" and not subdividing
     device = device_option(s.device)
@@ -219,9 +215,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         else:
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
-    carried = False  # the file's own numbers are carried as attributes (their warnings are the PLY writer's)
     if extension(input_path) == extension(output_path) == ".ply" and (subdividing or s.crease_angle is not None):
-        carried = bool(carry_ply_properties(loaded))  # the new vertices get the file's other numbers, interpolated
+        from .ply_carry import carry_ply_properties
+
+        loaded = carry_ply_properties(loaded)  # the new vertices get the file's other numbers too, interpolated
     diagonal = checked_diagonal(input_path, loaded.vertices)
     bad_uv = nonfinite_texture_coordinates(loaded) if extension(output_path) in (".obj", ".ply", ".glb") else 0
     if bad_uv:  # (STL and OFF outputs hold no texture coordinates)
@@ -257,8 +254,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     with progress.warnings_as_lines(SubdivisionWarning), progress.stage("bump" if s.bump else "displace"), \
             warnings.catch_warnings():
         warnings.simplefilter("ignore", CoarseMeshWarning)  # report_octaves said it already
-        if carried:
-            warnings.simplefilter("ignore", HeightRenamedWarning)  # the PLY writer says it, naming the file
+        if loaded.carried:  # the file's own height among them: the PLY writer says so, naming the file
+            warnings.simplefilter("ignore", HeightRenamedWarning)
         function = pw.bump if s.bump else pw.displace
         try:
             result = function(prepared, noise, amplitude=amplitude, direction=s.direction, normals=s.normals,
@@ -283,6 +280,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                                            mtllib_folder=mtllib_folder)
             except OSError as exc:
                 raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
+        if shared:  # (the write is a rename, so that a failed one leaves the old file whole)
+            progress.warn(f"{replaced_file(output_path)!r} had {shared} other hard link{'s' if shared > 1 else ''}: "
+                          f"it was replaced by a new file, and {'they keep' if shared > 1 else 'that one keeps'} the "
+                          "old content")
         if rendered is not None:
             try:
                 os.replace(rendered, replaced_file(preview_path))

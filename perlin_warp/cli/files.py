@@ -118,6 +118,9 @@ class LoadedMesh:
     # An OBJ read for a topology change, with numbers after x y z on its v lines (colours): for each of the
     # trimesh's vertices (split at UV seams), the v line it comes from (-1: used by no triangle).
     source_vertex: np.ndarray | None = None
+    # A PLY's own numbers carried to a new topology as the mesh's attributes: ``(element, name)`` pairs
+    # (:func:`perlin_warp.cli.ply_carry.carry_ply_properties`).
+    carried: tuple = ()
 
     @property
     def vertices(self) -> np.ndarray:
@@ -337,7 +340,7 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
             raise CliError(f"{loaded.path!r} has no vertex colours to take {name!r} from")
         return np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, COLOUR_CHANNELS[key]] / 255.0
     attributes = {k: v for k, v in mesh.vertex_attributes.items()}
-    source, one_for_one = _ply_source(mesh)
+    source, one_for_one = ply_source(mesh)
     vertex = next((e for e in source if e.name == "vertex"), None)
     properties = {p.name: p for p in vertex.properties if p.name not in ("x", "y", "z")} if vertex else {}
     if name in properties and name not in attributes:
@@ -363,7 +366,7 @@ def _float_ply_channel(loaded: LoadedMesh, key: str) -> np.ndarray | None:
 
     Only when the file's vertex rows are the loaded mesh's vertices, one for one.
     """
-    source, one_for_one = _ply_source(loaded.mesh)
+    source, one_for_one = ply_source(loaded.mesh)
     vertex = next((e for e in source if e.name == "vertex"), None)
     prop = vertex.get(key) if vertex is not None and one_for_one else None
     if prop is None or prop.values is None or prop.values.ndim != 1 or prop.values.dtype.kind != "f":
@@ -374,7 +377,7 @@ def _float_ply_channel(loaded: LoadedMesh, key: str) -> np.ndarray | None:
     return values
 
 
-def _ply_source(mesh) -> tuple[list, bool]:
+def ply_source(mesh) -> tuple[list, bool]:
     """A PLY input's elements (:func:`perlin_warp.cli.mesh_formats.read_ply_elements`; [] for other files),
     and whether its vertex rows are ``mesh``'s vertices, one for one.
 
@@ -398,42 +401,6 @@ def _ply_source(mesh) -> tuple[list, bool]:
         return source, True
     split = split_at_seams(source, mesh.vertices, mesh.faces)
     return (split, True) if split is not None else (source, False)
-
-
-def carry_ply_properties(loaded: LoadedMesh) -> list[tuple[str, str]]:
-    """A PLY input's own numbers put where :func:`perlin_warp.displace` carries them to a new topology.
-
-    For a PLY written as PLY with a new topology (subdivision, vertices split
-    at creases). Each vertex property of one number per row that is not a
-    position, normal, colour or texture coordinate (``quality``, ``label``,
-    ...) becomes a ``vertex_attributes`` entry of the loaded mesh, so that
-    new vertices get it interpolated (integers rounded, the input's type
-    kept) as the API does for a trimesh's attributes; each such face property
-    (when the file's face rows are the mesh's triangles) a ``face_attributes``
-    entry, which every triangle made from a face takes. Returns the
-    ``(element, name)`` carried. Lists of numbers per row, and other
-    elements, are not carried (the output's warning names them).
-    """
-    from .mesh_formats import COLOUR, FACE_INDICES, FACE_UV, NORMAL, POSITION, UV_NAMES
-
-    mesh = loaded.mesh
-    source, one_for_one = _ply_source(mesh) if loaded.obj is None and loaded.source_obj is None else ([], False)
-    if not one_for_one:
-        return []
-    by_name = {e.name: e for e in source}
-    faces = np.asarray(mesh.faces)
-    targets = [("vertex", mesh.vertex_attributes, len(mesh.vertices), POSITION + NORMAL + COLOUR + UV_NAMES)]
-    if _face_rows_match(source, faces):
-        targets.append(("face", mesh.face_attributes, len(faces), FACE_INDICES + COLOUR + (FACE_UV,)))
-    carried = []
-    for element, attributes, rows, own in targets:
-        for prop in by_name[element].properties if element in by_name else ():
-            values = prop.values
-            if prop.name in own or prop.name in attributes or values is None or values.shape != (rows,):
-                continue
-            attributes[prop.name] = values
-            carried.append((element, prop.name))
-    return carried
 
 
 def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: bool = False,
@@ -542,8 +509,8 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
     vertices split at creases) and the file's rows are those vertices (and
     triangles). Otherwise they are left out with one warning naming them: a
     new topology carries positions, normals, colours, UVs and the height only
-    (with the input's other per-vertex numbers when :func:`carry_ply_properties`
-    put them in ``vertex_attributes``). The height
+    (and the input's other numbers, when :mod:`perlin_warp.cli.ply_carry`
+    carried them). The height
     never takes the name of one of the input's properties (``height`` becomes
     ``perlin_warp_height``, with a warning, as in the API).
     """
@@ -552,27 +519,32 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
     from .mesh_formats import listed, result_ply
 
     source_mesh = loaded.mesh
-    source, one_for_one = _ply_source(source_mesh)
+    source, one_for_one = ply_source(source_mesh)
     same_topology = (len(result.vertices) == len(source_mesh.vertices)
                      and np.array_equal(np.asarray(result.faces), np.asarray(source_mesh.faces)))
     keep_vertices = same_topology and one_for_one
-    keep_faces = keep_vertices and _face_rows_match(source, np.asarray(source_mesh.faces))
+    keep_faces = keep_vertices and face_rows_match(source, np.asarray(source_mesh.faces))
     written = result_ply(result, loaded.vertex_dtype, source=source, keep_vertices=keep_vertices,
-                         keep_faces=keep_faces, comments=[header], colours=colours)
+                         keep_faces=keep_faces, comments=[header], colours=colours, carried=loaded.carried)
     ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
     # Renamed here (the file's rows written as they are), or by the displacement itself, when the file's
-    # own height was carried to a new topology as an attribute (carry_ply_properties).
-    renamed = written.height_name or (ours if ours != HEIGHT and HEIGHT in result.vertex_attributes else None)
+    # own height was carried to a new topology as an attribute.
+    height_carried = ("vertex", HEIGHT) in loaded.carried
+    renamed = written.height_name or (ours if ours != HEIGHT and height_carried else None)
     if renamed is not None:
-        kept = "it is kept, and " if keep_vertices or HEIGHT in result.vertex_attributes else ""
+        kept = "it is kept, and " if keep_vertices or height_carried else ""
         warn(f"{loaded.path!r} already has a vertex property {HEIGHT!r} of its own: {kept}the displacement is "
              f"stored as {renamed!r}", UserWarning)
     if written.dropped:
         what = listed(written.dropped)
-        if not same_topology:
-            warn(f"the new topology (--subdivide / --target-edge-length / --crease-angle) leaves out the {what} "
-                 f"of {loaded.path!r}: only positions, normals, colours, texture coordinates and the height are "
-                 "carried to the new vertices", SubdivisionWarning)
+        topology = "the new topology (--subdivide / --target-edge-length / --crease-angle)"
+        if not same_topology and one_for_one:
+            warn(f"{topology} leaves out the {what} of {loaded.path!r}: only properties of one number per row are "
+                 "carried to the new vertices and triangles (face ones when the file's faces are triangles)",
+                 SubdivisionWarning)
+        elif not same_topology:
+            warn(f"{topology} leaves out the {what} of {loaded.path!r}: its vertices were split at texture seams "
+                 "when read, so they no longer match the file's rows", SubdivisionWarning)
         elif not one_for_one:
             warn(f"the PLY output leaves out the {what} of {loaded.path!r}: its vertices were split at texture "
                  "seams when read, so they no longer match the file's rows", UserWarning)
@@ -582,7 +554,7 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
     return written.data
 
 
-def _face_rows_match(source: list, triangles: np.ndarray) -> bool:
+def face_rows_match(source: list, triangles: np.ndarray) -> bool:
     """Whether the input's face rows are ``triangles``, one for one (not polygons trimesh triangulated)."""
     face = next((e for e in source if e.name == "face"), None)
     if face is None or face.size != len(triangles):

@@ -274,7 +274,7 @@ class PlyResult:
 
 
 def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_vertices: bool = False,
-               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None) -> PlyResult:
+               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None, carried=()) -> PlyResult:
     """A displaced ``trimesh.Trimesh`` as PLY bytes.
 
     Parameters
@@ -296,6 +296,9 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     colours : (n, 3 or 4) uint8, optional
         Vertex colours for a result whose visual holds none (a trimesh holds
         colours or texture coordinates, not both; an OBJ can have both).
+    carried : sequence of (element, name)
+        The input's properties the result holds as its attributes (carried
+        to a new topology: :mod:`perlin_warp.cli.ply_carry`), so not left out.
 
     Returns
     -------
@@ -333,7 +336,7 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
             dropped.append(("element", element.name))
     if not keep_vertices:
         elements = [PlyElement("vertex", n, vertices), PlyElement("face", m, faces)]
-        covered = _covered(result)
+        covered = _covered(result, carried)
         for element in source:
             if element.name in ("vertex", "face"):
                 dropped += [(f"{element.name} property", p.name) for p in element.properties
@@ -341,7 +344,8 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
             else:
                 dropped.append(("element", element.name))
     elif not keep_faces and face_in is not None:
-        dropped += [("face property", p.name) for p in face_in.properties if p.name not in _covered(result)["face"]]
+        dropped += [("face property", p.name) for p in face_in.properties
+                    if p.name not in _covered(result, carried)["face"]]
     data = ply_bytes(elements, comments)
     return PlyResult(data, dropped, height_name if height_name != height else None)
 
@@ -365,16 +369,18 @@ def _free_name(name: str, taken: set) -> str:
     return free
 
 
-def _covered(result) -> dict:
-    """The input properties the result's own data stands for, per element, when the input's are not written."""
+def _covered(result, carried=()) -> dict:
+    """The input properties the result's own data stands for, per element, when the input's are not written.
+
+    ``carried``: ``(element, name)`` of the input's properties the result holds as attributes.
+    """
     kind = getattr(result.visual, "kind", None)
     uv = _uv(result) is not None
-    # The input's own numbers, when they were carried as attributes (perlin_warp.cli.files.carry_ply_properties).
-    vertex_carried = tuple(str(name) for name in result.vertex_attributes)
-    face_carried = tuple(str(name) for name in result.face_attributes)
     return {
-        "vertex": set(POSITION + NORMAL + (COLOUR if kind == "vertex" else ()) + (UV_NAMES if uv else ()) + vertex_carried),
-        "face": set(FACE_INDICES + (COLOUR if kind == "face" else ()) + ((FACE_UV,) if uv else ()) + face_carried),
+        "vertex": set(POSITION + NORMAL + (COLOUR if kind == "vertex" else ()) + (UV_NAMES if uv else ())
+                      + tuple(name for element, name in carried if element == "vertex")),
+        "face": set(FACE_INDICES + (COLOUR if kind == "face" else ()) + ((FACE_UV,) if uv else ())
+                    + tuple(name for element, name in carried if element == "face")),
     }
 
 

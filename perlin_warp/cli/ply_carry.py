@@ -1,0 +1,80 @@
+"""A PLY's own numbers carried to a new topology, as :func:`perlin_warp.displace` carries a trimesh's attributes.
+
+A PLY written back as PLY keeps every property of its input when the
+topology is kept (:mod:`perlin_warp.cli.mesh_formats`). Subdivision, or
+vertices split at creases, make new vertices and triangles: the file's
+rows no longer match them. The API carries a trimesh's ``vertex_attributes``
+to new vertices (interpolated, integers rounded, the type kept) and its
+``face_attributes`` to the triangles made from each face, so the command
+hands the file's properties to it that way.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .files import LoadedMesh, face_rows_match, ply_source
+from .mesh_formats import COLOUR, FACE_INDICES, FACE_UV, NORMAL, POSITION, UV_NAMES
+
+# What the result's own data stands for (positions, normals, colours, texture coordinates, the faces).
+_VERTEX_OWN = set(POSITION + NORMAL + COLOUR + UV_NAMES)
+_FACE_OWN = set(FACE_INDICES + COLOUR + (FACE_UV,))
+
+
+def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
+    """``loaded`` with its PLY's per-row numbers as attributes of its mesh (the same ``loaded`` if there are none).
+
+    Each vertex property of one number per row that the result's own data
+    does not stand for (``quality``, ``label``, the file's own ``height``,
+    ...) becomes a ``vertex_attributes`` entry; each such face property, when
+    the file's face rows are the mesh's triangles (not polygons trimesh
+    triangulated), a ``face_attributes`` entry. Only for PLY input whose
+    vertex rows are the mesh's vertices (one for one, after any split at
+    texture seams). Lists per row and other elements are not carried: the
+    PLY writer's warning names them.
+
+    The loaded mesh itself is not changed (a batch's workers keep it for
+    the next job: :mod:`perlin_warp.cli.kept_input`): the result holds a new
+    Trimesh on the same (unchanged, uncopied) arrays, with attribute
+    dictionaries of its own, and ``carried`` lists ``(element, name)``.
+    """
+    if loaded.obj is not None or loaded.source_obj is not None:
+        return loaded
+    mesh = loaded.mesh
+    source, one_for_one = ply_source(mesh)
+    if not one_for_one:
+        return loaded
+    by_name = {e.name: e for e in source}
+    faces = np.asarray(mesh.faces)
+    wanted = [("vertex", mesh.vertex_attributes, len(mesh.vertices), _VERTEX_OWN)]
+    if face_rows_match(source, faces):
+        wanted.append(("face", mesh.face_attributes, len(faces), _FACE_OWN))
+    found = {"vertex": {}, "face": {}}
+    for element, attributes, rows, own in wanted:
+        for prop in by_name[element].properties if element in by_name else ():
+            values = prop.values
+            if prop.name not in own and prop.name not in attributes and values is not None and values.shape == (rows,):
+                found[element][prop.name] = values
+    if not (found["vertex"] or found["face"]):
+        return loaded
+    twin = _twin(mesh)
+    twin.vertex_attributes.update(found["vertex"])
+    twin.face_attributes.update(found["face"])
+    carried = tuple((element, name) for element in ("vertex", "face") for name in found[element])
+    return dataclasses.replace(loaded, mesh=twin, carried=carried)
+
+
+def _twin(mesh):
+    """A Trimesh that is ``mesh`` (arrays, cache, visual, metadata: shared) with attribute dictionaries of its own.
+
+    Not ``mesh.copy()``: that copies every array and deep-copies the
+    metadata, the PLY reader's record of every value included. Nothing here
+    writes into what the two share (the displacement reads its input).
+    """
+    twin = object.__new__(type(mesh))
+    twin.__dict__.update(mesh.__dict__)
+    twin.vertex_attributes = dict(mesh.vertex_attributes)
+    twin.face_attributes = dict(mesh.face_attributes)
+    return twin
