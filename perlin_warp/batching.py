@@ -50,7 +50,7 @@ from ._batch_staging import StagingArea
 from ._batch_task import WORKER_VARIABLE, ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
 from .cli.errors import CliError, Terminated, UsageError
 from .cli.files import extension
-from .cli.options import DEFAULTS, option_problem, settings
+from .cli.options import DEFAULTS, check_options, option_problem, settings
 
 # Seconds to wait for a scheduler given by address before saying it cannot be reached.
 CONNECT_TIMEOUT = 30
@@ -236,9 +236,11 @@ def _api_settings(noise, preset, options) -> dict:
                              "other lengths are then world units too)")
         options.update({name: getattr(noise, name) for name in _NOISE_FIELDS})
     try:
-        return settings(argparse.Namespace(preset=preset, **options)).values
+        merged = settings(argparse.Namespace(preset=preset, **options))
+        check_options(merged)  # (a preset's values named as its file's; the plan checks them again)
+        return merged.values
     except CliError as exc:
-        raise ValueError(str(exc)) from None
+        raise ValueError(_keyword_names(str(exc), set(options) | _BATCH_KEYWORDS)) from None
 
 
 def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str | None = None,

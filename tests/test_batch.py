@@ -244,6 +244,19 @@ def test_keywords_of_the_wrong_kind_are_refused_by_name_before_any_work(tmp_path
     assert not (tmp_path / "out").exists()
 
 
+def test_a_presets_bad_value_is_named_as_the_preset_gives_it(tmp_path, capsys):
+    data = dataset(tmp_path / "data", broken=False)
+    preset = tmp_path / "p.toml"
+    preset.write_text("[noise]\noctaves = 40\n")
+    with pytest.raises(ValueError, match=r"^preset '.*p\.toml': octaves = 40 is invalid"):
+        pw.batch(str(data), str(tmp_path / "out"), preset=str(preset))
+    assert main(["batch", str(data), "--out-dir", str(tmp_path / "out"), "--preset", str(preset)]) == 2
+    assert "preset " in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+    with pytest.raises(ValueError, match=r"^octaves = -1 is invalid"):  # a keyword's: named as the keyword
+        pw.batch(str(data), str(tmp_path / "out"), preset=str(preset), octaves=-1)
+
+
 def test_usage_errors_exit_2_without_starting_workers(tmp_path, capsys):
     data = dataset(tmp_path / "data", broken=False)
     for argv in (["--variants", "0"], ["--format", "xyz"], ["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],

@@ -13,7 +13,7 @@ import sys
 
 from .displace_cmd import help_formatter
 from .errors import EXIT_FAILURE, EXIT_OK, Terminated
-from .options import add_common_options, add_displace_options, add_noise_options, settings
+from .options import add_common_options, add_displace_options, add_noise_options, check_options, settings
 
 HELP = "displace a whole dataset (files, folders, globs) on Dask workers, resumable, with a manifest"
 
@@ -78,7 +78,9 @@ def run(args) -> int:
     from .. import batching
     from .._batch_plan import plan_job
 
-    values = settings(args).values
+    s = settings(args)
+    check_options(s)  # (here, where a preset's values are told from the flags: the plan checks them again)
+    values = s.values
     batching.check_engine(args.workers, args.scheduler, None)
     # An existing cluster is reached before planning: if it cannot be, nothing is created.
     if args.scheduler is not None and not args.quiet:

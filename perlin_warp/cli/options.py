@@ -261,9 +261,16 @@ def _check_preset_value(path: str, key: str, name: str, value) -> None:
 
 @dataclass
 class Settings:
-    """All option values after merging command line, preset and defaults."""
+    """All option values after merging command line, preset and defaults.
+
+    ``origin``: ``(path, names, keys)`` when a preset gave values: its file,
+    the options whose values are its own (the command line left them as
+    they are) and each option's key as written there, so that
+    :func:`check_options` names those in its messages as the file does.
+    """
 
     values: dict
+    origin: tuple | None = None
 
     def __getattr__(self, name):
         try:
@@ -294,30 +301,18 @@ def settings(args: argparse.Namespace) -> Settings:
             if getattr(args, flag, None) is not None and other in preset and getattr(args, other, None) is None:
                 values[other] = DEFAULTS[other]
                 kept.discard(other)
-    result = Settings(values)
-    if kept:
-        _check_preset_values(path, result, kept, keys)
-    return result
+    return Settings(values, (path, frozenset(kept), keys) if kept else None)
 
 
-def _check_preset_values(path: str, s: Settings, kept: set, keys: dict) -> None:
-    """UsageError naming the preset file and key when a value the preset gave makes the options fail.
+def _named_by_the_preset(message: str, path: str, kept: frozenset, keys: dict) -> str | None:
+    """``message`` naming the preset's file and keys when the option it names has the preset's value, else None.
 
-    ``s``: every value, the command line's over the preset's; ``kept``: the
-    options whose values are the preset's. Their checks are those of every
-    command (:func:`check_options`), whose messages name an option as its
-    flag (``--octaves = 40 is invalid``) or its keyword (``crease_angle =
-    400 is invalid``): when the option named is one of ``kept``, the message
-    names the file and the key as written there instead. Other failures are
-    left to the command's own check (they are the command line's).
+    The checks name an option as its flag (``--octaves = 40 is invalid``) or
+    its keyword (``crease_angle = 400 is invalid``): the user typed neither
+    when the value came from the preset (``kept``), so the message names the
+    file and the key as written there (``preset 'p.toml': crease-angle =
+    400 is invalid``). Other failures are the command line's (None).
     """
-    try:
-        check_options(s)
-    except UsageError as exc:
-        message = str(exc)
-    else:
-        return
-
     def key(name: str) -> str | None:
         name = name.replace("-", "_")
         return keys[name] if name in kept else None
@@ -325,15 +320,29 @@ def _check_preset_values(path: str, s: Settings, kept: set, keys: dict) -> None:
     flags = re.findall(r"--([a-z][a-z0-9-]*)", message)
     keyword = re.match(r"([a-z][a-z0-9_]*) = ", message)  # (the surface's and displacement's own checks)
     if not any(key(name) for name in flags + ([keyword.group(1)] if keyword else [])):
-        return
+        return None
     message = re.sub(r"--([a-z][a-z0-9-]*)", lambda m: key(m.group(1)) or m.group(0), message)
     if keyword and key(keyword.group(1)):
         message = key(keyword.group(1)) + message[keyword.end(1):]
-    raise UsageError(f"preset {path!r}: {message}")
+    return f"preset {path!r}: {message}"
 
 
 def check_options(s: Settings) -> None:
-    """UsageError for option values that cannot work, whatever the mesh (``displace``, and a batch's plan)."""
+    """UsageError for option values that cannot work, whatever the mesh (``displace``, and a batch's plan).
+
+    A value that came from a preset is named as the preset's file and key
+    (:attr:`Settings.origin`), one typed as its flag.
+    """
+    try:
+        _check_options(s)
+    except UsageError as exc:
+        named = _named_by_the_preset(str(exc), *s.origin) if s.origin is not None else None
+        if named is None:
+            raise
+        raise UsageError(named) from None
+
+
+def _check_options(s: Settings) -> None:
     from ..displace import check_displace_options
     from ..surface import check_prepare_options
 
