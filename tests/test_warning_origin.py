@@ -41,7 +41,7 @@ def test_height_name_warning_names_the_callers_line():
     mesh = trimesh.Trimesh(vertices, faces, process=False)
     mesh.vertex_attributes["height"] = np.zeros(len(vertices))
     gentle = pw.Noise(frequency=1.0, octaves=1, seed=1)
-    assert _origins(UserWarning, lambda: pw.displace(mesh, gentle, device="cpu")) == [
+    assert _origins(pw.HeightRenamedWarning, lambda: pw.displace(mesh, gentle, device="cpu")) == [
         (__file__, _line_of("lambda: pw.displace(mesh, gentle"))]
 
 
@@ -50,5 +50,5 @@ def test_height_name_warning_from_pyvista_names_the_callers_line():
     sphere = pv.Sphere()
     sphere.point_data["height"] = np.zeros(sphere.n_points)
     gentle = pw.Noise(frequency=1.0, octaves=1, seed=1)
-    assert _origins(UserWarning, lambda: pw.displace(sphere, gentle, device="cpu")) == [
+    assert _origins(pw.HeightRenamedWarning, lambda: pw.displace(sphere, gentle, device="cpu")) == [
         (__file__, _line_of("lambda: pw.displace(sphere, gentle"))]
