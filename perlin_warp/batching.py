@@ -50,7 +50,7 @@ from ._batch_staging import StagingArea
 from ._batch_task import WORKER_VARIABLE, ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
 from .cli.errors import CliError, Terminated, UsageError
 from .cli.files import extension
-from .cli.options import DEFAULTS, check_options, option_problem, settings
+from .cli.options import DEFAULTS, check_options, option_problem, renamed_flags, settings
 
 # Seconds to wait for a scheduler given by address before saying it cannot be reached.
 CONNECT_TIMEOUT = 30
@@ -205,13 +205,7 @@ _BATCH_KEYWORDS = {"workers", "variants", "format", "manifest", "overwrite", "fo
 
 def _keyword_names(message: str, names: set) -> str:
     """The command line's message with ``--octaves`` as ``octaves`` for the ``names`` given as keywords here."""
-    import re
-
-    def named(match):
-        name = match.group(1).replace("-", "_")
-        return name if name in names else match.group(0)
-
-    return re.sub(r"--([a-z][a-z0-9-]*)", named, message)
+    return renamed_flags(message, lambda name: name if name in names else None)
 
 
 def _api_settings(noise, preset, options) -> dict:

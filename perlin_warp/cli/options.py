@@ -304,6 +304,15 @@ def settings(args: argparse.Namespace) -> Settings:
     return Settings(values, (path, frozenset(kept), keys) if kept else None)
 
 
+# A flag as messages name it.
+_FLAG = re.compile(r"--([a-z][a-z0-9-]*)")
+
+
+def renamed_flags(message: str, new_name) -> str:
+    """``message`` with each ``--flag`` as ``new_name(option)`` (the option's Python name) where that is not None."""
+    return _FLAG.sub(lambda m: new_name(m.group(1).replace("-", "_")) or m.group(0), message)
+
+
 def _named_by_the_preset(message: str, path: str, kept: frozenset, keys: dict) -> str | None:
     """``message`` naming the preset's file and keys when the option it names has the preset's value, else None.
 
@@ -317,11 +326,11 @@ def _named_by_the_preset(message: str, path: str, kept: frozenset, keys: dict) -
         name = name.replace("-", "_")
         return keys[name] if name in kept else None
 
-    flags = re.findall(r"--([a-z][a-z0-9-]*)", message)
+    flags = _FLAG.findall(message)
     keyword = re.match(r"([a-z][a-z0-9_]*) = ", message)  # (the surface's and displacement's own checks)
     if not any(key(name) for name in flags + ([keyword.group(1)] if keyword else [])):
         return None
-    message = re.sub(r"--([a-z][a-z0-9-]*)", lambda m: key(m.group(1)) or m.group(0), message)
+    message = renamed_flags(message, key)
     if keyword and key(keyword.group(1)):
         message = key(keyword.group(1)) + message[keyword.end(1):]
     return f"preset {path!r}: {message}"
