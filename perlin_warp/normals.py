@@ -71,6 +71,9 @@ _DEGENERATE_SIN2 = wp.constant(1.0e-14)
 # A sum of face weights is no direction when its length is under this fraction of the
 # weights' total length (the weights cancel up to rounding).
 _CANCELLED2 = wp.constant(1.0e-10)
+# Below this sum of squared edge lengths (in units of the scale) a vertex's shape fit has no edges:
+# its inverse would overflow float32.
+_TINY_FIT = wp.constant(1.0e-37)
 
 
 @wp.func
@@ -331,17 +334,30 @@ def _corner_fit(
 
 @wp.func
 def _solve_fit(s: wp.vec3, rhs: wp.vec3, inv_scale: float):
-    """``(a, b, c)`` of ``S`` from the summed normal equations (in world units: times ``inv_scale``)."""
-    xx = s[0]
-    xy = s[1]
-    yy = s[2]
-    # Unknowns (a, b, c) of S = [[a, b], [b, c]]; a tiny ridge keeps the
-    # system solvable when the edges do not span the tangent plane.
-    ridge = 1.0e-6 * (xx + yy) + 1.0e-30
-    system = wp.mat33(xx + ridge, xy, 0.0, xy, xx + yy + ridge, xy, 0.0, xy, yy + ridge)
+    """``(a, b, c)`` of ``S`` from the summed normal equations (in world units: times ``inv_scale``).
+
+    The normal equations of the unknowns ``(a, b, c)`` are tridiagonal,
+    ``[[xx, xy, 0], [xy, xx + yy, xy], [0, xy, yy]]`` plus a tiny ridge (it
+    keeps them solvable when the edges do not span the tangent plane). They
+    are divided by ``xx + yy`` first and solved in closed form: their
+    determinant is then at least 7.5e-7 whatever the edge lengths (a
+    determinant of the raw sums is of their cube, which underflowed float32
+    and gave NaN for edges under about 1e-7 of the scale). Edges under about
+    1e-19 of the scale count as none (no curvature).
+    """
     shape = wp.vec3(0.0)
-    if xx + yy > 0.0:
-        shape = (wp.inverse(system) * rhs) * inv_scale
+    total = s[0] + s[2]
+    if total > _TINY_FIT:
+        w = 1.0 / total
+        ridge = 1.0e-6
+        xx = s[0] * w + ridge
+        xy = s[1] * w
+        yy = s[2] * w + ridge
+        mid = 1.0 + ridge  # (xx + yy) w + ridge
+        r = rhs * w
+        det = xx * (mid * yy - xy * xy) - xy * xy * yy
+        b = (xx * yy * r[1] - xy * (yy * r[0] + xx * r[2])) / det
+        shape = wp.vec3((r[0] - xy * b) / xx, b, (r[2] - xy * b) / yy) * inv_scale
     return shape
 
 

@@ -162,6 +162,28 @@ def test_scaling_the_mesh_scales_the_result(device, scale):
     np.testing.assert_allclose(det[0], det[1], rtol=1e-4, atol=1e-4)
 
 
+@pytest.mark.parametrize("radius", [1e-3, 1e-5, 1e-6])
+def test_a_tiny_part_of_a_large_mesh_gets_its_curvature(device, radius):
+    # A sphere of radius r has S = I / r. Beside a unit sphere 5 units away its edges are ~1e-8 of the
+    # scale at r = 1e-6: the shape fit's raw determinant (their cube) underflowed float32 and gave NaN.
+    big_vertices, big_faces = icosphere(2)
+    small_vertices, small_faces = icosphere(4)
+    vertices = np.concatenate([big_vertices + [5.0, 0.0, 0.0], small_vertices * radius])
+    faces = np.concatenate([big_faces, small_faces + len(big_vertices)])
+    shape = pw.prepare((vertices, faces), device=device).shape.numpy()
+    assert np.isfinite(shape).all()
+    small = shape[len(big_vertices):] * radius
+    alone = pw.prepare((small_vertices, small_faces), device=device).shape.numpy()
+    # Basis-free trace and determinant: the same as the sphere's own at unit size (float32 rounding of
+    # its positions beside the big one), and 2 and 1 on average (the icosphere's discretisation).
+    for part in (small, alone):
+        assert abs(np.mean(part[:, 0] + part[:, 2]) - 2.0) < 5e-3
+    trace = [s[:, 0] + s[:, 2] for s in (small, alone)]
+    det = [s[:, 0] * s[:, 2] - s[:, 1] ** 2 for s in (small, alone)]
+    np.testing.assert_allclose(trace[0], trace[1], rtol=0, atol=1e-4)
+    np.testing.assert_allclose(det[0], det[1], rtol=0, atol=1e-4)
+
+
 @pytest.mark.parametrize("offset", [0.0, 100.0, 1e4], ids=["at-origin", "100-away", "1e4-away"])
 def test_reading_trimesh_normals_does_not_change_the_result(offset):
     # (Away from the origin float32's rounding of the positions had made the estimate look given.)
