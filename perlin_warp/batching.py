@@ -41,7 +41,7 @@ import dask
 import distributed
 from distributed.diagnostics.plugin import WorkerPlugin
 
-from . import __version__
+from . import __version__, _batch_connect
 from ._batch_manifest import ManifestWriter
 from ._batch_plan import Job, plan_job
 from ._batch_progress import BatchProgress
@@ -447,7 +447,7 @@ def _engine(workers, client, scheduler, bar, signals):
         return
     if scheduler is not None:
         bar.stage(f"connecting to {scheduler}")
-        with connect(scheduler) as remote:
+        with connect(scheduler, signals.poll) as remote:
             yield remote, False
         return
     from . import _pool
@@ -496,16 +496,15 @@ def _engine(workers, client, scheduler, bar, signals):
                     cluster.close()
 
 
-def connect(scheduler: str):
+def connect(scheduler: str, poll=None):
     """A ``distributed.Client`` of the scheduler at address ``scheduler``; CliError if it cannot be reached.
 
     The CLI connects before planning, so that an unreachable cluster leaves
-    no output folder or manifest behind.
+    no output folder or manifest behind. Within :data:`CONNECT_TIMEOUT`
+    seconds and a few more, also when the address takes the connection and
+    never answers (:mod:`perlin_warp._batch_connect`); ``poll`` as there.
     """
-    try:
-        return distributed.Client(scheduler, timeout=CONNECT_TIMEOUT, set_as_default=False)
-    except (OSError, TimeoutError, ValueError) as exc:
-        raise CliError(f"cannot reach the Dask scheduler at {scheduler!r}: {exc}") from None
+    return _batch_connect.connect(scheduler, CONNECT_TIMEOUT, poll)
 
 
 @contextlib.contextmanager

@@ -4,7 +4,11 @@ One cluster serves the module (start-up costs seconds); the command line
 starts its own where the test is about it (worker count, exit codes).
 """
 
+import contextlib
 import os
+import signal
+import socket
+import threading
 from pathlib import Path
 
 import numpy as np
@@ -14,8 +18,12 @@ from meshes_for_tests import icosphere, uv_seamed_sphere
 
 import perlin_warp as pw
 from perlin_warp.cli import main
+from perlin_warp.cli.errors import CliError
 
 distributed = pytest.importorskip("distributed")
+
+from perlin_warp._batch_plan import plan_job  # noqa: E402
+from perlin_warp.batching import _api_settings, run_job  # noqa: E402
 
 OPTIONS = ["--octaves", "3", "--fractal", "ridged", "--seed", "11", "--device", "cpu"]
 
@@ -277,6 +285,59 @@ def test_an_unreachable_scheduler_leaves_nothing_behind(tmp_path, capsys, monkey
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "cannot reach the Dask scheduler at 'tcp://127.0.0.1:1'" in err, err
     assert not out.exists()  # no output folder and no manifest for a job that never started
+
+
+@pytest.fixture
+def silent_address():
+    """The address of a TCP server that takes connections and never says a word (as a stopped process's port)."""
+    server = socket.create_server(("127.0.0.1", 0))
+    taken = []
+
+    def accept():
+        with contextlib.suppress(OSError):  # (closed at the end)
+            while True:
+                taken.append(server.accept()[0])
+
+    threading.Thread(target=accept, daemon=True).start()
+    yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    server.close()
+    for connection in taken:
+        connection.close()
+
+
+@contextlib.contextmanager
+def fails_after(seconds):
+    """An AssertionError in the main thread if the block still runs after ``seconds``: a hang fails the test."""
+    def hung(signum, frame):
+        raise AssertionError(f"still waiting after {seconds} s")
+
+    previous = signal.signal(signal.SIGALRM, hung)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def test_a_scheduler_address_that_never_answers_is_given_up(tmp_path, capsys, monkeypatch, silent_address):
+    # Dask's timeout covers the TCP connection, not the handshake: this waited for ever, in the CLI and from Python.
+    from perlin_warp import _batch_connect, batching
+
+    monkeypatch.setattr(batching, "CONNECT_TIMEOUT", 0.5)
+    monkeypatch.setattr(_batch_connect, "_GRACE_SECONDS", 0.5)
+    data = dataset(tmp_path / "data", broken=False)
+    out = tmp_path / "out"
+    with fails_after(20):
+        assert main(["batch", str(data), "--out-dir", str(out), "--scheduler", silent_address, "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"cannot reach the Dask scheduler at '{silent_address}'" in err, err
+    assert "did not answer in 1 s" in err, err
+    assert not out.exists()
+    # From Python: run_job connects inside the fan-out (signals noted), where the wait polls them.
+    job = plan_job([str(data / "torus.obj")], str(out), _api_settings(None, None, {"device": "cpu"}))
+    with fails_after(20), pytest.raises(CliError, match="did not answer"):
+        run_job(job, scheduler=silent_address, quiet=True)
 
 
 def test_outputs_keep_vertices_and_faces(client, tmp_path):
