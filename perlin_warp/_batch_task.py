@@ -38,6 +38,7 @@ import warnings
 
 from ._batch_plan import Task, normalized, output_stamp
 from .cli.errors import CliError
+from .file_targets import kept_old_content, other_names
 
 
 @functools.cache
@@ -208,9 +209,12 @@ class _Paths:
                 os.makedirs(os.path.dirname(output), exist_ok=True)
                 with contextlib.suppress(OSError):  # (no file there yet: the new file's own mode)
                     os.chmod(self.staged, stat.S_IMODE(os.stat(output).st_mode))
+                shared = other_names(output)  # (an --overwrite of a file with other names: they keep it)
                 # A run stopped by Ctrl-C first moves its staging folder away, so a task still running
                 # then finds no file to rename here and publishes nothing the manifest does not record.
                 os.replace(self.staged, output)
+                if shared:
+                    warnings.warn(kept_old_content(output, shared), stacklevel=2)
         except OSError as exc:
             raise CliError(f"cannot write {output!r}: {exc.strerror or exc}") from None
         try:

@@ -88,6 +88,12 @@ def other_names(path) -> int:
         return 0
 
 
+def kept_old_content(path, shared: int) -> str:
+    """What to say once a write replaced ``path``'s file, which had ``shared`` (>= 1) other hard links."""
+    return (f"{path!r} had {shared} other hard link{'s' if shared > 1 else ''}: it was replaced by a new file, and "
+            f"{'they keep' if shared > 1 else 'that one keeps'} the old content")
+
+
 def _format(path: str) -> str:
     ext = os.path.splitext(path)[1].lower()
     return _SAME_FORMAT.get(ext, ext)

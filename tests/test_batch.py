@@ -163,6 +163,22 @@ def test_resume_skips_what_is_done_and_redoes_what_changed(client, tmp_path):
     assert {r["output"]: r["seed"] for r in redone} == {r["output"]: r["seed"] for r in first}
 
 
+def test_an_overwritten_output_with_other_hard_links_says_they_keep_the_old_file(client, tmp_path):
+    data = dataset(tmp_path / "data", broken=False)
+    source, out = data / "torus.obj", tmp_path / "out"
+    (first,) = pw.batch(str(source), str(out), client=client, device="cpu")
+    other = tmp_path / "other-name.obj"
+    os.link(first["output"], other)
+    before = other.read_bytes()
+    (again,) = pw.batch(str(source), str(out), client=client, device="cpu", overwrite=True, seed=7)
+    assert again["status"] == "ok"
+    assert (f"{first['output']!r} had 1 other hard link: it was replaced by a new file, and that one keeps the old "
+            "content") in again["warnings"]
+    assert other.read_bytes() == before != Path(again["output"]).read_bytes()
+    (third,) = pw.batch(str(source), str(out), client=client, device="cpu", overwrite=True)
+    assert not [w for w in third["warnings"] if "hard link" in w]  # a file of its own now
+
+
 def test_one_worker_cli_gives_the_bytes_of_two_workers(client, tmp_path, capsys):
     data = dataset(tmp_path / "data")
     two = tmp_path / "two"

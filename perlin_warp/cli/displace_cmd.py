@@ -19,7 +19,7 @@ import numpy as np
 
 from .. import __version__, _pool, prepare_cache
 from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
-from ..file_targets import other_names, replaced_file
+from ..file_targets import kept_old_content, other_names, replaced_file
 from ..meshes import nonfinite_rows
 from ..normals import box_diagonal
 from ..results import HeightRenamedWarning, SubdivisionWarning, result_arrays
@@ -281,9 +281,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             except OSError as exc:
                 raise CliError(f"cannot write {output_path!r}: {exc.strerror or exc}") from None
         if shared:  # (the write is a rename, so that a failed one leaves the old file whole)
-            progress.warn(f"{replaced_file(output_path)!r} had {shared} other hard link{'s' if shared > 1 else ''}: "
-                          f"it was replaced by a new file, and {'they keep' if shared > 1 else 'that one keeps'} the "
-                          "old content")
+            progress.warn(kept_old_content(replaced_file(output_path), shared))
         if rendered is not None:
             try:
                 os.replace(rendered, replaced_file(preview_path))
