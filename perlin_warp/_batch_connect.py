@@ -6,7 +6,7 @@ timeout (``distributed.comm.core.connect``). An address that accepts
 connections and never answers (another program's port, a process stopped
 with ``kill -STOP``) made the client, and so the batch, wait for ever; the
 CLI could only be killed. So the client is made on a thread of its own and
-waited for here, at most ``timeout`` seconds beyond Dask's own. A client
+waited for here, a few seconds beyond Dask's own timeout at most. A client
 that arrives after the wait was given up is closed.
 """
 
@@ -31,7 +31,7 @@ def connect(scheduler: str, timeout: float, poll=None) -> distributed.Client:
     ``timeout``: Dask's connection timeout (seconds); the whole connection
     is given up ``_GRACE_SECONDS`` after it. ``poll``: called every few
     tens of milliseconds while waiting (the fan-out's noted signals, which
-    may raise); without it the wait is an interruptible ``result()``.
+    may raise); without it, one wait (Ctrl-C still interrupts it).
     """
     made: concurrent.futures.Future = concurrent.futures.Future()
 
