@@ -1,6 +1,6 @@
 """Against Blender's Displace modifier (Clouds texture: improved Perlin noise), in one run.
 
-    python benchmarks/bench_blender.py --blender-python /path/to/venv-with-bpy/bin/python [--repeat 5]
+    python benchmarks/bench_blender.py --blender-python /path/to/venv-with-bpy/bin/python [--repeat 5] [--rounds 3]
 
 Blender: ``pip install "bpy==4.5.*"`` in a Python 3.11 virtual environment
 gives it headless (about 400 MB). Its side: a 655,362-vertex icosphere
@@ -23,6 +23,12 @@ three is timed twice: "first call" with nothing kept from an earlier call
 on the same arrays with new noise each run, whose preparation
 :mod:`perlin_warp.prepare_cache` kept (what Blender's warm re-evaluation is).
 Warp's CPU device, 1 and 6 octaves; medians of --repeat runs after a warm-up.
+
+Rounds: the VM's speed drifts (up to 2x within an hour), so Blender's and
+our measurements alternate, --rounds times (Blender first in odd rounds,
+ours first in even ones), and each ratio pairs a row with Blender's warm
+re-evaluation of the same round. The table gives each row's median over the
+rounds and the range of its per-round ratios.
 """
 
 from __future__ import annotations
@@ -157,32 +163,49 @@ def ours(repeat: int) -> dict:
     return out
 
 
+ROWS = [
+    ("Blender: first evaluation of a fresh object", "first", "blender"),
+    ("Blender: warm re-evaluation (texture changed)", "warm", "blender"),
+    ("perlin_warp: numpy mesh in -> mesh out, first call", "tuple", "ours"),
+    ("  the same arrays again, new noise (preparation kept)", "tuple again", "ours"),
+    ("perlin_warp: Blender's work (geometric, no weld), first", "blenders", "ours"),
+    ("  the same arrays again, new noise", "blenders again", "ours"),
+    ("perlin_warp: trimesh in -> trimesh out, first call", "trimesh", "ours"),
+    ("  the same trimesh again, new noise", "trimesh again", "ours"),
+    ("perlin_warp: prepare()d mesh, displaced again", "prepared", "ours"),
+]
+
+
+def _ratios(rounds, key: str, source: str, octaves: int) -> str:
+    values = sorted(r[source][f"{key} {octaves}"] / r["blender"][f"warm {octaves}"] for r in rounds)
+    return f"{values[0]:.2f}" if values[0] == values[-1] else f"{values[0]:.2f}-{values[-1]:.2f}"
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--blender-python", required=True, help="a Python with bpy 4.5 installed")
     parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=3, help="Blender and ours measured in turn this many times")
     args = parser.parse_args(argv)
-    b = blender_times(args.blender_python, args.repeat)
-    w = ours(args.repeat)
-    print(f"# vs Blender {b['version']} Displace (Clouds, improved Perlin), {time.strftime('%Y-%m-%d')}, "
-          f"{os.cpu_count()} cores; Blender {b['vertices']:,} vertices, ours {w['vertices']:,}\n")
-    print(f"| {'what':<58} | {'1 octave ms':>11} | {'6 octaves ms':>12} | {'/ Blender warm':>14} |")
-    print(f"|{'-' * 60}|{'-' * 12}:|{'-' * 13}:|{'-' * 15}:|")
-    rows = [
-        ("Blender: first evaluation of a fresh object", "first", b),
-        ("Blender: warm re-evaluation (texture changed)", "warm", b),
-        ("perlin_warp: numpy mesh in -> mesh out, first call", "tuple", w),
-        ("  the same arrays again, new noise (preparation kept)", "tuple again", w),
-        ("perlin_warp: Blender's work (geometric, no weld), first", "blenders", w),
-        ("  the same arrays again, new noise", "blenders again", w),
-        ("perlin_warp: trimesh in -> trimesh out, first call", "trimesh", w),
-        ("  the same trimesh again, new noise", "trimesh again", w),
-        ("perlin_warp: prepare()d mesh, displaced again", "prepared", w),
-    ]
-    for label, key, source in rows:
-        one, six = source[f"{key} 1"], source[f"{key} 6"]
-        ratio = f"{one / b['warm 1']:.2f} / {six / b['warm 6']:.2f}"
-        print(f"| {label:<58} | {one * 1e3:>11.1f} | {six * 1e3:>12.1f} | {ratio:>14} |")
+    rounds = []
+    for k in range(max(1, args.rounds)):
+        if k % 2 == 0:
+            b = blender_times(args.blender_python, args.repeat)
+            w = ours(args.repeat)
+        else:
+            w = ours(args.repeat)
+            b = blender_times(args.blender_python, args.repeat)
+        rounds.append({"blender": b, "ours": w})
+    b, w = rounds[0]["blender"], rounds[0]["ours"]
+    print(f"# vs Blender {b['version']} Displace (Clouds, improved Perlin), {time.strftime('%Y-%m-%d %H:%M')}, "
+          f"{os.cpu_count()} cores; Blender {b['vertices']:,} vertices, ours {w['vertices']:,}; "
+          f"{len(rounds)} rounds of medians of {args.repeat}\n")
+    print(f"| {'what':<58} | {'1 octave ms':>11} | {'6 octaves ms':>12} | {'/ Blender warm, per round':>25} |")
+    print(f"|{'-' * 60}|{'-' * 12}:|{'-' * 13}:|{'-' * 26}:|")
+    for label, key, source in ROWS:
+        one, six = (statistics.median(r[source][f"{key} {o}"] for r in rounds) for o in (1, 6))
+        ratio = f"{_ratios(rounds, key, source, 1)} / {_ratios(rounds, key, source, 6)}"
+        print(f"| {label:<58} | {one * 1e3:>11.1f} | {six * 1e3:>12.1f} | {ratio:>25} |")
     return 0
 
 
