@@ -35,7 +35,7 @@ import warp as wp
 
 from ._launch import ROW_OFFSET, configure_kernel_module, launch, launch_rows
 from .crease_split import CreaseSplit
-from .normals import Groups, cofactor_times, normal_of_sum, weighted_corner
+from .normals import Groups, cofactor_times, largest_component, normal_of_sum, weighted_corner
 
 configure_kernel_module(__name__)
 
@@ -45,13 +45,19 @@ MAX_CLASS_CORNERS = 64
 
 @wp.func
 def _face_unit(points_in: wp.array(dtype=wp.vec3), t: wp.vec3i, inv_scale: float):
-    # Edges in units of the scale: |n|^2 grows as the fourth power of the size, and in world units it
-    # would leave float32's range for meshes beyond 1e-10 .. 1e10 units (every edge a crease).
+    # Edges in units of the scale, then divided by their largest component: |n|^2 grows as the fourth
+    # power of the size, and it left float32's range for faces beyond 1e-10 .. 1e10 of the scale (a small
+    # part of a large mesh had every edge a crease).
     p = points_in[t[0]]
-    n = wp.cross((points_in[t[1]] - p) * inv_scale, (points_in[t[2]] - p) * inv_scale)
-    d = wp.dot(n, n)
-    if d > 0.0:
-        return n / wp.sqrt(d)
+    u = (points_in[t[1]] - p) * inv_scale
+    v = (points_in[t[2]] - p) * inv_scale
+    m = largest_component(u, v)
+    if m > 0.0:
+        k = 1.0 / m
+        n = wp.cross(u * k, v * k)
+        d = wp.dot(n, n)
+        if d > 0.0:
+            return n / wp.sqrt(d)
     return wp.vec3(0.0)
 
 

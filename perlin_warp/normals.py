@@ -71,6 +71,12 @@ _DEGENERATE_SIN2 = wp.constant(1.0e-14)
 # A sum of face weights is no direction when its length is under this fraction of the
 # weights' total length (the weights cancel up to rounding).
 _CANCELLED2 = wp.constant(1.0e-10)
+# A face whose edges are all under this (in units of the scale) counts as degenerate.
+_TINY_EDGE = wp.constant(1.0e-18)
+# Faces with |ab|^2 |ac|^2 at least this (edges over about 1e-6 of the scale), and normal sums with a
+# squared length at least this, are measured directly: their squares stay in float32's normal numbers.
+_DIRECT_EDGES4 = wp.constant(1.0e-23)
+_DIRECT_SUM2 = wp.constant(1.0e-30)
 # Below this sum of squared edge lengths (in units of the scale) a vertex's shape fit has no edges:
 # its inverse would overflow float32.
 _TINY_FIT = wp.constant(1.0e-37)
@@ -112,47 +118,88 @@ def corner_angle(u: wp.vec3, v: wp.vec3):
 
 
 @wp.func
-def face_corner_weights(a: wp.vec3, b: wp.vec3, c: wp.vec3, weighting: int, inv_scale: float):
-    """The face ``(a, b, c)``'s contributions to its three corners' normals (zero if degenerate).
+def largest_component(u: wp.vec3, v: wp.vec3):
+    """The largest ``|component|`` of the two vectors (what edges are divided by before their squares are taken)."""
+    return wp.max(wp.max(wp.max(wp.abs(u[0]), wp.abs(u[1])), wp.max(wp.abs(u[2]), wp.abs(v[0]))),
+                  wp.max(wp.abs(v[1]), wp.abs(v[2])))
+
+
+@wp.func
+def _terms_of_edges(u: wp.vec3, v: wp.vec3, weighting: int, area_scale: float):
+    """:func:`face_corner_terms` from the face's edges ``u``, ``v``; area weights times ``area_scale``."""
+    cross = wp.cross(u, v)
+    c2 = wp.dot(cross, cross)
+    ta = wp.vec4(0.0)
+    tb = wp.vec4(0.0)
+    tc = wp.vec4(0.0)
+    if c2 > _DEGENERATE_SIN2 * wp.dot(u, u) * wp.dot(v, v):
+        length = wp.sqrt(c2)
+        if weighting == ANGLE:
+            unit = cross / length
+            w = v - u
+            angle_a = corner_angle(u, v)
+            angle_b = corner_angle(w, -u)
+            angle_c = corner_angle(-v, -w)
+            ta = wp.vec4(unit[0] * angle_a, unit[1] * angle_a, unit[2] * angle_a, angle_a)
+            tb = wp.vec4(unit[0] * angle_b, unit[1] * angle_b, unit[2] * angle_b, angle_b)
+            tc = wp.vec4(unit[0] * angle_c, unit[1] * angle_c, unit[2] * angle_c, angle_c)
+        else:
+            ta = wp.vec4(cross[0] * area_scale, cross[1] * area_scale, cross[2] * area_scale, length * area_scale)
+            tb = ta
+            tc = ta
+    return ta, tb, tc
+
+
+@wp.func
+def face_corner_terms(a: wp.vec3, b: wp.vec3, c: wp.vec3, weighting: int, inv_scale: float):
+    """The face ``(a, b, c)``'s terms of its three corners' normal sums: ``(weight, |weight|)`` each (zero if degenerate).
 
     Area weighting: the cross product of the edges (twice the area times the
     unit normal), in units of ``1 / inv_scale`` squared; angle weighting: the
     corner angle times the unit normal.
+
+    A face whose edges are under about 1e-6 of the scale is measured on its
+    edges divided by their largest component (and its area weight scaled
+    back): the degeneracy test and the weight's length square the edges
+    twice, which underflowed float32 for edges under 1e-10 of the scale, so
+    such faces counted as degenerate and their vertices got no normal (a
+    small part beside a large one, or a mesh with one stray vertex far
+    away). They hold down to edges of 1e-18 of the scale; smaller faces
+    count as degenerate (their area weight would leave float32's normal
+    numbers). Other faces take the direct path (the same value as before,
+    to float32 rounding).
     """
     ab = (b - a) * inv_scale
     ac = (c - a) * inv_scale
-    cross = wp.cross(ab, ac)
-    c2 = wp.dot(cross, cross)
-    wa = wp.vec3(0.0)
-    wb = wp.vec3(0.0)
-    wc = wp.vec3(0.0)
-    if c2 > _DEGENERATE_SIN2 * wp.dot(ab, ab) * wp.dot(ac, ac):
-        if weighting == ANGLE:
-            unit = cross / wp.sqrt(c2)
-            bc = ac - ab
-            wa = corner_angle(ab, ac) * unit
-            wb = corner_angle(bc, -ab) * unit
-            wc = corner_angle(-ac, -bc) * unit
-        else:
-            wa = cross
-            wb = cross
-            wc = cross
-    return wa, wb, wc
+    if wp.dot(ab, ab) * wp.dot(ac, ac) >= _DIRECT_EDGES4:
+        return _terms_of_edges(ab, ac, weighting, 1.0)
+    m = largest_component(ab, ac)
+    if m > _TINY_EDGE:
+        return _terms_of_edges(ab / m, ac / m, weighting, m * m)
+    return wp.vec4(0.0), wp.vec4(0.0), wp.vec4(0.0)
 
 
 @wp.func
 def normal_of_sum(s: wp.vec4):
-    """``(unit normal, valid)`` from a sum of weights ``(x, y, z)`` and of their lengths ``w``."""
+    """``(unit normal, valid)`` from a sum of weights ``(x, y, z)`` and of their lengths ``w``.
+
+    A small sum (tiny faces' area weights) is divided by its largest
+    component first: its square would underflow float32.
+    """
     v = wp.vec3(s[0], s[1], s[2])
     d = wp.dot(v, v)
+    if d < _DIRECT_SUM2:
+        m = wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
+        if s[3] > 0.0 and m > 0.0:
+            u = v / m  # (not times 1 / m, which overflows for a subnormal m)
+            du = wp.dot(u, u)  # in [1, 3]
+            r = m / s[3]
+            if r * r * du > _CANCELLED2:
+                return u / wp.sqrt(du), wp.int8(1)
+        return wp.vec3(0.0, 0.0, 1.0), wp.int8(0)
     if s[3] > 0.0 and d > _CANCELLED2 * s[3] * s[3]:
         return v / wp.sqrt(d), wp.int8(1)
     return wp.vec3(0.0, 0.0, 1.0), wp.int8(0)
-
-
-@wp.func
-def _weighted(w: wp.vec3):
-    return wp.vec4(w[0], w[1], w[2], wp.length(w))
 
 
 @wp.func
@@ -163,9 +210,9 @@ def weighted_corner(points_in: wp.array(dtype=wp.vec3), triangles_in: wp.array(d
     What the gathers add per corner (the scatter adds a face's three at once).
     """
     t = triangles_in[corner // 3]
-    wa, wb, wc = face_corner_weights(points_in[t[0]], points_in[t[1]], points_in[t[2]], weighting, inv_scale)
+    ta, tb, tc = face_corner_terms(points_in[t[0]], points_in[t[1]], points_in[t[2]], weighting, inv_scale)
     k = corner % 3
-    return _weighted(wp.where(k == 0, wa, wp.where(k == 1, wb, wc)))
+    return wp.where(k == 0, ta, wp.where(k == 1, tb, tc))
 
 
 @wp.kernel
@@ -186,13 +233,7 @@ def _scatter_face_normals(
     a = points_in[t[0]]
     b = points_in[t[1]]
     c = points_in[t[2]]
-    wa, wb, wc = face_corner_weights(a, b, c, weighting, inv_scale)
-    sa = _weighted(wa)
-    sb = sa
-    sc = sa
-    if weighting != AREA:  # area weighting gives the three corners one weight: its length once
-        sb = _weighted(wb)
-        sc = _weighted(wc)
+    sa, sb, sc = face_corner_terms(a, b, c, weighting, inv_scale)
     wp.atomic_add(sums_out, rep_in[t[0]], sa)
     wp.atomic_add(sums_out, rep_in[t[1]], sb)
     wp.atomic_add(sums_out, rep_in[t[2]], sc)
@@ -500,18 +541,26 @@ def _corner_value_fit(
 
 @wp.func
 def _solve_value_fit(s: wp.vec3, rhs: wp.vec3, n: wp.vec3, inv_scale: float):
-    """The tangent vector ``gx e1 + gy e2`` (world units) solving the 2x2 normal equations (slightly regularised)."""
-    ridge = 1.0e-6 * (s[0] + s[2]) + 1.0e-30
-    a = s[0] + ridge
-    b = s[1]
-    c = s[2] + ridge
-    det = a * c - b * b
+    """The tangent vector ``gx e1 + gy e2`` (world units) solving the 2x2 normal equations (slightly regularised).
+
+    Divided by ``xx + yy`` first, as :func:`_solve_fit` is: the determinant
+    of the raw sums is of their square and underflowed float32 for edges
+    under about 1e-10 of the scale.
+    """
     gradient = wp.vec3(0.0)
-    if s[0] + s[2] > 0.0 and det > 0.0:
-        e1, e2 = tangent_basis(n)
-        gx = (c * rhs[0] - b * rhs[1]) / det
-        gy = (a * rhs[1] - b * rhs[0]) / det
-        gradient = (gx * e1 + gy * e2) * inv_scale
+    total = s[0] + s[2]
+    if total > _TINY_FIT:
+        w = 1.0 / total
+        ridge = 1.0e-6
+        a = s[0] * w + ridge
+        b = s[1] * w
+        c = s[2] * w + ridge
+        det = a * c - b * b
+        if det > 0.0:
+            e1, e2 = tangent_basis(n)
+            gx = (c * rhs[0] - b * rhs[1]) * w / det
+            gy = (a * rhs[1] - b * rhs[0]) * w / det
+            gradient = (gx * e1 + gy * e2) * inv_scale
     return gradient
 
 

@@ -142,3 +142,15 @@ def test_other_directions_keep_a_cube_flat_shaded_at_zero_amplitude(device, dire
     smooth = pw.displace((vertices, faces), NOISE, amplitude=0.05, direction=direction, crease_angle=30.0,
                          device=device)
     assert np.isfinite(smooth.normals).all() and len(smooth.vertices) == 24
+
+
+@pytest.mark.parametrize("radius", [1e-9, 1e-12])
+def test_a_tiny_smooth_part_of_a_large_mesh_is_not_split(device, radius):
+    # Its faces' unit normals square edges of 1e-10 of the scale and less twice: that underflowed float32,
+    # every face had no normal, and every edge of the part counted as a crease (flat facets).
+    small_vertices, small_faces = icosphere(3)
+    big_vertices, big_faces = icosphere(2)
+    vertices = np.concatenate([small_vertices * radius, big_vertices + [3.0, 0.0, 0.0]])
+    faces = np.concatenate([small_faces, big_faces + len(small_vertices)])
+    out = pw.displace((vertices, faces), NOISE, amplitude=0.0, crease_angle=60, device=device)
+    assert len(out.vertices) == len(vertices)  # no edge of either sphere bends by 60 degrees

@@ -1,6 +1,7 @@
 """prepare(): welding, fixed-order gathers, device input checks, scale-free thresholds, trimesh's cached normals."""
 
 import os
+import warnings
 
 import numpy as np
 import pytest
@@ -182,6 +183,40 @@ def test_a_tiny_part_of_a_large_mesh_gets_its_curvature(device, radius):
     det = [s[:, 0] * s[:, 2] - s[:, 1] ** 2 for s in (small, alone)]
     np.testing.assert_allclose(trace[0], trace[1], rtol=0, atol=1e-4)
     np.testing.assert_allclose(det[0], det[1], rtol=0, atol=1e-4)
+
+
+@pytest.mark.parametrize("weighting", ["area", "angle"])
+@pytest.mark.parametrize("radius", [1e-9, 1e-12, 1e-15])
+def test_a_tiny_part_of_a_large_mesh_gets_its_normals_and_its_displacement(device, weighting, radius):
+    # Edges of 1e-11 of the scale and less: the face test and the normals' lengths square them twice,
+    # which underflowed float32 (such faces counted as degenerate: normal (0, 0, 1), nothing displaced).
+    big_vertices, big_faces = icosphere(2)
+    small_vertices, small_faces = icosphere(3)
+    vertices = np.concatenate([big_vertices + [5.0, 0.0, 0.0], small_vertices * radius])
+    faces = np.concatenate([big_faces, small_faces + len(big_vertices)])
+    n = len(big_vertices)
+    normals = pw.vertex_normals(vertices, faces, weighting=weighting, device=device)[n:]
+    assert np.degrees(np.arccos(np.clip((normals * small_vertices).sum(1), -1, 1))).max() < 1.0  # radial
+    noise = pw.Noise(frequency=1.5 / radius, octaves=2, seed=3)
+    kwargs = dict(amplitude=0.1 * radius, antialias=False, weighting=weighting, device=device)
+    together = pw.displace((vertices, faces), noise, **kwargs)
+    alone = pw.displace((small_vertices * radius, small_faces), noise, **kwargs)
+    assert np.abs(alone.height).max() > 0.01 * radius
+    np.testing.assert_allclose(together.height[n:], alone.height, rtol=0, atol=1e-6 * radius)
+    np.testing.assert_allclose(together.normals[n:], alone.normals, rtol=0, atol=1e-5)
+
+
+def test_a_stray_vertex_far_away_changes_nothing(device):
+    # One vertex no face uses, 1e11 away: it sets the scale, and the sphere's edges are 1e-11 of it.
+    vertices, faces = icosphere(3)
+    with_stray = np.concatenate([vertices, [[1e11, 0.0, 0.0]]])
+    noise = pw.Noise(frequency=2.0, octaves=3, seed=1)
+    alone = pw.displace((vertices, faces), noise, amplitude=0.1, antialias=False, device=device)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", pw.PrecisionWarning)  # (positions 1e11 away round by 0.008)
+        stray = pw.displace((with_stray, faces), noise, amplitude=0.1, antialias=False, device=device)
+    np.testing.assert_allclose(stray.height[:-1], alone.height, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(stray.normals[:-1], alone.normals, rtol=0, atol=1e-5)
 
 
 @pytest.mark.parametrize("offset", [0.0, 100.0, 1e4], ids=["at-origin", "100-away", "1e4-away"])
