@@ -249,7 +249,7 @@ def prepare_reusing(mesh, *, weld: bool, weighting: str, subdivide: int, target_
     prepared = None if key is None else reuse(key, info)
     if prepared is not None:
         # What prepare() would say again about this mesh.
-        warn_if_unresolved(prepared.bounds_min, prepared.bounds_max, prepared.mean_edge_length)
+        warn_if_unresolved(prepared)
         return prepared, key
     if key is not None:
         with _lock:  # the oldest kept go before the new one is made, as many as it needs room

@@ -173,7 +173,7 @@ class PreparedMesh:
     max_triangles: float = DEFAULT_MAX_TRIANGLES
     _shape: wp.array | None = field(default=None, repr=False)
     _mask_gradient: wp.array | None = field(default=None, repr=False)
-    _surface_diagonal: float | None = field(default=None, repr=False)
+    _surface_bounds: tuple | None = field(default=None, repr=False)
     _any_normal: bool | None = field(default=None, repr=False)
 
     @property
@@ -204,9 +204,14 @@ class PreparedMesh:
         vertex has a normal, or none has; computed once, with
         :attr:`any_normal` (on CUDA: the flags read back once).
         """
-        if self._surface_diagonal is None:
+        return box_diagonal(*self.surface_bounds)
+
+    @property
+    def surface_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """``(lo, hi)`` of the vertices that have a normal (float64, world units); read with :attr:`any_normal`."""
+        if self._surface_bounds is None:
             self._read_normal_flags()
-        return self._surface_diagonal
+        return self._surface_bounds
 
     @property
     def any_normal(self) -> bool:
@@ -219,11 +224,11 @@ class PreparedMesh:
         valid = self.normals_valid.numpy().astype(bool)
         self._any_normal = bool(valid.any())
         if valid.all() or not self._any_normal:
-            self._surface_diagonal = self.diagonal
+            self._surface_bounds = (self.bounds_min, self.bounds_max)
         else:
             points = self.vertices if self.vertices is not None else self.points.numpy()
-            used = np.asarray(points)[valid]
-            self._surface_diagonal = box_diagonal(used.min(axis=0), used.max(axis=0))
+            used = np.asarray(points, dtype=np.float64)[valid]
+            self._surface_bounds = (used.min(axis=0), used.max(axis=0))
 
     @property
     def inv_scale(self) -> float:
@@ -400,8 +405,22 @@ class PrecisionWarning(UserWarning):
 UNRESOLVED_FRACTION = 0.01
 
 
-def warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> None:
+def warn_if_unresolved(prepared: "PreparedMesh") -> None:
     """PrecisionWarning when float32 rounding of the positions is a visible part of an edge.
+
+    Judged on the vertices that have a normal (:attr:`PreparedMesh.surface_bounds`):
+    a stray vertex no face uses, far away, rounds nothing that is drawn (it
+    is read only when the whole box would warn: on CUDA, a read-back).
+    """
+    edge = prepared.mean_edge_length
+    if _unresolved(prepared.bounds_min, prepared.bounds_max, edge) is not None:
+        message = _unresolved(*prepared.surface_bounds, edge)
+        if message is not None:
+            warn(message, PrecisionWarning)
+
+
+def _unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge: float) -> str | None:
+    """What :func:`warn_if_unresolved` says of vertices within these bounds (None: nothing).
 
     ``mean_edge`` is measured on the float32 positions; 0 there while the
     (float64) bounds span a distance means the rounding merged the vertices,
@@ -411,21 +430,16 @@ def warn_if_unresolved(bounds_min: np.ndarray, bounds_max: np.ndarray, mean_edge
     rounding = reach * 2.0**-24
     if mean_edge > 0.0:
         if rounding > UNRESOLVED_FRACTION * mean_edge:
-            warn(
-                f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but its mean edge is "
-                f"{mean_edge:.3g} long, so positions round by up to {rounding:.2g} ({rounding / mean_edge:.0%} of "
-                "an edge) and normals and noise will be uneven; translate the mesh near the origin first",
-                PrecisionWarning,
-            )
-        return
+            return (f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but its mean edge is "
+                    f"{mean_edge:.3g} long, so positions round by up to {rounding:.2g} ({rounding / mean_edge:.0%} of "
+                    "an edge) and normals and noise will be uneven; translate the mesh near the origin first")
+        return None
     diagonal = box_diagonal(bounds_min, bounds_max)
     if diagonal > 0.0 and rounding > UNRESOLVED_FRACTION * diagonal:
-        warn(
-            f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but it is {diagonal:.3g} "
-            f"across, so positions round by up to {rounding:.2g} and its edges to length 0: it comes out flat, "
-            "with one normal; translate the mesh near the origin first",
-            PrecisionWarning,
-        )
+        return (f"float32 does not resolve this mesh: its coordinates reach {reach:.3g} but it is {diagonal:.3g} "
+                f"across, so positions round by up to {rounding:.2g} and its edges to length 0: it comes out flat, "
+                "with one normal; translate the mesh near the origin first")
+    return None
 
 
 # Below this bounding-box diagonal (world units) the float32 positions no longer resolve the
@@ -662,8 +676,7 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         mask = group_means(mask, rep, weld_members(rep) if dev.is_cuda else None)
 
     edge = mean_edge_length(points, triangles, edge_sums, inv_scale=inv_scale)
-    warn_if_unresolved(bounds_min, bounds_max, edge)
-    return PreparedMesh(
+    prepared = PreparedMesh(
         mesh=info,
         device=dev,
         points=points,
@@ -688,6 +701,8 @@ def prepare_read(info: MeshInput, dev, *, weld: bool, weighting: str, subdivide:
         target_edge_length=None if target_edge_length is None else float(target_edge_length),
         max_triangles=max_triangles,
     )
+    warn_if_unresolved(prepared)
+    return prepared
 
 
 def _subdivide(info: MeshInput, points, triangles, given_normals, mask, levels):

@@ -208,12 +208,14 @@ def test_a_tiny_part_of_a_large_mesh_gets_its_normals_and_its_displacement(devic
 
 def test_a_stray_vertex_far_away_changes_nothing(device):
     # One vertex no face uses, 1e11 away: it sets the scale, and the sphere's edges are 1e-11 of it.
+    # (It also made the precision warning say the sphere's positions round by 79% of an edge.)
     vertices, faces = icosphere(3)
     with_stray = np.concatenate([vertices, [[1e11, 0.0, 0.0]]])
     noise = pw.Noise(frequency=2.0, octaves=3, seed=1)
     alone = pw.displace((vertices, faces), noise, amplitude=0.1, antialias=False, device=device)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", pw.PrecisionWarning)  # (positions 1e11 away round by 0.008)
+        # Only the stray vertex's own position rounds (by 0.008): nothing drawn, nothing to warn of.
+        warnings.simplefilter("error", pw.PrecisionWarning)
         stray = pw.displace((with_stray, faces), noise, amplitude=0.1, antialias=False, device=device)
     np.testing.assert_allclose(stray.height[:-1], alone.height, rtol=0, atol=1e-6)
     np.testing.assert_allclose(stray.normals[:-1], alone.normals, rtol=0, atol=1e-5)
