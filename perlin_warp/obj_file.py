@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .polygons import fan_triangulate
+from .polygons import fan_starts, fan_triangulate
 
 __all__ = ["ObjError", "ObjFile", "Layout", "split_by_texcoords", "subdivided_obj", "triangle_obj"]
 
@@ -175,12 +175,17 @@ class ObjFile:
         -------
         triangles : (t, 3) int32
             Vertex indices ``(c0, ci, ci+1)`` for each face ``c0 .. c(k-1)``,
-            so triangle winding follows the face's.
+            read from the corner :meth:`fan_starts` gives (a concave face is
+            not fanned across its outside), so triangle winding follows the face's.
         face_index : (t,) int64
             Index of the face each triangle comes from.
         """
         # One contiguous int32 copy of the vertex column (a strided int64 view would be copied twice).
-        return fan_triangulate(self.face_offsets, self._cv)
+        return fan_triangulate(self.face_offsets, self._cv, self.fan_starts())
+
+    def fan_starts(self) -> np.ndarray | None:
+        """Per face, the corner :meth:`triangles` fans it from (:func:`perlin_warp.polygons.fan_starts`)."""
+        return fan_starts(self.face_offsets, self._cv, self.vertices)
 
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
@@ -361,5 +366,5 @@ def split_by_texcoords(obj: ObjFile):
     normals = None
     if len(obj.normals) and cvn is not None and (cvn[first] >= 0).all():
         normals = obj.vertex_normals()[cv[first]]
-    triangles, _ = fan_triangulate(obj.face_offsets, inverse)
+    triangles, _ = fan_triangulate(obj.face_offsets, inverse, obj.fan_starts())  # (the same corners' positions)
     return vertices, triangles, texcoords, normals

@@ -617,6 +617,24 @@ def test_obj_creases_keep_quads_and_ngons(cube, tmp_path):
                     np.testing.assert_allclose(vn_out[int(c[2]) - 1], n, atol=1e-5)
 
 
+def test_obj_creases_give_the_corners_of_a_concave_quad_its_normal(tmp_path):
+    # A dart on the floor listed from a corner whose fan would cross its outside, and a wall on one of its
+    # edges: split at that edge, each corner's vn is its own face's (mapped through the fan from its start).
+    src = write(tmp_path / "dart.obj", "v 0 0 0\nv 2 1 0\nv 0.6 0.6 0\nv 1 2 0\nv 2 1 1\nv 1 2 1\n"
+                                      "f 2 3 4 1\nf 2 4 6 5\n")
+    out = tmp_path / "o.obj"
+    assert run("displace", src, out, "--crease-angle", "30", "--amplitude", "0", "--device", "cpu", "-q") == 0
+    _, v_out, vn_out, _ = parse_obj_text(out)
+    faces = [[c.split("/") for c in line.split()[1:]] for line in open(out) if line.startswith("f ")]
+    assert len(faces) == 2
+    for corners in faces:
+        p = v_out[[int(c[0]) - 1 for c in corners]]
+        newell = np.cross(p, np.roll(p, -1, axis=0)).sum(axis=0)  # the face's own normal, whatever its shape
+        newell /= np.linalg.norm(newell)
+        for c in corners:
+            np.testing.assert_allclose(vn_out[int(c[2]) - 1], newell, atol=1e-5)
+
+
 def test_displace_keeps_no_idle_reused_memory_and_restores_the_limit(tmp_path, monkeypatch):
     # One mesh per command: pooled buffers would only raise its peak memory (a batch keeps them).
     from perlin_warp import _pool
