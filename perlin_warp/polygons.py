@@ -1,82 +1,86 @@
-"""Polygons as triangles: fan triangulation of faces stored in CSR form (numpy only).
+"""Polygons as triangles: fan triangulation of faces stored in CSR form.
 
 A fan from a polygon's first corner inverts a triangle when the polygon is
 concave there (a dart-shaped quad listed from a corner beside its reflex
 one): that triangle's normal points the other way, and so does the normal
 of a vertex it alone holds. :func:`fan_starts` finds, per polygon, the first
 corner whose fan keeps every triangle facing the polygon's own normal (its
-Newell normal); a polygon that no fan triangulates so (not star-shaped from
-any corner: rare outside CAD n-gons) keeps its first corner.
+Newell normal), in a Warp CPU kernel (numpy took 120-200 ms for 1M quads, as
+long as the triangulation itself); a polygon that no fan triangulates so (not
+star-shaped from any corner: rare outside CAD n-gons) keeps its first corner.
 """
 
 from __future__ import annotations
 
 import numpy as np
+import warp as wp
+
+from ._launch import ROW_OFFSET, configure_kernel_module, init_quietly, launch_rows
+
+configure_kernel_module(__name__)
 
 
-def _at(columns: list, corners: np.ndarray) -> list[np.ndarray]:
-    """The x, y, z of the points at ``corners`` (from the points' contiguous columns)."""
-    return [column[corners] for column in columns]
-
-
-def _cross(a: list, b: list) -> list:
-    return [a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]]
-
-
-def _minus(a: list, b: list) -> list:
-    return [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-
-
-def _dot(a: list, b: list) -> np.ndarray:
-    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-
-
-def _fans_face_the_normal(p: list, normal: list, start: int) -> np.ndarray:
-    """Whether the fan from corner ``start`` of each polygon (``p[i]``: corner i's columns) has no triangle against ``normal``."""
-    k = len(p)
-    order = [(start + i) % k for i in range(k)]
-    apex = p[order[0]]
-    ok = None
-    for j in range(1, k - 1):
-        facing = _dot(_cross(_minus(p[order[j]], apex), _minus(p[order[j + 1]], apex)), normal) >= 0.0
-        ok = facing if ok is None else ok & facing
-    return ok
+@wp.kernel
+def _fan_starts(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    offsets_in: wp.array(dtype=wp.int64),
+    corners_in: wp.array(dtype=wp.int32),
+    row_offset: int,
+    # outputs
+    starts_out: wp.array(dtype=wp.int32),
+):
+    f = wp.tid() + row_offset
+    lo = int(offsets_in[f])
+    k = int(offsets_in[f + 1]) - lo
+    start = int(0)
+    if k > 3:
+        # The Newell normal (the polygon's vector area), from its first corner: positions far from the
+        # origin would cancel in float32.
+        p0 = points_in[corners_in[lo]]
+        normal = wp.vec3(0.0)
+        for i in range(1, k - 1):
+            normal += wp.cross(points_in[corners_in[lo + i]] - p0, points_in[corners_in[lo + i + 1]] - p0)
+        found = int(0)
+        for s in range(k):
+            if found == 0:
+                apex = points_in[corners_in[lo + s]]
+                facing = int(1)
+                # Corners s + 1 .. s + k - 1, wrapping past the last without an integer division.
+                c = wp.where(s + 1 >= k, s + 1 - k, s + 1)
+                b = points_in[corners_in[lo + c]] - apex
+                for _j in range(1, k - 1):
+                    c = c + 1
+                    c = wp.where(c >= k, c - k, c)
+                    a = b
+                    b = points_in[corners_in[lo + c]] - apex
+                    if wp.dot(wp.cross(a, b), normal) < 0.0:
+                        facing = 0
+                if facing == 1:
+                    start = s
+                    found = 1
+    starts_out[f] = wp.int32(start)
 
 
 def fan_starts(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray) -> np.ndarray | None:
     """Per polygon, the corner to fan from (0 .. k-1; see the module docstring); None when all are 0.
 
-    ``points``: (n, 3) positions that ``connectivity`` indexes (judged in
-    float32). Triangles need none (None at once); a mesh of quads costs a
-    few passes of numpy over its corners (about 60 ms for 1M quads on the
-    dev VM).
+    ``points``: (n, 3) positions that ``connectivity`` (valid indices)
+    refers to, judged in float32. Triangles need none (None at once).
     """
     offsets = np.asarray(offsets, dtype=np.int64)
     sizes = np.diff(offsets)
     if not len(sizes) or sizes.max() <= 3:
         return None
-    starts = np.zeros(len(sizes), dtype=np.int64)
-    columns = [np.ascontiguousarray(np.asarray(points)[:, axis], dtype=np.float32) for axis in range(3)]
-    connectivity = np.asarray(connectivity)
-    for k in np.unique(sizes[sizes > 3]):
-        k = int(k)
-        polygons = np.flatnonzero(sizes == k)
-        first = offsets[polygons]
-        p = [_at(columns, connectivity[first + i]) for i in range(k)]
-        # The Newell normal: the polygon's vector area, whatever its shape (for a quad, half the cross
-        # product of its diagonals).
-        if k == 4:
-            normal = _cross(_minus(p[2], p[0]), _minus(p[3], p[1]))
-        else:
-            normal = [sum(_cross(p[i], p[(i + 1) % k])[axis] for i in range(k)) for axis in range(3)]
-        bad = np.flatnonzero(~_fans_face_the_normal(p, normal, 0))
-        for start in range(1, k):
-            if not len(bad):
-                break
-            ok = _fans_face_the_normal([[c[bad] for c in q] for q in p], [c[bad] for c in normal], start)
-            starts[polygons[bad[ok]]] = start
-            bad = bad[~ok]
-    return starts if starts.any() else None
+    init_quietly()
+    device = wp.get_device("cpu")
+    points_f32 = wp.array(np.ascontiguousarray(points, dtype=np.float32), dtype=wp.vec3, device=device)
+    corners = wp.array(np.ascontiguousarray(connectivity, dtype=np.int32), dtype=wp.int32, device=device)
+    starts = wp.empty(len(sizes), dtype=wp.int32, device=device)
+    launch_rows(_fan_starts, len(sizes), [points_f32, wp.array(offsets, dtype=wp.int64, device=device), corners,
+                                          ROW_OFFSET], [starts], device)
+    result = starts.numpy()
+    return result.astype(np.int64) if result.any() else None
 
 
 def fan_triangulate(offsets: np.ndarray, connectivity: np.ndarray, starts: np.ndarray | None = None):

@@ -10,6 +10,9 @@ from perlin_warp.polygons import fan_starts, fan_triangulate
 DART = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.6, 0.6, 0.0], [1.0, 2.0, 0.0]])
 # A pentagon with one reflex corner (3), counter-clockwise.
 NOTCHED = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 0.0], [1.0, 0.8, 0.0], [0.0, 2.0, 0.0]])
+# An M with three reflex corners: no corner sees all the others, so no fan triangulates it.
+EM = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.0], [2.0, 1.0, 0.0], [1.5, 0.5, 0.0],
+               [1.0, 1.0, 0.0], [0.0, 3.0, 0.0]])
 
 
 def triangle_normals_z(points, triangles):
@@ -33,10 +36,11 @@ def test_every_listing_of_a_concave_polygon_gives_triangles_that_face_up(points)
             points, np.roll(points, -1, axis=0))[:, 2].sum())
 
 
-def test_convex_polygons_and_triangles_keep_their_first_corner():
+def test_convex_polygons_triangles_and_polygons_no_fan_fits_keep_their_first_corner():
     square = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
     assert fan_starts(np.array([0, 4]), np.arange(4), square) is None
     assert fan_starts(np.array([0, 3, 6]), np.array([0, 1, 2, 0, 2, 3]), square) is None
+    assert fan_starts(np.array([0, 7]), np.arange(7), EM) is None  # (the module docstring's limit)
 
 
 @pytest.mark.parametrize("first", range(4))
