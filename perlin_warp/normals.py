@@ -80,6 +80,8 @@ _DIRECT_SUM2 = wp.constant(1.0e-30)
 # Below this sum of squared edge lengths (in units of the scale) a vertex's shape fit has no edges:
 # its inverse would overflow float32.
 _TINY_FIT = wp.constant(1.0e-37)
+# The fits' ridge, relative to their sums: it keeps them solvable when the edges do not span the plane.
+_RIDGE = wp.constant(1.0e-6)
 
 
 @wp.func
@@ -374,6 +376,17 @@ def _corner_fit(
 
 
 @wp.func
+def _scaled_sums(s: wp.vec3):
+    """``(w, xx, xy, yy)``: a fit's sums ``s = (xx, xy, yy)`` times ``w = 1 / (xx + yy)``, the ridge on the diagonal.
+
+    Of order 1 whatever the edge lengths (``xx + yy`` over ``_TINY_FIT``), so
+    that a determinant of them neither underflows nor overflows float32.
+    """
+    w = 1.0 / (s[0] + s[2])
+    return w, s[0] * w + _RIDGE, s[1] * w, s[2] * w + _RIDGE
+
+
+@wp.func
 def _solve_fit(s: wp.vec3, rhs: wp.vec3, inv_scale: float):
     """``(a, b, c)`` of ``S`` from the summed normal equations (in world units: times ``inv_scale``).
 
@@ -387,14 +400,9 @@ def _solve_fit(s: wp.vec3, rhs: wp.vec3, inv_scale: float):
     1e-19 of the scale count as none (no curvature).
     """
     shape = wp.vec3(0.0)
-    total = s[0] + s[2]
-    if total > _TINY_FIT:
-        w = 1.0 / total
-        ridge = 1.0e-6
-        xx = s[0] * w + ridge
-        xy = s[1] * w
-        yy = s[2] * w + ridge
-        mid = 1.0 + ridge  # (xx + yy) w + ridge
+    if s[0] + s[2] > _TINY_FIT:
+        w, xx, xy, yy = _scaled_sums(s)
+        mid = 1.0 + _RIDGE  # (xx + yy) w + ridge
         r = rhs * w
         det = xx * (mid * yy - xy * xy) - xy * xy * yy
         b = (xx * yy * r[1] - xy * (yy * r[0] + xx * r[2])) / det
@@ -548,13 +556,8 @@ def _solve_value_fit(s: wp.vec3, rhs: wp.vec3, n: wp.vec3, inv_scale: float):
     under about 1e-10 of the scale.
     """
     gradient = wp.vec3(0.0)
-    total = s[0] + s[2]
-    if total > _TINY_FIT:
-        w = 1.0 / total
-        ridge = 1.0e-6
-        a = s[0] * w + ridge
-        b = s[1] * w
-        c = s[2] * w + ridge
+    if s[0] + s[2] > _TINY_FIT:
+        w, a, b, c = _scaled_sums(s)
         det = a * c - b * b
         if det > 0.0:
             e1, e2 = tangent_basis(n)
