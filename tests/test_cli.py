@@ -300,6 +300,10 @@ end_header
 # An ASCII PLY cut short in its vertex rows (trimesh reads the rows it finds, and no faces).
 TRUNCATED_ASCII_PLY = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
                        "element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n")
+CUT_ASCII_PLY = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                 "element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n"
+                 "3 0 1 2\n")
+CUT_OFF = "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n"
 SHORT_PLY = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1 2\n"
 EDGES_PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
              "element edge 2\nproperty int vertex1\nproperty int vertex2\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 1\n1 2\n")
@@ -348,7 +352,10 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), ["--target-edge-length", "0.1", "--force"], 1,
          "faces refer to vertex 7"),
         (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
-        (lambda d: write(d / "trunc.ply", TRUNCATED_ASCII_PLY), [], 1, "its header declares 2 faces but none could be read"),
+        (lambda d: write(d / "trunc.ply", TRUNCATED_ASCII_PLY), [], 1, "its header declares 4 vertices but only 3 could"),
+        # Cut inside the faces: trimesh reads the rows it finds (the command wrote the partial mesh, exit 0).
+        (lambda d: write(d / "cut.ply", CUT_ASCII_PLY), [], 1, "its header declares 2 faces but only 1 could be read"),
+        (lambda d: write(d / "cut.off", CUT_OFF), [], 1, "its header declares 2 faces but only 1 could be read"),
         (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
         (lambda d: write(d / "edges.ply", EDGES_PLY), [], 1, "holds lines or points but no faces"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2,
@@ -615,6 +622,24 @@ def test_obj_creases_keep_quads_and_ngons(cube, tmp_path):
                 n /= np.linalg.norm(n)
                 for c in corners:
                     np.testing.assert_allclose(vn_out[int(c[2]) - 1], n, atol=1e-5)
+
+
+@pytest.mark.parametrize("kept", [0.5, 0.9])
+def test_a_truncated_ascii_ply_with_colours_is_one_line_on_stderr(tmp_path, kept):
+    # Half of it: trimesh logged "unable to convert colors!" on stderr before the command's own line.
+    # Nine tenths: trimesh read the face rows it found, and the command wrote that partial mesh (exit 0).
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    mesh.visual.vertex_colors = np.full((len(mesh.vertices), 4), 200, np.uint8)
+    whole = trimesh.exchange.ply.export_ply(mesh, encoding="ascii").decode()
+    src = write(tmp_path / "cut.ply", whole[: int(len(whole) * kept)])
+    # A process of its own: pytest captures the logging that went to stderr.
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(os.path.dirname(__file__))] + sys.path))
+    done = subprocess.run([sys.executable, "-m", "perlin_warp", "displace", src, str(tmp_path / "o.ply"), "--device",
+                           "cpu"], capture_output=True, text=True, env=env, timeout=300)
+    err = done.stderr
+    assert done.returncode == 1
+    assert err.count("\n") == 1 and "could be read (a truncated or invalid PLY file)" in err, err
+    assert not (tmp_path / "o.ply").exists()
 
 
 def test_obj_creases_give_the_corners_of_a_concave_quad_its_normal(tmp_path):

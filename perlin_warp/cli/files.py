@@ -17,6 +17,8 @@ while its topology is), STL and GLB by trimesh.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 import secrets
 import warnings
@@ -198,13 +200,33 @@ def _are_colours(numbers: np.ndarray) -> bool:
                                                and (numbers <= 1).all())
 
 
+@contextlib.contextmanager
+def _trimesh_logs_dropped():
+    """trimesh's log records dropped while it reads a file (a command's process: its logging is ours).
+
+    trimesh logs what it could not make of a file ("unable to convert
+    colors!") as warnings, which Python prints on stderr without a handler:
+    a second line beside the command's one, in words of trimesh's.
+    """
+    logger = logging.getLogger("trimesh")
+    handler = logging.NullHandler()
+    propagate = logger.propagate
+    logger.addHandler(handler)
+    logger.propagate = False
+    try:
+        yield
+    finally:
+        logger.propagate = propagate
+        logger.removeHandler(handler)
+
+
 def _load_trimesh(path: str) -> LoadedMesh:
     import trimesh
 
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
     try:
-        with warnings.catch_warnings():
+        with warnings.catch_warnings(), _trimesh_logs_dropped():
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
             # name the problem in one line.
             warnings.simplefilter("ignore", RuntimeWarning)
@@ -226,27 +248,60 @@ def _load_trimesh(path: str) -> LoadedMesh:
         raise CliError(f"{path!r} holds lines or points but no faces: there is no surface to displace")
     if len(loaded.vertices) == 0:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
+    _check_declared_rows(path, kind, loaded)
     if len(loaded.faces) == 0:
-        declared = _ply_declared_faces(path) if kind == "PLY" else None
-        if declared:  # (trimesh reads a truncated ASCII PLY as the rows it found)
-            raise CliError(f"cannot read {path!r}: its header declares {declared} faces but none could be read "
-                           "(a truncated or invalid PLY file)")
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded))
 
 
-def _ply_declared_faces(path: str) -> int | None:
-    """The face count a PLY header declares (``element face N``); None when it cannot be read."""
+def _check_declared_rows(path: str, kind: str, loaded) -> None:
+    """CliError when the file's header declares more rows than trimesh read (a truncated ASCII PLY or OFF).
+
+    trimesh reads such a file as the rows it found, and a text cut short in
+    a row of many properties as garbage: the command wrote a partial mesh
+    and exited 0. A PLY's every element is compared with its header
+    (``_ply_raw``, trimesh's record of what it read); an OFF's vertices and
+    faces with its counts line (its faces only while they are triangles:
+    trimesh splits polygons, so a cut inside a file of quads can still pass).
+    """
+    declared = []
+    if kind == "PLY":
+        for name, element in (loaded.metadata.get("_ply_raw") or {}).items():
+            data = element.get("data") if isinstance(element, dict) else None
+            length = element.get("length") if isinstance(element, dict) else None
+            if isinstance(data, dict) and data and isinstance(length, int):
+                declared.append((name, length, min(len(v) for v in data.values())))
+    elif kind == "OFF":
+        counts = _off_counts(path)
+        if counts is not None:
+            declared.append(("vertex", counts[0], len(loaded.vertices)))
+            declared.append(("face", counts[1], len(loaded.faces)))
+    for name, length, read in declared:
+        if read < length:
+            what = {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
+            raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
+                           f"read (a truncated or invalid {kind} file)")
+
+
+def _off_counts(path: str) -> tuple[int, int] | None:
+    """The vertex and face counts an OFF file's header gives (``OFF`` then ``nv nf ne``); None when unreadable."""
     try:
         with open(path, "rb") as f:
-            header = f.read(1 << 16).split(b"end_header", 1)[0]
+            head = f.read(1 << 12)
     except OSError:
         return None
-    for line in header.splitlines():
-        words = line.split()
-        if len(words) == 3 and words[0] == b"element" and words[1] == b"face" and words[2].isdigit():
-            return int(words[2])
+    words = []
+    for line in head.splitlines():
+        line = line.split(b"#", 1)[0].split()
+        if line:
+            words.extend(line)
+        if len(words) >= 3:
+            break
+    if words and words[0].upper().endswith(b"OFF"):
+        words = words[1:]
+    if len(words) >= 2 and words[0].isdigit() and words[1].isdigit():
+        return int(words[0]), int(words[1])
     return None
 
 
