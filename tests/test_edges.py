@@ -333,3 +333,33 @@ def test_a_zero_displacement_gives_positive_zero_heights_and_the_input_positions
     # (a nonzero amplitude still moves vertices both ways: the +0.0 changes only zeros' signs)
     moved = pw.displace((vertices, faces), noise, direction=direction, amplitude=0.1).height
     assert np.count_nonzero(moved < 0) > 0 and np.count_nonzero(moved > 0) > 0
+
+
+@pytest.mark.parametrize("split", [["--subdivide", "1"], ["--crease-angle", "10"]])
+def test_a_ply_with_vertex_and_face_colours_keeps_its_face_colours_through_a_new_topology(tmp_path, split):
+    # trimesh keeps one kind of colour (the vertex colours): the face red, green and blue were dropped with a
+    # warning that called them more than one number per row.
+    mesh = trimesh.creation.icosphere(subdivisions=1)
+    rng = np.random.default_rng(1)
+    vertex_rgb = rng.integers(0, 256, (len(mesh.vertices), 3))
+    face_rgb = rng.integers(0, 256, (len(mesh.faces), 3))
+    src, out = tmp_path / "c.ply", tmp_path / "o.ply"
+    with open(src, "w") as f:
+        f.write(f"ply\nformat ascii 1.0\nelement vertex {len(mesh.vertices)}\nproperty float x\nproperty float y\n"
+                "property float z\nproperty uchar red\nproperty uchar green\nproperty uchar blue\n"
+                f"element face {len(mesh.faces)}\nproperty list uchar int vertex_indices\nproperty uchar red\n"
+                "property uchar green\nproperty uchar blue\nend_header\n")
+        f.writelines("%r %r %r %d %d %d\n" % (*p, *c) for p, c in zip(mesh.vertices.tolist(), vertex_rgb.tolist()))
+        f.writelines("3 %d %d %d %d %d %d\n" % (*t, *c) for t, c in zip(mesh.faces.tolist(), face_rgb.tolist()))
+    assert main(["displace", str(src), str(out), "--device", "cpu", "-q", "--amplitude", "0", *split]) == 0
+    header = open(out, "rb").read().split(b"end_header")[0].decode()
+    face_part = header.split("element face")[1]
+    assert all(f"property uchar {c}" in face_part for c in ("red", "green", "blue")), header
+    # each output triangle lies inside one input face, whose colour it has (independent: trimesh's reader)
+    written = trimesh.load(out, process=False)
+    raw = written.metadata["_ply_raw"]["face"]["data"]
+    got = np.column_stack([raw[c] for c in ("red", "green", "blue")])
+    centroids = np.asarray(written.vertices)[np.asarray(written.faces)].mean(axis=1)
+    inside = mesh.vertices[mesh.faces].mean(axis=1)
+    parent = np.array([np.argmin(np.linalg.norm(inside - c, axis=1)) for c in centroids])
+    np.testing.assert_array_equal(got, face_rgb[parent])

@@ -18,9 +18,10 @@ import numpy as np
 from .files import LoadedMesh, face_rows_match, ply_source
 from .mesh_formats import COLOUR, FACE_INDICES, FACE_UV, NORMAL, POSITION, UV_NAMES
 
-# What the result's own data stands for (positions, normals, colours, texture coordinates, the faces).
-_VERTEX_OWN = set(POSITION + NORMAL + COLOUR + UV_NAMES)
-_FACE_OWN = set(FACE_INDICES + COLOUR + (FACE_UV,))
+# What the result's own data stands for (positions, normals, texture coordinates, the faces; colours
+# where the mesh's visual holds them, :func:`_own`).
+_VERTEX_OWN = set(POSITION + NORMAL + UV_NAMES)
+_FACE_OWN = set(FACE_INDICES + (FACE_UV,))
 
 
 def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
@@ -48,9 +49,9 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
         return loaded
     by_name = {e.name: e for e in source}
     faces = np.asarray(mesh.faces)
-    wanted = [("vertex", mesh.vertex_attributes, len(mesh.vertices), _VERTEX_OWN)]
+    wanted = [("vertex", mesh.vertex_attributes, len(mesh.vertices), _own(mesh, "vertex"))]
     if face_rows_match(source, faces):
-        wanted.append(("face", mesh.face_attributes, len(faces), _FACE_OWN))
+        wanted.append(("face", mesh.face_attributes, len(faces), _own(mesh, "face")))
     found = {"vertex": {}, "face": {}}
     for element, attributes, rows, own in wanted:
         for prop in by_name[element].properties if element in by_name else ():
@@ -64,6 +65,17 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
     twin.face_attributes.update(found["face"])
     carried = tuple((element, name) for element in ("vertex", "face") for name in found[element])
     return dataclasses.replace(loaded, mesh=twin, carried=carried)
+
+
+def _own(mesh, element: str) -> set:
+    """The ``element``'s property names the result's own data stands for.
+
+    Its colours only where trimesh's visual holds them (``kind`` vertex or
+    face): trimesh keeps one kind, so a file's face colours beside vertex
+    colours (or colours beside texture coordinates) are carried as numbers.
+    """
+    own = _VERTEX_OWN if element == "vertex" else _FACE_OWN
+    return own | set(COLOUR) if getattr(mesh.visual, "kind", None) == element else own
 
 
 def _twin(mesh):
