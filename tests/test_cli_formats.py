@@ -577,3 +577,30 @@ def test_an_obj_gets_the_same_shape_written_as_obj_or_as_ply(tmp_path):
     v_at = {tuple(p): v for v, p in enumerate(source.vertices)}
     sources = np.array([v_at[tuple(p)] for p in split])
     np.testing.assert_allclose(as_ply, as_obj[sources], rtol=0, atol=1e-5 * np.ptp(as_obj, axis=0).max())
+
+
+def test_a_ply_with_colours_beside_texture_coordinates_keeps_them_as_colours(tmp_path):
+    # trimesh keeps one visual (the texture coordinates) and files the colours as a 'color' attribute: an OBJ
+    # output lost them, --mask red said there were none, and a PLY output wrote them twice.
+    mesh = trimesh.creation.icosphere(subdivisions=2)
+    v = np.asarray(mesh.vertices)
+    red = np.where(v[:, 0] > 0, 255, 0)
+    rgba = np.column_stack([red, np.full(len(v), 40), np.arange(len(v)) % 256, np.full(len(v), 200)])
+    uv = (v[:, :2] + 1) / 2
+    src = tmp_path / "uvc.ply"
+    with open(src, "w") as f:
+        f.write(f"ply\nformat ascii 1.0\nelement vertex {len(v)}\nproperty float x\nproperty float y\nproperty float z\n"
+                "property uchar red\nproperty uchar green\nproperty uchar blue\nproperty uchar alpha\n"
+                f"property float s\nproperty float t\nelement face {len(mesh.faces)}\n"
+                "property list uchar int vertex_indices\nend_header\n")
+        f.writelines("%r %r %r %d %d %d %d %r %r\n" % (*p, *c, *t) for p, c, t in zip(v.tolist(), rgba.tolist(), uv.tolist()))
+        f.writelines("3 %d %d %d\n" % tuple(t) for t in mesh.faces.tolist())
+    assert run("displace", src, tmp_path / "o.obj", "--amplitude", "0", *FAST) == 0
+    numbers = np.array([[float(x) for x in line.split()[1:]] for line in open(tmp_path / "o.obj") if line.startswith("v ")])
+    np.testing.assert_allclose(numbers[:, 3:], rgba / 255.0, atol=1e-9)
+    assert run("displace", src, tmp_path / "o.ply", "--mask", "red", *FAST) == 0
+    header = ply_header(tmp_path / "o.ply")
+    assert not [line for line in header if line.endswith(" color")] and "property uchar red" in header, header
+    out = ply_raw(tmp_path / "o.ply")["vertex"]
+    np.testing.assert_array_equal(out["red"], red)
+    assert (out["height"][red == 0] == 0).all() and (out["height"][red == 255] != 0).mean() > 0.9

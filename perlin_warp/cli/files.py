@@ -391,9 +391,10 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
         exact = _float_ply_channel(loaded, key)
         if exact is not None:
             return exact
-        if getattr(mesh.visual, "kind", None) != "vertex":
+        colours = vertex_colours(mesh)
+        if colours is None or COLOUR_CHANNELS[key] >= colours.shape[1]:
             raise CliError(f"{loaded.path!r} has no vertex colours to take {name!r} from")
-        return np.asarray(mesh.visual.vertex_colors, dtype=np.float64)[:, COLOUR_CHANNELS[key]] / 255.0
+        return colours[:, COLOUR_CHANNELS[key]].astype(np.float64) / 255.0
     attributes = {k: v for k, v in mesh.vertex_attributes.items()}
     source, one_for_one = ply_source(mesh)
     vertex = next((e for e in source if e.name == "vertex"), None)
@@ -505,7 +506,7 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
         uv = getattr(mesh.visual, "uv", None)
         if v_extra is None:
-            v_extra = _obj_colour_numbers(mesh.visual)
+            v_extra = _obj_colour_numbers(mesh)
         write_obj(path, triangle_obj(mesh.vertices, mesh.faces, uv, v_extra), mesh.vertices, mesh.vertex_normals,
                   header=header)
         return len(mesh.vertices), len(mesh.faces)
@@ -640,11 +641,30 @@ def _fan_corners(face_offsets: np.ndarray, starts: np.ndarray | None = None) -> 
     return 3 * triangle + slot
 
 
-def _obj_colour_numbers(visual) -> np.ndarray | None:
+def vertex_colours(mesh) -> np.ndarray | None:
+    """A trimesh's vertex colours, (n, 3 or 4) 0..255; None without.
+
+    Its vertex-colour visual's, or, where the visual holds texture
+    coordinates (trimesh keeps one), the ``color`` attribute its PLY reader
+    files the colours under instead (they were taken for none: an OBJ
+    output lost them, and ``--mask red`` said the file had no colours).
+    """
+    if getattr(mesh.visual, "kind", None) == "vertex":
+        return np.asarray(mesh.visual.vertex_colors)
+    colours = mesh.vertex_attributes.get("color")
+    if colours is not None:
+        colours = np.asarray(colours)
+        if colours.ndim == 2 and colours.shape == (len(mesh.vertices), colours.shape[1]) and colours.shape[1] in (3, 4) \
+                and colours.dtype.kind in "iu":
+            return colours
+    return None
+
+
+def _obj_colour_numbers(mesh) -> np.ndarray | None:
     """Vertex colours as OBJ ``v x y z r g b [a]`` numbers in 0..1 (alpha only where not all opaque); None without."""
-    if getattr(visual, "kind", None) != "vertex":
+    colours = vertex_colours(mesh)
+    if colours is None:
         return None
-    colours = np.asarray(visual.vertex_colors)
     if colours.shape[1] == 4 and (colours[:, 3] == 255).all():
         colours = colours[:, :3]
     return colours / 255.0

@@ -389,7 +389,21 @@ def _uv(result):
     return uv if uv is not None and np.shape(uv) == (len(result.vertices), 2) else None
 
 
+def _without_trimesh_colour(attributes: dict, element_in) -> dict:
+    """``attributes`` less trimesh's ``color`` where the file's own ``red``, ``green``, ``blue`` are written too.
+
+    trimesh's PLY reader files a file's colours as a ``color`` attribute
+    as well when its visual holds texture coordinates: written, it was a
+    second copy of them (``property list uchar uchar color``).
+    """
+    names = set(attributes) | (set(element_in.names()) if element_in is not None else set())
+    if "color" in attributes and set(COLOUR[:3]) <= names:
+        return {k: v for k, v in attributes.items() if k != "color"}
+    return attributes
+
+
 def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, colours=None) -> list[PlyProperty]:
+    attributes = _without_trimesh_colour(attributes, vertex_in)
     positions = np.asarray(result.vertices)
     normals = np.asarray(result.vertex_normals)
     own = [PlyProperty(name, np.ascontiguousarray(positions[:, j], dtype=positions_dtype))
@@ -439,7 +453,7 @@ def _face_properties(result, face_in, dropped) -> list[PlyProperty]:
     if getattr(result.visual, "kind", None) == "face":
         colours = np.asarray(result.visual.face_colors, dtype=np.uint8)
         own += [PlyProperty(name, colours[:, j]) for j, name in enumerate(COLOUR)]
-    attributes = {str(k): v for k, v in result.face_attributes.items()}
+    attributes = _without_trimesh_colour({str(k): v for k, v in result.face_attributes.items()}, face_in)
     own += _attribute_properties(attributes, len(faces), "face", dropped)
     if face_in is None:
         return own
