@@ -604,3 +604,16 @@ def test_a_ply_with_colours_beside_texture_coordinates_keeps_them_as_colours(tmp
     out = ply_raw(tmp_path / "o.ply")["vertex"]
     np.testing.assert_array_equal(out["red"], red)
     assert (out["height"][red == 0] == 0).all() and (out["height"][red == 255] != 0).mean() > 0.9
+
+
+@pytest.mark.parametrize("colours", ["255 0 0 255\n0 255 0 255\n0 0 255 255\n255 255 255 255\n",
+                                     "1.0 0.0 0.0\n0.0 1.0 0.0\n0.0 0.0 1.0\n1.0 1.0 1.0\n"], ids=["bytes", "floats"])
+def test_coff_colours_reach_the_output(tmp_path, colours):
+    # trimesh's OFF reader reads no colours: they were dropped without a word.
+    positions = ["0 0 0", "1 0 0", "0 1 0", "0 0 1"]
+    rows = "".join(f"{p} {c}\n" for p, c in zip(positions, colours.splitlines()))
+    src = tmp_path / "tet.off"
+    src.write_text("COFF\n4 4 0\n" + rows + "3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n")
+    assert run("displace", src, tmp_path / "o.obj", "--amplitude", "0", *FAST) == 0
+    numbers = np.array([[float(x) for x in line.split()[1:]] for line in open(tmp_path / "o.obj") if line.startswith("v ")])
+    np.testing.assert_array_equal(numbers[:, 3:], [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]])

@@ -249,6 +249,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if len(loaded.vertices) == 0:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
     _check_declared_rows(path, kind, loaded)
+    if kind == "OFF" and getattr(loaded.visual, "kind", None) is None:
+        _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
@@ -282,6 +284,44 @@ def _check_declared_rows(path: str, kind: str, loaded) -> None:
             what = {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
                            f"read (a truncated or invalid {kind} file)")
+
+
+def _read_coff_colours(path: str, mesh) -> None:
+    """A COFF file's vertex colours (``x y z r g b [a]``) as ``mesh``'s vertex colours (trimesh reads none).
+
+    Integers are 0..255, floats 0..1 (the OFF convention); rows without all
+    of them, or other numbers, leave the mesh as it is.
+    """
+    import trimesh
+
+    try:
+        with open(path, "rb") as f:
+            lines = [line.split(b"#", 1)[0].split() for line in f]
+    except OSError:
+        return
+    lines = [words for words in lines if words]
+    if not lines or lines[0][0].upper() != b"COFF" or len(lines[0]) > 1:
+        return  # (a plain OFF; or counts on the header line, which this reader leaves to trimesh)
+    n = len(mesh.vertices)
+    rows = lines[2:2 + n]
+    if len(rows) != n or not n or any(len(words) not in (6, 7) for words in rows):
+        return
+    try:
+        numbers = np.array([[float(w) for w in words[3:]] for words in rows])
+    except ValueError:
+        return
+    if not np.isfinite(numbers).all() or numbers.min() < 0:
+        return
+    integers = all(b"." not in w and b"e" not in w.lower() for words in rows for w in words[3:])
+    if integers and numbers.max() <= 255:
+        colours = numbers
+    elif numbers.max() <= 1:
+        colours = np.round(numbers * 255)
+    else:
+        return
+    if colours.shape[1] == 3:
+        colours = np.column_stack([colours, np.full(n, 255)])
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=colours.astype(np.uint8))
 
 
 def _off_counts(path: str) -> tuple[int, int] | None:
