@@ -16,8 +16,6 @@ import concurrent.futures
 import threading
 import time
 
-import distributed
-
 from .cli.errors import CliError
 
 # Beyond Dask's own timeout: its connection retries end after ``timeout``, and a live scheduler
@@ -25,19 +23,21 @@ from .cli.errors import CliError
 _GRACE_SECONDS = 5.0
 
 
-def connect(scheduler: str, timeout: float, poll=None) -> distributed.Client:
-    """A ``distributed.Client`` of the scheduler at ``scheduler``; CliError if it cannot be reached.
+def connect(make_client, scheduler: str, timeout: float, poll=None):
+    """``make_client()``, a Dask client of the scheduler at ``scheduler``; CliError if it cannot be reached.
 
-    ``timeout``: Dask's connection timeout (seconds); the whole connection
-    is given up ``_GRACE_SECONDS`` after it. ``poll``: called every few
-    tens of milliseconds while waiting (the fan-out's noted signals, which
-    may raise); without it, one wait (Ctrl-C still interrupts it).
+    ``make_client`` builds it with Dask's connection timeout ``timeout``
+    (seconds; :mod:`perlin_warp.batching` passes it in, the one module that
+    imports Dask); the whole connection is given up ``_GRACE_SECONDS`` after
+    it. ``poll``: called every few tens of milliseconds while waiting (the
+    fan-out's noted signals, which may raise); without it, one wait (Ctrl-C
+    still interrupts it).
     """
     made: concurrent.futures.Future = concurrent.futures.Future()
 
     def make() -> None:
         try:
-            made.set_result(distributed.Client(scheduler, timeout=timeout, set_as_default=False))
+            made.set_result(make_client())
         except BaseException as exc:  # (handed to the waiting thread, which raises it)
             made.set_exception(exc)
 

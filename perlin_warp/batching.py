@@ -504,7 +504,9 @@ def connect(scheduler: str, poll=None):
     seconds and a few more, also when the address takes the connection and
     never answers (:mod:`perlin_warp._batch_connect`); ``poll`` as there.
     """
-    return _batch_connect.connect(scheduler, CONNECT_TIMEOUT, poll)
+    timeout = CONNECT_TIMEOUT
+    return _batch_connect.connect(lambda: distributed.Client(scheduler, timeout=timeout, set_as_default=False),
+                                  scheduler, timeout, poll)
 
 
 @contextlib.contextmanager
