@@ -275,7 +275,7 @@ def _check_declared_rows(path: str, kind: str, loaded) -> None:
             if isinstance(data, dict) and data and isinstance(length, int):
                 declared.append((name, length, min(len(v) for v in data.values())))
     elif kind == "OFF":
-        counts = _off_counts(path)
+        _, counts = _off_header(path)
         if counts is not None:
             declared.append(("vertex", counts[0], len(loaded.vertices)))
             declared.append(("face", counts[1], len(loaded.faces)))
@@ -294,6 +294,8 @@ def _read_coff_colours(path: str, mesh) -> None:
     """
     import trimesh
 
+    if _off_header(path)[0] != b"COFF":
+        return  # (a plain OFF: its rows are not read again)
     try:
         with open(path, "rb") as f:
             lines = [line.split(b"#", 1)[0].split() for line in f]
@@ -324,13 +326,17 @@ def _read_coff_colours(path: str, mesh) -> None:
     mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=colours.astype(np.uint8))
 
 
-def _off_counts(path: str) -> tuple[int, int] | None:
-    """The vertex and face counts an OFF file's header gives (``OFF`` then ``nv nf ne``); None when unreadable."""
+def _off_header(path: str) -> tuple[bytes | None, tuple[int, int] | None]:
+    """An OFF file's keyword (``OFF``, ``COFF``, ..., upper case; None without) and its vertex and face counts.
+
+    From its first 4 kB (``OFF`` then ``nv nf ne``, on one line or two); None
+    for what cannot be read.
+    """
     try:
         with open(path, "rb") as f:
             head = f.read(1 << 12)
     except OSError:
-        return None
+        return None, None
     words = []
     for line in head.splitlines():
         line = line.split(b"#", 1)[0].split()
@@ -338,11 +344,12 @@ def _off_counts(path: str) -> tuple[int, int] | None:
             words.extend(line)
         if len(words) >= 3:
             break
+    keyword = None
     if words and words[0].upper().endswith(b"OFF"):
-        words = words[1:]
+        keyword, words = words[0].upper(), words[1:]
     if len(words) >= 2 and words[0].isdigit() and words[1].isdigit():
-        return int(words[0]), int(words[1])
-    return None
+        return keyword, (int(words[0]), int(words[1]))
+    return keyword, None
 
 
 def _vertex_dtype(path: str, mesh) -> np.dtype:
