@@ -62,7 +62,6 @@ configure_kernel_module(__name__)
 _GATHER_MODULE = f"{__name__}.gather"
 configure_kernel_module(_GATHER_MODULE)
 
-AREA = wp.constant(0)
 ANGLE = wp.constant(1)
 WEIGHTINGS = {"area": 0, "angle": 1}
 
