@@ -80,7 +80,7 @@ def fan_starts(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray
     launch_rows(_fan_starts, len(sizes), [points_f32, wp.array(offsets, dtype=wp.int64, device=device), corners,
                                           ROW_OFFSET], [starts], device)
     result = starts.numpy()
-    return result.astype(np.int64) if result.any() else None
+    return result if result.any() else None
 
 
 def fan_triangulate(offsets: np.ndarray, connectivity: np.ndarray, starts: np.ndarray | None = None):
