@@ -31,7 +31,7 @@ import numpy as np
 import warp as wp
 
 from . import _host_parallel, _pool
-from .polygons import fan_starts, fan_triangulate
+from .polygons import triangulate
 
 
 class DisplacedMesh(NamedTuple):
@@ -260,7 +260,7 @@ def _read_tuple(mesh, check_values: bool = True) -> MeshInput:
         _check_indices(_some_triangles(faces), len(vertices))
         offsets = np.arange(0, faces.size + 1, k)
         corners = faces.reshape(-1)
-        triangles, triangle_face = fan_triangulate(offsets, corners, fan_starts(offsets, corners, vertices))
+        triangles, triangle_face = triangulate(offsets, corners, vertices)
     normals = None
     if len(mesh) == 3 and mesh[2] is not None:
         normals = _host_vertices(mesh[2], "normals")
@@ -485,7 +485,7 @@ def _read_pyvista(mesh) -> MeshInput:
     else:
         polys = cell_arrays(mesh.GetPolys())
         _check_indices(polys[1], len(vertices))  # (before the triangles narrow them to int32)
-        triangles, poly = fan_triangulate(*polys, fan_starts(*polys, vertices))
+        triangles, poly = triangulate(*polys, vertices)
         triangle_face = first_poly + poly
         if mesh.n_strips:
             strips = cell_arrays(mesh.GetStrips())

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .polygons import fan_starts, fan_triangulate
+from .polygons import corner_slots, triangulate
 
 __all__ = ["ObjError", "ObjFile", "Layout", "split_by_texcoords", "subdivided_obj", "triangle_obj"]
 
@@ -169,23 +169,24 @@ class ObjFile:
         return len(self.vertices)
 
     def triangles(self) -> tuple[np.ndarray, np.ndarray]:
-        """Fan triangulation of the faces.
+        """The faces as triangles (:func:`perlin_warp.polygons.triangulate`).
 
         Returns
         -------
         triangles : (t, 3) int32
-            Vertex indices ``(c0, ci, ci+1)`` for each face ``c0 .. c(k-1)``,
-            read from the corner :meth:`fan_starts` gives (a concave face is
-            not fanned across its outside), so triangle winding follows the face's.
+            Vertex indices, ``k - 2`` per face of ``k`` corners: the fan
+            ``(c0, ci, ci+1)`` of a convex face, a fan from another corner or
+            ear clipping for a concave one (never across its outside); each
+            triangle wound as its face.
         face_index : (t,) int64
             Index of the face each triangle comes from.
         """
         # One contiguous int32 copy of the vertex column (a strided int64 view would be copied twice).
-        return fan_triangulate(self.face_offsets, self._cv, self.fan_starts())
+        return triangulate(self.face_offsets, self._cv, self.vertices)
 
-    def fan_starts(self) -> np.ndarray | None:
-        """Per face, the corner :meth:`triangles` fans it from (:func:`perlin_warp.polygons.fan_starts`)."""
-        return fan_starts(self.face_offsets, self._cv, self.vertices)
+    def corner_slots(self) -> np.ndarray:
+        """Per face corner, a corner ``3 t + slot`` of :meth:`triangles` that holds it (shape (c,) int64)."""
+        return corner_slots(self.face_offsets, self._cv, self.vertices)
 
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
@@ -349,7 +350,7 @@ def split_by_texcoords(obj: ObjFile):
     """One vertex per distinct (v, vt) pair, as renderers and trimesh store UV seams.
 
     Returns ``(vertices (n', 3), triangles (t, 3) int32, texcoords (n', k) or None,
-    normals (n', 3) or None)``: the faces fan-triangulated over the split
+    normals (n', 3) or None)``: the faces triangulated as :meth:`ObjFile.triangles`, over the split
     vertices (triangle ``i`` comes from face ``obj.triangles()[1][i]``); a
     split vertex takes its ``v``'s normal from :meth:`ObjFile.vertex_normals`
     (the mean of the ``vn`` of every corner of that ``v``), as the faithful
@@ -366,5 +367,5 @@ def split_by_texcoords(obj: ObjFile):
     normals = None
     if len(obj.normals) and cvn is not None and (cvn[first] >= 0).all():
         normals = obj.vertex_normals()[cv[first]]
-    triangles, _ = fan_triangulate(obj.face_offsets, inverse, obj.fan_starts())  # (the same corners' positions)
+    triangles, _ = triangulate(obj.face_offsets, cv, obj.vertices, labels=inverse)  # (as obj.triangles())
     return vertices, triangles, texcoords, normals

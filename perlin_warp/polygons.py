@@ -1,13 +1,20 @@
-"""Polygons as triangles: fan triangulation of faces stored in CSR form.
+"""Polygons as triangles: faces stored in CSR form, triangulated in Warp CPU kernels.
 
 A fan from a polygon's first corner inverts a triangle when the polygon is
 concave there (a dart-shaped quad listed from a corner beside its reflex
 one): that triangle's normal points the other way, and so does the normal
-of a vertex it alone holds. :func:`fan_starts` finds, per polygon, the first
-corner whose fan keeps every triangle facing the polygon's own normal (its
-Newell normal), in a Warp CPU kernel (numpy took 120-200 ms for 1M quads, as
-long as the triangulation itself); a polygon that no fan triangulates so (not
-star-shaped from any corner: rare outside CAD n-gons) keeps its first corner.
+of a vertex it alone holds. So each polygon is fanned from the first corner
+whose fan keeps every triangle facing the polygon's own normal (its Newell
+normal); a convex polygon keeps its first corner, so its triangles are the
+plain fan's. A polygon that no fan triangulates so (not star-shaped from any
+corner: a U or an M, common in CAD n-gons) is ear-clipped instead, up to
+:data:`EAR_CLIP_CORNERS` corners (ear clipping takes ``O(k^2)`` tests of
+``O(k)`` each); a larger one keeps the fan from its first corner, and so
+does a polygon with no ear left (self-intersecting, or degenerate in
+float32): there the remaining corners are clipped in order.
+
+Both kernels write the triangles themselves: a numpy fan took 50-100 ms for
+1M quads, its starts' kernel 35-40 more (benchmarks/RESULTS.md).
 """
 
 from __future__ import annotations
@@ -19,107 +26,281 @@ from ._launch import ROW_OFFSET, configure_kernel_module, init_quietly, launch_r
 
 configure_kernel_module(__name__)
 
+# The largest polygon that is ear-clipped when no fan fits it (a worst case of about 1e9 steps).
+EAR_CLIP_CORNERS = 1024
+
+
+@wp.func
+def _corner_point(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, i: int):
+    return points_in[corners_in[lo + i]]
+
+
+@wp.func
+def _newell_normal(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int):
+    """The polygon's vector area (twice), from its first corner: positions far from the origin would cancel."""
+    p0 = _corner_point(points_in, corners_in, lo, 0)
+    normal = wp.vec3(0.0)
+    for i in range(1, k - 1):
+        normal += wp.cross(_corner_point(points_in, corners_in, lo, i) - p0,
+                           _corner_point(points_in, corners_in, lo, i + 1) - p0)
+    return normal
+
+
+@wp.func
+def _fan_start(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int,
+               normal: wp.vec3):
+    """The first corner whose fan's triangles all face ``normal``; -1 if none."""
+    for s in range(k):
+        apex = _corner_point(points_in, corners_in, lo, s)
+        facing = int(1)
+        # Corners s + 1 .. s + k - 1, wrapping past the last without an integer division.
+        c = wp.where(s + 1 >= k, s + 1 - k, s + 1)
+        b = _corner_point(points_in, corners_in, lo, c) - apex
+        for _j in range(1, k - 1):
+            c = c + 1
+            c = wp.where(c >= k, c - k, c)
+            a = b
+            b = _corner_point(points_in, corners_in, lo, c) - apex
+            if wp.dot(wp.cross(a, b), normal) < 0.0:
+                facing = 0
+                break
+        if facing == 1:
+            return s
+    return -1
+
+
+@wp.func
+def _first_triangle(offsets_in: wp.array(dtype=wp.int64), first_in: wp.array(dtype=wp.int64), f: int):
+    # Every polygon has at least 3 corners (k - 2 triangles each) unless first_in holds the running count.
+    if first_in.shape[0] == 0:
+        return int(offsets_in[f]) - 2 * f
+    return int(first_in[f])
+
 
 @wp.kernel
-def _fan_starts(
+def _triangulate_fans(
     # inputs
     points_in: wp.array(dtype=wp.vec3),
     offsets_in: wp.array(dtype=wp.int64),
     corners_in: wp.array(dtype=wp.int32),
+    labels_in: wp.array(dtype=wp.int32),
+    first_in: wp.array(dtype=wp.int64),
     row_offset: int,
     # outputs
-    starts_out: wp.array(dtype=wp.int32),
+    triangles_out: wp.array(dtype=wp.vec3i),
+    faces_out: wp.array(dtype=wp.int64),
+    clip_out: wp.array(dtype=wp.int8),
 ):
     f = wp.tid() + row_offset
     lo = int(offsets_in[f])
     k = int(offsets_in[f + 1]) - lo
+    t = _first_triangle(offsets_in, first_in, f)
     start = int(0)
+    clip = wp.int8(0)
     if k > 3:
-        # The Newell normal (the polygon's vector area), from its first corner: positions far from the
-        # origin would cancel in float32.
-        p0 = points_in[corners_in[lo]]
-        normal = wp.vec3(0.0)
-        for i in range(1, k - 1):
-            normal += wp.cross(points_in[corners_in[lo + i]] - p0, points_in[corners_in[lo + i + 1]] - p0)
-        found = int(0)
-        for s in range(k):
-            if found == 0:
-                apex = points_in[corners_in[lo + s]]
-                facing = int(1)
-                # Corners s + 1 .. s + k - 1, wrapping past the last without an integer division.
-                c = wp.where(s + 1 >= k, s + 1 - k, s + 1)
-                b = points_in[corners_in[lo + c]] - apex
-                for _j in range(1, k - 1):
-                    c = c + 1
-                    c = wp.where(c >= k, c - k, c)
-                    a = b
-                    b = points_in[corners_in[lo + c]] - apex
-                    if wp.dot(wp.cross(a, b), normal) < 0.0:
-                        facing = 0
-                if facing == 1:
-                    start = s
-                    found = 1
-    starts_out[f] = wp.int32(start)
+        start = _fan_start(points_in, corners_in, lo, k, _newell_normal(points_in, corners_in, lo, k))
+        if start < 0:
+            start = 0
+            if k <= EAR_CLIP_CORNERS:
+                clip = wp.int8(1)  # (its triangles are written again by _ear_clip)
+    clip_out[f] = clip
+    apex = labels_in[lo + start]
+    c = wp.where(start + 1 >= k, start + 1 - k, start + 1)
+    for j in range(k - 2):
+        b = labels_in[lo + c]
+        c = c + 1
+        c = wp.where(c >= k, c - k, c)
+        triangles_out[t + j] = wp.vec3i(apex, b, labels_in[lo + c])
+        faces_out[t + j] = wp.int64(f)
 
 
-def fan_starts(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray) -> np.ndarray | None:
-    """Per polygon, the corner to fan from (0 .. k-1; see the module docstring); None when all are 0.
+@wp.func
+def _blocks(a: wp.vec3, b: wp.vec3, c: wp.vec3, p: wp.vec3, normal: wp.vec3):
+    """Whether corner ``p`` keeps ``abc`` (counter-clockwise about ``normal``) from being an ear.
 
-    ``points``: (n, 3) positions that ``connectivity`` (valid indices)
-    refers to, judged in float32. Triangles need none (None at once).
+    It does when it lies inside the triangle or on its edges (a corner on the
+    new edge ``ca`` would leave a triangle of no area behind), unless it sits
+    at one of its corners (a polygon through one point twice, as a hole's
+    bridge makes).
     """
-    offsets = np.asarray(offsets, dtype=np.int64)
-    sizes = np.diff(offsets)
-    if not len(sizes) or sizes.max() <= 3:
-        return None
-    init_quietly()
-    device = wp.get_device("cpu")
-    points_f32 = wp.array(np.ascontiguousarray(points, dtype=np.float32), dtype=wp.vec3, device=device)
-    corners = wp.array(np.ascontiguousarray(connectivity, dtype=np.int32), dtype=wp.int32, device=device)
-    starts = wp.empty(len(sizes), dtype=wp.int32, device=device)
-    launch_rows(_fan_starts, len(sizes), [points_f32, wp.array(offsets, dtype=wp.int64, device=device), corners,
-                                          ROW_OFFSET], [starts], device)
-    result = starts.numpy()
-    return result if result.any() else None
+    if p == a or p == b or p == c:
+        return False
+    return (wp.dot(wp.cross(b - a, p - a), normal) >= 0.0 and wp.dot(wp.cross(c - b, p - b), normal) >= 0.0
+            and wp.dot(wp.cross(a - c, p - c), normal) >= 0.0)
 
 
-def fan_triangulate(offsets: np.ndarray, connectivity: np.ndarray, starts: np.ndarray | None = None):
-    """Triangles ``(c0, cj, cj+1)`` of each polygon given by CSR ``offsets`` / ``connectivity``.
+@wp.func
+def _ear_blocked(
+    points_in: wp.array(dtype=wp.vec3),
+    corners_in: wp.array(dtype=wp.int32),
+    next_in: wp.array(dtype=wp.int32),
+    lo: int,
+    ring: int,
+    a: int,
+    c: int,
+    pa: wp.vec3,
+    pb: wp.vec3,
+    pc: wp.vec3,
+    normal: wp.vec3,
+):
+    """Whether a corner of the ring other than ``a, b, c`` (those after ``c`` up to ``a``) blocks ear ``abc``."""
+    v = int(next_in[ring + c])
+    while v != a:
+        if _blocks(pa, pb, pc, _corner_point(points_in, corners_in, lo, v), normal):
+            return True
+        v = int(next_in[ring + v])
+    return False
+
+
+@wp.kernel
+def _ear_clip(
+    # inputs
+    points_in: wp.array(dtype=wp.vec3),
+    offsets_in: wp.array(dtype=wp.int64),
+    corners_in: wp.array(dtype=wp.int32),
+    labels_in: wp.array(dtype=wp.int32),
+    first_in: wp.array(dtype=wp.int64),
+    polygons_in: wp.array(dtype=wp.int64),
+    scratch_in: wp.array(dtype=wp.int64),
+    row_offset: int,
+    # outputs
+    next_out: wp.array(dtype=wp.int32),
+    previous_out: wp.array(dtype=wp.int32),
+    triangles_out: wp.array(dtype=wp.vec3i),
+):
+    # One thread per polygon that no fan fits; its corners' ring (next / previous) in its own scratch rows.
+    q = wp.tid() + row_offset
+    f = int(polygons_in[q])
+    lo = int(offsets_in[f])
+    k = int(offsets_in[f + 1]) - lo
+    t = _first_triangle(offsets_in, first_in, f)
+    ring = int(scratch_in[q])
+    normal = _newell_normal(points_in, corners_in, lo, k)
+    for i in range(k):
+        next_out[ring + i] = wp.int32(wp.where(i + 1 == k, 0, i + 1))
+        previous_out[ring + i] = wp.int32(wp.where(i == 0, k - 1, i - 1))
+    remaining = k
+    b = int(0)
+    misses = int(0)  # corners tried since the last ear
+    while remaining > 3:
+        a = int(previous_out[ring + b])
+        c = int(next_out[ring + b])
+        pa = _corner_point(points_in, corners_in, lo, a)
+        pb = _corner_point(points_in, corners_in, lo, b)
+        pc = _corner_point(points_in, corners_in, lo, c)
+        # An ear: convex at b, with no other corner inside. With none left anywhere (self-intersecting, or
+        # degenerate in float32) the corners are clipped in order.
+        ear = misses >= remaining
+        if not ear and wp.dot(wp.cross(pb - pa, pc - pb), normal) > 0.0:
+            ear = not _ear_blocked(points_in, corners_in, next_out, lo, ring, a, c, pa, pb, pc, normal)
+        if ear:
+            triangles_out[t] = wp.vec3i(labels_in[lo + a], labels_in[lo + b], labels_in[lo + c])
+            t += 1
+            next_out[ring + a] = wp.int32(c)
+            previous_out[ring + c] = wp.int32(a)
+            remaining -= 1
+            misses = 0
+            b = c
+        else:
+            misses += 1
+            b = c
+    a = int(previous_out[ring + b])
+    c = int(next_out[ring + b])
+    triangles_out[t] = wp.vec3i(labels_in[lo + a], labels_in[lo + b], labels_in[lo + c])
+
+
+@wp.kernel
+def _corner_slots(
+    # inputs
+    first_in: wp.array(dtype=wp.int64),
+    fans_in: wp.array(dtype=wp.int64),
+    triangles_in: wp.array(dtype=wp.vec3i),
+    row_offset: int,
+    # outputs
+    slots_out: wp.array(dtype=wp.int64),
+):
+    # One thread per polygon, over its own triangles in order (triangles_in holds corner numbers): its
+    # corners are its own, so no two threads write one slot.
+    f = wp.tid() + row_offset
+    t0 = int(first_in[f])
+    for t in range(t0, t0 + int(fans_in[f])):
+        tri = triangles_in[t]
+        for slot in range(3):
+            slots_out[tri[slot]] = wp.int64(3 * t + slot)
+
+
+def triangulate(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray, labels: np.ndarray | None = None):
+    """Triangles of each polygon given by CSR ``offsets`` / ``connectivity`` (module docstring).
 
     Parameters
     ----------
     offsets : (p + 1,) int
         Polygon ``i`` is ``connectivity[offsets[i]:offsets[i + 1]]``.
     connectivity : (c,) int
-        Per-corner values (vertex indices, or any per-corner label).
-    starts : (p,) int, optional
-        Per polygon, the corner its fan starts from (:func:`fan_starts`):
-        its corners are read from there on, ``c_s, c_s+1, ...`` (mod k).
-        Default: each polygon's first corner.
+        Per corner, a valid index into ``points`` (under 2^31).
+    points : (n, 3) float
+        Positions, judged in float32 (what the kernels see).
+    labels : (c,) int, optional
+        Per corner, what the triangles hold (default: ``connectivity``; for
+        example split-vertex numbers of the same corners).
 
     Returns
     -------
     triangles : (t, 3) int32
-        ``(c0, cj, cj+1)`` for ``j = 1 .. k-2`` of each polygon ``c0 .. c(k-1)``
-        (read from its start), so each triangle's winding follows its polygon's.
+        ``k - 2`` triangles per polygon of ``k >= 3`` corners, in polygon
+        order, each wound as its polygon; a polygon's triangles tile it.
     face : (t,) int64
         Index of the polygon each triangle comes from. Polygons with fewer
         than 3 corners contribute nothing.
     """
     offsets = np.asarray(offsets, dtype=np.int64)
-    connectivity = np.asarray(connectivity)
     sizes = np.diff(offsets)
-    if len(sizes) and (sizes == 3).all():  # already triangles: no work
-        return connectivity.reshape(-1, 3).astype(np.int32, copy=False), np.arange(len(sizes), dtype=np.int64)
+    labels = connectivity if labels is None else labels
+    if len(sizes) and sizes.min() == 3 and sizes.max() == 3:  # already triangles: no work
+        return np.asarray(labels).reshape(-1, 3).astype(np.int32, copy=False), np.arange(len(sizes), dtype=np.int64)
     fans = np.maximum(sizes - 2, 0)
-    face = np.repeat(np.arange(len(sizes), dtype=np.int64), fans)
-    first = np.repeat(offsets[:-1], fans)
-    # j = 1 .. size-2 within each polygon
-    j = np.arange(int(fans.sum()), dtype=np.int64) - np.repeat(np.cumsum(fans) - fans, fans) + 1
-    if starts is None:
-        corners = (first, first + j, first + j + 1)
-    else:
-        k, s = np.repeat(sizes, fans), np.repeat(np.asarray(starts, dtype=np.int64), fans)
-        corners = (first + s % k, first + (s + j) % k, first + (s + j + 1) % k)
-    triangles = np.stack([connectivity[c] for c in corners], axis=1)
-    return triangles.astype(np.int32), face
+    # The kernels find each polygon's first triangle as offsets[f] - 2 f when no polygon has under 3 corners.
+    first = np.zeros(0, dtype=np.int64) if not len(sizes) or sizes.min() >= 3 else np.cumsum(fans) - fans
+    n_triangles = int(fans.sum())
+    init_quietly()
+    device = wp.get_device("cpu")
+    corners_np = np.ascontiguousarray(connectivity, dtype=np.int32)
+    corners = wp.array(corners_np, dtype=wp.int32, device=device)
+    labels_wp = corners if labels is connectivity else wp.array(np.ascontiguousarray(labels, dtype=np.int32),
+                                                                 dtype=wp.int32, device=device)
+    inputs = [wp.array(np.ascontiguousarray(points, dtype=np.float32), dtype=wp.vec3, device=device),
+              wp.array(offsets, dtype=wp.int64, device=device), corners, labels_wp,
+              wp.array(first, dtype=wp.int64, device=device)]
+    triangles = wp.empty(n_triangles, dtype=wp.vec3i, device=device)
+    face = wp.empty(n_triangles, dtype=wp.int64, device=device)
+    clip = wp.empty(len(sizes), dtype=wp.int8, device=device)
+    launch_rows(_triangulate_fans, len(sizes), inputs + [ROW_OFFSET], [triangles, face, clip], device)
+    clipped = np.flatnonzero(clip.numpy())
+    if len(clipped):
+        ring = np.cumsum(sizes[clipped]) - sizes[clipped]
+        scratch = [wp.empty(int(sizes[clipped].sum()), dtype=wp.int32, device=device) for _ in range(2)]
+        launch_rows(_ear_clip, len(clipped), inputs + [wp.array(clipped.astype(np.int64), dtype=wp.int64, device=device),
+                                                       wp.array(ring, dtype=wp.int64, device=device), ROW_OFFSET],
+                    scratch + [triangles], device, min_rows=1)
+    return triangles.numpy().reshape(-1, 3), face.numpy()
+
+
+def corner_slots(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """For each polygon corner, a triangle corner ``3 t + slot`` of :func:`triangulate` that holds it.
+
+    (The last one, in its polygon's triangles' order.) Shape (c,) int64;
+    a corner of a polygon under 3 corners gets -1.
+    """
+    offsets = np.asarray(offsets, dtype=np.int64)
+    sizes = np.diff(offsets)
+    ids = np.arange(offsets[-1] if len(offsets) else 0, dtype=np.int32)
+    triangles, _ = triangulate(offsets, connectivity, points, labels=ids)
+    fans = np.maximum(sizes - 2, 0)
+    init_quietly()
+    device = wp.get_device("cpu")
+    slots = wp.full(len(ids), -1, dtype=wp.int64, device=device)
+    inputs = [wp.array(np.cumsum(fans) - fans, dtype=wp.int64, device=device),
+              wp.array(fans.astype(np.int64), dtype=wp.int64, device=device),
+              wp.array(np.ascontiguousarray(triangles), dtype=wp.vec3i, device=device), ROW_OFFSET]
+    launch_rows(_corner_slots, len(sizes), inputs, [slots], device)
+    return slots.numpy()

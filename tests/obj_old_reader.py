@@ -54,8 +54,6 @@ from pathlib import Path
 
 import numpy as np
 
-from perlin_warp.polygons import fan_triangulate
-
 __all__ = ["ObjError", "ObjFile", "read_obj"]
 
 
@@ -133,7 +131,7 @@ class ObjFile:
         face_index : (t,) int64
             Index of the face each triangle comes from.
         """
-        return fan_triangulate(self.face_offsets, self.corners[:, 0])
+        return _fan_triangulate(self.face_offsets, self.corners[:, 0])
 
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
@@ -561,3 +559,16 @@ def read_obj(path) -> ObjFile:
     face_offsets = np.concatenate([[0], np.cumsum(per_face)]).astype(np.int64)
     return ObjFile(vertices=np.ascontiguousarray(v_all[:, :3]), texcoords=texcoords, normals=normals,
                    face_offsets=face_offsets, corners=corners, _v_extra=v_extra, _layout=layout, _path=path)
+
+
+def _fan_triangulate(offsets: np.ndarray, connectivity: np.ndarray):
+    """Triangles ``(c0, cj, cj+1)`` of each polygon, from its first corner (perlin_warp/polygons.py then)."""
+    offsets = np.asarray(offsets, dtype=np.int64)
+    connectivity = np.asarray(connectivity)
+    sizes = np.diff(offsets)
+    fans = np.maximum(sizes - 2, 0)
+    face = np.repeat(np.arange(len(sizes), dtype=np.int64), fans)
+    first = np.repeat(offsets[:-1], fans)
+    j = np.arange(int(fans.sum()), dtype=np.int64) - np.repeat(np.cumsum(fans) - fans, fans) + 1
+    triangles = np.stack([connectivity[first], connectivity[first + j], connectivity[first + j + 1]], axis=1)
+    return triangles.astype(np.int32), face

@@ -1,11 +1,16 @@
-"""Fan triangulation of polygons: concave polygons are fanned from a corner that keeps every triangle facing up."""
+"""Triangulation of polygons: fans that keep every triangle facing up, ear clipping where no fan fits.
+
+Every check here is independent of perlin_warp: triangle orientation and area with numpy cross products,
+coverage with an even-odd point-in-polygon test.
+"""
 
 import numpy as np
 import pytest
 
 import perlin_warp as pw
-from perlin_warp.polygons import fan_starts, fan_triangulate
+from perlin_warp.polygons import EAR_CLIP_CORNERS, corner_slots, triangulate
 
+SQUARE = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
 # A dart (arrowhead) in z = 0, counter-clockwise seen from +z; corner 2 is reflex.
 DART = np.array([[0.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.6, 0.6, 0.0], [1.0, 2.0, 0.0]])
 # A pentagon with one reflex corner (3), counter-clockwise.
@@ -13,34 +18,111 @@ NOTCHED = np.array([[0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 2.0, 0.0], [1.0, 0.8
 # An M with three reflex corners: no corner sees all the others, so no fan triangulates it.
 EM = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.0], [2.0, 1.0, 0.0], [1.5, 0.5, 0.0],
                [1.0, 1.0, 0.0], [0.0, 3.0, 0.0]])
+# A U (a wall with a door opening, as CAD tools write one n-gon): no fan fits it either.
+YOU = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.0], [2.0, 3.0, 0.0], [2.0, 1.0, 0.0],
+                [1.0, 1.0, 0.0], [1.0, 3.0, 0.0], [0.0, 3.0, 0.0]])
 
 
-def triangle_normals_z(points, triangles):
-    """Independent of perlin_warp: the z of each triangle's cross product."""
+def comb(teeth: int) -> np.ndarray:
+    """A comb of ``teeth`` teeth (``4 teeth`` corners), counter-clockwise; every gap's corners are reflex."""
+    points = [[0.0, 0.0], [2.0 * teeth - 1.0, 0.0]]
+    for i in reversed(range(teeth)):  # right to left along the top: tooth i spans x in [2i, 2i + 1]
+        points += [[2 * i + 1.0, 3.0], [2 * i + 0.0, 3.0]]
+        if i:
+            points += [[2 * i - 0.0, 1.0], [2 * i - 1.0, 1.0]]
+    return np.array([[x, y, 0.0] for x, y in points])
+
+
+def signed_areas_z(points, triangles):
     a, b, c = (points[triangles[:, k]] for k in range(3))
-    return np.cross(b - a, c - a)[:, 2]
+    return 0.5 * np.cross(b - a, c - a)[:, 2]
 
 
-@pytest.mark.parametrize("points", [DART, NOTCHED], ids=["dart", "notched-pentagon"])
-def test_every_listing_of_a_concave_polygon_gives_triangles_that_face_up(points):
+def polygon_area_z(points):
+    return 0.5 * np.cross(points, np.roll(points, -1, axis=0))[:, 2].sum()
+
+
+def inside_polygon(points, queries):
+    """Even-odd rule in the xy plane, for points off the polygon's edges."""
+    x, y = queries[:, 0][:, None], queries[:, 1][:, None]
+    x0, y0 = points[:, 0][None, :], points[:, 1][None, :]
+    x1, y1 = np.roll(points[:, 0], -1)[None, :], np.roll(points[:, 1], -1)[None, :]
+    crosses = ((y0 > y) != (y1 > y)) & (x < x0 + (y - y0) * (x1 - x0) / np.where(y1 == y0, 1.0, y1 - y0))
+    return crosses.sum(axis=1) % 2 == 1
+
+
+def assert_tiles(points, triangles):
+    """Up-facing triangles of the polygon's corners whose areas add up to its area, each inside it."""
+    areas = signed_areas_z(points, triangles)
+    assert len(triangles) == len(points) - 2
+    assert (areas > 0).all(), areas
+    assert np.isclose(areas.sum(), polygon_area_z(points))
+    centroids = points[triangles].mean(axis=1)
+    assert inside_polygon(points, centroids).all()
+
+
+@pytest.mark.parametrize("points", [DART, NOTCHED, EM, YOU, comb(5)], ids=["dart", "notched", "em", "u", "comb"])
+def test_every_listing_of_a_concave_polygon_is_tiled_by_up_facing_triangles(points):
     k = len(points)
     for first in range(k):
         polygon = (np.arange(k) + first) % k
-        offsets = np.array([0, k])
-        starts = fan_starts(offsets, polygon, points)
-        triangles, face = fan_triangulate(offsets, polygon, starts)
-        assert (triangle_normals_z(points, triangles) > 0).all(), (first, starts)
-        assert len(triangles) == k - 2 and set(triangles.ravel()) <= set(range(k)) and (face == 0).all()
-        # the area is the polygon's (the triangles tile it)
-        assert np.isclose(triangle_normals_z(points, triangles).sum() / 2, 0.5 * np.cross(
-            points, np.roll(points, -1, axis=0))[:, 2].sum())
+        triangles, face = triangulate(np.array([0, k]), polygon, points)
+        assert triangles.dtype == np.int32 and face.dtype == np.int64 and (face == 0).all()
+        assert_tiles(points, triangles)
 
 
-def test_convex_polygons_triangles_and_polygons_no_fan_fits_keep_their_first_corner():
-    square = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]])
-    assert fan_starts(np.array([0, 4]), np.arange(4), square) is None
-    assert fan_starts(np.array([0, 3, 6]), np.array([0, 1, 2, 0, 2, 3]), square) is None
-    assert fan_starts(np.array([0, 7]), np.arange(7), EM) is None  # (the module docstring's limit)
+def test_convex_polygons_keep_the_plain_fan_and_triangles_are_kept_as_they_are():
+    triangles, face = triangulate(np.array([0, 4]), np.arange(4), SQUARE)
+    np.testing.assert_array_equal(triangles, [[0, 1, 2], [0, 2, 3]])
+    two = np.array([0, 1, 2, 0, 2, 3])
+    triangles, face = triangulate(np.array([0, 3, 6]), two, SQUARE)
+    np.testing.assert_array_equal(triangles, two.reshape(2, 3))
+    np.testing.assert_array_equal(face, [0, 1])
+
+
+def test_mixed_polygons_labels_and_polygons_under_three_corners():
+    # A square, a segment (2 corners: no triangle), a dart listed from beside its reflex corner, a U.
+    points = np.concatenate([SQUARE, DART, YOU])
+    polygons = [np.arange(4), np.array([0, 1]), 4 + (np.arange(4) + 3) % 4, 8 + np.arange(8)]
+    offsets = np.cumsum([0] + [len(p) for p in polygons])
+    connectivity = np.concatenate(polygons)
+    triangles, face = triangulate(offsets, connectivity, points)
+    np.testing.assert_array_equal(np.bincount(face, minlength=4), [2, 0, 2, 6])
+    assert (signed_areas_z(points, triangles) > 0).all()
+    assert_tiles(YOU, triangles[face == 3] - 8)  # (the U's corners are 8 .. 15, in order)
+    # Labels: the same triangles, written in other numbers of the same corners.
+    labels = 100 + np.arange(len(connectivity))
+    labelled, labelled_face = triangulate(offsets, connectivity, points, labels=labels)
+    np.testing.assert_array_equal(connectivity[labelled - 100], triangles)
+    np.testing.assert_array_equal(labelled_face, face)
+    # Every corner's slot holds that corner.
+    slots = corner_slots(offsets, connectivity, points)
+    holder = (labelled.reshape(-1) - 100)[slots]
+    keep = np.repeat(np.diff(offsets) >= 3, np.diff(offsets))
+    np.testing.assert_array_equal(holder[keep], np.arange(len(connectivity))[keep])
+
+
+def test_polygons_with_no_ear_still_get_their_triangles():
+    # Self-intersecting (a bow tie with a fifth corner), collinear, and all corners at one point:
+    # k - 2 triangles of the polygon's own corners, whatever their shape.
+    bow = np.array([[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [-1.0, 1.0, 0.0]])
+    line = np.array([[float(i), 0.0, 0.0] for i in range(6)])
+    point = np.zeros((5, 3))
+    for points in (bow, line, point):
+        k = len(points)
+        triangles, face = triangulate(np.array([0, k]), np.arange(k), points)
+        assert len(triangles) == k - 2 and triangles.min() >= 0 and triangles.max() < k
+        assert all(len(set(t)) == 3 for t in triangles.tolist())
+
+
+def test_a_polygon_over_the_ear_clipping_limit_keeps_its_first_corners_fan():
+    teeth = EAR_CLIP_CORNERS // 4 + 1
+    points = comb(teeth)
+    k = len(points)
+    assert k > EAR_CLIP_CORNERS
+    triangles, _ = triangulate(np.array([0, k]), np.arange(k), points)
+    np.testing.assert_array_equal(triangles[:, 0], 0)
+    np.testing.assert_array_equal(triangles[:, 1], np.arange(1, k - 1))
 
 
 @pytest.mark.parametrize("first", range(4))
@@ -48,3 +130,10 @@ def test_a_dart_is_displaced_up_whatever_corner_it_is_listed_from(device, first)
     quad = (np.arange(4) + first) % 4
     result = pw.displace((DART, quad[None, :]), pw.Noise(frequency=1.0, seed=1), amplitude=0.05, device=device)
     assert (result.normals[:, 2] > 0.99).all()  # the plane's normal, at every vertex
+
+
+@pytest.mark.parametrize("first", [0, 3, 5])
+def test_a_u_shaped_ngon_is_displaced_up(device, first):
+    polygon = (np.arange(8) + first) % 8
+    result = pw.displace((YOU, polygon[None, :]), pw.Noise(frequency=1.0, seed=1), amplitude=0.05, device=device)
+    assert (result.normals[:, 2] > 0.99).all()

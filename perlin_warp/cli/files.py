@@ -527,8 +527,7 @@ def save(loaded: LoadedMesh, result, path: str, header: str, keep_positions: boo
         if len(result.vertices) > n:
             # Split at creases: the input's vertices come first, in order; the copies only carry normals,
             # so the v lines stay as they were and each face corner takes its own vn.
-            corner_normals = np.asarray(result.faces).reshape(-1)[_fan_corners(loaded.obj.face_offsets,
-                                                                              loaded.obj.fan_starts())]
+            corner_normals = np.asarray(result.faces).reshape(-1)[loaded.obj.corner_slots()]
         write_obj(path, loaded.obj, vertices, result.normals, header=header, corner_normals=corner_normals,
                   folder=mtllib_folder)
         return loaded.n_vertices, loaded.n_faces
@@ -666,26 +665,6 @@ def face_rows_match(source: list, triangles: np.ndarray) -> bool:
     indices = next((p for p in face.properties if p.name in ("vertex_indices", "vertex_index")), None)
     return (indices is not None and indices.values is not None and indices.values.shape == triangles.shape
             and bool(np.array_equal(indices.values, triangles)))
-
-
-def _fan_corners(face_offsets: np.ndarray, starts: np.ndarray | None = None) -> np.ndarray:
-    """For each polygon corner, its triangle corner (``3 t + slot``) in the fan triangulation.
-
-    Polygon ``c0 .. c(k-1)``, read from its fan's start ``s`` (``starts``,
-    default 0), becomes triangles ``(c_s, c_s+j, c_s+j+1)``: ``c_s`` is slot 0
-    of the first, ``c_s+j`` (0 < j < k-1) slot 1 of triangle j-1, and
-    ``c_s+k-1`` slot 2 of the last (:func:`perlin_warp.polygons.fan_triangulate`).
-    """
-    offsets = np.asarray(face_offsets, dtype=np.int64)
-    sizes = np.diff(offsets)
-    first_triangle = np.concatenate([[0], np.cumsum(sizes - 2)[:-1]])
-    k = np.repeat(sizes, sizes)
-    j = np.arange(offsets[-1]) - np.repeat(offsets[:-1], sizes)
-    if starts is not None:
-        j = (j - np.repeat(np.asarray(starts, dtype=np.int64), sizes)) % k  # (its place in the fan's order)
-    triangle = np.repeat(first_triangle, sizes) + np.clip(j - 1, 0, k - 3)
-    slot = np.where(j == 0, 0, np.where(j == k - 1, 2, 1))
-    return 3 * triangle + slot
 
 
 def vertex_colours(mesh) -> np.ndarray | None:
