@@ -28,6 +28,7 @@ import numpy as np
 
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
+from .ply_header import header_lines, relinked
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -123,6 +124,8 @@ class LoadedMesh:
     # A PLY's own numbers carried to a new topology as the mesh's attributes: ``(element, name)`` pairs
     # (:func:`perlin_warp.cli.ply_carry.carry_ply_properties`).
     carried: tuple = ()
+    # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
+    ply_header: tuple = ()
 
     @property
     def vertices(self) -> np.ndarray:
@@ -254,7 +257,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
-                      read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded))
+                      read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
+                      ply_header=header_lines(path) if kind == "PLY" else ())
 
 
 def _check_declared_rows(path: str, kind: str, loaded) -> None:
@@ -565,7 +569,8 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
         data = off_bytes(mesh.vertices, mesh.faces)  # (trimesh's OFF rounds to 10 decimal places)
     elif extension(path) == ".ply":
-        data = _ply_bytes(loaded, mesh, header, _colour_bytes(v_extra))
+        folder = mtllib_folder or os.path.dirname(os.path.abspath(path))
+        data = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))
     elif extension(path) == ".glb":
         data = _glb_bytes(mesh, _colour_bytes(v_extra))
     else:
@@ -605,8 +610,11 @@ def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
     return np.rint(v_extra * 255.0).astype(np.uint8) if _are_colours(v_extra) else None
 
 
-def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | None = None) -> bytes:
+def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np.ndarray | None = None) -> bytes:
     """``result`` as PLY: positions in the input's precision, a PLY input's properties kept with its topology.
+
+    A PLY input's own ``comment`` and ``obj_info`` lines are kept, before
+    ``header`` (a ``TextureFile`` named from ``folder``, the output's).
 
     The input's own vertex (and face) properties are carried, unchanged, when
     the result has the input's vertices and triangles (no subdivision, no
@@ -628,8 +636,10 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
                      and np.array_equal(np.asarray(result.faces), np.asarray(source_mesh.faces)))
     keep_vertices = same_topology and one_for_one
     keep_faces = keep_vertices and face_rows_match(source, np.asarray(source_mesh.faces))
+    kept = relinked(loaded.ply_header, os.path.dirname(os.path.abspath(loaded.path)), folder)
     written = result_ply(result, loaded.vertex_dtype, source=source, keep_vertices=keep_vertices,
-                         keep_faces=keep_faces, comments=[header], colours=colours, carried=loaded.carried)
+                         keep_faces=keep_faces, comments=[header], colours=colours, carried=loaded.carried,
+                         kept_header=kept)
     ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
     # Renamed here (the file's rows written as they are), or by the displacement itself, when the file's
     # own height was carried to a new topology as an attribute.

@@ -232,9 +232,13 @@ def split_at_seams(elements: list[PlyElement], vertices, faces) -> list[PlyEleme
     return out
 
 
-def ply_bytes(elements: list[PlyElement], comments=()) -> bytes:
-    """A binary little-endian PLY file of ``elements`` (every property's ``values`` set), with header ``comments``."""
-    header = ["ply", "format binary_little_endian 1.0"]
+def ply_bytes(elements: list[PlyElement], comments=(), kept=()) -> bytes:
+    """A binary little-endian PLY file of ``elements`` (every property's ``values`` set), with header ``comments``.
+
+    ``kept``: header lines written as they are, before the comments (an
+    input's own ``comment`` and ``obj_info`` lines).
+    """
+    header = ["ply", "format binary_little_endian 1.0", *kept]
     header += [f"comment {' '.join(str(c).split())}" for c in comments]
     blobs = []
     for element in elements:
@@ -258,7 +262,7 @@ def ply_bytes(elements: list[PlyElement], comments=()) -> bytes:
             rows[f"p{i}"] = prop.values.reshape(rows[f"p{i}"].shape)
         blobs.append(rows.tobytes())
     header.append("end_header\n")
-    return "\n".join(header).encode("utf-8") + b"".join(blobs)
+    return "\n".join(header).encode("utf-8", "surrogateescape") + b"".join(blobs)
 
 
 # --------------------------------------------------------------------------- a displaced mesh as PLY
@@ -274,7 +278,8 @@ class PlyResult:
 
 
 def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_vertices: bool = False,
-               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None, carried=()) -> PlyResult:
+               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None, carried=(),
+               kept_header=()) -> PlyResult:
     """A displaced ``trimesh.Trimesh`` as PLY bytes.
 
     Parameters
@@ -299,6 +304,9 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     carried : sequence of (element, name)
         The input's properties the result holds as its attributes (carried
         to a new topology: :mod:`perlin_warp.cli.ply_carry`), so not left out.
+    kept_header : sequence of str
+        Header lines written as they are, before ``comments`` (the input's
+        own: :mod:`perlin_warp.cli.ply_header`).
 
     Returns
     -------
@@ -346,7 +354,7 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     elif not keep_faces and face_in is not None:
         dropped += [("face property", p.name) for p in face_in.properties
                     if p.name not in _covered(result, carried)["face"]]
-    data = ply_bytes(elements, comments)
+    data = ply_bytes(elements, comments, kept_header)
     return PlyResult(data, dropped, height_name if height_name != height else None)
 
 

@@ -1,0 +1,59 @@
+"""A PLY input's own header lines (``comment``, ``obj_info``), kept in a PLY output.
+
+trimesh's PLY reader keeps none of them (it looks for ``comment TextureFile``
+alone), so a PLY output lost its input's notes (the scanner, the units, the
+author, what made it). They are read here from the file's header, as
+written, and written back in their order, before the command's own
+``comment`` line. (All at the top: a comment between two elements' lines
+moves up with the others.) A ``TextureFile`` name relative to the input's
+folder is made relative to the output's, as an OBJ's ``mtllib`` is.
+"""
+
+from __future__ import annotations
+
+import os
+
+# The most header read looking for end_header (a header is rarely more than a few hundred bytes).
+_HEADER_BYTES = 1 << 20
+_KEPT = (b"comment", b"obj_info")
+
+
+def header_lines(path: str) -> tuple[str, ...]:
+    """The ``comment`` and ``obj_info`` lines of the PLY ``path``'s header, in order, without line endings.
+
+    Bytes that are not UTF-8 are kept as they were (``surrogateescape``:
+    :func:`perlin_warp.cli.mesh_formats.ply_bytes` writes them back so).
+    Empty when the header cannot be read.
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(_HEADER_BYTES)
+    except OSError:
+        return ()
+    lines = []
+    for line in head.split(b"\n")[1:]:
+        line = line.rstrip(b"\r")
+        words = line.split()
+        if words[:1] == [b"end_header"]:
+            return tuple(lines)
+        if words[:1] and words[0] in _KEPT:
+            lines.append(line.decode("utf-8", "surrogateescape"))
+    return ()  # (no end_header within the bytes read: nothing is kept rather than part)
+
+
+def relinked(lines: tuple[str, ...], in_folder: str, out_folder: str) -> list[str]:
+    """``lines`` with a ``comment TextureFile NAME`` naming the same file from ``out_folder`` as from ``in_folder``."""
+    out = []
+    for line in lines:
+        words = line.split(None, 2)
+        if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile" \
+                and not os.path.isabs(words[2].strip()) \
+                and os.path.realpath(in_folder) != os.path.realpath(out_folder):
+            target = os.path.normpath(os.path.join(in_folder, words[2].strip()))
+            try:
+                name = os.path.relpath(target, out_folder)
+            except ValueError:  # another drive (Windows): only an absolute path reaches it
+                name = target
+            line = f"{words[0]} {words[1]} {name.replace(os.sep, '/')}"
+        out.append(line)
+    return out

@@ -1,0 +1,96 @@
+"""What the command's file handling used to lose without a word, in-process.
+
+GLB colours beside a texture, the COLOR_0 a GLB output writes, a GLB's
+material and its several meshes, float PLY colours in an OBJ, a PLY's face
+index types and its header comments. Every input is built here byte by byte
+(GLB chunks, PLY rows with struct and numpy) or with trimesh's own writers,
+and every output is read back here (its JSON and binary chunks, its text, its
+header) or with trimesh's readers: never with the code under test.
+"""
+
+import json
+import struct
+
+import numpy as np
+import pytest
+import trimesh
+from meshes_for_tests import icosphere
+
+from perlin_warp.cli import main
+
+FAST = ["--device", "cpu", "-q"]
+FIXED = ["--absolute", "--feature-size", "0.7", "--amplitude", "0.1", "--no-antialias", "--seed", "3"]
+
+FLOAT, UBYTE, USHORT, UINT = 5126, 5121, 5123, 5125
+_NUMPY = {FLOAT: "<f4", UBYTE: "u1", USHORT: "<u2", UINT: "<u4"}
+_TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+
+
+def run(*argv):
+    return main([str(a) for a in argv])
+
+
+# --------------------------------------------------------------------------- GLB, written and read here
+
+
+def png_bytes(width=2, height=2) -> bytes:
+    """A small RGB PNG, written here with zlib."""
+    import zlib
+
+    def chunk(kind, data):
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+
+    rows = b"".join(b"\0" + bytes([200, 30, 30] * width) for _ in range(height))
+    header = struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)
+    return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b"")
+
+
+# --------------------------------------------------------------------------- PLY
+
+
+def binary_ply(path, v, f, *, vertex=(), face_list="list uchar int", header=()):
+    """A binary little-endian PLY written here: x y z float, ``vertex`` [(name, ply type, values)], triangles."""
+    types = {"float": "<f4", "double": "<f8", "uchar": "u1", "char": "i1", "ushort": "<u2", "short": "<i2",
+             "uint": "<u4", "int": "<i4"}
+    columns = [("x", "float", v[:, 0]), ("y", "float", v[:, 1]), ("z", "float", v[:, 2]), *vertex]
+    lines = ["ply", "format binary_little_endian 1.0", *header, f"element vertex {len(v)}"]
+    lines += [f"property {kind} {name}" for name, kind, _ in columns]
+    lines += [f"element face {len(f)}", f"property {face_list} vertex_indices", "end_header"]
+    rows = np.zeros(len(v), dtype=[(name, types[kind]) for name, kind, _ in columns])
+    for name, _, values in columns:
+        rows[name] = values
+    _, count, item = face_list.split()
+    faces = np.zeros(len(f), dtype=[("n", types[count]), ("i", types[item], (3,))])
+    faces["n"], faces["i"] = 3, f
+    with open(path, "wb") as out:
+        out.write(("\n".join(lines) + "\n").encode() + rows.tobytes() + faces.tobytes())
+    return str(path)
+
+
+def ply_header_lines(path) -> list[str]:
+    data = open(path, "rb").read()
+    return data[:data.index(b"end_header")].decode().splitlines()
+
+
+@pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])
+def test_a_ply_output_keeps_the_inputs_comments_and_obj_info(tmp_path, subdivide):
+    v, f = icosphere(1)
+    own = ["comment scanned by hand", "obj_info units: mm", "comment  spaced   as  written"]
+    src = binary_ply(tmp_path / "in.ply", v, f, header=own)
+    assert run("displace", src, tmp_path / "out.ply", *subdivide, *FAST) == 0
+    lines = [line for line in ply_header_lines(tmp_path / "out.ply") if line.startswith(("comment", "obj_info"))]
+    assert lines[:3] == own and len(lines) == 4 and lines[3].startswith("comment perlin-warp ")
+
+
+def test_a_ply_outputs_texture_file_names_the_same_image_from_its_own_folder(tmp_path):
+    v, f = icosphere(1)
+    (tmp_path / "scans").mkdir()
+    (tmp_path / "scans" / "skin.png").write_bytes(png_bytes(3, 5))
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    src = binary_ply(tmp_path / "scans" / "in.ply", v, f, vertex=[("s", "float", uv[:, 0]), ("t", "float", uv[:, 1])],
+                     header=["comment TextureFile skin.png"])
+    out = tmp_path / "out.ply"
+    assert run("displace", src, out, *FAST) == 0
+    assert "comment TextureFile scans/skin.png" in ply_header_lines(out)
+    image = trimesh.load(out, process=False).visual.material.image  # found from the output's folder
+    assert image is not None and image.size == (3, 5)
