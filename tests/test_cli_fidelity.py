@@ -72,6 +72,23 @@ def ply_header_lines(path) -> list[str]:
     return data[:data.index(b"end_header")].decode().splitlines()
 
 
+@pytest.mark.parametrize("face_list, levels", [("list uchar uint", 1), ("list int int", 1), ("list ushort ushort", 2),
+                                               ("list char short", 1), ("list uchar uchar", 1),
+                                               ("list uchar uchar", 2)])
+def test_subdivision_keeps_the_ply_face_index_types(tmp_path, face_list, levels):
+    v, f = icosphere(1)  # 42 vertices; 162 after one level, 642 after two
+    src = binary_ply(tmp_path / "in.ply", v, f, face_list=face_list)
+    out = tmp_path / "out.ply"
+    assert run("displace", src, out, "--subdivide", levels, *FAST) == 0
+    n = len(trimesh.load(out, process=False).vertices)
+    _, count, item = face_list.split()
+    if item == "uchar" and n > 256:
+        item = "uint"  # (too small for the new vertices: widened, unsigned still)
+    assert f"property list {count} {item} vertex_indices" in ply_header_lines(out)
+    faces = np.asarray(trimesh.load(out, process=False).faces)
+    assert len(faces) == len(f) * 4**levels and faces.min() == 0 and faces.max() == n - 1
+
+
 @pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])
 def test_a_ply_output_keeps_the_inputs_comments_and_obj_info(tmp_path, subdivide):
     v, f = icosphere(1)

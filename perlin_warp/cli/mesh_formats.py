@@ -109,6 +109,8 @@ class PlyProperty:
     name: str
     values: np.ndarray | None
     count_type: np.dtype | None = None
+    # The declared type of its numbers, also where ``values`` is None (a list of varying length).
+    item_type: np.dtype | None = None
 
 
 @dataclass
@@ -165,7 +167,7 @@ def _read_property(name: str, spelled: str, data, size: int) -> PlyProperty:
     if values is not None and values.ndim == 0:
         values = values.reshape(1)  # (trimesh squeezes the one row of a 1-row ASCII element to a scalar)
     if values is None or values.dtype == object or len(values) != size:
-        return PlyProperty(name, None, count)
+        return PlyProperty(name, None, count, item)
     if as_list:
         values = values.reshape(size, -1)
     elif values.ndim != 1:
@@ -331,7 +333,8 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
 
     vertices = _vertex_properties(result, positions_dtype, vertex_in if keep_vertices else None, attributes, dropped,
                                   colours)
-    faces = _face_properties(result, face_in if keep_faces else None, dropped)
+    indices = _index_property(result.faces, n, face_in)
+    faces = _face_properties(result, face_in if keep_faces else None, dropped, indices)
     elements = []
     for element in source if keep_vertices else ():
         if element.name == "vertex":
@@ -455,9 +458,26 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, 
     return out
 
 
-def _face_properties(result, face_in, dropped) -> list[PlyProperty]:
+def _index_property(faces, n: int, face_in: PlyElement | None) -> PlyProperty:
+    """The triangles ``faces`` of ``n`` vertices as a face list, named and typed as the input's own.
+
+    ``list uchar int vertex_indices`` (trimesh's) without one; an index type
+    too small for ``n`` vertices (a subdivision's) is widened to 4 bytes of
+    its signedness.
+    """
+    name, count, item = "vertex_indices", np.dtype("u1"), np.dtype("<i4")
+    indices = next((face_in.get(k) for k in FACE_INDICES if face_in is not None and face_in.get(k) is not None), None)
+    if indices is not None:
+        declared = indices.values.dtype if indices.values is not None else indices.item_type
+        if declared is not None and declared.kind in "iu" and getattr(indices.count_type, "kind", "") in "iu":
+            name, count = indices.name, indices.count_type
+            item = declared if np.iinfo(declared).max >= n - 1 else np.dtype("<u4" if declared.kind == "u" else "<i4")
+    return PlyProperty(name, np.ascontiguousarray(faces, dtype=item.newbyteorder("<")), count)
+
+
+def _face_properties(result, face_in, dropped, indices: PlyProperty) -> list[PlyProperty]:
     faces = np.asarray(result.faces)
-    own = [PlyProperty("vertex_indices", np.ascontiguousarray(faces, dtype=np.int32), np.dtype("u1"))]
+    own = [indices]
     if getattr(result.visual, "kind", None) == "face":
         colours = np.asarray(result.visual.face_colors, dtype=np.uint8)
         own += [PlyProperty(name, colours[:, j]) for j, name in enumerate(COLOUR)]
