@@ -45,6 +45,41 @@ def png_bytes(width=2, height=2) -> bytes:
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b"")
 
 
+def obj_v_rows(path):
+    rows = [line.split()[1:] for line in open(path) if line.startswith("v ")]
+    assert len({len(r) for r in rows}) == 1
+    return np.array(rows, dtype=np.float64)
+
+
+def warning_lines(err: str) -> list[str]:
+    return [line for line in err.splitlines() if "warning:" in line]
+
+
+# --------------------------------------------------------------------------- a GLB's material and its meshes
+
+
+def test_a_glb_of_two_meshes_is_merged_with_its_node_transforms_and_says_so(tmp_path, capsys):
+    box = trimesh.creation.box(extents=[1, 2, 3])
+    ball = trimesh.creation.icosphere(subdivisions=1)
+    parent = trimesh.transformations.translation_matrix([5, 0, 0])
+    child = trimesh.transformations.rotation_matrix(np.pi / 2, [0, 0, 1]) @ np.diag([2.0, 2.0, 2.0, 1.0])
+    scene = trimesh.Scene()
+    scene.add_geometry(box, node_name="box", geom_name="box")
+    scene.graph.update(frame_to="holder", frame_from=scene.graph.base_frame, matrix=parent)
+    scene.add_geometry(ball, node_name="ball", geom_name="ball", parent_node_name="holder", transform=child)
+    scene.export(tmp_path / "two.glb")
+    assert run("displace", tmp_path / "two.glb", tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+    lines = warning_lines(capsys.readouterr().err)
+    assert len([line for line in lines if "2 meshes" in line and "one mesh" in line]) == 1, lines
+    written = obj_v_rows(tmp_path / "out.obj")[:, :3]
+    homogeneous = np.column_stack([ball.vertices, np.ones(len(ball.vertices))])
+    expected = np.concatenate([box.vertices, (homogeneous @ (parent @ child).T)[:, :3]])
+    assert len(written) == len(expected)
+    # each expected vertex is written (float32 as the GLB holds it), and nothing else is
+    distance = np.linalg.norm(written[:, None, :] - expected[None, :, :], axis=2)
+    assert distance.min(axis=0).max() < 1e-6 and distance.min(axis=1).max() < 1e-6
+
+
 # --------------------------------------------------------------------------- PLY
 
 

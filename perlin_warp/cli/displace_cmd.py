@@ -215,6 +215,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         else:
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
+    say_what_reading_lost(progress, loaded)
     if extension(input_path) == extension(output_path) == ".ply" and (subdividing or s.crease_angle is not None):
         from .ply_carry import carry_ply_properties
 
@@ -305,6 +306,15 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     height_range = (float(heights.min()), float(heights.max())) if len(heights) else (0.0, 0.0)
     return FileResult(input_path, output_path, n_vertices, n_faces, height_range, settings_out, fit[0], fit[1],
                       time.perf_counter() - start)
+
+
+def say_what_reading_lost(progress, loaded) -> None:
+    """A warning line for each thing of the input that the output will not hold (meshes merged).
+
+    Said at every job (a batch's kept input was read once: its notes stay with it).
+    """
+    for note in loaded.notes:
+        progress.warn(note)
 
 
 def run(args) -> int:

@@ -124,6 +124,8 @@ class LoadedMesh:
     # A PLY's own numbers carried to a new topology as the mesh's attributes: ``(element, name)`` pairs
     # (:func:`perlin_warp.cli.ply_carry.carry_ply_properties`).
     carried: tuple = ()
+    # What reading the file merged or left out, in words: one warning line each, at every job.
+    notes: tuple = ()
     # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
     ply_header: tuple = ()
 
@@ -228,6 +230,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
 
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
+    merged = 1
     try:
         with warnings.catch_warnings(), _trimesh_logs_dropped():
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
@@ -240,7 +243,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
                 raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} "
                                "geometries: points or lines only)")
-            loaded = loaded.to_mesh()
+            merged = _meshes_in(loaded)
+            loaded = loaded.to_mesh()  # (each placed by its node's transform)
     except CliError:
         raise
     except Exception as exc:  # trimesh raises many kinds for malformed files
@@ -256,9 +260,19 @@ def _load_trimesh(path: str) -> LoadedMesh:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
+             "node's transform)"] if merged > 1 else []
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
-                      ply_header=header_lines(path) if kind == "PLY" else ())
+                      notes=tuple(notes), ply_header=header_lines(path) if kind == "PLY" else ())
+
+
+def _meshes_in(scene) -> int:
+    """How many meshes (with faces) ``scene`` places: one per node instance of a Trimesh geometry."""
+    import trimesh
+
+    return sum(1 for node in scene.graph.nodes_geometry
+               if isinstance(scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh))
 
 
 def _check_declared_rows(path: str, kind: str, loaded) -> None:
