@@ -33,6 +33,27 @@ def run(*argv):
 # --------------------------------------------------------------------------- GLB, written and read here
 
 
+def glb_primitive(path) -> tuple[dict, dict]:
+    """A GLB's first primitive: ({attribute: (n, k) values as stored}, {attribute: its accessor}), from its chunks."""
+    data = open(path, "rb").read()
+    assert data[:4] == b"glTF"
+    (json_length,) = struct.unpack_from("<I", data, 12)
+    gltf = json.loads(data[20:20 + json_length])
+    binary = data[20 + json_length + 8:]
+    widths = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+    values, accessors = {}, {}
+    for name, index in gltf["meshes"][0]["primitives"][0]["attributes"].items():
+        accessor = gltf["accessors"][index]
+        view = gltf["bufferViews"][accessor["bufferView"]]
+        kind, width = np.dtype(_NUMPY[accessor["componentType"]]), widths[accessor["type"]]
+        stride = view.get("byteStride", kind.itemsize * width)
+        start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+        values[name] = np.ndarray((accessor["count"], width), dtype=kind, buffer=binary, offset=start,
+                                  strides=(stride, kind.itemsize)).copy()
+        accessors[name] = accessor
+    return values, accessors
+
+
 def png_bytes(width=2, height=2) -> bytes:
     """A small RGB PNG, written here with zlib."""
     import zlib
@@ -53,6 +74,31 @@ def obj_v_rows(path):
 
 def warning_lines(err: str) -> list[str]:
     return [line for line in err.splitlines() if "warning:" in line]
+
+
+@pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])
+def test_ply_colours_beside_texture_coordinates_reach_a_glb_as_colour_0(tmp_path, subdivide):
+    # trimesh files them as a 'color' attribute, which its glTF writer wrote as a custom '_color'.
+    v, f = icosphere(1)
+    rgba = np.column_stack([np.rint((v[:, 2] + 1) / 2 * 255), np.full(len(v), 40), np.arange(len(v)) % 256,
+                            np.full(len(v), 200)]).astype(int)
+    uv = (v[:, :2] + 1) / 2
+    src = tmp_path / "uvc.ply"
+    with open(src, "w") as out:
+        properties = "".join(f"property {kind} {name}\n" for kind, name in [
+            ("float", "x"), ("float", "y"), ("float", "z"), ("uchar", "red"), ("uchar", "green"), ("uchar", "blue"),
+            ("uchar", "alpha"), ("float", "s"), ("float", "t")])
+        out.write(f"ply\nformat ascii 1.0\nelement vertex {len(v)}\n{properties}element face {len(f)}\n"
+                  "property list uchar int vertex_indices\nend_header\n")
+        for p, c, t in zip(v.tolist(), rgba.tolist(), uv.tolist()):
+            out.write("%r %r %r %d %d %d %d %r %r\n" % (*p, *c, *t))
+        out.writelines("3 %d %d %d\n" % tuple(t) for t in f.tolist())
+    assert run("displace", src, tmp_path / "out.glb", *subdivide, *FAST) == 0
+    values, accessors = glb_primitive(tmp_path / "out.glb")
+    assert "_color" not in values and {"COLOR_0", "TEXCOORD_0"} <= set(values)
+    colour = accessors["COLOR_0"]
+    assert colour["componentType"] == UBYTE and colour["normalized"] is True and colour["type"] == "VEC4"
+    np.testing.assert_array_equal(values["COLOR_0"][:len(v)], rgba)
 
 
 # --------------------------------------------------------------------------- a GLB's material and its meshes

@@ -275,6 +275,14 @@ def _meshes_in(scene) -> int:
                if isinstance(scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh))
 
 
+def _rgba(colours: np.ndarray) -> np.ndarray:
+    """(n, 3|4) uint8 colours as (n, 4) RGBA (opaque where there is no alpha)."""
+    colours = np.asarray(colours, dtype=np.uint8)
+    if colours.shape[1] == 3:
+        colours = np.column_stack([colours, np.full(len(colours), 255, dtype=np.uint8)])
+    return colours
+
+
 def _check_declared_rows(path: str, kind: str, loaded) -> None:
     """CliError when the file's header declares more rows than trimesh read (a truncated ASCII PLY or OFF).
 
@@ -595,25 +603,32 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
 
 def _glb_bytes(mesh, colours: np.ndarray | None) -> bytes:
-    """``mesh`` as GLB, with ``colours`` (n, 3|4 uint8: an OBJ's) as its COLOR_0 beside a texture's UVs.
+    """``mesh`` as GLB, with its colours beside a texture's UVs written as the standard COLOR_0.
 
-    A trimesh holds one visual: an OBJ with both ``vt`` and colours reads as
-    a texture, and its colours reach trimesh's glTF writer only as the
-    texture visual's ``color`` vertex attribute (set for the export alone).
+    A trimesh holds one visual: colours beside texture coordinates reach
+    its glTF writer as the ``color`` attribute of the mesh (a PLY's, a
+    GLB's: :func:`vertex_colours`), which it writes as a custom ``_color``
+    attribute no viewer reads, or not at all (``colours`` (n, 3|4) uint8:
+    an OBJ's ``v`` numbers). It writes COLOR_0 (normalized unsigned bytes,
+    RGBA) from the texture visual's own ``color`` attribute: the colours are
+    set there for the export alone.
     """
     visual = mesh.visual
     attributes = getattr(visual, "vertex_attributes", None)  # (a trimesh DataStore)
+    if colours is None:
+        colours = vertex_colours(mesh)
     carried = (colours is not None and getattr(visual, "kind", None) == "texture" and attributes is not None
                and "color" not in attributes and len(colours) == len(mesh.vertices))
     if not carried:
         return mesh.export(file_type="glb")
-    if colours.shape[1] == 3:
-        colours = np.column_stack([colours, np.full(len(colours), 255, dtype=np.uint8)])
-    attributes["color"] = colours
+    own = mesh.vertex_attributes.pop("color", None)  # (not written twice, once as `_color`)
+    attributes["color"] = _rgba(colours)
     try:
         return mesh.export(file_type="glb")
     finally:
         del attributes["color"]
+        if own is not None:
+            mesh.vertex_attributes["color"] = own
 
 
 def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
