@@ -153,6 +153,23 @@ def ply_header_lines(path) -> list[str]:
     return data[:data.index(b"end_header")].decode().splitlines()
 
 
+@pytest.mark.parametrize("topology", [[], ["--subdivide", "1"], ["--crease-angle", "30"]])
+def test_float_ply_colours_reach_an_obj_as_written(tmp_path, topology):
+    # trimesh reads PLY colours as 0..255 bytes: an OBJ output's numbers were 1/255 steps.
+    v, f = icosphere(1)
+    red, green, blue = ((v[:, 2] + 1) / 2).astype(np.float32), np.float32(0.123456), np.float32(0.987654)
+    src = binary_ply(tmp_path / "floats.ply", v, f, vertex=[("red", "float", red), ("green", "float", green),
+                                                            ("blue", "float", blue)])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *topology, *FAST) == 0
+    rows = obj_v_rows(tmp_path / "out.obj")
+    assert rows.shape[1] == 6 and len(rows) >= len(v)
+    assert (rows[:, 4] == float(green)).all() and (rows[:, 5] == float(blue)).all()
+    # the input's vertices keep their red exactly; subdivision interpolates it linearly, as it does z
+    at = [np.flatnonzero((rows[:, :3] == p).all(axis=1))[0] for p in v.astype(np.float32)]
+    np.testing.assert_array_equal(rows[at, 3], red.astype(np.float64))
+    np.testing.assert_allclose(rows[:, 3], (rows[:, 2] + 1) / 2, rtol=0, atol=1e-7)
+
+
 @pytest.mark.parametrize("face_list, levels", [("list uchar uint", 1), ("list int int", 1), ("list ushort ushort", 2),
                                                ("list char short", 1), ("list uchar uchar", 1),
                                                ("list uchar uchar", 2)])

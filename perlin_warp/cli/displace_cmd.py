@@ -220,6 +220,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         from .ply_carry import carry_ply_properties
 
         loaded = carry_ply_properties(loaded)  # the new vertices get the file's other numbers too, interpolated
+    if extension(output_path) == ".obj":
+        from .fine_colours import carry_fine_colours
+
+        loaded = carry_fine_colours(loaded)  # (trimesh's colours are bytes; an OBJ writes the file's numbers)
     diagonal = checked_diagonal(input_path, loaded.vertices)
     bad_uv = nonfinite_texture_coordinates(loaded) if extension(output_path) in (".obj", ".ply", ".glb") else 0
     if bad_uv:  # (STL and OFF outputs hold no texture coordinates)

@@ -60,7 +60,7 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
                 found[element][prop.name] = values
     if not (found["vertex"] or found["face"]):
         return loaded
-    twin = _twin(mesh)
+    twin = attribute_twin(mesh)
     twin.vertex_attributes.update(found["vertex"])
     twin.face_attributes.update(found["face"])
     carried = tuple((element, name) for element in ("vertex", "face") for name in found[element])
@@ -78,7 +78,7 @@ def _own(mesh, element: str) -> set:
     return own | set(COLOUR) if getattr(mesh.visual, "kind", None) == element else own
 
 
-def _twin(mesh):
+def attribute_twin(mesh):
     """A Trimesh that is ``mesh`` (arrays, cache, visual, metadata: shared) with attribute dictionaries of its own.
 
     Not ``mesh.copy()``: that copies every array and deep-copies the
