@@ -33,6 +33,68 @@ def run(*argv):
 # --------------------------------------------------------------------------- GLB, written and read here
 
 
+def glb_file(path, primitives, materials=(), images=()):
+    """A GLB of one mesh (one node) with ``primitives``: [(positions, triangles, {name: (values, type, normalized)})].
+
+    Each attribute's rows are padded to 4-byte strides (``byteStride``), as
+    glTF requires of vertex attributes, with 0xEE filler. ``materials``:
+    glTF material dicts (each primitive uses material 0 when there is one);
+    ``images``: PNG bytes, each a texture of its own.
+    """
+    blobs, views, accessors = [], [], []
+
+    def add(values, kind, normalized=False, attribute=True):
+        values = np.ascontiguousarray(values, dtype=_NUMPY[kind])
+        rows = values.reshape(len(values), -1)
+        row = rows.shape[1] * values.itemsize
+        stride = -(-row // 4) * 4 if attribute else row
+        data = bytearray(b"\xee" * (stride * len(rows)))
+        for i, r in enumerate(rows):
+            data[i * stride:i * stride + row] = r.tobytes()
+        offset = sum(len(b) for b in blobs)
+        blobs.append(bytes(data) + b"\0" * (-len(data) % 4))
+        view = {"buffer": 0, "byteOffset": offset, "byteLength": len(data)}
+        if attribute and stride != row:
+            view["byteStride"] = stride
+        views.append(view)
+        accessor = {"bufferView": len(views) - 1, "componentType": kind, "count": len(rows),
+                    "type": _TYPES[rows.shape[1]] if attribute else "SCALAR"}
+        if normalized:
+            accessor["normalized"] = True
+        if kind == FLOAT and rows.shape[1] == 3:
+            accessor["min"], accessor["max"] = rows.min(axis=0).tolist(), rows.max(axis=0).tolist()
+        accessors.append(accessor)
+        return len(accessors) - 1
+
+    out = []
+    for positions, triangles, attributes in primitives:
+        primitive = {"attributes": {"POSITION": add(positions, FLOAT)},
+                     "indices": add(np.asarray(triangles).reshape(-1), UINT, attribute=False)}
+        for name, (values, kind, normalized) in attributes.items():
+            primitive["attributes"][name] = add(values, kind, normalized)
+        if materials:
+            primitive["material"] = 0
+        out.append(primitive)
+    gltf = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+            "meshes": [{"primitives": out}], "accessors": accessors, "bufferViews": views}
+    if materials:
+        gltf["materials"] = list(materials)
+    for image in images:
+        offset = sum(len(b) for b in blobs)
+        blobs.append(image + b"\0" * (-len(image) % 4))
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(image)})
+        gltf.setdefault("images", []).append({"bufferView": len(views) - 1, "mimeType": "image/png"})
+        gltf.setdefault("textures", []).append({"source": len(gltf["images"]) - 1})
+    binary = b"".join(blobs)
+    gltf["buffers"] = [{"byteLength": len(binary)}]
+    text = json.dumps(gltf).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0") + binary
+    with open(path, "wb") as f:
+        f.write(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+    return str(path)
+
+
 def glb_primitive(path) -> tuple[dict, dict]:
     """A GLB's first primitive: ({attribute: (n, k) values as stored}, {attribute: its accessor}), from its chunks."""
     data = open(path, "rb").read()
@@ -66,6 +128,18 @@ def png_bytes(width=2, height=2) -> bytes:
     return b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b"")
 
 
+def sphere_colours(v, kind, channels):
+    """(n, channels) COLOR_0 values of ``kind`` whose red is (z + 1) / 2, and those colours as the numbers meant."""
+    meant = np.column_stack([(v[:, 2] + 1) / 2, np.full(len(v), 0.3), np.full(len(v), 0.7), np.full(len(v), 0.6)])
+    meant = meant[:, :channels]
+    if kind == FLOAT:
+        stored = meant.astype(np.float32)
+        return stored, stored.astype(np.float64)
+    scale = 255 if kind == UBYTE else 65535
+    stored = np.rint(meant * scale).astype(_NUMPY[kind])
+    return stored, stored / scale
+
+
 def obj_v_rows(path):
     rows = [line.split()[1:] for line in open(path) if line.startswith("v ")]
     assert len({len(r) for r in rows}) == 1
@@ -74,6 +148,75 @@ def obj_v_rows(path):
 
 def warning_lines(err: str) -> list[str]:
     return [line for line in err.splitlines() if "warning:" in line]
+
+
+COLOUR_KINDS = [(FLOAT, 4), (UBYTE, 3), (USHORT, 4), (USHORT, 3)]
+
+
+def textured_coloured_glb(tmp_path, kind, channels):
+    """A sphere GLB whose one primitive has COLOR_0 (of ``kind``) beside TEXCOORD_0; (path, vertices, colours meant)."""
+    v, f = icosphere(1)
+    stored, meant = sphere_colours(v, kind, channels)
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    src = glb_file(tmp_path / "textured.glb", [(v, f, {"TEXCOORD_0": (uv, FLOAT, False),
+                                                       "COLOR_0": (stored, kind, kind != FLOAT)})],
+                   materials=[{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1]}}])
+    return src, v, meant
+
+
+@pytest.mark.parametrize("kind, channels", COLOUR_KINDS)
+def test_colour_0_beside_a_texture_reaches_an_obj_as_written(tmp_path, kind, channels):
+    # trimesh's glTF reader keeps one visual, the texture: the colours were dropped (and a float or 16-bit
+    # COLOR_0 would have come through 8 bits).
+    src, v, meant = textured_coloured_glb(tmp_path, kind, channels)
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    rows = obj_v_rows(tmp_path / "out.obj")
+    np.testing.assert_array_equal(rows[:, :3], v.astype(np.float32))  # (a bump: positions as read, in order)
+    opaque_alpha = channels == 3
+    assert rows.shape[1] == 3 + (3 if opaque_alpha else 4)
+    np.testing.assert_allclose(rows[:, 3:], meant, rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])
+@pytest.mark.parametrize("kind, channels", [(FLOAT, 4), (UBYTE, 3)])
+def test_colour_0_beside_a_texture_reaches_a_ply_and_a_glb(tmp_path, kind, channels, subdivide):
+    src, v, meant = textured_coloured_glb(tmp_path, kind, channels)
+    assert run("displace", src, tmp_path / "out.ply", "--bump", *subdivide, *FAST) == 0
+    rows = trimesh.load(tmp_path / "out.ply", process=False).metadata["_ply_raw"]["vertex"]["data"]
+    expected = np.rint(meant * 255)
+    n = len(v)  # (subdivision keeps the input's vertices first)
+    for j, name in enumerate(["red", "green", "blue", "alpha"][:channels]):
+        np.testing.assert_array_equal(rows[name][:n], expected[:, j])
+    assert "s" in rows.dtype.names and "color" not in rows.dtype.names
+    assert run("displace", src, tmp_path / "out.glb", "--bump", *subdivide, *FAST) == 0
+    values, accessors = glb_primitive(tmp_path / "out.glb")
+    assert {"POSITION", "TEXCOORD_0", "COLOR_0"} <= set(values) and "_color" not in values
+    colour = accessors["COLOR_0"]
+    assert colour["componentType"] == UBYTE and colour["normalized"] is True and colour["type"] == "VEC4"
+    np.testing.assert_array_equal(values["COLOR_0"][:n, :channels], expected)
+
+
+def test_colour_0_beside_a_texture_is_a_mask(tmp_path):
+    src, v, meant = textured_coloured_glb(tmp_path, FLOAT, 4)
+    assert run("displace", src, tmp_path / "m.obj", "--mask", "red", *FIXED, *FAST) == 0
+    assert run("displace", src, tmp_path / "u.obj", *FIXED, *FAST) == 0
+    masked, unmasked = (obj_v_rows(tmp_path / f"{p}.obj")[:, :3] for p in "mu")
+    base = v.astype(np.float32).astype(np.float64)
+    np.testing.assert_allclose(masked - base, meant[:, :1] * (unmasked - base), rtol=0, atol=2e-7)
+    assert np.abs(unmasked - base).max() > 1e-2
+
+
+def test_colour_0_of_two_primitives_is_said_to_be_left_out(tmp_path, capsys):
+    # Two primitives merge into one mesh: no guess at which colour row is which vertex's.
+    v, f = icosphere(1)
+    stored, _ = sphere_colours(v, FLOAT, 4)
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    attributes = {"TEXCOORD_0": (uv, FLOAT, False), "COLOR_0": (stored, FLOAT, False)}
+    src = glb_file(tmp_path / "two.glb", [(v, f, attributes), (v + [3, 0, 0], f, attributes)],
+                   materials=[{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1]}}])
+    assert run("displace", src, tmp_path / "out.glb", *FAST) == 0
+    lines = warning_lines(capsys.readouterr().err)
+    assert any("COLOR_0" in line and "left out" in line and "2 primitives" in line for line in lines), lines
 
 
 @pytest.mark.parametrize("subdivide", [[], ["--subdivide", "1"]])

@@ -126,6 +126,8 @@ class LoadedMesh:
     carried: tuple = ()
     # What reading the file merged or left out, in words: one warning line each, at every job.
     notes: tuple = ()
+    # A GLB's vertex colours as written (n, 3|4) float64 in 0..1, one row per vertex (trimesh's are bytes).
+    colour_fractions: np.ndarray | None = None
     # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
     ply_header: tuple = ()
 
@@ -262,9 +264,11 @@ def _load_trimesh(path: str) -> LoadedMesh:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
              "node's transform)"] if merged > 1 else []
+    facts = _glb_colours(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
-                      notes=tuple(notes), ply_header=header_lines(path) if kind == "PLY" else ())
+                      notes=tuple(notes), colour_fractions=None if facts is None else facts.colours,
+                      ply_header=header_lines(path) if kind == "PLY" else ())
 
 
 def _meshes_in(scene) -> int:
@@ -273,6 +277,26 @@ def _meshes_in(scene) -> int:
 
     return sum(1 for node in scene.graph.nodes_geometry
                if isinstance(scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh))
+
+
+def _glb_colours(path: str, mesh, notes: list):
+    """A GLB's :class:`~perlin_warp.cli.glb_read.GlbFacts`; its COLOR_0 made ``mesh``'s colours where trimesh lost them.
+
+    trimesh loses them beside a texture (:mod:`perlin_warp.cli.glb_read`):
+    they become the ``color`` attribute its PLY reader files colours under
+    beside texture coordinates (:func:`vertex_colours`). A COLOR_0 lost
+    that cannot be read here adds a note.
+    """
+    from .glb_read import glb_facts
+
+    facts = glb_facts(path, len(mesh.vertices))
+    if vertex_colours(mesh) is not None:
+        return facts  # (trimesh kept them, as bytes)
+    if facts.problem is not None:
+        notes.append(f"the COLOR_0 vertex colours of {path!r} are left out: {facts.problem}")
+    elif facts.colours is not None:
+        mesh.vertex_attributes["color"] = _rgba(np.rint(facts.colours * 255.0))
+    return facts
 
 
 def _rgba(colours: np.ndarray) -> np.ndarray:
@@ -442,9 +466,9 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     """Per-vertex strength from the file: a vertex colour channel or a named vertex attribute, as float64 (n,).
 
     One value per vertex of ``loaded.mesh``. Colours stored as 0..255
-    integers are divided by 255 (OBJ ``v x y z r g b`` colours and a PLY's
-    float colours are 0..1 already, and are read as written, an OBJ's also
-    when it was split at UV seams for a topology change). Raises CliError
+    integers are divided by 255 (OBJ ``v x y z r g b`` colours, a PLY's
+    float colours and a GLB's COLOR_0 are read as written, in 0..1, an OBJ's
+    also when it was split at UV seams for a topology change). Raises CliError
     naming what the file has.
     """
     key = name.lower()
@@ -462,6 +486,9 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     mesh = loaded.mesh
     if key in COLOUR_CHANNELS:
         exact = _float_ply_channel(loaded, key)
+        fractions = loaded.colour_fractions  # (a GLB's COLOR_0 as written)
+        if exact is None and fractions is not None and COLOUR_CHANNELS[key] < fractions.shape[1]:
+            exact = fractions[:, COLOUR_CHANNELS[key]]
         if exact is not None:
             return exact
         colours = vertex_colours(mesh)

@@ -2,8 +2,8 @@
 
 trimesh holds vertex colours as 0..255 bytes, and an OBJ output wrote its
 ``v x y z r g b [a]`` numbers (text, in 0..1) from those: a PLY's float
-colours came out rounded to 1/255. They are carried instead as the
-numbers an OBJ input's ``v`` lines hold after
+colours, a GLB's float or 16-bit COLOR_0, came out rounded to 1/255. They
+are carried instead as the numbers an OBJ input's ``v`` lines hold after
 x y z (:data:`~perlin_warp.cli.files.OBJ_V_EXTRA`): subdivision
 interpolates them in float64 like the positions, a crease split copies
 them, and the OBJ writer writes them as they are.
@@ -26,14 +26,17 @@ _CHANNEL_TYPES = (np.float32, np.float64, np.uint8)
 def carry_fine_colours(loaded: LoadedMesh) -> LoadedMesh:
     """``loaded`` with its file's colours as its mesh's OBJ_V_EXTRA numbers (the same ``loaded`` when there are none).
 
-    A PLY's colours where one of them is a float property and its vertex
+    A GLB's COLOR_0 as read (:attr:`~perlin_warp.cli.files.LoadedMesh.colour_fractions`),
+    or a PLY's colours where one of them is a float property and its vertex
     rows are the mesh's vertices. Alpha only where some vertex is not
     opaque, as for byte colours. The loaded mesh itself is not changed
     (:func:`perlin_warp.cli.ply_carry.attribute_twin`).
     """
     if loaded.obj is not None or loaded.source_obj is not None:
         return loaded  # (an OBJ's own numbers travel already)
-    fractions = ply_float_colours(loaded.mesh)
+    fractions = loaded.colour_fractions
+    if fractions is None:
+        fractions = ply_float_colours(loaded.mesh)
     if fractions is None or len(fractions) != len(loaded.mesh.vertices):
         return loaded
     if fractions.shape[1] == 4 and (fractions[:, 3] == 1.0).all():

@@ -413,6 +413,21 @@ def _without_trimesh_colour(attributes: dict, element_in) -> dict:
     return attributes
 
 
+def _colour_attribute(attributes: dict, n: int) -> tuple[dict, np.ndarray | None]:
+    """``attributes`` less a ``color`` of (n, 3|4) integers, and those colours (None when there is none).
+
+    The ``color`` trimesh's PLY reader (and the command's GLB reader) files
+    colours under beside texture coordinates, where the file's own ``red``,
+    ``green``, ``blue`` are not written: they are the colours, written as
+    ``red`` ... ``alpha`` (not as a list named ``color``).
+    """
+    values = attributes.get("color")
+    values = None if values is None else np.asarray(values)
+    if values is None or values.shape not in ((n, 3), (n, 4)) or values.dtype.kind not in "iu":
+        return attributes, None
+    return {k: v for k, v in attributes.items() if k != "color"}, values.astype(np.uint8)
+
+
 def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, colours=None) -> list[PlyProperty]:
     attributes = _without_trimesh_colour(attributes, vertex_in)
     positions = np.asarray(result.vertices)
@@ -422,6 +437,8 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, 
     own += [PlyProperty(name, np.ascontiguousarray(normals[:, j], dtype=np.float32)) for j, name in enumerate(NORMAL)]
     if getattr(result.visual, "kind", None) == "vertex":
         colours = np.asarray(result.visual.vertex_colors, dtype=np.uint8)
+    elif colours is None:
+        attributes, colours = _colour_attribute(attributes, len(positions))
     if colours is not None:
         own += [PlyProperty(name, np.ascontiguousarray(colours[:, j])) for j, name in enumerate(COLOUR[:colours.shape[1]])]
     uv = _uv(result)

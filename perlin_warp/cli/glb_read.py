@@ -1,0 +1,127 @@
+"""What a GLB holds that trimesh's glTF reader does not hand on to the command: COLOR_0 beside a texture.
+
+trimesh reads a primitive's COLOR_0 beside its TEXCOORD_0 into the texture
+visual's ``color`` attribute, and ``Scene.to_mesh`` (a GLB is read as a
+scene, and merged into one mesh) leaves that out: the colours were lost
+without a word. Where it keeps them (no texture) it keeps them as bytes. This
+module reads COLOR_0 from the file itself: the JSON chunk's accessor, its
+bufferView, and the bytes it names in the binary chunk, as glTF 2.0 defines
+them (float, or unsigned byte / unsigned short with ``normalized: true``;
+VEC3 or VEC4; values in 0..1).
+
+The colours are only read where they are trimesh's vertices one for one: a
+file of one mesh primitive, placed by one node, whose COLOR_0 has a row for
+each of them (trimesh keeps a primitive's vertices as they are, in order,
+when it reads without processing). Otherwise :attr:`GlbFacts.problem` says
+why they were left out, for the command's warning.
+"""
+
+from __future__ import annotations
+
+import json
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+
+# glTF's component types that COLOR_0 may have: numpy type, and the number 1.0 stands for.
+_COLOUR_TYPES = {5126: (np.dtype("<f4"), 1.0), 5121: (np.dtype("u1"), 255.0), 5123: (np.dtype("<u2"), 65535.0)}
+_WIDTHS = {"VEC3": 3, "VEC4": 4}
+
+
+@dataclass(frozen=True)
+class GlbFacts:
+    """What :func:`glb_facts` found in a GLB.
+
+    ``colours``: (n, 3 or 4) float64 in 0..1, COLOR_0 as written, one row
+    per vertex of the mesh trimesh read; None when absent or not read.
+    ``problem``: why a COLOR_0 the file has was not read (a sentence's end),
+    else None.
+    """
+
+    colours: np.ndarray | None = None
+    problem: str | None = None
+
+
+class _Unreadable(ValueError):
+    """COLOR_0 cannot be read as the specification defines it (the message says why)."""
+
+
+def glb_facts(path: str, n_vertices: int) -> GlbFacts:
+    """Read ``path``'s COLOR_0 (for a mesh of ``n_vertices``); empty facts for what cannot be read.
+
+    A file trimesh read but whose chunks cannot be parsed here gives empty
+    facts (no colours, nothing said): trimesh's reading stands.
+    """
+    try:
+        with open(path, "rb") as f:
+            gltf, binary_at = _chunks(f)
+            primitives = [p for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", [])]
+            if not any("COLOR_0" in p.get("attributes", {}) for p in primitives):
+                return GlbFacts()
+            try:
+                colours = _colour_0(f, gltf, binary_at, primitives, n_vertices)
+            except _Unreadable as exc:
+                return GlbFacts(problem=str(exc))
+    except (OSError, ValueError, KeyError, TypeError, IndexError, struct.error):
+        return GlbFacts()
+    return GlbFacts(colours=colours)
+
+
+def _chunks(f) -> tuple[dict, tuple[int, int] | None]:
+    """A GLB's JSON (parsed) and its binary chunk's ``(offset in the file, length)`` (None without one)."""
+    magic, version, _ = struct.unpack("<4sII", f.read(12))
+    if magic != b"glTF" or version != 2:
+        raise ValueError("not a glTF 2.0 binary")
+    length, kind = struct.unpack("<I4s", f.read(8))
+    if kind != b"JSON":
+        raise ValueError("the first chunk is not JSON")
+    gltf = json.loads(f.read(length))
+    header = f.read(8)
+    if len(header) < 8:
+        return gltf, None
+    length, kind = struct.unpack("<I4s", header)
+    return gltf, ((f.tell(), length) if kind == b"BIN\0" else None)
+
+
+def _colour_0(f, gltf: dict, binary_at, primitives: list, n_vertices: int) -> np.ndarray:
+    """The one primitive's COLOR_0 as (n, 3|4) float64 in 0..1; _Unreadable saying why it cannot be."""
+    placed = sum(1 for node in gltf.get("nodes", []) if "mesh" in node)
+    if len(primitives) != 1 or placed > 1:
+        raise _Unreadable("they are read only from a file of one mesh primitive placed once (this one: "
+                          f"{len(primitives)} primitives, {placed} nodes placing meshes)")
+    accessor = gltf["accessors"][primitives[0]["attributes"]["COLOR_0"]]
+    if accessor.get("count") != n_vertices:
+        raise _Unreadable(f"its {accessor.get('count')} rows do not match the {n_vertices} vertices read")
+    kind, width = accessor.get("componentType"), _WIDTHS.get(accessor.get("type"))
+    if kind not in _COLOUR_TYPES or width is None or (kind != 5126 and not accessor.get("normalized")):
+        raise _Unreadable("COLOR_0 must be float, or normalized unsigned byte or short, VEC3 or VEC4 (this one is "
+                          f"component type {kind}, {accessor.get('type')}, "
+                          f"normalized {accessor.get('normalized', False)})")
+    if "sparse" in accessor or "bufferView" not in accessor:
+        raise _Unreadable("its accessor has no plain buffer view (sparse, or compressed by an extension)")
+    values = _accessor_rows(f, gltf, binary_at, accessor, _COLOUR_TYPES[kind][0], width)
+    colours = values.astype(np.float64) / _COLOUR_TYPES[kind][1]
+    if not (np.isfinite(colours).all() and (colours >= 0).all() and (colours <= 1).all()):
+        raise _Unreadable("some of its values are not in 0..1")
+    return colours
+
+
+def _accessor_rows(f, gltf: dict, binary_at, accessor: dict, dtype: np.dtype, width: int) -> np.ndarray:
+    """An accessor's ``count`` rows of ``width`` ``dtype`` values, read from the binary chunk (strides honoured)."""
+    view = gltf["bufferViews"][accessor["bufferView"]]
+    buffer = gltf["buffers"][view.get("buffer", 0)]
+    if view.get("buffer", 0) != 0 or "uri" in buffer or binary_at is None:
+        raise _Unreadable("its data is in a file outside the GLB")
+    count, row = accessor["count"], dtype.itemsize * width
+    stride = view.get("byteStride") or row
+    start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+    span = stride * (count - 1) + row if count else 0
+    if stride < row or start + span > min(view.get("byteOffset", 0) + view["byteLength"], binary_at[1]):
+        raise _Unreadable("its accessor reaches past its buffer view")
+    f.seek(binary_at[0] + start)
+    data = f.read(span)
+    if len(data) != span:
+        raise _Unreadable("the file ends inside its data")
+    return np.ndarray((count, width), dtype=dtype, buffer=data, strides=(stride, dtype.itemsize)).copy()
+
