@@ -247,6 +247,22 @@ def test_ply_colours_beside_texture_coordinates_reach_a_glb_as_colour_0(tmp_path
 # --------------------------------------------------------------------------- a GLB's material and its meshes
 
 
+@pytest.mark.parametrize("ext", [".obj", ".ply"])
+def test_a_textured_glb_says_once_that_its_material_is_left_out(tmp_path, capsys, ext):
+    # An OBJ could name a material library, but trimesh's would be made-up Phong numbers in a fixed-name
+    # 'material.mtl' beside any output: said, not half-kept.
+    v, f = icosphere(1)
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    material = {"name": "skin", "pbrMetallicRoughness": {"baseColorTexture": {"index": 0}}}
+    src = glb_file(tmp_path / "skin.glb", [(v, f, {"TEXCOORD_0": (uv, FLOAT, False)})], materials=[material],
+                   images=[png_bytes()])
+    assert run("displace", src, tmp_path / f"out{ext}", *FAST) == 0
+    lines = [line for line in warning_lines(capsys.readouterr().err) if "material" in line]
+    assert len(lines) == 1 and "'skin'" in lines[0] and "base colour texture" in lines[0], lines
+    assert run("displace", src, tmp_path / "out.glb", *FAST) == 0  # a GLB holds it
+    assert not [line for line in warning_lines(capsys.readouterr().err) if "material" in line]
+
+
 def test_a_glb_of_two_meshes_is_merged_with_its_node_transforms_and_says_so(tmp_path, capsys):
     box = trimesh.creation.box(extents=[1, 2, 3])
     ball = trimesh.creation.icosphere(subdivisions=1)

@@ -215,7 +215,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         else:
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
-    say_what_reading_lost(progress, loaded)
+    say_what_reading_lost(progress, loaded, output_path)
     if extension(input_path) == extension(output_path) == ".ply" and (subdividing or s.crease_angle is not None):
         from .ply_carry import carry_ply_properties
 
@@ -312,13 +312,18 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
                       time.perf_counter() - start)
 
 
-def say_what_reading_lost(progress, loaded) -> None:
-    """A warning line for each thing of the input that the output will not hold (meshes merged).
+def say_what_reading_lost(progress, loaded, output_path: str) -> None:
+    """A warning line for each thing of the input that the output will not hold (meshes merged, a GLB's material).
 
     Said at every job (a batch's kept input was read once: its notes stay with it).
     """
     for note in loaded.notes:
         progress.warn(note)
+    if loaded.materials is not None and extension(output_path) != ".glb":
+        from .glb_read import materials_left_out
+
+        has_uv = getattr(getattr(loaded.mesh, "visual", None), "uv", None) is not None
+        progress.warn(materials_left_out(loaded.materials, loaded.path, extension(output_path), has_uv))
 
 
 def run(args) -> int:

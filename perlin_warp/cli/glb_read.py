@@ -1,4 +1,4 @@
-"""What a GLB holds that trimesh's glTF reader does not hand on to the command: COLOR_0 beside a texture.
+"""What a GLB holds that trimesh's glTF reader does not hand on to the command: COLOR_0 beside a texture, materials.
 
 trimesh reads a primitive's COLOR_0 beside its TEXCOORD_0 into the texture
 visual's ``color`` attribute, and ``Scene.to_mesh`` (a GLB is read as a
@@ -27,6 +27,12 @@ import numpy as np
 # glTF's component types that COLOR_0 may have: numpy type, and the number 1.0 stands for.
 _COLOUR_TYPES = {5126: (np.dtype("<f4"), 1.0), 5121: (np.dtype("u1"), 255.0), 5123: (np.dtype("<u2"), 65535.0)}
 _WIDTHS = {"VEC3": 3, "VEC4": 4}
+# glTF 2.0's material defaults (a material that sets only these looks like none).
+_DEFAULTS = {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 1, "roughnessFactor": 1, "emissiveFactor": [0, 0, 0],
+             "alphaMode": "OPAQUE", "alphaCutoff": 0.5, "doubleSided": False, "extras": {}}
+# A material's texture slots, in words.
+_MAPS = (("baseColorTexture", "base colour"), ("metallicRoughnessTexture", "metallic-roughness"),
+         ("normalTexture", "normal"), ("occlusionTexture", "occlusion"), ("emissiveTexture", "emissive"))
 
 
 @dataclass(frozen=True)
@@ -36,11 +42,13 @@ class GlbFacts:
     ``colours``: (n, 3 or 4) float64 in 0..1, COLOR_0 as written, one row
     per vertex of the mesh trimesh read; None when absent or not read.
     ``problem``: why a COLOR_0 the file has was not read (a sentence's end),
-    else None.
+    else None. ``materials``: the materials its primitives use, in words to
+    follow "the" ("material ('skin': base colour and normal textures)"), else None.
     """
 
     colours: np.ndarray | None = None
     problem: str | None = None
+    materials: str | None = None
 
 
 class _Unreadable(ValueError):
@@ -48,7 +56,7 @@ class _Unreadable(ValueError):
 
 
 def glb_facts(path: str, n_vertices: int) -> GlbFacts:
-    """Read ``path``'s COLOR_0 (for a mesh of ``n_vertices``); empty facts for what cannot be read.
+    """Read ``path``'s COLOR_0 (for a mesh of ``n_vertices``) and what materials it uses; empty for what cannot be read.
 
     A file trimesh read but whose chunks cannot be parsed here gives empty
     facts (no colours, nothing said): trimesh's reading stands.
@@ -57,15 +65,16 @@ def glb_facts(path: str, n_vertices: int) -> GlbFacts:
         with open(path, "rb") as f:
             gltf, binary_at = _chunks(f)
             primitives = [p for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", [])]
+            materials = _materials_in_words(gltf, primitives)
             if not any("COLOR_0" in p.get("attributes", {}) for p in primitives):
-                return GlbFacts()
+                return GlbFacts(materials=materials)
             try:
                 colours = _colour_0(f, gltf, binary_at, primitives, n_vertices)
             except _Unreadable as exc:
-                return GlbFacts(problem=str(exc))
+                return GlbFacts(problem=str(exc), materials=materials)
     except (OSError, ValueError, KeyError, TypeError, IndexError, struct.error):
         return GlbFacts()
-    return GlbFacts(colours=colours)
+    return GlbFacts(colours=colours, materials=materials)
 
 
 def _chunks(f) -> tuple[dict, tuple[int, int] | None]:
@@ -125,3 +134,44 @@ def _accessor_rows(f, gltf: dict, binary_at, accessor: dict, dtype: np.dtype, wi
         raise _Unreadable("the file ends inside its data")
     return np.ndarray((count, width), dtype=dtype, buffer=data, strides=(stride, dtype.itemsize)).copy()
 
+
+def _materials_in_words(gltf: dict, primitives: list) -> str | None:
+    """The materials ``primitives`` use, to follow "the" ("material ('skin': base colour texture)"); None: none."""
+    materials = gltf.get("materials", [])
+    indices = {p.get("material") for p in primitives}
+    used = [materials[i] for i in sorted(i for i in indices if isinstance(i, int) and 0 <= i < len(materials))]
+    used = [m for m in used if isinstance(m, dict) and not _all_defaults(m)]
+    if not used:
+        return None
+    maps = [words for key, words in _MAPS
+            if any(key in m or key in m.get("pbrMetallicRoughness", {}) for m in used)]
+    textures = ""
+    if maps:
+        textures = (maps[0] if len(maps) == 1 else ", ".join(maps[:-1]) + " and " + maps[-1]) + \
+            (" textures" if len(maps) > 1 else " texture")
+    names = ", ".join(repr(m["name"]) for m in used if m.get("name"))
+    detail = ": ".join(part for part in (names, textures) if part)
+    noun = "material" if len(used) == 1 else f"{len(used)} materials"
+    return f"{noun} ({detail})" if detail else noun
+
+
+def _all_defaults(material: dict) -> bool:
+    """Whether a glTF material holds nothing but the specification's defaults (a name aside): nothing to lose."""
+    pbr = material.get("pbrMetallicRoughness", {})
+    rest = {k: v for k, v in material.items() if k not in ("name", "pbrMetallicRoughness")}
+    return all(_DEFAULTS.get(k, ()) == v for k, v in [*pbr.items(), *rest.items()])
+
+
+def materials_left_out(materials: str, path: str, output_ext: str, has_uv: bool) -> str:
+    """The warning for an output of ``output_ext`` (".obj", ...) that cannot hold the GLB ``path``'s ``materials``.
+
+    An OBJ could name a material library: trimesh's OBJ export writes one,
+    as ``material.mtl`` and ``material_0.png`` beside the OBJ whatever its
+    name (a second output in the folder overwrites the first's), and turns
+    the PBR material into Phong numbers it makes up (``Ks`` = the base
+    colour), dropping the other maps. That is not the file's material, so it
+    is said, not half-kept.
+    """
+    kept = " (its texture coordinates are kept)" if has_uv and output_ext in (".obj", ".ply") else ""
+    return (f"the {output_ext[1:].upper()} output leaves out the {materials} of {path!r}: only a GLB output holds "
+            f"glTF materials and textures{kept}")
