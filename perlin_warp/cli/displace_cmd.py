@@ -215,10 +215,15 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         else:
             loaded = load(input_path, faithful_obj=faithful)
     progress.enable_for(loaded.n_vertices)
+    say_what_reading_lost(progress, loaded, output_path)
     if extension(input_path) == extension(output_path) == ".ply" and (subdividing or s.crease_angle is not None):
         from .ply_carry import carry_ply_properties
 
         loaded = carry_ply_properties(loaded)  # the new vertices get the file's other numbers too, interpolated
+    if extension(output_path) == ".obj":
+        from .fine_colours import carry_fine_colours
+
+        loaded = carry_fine_colours(loaded)  # (trimesh's colours are bytes; an OBJ writes the file's numbers)
     diagonal = checked_diagonal(input_path, loaded.vertices)
     bad_uv = nonfinite_texture_coordinates(loaded) if extension(output_path) in (".obj", ".ply", ".glb") else 0
     if bad_uv:  # (STL and OFF outputs hold no texture coordinates)
@@ -305,6 +310,20 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     height_range = (float(heights.min()), float(heights.max())) if len(heights) else (0.0, 0.0)
     return FileResult(input_path, output_path, n_vertices, n_faces, height_range, settings_out, fit[0], fit[1],
                       time.perf_counter() - start)
+
+
+def say_what_reading_lost(progress, loaded, output_path: str) -> None:
+    """A warning line for each thing of the input that the output will not hold (meshes merged, a GLB's material).
+
+    Said at every job (a batch's kept input was read once: its notes stay with it).
+    """
+    for note in loaded.notes:
+        progress.warn(note)
+    if loaded.materials is not None and extension(output_path) != ".glb":
+        from .glb_read import materials_left_out
+
+        has_uv = getattr(getattr(loaded.mesh, "visual", None), "uv", None) is not None
+        progress.warn(materials_left_out(loaded.materials, loaded.path, extension(output_path), has_uv))
 
 
 def run(args) -> int:

@@ -28,6 +28,7 @@ import numpy as np
 
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
+from .ply_header import header_lines, relinked
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -123,6 +124,14 @@ class LoadedMesh:
     # A PLY's own numbers carried to a new topology as the mesh's attributes: ``(element, name)`` pairs
     # (:func:`perlin_warp.cli.ply_carry.carry_ply_properties`).
     carried: tuple = ()
+    # What reading the file merged or left out, in words: one warning line each, at every job.
+    notes: tuple = ()
+    # A GLB's vertex colours as written (n, 3|4) float64 in 0..1, one row per vertex (trimesh's are bytes).
+    colour_fractions: np.ndarray | None = None
+    # The materials a GLB's primitives use, in words (only a GLB output writes them), else None.
+    materials: str | None = None
+    # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
+    ply_header: tuple = ()
 
     @property
     def vertices(self) -> np.ndarray:
@@ -225,6 +234,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
 
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
+    merged = 1
     try:
         with warnings.catch_warnings(), _trimesh_logs_dropped():
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
@@ -237,7 +247,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
                 raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} "
                                "geometries: points or lines only)")
-            loaded = loaded.to_mesh()
+            merged = _meshes_in(loaded)
+            loaded = loaded.to_mesh()  # (each placed by its node's transform)
     except CliError:
         raise
     except Exception as exc:  # trimesh raises many kinds for malformed files
@@ -253,8 +264,50 @@ def _load_trimesh(path: str) -> LoadedMesh:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
+             "node's transform)"] if merged > 1 else []
+    facts = _glb_colours(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
-                      read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded))
+                      read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
+                      notes=tuple(notes), colour_fractions=None if facts is None else facts.colours,
+                      materials=None if facts is None else facts.materials,
+                      ply_header=header_lines(path) if kind == "PLY" else ())
+
+
+def _meshes_in(scene) -> int:
+    """How many meshes (with faces) ``scene`` places: one per node instance of a Trimesh geometry."""
+    import trimesh
+
+    return sum(1 for node in scene.graph.nodes_geometry
+               if isinstance(scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh))
+
+
+def _glb_colours(path: str, mesh, notes: list):
+    """A GLB's :class:`~perlin_warp.cli.glb_read.GlbFacts`; its COLOR_0 made ``mesh``'s colours where trimesh lost them.
+
+    trimesh loses them beside a texture (:mod:`perlin_warp.cli.glb_read`):
+    they become the ``color`` attribute its PLY reader files colours under
+    beside texture coordinates (:func:`vertex_colours`). A COLOR_0 lost
+    that cannot be read here adds a note.
+    """
+    from .glb_read import glb_facts
+
+    facts = glb_facts(path, len(mesh.vertices))
+    if vertex_colours(mesh) is not None:
+        return facts  # (trimesh kept them, as bytes)
+    if facts.problem is not None:
+        notes.append(f"the COLOR_0 vertex colours of {path!r} are left out: {facts.problem}")
+    elif facts.colours is not None:
+        mesh.vertex_attributes["color"] = _rgba(np.rint(facts.colours * 255.0))
+    return facts
+
+
+def _rgba(colours: np.ndarray) -> np.ndarray:
+    """(n, 3|4) uint8 colours as (n, 4) RGBA (opaque where there is no alpha)."""
+    colours = np.asarray(colours, dtype=np.uint8)
+    if colours.shape[1] == 3:
+        colours = np.column_stack([colours, np.full(len(colours), 255, dtype=np.uint8)])
+    return colours
 
 
 def _check_declared_rows(path: str, kind: str, loaded) -> None:
@@ -416,9 +469,9 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     """Per-vertex strength from the file: a vertex colour channel or a named vertex attribute, as float64 (n,).
 
     One value per vertex of ``loaded.mesh``. Colours stored as 0..255
-    integers are divided by 255 (OBJ ``v x y z r g b`` colours and a PLY's
-    float colours are 0..1 already, and are read as written, an OBJ's also
-    when it was split at UV seams for a topology change). Raises CliError
+    integers are divided by 255 (OBJ ``v x y z r g b`` colours, a PLY's
+    float colours and a GLB's COLOR_0 are read as written, in 0..1, an OBJ's
+    also when it was split at UV seams for a topology change). Raises CliError
     naming what the file has.
     """
     key = name.lower()
@@ -436,6 +489,9 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
     mesh = loaded.mesh
     if key in COLOUR_CHANNELS:
         exact = _float_ply_channel(loaded, key)
+        fractions = loaded.colour_fractions  # (a GLB's COLOR_0 as written)
+        if exact is None and fractions is not None and COLOUR_CHANNELS[key] < fractions.shape[1]:
+            exact = fractions[:, COLOUR_CHANNELS[key]]
         if exact is not None:
             return exact
         colours = vertex_colours(mesh)
@@ -564,7 +620,8 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
         data = off_bytes(mesh.vertices, mesh.faces)  # (trimesh's OFF rounds to 10 decimal places)
     elif extension(path) == ".ply":
-        data = _ply_bytes(loaded, mesh, header, _colour_bytes(v_extra))
+        folder = mtllib_folder or os.path.dirname(os.path.abspath(path))
+        data = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))
     elif extension(path) == ".glb":
         data = _glb_bytes(mesh, _colour_bytes(v_extra))
     else:
@@ -575,25 +632,32 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
 
 def _glb_bytes(mesh, colours: np.ndarray | None) -> bytes:
-    """``mesh`` as GLB, with ``colours`` (n, 3|4 uint8: an OBJ's) as its COLOR_0 beside a texture's UVs.
+    """``mesh`` as GLB, with its colours beside a texture's UVs written as the standard COLOR_0.
 
-    A trimesh holds one visual: an OBJ with both ``vt`` and colours reads as
-    a texture, and its colours reach trimesh's glTF writer only as the
-    texture visual's ``color`` vertex attribute (set for the export alone).
+    A trimesh holds one visual: colours beside texture coordinates reach
+    its glTF writer as the ``color`` attribute of the mesh (a PLY's, a
+    GLB's: :func:`vertex_colours`), which it writes as a custom ``_color``
+    attribute no viewer reads, or not at all (``colours`` (n, 3|4) uint8:
+    an OBJ's ``v`` numbers). It writes COLOR_0 (normalized unsigned bytes,
+    RGBA) from the texture visual's own ``color`` attribute: the colours are
+    set there for the export alone.
     """
     visual = mesh.visual
     attributes = getattr(visual, "vertex_attributes", None)  # (a trimesh DataStore)
+    if colours is None:
+        colours = vertex_colours(mesh)
     carried = (colours is not None and getattr(visual, "kind", None) == "texture" and attributes is not None
                and "color" not in attributes and len(colours) == len(mesh.vertices))
     if not carried:
         return mesh.export(file_type="glb")
-    if colours.shape[1] == 3:
-        colours = np.column_stack([colours, np.full(len(colours), 255, dtype=np.uint8)])
-    attributes["color"] = colours
+    own = mesh.vertex_attributes.pop("color", None)  # (not written twice, once as `_color`)
+    attributes["color"] = _rgba(colours)
     try:
         return mesh.export(file_type="glb")
     finally:
         del attributes["color"]
+        if own is not None:
+            mesh.vertex_attributes["color"] = own
 
 
 def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
@@ -604,8 +668,11 @@ def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
     return np.rint(v_extra * 255.0).astype(np.uint8) if _are_colours(v_extra) else None
 
 
-def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | None = None) -> bytes:
+def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np.ndarray | None = None) -> bytes:
     """``result`` as PLY: positions in the input's precision, a PLY input's properties kept with its topology.
+
+    A PLY input's own ``comment`` and ``obj_info`` lines are kept, before
+    ``header`` (a ``TextureFile`` named from ``folder``, the output's).
 
     The input's own vertex (and face) properties are carried, unchanged, when
     the result has the input's vertices and triangles (no subdivision, no
@@ -627,8 +694,10 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, colours: np.ndarray | No
                      and np.array_equal(np.asarray(result.faces), np.asarray(source_mesh.faces)))
     keep_vertices = same_topology and one_for_one
     keep_faces = keep_vertices and face_rows_match(source, np.asarray(source_mesh.faces))
+    kept = relinked(loaded.ply_header, os.path.dirname(os.path.abspath(loaded.path)), folder)
     written = result_ply(result, loaded.vertex_dtype, source=source, keep_vertices=keep_vertices,
-                         keep_faces=keep_faces, comments=[header], colours=colours, carried=loaded.carried)
+                         keep_faces=keep_faces, comments=[header], colours=colours, carried=loaded.carried,
+                         kept_header=kept)
     ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
     # Renamed here (the file's rows written as they are), or by the displacement itself, when the file's
     # own height was carried to a new topology as an attribute.

@@ -109,6 +109,8 @@ class PlyProperty:
     name: str
     values: np.ndarray | None
     count_type: np.dtype | None = None
+    # The declared type of its numbers, also where ``values`` is None (a list of varying length).
+    item_type: np.dtype | None = None
 
 
 @dataclass
@@ -165,7 +167,7 @@ def _read_property(name: str, spelled: str, data, size: int) -> PlyProperty:
     if values is not None and values.ndim == 0:
         values = values.reshape(1)  # (trimesh squeezes the one row of a 1-row ASCII element to a scalar)
     if values is None or values.dtype == object or len(values) != size:
-        return PlyProperty(name, None, count)
+        return PlyProperty(name, None, count, item)
     if as_list:
         values = values.reshape(size, -1)
     elif values.ndim != 1:
@@ -232,9 +234,13 @@ def split_at_seams(elements: list[PlyElement], vertices, faces) -> list[PlyEleme
     return out
 
 
-def ply_bytes(elements: list[PlyElement], comments=()) -> bytes:
-    """A binary little-endian PLY file of ``elements`` (every property's ``values`` set), with header ``comments``."""
-    header = ["ply", "format binary_little_endian 1.0"]
+def ply_bytes(elements: list[PlyElement], comments=(), kept=()) -> bytes:
+    """A binary little-endian PLY file of ``elements`` (every property's ``values`` set), with header ``comments``.
+
+    ``kept``: header lines written as they are, before the comments (an
+    input's own ``comment`` and ``obj_info`` lines).
+    """
+    header = ["ply", "format binary_little_endian 1.0", *kept]
     header += [f"comment {' '.join(str(c).split())}" for c in comments]
     blobs = []
     for element in elements:
@@ -258,7 +264,7 @@ def ply_bytes(elements: list[PlyElement], comments=()) -> bytes:
             rows[f"p{i}"] = prop.values.reshape(rows[f"p{i}"].shape)
         blobs.append(rows.tobytes())
     header.append("end_header\n")
-    return "\n".join(header).encode("utf-8") + b"".join(blobs)
+    return "\n".join(header).encode("utf-8", "surrogateescape") + b"".join(blobs)
 
 
 # --------------------------------------------------------------------------- a displaced mesh as PLY
@@ -274,7 +280,8 @@ class PlyResult:
 
 
 def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_vertices: bool = False,
-               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None, carried=()) -> PlyResult:
+               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None, carried=(),
+               kept_header=()) -> PlyResult:
     """A displaced ``trimesh.Trimesh`` as PLY bytes.
 
     Parameters
@@ -299,6 +306,9 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     carried : sequence of (element, name)
         The input's properties the result holds as its attributes (carried
         to a new topology: :mod:`perlin_warp.cli.ply_carry`), so not left out.
+    kept_header : sequence of str
+        Header lines written as they are, before ``comments`` (the input's
+        own: :mod:`perlin_warp.cli.ply_header`).
 
     Returns
     -------
@@ -323,7 +333,8 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
 
     vertices = _vertex_properties(result, positions_dtype, vertex_in if keep_vertices else None, attributes, dropped,
                                   colours)
-    faces = _face_properties(result, face_in if keep_faces else None, dropped)
+    indices = _index_property(result.faces, n, face_in)
+    faces = _face_properties(result, face_in if keep_faces else None, dropped, indices)
     elements = []
     for element in source if keep_vertices else ():
         if element.name == "vertex":
@@ -346,7 +357,7 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     elif not keep_faces and face_in is not None:
         dropped += [("face property", p.name) for p in face_in.properties
                     if p.name not in _covered(result, carried)["face"]]
-    data = ply_bytes(elements, comments)
+    data = ply_bytes(elements, comments, kept_header)
     return PlyResult(data, dropped, height_name if height_name != height else None)
 
 
@@ -402,6 +413,21 @@ def _without_trimesh_colour(attributes: dict, element_in) -> dict:
     return attributes
 
 
+def _colour_attribute(attributes: dict, n: int) -> tuple[dict, np.ndarray | None]:
+    """``attributes`` less a ``color`` of (n, 3|4) integers, and those colours (None when there is none).
+
+    The ``color`` trimesh's PLY reader (and the command's GLB reader) files
+    colours under beside texture coordinates, where the file's own ``red``,
+    ``green``, ``blue`` are not written: they are the colours, written as
+    ``red`` ... ``alpha`` (not as a list named ``color``).
+    """
+    values = attributes.get("color")
+    values = None if values is None else np.asarray(values)
+    if values is None or values.shape not in ((n, 3), (n, 4)) or values.dtype.kind not in "iu":
+        return attributes, None
+    return {k: v for k, v in attributes.items() if k != "color"}, values.astype(np.uint8)
+
+
 def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, colours=None) -> list[PlyProperty]:
     attributes = _without_trimesh_colour(attributes, vertex_in)
     positions = np.asarray(result.vertices)
@@ -411,6 +437,8 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, 
     own += [PlyProperty(name, np.ascontiguousarray(normals[:, j], dtype=np.float32)) for j, name in enumerate(NORMAL)]
     if getattr(result.visual, "kind", None) == "vertex":
         colours = np.asarray(result.visual.vertex_colors, dtype=np.uint8)
+    elif colours is None:
+        attributes, colours = _colour_attribute(attributes, len(positions))
     if colours is not None:
         own += [PlyProperty(name, np.ascontiguousarray(colours[:, j])) for j, name in enumerate(COLOUR[:colours.shape[1]])]
     uv = _uv(result)
@@ -447,9 +475,26 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, 
     return out
 
 
-def _face_properties(result, face_in, dropped) -> list[PlyProperty]:
+def _index_property(faces, n: int, face_in: PlyElement | None) -> PlyProperty:
+    """The triangles ``faces`` of ``n`` vertices as a face list, named and typed as the input's own.
+
+    ``list uchar int vertex_indices`` (trimesh's) without one; an index type
+    too small for ``n`` vertices (a subdivision's) is widened to 4 bytes of
+    its signedness.
+    """
+    name, count, item = "vertex_indices", np.dtype("u1"), np.dtype("<i4")
+    indices = next((face_in.get(k) for k in FACE_INDICES if face_in is not None and face_in.get(k) is not None), None)
+    if indices is not None:
+        declared = indices.values.dtype if indices.values is not None else indices.item_type
+        if declared is not None and declared.kind in "iu" and getattr(indices.count_type, "kind", "") in "iu":
+            name, count = indices.name, indices.count_type
+            item = declared if np.iinfo(declared).max >= n - 1 else np.dtype("<u4" if declared.kind == "u" else "<i4")
+    return PlyProperty(name, np.ascontiguousarray(faces, dtype=item.newbyteorder("<")), count)
+
+
+def _face_properties(result, face_in, dropped, indices: PlyProperty) -> list[PlyProperty]:
     faces = np.asarray(result.faces)
-    own = [PlyProperty("vertex_indices", np.ascontiguousarray(faces, dtype=np.int32), np.dtype("u1"))]
+    own = [indices]
     if getattr(result.visual, "kind", None) == "face":
         colours = np.asarray(result.visual.face_colors, dtype=np.uint8)
         own += [PlyProperty(name, colours[:, j]) for j, name in enumerate(COLOUR)]
