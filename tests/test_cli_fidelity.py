@@ -368,3 +368,30 @@ def test_a_ply_outputs_texture_file_names_the_same_image_from_its_own_folder(tmp
     assert "comment TextureFile scans/skin.png" in ply_header_lines(out)
     image = trimesh.load(out, process=False).visual.material.image  # found from the output's folder
     assert image is not None and image.size == (3, 5)
+
+
+@pytest.mark.parametrize("topology", [["--subdivide", "1"], ["--crease-angle", "20"]])
+def test_float_ply_colours_reach_a_ply_with_a_new_topology_as_floats(tmp_path, topology):
+    # trimesh's visual holds them as bytes: a new topology wrote them as uchar, with an alpha the file lacked.
+    v, f = icosphere(1)
+    red = ((v[:, 2] + 1) / 2).astype(np.float32)
+    green = ((v[:, 0] + 1) / 2).astype(np.float32)
+    blue = np.full(len(v), 0.123456, np.float32)
+    src = binary_ply(tmp_path / "floats.ply", v, f, vertex=[("red", "float", red), ("green", "float", green),
+                                                            ("blue", "float", blue)])
+    out = tmp_path / "out.ply"
+    assert run("displace", src, out, "--amplitude", "0", *topology, *FAST) == 0
+    header = ply_header_lines(out)
+    assert {"property float red", "property float green", "property float blue"} <= set(header)
+    assert not any(line.endswith((" red", " green", " blue", " alpha")) and "float" not in line for line in header)
+    raw = trimesh.load(out, process=False).metadata["_ply_raw"]["vertex"]["data"]
+    positions = np.column_stack([raw["x"], raw["y"], raw["z"]]).astype(np.float64)
+    assert len(positions) > len(v)
+    # the input's vertices keep their colours exactly; new ones are linear in the position, as red and green are
+    at = [np.flatnonzero((positions == p).all(axis=1))[0] for p in v.astype(np.float32).astype(np.float64)]
+    np.testing.assert_array_equal(raw["red"][at], red)
+    np.testing.assert_array_equal(raw["green"][at], green)
+    np.testing.assert_allclose(raw["blue"], 0.123456, rtol=0, atol=1e-7)
+    if topology[0] == "--subdivide":  # (midpoints: the mean of the edge's ends, in position and in colour)
+        np.testing.assert_allclose(raw["red"], (positions[:, 2] + 1) / 2, rtol=0, atol=1e-6)
+        np.testing.assert_allclose(raw["green"], (positions[:, 0] + 1) / 2, rtol=0, atol=1e-6)

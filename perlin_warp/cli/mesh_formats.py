@@ -435,7 +435,9 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, 
     own = [PlyProperty(name, np.ascontiguousarray(positions[:, j], dtype=positions_dtype))
            for j, name in enumerate(POSITION)]
     own += [PlyProperty(name, np.ascontiguousarray(normals[:, j], dtype=np.float32)) for j, name in enumerate(NORMAL)]
-    if getattr(result.visual, "kind", None) == "vertex":
+    if any(name in attributes for name in COLOUR):
+        pass  # the file's own (float) colours, carried to a new topology as numbers: they are written instead
+    elif getattr(result.visual, "kind", None) == "vertex":
         colours = np.asarray(result.visual.vertex_colors, dtype=np.uint8)
     elif colours is None:
         attributes, colours = _colour_attribute(attributes, len(positions))
@@ -495,10 +497,11 @@ def _index_property(faces, n: int, face_in: PlyElement | None) -> PlyProperty:
 def _face_properties(result, face_in, dropped, indices: PlyProperty) -> list[PlyProperty]:
     faces = np.asarray(result.faces)
     own = [indices]
-    if getattr(result.visual, "kind", None) == "face":
+    attributes = _without_trimesh_colour({str(k): v for k, v in result.face_attributes.items()}, face_in)
+    # (a file's float colours, carried as numbers to a new topology, are written instead of the visual's bytes)
+    if getattr(result.visual, "kind", None) == "face" and not any(name in attributes for name in COLOUR):
         colours = np.asarray(result.visual.face_colors, dtype=np.uint8)
         own += [PlyProperty(name, colours[:, j]) for j, name in enumerate(COLOUR)]
-    attributes = _without_trimesh_colour({str(k): v for k, v in result.face_attributes.items()}, face_in)
     own += _attribute_properties(attributes, len(faces), "face", dropped)
     if face_in is None:
         return own

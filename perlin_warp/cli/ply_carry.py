@@ -49,9 +49,9 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
         return loaded
     by_name = {e.name: e for e in source}
     faces = np.asarray(mesh.faces)
-    wanted = [("vertex", mesh.vertex_attributes, len(mesh.vertices), _own(mesh, "vertex"))]
+    wanted = [("vertex", mesh.vertex_attributes, len(mesh.vertices), _own(mesh, "vertex", by_name.get("vertex")))]
     if face_rows_match(source, faces):
-        wanted.append(("face", mesh.face_attributes, len(faces), _own(mesh, "face")))
+        wanted.append(("face", mesh.face_attributes, len(faces), _own(mesh, "face", by_name.get("face"))))
     found = {"vertex": {}, "face": {}}
     for element, attributes, rows, own in wanted:
         for prop in by_name[element].properties if element in by_name else ():
@@ -67,15 +67,26 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
     return dataclasses.replace(loaded, mesh=twin, carried=carried)
 
 
-def _own(mesh, element: str) -> set:
-    """The ``element``'s property names the result's own data stands for.
+def _own(mesh, element: str, element_in) -> set:
+    """The ``element``'s property names the result's own data stands for (``element_in``: the file's element).
 
     Its colours only where trimesh's visual holds them (``kind`` vertex or
-    face): trimesh keeps one kind, so a file's face colours beside vertex
-    colours (or colours beside texture coordinates) are carried as numbers.
+    face) as the file wrote them: trimesh keeps one kind, so a file's face
+    colours beside vertex colours (or colours beside texture coordinates)
+    are carried as numbers, and so are float colours (trimesh's visual holds
+    them as 0..255 bytes: a subdivided PLY wrote them as uchar, an alpha
+    added).
     """
     own = _VERTEX_OWN if element == "vertex" else _FACE_OWN
-    return own | set(COLOUR) if getattr(mesh.visual, "kind", None) == element else own
+    if getattr(mesh.visual, "kind", None) != element or float_colours(element_in):
+        return own
+    return own | set(COLOUR)
+
+
+def float_colours(element_in) -> bool:
+    """Whether the file's element ``element_in`` (a PlyElement or None) holds a colour channel as floats."""
+    channels = [element_in.get(name) for name in COLOUR] if element_in is not None else []
+    return any(c is not None and c.values is not None and c.values.dtype.kind == "f" for c in channels)
 
 
 def attribute_twin(mesh):
