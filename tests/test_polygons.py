@@ -6,6 +6,8 @@ coverage with an even-odd point-in-polygon test.
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 import perlin_warp as pw
 from perlin_warp.polygons import EAR_CLIP_CORNERS, corner_slots, triangulate
@@ -137,3 +139,34 @@ def test_a_u_shaped_ngon_is_displaced_up(device, first):
     polygon = (np.arange(8) + first) % 8
     result = pw.displace((YOU, polygon[None, :]), pw.Noise(frequency=1.0, seed=1), amplitude=0.05, device=device)
     assert (result.normals[:, 2] > 0.99).all()
+
+
+# Random simple polygons: corners at random radii around a centre, in angle order with gaps under half a turn
+# (star-shaped from the centre, mostly not from any corner), moved into a random plane; judged in their own plane.
+@settings(max_examples=200, deadline=None, derandomize=True, database=None)
+@given(st.integers(4, 40), st.integers(0, 2**32 - 1))
+def test_random_simple_polygons_are_tiled_by_triangles_facing_their_normal(k, seed):
+    rng = np.random.default_rng(seed)
+    angles = np.sort(rng.uniform(0, 2 * np.pi, k))
+    if np.diff(np.r_[angles, angles[0] + 2 * np.pi]).max() > 0.95 * np.pi:  # (the centre outside: not simple)
+        angles = np.linspace(0, 2 * np.pi, k, endpoint=False) + rng.uniform(0, 1.5 / k, k)
+    radii = rng.uniform(0.2, 1.0, k)
+    flat = np.column_stack([radii * np.cos(angles), radii * np.sin(angles), np.zeros(k)])
+    orthogonal, _ = np.linalg.qr(rng.normal(size=(3, 3)))  # (a rotation or a reflection: either keeps the tiling)
+    points = flat @ orthogonal.T + rng.uniform(-5, 5, 3)
+    triangles, face = triangulate(np.array([0, k]), np.arange(k), points)
+    assert len(triangles) == k - 2 and (face == 0).all()
+    areas = signed_areas_z(flat, triangles)
+    assert (areas > -1e-6).all(), areas.min()
+    assert np.isclose(areas.sum(), polygon_area_z(flat), rtol=1e-5)
+    assert inside_polygon(flat, flat[triangles].mean(axis=1)[areas > 1e-6]).all()
+
+
+@settings(max_examples=100, deadline=None, derandomize=True, database=None)
+@given(st.lists(st.integers(0, 9), min_size=3, max_size=30), st.integers(0, 2**32 - 1))
+def test_any_corner_sequence_gets_its_triangles(corners, seed):
+    # Repeated corners, self-intersections, collinear and coincident points: k - 2 triangles of its own corners.
+    points = np.round(np.random.default_rng(seed).uniform(-1, 1, (10, 3)), 1) * [1, 1, 0]
+    k = len(corners)
+    triangles, face = triangulate(np.array([0, k]), np.array(corners), points)
+    assert len(triangles) == k - 2 and set(triangles.ravel()) <= set(corners)
