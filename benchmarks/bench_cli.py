@@ -1,11 +1,12 @@
 """The whole ``perlin-warp displace`` process against a Python script that reads and writes the same OBJ with VTK.
 
-    python benchmarks/bench_cli.py [--subdivisions 8] [--repeat 3] [--layouts vvtvn,vf] [--keep DIR] [--out-folder DIR]
+    python benchmarks/bench_cli.py [--subdivisions 8] [--repeat 3] [--layouts vvtvn,vf,quads] [--keep DIR] [--out-folder DIR]
 
 Meshes: ``trimesh.creation.icosphere(subdivisions)`` (8: 655,362 vertices) as
 OBJ in two layouts: ``vvtvn``, what bench_obj_io.py writes (``%.8f`` v, vt,
 vn; ``f v/vt/vn``; 148 MB), and ``vf`` (``%.9g`` v and ``f v v v`` only;
-about 69 MB, the file issue 14 first measured). Every command runs as its own
+about 69 MB, the file issue 14 first measured); and ``quads`` (a torus of quads
+with about as many vertices, ``v`` and ``f v v v v``). Every command runs as its own
 process, so start-up and imports count for all and each peak RSS (the
 process's, read by ``os.wait4``) is that command's alone:
 
@@ -53,6 +54,22 @@ def make_vf(path: str, subdivisions: int) -> None:
                 out.write((fmt * len(part)) % tuple(part.ravel().tolist()))
 
 
+def make_quads(path: str, subdivisions: int) -> None:
+    """A torus of quads with about the icosphere's vertex count (``v %.9g``, ``f v v v v``)."""
+    n = int(round(np.sqrt(10 * 4**subdivisions + 2)))
+    u, w = np.meshgrid(np.linspace(0, 2 * np.pi, n, endpoint=False), np.linspace(0, 2 * np.pi, n, endpoint=False),
+                       indexing="ij")
+    v = np.stack([(3 + np.cos(w)) * np.cos(u), (3 + np.cos(w)) * np.sin(u), np.sin(w)], -1).reshape(-1, 3)
+    i, j = np.meshgrid(np.arange(n), np.arange(n), indexing="ij")
+    f = np.stack([i * n + j, ((i + 1) % n) * n + j, ((i + 1) % n) * n + (j + 1) % n, i * n + (j + 1) % n],
+                 -1).reshape(-1, 4) + 1
+    with open(path, "w") as out:
+        for fmt, rows in (("v %.9g %.9g %.9g\n", v), ("f %d %d %d %d\n", f)):
+            for lo in range(0, len(rows), 65536):
+                part = rows[lo:lo + 65536]
+                out.write((fmt * len(part)) % tuple(part.ravel().tolist()))
+
+
 # As an installed command runs: Python keeps compiled bytecode (pip writes it at install). A
 # PYTHONDONTWRITEBYTECODE=1 from the caller's shell would recompile this checkout's ~45 modules on
 # every run (60 ms measured) while VTK's site-packages bytecode is cached.
@@ -76,7 +93,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--subdivisions", type=int, default=8)
     parser.add_argument("--repeat", type=int, default=3)
-    parser.add_argument("--layouts", default="vvtvn,vf", help="comma-separated: vvtvn, vf")
+    parser.add_argument("--layouts", default="vvtvn,vf", help="comma-separated: vvtvn, vf, quads")
     parser.add_argument("--keep", help="folder for the meshes (default: a temporary one)")
     parser.add_argument("--out-folder", help="where every command writes its output (default: the meshes' folder); "
                         "/dev/shm keeps the disk's dirty-page throttling out of the times")
@@ -93,7 +110,7 @@ def main(argv=None):
     for layout in args.layouts.split(","):
         src = os.path.join(folder, f"sphere{args.subdivisions}_{layout}.obj")
         if not os.path.exists(src):
-            (make_mesh_file if layout == "vvtvn" else make_vf)(src, args.subdivisions)
+            {"vvtvn": make_mesh_file, "vf": make_vf, "quads": make_quads}[layout](src, args.subdivisions)
         out = os.path.join(args.out_folder or folder, "out.obj")
         ours = [py, "-m", "perlin_warp", "displace", src, out, "--device", "cpu", "-q", "--force"]
         rows = [
