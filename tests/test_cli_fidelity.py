@@ -395,3 +395,35 @@ def test_float_ply_colours_reach_a_ply_with_a_new_topology_as_floats(tmp_path, t
     if topology[0] == "--subdivide":  # (midpoints: the mean of the edge's ends, in position and in colour)
         np.testing.assert_allclose(raw["red"], (positions[:, 2] + 1) / 2, rtol=0, atol=1e-6)
         np.testing.assert_allclose(raw["green"], (positions[:, 0] + 1) / 2, rtol=0, atol=1e-6)
+
+
+def obj_vt_rows(path):
+    return np.array([line.split()[1:3] for line in open(path) if line.startswith("vt ")], dtype=np.float64)
+
+
+@pytest.mark.parametrize("coloured", [False, True])
+def test_texcoord_0_without_a_material_reaches_obj_ply_and_glb_outputs(tmp_path, coloured):
+    # trimesh reads TEXCOORD_0 only for a primitive with a material: without one they were lost (no vt).
+    v, f = icosphere(1)
+    uv = np.column_stack([(v[:, 0] + 1) / 2, (v[:, 1] + 1) / 4]).astype(np.float32)  # (glTF: origin top left)
+    attributes = {"TEXCOORD_0": (uv, FLOAT, False)}
+    if coloured:
+        stored, meant = sphere_colours(v, FLOAT, 3)
+        attributes["COLOR_0"] = (stored, FLOAT, False)
+    src = glb_file(tmp_path / "uv.glb", [(v, f, attributes)])
+    flipped = np.column_stack([uv[:, 0], 1.0 - uv[:, 1].astype(np.float64)])  # (OBJ and PLY: origin bottom left)
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    vt = obj_vt_rows(tmp_path / "out.obj")
+    corners = [line.split()[1:] for line in open(tmp_path / "out.obj") if line.startswith("f ")]
+    v_of = np.array([[int(c.split("/")[0]) - 1 for c in row] for row in corners])
+    vt_of = np.array([[int(c.split("/")[1]) - 1 for c in row] for row in corners])
+    np.testing.assert_allclose(vt[vt_of.ravel()], flipped[v_of.ravel()], rtol=0, atol=1e-7)
+    if coloured:
+        np.testing.assert_allclose(obj_v_rows(tmp_path / "out.obj")[:, 3:6], meant, rtol=0, atol=1e-7)
+    assert run("displace", src, tmp_path / "out.ply", "--bump", *FAST) == 0
+    rows = trimesh.load(tmp_path / "out.ply", process=False).metadata["_ply_raw"]["vertex"]["data"]
+    np.testing.assert_allclose(np.column_stack([rows["s"], rows["t"]]), flipped, rtol=0, atol=1e-7)
+    assert run("displace", src, tmp_path / "out.glb", "--bump", *FAST) == 0
+    values, _ = glb_primitive(tmp_path / "out.glb")
+    np.testing.assert_allclose(values["TEXCOORD_0"], uv, rtol=0, atol=1e-7)
+    assert ("COLOR_0" in values) == coloured

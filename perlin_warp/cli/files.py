@@ -266,7 +266,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
              "node's transform)"] if merged > 1 else []
-    facts = _glb_colours(path, loaded, notes) if kind == "GLB" else None
+    facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
                       notes=tuple(notes), colour_fractions=None if facts is None else facts.colours,
@@ -282,17 +282,28 @@ def _meshes_in(scene) -> int:
                if isinstance(scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh))
 
 
-def _glb_colours(path: str, mesh, notes: list):
-    """A GLB's :class:`~perlin_warp.cli.glb_read.GlbFacts`; its COLOR_0 made ``mesh``'s colours where trimesh lost them.
+def _glb_extras(path: str, mesh, notes: list):
+    """A GLB's :class:`~perlin_warp.cli.glb_read.GlbFacts`, and on ``mesh`` what trimesh lost of them.
 
-    trimesh loses them beside a texture (:mod:`perlin_warp.cli.glb_read`):
-    they become the ``color`` attribute its PLY reader files colours under
-    beside texture coordinates (:func:`vertex_colours`). A COLOR_0 lost
-    that cannot be read here adds a note.
+    trimesh loses COLOR_0 beside a texture and TEXCOORD_0 without a material
+    (:mod:`perlin_warp.cli.glb_read`). The texture coordinates become the
+    mesh's texture visual; colours beside them the ``color`` attribute its
+    PLY reader files colours under beside texture coordinates
+    (:func:`vertex_colours`; a colour visual the texture replaces moves
+    there too). Each that cannot be read here adds a note.
     """
+    import trimesh
+
     from .glb_read import glb_facts
 
     facts = glb_facts(path, len(mesh.vertices))
+    if facts.texcoord_problem is not None:
+        notes.append(f"the TEXCOORD_0 texture coordinates of {path!r} are left out: {facts.texcoord_problem}")
+    elif facts.texcoords is not None and getattr(mesh.visual, "uv", None) is None:
+        colours = vertex_colours(mesh)
+        mesh.visual = trimesh.visual.TextureVisuals(uv=facts.texcoords)
+        if colours is not None:
+            mesh.vertex_attributes["color"] = _rgba(colours)
     if vertex_colours(mesh) is not None:
         return facts  # (trimesh kept them, as bytes)
     if facts.problem is not None:

@@ -1,19 +1,24 @@
-"""What a GLB holds that trimesh's glTF reader does not hand on to the command: COLOR_0 beside a texture, materials.
+"""What a GLB holds that trimesh's glTF reader does not hand on to the command: COLOR_0 beside a texture,
+TEXCOORD_0 without a material, materials.
 
 trimesh reads a primitive's COLOR_0 beside its TEXCOORD_0 into the texture
 visual's ``color`` attribute, and ``Scene.to_mesh`` (a GLB is read as a
 scene, and merged into one mesh) leaves that out: the colours were lost
-without a word. Where it keeps them (no texture) it keeps them as bytes. This
-module reads COLOR_0 from the file itself: the JSON chunk's accessor, its
+without a word. Where it keeps them (no texture) it keeps them as bytes.
+It reads TEXCOORD_0 only for a primitive with a material: without one the
+texture coordinates were lost too (an OBJ output had no ``vt``). This
+module reads both from the file itself: the JSON chunk's accessor, its
 bufferView, and the bytes it names in the binary chunk, as glTF 2.0 defines
 them (float, or unsigned byte / unsigned short with ``normalized: true``;
-VEC3 or VEC4; values in 0..1).
+COLOR_0 VEC3 or VEC4 with values in 0..1, TEXCOORD_0 VEC2, its V turned
+as trimesh turns it: ``v = 1 - v``, the origin at the lower left).
 
-The colours are only read where they are trimesh's vertices one for one: a
-file of one mesh primitive, placed by one node, whose COLOR_0 has a row for
+They are only read where they are trimesh's vertices one for one: a
+file of one mesh primitive, placed by one node, whose attribute has a row for
 each of them (trimesh keeps a primitive's vertices as they are, in order,
 when it reads without processing). Otherwise :attr:`GlbFacts.problem` says
-why they were left out, for the command's warning.
+why the colours were left out, for the command's warning (and
+:attr:`GlbFacts.texcoord_problem` why the texture coordinates were).
 """
 
 from __future__ import annotations
@@ -24,9 +29,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# glTF's component types that COLOR_0 may have: numpy type, and the number 1.0 stands for.
+# glTF's component types that COLOR_0 and TEXCOORD_0 may have: numpy type, and the number 1.0 stands for.
 _COLOUR_TYPES = {5126: (np.dtype("<f4"), 1.0), 5121: (np.dtype("u1"), 255.0), 5123: (np.dtype("<u2"), 65535.0)}
-_WIDTHS = {"VEC3": 3, "VEC4": 4}
+# Their accessor types: how many numbers a row.
+_WIDTHS = {"COLOR_0": {"VEC3": 3, "VEC4": 4}, "TEXCOORD_0": {"VEC2": 2}}
 # glTF 2.0's material defaults (a material that sets only these looks like none).
 _DEFAULTS = {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 1, "roughnessFactor": 1, "emissiveFactor": [0, 0, 0],
              "alphaMode": "OPAQUE", "alphaCutoff": 0.5, "doubleSided": False, "extras": {}}
@@ -44,11 +50,16 @@ class GlbFacts:
     ``problem``: why a COLOR_0 the file has was not read (a sentence's end),
     else None. ``materials``: the materials its primitives use, in words to
     follow "the" ("material ('skin': base colour and normal textures)"), else None.
+    ``texcoords``: (n, 2) float64, TEXCOORD_0 with ``v`` turned to ``1 - v``
+    (trimesh's convention), only for a primitive without a material (trimesh
+    reads it otherwise); ``texcoord_problem`` as ``problem``.
     """
 
     colours: np.ndarray | None = None
     problem: str | None = None
     materials: str | None = None
+    texcoords: np.ndarray | None = None
+    texcoord_problem: str | None = None
 
 
 class _Unreadable(ValueError):
@@ -56,25 +67,29 @@ class _Unreadable(ValueError):
 
 
 def glb_facts(path: str, n_vertices: int) -> GlbFacts:
-    """Read ``path``'s COLOR_0 (for a mesh of ``n_vertices``) and what materials it uses; empty for what cannot be read.
+    """Read ``path``'s COLOR_0 and TEXCOORD_0 (for a mesh of ``n_vertices``) and what materials it uses.
 
-    A file trimesh read but whose chunks cannot be parsed here gives empty
-    facts (no colours, nothing said): trimesh's reading stands.
+    Empty for what cannot be read: a file trimesh read but whose chunks
+    cannot be parsed here gives empty facts (nothing said): trimesh's
+    reading stands.
     """
     try:
         with open(path, "rb") as f:
             gltf, binary_at = _chunks(f)
             primitives = [p for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", [])]
-            materials = _materials_in_words(gltf, primitives)
-            if not any("COLOR_0" in p.get("attributes", {}) for p in primitives):
-                return GlbFacts(materials=materials)
-            try:
-                colours = _colour_0(f, gltf, binary_at, primitives, n_vertices)
-            except _Unreadable as exc:
-                return GlbFacts(problem=str(exc), materials=materials)
+            facts = {"materials": _materials_in_words(gltf, primitives)}
+            wanted = [("COLOR_0", "colours", "problem")]
+            if not any("material" in p for p in primitives):
+                wanted.append(("TEXCOORD_0", "texcoords", "texcoord_problem"))
+            for name, values, problem in wanted:
+                if any(name in p.get("attributes", {}) for p in primitives):
+                    try:
+                        facts[values] = _attribute_rows(f, gltf, binary_at, primitives, n_vertices, name)
+                    except _Unreadable as exc:
+                        facts[problem] = str(exc)
     except (OSError, ValueError, KeyError, TypeError, IndexError, struct.error):
         return GlbFacts()
-    return GlbFacts(colours=colours, materials=materials)
+    return GlbFacts(**facts)
 
 
 def _chunks(f) -> tuple[dict, tuple[int, int] | None]:
@@ -93,27 +108,34 @@ def _chunks(f) -> tuple[dict, tuple[int, int] | None]:
     return gltf, ((f.tell(), length) if kind == b"BIN\0" else None)
 
 
-def _colour_0(f, gltf: dict, binary_at, primitives: list, n_vertices: int) -> np.ndarray:
-    """The one primitive's COLOR_0 as (n, 3|4) float64 in 0..1; _Unreadable saying why it cannot be."""
+def _attribute_rows(f, gltf: dict, binary_at, primitives: list, n_vertices: int, name: str) -> np.ndarray:
+    """The one primitive's ``name`` (COLOR_0, TEXCOORD_0) as (n, width) float64; _Unreadable saying why it cannot be.
+
+    COLOR_0 in 0..1; TEXCOORD_0 finite, its ``v`` turned to ``1 - v``.
+    """
     placed = sum(1 for node in gltf.get("nodes", []) if "mesh" in node)
     if len(primitives) != 1 or placed > 1:
         raise _Unreadable("they are read only from a file of one mesh primitive placed once (this one: "
                           f"{len(primitives)} primitives, {placed} nodes placing meshes)")
-    accessor = gltf["accessors"][primitives[0]["attributes"]["COLOR_0"]]
+    accessor = gltf["accessors"][primitives[0]["attributes"][name]]
     if accessor.get("count") != n_vertices:
         raise _Unreadable(f"its {accessor.get('count')} rows do not match the {n_vertices} vertices read")
-    kind, width = accessor.get("componentType"), _WIDTHS.get(accessor.get("type"))
+    kind, width = accessor.get("componentType"), _WIDTHS[name].get(accessor.get("type"))
     if kind not in _COLOUR_TYPES or width is None or (kind != 5126 and not accessor.get("normalized")):
-        raise _Unreadable("COLOR_0 must be float, or normalized unsigned byte or short, VEC3 or VEC4 (this one is "
-                          f"component type {kind}, {accessor.get('type')}, "
+        raise _Unreadable(f"{name} must be float, or normalized unsigned byte or short, "
+                          f"{' or '.join(_WIDTHS[name])} (this one is component type {kind}, {accessor.get('type')}, "
                           f"normalized {accessor.get('normalized', False)})")
     if "sparse" in accessor or "bufferView" not in accessor:
         raise _Unreadable("its accessor has no plain buffer view (sparse, or compressed by an extension)")
     values = _accessor_rows(f, gltf, binary_at, accessor, _COLOUR_TYPES[kind][0], width)
-    colours = values.astype(np.float64) / _COLOUR_TYPES[kind][1]
-    if not (np.isfinite(colours).all() and (colours >= 0).all() and (colours <= 1).all()):
+    values = values.astype(np.float64) / _COLOUR_TYPES[kind][1]
+    if not np.isfinite(values).all():
+        raise _Unreadable("some of its values are not finite")
+    if name == "COLOR_0" and not ((values >= 0).all() and (values <= 1).all()):
         raise _Unreadable("some of its values are not in 0..1")
-    return colours
+    if name == "TEXCOORD_0":
+        values[:, 1] = 1.0 - values[:, 1]
+    return values
 
 
 def _accessor_rows(f, gltf: dict, binary_at, accessor: dict, dtype: np.dtype, width: int) -> np.ndarray:
