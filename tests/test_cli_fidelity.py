@@ -427,3 +427,18 @@ def test_texcoord_0_without_a_material_reaches_obj_ply_and_glb_outputs(tmp_path,
     values, _ = glb_primitive(tmp_path / "out.glb")
     np.testing.assert_allclose(values["TEXCOORD_0"], uv, rtol=0, atol=1e-7)
     assert ("COLOR_0" in values) == coloured
+
+
+@pytest.mark.parametrize("names", [("s", "t"), ("u", "v"), ("texture_u", "texture_v")])
+def test_float_ply_texture_coordinates_stay_float_through_a_new_topology(tmp_path, names):
+    # They were written as double after a subdivision (trimesh's visual holds them in float64).
+    v, f = icosphere(1)
+    s_, t_ = ((v[:, 0] + 1) / 2).astype(np.float32), ((v[:, 1] + 1) / 2).astype(np.float32)
+    src = binary_ply(tmp_path / "uv.ply", v, f, vertex=[(names[0], "float", s_), (names[1], "float", t_)])
+    out = tmp_path / "out.ply"
+    assert run("displace", src, out, "--subdivide", "1", "--amplitude", "0", *FAST) == 0
+    header = ply_header_lines(out)
+    assert "property float s" in header and "property float t" in header
+    raw = trimesh.load(out, process=False).metadata["_ply_raw"]["vertex"]["data"]
+    np.testing.assert_array_equal(raw["s"][:len(v)], s_)  # (subdivision keeps the input's vertices first)
+    np.testing.assert_allclose(raw["s"], (raw["x"].astype(np.float64) + 1) / 2, rtol=0, atol=1e-6)

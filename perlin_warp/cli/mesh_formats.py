@@ -332,7 +332,7 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
         attributes = {height_name if k == height else k: v for k, v in attributes.items()}
 
     vertices = _vertex_properties(result, positions_dtype, vertex_in if keep_vertices else None, attributes, dropped,
-                                  colours)
+                                  colours, _uv_dtype(vertex_in))
     indices = _index_property(result.faces, n, face_in)
     faces = _face_properties(result, face_in if keep_faces else None, dropped, indices)
     elements = []
@@ -428,7 +428,15 @@ def _colour_attribute(attributes: dict, n: int) -> tuple[dict, np.ndarray | None
     return {k: v for k, v in attributes.items() if k != "color"}, values.astype(np.uint8)
 
 
-def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, colours=None) -> list[PlyProperty]:
+def _uv_dtype(vertex_in) -> np.dtype:
+    """The float type of the input's texture coordinates (float64 without them: an OBJ's ``vt`` are text)."""
+    props = [vertex_in.get(name) for name in UV_NAMES] if vertex_in is not None else []
+    kinds = {p.values.dtype for p in props if p is not None and p.values is not None and p.values.dtype.kind == "f"}
+    return kinds.pop() if len(kinds) == 1 else np.dtype(np.float64)
+
+
+def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, colours=None,
+                       uv_dtype=np.dtype(np.float64)) -> list[PlyProperty]:
     attributes = _without_trimesh_colour(attributes, vertex_in)
     positions = np.asarray(result.vertices)
     normals = np.asarray(result.vertex_normals)
@@ -445,7 +453,7 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, 
         own += [PlyProperty(name, np.ascontiguousarray(colours[:, j])) for j, name in enumerate(COLOUR[:colours.shape[1]])]
     uv = _uv(result)
     if uv is not None:
-        own += [PlyProperty("s", np.asarray(uv[:, 0])), PlyProperty("t", np.asarray(uv[:, 1]))]
+        own += [PlyProperty(name, np.asarray(uv[:, j], dtype=uv_dtype)) for j, name in enumerate(("s", "t"))]
     own += _attribute_properties(attributes, len(positions), "vertex", dropped)
     if vertex_in is None:
         return own
