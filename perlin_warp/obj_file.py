@@ -188,6 +188,18 @@ class ObjFile:
         """Per face corner, a corner ``3 t + slot`` of :meth:`triangles` that holds it (shape (c,) int64)."""
         return corner_slots(self.face_offsets, self._cv, self.vertices)
 
+    def material_libraries(self) -> list[str]:
+        """The file names its ``mtllib`` statements give, in order (empty without any, or for a built file)."""
+        layout = self._layout
+        if layout is None or layout.text is None:
+            return []
+        names = []
+        for run in np.flatnonzero(layout.kind == MTLLIB).tolist():
+            for line in bytes(layout.text[int(layout.lo[run]):int(layout.hi[run])]).splitlines():
+                words = line.split(b"#", 1)[0].split()
+                names += [w.decode("utf-8", "replace") for w in words[1:]] if words[:1] == [b"mtllib"] else []
+        return names
+
     def vertex_normals(self) -> np.ndarray | None:
         """Per-``v`` normals from the corners' ``vn``.
 

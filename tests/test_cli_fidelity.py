@@ -442,3 +442,30 @@ def test_float_ply_texture_coordinates_stay_float_through_a_new_topology(tmp_pat
     raw = trimesh.load(out, process=False).metadata["_ply_raw"]["vertex"]["data"]
     np.testing.assert_array_equal(raw["s"][:len(v)], s_)  # (subdivision keeps the input's vertices first)
     np.testing.assert_allclose(raw["s"], (raw["x"].astype(np.float64) + 1) / 2, rtol=0, atol=1e-6)
+
+
+@pytest.mark.parametrize("ext", [".ply", ".stl", ".off"])
+def test_an_obj_with_materials_says_which_outputs_leave_them_out(tmp_path, capsys, ext):
+    (tmp_path / "m.mtl").write_text("newmtl red\nKd 1 0 0\n")
+    (tmp_path / "m.obj").write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nusemtl red\n"
+                                    "f 1 3 2\nf 1 2 4\nf 2 3 4\nf 3 1 4\n")
+    assert run("displace", tmp_path / "m.obj", tmp_path / f"out{ext}", *FIXED, *FAST) == 0
+    lines = [line for line in warning_lines(capsys.readouterr().err) if "materials" in line]
+    assert len(lines) == 1 and "mtllib m.mtl" in lines[0] and ext[1:].upper() in lines[0]
+    for kept in (".obj", ".glb"):
+        assert run("displace", tmp_path / "m.obj", tmp_path / f"out{kept}", *FIXED, *FAST) == 0
+        assert not any("materials" in line for line in warning_lines(capsys.readouterr().err))
+
+
+@pytest.mark.parametrize("ext", [".obj", ".stl", ".off"])
+def test_a_ply_naming_a_texture_says_which_outputs_leave_it_out(tmp_path, capsys, ext):
+    v, f = icosphere(1)
+    uv = [("s", "float", ((v[:, 0] + 1) / 2).astype(np.float32)), ("t", "float", ((v[:, 1] + 1) / 2).astype(np.float32))]
+    src = binary_ply(tmp_path / "in.ply", v, f, vertex=uv, header=["comment TextureFile tex.png"])
+    (tmp_path / "tex.png").write_bytes(png_bytes())
+    assert run("displace", src, tmp_path / f"out{ext}", *FIXED, *FAST) == 0
+    lines = [line for line in warning_lines(capsys.readouterr().err) if "texture" in line]
+    assert len(lines) == 1 and "'tex.png'" in lines[0]
+    for kept in (".ply", ".glb"):
+        assert run("displace", src, tmp_path / f"out{kept}", *FIXED, *FAST) == 0
+        assert not any("texture" in line for line in warning_lines(capsys.readouterr().err))

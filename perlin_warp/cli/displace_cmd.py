@@ -27,6 +27,7 @@ from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, p
 from . import kept_input
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, nonfinite_texture_coordinates, save, vertex_mask
+from .left_out import say_what_reading_lost
 from .options import (
     DEFAULTS,
     Settings,
@@ -310,20 +311,6 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     height_range = (float(heights.min()), float(heights.max())) if len(heights) else (0.0, 0.0)
     return FileResult(input_path, output_path, n_vertices, n_faces, height_range, settings_out, fit[0], fit[1],
                       time.perf_counter() - start)
-
-
-def say_what_reading_lost(progress, loaded, output_path: str) -> None:
-    """A warning line for each thing of the input that the output will not hold (meshes merged, a GLB's material).
-
-    Said at every job (a batch's kept input was read once: its notes stay with it).
-    """
-    for note in loaded.notes:
-        progress.warn(note)
-    if loaded.materials is not None and extension(output_path) != ".glb":
-        from .glb_read import materials_left_out
-
-        has_uv = getattr(getattr(loaded.mesh, "visual", None), "uv", None) is not None
-        progress.warn(materials_left_out(loaded.materials, loaded.path, extension(output_path), has_uv))
 
 
 def run(args) -> int:

@@ -41,6 +41,16 @@ def header_lines(path: str) -> tuple[str, ...]:
     return ()  # (no end_header within the bytes read: nothing is kept rather than part)
 
 
+def texture_files(lines: tuple[str, ...]) -> list[str]:
+    """The file names ``comment TextureFile NAME`` lines give, in order."""
+    names = []
+    for line in lines:
+        words = line.split(None, 2)
+        if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile":
+            names.append(words[2].strip())
+    return names
+
+
 def relinked(lines: tuple[str, ...], in_folder: str, out_folder: str) -> list[str]:
     """``lines`` with a ``comment TextureFile NAME`` naming the same file from ``out_folder`` as from ``in_folder``."""
     out = []
