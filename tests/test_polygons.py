@@ -24,6 +24,11 @@ EM = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.0], [2.0, 1.0, 0.0
 YOU = np.array([[0.0, 0.0, 0.0], [3.0, 0.0, 0.0], [3.0, 3.0, 0.0], [2.0, 3.0, 0.0], [2.0, 1.0, 0.0],
                 [1.0, 1.0, 0.0], [1.0, 3.0, 0.0], [0.0, 3.0, 0.0]])
 
+# A square with a square hole, as one polygon through a bridge (CAD exports write holes so): the bridge's
+# ends appear twice, at the same positions.
+KEYHOLE = np.array([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 4.0, 0.0], [0.0, 4.0, 0.0], [0.0, 0.0, 0.0],
+                    [1.0, 1.0, 0.0], [1.0, 3.0, 0.0], [3.0, 3.0, 0.0], [3.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
+
 
 def comb(teeth: int) -> np.ndarray:
     """A comb of ``teeth`` teeth (``4 teeth`` corners), counter-clockwise; every gap's corners are reflex."""
@@ -63,7 +68,8 @@ def assert_tiles(points, triangles):
     assert inside_polygon(points, centroids).all()
 
 
-@pytest.mark.parametrize("points", [DART, NOTCHED, EM, YOU, comb(5)], ids=["dart", "notched", "em", "u", "comb"])
+@pytest.mark.parametrize("points", [DART, NOTCHED, EM, YOU, comb(5), KEYHOLE],
+                         ids=["dart", "notched", "em", "u", "comb", "keyhole"])
 def test_every_listing_of_a_concave_polygon_is_tiled_by_up_facing_triangles(points):
     k = len(points)
     for first in range(k):
