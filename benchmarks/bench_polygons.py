@@ -19,7 +19,7 @@ import os
 import sys
 import time
 
-from checkouts import run_in_checkout
+from checkouts import fastest_of_rounds, print_before_now
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 
@@ -83,17 +83,9 @@ def main(argv=None) -> int:
     parser.add_argument("--repeat", type=int, default=5)
     parser.add_argument("--rounds", type=int, default=3, help="alternating runs of both checkouts; the fastest is kept")
     args = parser.parse_args(argv)
-    before, now = {}, {}
-    for _ in range(args.rounds):
-        for checkout, best in ((args.before, before), (ROOT, now)):
-            for key, seconds in run_in_checkout(WORKER, checkout, str(args.repeat)).items():
-                best[key] = min(seconds, best.get(key, float("inf")))
+    before, now = fastest_of_rounds(WORKER, args.before, ROOT, args.rounds, str(args.repeat))
     print(f"# polygon meshes, CPU, {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores\n")
-    print(f"| {'what':<48} | {'before ms':>9} | {'now ms':>8} | {'before / now':>12} |")
-    print(f"|{'-' * 50}|{'-' * 10}:|{'-' * 9}:|{'-' * 13}:|")
-    for key, seconds in now.items():
-        old = before.get(key, float("nan"))
-        print(f"| {key:<48} | {old * 1e3:>9.1f} | {seconds * 1e3:>8.1f} | {old / seconds:>12.2f} |")
+    print_before_now(before, now, 48)
     return 0
 
 

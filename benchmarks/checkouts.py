@@ -28,3 +28,26 @@ def run_in_checkout(worker: str, checkout: str, *args: str) -> dict:
     if not os.path.abspath(module).startswith(checkout + os.sep):
         raise SystemExit(f"{checkout}: the worker imported perlin_warp from {module}")
     return json.loads(next(x for x in lines if x.startswith("RESULT "))[len("RESULT "):])
+
+
+def fastest_of_rounds(worker: str, before: str, now: str, rounds: int, *args: str) -> tuple[dict, dict]:
+    """``({row: seconds} of ``before``, the same of ``now``)``: each row's fastest of ``rounds`` alternating runs.
+
+    A shared machine's load drifts over a minute: alternating the two
+    checkouts and keeping each row's fastest round favours neither.
+    """
+    best = ({}, {})
+    for _ in range(rounds):
+        for checkout, rows in zip((before, now), best):
+            for key, seconds in run_in_checkout(worker, checkout, *args).items():
+                rows[key] = min(seconds, rows.get(key, float("inf")))
+    return best
+
+
+def print_before_now(before: dict, now: dict, width: int) -> None:
+    """A markdown table of ``now``'s rows beside ``before``'s, and their ratio ``before / now``."""
+    print(f"| {'what':<{width}} | {'before ms':>9} | {'now ms':>8} | {'before / now':>12} |")
+    print(f"|{'-' * (width + 2)}|{'-' * 10}:|{'-' * 9}:|{'-' * 13}:|")
+    for key, seconds in now.items():
+        old = before.get(key, float("nan"))
+        print(f"| {key:<{width}} | {old * 1e3:>9.1f} | {seconds * 1e3:>8.1f} | {old / seconds:>12.2f} |")
