@@ -8,10 +8,12 @@ whose fan keeps every triangle facing the polygon's own normal (its Newell
 normal); a convex polygon keeps its first corner, so its triangles are the
 plain fan's. A polygon that no fan triangulates so (not star-shaped from any
 corner: a U or an M, common in CAD n-gons) is ear-clipped instead, up to
-:data:`EAR_CLIP_CORNERS` corners (ear clipping takes ``O(k^2)`` tests of
-``O(k)`` each); a larger one keeps the fan from its first corner, and so
-does a polygon with no ear left (self-intersecting, or degenerate in
-float32): there the remaining corners are clipped in order.
+:data:`EAR_CLIP_CORNERS` corners; a larger one keeps the fan from its first
+corner (its fan's start is looked for among its first 1024 corners). A
+polygon with no ear left (self-intersecting, or degenerate in float32) has
+its remaining corners clipped in order, and so does one whose clipping
+takes over ``4 k^2`` corner tests (a simple polygon takes about ``k^2 / 2``;
+a self-intersecting one could take ``k^3``).
 
 Both kernels write the triangles themselves: a numpy fan took 50-100 ms for
 1M quads, its starts' kernel 35-40 more (benchmarks/RESULTS.md).
@@ -26,8 +28,10 @@ from ._launch import ROW_OFFSET, configure_kernel_module, init_quietly, launch_r
 
 configure_kernel_module(__name__)
 
-# The largest polygon that is ear-clipped when no fan fits it (a worst case of about 1e9 steps).
+# The largest polygon that is ear-clipped when no fan fits it.
 EAR_CLIP_CORNERS = 1024
+# Corner tests an ear clipping may take, per squared corner count (a simple polygon takes about 0.5).
+_EAR_TESTS_PER_CORNER2 = wp.constant(4)
 
 
 @wp.func
@@ -49,8 +53,13 @@ def _newell_normal(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtyp
 @wp.func
 def _fan_start(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int,
                normal: wp.vec3):
-    """The first corner whose fan's triangles all face ``normal``; -1 if none."""
-    for s in range(k):
+    """The first corner whose fan's triangles all face ``normal``; -1 if none.
+
+    Only the first :data:`EAR_CLIP_CORNERS` corners are tried: a convex
+    polygon succeeds at once (``k`` tests), and a huge concave one would
+    take ``k^2``.
+    """
+    for s in range(wp.min(k, EAR_CLIP_CORNERS)):
         apex = _corner_point(points_in, corners_in, lo, s)
         facing = int(1)
         # Corners s + 1 .. s + k - 1, wrapping past the last without an integer division.
@@ -182,6 +191,9 @@ def _ear_clip(
     remaining = k
     b = int(0)
     misses = int(0)  # corners tried since the last ear
+    # A simple polygon takes about k^2 / 2 corner tests; one with no ear left (self-intersecting) would
+    # take up to k^3: past the budget, the rest is clipped in order (a file of them must not stall).
+    budget = _EAR_TESTS_PER_CORNER2 * k * k
     while remaining > 3:
         a = int(previous_out[ring + b])
         c = int(next_out[ring + b])
@@ -190,8 +202,10 @@ def _ear_clip(
         pc = _corner_point(points_in, corners_in, lo, c)
         # An ear: convex at b, with no other corner inside. With none left anywhere (self-intersecting, or
         # degenerate in float32) the corners are clipped in order.
-        ear = misses >= remaining
+        ear = misses >= remaining or budget <= 0
+        budget -= 1
         if not ear and wp.dot(wp.cross(pb - pa, pc - pb), normal) > 0.0:
+            budget -= remaining
             ear = not _ear_blocked(points_in, corners_in, next_out, lo, ring, a, c, pa, pb, pc, normal)
         if ear:
             triangles_out[t] = wp.vec3i(labels_in[lo + a], labels_in[lo + b], labels_in[lo + c])

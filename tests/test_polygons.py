@@ -116,7 +116,10 @@ def test_polygons_with_no_ear_still_get_their_triangles():
     bow = np.array([[0.0, 0.0, 0.0], [2.0, 2.0, 0.0], [2.0, 0.0, 0.0], [0.0, 2.0, 0.0], [-1.0, 1.0, 0.0]])
     line = np.array([[float(i), 0.0, 0.0] for i in range(6)])
     point = np.zeros((5, 3))
-    for points in (bow, line, point):
+    # a star polygon {1024/337}: every corner reflex or crossing, so the ear clipping's budget runs out
+    turns = 2 * np.pi * ((np.arange(EAR_CLIP_CORNERS) * 337) % EAR_CLIP_CORNERS) / EAR_CLIP_CORNERS
+    star = np.column_stack([np.cos(turns), np.sin(turns), np.zeros(EAR_CLIP_CORNERS)])
+    for points in (bow, line, point, star):
         k = len(points)
         triangles, face = triangulate(np.array([0, k]), np.arange(k), points)
         assert len(triangles) == k - 2 and triangles.min() >= 0 and triangles.max() < k
