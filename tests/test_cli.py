@@ -304,6 +304,12 @@ CUT_ASCII_PLY = ("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\npro
                  "element face 2\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n"
                  "3 0 1 2\n")
 CUT_OFF = "OFF\n4 2 0\n0 0 0\n1 0 0\n0 1 0\n1 1 0\n3 0 1 2\n"
+# Quads cut inside their faces: trimesh splits each into two triangles, so its face count passed the
+# header's (4 triangles from 2 of 3 quads), and a row cut short became a triangle of what it held.
+QUADS_OFF = ("OFF\n8 3 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1\n4 0 1 2 3\n4 4 5 6 7\n"
+             "4 0 1 5 4\n")
+CUT_QUADS_OFF = QUADS_OFF[:QUADS_OFF.rindex("4 0 1 5 4")]
+CUT_ROW_OFF = QUADS_OFF[:-4] + "\n"
 SHORT_PLY = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1 2\n"
 EDGES_PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
              "element edge 2\nproperty int vertex1\nproperty int vertex2\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 1\n1 2\n")
@@ -356,6 +362,8 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         # Cut inside the faces: trimesh reads the rows it finds (the command wrote the partial mesh, exit 0).
         (lambda d: write(d / "cut.ply", CUT_ASCII_PLY), [], 1, "its header declares 2 faces but only 1 could be read"),
         (lambda d: write(d / "cut.off", CUT_OFF), [], 1, "its header declares 2 faces but only 1 could be read"),
+        (lambda d: write(d / "cut.off", CUT_QUADS_OFF), [], 1, "its header declares 3 faces but only 2 could be read"),
+        (lambda d: write(d / "cut.off", CUT_ROW_OFF), [], 1, "its header declares 3 faces but only 2 could be read"),
         (lambda d: point_cloud_ply(d), [], 1, "is a point cloud (50 points, no faces)"),
         (lambda d: write(d / "edges.ply", EDGES_PLY), [], 1, "holds lines or points but no faces"),
         (lambda d: write(d / "c.obj", CUBE_OBJ), ["--target-edge-length", "0.00001"], 2,

@@ -328,8 +328,9 @@ def _check_declared_rows(path: str, kind: str, loaded) -> None:
     a row of many properties as garbage: the command wrote a partial mesh
     and exited 0. A PLY's every element is compared with its header
     (``_ply_raw``, trimesh's record of what it read); an OFF's vertices and
-    faces with its counts line (its faces only while they are triangles:
-    trimesh splits polygons, so a cut inside a file of quads can still pass).
+    faces with its counts line (the faces of a file of polygons, which
+    trimesh splits into triangles, as its face rows counted here, each with
+    as many indices as it says).
     """
     declared = []
     if kind == "PLY":
@@ -342,12 +343,38 @@ def _check_declared_rows(path: str, kind: str, loaded) -> None:
         _, counts = _off_header(path)
         if counts is not None:
             declared.append(("vertex", counts[0], len(loaded.vertices)))
-            declared.append(("face", counts[1], len(loaded.faces)))
+            # trimesh splits polygons into triangles: then its face count says nothing of the rows read.
+            faces = len(loaded.faces) if len(loaded.faces) == counts[1] else _off_face_rows(path, counts)
+            declared.append(("face", counts[1], faces))
     for name, length, read in declared:
         if read < length:
             what = {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
                            f"read (a truncated or invalid {kind} file)")
+
+
+def _off_face_rows(path: str, counts: tuple[int, int]) -> int:
+    """How many of an OFF's ``counts[1]`` face rows are there whole (as many indices as their first number says).
+
+    The rows as trimesh reads them: comments cut, blank lines skipped, the
+    counts line and ``counts[0]`` vertex rows first. Counting stops at the
+    first row cut short.
+    """
+    try:
+        with open(path, "rb") as f:
+            rows = [words for words in (line.split(b"#", 1)[0].split() for line in f) if words]
+    except OSError:
+        return counts[1]
+    if rows and rows[0][0].upper().endswith(b"OFF"):
+        rows[0] = rows[0][1:]  # (the keyword may share its line with the counts)
+        if not rows[0]:
+            rows = rows[1:]
+    whole = 0
+    for words in rows[1 + counts[0]:1 + counts[0] + counts[1]]:
+        if not words[0].isdigit() or len(words) < 1 + int(words[0]):
+            break
+        whole += 1
+    return whole
 
 
 def _read_coff_colours(path: str, mesh) -> None:
