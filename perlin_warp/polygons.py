@@ -13,7 +13,11 @@ corner (its fan's start is looked for among its first 1024 corners). A
 polygon with no ear left (self-intersecting, or degenerate in float32) has
 its remaining corners clipped in order, and so does one whose clipping
 takes over ``4 k^2`` corner tests (a simple polygon takes about ``k^2 / 2``;
-a self-intersecting one could take ``k^3``).
+a self-intersecting one could take ``k^3``). A corner repeated next to
+itself is clipped away as a triangle of no area. Every test reads the
+corners relative to the polygon's first one (divided by its size where it
+is under about 1e-7 or over 1e7 across), so that the triangulation does not
+depend on the polygon's size or place.
 
 Both kernels write the triangles themselves: a numpy fan took 50-100 ms for
 1M quads, its starts' kernel 35-40 more (benchmarks/RESULTS.md).
@@ -35,24 +39,67 @@ _EAR_TESTS_PER_CORNER2 = wp.constant(4)
 
 
 @wp.func
-def _corner_point(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, i: int):
-    return points_in[corners_in[lo + i]]
+def _frame(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int):
+    """``(origin, inverse size)`` of a polygon: its first corner, and 1 / the largest coordinate offset from it.
+
+    In these local units the signs of the tests' products neither underflow
+    nor overflow float32 whatever the polygon's size (1 when it has none, or
+    an offset is not finite).
+    """
+    origin = points_in[corners_in[lo]]
+    size = float(0.0)
+    for i in range(1, k):
+        d = points_in[corners_in[lo + i]] - origin
+        size = wp.max(size, wp.max(wp.abs(d[0]), wp.max(wp.abs(d[1]), wp.abs(d[2]))))
+    inverse = float(1.0)
+    if size > 0.0 and size <= 3.4e38:
+        inverse = 1.0 / size
+    return origin, inverse
 
 
 @wp.func
-def _newell_normal(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int):
-    """The polygon's vector area (twice), from its first corner: positions far from the origin would cancel."""
-    p0 = _corner_point(points_in, corners_in, lo, 0)
+def _corner_point(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, i: int,
+                  origin: wp.vec3, inverse: float):
+    """Corner ``i`` in the polygon's local units (:func:`_frame`)."""
+    return (points_in[corners_in[lo + i]] - origin) * inverse
+
+
+@wp.func
+def _vector_area(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int,
+                 origin: wp.vec3, inverse: float):
+    """Twice the polygon's vector area (its Newell normal), in local units."""
     normal = wp.vec3(0.0)
     for i in range(1, k - 1):
-        normal += wp.cross(_corner_point(points_in, corners_in, lo, i) - p0,
-                           _corner_point(points_in, corners_in, lo, i + 1) - p0)
+        normal += wp.cross(_corner_point(points_in, corners_in, lo, i, origin, inverse),
+                           _corner_point(points_in, corners_in, lo, i + 1, origin, inverse))
     return normal
 
 
 @wp.func
+def _local_frame(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int):
+    """``(origin, inverse size, unit normal)`` the tests read the polygon in (the normal zero if it has none).
+
+    World units divided by nothing (``inverse`` 1) where its vector area's
+    square is a normal float32 of modest size (polygons from about 1e-7 to
+    1e7 across: the signs of the tests' products are exact there); else
+    the size of :func:`_frame`, the pass over its corners that costs.
+    """
+    origin = points_in[corners_in[lo]]
+    inverse = float(1.0)
+    normal = _vector_area(points_in, corners_in, lo, k, origin, inverse)
+    area2 = wp.dot(normal, normal)
+    if not (area2 > 1.0e-30 and area2 < 1.0e30):
+        origin, inverse = _frame(points_in, corners_in, lo, k)
+        normal = _vector_area(points_in, corners_in, lo, k, origin, inverse)
+    length = wp.length(normal)
+    if length > 0.0:
+        normal = normal / length
+    return origin, inverse, normal
+
+
+@wp.func
 def _fan_start(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp.int32), lo: int, k: int,
-               normal: wp.vec3):
+               origin: wp.vec3, inverse: float, normal: wp.vec3):
     """The first corner whose fan's triangles all face ``normal``; -1 if none.
 
     Only the first :data:`EAR_CLIP_CORNERS` corners are tried: a convex
@@ -60,16 +107,16 @@ def _fan_start(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp
     take ``k^2``.
     """
     for s in range(wp.min(k, EAR_CLIP_CORNERS)):
-        apex = _corner_point(points_in, corners_in, lo, s)
+        apex = _corner_point(points_in, corners_in, lo, s, origin, inverse)
         facing = int(1)
         # Corners s + 1 .. s + k - 1, wrapping past the last without an integer division.
         c = wp.where(s + 1 >= k, s + 1 - k, s + 1)
-        b = _corner_point(points_in, corners_in, lo, c) - apex
+        b = _corner_point(points_in, corners_in, lo, c, origin, inverse) - apex
         for _j in range(1, k - 1):
             c = c + 1
             c = wp.where(c >= k, c - k, c)
             a = b
-            b = _corner_point(points_in, corners_in, lo, c) - apex
+            b = _corner_point(points_in, corners_in, lo, c, origin, inverse) - apex
             if wp.dot(wp.cross(a, b), normal) < 0.0:
                 facing = 0
                 break
@@ -107,7 +154,8 @@ def _triangulate_fans(
     start = int(0)
     clip = wp.int8(0)
     if k > 3:
-        start = _fan_start(points_in, corners_in, lo, k, _newell_normal(points_in, corners_in, lo, k))
+        origin, inverse, normal = _local_frame(points_in, corners_in, lo, k)
+        start = _fan_start(points_in, corners_in, lo, k, origin, inverse, normal)
         if start < 0:
             start = 0
             if k <= EAR_CLIP_CORNERS:
@@ -151,14 +199,21 @@ def _ear_blocked(
     pb: wp.vec3,
     pc: wp.vec3,
     normal: wp.vec3,
+    origin: wp.vec3,
+    inverse: float,
 ):
-    """Whether a corner of the ring other than ``a, b, c`` (those after ``c`` up to ``a``) blocks ear ``abc``."""
+    """Whether a corner of the ring other than ``a, b, c`` (those after ``c`` up to ``a``) blocks ear ``abc``.
+
+    Also returns how many corners it tested.
+    """
+    tests = int(0)
     v = int(next_in[ring + c])
     while v != a:
-        if _blocks(pa, pb, pc, _corner_point(points_in, corners_in, lo, v), normal):
-            return True
+        tests += 1
+        if _blocks(pa, pb, pc, _corner_point(points_in, corners_in, lo, v, origin, inverse), normal):
+            return True, tests
         v = int(next_in[ring + v])
-    return False
+    return False, tests
 
 
 @wp.kernel
@@ -184,29 +239,33 @@ def _ear_clip(
     k = int(offsets_in[f + 1]) - lo
     t = _first_triangle(offsets_in, first_in, f)
     ring = int(scratch_in[q])
-    normal = _newell_normal(points_in, corners_in, lo, k)
+    origin, inverse, normal = _local_frame(points_in, corners_in, lo, k)
     for i in range(k):
         next_out[ring + i] = wp.int32(wp.where(i + 1 == k, 0, i + 1))
         previous_out[ring + i] = wp.int32(wp.where(i == 0, k - 1, i - 1))
     remaining = k
     b = int(0)
     misses = int(0)  # corners tried since the last ear
-    # A simple polygon takes about k^2 / 2 corner tests; one with no ear left (self-intersecting) would
-    # take up to k^3: past the budget, the rest is clipped in order (a file of them must not stall).
+    # A simple polygon takes about k^2 / 2 corner tests (combs, spirals, keyholes, random ones: 0.4-0.6
+    # k^2, going back to the corner before each ear clipped); one with no ear left (self-intersecting)
+    # would take up to k^3: past the budget, the rest is clipped in order (a file of them must not stall).
     budget = _EAR_TESTS_PER_CORNER2 * k * k
     while remaining > 3:
         a = int(previous_out[ring + b])
         c = int(next_out[ring + b])
-        pa = _corner_point(points_in, corners_in, lo, a)
-        pb = _corner_point(points_in, corners_in, lo, b)
-        pc = _corner_point(points_in, corners_in, lo, c)
-        # An ear: convex at b, with no other corner inside. With none left anywhere (self-intersecting, or
+        pa = _corner_point(points_in, corners_in, lo, a, origin, inverse)
+        pb = _corner_point(points_in, corners_in, lo, b, origin, inverse)
+        pc = _corner_point(points_in, corners_in, lo, c, origin, inverse)
+        # An ear: convex at b, with no other corner inside; or a corner repeated (b at a or at c: a
+        # triangle of no area takes the repeat away). With none left anywhere (self-intersecting, or
         # degenerate in float32) the corners are clipped in order.
-        ear = misses >= remaining or budget <= 0
+        ear = misses >= remaining or budget <= 0 or pb == pa or pb == pc
         budget -= 1
         if not ear and wp.dot(wp.cross(pb - pa, pc - pb), normal) > 0.0:
-            budget -= remaining
-            ear = not _ear_blocked(points_in, corners_in, next_out, lo, ring, a, c, pa, pb, pc, normal)
+            blocked, tests = _ear_blocked(points_in, corners_in, next_out, lo, ring, a, c, pa, pb, pc, normal,
+                                          origin, inverse)
+            ear = not blocked
+            budget -= tests
         if ear:
             triangles_out[t] = wp.vec3i(labels_in[lo + a], labels_in[lo + b], labels_in[lo + c])
             t += 1
@@ -214,7 +273,7 @@ def _ear_clip(
             previous_out[ring + c] = wp.int32(a)
             remaining -= 1
             misses = 0
-            b = c
+            b = a  # (whether a is an ear has changed; the corners after c have not)
         else:
             misses += 1
             b = c

@@ -30,6 +30,17 @@ KEYHOLE = np.array([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0], [4.0, 4.0, 0.0], [0.0, 4.0
                     [1.0, 1.0, 0.0], [1.0, 3.0, 0.0], [3.0, 3.0, 0.0], [3.0, 1.0, 0.0], [1.0, 1.0, 0.0]])
 
 
+def spiral(turns: int, per_turn: int) -> np.ndarray:
+    """A band wound ``turns`` times, counter-clockwise (``2 turns per_turn`` corners): most of its convex corners
+    are no ear (the band's next turn lies across them), the costly case of ear clipping."""
+    n = turns * per_turn
+    angle = np.linspace(0, 2 * np.pi * turns, n)
+    radius = 1 + angle / (2 * np.pi) * 0.1
+    inner = np.column_stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(n)])
+    outer = np.column_stack([(radius + 0.05) * np.cos(angle), (radius + 0.05) * np.sin(angle), np.zeros(n)])
+    return np.vstack([inner, outer[::-1]])[::-1]
+
+
 def comb(teeth: int) -> np.ndarray:
     """A comb of ``teeth`` teeth (``4 teeth`` corners), counter-clockwise; every gap's corners are reflex."""
     points = [[0.0, 0.0], [2.0 * teeth - 1.0, 0.0]]
@@ -68,8 +79,8 @@ def assert_tiles(points, triangles):
     assert inside_polygon(points, centroids).all()
 
 
-@pytest.mark.parametrize("points", [DART, NOTCHED, EM, YOU, comb(5), KEYHOLE],
-                         ids=["dart", "notched", "em", "u", "comb", "keyhole"])
+@pytest.mark.parametrize("points", [DART, NOTCHED, EM, YOU, comb(5), KEYHOLE, spiral(3, 16)],
+                         ids=["dart", "notched", "em", "u", "comb", "keyhole", "spiral"])
 def test_every_listing_of_a_concave_polygon_is_tiled_by_up_facing_triangles(points):
     k = len(points)
     for first in range(k):
@@ -77,6 +88,40 @@ def test_every_listing_of_a_concave_polygon_is_tiled_by_up_facing_triangles(poin
         triangles, face = triangulate(np.array([0, k]), polygon, points)
         assert triangles.dtype == np.int32 and face.dtype == np.int64 and (face == 0).all()
         assert_tiles(points, triangles)
+
+
+def test_a_long_spiral_is_tiled_within_the_ear_clippings_budget():
+    points = spiral(10, 51)  # 1,020 corners
+    triangles, _ = triangulate(np.array([0, len(points)]), np.arange(len(points)), points)
+    assert_tiles(points, triangles)
+
+
+@pytest.mark.parametrize("scale", [1e-20, 1e-12, 1e12, 1e20])
+@pytest.mark.parametrize("points", [DART, YOU, EM], ids=["dart", "u", "em"])
+def test_the_triangles_do_not_depend_on_the_polygons_size_or_place(points, scale):
+    # The tests' products went as size^4 in float32: under about 1e-11 they were 0, over 1e19 inf or NaN.
+    k = len(points)
+    polygon = (np.arange(k) + 1) % k
+    expected, _ = triangulate(np.array([0, k]), polygon, points)
+    for offset in (0.0, 3.0 * scale):
+        moved, _ = triangulate(np.array([0, k]), polygon, points * scale + offset)
+        np.testing.assert_array_equal(moved, expected)
+
+
+@pytest.mark.parametrize("points", [YOU, EM, comb(3)], ids=["u", "em", "comb"])
+def test_repeated_corners_are_clipped_away(points):
+    # A corner listed twice in a row (f 1 2 3 3 4 ...): it made no ear, and the clipping fell back to
+    # clipping in order, inverted triangles and all.
+    k = len(points)
+    rng = np.random.default_rng(k)
+    for twice in [np.arange(k)] + [rng.choice(k, size=2, replace=False) for _ in range(10)]:
+        polygon = np.repeat(np.arange(k), np.where(np.isin(np.arange(k), twice), 2, 1))
+        for first in range(0, len(polygon), 3):
+            listed = np.roll(polygon, -first)
+            triangles, _ = triangulate(np.array([0, len(listed)]), listed, points)
+            areas = signed_areas_z(points, triangles)
+            assert len(triangles) == len(listed) - 2 and (areas >= 0).all(), (twice, first, areas)
+            assert np.isclose(areas.sum(), polygon_area_z(points))
 
 
 def test_convex_polygons_keep_the_plain_fan_and_triangles_are_kept_as_they_are():
