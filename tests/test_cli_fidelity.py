@@ -444,7 +444,7 @@ def test_float_ply_texture_coordinates_stay_float_through_a_new_topology(tmp_pat
     np.testing.assert_allclose(raw["s"], (raw["x"].astype(np.float64) + 1) / 2, rtol=0, atol=1e-6)
 
 
-@pytest.mark.parametrize("ext", [".ply", ".stl", ".off"])
+@pytest.mark.parametrize("ext", [".ply", ".stl", ".off", ".glb"])
 def test_an_obj_with_materials_says_which_outputs_leave_them_out(tmp_path, capsys, ext):
     (tmp_path / "m.mtl").write_text("newmtl red\nKd 1 0 0\n")
     (tmp_path / "m.obj").write_text("mtllib m.mtl\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nusemtl red\n"
@@ -452,9 +452,8 @@ def test_an_obj_with_materials_says_which_outputs_leave_them_out(tmp_path, capsy
     assert run("displace", tmp_path / "m.obj", tmp_path / f"out{ext}", *FIXED, *FAST) == 0
     lines = [line for line in warning_lines(capsys.readouterr().err) if "materials" in line]
     assert len(lines) == 1 and "mtllib m.mtl" in lines[0] and ext[1:].upper() in lines[0]
-    for kept in (".obj", ".glb"):
-        assert run("displace", tmp_path / "m.obj", tmp_path / f"out{kept}", *FIXED, *FAST) == 0
-        assert not any("materials" in line for line in warning_lines(capsys.readouterr().err))
+    assert run("displace", tmp_path / "m.obj", tmp_path / "out.obj", *FIXED, *FAST) == 0
+    assert not any("materials" in line for line in warning_lines(capsys.readouterr().err))
 
 
 @pytest.mark.parametrize("ext", [".obj", ".stl", ".off"])
@@ -469,3 +468,75 @@ def test_a_ply_naming_a_texture_says_which_outputs_leave_it_out(tmp_path, capsys
     for kept in (".ply", ".glb"):
         assert run("displace", src, tmp_path / f"out{kept}", *FIXED, *FAST) == 0
         assert not any("texture" in line for line in warning_lines(capsys.readouterr().err))
+
+
+def glb_json(path) -> dict:
+    data = open(path, "rb").read()
+    (length,) = struct.unpack_from("<I", data, 12)
+    return json.loads(data[20:20 + length])
+
+
+def test_a_glb_without_a_material_gets_none_of_substance(tmp_path):
+    # Its TEXCOORD_0 made a texture visual, and trimesh's default material (grey, with a made-up 2x2 grey
+    # texture) reached the GLB output: the mesh showed dark grey.
+    v, f = icosphere(1)
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    stored, _ = sphere_colours(v, FLOAT, 3)
+    src = glb_file(tmp_path / "uv.glb", [(v, f, {"TEXCOORD_0": (uv, FLOAT, False), "COLOR_0": (stored, FLOAT, False)})])
+    assert run("displace", src, tmp_path / "out.glb", "--bump", *FAST) == 0
+    gltf = glb_json(tmp_path / "out.glb")
+    assert "images" not in gltf and "textures" not in gltf
+    for material in gltf.get("materials", []):
+        pbr = material.get("pbrMetallicRoughness", {})
+        assert pbr.get("baseColorFactor", [1, 1, 1, 1]) == [1, 1, 1, 1] and "baseColorTexture" not in pbr
+
+
+def test_float_ply_colours_beside_texture_coordinates_reach_a_glb_as_colour_0(tmp_path):
+    # trimesh files them as a float 'color' attribute, which the GLB writer made a custom '_color'.
+    v, f = icosphere(1)
+    red = ((v[:, 2] + 1) / 2).astype(np.float32)
+    rows = [("s", "float", ((v[:, 0] + 1) / 2).astype(np.float32)), ("t", "float", ((v[:, 1] + 1) / 2).astype(np.float32)),
+            ("red", "float", red), ("green", "float", np.full(len(v), 0.25, np.float32)),
+            ("blue", "float", np.full(len(v), 0.75, np.float32))]
+    src = binary_ply(tmp_path / "in.ply", v, f, vertex=rows)
+    assert run("displace", src, tmp_path / "out.glb", "--bump", *FAST) == 0
+    values, accessors = glb_primitive(tmp_path / "out.glb")
+    assert "COLOR_0" in values and "_color" not in values and "TEXCOORD_0" in values
+    np.testing.assert_array_equal(values["COLOR_0"][:, 0], np.rint(red.astype(np.float64) * 255))
+
+
+def test_quantised_texture_coordinates_beside_a_material_are_the_fractions_they_stand_for(tmp_path):
+    # Normalized unsigned shorts (gltfpack, KHR_mesh_quantization): trimesh read them as 0..65535.
+    v, f = icosphere(1)
+    uv = np.column_stack([(v[:, 0] + 1) / 2, (v[:, 1] + 1) / 2])
+    stored = np.rint(uv * 65535).astype(np.uint16)
+    src = glb_file(tmp_path / "q.glb", [(v, f, {"TEXCOORD_0": (stored, USHORT, True)})],
+                   materials=[{"pbrMetallicRoughness": {"baseColorFactor": [1, 0, 0, 1]}}])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    vt = obj_vt_rows(tmp_path / "out.obj")
+    assert vt.max() <= 1.0
+    corners = [line.split()[1:] for line in open(tmp_path / "out.obj") if line.startswith("f ")]
+    v_of = np.array([int(c.split("/")[0]) - 1 for row in corners for c in row])
+    vt_of = np.array([int(c.split("/")[1]) - 1 for row in corners for c in row])
+    expected = np.column_stack([stored[:, 0] / 65535, 1 - stored[:, 1] / 65535])
+    np.testing.assert_allclose(vt[vt_of], expected[v_of], rtol=0, atol=1e-7)
+
+
+def test_nodes_in_no_scene_do_not_keep_colour_0_from_being_read(tmp_path):
+    v, f = icosphere(1)
+    stored, meant = sphere_colours(v, FLOAT, 4)
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    src = glb_file(tmp_path / "stray.glb", [(v, f, {"TEXCOORD_0": (uv, FLOAT, False), "COLOR_0": (stored, FLOAT, False)})],
+                   materials=[{"pbrMetallicRoughness": {"baseColorFactor": [1, 1, 1, 1]}}])
+    data = bytearray(open(src, "rb").read())
+    (length,) = struct.unpack_from("<I", data, 12)
+    gltf = json.loads(data[20:20 + length])
+    gltf["nodes"].append({"mesh": 0, "translation": [5, 0, 0]})  # (in no scene: not drawn, not read by trimesh)
+    text = json.dumps(gltf).encode()
+    text += b" " * (-len(text) % 4)
+    rest = data[20 + length:]
+    out = data[:12] + struct.pack("<I4s", len(text), b"JSON") + text + rest
+    struct.pack_into("<I", out, 8, len(out))
+    open(src, "wb").write(bytes(out))
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    np.testing.assert_allclose(obj_v_rows(tmp_path / "out.obj")[:, 3:], meant, rtol=0, atol=1e-7)

@@ -169,7 +169,7 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
     vertices, triangles, texcoords, normals = split_by_texcoords(obj)
     obj_triangles, triangle_face = obj.triangles()
     source_vertex = None if obj._v_extra is None else _source_vertices(triangles, obj_triangles, len(vertices))
-    visual = trimesh.visual.TextureVisuals(uv=texcoords[:, :2]) if texcoords is not None else None
+    visual = _texture_coordinates(texcoords[:, :2]) if texcoords is not None else None
     if visual is None and source_vertex is not None:
         visual = _obj_colours(obj._v_extra, source_vertex)
     mesh = trimesh.Trimesh(vertices, triangles, vertex_normals=normals, visual=visual, process=False, validate=False)
@@ -290,10 +290,10 @@ def _glb_extras(path: str, mesh, notes: list):
     mesh's texture visual; colours beside them the ``color`` attribute its
     PLY reader files colours under beside texture coordinates
     (:func:`vertex_colours`; a colour visual the texture replaces moves
-    there too). Each that cannot be read here adds a note.
+    there too). Quantised texture coordinates that trimesh read as the
+    integers stored (it ignores ``normalized``) are replaced by the
+    fractions they stand for. Each that cannot be read here adds a note.
     """
-    import trimesh
-
     from .glb_read import glb_facts
 
     facts = glb_facts(path, len(mesh.vertices))
@@ -301,9 +301,11 @@ def _glb_extras(path: str, mesh, notes: list):
         notes.append(f"the TEXCOORD_0 texture coordinates of {path!r} are left out: {facts.texcoord_problem}")
     elif facts.texcoords is not None and getattr(mesh.visual, "uv", None) is None:
         colours = vertex_colours(mesh)
-        mesh.visual = trimesh.visual.TextureVisuals(uv=facts.texcoords)
+        mesh.visual = _texture_coordinates(facts.texcoords)
         if colours is not None:
             mesh.vertex_attributes["color"] = _rgba(colours)
+    elif facts.texcoords is not None and np.shape(mesh.visual.uv) == facts.texcoords.shape:
+        mesh.visual.uv = facts.texcoords
     if vertex_colours(mesh) is not None:
         return facts  # (trimesh kept them, as bytes)
     if facts.problem is not None:
@@ -311,6 +313,18 @@ def _glb_extras(path: str, mesh, notes: list):
     elif facts.colours is not None:
         mesh.vertex_attributes["color"] = _rgba(np.rint(facts.colours * 255.0))
     return facts
+
+
+def _texture_coordinates(uv: np.ndarray):
+    """A texture visual holding ``uv`` and no material of substance (glTF's defaults).
+
+    trimesh's own default is a grey material with a made-up 2x2 grey
+    texture: a GLB output showed the mesh dark grey (its colours times
+    0.16) where the input had no material.
+    """
+    import trimesh
+
+    return trimesh.visual.TextureVisuals(uv=uv, material=trimesh.visual.material.PBRMaterial())
 
 
 def _rgba(colours: np.ndarray) -> np.ndarray:
@@ -780,16 +794,20 @@ def vertex_colours(mesh) -> np.ndarray | None:
     Its vertex-colour visual's, or, where the visual holds texture
     coordinates (trimesh keeps one), the ``color`` attribute its PLY reader
     files the colours under instead (they were taken for none: an OBJ
-    output lost them, and ``--mask red`` said the file had no colours).
+    output lost them, and ``--mask red`` said the file had no colours):
+    integers as they are, a float PLY's 0..1 rounded to 0..255.
     """
     if getattr(mesh.visual, "kind", None) == "vertex":
         return np.asarray(mesh.visual.vertex_colors)
     colours = mesh.vertex_attributes.get("color")
     if colours is not None:
         colours = np.asarray(colours)
-        if colours.ndim == 2 and colours.shape == (len(mesh.vertices), colours.shape[1]) and colours.shape[1] in (3, 4) \
-                and colours.dtype.kind in "iu":
-            return colours
+        if colours.ndim == 2 and colours.shape == (len(mesh.vertices), colours.shape[1]) and colours.shape[1] in (3, 4):
+            if colours.dtype.kind in "iu":
+                return colours
+            if colours.dtype.kind == "f" and np.isfinite(colours).all() and (colours >= 0).all() \
+                    and (colours <= 1).all():
+                return np.rint(colours * 255.0).astype(np.uint8)  # (a float PLY's, in 0..1)
     return None
 
 

@@ -6,7 +6,9 @@ visual's ``color`` attribute, and ``Scene.to_mesh`` (a GLB is read as a
 scene, and merged into one mesh) leaves that out: the colours were lost
 without a word. Where it keeps them (no texture) it keeps them as bytes.
 It reads TEXCOORD_0 only for a primitive with a material: without one the
-texture coordinates were lost too (an OBJ output had no ``vt``). This
+texture coordinates were lost too (an OBJ output had no ``vt``); and it
+reads quantised ones (normalized unsigned bytes or shorts, as gltfpack
+writes) as the integers stored (``vt 32768 1``). This
 module reads both from the file itself: the JSON chunk's accessor, its
 bufferView, and the bytes it names in the binary chunk, as glTF 2.0 defines
 them (float, or unsigned byte / unsigned short with ``normalized: true``;
@@ -52,7 +54,8 @@ class GlbFacts:
     follow "the" ("material ('skin': base colour and normal textures)"), else None.
     ``texcoords``: (n, 2) float64, TEXCOORD_0 with ``v`` turned to ``1 - v``
     (trimesh's convention), only for a primitive without a material (trimesh
-    reads it otherwise); ``texcoord_problem`` as ``problem``.
+    reads it otherwise) or stored as normalized integers (trimesh reads the
+    integers, 0..65535); ``texcoord_problem`` as ``problem``.
     """
 
     colours: np.ndarray | None = None
@@ -79,7 +82,7 @@ def glb_facts(path: str, n_vertices: int) -> GlbFacts:
             primitives = [p for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", [])]
             facts = {"materials": _materials_in_words(gltf, primitives)}
             wanted = [("COLOR_0", "colours", "problem")]
-            if not any("material" in p for p in primitives):
+            if not any("material" in p for p in primitives) or _quantised(gltf, primitives, "TEXCOORD_0"):
                 wanted.append(("TEXCOORD_0", "texcoords", "texcoord_problem"))
             for name, values, problem in wanted:
                 if any(name in p.get("attributes", {}) for p in primitives):
@@ -90,6 +93,35 @@ def glb_facts(path: str, n_vertices: int) -> GlbFacts:
     except (OSError, ValueError, KeyError, TypeError, IndexError, struct.error):
         return GlbFacts()
     return GlbFacts(**facts)
+
+
+def _mesh_instances(gltf: dict) -> int:
+    """How many times the scene places a mesh: nodes with a mesh reached from its scenes (all nodes without any)."""
+    nodes = gltf.get("nodes", [])
+    scenes = gltf.get("scenes")
+    if not scenes:
+        return sum(1 for node in nodes if isinstance(node, dict) and "mesh" in node)
+    count, stack, seen = 0, [i for scene in scenes for i in scene.get("nodes", [])], set()
+    while stack:
+        i = stack.pop()
+        if not isinstance(i, int) or not 0 <= i < len(nodes) or i in seen:
+            continue  # (a malformed or cyclic graph: each node counted once)
+        seen.add(i)
+        count += "mesh" in nodes[i]
+        stack.extend(nodes[i].get("children", []))
+    return count
+
+
+def _quantised(gltf: dict, primitives: list, name: str) -> bool:
+    """Whether a primitive's ``name`` attribute is stored as normalized integers (trimesh reads the integers)."""
+    accessors = gltf.get("accessors", [])
+    for p in primitives:
+        index = p.get("attributes", {}).get(name)
+        if isinstance(index, int) and 0 <= index < len(accessors):
+            accessor = accessors[index]
+            if accessor.get("componentType") in (5121, 5123) and accessor.get("normalized"):
+                return True
+    return False
 
 
 def _chunks(f) -> tuple[dict, tuple[int, int] | None]:
@@ -113,7 +145,7 @@ def _attribute_rows(f, gltf: dict, binary_at, primitives: list, n_vertices: int,
 
     COLOR_0 in 0..1; TEXCOORD_0 finite, its ``v`` turned to ``1 - v``.
     """
-    placed = sum(1 for node in gltf.get("nodes", []) if "mesh" in node)
+    placed = _mesh_instances(gltf)
     if len(primitives) != 1 or placed > 1:
         raise _Unreadable("they are read only from a file of one mesh primitive placed once (this one: "
                           f"{len(primitives)} primitives, {placed} nodes placing meshes)")

@@ -1,9 +1,12 @@
 """Warnings for what an input holds that the output will not: meshes merged, materials and textures.
 
 Each is one line on stderr at every job (a batch's kept input was read
-once: its notes stay with it). Materials are held by an OBJ (its ``mtllib``,
-kept as written) and a GLB (trimesh writes the materials it read); a PLY
-names one texture in a ``comment TextureFile`` line; STL and OFF hold none.
+once: its notes stay with it). An OBJ output keeps an OBJ's ``mtllib`` as
+written, a GLB output the materials trimesh read from a GLB or a PLY (a
+PLY's ``TextureFile`` image), and a PLY output a PLY's ``TextureFile``
+line; nothing else carries materials (an OBJ is read by
+:mod:`perlin_warp.obj`, not by trimesh: a GLB output holds none of its
+``.mtl``).
 """
 
 from __future__ import annotations
@@ -24,10 +27,10 @@ def say_what_reading_lost(progress, loaded: LoadedMesh, output_path: str) -> Non
         has_uv = getattr(getattr(loaded.mesh, "visual", None), "uv", None) is not None
         progress.warn(materials_left_out(loaded.materials, loaded.path, out, has_uv))
     obj = loaded.obj if loaded.obj is not None else loaded.source_obj
-    libraries = obj.material_libraries() if obj is not None and out not in (".obj", ".glb") else []
+    libraries = obj.material_libraries() if obj is not None and out != ".obj" else []
     if libraries:
         progress.warn(f"the {what} output leaves out the materials of {loaded.path!r} (mtllib {' '.join(libraries)}): "
-                      "only an OBJ or GLB output holds them")
+                      "only an OBJ output holds them")
     textures = texture_files(loaded.ply_header) if out not in (".ply", ".glb") else []
     if textures:
         progress.warn(f"the {what} output leaves out the texture {' '.join(map(repr, textures))} that "
