@@ -540,3 +540,38 @@ def test_nodes_in_no_scene_do_not_keep_colour_0_from_being_read(tmp_path):
     open(src, "wb").write(bytes(out))
     assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
     np.testing.assert_allclose(obj_v_rows(tmp_path / "out.obj")[:, 3:], meant, rtol=0, atol=1e-7)
+
+
+DART_CORNERS = [[0.0, 0.0, 0.0], [2.0, 1.0, 0.0], [0.6, 0.6, 0.0], [1.0, 2.0, 0.0]]  # corner 2 reflex
+
+
+def dart_rows_ply(path, faces, face_values):
+    """An ASCII PLY of darts side by side (4 corners each, listed as ``faces``), a float face ``quality`` beside."""
+    v = np.array([np.add(c, [3.0 * d, 0, 0]) for d in range(len(faces)) for c in DART_CORNERS])
+    lines = ["ply", "format ascii 1.0", f"element vertex {len(v)}", "property float x", "property float y",
+             "property float z", f"element face {len(faces)}", "property list uchar int vertex_indices",
+             "property float quality", "end_header"]
+    lines += [" ".join(map(str, p)) for p in v]
+    lines += [f"{len(face)} {' '.join(map(str, face))} {q}" for face, q in zip(faces, face_values)]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("mixed", [False, True])
+def test_concave_ply_polygons_are_not_fanned_across_their_outside(tmp_path, mixed):
+    # trimesh fans a PLY's polygons from their first corner: a dart listed from beside its reflex corner
+    # got an inverted triangle, and the reflex corner's normal pointed down.
+    faces = [[4 * d + (j + s) % 4 for j in range(4)] for d, s in enumerate([1, 0, 3, 2])]
+    if mixed:
+        faces.append([16, 17, 18])  # (a triangle of a fifth dart's corners: trimesh's other order of rows)
+    src = dart_rows_ply(tmp_path / "darts.ply", faces, [0.5, 1.5, 2.5, 3.5, 4.5][:len(faces)])
+    assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+    normals = np.array([line.split()[1:] for line in open(tmp_path / "out.obj") if line.startswith("vn ")], float)
+    assert len(normals) == 4 * len(faces) and (normals[:, 2] > 0.99).all()
+    # A subdivided PLY output: every triangle faces up, and they tile the darts (each of area 0.6).
+    assert run("displace", src, tmp_path / "out.ply", "--amplitude", "0", "--subdivide", "1", *FAST) == 0
+    out = trimesh.load(tmp_path / "out.ply", process=False)
+    corners = np.asarray(out.vertices)[np.asarray(out.faces)]
+    up = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])[:, 2] / 2
+    assert (up > 0).all()
+    np.testing.assert_allclose(up.sum(), 4 * 0.6 + 0.3 * mixed, rtol=1e-6)

@@ -264,6 +264,10 @@ def _load_trimesh(path: str) -> LoadedMesh:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    if kind == "PLY":
+        from .polygon_files import retriangulated_ply
+
+        retriangulated_ply(loaded)  # (trimesh fanned its polygons from their first corners)
     notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
              "node's transform)"] if merged > 1 else []
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
