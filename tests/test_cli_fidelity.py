@@ -557,14 +557,27 @@ def dart_rows_ply(path, faces, face_values):
     return path
 
 
+def dart_rows_off(path, faces):
+    """The same darts as an OFF file."""
+    v = np.array([np.add(c, [3.0 * d, 0, 0]) for d in range(len(faces)) for c in DART_CORNERS])
+    lines = ["OFF", f"{len(v)} {len(faces)} 0"] + [" ".join(map(str, p)) for p in v]
+    lines += [f"{len(face)} {' '.join(map(str, face))}" for face in faces]
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("kind", ["ply", "off"])
 @pytest.mark.parametrize("mixed", [False, True])
-def test_concave_ply_polygons_are_not_fanned_across_their_outside(tmp_path, mixed):
-    # trimesh fans a PLY's polygons from their first corner: a dart listed from beside its reflex corner
-    # got an inverted triangle, and the reflex corner's normal pointed down.
+def test_concave_ply_and_off_polygons_are_not_fanned_across_their_outside(tmp_path, mixed, kind):
+    # trimesh fans a PLY's or an OFF's polygons from their first corner: a dart listed from beside its
+    # reflex corner got an inverted triangle, and the reflex corner's normal pointed down.
     faces = [[4 * d + (j + s) % 4 for j in range(4)] for d, s in enumerate([1, 0, 3, 2])]
     if mixed:
         faces.append([16, 17, 18])  # (a triangle of a fifth dart's corners: trimesh's other order of rows)
-    src = dart_rows_ply(tmp_path / "darts.ply", faces, [0.5, 1.5, 2.5, 3.5, 4.5][:len(faces)])
+    if kind == "ply":
+        src = dart_rows_ply(tmp_path / "darts.ply", faces, [0.5, 1.5, 2.5, 3.5, 4.5][:len(faces)])
+    else:
+        src = dart_rows_off(tmp_path / "darts.off", faces)
     assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
     normals = np.array([line.split()[1:] for line in open(tmp_path / "out.obj") if line.startswith("vn ")], float)
     assert len(normals) == 4 * len(faces) and (normals[:, 2] > 0.99).all()

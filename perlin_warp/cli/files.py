@@ -259,15 +259,16 @@ def _load_trimesh(path: str) -> LoadedMesh:
         raise CliError(f"{path!r} holds lines or points but no faces: there is no surface to displace")
     if len(loaded.vertices) == 0:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
-    _check_declared_rows(path, kind, loaded)
+    polygons = _check_declared_rows(path, kind, loaded)
     if kind == "OFF" and getattr(loaded.visual, "kind", None) is None:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
-    if kind == "PLY":
-        from .polygon_files import retriangulated_ply
+    if kind == "PLY" or polygons:
+        from .polygon_files import retriangulated, retriangulated_ply
 
-        retriangulated_ply(loaded)  # (trimesh fanned its polygons from their first corners)
+        # (trimesh fanned the polygons from their first corners)
+        retriangulated(loaded, polygons) if polygons else retriangulated_ply(loaded)
     notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
              "node's transform)"] if merged > 1 else []
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
@@ -339,8 +340,11 @@ def _rgba(colours: np.ndarray) -> np.ndarray:
     return colours
 
 
-def _check_declared_rows(path: str, kind: str, loaded) -> None:
+def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
     """CliError when the file's header declares more rows than trimesh read (a truncated ASCII PLY or OFF).
+
+    Returns an OFF's polygons (lists of vertex indices) when trimesh split
+    them into triangles, else None.
 
     trimesh reads such a file as the rows it found, and a text cut short in
     a row of many properties as garbage: the command wrote a partial mesh
@@ -350,7 +354,7 @@ def _check_declared_rows(path: str, kind: str, loaded) -> None:
     trimesh splits into triangles, as its face rows counted here, each with
     as many indices as it says).
     """
-    declared = []
+    declared, polygons = [], None
     if kind == "PLY":
         for name, element in (loaded.metadata.get("_ply_raw") or {}).items():
             data = element.get("data") if isinstance(element, dict) else None
@@ -362,36 +366,41 @@ def _check_declared_rows(path: str, kind: str, loaded) -> None:
         if counts is not None:
             declared.append(("vertex", counts[0], len(loaded.vertices)))
             # trimesh splits polygons into triangles: then its face count says nothing of the rows read.
-            faces = len(loaded.faces) if len(loaded.faces) == counts[1] else _off_face_rows(path, counts)
-            declared.append(("face", counts[1], faces))
+            if len(loaded.faces) != counts[1]:
+                polygons = _off_polygons(path, counts)
+            declared.append(("face", counts[1], len(loaded.faces) if polygons is None else len(polygons)))
     for name, length, read in declared:
         if read < length:
             what = {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
                            f"read (a truncated or invalid {kind} file)")
+    return polygons
 
 
-def _off_face_rows(path: str, counts: tuple[int, int]) -> int:
-    """How many of an OFF's ``counts[1]`` face rows are there whole (as many indices as their first number says).
+def _off_polygons(path: str, counts: tuple[int, int]) -> list:
+    """An OFF's face rows that are there whole (as many indices as their first number says), as int arrays.
 
     The rows as trimesh reads them: comments cut, blank lines skipped, the
-    counts line and ``counts[0]`` vertex rows first. Counting stops at the
+    counts line and ``counts[0]`` vertex rows first. Reading stops at the
     first row cut short.
     """
     try:
         with open(path, "rb") as f:
             rows = [words for words in (line.split(b"#", 1)[0].split() for line in f) if words]
     except OSError:
-        return counts[1]
+        return []
     if rows and rows[0][0].upper().endswith(b"OFF"):
         rows[0] = rows[0][1:]  # (the keyword may share its line with the counts)
         if not rows[0]:
             rows = rows[1:]
-    whole = 0
+    whole = []
     for words in rows[1 + counts[0]:1 + counts[0] + counts[1]]:
         if not words[0].isdigit() or len(words) < 1 + int(words[0]):
             break
-        whole += 1
+        try:
+            whole.append(np.array(words[1:1 + int(words[0])], dtype=np.int64))
+        except ValueError:
+            break
     return whole
 
 

@@ -1,6 +1,6 @@
-"""Concave polygons of PLY files, triangulated as :mod:`perlin_warp.polygons` does (not across their outside).
+"""Concave polygons of PLY and OFF files, triangulated as :mod:`perlin_warp.polygons` does (not across their outside).
 
-trimesh splits a PLY's polygons into triangles as it reads them, each by a
+trimesh splits a PLY's or an OFF's polygons into triangles as it reads them, each by a
 fan from its first corner: a concave quad listed from beside its reflex
 corner gets an inverted triangle, and the vertex it alone holds a normal
 pointing the other way (``vn 0 0 -1`` on a flat dart). Here the file's own
@@ -21,20 +21,27 @@ def retriangulated_ply(mesh) -> None:
     """Give ``mesh`` (a trimesh read from a PLY) this package's triangles for its polygons no first-corner fan fits."""
     raw = (mesh.metadata.get("_ply_raw") or {}).get("face", {}).get("data", {})
     lists = raw.get("vertex_indices", raw.get("vertex_index")) if isinstance(raw, dict) else None
+    if lists is not None:
+        retriangulated(mesh, lists)
+
+
+def retriangulated(mesh, lists) -> None:
+    """The same for the polygons ``lists`` trimesh split (an (m, k) array, or a sequence of index arrays)."""
     if lists is None or len(lists) == 0:
         return
-    if lists.dtype == object:
+    ragged = isinstance(lists, list) or lists.dtype == object  # (trimesh splits a list as it splits an array)
+    if ragged:
         sizes = np.array([len(p) for p in lists], dtype=np.int64)
         if sizes.max() <= 3 or sizes.min() < 3:
             return
-        connectivity = np.concatenate(list(lists)).astype(np.int64)
+        connectivity = np.concatenate([np.asarray(p, dtype=np.int64) for p in lists])
     else:
         lists = np.asarray(lists).reshape(len(lists), -1)
         if lists.shape[1] <= 3:
             return
         sizes = np.full(len(lists), lists.shape[1], dtype=np.int64)
         connectivity = lists.reshape(-1).astype(np.int64)
-    _retriangulate(mesh, np.concatenate([[0], np.cumsum(sizes)]), connectivity, lists.dtype == object)
+    _retriangulate(mesh, np.concatenate([[0], np.cumsum(sizes)]), connectivity, ragged)
 
 
 def _retriangulate(mesh, offsets: np.ndarray, connectivity: np.ndarray, ragged: bool) -> None:
