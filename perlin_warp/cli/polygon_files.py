@@ -63,8 +63,8 @@ def _retriangulate(mesh, offsets: np.ndarray, connectivity: np.ndarray, ragged: 
         return
     # trimesh's rows, from its own splitting of the corners' numbers.
     corners = np.arange(len(connectivity), dtype=np.int64)
-    pieces = np.split(corners, offsets[1:-1])
-    rows = trimesh.geometry.triangulate_quads(pieces if ragged else np.stack(pieces))
+    pieces = np.split(corners, offsets[1:-1]) if ragged else corners.reshape(len(offsets) - 1, -1)
+    rows = trimesh.geometry.triangulate_quads(pieces)
     if rows.shape != faces.shape or not np.array_equal(connectivity[rows], faces):
         return
     of_corner = np.repeat(np.arange(len(offsets) - 1), np.diff(offsets))
