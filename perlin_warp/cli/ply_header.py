@@ -41,29 +41,33 @@ def header_lines(path: str) -> tuple[str, ...]:
     return ()  # (no end_header within the bytes read: nothing is kept rather than part)
 
 
+def _texture_file(line: str) -> str | None:
+    """The file name a ``comment TextureFile NAME`` line gives; None for any other line."""
+    words = line.split(None, 2)
+    if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile":
+        return words[2].strip()
+    return None
+
+
 def texture_files(lines: tuple[str, ...]) -> list[str]:
     """The file names ``comment TextureFile NAME`` lines give, in order."""
-    names = []
-    for line in lines:
-        words = line.split(None, 2)
-        if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile":
-            names.append(words[2].strip())
-    return names
+    return [name for name in map(_texture_file, lines) if name is not None]
 
 
 def relinked(lines: tuple[str, ...], in_folder: str, out_folder: str) -> list[str]:
     """``lines`` with a ``comment TextureFile NAME`` naming the same file from ``out_folder`` as from ``in_folder``."""
+    if os.path.realpath(in_folder) == os.path.realpath(out_folder):
+        return list(lines)
     out = []
     for line in lines:
-        words = line.split(None, 2)
-        if len(words) == 3 and words[0] == "comment" and words[1].lower() == "texturefile" \
-                and not os.path.isabs(words[2].strip()) \
-                and os.path.realpath(in_folder) != os.path.realpath(out_folder):
-            target = os.path.normpath(os.path.join(in_folder, words[2].strip()))
+        name = _texture_file(line)
+        if name is not None and not os.path.isabs(name):
+            target = os.path.normpath(os.path.join(in_folder, name))
             try:
                 name = os.path.relpath(target, out_folder)
             except ValueError:  # another drive (Windows): only an absolute path reaches it
                 name = target
+            words = line.split(None, 2)
             line = f"{words[0]} {words[1]} {name.replace(os.sep, '/')}"
         out.append(line)
     return out
