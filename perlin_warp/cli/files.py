@@ -384,11 +384,7 @@ def _off_polygons(path: str, counts: tuple[int, int]) -> list:
     counts line and ``counts[0]`` vertex rows first. Reading stops at the
     first row cut short.
     """
-    try:
-        with open(path, "rb") as f:
-            rows = [words for words in (line.split(b"#", 1)[0].split() for line in f) if words]
-    except OSError:
-        return []
+    rows = _off_rows(path)
     if rows and rows[0][0].upper().endswith(b"OFF"):
         rows[0] = rows[0][1:]  # (the keyword may share its line with the counts)
         if not rows[0]:
@@ -414,12 +410,7 @@ def _read_coff_colours(path: str, mesh) -> None:
 
     if _off_header(path)[0] != b"COFF":
         return  # (a plain OFF: its rows are not read again)
-    try:
-        with open(path, "rb") as f:
-            lines = [line.split(b"#", 1)[0].split() for line in f]
-    except OSError:
-        return
-    lines = [words for words in lines if words]
+    lines = _off_rows(path)
     if not lines or lines[0][0].upper() != b"COFF" or len(lines[0]) > 1:
         return  # (a plain OFF; or counts on the header line, which this reader leaves to trimesh)
     n = len(mesh.vertices)
@@ -439,9 +430,19 @@ def _read_coff_colours(path: str, mesh) -> None:
         colours = np.round(numbers * 255)
     else:
         return
-    if colours.shape[1] == 3:
-        colours = np.column_stack([colours, np.full(n, 255)])
-    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=colours.astype(np.uint8))
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=_rgba(colours))
+
+
+def _off_rows(path: str) -> list[list[bytes]]:
+    """An OFF file's rows as trimesh reads them: the words of each line, comments cut, blank lines skipped.
+
+    Empty when the file cannot be read.
+    """
+    try:
+        with open(path, "rb") as f:
+            return [words for words in (line.split(b"#", 1)[0].split() for line in f) if words]
+    except OSError:
+        return []
 
 
 def _off_header(path: str) -> tuple[bytes | None, tuple[int, int] | None]:
