@@ -34,6 +34,10 @@ configure_kernel_module(__name__)
 
 # The largest polygon that is ear-clipped when no fan fits it.
 EAR_CLIP_CORNERS = 1024
+# How a polygon was triangulated: the fan from its first corner, from another corner, or ear-clipped.
+_FIRST_FAN = wp.constant(wp.int8(0))
+_OTHER_FAN = wp.constant(wp.int8(1))
+_EAR_CLIPPED = wp.constant(wp.int8(2))
 # Corner tests an ear clipping may take, per squared corner count (a simple polygon takes about 0.5).
 _EAR_TESTS_PER_CORNER2 = wp.constant(4)
 
@@ -145,22 +149,24 @@ def _triangulate_fans(
     # outputs
     triangles_out: wp.array(dtype=wp.vec3i),
     faces_out: wp.array(dtype=wp.int64),
-    clip_out: wp.array(dtype=wp.int8),
+    how_out: wp.array(dtype=wp.int8),
 ):
     f = wp.tid() + row_offset
     lo = int(offsets_in[f])
     k = int(offsets_in[f + 1]) - lo
     t = _first_triangle(offsets_in, first_in, f)
     start = int(0)
-    clip = wp.int8(0)
+    how = _FIRST_FAN
     if k > 3:
         origin, inverse, normal = _local_frame(points_in, corners_in, lo, k)
         start = _fan_start(points_in, corners_in, lo, k, origin, inverse, normal)
         if start < 0:
             start = 0
             if k <= EAR_CLIP_CORNERS:
-                clip = wp.int8(1)  # (its triangles are written again by _ear_clip)
-    clip_out[f] = clip
+                how = _EAR_CLIPPED  # (its triangles are written again by _ear_clip)
+        elif start > 0:
+            how = _OTHER_FAN
+    how_out[f] = how
     apex = labels_in[lo + start]
     c = wp.where(start + 1 >= k, start + 1 - k, start + 1)
     for j in range(k - 2):
@@ -305,6 +311,16 @@ def _corner_slots(
 def triangulate(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray, labels: np.ndarray | None = None):
     """Triangles of each polygon given by CSR ``offsets`` / ``connectivity`` (module docstring).
 
+    ``(triangles, face)`` of :func:`triangulation`.
+    """
+    triangles, face, _ = triangulation(offsets, connectivity, points, labels)
+    return triangles, face
+
+
+def triangulation(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray,
+                  labels: np.ndarray | None = None):
+    """Triangles of each polygon given by CSR ``offsets`` / ``connectivity`` (module docstring).
+
     Parameters
     ----------
     offsets : (p + 1,) int
@@ -325,12 +341,16 @@ def triangulate(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarra
     face : (t,) int64
         Index of the polygon each triangle comes from. Polygons with fewer
         than 3 corners contribute nothing.
+    first_fan : (p,) bool
+        Whether the polygon's triangles are the plain fan from its first
+        corner, ``(c0, cj, cj+1)`` (a triangle's, a convex polygon's).
     """
     offsets = np.asarray(offsets, dtype=np.int64)
     sizes = np.diff(offsets)
     labels = connectivity if labels is None else labels
     if len(sizes) and sizes.min() == 3 and sizes.max() == 3:  # already triangles: no work
-        return np.asarray(labels).reshape(-1, 3).astype(np.int32, copy=False), np.arange(len(sizes), dtype=np.int64)
+        return (np.asarray(labels).reshape(-1, 3).astype(np.int32, copy=False), np.arange(len(sizes), dtype=np.int64),
+                np.ones(len(sizes), dtype=bool))
     fans = np.maximum(sizes - 2, 0)
     # The kernels find each polygon's first triangle as offsets[f] - 2 f when no polygon has under 3 corners.
     first = np.zeros(0, dtype=np.int64) if not len(sizes) or sizes.min() >= 3 else np.cumsum(fans) - fans
@@ -346,16 +366,17 @@ def triangulate(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarra
               wp.array(first, dtype=wp.int64, device=device)]
     triangles = wp.empty(n_triangles, dtype=wp.vec3i, device=device)
     face = wp.empty(n_triangles, dtype=wp.int64, device=device)
-    clip = wp.empty(len(sizes), dtype=wp.int8, device=device)
-    launch_rows(_triangulate_fans, len(sizes), inputs + [ROW_OFFSET], [triangles, face, clip], device)
-    clipped = np.flatnonzero(clip.numpy())
+    how = wp.empty(len(sizes), dtype=wp.int8, device=device)
+    launch_rows(_triangulate_fans, len(sizes), inputs + [ROW_OFFSET], [triangles, face, how], device)
+    how = how.numpy()
+    clipped = np.flatnonzero(how == int(_EAR_CLIPPED))
     if len(clipped):
         ring = np.cumsum(sizes[clipped]) - sizes[clipped]
         scratch = [wp.empty(int(sizes[clipped].sum()), dtype=wp.int32, device=device) for _ in range(2)]
         launch_rows(_ear_clip, len(clipped), inputs + [wp.array(clipped.astype(np.int64), dtype=wp.int64, device=device),
                                                        wp.array(ring, dtype=wp.int64, device=device), ROW_OFFSET],
                     scratch + [triangles], device, min_rows=1)
-    return triangles.numpy().reshape(-1, 3), face.numpy()
+    return triangles.numpy().reshape(-1, 3), face.numpy(), how == int(_FIRST_FAN)
 
 
 def corner_slots(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndarray) -> np.ndarray:

@@ -47,19 +47,14 @@ def retriangulated(mesh, lists) -> None:
 def _retriangulate(mesh, offsets: np.ndarray, connectivity: np.ndarray, ragged: bool) -> None:
     import trimesh
 
-    from ..polygons import triangulate
+    from ..polygons import triangulation
 
     faces = np.asarray(mesh.faces)
     if len(connectivity) and (connectivity.min() < 0 or connectivity.max() >= len(mesh.vertices)):
         return  # (trimesh's own check names such indices)
-    ours, polygon = triangulate(offsets, connectivity, np.asarray(mesh.vertices))
-    # The first-corner fan (what trimesh made), row for row: where ours is the same, nothing changes.
-    fans = np.diff(offsets) - 2
-    first = np.repeat(offsets[:-1], fans)
-    j = np.arange(len(ours)) - np.repeat(np.cumsum(fans) - fans, fans)
-    fan = connectivity[np.stack([first, first + j + 1, first + j + 2], axis=1)]
-    wrong = (ours != fan).any(axis=1)
-    if not wrong.any():
+    ours, polygon, first_fan = triangulation(offsets, connectivity, np.asarray(mesh.vertices))
+    wrong = np.flatnonzero(~first_fan)  # (the others got the fan trimesh made: nothing changes)
+    if not len(wrong):
         return
     # trimesh's rows, from its own splitting of the corners' numbers.
     corners = np.arange(len(connectivity), dtype=np.int64)
@@ -71,6 +66,5 @@ def _retriangulate(mesh, offsets: np.ndarray, connectivity: np.ndarray, ragged: 
     row_polygon = of_corner[rows[:, 0]]
     order = np.argsort(row_polygon, kind="stable")  # (each polygon's rows, in trimesh's order)
     new = faces.copy()
-    fix = np.isin(row_polygon[order], np.unique(polygon[wrong]))
-    new[order[fix]] = ours[np.isin(polygon, np.unique(polygon[wrong]))]
+    new[order[np.isin(row_polygon[order], wrong)]] = ours[np.isin(polygon, wrong)]
     mesh.faces = new
