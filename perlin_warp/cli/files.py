@@ -29,6 +29,7 @@ import numpy as np
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
 from .ply_header import header_lines, relinked
+from .ply_lists import load_varying
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -132,6 +133,9 @@ class LoadedMesh:
     materials: str | None = None
     # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
     ply_header: tuple = ()
+    # A PLY of polygons (faces of more than 3 corners): the file's face row of each of the mesh's
+    # triangles (:mod:`perlin_warp.cli.polygon_files`, :mod:`perlin_warp.cli.ply_lists`), else None.
+    ply_face_row: np.ndarray | None = None
 
     @property
     def vertices(self) -> np.ndarray:
@@ -234,13 +238,17 @@ def _load_trimesh(path: str) -> LoadedMesh:
 
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
-    merged = 1
+    merged, face_row = 1, None
     try:
         with warnings.catch_warnings(), _trimesh_logs_dropped():
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
             # name the problem in one line.
             warnings.simplefilter("ignore", RuntimeWarning)
-            loaded = trimesh.load(path, process=False, resolver=resolver)
+            varying = load_varying(path, resolver) if kind == "PLY" else None  # (lists trimesh misreads)
+            if varying is not None:
+                loaded, face_row = varying
+            else:
+                loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):
             if not loaded.geometry:
                 raise CliError(f"cannot read {path!r}: no mesh in it (an empty, truncated or invalid {kind} file)")
@@ -264,11 +272,11 @@ def _load_trimesh(path: str) -> LoadedMesh:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
-    if kind == "PLY" or polygons:
+    if (kind == "PLY" and varying is None) or polygons:
         from .polygon_files import retriangulated, retriangulated_ply
 
         # (trimesh fanned the polygons from their first corners)
-        retriangulated(loaded, polygons) if polygons else retriangulated_ply(loaded)
+        face_row = retriangulated(loaded, polygons) if polygons else retriangulated_ply(loaded)
     notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
              "node's transform)"] if merged > 1 else []
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
@@ -276,7 +284,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
                       notes=tuple(notes), colour_fractions=None if facts is None else facts.colours,
                       materials=None if facts is None else facts.materials,
-                      ply_header=header_lines(path) if kind == "PLY" else ())
+                      ply_header=header_lines(path) if kind == "PLY" else (),
+                      ply_face_row=face_row if kind == "PLY" else None)
 
 
 def _meshes_in(scene) -> int:
@@ -759,11 +768,12 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np
     same_topology = (len(result.vertices) == len(source_mesh.vertices)
                      and np.array_equal(np.asarray(result.faces), np.asarray(source_mesh.faces)))
     keep_vertices = same_topology and one_for_one
-    keep_faces = keep_vertices and face_rows_match(source, np.asarray(source_mesh.faces))
+    polygons = keep_vertices and polygon_rows(loaded, source)
+    keep_faces = keep_vertices and (polygons or face_rows_match(source, np.asarray(source_mesh.faces)))
     kept = relinked(loaded.ply_header, os.path.dirname(os.path.abspath(loaded.path)), folder)
     written = result_ply(result, loaded.vertex_dtype, source=source, keep_vertices=keep_vertices,
-                         keep_faces=keep_faces, comments=[header], colours=colours, carried=loaded.carried,
-                         kept_header=kept)
+                         keep_faces=keep_faces, polygons=polygons, comments=[header], colours=colours,
+                         carried=loaded.carried, kept_header=kept)
     ours = result.metadata.get(HEIGHT_KEY, HEIGHT)
     # Renamed here (the file's rows written as they are), or by the displacement itself, when the file's
     # own height was carried to a new topology as an attribute.
@@ -778,7 +788,7 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np
         topology = "the new topology (--subdivide / --target-edge-length / --crease-angle)"
         if not same_topology and one_for_one:
             warn(f"{topology} leaves out the {what} of {loaded.path!r}: only properties of one number per row are "
-                 "carried to the new vertices and triangles (face ones when the file's faces are triangles)",
+                 "carried to the new vertices and triangles (face ones where each triangle's face in the file is known)",
                  SubdivisionWarning)
         elif not same_topology:
             warn(f"{topology} leaves out the {what} of {loaded.path!r}: its vertices were split at texture seams "
@@ -790,6 +800,14 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np
             warn(f"the PLY output leaves out the {what} of {loaded.path!r}: they cannot be written back as read "
                  "(lists of varying length, or faces read as triangles)", UserWarning)
     return written.data
+
+
+def polygon_rows(loaded: LoadedMesh, source: list) -> bool:
+    """Whether the file's face rows are polygons of the loaded mesh's triangles (:attr:`LoadedMesh.ply_face_row`)."""
+    face = next((e for e in source if e.name == "face"), None)
+    rows = loaded.ply_face_row
+    return (face is not None and rows is not None and len(rows) == len(loaded.mesh.faces)
+            and (not len(rows) or int(rows.max()) < face.size))
 
 
 def face_rows_match(source: list, triangles: np.ndarray) -> bool:

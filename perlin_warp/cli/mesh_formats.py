@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..results import ALTERNATE_HEIGHT, HEIGHT, HEIGHT_KEY
+from .ply_lists import RaggedList, ragged_from_rows, ragged_rows, widened_counts
 
 POSITION = ("x", "y", "z")
 NORMAL = ("nx", "ny", "nz")
@@ -111,6 +112,8 @@ class PlyProperty:
     count_type: np.dtype | None = None
     # The declared type of its numbers, also where ``values`` is None (a list of varying length).
     item_type: np.dtype | None = None
+    # A list of varying length, as read (``values`` None): written back by :func:`ply_bytes`.
+    ragged: RaggedList | None = None
 
 
 @dataclass
@@ -163,9 +166,15 @@ def _read_property(name: str, spelled: str, data, size: int) -> PlyProperty:
             if not np.all(counts == (values.shape[1] if values.ndim == 2 else 1)):
                 values = None
     elif isinstance(data, dict) and name in data:
-        values = np.asarray(data[name])
+        column = data[name]
+        if isinstance(column, RaggedList):  # (a binary file's list of varying length: cli.ply_lists)
+            return PlyProperty(name, None, count, item, ragged=column if as_list and len(column) == size else None)
+        values = np.asarray(column)
     if values is not None and values.ndim == 0:
         values = values.reshape(1)  # (trimesh squeezes the one row of a 1-row ASCII element to a scalar)
+    if values is not None and values.dtype == object and as_list and len(values) == size:
+        # an ASCII file's list of varying length, one array per row
+        return PlyProperty(name, None, count, item, ragged=ragged_from_rows(values, item))
     if values is None or values.dtype == object or len(values) != size:
         return PlyProperty(name, None, count, item)
     if as_list:
@@ -234,8 +243,20 @@ def split_at_seams(elements: list[PlyElement], vertices, faces) -> list[PlyEleme
     return out
 
 
+def _property_line(prop: PlyProperty) -> str:
+    """The header line of a property whose rows :func:`perlin_warp.cli.ply_lists.ragged_rows` writes."""
+    if prop.ragged is not None:
+        item = prop.ragged.items.dtype
+        return f"property list {_PLY_TYPES[prop.count_type.str[1:]]} {_PLY_TYPES[item.newbyteorder('<').str[1:]]} {prop.name}"
+    values = prop.values
+    item = _PLY_TYPES[values.dtype.newbyteorder("<").str[1:]]
+    if values.ndim == 2 or prop.count_type is not None:
+        return f"property list {_PLY_TYPES[(prop.count_type or np.dtype('u1')).str[1:]]} {item} {prop.name}"
+    return f"property {item} {prop.name}"
+
+
 def ply_bytes(elements: list[PlyElement], comments=(), kept=()) -> bytes:
-    """A binary little-endian PLY file of ``elements`` (every property's ``values`` set), with header ``comments``.
+    """A binary little-endian PLY file of ``elements`` (every property's ``values`` or ``ragged`` set), with header ``comments``.
 
     ``kept``: header lines written as they are, before the comments (an
     input's own ``comment`` and ``obj_info`` lines).
@@ -245,6 +266,11 @@ def ply_bytes(elements: list[PlyElement], comments=(), kept=()) -> bytes:
     blobs = []
     for element in elements:
         header.append(f"element {element.name} {element.size}")
+        if any(p.ragged is not None for p in element.properties):
+            properties = widened_counts(element.properties)
+            header += [_property_line(p) for p in properties]
+            blobs.append(ragged_rows(element.size, properties))
+            continue
         fields = []
         for i, prop in enumerate(element.properties):
             values = prop.values
@@ -280,8 +306,8 @@ class PlyResult:
 
 
 def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_vertices: bool = False,
-               keep_faces: bool = False, comments=(), colours: np.ndarray | None = None, carried=(),
-               kept_header=()) -> PlyResult:
+               keep_faces: bool = False, polygons: bool = False, comments=(), colours: np.ndarray | None = None,
+               carried=(), kept_header=()) -> PlyResult:
     """A displaced ``trimesh.Trimesh`` as PLY bytes.
 
     Parameters
@@ -300,6 +326,10 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     keep_faces : bool
         The result's triangles are the input file's face rows, in order: its
         face element is written with all its properties.
+    polygons : bool
+        With ``keep_faces``: the input's face rows are polygons the result's
+        triangles split (the input's own triangles, the topology kept), and
+        are written as read, polygons and all.
     colours : (n, 3 or 4) uint8, optional
         Vertex colours for a result whose visual holds none (a trimesh holds
         colours or texture coordinates, not both; an OBJ can have both).
@@ -321,7 +351,8 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     by_name = {e.name: e for e in source}
     vertex_in, face_in = by_name.get("vertex"), by_name.get("face")
     keep_vertices = keep_vertices and vertex_in is not None and vertex_in.size == n
-    keep_faces = keep_faces and keep_vertices and face_in is not None and face_in.size == m
+    keep_faces = keep_faces and keep_vertices and face_in is not None and (face_in.size == m or polygons)
+    polygons = polygons and keep_faces
     dropped = []
 
     height = str(result.metadata.get(HEIGHT_KEY, HEIGHT))
@@ -334,14 +365,14 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
     vertices = _vertex_properties(result, positions_dtype, vertex_in if keep_vertices else None, attributes, dropped,
                                   colours, _uv_dtype(vertex_in))
     indices = _index_property(result.faces, n, face_in)
-    faces = _face_properties(result, face_in if keep_faces else None, dropped, indices)
+    faces = _face_properties(result, face_in if keep_faces else None, dropped, indices, polygons)
     elements = []
     for element in source if keep_vertices else ():
         if element.name == "vertex":
             elements.append(PlyElement("vertex", n, vertices))
         elif element.name == "face":
-            elements.append(PlyElement("face", m, faces))
-        elif all(p.values is not None for p in element.properties):
+            elements.append(PlyElement("face", face_in.size if polygons else m, faces))
+        elif all(p.values is not None or p.ragged is not None for p in element.properties):
             elements.append(element)
         else:
             dropped.append(("element", element.name))
@@ -502,8 +533,18 @@ def _index_property(faces, n: int, face_in: PlyElement | None) -> PlyProperty:
     return PlyProperty(name, np.ascontiguousarray(faces, dtype=item.newbyteorder("<")), count)
 
 
-def _face_properties(result, face_in, dropped, indices: PlyProperty) -> list[PlyProperty]:
+def _face_properties(result, face_in, dropped, indices: PlyProperty, polygons: bool = False) -> list[PlyProperty]:
+    """The face element's properties: the result's own, or (``face_in``) the input's with the result's added.
+
+    ``polygons``: ``face_in``'s rows are polygons the result's triangles
+    split; they are written as read, and the result's per-triangle numbers
+    not among them are left out (and named in ``dropped``).
+    """
     faces = np.asarray(result.faces)
+    if polygons:
+        names = set(face_in.names())
+        dropped += [("face attribute", str(k)) for k in result.face_attributes if str(k) not in names]
+        return _as_read(face_in, dropped)
     own = [indices]
     attributes = _without_trimesh_colour({str(k): v for k, v in result.face_attributes.items()}, face_in)
     # (a file's float colours, carried as numbers to a new topology, are written instead of the visual's bytes)
@@ -513,15 +554,21 @@ def _face_properties(result, face_in, dropped, indices: PlyProperty) -> list[Ply
     own += _attribute_properties(attributes, len(faces), "face", dropped)
     if face_in is None:
         return own
-    out = []
-    for prop in face_in.properties:
-        if prop.values is None:
-            dropped.append(("face property", prop.name))
-        else:
-            out.append(prop)
+    out = _as_read(face_in, dropped)
     names = set(face_in.names())
     has_colour = bool(names & set(COLOUR[:3]))
     out += [p for p in own if p.name not in names and p.name not in FACE_INDICES and not (p.name in COLOUR and has_colour)]
+    return out
+
+
+def _as_read(face_in: PlyElement, dropped: list) -> list[PlyProperty]:
+    """The input's face properties that can be written back as read (the others named in ``dropped``)."""
+    out = []
+    for prop in face_in.properties:
+        if prop.values is None and prop.ragged is None:
+            dropped.append(("face property", prop.name))
+        else:
+            out.append(prop)
     return out
 
 

@@ -15,7 +15,7 @@ import dataclasses
 
 import numpy as np
 
-from .files import LoadedMesh, face_rows_match, ply_source
+from .files import LoadedMesh, face_rows_match, ply_source, polygon_rows
 from .mesh_formats import COLOUR, FACE_INDICES, FACE_UV, NORMAL, POSITION, UV_NAMES
 
 # What the result's own data stands for (positions, normals, texture coordinates, the faces; colours
@@ -29,9 +29,11 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
 
     Each vertex property of one number per row that the result's own data
     does not stand for (``quality``, ``label``, the file's own ``height``,
-    ...) becomes a ``vertex_attributes`` entry; each such face property, when
-    the file's face rows are the mesh's triangles (not polygons trimesh
-    triangulated), a ``face_attributes`` entry. Only for PLY input whose
+    ...) becomes a ``vertex_attributes`` entry; each such face property a
+    ``face_attributes`` entry, when the file's face rows are the mesh's
+    triangles or polygons whose triangles are known
+    (:attr:`~perlin_warp.cli.files.LoadedMesh.ply_face_row`: each triangle
+    takes its polygon's value). Only for PLY input whose
     vertex rows are the mesh's vertices (one for one, after any split at
     texture seams). Lists per row and other elements are not carried: the
     PLY writer's warning names them.
@@ -49,15 +51,19 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
         return loaded
     by_name = {e.name: e for e in source}
     faces = np.asarray(mesh.faces)
-    wanted = [("vertex", mesh.vertex_attributes, len(mesh.vertices), _own(mesh, "vertex", by_name.get("vertex")))]
+    wanted = [("vertex", mesh.vertex_attributes, len(mesh.vertices), _own(mesh, "vertex", by_name.get("vertex")),
+               None)]
     if face_rows_match(source, faces):
-        wanted.append(("face", mesh.face_attributes, len(faces), _own(mesh, "face", by_name.get("face"))))
+        wanted.append(("face", mesh.face_attributes, len(faces), _own(mesh, "face", by_name.get("face")), None))
+    elif polygon_rows(loaded, source):  # (each triangle takes its polygon's numbers)
+        wanted.append(("face", mesh.face_attributes, by_name["face"].size, _own(mesh, "face", by_name.get("face")),
+                       loaded.ply_face_row))
     found = {"vertex": {}, "face": {}}
-    for element, attributes, rows, own in wanted:
+    for element, attributes, rows, own, row_of in wanted:
         for prop in by_name[element].properties if element in by_name else ():
             values = prop.values
             if prop.name not in own and prop.name not in attributes and values is not None and values.shape == (rows,):
-                found[element][prop.name] = values
+                found[element][prop.name] = values if row_of is None else values[row_of]
     if not (found["vertex"] or found["face"]):
         return loaded
     twin = attribute_twin(mesh)

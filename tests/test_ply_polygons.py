@@ -1,0 +1,284 @@
+"""PLY files of polygons through the command: faces of varying corner counts, kept as polygons, their numbers kept.
+
+Blender's PLY export writes a mesh of triangles and quads as a binary file
+whose face lists vary in length; trimesh's reader refused such a file, or
+(where the lengths added up) read it misaligned. Every input here is built
+byte by byte (struct), and every output is read back by the small PLY reader
+below (a Python loop over rows, nothing of the code under test) or with
+trimesh where the file's lists do not vary.
+"""
+
+import struct
+
+import numpy as np
+import pytest
+import trimesh
+
+from perlin_warp.cli import main
+
+FAST = ["--device", "cpu", "-q"]
+_CODES = {"char": "b", "uchar": "B", "short": "h", "ushort": "H", "int": "i", "uint": "I", "float": "f",
+          "double": "d", "int8": "b", "uint8": "B", "int16": "h", "uint16": "H", "int32": "i", "uint32": "I",
+          "float32": "f", "float64": "d"}
+
+
+def run(*argv):
+    return main([str(a) for a in argv])
+
+
+# --------------------------------------------------------------------------- PLY, written and read here
+
+
+def ply_file(path, points, faces, face_numbers=(), *, big_endian=False, count="uchar", index="int", extra=b"",
+             vertex_type="float", texcoords=None):
+    """A binary PLY of ``points`` and polygon ``faces`` (lists of corners), with per-face ``face_numbers``.
+
+    ``face_numbers``: [(name, type, values)], one value per face, after the
+    index list; ``texcoords``: per face, a flat list of (u, v) per corner
+    (a ``texcoord`` list of floats, as MeshLab writes it).
+    """
+    order = ">" if big_endian else "<"
+    header = ["ply", f"format binary_{'big' if big_endian else 'little'}_endian 1.0",
+              f"element vertex {len(points)}", *[f"property {vertex_type} {c}" for c in "xyz"],
+              f"element face {len(faces)}", f"property list {count} {index} vertex_indices"]
+    if texcoords is not None:
+        header.append(f"property list {count} float texcoord")
+    header += [f"property {kind} {name}" for name, kind, _ in face_numbers]
+    header.append("end_header\n")
+    body = b"".join(struct.pack(order + 3 * _CODES[vertex_type], *p) for p in points)
+    for i, face in enumerate(faces):
+        body += struct.pack(order + _CODES[count], len(face)) + struct.pack(order + _CODES[index] * len(face), *face)
+        if texcoords is not None:
+            body += struct.pack(order + _CODES[count], len(texcoords[i]))
+            body += struct.pack(order + "f" * len(texcoords[i]), *texcoords[i])
+        for _, kind, values in face_numbers:
+            body += struct.pack(order + _CODES[kind], values[i])
+    path.write_bytes("\n".join(header).encode() + body + extra)
+    return path
+
+
+def read_ply(path):
+    """``{element: {"properties": [(name, spelled)], "rows": [[values per property]]}}`` of an ASCII or binary PLY."""
+    data = path.read_bytes()
+    end = data.index(b"end_header\n") + len(b"end_header\n")
+    lines = data[:end].decode().splitlines()
+    fmt = lines[1].split()[1]
+    elements = {}
+    for line in lines[2:]:
+        words = line.split()
+        if words[0] == "element":
+            current = elements[words[1]] = {"size": int(words[2]), "properties": [], "rows": []}
+        elif words[0] == "property":
+            current["properties"].append((words[-1], words[1:-1]))
+    if fmt == "ascii":
+        numbers = data[end:].split()
+        at = 0
+        for element in elements.values():
+            for _ in range(element["size"]):
+                row = []
+                for _, spelled in element["properties"]:
+                    if spelled[0] == "list":
+                        k = int(numbers[at])
+                        row.append([float(x) for x in numbers[at + 1:at + 1 + k]])
+                        at += 1 + k
+                    else:
+                        row.append(float(numbers[at]))
+                        at += 1
+                element["rows"].append(row)
+        return elements
+    order = "<" if fmt == "binary_little_endian" else ">"
+    at = end
+    for element in elements.values():
+        for _ in range(element["size"]):
+            row = []
+            for _, spelled in element["properties"]:
+                if spelled[0] == "list":
+                    code = _CODES[spelled[1]]
+                    (k,) = struct.unpack_from(order + code, data, at)
+                    at += struct.calcsize(code)
+                    item = _CODES[spelled[2]]
+                    row.append(list(struct.unpack_from(order + item * k, data, at)))
+                    at += struct.calcsize(item) * k
+                else:
+                    code = _CODES[spelled[0]]
+                    row.append(struct.unpack_from(order + code, data, at)[0])
+                    at += struct.calcsize(code)
+            element["rows"].append(row)
+    assert at == len(data), "bytes after the last element"
+    return elements
+
+
+def column(element, name):
+    names = [p[0] for p in element["properties"]]
+    return [row[names.index(name)] for row in element["rows"]]
+
+
+# A flat strip: a quad, a triangle, a pentagon and a concave quad (a dart, listed from beside its reflex
+# corner: the first corner's fan crosses its outside), on z = 0.
+POINTS = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (3, 0, 0), (3.5, 0.5, 0), (3, 1, 0), (2, 1, 0),
+          (4.6, 0, 0), (5.1, 0.9, 0), (4.7, 0.5, 0), (4.1, 0.5, 0)]
+FACES = [[0, 1, 2, 3], [1, 4, 2], [4, 5, 6, 7, 8], [9, 10, 12, 11]]  # (11: the dart's reflex corner)
+QUALITY = [0.5, 1.25, -2.0, 7.0]
+LABEL = [3, 1, 4, 1]
+
+
+def strip(tmp_path, **kwargs):
+    numbers = [("quality", "float", QUALITY), ("label", "uchar", LABEL)]
+    return ply_file(tmp_path / "strip.ply", POINTS, FACES, numbers, **kwargs)
+
+
+def test_trimesh_misreads_these_files(tmp_path):
+    # The premise: the strip's corner counts (4, 3, 5, 4) add up to 4 a row, and its rows to four of the first
+    # row's length, so trimesh reads rows of 4 corners out of step (faces that are none of the file's). Rows
+    # that do not add up it refuses.
+    def misread(path):
+        faces = trimesh.load(path, process=False).faces.tolist()
+        return not all(any(set(t) <= set(f) for f in FACES) for t in faces)
+
+    assert misread(strip(tmp_path))
+    assert misread(ply_file(tmp_path / "s.ply", POINTS, FACES))
+    with pytest.raises(ValueError, match="unexpected length"):
+        trimesh.load(ply_file(tmp_path / "t.ply", POINTS, FACES[:2]), process=False)
+
+
+@pytest.mark.parametrize("big_endian", [False, True])
+@pytest.mark.parametrize("count, index", [("uchar", "int"), ("ushort", "uint"), ("char", "int")])
+def test_polygons_of_varying_corners_are_kept_as_read(tmp_path, big_endian, count, index):
+    source = strip(tmp_path, big_endian=big_endian, count=count, index=index)
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    written = read_ply(out)
+    face = written["face"]
+    assert face["size"] == len(FACES)
+    assert column(face, "vertex_indices") == FACES
+    assert np.array_equal(np.float32(column(face, "quality")), np.float32(QUALITY))
+    assert column(face, "label") == LABEL
+    vertex = written["vertex"]
+    positions = np.array([column(vertex, c) for c in "xyz"]).T
+    assert np.array_equal(positions, np.float32(POINTS))
+    # every vertex of the flat strip faces up, the dart's included (its first-corner fan turns one over)
+    normals = np.array([column(vertex, c) for c in ("nx", "ny", "nz")]).T
+    assert np.allclose(normals, [0, 0, 1], atol=1e-6), normals
+
+
+def test_lengths_that_add_up_are_read_row_by_row(tmp_path):
+    # Counts 4, 3, 5, 4 average 4: trimesh read rows of 4 bytes out of step (garbage indices).
+    source = ply_file(tmp_path / "s.ply", POINTS, FACES)
+    assert len(source.read_bytes()) - source.read_bytes().index(b"end_header\n") - 11 == 13 * 12 + 4 * (1 + 4 * 4)
+    out = tmp_path / "out.obj"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    faces = [[int(w.split("/")[0]) - 1 for w in line.split()[1:]] for line in out.read_text().splitlines()
+             if line.startswith("f ")]
+    assert len(faces) == sum(len(f) - 2 for f in FACES)
+    # each triangle lies inside one of the file's polygons (its corners are that polygon's)
+    assert all(any(set(t) <= set(f) for f in FACES) for t in faces)
+
+
+def test_subdivision_carries_each_polygons_numbers_to_its_triangles(tmp_path):
+    source = strip(tmp_path)
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", "--subdivide", "1", *FAST) == 0
+    face = read_ply(out)["face"]
+    quality, label = np.float32(column(face, "quality")), column(face, "label")
+    assert face["size"] == 4 * sum(len(f) - 2 for f in FACES)
+    for q, lab, polygon in zip(QUALITY, LABEL, FACES):
+        mine = quality == np.float32(q)
+        assert mine.sum() == 4 * (len(polygon) - 2)
+        assert {label[i] for i in np.flatnonzero(mine)} == {lab}
+
+
+def test_a_list_cut_short_is_one_error_and_no_output(tmp_path, capsys):
+    whole = strip(tmp_path).read_bytes()
+    source = tmp_path / "cut.ply"
+    source.write_bytes(whole[:-12])  # inside the last face's list
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, *FAST) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "declares 4 faces but the file ends in row 3" in err, err
+    assert not out.exists()
+
+
+def test_a_negative_count_is_one_error(tmp_path, capsys):
+    source = ply_file(tmp_path / "neg.ply", POINTS, FACES, count="char")
+    data = bytearray(source.read_bytes())
+    data[data.index(b"end_header\n") + 11 + 13 * 12] = 0xFF  # the first face's count: -1
+    source.write_bytes(bytes(data))
+    assert run("displace", source, tmp_path / "out.ply", *FAST) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "row 0 of its 'face' element has a negative list length" in err, err
+
+
+def test_bytes_after_the_last_element_are_an_error(tmp_path, capsys):
+    source = strip(tmp_path, extra=b"\0\0\0")
+    assert run("displace", source, tmp_path / "out.ply", *FAST) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "3 bytes follow its last element" in err, err
+
+
+def test_an_index_beyond_the_vertices_is_an_error(tmp_path, capsys):
+    source = ply_file(tmp_path / "bad.ply", POINTS, [[0, 1, 2, 3], [1, 4, 99]])
+    assert run("displace", source, tmp_path / "out.ply", *FAST) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "faces refer to vertex 99, but the mesh has 13 vertices" in err, err
+
+
+def test_per_corner_texture_coordinates_follow_the_triangles(tmp_path):
+    # u, v = x, y at every corner: each OBJ corner's vt is its vertex's x, y, whichever triangle holds it.
+    uv = [[c for i in f for c in POINTS[i][:2]] for f in FACES]
+    source = ply_file(tmp_path / "uv.ply", POINTS, FACES, texcoords=uv)
+    out = tmp_path / "out.obj"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    lines = out.read_text().splitlines()
+    v = [list(map(float, s.split()[1:4])) for s in lines if s.startswith("v ")]
+    vt = [list(map(float, s.split()[1:3])) for s in lines if s.startswith("vt ")]
+    corners = [c.split("/") for s in lines if s.startswith("f ") for c in s.split()[1:]]
+    assert len(corners) == 3 * sum(len(f) - 2 for f in FACES)
+    for c in corners:
+        assert np.allclose(vt[int(c[1]) - 1], v[int(c[0]) - 1][:2], atol=1e-6)
+
+
+def test_an_ascii_file_of_polygons_is_written_as_polygons(tmp_path):
+    # A 300-gon's length does not fit the declared uchar count: the written count type is widened.
+    ring = [(float(np.cos(t)), float(np.sin(t)), 0.0) for t in np.linspace(0, 2 * np.pi, 300, endpoint=False)]
+    points = [*ring, (3, 0, 0), (4, 0, 0), (4, 1, 0)]
+    faces = [list(range(300)), [300, 301, 302]]
+    text = ["ply", "format ascii 1.0", f"element vertex {len(points)}", "property float x", "property float y",
+            "property float z", "element face 2", "property list uchar int vertex_indices", "property int part",
+            "end_header"]
+    text += ["%r %r %r" % p for p in points] + [f"{len(f)} {' '.join(map(str, f))} {i + 5}" for i, f in enumerate(faces)]
+    source = tmp_path / "ring.ply"
+    source.write_text("\n".join(text) + "\n")
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    written = read_ply(out)
+    assert dict(written["face"]["properties"])["vertex_indices"] == ["list", "uint", "int"]
+    assert column(written["face"], "vertex_indices") == faces
+    assert column(written["face"], "part") == [5, 6]
+
+
+def test_binary_quads_stay_quads(tmp_path):
+    # Lists of one length are trimesh's to read (a structured array); the quads are written back as quads,
+    # with their numbers, where they were written as triangles without them.
+    points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (2, 1, 0)]
+    quads = [[0, 1, 2, 3], [1, 4, 5, 2]]
+    source = ply_file(tmp_path / "quads.ply", points, quads, [("quality", "float", [1.5, 2.5])])
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    face = read_ply(out)["face"]
+    assert column(face, "vertex_indices") == quads
+    assert column(face, "quality") == [1.5, 2.5]
+    # and trimesh reads the output as it read the input
+    assert np.array_equal(trimesh.load(out, process=False).faces, trimesh.load(source, process=False).faces)
+
+
+def test_a_concave_binary_quad_is_not_turned_over(tmp_path):
+    # The dart alone, listed from beside its reflex corner, as a binary file of one list length (trimesh's
+    # read): its first-corner fan inverts a triangle, and the vertex it alone holds pointed down.
+    dart = [(0.1, 0.5, 0), (0, 0, 0), (0.5, 0.9, 0), (-0.5, 0.5, 0)]  # (0: the reflex corner)
+    source = ply_file(tmp_path / "dart.ply", dart, [[1, 2, 3, 0]])
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    vertex = read_ply(out)["vertex"]
+    normals = np.array([column(vertex, c) for c in ("nx", "ny", "nz")]).T
+    assert np.allclose(np.abs(normals[:, 2]), 1, atol=1e-6)
+    assert (np.sign(normals[:, 2]) == np.sign(normals[0, 2])).all(), normals
