@@ -264,6 +264,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    if kind == "PLY":
+        _ply_texture_material(loaded)
     if kind == "PLY" or polygons:
         from .polygon_files import retriangulated, retriangulated_ply
 
@@ -330,6 +332,26 @@ def _texture_coordinates(uv: np.ndarray):
     import trimesh
 
     return trimesh.visual.TextureVisuals(uv=uv, material=trimesh.visual.material.PBRMaterial())
+
+
+def _ply_texture_material(mesh) -> None:
+    """Give a PLY's texture visual the material the file states: its ``TextureFile`` image, else glTF's defaults.
+
+    A PLY holds no material, only a texture's name: trimesh makes it a
+    SimpleMaterial of its default grey diffuse 0.4 (and glossiness), with a
+    made-up 2x2 grey image where the file names none or it cannot be read.
+    A GLB output wrote that as ``baseColorFactor`` 0.4: the texture shown
+    at 40 % (or the mesh dark grey), as :func:`_texture_coordinates` says
+    of trimesh's default material.
+    """
+    import trimesh
+
+    material = getattr(mesh.visual, "material", None)
+    if not isinstance(material, trimesh.visual.material.SimpleMaterial) or mesh.visual.kind != "texture":
+        return
+    # PIL names the format of an image it read from a file; trimesh's made-up one is built from an array.
+    image = material.image if getattr(material.image, "format", None) else None
+    mesh.visual.material = trimesh.visual.material.PBRMaterial(baseColorTexture=image)
 
 
 def _rgba(colours: np.ndarray) -> np.ndarray:
