@@ -128,6 +128,8 @@ class LoadedMesh:
     notes: tuple = ()
     # A GLB's vertex colours as written (n, 3|4) float64 in 0..1, one row per vertex (trimesh's are bytes).
     colour_fractions: np.ndarray | None = None
+    # The glTF component type a GLB's COLOR_0 was stored as (5126 float, 5121 / 5123 normalized bytes / shorts).
+    colour_type: int | None = None
     # The materials a GLB's primitives use, in words (only a GLB output writes them), else None.
     materials: str | None = None
     # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
@@ -277,6 +279,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
                       notes=tuple(notes), colour_fractions=None if facts is None else facts.colours,
+                      colour_type=None if facts is None else facts.colour_type,
                       materials=None if facts is None else facts.materials,
                       ply_header=header_lines(path) if kind == "PLY" else ())
 

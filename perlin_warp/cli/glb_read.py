@@ -49,6 +49,8 @@ class GlbFacts:
 
     ``colours``: (n, 3 or 4) float64 in 0..1, COLOR_0 as written, one row
     per vertex of the mesh trimesh read; None when absent or not read.
+    ``colour_type``: the glTF component type they were stored as (5126
+    float, 5121 / 5123 normalized unsigned byte / short), beside ``colours``.
     ``problem``: why a COLOR_0 the file has was not read (a sentence's end),
     else None. ``materials``: the materials its primitives use, in words to
     follow "the" ("material ('skin': base colour and normal textures)"), else None.
@@ -59,6 +61,7 @@ class GlbFacts:
     """
 
     colours: np.ndarray | None = None
+    colour_type: int | None = None
     problem: str | None = None
     materials: str | None = None
     texcoords: np.ndarray | None = None
@@ -90,6 +93,9 @@ def glb_facts(path: str, n_vertices: int) -> GlbFacts:
                         facts[values] = _attribute_rows(f, gltf, binary_at, primitives, n_vertices, name)
                     except _Unreadable as exc:
                         facts[problem] = str(exc)
+                    else:
+                        if name == "COLOR_0":  # (a GLB output writes them back as finely)
+                            facts["colour_type"] = gltf["accessors"][primitives[0]["attributes"][name]]["componentType"]
     except (OSError, ValueError, KeyError, TypeError, IndexError, struct.error):
         return GlbFacts()
     return GlbFacts(**facts)
