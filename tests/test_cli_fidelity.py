@@ -192,8 +192,12 @@ def test_colour_0_beside_a_texture_reaches_a_ply_and_a_glb(tmp_path, kind, chann
     values, accessors = glb_primitive(tmp_path / "out.glb")
     assert {"POSITION", "TEXCOORD_0", "COLOR_0"} <= set(values) and "_color" not in values
     colour = accessors["COLOR_0"]
-    assert colour["componentType"] == UBYTE and colour["normalized"] is True and colour["type"] == "VEC4"
-    np.testing.assert_array_equal(values["COLOR_0"][:n, :channels], expected)
+    if kind == FLOAT:  # (written as finely as the file held them, as wide)
+        assert colour["componentType"] == FLOAT and not colour.get("normalized") and colour["type"] == f"VEC{channels}"
+        np.testing.assert_array_equal(values["COLOR_0"][:n], meant.astype(np.float32))
+    else:
+        assert colour["componentType"] == UBYTE and colour["normalized"] is True and colour["type"] == "VEC4"
+        np.testing.assert_array_equal(values["COLOR_0"][:n, :channels], expected)
 
 
 def test_colour_0_beside_a_texture_is_a_mask(tmp_path):
@@ -502,7 +506,8 @@ def test_float_ply_colours_beside_texture_coordinates_reach_a_glb_as_colour_0(tm
     assert run("displace", src, tmp_path / "out.glb", "--bump", *FAST) == 0
     values, accessors = glb_primitive(tmp_path / "out.glb")
     assert "COLOR_0" in values and "_color" not in values and "TEXCOORD_0" in values
-    np.testing.assert_array_equal(values["COLOR_0"][:, 0], np.rint(red.astype(np.float64) * 255))
+    assert accessors["COLOR_0"]["componentType"] == FLOAT and accessors["COLOR_0"]["type"] == "VEC3"
+    np.testing.assert_array_equal(values["COLOR_0"][:, 0], red)  # (float32, as the file holds them)
 
 
 def test_quantised_texture_coordinates_beside_a_material_are_the_fractions_they_stand_for(tmp_path):

@@ -535,8 +535,10 @@ def test_an_obj_with_texture_coordinates_and_colours_keeps_both_in_a_glb(tmp_pat
     attributes = glb_attributes(out)
     assert {"POSITION", "TEXCOORD_0", "COLOR_0"} <= set(attributes)
     colours, z = attributes["COLOR_0"], attributes["POSITION"][:, 2].astype(np.float64)
-    np.testing.assert_array_equal(colours[:, 0], np.rint((z + 1) / 2 * 255))
-    assert (colours[:, 1] == 128).all() and (colours[:, 2] == 64).all() and (colours[:, 3] == 255).all()
+    # float32 r g b, as finely as a GLB holds the v lines' numbers (no alpha on them: none in the GLB)
+    assert colours.dtype == np.float32 and colours.shape[1] == 3
+    np.testing.assert_allclose(colours[:, 0], (z + 1) / 2, rtol=0, atol=1e-7)
+    assert (colours[:, 1] == np.float32(0.5)).all() and (colours[:, 2] == np.float32(0.25)).all()
 
 
 def test_a_float_ply_colour_mask_is_read_as_written(tmp_path):

@@ -1,11 +1,13 @@
-"""What a GLB output holds of its input's texture, in-process.
+"""What a GLB output holds of its input's colours and texture, in-process.
 
-A PLY's ``TextureFile`` at full strength (trimesh's PLY material is grey
-0.4). Every input is built here (PLY rows with numpy, PNG with zlib);
+COLOR_0 at the precision the input held its colours in (trimesh's glTF
+writer writes normalized unsigned bytes whatever it is given), and a PLY's
+``TextureFile`` at full strength (trimesh's PLY material is grey 0.4). Every
+input is built here (PLY rows with numpy, GLB chunks with struct, OBJ text);
 every output is parsed here from its chunks with struct, json and numpy and
 checked against the layout rules of glTF 2.0, never read with trimesh
 (the writer under test) except to show that it still loads what is written.
-All at ``--amplitude 0``: the output's vertices are the input's.
+All at ``--amplitude 0``: the output's vertices and colours are the input's.
 """
 
 import io
@@ -50,6 +52,57 @@ def binary_ply(path, v, f, vertex=(), header=()):
     return str(path)
 
 
+def glb_input(path, v, f, attributes, share=None):
+    """A GLB of one primitive: POSITION, indices and ``attributes`` {name: (values, component type)}.
+
+    Integer attributes are normalized; rows are padded to 4-byte strides
+    (``byteStride``) with 0xEE filler, as glTF requires of vertex attributes.
+    ``share``: (name, other) gives attribute ``name`` the buffer view of
+    ``other`` too (the same bytes, read as another accessor).
+    """
+    blobs, views, accessors = [], [], []
+
+    def add(values, kind, attribute=True):
+        rows = np.ascontiguousarray(values, dtype=_NUMPY[kind]).reshape(len(values), -1)
+        row = rows.shape[1] * rows.itemsize
+        stride = -(-row // 4) * 4 if attribute else row
+        data = bytearray(b"\xee" * (stride * len(rows)))
+        for i, r in enumerate(rows):
+            data[i * stride:i * stride + row] = r.tobytes()
+        view = {"buffer": 0, "byteOffset": sum(len(b) for b in blobs), "byteLength": len(data)}
+        if attribute and stride != row:
+            view["byteStride"] = stride
+        blobs.append(bytes(data) + b"\0" * (-len(data) % 4))
+        views.append(view)
+        accessor = {"bufferView": len(views) - 1, "componentType": kind, "count": len(rows),
+                    "type": [None, "SCALAR", "VEC2", "VEC3", "VEC4"][rows.shape[1]] if attribute else "SCALAR"}
+        if kind != FLOAT and attribute:
+            accessor["normalized"] = True
+        if kind == FLOAT and rows.shape[1] == 3:
+            accessor["min"], accessor["max"] = rows.min(axis=0).tolist(), rows.max(axis=0).tolist()
+        accessors.append(accessor)
+        return len(accessors) - 1
+
+    primitive = {"attributes": {"POSITION": add(v, FLOAT)},
+                 "indices": add(np.asarray(f).reshape(-1), UINT, attribute=False)}
+    for name, (values, kind) in attributes.items():
+        primitive["attributes"][name] = add(values, kind)
+    if share is not None:
+        name, other = (accessors[primitive["attributes"][a]] for a in share)
+        name["bufferView"] = other["bufferView"]
+    gltf = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+            "meshes": [{"primitives": [primitive]}], "accessors": accessors, "bufferViews": views}
+    binary = b"".join(blobs)
+    gltf["buffers"] = [{"byteLength": len(binary)}]
+    text = json.dumps(gltf).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0") + binary
+    data = struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+    with open(path, "wb") as out:
+        out.write(data)
+    return str(path)
+
+
 def png_bytes(pixels):
     """An RGB PNG of ``pixels`` (h, w, 3) uint8, written here with zlib."""
     import zlib
@@ -61,6 +114,12 @@ def png_bytes(pixels):
     rows = b"".join(b"\0" + pixels[y].tobytes() for y in range(h))
     return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0))
             + chunk(b"IDAT", zlib.compress(rows)) + chunk(b"IEND", b""))
+
+
+def sphere_colours(v, channels):
+    """(n, channels) colours in 0..1, none on a 1/255 step: red = (z + 1) / 2, alpha not opaque."""
+    colours = np.column_stack([(v[:, 2] + 1) / 2, np.full(len(v), 0.3), (v[:, 0] + 1) / 3, np.full(len(v), 0.6)])
+    return colours[:, :channels]
 
 
 # --------------------------------------------------------------------------- outputs, read here
@@ -128,9 +187,146 @@ class Glb:
         return self.gltf["materials"][self.primitive["material"]] if "material" in self.primitive else {}
 
 
+def assert_colour_0(out, meant, kind):
+    """``out``'s COLOR_0 is ``meant`` (n, k) as ``kind`` stores it, exactly: float32 bit for bit, integers equal."""
+    values, accessor = Glb(out).attribute("COLOR_0")
+    assert accessor["componentType"] == kind
+    assert accessor.get("normalized", False) is (kind != FLOAT)
+    assert accessor["type"] == f"VEC{meant.shape[1]}"
+    if kind == FLOAT:
+        np.testing.assert_array_equal(values.view(np.uint32), meant.astype(np.float32).view(np.uint32))
+    else:
+        np.testing.assert_array_equal(values, np.rint(meant * (65535 if kind == USHORT else 255)))
+    assert accessor["min"] == values.min(axis=0).tolist() and accessor["max"] == values.max(axis=0).tolist()
+
+
 def assert_trimesh_loads(out, n):
     loaded = trimesh.load(out, process=False, force="mesh")
     assert len(loaded.vertices) == n
+
+
+# --------------------------------------------------------------------------- COLOR_0 at the input's precision
+
+
+@pytest.mark.parametrize("channels", [3, 4])
+@pytest.mark.parametrize("textured", [False, True])
+def test_float_ply_colours_reach_a_glb_as_float32_bit_for_bit(tmp_path, channels, textured):
+    # trimesh reads them as bytes (or, beside texture coordinates, a float 'color' that its writer made bytes).
+    v, f = icosphere(1)
+    stored = sphere_colours(v, channels).astype(np.float32)
+    rows = [(name, "float", stored[:, j]) for j, name in enumerate(["red", "green", "blue", "alpha"][:channels])]
+    if textured:
+        rows += [("s", "float", (v[:, 0] + 1) / 2), ("t", "float", (v[:, 1] + 1) / 2)]
+    src = binary_ply(tmp_path / "in.ply", v, f, vertex=rows)
+    out = tmp_path / "out.glb"
+    assert run("displace", src, out, *FAST) == 0
+    assert_colour_0(out, stored, FLOAT)
+    glb = Glb(out)
+    assert glb.n == len(v) and ("TEXCOORD_0" in glb.primitive["attributes"]) is textured
+    assert_trimesh_loads(out, len(v))
+
+
+@pytest.mark.parametrize("kind, channels, opaque", [(FLOAT, 3, False), (FLOAT, 4, False), (FLOAT, 4, True),
+                                                     (USHORT, 3, False), (USHORT, 4, False)])
+@pytest.mark.parametrize("textured", [False, True])
+def test_a_glb_colour_0_keeps_its_component_type_and_width(tmp_path, kind, channels, opaque, textured):
+    v, f = icosphere(1)
+    meant = sphere_colours(v, channels)
+    if opaque:
+        meant[:, 3] = 1.0  # (kept VEC4: a GLB output writes COLOR_0 as wide as the file's)
+    stored = meant.astype(np.float32) if kind == FLOAT else np.rint(meant * 65535).astype(np.uint16)
+    attributes = {"COLOR_0": (stored, kind)}
+    if textured:
+        attributes["TEXCOORD_0"] = (((v[:, :2] + 1) / 2).astype(np.float32), FLOAT)
+    src = glb_input(tmp_path / "in.glb", v, f, attributes)
+    out = tmp_path / "out.glb"
+    assert run("displace", src, out, *FAST) == 0
+    assert_colour_0(out, stored.astype(np.float64) / (1 if kind == FLOAT else 65535), kind)
+    assert_trimesh_loads(out, len(v))
+
+
+@pytest.mark.parametrize("seams", [False, True])
+def test_obj_colours_reach_a_glb_as_float32(tmp_path, seams):
+    # Full-precision numbers on the v lines: trimesh wrote them as bytes.
+    v, f = icosphere(1)
+    colours = sphere_colours(v, 3)
+    lines = [f"v {a!r} {b!r} {c!r} {r!r} {g!r} {bl!r}" for (a, b, c), (r, g, bl) in zip(v.tolist(), colours.tolist())]
+    if seams:  # (every vertex has two vt, alternating between faces: the GLB's vertices are split copies)
+        lines += [f"vt {i / len(v)!r} {k / 2}" for i in range(len(v)) for k in range(2)]
+        lines += ["f " + " ".join(f"{a + 1}/{2 * a + 1 + j % 2}" for a in face) for j, face in enumerate(f.tolist())]
+    else:
+        lines += ["f " + " ".join(str(a + 1) for a in face) for face in f.tolist()]
+    src = tmp_path / "in.obj"
+    src.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out.glb"
+    assert run("displace", src, out, *FAST) == 0
+    glb = Glb(out)
+    positions, _ = glb.attribute("POSITION")
+    # Each vertex written is a copy of the v line at its place (split at seams, in another order).
+    source = np.array([np.flatnonzero((v.astype(np.float32) == p).all(axis=1))[0] for p in positions])
+    assert_colour_0(out, colours[source], FLOAT)
+    assert_trimesh_loads(out, len(positions))
+
+
+@pytest.mark.parametrize("kind", [FLOAT, USHORT])
+def test_subdivided_colours_are_interpolated_and_written_at_the_inputs_precision(tmp_path, kind):
+    v, f = icosphere(1)
+    meant = sphere_colours(v, 4)
+    stored = meant.astype(np.float32) if kind == FLOAT else np.rint(meant * 65535).astype(np.uint16)
+    if kind == FLOAT:
+        rows = [(name, "float", stored[:, j]) for j, name in enumerate(["red", "green", "blue", "alpha"])]
+        src = binary_ply(tmp_path / "in.ply", v, f, vertex=rows)
+    else:
+        src = glb_input(tmp_path / "in.glb", v, f, {"COLOR_0": (stored, USHORT)})
+    out = tmp_path / "out.glb"
+    assert run("displace", src, out, "--subdivide", "1", *FAST) == 0
+    glb = Glb(out)
+    values, accessor = glb.attribute("COLOR_0")
+    positions, _ = glb.attribute("POSITION")
+    assert accessor["componentType"] == kind and accessor["type"] == "VEC4" and glb.n > 2 * len(v)
+    scale = 1.0 if kind == FLOAT else 65535.0
+    # The input's vertices come first, as they were; the new ones are midpoints, red linear in z as meant.
+    np.testing.assert_array_equal(values[:len(v)], stored)
+    red = (positions[len(v):, 2].astype(np.float64) + 1) / 2
+    np.testing.assert_allclose(values[len(v):, 0] / scale, red, rtol=0, atol=1e-6 if kind == FLOAT else 1 / 65535)
+
+
+@pytest.mark.parametrize("source", ["glb", "ply"])
+def test_byte_colours_stay_trimeshs_normalized_bytes(tmp_path, source):
+    # (A guard, as before the change: 8-bit colours are written as trimesh writes them, RGBA bytes.)
+    v, f = icosphere(1)
+    stored = np.rint(sphere_colours(v, 3) * 255).astype(np.uint8)
+    if source == "glb":
+        src = glb_input(tmp_path / "in.glb", v, f, {"COLOR_0": (stored, UBYTE)})
+    else:
+        rows = [(name, "uchar", stored[:, j]) for j, name in enumerate(["red", "green", "blue"])]
+        src = binary_ply(tmp_path / "in.ply", v, f, vertex=rows)
+    out = tmp_path / "out.glb"
+    assert run("displace", src, out, *FAST) == 0
+    values, accessor = Glb(out).attribute("COLOR_0")
+    assert accessor["componentType"] == UBYTE and accessor["normalized"] is True and accessor["type"] == "VEC4"
+    np.testing.assert_array_equal(values, np.column_stack([stored, np.full(len(v), 255)]))
+
+
+def test_colour_0_on_a_shared_view_gets_its_own_and_the_buffer_is_laid_out_again(tmp_path):
+    # trimesh gives equal bytes one view; an image or another accessor after COLOR_0 moves when it grows.
+    from perlin_warp.cli.glb_write import with_colour_0
+
+    v, f = icosphere(1)
+    other = np.rint(sphere_colours(v, 4) * 255).astype(np.uint8)
+    src = glb_input(tmp_path / "in.glb", v, f, {"COLOR_0": (other, UBYTE), "_OTHER": (other, UBYTE),
+                                                "_LAST": (np.arange(len(v), dtype=np.float32), FLOAT)},
+                    share=("COLOR_0", "_OTHER"))
+    meant = sphere_colours(v, 3)
+    out = tmp_path / "out.glb"
+    out.write_bytes(with_colour_0(open(src, "rb").read(), meant, USHORT))
+    before, after = Glb(src), Glb(out)
+    assert_colour_0(out, meant, USHORT)
+    assert after.gltf["bufferViews"][after.gltf["accessors"][after.primitive["attributes"]["COLOR_0"]]["bufferView"]] \
+        ["byteStride"] == 8  # (3 shorts, padded to 4-byte elements)
+    for name in ("POSITION", "_OTHER", "_LAST"):
+        np.testing.assert_array_equal(after.attribute(name)[0], before.attribute(name)[0])
+    np.testing.assert_array_equal(after.values(after.primitive["indices"]), before.values(before.primitive["indices"]))
 
 
 # --------------------------------------------------------------------------- a PLY's texture

@@ -27,6 +27,7 @@ from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, p
 from . import kept_input
 from .errors import CliError, UsageError
 from .files import check_input, check_output, extension, load, nonfinite_texture_coordinates, save, vertex_mask
+from .glb_write import UNSIGNED_BYTE
 from .left_out import say_what_reading_lost
 from .options import (
     DEFAULTS,
@@ -221,10 +222,12 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         from .ply_carry import carry_ply_properties
 
         loaded = carry_ply_properties(loaded)  # the new vertices get the file's other numbers too, interpolated
-    if extension(output_path) == ".obj":
+    # trimesh's colours are bytes: an OBJ output writes the file's own numbers, a GLB output its COLOR_0 as finely
+    # as the file held them (a GLB's 8-bit COLOR_0 is trimesh's already: left to it).
+    if extension(output_path) == ".obj" or (extension(output_path) == ".glb" and loaded.colour_type != UNSIGNED_BYTE):
         from .fine_colours import carry_fine_colours
 
-        loaded = carry_fine_colours(loaded)  # (trimesh's colours are bytes; an OBJ writes the file's numbers)
+        loaded = carry_fine_colours(loaded, keep_alpha=extension(output_path) == ".glb")
     diagonal = checked_diagonal(input_path, loaded.vertices)
     bad_uv = nonfinite_texture_coordinates(loaded) if extension(output_path) in (".obj", ".ply", ".glb") else 0
     if bad_uv:  # (STL and OFF outputs hold no texture coordinates)

@@ -12,7 +12,8 @@ subdivision then writes each input face's triangles where that face was, so
 ``v`` lines (colours) are interpolated to the new vertices (:data:`OBJ_V_EXTRA`). OFF and PLY are written by
 :mod:`perlin_warp.cli.mesh_formats` (OFF coordinates that read back exactly;
 PLY positions in the input's precision, and a PLY input's own properties kept
-while its topology is), STL and GLB by trimesh.
+while its topology is), STL and GLB by trimesh (a GLB's COLOR_0 then as finely as
+the input held its colours: :mod:`perlin_warp.cli.glb_write`).
 """
 
 from __future__ import annotations
@@ -714,7 +715,12 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
         folder = mtllib_folder or os.path.dirname(os.path.abspath(path))
         data = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))
     elif extension(path) == ".glb":
+        from .glb_write import colour_0_type, with_colour_0
+
         data = _glb_bytes(mesh, _colour_bytes(v_extra))
+        fractions = _colour_fractions(v_extra)
+        if fractions is not None:  # (trimesh wrote them as bytes: again, as finely as the file held them)
+            data = with_colour_0(data, fractions, colour_0_type(loaded.colour_type))
     else:
         data = mesh.export(file_type=extension(path)[1:])
     raise_if_signalled()
@@ -753,10 +759,16 @@ def _glb_bytes(mesh, colours: np.ndarray | None) -> bytes:
 
 def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
     """OBJ ``v x y z r g b [a]`` numbers as (n, 3|4) uint8 colours; None unless they are colours (all in 0..1)."""
+    fractions = _colour_fractions(v_extra)
+    return None if fractions is None else np.rint(fractions * 255.0).astype(np.uint8)
+
+
+def _colour_fractions(v_extra: np.ndarray | None) -> np.ndarray | None:
+    """OBJ ``v x y z r g b [a]`` numbers as (n, 3|4) colours in 0..1; None unless they are colours (all in 0..1)."""
     if v_extra is None:
         return None
     v_extra = np.where(np.isnan(v_extra).all(axis=1, keepdims=True), 0.0, v_extra)  # (vertices in no triangle)
-    return np.rint(v_extra * 255.0).astype(np.uint8) if _are_colours(v_extra) else None
+    return v_extra if _are_colours(v_extra) else None
 
 
 def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np.ndarray | None = None) -> bytes:

@@ -1,4 +1,4 @@
-"""Vertex colours finer than bytes, carried to an OBJ output as the file wrote them.
+"""Vertex colours finer than bytes, carried to an OBJ or GLB output as the file wrote them.
 
 trimesh holds vertex colours as 0..255 bytes, and an OBJ output wrote its
 ``v x y z r g b [a]`` numbers (text, in 0..1) from those: a PLY's float
@@ -6,7 +6,8 @@ colours, a GLB's float or 16-bit COLOR_0, came out rounded to 1/255. They
 are carried instead as the numbers an OBJ input's ``v`` lines hold after
 x y z (:data:`~perlin_warp.cli.files.OBJ_V_EXTRA`): subdivision
 interpolates them in float64 like the positions, a crease split copies
-them, and the OBJ writer writes them as they are.
+them, the OBJ writer writes them as they are and a GLB output's COLOR_0
+holds them as finely as the file did (:mod:`perlin_warp.cli.glb_write`).
 """
 
 from __future__ import annotations
@@ -23,13 +24,14 @@ from .ply_carry import attribute_twin
 _CHANNEL_TYPES = (np.float32, np.float64, np.uint8)
 
 
-def carry_fine_colours(loaded: LoadedMesh) -> LoadedMesh:
+def carry_fine_colours(loaded: LoadedMesh, *, keep_alpha: bool = False) -> LoadedMesh:
     """``loaded`` with its file's colours as its mesh's OBJ_V_EXTRA numbers (the same ``loaded`` when there are none).
 
     A GLB's COLOR_0 as read (:attr:`~perlin_warp.cli.files.LoadedMesh.colour_fractions`),
     or a PLY's colours where one of them is a float property and its vertex
     rows are the mesh's vertices. Alpha only where some vertex is not
-    opaque, as for byte colours. The loaded mesh itself is not changed
+    opaque, as for byte colours, unless ``keep_alpha`` (a GLB output writes
+    COLOR_0 as wide as the file's). The loaded mesh itself is not changed
     (:func:`perlin_warp.cli.ply_carry.attribute_twin`).
     """
     if loaded.obj is not None or loaded.source_obj is not None:
@@ -39,7 +41,7 @@ def carry_fine_colours(loaded: LoadedMesh) -> LoadedMesh:
         fractions = ply_float_colours(loaded.mesh)
     if fractions is None or len(fractions) != len(loaded.mesh.vertices):
         return loaded
-    if fractions.shape[1] == 4 and (fractions[:, 3] == 1.0).all():
+    if fractions.shape[1] == 4 and not keep_alpha and (fractions[:, 3] == 1.0).all():
         fractions = fractions[:, :3]
     twin = attribute_twin(loaded.mesh)
     twin.vertex_attributes[OBJ_V_EXTRA] = np.asarray(fractions, dtype=np.float64)
