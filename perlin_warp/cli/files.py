@@ -12,7 +12,8 @@ subdivision then writes each input face's triangles where that face was, so
 ``v`` lines (colours) are interpolated to the new vertices (:data:`OBJ_V_EXTRA`). OFF and PLY are written by
 :mod:`perlin_warp.cli.mesh_formats` (OFF coordinates that read back exactly;
 PLY positions in the input's precision, and a PLY input's own properties kept
-while its topology is), STL and GLB by trimesh.
+while its topology is), STL and GLB by trimesh (a GLB's COLOR_0 then as finely as
+the input held its colours: :mod:`perlin_warp.cli.glb_write`).
 """
 
 from __future__ import annotations
@@ -129,6 +130,8 @@ class LoadedMesh:
     notes: tuple = ()
     # A GLB's vertex colours as written (n, 3|4) float64 in 0..1, one row per vertex (trimesh's are bytes).
     colour_fractions: np.ndarray | None = None
+    # The glTF component type a GLB's COLOR_0 was stored as (5126 float, 5121 / 5123 normalized bytes / shorts).
+    colour_type: int | None = None
     # The materials a GLB's primitives use, in words (only a GLB output writes them), else None.
     materials: str | None = None
     # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
@@ -272,6 +275,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    if kind == "PLY":
+        _ply_texture_material(loaded)
     if (kind == "PLY" and varying is None) or polygons:
         from .polygon_files import retriangulated, retriangulated_ply
 
@@ -283,6 +288,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
                       notes=tuple(notes), colour_fractions=None if facts is None else facts.colours,
+                      colour_type=None if facts is None else facts.colour_type,
                       materials=None if facts is None else facts.materials,
                       ply_header=header_lines(path) if kind == "PLY" else (),
                       ply_face_row=face_row if kind == "PLY" else None)
@@ -339,6 +345,26 @@ def _texture_coordinates(uv: np.ndarray):
     import trimesh
 
     return trimesh.visual.TextureVisuals(uv=uv, material=trimesh.visual.material.PBRMaterial())
+
+
+def _ply_texture_material(mesh) -> None:
+    """Give a PLY's texture visual the material the file states: its ``TextureFile`` image, else glTF's defaults.
+
+    A PLY holds no material, only a texture's name: trimesh makes it a
+    SimpleMaterial of its default grey diffuse 0.4 (and glossiness), with a
+    made-up 2x2 grey image where the file names none or it cannot be read.
+    A GLB output wrote that as ``baseColorFactor`` 0.4: the texture shown
+    at 40 % (or the mesh dark grey), as :func:`_texture_coordinates` says
+    of trimesh's default material.
+    """
+    import trimesh
+
+    material = getattr(mesh.visual, "material", None)
+    if not isinstance(material, trimesh.visual.material.SimpleMaterial) or mesh.visual.kind != "texture":
+        return
+    # PIL names the format of an image it read from a file; trimesh's made-up one is built from an array.
+    image = material.image if getattr(material.image, "format", None) else None
+    mesh.visual.material = trimesh.visual.material.PBRMaterial(baseColorTexture=image)
 
 
 def _rgba(colours: np.ndarray) -> np.ndarray:
@@ -698,7 +724,12 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
         folder = mtllib_folder or os.path.dirname(os.path.abspath(path))
         data = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))
     elif extension(path) == ".glb":
+        from .glb_write import colour_0_type, with_colour_0
+
         data = _glb_bytes(mesh, _colour_bytes(v_extra))
+        fractions = _colour_fractions(v_extra)
+        if fractions is not None:  # (trimesh wrote them as bytes: again, as finely as the file held them)
+            data = with_colour_0(data, fractions, colour_0_type(loaded.colour_type))
     else:
         data = mesh.export(file_type=extension(path)[1:])
     raise_if_signalled()
@@ -737,10 +768,16 @@ def _glb_bytes(mesh, colours: np.ndarray | None) -> bytes:
 
 def _colour_bytes(v_extra: np.ndarray | None) -> np.ndarray | None:
     """OBJ ``v x y z r g b [a]`` numbers as (n, 3|4) uint8 colours; None unless they are colours (all in 0..1)."""
+    fractions = _colour_fractions(v_extra)
+    return None if fractions is None else np.rint(fractions * 255.0).astype(np.uint8)
+
+
+def _colour_fractions(v_extra: np.ndarray | None) -> np.ndarray | None:
+    """OBJ ``v x y z r g b [a]`` numbers as (n, 3|4) colours in 0..1; None unless they are colours (all in 0..1)."""
     if v_extra is None:
         return None
     v_extra = np.where(np.isnan(v_extra).all(axis=1, keepdims=True), 0.0, v_extra)  # (vertices in no triangle)
-    return np.rint(v_extra * 255.0).astype(np.uint8) if _are_colours(v_extra) else None
+    return v_extra if _are_colours(v_extra) else None
 
 
 def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np.ndarray | None = None) -> bytes:
