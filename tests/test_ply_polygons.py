@@ -282,3 +282,54 @@ def test_a_concave_binary_quad_is_not_turned_over(tmp_path):
     normals = np.array([column(vertex, c) for c in ("nx", "ny", "nz")]).T
     assert np.allclose(np.abs(normals[:, 2]), 1, atol=1e-6)
     assert (np.sign(normals[:, 2]) == np.sign(normals[0, 2])).all(), normals
+
+
+def test_polygon_face_colours_follow_their_triangles(tmp_path):
+    # trimesh keeps one face colour per file row as it splits polygons: two colours for four triangles,
+    # which the GLB writer and the subdivision read as the triangles' (a crash).
+    text = ("ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\nproperty float z\n"
+            "element face 2\nproperty list uchar int vertex_indices\nproperty uchar red\nproperty uchar green\n"
+            "property uchar blue\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n2 1 0\n"
+            "4 0 1 2 3 255 0 0\n4 1 4 5 2 0 0 255\n")
+    source = tmp_path / "quads.ply"
+    source.write_text(text)
+    kept, glb, finer = tmp_path / "kept.ply", tmp_path / "out.glb", tmp_path / "finer.ply"
+    assert run("displace", source, kept, "--amplitude", "0", *FAST) == 0
+    face = read_ply(kept)["face"]
+    assert column(face, "vertex_indices") == [[0, 1, 2, 3], [1, 4, 5, 2]]
+    assert [column(face, c) for c in ("red", "green", "blue")] == [[255, 0], [0, 0], [0, 255]]
+    assert run("displace", source, glb, "--amplitude", "0", *FAST) == 0
+    assert len(trimesh.load(glb, force="mesh").faces) == 4
+    assert run("displace", source, finer, "--amplitude", "0", "--subdivide", "1", *FAST) == 0
+    face = read_ply(finer)["face"]
+    assert [name for name, _ in face["properties"]] == ["vertex_indices", "red", "green", "blue"]
+    x = np.array([np.mean([read_ply(finer)["vertex"]["rows"][i][0] for i in f]) for f in column(face, "vertex_indices")])
+    red, blue = np.array(column(face, "red")), np.array(column(face, "blue"))
+    assert len(x) == 16
+    assert (red[x < 1] == 255).all() and (blue[x < 1] == 0).all()  # the first quad's triangles
+    assert (red[x > 1] == 0).all() and (blue[x > 1] == 255).all()
+
+
+def test_16_bit_colours_survive_subdivision(tmp_path):
+    # trimesh's visual holds colours as RGBA bytes: subdivided, ushort colours came out uchar, an alpha added.
+    points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    colours = [(1000, 2000, 3000), (65535, 0, 12345), (300, 301, 302), (40000, 50000, 60000)]
+    header = ["ply", "format binary_little_endian 1.0", "element vertex 4", "property float x", "property float y",
+              "property float z", "property ushort red", "property ushort green", "property ushort blue",
+              "element face 2", "property list uchar int vertex_indices", "end_header\n"]
+    body = b"".join(struct.pack("<3f3H", *p, *c) for p, c in zip(points, colours))
+    body += b"".join(struct.pack("<B3i", 3, *f) for f in ([0, 1, 2], [0, 2, 3]))
+    source = tmp_path / "c.ply"
+    source.write_bytes("\n".join(header).encode() + body)
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", "--subdivide", "1", *FAST) == 0
+    vertex = read_ply(out)["vertex"]
+    declared = dict(vertex["properties"])
+    assert [declared.get(c) for c in ("red", "green", "blue", "alpha")] == [["ushort"]] * 3 + [None]
+    xyz = np.array([column(vertex, c) for c in "xyz"]).T
+    rgb = np.array([column(vertex, c) for c in ("red", "green", "blue")]).T
+    for p, c in zip(points, colours):  # the file's vertices keep theirs exactly
+        assert rgb[np.flatnonzero((xyz == p).all(axis=1))[0]].tolist() == list(c)
+    # the midpoint of the edge 0-2 holds the mean of its ends, rounded
+    mid = np.flatnonzero(np.isclose(xyz, [0.5, 0.5, 0]).all(axis=1))[0]
+    assert np.abs(rgb[mid] - (np.array(colours[0]) + colours[2]) / 2).max() <= 0.5

@@ -284,6 +284,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
         face_row = retriangulated(loaded, polygons) if polygons else retriangulated_ply(loaded)
     notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
              "node's transform)"] if merged > 1 else []
+    _face_colours_on_triangles(path, loaded, face_row, notes)
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
@@ -345,6 +346,31 @@ def _texture_coordinates(uv: np.ndarray):
     import trimesh
 
     return trimesh.visual.TextureVisuals(uv=uv, material=trimesh.visual.material.PBRMaterial())
+
+
+def _face_colours_on_triangles(path: str, mesh, face_row: np.ndarray | None, notes: list) -> None:
+    """Give each triangle its polygon's colour: trimesh keeps one face colour per file row as it splits polygons.
+
+    Those rows are the polygons', not the triangles' (two quads: two
+    colours for four triangles), which every writer and the subdivision
+    then read as the triangles' (a crash, or colours shifted). With
+    ``face_row`` (each triangle's polygon) they are repeated per triangle;
+    without it they are left out, said in ``notes``.
+    """
+    import trimesh
+
+    visual = mesh.visual
+    if getattr(visual, "kind", None) != "face":
+        return
+    colours = np.asarray(visual.face_colors)
+    if len(colours) == len(mesh.faces):
+        return
+    if face_row is not None and len(face_row) == len(mesh.faces) and int(face_row.max()) < len(colours):
+        mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh, face_colors=colours[face_row])
+        return
+    mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh)
+    notes.append(f"the face colours of {path!r} are left out: its {len(colours)} polygons could not be matched to the "
+                 f"{len(mesh.faces)} triangles they were split into")
 
 
 def _ply_texture_material(mesh) -> None:

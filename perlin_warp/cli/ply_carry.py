@@ -77,22 +77,23 @@ def _own(mesh, element: str, element_in) -> set:
     """The ``element``'s property names the result's own data stands for (``element_in``: the file's element).
 
     Its colours only where trimesh's visual holds them (``kind`` vertex or
-    face) as the file wrote them: trimesh keeps one kind, so a file's face
-    colours beside vertex colours (or colours beside texture coordinates)
-    are carried as numbers, and so are float colours (trimesh's visual holds
-    them as 0..255 bytes: a subdivided PLY wrote them as uchar, an alpha
-    added).
+    face) as the file wrote them: bytes, red green blue and alpha. trimesh
+    keeps one kind, so a file's face colours beside vertex colours (or
+    colours beside texture coordinates) are carried as numbers, and so are
+    colours of other types or without alpha (trimesh's visual holds RGBA
+    bytes: a subdivided PLY wrote float or 16-bit colours as uchar, and an
+    alpha the file did not have).
     """
     own = _VERTEX_OWN if element == "vertex" else _FACE_OWN
-    if getattr(mesh.visual, "kind", None) != element or float_colours(element_in):
+    if getattr(mesh.visual, "kind", None) != element or not _rgba_bytes(element_in):
         return own
     return own | set(COLOUR)
 
 
-def float_colours(element_in) -> bool:
-    """Whether the file's element ``element_in`` (a PlyElement or None) holds a colour channel as floats."""
+def _rgba_bytes(element_in) -> bool:
+    """Whether the file's element ``element_in`` (a PlyElement or None) holds its colours as uchar red, green, blue, alpha."""
     channels = [element_in.get(name) for name in COLOUR] if element_in is not None else []
-    return any(c is not None and c.values is not None and c.values.dtype.kind == "f" for c in channels)
+    return all(c is not None and c.values is not None and c.values.dtype == np.uint8 for c in channels)
 
 
 def attribute_twin(mesh):
