@@ -374,6 +374,22 @@ def test_a_ply_outputs_texture_file_names_the_same_image_from_its_own_folder(tmp
     assert image is not None and image.size == (3, 5)
 
 
+def test_a_texture_file_is_named_from_the_folder_a_linked_output_lands_in(tmp_path):
+    # OUT is a link in another folder: the file is written where the link points, so the image is named from
+    # there (it was named from the link's folder: ../../scans/skin.png from real/, which does not exist).
+    v, f = icosphere(1)
+    for folder in ("scans", "real", "links/deep"):
+        (tmp_path / folder).mkdir(parents=True)
+    (tmp_path / "scans" / "skin.png").write_bytes(png_bytes(3, 5))
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    src = binary_ply(tmp_path / "scans" / "in.ply", v, f, vertex=[("s", "float", uv[:, 0]), ("t", "float", uv[:, 1])],
+                     header=["comment TextureFile skin.png"])
+    (tmp_path / "real" / "out.ply").write_text("old")
+    (tmp_path / "links" / "deep" / "out.ply").symlink_to(tmp_path / "real" / "out.ply")
+    assert run("displace", src, tmp_path / "links" / "deep" / "out.ply", *FAST) == 0
+    assert "comment TextureFile ../scans/skin.png" in ply_header_lines(tmp_path / "real" / "out.ply")
+
+
 @pytest.mark.parametrize("topology", [["--subdivide", "1"], ["--crease-angle", "20"]])
 def test_float_ply_colours_reach_a_ply_with_a_new_topology_as_floats(tmp_path, topology):
     # trimesh's visual holds them as bytes: a new topology wrote them as uchar, with an alpha the file lacked.

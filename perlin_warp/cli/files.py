@@ -747,7 +747,7 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
 
         data = off_bytes(mesh.vertices, mesh.faces)  # (trimesh's OFF rounds to 10 decimal places)
     elif extension(path) == ".ply":
-        folder = mtllib_folder or os.path.dirname(os.path.abspath(path))
+        folder = mtllib_folder or os.path.dirname(os.path.abspath(replaced_file(path)))  # (a link: where it lands)
         data = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))
     elif extension(path) == ".glb":
         from .glb_write import colour_0_type, with_colour_0
