@@ -374,6 +374,22 @@ def test_a_ply_outputs_texture_file_names_the_same_image_from_its_own_folder(tmp
     assert image is not None and image.size == (3, 5)
 
 
+@pytest.mark.parametrize("suffix", [".off", ".glb", ".ply"])
+def test_a_texture_cut_short_is_left_out_with_a_warning(tmp_path, capsys, suffix):
+    # PIL decodes an image's pixels when first used: a PNG cut short passed the load and failed in any output
+    # (an OFF too), as an internal error naming no file.
+    v, f = icosphere(1)
+    (tmp_path / "skin.png").write_bytes(png_bytes(40, 40)[:-30])
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    src = binary_ply(tmp_path / "in.ply", v, f, vertex=[("s", "float", uv[:, 0]), ("t", "float", uv[:, 1])],
+                     header=["comment TextureFile skin.png"])
+    out = tmp_path / f"out{suffix}"
+    assert run("displace", src, out, "--device", "cpu") == 0
+    err = capsys.readouterr().err
+    assert "the texture image 'skin.png' of " in err and "cannot be read" in err, err
+    assert len(trimesh.load(out, force="mesh", skip_materials=True).vertices) == len(v)
+
+
 def test_a_texture_file_is_named_from_the_folder_a_linked_output_lands_in(tmp_path):
     # OUT is a link in another folder: the file is written where the link points, so the image is named from
     # there (it was named from the link's folder: ../../scans/skin.png from real/, which does not exist).

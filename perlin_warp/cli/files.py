@@ -29,7 +29,7 @@ import numpy as np
 
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
-from .ply_header import header_lines, relinked
+from .ply_header import header_lines, relinked, texture_files
 from .ply_lists import load_varying
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -275,6 +275,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
         _read_coff_colours(path, loaded)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
+    notes = []
+    _unreadable_images_dropped(path, loaded, notes)
     if kind == "PLY":
         _ply_texture_material(loaded)
     if (kind == "PLY" and varying is None) or polygons:
@@ -282,8 +284,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
 
         # (trimesh fanned the polygons from their first corners)
         face_row = retriangulated(loaded, polygons) if polygons else retriangulated_ply(loaded)
-    notes = [f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed by its "
-             "node's transform)"] if merged > 1 else []
+    if merged > 1:
+        notes.append(f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed "
+                     "by its node's transform)")
     _face_colours_on_triangles(path, loaded, face_row, notes)
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
@@ -346,6 +349,36 @@ def _texture_coordinates(uv: np.ndarray):
     import trimesh
 
     return trimesh.visual.TextureVisuals(uv=uv, material=trimesh.visual.material.PBRMaterial())
+
+
+_IMAGE_SLOTS = ("image", "baseColorTexture", "metallicRoughnessTexture", "normalTexture", "occlusionTexture",
+                "emissiveTexture")
+
+
+def _unreadable_images_dropped(path: str, mesh, notes: list) -> None:
+    """Leave out (said in ``notes``) the texture images of ``mesh``'s material that cannot be decoded.
+
+    PIL reads an image's header when it opens it and its pixels when they
+    are first used: a texture cut short (a partial copy) passed the load and
+    failed later in any output, a GLB or an OFF alike, as an internal error
+    naming no file. They are decoded here; the mesh keeps its texture
+    coordinates.
+    """
+    material = getattr(getattr(mesh, "visual", None), "material", None)
+    for slot in _IMAGE_SLOTS:
+        image = getattr(material, slot, None)
+        if image is None or not hasattr(image, "load"):
+            continue
+        try:
+            image.load()
+        except Exception as exc:  # (PIL raises OSError, SyntaxError, ValueError ... for a broken file)
+            setattr(material, slot, None)
+            named = getattr(image, "filename", "")
+            if not named and extension(path) == ".ply":
+                named = (texture_files(header_lines(path))[:1] or [""])[0]
+            what = f"texture image {named!r}" if named else "a texture image"
+            notes.append(f"the {what} of {path!r} cannot be read ({type(exc).__name__}: {exc}): it is left out, the "
+                         "texture coordinates kept")
 
 
 def _face_colours_on_triangles(path: str, mesh, face_row: np.ndarray | None, notes: list) -> None:
