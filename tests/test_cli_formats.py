@@ -619,3 +619,21 @@ def test_coff_colours_reach_the_output(tmp_path, colours):
     assert run("displace", src, tmp_path / "o.obj", "--amplitude", "0", *FAST) == 0
     numbers = np.array([[float(x) for x in line.split()[1:]] for line in open(tmp_path / "o.obj") if line.startswith("v ")])
     np.testing.assert_array_equal(numbers[:, 3:], [[1, 0, 0], [0, 1, 0], [0, 0, 1], [1, 1, 1]])
+
+
+@pytest.mark.parametrize("text", [
+    "OFF\n4 2 0\n# the vertices\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n3 2 3 0\n",
+    "OFF\n4 2 0\n0 0 0 # first\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2 # a face\n3 2 3 0\n",
+    "# made by hand\nOFF\n# counts\n4 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n3 0 1 2\n3 2 3 0 #\n",
+], ids=["line", "trailing", "leading"])
+def test_off_comments_anywhere_are_cut(tmp_path, text):
+    # trimesh's comment cutting repeated the text between the first line end and the first '#': the counts
+    # line was read as a vertex and every row after it one row late (exit 0, a vertex and a face lost).
+    src = tmp_path / "c.off"
+    src.write_text(text)
+    out = tmp_path / "o.off"
+    assert run("displace", src, out, "--amplitude", "0", *FAST) == 0
+    rows = [line.split() for line in out.read_text().splitlines()[1:]]
+    assert rows[0][:2] == ["4", "2"]
+    assert [[float(x) for x in r] for r in rows[1:5]] == [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
+    assert rows[5:7] == [["3", "0", "1", "2"], ["3", "2", "3", "0"]]

@@ -19,8 +19,10 @@ the input held its colours: :mod:`perlin_warp.cli.glb_write`).
 from __future__ import annotations
 
 import contextlib
+import io
 import logging
 import os
+import re
 import secrets
 import warnings
 from dataclasses import dataclass
@@ -250,6 +252,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
             varying = load_varying(path, resolver) if kind == "PLY" else None  # (lists trimesh misreads)
             if varying is not None:
                 loaded, face_row = varying
+            elif kind == "OFF":
+                loaded = trimesh.load(_off_without_comments(path), file_type="off", process=False)
             else:
                 loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):
@@ -469,6 +473,19 @@ def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
                            f"read (a truncated or invalid {kind} file)")
     return polygons
+
+
+def _off_without_comments(path: str) -> io.BytesIO:
+    """An OFF file's bytes with its comments (``#`` to the line's end) cut, for trimesh's reader.
+
+    trimesh cuts them itself, but repeats the text between the file's first
+    line end and its first ``#``: a comment after the counts line read the
+    counts as a vertex, and the rows after it one row late (exit 0, the last
+    vertex and a face lost).
+    """
+    with open(path, "rb") as f:
+        data = f.read()
+    return io.BytesIO(re.sub(rb"#[^\r\n]*", b"", data) if b"#" in data else data)
 
 
 def _off_polygons(path: str, counts: tuple[int, int]) -> list:
