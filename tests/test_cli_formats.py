@@ -118,15 +118,52 @@ def test_an_off_bump_holds_the_input_positions_exactly(tmp_path):
     assert run("displace", tmp_path / "out.off", tmp_path / "again.off", *FAST) == 0
 
 
-def test_off_writes_no_colours_as_trimesh_does(tmp_path):
+def test_an_off_output_of_coloured_vertices_is_a_coff(tmp_path):
+    # The OFF writer wrote no colours (as trimesh's does), without a word: a COFF in gave an OFF out.
     sphere = trimesh.Trimesh(*icosphere(1), process=False)
-    sphere.visual.vertex_colors = np.tile([255, 0, 0, 255], (len(sphere.vertices), 1)).astype(np.uint8)
+    rgba = np.random.default_rng(4).integers(0, 256, (len(sphere.vertices), 4)).astype(np.uint8)
+    sphere.visual.vertex_colors = rgba
     src = tmp_path / "painted.ply"
     sphere.export(src)
-    assert run("displace", src, tmp_path / "out.off", *FAST) == 0
-    theirs = trimesh.exchange.off.export_off(trimesh.load(tmp_path / "out.off", process=False))
-    ours = open(tmp_path / "out.off").read()
-    assert [len(line.split()) for line in ours.splitlines()] == [len(line.split()) for line in theirs.splitlines()]
+    out = tmp_path / "out.off"
+    assert run("displace", src, out, "--amplitude", "0", *FAST) == 0
+    lines = out.read_text().splitlines()
+    n = len(sphere.vertices)
+    assert lines[:2] == ["COFF", f"{n} {len(sphere.faces)} 0"]
+    rows = [line.split() for line in lines[2:2 + n]]
+    assert all(len(r) == 7 for r in rows)
+    np.testing.assert_array_equal(np.array([r[3:] for r in rows], dtype=np.int64), rgba)
+    positions = sphere.vertices.astype(np.float32)  # (trimesh's PLY holds float32 positions)
+    np.testing.assert_array_equal(np.array([r[:3] for r in rows], dtype=np.float64), positions)
+    # read back (the command reads a COFF's colours; trimesh its positions), colours and all
+    assert run("displace", out, tmp_path / "again.off", "--amplitude", "0", *FAST) == 0
+    assert (tmp_path / "again.off").read_text() == out.read_text()
+    np.testing.assert_array_equal(trimesh.load(out, process=False).vertices, positions)
+
+
+def test_float_colours_reach_an_off_output_as_written(tmp_path):
+    v, f = icosphere(1)
+    red = np.linspace(0, 1, len(v), dtype=np.float32) / 3
+    write_ply(tmp_path / "in.ply", {"vertex": {"x": ("float", v[:, 0]), "y": ("float", v[:, 1]),
+                                               "z": ("float", v[:, 2]), "red": ("float", red),
+                                               "green": ("float", 1 - red), "blue": ("float", red * 0)},
+                                    "face": {"vertex_indices": ("int", f)}})
+    assert run("displace", tmp_path / "in.ply", tmp_path / "out.off", "--amplitude", "0", *FAST) == 0
+    lines = (tmp_path / "out.off").read_text().splitlines()
+    rows = np.array([line.split() for line in lines[2:2 + len(v)]], dtype=np.float64)
+    np.testing.assert_array_equal(rows[:, 3].astype(np.float32), red)  # float32 read back bit for bit
+    np.testing.assert_array_equal(rows[:, 4].astype(np.float32), np.float32(1) - red)
+    np.testing.assert_array_equal(rows[:, 6], 1.0)
+
+
+@pytest.mark.parametrize("out", ["out.obj", "out.stl", "out.off", "out.glb", "out.ply"])
+def test_what_only_a_ply_output_holds_is_said_by_the_others(tmp_path, capsys, out):
+    src, v, f = painted_ply(tmp_path)
+    assert run("displace", src, tmp_path / out, *FAST) == 0
+    err = capsys.readouterr().err
+    said = (f"leaves out the vertex properties 'height', 'quality' and face property 'flags' of {src!r}: only a PLY "
+            "output holds them")
+    assert (said in err) == (out != "out.ply"), err
 
 
 # --------------------------------------------------------------------------- PLY precision

@@ -222,9 +222,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
         from .ply_carry import carry_ply_properties
 
         loaded = carry_ply_properties(loaded)  # the new vertices get the file's other numbers too, interpolated
-    # trimesh's colours are bytes: an OBJ output writes the file's own numbers, a GLB output its COLOR_0 as finely
-    # as the file held them (a GLB's 8-bit COLOR_0 is trimesh's already: left to it).
-    if extension(output_path) == ".obj" or (extension(output_path) == ".glb" and loaded.colour_type != UNSIGNED_BYTE):
+    # trimesh's colours are bytes: an OBJ or OFF output writes the file's own numbers, a GLB output its COLOR_0 as
+    # finely as the file held them (a GLB's 8-bit COLOR_0 is trimesh's already: left to it).
+    if extension(output_path) in (".obj", ".off") or (extension(output_path) == ".glb"
+                                                        and loaded.colour_type != UNSIGNED_BYTE):
         from .fine_colours import carry_fine_colours
 
         loaded = carry_fine_colours(loaded, keep_alpha=extension(output_path) == ".glb")

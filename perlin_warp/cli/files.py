@@ -795,7 +795,9 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
     if extension(path) == ".off":
         from .mesh_formats import off_bytes
 
-        data = off_bytes(mesh.vertices, mesh.faces)  # (trimesh's OFF rounds to 10 decimal places)
+        # (trimesh's OFF rounds to 10 decimal places, and writes no colours)
+        fractions = _colour_fractions(v_extra)
+        data = off_bytes(mesh.vertices, mesh.faces, fractions if fractions is not None else vertex_colours(mesh))
     elif extension(path) == ".ply":
         folder = mtllib_folder or os.path.dirname(os.path.abspath(replaced_file(path)))  # (a link: where it lands)
         data = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))

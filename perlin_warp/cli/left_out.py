@@ -1,4 +1,4 @@
-"""Warnings for what an input holds that the output will not: meshes merged, materials and textures.
+"""Warnings for what an input holds that the output will not: meshes merged, materials, textures, PLY properties.
 
 Each is one line on stderr at every job (a batch's kept input was read
 once: its notes stay with it). An OBJ output keeps an OBJ's ``mtllib`` as
@@ -6,7 +6,8 @@ written, a GLB output the materials trimesh read from a GLB or a PLY (a
 PLY's ``TextureFile`` image), and a PLY output a PLY's ``TextureFile``
 line; nothing else carries materials (an OBJ is read by
 :mod:`perlin_warp.obj`, not by trimesh: a GLB output holds none of its
-``.mtl``).
+``.mtl``). A PLY's own properties (``quality``, per-face labels, other
+elements) only a PLY output holds.
 """
 
 from __future__ import annotations
@@ -35,3 +36,30 @@ def say_what_reading_lost(progress, loaded: LoadedMesh, output_path: str) -> Non
     if textures:
         progress.warn(f"the {what} output leaves out the texture {' '.join(map(repr, textures))} that "
                       f"{loaded.path!r} names (comment TextureFile): only a PLY or GLB output holds it")
+    dropped = _ply_properties_left_out(loaded, out)
+    if dropped:
+        from .mesh_formats import listed
+
+        progress.warn(f"the {what} output leaves out the {listed(dropped)} of {loaded.path!r}: only a PLY output "
+                      "holds them")
+
+
+def _ply_properties_left_out(loaded: LoadedMesh, out: str) -> list[tuple[str, str]]:
+    """``(what, name)`` of each of a PLY input's own properties and elements that only a PLY output holds.
+
+    Not its positions, normals, colours or texture coordinates: other
+    formats hold those too (or, an STL's, hold none of any input's).
+    """
+    from .mesh_formats import COLOUR, FACE_INDICES, FACE_UV, NORMAL, POSITION, UV_NAMES
+
+    raw = getattr(loaded.mesh, "metadata", {}).get("_ply_raw") if loaded.obj is None and out != ".ply" else None
+    if not raw:
+        return []
+    held = {"vertex": set(POSITION + NORMAL + UV_NAMES + COLOUR), "face": set(FACE_INDICES + (FACE_UV,) + COLOUR)}
+    dropped = []
+    for name, element in raw.items():
+        if name not in held:
+            dropped.append(("element", str(name)))
+            continue
+        dropped += [(f"{name} property", str(p)) for p in element.get("properties", {}) if str(p) not in held[name]]
+    return dropped

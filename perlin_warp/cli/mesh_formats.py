@@ -72,16 +72,29 @@ _OFF_BLOCK_ROWS = 1 << 16
 # --------------------------------------------------------------------------- OFF
 
 
-def off_bytes(vertices, faces) -> bytes:
+def off_bytes(vertices, faces, colours: np.ndarray | None = None) -> bytes:
     """An OFF file of ``vertices`` (n, 3) float and triangles ``faces`` (m, 3) int, as trimesh lays it out.
 
     Every coordinate is written as the shortest decimal that reads back as
     the same float64, so the file holds exactly the values given (float32
     values, widened, read back exactly too). Values must be finite.
+    ``colours`` (n, 3|4): a COFF instead, ``x y z r g b a`` on each vertex
+    row; uint8 as integers 0..255, floats (0..1) as their shortest
+    decimals; opaque where they have no alpha.
     """
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    parts = [f"OFF\n{len(vertices)} {len(faces)} 0\n", _rows(vertices, "%r %r %r\n"), _rows(faces, "3 %d %d %d\n")]
+    keyword, rows, row = "OFF", vertices, "%r %r %r\n"
+    if colours is not None:
+        colours = np.asarray(colours)
+        whole = colours.dtype.kind in "iu"
+        if colours.shape[1] == 3:
+            colours = np.column_stack([colours, np.full(len(colours), 255 if whole else 1.0, dtype=colours.dtype)])
+        keyword, row = "COFF", "%r %r %r " + ("%d %d %d %d\n" if whole else "%r %r %r %r\n")
+        rows = np.column_stack([vertices, colours.astype(np.float64)]) if not whole else None
+        if whole:  # (integers and floats in one row: formatted from a list of Python numbers per row)
+            rows = [tuple(v) + tuple(c) for v, c in zip(vertices.tolist(), colours.astype(np.int64).tolist())]
+    parts = [f"{keyword}\n{len(vertices)} {len(faces)} 0\n", _rows(rows, row), _rows(faces, "3 %d %d %d\n")]
     return "".join(parts).encode("ascii")
 
 
@@ -90,7 +103,8 @@ def _rows(values: np.ndarray, row_format: str) -> str:
     blocks = []
     for start in range(0, len(values), _OFF_BLOCK_ROWS):
         block = values[start:start + _OFF_BLOCK_ROWS]
-        blocks.append((row_format * len(block)) % tuple(block.reshape(-1).tolist()))
+        numbers = block.reshape(-1).tolist() if isinstance(block, np.ndarray) else [x for r in block for x in r]
+        blocks.append((row_format * len(block)) % tuple(numbers))
     return "".join(blocks)
 
 
