@@ -11,9 +11,10 @@ reads quantised ones (normalized unsigned bytes or shorts, as gltfpack
 writes) as the integers stored (``vt 32768 1``). This
 module reads both from the file itself: the JSON chunk's accessor, its
 bufferView, and the bytes it names in the binary chunk, as glTF 2.0 defines
-them (float, or unsigned byte / unsigned short with ``normalized: true``;
-COLOR_0 VEC3 or VEC4 with values in 0..1, TEXCOORD_0 VEC2, its V turned
-as trimesh turns it: ``v = 1 - v``, the origin at the lower left).
+them (float, or unsigned byte / unsigned short with ``normalized: true``,
+sparse substitutions applied; COLOR_0 VEC3 or VEC4 with values in 0..1,
+TEXCOORD_0 VEC2, its V turned as trimesh turns it: ``v = 1 - v``, the
+origin at the lower left).
 
 They are only read where they are trimesh's vertices one for one: a
 file of one mesh primitive, placed by one node, whose attribute has a row for
@@ -35,6 +36,8 @@ import numpy as np
 _COLOUR_TYPES = {5126: (np.dtype("<f4"), 1.0), 5121: (np.dtype("u1"), 255.0), 5123: (np.dtype("<u2"), 65535.0)}
 # Their accessor types: how many numbers a row.
 _WIDTHS = {"COLOR_0": {"VEC3": 3, "VEC4": 4}, "TEXCOORD_0": {"VEC2": 2}}
+# The component types sparse indices may have.
+_SPARSE_INDICES = {5121: np.dtype("u1"), 5123: np.dtype("<u2"), 5125: np.dtype("<u4")}
 # glTF 2.0's material defaults (a material that sets only these looks like none).
 _DEFAULTS = {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 1, "roughnessFactor": 1, "emissiveFactor": [0, 0, 0],
              "alphaMode": "OPAQUE", "alphaCutoff": 0.5, "doubleSided": False, "extras": {}}
@@ -163,8 +166,8 @@ def _attribute_rows(f, gltf: dict, binary_at, primitives: list, n_vertices: int,
         raise _Unreadable(f"{name} must be float, or normalized unsigned byte or short, "
                           f"{' or '.join(_WIDTHS[name])} (this one is component type {kind}, {accessor.get('type')}, "
                           f"normalized {accessor.get('normalized', False)})")
-    if "sparse" in accessor or "bufferView" not in accessor:
-        raise _Unreadable("its accessor has no plain buffer view (sparse, or compressed by an extension)")
+    if "sparse" not in accessor and "bufferView" not in accessor:
+        raise _Unreadable("its accessor has no buffer view (compressed by an extension)")
     values = _accessor_rows(f, gltf, binary_at, accessor, _COLOUR_TYPES[kind][0], width)
     values = values.astype(np.float64) / _COLOUR_TYPES[kind][1]
     if not np.isfinite(values).all():
@@ -177,14 +180,55 @@ def _attribute_rows(f, gltf: dict, binary_at, primitives: list, n_vertices: int,
 
 
 def _accessor_rows(f, gltf: dict, binary_at, accessor: dict, dtype: np.dtype, width: int) -> np.ndarray:
-    """An accessor's ``count`` rows of ``width`` ``dtype`` values, read from the binary chunk (strides honoured)."""
-    view = gltf["bufferViews"][accessor["bufferView"]]
+    """An accessor's ``count`` rows of ``width`` ``dtype`` values as glTF defines them; _Unreadable saying why not.
+
+    Read from the binary chunk (strides honoured), or zeros where the
+    accessor has no buffer view; then its ``sparse`` substitutions applied.
+    """
+    count = accessor["count"]
+    if "bufferView" in accessor:
+        rows = _view_rows(f, gltf, binary_at, accessor["bufferView"], accessor.get("byteOffset", 0), count, dtype,
+                          width, strided=True)
+    else:
+        rows = np.zeros((count, width), dtype)
+    if "sparse" in accessor:
+        _substitute(f, gltf, binary_at, accessor["sparse"], rows)
+    return rows
+
+
+def _substitute(f, gltf: dict, binary_at, sparse: dict, rows: np.ndarray) -> None:
+    """Write an accessor's ``sparse`` values into its ``rows`` at its sparse indices; _Unreadable saying why not."""
+    count, indices = sparse["count"], sparse["indices"]
+    if not isinstance(count, int) or not 1 <= count <= len(rows):
+        raise _Unreadable(f"its sparse count {count!r} is not one of 1..{len(rows)} (its rows)")
+    kind = indices.get("componentType")
+    if kind not in _SPARSE_INDICES:
+        raise _Unreadable(f"its sparse indices have component type {kind!r}, not unsigned byte, short or int")
+    at = _view_rows(f, gltf, binary_at, indices["bufferView"], indices.get("byteOffset", 0), count,
+                    _SPARSE_INDICES[kind], 1, strided=False)[:, 0].astype(np.int64)
+    if at.max() >= len(rows):
+        raise _Unreadable(f"its sparse index {at.max()} is past its {len(rows)} rows")
+    if (np.diff(at) <= 0).any():  # (glTF requires it: a repeated index would have two values)
+        raise _Unreadable("its sparse indices do not strictly increase")
+    values = sparse["values"]
+    rows[at] = _view_rows(f, gltf, binary_at, values["bufferView"], values.get("byteOffset", 0), count, rows.dtype,
+                          rows.shape[1], strided=False)
+
+
+def _view_rows(f, gltf: dict, binary_at, view_index: int, offset: int, count: int, dtype: np.dtype, width: int,
+               strided: bool) -> np.ndarray:
+    """``count`` rows of ``width`` ``dtype`` values at ``offset`` in a buffer view of the binary chunk.
+
+    ``strided``: its ``byteStride`` applies (an accessor's own data; sparse
+    indices and values are tightly packed whatever the view says).
+    """
+    view = gltf["bufferViews"][view_index]
     buffer = gltf["buffers"][view.get("buffer", 0)]
     if view.get("buffer", 0) != 0 or "uri" in buffer or binary_at is None:
         raise _Unreadable("its data is in a file outside the GLB")
-    count, row = accessor["count"], dtype.itemsize * width
-    stride = view.get("byteStride") or row
-    start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+    row = dtype.itemsize * width
+    stride = (view.get("byteStride") if strided else None) or row
+    start = view.get("byteOffset", 0) + offset
     span = stride * (count - 1) + row if count else 0
     if stride < row or start + span > min(view.get("byteOffset", 0) + view["byteLength"], binary_at[1]):
         raise _Unreadable("its accessor reaches past its buffer view")

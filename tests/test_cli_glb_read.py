@@ -1,0 +1,112 @@
+"""What the command got wrong in a GLB's sparse accessors, in-process.
+
+Every GLB is built here byte by byte (its JSON and binary chunks), and
+every output is read back here as text: never with the code under test.
+"""
+
+import json
+import struct
+
+import numpy as np
+from meshes_for_tests import icosphere
+
+from perlin_warp.cli import main
+
+FAST = ["--device", "cpu", "-q"]
+FLOAT, UBYTE, USHORT, UINT = 5126, 5121, 5123, 5125
+_NUMPY = {FLOAT: "<f4", UBYTE: "u1", USHORT: "<u2", UINT: "<u4"}
+_TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+MATERIAL = {"name": "m", "pbrMetallicRoughness": {"baseColorFactor": [1, 0.5, 0.5, 1]}}
+
+
+def run(*argv):
+    return main([str(a) for a in argv])
+
+
+class Glb:
+    """A GLB's JSON and binary chunk, built here: buffer views of raw bytes and accessors naming them."""
+
+    def __init__(self):
+        self.binary = bytearray()
+        self.views, self.accessors = [], []
+
+    def view(self, raw: bytes) -> int:
+        self.binary += b"\0" * (-len(self.binary) % 4)
+        self.views.append({"buffer": 0, "byteOffset": len(self.binary), "byteLength": len(raw)})
+        self.binary += raw
+        return len(self.views) - 1
+
+    def accessor(self, values, kind, plain=True, **extra) -> int:
+        """An accessor of ``values`` as ``kind`` (in a view of its own; with ``plain`` False, none)."""
+        rows = np.ascontiguousarray(values, dtype=_NUMPY[kind]).reshape(len(values), -1)
+        accessor = {"componentType": kind, "count": len(rows), "type": _TYPES[rows.shape[1]], **extra}
+        if plain:
+            accessor["bufferView"] = self.view(rows.tobytes())
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+    def sparse(self, at, values, value_kind, index_kind=UINT, lead=0) -> dict:
+        """A ``sparse`` entry putting ``values`` at rows ``at``: indices then values in one view, ``lead`` bytes in."""
+        indices = np.asarray(at, dtype=_NUMPY[index_kind]).tobytes()
+        indices += b"\xee" * (-len(indices) % 4)
+        raw = b"\xee" * lead + indices + np.ascontiguousarray(values, dtype=_NUMPY[value_kind]).tobytes()
+        view = self.view(raw)
+        return {"count": len(at), "indices": {"bufferView": view, "byteOffset": lead, "componentType": index_kind},
+                "values": {"bufferView": view, "byteOffset": lead + len(indices)}}
+
+    def write(self, path, primitives, nodes=({"mesh": 0},), materials=()):
+        gltf = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": list(range(len(nodes)))}],
+                "nodes": list(nodes), "meshes": [{"primitives": list(primitives)}], "accessors": self.accessors,
+                "bufferViews": self.views, "buffers": [{"byteLength": len(self.binary)}]}
+        if materials:
+            gltf["materials"] = list(materials)
+        binary = bytes(self.binary) + b"\0" * (-len(self.binary) % 4)
+        text = json.dumps(gltf).encode()
+        text += b" " * (-len(text) % 4)
+        body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0") + binary
+        with open(path, "wb") as f:
+            f.write(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+        return str(path)
+
+
+def positions(glb: Glb, v, **extra) -> int:
+    v = np.asarray(v, np.float32)
+    return glb.accessor(v, FLOAT, min=v.min(axis=0).tolist(), max=v.max(axis=0).tolist(), **extra)
+
+
+def obj_rows(path, key):
+    return np.array([line.split()[1:] for line in open(path) if line.startswith(key + " ")], dtype=np.float64)
+
+
+def obj_corners(path):
+    """The (v, vt) index of each corner of the OBJ's f lines, 0-based: two (m,) int arrays."""
+    corners = [c.split("/") for line in open(path) if line.startswith("f ") for c in line.split()[1:]]
+    return np.array([int(c[0]) - 1 for c in corners]), np.array([int(c[1]) - 1 for c in corners])
+
+
+def one_error(err: str, path) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "error:" in lines[0] and str(path) in lines[0], lines[0]
+    return lines[0]
+
+
+# --------------------------------------------------------------------------- sparse accessors
+
+
+def test_sparse_colour_0_beside_a_texture_is_substituted(tmp_path, capsys):
+    # The command reads such colours from the file itself: a sparse one was said to be left out.
+    v, f = icosphere(1)
+    colours = np.column_stack([(v + 1) / 2, np.full(len(v), 0.5)]).astype(np.float32)
+    base = colours.copy()
+    base[[2, 9]] = 0.0
+    glb = Glb()
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    sparse = glb.sparse([2, 9], colours[[2, 9]], FLOAT)
+    primitive = {"attributes": {"POSITION": positions(glb, v), "TEXCOORD_0": glb.accessor(uv, FLOAT),
+                                "COLOR_0": glb.accessor(base, FLOAT, sparse=sparse)},
+                 "indices": glb.accessor(f.reshape(-1), UINT), "material": 0}
+    src = glb.write(tmp_path / "colours.glb", [primitive], materials=[MATERIAL])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    assert "COLOR_0" not in capsys.readouterr().err
+    np.testing.assert_allclose(obj_rows(tmp_path / "out.obj", "v")[:, 3:], colours, rtol=0, atol=1e-7)
