@@ -1,5 +1,8 @@
 """What the command got wrong in a GLB's sparse accessors, in-process.
 
+trimesh never applied an accessor's ``sparse`` substitutions: the base
+values were written, exit 0, without a word.
+
 Every GLB is built here byte by byte (its JSON and binary chunks), and
 every output is read back here as text: never with the code under test.
 """
@@ -8,6 +11,7 @@ import json
 import struct
 
 import numpy as np
+import pytest
 from meshes_for_tests import icosphere
 
 from perlin_warp.cli import main
@@ -94,6 +98,62 @@ def one_error(err: str, path) -> str:
 # --------------------------------------------------------------------------- sparse accessors
 
 
+def test_sparse_positions_are_substituted(tmp_path):
+    v, f = icosphere(1)
+    base = v.astype(np.float32)
+    base[[5, 17]] = 10.0  # (the base values the sparse entries replace: written before, without a word)
+    glb = Glb()
+    moved = v[[5, 17]].astype(np.float32)
+    primitive = {"attributes": {"POSITION": positions(glb, base, sparse=glb.sparse([5, 17], moved, FLOAT, UBYTE, 4))},
+                 "indices": glb.accessor(f.reshape(-1), UINT, type="SCALAR")}
+    src = glb.write(tmp_path / "sparse.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    np.testing.assert_array_equal(obj_rows(tmp_path / "out.obj", "v"), v.astype(np.float32))
+
+
+def test_sparse_positions_of_a_second_primitive_are_substituted_where_its_node_places_it(tmp_path):
+    # Two primitives merged into one mesh, placed by a node's translation: the substitution follows them.
+    v, f = icosphere(1)
+    glb = Glb()
+    base = v.astype(np.float32) + np.float32(3)
+    base[5] = -20.0
+    second = positions(glb, base, sparse=glb.sparse([5], v[5:6].astype(np.float32) + np.float32(3), FLOAT))
+    primitives = [{"attributes": {"POSITION": positions(glb, v)}, "indices": glb.accessor(f.reshape(-1), UINT)},
+                  {"attributes": {"POSITION": second}, "indices": glb.accessor(f.reshape(-1), UINT)}]
+    src = glb.write(tmp_path / "two.glb", primitives, nodes=[{"mesh": 0, "translation": [0, 0, 7]}])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    written = obj_rows(tmp_path / "out.obj", "v")
+    meant = np.concatenate([v.astype(np.float32), v.astype(np.float32) + np.float32(3)]) + [0, 0, 7]
+    order = lambda rows: rows[np.lexsort(rows.T[::-1])]  # (whatever order the merge gave them)
+    np.testing.assert_allclose(order(written), order(meant), rtol=0, atol=1e-6)
+
+
+def test_positions_of_only_sparse_entries_are_zeros_elsewhere(tmp_path):
+    # An accessor without a buffer view is zeros, its sparse entries set: a tetrahedron with a corner at 0.
+    corners = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32)
+    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    glb = Glb()
+    accessor = glb.accessor(np.zeros((4, 3)), FLOAT, plain=False, min=[0, 0, 0], max=[1, 1, 1],
+                            sparse=glb.sparse([1, 2, 3], corners[1:], FLOAT, USHORT))
+    primitive = {"attributes": {"POSITION": accessor}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "tet.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    np.testing.assert_array_equal(obj_rows(tmp_path / "out.obj", "v"), corners)
+
+
+def test_sparse_triangle_indices_are_substituted(tmp_path):
+    v, f = icosphere(1)
+    glb = Glb()
+    base = f.reshape(-1).copy()
+    base[3:6] = 0  # (triangle 1 collapsed in the base: the sparse entries give its corners back)
+    indices = glb.accessor(base, UINT, sparse=glb.sparse([3, 4, 5], f[1], UINT, UBYTE))
+    src = glb.write(tmp_path / "faces.glb", [{"attributes": {"POSITION": positions(glb, v)}, "indices": indices}])
+    assert run("displace", src, tmp_path / "out.off", "--bump", *FAST) == 0
+    lines = open(tmp_path / "out.off").read().split("\n")
+    faces = np.array([line.split()[1:] for line in lines[2 + len(v):2 + len(v) + len(f)]], dtype=np.int64)
+    np.testing.assert_array_equal(faces, f)
+
+
 def test_sparse_colour_0_beside_a_texture_is_substituted(tmp_path, capsys):
     # The command reads such colours from the file itself: a sparse one was said to be left out.
     v, f = icosphere(1)
@@ -110,3 +170,19 @@ def test_sparse_colour_0_beside_a_texture_is_substituted(tmp_path, capsys):
     assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
     assert "COLOR_0" not in capsys.readouterr().err
     np.testing.assert_allclose(obj_rows(tmp_path / "out.obj", "v")[:, 3:], colours, rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("at, index_kind, words", [([5, 999], UINT, "past its"), ([7, 5], UINT, "strictly increase"),
+                                                    ([5, 7], FLOAT, "component type 5126")])
+def test_a_sparse_accessor_that_cannot_be_read_is_one_error_naming_it(tmp_path, capsys, at, index_kind, words):
+    v, f = icosphere(1)
+    glb = Glb()
+    accessor = positions(glb, v, sparse=glb.sparse(at, v[[5, 7]], FLOAT, UINT))
+    primitive = {"attributes": {"POSITION": accessor}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    if index_kind != UINT:
+        glb.accessors[accessor]["sparse"]["indices"]["componentType"] = index_kind
+    src = glb.write(tmp_path / "bad.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    line = one_error(capsys.readouterr().err, src)
+    assert f"accessor {accessor} (POSITION" in line and words in line, line
+    assert not (tmp_path / "out.obj").exists()

@@ -19,6 +19,7 @@ the input held its colours: :mod:`perlin_warp.cli.glb_write`).
 from __future__ import annotations
 
 import contextlib
+import io
 import logging
 import os
 import secrets
@@ -29,6 +30,7 @@ import numpy as np
 
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
+from .glb_read import trimesh_readable
 from .ply_header import header_lines, relinked
 from .ply_lists import load_varying
 
@@ -250,6 +252,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
             varying = load_varying(path, resolver) if kind == "PLY" else None  # (lists trimesh misreads)
             if varying is not None:
                 loaded, face_row = varying
+            elif kind == "GLB" and (readable := trimesh_readable(path)) is not None:
+                # (its sparse accessors, which trimesh misreads, made plain)
+                loaded = trimesh.load(io.BytesIO(readable), file_type="glb", process=False, resolver=resolver)
             else:
                 loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):

@@ -22,6 +22,15 @@ each of them (trimesh keeps a primitive's vertices as they are, in order,
 when it reads without processing). Otherwise :attr:`GlbFacts.problem` says
 why the colours were left out, for the command's warning (and
 :attr:`GlbFacts.texcoord_problem` why the texture coordinates were).
+
+One thing trimesh misreads in any primitive, merged or placed however: it
+never applies an accessor's ``sparse`` substitutions (a POSITION whose
+sparse entries move vertices was written with the base values, without a
+word). :func:`trimesh_readable` rewrites such a file before trimesh reads
+it: each sparse accessor a mesh primitive uses becomes a plain one (its
+values as glTF defines them) in new bytes at the end of the binary chunk,
+so that trimesh's own merging of primitives and placing by nodes carries
+the right values, with no mapping of rows to guess here.
 """
 
 from __future__ import annotations
@@ -32,10 +41,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import CliError
+
 # glTF's component types that COLOR_0 and TEXCOORD_0 may have: numpy type, and the number 1.0 stands for.
 _COLOUR_TYPES = {5126: (np.dtype("<f4"), 1.0), 5121: (np.dtype("u1"), 255.0), 5123: (np.dtype("<u2"), 65535.0)}
 # Their accessor types: how many numbers a row.
 _WIDTHS = {"COLOR_0": {"VEC3": 3, "VEC4": 4}, "TEXCOORD_0": {"VEC2": 2}}
+# Every component type, and the accessor types a primitive's attributes and indices have (matrices are not).
+_COMPONENTS = {5120: np.dtype("i1"), 5121: np.dtype("u1"), 5122: np.dtype("<i2"), 5123: np.dtype("<u2"),
+               5125: np.dtype("<u4"), 5126: np.dtype("<f4")}
+_ROW = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
 # The component types sparse indices may have.
 _SPARSE_INDICES = {5121: np.dtype("u1"), 5123: np.dtype("<u2"), 5125: np.dtype("<u4")}
 # glTF 2.0's material defaults (a material that sets only these looks like none).
@@ -237,6 +252,79 @@ def _view_rows(f, gltf: dict, binary_at, view_index: int, offset: int, count: in
     if len(data) != span:
         raise _Unreadable("the file ends inside its data")
     return np.ndarray((count, width), dtype=dtype, buffer=data, strides=(stride, dtype.itemsize)).copy()
+
+
+def trimesh_readable(path: str) -> bytes | None:
+    """The GLB ``path`` with the accessors trimesh misreads made plain, for trimesh to read; None if it has none.
+
+    An accessor a mesh primitive uses (an attribute, its indices) with
+    ``sparse`` substitutions becomes its values as glTF defines them: new
+    bytes appended to the binary chunk, named by a new buffer view; the
+    rest of the file is as it was. None, too, for a file that cannot be
+    parsed here: trimesh's reading, and its error, stand. CliError naming
+    the file and the accessor where one cannot be read (its sparse indices
+    out of range, its data outside the GLB, ...): trimesh would read it
+    wrong without a word.
+    """
+    try:
+        with open(path, "rb") as f:
+            gltf, binary_at = _chunks(f)
+            misread = _misread(gltf)
+            if not misread:
+                return None
+            data = bytearray()
+            if binary_at is not None:
+                f.seek(binary_at[0])
+                data = bytearray(f.read(binary_at[1]))
+            for index, (name, use) in misread.items():
+                try:
+                    _make_plain(f, gltf, binary_at, index, name, data)
+                except _Unreadable as exc:
+                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) cannot be read as glTF "
+                                   f"defines it: {exc}") from None
+                except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
+                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) is not a valid glTF accessor "
+                                   f"({type(exc).__name__}: {exc})") from None
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
+        return None
+    gltf["buffers"][0]["byteLength"] = len(data)
+    data += b"\0" * (-len(data) % 4)
+    text = json.dumps(gltf).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(data), b"BIN\0") + bytes(data)
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+def _misread(gltf: dict) -> dict:
+    """The accessors a mesh primitive uses that trimesh misreads: {index: (attribute name, its use in words)}."""
+    accessors = gltf.get("accessors", [])
+    found = {}
+    for m, mesh in enumerate(gltf.get("meshes", [])):
+        for k, primitive in enumerate(mesh.get("primitives", [])):
+            for name, index in [*primitive.get("attributes", {}).items(), ("indices", primitive.get("indices"))]:
+                if not isinstance(index, int) or not 0 <= index < len(accessors) or index in found:
+                    continue
+                if "sparse" in accessors[index]:
+                    found[index] = (name, f"{name} of mesh {m}'s primitive {k}")
+    return found
+
+
+def _make_plain(f, gltf: dict, binary_at, index: int, name: str, data: bytearray) -> None:
+    """Append accessor ``index``'s values to ``data`` (the binary chunk) and point it there, plain."""
+    accessor = gltf["accessors"][index]
+    kind, width = accessor["componentType"], _ROW.get(accessor["type"])
+    if kind not in _COMPONENTS or width is None:
+        raise _Unreadable(f"its component type {kind!r} and type {accessor['type']!r} are not read here")
+    if binary_at is None or "uri" in gltf["buffers"][0]:
+        raise _Unreadable("the GLB has no binary chunk of its own to hold its values")
+    rows = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[kind], width)
+    data += b"\0" * (-len(data) % 4)
+    # Tightly packed rows without a byteStride: only trimesh reads these bytes, never a writer.
+    gltf["bufferViews"].append({"buffer": 0, "byteOffset": len(data), "byteLength": rows.nbytes})
+    data += np.ascontiguousarray(rows).tobytes()
+    accessor["bufferView"] = len(gltf["bufferViews"]) - 1
+    accessor.pop("byteOffset", None)
+    accessor.pop("sparse", None)
 
 
 def _materials_in_words(gltf: dict, primitives: list) -> str | None:
