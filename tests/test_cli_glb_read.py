@@ -1,10 +1,11 @@
-"""What the command got wrong in a GLB's sparse accessors, in-process.
+"""What trimesh's glTF reader got wrong in any GLB primitive, in-process: sparse accessors, quantised TEXCOORD_0.
 
-trimesh never applied an accessor's ``sparse`` substitutions: the base
-values were written, exit 0, without a word.
-
-Every GLB is built here byte by byte (its JSON and binary chunks), and
-every output is read back here as text: never with the code under test.
+trimesh never applied an accessor's ``sparse`` substitutions (the base
+values were written, exit 0, no word), and read normalized unsigned
+TEXCOORD_0 of a file of several primitives as the integers stored (``vt
+98 63199``) while a warning said they were left out. Every GLB is built
+here byte by byte (its JSON and binary chunks), and every output is read
+back here as text: never with the code under test.
 """
 
 import json
@@ -186,3 +187,32 @@ def test_a_sparse_accessor_that_cannot_be_read_is_one_error_naming_it(tmp_path, 
     line = one_error(capsys.readouterr().err, src)
     assert f"accessor {accessor} (POSITION" in line and words in line, line
     assert not (tmp_path / "out.obj").exists()
+
+
+# --------------------------------------------------------------------------- quantised TEXCOORD_0
+
+
+@pytest.mark.parametrize("kind", [USHORT, UBYTE])
+def test_quantised_texture_coordinates_of_two_primitives_are_the_fractions_they_stand_for(tmp_path, capsys, kind):
+    # trimesh read them as the integers stored (and turned v as 1 - v in unsigned integers: wrapped).
+    v, f = icosphere(1)
+    top = np.iinfo(_NUMPY[kind]).max
+    stored = np.random.default_rng(3).integers(0, top + 1, (len(v), 2))
+    glb = Glb()
+    primitives = []
+    for k in range(2):
+        primitives.append({"attributes": {"POSITION": positions(glb, v + [3 * k, 0, 0]),
+                                          "TEXCOORD_0": glb.accessor(stored, kind, normalized=True)},
+                           "indices": glb.accessor(f.reshape(-1), UINT), "material": 0})
+    src = glb.write(tmp_path / "q2.glb", primitives, materials=[MATERIAL])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    err = capsys.readouterr().err
+    said = [line for line in err.splitlines() if "texture coordinates" in line or "TEXCOORD" in line]
+    assert len(said) == 1 and "are kept" in said[0] and "left out: " not in said[0], said
+    vt, (v_of, vt_of) = obj_rows(tmp_path / "out.obj", "vt"), obj_corners(tmp_path / "out.obj")
+    written = obj_rows(tmp_path / "out.obj", "v")
+    # each written vertex's row in its primitive: the row of the file's vertex at its place
+    placed = np.concatenate([v, v + [3, 0, 0]])
+    row = np.argmin(np.linalg.norm(written[:, None, :] - placed[None], axis=2), axis=1) % len(v)
+    meant = np.column_stack([stored[:, 0] / top, 1 - stored[:, 1] / top])  # (glTF's v turned, as trimesh turns floats)
+    np.testing.assert_allclose(vt[vt_of], meant[row[v_of]], rtol=0, atol=1e-7)

@@ -253,7 +253,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if varying is not None:
                 loaded, face_row = varying
             elif kind == "GLB" and (readable := trimesh_readable(path)) is not None:
-                # (its sparse accessors, which trimesh misreads, made plain)
+                # (its sparse accessors and quantised texture coordinates, which trimesh misreads, made plain)
                 loaded = trimesh.load(io.BytesIO(readable), file_type="glb", process=False, resolver=resolver)
             else:
                 loaded = trimesh.load(path, process=False, resolver=resolver)
@@ -315,9 +315,7 @@ def _glb_extras(path: str, mesh, notes: list):
     mesh's texture visual; colours beside them the ``color`` attribute its
     PLY reader files colours under beside texture coordinates
     (:func:`vertex_colours`; a colour visual the texture replaces moves
-    there too). Quantised texture coordinates that trimesh read as the
-    integers stored (it ignores ``normalized``) are replaced by the
-    fractions they stand for. Each that cannot be read here adds a note.
+    there too). Each that cannot be read here adds a note.
     """
     from .glb_read import glb_facts
 
@@ -329,8 +327,6 @@ def _glb_extras(path: str, mesh, notes: list):
         mesh.visual = _texture_coordinates(facts.texcoords)
         if colours is not None:
             mesh.vertex_attributes["color"] = _rgba(colours)
-    elif facts.texcoords is not None and np.shape(mesh.visual.uv) == facts.texcoords.shape:
-        mesh.visual.uv = facts.texcoords
     if vertex_colours(mesh) is not None:
         return facts  # (trimesh kept them, as bytes)
     if facts.problem is not None:

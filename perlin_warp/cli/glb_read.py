@@ -6,9 +6,7 @@ visual's ``color`` attribute, and ``Scene.to_mesh`` (a GLB is read as a
 scene, and merged into one mesh) leaves that out: the colours were lost
 without a word. Where it keeps them (no texture) it keeps them as bytes.
 It reads TEXCOORD_0 only for a primitive with a material: without one the
-texture coordinates were lost too (an OBJ output had no ``vt``); and it
-reads quantised ones (normalized unsigned bytes or shorts, as gltfpack
-writes) as the integers stored (``vt 32768 1``). This
+texture coordinates were lost too (an OBJ output had no ``vt``). This
 module reads both from the file itself: the JSON chunk's accessor, its
 bufferView, and the bytes it names in the binary chunk, as glTF 2.0 defines
 them (float, or unsigned byte / unsigned short with ``normalized: true``,
@@ -23,14 +21,18 @@ when it reads without processing). Otherwise :attr:`GlbFacts.problem` says
 why the colours were left out, for the command's warning (and
 :attr:`GlbFacts.texcoord_problem` why the texture coordinates were).
 
-One thing trimesh misreads in any primitive, merged or placed however: it
-never applies an accessor's ``sparse`` substitutions (a POSITION whose
+Two things trimesh misreads in any primitive, merged or placed however:
+it never applies an accessor's ``sparse`` substitutions (a POSITION whose
 sparse entries move vertices was written with the base values, without a
-word). :func:`trimesh_readable` rewrites such a file before trimesh reads
-it: each sparse accessor a mesh primitive uses becomes a plain one (its
-values as glTF defines them) in new bytes at the end of the binary chunk,
-so that trimesh's own merging of primitives and placing by nodes carries
-the right values, with no mapping of rows to guess here.
+word), and it reads quantised TEXCOORD_0 (normalized unsigned bytes or
+shorts, as gltfpack writes) as the integers stored (``vt 32768 1``; in
+a file of several primitives a warning said they were left out). For these
+:func:`trimesh_readable` rewrites the file before trimesh reads it: each
+such accessor a mesh primitive uses becomes a plain one (its values as
+glTF defines them, sparse entries applied, texture coordinates as float
+fractions) in new bytes at the end of the binary chunk, so that trimesh's
+own merging of primitives and placing by nodes carries the right values,
+with no mapping of rows to guess here.
 """
 
 from __future__ import annotations
@@ -74,8 +76,7 @@ class GlbFacts:
     follow "the" ("material ('skin': base colour and normal textures)"), else None.
     ``texcoords``: (n, 2) float64, TEXCOORD_0 with ``v`` turned to ``1 - v``
     (trimesh's convention), only for a primitive without a material (trimesh
-    reads it otherwise) or stored as normalized integers (trimesh reads the
-    integers, 0..65535); ``texcoord_problem`` as ``problem``.
+    reads it otherwise); ``texcoord_problem`` as ``problem``.
     """
 
     colours: np.ndarray | None = None
@@ -103,7 +104,7 @@ def glb_facts(path: str, n_vertices: int) -> GlbFacts:
             primitives = [p for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", [])]
             facts = {"materials": _materials_in_words(gltf, primitives)}
             wanted = [("COLOR_0", "colours", "problem")]
-            if not any("material" in p for p in primitives) or _quantised(gltf, primitives, "TEXCOORD_0"):
+            if not any("material" in p for p in primitives):  # (quantised ones: :func:`trimesh_readable`)
                 wanted.append(("TEXCOORD_0", "texcoords", "texcoord_problem"))
             for name, values, problem in wanted:
                 if any(name in p.get("attributes", {}) for p in primitives):
@@ -134,18 +135,6 @@ def _mesh_instances(gltf: dict) -> int:
         count += "mesh" in nodes[i]
         stack.extend(nodes[i].get("children", []))
     return count
-
-
-def _quantised(gltf: dict, primitives: list, name: str) -> bool:
-    """Whether a primitive's ``name`` attribute is stored as normalized integers (trimesh reads the integers)."""
-    accessors = gltf.get("accessors", [])
-    for p in primitives:
-        index = p.get("attributes", {}).get(name)
-        if isinstance(index, int) and 0 <= index < len(accessors):
-            accessor = accessors[index]
-            if accessor.get("componentType") in (5121, 5123) and accessor.get("normalized"):
-                return True
-    return False
 
 
 def _chunks(f) -> tuple[dict, tuple[int, int] | None]:
@@ -258,13 +247,15 @@ def trimesh_readable(path: str) -> bytes | None:
     """The GLB ``path`` with the accessors trimesh misreads made plain, for trimesh to read; None if it has none.
 
     An accessor a mesh primitive uses (an attribute, its indices) with
-    ``sparse`` substitutions becomes its values as glTF defines them: new
-    bytes appended to the binary chunk, named by a new buffer view; the
-    rest of the file is as it was. None, too, for a file that cannot be
-    parsed here: trimesh's reading, and its error, stand. CliError naming
-    the file and the accessor where one cannot be read (its sparse indices
-    out of range, its data outside the GLB, ...): trimesh would read it
-    wrong without a word.
+    ``sparse`` substitutions becomes its values as glTF defines them; a
+    quantised TEXCOORD_0 (normalized unsigned bytes or shorts) becomes the
+    float32 fractions it stands for (trimesh then turns ``v`` as it turns
+    float ones). Each is new bytes appended to the binary chunk, named by a
+    new buffer view; the rest of the file is as it was. None, too, for a
+    file that cannot be parsed here: trimesh's reading, and its error,
+    stand. CliError naming the file and the accessor where one of these
+    cannot be read (its sparse indices out of range, its data outside the
+    GLB, ...): trimesh would read it wrong without a word.
     """
     try:
         with open(path, "rb") as f:
@@ -304,7 +295,10 @@ def _misread(gltf: dict) -> dict:
             for name, index in [*primitive.get("attributes", {}).items(), ("indices", primitive.get("indices"))]:
                 if not isinstance(index, int) or not 0 <= index < len(accessors) or index in found:
                     continue
-                if "sparse" in accessors[index]:
+                accessor = accessors[index]
+                quantised = (name == "TEXCOORD_0" and "bufferView" in accessor and accessor.get("normalized")
+                             and accessor.get("componentType") in (5121, 5123))
+                if "sparse" in accessor or quantised:
                     found[index] = (name, f"{name} of mesh {m}'s primitive {k}")
     return found
 
@@ -318,6 +312,11 @@ def _make_plain(f, gltf: dict, binary_at, index: int, name: str, data: bytearray
     if binary_at is None or "uri" in gltf["buffers"][0]:
         raise _Unreadable("the GLB has no binary chunk of its own to hold its values")
     rows = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[kind], width)
+    if name == "TEXCOORD_0" and accessor.get("normalized") and kind in (5121, 5123):
+        rows = (rows / np.float64(np.iinfo(rows.dtype).max)).astype(np.float32)
+        accessor["componentType"] = 5126
+        for key in ("normalized", "min", "max"):  # (bounds in the integers stored)
+            accessor.pop(key, None)
     data += b"\0" * (-len(data) % 4)
     # Tightly packed rows without a byteStride: only trimesh reads these bytes, never a writer.
     gltf["bufferViews"].append({"buffer": 0, "byteOffset": len(data), "byteLength": rows.nbytes})
