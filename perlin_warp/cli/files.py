@@ -31,6 +31,7 @@ import numpy as np
 
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
+from .glb_read import trimesh_readable
 from .ply_header import header_lines, relinked, texture_files
 from .ply_lists import load_varying
 
@@ -254,6 +255,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
                 loaded, face_row = varying
             elif kind == "OFF":
                 loaded = trimesh.load(_off_without_comments(path), file_type="off", process=False)
+            elif kind == "GLB" and (readable := trimesh_readable(path)) is not None:
+                # (its sparse accessors and quantised texture coordinates, which trimesh misreads, made plain)
+                loaded = trimesh.load(io.BytesIO(readable), file_type="glb", process=False, resolver=resolver)
             else:
                 loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):
@@ -318,9 +322,7 @@ def _glb_extras(path: str, mesh, notes: list):
     mesh's texture visual; colours beside them the ``color`` attribute its
     PLY reader files colours under beside texture coordinates
     (:func:`vertex_colours`; a colour visual the texture replaces moves
-    there too). Quantised texture coordinates that trimesh read as the
-    integers stored (it ignores ``normalized``) are replaced by the
-    fractions they stand for. Each that cannot be read here adds a note.
+    there too). Each that cannot be read here adds a note.
     """
     from .glb_read import glb_facts
 
@@ -332,8 +334,6 @@ def _glb_extras(path: str, mesh, notes: list):
         mesh.visual = _texture_coordinates(facts.texcoords)
         if colours is not None:
             mesh.vertex_attributes["color"] = _rgba(colours)
-    elif facts.texcoords is not None and np.shape(mesh.visual.uv) == facts.texcoords.shape:
-        mesh.visual.uv = facts.texcoords
     if vertex_colours(mesh) is not None:
         return facts  # (trimesh kept them, as bytes)
     if facts.problem is not None:

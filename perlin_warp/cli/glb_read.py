@@ -6,14 +6,13 @@ visual's ``color`` attribute, and ``Scene.to_mesh`` (a GLB is read as a
 scene, and merged into one mesh) leaves that out: the colours were lost
 without a word. Where it keeps them (no texture) it keeps them as bytes.
 It reads TEXCOORD_0 only for a primitive with a material: without one the
-texture coordinates were lost too (an OBJ output had no ``vt``); and it
-reads quantised ones (normalized unsigned bytes or shorts, as gltfpack
-writes) as the integers stored (``vt 32768 1``). This
+texture coordinates were lost too (an OBJ output had no ``vt``). This
 module reads both from the file itself: the JSON chunk's accessor, its
 bufferView, and the bytes it names in the binary chunk, as glTF 2.0 defines
-them (float, or unsigned byte / unsigned short with ``normalized: true``;
-COLOR_0 VEC3 or VEC4 with values in 0..1, TEXCOORD_0 VEC2, its V turned
-as trimesh turns it: ``v = 1 - v``, the origin at the lower left).
+them (float, or unsigned byte / unsigned short with ``normalized: true``,
+sparse substitutions applied; COLOR_0 VEC3 or VEC4 with values in 0..1,
+TEXCOORD_0 VEC2, its V turned as trimesh turns it: ``v = 1 - v``, the
+origin at the lower left).
 
 They are only read where they are trimesh's vertices one for one: a
 file of one mesh primitive, placed by one node, whose attribute has a row for
@@ -21,6 +20,19 @@ each of them (trimesh keeps a primitive's vertices as they are, in order,
 when it reads without processing). Otherwise :attr:`GlbFacts.problem` says
 why the colours were left out, for the command's warning (and
 :attr:`GlbFacts.texcoord_problem` why the texture coordinates were).
+
+Two things trimesh misreads in any primitive, merged or placed however:
+it never applies an accessor's ``sparse`` substitutions (a POSITION whose
+sparse entries move vertices was written with the base values, without a
+word), and it reads quantised TEXCOORD_0 (normalized unsigned bytes or
+shorts, as gltfpack writes) as the integers stored (``vt 32768 1``; in
+a file of several primitives a warning said they were left out). For these
+:func:`trimesh_readable` rewrites the file before trimesh reads it: each
+such accessor a mesh primitive uses becomes a plain one (its values as
+glTF defines them, sparse entries applied, texture coordinates as float
+fractions) in new bytes at the end of the binary chunk, so that trimesh's
+own merging of primitives and placing by nodes carries the right values,
+with no mapping of rows to guess here.
 """
 
 from __future__ import annotations
@@ -31,10 +43,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import CliError
+
 # glTF's component types that COLOR_0 and TEXCOORD_0 may have: numpy type, and the number 1.0 stands for.
 _COLOUR_TYPES = {5126: (np.dtype("<f4"), 1.0), 5121: (np.dtype("u1"), 255.0), 5123: (np.dtype("<u2"), 65535.0)}
 # Their accessor types: how many numbers a row.
 _WIDTHS = {"COLOR_0": {"VEC3": 3, "VEC4": 4}, "TEXCOORD_0": {"VEC2": 2}}
+# Every component type, and the accessor types a primitive's attributes and indices have (matrices are not).
+_COMPONENTS = {5120: np.dtype("i1"), 5121: np.dtype("u1"), 5122: np.dtype("<i2"), 5123: np.dtype("<u2"),
+               5125: np.dtype("<u4"), 5126: np.dtype("<f4")}
+_ROW = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4}
+# The component types sparse indices may have.
+_SPARSE_INDICES = {5121: np.dtype("u1"), 5123: np.dtype("<u2"), 5125: np.dtype("<u4")}
 # glTF 2.0's material defaults (a material that sets only these looks like none).
 _DEFAULTS = {"baseColorFactor": [1, 1, 1, 1], "metallicFactor": 1, "roughnessFactor": 1, "emissiveFactor": [0, 0, 0],
              "alphaMode": "OPAQUE", "alphaCutoff": 0.5, "doubleSided": False, "extras": {}}
@@ -56,8 +76,7 @@ class GlbFacts:
     follow "the" ("material ('skin': base colour and normal textures)"), else None.
     ``texcoords``: (n, 2) float64, TEXCOORD_0 with ``v`` turned to ``1 - v``
     (trimesh's convention), only for a primitive without a material (trimesh
-    reads it otherwise) or stored as normalized integers (trimesh reads the
-    integers, 0..65535); ``texcoord_problem`` as ``problem``.
+    reads it otherwise); ``texcoord_problem`` as ``problem``.
     """
 
     colours: np.ndarray | None = None
@@ -85,7 +104,7 @@ def glb_facts(path: str, n_vertices: int) -> GlbFacts:
             primitives = [p for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", [])]
             facts = {"materials": _materials_in_words(gltf, primitives)}
             wanted = [("COLOR_0", "colours", "problem")]
-            if not any("material" in p for p in primitives) or _quantised(gltf, primitives, "TEXCOORD_0"):
+            if not any("material" in p for p in primitives):  # (quantised ones: :func:`trimesh_readable`)
                 wanted.append(("TEXCOORD_0", "texcoords", "texcoord_problem"))
             for name, values, problem in wanted:
                 if any(name in p.get("attributes", {}) for p in primitives):
@@ -116,18 +135,6 @@ def _mesh_instances(gltf: dict) -> int:
         count += "mesh" in nodes[i]
         stack.extend(nodes[i].get("children", []))
     return count
-
-
-def _quantised(gltf: dict, primitives: list, name: str) -> bool:
-    """Whether a primitive's ``name`` attribute is stored as normalized integers (trimesh reads the integers)."""
-    accessors = gltf.get("accessors", [])
-    for p in primitives:
-        index = p.get("attributes", {}).get(name)
-        if isinstance(index, int) and 0 <= index < len(accessors):
-            accessor = accessors[index]
-            if accessor.get("componentType") in (5121, 5123) and accessor.get("normalized"):
-                return True
-    return False
 
 
 def _chunks(f) -> tuple[dict, tuple[int, int] | None]:
@@ -163,8 +170,8 @@ def _attribute_rows(f, gltf: dict, binary_at, primitives: list, n_vertices: int,
         raise _Unreadable(f"{name} must be float, or normalized unsigned byte or short, "
                           f"{' or '.join(_WIDTHS[name])} (this one is component type {kind}, {accessor.get('type')}, "
                           f"normalized {accessor.get('normalized', False)})")
-    if "sparse" in accessor or "bufferView" not in accessor:
-        raise _Unreadable("its accessor has no plain buffer view (sparse, or compressed by an extension)")
+    if "sparse" not in accessor and "bufferView" not in accessor:
+        raise _Unreadable("its accessor has no buffer view (compressed by an extension)")
     values = _accessor_rows(f, gltf, binary_at, accessor, _COLOUR_TYPES[kind][0], width)
     values = values.astype(np.float64) / _COLOUR_TYPES[kind][1]
     if not np.isfinite(values).all():
@@ -177,14 +184,55 @@ def _attribute_rows(f, gltf: dict, binary_at, primitives: list, n_vertices: int,
 
 
 def _accessor_rows(f, gltf: dict, binary_at, accessor: dict, dtype: np.dtype, width: int) -> np.ndarray:
-    """An accessor's ``count`` rows of ``width`` ``dtype`` values, read from the binary chunk (strides honoured)."""
-    view = gltf["bufferViews"][accessor["bufferView"]]
+    """An accessor's ``count`` rows of ``width`` ``dtype`` values as glTF defines them; _Unreadable saying why not.
+
+    Read from the binary chunk (strides honoured), or zeros where the
+    accessor has no buffer view; then its ``sparse`` substitutions applied.
+    """
+    count = accessor["count"]
+    if "bufferView" in accessor:
+        rows = _view_rows(f, gltf, binary_at, accessor["bufferView"], accessor.get("byteOffset", 0), count, dtype,
+                          width, strided=True)
+    else:
+        rows = np.zeros((count, width), dtype)
+    if "sparse" in accessor:
+        _substitute(f, gltf, binary_at, accessor["sparse"], rows)
+    return rows
+
+
+def _substitute(f, gltf: dict, binary_at, sparse: dict, rows: np.ndarray) -> None:
+    """Write an accessor's ``sparse`` values into its ``rows`` at its sparse indices; _Unreadable saying why not."""
+    count, indices = sparse["count"], sparse["indices"]
+    if not isinstance(count, int) or not 1 <= count <= len(rows):
+        raise _Unreadable(f"its sparse count {count!r} is not one of 1..{len(rows)} (its rows)")
+    kind = indices.get("componentType")
+    if kind not in _SPARSE_INDICES:
+        raise _Unreadable(f"its sparse indices have component type {kind!r}, not unsigned byte, short or int")
+    at = _view_rows(f, gltf, binary_at, indices["bufferView"], indices.get("byteOffset", 0), count,
+                    _SPARSE_INDICES[kind], 1, strided=False)[:, 0].astype(np.int64)
+    if at.max() >= len(rows):
+        raise _Unreadable(f"its sparse index {at.max()} is past its {len(rows)} rows")
+    if (np.diff(at) <= 0).any():  # (glTF requires it: a repeated index would have two values)
+        raise _Unreadable("its sparse indices do not strictly increase")
+    values = sparse["values"]
+    rows[at] = _view_rows(f, gltf, binary_at, values["bufferView"], values.get("byteOffset", 0), count, rows.dtype,
+                          rows.shape[1], strided=False)
+
+
+def _view_rows(f, gltf: dict, binary_at, view_index: int, offset: int, count: int, dtype: np.dtype, width: int,
+               strided: bool) -> np.ndarray:
+    """``count`` rows of ``width`` ``dtype`` values at ``offset`` in a buffer view of the binary chunk.
+
+    ``strided``: its ``byteStride`` applies (an accessor's own data; sparse
+    indices and values are tightly packed whatever the view says).
+    """
+    view = gltf["bufferViews"][view_index]
     buffer = gltf["buffers"][view.get("buffer", 0)]
     if view.get("buffer", 0) != 0 or "uri" in buffer or binary_at is None:
         raise _Unreadable("its data is in a file outside the GLB")
-    count, row = accessor["count"], dtype.itemsize * width
-    stride = view.get("byteStride") or row
-    start = view.get("byteOffset", 0) + accessor.get("byteOffset", 0)
+    row = dtype.itemsize * width
+    stride = (view.get("byteStride") if strided else None) or row
+    start = view.get("byteOffset", 0) + offset
     span = stride * (count - 1) + row if count else 0
     if stride < row or start + span > min(view.get("byteOffset", 0) + view["byteLength"], binary_at[1]):
         raise _Unreadable("its accessor reaches past its buffer view")
@@ -193,6 +241,89 @@ def _accessor_rows(f, gltf: dict, binary_at, accessor: dict, dtype: np.dtype, wi
     if len(data) != span:
         raise _Unreadable("the file ends inside its data")
     return np.ndarray((count, width), dtype=dtype, buffer=data, strides=(stride, dtype.itemsize)).copy()
+
+
+def trimesh_readable(path: str) -> bytes | None:
+    """The GLB ``path`` with the accessors trimesh misreads made plain, for trimesh to read; None if it has none.
+
+    An accessor a mesh primitive uses (an attribute, its indices) with
+    ``sparse`` substitutions becomes its values as glTF defines them; a
+    quantised TEXCOORD_0 (normalized unsigned bytes or shorts) becomes the
+    float32 fractions it stands for (trimesh then turns ``v`` as it turns
+    float ones). Each is new bytes appended to the binary chunk, named by a
+    new buffer view; the rest of the file is as it was. None, too, for a
+    file that cannot be parsed here: trimesh's reading, and its error,
+    stand. CliError naming the file and the accessor where one of these
+    cannot be read (its sparse indices out of range, its data outside the
+    GLB, ...): trimesh would read it wrong without a word.
+    """
+    try:
+        with open(path, "rb") as f:
+            gltf, binary_at = _chunks(f)
+            misread = _misread(gltf)
+            if not misread:
+                return None
+            data = bytearray()
+            if binary_at is not None:
+                f.seek(binary_at[0])
+                data = bytearray(f.read(binary_at[1]))
+            for index, (name, use) in misread.items():
+                try:
+                    _make_plain(f, gltf, binary_at, index, name, data)
+                except _Unreadable as exc:
+                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) cannot be read as glTF "
+                                   f"defines it: {exc}") from None
+                except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
+                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) is not a valid glTF accessor "
+                                   f"({type(exc).__name__}: {exc})") from None
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
+        return None
+    gltf["buffers"][0]["byteLength"] = len(data)
+    data += b"\0" * (-len(data) % 4)
+    text = json.dumps(gltf).encode()
+    text += b" " * (-len(text) % 4)
+    body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(data), b"BIN\0") + bytes(data)
+    return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+
+
+def _misread(gltf: dict) -> dict:
+    """The accessors a mesh primitive uses that trimesh misreads: {index: (attribute name, its use in words)}."""
+    accessors = gltf.get("accessors", [])
+    found = {}
+    for m, mesh in enumerate(gltf.get("meshes", [])):
+        for k, primitive in enumerate(mesh.get("primitives", [])):
+            for name, index in [*primitive.get("attributes", {}).items(), ("indices", primitive.get("indices"))]:
+                if not isinstance(index, int) or not 0 <= index < len(accessors) or index in found:
+                    continue
+                accessor = accessors[index]
+                quantised = (name == "TEXCOORD_0" and "bufferView" in accessor and accessor.get("normalized")
+                             and accessor.get("componentType") in (5121, 5123))
+                if "sparse" in accessor or quantised:
+                    found[index] = (name, f"{name} of mesh {m}'s primitive {k}")
+    return found
+
+
+def _make_plain(f, gltf: dict, binary_at, index: int, name: str, data: bytearray) -> None:
+    """Append accessor ``index``'s values to ``data`` (the binary chunk) and point it there, plain."""
+    accessor = gltf["accessors"][index]
+    kind, width = accessor["componentType"], _ROW.get(accessor["type"])
+    if kind not in _COMPONENTS or width is None:
+        raise _Unreadable(f"its component type {kind!r} and type {accessor['type']!r} are not read here")
+    if binary_at is None or "uri" in gltf["buffers"][0]:
+        raise _Unreadable("the GLB has no binary chunk of its own to hold its values")
+    rows = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[kind], width)
+    if name == "TEXCOORD_0" and accessor.get("normalized") and kind in (5121, 5123):
+        rows = (rows / np.float64(np.iinfo(rows.dtype).max)).astype(np.float32)
+        accessor["componentType"] = 5126
+        for key in ("normalized", "min", "max"):  # (bounds in the integers stored)
+            accessor.pop(key, None)
+    data += b"\0" * (-len(data) % 4)
+    # Tightly packed rows without a byteStride: only trimesh reads these bytes, never a writer.
+    gltf["bufferViews"].append({"buffer": 0, "byteOffset": len(data), "byteLength": rows.nbytes})
+    data += np.ascontiguousarray(rows).tobytes()
+    accessor["bufferView"] = len(gltf["bufferViews"]) - 1
+    accessor.pop("byteOffset", None)
+    accessor.pop("sparse", None)
 
 
 def _materials_in_words(gltf: dict, primitives: list) -> str | None:

@@ -1,0 +1,218 @@
+"""What trimesh's glTF reader got wrong in any GLB primitive, in-process: sparse accessors, quantised TEXCOORD_0.
+
+trimesh never applied an accessor's ``sparse`` substitutions (the base
+values were written, exit 0, no word), and read normalized unsigned
+TEXCOORD_0 of a file of several primitives as the integers stored (``vt
+98 63199``) while a warning said they were left out. Every GLB is built
+here byte by byte (its JSON and binary chunks), and every output is read
+back here as text: never with the code under test.
+"""
+
+import json
+import struct
+
+import numpy as np
+import pytest
+from meshes_for_tests import icosphere
+
+from perlin_warp.cli import main
+
+FAST = ["--device", "cpu", "-q"]
+FLOAT, UBYTE, USHORT, UINT = 5126, 5121, 5123, 5125
+_NUMPY = {FLOAT: "<f4", UBYTE: "u1", USHORT: "<u2", UINT: "<u4"}
+_TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
+MATERIAL = {"name": "m", "pbrMetallicRoughness": {"baseColorFactor": [1, 0.5, 0.5, 1]}}
+
+
+def run(*argv):
+    return main([str(a) for a in argv])
+
+
+class Glb:
+    """A GLB's JSON and binary chunk, built here: buffer views of raw bytes and accessors naming them."""
+
+    def __init__(self):
+        self.binary = bytearray()
+        self.views, self.accessors = [], []
+
+    def view(self, raw: bytes) -> int:
+        self.binary += b"\0" * (-len(self.binary) % 4)
+        self.views.append({"buffer": 0, "byteOffset": len(self.binary), "byteLength": len(raw)})
+        self.binary += raw
+        return len(self.views) - 1
+
+    def accessor(self, values, kind, plain=True, **extra) -> int:
+        """An accessor of ``values`` as ``kind`` (in a view of its own; with ``plain`` False, none)."""
+        rows = np.ascontiguousarray(values, dtype=_NUMPY[kind]).reshape(len(values), -1)
+        accessor = {"componentType": kind, "count": len(rows), "type": _TYPES[rows.shape[1]], **extra}
+        if plain:
+            accessor["bufferView"] = self.view(rows.tobytes())
+        self.accessors.append(accessor)
+        return len(self.accessors) - 1
+
+    def sparse(self, at, values, value_kind, index_kind=UINT, lead=0) -> dict:
+        """A ``sparse`` entry putting ``values`` at rows ``at``: indices then values in one view, ``lead`` bytes in."""
+        indices = np.asarray(at, dtype=_NUMPY[index_kind]).tobytes()
+        indices += b"\xee" * (-len(indices) % 4)
+        raw = b"\xee" * lead + indices + np.ascontiguousarray(values, dtype=_NUMPY[value_kind]).tobytes()
+        view = self.view(raw)
+        return {"count": len(at), "indices": {"bufferView": view, "byteOffset": lead, "componentType": index_kind},
+                "values": {"bufferView": view, "byteOffset": lead + len(indices)}}
+
+    def write(self, path, primitives, nodes=({"mesh": 0},), materials=()):
+        gltf = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": list(range(len(nodes)))}],
+                "nodes": list(nodes), "meshes": [{"primitives": list(primitives)}], "accessors": self.accessors,
+                "bufferViews": self.views, "buffers": [{"byteLength": len(self.binary)}]}
+        if materials:
+            gltf["materials"] = list(materials)
+        binary = bytes(self.binary) + b"\0" * (-len(self.binary) % 4)
+        text = json.dumps(gltf).encode()
+        text += b" " * (-len(text) % 4)
+        body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0") + binary
+        with open(path, "wb") as f:
+            f.write(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+        return str(path)
+
+
+def positions(glb: Glb, v, **extra) -> int:
+    v = np.asarray(v, np.float32)
+    return glb.accessor(v, FLOAT, min=v.min(axis=0).tolist(), max=v.max(axis=0).tolist(), **extra)
+
+
+def obj_rows(path, key):
+    return np.array([line.split()[1:] for line in open(path) if line.startswith(key + " ")], dtype=np.float64)
+
+
+def obj_corners(path):
+    """The (v, vt) index of each corner of the OBJ's f lines, 0-based: two (m,) int arrays."""
+    corners = [c.split("/") for line in open(path) if line.startswith("f ") for c in line.split()[1:]]
+    return np.array([int(c[0]) - 1 for c in corners]), np.array([int(c[1]) - 1 for c in corners])
+
+
+def one_error(err: str, path) -> str:
+    lines = [line for line in err.splitlines() if line.strip()]
+    assert len(lines) == 1 and "Traceback" not in err, err
+    assert "error:" in lines[0] and str(path) in lines[0], lines[0]
+    return lines[0]
+
+
+# --------------------------------------------------------------------------- sparse accessors
+
+
+def test_sparse_positions_are_substituted(tmp_path):
+    v, f = icosphere(1)
+    base = v.astype(np.float32)
+    base[[5, 17]] = 10.0  # (the base values the sparse entries replace: written before, without a word)
+    glb = Glb()
+    moved = v[[5, 17]].astype(np.float32)
+    primitive = {"attributes": {"POSITION": positions(glb, base, sparse=glb.sparse([5, 17], moved, FLOAT, UBYTE, 4))},
+                 "indices": glb.accessor(f.reshape(-1), UINT, type="SCALAR")}
+    src = glb.write(tmp_path / "sparse.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    np.testing.assert_array_equal(obj_rows(tmp_path / "out.obj", "v"), v.astype(np.float32))
+
+
+def test_sparse_positions_of_a_second_primitive_are_substituted_where_its_node_places_it(tmp_path):
+    # Two primitives merged into one mesh, placed by a node's translation: the substitution follows them.
+    v, f = icosphere(1)
+    glb = Glb()
+    base = v.astype(np.float32) + np.float32(3)
+    base[5] = -20.0
+    second = positions(glb, base, sparse=glb.sparse([5], v[5:6].astype(np.float32) + np.float32(3), FLOAT))
+    primitives = [{"attributes": {"POSITION": positions(glb, v)}, "indices": glb.accessor(f.reshape(-1), UINT)},
+                  {"attributes": {"POSITION": second}, "indices": glb.accessor(f.reshape(-1), UINT)}]
+    src = glb.write(tmp_path / "two.glb", primitives, nodes=[{"mesh": 0, "translation": [0, 0, 7]}])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    written = obj_rows(tmp_path / "out.obj", "v")
+    meant = np.concatenate([v.astype(np.float32), v.astype(np.float32) + np.float32(3)]) + [0, 0, 7]
+    order = lambda rows: rows[np.lexsort(rows.T[::-1])]  # (whatever order the merge gave them)
+    np.testing.assert_allclose(order(written), order(meant), rtol=0, atol=1e-6)
+
+
+def test_positions_of_only_sparse_entries_are_zeros_elsewhere(tmp_path):
+    # An accessor without a buffer view is zeros, its sparse entries set: a tetrahedron with a corner at 0.
+    corners = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0], [0, 0, 1]], np.float32)
+    f = np.array([[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]])
+    glb = Glb()
+    accessor = glb.accessor(np.zeros((4, 3)), FLOAT, plain=False, min=[0, 0, 0], max=[1, 1, 1],
+                            sparse=glb.sparse([1, 2, 3], corners[1:], FLOAT, USHORT))
+    primitive = {"attributes": {"POSITION": accessor}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "tet.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    np.testing.assert_array_equal(obj_rows(tmp_path / "out.obj", "v"), corners)
+
+
+def test_sparse_triangle_indices_are_substituted(tmp_path):
+    v, f = icosphere(1)
+    glb = Glb()
+    base = f.reshape(-1).copy()
+    base[3:6] = 0  # (triangle 1 collapsed in the base: the sparse entries give its corners back)
+    indices = glb.accessor(base, UINT, sparse=glb.sparse([3, 4, 5], f[1], UINT, UBYTE))
+    src = glb.write(tmp_path / "faces.glb", [{"attributes": {"POSITION": positions(glb, v)}, "indices": indices}])
+    assert run("displace", src, tmp_path / "out.off", "--bump", *FAST) == 0
+    lines = open(tmp_path / "out.off").read().split("\n")
+    faces = np.array([line.split()[1:] for line in lines[2 + len(v):2 + len(v) + len(f)]], dtype=np.int64)
+    np.testing.assert_array_equal(faces, f)
+
+
+def test_sparse_colour_0_beside_a_texture_is_substituted(tmp_path, capsys):
+    # The command reads such colours from the file itself: a sparse one was said to be left out.
+    v, f = icosphere(1)
+    colours = np.column_stack([(v + 1) / 2, np.full(len(v), 0.5)]).astype(np.float32)
+    base = colours.copy()
+    base[[2, 9]] = 0.0
+    glb = Glb()
+    uv = ((v[:, :2] + 1) / 2).astype(np.float32)
+    sparse = glb.sparse([2, 9], colours[[2, 9]], FLOAT)
+    primitive = {"attributes": {"POSITION": positions(glb, v), "TEXCOORD_0": glb.accessor(uv, FLOAT),
+                                "COLOR_0": glb.accessor(base, FLOAT, sparse=sparse)},
+                 "indices": glb.accessor(f.reshape(-1), UINT), "material": 0}
+    src = glb.write(tmp_path / "colours.glb", [primitive], materials=[MATERIAL])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    assert "COLOR_0" not in capsys.readouterr().err
+    np.testing.assert_allclose(obj_rows(tmp_path / "out.obj", "v")[:, 3:], colours, rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("at, index_kind, words", [([5, 999], UINT, "past its"), ([7, 5], UINT, "strictly increase"),
+                                                    ([5, 7], FLOAT, "component type 5126")])
+def test_a_sparse_accessor_that_cannot_be_read_is_one_error_naming_it(tmp_path, capsys, at, index_kind, words):
+    v, f = icosphere(1)
+    glb = Glb()
+    accessor = positions(glb, v, sparse=glb.sparse(at, v[[5, 7]], FLOAT, UINT))
+    primitive = {"attributes": {"POSITION": accessor}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    if index_kind != UINT:
+        glb.accessors[accessor]["sparse"]["indices"]["componentType"] = index_kind
+    src = glb.write(tmp_path / "bad.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    line = one_error(capsys.readouterr().err, src)
+    assert f"accessor {accessor} (POSITION" in line and words in line, line
+    assert not (tmp_path / "out.obj").exists()
+
+
+# --------------------------------------------------------------------------- quantised TEXCOORD_0
+
+
+@pytest.mark.parametrize("kind", [USHORT, UBYTE])
+def test_quantised_texture_coordinates_of_two_primitives_are_the_fractions_they_stand_for(tmp_path, capsys, kind):
+    # trimesh read them as the integers stored (and turned v as 1 - v in unsigned integers: wrapped).
+    v, f = icosphere(1)
+    top = np.iinfo(_NUMPY[kind]).max
+    stored = np.random.default_rng(3).integers(0, top + 1, (len(v), 2))
+    glb = Glb()
+    primitives = []
+    for k in range(2):
+        primitives.append({"attributes": {"POSITION": positions(glb, v + [3 * k, 0, 0]),
+                                          "TEXCOORD_0": glb.accessor(stored, kind, normalized=True)},
+                           "indices": glb.accessor(f.reshape(-1), UINT), "material": 0})
+    src = glb.write(tmp_path / "q2.glb", primitives, materials=[MATERIAL])
+    assert run("displace", src, tmp_path / "out.obj", "--bump", *FAST) == 0
+    err = capsys.readouterr().err
+    said = [line for line in err.splitlines() if "texture coordinates" in line or "TEXCOORD" in line]
+    assert len(said) == 1 and "are kept" in said[0] and "left out: " not in said[0], said
+    vt, (v_of, vt_of) = obj_rows(tmp_path / "out.obj", "vt"), obj_corners(tmp_path / "out.obj")
+    written = obj_rows(tmp_path / "out.obj", "v")
+    # each written vertex's row in its primitive: the row of the file's vertex at its place
+    placed = np.concatenate([v, v + [3, 0, 0]])
+    row = np.argmin(np.linalg.norm(written[:, None, :] - placed[None], axis=2), axis=1) % len(v)
+    meant = np.column_stack([stored[:, 0] / top, 1 - stored[:, 1] / top])  # (glTF's v turned, as trimesh turns floats)
+    np.testing.assert_allclose(vt[vt_of], meant[row[v_of]], rtol=0, atol=1e-7)
