@@ -333,3 +333,20 @@ def test_16_bit_colours_survive_subdivision(tmp_path):
     # the midpoint of the edge 0-2 holds the mean of its ends, rounded
     mid = np.flatnonzero(np.isclose(xyz, [0.5, 0.5, 0]).all(axis=1))[0]
     assert np.abs(rgb[mid] - (np.array(colours[0]) + colours[2]) / 2).max() <= 0.5
+
+
+def test_16_bit_colours_reach_an_obj_as_fractions(tmp_path):
+    # An OBJ output wrote trimesh's bytes: 16-bit colours rounded to 1/255.
+    points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+    colours = [(1000, 2000, 3000), (65535, 0, 12345), (300, 301, 302), (40000, 50000, 60000)]
+    header = ["ply", "format binary_little_endian 1.0", "element vertex 4", "property float x", "property float y",
+              "property float z", "property ushort red", "property ushort green", "property ushort blue",
+              "element face 2", "property list uchar int vertex_indices", "end_header\n"]
+    body = b"".join(struct.pack("<3f3H", *p, *c) for p, c in zip(points, colours))
+    body += b"".join(struct.pack("<B3i", 3, *f) for f in ([0, 1, 2], [0, 2, 3]))
+    source = tmp_path / "c.ply"
+    source.write_bytes("\n".join(header).encode() + body)
+    out = tmp_path / "out.obj"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    numbers = np.array([line.split()[1:] for line in out.read_text().splitlines() if line.startswith("v ")], float)
+    np.testing.assert_allclose(numbers[:, 3:], np.array(colours) / 65535, rtol=0, atol=1e-15)

@@ -1,7 +1,7 @@
 """Vertex colours finer than bytes, carried to an OBJ or GLB output as the file wrote them.
 
 trimesh holds vertex colours as 0..255 bytes, and an OBJ output wrote its
-``v x y z r g b [a]`` numbers (text, in 0..1) from those: a PLY's float
+``v x y z r g b [a]`` numbers (text, in 0..1) from those: a PLY's float or 16-bit
 colours, a GLB's float or 16-bit COLOR_0, came out rounded to 1/255. They
 are carried instead as the numbers an OBJ input's ``v`` lines hold after
 x y z (:data:`~perlin_warp.cli.files.OBJ_V_EXTRA`): subdivision
@@ -21,7 +21,7 @@ from .mesh_formats import COLOUR
 from .ply_carry import attribute_twin
 
 # The PLY types of colour channels read here: floats in 0..1, and bytes beside them (trimesh reads no other).
-_CHANNEL_TYPES = (np.float32, np.float64, np.uint8)
+_CHANNEL_TYPES = (np.float32, np.float64, np.uint8, np.uint16)
 
 
 def carry_fine_colours(loaded: LoadedMesh, *, keep_alpha: bool = False) -> LoadedMesh:
@@ -49,11 +49,12 @@ def carry_fine_colours(loaded: LoadedMesh, *, keep_alpha: bool = False) -> Loade
 
 
 def ply_float_colours(mesh) -> np.ndarray | None:
-    """A PLY's ``red green blue [alpha]`` in 0..1 as written, (n, 3|4) float64, where one of them is a float property.
+    """A PLY's ``red green blue [alpha]`` in 0..1 as written, (n, 3|4) float64, where one is finer than a byte.
 
-    uchar channels beside them are divided by 255. None when the file has
-    no float colour, when its rows are not the mesh's vertices one for one,
-    or when a value is not finite in 0..1 (trimesh's bytes stand then).
+    Float channels as they are, ushort ones divided by 65535, uchar ones
+    beside them by 255. None when every channel is uchar, when the file's
+    rows are not the mesh's vertices one for one, or when a value is not
+    finite in 0..1 (trimesh's bytes stand then).
     """
     source, one_for_one = ply_source(mesh)
     vertex = next((e for e in source if e.name == "vertex"), None)
@@ -62,9 +63,10 @@ def ply_float_colours(mesh) -> np.ndarray | None:
     channels = [vertex.get(name) for name in COLOUR]
     channels = channels[:3] + [c for c in channels[3:] if c is not None]
     if any(c is None or c.values is None or c.values.ndim != 1 or c.values.dtype not in _CHANNEL_TYPES
-           for c in channels) or not any(c.values.dtype.kind == "f" for c in channels):
+           for c in channels) or all(c.values.dtype == np.uint8 for c in channels):
         return None
-    columns = [c.values.astype(np.float64) / (255.0 if c.values.dtype.kind == "u" else 1.0) for c in channels]
+    scale = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}
+    columns = [c.values.astype(np.float64) / scale.get(c.values.dtype, 1.0) for c in channels]
     fractions = np.stack(columns, axis=1)
     if not (np.isfinite(fractions).all() and (fractions >= 0).all() and (fractions <= 1).all()):
         return None
