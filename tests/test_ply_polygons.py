@@ -350,3 +350,19 @@ def test_16_bit_colours_reach_an_obj_as_fractions(tmp_path):
     assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
     numbers = np.array([line.split()[1:] for line in out.read_text().splitlines() if line.startswith("v ")], float)
     np.testing.assert_allclose(numbers[:, 3:], np.array(colours) / 65535, rtol=0, atol=1e-15)
+
+
+def test_an_off_of_polygons_stays_polygons(tmp_path, capsys):
+    text = "OFF\n6 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n2 1 0\n4 0 1 2 3\n4 1 4 5 2\n"
+    source = tmp_path / "q.off"
+    source.write_text(text)
+    out = tmp_path / "out.off"
+    assert run("displace", source, out, "--amplitude", "0", "--device", "cpu") == 0
+    assert out.read_text().splitlines()[1] == "6 2 0"
+    assert [line.split() for line in out.read_text().splitlines()[-2:]] == [["4", "0", "1", "2", "3"],
+                                                                           ["4", "1", "4", "5", "2"]]
+    assert "6 vertices, 2 faces" in capsys.readouterr().out
+    finer = tmp_path / "finer.off"  # a new topology: triangles
+    assert run("displace", source, finer, "--amplitude", "0", "--subdivide", "1", *FAST) == 0
+    rows = finer.read_text().splitlines()
+    assert rows[1].split()[1] == "16" and all(r.startswith("3 ") for r in rows[-16:])

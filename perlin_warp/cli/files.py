@@ -142,6 +142,9 @@ class LoadedMesh:
     # A PLY of polygons (faces of more than 3 corners): the file's face row of each of the mesh's
     # triangles (:mod:`perlin_warp.cli.polygon_files`, :mod:`perlin_warp.cli.ply_lists`), else None.
     ply_face_row: np.ndarray | None = None
+    # An OFF of polygons (trimesh split them): the file's face rows, each an int array of vertex indices,
+    # which an OFF output of its topology writes back as they are. Else None.
+    off_polygons: list | None = None
 
     @property
     def vertices(self) -> np.ndarray:
@@ -303,7 +306,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
                       colour_type=None if facts is None else facts.colour_type,
                       materials=None if facts is None else facts.materials,
                       ply_header=header_lines(path) if kind == "PLY" else (),
-                      ply_face_row=face_row if kind == "PLY" else None)
+                      ply_face_row=face_row if kind == "PLY" else None,
+                      off_polygons=polygons if kind == "OFF" and face_row is not None else None)
 
 
 def _meshes_in(scene) -> int:
@@ -792,15 +796,21 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
     for name, values in (("vertices", mesh.vertices), ("normals", mesh.vertex_normals)):
         if not np.isfinite(np.asarray(values)).all():  # (the OBJ writer refuses them itself)
             raise CliError(f"the result's {name} are not all finite: nothing written to {path!r}")
+    n_faces = len(mesh.faces)  # (the file's polygons, where an output writes them back)
     if extension(path) == ".off":
         from .mesh_formats import off_bytes
 
         # (trimesh's OFF rounds to 10 decimal places, and writes no colours)
         fractions = _colour_fractions(v_extra)
-        data = off_bytes(mesh.vertices, mesh.faces, fractions if fractions is not None else vertex_colours(mesh))
+        source = loaded.mesh
+        kept = loaded.off_polygons is not None and len(mesh.vertices) == len(source.vertices) and np.array_equal(
+            np.asarray(mesh.faces), np.asarray(source.faces))  # (the file's own polygons, where they are the result's)
+        data = off_bytes(mesh.vertices, mesh.faces, fractions if fractions is not None else vertex_colours(mesh),
+                         polygons=loaded.off_polygons if kept else None)
+        n_faces = len(loaded.off_polygons) if kept else n_faces
     elif extension(path) == ".ply":
         folder = mtllib_folder or os.path.dirname(os.path.abspath(replaced_file(path)))  # (a link: where it lands)
-        data = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))
+        data, n_faces = _ply_bytes(loaded, mesh, header, folder, _colour_bytes(v_extra))
     elif extension(path) == ".glb":
         from .glb_write import colour_0_type, with_colour_0
 
@@ -812,7 +822,7 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
         data = mesh.export(file_type=extension(path)[1:])
     raise_if_signalled()
     write_atomically(path, data if isinstance(data, bytes) else data.encode())
-    return len(mesh.vertices), len(mesh.faces)
+    return len(mesh.vertices), n_faces
 
 
 def _glb_bytes(mesh, colours: np.ndarray | None) -> bytes:
@@ -858,8 +868,9 @@ def _colour_fractions(v_extra: np.ndarray | None) -> np.ndarray | None:
     return v_extra if _are_colours(v_extra) else None
 
 
-def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np.ndarray | None = None) -> bytes:
-    """``result`` as PLY: positions in the input's precision, a PLY input's properties kept with its topology.
+def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str,
+               colours: np.ndarray | None = None) -> tuple[bytes, int]:
+    """``result`` as PLY, and the faces it holds: positions in the input's precision, a PLY input's properties kept with its topology.
 
     A PLY input's own ``comment`` and ``obj_info`` lines are kept, before
     ``header`` (a ``TextureFile`` named from ``folder``, the output's).
@@ -914,7 +925,7 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str, colours: np
         else:
             warn(f"the PLY output leaves out the {what} of {loaded.path!r}: they cannot be written back as read "
                  "(lists of varying length, or faces read as triangles)", UserWarning)
-    return written.data
+    return written.data, written.faces
 
 
 def polygon_rows(loaded: LoadedMesh, source: list) -> bool:

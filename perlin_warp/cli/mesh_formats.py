@@ -72,7 +72,7 @@ _OFF_BLOCK_ROWS = 1 << 16
 # --------------------------------------------------------------------------- OFF
 
 
-def off_bytes(vertices, faces, colours: np.ndarray | None = None) -> bytes:
+def off_bytes(vertices, faces, colours: np.ndarray | None = None, polygons: list | None = None) -> bytes:
     """An OFF file of ``vertices`` (n, 3) float and triangles ``faces`` (m, 3) int, as trimesh lays it out.
 
     Every coordinate is written as the shortest decimal that reads back as
@@ -80,7 +80,9 @@ def off_bytes(vertices, faces, colours: np.ndarray | None = None) -> bytes:
     values, widened, read back exactly too). Values must be finite.
     ``colours`` (n, 3|4): a COFF instead, ``x y z r g b a`` on each vertex
     row; uint8 as integers 0..255, floats (0..1) as their shortest
-    decimals; opaque where they have no alpha.
+    decimals; opaque where they have no alpha. ``polygons``: face rows to
+    write instead of ``faces`` (a file's own polygons, which ``faces``
+    triangulate), each a sequence of vertex indices.
     """
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
@@ -94,7 +96,12 @@ def off_bytes(vertices, faces, colours: np.ndarray | None = None) -> bytes:
         rows = np.column_stack([vertices, colours.astype(np.float64)]) if not whole else None
         if whole:  # (integers and floats in one row: formatted from a list of Python numbers per row)
             rows = [tuple(v) + tuple(c) for v, c in zip(vertices.tolist(), colours.astype(np.int64).tolist())]
-    parts = [f"{keyword}\n{len(vertices)} {len(faces)} 0\n", _rows(rows, row), _rows(faces, "3 %d %d %d\n")]
+    if polygons is not None:
+        face_rows = "".join(f"{len(p)} {' '.join(map(str, np.asarray(p).tolist()))}\n" for p in polygons)
+    else:
+        face_rows = _rows(faces, "3 %d %d %d\n")
+    n_faces = len(faces) if polygons is None else len(polygons)
+    parts = [f"{keyword}\n{len(vertices)} {n_faces} 0\n", _rows(rows, row), face_rows]
     return "".join(parts).encode("ascii")
 
 
@@ -317,6 +324,7 @@ class PlyResult:
     data: bytes
     dropped: list[tuple[str, str]]  # (what, name): ("vertex property", "quality"), ("element", "edge"), ...
     height_name: str | None  # the height's name in the file when it is not the result's own (renamed), else None
+    faces: int = 0  # face rows written: the result's triangles, or the input's polygons (``polygons``)
 
 
 def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_vertices: bool = False,
@@ -403,7 +411,7 @@ def result_ply(result, positions_dtype, *, source: list[PlyElement] = (), keep_v
         dropped += [("face property", p.name) for p in face_in.properties
                     if p.name not in _covered(result, carried)["face"]]
     data = ply_bytes(elements, comments, kept_header)
-    return PlyResult(data, dropped, height_name if height_name != height else None)
+    return PlyResult(data, dropped, height_name if height_name != height else None, face_in.size if polygons else m)
 
 
 def listed(dropped: list[tuple[str, str]]) -> str:
