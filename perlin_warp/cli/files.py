@@ -33,7 +33,7 @@ from ..file_targets import NotAFileError, OtherFormatError, checked_target, repl
 from .errors import CliError, UsageError, raise_if_signalled
 from .glb_read import trimesh_readable
 from .ply_header import header_lines, relinked, texture_files
-from .ply_lists import load_varying
+from .ply_lists import load_polygons
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
 
@@ -253,9 +253,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
             # name the problem in one line.
             warnings.simplefilter("ignore", RuntimeWarning)
-            varying = load_varying(path, resolver) if kind == "PLY" else None  # (lists trimesh misreads)
-            if varying is not None:
-                loaded, face_row = varying
+            own = load_polygons(path, resolver) if kind == "PLY" else None  # (polygons trimesh misreads or fans)
+            if own is not None:
+                loaded, face_row = own
             elif kind == "OFF":
                 loaded = trimesh.load(_off_without_comments(path), file_type="off", process=False)
             elif kind == "GLB" and (readable := trimesh_readable(path)) is not None:
@@ -290,7 +290,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
     _unreadable_images_dropped(path, loaded, notes)
     if kind == "PLY":
         _ply_texture_material(loaded)
-    if (kind == "PLY" and varying is None) or polygons:
+    if (kind == "PLY" and own is None) or polygons:
         from .polygon_files import retriangulated, retriangulated_ply
 
         # (trimesh fanned the polygons from their first corners)

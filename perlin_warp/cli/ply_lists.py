@@ -6,17 +6,18 @@ any mesh with both) was refused as invalid ("PLY is unexpected length!"),
 and where the lengths happened to add up (rows of 4, 3 and 5 corners) it was
 read misaligned: indices made of count bytes, faces that are not the file's.
 
-Here such a file is read itself: the header by trimesh's own parser, then
-each element whose lists vary is scanned row by row in a kernel
-(:func:`perlin_warp._ply_kernels.scan_rows`) and its properties gathered into
-arrays (:func:`perlin_warp._ply_kernels.copy_runs`). A list that varies
+Here such a file is read itself (and so is a binary file of polygons of one
+length, which trimesh fans from their first corners): the header by
+trimesh's own parser, then each element whose lists vary is scanned row by
+row in a kernel (:func:`perlin_warp._ply_kernels.scan_rows`) and its
+properties gathered into arrays (:func:`perlin_warp._ply_kernels.copy_runs`). A list that varies
 becomes a :class:`RaggedList`; the faces are triangulated as the API
 triangulates polygons (:func:`perlin_warp.polygons.triangulation`: not across
 a concave polygon's outside), each triangle knowing its face row; and the
 mesh is built from them by trimesh's own translation of PLY elements (its
 colours, texture coordinates, normals), so it is the mesh trimesh would
-have read had it read the rows right. Files whose lists do not vary are
-left to trimesh as before.
+have read had it read the rows right. Files of triangles in lists of one
+length are left to trimesh as before.
 """
 
 from __future__ import annotations
@@ -69,21 +70,23 @@ def ragged_from_rows(rows, item_type) -> RaggedList:
 class _Read:
     elements: dict  # trimesh's record of the file (``_ply_raw``), each element's "data" filled in
     image_name: str | None
-    varying: bool  # some list varies in length (else trimesh reads the file as it is)
+    own: bool  # read here: some list varies in length, or faces have more than 3 corners (else trimesh's)
 
 
-def load_varying(path: str, resolver):
-    """``(mesh, face_row)`` for a binary PLY whose lists vary in length by row, else None (trimesh reads it).
+def load_polygons(path: str, resolver):
+    """``(mesh, face_row)`` for a binary PLY of polygons or of lists that vary in length by row, else None.
 
-    ``mesh`` is a ``trimesh.Trimesh`` (``process=False``) with
-    ``metadata["_ply_raw"]`` trimesh's record of the file (a varying list
-    as a :class:`RaggedList`); ``face_row`` (t,) int64 is the file's face row
-    of each of its triangles. Raises CliError for a file cut short, a
-    negative list length, faces naming vertices the file does not have, or
-    bytes after the last element.
+    None: the file is ASCII, or its faces are triangles in lists of one
+    length (trimesh reads it as it is). Otherwise ``mesh`` is a
+    ``trimesh.Trimesh`` (``process=False``) with ``metadata["_ply_raw"]``
+    trimesh's record of the file (a varying list as a :class:`RaggedList`),
+    its polygons triangulated as the API does; ``face_row`` (t,) int64 is the
+    file's face row of each of its triangles. Raises CliError for a file cut
+    short, a negative list length, faces naming vertices the file does not
+    have, or bytes after the last element.
     """
     read = _read(path)
-    if read is None or not read.varying:
+    if read is None or not read.own:
         return None
     return _mesh(path, read, resolver)
 
@@ -104,7 +107,8 @@ def _read(path: str) -> _Read | None:
     for name, element in elements.items():
         at, element_varies = _read_element(path, data, name, element, at)
         varying |= element_varies
-    if not varying:
+    # (trimesh splits polygons of one length too, from their first corners and in an order of its own)
+    if not varying and _most_corners(elements.get("face")) <= 3:
         return _Read(elements, image_name, False)
     if at != len(data):
         raise CliError(f"cannot read {path!r}: {len(data) - at} bytes follow its last element (an invalid PLY file)")
@@ -112,6 +116,45 @@ def _read(path: str) -> _Read | None:
         if isinstance(element.get("data"), np.ndarray):
             element["data"] = element["data"].copy()  # (not views of the file's map: the file may change)
     return _Read(elements, image_name, True)
+
+
+def _columns(element: dict) -> dict:
+    """An element's properties by name: a list as a :class:`RaggedList`, a number per row as an (n,) array.
+
+    From either record of its rows: a dict of columns (lists that vary), or
+    trimesh's structured array (each list a (count, items) pair of one length).
+    """
+    data = element.get("data")
+    if isinstance(data, dict):
+        return dict(data)
+    out = {}
+    for name in data.dtype.names or ():
+        column = data[name]
+        if column.dtype.names:  # a list of one length
+            items = column[column.dtype.names[1]]
+            k = items.shape[1] if items.ndim == 2 else 1
+            flat = np.ascontiguousarray(items).reshape(-1)
+            out[name] = RaggedList(np.arange(len(column) + 1, dtype=np.int64) * k,
+                                   flat.astype(flat.dtype.newbyteorder("="), copy=False))
+        else:
+            out[name] = column.astype(column.dtype.newbyteorder("="), copy=False)
+    return out
+
+
+def _most_corners(face: dict | None) -> int:
+    """The most corners of a face of the face element's vertex index lists (0 without)."""
+    if face is None or face.get("data") is None or not face.get("length"):
+        return 0
+    data = face["data"]
+    names = data.keys() if isinstance(data, dict) else (data.dtype.names or ())
+    name = next((k for k in _INDEX_NAMES if k in names), None)
+    if name is None:
+        return 0
+    if isinstance(data, dict):
+        column = data[name]
+        return int(column.lengths.max()) if isinstance(column, RaggedList) else 0
+    field = data.dtype[name]
+    return int(field[1].shape[0]) if field.names and field[1].shape else 0
 
 
 def _file_size(path: str) -> int:
@@ -317,31 +360,32 @@ def _mesh(path: str, read: _Read, resolver):
     if vertex is None or not vertex["length"]:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
     data = vertex["data"]
-    points = np.column_stack([np.asarray(data[c], dtype=np.float64) for c in "xyz"])
+    points = np.column_stack([data[c] for c in "xyz"])  # (read in float32 by the triangulation)
     face = elements.get("face")
     view = dict(elements)  # what trimesh's translation sees: the faces as triangles
     face_row = None
-    if face is not None and isinstance(face.get("data"), dict):
-        columns = face["data"]
+    if face is not None and face.get("data") is not None and face.get("length"):
+        columns = _columns(face)
         index_name = next((k for k in _INDEX_NAMES if k in columns), None)
         polygons = columns.get(index_name)
         if isinstance(polygons, RaggedList):
-            corners = polygons.items.astype(np.int64)
-            if len(corners) and (corners.min() < 0 or corners.max() >= len(points)):
-                bad = int(corners.min() if corners.min() < 0 else corners.max())
-                raise CliError(f"{path!r}: faces refer to vertex {bad}, but the mesh has {len(points)} vertices")
+            corners = polygons.items
+            lo, hi = (int(corners.min()), int(corners.max())) if len(corners) else (0, 0)
+            if lo < 0 or hi >= len(points):
+                raise CliError(f"{path!r}: faces refer to vertex {lo if lo < 0 else hi}, but the mesh has "
+                               f"{len(points)} vertices")
             if len(corners) >= 2**31:
                 raise CliError(f"cannot read {path!r}: its faces have 2^31 corners or more")
-            corner_triangles, face_row, _ = triangulation(polygons.offsets, corners, points,
-                                                          labels=np.arange(len(corners)))
-            corner_triangles = corner_triangles.astype(np.int64)
-            triangles = {index_name: corners[corner_triangles]}
+            uv = columns.get("texcoord")
+            per_corner = isinstance(uv, RaggedList) and np.array_equal(uv.lengths, 2 * polygons.lengths)
+            # Each triangle's corner numbers where per-corner texture coordinates follow them, else its vertices.
+            labels = np.arange(len(corners), dtype=np.int32) if per_corner else None
+            made, face_row, _ = triangulation(polygons.offsets, corners, points, labels=labels)
+            triangles = {index_name: corners[made] if per_corner else made}
+            if per_corner:
+                triangles["texcoord"] = uv.items.reshape(-1, 2)[made].reshape(len(made), 6)  # (u, v) per corner
             for key, values in columns.items():
-                if isinstance(values, RaggedList):
-                    if key == "texcoord" and np.array_equal(values.lengths, 2 * polygons.lengths):
-                        uv = values.items.reshape(-1, 2)  # (u, v) per corner, in the polygon's order
-                        triangles[key] = uv[corner_triangles].reshape(len(corner_triangles), 6)
-                elif key != index_name:
+                if key != index_name and not isinstance(values, RaggedList):
                     triangles[key] = values[face_row]
             view["face"] = {**face, "length": len(face_row), "data": triangles}
     image = _image(read.image_name, resolver)
