@@ -14,6 +14,7 @@ import struct
 import numpy as np
 import pytest
 import trimesh
+from glb_chunks import glb_bytes
 from meshes_for_tests import icosphere
 
 from perlin_warp.cli import main
@@ -87,11 +88,8 @@ def glb_file(path, primitives, materials=(), images=()):
         gltf.setdefault("textures", []).append({"source": len(gltf["images"]) - 1})
     binary = b"".join(blobs)
     gltf["buffers"] = [{"byteLength": len(binary)}]
-    text = json.dumps(gltf).encode()
-    text += b" " * (-len(text) % 4)
-    body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0") + binary
     with open(path, "wb") as f:
-        f.write(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+        f.write(glb_bytes(gltf, binary))
     return str(path)
 
 

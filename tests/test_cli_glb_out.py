@@ -17,6 +17,7 @@ import struct
 import numpy as np
 import pytest
 import trimesh
+from glb_chunks import glb_bytes
 from meshes_for_tests import icosphere
 
 from perlin_warp.cli import main
@@ -94,10 +95,7 @@ def glb_input(path, v, f, attributes, share=None):
             "meshes": [{"primitives": [primitive]}], "accessors": accessors, "bufferViews": views}
     binary = b"".join(blobs)
     gltf["buffers"] = [{"byteLength": len(binary)}]
-    text = json.dumps(gltf).encode()
-    text += b" " * (-len(text) % 4)
-    body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0") + binary
-    data = struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
+    data = glb_bytes(gltf, binary)
     with open(path, "wb") as out:
         out.write(data)
     return str(path)

@@ -8,11 +8,10 @@ here byte by byte (its JSON and binary chunks), and every output is read
 back here as text: never with the code under test.
 """
 
-import json
-import struct
 
 import numpy as np
 import pytest
+from glb_chunks import glb_bytes
 from meshes_for_tests import icosphere
 
 from perlin_warp.cli import main
@@ -65,12 +64,8 @@ class Glb:
                 "bufferViews": self.views, "buffers": [{"byteLength": len(self.binary)}]}
         if materials:
             gltf["materials"] = list(materials)
-        binary = bytes(self.binary) + b"\0" * (-len(self.binary) % 4)
-        text = json.dumps(gltf).encode()
-        text += b" " * (-len(text) % 4)
-        body = struct.pack("<I4s", len(text), b"JSON") + text + struct.pack("<I4s", len(binary), b"BIN\0") + binary
         with open(path, "wb") as f:
-            f.write(struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body)
+            f.write(glb_bytes(gltf, self.binary))
         return str(path)
 
 

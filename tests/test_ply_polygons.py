@@ -310,17 +310,25 @@ def test_polygon_face_colours_follow_their_triangles(tmp_path):
     assert (red[x > 1] == 0).all() and (blue[x > 1] == 255).all()
 
 
-def test_16_bit_colours_survive_subdivision(tmp_path):
-    # trimesh's visual holds colours as RGBA bytes: subdivided, ushort colours came out uchar, an alpha added.
-    points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
-    colours = [(1000, 2000, 3000), (65535, 0, 12345), (300, 301, 302), (40000, 50000, 60000)]
+SQUARE = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
+USHORT_COLOURS = [(1000, 2000, 3000), (65535, 0, 12345), (300, 301, 302), (40000, 50000, 60000)]
+
+
+def ushort_colours_ply(tmp_path):
+    """A binary PLY of a square of two triangles with 16-bit colours (``USHORT_COLOURS``)."""
     header = ["ply", "format binary_little_endian 1.0", "element vertex 4", "property float x", "property float y",
               "property float z", "property ushort red", "property ushort green", "property ushort blue",
               "element face 2", "property list uchar int vertex_indices", "end_header\n"]
-    body = b"".join(struct.pack("<3f3H", *p, *c) for p, c in zip(points, colours))
+    body = b"".join(struct.pack("<3f3H", *p, *c) for p, c in zip(SQUARE, USHORT_COLOURS))
     body += b"".join(struct.pack("<B3i", 3, *f) for f in ([0, 1, 2], [0, 2, 3]))
     source = tmp_path / "c.ply"
     source.write_bytes("\n".join(header).encode() + body)
+    return source
+
+
+def test_16_bit_colours_survive_subdivision(tmp_path):
+    # trimesh's visual holds colours as RGBA bytes: subdivided, ushort colours came out uchar, an alpha added.
+    source = ushort_colours_ply(tmp_path)
     out = tmp_path / "out.ply"
     assert run("displace", source, out, "--amplitude", "0", "--subdivide", "1", *FAST) == 0
     vertex = read_ply(out)["vertex"]
@@ -328,28 +336,20 @@ def test_16_bit_colours_survive_subdivision(tmp_path):
     assert [declared.get(c) for c in ("red", "green", "blue", "alpha")] == [["ushort"]] * 3 + [None]
     xyz = np.array([column(vertex, c) for c in "xyz"]).T
     rgb = np.array([column(vertex, c) for c in ("red", "green", "blue")]).T
-    for p, c in zip(points, colours):  # the file's vertices keep theirs exactly
+    for p, c in zip(SQUARE, USHORT_COLOURS):  # the file's vertices keep theirs exactly
         assert rgb[np.flatnonzero((xyz == p).all(axis=1))[0]].tolist() == list(c)
     # the midpoint of the edge 0-2 holds the mean of its ends, rounded
     mid = np.flatnonzero(np.isclose(xyz, [0.5, 0.5, 0]).all(axis=1))[0]
-    assert np.abs(rgb[mid] - (np.array(colours[0]) + colours[2]) / 2).max() <= 0.5
+    assert np.abs(rgb[mid] - (np.array(USHORT_COLOURS[0]) + USHORT_COLOURS[2]) / 2).max() <= 0.5
 
 
 def test_16_bit_colours_reach_an_obj_as_fractions(tmp_path):
     # An OBJ output wrote trimesh's bytes: 16-bit colours rounded to 1/255.
-    points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]
-    colours = [(1000, 2000, 3000), (65535, 0, 12345), (300, 301, 302), (40000, 50000, 60000)]
-    header = ["ply", "format binary_little_endian 1.0", "element vertex 4", "property float x", "property float y",
-              "property float z", "property ushort red", "property ushort green", "property ushort blue",
-              "element face 2", "property list uchar int vertex_indices", "end_header\n"]
-    body = b"".join(struct.pack("<3f3H", *p, *c) for p, c in zip(points, colours))
-    body += b"".join(struct.pack("<B3i", 3, *f) for f in ([0, 1, 2], [0, 2, 3]))
-    source = tmp_path / "c.ply"
-    source.write_bytes("\n".join(header).encode() + body)
+    source = ushort_colours_ply(tmp_path)
     out = tmp_path / "out.obj"
     assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
     numbers = np.array([line.split()[1:] for line in out.read_text().splitlines() if line.startswith("v ")], float)
-    np.testing.assert_allclose(numbers[:, 3:], np.array(colours) / 65535, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(numbers[:, 3:], np.array(USHORT_COLOURS) / 65535, rtol=0, atol=1e-15)
 
 
 def test_an_off_of_polygons_stays_polygons(tmp_path, capsys):
