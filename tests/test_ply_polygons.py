@@ -198,6 +198,16 @@ def test_a_list_cut_short_is_one_error_and_no_output(tmp_path, capsys):
     assert not out.exists()
 
 
+def test_more_rows_declared_than_the_file_could_hold_is_one_error(tmp_path, capsys):
+    # (refused before anything the size of the declared rows is made)
+    source = strip(tmp_path)
+    data = source.read_bytes().replace(b"element face 4\n", b"element face 1000000000000\n")
+    source.write_bytes(data)
+    assert run("displace", source, tmp_path / "out.ply", *FAST) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "declares 1000000000000 faces but the file ends inside them" in err, err
+
+
 def test_a_negative_count_is_one_error(tmp_path, capsys):
     source = ply_file(tmp_path / "neg.ply", POINTS, FACES, count="char")
     data = bytearray(source.read_bytes())

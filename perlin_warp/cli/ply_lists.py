@@ -183,6 +183,12 @@ def _read_element(path: str, data: np.ndarray, name: str, element: dict, at: int
         elif not any(lists):
             raise CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} but the file ends "
                            "inside them (a truncated or invalid PLY file)")
+    # Every row holds at least its numbers and its lists' counts: a header declaring more rows than the
+    # bytes left could hold is refused before anything the size of its rows is made.
+    least = sum(np.dtype(m["count"]).itemsize if m else np.dtype(t).itemsize for (_, t), m in zip(spelled, lists))
+    if rows * least > len(data) - at:
+        raise CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} but the file ends "
+                       "inside them (a truncated or invalid PLY file)")
     positions, counts, end = _scan(path, data, name, rows, spelled, lists, at)
     columns = {}
     for p, (key, spelled_type) in enumerate(spelled):
