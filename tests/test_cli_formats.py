@@ -674,3 +674,20 @@ def test_off_comments_anywhere_are_cut(tmp_path, text):
     assert rows[0][:2] == ["4", "2"]
     assert [[float(x) for x in r] for r in rows[1:5]] == [[0, 0, 0], [1, 0, 0], [1, 1, 0], [0, 1, 0]]
     assert rows[5:7] == [["3", "0", "1", "2"], ["3", "2", "3", "0"]]
+
+
+def test_an_stl_is_displaced_as_the_mesh_its_corners_make(tmp_path):
+    # STL holds three corners per triangle: trimesh reads six unshared copies of each vertex, which the
+    # displacement welded anyway. They are merged first: the STL output is the one the same mesh gives from a
+    # PLY (shared vertices), an OBJ output holds each vertex once, and --no-weld keeps the copies apart.
+    v, f = icosphere(2)
+    sphere = trimesh.Trimesh(v.astype(np.float32), f, process=False)
+    sphere.export(tmp_path / "in.stl")
+    sphere.export(tmp_path / "in.ply")
+    for src in ("in.stl", "in.ply"):
+        assert run("displace", tmp_path / src, tmp_path / f"{src}.stl", *FIXED, *FAST) == 0
+    assert (tmp_path / "in.stl.stl").read_bytes()[80:] == (tmp_path / "in.ply.stl").read_bytes()[80:]
+    assert run("displace", tmp_path / "in.stl", tmp_path / "out.obj", *FIXED, *FAST) == 0
+    assert len(obj_vertices(tmp_path / "out.obj")) == len(v)
+    assert run("displace", tmp_path / "in.stl", tmp_path / "apart.obj", "--no-weld", *FIXED, *FAST) == 0
+    assert len(obj_vertices(tmp_path / "apart.obj")) == 3 * len(f)

@@ -216,6 +216,10 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
             loaded = kept_input.load_keeping(input_path, faithful)
         else:
             loaded = load(input_path, faithful_obj=faithful)
+    if extension(input_path) == ".stl" and s.weld:
+        from .stl_corners import shared_corners
+
+        loaded = shared_corners(loaded)  # (welded anyway: once, before six copies of each vertex are displaced)
     progress.enable_for(loaded.n_vertices)
     say_what_reading_lost(progress, loaded, output_path)
     if extension(input_path) == extension(output_path) == ".ply" and (subdividing or s.crease_angle is not None):
