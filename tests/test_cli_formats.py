@@ -691,3 +691,28 @@ def test_an_stl_is_displaced_as_the_mesh_its_corners_make(tmp_path):
     assert len(obj_vertices(tmp_path / "out.obj")) == len(v)
     assert run("displace", tmp_path / "in.stl", tmp_path / "apart.obj", "--no-weld", *FIXED, *FAST) == 0
     assert len(obj_vertices(tmp_path / "apart.obj")) == 3 * len(f)
+
+
+def test_off_face_colours_are_kept(tmp_path):
+    # Numbers after a face row's indices are its colour (Geomview's OFF): trimesh reads none, and they were
+    # dropped without a word from an OFF or a PLY output.
+    src = tmp_path / "in.off"
+    src.write_text("OFF\n6 2 0\n0 0 0\n1 0 0\n1 1 0.2\n0 1 0\n2 0 0.1\n2 1 0\n4 0 1 2 3 255 0 0\n4 1 4 5 2 0 255 0\n")
+    assert run("displace", src, tmp_path / "out.off", *FAST) == 0
+    rows = [line.split() for line in (tmp_path / "out.off").read_text().splitlines()[-2:]]
+    assert rows == [["4", "0", "1", "2", "3", "255", "0", "0"], ["4", "1", "4", "5", "2", "0", "255", "0"]]
+    assert run("displace", src, tmp_path / "out.ply", *FAST) == 0
+    face = ply_raw(tmp_path / "out.ply")["face"]
+    assert sorted(zip(face["red"].tolist(), face["green"].tolist())) == [(0, 255), (0, 255), (255, 0), (255, 0)]
+
+
+def test_coff_float_colours_are_kept_as_written(tmp_path):
+    # They were read as bytes: 0.3 came out as 76 (COFF) and 0.2980392156862745 (OBJ).
+    src = tmp_path / "in.off"
+    src.write_text("COFF\n4 2 0\n0 0 0 0.3 0.5 0.7 1\n1 0 0 0.1 0.2 0.3 1\n1 1 0 0 0 0 1\n0 1 0 1 1 1 1\n"
+                   "3 0 1 2\n3 0 2 3\n")
+    assert run("displace", src, tmp_path / "out.off", "--amplitude", "0", *FAST) == 0
+    assert (tmp_path / "out.off").read_text().splitlines()[2].split()[3:] == ["0.3", "0.5", "0.7", "1.0"]
+    assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+    first = next(line for line in (tmp_path / "out.obj").read_text().splitlines() if line.startswith("v "))
+    assert first.split()[4:7] == ["0.3", "0.5", "0.7"]

@@ -376,3 +376,54 @@ def test_an_off_of_polygons_stays_polygons(tmp_path, capsys):
     assert run("displace", source, finer, "--amplitude", "0", "--subdivide", "1", *FAST) == 0
     rows = finer.read_text().splitlines()
     assert rows[1].split()[1] == "16" and all(r.startswith("3 ") for r in rows[-16:])
+
+
+def test_varying_faces_beside_an_edge_element(tmp_path):
+    # trimesh's translation of the elements took the edges for a path's: its arguments refused the mesh.
+    points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0.2), (2, 1, 0.1)]
+    faces = [[0, 1, 2, 3], [1, 4, 5], [1, 5, 2]]
+    header = ["ply", "format binary_little_endian 1.0", "element vertex 6", "property float x", "property float y",
+              "property float z", "element face 3", "property list uchar int vertex_indices", "element edge 1",
+              "property int vertex1", "property int vertex2", "end_header\n"]
+    body = b"".join(struct.pack("<3f", *p) for p in points)
+    body += b"".join(struct.pack("<B", len(f)) + struct.pack(f"<{len(f)}i", *f) for f in faces) + struct.pack("<2i", 0, 1)
+    source = tmp_path / "e.ply"
+    source.write_bytes("\n".join(header).encode() + body)
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    written = read_ply(out)
+    assert column(written["face"], "vertex_indices") == faces
+    assert written["edge"]["rows"] == [[0, 1]]
+
+
+def test_polygons_with_texture_coordinates_and_face_colours_are_not_said_to_lose_them(tmp_path, capsys):
+    # Beside texture coordinates trimesh also files face colours as a per-polygon 'color' attribute: it was
+    # said to be left out (kept topology) or out of step (a new topology), while red, green, blue were written.
+    text = ("ply\nformat ascii 1.0\nelement vertex 6\nproperty float x\nproperty float y\nproperty float z\n"
+            "property float s\nproperty float t\nelement face 2\nproperty list uchar int vertex_indices\n"
+            "property uchar red\nproperty uchar green\nproperty uchar blue\nend_header\n"
+            "0 0 0 0 0\n1 0 0 0.5 0\n1 1 0 0.5 1\n0 1 0 0 1\n2 0 0 1 0\n2 1 0 1 1\n"
+            "4 0 1 2 3 255 0 0\n4 1 4 5 2 0 0 255\n")
+    source = tmp_path / "q.ply"
+    source.write_text(text)
+    for extra in ([], ["--subdivide", "1"]):
+        out = tmp_path / "out.ply"
+        assert run("displace", source, out, "--amplitude", "0", *extra, "--device", "cpu") == 0
+        err = capsys.readouterr().err
+        assert "'color'" not in err, err
+        face = read_ply(out)["face"]
+        assert set(column(face, "red")) == {0, 255} and len(column(face, "red")) == (2 if not extra else 16)
+
+
+def test_a_mask_of_16_bit_colours_reads_them_as_written(tmp_path):
+    # --mask red took trimesh's bytes: 16-bit values quantised to 1/255 (1000 / 65535 read as 4 / 255).
+    source = ushort_colours_ply(tmp_path)
+    heights = {}
+    for mask in (None, "red"):
+        out = tmp_path / f"{mask}.ply"
+        extra = [] if mask is None else ["--mask", mask]
+        assert run("displace", source, out, "--absolute", "--amplitude", "0.1", "--feature-size", "0.7",
+                   "--no-antialias", *extra, *FAST) == 0
+        heights[mask] = np.array(column(read_ply(out)["vertex"], "height"))
+    red = np.array([c[0] for c in USHORT_COLOURS]) / 65535
+    np.testing.assert_allclose(heights["red"], heights[None] * red, rtol=1e-6, atol=1e-9)

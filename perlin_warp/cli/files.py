@@ -131,7 +131,8 @@ class LoadedMesh:
     carried: tuple = ()
     # What reading the file merged or left out, in words: one warning line each, at every job.
     notes: tuple = ()
-    # A GLB's vertex colours as written (n, 3|4) float64 in 0..1, one row per vertex (trimesh's are bytes).
+    # A GLB's or a COFF's float vertex colours as written (n, 3|4) float64 in 0..1, one row per vertex (trimesh's
+    # are bytes).
     colour_fractions: np.ndarray | None = None
     # The glTF component type a GLB's COLOR_0 was stored as (5126 float, 5121 / 5123 normalized bytes / shorts).
     colour_type: int | None = None
@@ -139,9 +140,9 @@ class LoadedMesh:
     materials: str | None = None
     # A PLY's own comment and obj_info header lines (:mod:`perlin_warp.cli.ply_header`), for a PLY output.
     ply_header: tuple = ()
-    # A PLY of polygons (faces of more than 3 corners): the file's face row of each of the mesh's
+    # A PLY or an OFF of polygons (faces of more than 3 corners): the file's face row of each of the mesh's
     # triangles (:mod:`perlin_warp.cli.polygon_files`, :mod:`perlin_warp.cli.ply_lists`), else None.
-    ply_face_row: np.ndarray | None = None
+    face_row: np.ndarray | None = None
     # An OFF of polygons (trimesh split them): the file's face rows, each an int array of vertex indices,
     # which an OFF output of its topology writes back as they are. Else None.
     off_polygons: list | None = None
@@ -282,8 +283,11 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if len(loaded.vertices) == 0:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
     polygons = _check_declared_rows(path, kind, loaded)
+    coff_fractions, off_face_colours = None, None
     if kind == "OFF" and getattr(loaded.visual, "kind", None) is None:
-        _read_coff_colours(path, loaded)
+        coff_fractions = _read_coff_colours(path, loaded)
+    if kind == "OFF":
+        off_face_colours = _off_face_colours(path, _off_header(path)[1])
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     notes = []
@@ -298,15 +302,17 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if merged > 1:
         notes.append(f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed "
                      "by its node's transform)")
-    _face_colours_on_triangles(path, loaded, face_row, notes)
+    if off_face_colours is not None:
+        _give_off_face_colours(path, loaded, off_face_colours, face_row, notes)
+    _face_data_on_triangles(path, loaded, face_row, notes)
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
-                      notes=tuple(notes), colour_fractions=None if facts is None else facts.colours,
+                      notes=tuple(notes), colour_fractions=coff_fractions if facts is None else facts.colours,
                       colour_type=None if facts is None else facts.colour_type,
                       materials=None if facts is None else facts.materials,
                       ply_header=header_lines(path) if kind == "PLY" else (),
-                      ply_face_row=face_row if kind == "PLY" else None,
+                      face_row=face_row if kind in ("PLY", "OFF") else None,
                       off_polygons=polygons if kind == "OFF" and face_row is not None else None)
 
 
@@ -389,29 +395,37 @@ def _unreadable_images_dropped(path: str, mesh, notes: list) -> None:
                          "texture coordinates kept")
 
 
-def _face_colours_on_triangles(path: str, mesh, face_row: np.ndarray | None, notes: list) -> None:
-    """Give each triangle its polygon's colour: trimesh keeps one face colour per file row as it splits polygons.
+def _face_data_on_triangles(path: str, mesh, face_row: np.ndarray | None, notes: list) -> None:
+    """Give each triangle its polygon's colour and face attributes: trimesh keeps one per file row as it splits polygons.
 
     Those rows are the polygons', not the triangles' (two quads: two
     colours for four triangles), which every writer and the subdivision
-    then read as the triangles' (a crash, or colours shifted). With
-    ``face_row`` (each triangle's polygon) they are repeated per triangle;
-    without it they are left out, said in ``notes``.
+    then read as the triangles' (a crash, or colours shifted; a texture
+    visual's ``color`` attribute said to be out of step). With ``face_row``
+    (each triangle's polygon) they are repeated per triangle; without it
+    colours are left out, said in ``notes`` (attributes stay, and are said
+    to be out of step where they are carried).
     """
     import trimesh
 
+    faces = len(mesh.faces)
+    mapped = face_row is not None and len(face_row) == faces
+    polygons = int(face_row.max()) + 1 if mapped and faces else 0
+    for name, values in list(mesh.face_attributes.items()):
+        if mapped and len(values) == polygons and polygons != faces:
+            mesh.face_attributes[name] = np.asarray(values)[face_row]
     visual = mesh.visual
     if getattr(visual, "kind", None) != "face":
         return
     colours = np.asarray(visual.face_colors)
-    if len(colours) == len(mesh.faces):
+    if len(colours) == faces:
         return
-    if face_row is not None and len(face_row) == len(mesh.faces) and int(face_row.max()) < len(colours):
+    if mapped and polygons == len(colours):
         mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh, face_colors=colours[face_row])
         return
     mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh)
     notes.append(f"the face colours of {path!r} are left out: its {len(colours)} polygons could not be matched to the "
-                 f"{len(mesh.faces)} triangles they were split into")
+                 f"{faces} triangles they were split into")
 
 
 def _ply_texture_material(mesh) -> None:
@@ -515,37 +529,106 @@ def _off_polygons(path: str, counts: tuple[int, int]) -> list:
     return whole
 
 
-def _read_coff_colours(path: str, mesh) -> None:
+def _read_coff_colours(path: str, mesh) -> np.ndarray | None:
     """A COFF file's vertex colours (``x y z r g b [a]``) as ``mesh``'s vertex colours (trimesh reads none).
 
     Integers are 0..255, floats 0..1 (the OFF convention); rows without all
-    of them, or other numbers, leave the mesh as it is.
+    of them, or other numbers, leave the mesh as it is. Float colours are
+    also returned as written, (n, 3|4) float64 (the mesh's are bytes).
     """
     import trimesh
 
     if _off_header(path)[0] != b"COFF":
-        return  # (a plain OFF: its rows are not read again)
+        return None  # (a plain OFF: its rows are not read again)
     lines = _off_rows(path)
     if not lines or lines[0][0].upper() != b"COFF" or len(lines[0]) > 1:
-        return  # (a plain OFF; or counts on the header line, which this reader leaves to trimesh)
+        return None  # (a plain OFF; or counts on the header line, which this reader leaves to trimesh)
     n = len(mesh.vertices)
     rows = lines[2:2 + n]
     if len(rows) != n or not n or any(len(words) not in (6, 7) for words in rows):
-        return
+        return None
     try:
         numbers = np.array([[float(w) for w in words[3:]] for words in rows])
     except ValueError:
-        return
+        return None
     if not np.isfinite(numbers).all() or numbers.min() < 0:
-        return
+        return None
     integers = all(b"." not in w and b"e" not in w.lower() for words in rows for w in words[3:])
+    fractions = None
     if integers and numbers.max() <= 255:
         colours = numbers
     elif numbers.max() <= 1:
-        colours = np.round(numbers * 255)
+        colours, fractions = np.round(numbers * 255), numbers
     else:
-        return
+        return None
     mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=_rgba(colours))
+    return fractions
+
+
+def _off_face_colours(path: str, counts: tuple[int, int] | None) -> np.ndarray | None:
+    """An OFF's face colours (numbers after each face row's indices, Geomview's OFF), (m, 3|4) uint8; None without.
+
+    trimesh reads none. Looked for only when the file's last row holds more
+    numbers than its indices (the rows are read again only then); integers
+    are 0..255, floats 0..1. None also when the rows do not all hold 3 or 4
+    colour numbers in range.
+    """
+    if counts is None or not counts[1] or not _has_extra_numbers(_last_row(path)):
+        return None
+    rows = _off_rows(path)
+    if rows and rows[0][0].upper().endswith(b"OFF"):
+        rows[0] = rows[0][1:]
+        if not rows[0]:
+            rows = rows[1:]
+    faces = rows[1 + counts[0]:1 + counts[0] + counts[1]]
+    try:
+        extra = [words[1 + int(words[0]):] for words in faces]
+        numbers = np.array([[float(w) for w in e] for e in extra]) if extra else None
+    except ValueError:
+        return None
+    if numbers is None or numbers.ndim != 2 or len(numbers) != counts[1] or numbers.shape[1] not in (3, 4):
+        return None
+    if not np.isfinite(numbers).all() or numbers.min() < 0:
+        return None
+    integers = all(b"." not in w and b"e" not in w.lower() for e in extra for w in e)
+    if integers and numbers.max() <= 255:
+        return _rgba(numbers)
+    return _rgba(np.round(numbers * 255)) if numbers.max() <= 1 else None
+
+
+def _last_row(path: str) -> list[bytes]:
+    """The words of an OFF file's last row with any (comments cut); [] when it cannot be read."""
+    try:
+        with open(path, "rb") as f:
+            f.seek(0, os.SEEK_END)
+            f.seek(max(0, f.tell() - 4096))
+            tail = f.read()
+    except OSError:
+        return []
+    for line in reversed(tail.splitlines()):
+        words = line.split(b"#", 1)[0].split()
+        if words:
+            return words
+    return []
+
+
+def _has_extra_numbers(words: list[bytes]) -> bool:
+    """Whether a face row's words hold numbers after its ``k`` indices."""
+    return bool(words) and words[0].isdigit() and len(words) > 1 + int(words[0])
+
+
+def _give_off_face_colours(path: str, mesh, colours: np.ndarray, face_row: np.ndarray | None, notes: list) -> None:
+    """``mesh``'s face colours from an OFF's rows (each triangle its polygon's), beside vertex colours said left out."""
+    import trimesh
+
+    if face_row is None and len(colours) != len(mesh.faces):
+        notes.append(f"the face colours of {path!r} are left out: its polygons could not be matched to the "
+                     "triangles they were split into")
+        return
+    if getattr(mesh.visual, "kind", None) == "vertex":
+        notes.append(f"the face colours of {path!r} are left out: it has vertex colours too (a mesh holds one kind)")
+        return
+    mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh, face_colors=colours if face_row is None else colours[face_row])
 
 
 def _off_rows(path: str) -> list[list[bytes]]:
@@ -702,16 +785,18 @@ def vertex_mask(loaded: LoadedMesh, name: str) -> np.ndarray:
 
 
 def _float_ply_channel(loaded: LoadedMesh, key: str) -> np.ndarray | None:
-    """A PLY's float colour property ``key`` as read (trimesh rounds colours to 0..255 bytes); None otherwise.
+    """A PLY's float or 16-bit colour property ``key`` in 0..1 as read (trimesh rounds colours to bytes); None otherwise.
 
-    Only when the file's vertex rows are the loaded mesh's vertices, one for one.
+    A ushort channel divided by 65535. Only when the file's vertex rows are
+    the loaded mesh's vertices, one for one.
     """
     source, one_for_one = ply_source(loaded.mesh)
     vertex = next((e for e in source if e.name == "vertex"), None)
     prop = vertex.get(key) if vertex is not None and one_for_one else None
-    if prop is None or prop.values is None or prop.values.ndim != 1 or prop.values.dtype.kind != "f":
+    if prop is None or prop.values is None or prop.values.ndim != 1 or prop.values.dtype not in (
+            np.float32, np.float64, np.uint16):
         return None
-    values = prop.values.astype(np.float64)
+    values = prop.values.astype(np.float64) / (65535.0 if prop.values.dtype == np.uint16 else 1.0)
     if not np.isfinite(values).all():
         raise CliError(f"{loaded.path!r}: its vertex colour {key!r} has NaN or infinite values")
     return values
@@ -805,8 +890,11 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
         source = loaded.mesh
         kept = loaded.off_polygons is not None and len(mesh.vertices) == len(source.vertices) and np.array_equal(
             np.asarray(mesh.faces), np.asarray(source.faces))  # (the file's own polygons, where they are the result's)
+        face_colours = np.asarray(mesh.visual.face_colors) if getattr(mesh.visual, "kind", None) == "face" else None
+        if kept and face_colours is not None:  # (each polygon's: its first triangle's)
+            face_colours = face_colours[np.unique(loaded.face_row, return_index=True)[1]]
         data = off_bytes(mesh.vertices, mesh.faces, fractions if fractions is not None else vertex_colours(mesh),
-                         polygons=loaded.off_polygons if kept else None)
+                         polygons=loaded.off_polygons if kept else None, face_colours=face_colours)
         n_faces = len(loaded.off_polygons) if kept else n_faces
     elif extension(path) == ".ply":
         folder = mtllib_folder or os.path.dirname(os.path.abspath(replaced_file(path)))  # (a link: where it lands)
@@ -929,9 +1017,9 @@ def _ply_bytes(loaded: LoadedMesh, result, header: str, folder: str,
 
 
 def polygon_rows(loaded: LoadedMesh, source: list) -> bool:
-    """Whether the file's face rows are polygons of the loaded mesh's triangles (:attr:`LoadedMesh.ply_face_row`)."""
+    """Whether the file's face rows are polygons of the loaded mesh's triangles (:attr:`LoadedMesh.face_row`)."""
     face = next((e for e in source if e.name == "face"), None)
-    rows = loaded.ply_face_row
+    rows = loaded.face_row
     return (face is not None and rows is not None and len(rows) == len(loaded.mesh.faces)
             and (not len(rows) or int(rows.max()) < face.size))
 

@@ -165,6 +165,6 @@ def _freeze(loaded) -> None:
     if loaded.obj is not None:
         arrays += [v for v in vars(loaded.obj).values() if isinstance(v, np.ndarray)]
         arrays += [a for a in loaded.mesh if isinstance(a, np.ndarray)]
-    arrays += [a for a in (loaded.triangle_face, loaded.ply_face_row) if a is not None]
+    arrays += [a for a in (loaded.triangle_face, loaded.face_row) if a is not None]
     for a in arrays:
         a.flags.writeable = False  # (a view's flag only: its base may stay writeable, nothing here writes it)

@@ -72,7 +72,8 @@ _OFF_BLOCK_ROWS = 1 << 16
 # --------------------------------------------------------------------------- OFF
 
 
-def off_bytes(vertices, faces, colours: np.ndarray | None = None, polygons: list | None = None) -> bytes:
+def off_bytes(vertices, faces, colours: np.ndarray | None = None, polygons: list | None = None,
+              face_colours: np.ndarray | None = None) -> bytes:
     """An OFF file of ``vertices`` (n, 3) float and triangles ``faces`` (m, 3) int, as trimesh lays it out.
 
     Every coordinate is written as the shortest decimal that reads back as
@@ -82,7 +83,9 @@ def off_bytes(vertices, faces, colours: np.ndarray | None = None, polygons: list
     row; uint8 as integers 0..255, floats (0..1) as their shortest
     decimals; opaque where they have no alpha. ``polygons``: face rows to
     write instead of ``faces`` (a file's own polygons, which ``faces``
-    triangulate), each a sequence of vertex indices.
+    triangulate), each a sequence of vertex indices. ``face_colours`` (one
+    row per face row written, uint8 RGBA): written after each row's indices,
+    as integers 0..255 (RGB where all are opaque).
     """
     vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
     faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
@@ -96,8 +99,16 @@ def off_bytes(vertices, faces, colours: np.ndarray | None = None, polygons: list
         rows = np.column_stack([vertices, colours.astype(np.float64)]) if not whole else None
         if whole:  # (integers and floats in one row: formatted from a list of Python numbers per row)
             rows = [tuple(v) + tuple(c) for v, c in zip(vertices.tolist(), colours.astype(np.int64).tolist())]
-    if polygons is not None:
-        face_rows = "".join(f"{len(p)} {' '.join(map(str, np.asarray(p).tolist()))}\n" for p in polygons)
+    rows_of_faces = polygons if polygons is not None else faces
+    ends = ["\n"] * len(rows_of_faces)
+    if face_colours is not None:
+        face_colours = np.asarray(face_colours, dtype=np.int64)
+        if face_colours.shape[1] == 4 and (face_colours[:, 3] == 255).all():
+            face_colours = face_colours[:, :3]  # (opaque: as most files write them)
+        ends = [" " + " ".join(map(str, c)) + "\n" for c in face_colours.tolist()]
+    if polygons is not None or face_colours is not None:
+        face_rows = "".join(f"{len(p)} {' '.join(map(str, np.asarray(p).tolist()))}{end}"
+                            for p, end in zip(rows_of_faces, ends))
     else:
         face_rows = _rows(faces, "3 %d %d %d\n")
     n_faces = len(faces) if polygons is None else len(polygons)
@@ -565,7 +576,8 @@ def _face_properties(result, face_in, dropped, indices: PlyProperty, polygons: b
     faces = np.asarray(result.faces)
     if polygons:
         names = set(face_in.names())
-        dropped += [("face attribute", str(k)) for k in result.face_attributes if str(k) not in names]
+        attributes = _without_trimesh_colour({str(k): v for k, v in result.face_attributes.items()}, face_in)
+        dropped += [("face attribute", k) for k in attributes if k not in names]
         return _as_read(face_in, dropped)
     own = [indices]
     attributes = _without_trimesh_colour({str(k): v for k, v in result.face_attributes.items()}, face_in)

@@ -32,7 +32,7 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
     ...) becomes a ``vertex_attributes`` entry; each such face property a
     ``face_attributes`` entry, when the file's face rows are the mesh's
     triangles or polygons whose triangles are known
-    (:attr:`~perlin_warp.cli.files.LoadedMesh.ply_face_row`: each triangle
+    (:attr:`~perlin_warp.cli.files.LoadedMesh.face_row`: each triangle
     takes its polygon's value). Only for PLY input whose
     vertex rows are the mesh's vertices (one for one, after any split at
     texture seams). Lists per row and other elements are not carried: the
@@ -57,7 +57,7 @@ def carry_ply_properties(loaded: LoadedMesh) -> LoadedMesh:
         wanted.append(("face", mesh.face_attributes, len(faces), _own(mesh, "face", by_name.get("face")), None))
     elif polygon_rows(loaded, source):  # (each triangle takes its polygon's numbers)
         wanted.append(("face", mesh.face_attributes, by_name["face"].size, _own(mesh, "face", by_name.get("face")),
-                       loaded.ply_face_row))
+                       loaded.face_row))
     found = {"vertex": {}, "face": {}}
     for element, attributes, rows, own, row_of in wanted:
         for prop in by_name[element].properties if element in by_name else ():

@@ -368,7 +368,9 @@ def _mesh(path: str, read: _Read, resolver):
     data = vertex["data"]
     points = np.column_stack([data[c] for c in "xyz"])  # (read in float32 by the triangulation)
     face = elements.get("face")
-    view = dict(elements)  # what trimesh's translation sees: the faces as triangles
+    # What trimesh's translation sees: the vertices, and the faces as triangles (an `edge` element would make
+    # it add a path's arguments; the PLY writer takes the other elements from the file's record).
+    view = {name: element for name, element in elements.items() if name in ("vertex", "face")}
     face_row = None
     if face is not None and face.get("data") is not None and face.get("length"):
         columns = _columns(face)
