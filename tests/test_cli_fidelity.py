@@ -498,7 +498,8 @@ def test_a_ply_naming_a_texture_says_which_outputs_leave_it_out(tmp_path, capsys
     (tmp_path / "tex.png").write_bytes(png_bytes())
     assert run("displace", src, tmp_path / f"out{ext}", *FIXED, *FAST) == 0
     lines = [line for line in warning_lines(capsys.readouterr().err) if "texture" in line]
-    assert len(lines) == 1 and "'tex.png'" in lines[0]
+    assert len([line for line in lines if "'tex.png'" in line]) == 1
+    assert len(lines) == 1 + (ext in (".stl", ".off"))  # (and its texture coordinates, which only OBJ also holds)
     for kept in (".ply", ".glb"):
         assert run("displace", src, tmp_path / f"out{kept}", *FIXED, *FAST) == 0
         assert not any("texture" in line for line in warning_lines(capsys.readouterr().err))

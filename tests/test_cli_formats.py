@@ -716,3 +716,32 @@ def test_coff_float_colours_are_kept_as_written(tmp_path):
     assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
     first = next(line for line in (tmp_path / "out.obj").read_text().splitlines() if line.startswith("v "))
     assert first.split()[4:7] == ["0.3", "0.5", "0.7"]
+
+
+@pytest.mark.parametrize("out, said", [
+    ("o.stl", ["texture coordinates", "vertex colours"]), ("o.off", ["texture coordinates"]),
+    ("o.obj", []), ("o.ply", []), ("o.glb", [])])
+def test_what_an_output_format_cannot_hold_is_said(tmp_path, capsys, out, said):
+    v, f = icosphere(1)
+    text = "".join(f"v {x!r} {y!r} {z!r} 0.5 0.25 1\n" for x, y, z in v.tolist())
+    text += "".join(f"vt {(x + 1) / 2!r} {(y + 1) / 2!r}\n" for x, y, _ in v.tolist())
+    text += "".join(f"f {a + 1}/{a + 1} {b + 1}/{b + 1} {c + 1}/{c + 1}\n" for a, b, c in f.tolist())
+    src = tmp_path / "in.obj"
+    src.write_text(text)
+    assert run("displace", src, tmp_path / out, *FAST) == 0
+    err = capsys.readouterr().err
+    for what in ("texture coordinates", "vertex colours"):
+        assert (f"leaves out the {what} of " in err) == (what in said), err
+
+
+@pytest.mark.parametrize("out, said", [("o.obj", "leaves out the face colours"), ("o.stl", "leaves out the face colours"),
+                                       ("o.glb", "as vertex colours (averaged where faces meet)"), ("o.ply", None),
+                                       ("o.off", None)])
+def test_face_colours_an_output_cannot_hold_are_said(tmp_path, capsys, out, said):
+    sphere = trimesh.Trimesh(*icosphere(1), process=False)
+    sphere.visual.face_colors = np.tile([200, 10, 10, 255], (len(sphere.faces), 1)).astype(np.uint8)
+    src = tmp_path / "in.ply"
+    sphere.export(src)
+    assert run("displace", src, tmp_path / out, *FAST) == 0
+    err = capsys.readouterr().err
+    assert ("face colours" in err) == (said is not None) and (said is None or said in err), err

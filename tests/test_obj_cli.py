@@ -227,7 +227,9 @@ def test_texture_coordinates_with_nan_are_said_and_written_as_read(tmp_path, cap
     assert "has 2 texture coordinates with NaN or infinite numbers: the output carries them, as they are" in err
     if ext == ".obj":
         assert [line for line in out.read_text().splitlines() if line.startswith("vt")] == ["vt nan 0.5", "vt 0.25 inf"]
-    assert run("displace", src, tmp_path / "out.stl", "--device", "cpu", "-q") == 0  # (no UVs there: nothing to say)
+    assert run("displace", src, tmp_path / "out.stl", "--device", "cpu", "-q") == 0  # (no UVs there: none carried)
+    err = capsys.readouterr().err
+    assert "NaN" not in err and "the STL output leaves out the texture coordinates of " in err
     assert run("displace", src, tmp_path / "fine.obj", "--subdivide", "1", "--device", "cpu", "-q") == 0
     err = capsys.readouterr().err
     assert err.count("texture coordinate") == 1 and "interpolated where the subdivision adds vertices" in err

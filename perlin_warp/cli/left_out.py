@@ -7,7 +7,9 @@ PLY's ``TextureFile`` image), and a PLY output a PLY's ``TextureFile``
 line; nothing else carries materials (an OBJ is read by
 :mod:`perlin_warp.obj`, not by trimesh: a GLB output holds none of its
 ``.mtl``). A PLY's own properties (``quality``, per-face labels, other
-elements) only a PLY output holds.
+elements) only a PLY output holds. Texture coordinates reach OBJ, PLY and
+GLB outputs, vertex colours those and OFF (COFF), face colours PLY and OFF
+outputs (a GLB output averages them into vertex colours); STL holds none.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ def say_what_reading_lost(progress, loaded: LoadedMesh, output_path: str) -> Non
     if textures:
         progress.warn(f"the {what} output leaves out the texture {' '.join(map(repr, textures))} that "
                       f"{loaded.path!r} names (comment TextureFile): only a PLY or GLB output holds it")
+    for line in _format_losses(loaded, out):
+        progress.warn(line)
     dropped = _ply_properties_left_out(loaded, out)
     if dropped:
         from .mesh_formats import listed
@@ -63,3 +67,32 @@ def _ply_properties_left_out(loaded: LoadedMesh, out: str) -> list[tuple[str, st
             continue
         dropped += [(f"{name} property", str(p)) for p in element.get("properties", {}) if str(p) not in held[name]]
     return dropped
+
+
+_HOLDS = {"texture coordinates": (".obj", ".ply", ".glb"), "vertex colours": (".obj", ".ply", ".off", ".glb"),
+          "face colours": (".ply", ".off")}
+
+
+def _format_losses(loaded: LoadedMesh, out: str) -> list[str]:
+    """A warning for each thing ``loaded`` holds that an ``out`` file cannot hold."""
+    obj = loaded.obj if loaded.obj is not None else loaded.source_obj
+    visual = getattr(loaded.mesh, "visual", None) if loaded.obj is None else None
+    kind = getattr(visual, "kind", None)
+    has = {"texture coordinates": (len(obj.texcoords) > 0) if obj is not None else getattr(visual, "uv", None) is not None,
+           "vertex colours": (loaded.colour_fractions is not None or kind == "vertex"
+                              or (obj is not None and obj._v_extra is not None and obj._v_extra.shape[1] >= 3)
+                              or "color" in getattr(loaded.mesh, "vertex_attributes", {})),
+           "face colours": kind == "face"}
+    output = f"the {out[1:].upper()} output"
+    lines = []
+    for what, holders in _HOLDS.items():
+        if not has[what] or out in holders:
+            continue
+        if what == "face colours" and out == ".glb":
+            lines.append(f"{output} holds the face colours of {loaded.path!r} as vertex colours (averaged where "
+                         "faces meet)")
+            continue
+        names = [h[1:].upper() for h in holders]
+        lines.append(f"{output} leaves out the {what} of {loaded.path!r}: only {', '.join(names[:-1])} or "
+                     f"{names[-1]} outputs hold them")
+    return lines
