@@ -427,3 +427,54 @@ def test_a_mask_of_16_bit_colours_reads_them_as_written(tmp_path):
         heights[mask] = np.array(column(read_ply(out)["vertex"], "height"))
     red = np.array([c[0] for c in USHORT_COLOURS]) / 65535
     np.testing.assert_allclose(heights["red"], heights[None] * red, rtol=1e-6, atol=1e-9)
+
+
+def test_vertex_and_face_lists_of_varying_length_are_written_back(tmp_path):
+    # The face element's were; the vertex element's were left out ("cannot be written back as read").
+    points = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0), (2, 1, 0)]
+    faces = [[0, 1, 2, 3], [1, 4, 5], [1, 5, 2]]
+    header = ["ply", "format binary_little_endian 1.0", "element vertex 6", "property float x", "property float y",
+              "property float z", "property list uchar int nbrs", "element face 3",
+              "property list uchar int vertex_indices", "property list uchar int tags", "end_header\n"]
+    body = b"".join(struct.pack("<3fB", *p, i % 3) + struct.pack(f"<{i % 3}i", *range(i % 3))
+                    for i, p in enumerate(points))
+    body += b"".join(struct.pack("<B", len(f)) + struct.pack(f"<{len(f)}i", *f) + struct.pack("<B", i)
+                     + struct.pack(f"<{i}i", *range(i)) for i, f in enumerate(faces))
+    source = tmp_path / "lists.ply"
+    source.write_bytes("\n".join(header).encode() + body)
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", *FAST) == 0
+    written = read_ply(out)
+    assert column(written["vertex"], "nbrs") == [list(range(i % 3)) for i in range(6)]
+    assert column(written["face"], "tags") == [list(range(i)) for i in range(3)]
+
+
+def test_triangles_beside_an_element_with_no_bytes_are_read_as_trimesh_reads_them(tmp_path):
+    # trimesh drops a trailing list element the file holds no bytes of; the reader of varying lists refused it.
+    header = ["ply", "format binary_little_endian 1.0", "element vertex 4", "property float x", "property float y",
+              "property float z", "element face 2", "property list uchar int vertex_indices", "element material 3",
+              "property list uchar int foo", "end_header\n"]
+    body = struct.pack("<12f", *[c for p in SQUARE for c in p]) + struct.pack("<B3iB3i", 3, 0, 1, 2, 3, 0, 2, 3)
+    source = tmp_path / "t.ply"
+    source.write_bytes("\n".join(header).encode() + body)
+    assert run("displace", source, tmp_path / "out.ply", *FAST) == 0
+
+
+@pytest.mark.parametrize("kind", ["off", "ply"])
+def test_face_colours_of_rows_of_under_3_corners_do_not_shift(tmp_path, capsys, kind):
+    # A red quad and a blue row of 2 corners: trimesh drops the short row and splits the quad into 2
+    # triangles, as many as the rows, so the rows were taken for the triangles: the quad's second one blue.
+    if kind == "off":
+        text = "OFF\n5 2 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n4 0 1 2 3 255 0 0\n2 1 4 0 0 255\n"
+    else:
+        text = ("ply\nformat ascii 1.0\nelement vertex 5\nproperty float x\nproperty float y\nproperty float z\n"
+                "element face 2\nproperty list uchar int vertex_indices\nproperty uchar red\nproperty uchar green\n"
+                "property uchar blue\nend_header\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n2 0 0\n4 0 1 2 3 255 0 0\n2 1 4 0 0 255\n")
+    source = tmp_path / f"in.{kind}"
+    source.write_text(text)
+    out = tmp_path / "out.ply"
+    assert run("displace", source, out, "--amplitude", "0", "--subdivide", "1", "--device", "cpu") == 0
+    face = read_ply(out)["face"]
+    assert len(column(face, "red")) == 8 and set(column(face, "red")) == {255} and set(column(face, "blue")) == {0}
+    if kind == "off":
+        assert "1 face row of fewer than 3 corners (lines, points): left out" in capsys.readouterr().err

@@ -287,7 +287,11 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if kind == "OFF" and getattr(loaded.visual, "kind", None) is None:
         coff_fractions = _read_coff_colours(path, loaded)
     if kind == "OFF":
-        off_face_colours = _off_face_colours(path, _off_header(path)[1])
+        counts = _off_header(path)[1]
+        off_face_colours, only_triangles = _off_face_colours(path, counts)
+        if off_face_colours is not None and not only_triangles and polygons is None:
+            # (rows of other than 3 corners, as many triangles as rows all the same: which colour is whose)
+            polygons = _off_polygons(path, counts)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     notes = []
@@ -302,9 +306,15 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if merged > 1:
         notes.append(f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed "
                      "by its node's transform)")
+    short = sum(len(p) < 3 for p in polygons) if polygons else 0
+    if short:
+        notes.append(f"{path!r} has {short} face row{'s' if short > 1 else ''} of fewer than 3 corners (lines, "
+                     "points): left out")
+    if own is None:  # (ply_lists gave its triangles their faces' numbers itself)
+        _face_data_on_triangles(path, loaded, face_row, _file_face_rows(path, kind, loaded), notes)
     if off_face_colours is not None:
-        _give_off_face_colours(path, loaded, off_face_colours, face_row, notes)
-    _face_data_on_triangles(path, loaded, face_row, notes)
+        _give_off_face_colours(path, loaded, off_face_colours, None if only_triangles else face_row, only_triangles,
+                               notes)
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
@@ -313,7 +323,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
                       materials=None if facts is None else facts.materials,
                       ply_header=header_lines(path) if kind == "PLY" else (),
                       face_row=face_row if kind in ("PLY", "OFF") else None,
-                      off_polygons=polygons if kind == "OFF" and face_row is not None else None)
+                      off_polygons=polygons if kind == "OFF" and face_row is not None and not short else None)
 
 
 def _meshes_in(scene) -> int:
@@ -395,34 +405,46 @@ def _unreadable_images_dropped(path: str, mesh, notes: list) -> None:
                          "texture coordinates kept")
 
 
-def _face_data_on_triangles(path: str, mesh, face_row: np.ndarray | None, notes: list) -> None:
+def _file_face_rows(path: str, kind: str, mesh) -> int | None:
+    """The face rows a PLY's or an OFF's header declares (None for other files, or unknown)."""
+    if kind == "PLY":
+        length = ((mesh.metadata.get("_ply_raw") or {}).get("face") or {}).get("length")
+        return length if isinstance(length, int) else None
+    if kind == "OFF":
+        counts = _off_header(path)[1]
+        return None if counts is None else counts[1]
+    return None
+
+
+def _face_data_on_triangles(path: str, mesh, face_row: np.ndarray | None, rows: int | None, notes: list) -> None:
     """Give each triangle its polygon's colour and face attributes: trimesh keeps one per file row as it splits polygons.
 
     Those rows are the polygons', not the triangles' (two quads: two
-    colours for four triangles), which every writer and the subdivision
-    then read as the triangles' (a crash, or colours shifted; a texture
-    visual's ``color`` attribute said to be out of step). With ``face_row``
-    (each triangle's polygon) they are repeated per triangle; without it
-    colours are left out, said in ``notes`` (attributes stay, and are said
-    to be out of step where they are carried).
+    colours for four triangles; a quad and a row of 2 corners: two colours
+    for two triangles, the second the wrong one), which every writer and the
+    subdivision then read as the triangles'. With ``face_row`` (each
+    triangle's row of the file's ``rows``) they are repeated per triangle;
+    without it colours that are not one per triangle are left out, said in
+    ``notes`` (attributes stay, and are said to be out of step where they
+    are carried).
     """
     import trimesh
 
     faces = len(mesh.faces)
-    mapped = face_row is not None and len(face_row) == faces
-    polygons = int(face_row.max()) + 1 if mapped and faces else 0
+    mapped = face_row is not None and len(face_row) == faces and rows is not None and (
+        not faces or int(face_row.max()) < rows)
     for name, values in list(mesh.face_attributes.items()):
-        if mapped and len(values) == polygons and polygons != faces:
+        if mapped and len(values) == rows:
             mesh.face_attributes[name] = np.asarray(values)[face_row]
     visual = mesh.visual
     if getattr(visual, "kind", None) != "face":
         return
     colours = np.asarray(visual.face_colors)
-    if len(colours) == faces:
-        return
-    if mapped and polygons == len(colours):
+    if mapped and len(colours) == rows:
         mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh, face_colors=colours[face_row])
         return
+    if face_row is None and len(colours) == faces:
+        return  # (the file's rows are the triangles)
     mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh)
     notes.append(f"the face colours of {path!r} are left out: its {len(colours)} polygons could not be matched to the "
                  f"{faces} triangles they were split into")
@@ -565,16 +587,17 @@ def _read_coff_colours(path: str, mesh) -> np.ndarray | None:
     return fractions
 
 
-def _off_face_colours(path: str, counts: tuple[int, int] | None) -> np.ndarray | None:
-    """An OFF's face colours (numbers after each face row's indices, Geomview's OFF), (m, 3|4) uint8; None without.
+def _off_face_colours(path: str, counts: tuple[int, int] | None) -> tuple[np.ndarray | None, bool]:
+    """An OFF's face colours (numbers after each face row's indices, Geomview's OFF), and whether its rows are triangles.
 
-    trimesh reads none. Looked for only when the file's last row holds more
-    numbers than its indices (the rows are read again only then); integers
-    are 0..255, floats 0..1. None also when the rows do not all hold 3 or 4
+    ``(colours (m, 4) uint8 RGBA or None, every row has 3 corners)``. trimesh
+    reads none. Looked for only when the file's last row holds more numbers
+    than its indices (the rows are read again only then); integers are
+    0..255, floats 0..1. None also when the rows do not all hold 3 or 4
     colour numbers in range.
     """
     if counts is None or not counts[1] or not _has_extra_numbers(_last_row(path)):
-        return None
+        return None, True
     rows = _off_rows(path)
     if rows and rows[0][0].upper().endswith(b"OFF"):
         rows[0] = rows[0][1:]
@@ -584,16 +607,17 @@ def _off_face_colours(path: str, counts: tuple[int, int] | None) -> np.ndarray |
     try:
         extra = [words[1 + int(words[0]):] for words in faces]
         numbers = np.array([[float(w) for w in e] for e in extra]) if extra else None
+        only_triangles = all(int(words[0]) == 3 for words in faces)
     except ValueError:
-        return None
+        return None, True
     if numbers is None or numbers.ndim != 2 or len(numbers) != counts[1] or numbers.shape[1] not in (3, 4):
-        return None
+        return None, True
     if not np.isfinite(numbers).all() or numbers.min() < 0:
-        return None
+        return None, True
     integers = all(b"." not in w and b"e" not in w.lower() for e in extra for w in e)
     if integers and numbers.max() <= 255:
-        return _rgba(numbers)
-    return _rgba(np.round(numbers * 255)) if numbers.max() <= 1 else None
+        return _rgba(numbers), only_triangles
+    return (_rgba(np.round(numbers * 255)) if numbers.max() <= 1 else None), only_triangles
 
 
 def _last_row(path: str) -> list[bytes]:
@@ -617,11 +641,20 @@ def _has_extra_numbers(words: list[bytes]) -> bool:
     return bool(words) and words[0].isdigit() and len(words) > 1 + int(words[0])
 
 
-def _give_off_face_colours(path: str, mesh, colours: np.ndarray, face_row: np.ndarray | None, notes: list) -> None:
-    """``mesh``'s face colours from an OFF's rows (each triangle its polygon's), beside vertex colours said left out."""
+def _give_off_face_colours(path: str, mesh, colours: np.ndarray, face_row: np.ndarray | None, triangles: bool,
+                           notes: list) -> None:
+    """``mesh``'s face colours from an OFF's rows, one per row: each triangle its row's (``face_row``), or one each.
+
+    ``triangles``: every row has 3 corners (the rows are the faces). Else
+    without ``face_row`` (the rows could not be matched to trimesh's
+    triangles) they are left out, said in ``notes``; so are they beside
+    vertex colours (a mesh holds one kind).
+    """
     import trimesh
 
-    if face_row is None and len(colours) != len(mesh.faces):
+    matched = len(colours) == len(mesh.faces) if triangles else (
+        face_row is not None and len(face_row) == len(mesh.faces))
+    if not matched:
         notes.append(f"the face colours of {path!r} are left out: its polygons could not be matched to the "
                      "triangles they were split into")
         return

@@ -530,7 +530,7 @@ def _vertex_properties(result, positions_dtype, vertex_in, attributes, dropped, 
             values = own[3 + NORMAL.index(prop.name)].values
             kind = prop.values.dtype if prop.values is not None and prop.values.dtype.kind == "f" else values.dtype
             out.append(PlyProperty(prop.name, values.astype(kind)))
-        elif prop.values is None:
+        elif prop.values is None and prop.ragged is None:
             dropped.append(("vertex property", prop.name))
         else:
             out.append(prop)

@@ -105,7 +105,15 @@ def _read(path: str) -> _Read | None:
     data = np.memmap(path, dtype=np.uint8, mode="r") if begin < _file_size(path) else np.zeros(0, np.uint8)
     at, varying = begin, False
     for name, element in elements.items():
-        at, element_varies = _read_element(path, data, name, element, at)
+        try:
+            at, element_varies = _read_element(path, data, name, element, at)
+        except CliError:
+            if varying or name in ("vertex", "face") or "data" not in elements.get("face", {}) or _most_corners(
+                    elements.get("face")) > 3:
+                raise
+            # Another element after faces of triangles: the file is trimesh's, which drops an element whose
+            # bytes are missing, and has its own word on the rest.
+            return None
         varying |= element_varies
     # (trimesh splits polygons of one length too, from their first corners and in an order of its own)
     if not varying and _most_corners(elements.get("face")) <= 3:

@@ -44,8 +44,8 @@ def retriangulated(mesh, lists) -> np.ndarray | None:
     ragged = isinstance(lists, list) or lists.dtype == object  # (trimesh splits a list as it splits an array)
     if ragged:
         sizes = np.fromiter((len(p) for p in lists), dtype=np.int64, count=len(lists))
-        if sizes.max() <= 3 or sizes.min() < 3:
-            return None
+        if (sizes == 3).all():
+            return None  # (triangles: the rows are the faces)
         connectivity = np.concatenate([np.asarray(p, dtype=np.int64).reshape(-1) for p in lists])
     else:
         lists = np.asarray(lists).reshape(len(lists), -1)
