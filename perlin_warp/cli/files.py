@@ -248,7 +248,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
 
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
-    merged, face_row = 1, None
+    merged, face_row, notes = 1, None, []
     try:
         with warnings.catch_warnings(), _trimesh_logs_dropped():
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
@@ -259,8 +259,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
                 loaded, face_row = own
             elif kind == "OFF":
                 loaded = trimesh.load(_off_without_comments(path), file_type="off", process=False)
-            elif kind == "GLB" and (readable := trimesh_readable(path)) is not None:
-                # (its sparse accessors and quantised texture coordinates, which trimesh misreads, made plain)
+            elif kind == "GLB" and (readable := trimesh_readable(path, notes)) is not None:
+                # (its sparse accessors, quantised and transformed texture coordinates, which trimesh misreads,
+                # made plain)
                 loaded = trimesh.load(io.BytesIO(readable), file_type="glb", process=False, resolver=resolver)
             else:
                 loaded = trimesh.load(path, process=False, resolver=resolver)
@@ -290,7 +291,6 @@ def _load_trimesh(path: str) -> LoadedMesh:
         off_face_colours = _off_face_colours(path, _off_header(path)[1])
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
-    notes = []
     _unreadable_images_dropped(path, loaded, notes)
     if kind == "PLY":
         _ply_texture_material(loaded)

@@ -33,6 +33,12 @@ glTF defines them, sparse entries applied, texture coordinates as float
 fractions) in new bytes at the end of the binary chunk, so that trimesh's
 own merging of primitives and placing by nodes carries the right values,
 with no mapping of rows to guess here.
+
+trimesh also ignores ``KHR_texture_transform``: where a primitive's
+material transforms the texture coordinates it samples TEXCOORD_0 at,
+:func:`trimesh_readable` gives that primitive a new float TEXCOORD_0 of
+the transformed values and takes the extension off the material
+(:mod:`perlin_warp.cli.glb_uv_transform`).
 """
 
 from __future__ import annotations
@@ -44,6 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import CliError
+from .glb_uv_transform import strip_applied, transformed, uv_transforms
 
 # glTF's component types that COLOR_0 and TEXCOORD_0 may have: numpy type, and the number 1.0 stands for.
 _COLOUR_TYPES = {5126: (np.dtype("<f4"), 1.0), 5121: (np.dtype("u1"), 255.0), 5123: (np.dtype("<u2"), 65535.0)}
@@ -243,31 +250,41 @@ def _view_rows(f, gltf: dict, binary_at, view_index: int, offset: int, count: in
     return np.ndarray((count, width), dtype=dtype, buffer=data, strides=(stride, dtype.itemsize)).copy()
 
 
-def trimesh_readable(path: str) -> bytes | None:
-    """The GLB ``path`` with the accessors trimesh misreads made plain, for trimesh to read; None if it has none.
+def trimesh_readable(path: str, notes: list) -> bytes | None:
+    """The GLB ``path`` with what trimesh misreads made plain, for trimesh to read; None if it has none.
 
     An accessor a mesh primitive uses (an attribute, its indices) with
     ``sparse`` substitutions becomes its values as glTF defines them; a
     quantised TEXCOORD_0 (normalized unsigned bytes or shorts) becomes the
     float32 fractions it stands for (trimesh then turns ``v`` as it turns
-    float ones). Each is new bytes appended to the binary chunk, named by a
-    new buffer view; the rest of the file is as it was. None, too, for a
-    file that cannot be parsed here: trimesh's reading, and its error,
-    stand. CliError naming the file and the accessor where one of these
+    float ones). A primitive whose material transforms TEXCOORD_0 with
+    ``KHR_texture_transform`` gets a new float TEXCOORD_0 accessor of the
+    transformed values (its old one stays for any other primitive), and the
+    extension is taken off the textureInfos it stood for; where a material's
+    textures on TEXCOORD_0 differ in their transforms, a line in ``notes``
+    says which are not applied. Each is new bytes appended to the binary
+    chunk, named by a new buffer view; the rest of the file is as it was.
+    None, too, for a file that cannot be parsed here: trimesh's reading,
+    and its error, stand. CliError naming the file and the accessor where one of these
     cannot be read (its sparse indices out of range, its data outside the
-    GLB, ...): trimesh would read it wrong without a word.
+    GLB, ...) or a texture transform is not valid glTF: trimesh would read
+    it wrong without a word.
     """
     try:
         with open(path, "rb") as f:
             gltf, binary_at = _chunks(f)
-            misread = _misread(gltf)
-            if not misread:
-                return None
+            transforms = uv_transforms(gltf, path)
+            notes.extend(transforms.notes)
+            if not transforms.matrices and not _misread(gltf):
+                return None  # (an identity transform alone: nothing trimesh reads differs)
             data = bytearray()
             if binary_at is not None:
                 f.seek(binary_at[0])
                 data = bytearray(f.read(binary_at[1]))
-            for index, (name, use) in misread.items():
+            _transform_texcoords(f, gltf, binary_at, transforms.matrices, data, path)
+            strip_applied(gltf, transforms.applied)
+            # (after the transforms: an accessor only transformed primitives used is no longer anyone's)
+            for index, (name, use) in _misread(gltf).items():
                 try:
                     _make_plain(f, gltf, binary_at, index, name, data)
                 except _Unreadable as exc:
@@ -317,13 +334,70 @@ def _make_plain(f, gltf: dict, binary_at, index: int, name: str, data: bytearray
         accessor["componentType"] = 5126
         for key in ("normalized", "min", "max"):  # (bounds in the integers stored)
             accessor.pop(key, None)
+    accessor["bufferView"] = _appended_view(gltf, rows, data)
+    accessor.pop("byteOffset", None)
+    accessor.pop("sparse", None)
+
+
+def _appended_view(gltf: dict, rows: np.ndarray, data: bytearray) -> int:
+    """Append ``rows`` to ``data`` (the binary chunk) at a 4-byte boundary; the index of a new buffer view of them."""
     data += b"\0" * (-len(data) % 4)
     # Tightly packed rows without a byteStride: only trimesh reads these bytes, never a writer.
     gltf["bufferViews"].append({"buffer": 0, "byteOffset": len(data), "byteLength": rows.nbytes})
     data += np.ascontiguousarray(rows).tobytes()
-    accessor["bufferView"] = len(gltf["bufferViews"]) - 1
-    accessor.pop("byteOffset", None)
-    accessor.pop("sparse", None)
+    return len(gltf["bufferViews"]) - 1
+
+
+def _transform_texcoords(f, gltf: dict, binary_at, matrices: dict, data: bytearray, path: str) -> None:
+    """Point each primitive whose material is in ``matrices`` at a new float TEXCOORD_0 of its transformed values.
+
+    A new accessor, not the old one rewritten: the same TEXCOORD_0 may be
+    another primitive's under another material (one accessor per old one
+    and material). CliError naming the file and the accessor where its
+    values cannot be read as glTF defines them.
+    """
+    made = {}
+    for m, mesh in enumerate(gltf.get("meshes", [])):
+        for k, primitive in enumerate(mesh.get("primitives", [])):
+            index, material = primitive.get("attributes", {}).get("TEXCOORD_0"), primitive.get("material")
+            if not isinstance(index, int) or not isinstance(material, int) or material not in matrices:
+                continue
+            if (index, material) not in made:
+                use = f"TEXCOORD_0 of mesh {m}'s primitive {k}, transformed by material {material}"
+                try:
+                    uv = _texcoord_values(f, gltf, binary_at, gltf["accessors"][index])
+                except _Unreadable as exc:
+                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) cannot be read as glTF "
+                                   f"defines it: {exc}") from None
+                except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
+                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) is not a valid glTF accessor "
+                                   f"({type(exc).__name__}: {exc})") from None
+                rows = transformed(uv, matrices[material])
+                gltf["accessors"].append({"bufferView": _appended_view(gltf, rows, data), "componentType": 5126,
+                                          "count": len(rows), "type": "VEC2"})
+                made[index, material] = len(gltf["accessors"]) - 1
+            primitive["attributes"]["TEXCOORD_0"] = made[index, material]
+
+
+def _texcoord_values(f, gltf: dict, binary_at, accessor: dict) -> np.ndarray:
+    """A TEXCOORD_0 accessor's (n, 2) float64 values as glTF and ``KHR_mesh_quantization`` define them.
+
+    Float as stored; normalized unsigned integers ``c / max``, signed
+    ``max(c / max, -1)``; integers not normalized as stored (the quantised
+    forms a texture transform maps back). _Unreadable saying why not.
+    """
+    kind = accessor["componentType"]
+    if kind not in _COMPONENTS or kind == 5125 or accessor["type"] != "VEC2":
+        raise _Unreadable(f"TEXCOORD_0 must be VEC2 of float, or of bytes or shorts (this one is component type "
+                          f"{kind!r}, {accessor['type']!r})")
+    if binary_at is None or "uri" in gltf["buffers"][0]:
+        raise _Unreadable("the GLB has no binary chunk of its own to hold its values")
+    rows = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[kind], 2).astype(np.float64)
+    if kind != 5126 and accessor.get("normalized"):
+        rows = np.maximum(rows / np.iinfo(_COMPONENTS[kind]).max, -1.0)
+    if not np.isfinite(rows).all():
+        raise _Unreadable("some of its values are not finite")
+    return rows
 
 
 def _materials_in_words(gltf: dict, primitives: list) -> str | None:
