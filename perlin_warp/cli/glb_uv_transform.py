@@ -155,7 +155,7 @@ def transformed(uv: np.ndarray, matrix: np.ndarray) -> np.ndarray:
 
 
 def strip_applied(gltf: dict, applied: tuple) -> None:
-    """Take :data:`EXTENSION` off each textureInfo in ``applied``; off ``extensionsUsed`` / ``Required`` if none is left.
+    """Take :data:`EXTENSION` off each textureInfo in ``applied``, and off ``extensionsUsed`` / ``Required`` if unused.
 
     (An empty ``extensions`` object is removed too: glTF's schema wants at
     least one property in it.)
@@ -176,7 +176,8 @@ def _mentions(node, name: str) -> bool:
     """Whether any ``extensions`` object in the JSON tree ``node`` still holds ``name``."""
     if isinstance(node, dict):
         return (isinstance(node.get("extensions"), dict) and name in node["extensions"]) or any(
-            _mentions(value, name) for key, value in node.items() if key not in ("extensionsUsed", "extensionsRequired"))
+            _mentions(value, name) for key, value in node.items()
+            if key not in ("extensionsUsed", "extensionsRequired"))
     if isinstance(node, list):
         return any(_mentions(value, name) for value in node)
     return False
