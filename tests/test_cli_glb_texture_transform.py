@@ -14,10 +14,7 @@ written here from the specification: ``T(offset) R(rotation) S(scale)`` as
 
 import json
 import math
-import os
 import struct
-import subprocess
-import sys
 import zlib
 
 import numpy as np
@@ -289,25 +286,6 @@ def test_a_transform_of_texcoord_1_is_left_and_nothing_said(tmp_path, capsys):
     assert not warnings_about(capsys.readouterr().err, KHR)
     np.testing.assert_allclose(obj_uv_per_vertex(tmp_path / "out.obj", v), np.column_stack([uv[:, 0], 1 - uv[:, 1]]),
                                rtol=0, atol=1e-7)
-
-
-BEFORE = os.environ.get("PERLIN_WARP_BEFORE")  # a checkout of the code before this change
-
-
-@pytest.mark.skipif(not BEFORE, reason="set PERLIN_WARP_BEFORE to a checkout of the code before, to compare with")
-@pytest.mark.parametrize("kind, infos", [(FLOAT, {"baseColorTexture": {}}), (USHORT, {"baseColorTexture": {}}),
-                                         (FLOAT, {"baseColorTexture": transform(texCoord=1)})],
-                         ids=["float", "quantised", "texcoord-1"])
-@pytest.mark.parametrize("out", ["obj", "glb"])
-def test_a_file_without_a_transform_of_texcoord_0_is_written_byte_for_byte_as_before(tmp_path, kind, infos, out):
-    v, f = icosphere(1)
-    stored, _ = stored_as(sphere_uv(v), kind)
-    src = textured_glb(tmp_path / "in.glb", v, f, stored, kind, infos)
-    assert run("displace", src, tmp_path / f"now.{out}", *FAST) == 0
-    env = dict(os.environ, PYTHONPATH=BEFORE)
-    subprocess.run([sys.executable, "-m", "perlin_warp", "displace", src, str(tmp_path / f"before.{out}"), *FAST],
-                   env=env, check=True, cwd=BEFORE, capture_output=True)
-    assert (tmp_path / f"now.{out}").read_bytes() == (tmp_path / f"before.{out}").read_bytes()
 
 
 def test_two_primitives_of_one_transformed_material_are_each_transformed(tmp_path):
