@@ -43,6 +43,7 @@ the transformed values and takes the extension off the material
 
 from __future__ import annotations
 
+import contextlib
 import json
 import struct
 from dataclasses import dataclass
@@ -250,6 +251,19 @@ def _view_rows(f, gltf: dict, binary_at, view_index: int, offset: int, count: in
     return np.ndarray((count, width), dtype=dtype, buffer=data, strides=(stride, dtype.itemsize)).copy()
 
 
+@contextlib.contextmanager
+def _accessor_errors(path: str, index: int, use: str):
+    """One CliError naming accessor ``index`` (``use``: what reads it) for what reading it raised."""
+    try:
+        yield
+    except _Unreadable as exc:
+        raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) cannot be read as glTF defines it: "
+                       f"{exc}") from None
+    except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
+        raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) is not a valid glTF accessor "
+                       f"({type(exc).__name__}: {exc})") from None
+
+
 def trimesh_readable(path: str, notes: list) -> bytes | None:
     """The GLB ``path`` with what trimesh misreads made plain, for trimesh to read; None if it has none.
 
@@ -285,14 +299,8 @@ def trimesh_readable(path: str, notes: list) -> bytes | None:
             strip_applied(gltf, transforms.applied)
             # (after the transforms: an accessor only transformed primitives used is no longer anyone's)
             for index, (name, use) in _misread(gltf).items():
-                try:
+                with _accessor_errors(path, index, use):
                     _make_plain(f, gltf, binary_at, index, name, data)
-                except _Unreadable as exc:
-                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) cannot be read as glTF "
-                                   f"defines it: {exc}") from None
-                except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
-                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) is not a valid glTF accessor "
-                                   f"({type(exc).__name__}: {exc})") from None
     except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
         return None
     gltf["buffers"][0]["byteLength"] = len(data)
@@ -364,14 +372,8 @@ def _transform_texcoords(f, gltf: dict, binary_at, matrices: dict, data: bytearr
                 continue
             if (index, material) not in made:
                 use = f"TEXCOORD_0 of mesh {m}'s primitive {k}, transformed by material {material}"
-                try:
+                with _accessor_errors(path, index, use):
                     uv = _texcoord_values(f, gltf, binary_at, gltf["accessors"][index])
-                except _Unreadable as exc:
-                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) cannot be read as glTF "
-                                   f"defines it: {exc}") from None
-                except (KeyError, TypeError, IndexError, ValueError, AttributeError) as exc:
-                    raise CliError(f"cannot read {path!r}: its accessor {index} ({use}) is not a valid glTF accessor "
-                                   f"({type(exc).__name__}: {exc})") from None
                 rows = transformed(uv, matrices[material])
                 gltf["accessors"].append({"bufferView": _appended_view(gltf, rows, data), "componentType": 5126,
                                           "count": len(rows), "type": "VEC2"})
