@@ -208,6 +208,14 @@ def test_more_rows_declared_than_the_file_could_hold_is_one_error(tmp_path, caps
     assert err.count("\n") == 1 and "declares 1000000000000 faces but the file ends inside them" in err, err
 
 
+def test_a_negative_row_count_is_one_error(tmp_path, capsys):
+    source = strip(tmp_path)
+    source.write_bytes(source.read_bytes().replace(b"element face 4\n", b"element face -1\n"))
+    assert run("displace", source, tmp_path / "out.ply", *FAST) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "its header declares -1 faces" in err, err
+
+
 def test_a_negative_count_is_one_error(tmp_path, capsys):
     source = ply_file(tmp_path / "neg.ply", POINTS, FACES, count="char")
     data = bytearray(source.read_bytes())

@@ -625,7 +625,7 @@ def _last_row(path: str) -> list[bytes]:
     try:
         with open(path, "rb") as f:
             f.seek(0, os.SEEK_END)
-            f.seek(max(0, f.tell() - 4096))
+            f.seek(max(0, f.tell() - (1 << 20)))  # (a row of more corners than that is a row of no colours here)
             tail = f.read()
     except OSError:
         return []

@@ -174,6 +174,8 @@ def _file_size(path: str) -> int:
 def _read_element(path: str, data: np.ndarray, name: str, element: dict, at: int) -> tuple[int, bool]:
     """Fill ``element["data"]`` from ``data[at:]``; returns where it ends and whether a list in it varies."""
     rows = int(element.get("length", 0) or 0)
+    if rows < 0:
+        raise CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} (an invalid PLY file)")
     spelled = [(str(k), str(t)) for k, t in element["properties"].items()]
     lists = [_LIST.match(t) for _, t in spelled]
     fixed = _first_row_layout(data, spelled, lists, at) if rows else [(k, t.replace("$LIST", "0")) for k, t in spelled]
