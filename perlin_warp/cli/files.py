@@ -33,6 +33,7 @@ from ..file_targets import NotAFileError, OtherFormatError, checked_target, repl
 from .errors import CliError, UsageError, raise_if_signalled
 from .glb_read import trimesh_readable
 from .ply_header import header_lines, relinked, texture_files
+from .off_read import read_plain_off
 from .ply_lists import load_polygons
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -248,7 +249,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
 
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
-    merged, face_row, notes = 1, None, []
+    merged, face_row, notes, plain = 1, None, [], None
     try:
         with warnings.catch_warnings(), _trimesh_logs_dropped():
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
@@ -258,7 +259,13 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if own is not None:
                 loaded, face_row = own
             elif kind == "OFF":
-                loaded = trimesh.load(_off_without_comments(path), file_type="off", process=False)
+                text = _off_without_comments(path)
+                plain = read_plain_off(text)
+                if plain is not None:  # (numpy's compiled reader; trimesh splits every line in Python)
+                    loaded = trimesh.Trimesh(plain.vertices, trimesh.geometry.triangulate_quads(plain.faces),
+                                             process=False)
+                else:
+                    loaded = trimesh.load(io.BytesIO(text), file_type="off", process=False)
             elif kind == "GLB" and (readable := trimesh_readable(path, notes)) is not None:
                 # (its sparse accessors, quantised and transformed texture coordinates, which trimesh misreads,
                 # made plain)
@@ -283,7 +290,10 @@ def _load_trimesh(path: str) -> LoadedMesh:
         raise CliError(f"{path!r} holds lines or points but no faces: there is no surface to displace")
     if len(loaded.vertices) == 0:
         raise CliError(f"{path!r} holds no vertices: there is no surface to displace")
-    polygons = _check_declared_rows(path, kind, loaded)
+    if plain is None:
+        polygons = _check_declared_rows(path, kind, loaded)
+    else:  # (its counts are the rows it read; its polygons those rows, where they are not triangles)
+        polygons = plain.faces if plain.faces.shape[1] > 3 else None
     coff_fractions, off_face_colours = None, None
     if kind == "OFF" and getattr(loaded.visual, "kind", None) is None:
         coff_fractions = _read_coff_colours(path, loaded)
@@ -298,15 +308,15 @@ def _load_trimesh(path: str) -> LoadedMesh:
     _unreadable_images_dropped(path, loaded, notes)
     if kind == "PLY":
         _ply_texture_material(loaded)
-    if (kind == "PLY" and own is None) or polygons:
+    if (kind == "PLY" and own is None) or polygons is not None and len(polygons):
         from .polygon_files import retriangulated, retriangulated_ply
 
         # (trimesh fanned the polygons from their first corners)
-        face_row = retriangulated(loaded, polygons) if polygons else retriangulated_ply(loaded)
+        face_row = retriangulated(loaded, polygons) if polygons is not None else retriangulated_ply(loaded)
     if merged > 1:
         notes.append(f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed "
                      "by its node's transform)")
-    short = sum(len(p) < 3 for p in polygons) if polygons else 0
+    short = sum(len(p) < 3 for p in polygons) if isinstance(polygons, list) else 0
     if short:
         notes.append(f"{path!r} has {short} face row{'s' if short > 1 else ''} of fewer than 3 corners (lines, "
                      "points): left out")
@@ -515,7 +525,7 @@ def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
     return polygons
 
 
-def _off_without_comments(path: str) -> io.BytesIO:
+def _off_without_comments(path: str) -> bytes:
     """An OFF file's bytes with its comments (``#`` to the line's end) cut, for trimesh's reader.
 
     trimesh cuts them itself, but repeats the text between the file's first
@@ -525,7 +535,7 @@ def _off_without_comments(path: str) -> io.BytesIO:
     """
     with open(path, "rb") as f:
         data = f.read()
-    return io.BytesIO(re.sub(rb"#[^\r\n]*", b"", data) if b"#" in data else data)
+    return re.sub(rb"#[^\r\n]*", b"", data) if b"#" in data else data
 
 
 def _off_polygons(path: str, counts: tuple[int, int]) -> list:
