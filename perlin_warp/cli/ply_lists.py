@@ -227,8 +227,8 @@ def _first_row_layout(data: np.ndarray, spelled: list, lists: list, at: int) -> 
         if at + count_type.itemsize > len(data):
             return None
         n = int(np.frombuffer(data, dtype=count_type, count=1, offset=at)[0])
-        if n < 0:
-            return None
+        if n < 0 or at + count_type.itemsize + n * item.itemsize > len(data):
+            return None  # (the scan names the row: one past the file's end, or a negative count)
         fields.append((key, [("f0", count_type), ("f1", item, (n,))]))
         at += count_type.itemsize + n * item.itemsize
     return fields
