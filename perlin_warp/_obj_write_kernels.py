@@ -390,3 +390,110 @@ def emit_units(
         if kind == U_V:
             at = _put_comment(out, at, comment_text, v_comments, a)
         at = _put_eol(out, at, eol_length)
+
+
+# --------------------------------------------------------------------------- rows of numbers (the OFF writer)
+#
+# :mod:`perlin_warp.cli.off_write`: vertex rows ``x y z [c ...]`` (floats as their shortest decimals, then
+# integer or float colours) and face rows ``k i0 ... [c ...]`` (integers), each a line; measured, then
+# written at offsets the host sums, as the OBJ lines are.
+
+
+@wp.kernel
+def measure_number_rows(
+    # inputs
+    bits: wp.array2d(dtype=wp.uint64),
+    whole: wp.array2d(dtype=wp.int64),
+    inverse: wp.array2d(dtype=wp.uint64),
+    positive: wp.array2d(dtype=wp.uint64),
+    row_offset: int,
+    # outputs
+    digits_out: wp.array2d(dtype=wp.uint64),
+    meta_out: wp.array2d(dtype=wp.int32),
+    length_out: wp.array(dtype=wp.int64),
+):
+    """Row ``r``: the float64 ``bits[r]`` as shortest decimals, then the integers ``whole[r]``, blank-separated."""
+    r = wp.tid() + row_offset
+    n = wp.int64(0)
+    for k in range(bits.shape[1]):
+        meta, digits = num.shortest64(bits[r, k], inverse, positive)
+        digits_out[r, k] = digits
+        meta_out[r, k] = meta
+        n += wp.int64(1) + num.number_length(meta, digits)
+    for k in range(whole.shape[1]):
+        n += wp.int64(1) + _digits(whole[r, k])
+    length_out[r] = n  # (the first number's blank stands for the line end)
+
+
+@wp.kernel
+def emit_number_rows(
+    # inputs
+    offsets: wp.array(dtype=wp.int64),
+    digits_in: wp.array2d(dtype=wp.uint64),
+    meta_in: wp.array2d(dtype=wp.int32),
+    whole: wp.array2d(dtype=wp.int64),
+    row_offset: int,
+    # outputs
+    out: wp.array(dtype=wp.uint8),
+):
+    r = wp.tid() + row_offset
+    at = offsets[r]
+    for k in range(digits_in.shape[1]):
+        if k > 0:
+            at = _put(out, at, 32)
+        at = num.write_number(out, at, meta_in[r, k], digits_in[r, k])
+    for k in range(whole.shape[1]):
+        if k > 0 or digits_in.shape[1] > 0:
+            at = _put(out, at, 32)
+        at = num.write_int(out, at, whole[r, k])
+    _put(out, at, 10)
+
+
+@wp.kernel
+def measure_index_rows(
+    # inputs
+    row_start: wp.array(dtype=wp.int64),
+    items: wp.array(dtype=wp.int64),
+    whole: wp.array2d(dtype=wp.int64),
+    row_offset: int,
+    # outputs
+    length_out: wp.array(dtype=wp.int64),
+):
+    """Row ``r``: its item count, its items ``items[row_start[r]:row_start[r + 1]]``, then ``whole[r]`` (integers >= 0)."""
+    r = wp.tid() + row_offset
+    a = row_start[r]
+    b = row_start[r + 1]
+    n = _digits(b - a) + wp.int64(1)  # (the count, and the line end)
+    k = a
+    while k < b:
+        n += wp.int64(1) + _digits(items[k])
+        k += wp.int64(1)
+    for c in range(whole.shape[1]):
+        n += wp.int64(1) + _digits(whole[r, c])
+    length_out[r] = n
+
+
+@wp.kernel
+def emit_index_rows(
+    # inputs
+    offsets: wp.array(dtype=wp.int64),
+    row_start: wp.array(dtype=wp.int64),
+    items: wp.array(dtype=wp.int64),
+    whole: wp.array2d(dtype=wp.int64),
+    row_offset: int,
+    # outputs
+    out: wp.array(dtype=wp.uint8),
+):
+    r = wp.tid() + row_offset
+    a = row_start[r]
+    b = row_start[r + 1]
+    at = num.write_int(out, offsets[r], b - a)
+    k = a
+    while k < b:
+        at = _put(out, at, 32)
+        at = num.write_int(out, at, items[k])
+        k += wp.int64(1)
+    for c in range(whole.shape[1]):
+        at = _put(out, at, 32)
+        at = num.write_int(out, at, whole[r, c])
+    _put(out, at, 10)

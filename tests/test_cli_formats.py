@@ -97,9 +97,12 @@ def test_off_holds_the_exact_result_at_any_scale(tmp_path, scale):
     assert run("displace", src, tmp_path / "out.off", *FAST) == 0
     assert run("displace", src, tmp_path / "out.obj", *FAST) == 0
     head, off, faces = read_off(tmp_path / "out.off")
-    # The OBJ writer (Ryu, in Warp kernels) writes the shortest decimal of each float64 result: an independent
-    # writer of the same values.
+    # The OFF and OBJ writers hold the same float64 result; each number is the shortest decimal that reads back
+    # as it: Python's repr, an independent writer (integral values without its ".0").
     np.testing.assert_array_equal(off, obj_vertices(tmp_path / "out.obj"))
+    tokens = [line.split() for line in (tmp_path / "out.off").read_text().splitlines()[2:2 + len(v)]]
+    shortest = [[repr(x).removesuffix(".0") for x in row] for row in off.tolist()]
+    assert tokens == shortest
     moved = np.abs(off / scale - v).max()
     assert 1e-3 < moved < 0.5  # displaced, and at this scale (a rounding to 10 places would leave 0 or noise)
     assert head == ["OFF", f"{len(v)} {len(f)} 0"]  # trimesh's layout
@@ -712,7 +715,7 @@ def test_coff_float_colours_are_kept_as_written(tmp_path):
     src.write_text("COFF\n4 2 0\n0 0 0 0.3 0.5 0.7 1\n1 0 0 0.1 0.2 0.3 1\n1 1 0 0 0 0 1\n0 1 0 1 1 1 1\n"
                    "3 0 1 2\n3 0 2 3\n")
     assert run("displace", src, tmp_path / "out.off", "--amplitude", "0", *FAST) == 0
-    assert (tmp_path / "out.off").read_text().splitlines()[2].split()[3:] == ["0.3", "0.5", "0.7", "1.0"]
+    assert (tmp_path / "out.off").read_text().splitlines()[2].split()[3:] == ["0.3", "0.5", "0.7", "1"]
     assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
     first = next(line for line in (tmp_path / "out.obj").read_text().splitlines() if line.startswith("v "))
     assert first.split()[4:7] == ["0.3", "0.5", "0.7"]

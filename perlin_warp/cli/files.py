@@ -926,7 +926,7 @@ def _save_mesh(loaded: LoadedMesh, mesh, path: str, header: str, mtllib_folder: 
             raise CliError(f"the result's {name} are not all finite: nothing written to {path!r}")
     n_faces = len(mesh.faces)  # (the file's polygons, where an output writes them back)
     if extension(path) == ".off":
-        from .mesh_formats import off_bytes
+        from .off_write import off_bytes
 
         # (trimesh's OFF rounds to 10 decimal places, and writes no colours)
         fractions = _colour_fractions(v_extra)

@@ -1,21 +1,14 @@
-"""OFF and PLY writers for the CLI, for the cases where trimesh's writers lose data.
+"""PLY writing for the CLI, for the cases where trimesh's writer loses data (OFF: :mod:`perlin_warp.cli.off_write`).
 
 trimesh's OFF export rounds every coordinate to 10 decimal places (fixed point),
 so a mesh 1e-20 units across comes out as a single point and one 1e-6 across
-keeps about 4 digits. Its PLY export writes positions as float32 (a float64
+keeps about 4 digits; the command writes OFF itself
+(:mod:`perlin_warp.cli.off_write`: the shortest decimals, COFF colours, the
+file's own polygons). trimesh's PLY export writes positions as float32 (a float64
 mesh at 200 km offsets moves by millimetres) and writes only positions,
-normals, colours, UVs and the mesh's ``vertex_attributes``. The writers here
-keep the rest of what trimesh wrote (the layout, the elements, the property
-names) and lose none of those values.
-
-OFF
----
-``OFF``, then ``n m 0``, one ``x y z`` line per vertex and one ``3 a b c`` line
-per triangle, as trimesh writes it (trimesh writes no colours in OFF, and
-neither does this). Each coordinate is the shortest decimal that reads back
-as the same float64 (Python's ``repr``), at any scale. The formatting runs in
-C over blocks of rows, with no Python loop per vertex: on the 2-core dev box a
-655,362-vertex sphere took 2.8 s to save, where trimesh's export took 5.9 s.
+normals, colours, UVs and the mesh's ``vertex_attributes``. The writer here
+keeps the rest of what trimesh wrote (the layout, the elements, the property
+names) and loses none of those values.
 
 PLY
 ---
@@ -64,67 +57,6 @@ _PLY_TYPES = {"i1": "char", "u1": "uchar", "i2": "short", "u2": "ushort", "i4": 
 # trimesh's spelling of a list property's type: "<u1, ($LIST,)<i4" (or with the length read from the
 # file's first row in place of $LIST).
 _LIST_TYPE = re.compile(r"^(?P<count>[<>=|]?[a-z]\d+), \((?:\$LIST|\d+),\)(?P<item>[<>=|]?[a-z]\d+)$")
-
-# Rows formatted per block of OFF text (bounds the temporary Python objects, about 100 bytes a number).
-_OFF_BLOCK_ROWS = 1 << 16
-
-
-# --------------------------------------------------------------------------- OFF
-
-
-def off_bytes(vertices, faces, colours: np.ndarray | None = None, polygons: list | None = None,
-              face_colours: np.ndarray | None = None) -> bytes:
-    """An OFF file of ``vertices`` (n, 3) float and triangles ``faces`` (m, 3) int, as trimesh lays it out.
-
-    Every coordinate is written as the shortest decimal that reads back as
-    the same float64, so the file holds exactly the values given (float32
-    values, widened, read back exactly too). Values must be finite.
-    ``colours`` (n, 3|4): a COFF instead, ``x y z r g b a`` on each vertex
-    row; uint8 as integers 0..255, floats (0..1) as their shortest
-    decimals; opaque where they have no alpha. ``polygons``: face rows to
-    write instead of ``faces`` (a file's own polygons, which ``faces``
-    triangulate), each a sequence of vertex indices. ``face_colours`` (one
-    row per face row written, uint8 RGBA): written after each row's indices,
-    as integers 0..255 (RGB where all are opaque).
-    """
-    vertices = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
-    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
-    keyword, rows, row = "OFF", vertices, "%r %r %r\n"
-    if colours is not None:
-        colours = np.asarray(colours)
-        whole = colours.dtype.kind in "iu"
-        if colours.shape[1] == 3:
-            colours = np.column_stack([colours, np.full(len(colours), 255 if whole else 1.0, dtype=colours.dtype)])
-        keyword, row = "COFF", "%r %r %r " + ("%d %d %d %d\n" if whole else "%r %r %r %r\n")
-        rows = np.column_stack([vertices, colours.astype(np.float64)]) if not whole else None
-        if whole:  # (integers and floats in one row: formatted from a list of Python numbers per row)
-            rows = [tuple(v) + tuple(c) for v, c in zip(vertices.tolist(), colours.astype(np.int64).tolist())]
-    rows_of_faces = polygons if polygons is not None else faces
-    ends = ["\n"] * len(rows_of_faces)
-    if face_colours is not None:
-        face_colours = np.asarray(face_colours, dtype=np.int64)
-        if face_colours.shape[1] == 4 and (face_colours[:, 3] == 255).all():
-            face_colours = face_colours[:, :3]  # (opaque: as most files write them)
-        ends = [" " + " ".join(map(str, c)) + "\n" for c in face_colours.tolist()]
-    if polygons is not None or face_colours is not None:
-        face_rows = "".join(f"{len(p)} {' '.join(map(str, np.asarray(p).tolist()))}{end}"
-                            for p, end in zip(rows_of_faces, ends))
-    else:
-        face_rows = _rows(faces, "3 %d %d %d\n")
-    n_faces = len(faces) if polygons is None else len(polygons)
-    parts = [f"{keyword}\n{len(vertices)} {n_faces} 0\n", _rows(rows, row), face_rows]
-    return "".join(parts).encode("ascii")
-
-
-def _rows(values: np.ndarray, row_format: str) -> str:
-    """``row_format`` applied to every row of ``values``, by blocks of rows (``%r``: a float's ``repr``)."""
-    blocks = []
-    for start in range(0, len(values), _OFF_BLOCK_ROWS):
-        block = values[start:start + _OFF_BLOCK_ROWS]
-        numbers = block.reshape(-1).tolist() if isinstance(block, np.ndarray) else [x for r in block for x in r]
-        blocks.append((row_format * len(block)) % tuple(numbers))
-    return "".join(blocks)
-
 
 # --------------------------------------------------------------------------- PLY elements
 
