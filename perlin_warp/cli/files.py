@@ -22,7 +22,6 @@ import contextlib
 import io
 import logging
 import os
-import re
 import secrets
 import warnings
 from dataclasses import dataclass
@@ -32,8 +31,9 @@ import numpy as np
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
 from .glb_read import trimesh_readable
+from .off_read import (give_off_face_colours, off_header, off_polygons, off_without_comments, read_coff_colours,
+                       read_off_face_colours, read_plain_off, rgba)
 from .ply_header import header_lines, relinked, texture_files
-from .off_read import read_plain_off
 from .ply_lists import load_polygons
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -259,7 +259,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if own is not None:
                 loaded, face_row = own
             elif kind == "OFF":
-                text = _off_without_comments(path)
+                text = off_without_comments(path)
                 plain = read_plain_off(text)
                 if plain is not None:  # (numpy's compiled reader; trimesh splits every line in Python)
                     loaded = trimesh.Trimesh(plain.vertices, trimesh.geometry.triangulate_quads(plain.faces),
@@ -296,13 +296,13 @@ def _load_trimesh(path: str) -> LoadedMesh:
         polygons = plain.faces if plain.faces.shape[1] > 3 else None
     coff_fractions, off_face_colours = None, None
     if kind == "OFF" and getattr(loaded.visual, "kind", None) is None:
-        coff_fractions = _read_coff_colours(path, loaded)
+        coff_fractions = read_coff_colours(path, loaded)
     if kind == "OFF":
-        counts = _off_header(path)[1]
-        off_face_colours, only_triangles = _off_face_colours(path, counts)
+        counts = off_header(path)[1]
+        off_face_colours, only_triangles = read_off_face_colours(path, counts)
         if off_face_colours is not None and not only_triangles and polygons is None:
             # (rows of other than 3 corners, as many triangles as rows all the same: which colour is whose)
-            polygons = _off_polygons(path, counts)
+            polygons = off_polygons(path, counts)
     if len(loaded.faces) == 0:
         raise CliError(f"{path!r} has no faces: there is no surface to displace")
     _unreadable_images_dropped(path, loaded, notes)
@@ -323,7 +323,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if own is None:  # (ply_lists gave its triangles their faces' numbers itself)
         _face_data_on_triangles(path, loaded, face_row, _file_face_rows(path, kind, loaded), notes)
     if off_face_colours is not None:
-        _give_off_face_colours(path, loaded, off_face_colours, None if only_triangles else face_row, only_triangles,
+        give_off_face_colours(path, loaded, off_face_colours, None if only_triangles else face_row, only_triangles,
                                notes)
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
@@ -363,13 +363,13 @@ def _glb_extras(path: str, mesh, notes: list):
         colours = vertex_colours(mesh)
         mesh.visual = _texture_coordinates(facts.texcoords)
         if colours is not None:
-            mesh.vertex_attributes["color"] = _rgba(colours)
+            mesh.vertex_attributes["color"] = rgba(colours)
     if vertex_colours(mesh) is not None:
         return facts  # (trimesh kept them, as bytes)
     if facts.problem is not None:
         notes.append(f"the COLOR_0 vertex colours of {path!r} are left out: {facts.problem}")
     elif facts.colours is not None:
-        mesh.vertex_attributes["color"] = _rgba(np.rint(facts.colours * 255.0))
+        mesh.vertex_attributes["color"] = rgba(np.rint(facts.colours * 255.0))
     return facts
 
 
@@ -421,7 +421,7 @@ def _file_face_rows(path: str, kind: str, mesh) -> int | None:
         length = ((mesh.metadata.get("_ply_raw") or {}).get("face") or {}).get("length")
         return length if isinstance(length, int) else None
     if kind == "OFF":
-        counts = _off_header(path)[1]
+        counts = off_header(path)[1]
         return None if counts is None else counts[1]
     return None
 
@@ -480,14 +480,6 @@ def _ply_texture_material(mesh) -> None:
     mesh.visual.material = trimesh.visual.material.PBRMaterial(baseColorTexture=image)
 
 
-def _rgba(colours: np.ndarray) -> np.ndarray:
-    """(n, 3|4) uint8 colours as (n, 4) RGBA (opaque where there is no alpha)."""
-    colours = np.asarray(colours, dtype=np.uint8)
-    if colours.shape[1] == 3:
-        colours = np.column_stack([colours, np.full(len(colours), 255, dtype=np.uint8)])
-    return colours
-
-
 def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
     """CliError when the file's header declares more rows than trimesh read (a truncated ASCII PLY or OFF).
 
@@ -510,12 +502,12 @@ def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
             if isinstance(data, dict) and data and isinstance(length, int):
                 declared.append((name, length, min(len(v) for v in data.values())))
     elif kind == "OFF":
-        _, counts = _off_header(path)
+        _, counts = off_header(path)
         if counts is not None:
             declared.append(("vertex", counts[0], len(loaded.vertices)))
             # trimesh splits polygons into triangles: then its face count says nothing of the rows read.
             if len(loaded.faces) != counts[1]:
-                polygons = _off_polygons(path, counts)
+                polygons = off_polygons(path, counts)
             declared.append(("face", counts[1], len(loaded.faces) if polygons is None else len(polygons)))
     for name, length, read in declared:
         if read < length:
@@ -523,193 +515,6 @@ def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
                            f"read (a truncated or invalid {kind} file)")
     return polygons
-
-
-def _off_without_comments(path: str) -> bytes:
-    """An OFF file's bytes with its comments (``#`` to the line's end) cut, for trimesh's reader.
-
-    trimesh cuts them itself, but repeats the text between the file's first
-    line end and its first ``#``: a comment after the counts line read the
-    counts as a vertex, and the rows after it one row late (exit 0, the last
-    vertex and a face lost).
-    """
-    with open(path, "rb") as f:
-        data = f.read()
-    return re.sub(rb"#[^\r\n]*", b"", data) if b"#" in data else data
-
-
-def _off_polygons(path: str, counts: tuple[int, int]) -> list:
-    """An OFF's face rows that are there whole (as many indices as their first number says), as int arrays.
-
-    The rows as trimesh reads them: comments cut, blank lines skipped, the
-    counts line and ``counts[0]`` vertex rows first. Reading stops at the
-    first row cut short.
-    """
-    rows = _off_rows(path)
-    if rows and rows[0][0].upper().endswith(b"OFF"):
-        rows[0] = rows[0][1:]  # (the keyword may share its line with the counts)
-        if not rows[0]:
-            rows = rows[1:]
-    whole = []
-    for words in rows[1 + counts[0]:1 + counts[0] + counts[1]]:
-        if not words[0].isdigit() or len(words) < 1 + int(words[0]):
-            break
-        try:
-            whole.append(np.array(words[1:1 + int(words[0])], dtype=np.int64))
-        except ValueError:
-            break
-    return whole
-
-
-def _read_coff_colours(path: str, mesh) -> np.ndarray | None:
-    """A COFF file's vertex colours (``x y z r g b [a]``) as ``mesh``'s vertex colours (trimesh reads none).
-
-    Integers are 0..255, floats 0..1 (the OFF convention); rows without all
-    of them, or other numbers, leave the mesh as it is. Float colours are
-    also returned as written, (n, 3|4) float64 (the mesh's are bytes).
-    """
-    import trimesh
-
-    if _off_header(path)[0] != b"COFF":
-        return None  # (a plain OFF: its rows are not read again)
-    lines = _off_rows(path)
-    if not lines or lines[0][0].upper() != b"COFF" or len(lines[0]) > 1:
-        return None  # (a plain OFF; or counts on the header line, which this reader leaves to trimesh)
-    n = len(mesh.vertices)
-    rows = lines[2:2 + n]
-    if len(rows) != n or not n or any(len(words) not in (6, 7) for words in rows):
-        return None
-    try:
-        numbers = np.array([[float(w) for w in words[3:]] for words in rows])
-    except ValueError:
-        return None
-    if not np.isfinite(numbers).all() or numbers.min() < 0:
-        return None
-    integers = all(b"." not in w and b"e" not in w.lower() for words in rows for w in words[3:])
-    fractions = None
-    if integers and numbers.max() <= 255:
-        colours = numbers
-    elif numbers.max() <= 1:
-        colours, fractions = np.round(numbers * 255), numbers
-    else:
-        return None
-    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=_rgba(colours))
-    return fractions
-
-
-def _off_face_colours(path: str, counts: tuple[int, int] | None) -> tuple[np.ndarray | None, bool]:
-    """An OFF's face colours (numbers after each face row's indices, Geomview's OFF), and whether its rows are triangles.
-
-    ``(colours (m, 4) uint8 RGBA or None, every row has 3 corners)``. trimesh
-    reads none. Looked for only when the file's last row holds more numbers
-    than its indices (the rows are read again only then); integers are
-    0..255, floats 0..1. None also when the rows do not all hold 3 or 4
-    colour numbers in range.
-    """
-    if counts is None or not counts[1] or not _has_extra_numbers(_last_row(path)):
-        return None, True
-    rows = _off_rows(path)
-    if rows and rows[0][0].upper().endswith(b"OFF"):
-        rows[0] = rows[0][1:]
-        if not rows[0]:
-            rows = rows[1:]
-    faces = rows[1 + counts[0]:1 + counts[0] + counts[1]]
-    try:
-        extra = [words[1 + int(words[0]):] for words in faces]
-        numbers = np.array([[float(w) for w in e] for e in extra]) if extra else None
-        only_triangles = all(int(words[0]) == 3 for words in faces)
-    except ValueError:
-        return None, True
-    if numbers is None or numbers.ndim != 2 or len(numbers) != counts[1] or numbers.shape[1] not in (3, 4):
-        return None, True
-    if not np.isfinite(numbers).all() or numbers.min() < 0:
-        return None, True
-    integers = all(b"." not in w and b"e" not in w.lower() for e in extra for w in e)
-    if integers and numbers.max() <= 255:
-        return _rgba(numbers), only_triangles
-    return (_rgba(np.round(numbers * 255)) if numbers.max() <= 1 else None), only_triangles
-
-
-def _last_row(path: str) -> list[bytes]:
-    """The words of an OFF file's last row with any (comments cut); [] when it cannot be read."""
-    try:
-        with open(path, "rb") as f:
-            f.seek(0, os.SEEK_END)
-            f.seek(max(0, f.tell() - (1 << 20)))  # (a row of more corners than that is a row of no colours here)
-            tail = f.read()
-    except OSError:
-        return []
-    for line in reversed(tail.splitlines()):
-        words = line.split(b"#", 1)[0].split()
-        if words:
-            return words
-    return []
-
-
-def _has_extra_numbers(words: list[bytes]) -> bool:
-    """Whether a face row's words hold numbers after its ``k`` indices."""
-    return bool(words) and words[0].isdigit() and len(words) > 1 + int(words[0])
-
-
-def _give_off_face_colours(path: str, mesh, colours: np.ndarray, face_row: np.ndarray | None, triangles: bool,
-                           notes: list) -> None:
-    """``mesh``'s face colours from an OFF's rows, one per row: each triangle its row's (``face_row``), or one each.
-
-    ``triangles``: every row has 3 corners (the rows are the faces). Else
-    without ``face_row`` (the rows could not be matched to trimesh's
-    triangles) they are left out, said in ``notes``; so are they beside
-    vertex colours (a mesh holds one kind).
-    """
-    import trimesh
-
-    matched = len(colours) == len(mesh.faces) if triangles else (
-        face_row is not None and len(face_row) == len(mesh.faces))
-    if not matched:
-        notes.append(f"the face colours of {path!r} are left out: its polygons could not be matched to the "
-                     "triangles they were split into")
-        return
-    if getattr(mesh.visual, "kind", None) == "vertex":
-        notes.append(f"the face colours of {path!r} are left out: it has vertex colours too (a mesh holds one kind)")
-        return
-    mesh.visual = trimesh.visual.ColorVisuals(mesh=mesh, face_colors=colours if face_row is None else colours[face_row])
-
-
-def _off_rows(path: str) -> list[list[bytes]]:
-    """An OFF file's rows as trimesh reads them: the words of each line, comments cut, blank lines skipped.
-
-    Empty when the file cannot be read.
-    """
-    try:
-        with open(path, "rb") as f:
-            return [words for words in (line.split(b"#", 1)[0].split() for line in f) if words]
-    except OSError:
-        return []
-
-
-def _off_header(path: str) -> tuple[bytes | None, tuple[int, int] | None]:
-    """An OFF file's keyword (``OFF``, ``COFF``, ..., upper case; None without) and its vertex and face counts.
-
-    From its first 4 kB (``OFF`` then ``nv nf ne``, on one line or two); None
-    for what cannot be read.
-    """
-    try:
-        with open(path, "rb") as f:
-            head = f.read(1 << 12)
-    except OSError:
-        return None, None
-    words = []
-    for line in head.splitlines():
-        line = line.split(b"#", 1)[0].split()
-        if line:
-            words.extend(line)
-        if len(words) >= 3:
-            break
-    keyword = None
-    if words and words[0].upper().endswith(b"OFF"):
-        keyword, words = words[0].upper(), words[1:]
-    if len(words) >= 2 and words[0].isdigit() and words[1].isdigit():
-        return keyword, (int(words[0]), int(words[1]))
-    return keyword, None
 
 
 def _vertex_dtype(path: str, mesh) -> np.dtype:
@@ -976,7 +781,7 @@ def _glb_bytes(mesh, colours: np.ndarray | None) -> bytes:
     if not carried:
         return mesh.export(file_type="glb")
     own = mesh.vertex_attributes.pop("color", None)  # (not written twice, once as `_color`)
-    attributes["color"] = _rgba(colours)
+    attributes["color"] = rgba(colours)
     try:
         return mesh.export(file_type="glb")
     finally:
