@@ -76,11 +76,9 @@ def _number_rows(floats: np.ndarray, whole: np.ndarray) -> list[bytes]:
     import warp as wp
 
     from .. import _obj_write_kernels as K
-    from .._launch import ROW_OFFSET, init_quietly, launch_rows
     from ..obj_write import _tables
 
-    init_quietly()
-    device = wp.get_device("cpu")
+    device = _cpu()
     tables = _tables(wp, device)
     parts = []
     for lo in range(0, len(floats), _BLOCK):
@@ -89,14 +87,8 @@ def _number_rows(floats: np.ndarray, whole: np.ndarray) -> list[bytes]:
         ints = wp.array(np.ascontiguousarray(whole[lo:hi]), dtype=wp.int64, device=device)
         digits = wp.empty(bits.shape, dtype=wp.uint64, device=device)
         meta = wp.empty(bits.shape, dtype=wp.int32, device=device)
-        lengths = wp.empty(hi - lo, dtype=wp.int64, device=device)
-        launch_rows(K.measure_number_rows, hi - lo, [bits, ints, *tables, ROW_OFFSET], [digits, meta, lengths], device,
-                    min_rows=4096)
-        offsets, out = _placed(lengths.numpy())
-        launch_rows(K.emit_number_rows, hi - lo,
-                    [wp.array(offsets, dtype=wp.int64, device=device), digits, meta, ints, ROW_OFFSET],
-                    [wp.array(out, dtype=wp.uint8, copy=False, device=device)], device, min_rows=4096)
-        parts.append(out.tobytes())
+        parts.append(_text(hi - lo, K.measure_number_rows, [bits, ints, *tables], [digits, meta],
+                           K.emit_number_rows, [digits, meta, ints], device))
     return parts
 
 
@@ -105,10 +97,8 @@ def _face_rows(row_start: np.ndarray, items: np.ndarray, whole: np.ndarray) -> l
     import warp as wp
 
     from .. import _obj_write_kernels as K
-    from .._launch import ROW_OFFSET, init_quietly, launch_rows
 
-    init_quietly()
-    device = wp.get_device("cpu")
+    device = _cpu()
     parts = []
     rows = len(row_start) - 1
     for lo in range(0, rows, _BLOCK):
@@ -117,15 +107,32 @@ def _face_rows(row_start: np.ndarray, items: np.ndarray, whole: np.ndarray) -> l
         starts = wp.array(row_start[lo:hi + 1] - a, dtype=wp.int64, device=device)
         block_items = wp.array(np.ascontiguousarray(items[a:b]), dtype=wp.int64, device=device)
         ints = wp.array(np.ascontiguousarray(whole[lo:hi]), dtype=wp.int64, device=device)
-        lengths = wp.empty(hi - lo, dtype=wp.int64, device=device)
-        launch_rows(K.measure_index_rows, hi - lo, [starts, block_items, ints, ROW_OFFSET], [lengths], device,
-                    min_rows=4096)
-        offsets, out = _placed(lengths.numpy())
-        launch_rows(K.emit_index_rows, hi - lo,
-                    [wp.array(offsets, dtype=wp.int64, device=device), starts, block_items, ints, ROW_OFFSET],
-                    [wp.array(out, dtype=wp.uint8, copy=False, device=device)], device, min_rows=4096)
-        parts.append(out.tobytes())
+        parts.append(_text(hi - lo, K.measure_index_rows, [starts, block_items, ints], [],
+                           K.emit_index_rows, [starts, block_items, ints], device))
     return parts
+
+
+def _cpu():
+    import warp as wp
+
+    from .._launch import init_quietly
+
+    init_quietly()
+    return wp.get_device("cpu")
+
+
+def _text(n: int, measure, measure_inputs: list, kept: list, emit, emit_inputs: list, device) -> bytes:
+    """``n`` rows' text: ``measure`` gives each row's length (and fills ``kept``), ``emit`` writes it at its offset."""
+    import warp as wp
+
+    from .._launch import ROW_OFFSET, launch_rows
+
+    lengths = wp.empty(n, dtype=wp.int64, device=device)
+    launch_rows(measure, n, [*measure_inputs, ROW_OFFSET], [*kept, lengths], device, min_rows=4096)
+    offsets, out = _placed(lengths.numpy())
+    launch_rows(emit, n, [wp.array(offsets, dtype=wp.int64, device=device), *emit_inputs, ROW_OFFSET],
+                [wp.array(out, dtype=wp.uint8, copy=False, device=device)], device, min_rows=4096)
+    return out.tobytes()
 
 
 def _placed(lengths: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
