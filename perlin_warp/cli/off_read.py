@@ -104,13 +104,8 @@ def off_polygons(path: str, counts: tuple[int, int]) -> list:
     counts line and ``counts[0]`` vertex rows first. Reading stops at the
     first row cut short.
     """
-    rows = off_rows(path)
-    if rows and rows[0][0].upper().endswith(b"OFF"):
-        rows[0] = rows[0][1:]  # (the keyword may share its line with the counts)
-        if not rows[0]:
-            rows = rows[1:]
     whole = []
-    for words in rows[1 + counts[0]:1 + counts[0] + counts[1]]:
+    for words in _face_rows(path, counts):
         if not words[0].isdigit() or len(words) < 1 + int(words[0]):
             break
         try:
@@ -138,22 +133,11 @@ def read_coff_colours(path: str, mesh) -> np.ndarray | None:
     rows = lines[2:2 + n]
     if len(rows) != n or not n or any(len(words) not in (6, 7) for words in rows):
         return None
-    try:
-        numbers = np.array([[float(w) for w in words[3:]] for words in rows])
-    except ValueError:
+    read = _colours_as_written([words[3:] for words in rows])
+    if read is None:
         return None
-    if not np.isfinite(numbers).all() or numbers.min() < 0:
-        return None
-    integers = all(b"." not in w and b"e" not in w.lower() for words in rows for w in words[3:])
-    fractions = None
-    if integers and numbers.max() <= 255:
-        colours = numbers
-    elif numbers.max() <= 1:
-        colours, fractions = np.round(numbers * 255), numbers
-    else:
-        return None
-    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=rgba(colours))
-    return fractions
+    mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=rgba(read[0]))
+    return read[1]
 
 
 def read_off_face_colours(path: str, counts: tuple[int, int] | None) -> tuple[np.ndarray | None, bool]:
@@ -167,26 +151,43 @@ def read_off_face_colours(path: str, counts: tuple[int, int] | None) -> tuple[np
     """
     if counts is None or not counts[1] or not _has_extra_numbers(_last_row(path)):
         return None, True
-    rows = off_rows(path)
-    if rows and rows[0][0].upper().endswith(b"OFF"):
-        rows[0] = rows[0][1:]
-        if not rows[0]:
-            rows = rows[1:]
-    faces = rows[1 + counts[0]:1 + counts[0] + counts[1]]
+    faces = _face_rows(path, counts)
     try:
         extra = [words[1 + int(words[0]):] for words in faces]
-        numbers = np.array([[float(w) for w in e] for e in extra]) if extra else None
         only_triangles = all(int(words[0]) == 3 for words in faces)
     except ValueError:
         return None, True
-    if numbers is None or numbers.ndim != 2 or len(numbers) != counts[1] or numbers.shape[1] not in (3, 4):
+    read = _colours_as_written(extra) if len(extra) == counts[1] else None
+    if read is None or read[0].shape[1] not in (3, 4):
         return None, True
-    if not np.isfinite(numbers).all() or numbers.min() < 0:
-        return None, True
-    integers = all(b"." not in w and b"e" not in w.lower() for e in extra for w in e)
-    if integers and numbers.max() <= 255:
-        return rgba(numbers), only_triangles
-    return (rgba(np.round(numbers * 255)) if numbers.max() <= 1 else None), only_triangles
+    return rgba(read[0]), only_triangles
+
+
+def _face_rows(path: str, counts: tuple[int, int]) -> list[list[bytes]]:
+    """An OFF's face rows as trimesh reads them: the words of each, after the counts line and the vertex rows."""
+    rows = off_rows(path)
+    if rows and rows[0][0].upper().endswith(b"OFF"):
+        rows[0] = rows[0][1:]  # (the keyword may share its line with the counts)
+        if not rows[0]:
+            rows = rows[1:]
+    return rows[1 + counts[0]:1 + counts[0] + counts[1]]
+
+
+def _colours_as_written(rows: list[list[bytes]]) -> tuple[np.ndarray, np.ndarray | None] | None:
+    """Colour numbers as an OFF writes them, rows of words: ``(values in 0..255, the 0..1 fractions or None)``.
+
+    Integers are 0..255, floats 0..1 (the OFF convention); None for rows of
+    unequal length, words that are not numbers, or numbers out of range.
+    """
+    try:
+        numbers = np.array([[float(w) for w in words] for words in rows])
+    except ValueError:
+        return None
+    if numbers.ndim != 2 or not len(numbers) or not np.isfinite(numbers).all() or numbers.min() < 0:
+        return None
+    if all(b"." not in w and b"e" not in w.lower() for words in rows for w in words) and numbers.max() <= 255:
+        return numbers, None
+    return (np.round(numbers * 255), numbers) if numbers.max() <= 1 else None
 
 
 def _last_row(path: str) -> list[bytes]:
