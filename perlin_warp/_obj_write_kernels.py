@@ -399,6 +399,24 @@ def emit_units(
 # written at offsets the host sums, as the OBJ lines are.
 
 
+@wp.func
+def _ints_length(whole: wp.array2d(dtype=wp.int64), r: int) -> wp.int64:
+    """Characters of row ``r`` of ``whole`` (integers >= 0), each with a blank before it."""
+    n = wp.int64(0)
+    for c in range(whole.shape[1]):
+        n += wp.int64(1) + _digits(whole[r, c])
+    return n
+
+
+@wp.func
+def _put_ints(out: wp.array(dtype=wp.uint8), at: wp.int64, whole: wp.array2d(dtype=wp.int64), r: int) -> wp.int64:
+    """Row ``r`` of ``whole``, each number with a blank before it; returns the end."""
+    for c in range(whole.shape[1]):
+        at = _put(out, at, 32)
+        at = num.write_int(out, at, whole[r, c])
+    return at
+
+
 @wp.kernel
 def measure_number_rows(
     # inputs
@@ -412,7 +430,10 @@ def measure_number_rows(
     meta_out: wp.array2d(dtype=wp.int32),
     length_out: wp.array(dtype=wp.int64),
 ):
-    """Row ``r``: the float64 ``bits[r]`` as shortest decimals, then the integers ``whole[r]``, blank-separated."""
+    """Row ``r``: the float64 ``bits[r]`` as shortest decimals, then the integers ``whole[r]``, blank-separated.
+
+    At least one float per row (``bits.shape[1] >= 1``: an OFF's vertex rows).
+    """
     r = wp.tid() + row_offset
     n = wp.int64(0)
     for k in range(bits.shape[1]):
@@ -420,9 +441,7 @@ def measure_number_rows(
         digits_out[r, k] = digits
         meta_out[r, k] = meta
         n += wp.int64(1) + num.number_length(meta, digits)
-    for k in range(whole.shape[1]):
-        n += wp.int64(1) + _digits(whole[r, k])
-    length_out[r] = n  # (the first number's blank stands for the line end)
+    length_out[r] = n + _ints_length(whole, r)  # (the first number's blank stands for the line end)
 
 
 @wp.kernel
@@ -442,10 +461,7 @@ def emit_number_rows(
         if k > 0:
             at = _put(out, at, 32)
         at = num.write_number(out, at, meta_in[r, k], digits_in[r, k])
-    for k in range(whole.shape[1]):
-        if k > 0 or digits_in.shape[1] > 0:
-            at = _put(out, at, 32)
-        at = num.write_int(out, at, whole[r, k])
+    at = _put_ints(out, at, whole, r)
     _put(out, at, 10)
 
 
@@ -468,9 +484,7 @@ def measure_index_rows(
     while k < b:
         n += wp.int64(1) + _digits(items[k])
         k += wp.int64(1)
-    for c in range(whole.shape[1]):
-        n += wp.int64(1) + _digits(whole[r, c])
-    length_out[r] = n
+    length_out[r] = n + _ints_length(whole, r)
 
 
 @wp.kernel
@@ -493,7 +507,5 @@ def emit_index_rows(
         at = _put(out, at, 32)
         at = num.write_int(out, at, items[k])
         k += wp.int64(1)
-    for c in range(whole.shape[1]):
-        at = _put(out, at, 32)
-        at = num.write_int(out, at, whole[r, c])
+    at = _put_ints(out, at, whole, r)
     _put(out, at, 10)

@@ -191,14 +191,12 @@ def _read_element(path: str, data: np.ndarray, name: str, element: dict, at: int
                 element["data"] = rows_read  # (a view of the file's map: copied if the file is read here)
                 return end, False
         elif not any(lists):
-            raise CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} but the file ends "
-                           "inside them (a truncated or invalid PLY file)")
+            raise _ends_inside(path, name, rows)
     # Every row holds at least its numbers and its lists' counts: a header declaring more rows than the
     # bytes left could hold is refused before anything the size of its rows is made.
     least = sum(np.dtype(m["count"]).itemsize if m else np.dtype(t).itemsize for (_, t), m in zip(spelled, lists))
     if rows * least > len(data) - at:
-        raise CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} but the file ends "
-                       "inside them (a truncated or invalid PLY file)")
+        raise _ends_inside(path, name, rows)
     positions, counts, end = _scan(path, data, name, rows, spelled, lists, at)
     columns = {}
     for p, (key, spelled_type) in enumerate(spelled):
@@ -232,6 +230,11 @@ def _first_row_layout(data: np.ndarray, spelled: list, lists: list, at: int) -> 
         fields.append((key, [("f0", count_type), ("f1", item, (n,))]))
         at += count_type.itemsize + n * item.itemsize
     return fields
+
+
+def _ends_inside(path: str, name: str, rows: int) -> CliError:
+    return CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} but the file ends inside "
+                    "them (a truncated or invalid PLY file)")
 
 
 def _rows_word(name: str) -> str:
