@@ -16,14 +16,9 @@ alternating runs of the two checkouts.
 
 from __future__ import annotations
 
-import argparse
-import os
 import sys
-import time
 
-from checkouts import fastest_of_rounds, print_before_now
-
-ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+from checkouts import before_now_main
 
 WORKER = r"""
 import json, os, statistics, sys, tempfile, time
@@ -85,15 +80,7 @@ print("RESULT " + json.dumps({k: v for k, v in out.items() if v is not None}))
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", required=True, help="an older checkout of this repository")
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--rounds", type=int, default=3, help="alternating runs of both checkouts; the fastest is kept")
-    args = parser.parse_args(argv)
-    before, now = fastest_of_rounds(WORKER, args.before, ROOT, args.rounds, str(args.repeat))
-    print(f"# polygon PLY files through the command, CPU, {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores\n")
-    print_before_now(before, now, 48)
-    return 0
+    return before_now_main(WORKER, __doc__.splitlines()[0], "polygon PLY files through the command", 48, argv)
 
 
 if __name__ == "__main__":

@@ -14,12 +14,10 @@ the two checkouts; the ratio column is before / now.
 
 from __future__ import annotations
 
-import argparse
 import os
 import sys
-import time
 
-from checkouts import fastest_of_rounds, print_before_now
+from checkouts import before_now_main
 
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 
@@ -84,16 +82,7 @@ print("RESULT " + json.dumps(out))
 
 
 def main(argv=None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--before", required=True, help="an older checkout of this repository")
-    parser.add_argument("--repeat", type=int, default=5)
-    parser.add_argument("--rounds", type=int, default=3, help="alternating runs of both checkouts; the fastest is kept")
-    args = parser.parse_args(argv)
-    before, now = fastest_of_rounds(WORKER, args.before, ROOT, args.rounds, str(args.repeat),
-                                    os.path.join(ROOT, "benchmarks"))
-    print(f"# prepare() and mesh in -> mesh out, CPU, {time.strftime('%Y-%m-%d')}, {os.cpu_count()} cores\n")
-    print_before_now(before, now, 64)
-    return 0
+    return before_now_main(WORKER, __doc__.splitlines()[0], "prepare() and mesh in -> mesh out", 64, argv, os.path.join(ROOT, "benchmarks"))
 
 
 if __name__ == "__main__":

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import subprocess
 import sys
+import time
 
 
 def run_in_checkout(worker: str, checkout: str, *args: str) -> dict:
@@ -51,3 +53,21 @@ def print_before_now(before: dict, now: dict, width: int) -> None:
     for key, seconds in now.items():
         old = before.get(key, float("nan"))
         print(f"| {key:<{width}} | {old * 1e3:>9.1f} | {seconds * 1e3:>8.1f} | {old / seconds:>12.2f} |")
+
+
+def before_now_main(worker: str, description: str, title: str, width: int, argv=None, *worker_args: str) -> int:
+    """The command line of a benchmark comparing this checkout with ``--before``: the table of ``worker``'s rows.
+
+    ``--repeat`` (passed to the worker first, then ``worker_args``) and
+    ``--rounds`` (:func:`fastest_of_rounds`); ``title`` heads the table.
+    """
+    parser = argparse.ArgumentParser(description=description)
+    parser.add_argument("--before", required=True, help="an older checkout of this repository")
+    parser.add_argument("--repeat", type=int, default=5)
+    parser.add_argument("--rounds", type=int, default=3, help="alternating runs of both checkouts; the fastest is kept")
+    args = parser.parse_args(argv)
+    now = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+    before, after = fastest_of_rounds(worker, args.before, now, args.rounds, str(args.repeat), *worker_args)
+    print(f"# {title}, CPU, {time.strftime('%Y-%m-%d %H:%M')}, {os.cpu_count()} cores\n")
+    print_before_now(before, after, width)
+    return 0
