@@ -1,4 +1,5 @@
-"""What trimesh's glTF reader got wrong in any GLB primitive, in-process: sparse accessors, quantised TEXCOORD_0.
+"""What trimesh's glTF reader got wrong in any GLB primitive, in-process: sparse accessors, quantised TEXCOORD_0,
+texture coordinates lost in a merge without a word.
 
 trimesh never applied an accessor's ``sparse`` substitutions (the base
 values were written, exit 0, no word), and read normalized unsigned
@@ -211,3 +212,40 @@ def test_quantised_texture_coordinates_of_two_primitives_are_the_fractions_they_
     row = np.argmin(np.linalg.norm(written[:, None, :] - placed[None], axis=2), axis=1) % len(v)
     meant = np.column_stack([stored[:, 0] / top, 1 - stored[:, 1] / top])  # (glTF's v turned, as trimesh turns floats)
     np.testing.assert_allclose(vt[vt_of], meant[row[v_of]], rtol=0, atol=1e-7)
+
+
+# --------------------------------------------------------------------------- meshes merged
+
+
+def test_texture_coordinates_of_only_some_merged_meshes_are_said_to_be_left_out(tmp_path, capsys):
+    # trimesh merges texture visuals only with texture visuals: a textured mesh beside one without
+    # texture coordinates lost them (and its material) in the merged mesh, with no word said.
+    v, f = icosphere(1)
+    glb = Glb()
+    uv = np.random.default_rng(4).random((len(v), 2))
+    textured = {"attributes": {"POSITION": positions(glb, v), "TEXCOORD_0": glb.accessor(uv, FLOAT)},
+                "indices": glb.accessor(f.reshape(-1), UINT), "material": 0}
+    plain = {"attributes": {"POSITION": positions(glb, v + [3, 0, 0])}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "mixed.glb", [textured, plain], materials=[MATERIAL])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 0
+    err = capsys.readouterr().err
+    assert not obj_rows(tmp_path / "out.obj", "vt").size  # (what the warning owns up to)
+    said = [line for line in err.splitlines() if "texture coordinates and materials" in line]
+    assert len(said) == 1 and "left out" in said[0] and "only 1 of its 2 meshes" in said[0], err
+
+
+def test_texture_coordinates_of_every_merged_mesh_are_kept_without_that_warning(tmp_path, capsys):
+    v, f = icosphere(1)
+    glb = Glb()
+    uv = np.random.default_rng(5).random((2, len(v), 2))
+    primitives = [{"attributes": {"POSITION": positions(glb, v + [3 * k, 0, 0]), "TEXCOORD_0": glb.accessor(uv[k], FLOAT)},
+                   "indices": glb.accessor(f.reshape(-1), UINT), "material": 0} for k in range(2)]
+    src = glb.write(tmp_path / "both.glb", primitives, materials=[MATERIAL])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 0
+    assert "texture coordinates and materials" not in capsys.readouterr().err
+    vt, (v_of, vt_of) = obj_rows(tmp_path / "out.obj", "vt"), obj_corners(tmp_path / "out.obj")
+    written = obj_rows(tmp_path / "out.obj", "v")
+    placed = np.concatenate([v, v + [3, 0, 0]])
+    row = np.argmin(np.linalg.norm(written[:, None, :] - placed[None], axis=2), axis=1)
+    meant = np.concatenate([uv[0], uv[1]]) * [1, -1] + [0, 1]  # (glTF's v turned)
+    np.testing.assert_allclose(vt[vt_of], meant[row[v_of]], rtol=0, atol=1e-6)

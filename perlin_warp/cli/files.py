@@ -249,7 +249,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
 
     kind = extension(path)[1:].upper()
     resolver = _recording_resolver(path)
-    merged, face_row, notes, plain = 1, None, [], None
+    merged, textured, face_row, notes, plain = 1, 0, None, [], None
     try:
         with warnings.catch_warnings(), _trimesh_logs_dropped():
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
@@ -278,7 +278,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
                 raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} "
                                "geometries: points or lines only)")
-            merged = _meshes_in(loaded)
+            merged, textured = _meshes_in(loaded), _textured_meshes_in(loaded)
             loaded = loaded.to_mesh()  # (each placed by its node's transform)
     except CliError:
         raise
@@ -326,6 +326,10 @@ def _load_trimesh(path: str) -> LoadedMesh:
         give_off_face_colours(path, loaded, off_face_colours, None if only_triangles else face_row, only_triangles,
                                notes)
     facts = _glb_extras(path, loaded, notes) if kind == "GLB" else None
+    if textured and getattr(loaded.visual, "uv", None) is None:
+        # (trimesh merges texture visuals only with texture visuals: else every mesh's become colours)
+        notes.append(f"the texture coordinates and materials of {path!r} are left out: only {textured} of its {merged} "
+                     "meshes have them as read, and the one mesh they are merged into cannot keep them for some")
     return LoadedMesh(path, loaded, None, len(loaded.vertices), len(loaded.faces),
                       read_other_files=bool(resolver.asked), vertex_dtype=_vertex_dtype(path, loaded),
                       notes=tuple(notes), colour_fractions=coff_fractions if facts is None else facts.colours,
@@ -342,6 +346,15 @@ def _meshes_in(scene) -> int:
 
     return sum(1 for node in scene.graph.nodes_geometry
                if isinstance(scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh))
+
+
+def _textured_meshes_in(scene) -> int:
+    """How many of the meshes ``scene`` places (as :func:`_meshes_in` counts them) have texture coordinates."""
+    import trimesh
+
+    return sum(1 for node in scene.graph.nodes_geometry
+               if isinstance(g := scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh)
+               and getattr(g.visual, "uv", None) is not None)
 
 
 def _glb_extras(path: str, mesh, notes: list):
