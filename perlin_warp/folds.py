@@ -117,9 +117,10 @@ class Folds:
 def fold_scales(base_vertices, vertices, triangles) -> tuple[np.ndarray, np.ndarray]:
     """Per face: ``(scale, folded)``, the first turning-over factor (float64, inf: never) and 1 where turned over.
 
-    ``base_vertices``, ``vertices``: (n, 3) host arrays (read in float64);
-    ``triangles``: (m, 3) ints into them, checked by the caller (a host
-    array, or a ``wp.array`` of ``wp.vec3i``, read on the host). ``scale``:
+    ``base_vertices``, ``vertices``: (n, 3) host arrays of finite numbers
+    (read in float64), of the same shape; ``triangles``: (m, 3) integer
+    indices into them (a host array, or a ``wp.array`` of ``wp.vec3i``,
+    read on the host). Anything else is one ValueError naming it. ``scale``:
     the factor the offsets ``vertices - base_vertices`` can be multiplied by
     before the face's normal turns by 90 degrees; ``folded`` (int8): the
     face's normal turned by more than 90 degrees as displaced.
@@ -127,9 +128,7 @@ def fold_scales(base_vertices, vertices, triangles) -> tuple[np.ndarray, np.ndar
     from ._launch import init_quietly
 
     init_quietly()
-    if isinstance(triangles, wp.array):
-        triangles = triangles.numpy()
-    triangles = np.ascontiguousarray(np.asarray(triangles).reshape(-1, 3), dtype=np.int32)
+    base_vertices, vertices, triangles = _checked(base_vertices, vertices, triangles)
     m = len(triangles)
     scales = np.empty(m, np.float64)
     folded = np.empty(m, np.int8)
@@ -143,6 +142,27 @@ def fold_scales(base_vertices, vertices, triangles) -> tuple[np.ndarray, np.ndar
     out_folded = wp.array(folded, dtype=wp.int8, device=device, copy=False)
     launch_rows(_fold_scales, m, [base, moved, Rows(faces)], [Rows(out_scales), Rows(out_folded)], device)
     return scales, folded
+
+
+def _checked(base_vertices, vertices, triangles) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The inputs of :func:`fold_scales` as float64 and int32 arrays, checked (a public function: the kernel
+    reads its indices unchecked, and an index past the vertices read out of bounds or crashed)."""
+    from .meshes import _check_indices, _host_vertices
+
+    base = _host_vertices(base_vertices, "base_vertices")
+    moved = _host_vertices(vertices, "vertices")
+    if moved.shape != base.shape:
+        raise ValueError(f"vertices has shape {moved.shape} but base_vertices {base.shape}: they must be the same "
+                         "vertices before and after the displacement")
+    if isinstance(triangles, wp.array):
+        triangles = triangles.numpy()
+    faces = np.asarray(triangles)
+    if faces.dtype.kind not in "iu":
+        raise ValueError(f"triangles must be an (m, 3) array of integer vertex indices, got dtype {faces.dtype}")
+    if faces.ndim != 2 or faces.shape[1] != 3:
+        raise ValueError(f"triangles must have shape (m, 3), got {faces.shape}")
+    _check_indices(faces, len(base))
+    return base, moved, np.ascontiguousarray(faces, dtype=np.int32)
 
 
 def folds(base_vertices, vertices, triangles) -> Folds:

@@ -4,6 +4,7 @@ import os
 import re
 
 import numpy as np
+import pytest
 import trimesh
 from meshes_for_tests import icosphere
 
@@ -90,3 +91,20 @@ def test_the_cli_says_when_faces_turn_over_and_its_amplitude_turns_none(tmp_path
     bump = tmp_path / "bump.obj"
     assert _run("displace", spider, bump, "--device", "cpu", "--bump") == 0  # positions kept: nothing turns
     assert "turned over" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("change, words", [
+    (lambda v, f: (v, v * 1.1, np.array([[0, 1, 10**8]])), "vertex 100000000"),  # (read past the end: a crash)
+    (lambda v, f: (v, v * 1.1, np.array([[0, 1, -5]])), "vertex -5"),
+    (lambda v, f: (v, v * 1.1, np.array([[0, 1, 2**32 + 2]])), "vertex 4294967298"),  # (was narrowed to 2)
+    (lambda v, f: (v, v[:10] * 1.1, f), "shape (10, 3)"),
+    (lambda v, f: (v, np.where(np.arange(len(v))[:, None] == 0, np.nan, -v), f), "NaN"),
+    (lambda v, f: (v, v, np.hstack([f, f[:, :1]])), "shape (m, 3)"),
+    (lambda v, f: (v, v, f.astype(np.float64)), "integer"),
+    (lambda v, f: (v[:, :2], v[:, :2], f), "base_vertices must have shape (n, 3)"),
+])
+def test_bad_input_is_one_value_error_naming_it(change, words):
+    # folds() is public: its kernel reads the indices it is given, so they are checked first.
+    vertices, faces = icosphere(1)
+    with pytest.raises(ValueError, match=re.escape(words)):
+        folds(*change(vertices, faces))
