@@ -727,7 +727,7 @@ def weld_members(rep: wp.array) -> Groups:
 
 
 def weighting_code(weighting: str) -> int:
-    if weighting not in WEIGHTINGS:
+    if not isinstance(weighting, str) or weighting not in WEIGHTINGS:  # (a list is unhashable: no TypeError)
         raise ValueError(f"weighting = {weighting!r} is invalid: must be one of {', '.join(WEIGHTINGS)}")
     return WEIGHTINGS[weighting]
 

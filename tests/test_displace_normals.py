@@ -160,6 +160,11 @@ def test_vertex_normals_check_their_input_as_displace_does(device):
         vertex_normals(wp.array(holed, dtype=wp.vec3, device=device), wf)
     with pytest.raises(ValueError, match="weld = 'no' is invalid"):
         vertex_normals(vertices, faces, weld="no", device=device)
+    for weighting in (["area"], {"area"}, np.array("area")):  # (unhashable ones raised a bare TypeError)
+        with pytest.raises(ValueError, match="weighting = .* is invalid: must be one of area, angle"):
+            vertex_normals(vertices, faces, weighting=weighting, device=device)
+        with pytest.raises(ValueError, match="weighting = .* is invalid"):
+            displace((vertices, faces), weighting=weighting, device=device)
     with pytest.raises(ValueError, match="real-valued"):
         vertex_normals(vertices > 0, faces, device=device)
     # No face: every vertex gets (0, 0, 1), as documented, for host and Warp input.
