@@ -75,7 +75,14 @@ _TINY_EDGE = wp.constant(1.0e-18)
 # Faces with |ab|^2 |ac|^2 at least this (edges over about 1e-6 of the scale), and normal sums with a
 # squared length at least this, are measured directly: their squares stay in float32's normal numbers.
 _DIRECT_EDGES4 = wp.constant(1.0e-23)
+# ... and faces with |ab|^2 |ac|^2 at most this (edges under about 1e9 of the scale): larger ones (faces
+# displaced by up to the 1e18 mean edges the range checks allow) square to float32's infinity, which
+# made every one of them degenerate.
+_DIRECT_EDGES4_MAX = wp.constant(1.0e36)
 _DIRECT_SUM2 = wp.constant(1.0e-30)
+# ... and at most this: a larger sum (faces displaced a 1e18 mean edges, which the range checks allow)
+# squares to float32's infinity, and v / sqrt(inf) gave a zero normal marked valid.
+_DIRECT_SUM2_MAX = wp.constant(1.0e36)
 # Below this sum of squared edge lengths (in units of the scale) a vertex's shape fit has no edges:
 # its inverse would overflow float32.
 _TINY_FIT = wp.constant(1.0e-37)
@@ -167,12 +174,15 @@ def face_corner_terms(a: wp.vec3, b: wp.vec3, c: wp.vec3, weighting: int, inv_sc
     small part beside a large one, or a mesh with one stray vertex far
     away). They hold down to edges of 1e-18 of the scale; smaller faces
     count as degenerate (their area weight would leave float32's normal
-    numbers). Other faces take the direct path (the same value as before,
-    to float32 rounding).
+    numbers). Faces of edges over about 1e9 of the scale (a displacement
+    by a billion sizes) are measured so too: their squares would overflow.
+    Other faces take the direct path (the same value as before, to float32
+    rounding).
     """
     ab = (b - a) * inv_scale
     ac = (c - a) * inv_scale
-    if wp.dot(ab, ab) * wp.dot(ac, ac) >= _DIRECT_EDGES4:
+    edges4 = wp.dot(ab, ab) * wp.dot(ac, ac)
+    if edges4 >= _DIRECT_EDGES4 and edges4 <= _DIRECT_EDGES4_MAX:
         return _terms_of_edges(ab, ac, weighting, 1.0)
     m = largest_component(ab, ac)
     if m > _TINY_EDGE:
@@ -185,11 +195,12 @@ def normal_of_sum(s: wp.vec4):
     """``(unit normal, valid)`` from a sum of weights ``(x, y, z)`` and of their lengths ``w``.
 
     A small sum (tiny faces' area weights) is divided by its largest
-    component first: its square would underflow float32.
+    component first: its square would underflow float32; so is a huge one
+    (its square would overflow).
     """
     v = wp.vec3(s[0], s[1], s[2])
     d = wp.dot(v, v)
-    if d < _DIRECT_SUM2:
+    if d < _DIRECT_SUM2 or d > _DIRECT_SUM2_MAX:
         m = wp.max(wp.max(wp.abs(v[0]), wp.abs(v[1])), wp.abs(v[2]))
         if s[3] > 0.0 and m > 0.0:
             u = v / m  # (not times 1 / m, which overflows for a subnormal m)

@@ -137,6 +137,23 @@ def test_vertex_normals_area_and_angle_weighting(device):
         assert angles_deg(normals, sphere_v).max() < 1.0  # 642 vertices: facets 5 degrees wide
 
 
+@pytest.mark.parametrize("scale", [1.0, 1e-20, 1e20])
+def test_geometric_normals_of_a_huge_displacement_are_its_faces_normals(device, scale):
+    # Displaced by 1e12 sizes (the range checks allow 1e18 mean edges), the faces' summed area
+    # vectors square past float32's range: they came back as zero normals marked valid.
+    v, f = icosphere(3)
+    r = displace((v * scale, f), Noise(frequency=1.0 / scale, octaves=3, seed=2), amplitude=1e12 * scale,
+                 normals="geometric", device=device)
+    moved = np.asarray(r.vertices, dtype=np.float64)
+    corners = moved[f]
+    area = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])  # (twice the area, along the normal)
+    sums = np.zeros_like(moved)
+    for k in range(3):
+        np.add.at(sums, f[:, k], area)
+    np.testing.assert_allclose(np.linalg.norm(r.normals, axis=1), 1.0, atol=1e-6)
+    assert angles_deg(r.normals, sums).max() < 1e-3
+
+
 def test_vertex_normals_on_warp_arrays_stay_on_device(device):
     vertices, faces = icosphere(2)
     wv = wp.array(vertices, dtype=wp.vec3, device=device)
