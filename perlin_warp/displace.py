@@ -471,7 +471,7 @@ def displace(
         displaced triangles (area/angle weighted, ``weighting``).
     midlevel : float
         Noise value that means "no displacement" (0 for fbm; 0.5 suits the
-        [0, 1] ridged and turbulence fractals).
+        ridged and turbulence fractals, of about [0, 1]).
     antialias : bool
         Fade out octaves whose wavelength is under 4 mean edge lengths (gone
         at 2): they can only alias on this mesh. Default on.

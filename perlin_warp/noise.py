@@ -74,8 +74,10 @@ for negative coordinates too.
 
 Contract
 --------
-* Range: about [-1, 1] (the exact extrema of 3D improved noise are slightly
-  under 1 in magnitude); 0 at every lattice point, where the gradient is the
+* Range: [-1.0364, 1.0364], the exact extrema of 3D improved noise (reached
+  where all eight corners' gradients point at the point, near (0.355, 0.5,
+  0.519) of a cell: Perlin's own table has such cells, and a seeded lattice
+  has about one in 5e8); 0 at every lattice point, where the gradient is the
   corner's vector and the Hessian is 0.
 * Float32 throughout. For ``|p| < 2^10`` lattice units the value's absolute
   error against a float64 evaluation is of order 1e-6; it grows like

@@ -14,9 +14,9 @@ each octave also gets its own seed. The sums are divided by ``A = sum_k a_k``
 so that every fractal keeps the range of a single octave, whatever the
 number of octaves:
 
-* ``fbm``:        ``F = sum_k a_k n_k / A``, in about [-1, 1];
+* ``fbm``:        ``F = sum_k a_k n_k / A``, within one octave's range (Perlin: +-1.0364);
   ``grad F = sum_k a_k grad n_k / A``, ``hess F = sum_k a_k hess n_k / A``.
-* ``turbulence``: ``T = sum_k a_k |n_k| / A``, in [0, 1];
+* ``turbulence``: ``T = sum_k a_k |n_k| / A``, in [0, 1.0364] (Perlin);
   ``grad T = sum_k a_k sgn(n_k) grad n_k / A`` (likewise the Hessian).
   ``|n|`` has a kink where ``n_k = 0``; there the octave's derivatives are
   taken as ``sgn(0) = 0`` times the smooth ones, the mean of the two one-sided
@@ -25,7 +25,9 @@ number of octaves:
 * ``ridged`` (Musgrave's ridged multifractal, libnoise's weighting):
   ``r_k = s_k^2 w_k`` with ``s_k = ridge_offset - |n_k|``, ``w_0 = 1`` and
   ``w_{k+1} = clamp(2 r_k, 0, 1)``; ``R = sum_k a_k r_k / A``, in [0, 1] for
-  ``ridge_offset = 1``. With ``grad s = -sgn(n) grad n``:
+  ``ridge_offset = 1`` (``s`` lies in [-0.0364, 1]); in general in
+  ``[0, max(o^2, (1.0364 - o)^2)]`` for ``o = ridge_offset``: under ``o = 0.52``
+  the largest values are where ``|n|`` is near 1, not on the ridges. With ``grad s = -sgn(n) grad n``:
   ``grad r = 2 s w grad s + s^2 grad w`` and
   ``hess r = 2 w grad s grad s^T + 2 s w hess s + 2 s (grad s grad w^T + grad w grad s^T) + s^2 hess w``,
   ``grad w_{k+1} = 2 grad r_k`` (and ``hess``) inside the clamp, 0 outside it.
@@ -37,7 +39,7 @@ number of octaves:
   ``D_k = sum_{j<=k} gamma_j`` (lattice-unit gradients, so the look does not
   depend on the frequency; each octave's own slope counts too). Detail is
   damped everywhere, most where the coarser octaves are steep: slopes get
-  smooth, valleys and plateaus keep more detail. ``|E| <= 1``. With ``J_k = dD_k/dz = sum_{j<=k} f_j Gamma_j`` (symmetric):
+  smooth, valleys and plateaus keep more detail. ``|E| <= max |n|`` (1.0364 for Perlin). With ``J_k = dD_k/dz = sum_{j<=k} f_j Gamma_j`` (symmetric):
   ``grad rho = -2 rho^2 J D`` and
   ``grad E_k = a_k (f_k gamma_k rho_k + n_k grad rho_k)``, so the gradient
   needs each octave's Hessian; the Hessian

@@ -142,10 +142,13 @@ class Noise:
         Noise(seed=2**32 - 1)``: the same field).
     fractal : {"fbm", "ridged", "turbulence", "erosion"}
         How octaves combine (see :mod:`perlin_warp.octaves`). The sum is
-        normalised by the total octave amplitude: fbm lies in about [-1, 1],
-        ridged and turbulence in [0, 1]; erosion is fbm whose octaves are
-        damped by the slope accumulated so far (``1 / (1 + |sum grad|^2)``),
-        within [-1, 1] and mostly smaller.
+        normalised by the total octave amplitude, so each keeps one
+        octave's range: fbm within [-1.0364, 1.0364] (the exact extrema of 3D
+        improved noise; simplex as :mod:`perlin_warp.simplex` says),
+        turbulence in [0, 1.0364], ridged in [0, 1] at ``ridge_offset`` 1
+        (see ``ridge_offset``); erosion is fbm whose octaves are damped by
+        the slope accumulated so far (``1 / (1 + |sum grad|^2)``), within
+        fbm's range and mostly smaller.
     period : None, float or 3 of (float or None)
         World-space period per axis (``None`` = not periodic on that axis). The
         lattice then wraps exactly, for negative coordinates too: values at
@@ -160,7 +163,9 @@ class Noise:
         another patch of the same field.
     ridge_offset : float
         Musgrave's offset of the ridged fractal, ``(0, 2]``: ridges sit where
-        an octave crosses zero, with height ``ridge_offset^2``.
+        an octave crosses zero, with height ``ridge_offset^2``. The fractal
+        lies in ``[0, max(ridge_offset^2, (1.0364 - ridge_offset)^2)]``: under
+        about 0.52 the troughs (``|n|`` near 1) rise above the ridges.
     basis : {"perlin", "simplex"}
         The noise summed by the octaves: Perlin's improved noise (8 corners,
         a cubic lattice) or 3D simplex noise (4 corners, no axis-aligned

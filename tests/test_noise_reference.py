@@ -25,6 +25,18 @@ def test_perlins_published_value(device):
     np.testing.assert_allclose(value[0], 0.13691995878400012, rtol=0, atol=5e-7)
 
 
+def test_the_documented_extremum_of_improved_noise_is_reached_over_1(device):
+    # Where all eight corners' gradients point at the point (near (0.355, 0.5, 0.519) of a cell) 3D improved
+    # noise peaks at 1.0364: the documented range, which said "slightly under 1", was wrong.
+    p = np.array([[199.3553, 246.5, 179.5185]])
+    top = ref.perlin(as_float32_points(p))[0]
+    assert 1.0363 < top < 1.0364
+    for fractal in ("fbm", "turbulence", "erosion"):
+        value = sample(p, Noise(octaves=1, fractal=fractal), gradient=False, device=device)[0]
+        np.testing.assert_allclose(value, top, rtol=0, atol=1e-6)
+    assert sample(p, Noise(octaves=1, fractal="ridged"), gradient=False, device=device)[0] >= 0.0
+
+
 @pytest.mark.parametrize("scale", [3.0, 100.0])
 def test_reference_mode_equals_improved_noise(device, rng, scale):
     x = as_float32_points(rng.uniform(-scale, scale, (4000, 3)))
