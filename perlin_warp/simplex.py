@@ -173,14 +173,18 @@ def simplex_corners(
     # small part: p = P + f with P = floor(p) (f in [0, 1)^3 is exact), and
     # F3 sum(P) = q + r/3 with r = sum(P) - 3q in {0, 1, 2}. Only numbers below
     # 3 are rounded, so the position in the cell has the same error for any
-    # |p|. In float arithmetic (integers below 2^24 are exact): (P + 0.5) / 3
-    # lies 1/6 or more from an integer, so its floor is q whatever the rounding.
+    # |p|. sum(P), q and r are integers (in int32: each |P_i| < 2^24, but
+    # their sum reaches 3 * 2^24, past float32's exact integers, and in float
+    # arithmetic it rounded: the wrong simplex wherever |sum(P)| >= 2^24).
     px = wp.floor(p[0])
     py = wp.floor(p[1])
     pz = wp.floor(p[2])
-    whole = px + py + pz
-    q = wp.floor((whole + 0.5) * _F3)
-    c = ((whole - 3.0 * q) + (p[0] - px) + (p[1] - py) + (p[2] - pz)) * _F3
+    whole = int(px) + int(py) + int(pz)
+    q = whole / 3  # (Warp's integer division rounds toward zero: one down for a negative remainder)
+    r = whole - 3 * q
+    q = q - wp.where(r < 0, 1, 0)
+    r = r + wp.where(r < 0, 3, 0)
+    c = (float(r) + (p[0] - px) + (p[1] - py) + (p[2] - pz)) * _F3
     sx = (p[0] - px) + c
     sy = (p[1] - py) + c
     sz = (p[2] - pz) + c
@@ -204,9 +208,9 @@ def simplex_corners(
     d1 = d0 - wp.vec3(float(e1[0]), float(e1[1]), float(e1[2])) + wp.vec3(_G3)
     d2 = d0 - wp.vec3(float(e2[0]), float(e2[1]), float(e2[2])) + wp.vec3(2.0 * _G3)
     d3 = d0 - wp.vec3(1.0 - 3.0 * _G3)
-    i = int(px + q + fx)
-    j = int(py + q + fy)
-    k = int(pz + q + fz)
+    i = int(px) + q + int(fx)
+    j = int(py) + q + int(fy)
+    k = int(pz) + q + int(fz)
     h0, h1, h2, h3 = corner_gradient_indices(i, j, k, e1, e2, seed, seeded, perm)
     return d0, d1, d2, d3, gradients[h0], gradients[h1], gradients[h2], gradients[h3]
 

@@ -34,6 +34,22 @@ def test_reference_mode_equals_gustavsons_simplex_noise(device, rng, scale):
     assert np.abs(java).max() > 0.5  # a real field
 
 
+@pytest.mark.parametrize("seed", [None, 0])
+def test_simplex_is_right_where_the_coordinates_sum_past_2_to_the_24(device, rng, seed):
+    # Each coordinate under 2^24 (exact in float32), their sum up to 3 * 2^24: the skew's sum of the
+    # cell's integer corner was taken in float32, where it rounds, and picked the wrong simplex there.
+    sign = rng.choice([-1.0, 1.0], (3000, 1))
+    x = as_float32_points(sign * rng.uniform(5.6e6, 8e6, (3000, 3)) + rng.uniform(0, 1, (3000, 3)))
+    assert (np.abs(x.sum(axis=1)) >= 2**24).mean() > 0.9
+    values = sample(x, Noise(basis="simplex", seed=seed), gradient=False, device=device)
+    if seed is None:
+        expected = np.array([rs.simplex_java(*p) for p in x])
+    else:
+        expected = rs.simplex(x, seed=int(ref.mix32(seed)))
+    # (float32 positions 0.5-1 apart: the offsets into the cell are exact, so is the value to 1e-6)
+    np.testing.assert_allclose(values, expected, rtol=0, atol=2e-6)
+
+
 def test_reference_mode_differs_only_exactly_on_simplex_faces(device):
     # Half-integer grids lie mostly on simplex faces, where radius 0.6 makes
     # the value jump and a tie picks the side: there (only there) the float32
