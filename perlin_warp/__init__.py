@@ -58,6 +58,7 @@ _PUBLIC = {
     "resolution_summary": ".resolution",
     "sample": ".sample",
     "PrecisionWarning": ".surface",
+    "PolygonWarning": ".polygons",
     "PreparedMesh": ".surface",
     "prepare": ".surface",
     "batch": ".batching",  # with Dask: only on first use
@@ -113,6 +114,7 @@ __all__ = [
     "DisplacedMesh",
     "Noise",
     "PrecisionWarning",
+    "PolygonWarning",
     "HeightRenamedWarning",
     "SubdivisionWarning",
     "PreparedMesh",

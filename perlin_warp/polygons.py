@@ -8,8 +8,10 @@ whose fan keeps every triangle facing the polygon's own normal (its Newell
 normal); a convex polygon keeps its first corner, so its triangles are the
 plain fan's. A polygon that no fan triangulates so (not star-shaped from any
 corner: a U or an M, common in CAD n-gons) is ear-clipped instead, up to
-:data:`EAR_CLIP_CORNERS` corners; a larger one keeps the fan from its first
-corner (its fan's start is looked for among its first 1024 corners). A
+:data:`EAR_CLIP_CORNERS` corners (16384: about 1.3 s for the largest on
+one core); a larger one keeps the fan from its first corner, whose
+triangles then overlap and face both ways (a :class:`PolygonWarning` says
+how many; its fan's start is looked for among its first 1024 corners). A
 polygon with no ear left (self-intersecting, or degenerate in float32) has
 its remaining corners clipped in order, and so does one whose clipping
 takes over ``4 k^2`` corner tests (a simple polygon takes about ``k^2 / 2``;
@@ -29,15 +31,23 @@ import numpy as np
 import warp as wp
 
 from ._launch import ROW_OFFSET, configure_kernel_module, init_quietly, launch_rows
+from ._warn import warn
 
 configure_kernel_module(__name__)
 
 # The largest polygon that is ear-clipped when no fan fits it.
-EAR_CLIP_CORNERS = 1024
+EAR_CLIP_CORNERS = 16384
+# A fan's start is looked for among a polygon's first this many corners (k tests each).
+FAN_START_CORNERS = 1024
 # How a polygon was triangulated: the fan from its first corner, from another corner, or ear-clipped.
 _FIRST_FAN = wp.constant(wp.int8(0))
 _OTHER_FAN = wp.constant(wp.int8(1))
 _EAR_CLIPPED = wp.constant(wp.int8(2))
+_UNFITTED_FAN = wp.constant(wp.int8(3))  # (over EAR_CLIP_CORNERS, no fan fits: the first corner's all the same)
+
+
+class PolygonWarning(UserWarning):
+    """Polygons too large to ear-clip that no fan fits: their triangles overlap, some face the other way."""
 # Corner tests an ear clipping may take, per squared corner count (a simple polygon takes about 0.5).
 _EAR_TESTS_PER_CORNER2 = wp.constant(4)
 
@@ -110,7 +120,7 @@ def _fan_start(points_in: wp.array(dtype=wp.vec3), corners_in: wp.array(dtype=wp
     polygon succeeds at once (``k`` tests), and a huge concave one would
     take ``k^2``.
     """
-    for s in range(wp.min(k, EAR_CLIP_CORNERS)):
+    for s in range(wp.min(k, FAN_START_CORNERS)):
         apex = _corner_point(points_in, corners_in, lo, s, origin, inverse)
         facing = int(1)
         # Corners s + 1 .. s + k - 1, wrapping past the last without an integer division.
@@ -162,8 +172,7 @@ def _triangulate_fans(
         start = _fan_start(points_in, corners_in, lo, k, origin, inverse, normal)
         if start < 0:
             start = 0
-            if k <= EAR_CLIP_CORNERS:
-                how = _EAR_CLIPPED  # (its triangles are written again by _ear_clip)
+            how = wp.where(k <= EAR_CLIP_CORNERS, _EAR_CLIPPED, _UNFITTED_FAN)  # (_ear_clip writes the clipped again)
         elif start > 0:
             how = _OTHER_FAN
     how_out[f] = how
@@ -369,6 +378,12 @@ def triangulation(offsets: np.ndarray, connectivity: np.ndarray, points: np.ndar
     how = wp.empty(len(sizes), dtype=wp.int8, device=device)
     launch_rows(_triangulate_fans, len(sizes), inputs + [ROW_OFFSET], [triangles, face, how], device)
     how = how.numpy()
+    unfitted = np.count_nonzero(how == int(_UNFITTED_FAN))
+    if unfitted:
+        warn(f"{unfitted} polygon{'s' if unfitted > 1 else ''} of over {EAR_CLIP_CORNERS} corners that no fan "
+             "triangulates (concave from every corner) keep the fan from the first corner: its triangles overlap and "
+             "some face the other way, turning the normals of the vertices they hold; split such polygons first",
+             PolygonWarning)
     clipped = np.flatnonzero(how == int(_EAR_CLIPPED))
     if len(clipped):
         ring = np.cumsum(sizes[clipped]) - sizes[clipped]

@@ -162,8 +162,8 @@ def test_polygons_with_no_ear_still_get_their_triangles():
     line = np.array([[float(i), 0.0, 0.0] for i in range(6)])
     point = np.zeros((5, 3))
     # a star polygon {1024/337}: every corner reflex or crossing, so the ear clipping's budget runs out
-    turns = 2 * np.pi * ((np.arange(EAR_CLIP_CORNERS) * 337) % EAR_CLIP_CORNERS) / EAR_CLIP_CORNERS
-    star = np.column_stack([np.cos(turns), np.sin(turns), np.zeros(EAR_CLIP_CORNERS)])
+    turns = 2 * np.pi * ((np.arange(1024) * 337) % 1024) / 1024
+    star = np.column_stack([np.cos(turns), np.sin(turns), np.zeros(1024)])
     for points in (bow, line, point, star):
         k = len(points)
         triangles, face = triangulate(np.array([0, k]), np.arange(k), points)
@@ -171,14 +171,30 @@ def test_polygons_with_no_ear_still_get_their_triangles():
         assert all(len(set(t)) == 3 for t in triangles.tolist())
 
 
-def test_a_polygon_over_the_ear_clipping_limit_keeps_its_first_corners_fan():
+def test_a_polygon_over_the_ear_clipping_limit_keeps_its_first_corners_fan_with_a_warning():
     teeth = EAR_CLIP_CORNERS // 4 + 1
     points = comb(teeth)
     k = len(points)
     assert k > EAR_CLIP_CORNERS
-    triangles, _ = triangulate(np.array([0, k]), np.arange(k), points)
+    with pytest.warns(pw.PolygonWarning, match="1 polygon of over 16384 corners that no fan triangulates"):
+        triangles, _ = triangulate(np.array([0, k]), np.arange(k), points)
     np.testing.assert_array_equal(triangles[:, 0], 0)
     np.testing.assert_array_equal(triangles[:, 1], np.arange(1, k - 1))
+
+
+@pytest.mark.parametrize("k", [1026, 4002])
+def test_a_spiky_star_of_thousands_of_corners_keeps_every_normal(device, k, recwarn):
+    # Concave from every corner (no fan fits), past the 1024 corners once ear-clipped: its first
+    # corner's fan turned the normals of 188 of 1026 vertices over, without a word.
+    turn = np.linspace(0, 2 * np.pi, k, endpoint=False)
+    radius = np.where(np.arange(k) % 2 == 0, 1.0, 0.4)
+    points = np.column_stack([radius * np.cos(turn), radius * np.sin(turn), np.zeros(k)])
+    triangles, _ = triangulate(np.array([0, k]), np.arange(k), points)
+    assert (signed_areas_z(points, triangles) > 0).all()
+    np.testing.assert_allclose(signed_areas_z(points, triangles).sum(), polygon_area_z(points), rtol=1e-9)
+    result = pw.bump((points, np.arange(k)[None]), pw.Noise(seed=1), amplitude=0.0, device=device)
+    assert (result.normals[:, 2] > 0.999).all()
+    assert not [w for w in recwarn if issubclass(w.category, pw.PolygonWarning)]
 
 
 @pytest.mark.parametrize("first", range(4))
@@ -224,3 +240,17 @@ def test_any_corner_sequence_gets_its_triangles(corners, seed):
     k = len(corners)
     triangles, face = triangulate(np.array([0, k]), np.array(corners), points)
     assert len(triangles) == k - 2 and set(triangles.ravel()) <= set(corners)
+
+
+def test_the_command_says_so_in_one_line_for_such_a_polygon_in_a_file(tmp_path, capsys):
+    from perlin_warp.cli import main
+
+    points = comb(EAR_CLIP_CORNERS // 4 + 1)
+    src = tmp_path / "comb.obj"
+    src.write_text("".join(f"v {x} {y} {z}\n" for x, y, z in points) + "f " + " ".join(map(str, range(1, len(points) + 1)))
+                   + "\n")
+    assert main(["displace", str(src), str(tmp_path / "out.obj"), "--device", "cpu"]) == 0
+    err = capsys.readouterr().err
+    said = [line for line in err.splitlines() if "no fan triangulates" in line]
+    assert len(said) == 1 and said[0].startswith("perlin-warp: warning: 1 polygon of over 16384 corners"), err
+    assert "PolygonWarning" not in err

@@ -22,6 +22,7 @@ from ..displace import FADE_FULL_EDGES, CoarseMeshWarning
 from ..file_targets import kept_old_content, other_names, replaced_file
 from ..meshes import nonfinite_rows
 from ..normals import box_diagonal
+from ..polygons import PolygonWarning
 from ..results import HeightRenamedWarning, SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
@@ -211,7 +212,8 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     device = device_option(s.device)
 
     progress.enable_for_file(input_path)
-    with compiling_ahead(s, input_path, extension(output_path) == ".obj", device), progress.stage("load"):
+    with compiling_ahead(s, input_path, extension(output_path) == ".obj", device), \
+            progress.warnings_as_lines(PolygonWarning), progress.stage("load"):
         if keep_input:
             loaded = kept_input.load_keeping(input_path, faithful)
         else:
@@ -246,7 +248,7 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     if subdividing and not force:
         check_output_size(input_path, loaded, int(s.subdivide), target_edge_length)
     stage = "prepare" + (" and subdivide" if subdividing else "")
-    with progress.warnings_as_lines(PrecisionWarning), progress.stage(stage):
+    with progress.warnings_as_lines(PrecisionWarning, PolygonWarning), progress.stage(stage):
         options = dict(weld=s.weld, weighting=s.weighting, subdivide=int(s.subdivide),
                        target_edge_length=target_edge_length, mask=None if s.mask is None else vertex_mask(loaded, s.mask),
                        crease_angle=s.crease_angle, device=device)

@@ -12,6 +12,7 @@ import warnings
 
 from ..displace import CoarseMeshWarning
 from ..file_targets import replaced_file
+from ..polygons import PolygonWarning
 from ..surface import PrecisionWarning
 from .displace_cmd import (
     check_output_size,
@@ -117,7 +118,8 @@ def run(args) -> int:
                        "off-screen")
 
     progress.enable_for_file(args.input)
-    with compiling_ahead(s, args.input, False, device_option(s.device), checks_folds=False), progress.stage("load"):
+    with compiling_ahead(s, args.input, False, device_option(s.device), checks_folds=False), \
+            progress.warnings_as_lines(PolygonWarning), progress.stage("load"):
         loaded = load(args.input, faithful_obj=True)
     progress.enable_for(loaded.n_vertices)
     diagonal = checked_diagonal(args.input, loaded.vertices)
@@ -185,7 +187,7 @@ def _prepare(args, s, loaded, diagonal, progress):
                   target_edge_length=target_edge_length_of(s, loaded, diagonal), device=device_option(s.device),
                   mask=None if s.mask is None else vertex_mask(loaded, s.mask), crease_angle=s.crease_angle)  # fmt: skip
     stage = "prepare" + (" and subdivide" if subdividing else "")
-    with progress.warnings_as_lines(PrecisionWarning), progress.stage(stage):
+    with progress.warnings_as_lines(PrecisionWarning, PolygonWarning), progress.stage(stage):
         try:
             if args.tune:
                 from ..tune import prepare_on_device
