@@ -191,6 +191,38 @@ def face_corner_terms(a: wp.vec3, b: wp.vec3, c: wp.vec3, weighting: int, inv_sc
 
 
 @wp.func
+def _apart(a: wp.vec3, b: wp.vec3, c: wp.vec3):
+    """Whether no two of the three points coincide."""
+    return not (a[0] == b[0] and a[1] == b[1] and a[2] == b[2]) and not (b[0] == c[0] and b[1] == c[1] and b[2] == c[2]) \
+        and not (c[0] == a[0] and c[1] == a[1] and c[2] == a[2])
+
+
+@wp.func
+def _distinct(r: wp.vec3i):
+    """Whether a face's corners are in three weld groups (``r``: their representatives)."""
+    return r[0] != r[1] and r[1] != r[2] and r[2] != r[0]
+
+
+@wp.func
+def face_perimeter(a: wp.vec3, b: wp.vec3, c: wp.vec3, inv_scale: float):
+    """The face's perimeter in units of the scale (float64), or 0 for a face of two coincident corners.
+
+    Edges in units of the scale: a float32 ``|e|^2`` would overflow above
+    1e19 units and underflow below 1e-19. Summed in float64: the default
+    feature size follows the mean edge, and it must scale with the mesh to
+    the last float32 bits. A face with two corners at one place (``(a, c,
+    c)``: padded quads, marching cubes' slivers) adds no surface: its edges,
+    a repeat of another face's, would shorten the mean edge (and so the
+    anti-aliasing and the default feature size) of the same surface.
+    """
+    p = wp.float64(0.0)
+    if _apart(a, b, c):
+        p = (wp.float64(wp.length((b - a) * inv_scale)) + wp.float64(wp.length((c - b) * inv_scale))
+             + wp.float64(wp.length((a - c) * inv_scale)))
+    return p
+
+
+@wp.func
 def normal_of_sum(s: wp.vec4):
     """``(unit normal, valid)`` from a sum of weights ``(x, y, z)`` and of their lengths ``w``.
 
@@ -250,10 +282,8 @@ def _scatter_face_normals(
     wp.atomic_add(sums_out, rep_in[t[1]], sb)
     wp.atomic_add(sums_out, rep_in[t[2]], sc)
     if write_edges == 1:
-        # The face's edge lengths in units of the scale (for the mean edge length), while its corners are
-        # loaded: the same expression as perlin_warp.surface._edge_length_sums.
-        edges_out[f] = (wp.float64(wp.length((b - a) * inv_scale)) + wp.float64(wp.length((c - b) * inv_scale))
-                        + wp.float64(wp.length((a - c) * inv_scale)))
+        # The face's edge lengths (for the mean edge length), while its corners are loaded.
+        edges_out[f] = face_perimeter(a, b, c, inv_scale)
 
 
 @wp.kernel
@@ -373,7 +403,12 @@ def _corner_fit(
     corner: int,
     inv_scale: float,
 ):
-    """Fit terms of the two edges leaving corner ``corner`` of triangle ``t`` (edges in units of the scale)."""
+    """Fit terms of the two edges leaving corner ``corner`` of triangle ``t`` (edges in units of the scale).
+
+    The callers leave out faces of two corners in one weld group (two
+    coincident corners; with ``weld=False`` one vertex twice): ``(a, c, c)``
+    would count the edge ``a c`` twice more at both its ends.
+    """
     v = t[corner]
     a = t[(corner + 1) % 3]
     b = t[(corner + 2) % 3]
@@ -434,11 +469,12 @@ def _scatter_shape_fit(
 ):
     f = wp.tid()
     t = triangles_in[f]
-    for corner in range(3):
-        lhs, rhs = _corner_fit(points_in, normals_in, t, corner, inv_scale)
-        r = rep_in[t[corner]]
-        wp.atomic_add(lhs_out, r, lhs)
-        wp.atomic_add(rhs_out, r, rhs)
+    r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
+    if _distinct(r):
+        for corner in range(3):
+            lhs, rhs = _corner_fit(points_in, normals_in, t, corner, inv_scale)
+            wp.atomic_add(lhs_out, r[corner], lhs)
+            wp.atomic_add(rhs_out, r[corner], rhs)
 
 
 @wp.kernel
@@ -479,9 +515,11 @@ def _gather_shape_fit(
     rhs = wp.vec3(0.0)
     for j in range(first_in[r], end_in[r]):
         corner = corners_in[j]
-        l, h = _corner_fit(points_in, normals_in, triangles_in[corner // 3], corner % 3, inv_scale)
-        lhs += l
-        rhs += h
+        t = triangles_in[corner // 3]
+        if _distinct(wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])):
+            l, h = _corner_fit(points_in, normals_in, t, corner % 3, inv_scale)
+            lhs += l
+            rhs += h
     shape_out[i] = _solve_fit(lhs, rhs, inv_scale)
 
 
@@ -539,7 +577,10 @@ def _corner_value_fit(
     corner: int,
     inv_scale: float,
 ):
-    """Least-squares terms for the surface gradient of ``values`` from the two edges leaving a corner."""
+    """Least-squares terms for the surface gradient of ``values`` from the two edges leaving a corner.
+
+    The callers leave out faces of two corners in one weld group, as for :func:`_corner_fit`.
+    """
     v = t[corner]
     a = t[(corner + 1) % 3]
     b = t[(corner + 2) % 3]
@@ -592,11 +633,12 @@ def _scatter_value_fit(
 ):
     f = wp.tid()
     t = triangles_in[f]
-    for corner in range(3):
-        lhs, rhs = _corner_value_fit(points_in, normals_in, values_in, t, corner, inv_scale)
-        r = rep_in[t[corner]]
-        wp.atomic_add(lhs_out, r, lhs)
-        wp.atomic_add(rhs_out, r, rhs)
+    r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
+    if _distinct(r):
+        for corner in range(3):
+            lhs, rhs = _corner_value_fit(points_in, normals_in, values_in, t, corner, inv_scale)
+            wp.atomic_add(lhs_out, r[corner], lhs)
+            wp.atomic_add(rhs_out, r[corner], rhs)
 
 
 @wp.kernel
@@ -639,9 +681,11 @@ def _gather_value_fit(
     rhs = wp.vec3(0.0)
     for j in range(first_in[r], end_in[r]):
         corner = corners_in[j]
-        l, h = _corner_value_fit(points_in, normals_in, values_in, triangles_in[corner // 3], corner % 3, inv_scale)
-        lhs += l
-        rhs += h
+        t = triangles_in[corner // 3]
+        if _distinct(wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])):
+            l, h = _corner_value_fit(points_in, normals_in, values_in, t, corner % 3, inv_scale)
+            lhs += l
+            rhs += h
     gradient_out[i] = _solve_value_fit(lhs, rhs, normals_in[i], inv_scale)
 
 

@@ -28,6 +28,7 @@ from .normals import (
     averaged_normals,
     box_diagonal,
     corner_adjacency,
+    face_perimeter,
     geometric_normals,
     group_means,
     inverse_scale,
@@ -56,14 +57,7 @@ def _edge_length_sums(
 ):
     f = wp.tid()
     t = triangles_in[f]
-    a = points_in[t[0]]
-    b = points_in[t[1]]
-    c = points_in[t[2]]
-    # Edges in units of the scale: a float32 |e|^2 would overflow above 1e19 units and underflow below
-    # 1e-19. Summed in float64: the default feature size follows the mean edge, and it must scale with
-    # the mesh to the last float32 bits.
-    sums_out[f] = (wp.float64(wp.length((b - a) * inv_scale)) + wp.float64(wp.length((c - b) * inv_scale))
-                   + wp.float64(wp.length((a - c) * inv_scale)))
+    sums_out[f] = face_perimeter(points_in[t[0]], points_in[t[1]], points_in[t[2]], inv_scale)
 
 
 @wp.kernel
@@ -274,10 +268,13 @@ def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array 
                      inv_scale: float = 1.0) -> float:
     """Mean edge length over the triangles' edges (interior edges counted twice); one scalar read back.
 
-    ``inv_scale``: :func:`perlin_warp.normals.inverse_scale` of the mesh's
-    diagonal; the edges are measured in units of it, so that any mesh size
-    float32 holds works. ``edge_sums``: each triangle's perimeter in those
-    units (float64), when already measured with the same ``inv_scale``.
+    Faces of two coincident corners (no surface) and of no size count for
+    nothing (:func:`perlin_warp.normals.face_perimeter`); 0.0 when no face
+    is left. ``inv_scale``: :func:`perlin_warp.normals.inverse_scale` of
+    the mesh's diagonal; the edges are measured in units of it, so that any
+    mesh size float32 holds works. ``edge_sums``: each triangle's
+    :func:`~perlin_warp.normals.face_perimeter` (float64), when already
+    measured with the same ``inv_scale``.
     """
     m = triangles.shape[0]
     if m == 0:
@@ -286,8 +283,11 @@ def mean_edge_length(points: wp.array, triangles: wp.array, edge_sums: wp.array 
     if sums is None:
         sums = _pool.empty(m, dtype=wp.float64, device=points.device)
         launch_rows(_edge_length_sums, m, [points, Rows(triangles), float(inv_scale)], [Rows(sums)], points.device)
+    total, faces = _total(sums)
+    if faces == 0:
+        return 0.0
     # The kernels scaled by the float32 inv_scale: divided by exactly that, a mesh scaled by 2 gets twice the bits.
-    return float(_total(sums)) / (3 * m) / float(np.float32(inv_scale))
+    return float(total) / (3 * faces) / float(np.float32(inv_scale))
 
 
 # Values per block of the CPU's sum: blocks summed in parallel, then their totals in numpy.
@@ -302,28 +302,48 @@ def _block_sums(
     row_offset: int,
     # outputs
     sums_out: wp.array(dtype=wp.float64),
+    counts_out: wp.array(dtype=wp.int32),
 ):
     b = wp.tid() + row_offset
     start = b * block
     s = wp.float64(0.0)
+    count = int(0)
     for i in range(start, wp.min(start + block, values_in.shape[0])):
-        s += values_in[i]
+        v = values_in[i]
+        s += v
+        count += wp.where(v > wp.float64(0.0), 1, 0)
     sums_out[b] = s
+    counts_out[b] = count
 
 
-def _total(values: wp.array) -> float:
-    """Sum of float64 ``values``, in an order fixed by their count (the same bits on any core count).
+@wp.kernel
+def _positive(
+    # inputs
+    values_in: wp.array(dtype=wp.float64),
+    # outputs
+    flags_out: wp.array(dtype=wp.float64),
+):
+    i = wp.tid()
+    flags_out[i] = wp.where(values_in[i] > wp.float64(0.0), wp.float64(1.0), wp.float64(0.0))
+
+
+def _total(values: wp.array) -> tuple[float, int]:
+    """Sum of float64 ``values`` >= 0, in an order fixed by their count (the same bits on any core count), and
+    how many are over 0.
 
     CUDA: Warp's reduction (one device, one order); CPU: blocks of
     ``_SUM_BLOCK`` summed on all cores (Warp's own sum runs on one, 4 ms for
     1.3M values here), then the block totals.
     """
     if values.device.is_cuda:
-        return float(wp.utils.array_sum(values))
+        flags = _pool.empty(values.shape[0], dtype=wp.float64, device=values.device)
+        launch(_positive, values.shape[0], [values], [flags], values.device)
+        return float(wp.utils.array_sum(values)), int(round(float(wp.utils.array_sum(flags))))
     blocks = -(-values.shape[0] // _SUM_BLOCK)
     sums = _pool.empty(blocks, dtype=wp.float64, device=values.device)
-    launch_rows(_block_sums, blocks, [values, _SUM_BLOCK, ROW_OFFSET], [sums], values.device, min_rows=4)
-    return float(np.sum(sums.numpy()))
+    counts = _pool.empty(blocks, dtype=wp.int32, device=values.device)
+    launch_rows(_block_sums, blocks, [values, _SUM_BLOCK, ROW_OFFSET], [sums, counts], values.device, min_rows=4)
+    return float(np.sum(sums.numpy())), int(np.sum(counts.numpy(), dtype=np.int64))
 
 
 def host_bounds(vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

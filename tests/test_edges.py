@@ -363,3 +363,26 @@ def test_a_ply_with_vertex_and_face_colours_keeps_its_face_colours_through_a_new
     inside = mesh.vertices[mesh.faces].mean(axis=1)
     parent = np.array([np.argmin(np.linalg.norm(inside - c, axis=1)) for c in centroids])
     np.testing.assert_array_equal(got, face_rgb[parent])
+
+
+@pytest.mark.parametrize("extra", ["repeated corner", "coincident corner"])
+def test_faces_of_two_corners_at_one_place_change_nothing(device, extra):
+    # Padded quads (a, b, c, c) and marching cubes' slivers add faces of no surface. Their edges went into
+    # the mean edge (so into the anti-aliasing and the default feature size: heights 2.6% off on a grid)
+    # and the curvature fit counted their edge twice more at both ends (normals 2e-4 off).
+    vertices, faces = icosphere(3)
+    if extra == "repeated corner":
+        more_vertices, more_faces = vertices, np.concatenate([faces, faces[:, [0, 2, 2]], faces[::3, [1, 1, 0]]])
+    else:  # a copy of each face's last corner: welded, it is the same place
+        copies = vertices[faces[:, 2]]
+        more_vertices = np.concatenate([vertices, copies])
+        sliver = np.column_stack([faces[:, 0], faces[:, 2], len(vertices) + np.arange(len(faces))])
+        more_faces = np.concatenate([faces, sliver])
+    mask = 0.5 + 0.5 * vertices[:, 0]
+    more_mask = np.concatenate([mask, mask[faces[:, 2]]]) if extra != "repeated corner" else mask
+    plain = pw.displace((vertices, faces), mask=mask, device=device)
+    more = pw.displace((more_vertices, more_faces), mask=more_mask, device=device)
+    n = len(vertices)
+    np.testing.assert_allclose(more.vertices[:n], plain.vertices, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(more.normals[:n], plain.normals, rtol=0, atol=1e-6)
+    assert np.abs(plain.vertices - vertices).max() > 1e-3  # (a real displacement, by the defaults)
