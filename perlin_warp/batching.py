@@ -302,10 +302,21 @@ def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, q
             logging.getLogger(name).setLevel(level)
 
 
+def max_local_workers() -> int:
+    """The most local worker processes a batch starts: 4 per core, at least 32.
+
+    Each is a process with Warp of its own (about 200 MB): a typo of
+    99999 made Dask's cluster start spin for ever, holding off Ctrl-C.
+    """
+    return max(32, 4 * (os.cpu_count() or 1))
+
+
 def check_engine(workers, scheduler, client) -> None:
-    """UsageError unless the engine options make sense: workers >= 1, and only for a local cluster."""
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise UsageError(f"--workers must be an integer >= 1, got {workers!r}")
+    """UsageError unless the engine options make sense: 1 <= workers <= max_local_workers(), only for a local cluster."""
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or not 1 <= workers <= max_local_workers()):
+        raise UsageError(f"--workers must be an integer in [1, {max_local_workers()}] (at most 4 worker processes a "
+                         f"core, at least 32), got {workers!r}")
     if workers is not None and (scheduler is not None or client is not None):
         raise UsageError("--workers sizes the local cluster: it cannot be combined with --scheduler (or a client)")
     if scheduler is not None and client is not None:
