@@ -196,6 +196,8 @@ def plan_job(inputs: list, out_dir: str, settings: dict, *, variants: int = 1, f
         raise UsageError(f"--variants must be an integer in [1, {MAX_VARIANTS:,}], got {variants!r}")
     check_options(Settings(dict(settings)))  # bad options fail before any cluster starts, as in displace
     ext = format_extension(fmt)
+    if not str(out_dir).strip():  # (an unset variable in a script: the current folder would take the outputs)
+        raise UsageError("--out-dir is empty: name the output folder")
     fs, root = _filesystem(out_dir)
     local = _is_local(fs)
     out_base = root if local else fs.unstrip_protocol(root)
@@ -311,6 +313,10 @@ def _manifest_path(manifest: str | None, out_base: str, local: bool) -> str:
         raise UsageError(f"--manifest must be a local file (the driver appends to it line by line), got {manifest!r}")
     if os.path.isdir(path):
         raise UsageError(f"--manifest {manifest!r} is a folder: name a file")
+    if os.path.exists(path) and not os.path.isfile(path):
+        # (/dev/stdout is read back as the command's own pipe, and waits for ever; /dev/null cannot be synced)
+        raise UsageError(f"--manifest {manifest!r} is not a regular file (a device or a pipe): it is read back and "
+                         "appended to, name a file")
     folder = os.path.abspath(os.path.dirname(path))
     made_with_the_output = local and (folder + "/").startswith(os.path.abspath(out_base).rstrip("/") + "/")
     if not os.path.isdir(folder) and not made_with_the_output:  # (a folder inside --out-dir is made with it)
@@ -321,6 +327,10 @@ def _manifest_path(manifest: str | None, out_base: str, local: bool) -> str:
 def _filesystem(url: str):
     import fsspec.core
 
+    if "::" in str(url) and os.path.exists(url):  # (a local name, not fsspec's chain of file systems)
+        from fsspec.implementations.local import LocalFileSystem
+
+        return LocalFileSystem(), os.path.abspath(url)
     try:
         return fsspec.core.url_to_fs(str(url))
     except (ImportError, ValueError) as exc:

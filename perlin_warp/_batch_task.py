@@ -200,15 +200,22 @@ class _Paths:
 
         size = os.path.getsize(self.staged)
         output = self.task.output
-        fs, path = fsspec.core.url_to_fs(output)
         try:
             if "://" in output:
+                fs, path = fsspec.core.url_to_fs(output)
                 fs.makedirs(path.rsplit("/", 1)[0], exist_ok=True)
                 fs.put_file(self.staged, path)
-            else:
+            else:  # (a local name, "::" in it or not: not fsspec's chain of file systems)
+                from fsspec.implementations.local import LocalFileSystem
+
+                fs, path = LocalFileSystem(), output
                 os.makedirs(os.path.dirname(output), exist_ok=True)
                 with contextlib.suppress(OSError):  # (no file there yet: the new file's own mode)
-                    os.chmod(self.staged, stat.S_IMODE(os.stat(output).st_mode))
+                    there = os.lstat(output)
+                    # A link the output replaces is not written over: the file it named (/dev/null, a
+                    # program) does not give the output its mode.
+                    if not stat.S_ISLNK(there.st_mode):
+                        os.chmod(self.staged, stat.S_IMODE(there.st_mode))
                 shared = other_names(output)  # (an --overwrite of a file with other names: they keep it)
                 # A run stopped by Ctrl-C first moves its staging folder away, so a task still running
                 # then finds no file to rename here and publishes nothing the manifest does not record.

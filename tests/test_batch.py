@@ -284,10 +284,15 @@ def test_a_presets_bad_value_is_named_as_the_preset_gives_it(tmp_path, capsys):
 def test_usage_errors_exit_2_without_starting_workers(tmp_path, capsys):
     data = dataset(tmp_path / "data", broken=False)
     for argv in (["--variants", "0"], ["--format", "xyz"], ["--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
-                 ["--octaves", "0"], ["--scheduler", "not an address"]):
+                 ["--octaves", "0"], ["--scheduler", "not an address"],
+                 ["--workers", "99999"],  # (Dask's cluster start spun for ever, deaf to Ctrl-C)
+                 ["--manifest", os.devnull]):  # (a device: read back, synced; /dev/stdout waited for ever)
         assert main(["batch", str(data), "--out-dir", str(tmp_path / "out"), *argv]) == 2, argv
         err = capsys.readouterr().err
         assert err.count("\n") == 1 and err.startswith("perlin-warp: error:"), err
+    # An empty --out-dir (an unset variable in a script) put the outputs in the current folder.
+    assert main(["batch", str(data), "--out-dir", ""]) == 2
+    assert "--out-dir is empty" in capsys.readouterr().err
     assert main(["batch", str(tmp_path / "nothing"), "--out-dir", str(tmp_path / "out")]) == 1
 
 
@@ -411,3 +416,34 @@ def test_quieting_the_shutdown_reaches_the_loggers_dask_gives_levels_of_their_ow
     finally:
         for name, level in saved.items():
             logging.getLogger(name).setLevel(level)
+
+
+def test_an_output_replacing_a_link_gets_a_new_files_mode(tmp_path):
+    # The link's target (/dev/null, a program) gave the output its mode: world-writable, executable.
+    data = tmp_path / "data"
+    data.mkdir()
+    v, f = icosphere(1)
+    trimesh.Trimesh(v, f, process=False).export(data / "a.obj")
+    out = tmp_path / "out"
+    out.mkdir()
+    program = tmp_path / "program"
+    program.write_text("#!/bin/sh\n")
+    program.chmod(0o755)
+    (out / "a.obj").symlink_to(program)
+    assert main(["batch", str(data), "--out-dir", str(out), "--device", "cpu", "-q", "--workers", "1"]) == 0
+    made = out / "a.obj"
+    assert not made.is_symlink() and program.read_text() == "#!/bin/sh\n"
+    umask = os.umask(0)
+    os.umask(umask)
+    assert made.stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_an_input_named_with_two_colons_is_a_local_file(tmp_path):
+    # fsspec reads "::" as a chain of file systems: the input "did not exist".
+    data = tmp_path / "data"
+    data.mkdir()
+    v, f = icosphere(1)
+    trimesh.Trimesh(v, f, process=False).export(data / "a::b.obj")
+    out = tmp_path / "out"
+    assert main(["batch", str(data / "a::b.obj"), "--out-dir", str(out), "--device", "cpu", "-q", "--workers", "1"]) == 0
+    assert (out / "a::b.obj").stat().st_size > 0
