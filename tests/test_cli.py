@@ -1105,3 +1105,15 @@ def test_periods_that_share_whole_cells_only_at_tiny_features_are_refused(sphere
     assert run("displace", sphere_ply, tmp_path / "a.ply", "--period", "0.5,0.499,none", "--device", "cpu") == 2
     err = capsys.readouterr().err
     assert "hold whole numbers of cells together only at frequencies of" in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("option, value", [("--direction", "-1,0,0"), ("--offset", "-1,0,0"), ("--amplitude", "-2e-2"),
+                                           ("--midlevel", "-1e-3"), ("--offset", "-.5,2,3")])
+def test_negative_lists_and_exponents_are_values_not_options(cube, tmp_path, option, value):
+    # argparse knows only -1 and -0.5 as negative numbers: the others were "expected one argument" (exit 2),
+    # while option=value worked. Both spellings now write the same bytes.
+    spaced, joined = tmp_path / "spaced.obj", tmp_path / "joined.obj"
+    common = ["--device", "cpu", "--seed", "3", "-q"]
+    assert run("displace", cube, spaced, option, value, *common) == 0
+    assert run("displace", cube, joined, f"{option}={value}", *common) == 0
+    assert spaced.read_bytes() == joined.read_bytes()

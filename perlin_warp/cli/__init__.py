@@ -9,6 +9,7 @@ Errors print one line on stderr, with a traceback only under ``--debug``.
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 
 from .errors import EXIT_FAILURE, EXIT_USAGE, CliError, Terminated, UsageError, handle_signals
@@ -22,8 +23,21 @@ Run 'perlin-warp COMMAND --help' for a command's options and examples.
 """
 
 
+# A negative number, list of numbers (X,Y,Z) or number in exponent form; never an option name.
+_NEGATIVE_VALUE = re.compile(r"^-\.?[0-9][0-9.eE+,-]*$")
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line and an exception, not a printed usage block and exit."""
+    """argparse, but a usage error is one line and an exception, not a printed usage block and exit.
+
+    A value such as ``-1,0,0`` or ``-2e-2`` is a value: argparse's own test
+    of negative numbers knows only ``-1`` and ``-0.5``, and took the others
+    for options ("expected one argument").
+    """
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NEGATIVE_VALUE
 
     def error(self, message):
         raise UsageError(f"{message} (see '{self.prog} --help')")
