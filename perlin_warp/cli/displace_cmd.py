@@ -26,7 +26,8 @@ from ..polygons import PolygonWarning
 from ..results import HeightRenamedWarning, SubdivisionWarning, result_arrays
 from ..surface import DEFAULT_MAX_TRIANGLES, PrecisionWarning, float32_bounds, prepare_uncopied
 from . import kept_input
-from .errors import CliError, UsageError
+from .errors import CliError, UsageError, raise_if_signalled
+from .pyvista_loading import load_pyvista
 from .files import check_input, check_output, extension, load, nonfinite_texture_coordinates, save, vertex_mask
 from .glb_write import UNSIGNED_BYTE
 from .left_out import say_what_reading_lost
@@ -170,6 +171,7 @@ def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> 
 
     rendered = image_beside(preview_path)
     with progress.stage("preview"):
+        load_pyvista()
         try:
             save_preview(loaded.mesh, result, rendered, bump=bump)
         except BaseException as exc:
@@ -177,6 +179,7 @@ def _render_preview(loaded, result, preview_path: str, bump: bool, progress) -> 
                 os.unlink(rendered)
             if not isinstance(exc, (ImportError, RuntimeError, OSError)):
                 raise
+            raise_if_signalled()  # (a Ctrl-C inside VTK's imports and library loads fails them)
             detail = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
             raise CliError(f"cannot render the preview {preview_path!r}: {detail}") from None
     return rendered

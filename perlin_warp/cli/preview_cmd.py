@@ -28,7 +28,8 @@ from .displace_cmd import (
     target_edge_length_of,
     warn_unused_options,
 )
-from .errors import CliError, UsageError
+from .errors import CliError, UsageError, raise_if_signalled
+from .pyvista_loading import load_pyvista
 from .files import check_input, check_output, load, vertex_mask
 from .options import (
     DEFAULTS,
@@ -127,10 +128,7 @@ def run(args) -> int:
         check_output_size(args.input, loaded, int(s.subdivide), target_edge_length_of(s, loaded, diagonal),
                           advice="subdivide less (perlin-warp displace --force makes such a mesh)")
 
-    try:
-        import pyvista  # noqa: F401  (say it before the work, not after)
-    except ImportError:
-        raise CliError("the preview needs pyvista: pip install pyvista") from None
+    load_pyvista()  # (say it before the work, not after)
     prepared = _prepare(args, s, loaded, diagonal, progress)
     check_surface(args.input, prepared, s)
     diagonal = scale_of(prepared, diagonal)  # (as displace does: vertices no face uses do not count)
@@ -164,6 +162,7 @@ def run(args) -> int:
         except ValueError as exc:
             raise UsageError(str(exc)) from None
         except RuntimeError as exc:
+            raise_if_signalled()  # (VTK's library loads fail on a Ctrl-C as on a missing OpenGL)
             raise CliError(f"cannot render: {exc}") from None
         except OSError as exc:
             raise CliError(f"cannot write {args.screenshot!r}: {exc.strerror or exc}") from None
