@@ -22,6 +22,8 @@ import json
 import os
 import time
 
+from .cli.errors import CliError
+
 
 class ManifestWriter:
     """Appends records to ``path``, one whole line per write (already in the OS's hands when ``write`` returns)."""
@@ -40,16 +42,23 @@ class ManifestWriter:
         """Append ``record`` with its ``time``; return it as written."""
         record = dict(record, time=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
         data = (json.dumps(record, sort_keys=True) + "\n").encode("utf-8")
-        # One system call per line: an interrupt lands before or after it, never inside a line.
-        written = os.write(self._fd, data)
-        while written < len(data):  # short writes happen only on full disks and the like
-            written += os.write(self._fd, data[written:])
+        try:
+            # One system call per line: an interrupt lands before or after it, never inside a line.
+            written = os.write(self._fd, data)
+            while written < len(data):  # short writes happen only on full disks and the like
+                written += os.write(self._fd, data[written:])
+        except OSError as exc:
+            raise CliError(f"cannot write the manifest {self.path!r}: {exc.strerror or exc} (the outputs made since "
+                           "its last record have none: a run again makes them again)") from None
         self.records_written += 1
         return record
 
     def discard_if_unused(self) -> None:
         """Close, and remove the file if this writer created it and wrote nothing (a job that never started)."""
-        self.close()
+        try:
+            self.close()
+        except CliError:  # (the error on its way out says what went wrong first)
+            pass
         if self.created and not self.records_written:
             try:
                 os.unlink(self.path)
@@ -57,10 +66,15 @@ class ManifestWriter:
                 pass
 
     def close(self) -> None:
+        """Flush to the disk and close; CliError naming the manifest if the disk refuses."""
         if self._fd is not None:
-            os.fsync(self._fd)
-            os.close(self._fd)
-            self._fd = None
+            fd, self._fd = self._fd, None
+            try:
+                os.fsync(fd)
+            except OSError as exc:
+                raise CliError(f"cannot write the manifest {self.path!r}: {exc.strerror or exc}") from None
+            finally:
+                os.close(fd)
 
     def __enter__(self):
         return self

@@ -350,7 +350,12 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
             bar.started()
             for future in _completed(futures, engine, signals):
                 task = tasks[future.key]
-                record = manifest.write(_record(future, task))
+                try:
+                    record = manifest.write(_record(future, task))
+                except CliError:
+                    if staging is not None:
+                        staging.withdraw()  # a task finishing from now on publishes nothing unrecorded
+                    raise
                 future.release()
                 outcome.add(record)
                 bar.done(record)

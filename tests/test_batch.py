@@ -447,3 +447,26 @@ def test_an_input_named_with_two_colons_is_a_local_file(tmp_path):
     out = tmp_path / "out"
     assert main(["batch", str(data / "a::b.obj"), "--out-dir", str(out), "--device", "cpu", "-q", "--workers", "1"]) == 0
     assert (out / "a::b.obj").stat().st_size > 0
+
+
+def test_a_manifest_the_disk_refuses_is_one_error_naming_it(tmp_path, monkeypatch):
+    # A full disk raised a bare OSError ("perlin-warp: error: OSError: [Errno 28] ..."), naming no file.
+    import errno
+
+    from perlin_warp import _batch_manifest
+
+    path = tmp_path / "m.jsonl"
+    writer = _batch_manifest.ManifestWriter(str(path))
+
+    def full(fd, data):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with monkeypatch.context() as patched:
+        patched.setattr(_batch_manifest.os, "write", full)
+        with pytest.raises(CliError, match=r"cannot write the manifest '.*m\.jsonl': No space left on device"):
+            writer.write({"output": "a.obj", "status": "ok"})
+        patched.setattr(_batch_manifest.os, "fsync", lambda fd: full(fd, b""))
+        with pytest.raises(CliError, match="cannot write the manifest"):
+            writer.close()
+    writer.discard_if_unused()  # (closed already: nothing raised)
+    assert writer.records_written == 0
