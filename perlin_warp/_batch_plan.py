@@ -154,7 +154,8 @@ def find_inputs(arguments: list, out_dir: str) -> list:
                                      "found as inputs by the next run; choose another --out-dir")
                 matches = _search(fs, path, path, in_output)
                 if not matches:
-                    raise CliError(f"no mesh files ({' '.join(FORMATS)}) in folder {argument!r}")
+                    raise CliError(f"no mesh files ({' '.join(FORMATS)}) in folder {argument!r}"
+                                   + _linked_folders_said(fs, path))
                 found += matches
             else:
                 plain.append((fs, path, fs.info(path)))
@@ -174,8 +175,11 @@ def find_inputs(arguments: list, out_dir: str) -> list:
             raise CliError(f"no mesh files ({' '.join(FORMATS)}) match {argument!r}")
         found += matches
     found += _plain_files(plain)
-    unique = {}
+    unique, named = {}, set()
     for item in found:
+        if item.path in named:  # (named twice, in a folder searched and on its own: once, as the folder's)
+            continue
+        named.add(item.path)
         other = unique.setdefault(item.relative, item)
         if other.path != item.path:
             raise UsageError(f"{other.path!r} and {item.path!r} have the same relative path {item.relative!r}: "
@@ -415,6 +419,16 @@ def _search(fs, folder: str, root: str, in_output: "_OutputFolder") -> list:
         if info is not None:
             matches.append(_input(fs, path, root, info))
     return matches
+
+
+def _linked_folders_said(fs, folder: str) -> str:
+    """For a folder search that found nothing: the words saying it holds links to folders, which are not followed."""
+    if not _is_local(fs):
+        return ""
+    for top, dirs, files in os.walk(folder):
+        if any(os.path.islink(os.path.join(top, d)) for d in dirs):  # (os.walk lists them, and does not enter)
+            return " (links to folders are not followed: name the folder a link points to itself)"
+    return ""
 
 
 def _file_info(fs, path: str) -> dict | None:

@@ -470,3 +470,22 @@ def test_a_manifest_the_disk_refuses_is_one_error_naming_it(tmp_path, monkeypatc
             writer.close()
     writer.discard_if_unused()  # (closed already: nothing raised)
     assert writer.records_written == 0
+
+
+def test_a_file_named_twice_is_one_input(tmp_path):
+    # In a folder searched and on its own: it was displaced twice, under two names and seeds.
+    data = dataset(tmp_path / "data", broken=False)
+    twice = [str(data), str(data / "rocks" / "big" / "ico.ply")]  # (alone, it is "ico.ply")
+    job = plan_job(twice, str(tmp_path / "out"), _api_settings(None, None, {"device": "cpu"}))
+    once = plan_job([str(data)], str(tmp_path / "out2"), _api_settings(None, None, {"device": "cpu"}))
+    assert [t.relative for t in job.tasks] == [t.relative for t in once.tasks]
+
+
+def test_a_folder_of_only_linked_folders_says_links_are_not_followed(tmp_path, capsys):
+    real = dataset(tmp_path / "real", broken=False)
+    top = tmp_path / "top"
+    top.mkdir()
+    (top / "linked").symlink_to(real, target_is_directory=True)
+    assert main(["batch", str(top), "--out-dir", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    assert "no mesh files" in err and "links to folders are not followed" in err, err
