@@ -418,12 +418,17 @@ def test_quieting_the_shutdown_reaches_the_loggers_dask_gives_levels_of_their_ow
             logging.getLogger(name).setLevel(level)
 
 
+def one_mesh(folder, name):
+    """``folder`` made, holding one small sphere named ``name``."""
+    folder.mkdir()
+    v, f = icosphere(1)
+    trimesh.Trimesh(v, f, process=False).export(folder / name)
+    return folder
+
+
 def test_an_output_replacing_a_link_gets_a_new_files_mode(tmp_path):
     # The link's target (/dev/null, a program) gave the output its mode: world-writable, executable.
-    data = tmp_path / "data"
-    data.mkdir()
-    v, f = icosphere(1)
-    trimesh.Trimesh(v, f, process=False).export(data / "a.obj")
+    data = one_mesh(tmp_path / "data", "a.obj")
     out = tmp_path / "out"
     out.mkdir()
     program = tmp_path / "program"
@@ -440,10 +445,7 @@ def test_an_output_replacing_a_link_gets_a_new_files_mode(tmp_path):
 
 def test_an_input_named_with_two_colons_is_a_local_file(tmp_path):
     # fsspec reads "::" as a chain of file systems: the input "did not exist".
-    data = tmp_path / "data"
-    data.mkdir()
-    v, f = icosphere(1)
-    trimesh.Trimesh(v, f, process=False).export(data / "a::b.obj")
+    data = one_mesh(tmp_path / "data", "a::b.obj")
     out = tmp_path / "out"
     assert main(["batch", str(data / "a::b.obj"), "--out-dir", str(out), "--device", "cpu", "-q", "--workers", "1"]) == 0
     assert (out / "a::b.obj").stat().st_size > 0
