@@ -434,7 +434,7 @@ def test_an_unwritable_output_folder_says_whether_it_is_read_only(cube, tmp_path
                         else real_access(p, mode, **kw))
     assert run("displace", cube, folder / "o.obj") == 1
     err = capsys.readouterr().err
-    assert "cannot write to output directory" in err and err.rstrip().endswith("permission denied")
+    assert "cannot write to the output's directory" in err and err.rstrip().endswith("permission denied")
     read_only = types.SimpleNamespace(f_flag=os.ST_RDONLY)
     monkeypatch.setattr(os, "statvfs", lambda p: read_only if str(p) == str(folder) else real_statvfs(p))
     assert run("displace", cube, folder / "o.obj") == 1
@@ -1117,3 +1117,12 @@ def test_negative_lists_and_exponents_are_values_not_options(cube, tmp_path, opt
     assert run("displace", cube, spaced, option, value, *common) == 0
     assert run("displace", cube, joined, f"{option}={value}", *common) == 0
     assert spaced.read_bytes() == joined.read_bytes()
+
+
+def test_a_preview_image_in_a_missing_folder_is_named_as_the_image(cube, tmp_path, capsys):
+    # The message called it the "output", as if OUT were in a missing folder.
+    picture = tmp_path / "missing" / "p.png"
+    assert run("displace", cube, tmp_path / "out.obj", "--preview", picture, "--device", "cpu", "-q") == 1
+    err = capsys.readouterr().err
+    assert f"--preview image {str(picture)!r}: its directory" in err and "does not exist" in err, err
+    assert not (tmp_path / "out.obj").exists()

@@ -345,7 +345,8 @@ def _run(args) -> int:
     if args.preview:
         if extension_of_image(args.preview) is None:
             raise UsageError(f"--preview must name a .png or .jpg file, got {args.preview!r}")
-        check_output(args.preview, None, True, mesh=False, others=[("the input", args.input), ("OUT", args.output)])
+        check_output(args.preview, None, True, mesh=False, others=[("the input", args.input), ("OUT", args.output)],
+                     what="--preview image")
     done = displace_file(args.input, args.output, s, force=args.force, progress=progress, preview_path=args.preview)
     if not args.quiet:
         low, high = done.height_range

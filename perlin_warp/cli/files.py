@@ -68,14 +68,16 @@ def check_input(path: str) -> None:
         raise CliError(f"input file {path!r} is empty")
 
 
-def check_output(path: str, input_path: str | None, force: bool, mesh: bool = True, others=()) -> None:
+def check_output(path: str, input_path: str | None, force: bool, mesh: bool = True, others=(), what: str = "output"
+                 ) -> None:
     """Fail before any work if ``path`` cannot be written, or would overwrite the input.
 
     ``mesh=False`` skips the mesh-format check (for PNG previews). A
     symbolic link is checked as the file it names, which is what is written
     (:func:`perlin_warp.file_targets.replaced_file`). ``others``: ``(name,
     path)`` of files the output must never replace (a picture must not land
-    on the input or on OUT through a link), ``--force`` or not.
+    on the input or on OUT through a link), ``--force`` or not. ``what``
+    names the file in the messages (``"--preview image"``).
     """
     if mesh:
         extension(path)
@@ -83,12 +85,12 @@ def check_output(path: str, input_path: str | None, force: bool, mesh: bool = Tr
         target = replaced_file(path)
     except OSError as exc:
         raise CliError(f"cannot write {path!r}: {exc.strerror}") from None
-    named = f"output {path!r}" if target == path else f"output {path!r} (a link to {target!r})"
+    named = f"{what} {path!r}" if target == path else f"{what} {path!r} (a link to {target!r})"
     directory = os.path.dirname(os.path.abspath(target))
     if not os.path.isdir(directory):
         raise CliError(f"{named}: its directory {directory!r} does not exist")
     if not os.access(directory, os.W_OK):
-        raise CliError(f"cannot write to output directory {directory!r}: {unwritable_reason(directory)}")
+        raise CliError(f"cannot write to the {what}'s directory {directory!r}: {unwritable_reason(directory)}")
     if os.path.isdir(target):
         raise CliError(f"{named} is a directory")
     try:

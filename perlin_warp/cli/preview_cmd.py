@@ -95,9 +95,11 @@ def _check_args(args) -> None:
     if args.screenshot:
         if extension_of_image(args.screenshot) is None:
             raise UsageError(f"--screenshot must name a .png or .jpg file, got {args.screenshot!r}")
-        check_output(args.screenshot, None, True, mesh=False, others=[("the input", args.input)])
+        check_output(args.screenshot, None, True, mesh=False, others=[("the input", args.input)],
+                     what="--screenshot image")
     if args.save_preset:
-        check_output(args.save_preset, None, True, mesh=False, others=[("the input", args.input)])
+        check_output(args.save_preset, None, True, mesh=False, others=[("the input", args.input)],
+                     what="--save-preset file")
 
 
 def run(args) -> int:
