@@ -1126,3 +1126,11 @@ def test_a_preview_image_in_a_missing_folder_is_named_as_the_image(cube, tmp_pat
     err = capsys.readouterr().err
     assert f"--preview image {str(picture)!r}: its directory" in err and "does not exist" in err, err
     assert not (tmp_path / "out.obj").exists()
+
+
+def test_a_preset_device_that_is_no_name_is_named_as_the_presets_key(sphere_ply, tmp_path, capsys):
+    # It was "--device: device '5' is not available here", a flag the user never typed.
+    preset = write(tmp_path / "p.toml", "device = 5\n")
+    assert run("displace", sphere_ply, tmp_path / "a.ply", "--preset", preset) == 2
+    err = capsys.readouterr().err
+    assert f"preset {str(preset)!r}: device = 5 is invalid: must be a device name" in err, err
