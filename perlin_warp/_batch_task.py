@@ -287,8 +287,12 @@ def _warm_up(settings: dict, formats: list, folder: str | None) -> dict:
         for i, (in_ext, out_ext) in enumerate(formats):
             warm = masked if in_ext.lower() in _COLOURED_FORMATS else unmasked
             source = _tiny_mesh(os.path.join(scratch, f"in{i}{in_ext}"), coloured=bool(warm.get("mask")))
-            displace_file(source, os.path.join(scratch, f"out{i}{out_ext}"), Settings(warm),
-                          progress=Progress(quiet=True, stream=io.StringIO()))
+            made = os.path.join(scratch, f"out{i}{out_ext}")
+            try:
+                displace_file(source, made, Settings(warm), progress=Progress(quiet=True, stream=io.StringIO()))
+            except CliError as exc:  # (a full disk: named as the user knows it, not as the staging's inner path)
+                where = os.path.dirname(os.path.dirname(parent)) if parent is not None else tempfile.gettempdir()
+                raise type(exc)(str(exc).replace(repr(made), f"a warm-up file in {where!r}")) from None
     device = resolve_device(settings.get("device"))
     cancel_prefetch(wait_running=True)  # no module built twice at once: the CLI's loads ahead end first
     wp.load_module("perlin_warp", device=device, recursive=True)

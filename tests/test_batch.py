@@ -491,3 +491,18 @@ def test_a_folder_of_only_linked_folders_says_links_are_not_followed(tmp_path, c
     assert main(["batch", str(top), "--out-dir", str(tmp_path / "out")]) == 1
     err = capsys.readouterr().err
     assert "no mesh files" in err and "links to folders are not followed" in err, err
+
+
+def test_a_warm_up_the_disk_refuses_names_the_output_folder(tmp_path, monkeypatch):
+    # It named the staging's inner path (.../.perlin-warp-staging/RUN/perlin-warp-warm-up-XXXX/out0.obj).
+    from perlin_warp import _batch_task
+    from perlin_warp.cli import displace_cmd
+
+    def full(source, output, settings, progress):
+        raise CliError(f"cannot write {output!r}: No space left on device")
+
+    monkeypatch.setattr(displace_cmd, "displace_file", full)
+    staging = tmp_path / "out" / ".perlin-warp-staging" / "run"
+    staging.mkdir(parents=True)
+    said = _batch_task.warm_up(dict(_api_settings(None, None, {"device": "cpu"})), [(".obj", ".obj")], str(staging))
+    assert said["error"] == f"cannot write a warm-up file in {str(tmp_path / 'out')!r}: No space left on device"
