@@ -355,10 +355,10 @@ def _check_options(s: Settings) -> None:
     from ..displace import check_displace_options
     from ..surface import check_prepare_options
 
-    # At a diagonal of 1: relative lengths scale with the mesh, so what fails here fails on every mesh. Not
-    # a relative period with an absolute frequency: whether they fit together depends on each mesh's size.
     if not isinstance(s.device, str):  # (which devices exist is the workers' to say: not checked here)
         raise UsageError(f"--device = {s.device!r} is invalid: must be a device name (auto, cpu, cuda or cuda:N)")
+    # At a diagonal of 1: relative lengths scale with the mesh, so what fails here fails on every mesh. Not
+    # a relative period with an absolute frequency: whether they fit together depends on each mesh's size.
     mesh_dependent = s.period is not None and s.frequency is not None and not s.absolute
     resolved_noise(Settings(dict(s.values, period=None)) if mesh_dependent else s, 1.0)
     try:
