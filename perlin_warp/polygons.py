@@ -44,12 +44,12 @@ _FIRST_FAN = wp.constant(wp.int8(0))
 _OTHER_FAN = wp.constant(wp.int8(1))
 _EAR_CLIPPED = wp.constant(wp.int8(2))
 _UNFITTED_FAN = wp.constant(wp.int8(3))  # (over EAR_CLIP_CORNERS, no fan fits: the first corner's all the same)
+# Corner tests an ear clipping may take, per squared corner count (a simple polygon takes about 0.5).
+_EAR_TESTS_PER_CORNER2 = wp.constant(4)
 
 
 class PolygonWarning(UserWarning):
     """Polygons too large to ear-clip that no fan fits: their triangles overlap, some face the other way."""
-# Corner tests an ear clipping may take, per squared corner count (a simple polygon takes about 0.5).
-_EAR_TESTS_PER_CORNER2 = wp.constant(4)
 
 
 @wp.func
