@@ -280,7 +280,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):
                 raise CliError(f"{path!r} holds no mesh with faces (a {kind} scene of {len(loaded.geometry)} "
                                "geometries: points or lines only)")
-            merged, textured = _meshes_in(loaded), _textured_meshes_in(loaded)
+            placed = _placed_meshes(loaded)
+            merged, textured = len(placed), sum(getattr(g.visual, "uv", None) is not None for g in placed)
             loaded = loaded.to_mesh()  # (each placed by its node's transform)
     except CliError:
         raise
@@ -342,21 +343,12 @@ def _load_trimesh(path: str) -> LoadedMesh:
                       off_polygons=polygons if kind == "OFF" and face_row is not None and not short else None)
 
 
-def _meshes_in(scene) -> int:
-    """How many meshes (with faces) ``scene`` places: one per node instance of a Trimesh geometry."""
+def _placed_meshes(scene) -> list:
+    """The meshes (with faces) ``scene`` places: a Trimesh geometry once per node instance of it."""
     import trimesh
 
-    return sum(1 for node in scene.graph.nodes_geometry
-               if isinstance(scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh))
-
-
-def _textured_meshes_in(scene) -> int:
-    """How many of the meshes ``scene`` places (as :func:`_meshes_in` counts them) have texture coordinates."""
-    import trimesh
-
-    return sum(1 for node in scene.graph.nodes_geometry
-               if isinstance(g := scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh)
-               and getattr(g.visual, "uv", None) is not None)
+    return [g for node in scene.graph.nodes_geometry
+            if isinstance(g := scene.geometry.get(scene.graph[node][1]), trimesh.Trimesh)]
 
 
 def _glb_extras(path: str, mesh, notes: list):

@@ -24,5 +24,5 @@ def load_pyvista() -> None:
             missing = True
         else:
             missing = False
-    if missing:
+    if missing:  # (raised after the block: a signal held meanwhile is raised first, not lost)
         raise CliError("the preview needs pyvista: pip install pyvista")
