@@ -198,9 +198,14 @@ def _apart(a: wp.vec3, b: wp.vec3, c: wp.vec3):
 
 
 @wp.func
-def _distinct(r: wp.vec3i):
-    """Whether a face's corners are in three weld groups (``r``: their representatives)."""
-    return r[0] != r[1] and r[1] != r[2] and r[2] != r[0]
+def _of_surface(points_in: wp.array(dtype=wp.vec3), t: wp.vec3i):
+    """Whether triangle ``t``'s three corners are at three places (it can hold surface).
+
+    Tested on positions, not weld groups: welded, the two are the same (a
+    weld group is one place), and with ``weld=False`` two distinct vertices
+    at one place make a face of no surface too.
+    """
+    return _apart(points_in[t[0]], points_in[t[1]], points_in[t[2]])
 
 
 @wp.func
@@ -405,9 +410,10 @@ def _corner_fit(
 ):
     """Fit terms of the two edges leaving corner ``corner`` of triangle ``t`` (edges in units of the scale).
 
-    The callers leave out faces of two corners in one weld group (two
-    coincident corners; with ``weld=False`` one vertex twice): ``(a, c, c)``
-    would count the edge ``a c`` twice more at both its ends.
+    The callers leave out faces of two corners at one place (one vertex
+    twice, two welded ones, or with ``weld=False`` two distinct vertices
+    there: :func:`_of_surface`): ``(a, c, c)`` would count the edge ``a c``
+    twice more at both its ends.
     """
     v = t[corner]
     a = t[(corner + 1) % 3]
@@ -469,8 +475,8 @@ def _scatter_shape_fit(
 ):
     f = wp.tid()
     t = triangles_in[f]
-    r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
-    if _distinct(r):
+    if _of_surface(points_in, t):
+        r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
         for corner in range(3):
             lhs, rhs = _corner_fit(points_in, normals_in, t, corner, inv_scale)
             wp.atomic_add(lhs_out, r[corner], lhs)
@@ -516,7 +522,7 @@ def _gather_shape_fit(
     for j in range(first_in[r], end_in[r]):
         corner = corners_in[j]
         t = triangles_in[corner // 3]
-        if _distinct(wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])):
+        if _of_surface(points_in, t):
             l, h = _corner_fit(points_in, normals_in, t, corner % 3, inv_scale)
             lhs += l
             rhs += h
@@ -579,7 +585,7 @@ def _corner_value_fit(
 ):
     """Least-squares terms for the surface gradient of ``values`` from the two edges leaving a corner.
 
-    The callers leave out faces of two corners in one weld group, as for :func:`_corner_fit`.
+    The callers leave out faces of two corners at one place, as for :func:`_corner_fit`.
     """
     v = t[corner]
     a = t[(corner + 1) % 3]
@@ -633,8 +639,8 @@ def _scatter_value_fit(
 ):
     f = wp.tid()
     t = triangles_in[f]
-    r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
-    if _distinct(r):
+    if _of_surface(points_in, t):
+        r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
         for corner in range(3):
             lhs, rhs = _corner_value_fit(points_in, normals_in, values_in, t, corner, inv_scale)
             wp.atomic_add(lhs_out, r[corner], lhs)
@@ -682,7 +688,7 @@ def _gather_value_fit(
     for j in range(first_in[r], end_in[r]):
         corner = corners_in[j]
         t = triangles_in[corner // 3]
-        if _distinct(wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])):
+        if _of_surface(points_in, t):
             l, h = _corner_value_fit(points_in, normals_in, values_in, t, corner % 3, inv_scale)
             lhs += l
             rhs += h

@@ -365,11 +365,13 @@ def test_a_ply_with_vertex_and_face_colours_keeps_its_face_colours_through_a_new
     np.testing.assert_array_equal(got, face_rgb[parent])
 
 
-@pytest.mark.parametrize("extra", ["repeated corner", "coincident corner"])
-def test_faces_of_two_corners_at_one_place_change_nothing(device, extra):
+@pytest.mark.parametrize("extra, weld", [("repeated corner", True), ("coincident corner", True),
+                                         ("coincident corner", False)])
+def test_faces_of_two_corners_at_one_place_change_nothing(device, extra, weld):
     # Padded quads (a, b, c, c) and marching cubes' slivers add faces of no surface. Their edges went into
     # the mean edge (so into the anti-aliasing and the default feature size: heights 2.6% off on a grid)
-    # and the curvature fit counted their edge twice more at both ends (normals 2e-4 off).
+    # and the curvature fit counted their edge twice more at both ends (normals 2e-4 off). Unwelded, the
+    # copies are other vertices at the same places: their faces hold no surface either.
     vertices, faces = icosphere(3)
     if extra == "repeated corner":
         more_vertices, more_faces = vertices, np.concatenate([faces, faces[:, [0, 2, 2]], faces[::3, [1, 1, 0]]])
@@ -380,8 +382,8 @@ def test_faces_of_two_corners_at_one_place_change_nothing(device, extra):
         more_faces = np.concatenate([faces, sliver])
     mask = 0.5 + 0.5 * vertices[:, 0]
     more_mask = np.concatenate([mask, mask[faces[:, 2]]]) if extra != "repeated corner" else mask
-    plain = pw.displace((vertices, faces), mask=mask, device=device)
-    more = pw.displace((more_vertices, more_faces), mask=more_mask, device=device)
+    plain = pw.displace((vertices, faces), mask=mask, weld=weld, device=device)
+    more = pw.displace((more_vertices, more_faces), mask=more_mask, weld=weld, device=device)
     n = len(vertices)
     np.testing.assert_allclose(more.vertices[:n], plain.vertices, rtol=0, atol=1e-6)
     np.testing.assert_allclose(more.normals[:n], plain.normals, rtol=0, atol=1e-6)
