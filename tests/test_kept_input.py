@@ -331,3 +331,30 @@ def test_a_file_that_cannot_be_kept_still_reuses_its_preparation(tmp_path, monke
         assert (tmp_path / f"kept{seed}.obj").read_bytes() == (tmp_path / f"fresh{seed}.obj").read_bytes()
     assert counted["load"] == 6  # 3 kept-input jobs + 3 fresh ones
     assert counted["prepare"] == 3 + 1  # the fresh jobs', and one for the three others
+
+
+def test_an_stl_is_merged_once_for_its_variants(tmp_path, monkeypatch):
+    # An STL's corners are merged into shared vertices before the weld (cli.stl_corners); the kept file is the
+    # merged one, so that the variants after the first do not weld six corners a vertex again.
+    from perlin_warp.cli import stl_corners
+
+    v, f = icosphere(3)
+    source = tmp_path / "in.stl"
+    trimesh.Trimesh(v, f, process=False).export(source)
+    merges = []
+    real = stl_corners.shared_corners
+
+    def shared_corners(loaded):
+        merges.append(loaded.n_vertices)
+        return real(loaded)
+
+    monkeypatch.setattr(stl_corners, "shared_corners", shared_corners)
+    for seed in (1, 2, 3):
+        job(source, tmp_path / f"fresh{seed}.stl", False, seed=seed)
+    assert merges == [3 * len(f)] * 3  # (a fresh job merges its 3 corners a triangle)
+    for seed in (1, 2, 3):
+        job(source, tmp_path / f"kept{seed}.stl", True, seed=seed)
+        assert (tmp_path / f"kept{seed}.stl").read_bytes() == (tmp_path / f"fresh{seed}.stl").read_bytes()
+    assert len(merges) == 4  # the kept variants merged once
+    job(source, tmp_path / "unwelded.stl", True, seed=1, weld=False)  # (not merged: a kept file of its own)
+    assert len(merges) == 4 and kept_input._kept[0][2] is False

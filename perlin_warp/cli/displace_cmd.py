@@ -217,14 +217,16 @@ def displace_file(input_path: str, output_path: str, s: Settings, *, force: bool
     progress.enable_for_file(input_path)
     with compiling_ahead(s, input_path, extension(output_path) == ".obj", device), \
             progress.warnings_as_lines(PolygonWarning), progress.stage("load"):
+        # An STL's corners are welded anyway: merged once, before six copies of each vertex are displaced.
+        merged = extension(input_path) == ".stl" and s.weld
         if keep_input:
-            loaded = kept_input.load_keeping(input_path, faithful)
+            loaded = kept_input.load_keeping(input_path, faithful, stl_merged=merged)
         else:
             loaded = load(input_path, faithful_obj=faithful)
-    if extension(input_path) == ".stl" and s.weld:
-        from .stl_corners import shared_corners
+            if merged:
+                from .stl_corners import shared_corners
 
-        loaded = shared_corners(loaded)  # (welded anyway: once, before six copies of each vertex are displaced)
+                loaded = shared_corners(loaded)
     progress.enable_for(loaded.n_vertices)
     say_what_reading_lost(progress, loaded, output_path)
     if extension(input_path) == extension(output_path) == ".ply" and (subdividing or s.crease_angle is not None):

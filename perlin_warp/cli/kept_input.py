@@ -85,7 +85,7 @@ def _status(st: os.stat_result) -> tuple:
     return st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns
 
 
-def content_key(path: str, faithful_obj: bool) -> tuple | None:
+def content_key(path: str, faithful_obj: bool, stl_merged: bool = False) -> tuple | None:
     """``(key, status, seen_at)`` of ``path``'s current bytes read this way; None when it cannot be kept.
 
     ``status`` is the file's status when it was opened and ``seen_at`` the
@@ -116,16 +116,22 @@ def content_key(path: str, faithful_obj: bool) -> tuple | None:
         return None
     # The path as spelled (and the folder it is relative to): the kept mesh names it in messages and
     # resolves the OBJ's mtllib from it.
-    return (_where(path), bool(faithful_obj), size, hasher.intdigest()), _status(st), seen_at
+    return (_where(path), bool(faithful_obj), bool(stl_merged), size, hasher.intdigest()), _status(st), seen_at
 
 
-def load_keeping(path: str, faithful_obj: bool):
-    """:func:`perlin_warp.cli.files.load` of ``path``: the kept LoadedMesh when its bytes are the same."""
+def load_keeping(path: str, faithful_obj: bool, stl_merged: bool = False):
+    """:func:`perlin_warp.cli.files.load` of ``path``: the kept LoadedMesh when its bytes are the same.
+
+    ``stl_merged``: an STL's coincident corners merged too
+    (:func:`perlin_warp.cli.stl_corners.shared_corners`), and kept merged,
+    so that the variants after the first do not merge them again (a weld of
+    six corners a vertex).
+    """
     from .. import prepare_cache
     from . import files
 
     global _kept, _last_read
-    found = content_key(path, faithful_obj)
+    found = content_key(path, faithful_obj, stl_merged)
     key = None if found is None else found[0]
     with _lock:
         kept = _kept if key is not None and _kept is not None and _kept[0] == key else None
@@ -140,6 +146,10 @@ def load_keeping(path: str, faithful_obj: bool):
         prepare_cache.clear()
     _last_read = where
     loaded = files.load(path, faithful_obj=faithful_obj)
+    if stl_merged:
+        from .stl_corners import shared_corners
+
+        loaded = shared_corners(loaded)
     if found is not None and _unchanged_since(path, *found[1:]) and not loaded.read_other_files:
         _freeze(loaded)
         with _lock:
