@@ -369,6 +369,17 @@ def split_by_texcoords(obj: ObjFile):
     path does, so that both give the mesh the same base normals (normals
     None unless every split vertex's first corner has a ``vn``).
     """
+    return split_with_sources(obj)[:4]
+
+
+def split_with_sources(obj: ObjFile):
+    """:func:`split_by_texcoords`, then ``triangle_face (t,) int64, source_v (n',) int64``.
+
+    ``triangle_face`` is ``obj.triangles()[1]`` (from the same
+    triangulation: no second one), ``source_v`` the ``v`` each split vertex
+    is a copy of (-1 for one in no triangle: only faces of under 3 corners
+    use it).
+    """
     cv, cvt, cvn = obj._columns()
     has_vt = len(obj.texcoords) > 0 and cvt is not None and (cvt >= 0).all()
     key = cv.astype(np.int64) * (len(obj.texcoords) + 1) + (cvt + 1 if has_vt else 0)
@@ -379,5 +390,8 @@ def split_by_texcoords(obj: ObjFile):
     normals = None
     if len(obj.normals) and cvn is not None and (cvn[first] >= 0).all():
         normals = obj.vertex_normals()[cv[first]]
-    triangles, _ = triangulate(obj.face_offsets, cv, obj.vertices, labels=inverse)  # (as obj.triangles())
-    return vertices, triangles, texcoords, normals
+    triangles, triangle_face = triangulate(obj.face_offsets, cv, obj.vertices, labels=inverse)  # (as obj.triangles())
+    source_v = np.full(len(first), -1, np.int64)
+    used = np.asarray(triangles).reshape(-1)
+    source_v[used] = cv[first][used]
+    return vertices, triangles, texcoords, normals, triangle_face, source_v

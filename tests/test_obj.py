@@ -374,6 +374,25 @@ def test_split_by_texcoords_and_triangle_obj_round_trip(tmp_path):
     np.testing.assert_array_equal(back.corners[:, 2], triangles.reshape(-1))
 
 
+def test_the_split_names_each_triangles_face_and_each_vertexs_v(tmp_path):
+    # What the CLI's topology-changing path reads from one triangulation, against the file's own: a concave
+    # pentagon (not fanned from its first corner), a seam, and a line.
+    from perlin_warp.obj_file import split_with_sources
+
+    text = ("v 0 0 0\nv 2 0 0\nv 2 2 0\nv 1 0.5 0\nv 0 2 0\nv 3 0 0\nv 3 2 0\nv 5 5 5\n"
+            "vt 0 0\nvt 1 0\nvt 0 1\n"
+            "f 4/1 5/2 1/3 2/1 3/2\nf 2/2 6/1 7/3 3/3\nl 8 1\n")
+    path = tmp_path / "mixed.obj"
+    path.write_text(text)
+    obj = objmod.read_obj(path)
+    vertices, triangles, texcoords, normals, triangle_face, source_v = split_with_sources(obj)
+    obj_triangles, obj_face = obj.triangles()
+    np.testing.assert_array_equal(triangle_face, obj_face)
+    np.testing.assert_array_equal(source_v[triangles], obj_triangles)  # each corner is a copy of the file's v there
+    np.testing.assert_array_equal(vertices[triangles], obj.vertices[obj_triangles])
+    np.testing.assert_array_equal(objmod.split_by_texcoords(obj)[1], triangles)
+
+
 def test_unmappable_files_are_read_the_same(tmp_path, monkeypatch):
     # Pipes and some file systems cannot be memory-mapped: the reader reads the bytes instead.
     import mmap

@@ -167,7 +167,8 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
         loaded = _load_trimesh(path)
         raise_if_signalled()  # a Ctrl-C that trimesh's lazy imports swallowed
         return loaded
-    from ..obj import ObjError, read_obj, split_by_texcoords
+    from ..obj import ObjError, read_obj
+    from ..obj_file import split_with_sources
 
     try:
         obj = read_obj(path)
@@ -183,9 +184,8 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
         return LoadedMesh(path, (obj.vertices, triangles, obj.vertex_normals()), obj, obj.n_vertices, n_faces)
     import trimesh
 
-    vertices, triangles, texcoords, normals = split_by_texcoords(obj)
-    obj_triangles, triangle_face = obj.triangles()
-    source_vertex = None if obj._v_extra is None else _source_vertices(triangles, obj_triangles, len(vertices))
+    vertices, triangles, texcoords, normals, triangle_face, source_v = split_with_sources(obj)
+    source_vertex = None if obj._v_extra is None else source_v
     visual = _texture_coordinates(texcoords[:, :2]) if texcoords is not None else None
     if visual is None and source_vertex is not None:
         visual = _obj_colours(obj._v_extra, source_vertex)
@@ -197,19 +197,6 @@ def load(path: str, faithful_obj: bool) -> LoadedMesh:
     raise_if_signalled()
     return LoadedMesh(path, mesh, None, len(vertices), n_faces, source_obj=obj, triangle_face=triangle_face,
                       source_vertex=source_vertex)
-
-
-def _source_vertices(split_triangles: np.ndarray, obj_triangles: np.ndarray, n: int) -> np.ndarray:
-    """For each vertex of :func:`perlin_warp.obj.split_by_texcoords`, the OBJ ``v`` it is a copy of (-1: none).
-
-    Both triangulations fan the same faces in the same order, so corner ``k``
-    of triangle ``i`` is the same face corner in each: the split vertex there
-    is a copy of the ``v`` there. (A split vertex only polygons of under 3
-    corners use is in no triangle.)
-    """
-    source = np.full(n, -1, np.int64)
-    source[np.asarray(split_triangles).reshape(-1)] = np.asarray(obj_triangles).reshape(-1)
-    return source
 
 
 def _obj_colours(extra: np.ndarray, source_vertex: np.ndarray):
