@@ -33,6 +33,10 @@ if _os.environ.get("PERLIN_WARP_BATCH_WORKER") == "1":
                 or _multiprocessing.parent_process() is not None)
     if _spawned and _threading.current_thread() is _threading.main_thread():
         _signal.signal(_signal.SIGINT, _signal.SIG_IGN)
+        # SIGTERM too: `timeout`, SLURM and systemd send it to the whole group, and a worker dying on it
+        # lost the result of an output it had just put in place (left without a record). The driver
+        # stops the workers itself (Dask's nanny kills one that does not stop).
+        _signal.signal(_signal.SIGTERM, _signal.SIG_IGN)
 
 __version__ = "0.1.0"
 

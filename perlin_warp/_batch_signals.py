@@ -50,6 +50,10 @@ class NotedSignals:
         if self.noted:
             raise Terminated() if self.noted[0] == signal.SIGTERM else KeyboardInterrupt()
 
+    def terminated(self) -> bool:
+        """Whether the first signal noted is SIGTERM (what :meth:`poll` raises as :class:`Terminated`)."""
+        return bool(self.noted) and self.noted[0] == signal.SIGTERM
+
     def wait(self, seconds: float = POLL_SECONDS) -> None:
         """Sleep ``seconds`` (a noted signal does not cut it short), then :meth:`poll`."""
         time.sleep(seconds)

@@ -58,13 +58,16 @@ WORKER_VARIABLE = "PERLIN_WARP_BATCH_WORKER"
 
 
 def ignore_interrupts() -> None:
-    """Leave Ctrl-C to the driver: a worker of a local cluster shares its terminal's process group.
+    """Leave Ctrl-C and SIGTERM to the driver: a worker of a local cluster shares its process group.
 
     The driver stops scheduling and shuts the workers down itself; a worker
-    dying on the same SIGINT would drop its task mid-write.
+    dying on the same SIGINT, or on the SIGTERM that ``timeout`` or a job
+    scheduler sends the whole group, would drop its task mid-write, or the
+    result of an output it had just put in place (which then had no record).
     """
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def run_task(task: Task) -> dict:

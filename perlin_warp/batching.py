@@ -34,6 +34,7 @@ import logging
 import os
 import signal
 import threading
+import time
 import uuid
 from dataclasses import dataclass, field
 
@@ -45,7 +46,7 @@ from . import __version__, _batch_connect
 from ._batch_manifest import ManifestWriter
 from ._batch_plan import Job, plan_job
 from ._batch_progress import BatchProgress
-from ._batch_signals import signals_held, signals_noted
+from ._batch_signals import POLL_SECONDS, signals_held, signals_noted
 from ._batch_staging import StagingArea
 from ._batch_task import WORKER_VARIABLE, ignore_interrupts, init_worker, new_record, release_kept, run_task, warm_up
 from .cli.errors import CliError, Terminated, UsageError
@@ -334,47 +335,28 @@ def check_engine(workers, scheduler, client) -> None:
 def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, say_failures, staging,
              signals) -> None:
     with _engine(workers, client, scheduler, bar, signals) as (engine, local):
-        futures = []
+        futures, tasks, recorded = [], {}, set()
+
+        def record(future) -> dict:
+            task = tasks[future.key]
+            try:
+                done = manifest.write(_record(future, task))
+            except CliError:
+                if staging is not None:
+                    staging.withdraw()  # a task finishing from now on publishes nothing unrecorded
+                raise
+            recorded.add(future.key)
+            future.release()
+            outcome.add(done)
+            bar.done(done)
+            return done
+
         try:
-            signals.poll()
-            if local:  # on a cluster of others, each task's cached initialiser starts Warp
-                engine.register_plugin(WarpSetup())
-            bar.stage("compiling kernels (once per host)")
-            _warm_up(engine, job, bar, signals)
-            order = sorted(job.tasks, key=lambda t: (-t.input_size, t.relative, t.variant))
-            token = uuid.uuid4().hex[:8]
-            # Keys in submission order (zero-padded, so ordering by key agrees): the largest inputs first.
-            keys = [f"perlin-warp-{i:07d}-{token}" for i in range(len(order))]
-            futures = engine.map(run_task, order, key=keys, pure=False, retries=0)
-            tasks = dict(zip(keys, order))
-            bar.started()
-            for future in _completed(futures, engine, signals):
-                task = tasks[future.key]
-                try:
-                    record = manifest.write(_record(future, task))
-                except CliError:
-                    if staging is not None:
-                        staging.withdraw()  # a task finishing from now on publishes nothing unrecorded
-                    raise
-                future.release()
-                outcome.add(record)
-                bar.done(record)
-                if record["status"] == "failed" and say_failures:
-                    bar.say(_failure_line(record, job.variants))
-                elif verbose:
-                    bar.say(f"perlin-warp: wrote {task.output}: {record['vertices']} vertices, "
-                            f"{record['faces']} faces, {record['seconds']:.2f} s")
-            if local:
-                # The work is done: what the closing cluster says (a worker's heartbeat meeting the closed
-                # scheduler logs an error with a traceback, on a busy machine) is noise.
-                with contextlib.suppress(Exception):
-                    engine.run(_quiet_distributed_logs)
-            else:
-                # Workers that outlive this run let go of the last input and preparation they kept (all
-                # of the process's kept preparation: perlin_warp.prepare_cache). Not after Ctrl-C: the
-                # exit must not wait on busy workers, and a cancelled task still running keeps again.
-                with contextlib.suppress(Exception):
-                    engine.run(release_kept)
+            try:
+                _submit_and_record(job, engine, local, bar, signals, futures, tasks, record, verbose, say_failures)
+            except Exception:
+                signals.poll()  # a signal noted as a call into Dask failed (its workers killed by it): the stop
+                raise
         except KeyboardInterrupt:
             # Stop scheduling; a second Ctrl-C must not cut the shutdown (and the staging clean-up) short.
             if threading.current_thread() is threading.main_thread():
@@ -383,7 +365,9 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
             if staging is not None:
                 staging.withdraw()  # first: a task finishing from now on publishes nothing unrecorded
             _quiet_distributed_logs()
-            bar.say("perlin-warp: interrupted: stopping the workers")
+            bar.say("perlin-warp: terminated: stopping the workers" if signals.terminated()
+                    else "perlin-warp: interrupted: stopping the workers")
+            _record_the_finished(futures, recorded, record, bar)
             if local:
                 # Our workers share this terminal: quieted too before the cluster closes (a worker whose
                 # heartbeat meets the closed scheduler logs an error with a traceback).
@@ -393,6 +377,76 @@ def _fan_out(job, manifest, bar, outcome, workers, client, scheduler, verbose, s
                 with contextlib.suppress(Exception):
                     engine.cancel(futures)
             raise
+
+
+# How long a stopped run waits for the tasks that may have published their outputs before it was stopped,
+# to record them (a task's result reaches the driver a moment after its output is in place).
+FINISHING_SECONDS = 1.0
+
+
+def _record_the_finished(futures, recorded: set, record, bar) -> None:
+    """Record every output made but not recorded yet (its task finished, or finishes within :data:`FINISHING_SECONDS`).
+
+    A stop (Ctrl-C) leaves the loop with results unread: those of the
+    futures that completed together with the one being recorded, and those
+    of tasks that had renamed their output into place when the staging was
+    withdrawn and were about to return. Each of these outputs is on disk, so
+    it gets its record. The tasks still working publish nothing now; their
+    failures, and any other failure not yet read, stay unrecorded (not
+    done: a rerun makes them).
+    """
+    left = [f for f in futures if f.key not in recorded]
+    if not left:
+        return
+    # Polled (the signals are ignored by now): distributed.wait() would need a default client, which ours is not.
+    deadline = time.monotonic() + FINISHING_SECONDS
+    while time.monotonic() < deadline and not all(f.done() for f in left):
+        time.sleep(POLL_SECONDS)
+    for future in left:
+        try:
+            made = future.status == "finished" and future.result()["status"] == "ok"
+        except Exception:  # (its result lost with its worker: not made, as far as this run can tell)
+            made = False
+        if made:
+            try:
+                record(future)
+            except CliError as exc:  # the manifest refused (the staging withdrawn already): said once, the stop goes on
+                bar.say(f"perlin-warp: error: {exc}")
+                return
+
+
+def _submit_and_record(job, engine, local, bar, signals, futures, tasks, record, verbose, say_failures) -> None:
+    """The run of :func:`_fan_out`: the warm-up, the tasks submitted, their records written as they complete."""
+    signals.poll()
+    if local:  # on a cluster of others, each task's cached initialiser starts Warp
+        engine.register_plugin(WarpSetup())
+    bar.stage("compiling kernels (once per host)")
+    _warm_up(engine, job, bar, signals)
+    order = sorted(job.tasks, key=lambda t: (-t.input_size, t.relative, t.variant))
+    token = uuid.uuid4().hex[:8]
+    # Keys in submission order (zero-padded, so ordering by key agrees): the largest inputs first.
+    keys = [f"perlin-warp-{i:07d}-{token}" for i in range(len(order))]
+    futures.extend(engine.map(run_task, order, key=keys, pure=False, retries=0))
+    tasks.update(zip(keys, order))
+    bar.started()
+    for future in _completed(futures, engine, signals):
+        done = record(future)
+        if done["status"] == "failed" and say_failures:
+            bar.say(_failure_line(done, job.variants))
+        elif verbose:
+            bar.say(f"perlin-warp: wrote {done['output']}: {done['vertices']} vertices, "
+                    f"{done['faces']} faces, {done['seconds']:.2f} s")
+    if local:
+        # The work is done: what the closing cluster says (a worker's heartbeat meeting the closed
+        # scheduler logs an error with a traceback, on a busy machine) is noise.
+        with contextlib.suppress(Exception):
+            engine.run(_quiet_distributed_logs)
+    else:
+        # Workers that outlive this run let go of the last input and preparation they kept (all
+        # of the process's kept preparation: perlin_warp.prepare_cache). Not after Ctrl-C: the
+        # exit must not wait on busy workers, and a cancelled task still running keeps again.
+        with contextlib.suppress(Exception):
+            engine.run(release_kept)
 
 
 def _failure_line(record: dict, variants: int) -> str:

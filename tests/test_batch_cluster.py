@@ -150,6 +150,7 @@ def test_ctrl_c_stops_cleanly_and_the_rerun_finishes(tmp_path):
     assert {r["status"] for r in done} == {"ok"}
     for r in done:  # every output that has a record is whole: it reads back with its vertex count
         assert len(trimesh.load(r["output"], process=False).vertices) == r["vertices"]
+    assert outputs_on_disk(out) == {r["output"] for r in done}  # and every output made has its record
 
     rerun = subprocess.run(argv + ["--quiet"], capture_output=True, text=True, timeout=300)
     assert rerun.returncode == 0, rerun.stderr
@@ -170,6 +171,26 @@ def test_sigterm_to_the_driver_stops_cleanly_with_exit_143(tmp_path):
     assert [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"] == []
     done = read_records(str(manifest))
     assert 2 <= len(done) < 40 and {r["status"] for r in done} == {"ok"}
+    assert outputs_on_disk(out) == {r["output"] for r in done}
+
+
+def test_sigterm_to_the_whole_group_records_every_output_made(tmp_path):
+    # What `timeout`, SLURM and systemd send: the driver and its workers at once. A worker dying of it lost
+    # the result of an output it had just put in place, and results read together were dropped at the stop:
+    # outputs without records. The workers leave SIGTERM to the driver, which records what they made.
+    out, manifest, argv = batch_driver(tmp_path, 40)
+    code, stdout, stderr = interrupted_batch(argv, manifest, lambda driver: os.killpg(driver.pid, signal.SIGTERM))
+    assert code == 143, stderr
+    assert "Traceback" not in stderr and "perlin-warp: terminated: stopping the workers" in stderr
+    done = read_records(str(manifest))
+    assert 2 <= len(done) < 40 and {r["status"] for r in done} == {"ok"}
+    assert outputs_on_disk(out) == {r["output"] for r in done}
+    assert [p for p in out.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"] == []
+
+
+def outputs_on_disk(out) -> set:
+    """The mesh files in the output folder ``out`` (not the manifest, not the staging)."""
+    return {str(p) for p in out.iterdir() if p.is_file() and p.suffix in (".obj", ".ply")}
 
 
 # DRIVER as a script file: the local cluster's spawned workers first import the driver's main module (as
