@@ -679,6 +679,28 @@ def test_off_comments_anywhere_are_cut(tmp_path, text):
     assert rows[5:7] == [["3", "0", "1", "2"], ["3", "2", "3", "0"]]
 
 
+@pytest.mark.parametrize("base", [5, 16, 100])
+def test_an_off_of_polygons_of_several_sizes_is_read(tmp_path, base):
+    # A pyramid on a regular polygon: one face of 5 or more corners beside triangles. trimesh's OFF reader
+    # kept the indices as words and fanned such a face by multiplying strings (numpy 2: a TypeError, so every
+    # such valid file was refused). Its polygons stay polygons in an OFF output.
+    angles = 2 * np.pi * np.arange(base) / base
+    points = np.column_stack([np.cos(angles), np.sin(angles), np.zeros(base)]).tolist() + [[0.0, 0.0, 1.0]]
+    faces = [list(range(base - 1, -1, -1))] + [[i, (i + 1) % base, base] for i in range(base)]
+    src = tmp_path / "pyramid.off"
+    src.write_text(f"OFF\n{len(points)} {len(faces)} 0\n" + "".join("%r %r %r\n" % tuple(p) for p in points)
+                   + "".join(f"{len(f)} {' '.join(map(str, f))}\n" for f in faces))
+    out = tmp_path / "o.off"
+    assert run("displace", src, out, "--amplitude", "0", *FAST) == 0
+    rows = [line.split() for line in out.read_text().splitlines()[2 + len(points):]]
+    assert [[int(x) for x in r[1:]] for r in rows] == faces
+    assert run("displace", src, tmp_path / "o.ply", "--amplitude", "0", *FAST) == 0
+    written = trimesh.load(tmp_path / "o.ply", process=False)  # (an independent reader of the triangles)
+    assert len(written.faces) == (base - 2) + base
+    assert np.isclose(written.area, trimesh.Trimesh(points, [[0, i, i + 1] for i in range(1, base - 1)]
+                                                   + faces[1:], process=False).area)
+
+
 def test_an_stl_is_displaced_as_the_mesh_its_corners_make(tmp_path):
     # STL holds three corners per triangle: trimesh reads six unshared copies of each vertex, which the
     # displacement welded anyway. They are merged first: the STL output is the one the same mesh gives from a

@@ -32,7 +32,7 @@ from ..file_targets import NotAFileError, OtherFormatError, checked_target, repl
 from .errors import CliError, UsageError, raise_if_signalled
 from .glb_read import trimesh_readable
 from .off_read import (give_off_face_colours, off_header, off_polygons, off_without_comments, read_coff_colours,
-                       read_off_face_colours, read_plain_off, rgba)
+                       read_off_face_colours, read_off_rows, read_plain_off, rgba)
 from .ply_header import header_lines, relinked, texture_files
 from .ply_lists import load_polygons
 
@@ -253,8 +253,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
                 if plain is not None:  # (numpy's compiled reader; trimesh splits every line in Python)
                     loaded = trimesh.Trimesh(plain.vertices, trimesh.geometry.triangulate_quads(plain.faces),
                                              process=False)
-                else:
-                    loaded = trimesh.load(io.BytesIO(text), file_type="off", process=False)
+                else:  # (colours, polygons of several sizes, counts on the keyword's line ...)
+                    loaded = trimesh.Trimesh(*read_off_rows(text), process=False)
             elif kind == "GLB" and (readable := trimesh_readable(path, notes)) is not None:
                 # (its sparse accessors, quantised and transformed texture coordinates, which trimesh misreads,
                 # made plain)

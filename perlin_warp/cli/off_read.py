@@ -76,6 +76,52 @@ def read_plain_off(data: bytes) -> PlainOff | None:
     return PlainOff(vertices, faces)
 
 
+def read_off_rows(data: bytes) -> tuple[np.ndarray, np.ndarray]:
+    """An OFF's vertices (nv, 3) float64 and triangles (t, 3) int64 from ``data`` (its bytes, comments cut).
+
+    What trimesh's OFF reader gives (the same rows read the same way: from
+    the first ``OFF`` / ``COFF`` keyword, blank lines skipped, the first
+    three numbers of each vertex row, the first ``k`` indices after each
+    face row's ``k``; its polygons split in trimesh's order,
+    :func:`perlin_warp.cli.polygon_files.trimesh_rows`), with the indices
+    read as integers: trimesh kept them as words, and fanning a face of 5
+    or more corners beside faces of other sizes multiplied strings (a
+    TypeError for every such valid file under numpy 2). Raises ValueError
+    naming what is wrong.
+    """
+    from .polygon_files import trimesh_rows
+
+    text = data.decode("utf-8", errors="replace")
+    found = re.search("COFF|OFF", text)
+    if found is None:
+        raise ValueError("no OFF keyword (OFF or COFF, in capitals) before the counts")
+    lines = [line.split() for line in text[found.end():].splitlines()]
+    lines = [words for words in lines if words]
+    if not lines or len(lines[0]) < 2 or not all(w.isdigit() for w in lines[0][:2]):
+        raise ValueError("no vertex and face counts after the OFF keyword")
+    nv, nf = int(lines[0][0]), int(lines[0][1])
+    vertex_rows = lines[1:nv + 1]
+    if len(vertex_rows) < nv or any(len(words) < 3 for words in vertex_rows):
+        raise ValueError(f"fewer than the {nv} vertex rows of 3 numbers its counts declare")
+    vertices = np.array([words[:3] for words in vertex_rows], dtype=np.float64).reshape(nv, 3)
+    sizes, corners = [], []
+    for words in lines[nv + 1:nv + 1 + nf]:
+        k = int(words[0])
+        if k < 0:
+            raise ValueError(f"a face row of {k} corners")
+        indices = np.array(words[1:k + 1], dtype=np.int64)
+        sizes.append(len(indices))  # (a row cut short: as many as it holds, as trimesh has it)
+        corners.append(indices)
+    offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
+    np.cumsum(sizes, out=offsets[1:])
+    connectivity = np.concatenate(corners) if corners else np.zeros(0, dtype=np.int64)
+    rows, _ = trimesh_rows(offsets)
+    triangles = connectivity[rows].reshape(-1, 3)
+    if len(triangles) and (triangles.min() < 0 or triangles.max() >= nv):
+        raise ValueError("a face index outside the range of its vertices")
+    return vertices, triangles
+
+
 def rgba(colours: np.ndarray) -> np.ndarray:
     """(n, 3|4) uint8 colours as (n, 4) RGBA (opaque where there is no alpha)."""
     colours = np.asarray(colours, dtype=np.uint8)
