@@ -31,6 +31,7 @@ Rules (stated in ``perlin-warp batch --help`` and the README):
 
 from __future__ import annotations
 
+import datetime
 import hashlib
 import json
 import os
@@ -303,7 +304,7 @@ def _done(record: dict, task: Task, output: dict | None) -> bool:
         and record.get("settings") == normalized(task.settings)
         and output is not None
         and record.get("output_size") == int(output.get("size") or 0)
-        and (stamp is None or stamp == output_stamp(output))
+        and (stamp is None or stamp in (output_stamp(output), _stamp(output, raw=True)))
     )
 
 
@@ -383,11 +384,19 @@ def _input(fs, path: str, root: str, info: dict) -> Input:
     return Input(shown, _relative(path, root), int(info.get("size") or 0), _stamp(info))
 
 
-def _stamp(info: dict) -> str:
-    """The modification stamp of a file's fsspec info: local mtime, or the object store's version fields."""
+def _stamp(info: dict, raw: bool = False) -> str:
+    """The modification stamp of a file's fsspec info: local mtime, or the object store's version fields.
+
+    A time given as a datetime is written as its POSIX timestamp: fsspec's
+    memory file system gives ``info()`` a datetime and ``find()`` the float
+    of the same time, so a recorded stamp never matched the listing (every
+    rerun made everything again). ``raw``: the field as it is (how records
+    of earlier versions wrote it).
+    """
     for key in ("mtime", "LastModified", "last_modified", "updated", "ETag", "etag", "md5Hash", "created"):
-        if info.get(key) is not None:
-            return str(info[key])
+        value = info.get(key)
+        if value is not None:
+            return str(value.timestamp()) if isinstance(value, datetime.datetime) and not raw else str(value)
     return ""
 
 

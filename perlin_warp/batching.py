@@ -253,6 +253,7 @@ def run_job(job: Job, *, workers: int | None = None, client=None, scheduler: str
     check_engine(workers, scheduler, client)
     outcome = Outcome()
     try:
+        _check_shared_files(job, client)
         _run_job(job, outcome, workers, client, scheduler, quiet, verbose, say_failures)
     except CliError:
         # Refused at its start (a device or options the workers reject): nothing of it is left behind.
@@ -301,6 +302,37 @@ def _interruptible_fan_out(job, manifest, outcome, workers, client, scheduler, q
         bar.close()
         for name, level in log_levels.items():
             logging.getLogger(name).setLevel(level)
+
+
+# fsspec file systems that live in one process's memory: workers in other processes read and write their own.
+_PROCESS_LOCAL = ("memory",)
+
+
+def _check_shared_files(job: Job, client) -> None:
+    """UsageError when the workers cannot see the job's files: a ``memory://`` URL and workers in other processes.
+
+    Each worker process has a memory file system of its own: the outputs
+    went into the workers' memory and died with them while the run said
+    "ok" (and inputs there "did not exist"). Only a client whose workers
+    run in this process (``distributed.Client(processes=False)``) shares it.
+    """
+    from fsspec.utils import get_protocol
+
+    urls = [u for t in job.tasks for u in (t.input, t.output) if "://" in u]
+    local = next((u for u in urls if get_protocol(u) in _PROCESS_LOCAL), None)
+    if local is None or (client is not None and _workers_in_this_process(client)):
+        return
+    raise UsageError(f"{local!r} is on fsspec's memory file system, which only this process sees: the workers are "
+                     "other processes, with memories of their own (use a folder or a shared file system, or pass "
+                     "batch() a client whose workers run in this process: distributed.Client(processes=False))")
+
+
+def _workers_in_this_process(client) -> bool:
+    try:
+        pids = set(client.run(os.getpid).values())
+    except Exception:  # (no answer: not known to share it)
+        return False
+    return pids == {os.getpid()}
 
 
 def max_local_workers() -> int:

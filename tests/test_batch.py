@@ -506,3 +506,41 @@ def test_a_warm_up_the_disk_refuses_names_the_output_folder(tmp_path, monkeypatc
     staging.mkdir(parents=True)
     said = _batch_task.warm_up(dict(_api_settings(None, None, {"device": "cpu"})), [(".obj", ".obj")], str(staging))
     assert said["error"] == f"cannot write a warm-up file in {str(tmp_path / 'out')!r}: No space left on device"
+
+
+def test_a_memory_file_system_is_refused_where_the_workers_are_other_processes(client, tmp_path):
+    # Each worker process has a memory:// of its own: the outputs went there, the run said "ok", and the
+    # caller's memory file system held nothing.
+    fsspec = pytest.importorskip("fsspec")
+    v, f = icosphere(2)
+    trimesh.Trimesh(v, f, process=False).export(tmp_path / "ico.ply")
+    for run in (dict(), dict(client=client)):
+        with pytest.raises(ValueError, match="memory file system, which only this process sees"):
+            pw.batch(str(tmp_path / "ico.ply"), "memory://refused", device="cpu", manifest=str(tmp_path / "m.jsonl"),
+                     **run)
+    assert not fsspec.filesystem("memory").find("/refused")  # (nothing written)
+    assert not (tmp_path / "m.jsonl").exists()
+
+
+def test_a_memory_file_system_with_workers_in_this_process_is_written_and_resumed(tmp_path):
+    # There it is shared. Its info() gives a file's time as a datetime and its listing as a float: the recorded
+    # stamp never matched, so every rerun made every output again.
+    fsspec = pytest.importorskip("fsspec")
+    memory = fsspec.filesystem("memory")
+    v, f = icosphere(2)
+    trimesh.Trimesh(v, f, process=False).export(tmp_path / "ico.ply")
+    memory.pipe("/shared-in/ico.ply", (tmp_path / "ico.ply").read_bytes())
+    try:
+        with distributed.Client(processes=False, n_workers=1, threads_per_worker=1, dashboard_address=None) as c:
+            first = pw.batch("memory://shared-in", "memory://shared-out", client=c, device="cpu",
+                             manifest=str(tmp_path / "m.jsonl"))
+            again = pw.batch("memory://shared-in", "memory://shared-out", client=c, device="cpu",
+                             manifest=str(tmp_path / "m.jsonl"))
+        assert [r["status"] for r in first] == ["ok"] and [r["status"] for r in again] == ["skipped"]
+        written = memory.cat("/shared-out/ico.ply")
+        assert len(written) == first[0]["output_size"]
+        assert len(trimesh.load(trimesh.util.wrap_as_stream(written), file_type="ply", process=False).vertices) == len(v)
+    finally:
+        for folder in ("/shared-in", "/shared-out"):
+            if memory.exists(folder):
+                memory.rm(folder, recursive=True)
