@@ -18,6 +18,7 @@ buffering, so a reader (or a run after Ctrl-C) only ever sees whole lines.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -32,22 +33,33 @@ class ManifestWriter:
         self.path = path
         self.created = not os.path.exists(path)  # (for a job refused at its start: see discard_if_unused)
         self.records_written = 0
-        self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
-        # A line cut short by a crash (power loss, kill -9 of a writer) must not swallow the next record.
-        size = os.fstat(self._fd).st_size
-        if size and _last_byte(path, size) != b"\n":
-            os.write(self._fd, b"\n")
+        try:
+            self._fd = os.open(path, os.O_WRONLY | os.O_APPEND | os.O_CREAT, 0o666)
+            # A line cut short by a crash (power loss, kill -9 of a writer) must not swallow the next record.
+            size = os.fstat(self._fd).st_size
+            if size and _last_byte(path, size) != b"\n":
+                os.write(self._fd, b"\n")
+        except OSError as exc:  # (the job's folders go again: run_job removes what it created)
+            if getattr(self, "_fd", None) is not None:
+                os.close(self._fd)
+            self._fd = None
+            raise CliError(f"cannot write the manifest {path!r}: {exc.strerror or exc}") from None
 
     def write(self, record: dict) -> dict:
         """Append ``record`` with its ``time``; return it as written."""
         record = dict(record, time=time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()))
         data = (json.dumps(record, sort_keys=True) + "\n").encode("utf-8")
+        size = None
         try:
+            size = os.fstat(self._fd).st_size
             # One system call per line: an interrupt lands before or after it, never inside a line.
             written = os.write(self._fd, data)
             while written < len(data):  # short writes happen only on full disks and the like
                 written += os.write(self._fd, data[written:])
         except OSError as exc:
+            if size is not None:  # a line the disk took only part of goes: a reader sees whole lines only
+                with contextlib.suppress(OSError):
+                    os.ftruncate(self._fd, size)
             raise CliError(f"cannot write the manifest {self.path!r}: {exc.strerror or exc} (the outputs made since "
                            "its last record have none: a run again makes them again)") from None
         self.records_written += 1

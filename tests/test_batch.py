@@ -474,6 +474,59 @@ def test_a_manifest_the_disk_refuses_is_one_error_naming_it(tmp_path, monkeypatc
     assert writer.records_written == 0
 
 
+def test_a_line_the_disk_takes_only_part_of_is_taken_back(tmp_path, monkeypatch):
+    # A full disk mid-line left a fragment of a record in the manifest (readers skip it, but the manifest
+    # promises whole lines).
+    import errno
+
+    from perlin_warp import _batch_manifest
+    from perlin_warp._batch_manifest import read_records
+
+    path = tmp_path / "m.jsonl"
+    writer = _batch_manifest.ManifestWriter(str(path))
+    writer.write({"output": "a.obj", "status": "ok"})
+    whole = path.read_bytes()
+    real_write = os.write
+    calls = []
+
+    def half_then_full(fd, data):
+        calls.append(len(data))
+        if len(calls) == 1:
+            return real_write(fd, data[: len(data) // 2])
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    with monkeypatch.context() as patched:
+        patched.setattr(_batch_manifest.os, "write", half_then_full)
+        with pytest.raises(CliError, match="No space left on device"):
+            writer.write({"output": "b.obj", "status": "ok"})
+    assert len(calls) == 2 and path.read_bytes() == whole
+    writer.write({"output": "c.obj", "status": "ok"})
+    writer.close()
+    assert [r["output"] for r in read_records(str(path))] == ["a.obj", "c.obj"]
+
+
+def test_a_manifest_that_cannot_be_opened_is_named_and_leaves_no_folder(tmp_path, monkeypatch):
+    # An immutable (or, for other users than root, read-only) manifest: "PermissionError: [Errno 1] ..." (a
+    # traceback's last line), and the new output folders stayed.
+    import errno
+
+    from perlin_warp import _batch_manifest
+
+    v, f = icosphere(2)
+    trimesh.Trimesh(v, f, process=False).export(tmp_path / "ico.ply")
+    manifest = tmp_path / "m.jsonl"
+    manifest.write_text("")
+
+    def refused(path, *args):
+        raise PermissionError(errno.EPERM, "Operation not permitted", path)
+
+    monkeypatch.setattr(_batch_manifest.os, "open", refused)
+    out = tmp_path / "new" / "deeper"
+    with pytest.raises(ValueError, match=r"cannot write the manifest '.*m\.jsonl': Operation not permitted"):
+        pw.batch(str(tmp_path / "ico.ply"), str(out), device="cpu", manifest=str(manifest))
+    assert not (tmp_path / "new").exists()
+
+
 def test_a_file_named_twice_is_one_input(tmp_path):
     # In a folder searched and on its own: it was displaced twice, under two names and seeds.
     data = dataset(tmp_path / "data", broken=False)
