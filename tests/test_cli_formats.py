@@ -701,6 +701,22 @@ def test_an_off_of_polygons_of_several_sizes_is_read(tmp_path, base):
                                                    + faces[1:], process=False).area)
 
 
+def test_an_stl_corner_past_float32_is_one_error_without_numpys_warning(tmp_path, capsys):
+    # Merging the corners cast them to float32 first: numpy's overflow warning (and its source line) came
+    # before the range check's error line.
+    import warnings
+
+    facet = "facet normal 0 0 0\nouter loop\nvertex {} 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\nendfacet\n"
+    src = tmp_path / "far.stl"
+    src.write_text("solid far\n" + facet.format("1e39") + facet.format("0") + "endsolid far\n")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert run("displace", src, tmp_path / "o.ply", "--device", "cpu") == 1
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
+    err = [line for line in capsys.readouterr().err.splitlines() if "error" in line]
+    assert len(err) == 1 and "beyond float32's range" in err[0], err
+
+
 def test_an_stl_is_displaced_as_the_mesh_its_corners_make(tmp_path):
     # STL holds three corners per triangle: trimesh reads six unshared copies of each vertex, which the
     # displacement welded anyway. They are merged first: the STL output is the one the same mesh gives from a

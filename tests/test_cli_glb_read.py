@@ -249,3 +249,18 @@ def test_texture_coordinates_of_every_merged_mesh_are_kept_without_that_warning(
     row = np.argmin(np.linalg.norm(written[:, None, :] - placed[None], axis=2), axis=1)
     meant = np.concatenate([uv[0], uv[1]]) * [1, -1] + [0, 1]  # (glTF's v turned)
     np.testing.assert_allclose(vt[vt_of], meant[row[v_of]], rtol=0, atol=1e-6)
+
+
+def test_a_nan_node_matrix_is_one_error_without_numpys_warning(tmp_path, capsys):
+    # numpy's RuntimeWarning of the merge's determinant (and its source line) came before the error line.
+    import warnings
+
+    v, f = icosphere(1)
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": positions(glb, v)}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "nan.glb", [primitive], nodes=[{"mesh": 0, "matrix": [float("nan")] * 16}])
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
+    assert "NaN or infinite" in one_error(capsys.readouterr().err, src)

@@ -269,7 +269,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
                                "geometries: points or lines only)")
             placed = _placed_meshes(loaded)
             merged, textured = len(placed), sum(getattr(g.visual, "uv", None) is not None for g in placed)
-            loaded = loaded.to_mesh()  # (each placed by its node's transform)
+            with warnings.catch_warnings():  # (numpy's, of a NaN transform: the value checks name the problem)
+                warnings.simplefilter("ignore", RuntimeWarning)
+                loaded = loaded.to_mesh()  # (each placed by its node's transform)
     except CliError:
         raise
     except Exception as exc:  # trimesh raises many kinds for malformed files

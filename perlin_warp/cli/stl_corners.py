@@ -39,7 +39,9 @@ def shared_corners(loaded):
     if not len(vertices):
         return loaded
     init_quietly()
-    rep = weld_map(wp.array(vertices.astype(np.float32), dtype=wp.vec3, device="cpu")).numpy()
+    with np.errstate(over="ignore", invalid="ignore"):  # (a corner past float32: the range check that follows names it)
+        corners = vertices.astype(np.float32)
+    rep = weld_map(wp.array(corners, dtype=wp.vec3, device="cpu")).numpy()
     first = rep == np.arange(len(rep))
     if first.all():
         return loaded
