@@ -786,3 +786,21 @@ def test_face_colours_an_output_cannot_hold_are_said(tmp_path, capsys, out, said
     assert run("displace", src, tmp_path / out, *FAST) == 0
     err = capsys.readouterr().err
     assert ("face colours" in err) == (said is not None) and (said is None or said in err), err
+
+
+def test_an_ascii_ply_cut_inside_its_last_row_is_refused(tmp_path, capsys):
+    # trimesh's ASCII reader took a list's items from what the row held: a file cut inside its last face row
+    # read that row as a face of fewer corners, and the command wrote it out and exited 0.
+    v, f = icosphere(1)
+    full = tmp_path / "full.ply"
+    trimesh.Trimesh(v, f, process=False).export(full, encoding="ascii")
+    data = full.read_bytes().rstrip(b"\n")
+    last = data.rsplit(b"\n", 1)[1]
+    assert last.split() == [b"3"] + [str(i).encode() for i in f[-1]]
+    assert run("displace", full, tmp_path / "whole.ply", *FAST) == 0
+    for keep in (1, 3, len(last) - len(last.rsplit(b" ", 1)[1]) - 1):  # (after its count, ..., before its last index)
+        cut = tmp_path / f"cut{keep}.ply"
+        cut.write_bytes(data[: len(data) - len(last) + keep] + b"\n")
+        assert run("displace", cut, tmp_path / "o.ply", *FAST) == 1
+        assert "ends inside its last 'face' row" in capsys.readouterr().err
+        assert not (tmp_path / "o.ply").exists()

@@ -510,6 +510,13 @@ def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
             what = {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
                            f"read (a truncated or invalid {kind} file)")
+    if kind == "PLY":
+        from .ply_last_row import cut_short_row
+
+        cut = cut_short_row(path)
+        if cut is not None:
+            raise CliError(f"cannot read {path!r}: it ends inside its last '{cut}' row, which holds fewer numbers than "
+                           "its header and its count say (a truncated PLY file)")
     return polygons
 
 
