@@ -332,10 +332,15 @@ def _manifest_path(manifest: str | None, out_base: str, local: bool) -> str:
 def _filesystem(url: str):
     import fsspec.core
 
-    if "::" in str(url) and os.path.exists(url):  # (a local name, not fsspec's chain of file systems)
-        from fsspec.implementations.local import LocalFileSystem
+    if "::" in str(url):
+        if "://" not in str(url):  # a local name (a new output folder too), not fsspec's chain of file systems
+            from fsspec.implementations.local import LocalFileSystem
 
-        return LocalFileSystem(), os.path.abspath(url)
+            return LocalFileSystem(), os.path.abspath(url)
+        # (A task's URL would lose the chain's outer file systems: zip://*::data.zip listed the archive's
+        # files, then every task read zip://NAME, a file of no archive.)
+        raise UsageError(f"{url!r} is a chain of file systems (fsspec's '::'), which batch does not read or write: "
+                         "name files on one file system (extract an archive first)")
     try:
         return fsspec.core.url_to_fs(str(url))
     except (ImportError, ValueError) as exc:

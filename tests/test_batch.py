@@ -451,6 +451,28 @@ def test_an_input_named_with_two_colons_is_a_local_file(tmp_path):
     assert (out / "a::b.obj").stat().st_size > 0
 
 
+def test_a_new_output_folder_named_with_two_colons_is_that_folder(tmp_path):
+    # A new one was read as fsspec's chain: "out/dc::run1" wrote into out/dc (an existing one was used as named).
+    data = one_mesh(tmp_path / "data", "a.obj")
+    out = tmp_path / "dc::run1"
+    assert main(["batch", str(data), "--out-dir", str(out), "--device", "cpu", "-q", "--workers", "1"]) == 0
+    assert (out / "a.obj").stat().st_size > 0 and not (tmp_path / "dc").exists()
+
+
+def test_a_chain_of_file_systems_is_refused_before_any_work(tmp_path, capsys):
+    # zip://*::meshes.zip was listed, then each task read zip://NAME (the archive lost): every output failed
+    # with "Is a directory".
+    import zipfile
+
+    data = one_mesh(tmp_path / "data", "a.obj")
+    with zipfile.ZipFile(tmp_path / "meshes.zip", "w") as archive:
+        archive.write(data / "a.obj", "a.obj")
+    code = main(["batch", f"zip://*::{tmp_path / 'meshes.zip'}", "--out-dir", str(tmp_path / "out"), "--device", "cpu",
+                 "-q"])
+    assert code == 2 and "a chain of file systems" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_manifest_the_disk_refuses_is_one_error_naming_it(tmp_path, monkeypatch):
     # A full disk raised a bare OSError ("perlin-warp: error: OSError: [Errno 28] ..."), naming no file.
     import errno
