@@ -342,9 +342,14 @@ def _filesystem(url: str):
         raise UsageError(f"{url!r} is a chain of file systems (fsspec's '::'), which batch does not read or write: "
                          "name files on one file system (extract an archive first)")
     try:
-        return fsspec.core.url_to_fs(str(url))
+        fs, path = fsspec.core.url_to_fs(str(url))
     except (ImportError, ValueError) as exc:
         raise UsageError(f"cannot open {url!r}: {exc}") from None
+    if _is_local(fs):
+        # One spelling per file: out//x, out/./x and x/../x named the outputs and inputs otherwise, so a rerun
+        # spelled so redid everything (and recorded the files under a second name).
+        path = os.path.normpath(path)
+    return fs, path
 
 
 def _is_local(fs) -> bool:

@@ -22,6 +22,7 @@ from perlin_warp.cli.errors import CliError
 
 distributed = pytest.importorskip("distributed")
 
+from perlin_warp._batch_manifest import read_records  # noqa: E402
 from perlin_warp._batch_plan import plan_job  # noqa: E402
 from perlin_warp.batching import _api_settings, run_job  # noqa: E402
 
@@ -449,6 +450,21 @@ def test_an_input_named_with_two_colons_is_a_local_file(tmp_path):
     out = tmp_path / "out"
     assert main(["batch", str(data / "a::b.obj"), "--out-dir", str(out), "--device", "cpu", "-q", "--workers", "1"]) == 0
     assert (out / "a::b.obj").stat().st_size > 0
+
+
+def test_a_rerun_spelling_the_folders_otherwise_skips_what_is_done(tmp_path, capsys):
+    # out//x, out/./x, x/../x and data//sub named the outputs (and inputs) otherwise: every output was redone
+    # and recorded under a second name.
+    data = one_mesh(tmp_path / "data", "a.obj")
+    out = tmp_path / "out"
+    assert main(["batch", str(data), "--out-dir", str(out), "--device", "cpu", "-q", "--workers", "1"]) == 0
+    capsys.readouterr()
+    spelled = [(f"{data}//", f"{tmp_path}//out"), (f"{data}/.", f"{tmp_path}/./out/"),
+               (f"{tmp_path}/data/../data", f"{tmp_path}/out/../out")]
+    for inputs, folder in spelled:
+        assert main(["batch", inputs, "--out-dir", folder, "--device", "cpu", "--workers", "1"]) == 0
+        assert capsys.readouterr().out.strip() == "0 ok, 1 skipped (done before)"
+    assert {r["output"] for r in read_records(str(out / "manifest.jsonl"))} == {str(out / "a.obj")}
 
 
 def test_a_new_output_folder_named_with_two_colons_is_that_folder(tmp_path):
