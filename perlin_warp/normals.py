@@ -198,14 +198,16 @@ def _apart(a: wp.vec3, b: wp.vec3, c: wp.vec3):
 
 
 @wp.func
-def _of_surface(points_in: wp.array(dtype=wp.vec3), t: wp.vec3i):
-    """Whether triangle ``t``'s three corners are at three places (it can hold surface).
+def _of_surface(places_in: wp.array(dtype=int), t: wp.vec3i):
+    """Whether triangle ``t``'s three corners are at three places (``places_in``: a vertex's place, as a weld's representative).
 
-    Tested on positions, not weld groups: welded, the two are the same (a
-    weld group is one place), and with ``weld=False`` two distinct vertices
-    at one place make a face of no surface too.
+    Welded, a weld group is one place: ``places_in`` is the weld's
+    representatives. With ``weld=False`` two distinct vertices may be at one
+    place, and make a face of no surface too: the callers then pass the
+    places the weld would give (:func:`perlin_warp.weld.weld_map`).
     """
-    return _apart(points_in[t[0]], points_in[t[1]], points_in[t[2]])
+    return places_in[t[0]] != places_in[t[1]] and places_in[t[1]] != places_in[t[2]] \
+        and places_in[t[2]] != places_in[t[0]]
 
 
 @wp.func
@@ -468,6 +470,7 @@ def _scatter_shape_fit(
     normals_in: wp.array(dtype=wp.vec3),
     triangles_in: wp.array(dtype=wp.vec3i),
     rep_in: wp.array(dtype=int),
+    places_in: wp.array(dtype=int),
     inv_scale: float,
     # outputs
     lhs_out: wp.array(dtype=wp.vec3),
@@ -475,8 +478,8 @@ def _scatter_shape_fit(
 ):
     f = wp.tid()
     t = triangles_in[f]
-    if _of_surface(points_in, t):
-        r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
+    r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
+    if _of_surface(places_in, t):
         for corner in range(3):
             lhs, rhs = _corner_fit(points_in, normals_in, t, corner, inv_scale)
             wp.atomic_add(lhs_out, r[corner], lhs)
@@ -508,6 +511,7 @@ def _gather_shape_fit(
     normals_in: wp.array(dtype=wp.vec3),
     triangles_in: wp.array(dtype=wp.vec3i),
     rep_in: wp.array(dtype=int),
+    places_in: wp.array(dtype=int),
     corners_in: wp.array(dtype=int),
     first_in: wp.array(dtype=int),
     end_in: wp.array(dtype=int),
@@ -522,7 +526,7 @@ def _gather_shape_fit(
     for j in range(first_in[r], end_in[r]):
         corner = corners_in[j]
         t = triangles_in[corner // 3]
-        if _of_surface(points_in, t):
+        if _of_surface(places_in, t):
             l, h = _corner_fit(points_in, normals_in, t, corner % 3, inv_scale)
             lhs += l
             rhs += h
@@ -632,6 +636,7 @@ def _scatter_value_fit(
     values_in: wp.array(dtype=float),
     triangles_in: wp.array(dtype=wp.vec3i),
     rep_in: wp.array(dtype=int),
+    places_in: wp.array(dtype=int),
     inv_scale: float,
     # outputs
     lhs_out: wp.array(dtype=wp.vec3),
@@ -639,8 +644,8 @@ def _scatter_value_fit(
 ):
     f = wp.tid()
     t = triangles_in[f]
-    if _of_surface(points_in, t):
-        r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
+    r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
+    if _of_surface(places_in, t):
         for corner in range(3):
             lhs, rhs = _corner_value_fit(points_in, normals_in, values_in, t, corner, inv_scale)
             wp.atomic_add(lhs_out, r[corner], lhs)
@@ -674,6 +679,7 @@ def _gather_value_fit(
     values_in: wp.array(dtype=float),
     triangles_in: wp.array(dtype=wp.vec3i),
     rep_in: wp.array(dtype=int),
+    places_in: wp.array(dtype=int),
     corners_in: wp.array(dtype=int),
     first_in: wp.array(dtype=int),
     end_in: wp.array(dtype=int),
@@ -688,7 +694,7 @@ def _gather_value_fit(
     for j in range(first_in[r], end_in[r]):
         corner = corners_in[j]
         t = triangles_in[corner // 3]
-        if _of_surface(points_in, t):
+        if _of_surface(places_in, t):
             l, h = _corner_value_fit(points_in, normals_in, values_in, t, corner % 3, inv_scale)
             lhs += l
             rhs += h
@@ -864,25 +870,30 @@ def averaged_normals(vectors: wp.array, rep: wp.array, members: Groups | None = 
 
 
 def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array, *,
-                   inv_scale: float = 1.0, adjacency: Groups | None = None) -> wp.array:
+                   inv_scale: float = 1.0, adjacency: Groups | None = None, places: wp.array | None = None
+                   ) -> wp.array:
     """Per-vertex shape operator ``(a, b, c)`` of the normal field ``normals``.
 
     ``S = [[a, b], [b, c]]`` in :func:`tangent_basis` of each vertex's normal
     (see the module docstring), in world units (1 / length); shape (n,)
     wp.vec3, shared across weld groups. ``inv_scale`` and ``adjacency`` as
-    in :func:`geometric_normals`.
+    in :func:`geometric_normals`. ``places``: each vertex's place, as a weld's
+    representative (default ``rep``; for a mesh not welded, the weld's map:
+    faces of two corners at one place are left out of the fit).
     """
     device = points.device
     n = points.shape[0]
     shape = _pool.empty(n, dtype=wp.vec3, device=device)
     if adjacency is not None:
-        inputs = [points, normals, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
+        inputs = [points, normals, triangles, rep, rep if places is None else places, adjacency.items, adjacency.first,
+                  adjacency.end, float(inv_scale)]
         launch(_gather_shape_fit, n, inputs, [shape], device)
         return shape
     lhs = _pool.empty(n, dtype=wp.vec3, device=device)
     rhs = _pool.empty(n, dtype=wp.vec3, device=device)
     lhs_parts, rhs_parts = launch_scatter(_scatter_shape_fit, triangles.shape[0],
-                                          [points, normals, Rows(triangles), rep, float(inv_scale)],
+                                          [points, normals, Rows(triangles), rep, rep if places is None else places,
+                                           float(inv_scale)],
                                           [Accumulator(lhs), Accumulator(rhs)], device, add_parts=False)
     launch_rows(_solve_scattered_fit, n, [lhs, lhs_parts, rhs, rhs_parts, Rows(rep), float(inv_scale)], [Rows(shape)],
                 device)
@@ -904,7 +915,8 @@ def group_means(values: wp.array, rep: wp.array, members: Groups | None = None) 
 
 
 def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array, values: wp.array, *,
-                     inv_scale: float = 1.0, adjacency: Groups | None = None) -> wp.array:
+                     inv_scale: float = 1.0, adjacency: Groups | None = None, places: wp.array | None = None
+                   ) -> wp.array:
     """The surface gradient of per-vertex ``values`` (linear over each face), per vertex.
 
     A tangent vector (wp.vec3, world units: value per length) fitted by least
@@ -912,19 +924,21 @@ def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, r
     in the tangent plane of ``normals``; exact for values linear in the
     position on a flat patch. ``values`` should agree across each weld group
     (:func:`group_means`). ``inv_scale`` and ``adjacency`` as in
-    :func:`geometric_normals`.
+    :func:`geometric_normals`, ``places`` as in :func:`shape_operator`.
     """
     device = points.device
     n = points.shape[0]
     gradient = _pool.empty(n, dtype=wp.vec3, device=device)
     if adjacency is not None:
-        inputs = [points, normals, values, triangles, rep, adjacency.items, adjacency.first, adjacency.end, float(inv_scale)]
+        inputs = [points, normals, values, triangles, rep, rep if places is None else places, adjacency.items,
+                  adjacency.first, adjacency.end, float(inv_scale)]
         launch(_gather_value_fit, n, inputs, [gradient], device)
         return gradient
     lhs = _pool.empty(n, dtype=wp.vec3, device=device)
     rhs = _pool.empty(n, dtype=wp.vec3, device=device)
     lhs_parts, rhs_parts = launch_scatter(_scatter_value_fit, triangles.shape[0],
-                                          [points, normals, values, Rows(triangles), rep, float(inv_scale)],
+                                          [points, normals, values, Rows(triangles), rep,
+                                           rep if places is None else places, float(inv_scale)],
                                           [Accumulator(lhs), Accumulator(rhs)], device, add_parts=False)
     launch_rows(_solve_scattered_value_fit, n, [lhs, lhs_parts, rhs, rhs_parts, Rows(normals), Rows(rep), float(inv_scale)],
                 [Rows(gradient)], device)

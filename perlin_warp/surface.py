@@ -166,6 +166,7 @@ class PreparedMesh:
     target_edge_length: float | None = None
     max_triangles: float = DEFAULT_MAX_TRIANGLES
     _shape: wp.array | None = field(default=None, repr=False)
+    _unwelded_places: wp.array | None = field(default=None, repr=False)
     _mask_gradient: wp.array | None = field(default=None, repr=False)
     _surface_bounds: tuple | None = field(default=None, repr=False)
     _any_normal: bool | None = field(default=None, repr=False)
@@ -242,7 +243,7 @@ class PreparedMesh:
         """Per-vertex shape operator of :attr:`normals` (computed on first use, then kept)."""
         if self._shape is None:
             self._shape = shape_operator(self.points, self.normals, self.triangles, self.rep,
-                                         inv_scale=self.inv_scale, adjacency=self.gather)
+                                         inv_scale=self.inv_scale, adjacency=self.gather, places=self._places())
         return self._shape
 
     @property
@@ -255,7 +256,19 @@ class PreparedMesh:
     def surface_gradient(self, values: wp.array) -> wp.array:
         """Per-vertex surface gradient of ``values`` (one float per vertex, shared by weld groups)."""
         return surface_gradient(self.points, self.normals, self.triangles, self.rep, values, inv_scale=self.inv_scale,
-                                adjacency=self.gather)
+                                adjacency=self.gather, places=self._places())
+
+    def _places(self) -> wp.array | None:
+        """Each vertex's place for the fits' test of faces of no surface: None (the weld's groups) when welded.
+
+        Not welded, two distinct vertices may be at one place: the weld's map
+        of the positions tells (computed for the fits, and kept).
+        """
+        if self.weld:
+            return None
+        if self._unwelded_places is None:
+            self._unwelded_places = weld_map(self.points)
+        return self._unwelded_places
 
     def geometric_normals(self, positions: wp.array) -> wp.array:
         """Normals of this mesh's triangles at other ``positions`` (e.g. displaced), weld groups shared."""
