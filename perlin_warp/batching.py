@@ -461,10 +461,13 @@ def _submit_and_record(job, engine, local, bar, signals, futures, tasks, record,
     futures.extend(engine.map(run_task, order, key=keys, pure=False, retries=0))
     tasks.update(zip(keys, order))
     bar.started()
+    said = set()  # (input, error) of the failures said: a broken input fails each of its variants alike, said once
     for future in _completed(futures, engine, signals):
         done = record(future)
         if done["status"] == "failed" and say_failures:
-            bar.say(_failure_line(done, job.variants))
+            if (done["input"], done["error"]) not in said:
+                said.add((done["input"], done["error"]))
+                bar.say(_failure_line(done, job.variants))
         elif verbose:
             bar.say(f"perlin-warp: wrote {done['output']}: {done['vertices']} vertices, "
                     f"{done['faces']} faces, {done['seconds']:.2f} s")

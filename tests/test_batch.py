@@ -635,3 +635,16 @@ def test_a_memory_file_system_with_workers_in_this_process_is_written_and_resume
         for folder in ("/shared-in", "/shared-out"):
             if memory.exists(folder):
                 memory.rm(folder, recursive=True)
+
+
+def test_a_broken_input_is_said_once_for_all_its_variants(tmp_path, capsys):
+    # It failed each variant alike: K identical lines but for "[variant N]" (and K records, as it should).
+    data = one_mesh(tmp_path / "data", "a.obj")
+    (data / "broken.obj").write_text("v 0 0 0\nf 1 2 3\n")  # (an index out of range)
+    out = tmp_path / "out"
+    code = main(["batch", str(data), "--out-dir", str(out), "--variants", "3", "--device", "cpu", "-q", "--workers", "1"])
+    assert code == 1
+    said = [line for line in capsys.readouterr().err.splitlines() if "failed:" in line]
+    assert len(said) == 1 and "broken.obj" in said[0] and "out of range" in said[0], said
+    records = read_records(str(out / "manifest.jsonl"))
+    assert sorted(r["status"] for r in records) == ["failed"] * 3 + ["ok"] * 3
