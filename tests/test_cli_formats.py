@@ -788,6 +788,26 @@ def test_face_colours_an_output_cannot_hold_are_said(tmp_path, capsys, out, said
     assert ("face colours" in err) == (said is not None) and (said is None or said in err), err
 
 
+@pytest.mark.parametrize("out", ["o.off", "o.obj", "o.glb", "o.ply"])
+def test_face_colours_beside_vertex_colours_are_said_where_left_out(tmp_path, capsys, out):
+    # trimesh keeps one of the two (the vertices'): the face colours went without a word but into a PLY output.
+    v, f = icosphere(1)
+    colours = np.tile([10, 200, 10], (len(v), 1))
+    face_colours = np.tile([200, 10, 10], (len(f), 1))
+    write_ply(tmp_path / "in.ply", {
+        "vertex": {"x": ("float", v[:, 0]), "y": ("float", v[:, 1]), "z": ("float", v[:, 2]),
+                   "red": ("uchar", colours[:, 0]), "green": ("uchar", colours[:, 1]), "blue": ("uchar", colours[:, 2])},
+        "face": {"vertex_indices": ("int", f), "red": ("uchar", face_colours[:, 0]),
+                 "green": ("uchar", face_colours[:, 1]), "blue": ("uchar", face_colours[:, 2])}})
+    assert run("displace", tmp_path / "in.ply", tmp_path / out, *FAST) == 0
+    err = capsys.readouterr().err
+    said = "leaves out the face colours of" in err and "only a PLY output holds them beside its vertex colours" in err
+    assert said == (out != "o.ply"), err
+    if out == "o.ply":  # (kept there, as the file's face properties: read back independently)
+        raw = trimesh.load(tmp_path / out, process=False).metadata["_ply_raw"]["face"]["data"]
+        np.testing.assert_array_equal(np.column_stack([raw[c] for c in ("red", "green", "blue")]), face_colours)
+
+
 def test_an_ascii_ply_cut_inside_its_last_row_is_refused(tmp_path, capsys):
     # trimesh's ASCII reader took a list's items from what the row held: a file cut inside its last face row
     # read that row as a face of fewer corners, and the command wrote it out and exited 0.

@@ -69,6 +69,16 @@ def _ply_properties_left_out(loaded: LoadedMesh, out: str) -> list[tuple[str, st
     return dropped
 
 
+def _ply_face_colours(loaded: LoadedMesh) -> bool:
+    """Whether ``loaded`` is a PLY whose face element has colour properties (which trimesh drops beside vertex ones)."""
+    from .mesh_formats import COLOUR
+
+    raw = getattr(loaded.mesh, "metadata", {}).get("_ply_raw") if loaded.obj is None else None
+    face = (raw or {}).get("face")
+    properties = face.get("properties", {}) if isinstance(face, dict) else {}
+    return any(str(p) in COLOUR for p in properties)
+
+
 _HOLDS = {"texture coordinates": (".obj", ".ply", ".glb"), "vertex colours": (".obj", ".ply", ".off", ".glb"),
           "face colours": (".ply", ".off")}
 
@@ -82,17 +92,22 @@ def _format_losses(loaded: LoadedMesh, out: str) -> list[str]:
            "vertex colours": (loaded.colour_fractions is not None or kind == "vertex"
                               or (obj is not None and obj._v_extra is not None and obj._v_extra.shape[1] >= 3)
                               or "color" in getattr(loaded.mesh, "vertex_attributes", {})),
-           "face colours": kind == "face"}
+           "face colours": kind == "face" or _ply_face_colours(loaded)}
     output = f"the {out[1:].upper()} output"
     lines = []
     for what, holders in _HOLDS.items():
+        if what == "face colours" and kind != "face":
+            holders = (".ply",)  # (a PLY's face colours beside its vertex colours: trimesh kept the vertices')
         if not has[what] or out in holders:
             continue
-        if what == "face colours" and out == ".glb":
+        if what == "face colours" and out == ".glb" and kind == "face":
             lines.append(f"{output} holds the face colours of {loaded.path!r} as vertex colours (averaged where "
                          "faces meet)")
             continue
         names = [h[1:].upper() for h in holders]
-        lines.append(f"{output} leaves out the {what} of {loaded.path!r}: only {', '.join(names[:-1])} or "
-                     f"{names[-1]} outputs hold them")
+        if len(names) == 1:  # (a PLY's face colours beside its vertex colours)
+            tail = f"only a {names[0]} output holds them beside its vertex colours"
+        else:
+            tail = f"only {', '.join(names[:-1])} or {names[-1]} outputs hold them"
+        lines.append(f"{output} leaves out the {what} of {loaded.path!r}: {tail}")
     return lines
