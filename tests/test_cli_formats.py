@@ -701,6 +701,26 @@ def test_an_off_of_polygons_of_several_sizes_is_read(tmp_path, base):
                                                    + faces[1:], process=False).area)
 
 
+@pytest.mark.parametrize("keyword, rows, said", [
+    ("4OFF", ["0 0 0 2", "2 0 0 2", "0 2 0 2"], "homogeneous coordinates (x y z w), which are not read"),
+    ("NOFF", ["0 0 0 0 0 1", "1 0 0 0 0 1", "0 1 0 0 0 1"], "the vertex normals (N) of"),
+    ("STOFF", ["0 0 0 0 0", "1 0 0 1 0", "0 1 0 0 1"], "the texture coordinates (ST) of"),
+])
+def test_off_variants_are_refused_or_say_what_is_left_out(tmp_path, capsys, keyword, rows, said):
+    # A 4OFF's w was ignored (the mesh came out w times its size); NOFF's normals and STOFF's texture
+    # coordinates went without a word.
+    src = tmp_path / "v.off"
+    src.write_text(f"{keyword}\n3 1 0\n" + "".join(r + "\n" for r in rows) + "3 0 1 2\n")
+    code = run("displace", src, tmp_path / "o.obj", "--amplitude", "0", "--device", "cpu")
+    err = capsys.readouterr().err
+    assert said in err, err
+    if keyword == "4OFF":
+        assert code == 1 and not (tmp_path / "o.obj").exists()
+    else:
+        assert code == 0
+        np.testing.assert_array_equal(obj_vertices(tmp_path / "o.obj"), [[0, 0, 0], [1, 0, 0], [0, 1, 0]])
+
+
 def test_an_stl_corner_past_float32_is_one_error_without_numpys_warning(tmp_path, capsys):
     # Merging the corners cast them to float32 first: numpy's overflow warning (and its source line) came
     # before the range check's error line.

@@ -31,8 +31,8 @@ import numpy as np
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
 from .glb_read import trimesh_readable
-from .off_read import (give_off_face_colours, off_header, off_polygons, off_without_comments, read_coff_colours,
-                       read_off_face_colours, read_off_rows, read_plain_off, rgba)
+from .off_read import (give_off_face_colours, off_header, off_polygons, off_variant, off_without_comments,
+                       read_coff_colours, read_off_face_colours, read_off_rows, read_plain_off, rgba)
 from .ply_header import header_lines, relinked, texture_files
 from .ply_lists import load_polygons
 
@@ -248,6 +248,11 @@ def _load_trimesh(path: str) -> LoadedMesh:
             if own is not None:
                 loaded, face_row = own
             elif kind == "OFF":
+                refusal, variant_left_out = off_variant(path)
+                if refusal is not None:
+                    raise CliError(f"cannot read {path!r}: {refusal}")
+                notes += [f"the {what} of {path!r} are left out: the OFF reader takes positions, faces and COFF "
+                          "colours" for what in variant_left_out]
                 text = off_without_comments(path)
                 plain = read_plain_off(text)
                 if plain is not None:  # (numpy's compiled reader; trimesh splits every line in Python)

@@ -122,6 +122,41 @@ def read_off_rows(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     return vertices, triangles
 
 
+def off_variant(path: str) -> tuple[str | None, list[str]]:
+    """``(refusal, left out)`` for the Geomview variant an OFF's keyword names (``[ST][C][N][4][n]OFF``).
+
+    ``refusal`` (a sentence, else None) for variants whose positions are
+    not the first three numbers of each vertex row: ``4OFF`` (homogeneous
+    ``x y z w``: read as they were, the mesh came out w times its size) and
+    ``nOFF`` (a dimension line). ``left out``: what the reader does not
+    take from the others (``N``: vertex normals; ``ST``: texture
+    coordinates; ``C`` beside them: vertex colours), for one note each.
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(1 << 12)
+    except OSError:
+        return None, []
+    words = re.sub(rb"#[^\r\n]*", b"", head).split()
+    keyword = words[0] if words else b""
+    if not keyword.endswith(b"OFF") or keyword in (b"OFF", b"COFF"):
+        return None, []
+    prefix = keyword[:-3].decode("ascii", "replace")
+    if "4" in prefix:
+        return (f"its keyword {prefix}OFF gives homogeneous coordinates (x y z w), which are not read: divide "
+                "them by w into a plain OFF first"), []
+    if prefix.endswith("n"):
+        return f"its keyword {prefix}OFF gives the dimension on a line of its own, which is not read", []
+    left = []
+    if "N" in prefix:
+        left.append("vertex normals (N)")
+    if prefix.startswith("ST"):
+        left.append("texture coordinates (ST)")
+    if "C" in prefix and prefix != "C":
+        left.append("vertex colours (C, beside the others)")
+    return None, left
+
+
 def rgba(colours: np.ndarray) -> np.ndarray:
     """(n, 3|4) uint8 colours as (n, 4) RGBA (opaque where there is no alpha)."""
     colours = np.asarray(colours, dtype=np.uint8)
