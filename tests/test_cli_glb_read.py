@@ -264,3 +264,28 @@ def test_a_nan_node_matrix_is_one_error_without_numpys_warning(tmp_path, capsys)
         assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
     assert [str(w.message) for w in caught if issubclass(w.category, RuntimeWarning)] == []
     assert "NaN or infinite" in one_error(capsys.readouterr().err, src)
+
+
+@pytest.mark.parametrize("indexed", [True, False])
+def test_a_triangle_fan_is_read_as_its_triangles(tmp_path, indexed):
+    # trimesh reads no TRIANGLE_FAN primitive (mode 6): "no mesh in it". A hexagon fanned around its centre:
+    # the same output as the same triangles listed (mode 4, glTF's fan order (v[i+1], v[i+2], v[0])).
+    angles = np.arange(6) * np.pi / 3
+    v = np.concatenate([[[0, 0, 0.2]], np.column_stack([np.cos(angles), np.sin(angles), np.zeros(6)])])
+    fan = np.array([0, 1, 2, 3, 4, 5, 6, 1])
+    triangles = np.array([[fan[i + 1], fan[i + 2], fan[0]] for i in range(len(fan) - 2)])
+    as_fan, listed = Glb(), Glb()
+    if indexed:
+        primitive = {"attributes": {"POSITION": positions(as_fan, v)}, "indices": as_fan.accessor(fan, UINT), "mode": 6}
+    else:  # (no indices: the vertices in order are the fan)
+        primitive = {"attributes": {"POSITION": positions(as_fan, v[fan])}, "mode": 6}
+        triangles = np.array([[i + 1, i + 2, 0] for i in range(len(fan) - 2)])
+        v = v[fan]
+    src = as_fan.write(tmp_path / "fan.glb", [primitive])
+    plain = listed.write(tmp_path / "listed.glb", [{"attributes": {"POSITION": positions(listed, v)},
+                                                     "indices": listed.accessor(triangles.reshape(-1), UINT)}])
+    assert run("displace", src, tmp_path / "fan.obj", *FAST) == 0
+    assert run("displace", plain, tmp_path / "listed.obj", *FAST) == 0
+    fan_text = (tmp_path / "fan.obj").read_text().split("\n", 1)[1]  # (past the header naming its input)
+    assert fan_text == (tmp_path / "listed.obj").read_text().split("\n", 1)[1]
+    assert sum(line.startswith("f ") for line in fan_text.splitlines()) == 6

@@ -276,7 +276,8 @@ def trimesh_readable(path: str, notes: list) -> bytes | None:
     transformed values (its old one stays for any other primitive), and the
     extension is taken off the textureInfos it stood for; where a material's
     textures on TEXCOORD_0 differ in their transforms, a line in ``notes``
-    says which are not applied. Each is new bytes appended to the binary
+    says which are not applied. A primitive drawn as a triangle fan gets
+    its triangles' indices (trimesh reads no fans). Each is new bytes appended to the binary
     chunk, named by a new buffer view; the rest of the file is as it was.
     None, too, for a file that cannot be parsed here: trimesh's reading,
     and its error, stand. CliError naming the file and the accessor where one of these
@@ -289,7 +290,7 @@ def trimesh_readable(path: str, notes: list) -> bytes | None:
             gltf, binary_at = _chunks(f)
             transforms = uv_transforms(gltf, path)
             notes.extend(transforms.notes)
-            if not transforms.matrices and not _misread(gltf):
+            if not transforms.matrices and not _misread(gltf) and not _fans(gltf):
                 return None  # (an identity transform alone: nothing trimesh reads differs)
             data = bytearray()
             if binary_at is not None:
@@ -301,6 +302,8 @@ def trimesh_readable(path: str, notes: list) -> bytes | None:
             for index, (name, use) in _misread(gltf).items():
                 with _accessor_errors(path, index, use):
                     _make_plain(f, gltf, binary_at, index, name, data)
+            for primitive in _fans(gltf):  # (after: their indices are plain now)
+                _fan_as_triangles(f, gltf, binary_at, primitive, data)
     except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
         return None
     gltf["buffers"][0]["byteLength"] = len(data)
@@ -326,6 +329,40 @@ def _misread(gltf: dict) -> dict:
                 if "sparse" in accessor or quantised:
                     found[index] = (name, f"{name} of mesh {m}'s primitive {k}")
     return found
+
+
+# glTF's primitive modes: TRIANGLES, TRIANGLE_FAN.
+_TRIANGLES, _TRIANGLE_FAN = 4, 6
+
+
+def _fans(gltf: dict) -> list:
+    """The mesh primitives drawn as triangle fans (mode 6), which trimesh does not read (it found "no mesh")."""
+    return [p for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", []) if p.get("mode") == _TRIANGLE_FAN]
+
+
+def _fan_as_triangles(f, gltf: dict, binary_at, primitive: dict, data: bytearray) -> None:
+    """Make triangle-fan ``primitive`` plain triangles: new indices appended to ``data``, mode 4.
+
+    glTF's fan: triangle ``i`` is ``(v[i + 1], v[i + 2], v[0])`` of the
+    primitive's vertex list (its indices, else its vertices in order), so
+    each keeps the fan's winding.
+    """
+    if binary_at is None or "uri" in gltf["buffers"][0]:
+        raise _Unreadable("the GLB has no binary chunk of its own to hold its triangles")
+    index = primitive.get("indices")
+    if index is None:
+        corners = np.arange(gltf["accessors"][primitive["attributes"]["POSITION"]]["count"], dtype=np.uint32)
+    else:
+        accessor = gltf["accessors"][index]
+        corners = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[accessor["componentType"]], 1)
+        corners = corners.reshape(-1).astype(np.uint32)
+    i = np.arange(max(len(corners) - 2, 0))
+    triangles = np.column_stack([corners[i + 1], corners[i + 2], np.full(len(i), corners[0] if len(corners) else 0)])
+    triangles = np.ascontiguousarray(triangles, dtype=np.uint32).reshape(-1)
+    gltf["accessors"].append({"bufferView": _appended_view(gltf, triangles, data), "componentType": 5125,
+                              "count": len(triangles), "type": "SCALAR"})
+    primitive["indices"] = len(gltf["accessors"]) - 1
+    primitive["mode"] = _TRIANGLES
 
 
 def _make_plain(f, gltf: dict, binary_at, index: int, name: str, data: bytearray) -> None:
