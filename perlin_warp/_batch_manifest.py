@@ -63,6 +63,9 @@ class ManifestWriter:
             raise CliError(f"cannot write the manifest {self.path!r}: {exc.strerror or exc} (the outputs made since "
                            "its last record have none: a run again makes them again)") from None
         self.records_written += 1
+        if os.fstat(self._fd).st_nlink == 0:  # (a removed file takes appends without a word)
+            raise CliError(f"the manifest {self.path!r} was removed during the run (with its output folder?): the run "
+                           "stops, as what it records would be lost")
         return record
 
     def discard_if_unused(self) -> None:

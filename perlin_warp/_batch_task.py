@@ -159,7 +159,8 @@ class _Paths:
             try:  # mkdir, not makedirs: a run that has withdrawn its staging folder must not get it back
                 os.mkdir(self._folder)
             except FileNotFoundError:
-                raise CliError("the batch run was stopped before this output started") from None
+                raise CliError("the batch run was stopped (or its output folder removed) before this output started"
+                               ) from None
         # The final name, in a private folder: a writer that names the file in it writes the same bytes.
         self.staged = os.path.join(self._folder, task.output.rsplit("/", 1)[-1])
 

@@ -648,3 +648,17 @@ def test_a_broken_input_is_said_once_for_all_its_variants(tmp_path, capsys):
     assert len(said) == 1 and "broken.obj" in said[0] and "out of range" in said[0], said
     records = read_records(str(out / "manifest.jsonl"))
     assert sorted(r["status"] for r in records) == ["failed"] * 3 + ["ok"] * 3
+
+
+def test_a_manifest_removed_during_the_run_stops_it(tmp_path):
+    # With its output folder, say: the run wrote on into the removed file, and every later output failed as
+    # "stopped", under a summary naming a manifest that was gone.
+    from perlin_warp import _batch_manifest
+
+    path = tmp_path / "m.jsonl"
+    writer = _batch_manifest.ManifestWriter(str(path))
+    writer.write({"output": "a.obj", "status": "ok"})
+    path.unlink()
+    with pytest.raises(CliError, match="was removed during the run"):
+        writer.write({"output": "b.obj", "status": "ok"})
+    writer.close()
