@@ -436,8 +436,8 @@ def _record_the_finished(futures, recorded: set, record, bar) -> None:
         time.sleep(POLL_SECONDS)
     for future in left:
         try:
-            made = future.status == "finished" and future.result()["status"] == "ok"
-        except Exception:  # (its result lost with its worker: not made, as far as this run can tell)
+            made = future.status == "finished" and future.result(timeout=FINISHING_SECONDS)["status"] == "ok"
+        except Exception:  # (its result lost with its worker, or slow to come: not made, as far as this run can tell)
             made = False
         if made:
             try:

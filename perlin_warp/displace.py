@@ -565,7 +565,7 @@ def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: s
         from . import subdivision
 
         names.append(subdivision.__name__)
-    if weld:
+    if weld or masked or (analytic and mode == "normal"):  # (unwelded, the curvature and mask fits use its map)
         names.append("perlin_warp.weld")
     names.append("perlin_warp.surface")
     if not analytic:
