@@ -844,3 +844,28 @@ def test_an_ascii_ply_cut_inside_its_last_row_is_refused(tmp_path, capsys):
         assert run("displace", cut, tmp_path / "o.ply", *FAST) == 1
         assert "ends inside its last 'face' row" in capsys.readouterr().err
         assert not (tmp_path / "o.ply").exists()
+
+
+@pytest.mark.parametrize("kind", ["ascii triangles", "binary triangles", "binary quads"])
+def test_a_ply_comment_not_in_utf8_is_read_and_kept(tmp_path, kind):
+    # trimesh's header parser decodes UTF-8: a Latin-1 comment ("caf\xe9") failed the whole file, though the
+    # PLY output keeps a header's comments as their bytes. (Quads take this package's own reader.)
+    src = tmp_path / "latin1.ply"
+    if kind == "binary quads":
+        n = 5
+        grid = np.arange(n * n).reshape(n, n)
+        quads = np.column_stack([grid[:-1, :-1].ravel(), grid[1:, :-1].ravel(), grid[1:, 1:].ravel(),
+                                 grid[:-1, 1:].ravel()])
+        x, y = np.meshgrid(np.arange(n, dtype=float), np.arange(n, dtype=float), indexing="ij")
+        write_ply(src, {"vertex": {"x": ("float", x.ravel()), "y": ("float", y.ravel()), "z": ("float", 0.1 * x.ravel() ** 2)},
+                        "face": {"vertex_indices": ("int", quads)}})
+        data, faces = src.read_bytes(), len(quads)
+    else:
+        mesh = trimesh.Trimesh(*icosphere(1), process=False)
+        data, faces = mesh.export(file_type="ply", encoding=kind.split()[0]), len(mesh.faces)
+    comment = b"comment scanned at caf\xe9"
+    src.write_bytes(data.replace(b"\nelement vertex", b"\n" + comment + b"\nelement vertex", 1))
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
+    header = (tmp_path / "o.ply").read_bytes().split(b"end_header")[0]
+    assert comment + b"\n" in header
+    assert b"element face %d\n" % faces in header  # (trimesh itself cannot read it back: the comment)

@@ -33,7 +33,7 @@ from .errors import CliError, UsageError, raise_if_signalled
 from .glb_read import trimesh_readable
 from .off_read import (give_off_face_colours, off_header, off_polygons, off_variant, off_without_comments,
                        read_coff_colours, read_off_face_colours, read_off_rows, read_plain_off, rgba)
-from .ply_header import header_lines, relinked, texture_files
+from .ply_header import header_lines, readable_ply, relinked, texture_files
 from .ply_lists import load_polygons
 
 FORMATS = (".obj", ".ply", ".stl", ".off", ".glb")
@@ -264,6 +264,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
                 # (its sparse accessors, quantised and transformed texture coordinates, which trimesh misreads,
                 # made plain)
                 loaded = trimesh.load(io.BytesIO(readable), file_type="glb", process=False, resolver=resolver)
+            elif kind == "PLY" and (readable := readable_ply(path)) is not None:  # (a header comment not in UTF-8)
+                loaded = trimesh.load(readable, file_type="ply", process=False, resolver=resolver)
             else:
                 loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):

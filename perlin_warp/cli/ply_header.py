@@ -14,7 +14,7 @@ from __future__ import annotations
 import os
 
 # The most header read looking for end_header (a header is rarely more than a few hundred bytes).
-_HEADER_BYTES = 1 << 20
+HEADER_BYTES = 1 << 20
 _KEPT = (b"comment", b"obj_info")
 
 
@@ -27,7 +27,7 @@ def header_lines(path: str) -> tuple[str, ...]:
     """
     try:
         with open(path, "rb") as f:
-            head = f.read(_HEADER_BYTES)
+            head = f.read(HEADER_BYTES)
     except OSError:
         return ()
     lines = []
@@ -39,6 +39,40 @@ def header_lines(path: str) -> tuple[str, ...]:
         if words[:1] and words[0] in _KEPT:
             lines.append(line.decode("utf-8", "surrogateescape"))
     return ()  # (no end_header within the bytes read: nothing is kept rather than part)
+
+
+def readable_header(head: bytes) -> bytes | None:
+    """``head`` (a PLY's first bytes) with each byte of its header outside ASCII made ``?``; None when it is UTF-8.
+
+    trimesh's header reader decodes every line as UTF-8: a comment in
+    Latin-1 (``caf\\xe9``) failed the whole file. One byte for one, so the
+    body starts where it did; the comments themselves are kept from the
+    file as written (:func:`header_lines`).
+    """
+    end = head.find(b"end_header")
+    if end < 0:
+        return None
+    try:
+        head[:end].decode("utf-8")
+        return None
+    except UnicodeDecodeError:
+        pass
+    return head[:end].decode("ascii", "replace").replace("\ufffd", "?").encode("ascii") + head[end:]
+
+
+def readable_ply(path: str):
+    """A stream of the PLY ``path`` with :func:`readable_header` (the whole file in memory); None when not needed."""
+    import io
+
+    try:
+        with open(path, "rb") as f:
+            head = f.read(HEADER_BYTES)
+            readable = readable_header(head)
+            if readable is None:
+                return None
+            return io.BytesIO(readable + f.read())
+    except OSError:
+        return None
 
 
 def _texture_file(line: str) -> str | None:

@@ -10,9 +10,10 @@ one small read, however large the file.
 
 from __future__ import annotations
 
+from .ply_header import HEADER_BYTES
+
 # How much of the file's end is read for its last row (a longer row is not checked).
 _TAIL_BYTES = 1 << 16
-_HEADER_BYTES = 1 << 20
 
 
 def cut_short_row(path: str) -> str | None:
@@ -25,7 +26,7 @@ def cut_short_row(path: str) -> str | None:
     """
     try:
         with open(path, "rb") as f:
-            head = f.read(_HEADER_BYTES)
+            head = f.read(HEADER_BYTES)
             end = head.find(b"end_header")
             if end < 0:
                 return None

@@ -23,12 +23,14 @@ length are left to trimesh as before.
 from __future__ import annotations
 
 import dataclasses
+import io
 import re
 from dataclasses import dataclass
 
 import numpy as np
 
 from .errors import CliError
+from .ply_header import HEADER_BYTES, readable_header
 
 # trimesh's spelling of a list property's type: "<u1, ($LIST,)<i4".
 _LIST = re.compile(r"^(?P<count>[<>=|]?[a-z]\d+), \(\$LIST,\)(?P<item>[<>=|]?[a-z]\d+)$")
@@ -95,13 +97,16 @@ def _read(path: str) -> _Read | None:
     from trimesh.exchange.ply import _parse_header
 
     with open(path, "rb") as f:
+        readable = readable_header(f.read(HEADER_BYTES))  # (a comment not in UTF-8, which trimesh's parser refuses)
+        f.seek(0)
+        source = f if readable is None else io.BytesIO(readable)
         try:
-            elements, is_ascii, image_name = _parse_header(f)
+            elements, is_ascii, image_name = _parse_header(source)
         except Exception:
             return None  # (trimesh's own reading names what is wrong)
         if is_ascii or not any(_LIST.match(str(t)) for e in elements.values() for t in e["properties"].values()):
             return None
-        begin = f.tell()
+        begin = source.tell()  # (the same offset in the file: one byte for one)
     data = np.memmap(path, dtype=np.uint8, mode="r") if begin < _file_size(path) else np.zeros(0, np.uint8)
     at, varying = begin, False
     for name, element in elements.items():
