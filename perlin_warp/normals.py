@@ -199,7 +199,7 @@ def _apart(a: wp.vec3, b: wp.vec3, c: wp.vec3):
 
 @wp.func
 def _of_surface(places_in: wp.array(dtype=int), t: wp.vec3i):
-    """Whether triangle ``t``'s three corners are at three places (``places_in``: a vertex's place, as a weld's representative).
+    """Whether triangle ``t``'s three corners are at three places (``places_in``: each vertex's, as weld groups).
 
     Welded, a weld group is one place: ``places_in`` is the weld's
     representatives. With ``weld=False`` two distinct vertices may be at one
@@ -916,7 +916,7 @@ def group_means(values: wp.array, rep: wp.array, members: Groups | None = None) 
 
 def surface_gradient(points: wp.array, normals: wp.array, triangles: wp.array, rep: wp.array, values: wp.array, *,
                      inv_scale: float = 1.0, adjacency: Groups | None = None, places: wp.array | None = None
-                   ) -> wp.array:
+                     ) -> wp.array:
     """The surface gradient of per-vertex ``values`` (linear over each face), per vertex.
 
     A tangent vector (wp.vec3, world units: value per length) fitted by least

@@ -630,7 +630,8 @@ def test_a_memory_file_system_with_workers_in_this_process_is_written_and_resume
         assert [r["status"] for r in first] == ["ok"] and [r["status"] for r in again] == ["skipped"]
         written = memory.cat("/shared-out/ico.ply")
         assert len(written) == first[0]["output_size"]
-        assert len(trimesh.load(trimesh.util.wrap_as_stream(written), file_type="ply", process=False).vertices) == len(v)
+        read_back = trimesh.load(trimesh.util.wrap_as_stream(written), file_type="ply", process=False)
+        assert len(read_back.vertices) == len(v)
     finally:
         for folder in ("/shared-in", "/shared-out"):
             if memory.exists(folder):
@@ -642,7 +643,8 @@ def test_a_broken_input_is_said_once_for_all_its_variants(tmp_path, capsys):
     data = one_mesh(tmp_path / "data", "a.obj")
     (data / "broken.obj").write_text("v 0 0 0\nf 1 2 3\n")  # (an index out of range)
     out = tmp_path / "out"
-    code = main(["batch", str(data), "--out-dir", str(out), "--variants", "3", "--device", "cpu", "-q", "--workers", "1"])
+    code = main(["batch", str(data), "--out-dir", str(out), "--variants", "3", "--device", "cpu", "-q",
+                 "--workers", "1"])
     assert code == 1
     said = [line for line in capsys.readouterr().err.splitlines() if "failed:" in line]
     assert len(said) == 1 and "broken.obj" in said[0] and "out of range" in said[0], said

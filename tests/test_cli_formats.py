@@ -816,7 +816,8 @@ def test_face_colours_beside_vertex_colours_are_said_where_left_out(tmp_path, ca
     face_colours = np.tile([200, 10, 10], (len(f), 1))
     write_ply(tmp_path / "in.ply", {
         "vertex": {"x": ("float", v[:, 0]), "y": ("float", v[:, 1]), "z": ("float", v[:, 2]),
-                   "red": ("uchar", colours[:, 0]), "green": ("uchar", colours[:, 1]), "blue": ("uchar", colours[:, 2])},
+                   "red": ("uchar", colours[:, 0]), "green": ("uchar", colours[:, 1]),
+                   "blue": ("uchar", colours[:, 2])},
         "face": {"vertex_indices": ("int", f), "red": ("uchar", face_colours[:, 0]),
                  "green": ("uchar", face_colours[:, 1]), "blue": ("uchar", face_colours[:, 2])}})
     assert run("displace", tmp_path / "in.ply", tmp_path / out, *FAST) == 0
@@ -857,8 +858,8 @@ def test_a_ply_comment_not_in_utf8_is_read_and_kept(tmp_path, kind):
         quads = np.column_stack([grid[:-1, :-1].ravel(), grid[1:, :-1].ravel(), grid[1:, 1:].ravel(),
                                  grid[:-1, 1:].ravel()])
         x, y = np.meshgrid(np.arange(n, dtype=float), np.arange(n, dtype=float), indexing="ij")
-        write_ply(src, {"vertex": {"x": ("float", x.ravel()), "y": ("float", y.ravel()), "z": ("float", 0.1 * x.ravel() ** 2)},
-                        "face": {"vertex_indices": ("int", quads)}})
+        columns = {"x": ("float", x.ravel()), "y": ("float", y.ravel()), "z": ("float", 0.1 * x.ravel() ** 2)}
+        write_ply(src, {"vertex": columns, "face": {"vertex_indices": ("int", quads)}})
         data, faces = src.read_bytes(), len(quads)
     else:
         mesh = trimesh.Trimesh(*icosphere(1), process=False)

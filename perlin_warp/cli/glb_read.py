@@ -277,8 +277,9 @@ def trimesh_readable(path: str, notes: list) -> bytes | None:
     extension is taken off the textureInfos it stood for; where a material's
     textures on TEXCOORD_0 differ in their transforms, a line in ``notes``
     says which are not applied. A primitive drawn as a triangle fan gets
-    its triangles' indices (trimesh reads no fans). Each is new bytes appended to the binary
-    chunk, named by a new buffer view; the rest of the file is as it was.
+    its triangles' indices (trimesh reads no fans). Each is new bytes
+    appended to the binary chunk, named by a new buffer view; the rest of
+    the file is as it was.
     None, too, for a file that cannot be parsed here: trimesh's reading,
     and its error, stand. CliError naming the file and the accessor where one of these
     cannot be read (its sparse indices out of range, its data outside the
