@@ -10,7 +10,9 @@ one small read, however large the file.
 
 from __future__ import annotations
 
-from .ply_header import HEADER_BYTES
+import io
+
+from .ply_header import HEADER_BYTES, readable_header
 
 # How much of the file's end is read for its last row (a longer row is not checked).
 _TAIL_BYTES = 1 << 16
@@ -20,19 +22,26 @@ def cut_short_row(path: str) -> str | None:
     """The name of the element whose last row ``path`` (an ASCII PLY) ends inside, or None when it ends whole.
 
     The row is walked along the element's properties as the header declares
-    them (a list: its count, then that many items); a row with fewer numbers
+    them (trimesh's header parser, as :mod:`perlin_warp.cli.ply_lists` reads
+    it; a list: its count, then that many items); a row with fewer numbers
     than that is cut short. None also for a binary PLY, a header that cannot
     be read, and a last row longer than 64 KiB.
     """
+    from trimesh.exchange.ply import _parse_header
+
+    from .ply_lists import _LIST
+
     try:
         with open(path, "rb") as f:
             head = f.read(HEADER_BYTES)
-            end = head.find(b"end_header")
-            if end < 0:
+            header = io.BytesIO(readable_header(head) or head)  # (a comment not in UTF-8 read too)
+            try:
+                elements, is_ascii, _ = _parse_header(header)
+            except Exception:
+                return None  # (trimesh's own reading names what is wrong)
+            if not is_ascii:
                 return None
-            elements = _elements(head[:end])
-            if elements is None:
-                return None
+            end = header.tell()
             size = f.seek(0, 2)
             f.seek(max(end, size - _TAIL_BYTES))
             tail = f.read()
@@ -40,15 +49,15 @@ def cut_short_row(path: str) -> str | None:
         return None
     rows = [line.split() for line in tail.splitlines()]
     rows = [words for words in rows if words]
-    last = next(((name, properties) for name, count, properties in reversed(elements) if count > 0), None)
+    last = next(((name, e["properties"]) for name, e in reversed(elements.items()) if e.get("length")), None)
     if last is None or not rows or len(tail) >= _TAIL_BYTES and len(rows) < 2:
         return None
     name, properties = last
     words, at = rows[-1], 0
-    for is_list in properties:
+    for kind in properties.values():
         if at >= len(words):
             return name
-        if is_list:
+        if _LIST.match(str(kind)):
             try:
                 count = int(words[at])
             except ValueError:
@@ -57,20 +66,3 @@ def cut_short_row(path: str) -> str | None:
         else:
             at += 1
     return name if at > len(words) else None
-
-
-def _elements(header: bytes) -> list | None:
-    """``[(name, count, [is_list, ...]), ...]`` of an ASCII PLY's header; None for another format or a bad one."""
-    elements, ascii_ = [], False
-    for line in header.splitlines():
-        words = line.split()
-        if words[:2] == [b"format", b"ascii"]:
-            ascii_ = True
-        elif words[:1] == [b"element"] and len(words) >= 3:
-            try:
-                elements.append((words[1].decode("ascii", "replace"), int(words[2]), []))
-            except ValueError:
-                return None
-        elif words[:1] == [b"property"] and elements:
-            elements[-1][2].append(words[1:2] == [b"list"])
-    return elements if ascii_ else None
