@@ -51,7 +51,11 @@ class ManifestWriter:
         data = (json.dumps(record, sort_keys=True) + "\n").encode("utf-8")
         size = None
         try:
-            size = os.fstat(self._fd).st_size
+            status = os.fstat(self._fd)
+            if status.st_nlink == 0:  # (a removed file takes appends without a word)
+                raise CliError(f"the manifest {self.path!r} was removed during the run (with its output folder?): "
+                               "the run stops, as what it records would be lost")
+            size = status.st_size
             # One system call per line: an interrupt lands before or after it, never inside a line.
             written = os.write(self._fd, data)
             while written < len(data):  # short writes happen only on full disks and the like
@@ -63,9 +67,6 @@ class ManifestWriter:
             raise CliError(f"cannot write the manifest {self.path!r}: {exc.strerror or exc} (the outputs made since "
                            "its last record have none: a run again makes them again)") from None
         self.records_written += 1
-        if os.fstat(self._fd).st_nlink == 0:  # (a removed file takes appends without a word)
-            raise CliError(f"the manifest {self.path!r} was removed during the run (with its output folder?): the run "
-                           "stops, as what it records would be lost")
         return record
 
     def discard_if_unused(self) -> None:
