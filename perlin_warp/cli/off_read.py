@@ -132,12 +132,7 @@ def off_variant(path: str) -> tuple[str | None, list[str]]:
     take from the others (``N``: vertex normals; ``ST``: texture
     coordinates; ``C`` beside them: vertex colours), for one note each.
     """
-    try:
-        with open(path, "rb") as f:
-            head = f.read(1 << 12)
-    except OSError:
-        return None, []
-    words = re.sub(rb"#[^\r\n]*", b"", head).split()
+    words = _head_words(path)  # (as off_header reads it, but in the case written: n and N differ)
     keyword = words[0] if words else b""
     if not keyword.endswith(b"OFF") or keyword in (b"OFF", b"COFF"):
         return None, []
@@ -333,11 +328,22 @@ def off_header(path: str) -> tuple[bytes | None, tuple[int, int] | None]:
     From its first 4 kB (``OFF`` then ``nv nf ne``, on one line or two); None
     for what cannot be read.
     """
+    words = _head_words(path)
+    keyword = None
+    if words and words[0].upper().endswith(b"OFF"):
+        keyword, words = words[0].upper(), words[1:]
+    if len(words) >= 2 and words[0].isdigit() and words[1].isdigit():
+        return keyword, (int(words[0]), int(words[1]))
+    return keyword, None
+
+
+def _head_words(path: str) -> list[bytes]:
+    """The first three or more words of an OFF file (comments cut, from its first 4 kB); empty when unreadable."""
     try:
         with open(path, "rb") as f:
             head = f.read(1 << 12)
     except OSError:
-        return None, None
+        return []
     words = []
     for line in head.splitlines():
         line = line.split(b"#", 1)[0].split()
@@ -345,9 +351,4 @@ def off_header(path: str) -> tuple[bytes | None, tuple[int, int] | None]:
             words.extend(line)
         if len(words) >= 3:
             break
-    keyword = None
-    if words and words[0].upper().endswith(b"OFF"):
-        keyword, words = words[0].upper(), words[1:]
-    if len(words) >= 2 and words[0].isdigit() and words[1].isdigit():
-        return keyword, (int(words[0]), int(words[1]))
-    return keyword, None
+    return words
