@@ -268,7 +268,8 @@ class Accumulator:
         self.array = array
 
 
-def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_parts: bool = True) -> list:
+def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_parts: bool = True,
+                   items_per_thread: int = 1) -> list:
     """``wp.launch`` of a kernel over ``n`` items that atomically adds into :class:`Accumulator` outputs.
 
     ``inputs`` may hold :class:`Rows` (split per chunk); ``outputs`` are
@@ -283,6 +284,10 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_part
     none), for the kernel that reads the sums to add in this order,
     ``out[i] + parts[0, i] + parts[1, i] + ...`` (:func:`scatter_total`; one
     pass over the sums fewer).
+
+    ``items_per_thread > 1``: a kernel thread takes that many consecutive
+    items of its chunk (the last thread fewer); the launch has
+    ``ceil(items / items_per_thread)`` threads a chunk.
     """
     accumulators = [o.array for o in outputs if isinstance(o, Accumulator)]
     unadded = [wp.empty((0, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators]
@@ -312,12 +317,13 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_part
     threads = 1 if device.is_cuda else min(n // _MIN_ROWS_PER_THREAD, MAX_SCATTER_THREADS)
     if threads <= 1:
         zero_chunk(0)
-        launch(kernel, n, _unwrap(inputs, 0, n), chunk_outputs(0, 0, n), device)
+        launch(kernel, _threads_for(n, items_per_thread), _unwrap(inputs, 0, n), chunk_outputs(0, 0, n), device)
         return unadded
     # Chunk 0 adds into the output itself, chunk t > 0 into row t - 1 of its part; each chunk's
     # thread zeroes its own rows first (in parallel: a memset of the whole output per chunk).
     parts.extend(pooled_empty((threads - 1, a.shape[0]), dtype=a.dtype, device=device) for a in accumulators)
-    _launch_chunks(kernel, n, threads, inputs, chunk_outputs, device, before=zero_chunk)
+    _launch_chunks(kernel, n, threads, inputs, chunk_outputs, device, before=zero_chunk,
+                   items_per_thread=items_per_thread)
     if not add_parts:
         return parts
     for a, p in zip(accumulators, parts):
@@ -325,11 +331,17 @@ def launch_scatter(kernel, n: int, inputs: list, outputs: list, device, add_part
     return unadded
 
 
-def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device, before=None) -> None:
+def _threads_for(items: int, items_per_thread: int) -> int:
+    return -(-items // items_per_thread)
+
+
+def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, device, before=None,
+                   items_per_thread: int = 1) -> None:
     """Launch ``kernel`` over ``threads`` contiguous chunks of ``range(n)`` from the pool, and wait.
 
     ``chunk_outputs(t, start, stop)`` gives chunk ``t``'s output arguments;
     ``before(t)``, if given, runs in chunk ``t``'s thread just before its launch.
+    Each launch has a thread per ``items_per_thread`` items of its chunk.
     """
     _ensure_loaded(kernel, device)
     bounds = [n * t // threads for t in range(threads + 1)]
@@ -339,7 +351,8 @@ def _launch_chunks(kernel, n: int, threads: int, inputs: list, chunk_outputs, de
             before(t)
         wp.launch(kernel, dim=dim, inputs=inputs, outputs=outputs, device=device)
 
-    chunks = [(t, stop - start, _unwrap(inputs, start, stop), chunk_outputs(t, start, stop))
+    chunks = [(t, _threads_for(stop - start, items_per_thread), _unwrap(inputs, start, stop),
+               chunk_outputs(t, start, stop))
               for t, (start, stop) in enumerate(zip(bounds[:-1], bounds[1:]))]
     if in_pool_thread():  # (the same chunks one after another: see in_pool_thread)
         for chunk in chunks:

@@ -403,6 +403,19 @@ def _fit_edge(e1: wp.vec3, e2: wp.vec3, e: wp.vec3, dn: wp.vec3):
 
 
 @wp.func
+def _corner_terms(p: wp.vec3, n: wp.vec3, pa: wp.vec3, na: wp.vec3, pb: wp.vec3, nb: wp.vec3, inv_scale: float):
+    """Fit terms of a corner at ``p`` (normal ``n``) whose edges go to ``pa`` and ``pb`` (normals ``na``, ``nb``).
+
+    ``(lhs, rhs)``: the two edges' :func:`_fit_edge` terms summed, with the
+    edges in units of the scale.
+    """
+    e1, e2 = tangent_basis(n)
+    lhs_a, rhs_a = _fit_edge(e1, e2, (pa - p) * inv_scale, na - n)
+    lhs_b, rhs_b = _fit_edge(e1, e2, (pb - p) * inv_scale, nb - n)
+    return lhs_a + lhs_b, rhs_a + rhs_b
+
+
+@wp.func
 def _corner_fit(
     points_in: wp.array(dtype=wp.vec3),
     normals_in: wp.array(dtype=wp.vec3),
@@ -410,7 +423,7 @@ def _corner_fit(
     corner: int,
     inv_scale: float,
 ):
-    """Fit terms of the two edges leaving corner ``corner`` of triangle ``t`` (edges in units of the scale).
+    """Fit terms of the two edges leaving corner ``corner`` of triangle ``t`` (:func:`_corner_terms`).
 
     The callers leave out faces of two corners at one place (one vertex
     twice, two welded ones, or with ``weld=False`` two distinct vertices
@@ -420,12 +433,8 @@ def _corner_fit(
     v = t[corner]
     a = t[(corner + 1) % 3]
     b = t[(corner + 2) % 3]
-    p = points_in[v]
-    n = normals_in[v]
-    e1, e2 = tangent_basis(n)
-    lhs_a, rhs_a = _fit_edge(e1, e2, (points_in[a] - p) * inv_scale, normals_in[a] - n)
-    lhs_b, rhs_b = _fit_edge(e1, e2, (points_in[b] - p) * inv_scale, normals_in[b] - n)
-    return lhs_a + lhs_b, rhs_a + rhs_b
+    return _corner_terms(points_in[v], normals_in[v], points_in[a], normals_in[a], points_in[b], normals_in[b],
+                         inv_scale)
 
 
 @wp.func
@@ -463,6 +472,15 @@ def _solve_fit(s: wp.vec3, rhs: wp.vec3, inv_scale: float):
     return shape
 
 
+# The CPU scatter of the shape fit takes its faces in blocks of this many per thread. Above Warp's
+# loop unrolling limit (16) on purpose: a loop Warp unrolls is one that clang no longer vectorises.
+_FIT_BLOCK = wp.constant(24)
+# A vertex's fit sums in one vector, ``(xx, xy, yy)`` then the right-hand side: one cache line a corner, not two.
+FitSums = wp.types.vector(length=6, dtype=wp.float32)
+# A block's 18 floats a face (its three corners' position and normal; or their fit terms), a column per face.
+_FitBlock = wp.types.matrix(shape=(18, _FIT_BLOCK), dtype=wp.float32)
+
+
 @wp.kernel
 def _scatter_shape_fit(
     # inputs
@@ -473,35 +491,73 @@ def _scatter_shape_fit(
     places_in: wp.array(dtype=int),
     inv_scale: float,
     # outputs
-    lhs_out: wp.array(dtype=wp.vec3),
-    rhs_out: wp.array(dtype=wp.vec3),
+    sums_out: wp.array(dtype=FitSums),
 ):
-    f = wp.tid()
-    t = triangles_in[f]
-    r = wp.vec3i(rep_in[t[0]], rep_in[t[1]], rep_in[t[2]])
-    if _of_surface(places_in, t):
-        for corner in range(3):
-            lhs, rhs = _corner_fit(points_in, normals_in, t, corner, inv_scale)
-            wp.atomic_add(lhs_out, r[corner], lhs)
-            wp.atomic_add(rhs_out, r[corner], rhs)
+    """Thread ``g`` adds the fit terms of faces ``[g B, g B + B)`` (``B = _FIT_BLOCK``) into their vertices' sums.
+
+    Launched over ``ceil(faces / B)`` threads. Three loops, so that the
+    arithmetic, most of the cost, runs on SIMD lanes: a CPU launch runs its
+    threads one after another as scalar code, while clang vectorises a loop
+    whose iterations only touch local arrays. The faces' corners are loaded
+    into a block (columns of faces), the block's terms computed, then added
+    to the sums face by face, in the faces' order: the order of the sums is
+    the one-face-a-thread order, so the bits depend on the face count only,
+    as every scatter's.
+    """
+    g = wp.tid()
+    n = triangles_in.shape[0]
+    corners = _FitBlock()
+    for k in range(_FIT_BLOCK):
+        t = triangles_in[wp.min(g * _FIT_BLOCK + k, n - 1)]  # (a block's tail: the last face again, not added)
+        for c in range(3):
+            p = points_in[t[c]]
+            q = normals_in[t[c]]
+            for j in range(3):
+                corners[6 * c + j, k] = p[j]
+                corners[6 * c + 3 + j, k] = q[j]
+    terms = _FitBlock()
+    for k in range(_FIT_BLOCK):
+        # (Each value read and written by its own index: a helper taking the block would copy it.)
+        p0 = wp.vec3(corners[0, k], corners[1, k], corners[2, k])
+        n0 = wp.vec3(corners[3, k], corners[4, k], corners[5, k])
+        p1 = wp.vec3(corners[6, k], corners[7, k], corners[8, k])
+        n1 = wp.vec3(corners[9, k], corners[10, k], corners[11, k])
+        p2 = wp.vec3(corners[12, k], corners[13, k], corners[14, k])
+        n2 = wp.vec3(corners[15, k], corners[16, k], corners[17, k])
+        lhs0, rhs0 = _corner_terms(p0, n0, p1, n1, p2, n2, inv_scale)
+        lhs1, rhs1 = _corner_terms(p1, n1, p2, n2, p0, n0, inv_scale)
+        lhs2, rhs2 = _corner_terms(p2, n2, p0, n0, p1, n1, inv_scale)
+        for j in range(3):
+            terms[j, k] = lhs0[j]
+            terms[3 + j, k] = rhs0[j]
+            terms[6 + j, k] = lhs1[j]
+            terms[9 + j, k] = rhs1[j]
+            terms[12 + j, k] = lhs2[j]
+            terms[15 + j, k] = rhs2[j]
+    for k in range(_FIT_BLOCK):
+        f = g * _FIT_BLOCK + k
+        if f < n:
+            t = triangles_in[f]
+            if _of_surface(places_in, t):
+                for c in range(3):
+                    r = 6 * c
+                    wp.atomic_add(sums_out, rep_in[t[c]], FitSums(terms[r, k], terms[r + 1, k], terms[r + 2, k],
+                                                                  terms[r + 3, k], terms[r + 4, k], terms[r + 5, k]))
 
 
 @wp.kernel
 def _solve_scattered_fit(
     # inputs
-    lhs_in: wp.array(dtype=wp.vec3),
-    lhs_parts_in: wp.array2d(dtype=wp.vec3),
-    rhs_in: wp.array(dtype=wp.vec3),
-    rhs_parts_in: wp.array2d(dtype=wp.vec3),
+    sums_in: wp.array(dtype=FitSums),
+    parts_in: wp.array2d(dtype=FitSums),
     rep_in: wp.array(dtype=int),
     inv_scale: float,
     # outputs
     shape_out: wp.array(dtype=wp.vec3),
 ):
     i = wp.tid()
-    r = rep_in[i]
-    shape_out[i] = _solve_fit(scatter_total(lhs_in, lhs_parts_in, r), scatter_total(rhs_in, rhs_parts_in, r),
-                              inv_scale)
+    s = scatter_total(sums_in, parts_in, rep_in[i])
+    shape_out[i] = _solve_fit(wp.vec3(s[0], s[1], s[2]), wp.vec3(s[3], s[4], s[5]), inv_scale)
 
 
 @wp.kernel(module=_GATHER_MODULE)
@@ -889,14 +945,11 @@ def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep
                   adjacency.end, float(inv_scale)]
         launch(_gather_shape_fit, n, inputs, [shape], device)
         return shape
-    lhs = _pool.empty(n, dtype=wp.vec3, device=device)
-    rhs = _pool.empty(n, dtype=wp.vec3, device=device)
-    lhs_parts, rhs_parts = launch_scatter(_scatter_shape_fit, triangles.shape[0],
-                                          [points, normals, Rows(triangles), rep, rep if places is None else places,
-                                           float(inv_scale)],
-                                          [Accumulator(lhs), Accumulator(rhs)], device, add_parts=False)
-    launch_rows(_solve_scattered_fit, n, [lhs, lhs_parts, rhs, rhs_parts, Rows(rep), float(inv_scale)], [Rows(shape)],
-                device)
+    sums = _pool.empty(n, dtype=FitSums, device=device)
+    (parts,) = launch_scatter(_scatter_shape_fit, triangles.shape[0],
+                              [points, normals, Rows(triangles), rep, rep if places is None else places, float(inv_scale)],
+                              [Accumulator(sums)], device, add_parts=False, items_per_thread=_FIT_BLOCK)
+    launch_rows(_solve_scattered_fit, n, [sums, parts, Rows(rep), float(inv_scale)], [Rows(shape)], device)
     return shape
 
 

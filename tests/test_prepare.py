@@ -97,6 +97,27 @@ def test_cuda_gathers_equal_the_cpu_scatters(weighting):
         np.testing.assert_array_equal(result.numpy()[seam], result.numpy()[r[seam]])
 
 
+@pytest.mark.parametrize("faces_kept", [1, 23, 24, 25, 71, 200])
+def test_the_blocked_fit_scatter_takes_every_face_once(monkeypatch, faces_kept):
+    # The CPU fit scatter takes 24 faces a thread, in chunks of the face list; face counts around a block and
+    # three chunks that start inside blocks, against the gather (each vertex's corners, one vertex at a time).
+    monkeypatch.setattr(_launch, "_MIN_ROWS_PER_THREAD", 5)
+    monkeypatch.setattr(_launch, "MAX_SCATTER_THREADS", 3)
+    vertices, faces, _ = uv_seamed_sphere(rings=10, segments=14)
+    vertices = vertices + np.random.default_rng(faces_kept).normal(scale=0.03, size=vertices.shape)
+    points, triangles, rep = _cpu_mesh(vertices, faces[:faces_kept])
+    normal_field = wp.array(_unit(np.random.default_rng(1).normal(size=vertices.shape)), dtype=wp.vec3, device="cpu")
+    adjacency = normals.corner_adjacency(triangles, rep)
+    scattered = normals.shape_operator(points, normal_field, triangles, rep, inv_scale=0.4).numpy()
+    gathered = normals.shape_operator(points, normal_field, triangles, rep, inv_scale=0.4, adjacency=adjacency).numpy()
+    assert np.abs(gathered).max() > 0.1  # (random normals: every used vertex gets a large fit)
+    np.testing.assert_allclose(scattered, gathered, rtol=1e-4, atol=1e-4 * np.abs(gathered).max())
+
+
+def _unit(v):
+    return (v / np.linalg.norm(v, axis=1, keepdims=True)).astype(np.float32)
+
+
 def test_corner_adjacency_lists_each_group_in_ascending_order():
     vertices, faces = split_every_face(*icosphere(1))
     points, triangles, rep = _cpu_mesh(vertices, faces)
