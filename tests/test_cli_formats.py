@@ -870,3 +870,50 @@ def test_a_ply_comment_not_in_utf8_is_read_and_kept(tmp_path, kind):
     header = (tmp_path / "o.ply").read_bytes().split(b"end_header")[0]
     assert comment + b"\n" in header
     assert b"element face %d\n" % faces in header  # (trimesh itself cannot read it back: the comment)
+
+
+_TRIANGLE_PLY_ROWS = b"0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n"
+
+
+def _ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"property float z"),
+                      face_list=b"vertex_indices", fmt=b"format ascii 1.0\n", vertices=b"3", extra=b""):
+    return (b"ply\n" + fmt + b"element vertex " + vertices + b"\n" + b"\n".join(vertex_lines) + b"\n"
+            + b"element face 1\nproperty list uchar int " + face_list + b"\n" + extra + b"end_header\n")
+
+
+@pytest.mark.parametrize("header, said", [
+    # trimesh took the second line for the format whatever it said: this file was read as binary
+    (_ascii_ply_header(fmt=b""), "its second line is not a format line"),
+    # trimesh's int() took a negative count, and the file was "no faces"
+    (_ascii_ply_header(vertices=b"-3"), "its element 'vertex' has the row count '-3'"),
+    (_ascii_ply_header(extra=b"element extra -1\nproperty float a\n"), "its element 'extra' has the row count '-1'"),
+    # trimesh kept the second x: the file's y column was read for nothing, z for the second x
+    (_ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"property float x")),
+     "its element 'vertex' declares the property 'x' twice"),
+    # trimesh's ASCII path found no corners list and failed with an UnboundLocalError of its own code
+    (_ascii_ply_header(face_list=b"corners"), "its face element has no vertex_indices list, which holds the faces' "
+                                              "corners (its lists: 'corners')"),
+])
+def test_a_ply_header_trimesh_misreads_is_refused_in_one_sentence(tmp_path, capsys, header, said):
+    src = tmp_path / "bad.ply"
+    src.write_bytes(header + _TRIANGLE_PLY_ROWS)
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 1
+    err = capsys.readouterr().err
+    assert f"cannot read {str(src)!r}: not a valid PLY file: {said}" in err, err
+    assert "Error" not in err and err.count("\n") == 1
+    assert not (tmp_path / "o.ply").exists()
+
+
+def test_the_header_checks_accept_both_face_list_names_and_a_binary_face_of_one_named_list(tmp_path):
+    for name in (b"vertex_indices", b"vertex_index"):
+        src = tmp_path / f"{name.decode()}.ply"
+        src.write_bytes(_ascii_ply_header(face_list=name) + _TRIANGLE_PLY_ROWS)
+        assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
+    # (trimesh reads a binary face element's only property as the corners, whatever its name)
+    v, f = icosphere(1)
+    src = tmp_path / "named.ply"
+    write_ply(src, {"vertex": {"x": ("float", v[:, 0]), "y": ("float", v[:, 1]), "z": ("float", v[:, 2])},
+                    "face": {"corners": ("int", f)}})
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
+    out = trimesh.load(tmp_path / "o.ply", process=False)
+    np.testing.assert_array_equal(out.faces, f)

@@ -1,0 +1,78 @@
+"""What is wrong with a PLY header that trimesh's parser reads without a word, or with an error of its own code.
+
+trimesh's header parser (``trimesh.exchange.ply._parse_header``) takes the
+second line for the format whatever it says (a file without one was read as
+binary, its first element's line lost), reads counts with ``int()`` (a
+negative vertex count became "no faces"), keeps the last of two properties of
+one name, and finds the faces by their list's name only after reading the
+rows (a face list not called ``vertex_indices`` or ``vertex_index`` ended in
+an ``UnboundLocalError``). This walk over the header's words says each of
+these in a sentence before any reader runs; it checks, it does not parse
+(the readers keep trimesh's parser and its record of the file).
+"""
+
+from __future__ import annotations
+
+from .ply_header import HEADER_BYTES
+
+_FORMATS = (b"ascii", b"binary_little_endian", b"binary_big_endian")
+# The names trimesh (and Blender, MeshLab, Open3D) take a face's corners from.
+FACE_LISTS = (b"vertex_indices", b"vertex_index")
+
+
+def header_problem(path: str) -> str | None:
+    """The first thing wrong with the PLY ``path``'s header, as a sentence; None when none is (or it cannot be read).
+
+    A header without ``end_header`` in its first :data:`HEADER_BYTES`, or a
+    file that is not a PLY, is left to the readers, which say so.
+    """
+    try:
+        with open(path, "rb") as f:
+            head = f.read(HEADER_BYTES)
+    except OSError:
+        return None
+    end = head.find(b"end_header")
+    if not head.startswith(b"ply") or end < 0:
+        return None
+    lines = [line.split() for line in head[:end].split(b"\n")[1:]]
+    if not lines or lines[0][:1] != [b"format"] or len(lines[0]) != 3 or lines[0][1] not in _FORMATS:
+        return ("its second line is not a format line ('format ascii 1.0', 'format binary_little_endian 1.0' or "
+                "'format binary_big_endian 1.0')")
+    elements: list[tuple[str, int, list]] = []  # (name, rows, [(property name, is a list), ...])
+    for words in lines[1:]:
+        if words[:1] == [b"element"]:
+            if len(words) != 3 or not words[2].isdigit():
+                count = _text(words[2]) if len(words) == 3 else "no count"
+                return f"its element {_name(words)} has the row count {count!r} (a count is a whole number, 0 or more)"
+            elements.append((_text(words[1]), int(words[2]), []))
+        elif words[:1] == [b"property"]:
+            if not elements:
+                return f"its header declares the property {_text(words[-1])!r} before any element"
+            name, _, properties = elements[-1]
+            prop = _text(words[-1])
+            if any(prop == p for p, _ in properties):
+                return f"its element {name!r} declares the property {prop!r} twice"
+            properties.append((prop, words[1:2] == [b"list"]))
+    return _face_list_problem(elements, lines[0][1] == b"ascii")
+
+
+def _face_list_problem(elements: list, ascii: bool) -> str | None:
+    for name, rows, properties in elements:
+        if name != "face" or rows == 0:
+            continue
+        if any(p.encode() in FACE_LISTS for p, _ in properties):
+            return None
+        if not ascii and len(properties) == 1:
+            return None  # (trimesh reads a binary face element's one property as the corners, whatever its name)
+        lists = [p for p, is_list in properties if is_list]
+        named = f"its lists: {', '.join(map(repr, lists))}" if lists else "it has no list property"
+        return f"its face element has no vertex_indices list, which holds the faces' corners ({named})"
+    return None
+
+
+def _name(words: list) -> str:
+    return repr(_text(words[1])) if len(words) > 1 else "(unnamed)"
+
+
+def _text(word: bytes) -> str:
+    return word.decode("utf-8", "replace")
