@@ -885,8 +885,9 @@ def _ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"
     # trimesh took the second line for the format whatever it said: this file was read as binary
     (_ascii_ply_header(fmt=b""), "its second line is not a format line"),
     # trimesh's int() took a negative count, and the file was "no faces"
-    (_ascii_ply_header(vertices=b"-3"), "its element 'vertex' has the row count '-3'"),
-    (_ascii_ply_header(extra=b"element extra -1\nproperty float a\n"), "its element 'extra' has the row count '-1'"),
+    (_ascii_ply_header(vertices=b"-3"), "its header declares -3 vertices (a count is a whole number, 0 or more)"),
+    (_ascii_ply_header(extra=b"element extra -1\nproperty float a\n"), "its header declares -1 'extra' rows"),
+    (_ascii_ply_header(extra=b"element extra\n"), "its header's line 'element extra' is not 'element NAME COUNT'"),
     # trimesh kept the second x: the file's y column was read for nothing, z for the second x
     (_ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"property float x")),
      "its element 'vertex' declares the property 'x' twice"),

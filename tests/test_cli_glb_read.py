@@ -289,3 +289,58 @@ def test_a_triangle_fan_is_read_as_its_triangles(tmp_path, indexed):
     fan_text = (tmp_path / "fan.obj").read_text().split("\n", 1)[1]  # (past the header naming its input)
     assert fan_text == (tmp_path / "listed.obj").read_text().split("\n", 1)[1]
     assert sum(line.startswith("f ") for line in fan_text.splitlines()) == 6
+
+
+# --------------------------------------------------------------------------- where the data lies
+
+
+def _bad_layout(glb: Glb, where: str) -> None:
+    view = glb.views[glb.accessors[0]["bufferView"]]  # (the positions')
+    if where == "view past the chunk":
+        view["byteOffset"] = 1 << 20
+    elif where == "accessor past its view":
+        view["byteLength"] -= 12
+    elif where == "stride under the element":
+        view["byteStride"] = 8
+    elif where == "offset past its view":
+        glb.accessors[0]["byteOffset"] = 4
+
+
+@pytest.mark.parametrize("where, said", [
+    # trimesh: an empty AssertionError
+    ("view past the chunk", "its buffer view 0 (bytes 1048576 to 1049080) reaches past the binary chunk's"),
+    # trimesh: numpy's "cannot reshape array of size 123 into shape (42,3)"
+    ("accessor past its view", "its accessor 0 (POSITION of mesh 0, primitive 0) needs 504 bytes from byte 0 of "
+                               "buffer view 0, which holds 492"),
+    ("offset past its view", "its accessor 0 (POSITION of mesh 0, primitive 0) needs 504 bytes from byte 4"),
+    # trimesh: read without a word, each vertex of overlapping bytes
+    ("stride under the element", "its buffer view 0 has a byteStride of 8 bytes, under the 12 bytes of each element "
+                                 "of accessor 0 (POSITION of mesh 0, primitive 0): its rows would overlap"),
+])
+def test_data_lying_outside_its_view_or_chunk_is_one_error_naming_it(tmp_path, capsys, where, said):
+    v, f = icosphere(1)
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": positions(glb, v)}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    _bad_layout(glb, where)
+    src = glb.write(tmp_path / "bad.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    assert f"not a valid GLB file: {said}" in one_error(capsys.readouterr().err, src)
+    assert not (tmp_path / "out.obj").exists()
+
+
+def test_a_stride_wider_than_the_element_is_read_as_glTF_lays_it_out(tmp_path):
+    # Interleaved rows (position, then 4 bytes of something else) with byteStride 16: the check passes them.
+    v, f = icosphere(1)
+    glb = Glb()
+    rows = np.zeros(len(v), dtype=[("p", "<f4", 3), ("pad", "<f4")])
+    rows["p"] = v
+    rows["pad"] = 7.0
+    view = glb.view(rows.tobytes())
+    glb.views[view]["byteStride"] = 16
+    vf = np.asarray(v, np.float32)
+    glb.accessors.append({"componentType": FLOAT, "count": len(v), "type": "VEC3", "bufferView": view,
+                          "min": vf.min(axis=0).tolist(), "max": vf.max(axis=0).tolist()})
+    primitive = {"attributes": {"POSITION": 0}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "strided.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+    np.testing.assert_allclose(obj_rows(tmp_path / "out.obj", "v"), v, atol=1e-6)

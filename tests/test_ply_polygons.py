@@ -213,7 +213,7 @@ def test_a_negative_row_count_is_one_error(tmp_path, capsys):
     source.write_bytes(source.read_bytes().replace(b"element face 4\n", b"element face -1\n"))
     assert run("displace", source, tmp_path / "out.ply", *FAST) == 1
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "its header declares -1 faces" in err, err
+    assert err.count("\n") == 1 and "not a valid PLY file: its header declares -1 faces" in err, err
 
 
 def test_a_negative_count_is_one_error(tmp_path, capsys):

@@ -41,9 +41,11 @@ def header_problem(path: str) -> str | None:
     elements: list[tuple[str, int, list]] = []  # (name, rows, [(property name, is a list), ...])
     for words in lines[1:]:
         if words[:1] == [b"element"]:
-            if len(words) != 3 or not words[2].isdigit():
-                count = _text(words[2]) if len(words) == 3 else "no count"
-                return f"its element {_name(words)} has the row count {count!r} (a count is a whole number, 0 or more)"
+            if len(words) != 3:
+                return f"its header's line {_text(b' '.join(words))!r} is not 'element NAME COUNT'"
+            if not words[2].isdigit():
+                return (f"its header declares {_text(words[2])} {rows_word(_text(words[1]))} "
+                        "(a count is a whole number, 0 or more)")
             elements.append((_text(words[1]), int(words[2]), []))
         elif words[:1] == [b"property"]:
             if not elements:
@@ -70,8 +72,9 @@ def _face_list_problem(elements: list, ascii: bool) -> str | None:
     return None
 
 
-def _name(words: list) -> str:
-    return repr(_text(words[1])) if len(words) > 1 else "(unnamed)"
+def rows_word(name: str) -> str:
+    """What rows of the PLY element ``name`` are called in a message: ``vertices``, ``faces``, ``'edge' rows``."""
+    return {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
 
 
 def _text(word: bytes) -> str:

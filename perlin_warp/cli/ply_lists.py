@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .errors import CliError
+from .ply_check import rows_word
 from .ply_header import HEADER_BYTES, readable_header
 
 # trimesh's spelling of a list property's type: "<u1, ($LIST,)<i4".
@@ -178,9 +179,7 @@ def _file_size(path: str) -> int:
 
 def _read_element(path: str, data: np.ndarray, name: str, element: dict, at: int) -> tuple[int, bool]:
     """Fill ``element["data"]`` from ``data[at:]``; returns where it ends and whether a list in it varies."""
-    rows = int(element.get("length", 0) or 0)
-    if rows < 0:
-        raise CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} (an invalid PLY file)")
+    rows = int(element.get("length", 0) or 0)  # (0 or more: :func:`perlin_warp.cli.ply_check.header_problem`)
     spelled = [(str(k), str(t)) for k, t in element["properties"].items()]
     lists = [_LIST.match(t) for _, t in spelled]
     fixed = _first_row_layout(data, spelled, lists, at) if rows else [(k, t.replace("$LIST", "0")) for k, t in spelled]
@@ -238,12 +237,8 @@ def _first_row_layout(data: np.ndarray, spelled: list, lists: list, at: int) -> 
 
 
 def _ends_inside(path: str, name: str, rows: int) -> CliError:
-    return CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} but the file ends inside "
+    return CliError(f"cannot read {path!r}: its header declares {rows} {rows_word(name)} but the file ends inside "
                     "them (a truncated or invalid PLY file)")
-
-
-def _rows_word(name: str) -> str:
-    return {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
 
 
 def _scan(path, data, name, rows, spelled, lists, at):
@@ -279,7 +274,7 @@ def _scan(path, data, name, rows, spelled, lists, at):
         raise CliError(f"cannot read {path!r}: row {row} of its '{name}' element has a negative list length "
                        "(an invalid PLY file)")
     if code == int(K.SCAN_PAST_END):
-        raise CliError(f"cannot read {path!r}: its header declares {rows} {_rows_word(name)} but the file ends in "
+        raise CliError(f"cannot read {path!r}: its header declares {rows} {rows_word(name)} but the file ends in "
                        f"row {row} (a truncated or invalid PLY file)")
     return positions.numpy(), counts.numpy(), int(end.numpy()[0]) if rows else at
 

@@ -1,0 +1,67 @@
+"""What is wrong with where a GLB's mesh data lies, said before trimesh reads it.
+
+trimesh's glTF reader takes an accessor's bytes as its buffer view holds
+them: a view reaching past the binary chunk failed with an empty
+``AssertionError``, an accessor reaching past its view with numpy's "cannot
+reshape array of size 123 into shape (42,3)", and a ``byteStride`` shorter
+than the accessor's elements was read as overlapping rows (each vertex made
+of the last one's bytes), without a word. Here every accessor a mesh
+primitive uses (its attributes and its indices) is checked against glTF
+2.0's layout rules, in the byte ranges alone (no data is read).
+"""
+
+from __future__ import annotations
+
+import struct
+
+from .glb_read import _COMPONENTS, _ROW, _chunks
+
+
+def accessor_problem(path: str) -> str | None:
+    """The first accessor or buffer view of the GLB ``path``'s mesh primitives whose bytes lie wrong; None if none.
+
+    A file that cannot be parsed here, data in files outside the GLB, and
+    accessors of types this check does not size (matrices) are left to
+    trimesh's reading.
+    """
+    try:
+        with open(path, "rb") as f:
+            gltf, binary_at = _chunks(f)
+        for m, mesh in enumerate(gltf.get("meshes", [])):
+            for p, primitive in enumerate(mesh.get("primitives", [])):
+                uses = list(primitive.get("attributes", {}).items())
+                if "indices" in primitive:
+                    uses.append(("indices", primitive["indices"]))
+                for name, index in uses:
+                    problem = _accessor_problem(gltf, binary_at, index, f"{name} of mesh {m}, primitive {p}")
+                    if problem is not None:
+                        return problem
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
+        return None
+    return None
+
+
+def _accessor_problem(gltf: dict, binary_at, index: int, use: str) -> str | None:
+    accessor = gltf["accessors"][index]
+    if "bufferView" not in accessor or accessor["componentType"] not in _COMPONENTS or accessor["type"] not in _ROW:
+        return None  # (no view: zeros and sparse entries; a matrix: not sized here)
+    view_index = accessor["bufferView"]
+    view = gltf["bufferViews"][view_index]
+    buffer = gltf["buffers"][view.get("buffer", 0)]
+    if view.get("buffer", 0) != 0 or "uri" in buffer or binary_at is None:
+        return None  # (data outside the GLB: trimesh's resolver reads it)
+    view_start, view_length = view.get("byteOffset", 0), view["byteLength"]
+    if view_start + view_length > binary_at[1]:
+        return (f"its buffer view {view_index} (bytes {view_start} to {view_start + view_length}) reaches past the "
+                f"binary chunk's {binary_at[1]} bytes")
+    row = _COMPONENTS[accessor["componentType"]].itemsize * _ROW[accessor["type"]]
+    stride = view.get("byteStride") or row
+    if stride < row:
+        return (f"its buffer view {view_index} has a byteStride of {stride} bytes, under the {row} bytes of each "
+                f"element of accessor {index} ({use}): its rows would overlap")
+    count, offset = accessor["count"], accessor.get("byteOffset", 0)
+    span = stride * (count - 1) + row if count else 0
+    if offset + span > view_length:
+        return (f"its accessor {index} ({use}) needs {span} bytes from byte {offset} of buffer view {view_index}, "
+                f"which holds {view_length}")
+    return None
