@@ -39,7 +39,10 @@ normals. ``heights_out`` is the scalar displacement in world units,
 normal).
 
 Kernels are built per fractal type and hash kind, and per normals mode
-(:func:`displace_kernels`; see :mod:`perlin_warp._specialize`).
+(:func:`displace_kernels`; see :mod:`perlin_warp._specialize`). On the CPU,
+displacement along the normals or a direction of Perlin fbm, turbulence and
+ridged fields takes the block kernels of :mod:`perlin_warp._displace_blocks`
+instead (the noise on SIMD lanes, the same values).
 """
 
 from __future__ import annotations
@@ -124,6 +127,92 @@ def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitud
 
 
 @_once.cache
+def finishing_functions(analytic: bool, masked: bool, jacobian: bool) -> tuple:
+    """``(along_normals, along_direction)``: what a displacement kernel does with vertex ``i``'s noise ``(h, g)``.
+
+    The moved point, its normal (``analytic``), height and Jacobian
+    (``jacobian``), the mask applied (``masked``), written to row ``i`` of
+    the outputs: shared by the one-vertex-a-thread kernels here and the
+    CPU's block kernels (:mod:`perlin_warp._displace_blocks`), which compute
+    the noise apart. ``g`` is unused unless ``analytic``.
+    """
+    jacobian = bool(jacobian and analytic)
+    suffix = ("_analytic" if analytic else "_value") + ("_masked" if masked else "") + ("_jacobian" if jacobian else "")
+
+    @wp.func(name=f"along_normals_rest{suffix}")
+    def along_normals_rest(
+        i: int,
+        p: wp.vec3,
+        h: float,
+        g: wp.vec3,
+        normals_in: wp.array(dtype=wp.vec3),
+        valid_in: wp.array(dtype=wp.int8),
+        shape_in: wp.array(dtype=wp.vec3),
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
+    ):
+        n = normals_in[i]
+        # No normal, no direction: such vertices stay put.
+        scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
+        if wp.static(analytic):
+            if wp.static(masked):
+                h, g = _masked(h, g, midlevel, mask_in[i], mask_gradient_in[i])
+            k = scale * (h - midlevel)
+            normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
+            if wp.static(jacobian):
+                jacobians_out[i] = wp.identity(n=3, dtype=float) + wp.outer(n, scale * g)
+        else:
+            if wp.static(masked):
+                h = midlevel + mask_in[i] * (h - midlevel)
+            k = scale * (h - midlevel)
+        moved_out[i] = _store(p, k * n, add_points)
+        heights_out[i] = _height(k)
+
+    @wp.func(name=f"along_direction_rest{suffix}")
+    def along_direction_rest(
+        i: int,
+        p: wp.vec3,
+        h: float,
+        g: wp.vec3,
+        normals_in: wp.array(dtype=wp.vec3),
+        direction: wp.vec3,
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
+    ):
+        if wp.static(analytic):
+            if wp.static(masked):
+                h, g = _masked(h, g, midlevel, mask_in[i], mask_gradient_in[i])
+            n = normals_in[i]
+            # cof(I + A d g^T) n
+            bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
+            normals_out[i] = _unit_or(bent, n)
+            if wp.static(jacobian):
+                jacobians_out[i] = wp.identity(n=3, dtype=float) + wp.outer(direction, amplitude * g)
+        else:
+            if wp.static(masked):
+                h = midlevel + mask_in[i] * (h - midlevel)
+        k = amplitude * (h - midlevel)
+        moved_out[i] = _store(p, k * direction, add_points)
+        heights_out[i] = _height(k)
+
+    return along_normals_rest, along_direction_rest
+
+
+@_once.cache
 def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, masked: bool = False,
                      jacobian: bool = False) -> tuple:
     """``(along_normals, along_direction, vector)`` kernels for fractal ``kind`` and hash ``seeded``.
@@ -149,6 +238,8 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
     _field, _field_gradient = field_functions(kind, seeded)
     _channel, _channel_gradient = field_functions(kind, None if kind is None else 1)
 
+    along_normals_rest, along_direction_rest = finishing_functions(analytic, masked, jacobian)
+
     @wp.kernel(module=module)
     def displace_along_normals(
         # inputs
@@ -170,24 +261,14 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
     ):
         i = wp.tid()
         p = points_in[i]
-        n = normals_in[i]
-        # No normal, no direction: such vertices stay put.
-        scale = wp.where(valid_in[i] == wp.int8(1), amplitude, 0.0)
+        h = float(0.0)
+        g = wp.vec3(0.0)
         if wp.static(analytic):
             h, g = _field_gradient(p, prm)
-            if wp.static(masked):
-                h, g = _masked(h, g, midlevel, mask_in[i], mask_gradient_in[i])
-            k = scale * (h - midlevel)
-            normals_out[i] = bent_along_normal(n, shape_in[i], g, k, scale)
-            if wp.static(jacobian):
-                jacobians_out[i] = wp.identity(n=3, dtype=float) + wp.outer(n, scale * g)
         else:
             h = _field(p, prm)
-            if wp.static(masked):
-                h = midlevel + mask_in[i] * (h - midlevel)
-            k = scale * (h - midlevel)
-        moved_out[i] = _store(p, k * n, add_points)
-        heights_out[i] = _height(k)
+        along_normals_rest(i, p, h, g, normals_in, valid_in, shape_in, amplitude, midlevel, add_points, mask_in,
+                           mask_gradient_in, moved_out, normals_out, heights_out, jacobians_out)
 
     @wp.kernel(module=module)
     def displace_along_direction(
@@ -209,23 +290,14 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
     ):
         i = wp.tid()
         p = points_in[i]
+        h = float(0.0)
+        g = wp.vec3(0.0)
         if wp.static(analytic):
             h, g = _field_gradient(p, prm)
-            if wp.static(masked):
-                h, g = _masked(h, g, midlevel, mask_in[i], mask_gradient_in[i])
-            n = normals_in[i]
-            # cof(I + A d g^T) n
-            bent = (1.0 + amplitude * wp.dot(g, direction)) * n - (amplitude * wp.dot(direction, n)) * g
-            normals_out[i] = _unit_or(bent, n)
-            if wp.static(jacobian):
-                jacobians_out[i] = wp.identity(n=3, dtype=float) + wp.outer(direction, amplitude * g)
         else:
             h = _field(p, prm)
-            if wp.static(masked):
-                h = midlevel + mask_in[i] * (h - midlevel)
-        k = amplitude * (h - midlevel)
-        moved_out[i] = _store(p, k * direction, add_points)
-        heights_out[i] = _height(k)
+        along_direction_rest(i, p, h, g, normals_in, direction, amplitude, midlevel, add_points, mask_in,
+                             mask_gradient_in, moved_out, normals_out, heights_out, jacobians_out)
 
     @wp.kernel(module=module)
     def displace_vector(

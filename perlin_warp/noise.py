@@ -420,6 +420,47 @@ def perlin_gradient(
 
 
 @wp.func
+def gradient_vector(h: wp.uint32):
+    """Perlin's gradient vector ``h`` (0..15) by arithmetic: the row ``h`` of the ``gradients`` table, exactly.
+
+    Perlin's ``grad()``: the first axis is x for ``h < 8``, else y; the
+    second is y for ``h < 4``, x for ``h`` 12 and 14, else z; bits 0 and 1 are
+    their signs. For loops clang vectorises (:mod:`perlin_warp._displace_blocks`):
+    a table row is a load of a 3-float struct, which its loop vectoriser
+    refuses. The scalar functions keep the table: on the CPU's scalar code
+    this arithmetic made the noise 1.4x slower.
+    """
+    hi = int(h)
+    first_sign = wp.where((hi & 1) == 0, 1.0, -1.0)
+    second_sign = wp.where((hi & 2) == 0, 1.0, -1.0)
+    second_y = hi < 4
+    second_x = hi == 12 or hi == 14
+    x = wp.where(hi < 8, first_sign, 0.0) + wp.where(second_x, second_sign, 0.0)
+    y = wp.where(hi < 8, 0.0, first_sign) + wp.where(second_y, second_sign, 0.0)
+    z = wp.where(second_y or second_x, 0.0, second_sign)
+    return wp.vec3(x, y, z)
+
+
+@wp.func
+def perlin_arithmetic(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)):
+    """:func:`perlin` with the corners' gradients from :func:`gradient_vector` (the same values, no table)."""
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    return blend_value(x0, y0, z0, gradient_vector(h000), gradient_vector(h100), gradient_vector(h010),
+                       gradient_vector(h110), gradient_vector(h001), gradient_vector(h101), gradient_vector(h011),
+                       gradient_vector(h111))
+
+
+@wp.func
+def perlin_gradient_arithmetic(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int,
+                               perm: wp.array(dtype=wp.uint8)):
+    """:func:`perlin_gradient` with the corners' gradients from :func:`gradient_vector` (the same values, no table)."""
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    return blend_value_gradient(x0, y0, z0, gradient_vector(h000), gradient_vector(h100), gradient_vector(h010),
+                                gradient_vector(h110), gradient_vector(h001), gradient_vector(h101),
+                                gradient_vector(h011), gradient_vector(h111))
+
+
+@wp.func
 def lerp_diff_tree(
     c000: Any,
     c100: Any,

@@ -176,6 +176,35 @@ def octave_contribution(n: float, amp: float, weight: float, ridge_offset: float
     return amp * term, next_weight
 
 
+@wp.func
+def gradient_octave(n: float, g: wp.vec3, amp: float, total: float, total_grad: wp.vec3, weight: float,
+                    weight_grad: wp.vec3, ridge_offset: float, kind: int):
+    """One octave ``(n, g)`` (value, world gradient) added to the fbm / turbulence / ridged sum and its gradient.
+
+    Returns the new ``(total, total_grad, weight, weight_grad)``; the ridged
+    weight and its gradient only change for ``kind == RIDGED``.
+    """
+    if kind == FBM:
+        total += amp * n
+        total_grad += amp * g
+    elif kind == TURBULENCE:
+        total += amp * wp.abs(n)
+        total_grad += (amp * kink_sign(n)) * g
+    else:
+        s = ridge_offset - wp.abs(n)
+        r = s * s * weight
+        r_grad = (-2.0 * s * kink_sign(n) * weight) * g + (s * s) * weight_grad
+        total += amp * r
+        total_grad += amp * r_grad
+        # w = clamp(2r, 0, 1): slope 2 inside, 0 where clamped.
+        weight = 2.0 * r
+        weight_grad = 2.0 * r_grad
+        if weight >= 1.0 or weight <= 0.0:
+            weight = wp.clamp(weight, 0.0, 1.0)
+            weight_grad = wp.vec3(0.0)
+    return total, total_grad, weight, weight_grad
+
+
 # Simplex noise does not tile: these adapters give it Perlin's signature (the period is unused).
 @wp.func
 def _simplex_value(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8), gradients: wp.array(dtype=wp.vec3)):
@@ -266,25 +295,8 @@ def octave_sums(basis: int) -> OctaveSums:
         for k in range(octaves):
             amp_k = amp * octave_fade(wavelength, prm)
             n, g = basis_gradient(z * freq + octave_shift(k), period, octave_seed(seed, k), seeded, prm.perm, prm.gradients)
-            g = g * freq
-            if kind == FBM:
-                total += amp_k * n
-                total_grad += amp_k * g
-            elif kind == TURBULENCE:
-                total += amp_k * wp.abs(n)
-                total_grad += (amp_k * kink_sign(n)) * g
-            else:
-                s = prm.ridge_offset - wp.abs(n)
-                r = s * s * weight
-                r_grad = (-2.0 * s * kink_sign(n) * weight) * g + (s * s) * weight_grad
-                total += amp_k * r
-                total_grad += amp_k * r_grad
-                # w = clamp(2r, 0, 1): slope 2 inside, 0 where clamped.
-                weight = 2.0 * r
-                weight_grad = 2.0 * r_grad
-                if weight >= 1.0 or weight <= 0.0:
-                    weight = wp.clamp(weight, 0.0, 1.0)
-                    weight_grad = wp.vec3(0.0)
+            total, total_grad, weight, weight_grad = gradient_octave(n, g * freq, amp_k, total, total_grad, weight,
+                                                                     weight_grad, prm.ridge_offset, kind)
             freq *= prm.lacunarity
             wavelength *= prm.inverse_lacunarity
             amp *= prm.gain
