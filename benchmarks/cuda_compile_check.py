@@ -33,7 +33,11 @@ KERNEL_FILES = ("_checks", "_displace_kernels", "_launch", "_obj_kernels", "_obj
 def build_specializations() -> None:
     """Create the lazily built kernel modules of the common noise kinds (what kernel_modules lists)."""
     import perlin_warp as pw
+    from perlin_warp import displace
     from perlin_warp.displace import kernel_modules
+
+    # What CUDA runs: a vertex a thread (asked on the CPU here, kernel_modules would list the CPU's block kernels).
+    displace._blocked = lambda *args: False
 
     noises = [pw.Noise(), pw.Noise(seed=7)]
     for fractal in ("fbm", "ridged", "turbulence"):

@@ -235,7 +235,7 @@ def _split(arg: Rows, start: int, stop: int) -> wp.array:
 
 
 def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: int | None = None,
-                chunks_per_thread: int = 1) -> None:
+                chunks_per_thread: int = 1, items_per_thread: int = 1) -> None:
     """``wp.launch(kernel, n, ...)`` for a kernel whose thread ``i`` only touches row ``i``.
 
     Arguments wrapped in :class:`Rows` are per-row arrays (sliced per chunk),
@@ -246,17 +246,20 @@ def launch_rows(kernel, n: int, inputs: list, outputs: list, device, min_rows: i
     work); ``chunks_per_thread > 1`` cuts them finer, so that a core slowed
     by other work takes fewer chunks. On CUDA this is one ordinary launch. A
     thread may also write rows other than its own as long as no two threads
-    write the same element.
+    write the same element. ``items_per_thread > 1``: a kernel thread takes
+    that many consecutive rows of its chunk (the last one fewer; see
+    :func:`launch_scatter`).
     """
     if n == 0:
         return
     min_rows = _MIN_ROWS_PER_THREAD if min_rows is None else min_rows
     threads = min(cpu_threads(), n // max(1, min_rows)) if device.is_cpu else 1
     if threads <= 1:
-        launch(kernel, n, _unwrap(inputs, 0, n), _unwrap(outputs, 0, n), device)
+        launch(kernel, _threads_for(n, items_per_thread), _unwrap(inputs, 0, n), _unwrap(outputs, 0, n), device)
         return
     chunks = min(n, threads * max(1, chunks_per_thread))
-    _launch_chunks(kernel, n, chunks, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device)
+    _launch_chunks(kernel, n, chunks, inputs, lambda t, start, stop: _unwrap(outputs, start, stop), device,
+                   items_per_thread=items_per_thread)
 
 
 class Accumulator:

@@ -23,6 +23,7 @@ import numpy as np
 import warp as wp
 
 from . import _host_parallel, _pool, prepare_cache
+from ._displace_blocks import LANES, MODES, displace_block_kernel, supported
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
 from ._noise_struct import fade_weights, noise_params
@@ -213,7 +214,16 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     prm = noise_params(noise, dev, fade=fade)
     along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic), mask is not None,
                                                                     bool(jacobian))
-    if mode == "normal":
+    if _blocked(mode, specialization(prm)[0], dev):
+        kernel = displace_block_kernel(mode, *specialization(prm), bool(analytic), mask is not None, bool(jacobian))
+        if mode == "normal":
+            shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
+            inputs = [points, base, Rows(prepared.normals_valid), shape, prm, wp.vec3(0.0)] + scalars
+        else:
+            unused = [unused_argument(wp.int8, dev), unused_argument(wp.vec3, dev)]
+            inputs = [points, base, *unused, prm, wp.vec3(*vector)] + scalars
+        launch_rows(kernel, n, inputs, outputs, dev, items_per_thread=LANES)
+    elif mode == "normal":
         shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
         inputs = [points, base, Rows(prepared.normals_valid), shape, prm] + scalars
         launch_rows(along_normals, n, inputs, outputs, dev)
@@ -227,6 +237,16 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         channels = [prm] + [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)]
         launch_rows(vector_field, n, [points, base] + channels + scalars, outputs, dev)
     return moved, normals, heights, jacobians
+
+
+def _blocked(mode: str, kind, device) -> bool:
+    """Whether the noise of this displacement runs on blocks of vertices, on SIMD lanes.
+
+    On the CPU, along the normals or a direction, for the fields that have
+    block kernels (:mod:`perlin_warp._displace_blocks`); CUDA runs a vertex a
+    thread (its threads are its lanes).
+    """
+    return mode in MODES and device.is_cpu and supported(kind)
 
 
 def _mask_fields(prepared: PreparedMesh, mask):
@@ -550,6 +570,8 @@ def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: s
     kind = specialization(noise_params(noise if noise is not None else Noise(), dev))
     if mode == "curl":
         field = displace_curl_kernel(kind[0], analytic, masked, jacobian)
+    elif _blocked(mode, kind[0], dev):
+        field = displace_block_kernel(mode, *kind, analytic, masked, jacobian)
     else:
         field = displace_kernels(*kind, analytic, masked, jacobian)[0]
     names = [field.module.name]

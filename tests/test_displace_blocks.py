@@ -1,0 +1,132 @@
+"""The CPU's block kernels (the noise on SIMD lanes) against the one-vertex-a-thread kernels: the same bits."""
+
+import importlib
+
+import numpy as np
+import pytest
+import warp as wp
+from meshes_for_tests import icosphere
+
+import perlin_warp as pw
+from perlin_warp import _displace_blocks, _launch, noise as N
+from perlin_warp._noise_struct import lattice_tables
+from perlin_warp._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z
+
+displace_module = importlib.import_module("perlin_warp.displace")  # (the package's name is the function)
+
+
+@wp.kernel
+def _table_and_arithmetic(
+    points_in: wp.array(dtype=wp.vec3),
+    period: wp.vec3i,
+    seeded: int,
+    perm: wp.array(dtype=wp.uint8),
+    gradients: wp.array(dtype=wp.vec3),
+    table_out: wp.array(dtype=wp.vec4),
+    arithmetic_out: wp.array(dtype=wp.vec4),
+    vectors_out: wp.array(dtype=wp.vec3),
+):
+    i = wp.tid()
+    p = points_in[i]
+    seed = wp.uint32(12345)
+    v, g = N.perlin_gradient(p, period, seed, seeded, perm, gradients)
+    table_out[i] = wp.vec4(v, g[0], g[1], g[2]) + wp.vec4(N.perlin(p, period, seed, seeded, perm, gradients), 0.0, 0.0, 0.0)
+    v, g = N.perlin_gradient_arithmetic(p, period, seed, seeded, perm)
+    arithmetic_out[i] = wp.vec4(v, g[0], g[1], g[2]) + wp.vec4(N.perlin_arithmetic(p, period, seed, seeded, perm), 0.0,
+                                                               0.0, 0.0)
+    if i < 16:
+        vectors_out[i] = N.gradient_vector(wp.uint32(i))
+
+
+@pytest.mark.parametrize("seeded", [0, 1])
+@pytest.mark.parametrize("period", [(0, 0, 0), (3, 5, 2)])
+def test_arithmetic_gradients_are_the_table_rows_and_give_the_same_noise(seeded, period):
+    device = wp.get_device("cpu")
+    points = np.random.default_rng(seeded).uniform(-20, 20, (4000, 3)).astype(np.float32)
+    points[:100] = np.round(points[:100])  # (lattice points and cell faces too)
+    perm, gradients = lattice_tables(device)
+    n = len(points)
+    table = wp.empty(n, dtype=wp.vec4, device=device)
+    arithmetic = wp.empty(n, dtype=wp.vec4, device=device)
+    vectors = wp.empty(16, dtype=wp.vec3, device=device)
+    wp.launch(_table_and_arithmetic, n, [wp.array(points, dtype=wp.vec3, device=device), wp.vec3i(*period), seeded,
+                                         perm, gradients], [table, arithmetic, vectors], device=device)
+    np.testing.assert_array_equal(vectors.numpy(), np.column_stack([GRADIENT_X, GRADIENT_Y, GRADIENT_Z]))
+    np.testing.assert_array_equal(arithmetic.numpy(), table.numpy())
+
+
+@pytest.fixture
+def chunks_inside_blocks(monkeypatch):
+    # 3 cores and chunks of about 214 vertices: each chunk ends inside a block of 32.
+    monkeypatch.setattr(_launch, "cpu_threads", lambda: 3)
+    monkeypatch.setattr(_launch, "_MIN_ROWS_PER_THREAD", 50)
+    monkeypatch.setattr(_launch, "_pool", None)
+
+
+def _both(mesh, noise, monkeypatch, **kwargs):
+    """The call with the block kernels, then with the one-vertex kernels (``_blocked`` off): two DisplacedMesh."""
+    blocked = pw.displace(mesh, noise, device="cpu", **kwargs)
+    with monkeypatch.context() as m:
+        m.setattr(displace_module, "_blocked", lambda *args: False)
+        plain = pw.displace(mesh, noise, device="cpu", **kwargs)
+    return blocked, plain
+
+
+def _assert_same_bits(a, b, normals_ulps=0):
+    for name in ("vertices", "height"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    if normals_ulps == 0:
+        np.testing.assert_array_equal(a.normals, b.normals)
+    else:  # (clang contracts the normal's multiply-adds its own way in each kernel: a last bit may differ)
+        np.testing.assert_array_max_ulp(a.normals, b.normals, maxulp=normals_ulps)
+
+
+NOISES = [
+    dict(octaves=1, seed=3),
+    dict(octaves=5, seed=3),
+    dict(octaves=4, seed=None),  # (Perlin's permutation table: byte lookups on the lanes)
+    dict(octaves=3, seed=3, fractal="ridged"),
+    dict(octaves=3, seed=3, fractal="turbulence"),
+    dict(octaves=3, seed=3, period=(2, 3, 4), frequency=1.0),
+]
+
+
+@pytest.mark.parametrize("noise", NOISES, ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))
+@pytest.mark.parametrize("direction", ["normal", (0.2, -0.3, 1.0)])
+@pytest.mark.parametrize("normals", ["analytic", "geometric"])
+def test_blocks_give_the_bits_of_a_vertex_a_thread(chunks_inside_blocks, monkeypatch, noise, direction, normals):
+    v, f = icosphere(3)  # 642 vertices: 20 blocks and 2 over, and chunks that end inside blocks
+    assert len(v) % _displace_blocks.LANES
+    kwargs = dict(frequency=0.9)  # (octaves finer than about 4 edges fade out: the fine ones of 5 here)
+    kwargs.update(noise)
+    blocked, plain = _both((v * 1.7, f), pw.Noise(**kwargs), monkeypatch, amplitude=0.08, direction=direction,
+                           normals=normals)
+    _assert_same_bits(blocked, plain, normals_ulps=0 if direction == "normal" or normals == "geometric" else 2)
+    assert np.ptp(blocked.height) > 0.01  # (the noise is there)
+
+
+@pytest.mark.parametrize("kind", ["mask", "creases"])
+def test_masked_and_creased_blocks_give_the_same_bits(monkeypatch, kind):
+    v, f = icosphere(3)
+    extra = dict(mask=np.clip(v[:, 2] + 0.5, 0, 1)) if kind == "mask" else dict(crease_angle=30.0)
+    blocked, plain = _both((v, f), pw.Noise(frequency=0.9, octaves=3, seed=1), monkeypatch, amplitude=0.1, **extra)
+    _assert_same_bits(blocked, plain)
+
+
+def test_a_mesh_smaller_than_a_block_and_one_vertex(monkeypatch):
+    v, f = icosphere(0)  # 12 vertices
+    blocked, plain = _both((v, f), pw.Noise(frequency=0.3, octaves=2, seed=1), monkeypatch, amplitude=0.1)
+    _assert_same_bits(blocked, plain)
+    assert np.ptp(blocked.height) > 0.001
+
+
+def test_the_cpu_loads_the_block_module_and_lists_it(monkeypatch):
+    noise = pw.Noise(frequency=3.0, octaves=2, seed=9)
+    modules = [m.name for m in displace_module.kernel_modules(noise, device="cpu")]
+    assert any(name.endswith("_blocks_normal") for name in modules), modules
+    simplex = [m.name for m in displace_module.kernel_modules(pw.Noise(basis="simplex"), device="cpu")]
+    assert not any("_blocks" in name for name in simplex), simplex  # (no block kernels: a vertex a thread)
+    assert not _displace_blocks.supported(None)
+    with pytest.raises(ValueError, match="no block kernel"):
+        _displace_blocks.displace_block_kernel("vector", *displace_module.specialization(
+            pw.warp_params(noise, "cpu")), True)
