@@ -23,7 +23,8 @@ import numpy as np
 import warp as wp
 
 from . import _host_parallel, _pool, prepare_cache
-from ._displace_blocks import LANES, MODES, displace_block_kernel, supported
+from ._displace_blocks import MODES, displace_block_kernel
+from ._noise_blocks import LANES, supported
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
 from ._noise_struct import fade_weights, noise_params

@@ -7,6 +7,7 @@ import warp as wp
 
 from . import _once
 from ._launch import Rows, launch_rows, resolve_device
+from ._noise_blocks import LANES, block_sums_function, lookup_points, supported
 from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
 from .octaves import NoiseParams
@@ -55,6 +56,50 @@ def sample_kernels(kind, seeded: int | None) -> tuple:
         gradients_out[tid] = grad
 
     return sample_values, sample_values_gradients
+
+
+@_once.cache
+def sample_block_kernels(kind, seeded: int) -> tuple:
+    """:func:`sample_kernels`' pair over blocks of points, the CPU's (:mod:`perlin_warp._noise_blocks`).
+
+    The same arguments and values; launched over ``ceil(points / LANES)``
+    threads (``items_per_thread=LANES``). ``kind`` must be :func:`~perlin_warp._noise_blocks.supported`.
+    """
+    module = specialized_module(__name__, kind, seeded, "_blocks")
+    value_sums = block_sums_function(kind, seeded, False)
+    gradient_sums = block_sums_function(kind, seeded, True)
+
+    @wp.kernel(module=module)
+    def sample_value_blocks(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        values_out: wp.array(dtype=float),
+    ):
+        first = wp.tid() * LANES
+        sums = value_sums(lookup_points(points_in, first, prm), prm)
+        for k in range(LANES):
+            if first + k < points_in.shape[0]:
+                values_out[first + k] = sums[0, k] * prm.normalization
+
+    @wp.kernel(module=module)
+    def sample_gradient_blocks(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        values_out: wp.array(dtype=float),
+        gradients_out: wp.array(dtype=wp.vec3),
+    ):
+        first = wp.tid() * LANES
+        sums = gradient_sums(lookup_points(points_in, first, prm), prm)
+        for k in range(LANES):
+            if first + k < points_in.shape[0]:
+                values_out[first + k] = sums[0, k] * prm.normalization
+                gradients_out[first + k] = wp.vec3(sums[1, k], sums[2, k], sums[3, k]) * prm.normalization
+
+    return sample_value_blocks, sample_gradient_blocks
 
 
 @_once.cache
@@ -239,8 +284,12 @@ def _launch_sample(points: wp.array, noise: Noise, outputs: list, device) -> Non
     """Launch the kernel that fills ``outputs``: values, then gradients, then Hessians (the first 1, 2 or 3)."""
     prm = noise_params(noise, device)
     key = specialization(prm)
+    per_thread = 1
     if len(outputs) == 3:
         kernel = sample_hessian_kernel(*key)
+    elif device.is_cpu and supported(key[0]):  # (the noise on SIMD lanes)
+        kernel, per_thread = sample_block_kernels(*key)[len(outputs) - 1], LANES
     else:
         kernel = sample_kernels(*key)[len(outputs) - 1]
-    launch_rows(kernel, points.shape[0], [Rows(points), prm], [Rows(o) for o in outputs], device)
+    launch_rows(kernel, points.shape[0], [Rows(points), prm], [Rows(o) for o in outputs], device,
+                items_per_thread=per_thread)

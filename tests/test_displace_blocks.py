@@ -8,7 +8,7 @@ import warp as wp
 from meshes_for_tests import icosphere
 
 import perlin_warp as pw
-from perlin_warp import _displace_blocks, _launch, noise as N
+from perlin_warp import _displace_blocks, _launch, _noise_blocks, noise as N
 from perlin_warp._noise_struct import lattice_tables
 from perlin_warp._tables import GRADIENT_X, GRADIENT_Y, GRADIENT_Z
 
@@ -96,7 +96,7 @@ NOISES = [
 @pytest.mark.parametrize("normals", ["analytic", "geometric"])
 def test_blocks_give_the_bits_of_a_vertex_a_thread(chunks_inside_blocks, monkeypatch, noise, direction, normals):
     v, f = icosphere(3)  # 642 vertices: 20 blocks and 2 over, and chunks that end inside blocks
-    assert len(v) % _displace_blocks.LANES
+    assert len(v) % _noise_blocks.LANES
     kwargs = dict(frequency=0.9)  # (octaves finer than about 4 edges fade out: the fine ones of 5 here)
     kwargs.update(noise)
     blocked, plain = _both((v * 1.7, f), pw.Noise(**kwargs), monkeypatch, amplitude=0.08, direction=direction,
@@ -126,7 +126,26 @@ def test_the_cpu_loads_the_block_module_and_lists_it(monkeypatch):
     assert any(name.endswith("_blocks_normal") for name in modules), modules
     simplex = [m.name for m in displace_module.kernel_modules(pw.Noise(basis="simplex"), device="cpu")]
     assert not any("_blocks" in name for name in simplex), simplex  # (no block kernels: a vertex a thread)
-    assert not _displace_blocks.supported(None)
+    assert not _noise_blocks.supported(None)
     with pytest.raises(ValueError, match="no block kernel"):
         _displace_blocks.displace_block_kernel("vector", *displace_module.specialization(
             pw.warp_params(noise, "cpu")), True)
+
+
+@pytest.mark.parametrize("noise", NOISES, ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))
+def test_sampling_on_blocks_gives_the_bits_of_a_point_a_thread(chunks_inside_blocks, monkeypatch, noise):
+    sample_module = importlib.import_module("perlin_warp.sample")
+    points = np.random.default_rng(5).uniform(-3, 3, (7, 101, 3))  # (707 points: 22 blocks and 3 over)
+    kwargs = dict(frequency=1.0)
+    kwargs.update(noise)
+    field = pw.Noise(**kwargs)
+    values, gradients = pw.sample(points, field, device="cpu")
+    only_values = pw.sample(points, field, gradient=False, device="cpu")
+    with monkeypatch.context() as m:
+        m.setattr(sample_module, "supported", lambda kind: False)
+        plain_values, plain_gradients = pw.sample(points, field, device="cpu")
+        plain_only = pw.sample(points, field, gradient=False, device="cpu")
+    np.testing.assert_array_equal(values, plain_values)
+    np.testing.assert_array_equal(gradients, plain_gradients)
+    np.testing.assert_array_equal(only_values, plain_only)
+    assert np.ptp(values) > 0.1
