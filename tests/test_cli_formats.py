@@ -918,3 +918,34 @@ def test_the_header_checks_accept_both_face_list_names_and_a_binary_face_of_one_
     assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
     out = trimesh.load(tmp_path / "o.ply", process=False)
     np.testing.assert_array_equal(out.faces, f)
+
+
+_SQUARE_ROWS = [b"0 0 0", b"1 0 0", b"0 1 0", b"1 1 0"]
+
+
+@pytest.mark.parametrize("colours, said", [
+    ([b"255 0 0", b"0 300 0", b"0 0 255", b"9 9 9"], "vertex row 2's colour (0 300 0) is not integers in 0..255"),
+    ([b"1 0 0", b"0 0.5 0", b"0 0 nan", b"0.1 0.1 0.1"], "vertex row 3's colour (0 0 nan) is not finite"),
+    ([b"1 0 0", b"0 1.5 0", b"0 0 1", b"0.1 0.1 0.1"], "vertex row 2's colour (0 1.5 0) is not fractions in 0..1"),
+    ([b"1 0 0", b"0 0.5", b"0 0 1", b"0.1 0.1 0.1"], "vertex row 2 holds 5 numbers, not 6 or 7 (x y z r g b [a])"),
+    ([b"1 0 0", b"0 x 0", b"0 0 1", b"0.1 0.1 0.1"], "vertex row 2's colour (0 x 0) holds a word that is not a number"),
+])
+def test_coff_colours_that_cannot_be_read_are_said_to_be_left_out(tmp_path, capsys, colours, said):
+    # They were dropped without a word: the output had no colours, and nothing said why.
+    src = tmp_path / "c.off"
+    rows = [p + b" " + c for p, c in zip(_SQUARE_ROWS, colours)]
+    src.write_bytes(b"COFF\n4 2 0\n" + b"\n".join(rows) + b"\n3 0 1 2\n3 1 3 2\n")
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
+    assert f"the vertex colours of {str(src)!r} are left out: {said}" in capsys.readouterr().err
+    assert "red" not in trimesh.load(tmp_path / "o.ply", process=False).metadata["_ply_raw"]["vertex"]["properties"]
+
+
+def test_off_face_colours_on_only_some_rows_are_said_to_be_left_out(tmp_path, capsys):
+    src = tmp_path / "f.off"
+    src.write_bytes(b"OFF\n4 2 0\n" + b"\n".join(_SQUARE_ROWS) + b"\n3 0 1 2\n3 1 3 2 255 0 0\n")
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
+    assert (f"the face colours of {str(src)!r} are left out: its face rows hold colours of unequal length "
+            "(face row 1: none, face row 2: 3)") in capsys.readouterr().err
+    src.write_bytes(b"OFF\n4 2 0\n" + b"\n".join(_SQUARE_ROWS) + b"\n3 0 1 2 0 255 0\n3 1 3 2 255 0 0\n")
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 0  # (every row: read, nothing said)
+    assert "left out" not in capsys.readouterr().err

@@ -301,10 +301,10 @@ def _load_trimesh(path: str) -> LoadedMesh:
         polygons = plain.faces if plain.faces.shape[1] > 3 else None
     coff_fractions, off_face_colours = None, None
     if kind == "OFF" and getattr(loaded.visual, "kind", None) is None:
-        coff_fractions = read_coff_colours(path, loaded)
+        coff_fractions = read_coff_colours(path, loaded, notes)
     if kind == "OFF":
         counts = off_header(path)[1]
-        off_face_colours, only_triangles = read_off_face_colours(path, counts)
+        off_face_colours, only_triangles = read_off_face_colours(path, counts, notes)
         if off_face_colours is not None and not only_triangles and polygons is None:
             # (rows of other than 3 corners, as many triangles as rows all the same: which colour is whose)
             polygons = off_polygons(path, counts)

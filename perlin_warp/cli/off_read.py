@@ -191,12 +191,13 @@ def off_polygons(path: str, counts: tuple[int, int]) -> list:
     return whole
 
 
-def read_coff_colours(path: str, mesh) -> np.ndarray | None:
+def read_coff_colours(path: str, mesh, notes: list) -> np.ndarray | None:
     """A COFF file's vertex colours (``x y z r g b [a]``) as ``mesh``'s vertex colours (trimesh reads none).
 
     Integers are 0..255, floats 0..1 (the OFF convention); rows without all
-    of them, or other numbers, leave the mesh as it is. Float colours are
-    also returned as written, (n, 3|4) float64 (the mesh's are bytes).
+    of them, or other numbers, leave the mesh as it is, and a line in
+    ``notes`` says which row is why. Float colours are also returned as
+    written, (n, 3|4) float64 (the mesh's are bytes).
     """
     import trimesh
 
@@ -207,23 +208,27 @@ def read_coff_colours(path: str, mesh) -> np.ndarray | None:
         return None  # (a plain OFF; or counts on the header line, which this reader leaves to trimesh)
     n = len(mesh.vertices)
     rows = lines[2:2 + n]
-    if len(rows) != n or not n or any(len(words) not in (6, 7) for words in rows):
+    if len(rows) != n or not n:
         return None
-    read = _colours_as_written([words[3:] for words in rows])
+    short = next((r for r, words in enumerate(rows) if len(words) not in (6, 7)), None)
+    read = None if short is not None else _colours_as_written([words[3:] for words in rows])
     if read is None:
+        problem = (f"vertex row {short + 1} holds {len(rows[short])} numbers, not 6 or 7 (x y z r g b [a])"
+                   if short is not None else colour_problem([words[3:] for words in rows], "vertex row"))
+        notes.append(f"the vertex colours of {path!r} are left out: {problem}")
         return None
     mesh.visual = trimesh.visual.ColorVisuals(mesh, vertex_colors=rgba(read[0]))
     return read[1]
 
 
-def read_off_face_colours(path: str, counts: tuple[int, int] | None) -> tuple[np.ndarray | None, bool]:
+def read_off_face_colours(path: str, counts: tuple[int, int] | None, notes: list) -> tuple[np.ndarray | None, bool]:
     """An OFF's face colours (numbers after each face row's indices, Geomview's OFF), and whether its rows are triangles.
 
     ``(colours (m, 4) uint8 RGBA or None, every row has 3 corners)``. trimesh
     reads none. Looked for only when the file's last row holds more numbers
     than its indices (the rows are read again only then); integers are
     0..255, floats 0..1. None also when the rows do not all hold 3 or 4
-    colour numbers in range.
+    colour numbers in range; a line in ``notes`` then says which row is why.
     """
     if counts is None or not counts[1] or not _has_extra_numbers(_last_row(path)):
         return None, True
@@ -233,8 +238,13 @@ def read_off_face_colours(path: str, counts: tuple[int, int] | None) -> tuple[np
         only_triangles = all(int(words[0]) == 3 for words in faces)
     except ValueError:
         return None, True
-    read = _colours_as_written(extra) if len(extra) == counts[1] else None
+    if len(extra) != counts[1]:
+        return None, True
+    read = _colours_as_written(extra)
     if read is None or read[0].shape[1] not in (3, 4):
+        problem = (colour_problem(extra, "face row") if read is None else
+                   f"its face rows hold {read[0].shape[1]} colour numbers each, not 3 or 4 (r g b [a])")
+        notes.append(f"the face colours of {path!r} are left out: {problem}")
         return None, True
     return rgba(read[0]), only_triangles
 
@@ -264,6 +274,28 @@ def _colours_as_written(rows: list[list[bytes]]) -> tuple[np.ndarray, np.ndarray
     if all(b"." not in w and b"e" not in w.lower() for words in rows for w in words) and numbers.max() <= 255:
         return numbers, None
     return (np.round(numbers * 255), numbers) if numbers.max() <= 1 else None
+
+
+def colour_problem(rows: list[list[bytes]], row_name: str) -> str:
+    """Why :func:`_colours_as_written` reads no colours from ``rows``: the first row at fault, in words."""
+    shown = [" ".join(w.decode("utf-8", "replace") for w in words) for words in rows]
+    numbers = []
+    for r, words in enumerate(rows):
+        try:
+            numbers.append([float(w) for w in words])
+        except ValueError:
+            return f"{row_name} {r + 1}'s colour ({shown[r]}) holds a word that is not a number"
+        if not np.isfinite(numbers[-1]).all():
+            return f"{row_name} {r + 1}'s colour ({shown[r]}) is not finite"
+    uneven = next((r for r, row in enumerate(numbers) if len(row) != len(numbers[0])), None)
+    if uneven is not None:
+        return (f"its {row_name}s hold colours of unequal length ({row_name} 1: {len(numbers[0]) or 'none'}, "
+                f"{row_name} {uneven + 1}: {len(numbers[uneven]) or 'none'})")
+    integers = all(b"." not in w and b"e" not in w.lower() for words in rows for w in words)
+    top = 255 if integers else 1
+    at = next((r for r, row in enumerate(numbers) if min(row, default=0) < 0 or max(row, default=0) > top), 0)
+    kind = "integers in 0..255" if integers else "fractions in 0..1 (as its other rows' floats)"
+    return f"{row_name} {at + 1}'s colour ({shown[at]}) is not {kind}"
 
 
 def _last_row(path: str) -> list[bytes]:
