@@ -6,9 +6,9 @@ then per vertex what the one-vertex-a-thread kernel does with it
 (:func:`perlin_warp._displace_kernels.finishing_functions`: the same
 function), so the results are those of
 :func:`perlin_warp._displace_kernels.displace_kernels` (compared in
-``tests/test_displace_blocks.py``). Along the normals or a direction, for
-the fields :func:`~perlin_warp._noise_blocks.supported`; the vector and
-curl displacements run a vertex a thread.
+``tests/test_displace_blocks.py``). Along the normals, a direction or by a
+vector, for the fields :func:`~perlin_warp._noise_blocks.supported`; the
+curl displacement runs a vertex a thread.
 """
 
 from __future__ import annotations
@@ -22,28 +22,31 @@ from ._noise_blocks import LANES, block_sums_function, lookup_points, supported
 from ._specialize import FieldKind, specialized_module
 from .octaves import NoiseParams
 
-MODES = ("normal", "constant")
+MODES = ("normal", "constant", "vector")
 
 
 @_once.cache
 def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: bool, masked: bool = False,
                           jacobian: bool = False):
-    """The block kernel displacing along the normals (``mode="normal"``) or a direction (``"constant"``).
+    """The block kernel displacing along the normals (``mode="normal"``), a direction (``"constant"``) or by a vector.
 
     Launched over ``ceil(vertices / LANES)`` threads (its arrays sliced to
     a chunk of vertices, as :func:`perlin_warp._launch.launch_rows` with
     ``items_per_thread=LANES`` does); its arguments are the union of the
-    two one-vertex kernels' (:func:`perlin_warp._displace_kernels.displace_kernels`):
-    ``valid_in`` and ``shape_in`` unused for ``"constant"``, ``direction``
-    for ``"normal"``. ``kind`` must be :func:`supported`.
+    three one-vertex kernels' (:func:`perlin_warp._displace_kernels.displace_kernels`):
+    ``valid_in`` and ``shape_in`` are read for ``"normal"`` only,
+    ``direction`` for ``"constant"``, ``prm_y`` and ``prm_z`` (the second
+    and third channels, of the seeded hash) for ``"vector"``. ``kind`` must
+    be :func:`supported`.
     """
     if mode not in MODES or not supported(kind):
         raise ValueError(f"no block kernel for mode={mode!r}, kind={kind!r}")
     jacobian = bool(jacobian and analytic)
     variant = ("_analytic" if analytic else "_value") + ("_masked" if masked else "") + ("_jacobian" if jacobian else "")
     module = specialized_module(_KERNELS_MODULE, kind, seeded, f"{variant}_blocks_{mode}")
-    along_normals_rest, along_direction_rest = finishing_functions(analytic, masked, jacobian)
+    along_normals_rest, along_direction_rest, vector_rest = finishing_functions(analytic, masked, jacobian)
     block_sums = block_sums_function(kind, seeded, analytic)
+    channel_sums = block_sums_function(kind, 1, analytic)  # (a vector's other channels: the seeded hash)
 
     @wp.kernel(module=module)
     def displace_blocks(
@@ -53,6 +56,8 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
         valid_in: wp.array(dtype=wp.int8),
         shape_in: wp.array(dtype=wp.vec3),
         prm: NoiseParams,
+        prm_y: NoiseParams,
+        prm_z: NoiseParams,
         direction: wp.vec3,
         amplitude: float,
         midlevel: float,
@@ -68,6 +73,11 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
         first = wp.tid() * LANES
         n = points_in.shape[0]
         sums = block_sums(lookup_points(points_in, first, prm), prm)
+        sums_y = sums
+        sums_z = sums
+        if wp.static(mode == "vector"):
+            sums_y = channel_sums(lookup_points(points_in, first, prm_y), prm_y)
+            sums_z = channel_sums(lookup_points(points_in, first, prm_z), prm_z)
         for k in range(LANES):
             i = first + k
             if i < n:
@@ -77,9 +87,16 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
                     along_normals_rest(i, points_in[i], h, g, normals_in, valid_in, shape_in, amplitude, midlevel,
                                        add_points, mask_in, mask_gradient_in, moved_out, normals_out, heights_out,
                                        jacobians_out)
-                else:
+                elif wp.static(mode == "constant"):
                     along_direction_rest(i, points_in[i], h, g, normals_in, direction, amplitude, midlevel,
                                          add_points, mask_in, mask_gradient_in, moved_out, normals_out, heights_out,
                                          jacobians_out)
+                else:
+                    vector_rest(i, points_in[i], h, g, sums_y[0, k] * prm_y.normalization,
+                                wp.vec3(sums_y[1, k], sums_y[2, k], sums_y[3, k]) * prm_y.normalization,
+                                sums_z[0, k] * prm_z.normalization,
+                                wp.vec3(sums_z[1, k], sums_z[2, k], sums_z[3, k]) * prm_z.normalization, normals_in,
+                                amplitude, midlevel, add_points, mask_in, mask_gradient_in, moved_out, normals_out,
+                                heights_out, jacobians_out)
 
     return displace_blocks

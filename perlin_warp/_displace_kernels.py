@@ -128,13 +128,14 @@ def bent_along_normal(n: wp.vec3, shape: wp.vec3, g: wp.vec3, k: float, amplitud
 
 @_once.cache
 def finishing_functions(analytic: bool, masked: bool, jacobian: bool) -> tuple:
-    """``(along_normals, along_direction)``: what a displacement kernel does with vertex ``i``'s noise ``(h, g)``.
+    """``(along_normals, along_direction, vector)``: what a displacement kernel does with vertex ``i``'s noise.
 
     The moved point, its normal (``analytic``), height and Jacobian
     (``jacobian``), the mask applied (``masked``), written to row ``i`` of
     the outputs: shared by the one-vertex-a-thread kernels here and the
     CPU's block kernels (:mod:`perlin_warp._displace_blocks`), which compute
-    the noise apart. ``g`` is unused unless ``analytic``.
+    the noise apart. The noise is ``(h, g)`` (the vector one: each channel's);
+    ``g`` is unused unless ``analytic``.
     """
     jacobian = bool(jacobian and analytic)
     suffix = ("_analytic" if analytic else "_value") + ("_masked" if masked else "") + ("_jacobian" if jacobian else "")
@@ -209,7 +210,52 @@ def finishing_functions(analytic: bool, masked: bool, jacobian: bool) -> tuple:
         moved_out[i] = _store(p, k * direction, add_points)
         heights_out[i] = _height(k)
 
-    return along_normals_rest, along_direction_rest
+    @wp.func(name=f"vector_rest{suffix}")
+    def vector_rest(
+        i: int,
+        p: wp.vec3,
+        hx: float,
+        gx: wp.vec3,
+        hy: float,
+        gy: wp.vec3,
+        hz: float,
+        gz: wp.vec3,
+        normals_in: wp.array(dtype=wp.vec3),
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
+    ):
+        n = normals_in[i]
+        if wp.static(analytic):
+            if wp.static(masked):
+                m = mask_in[i]
+                gm = mask_gradient_in[i]
+                hx, gx = _masked(hx, gx, midlevel, m, gm)
+                hy, gy = _masked(hy, gy, midlevel, m, gm)
+                hz, gz = _masked(hz, gz, midlevel, m, gm)
+            # J = I + A Dh (row c of Dh is grad h_c).
+            jac = wp.identity(n=3, dtype=float) + amplitude * wp.mat33(gx[0], gx[1], gx[2], gy[0], gy[1], gy[2],
+                                                                         gz[0], gz[1], gz[2])
+            normals_out[i] = _unit_or(cofactor_times(jac, n), n)
+            if wp.static(jacobian):
+                jacobians_out[i] = jac
+        else:
+            if wp.static(masked):
+                m = mask_in[i]
+                hx = midlevel + m * (hx - midlevel)
+                hy = midlevel + m * (hy - midlevel)
+                hz = midlevel + m * (hz - midlevel)
+        offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
+        moved_out[i] = _store(p, offset, add_points)
+        heights_out[i] = _height(wp.dot(offset, n))
+
+    return along_normals_rest, along_direction_rest, vector_rest
 
 
 @_once.cache
@@ -238,7 +284,7 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
     _field, _field_gradient = field_functions(kind, seeded)
     _channel, _channel_gradient = field_functions(kind, None if kind is None else 1)
 
-    along_normals_rest, along_direction_rest = finishing_functions(analytic, masked, jacobian)
+    along_normals_rest, along_direction_rest, vector_rest = finishing_functions(analytic, masked, jacobian)
 
     @wp.kernel(module=module)
     def displace_along_normals(
@@ -320,37 +366,22 @@ def displace_kernels(kind: int | None, seeded: int | None, analytic: bool, maske
     ):
         i = wp.tid()
         p = points_in[i]
-        n = normals_in[i]
         hx = float(0.0)
         hy = float(0.0)
         hz = float(0.0)
+        gx = wp.vec3(0.0)
+        gy = wp.vec3(0.0)
+        gz = wp.vec3(0.0)
         if wp.static(analytic):
             hx, gx = _field_gradient(p, prm_x)
             hy, gy = _channel_gradient(p, prm_y)
             hz, gz = _channel_gradient(p, prm_z)
-            if wp.static(masked):
-                m = mask_in[i]
-                gm = mask_gradient_in[i]
-                hx, gx = _masked(hx, gx, midlevel, m, gm)
-                hy, gy = _masked(hy, gy, midlevel, m, gm)
-                hz, gz = _masked(hz, gz, midlevel, m, gm)
-            # J = I + A Dh (row c of Dh is grad h_c).
-            jac = wp.identity(n=3, dtype=float) + amplitude * wp.mat33(gx[0], gx[1], gx[2], gy[0], gy[1], gy[2], gz[0], gz[1], gz[2])
-            normals_out[i] = _unit_or(cofactor_times(jac, n), n)
-            if wp.static(jacobian):
-                jacobians_out[i] = jac
         else:
             hx = _field(p, prm_x)
             hy = _channel(p, prm_y)
             hz = _channel(p, prm_z)
-            if wp.static(masked):
-                m = mask_in[i]
-                hx = midlevel + m * (hx - midlevel)
-                hy = midlevel + m * (hy - midlevel)
-                hz = midlevel + m * (hz - midlevel)
-        offset = amplitude * (wp.vec3(hx, hy, hz) - wp.vec3(midlevel))
-        moved_out[i] = _store(p, offset, add_points)
-        heights_out[i] = _height(wp.dot(offset, n))
+        vector_rest(i, p, hx, gx, hy, gy, hz, gz, normals_in, amplitude, midlevel, add_points, mask_in,
+                    mask_gradient_in, moved_out, normals_out, heights_out, jacobians_out)
 
     return displace_along_normals, displace_along_direction, displace_vector
 

@@ -219,10 +219,12 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         kernel = displace_block_kernel(mode, *specialization(prm), bool(analytic), mask is not None, bool(jacobian))
         if mode == "normal":
             shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
-            inputs = [points, base, Rows(prepared.normals_valid), shape, prm, wp.vec3(0.0)] + scalars
+            valid_and_shape = [Rows(prepared.normals_valid), shape]
         else:
-            unused = [unused_argument(wp.int8, dev), unused_argument(wp.vec3, dev)]
-            inputs = [points, base, *unused, prm, wp.vec3(*vector)] + scalars
+            valid_and_shape = [unused_argument(wp.int8, dev), unused_argument(wp.vec3, dev)]
+        channels = [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)] if mode == "vector" else [prm, prm]
+        along = wp.vec3(*vector) if mode == "constant" else wp.vec3(0.0)
+        inputs = [points, base, *valid_and_shape, prm, *channels, along] + scalars
         launch_rows(kernel, n, inputs, outputs, dev, items_per_thread=LANES)
     elif mode == "normal":
         shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic

@@ -92,7 +92,7 @@ NOISES = [
 
 
 @pytest.mark.parametrize("noise", NOISES, ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))
-@pytest.mark.parametrize("direction", ["normal", (0.2, -0.3, 1.0)])
+@pytest.mark.parametrize("direction", ["normal", (0.2, -0.3, 1.0), "vector"])
 @pytest.mark.parametrize("normals", ["analytic", "geometric"])
 def test_blocks_give_the_bits_of_a_vertex_a_thread(chunks_inside_blocks, monkeypatch, noise, direction, normals):
     v, f = icosphere(3)  # 642 vertices: 20 blocks and 2 over, and chunks that end inside blocks
@@ -128,7 +128,7 @@ def test_the_cpu_loads_the_block_module_and_lists_it(monkeypatch):
     assert not any("_blocks" in name for name in simplex), simplex  # (no block kernels: a vertex a thread)
     assert not _noise_blocks.supported(None)
     with pytest.raises(ValueError, match="no block kernel"):
-        _displace_blocks.displace_block_kernel("vector", *displace_module.specialization(
+        _displace_blocks.displace_block_kernel("curl", *displace_module.specialization(
             pw.warp_params(noise, "cpu")), True)
 
 
