@@ -40,9 +40,10 @@ normal).
 
 Kernels are built per fractal type and hash kind, and per normals mode
 (:func:`displace_kernels`; see :mod:`perlin_warp._specialize`). On the CPU,
-displacement along the normals or a direction of Perlin fbm, turbulence and
-ridged fields takes the block kernels of :mod:`perlin_warp._displace_blocks`
-instead (the noise on SIMD lanes, the same values).
+displacement along the normals, a direction or by a vector, of fbm,
+turbulence and ridged fields (Perlin or simplex, unwarped), takes the block
+kernels of :mod:`perlin_warp._displace_blocks` instead (the noise on SIMD
+lanes, the same values).
 """
 
 from __future__ import annotations

@@ -16,9 +16,9 @@ and :func:`~perlin_warp.octaves.octave_contribution`), the corners' gradients
 by arithmetic instead of a table lookup (:func:`perlin_warp.noise.gradient_vector`:
 clang does not vectorise the load of a 3-float struct): the same values
 (``tests/test_displace_blocks.py`` compares them with the one-point-a-thread
-kernels). Fields of Perlin fbm, turbulence and ridged noise, unwarped, have
-block sums (:func:`supported`); others (simplex, erosion, domain warp) run
-a point a thread.
+kernels). fbm, turbulence and ridged fields of Perlin or simplex noise,
+unwarped, have block sums (:func:`supported`); eroded and domain-warped
+ones run a point a thread.
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ import warp as wp
 from . import _once
 from ._specialize import FieldKind
 from .noise import perlin_arithmetic, perlin_gradient_arithmetic
-from .octaves import EROSION, PERLIN, NoiseParams, gradient_octave, octave_contribution, octave_fade, octave_seed, octave_shift
+from .simplex import simplex_arithmetic, simplex_gradient_arithmetic
+from .octaves import EROSION, PERLIN, SIMPLEX, NoiseParams, gradient_octave, octave_contribution, octave_fade, octave_seed, octave_shift
 
 # Points a thread. Above Warp's loop unrolling limit (16) on purpose: clang does not vectorise a loop
 # Warp has unrolled.
@@ -38,9 +39,14 @@ Block3 = wp.types.matrix(shape=(3, LANES), dtype=wp.float32)
 Block8 = wp.types.matrix(shape=(8, LANES), dtype=wp.float32)
 
 
+# The bases by arithmetic (no gradient table), in Perlin's signature (p, period, seed, seeded, perm).
+_BASES = {int(PERLIN): (perlin_arithmetic, perlin_gradient_arithmetic),
+          int(SIMPLEX): (simplex_arithmetic, simplex_gradient_arithmetic)}
+
+
 def supported(kind: FieldKind | None) -> bool:
-    """Whether fields of ``kind`` have block sums: Perlin fbm, turbulence or ridged noise, not warped."""
-    return kind is not None and kind.basis == int(PERLIN) and not kind.warped and kind.fractal != int(EROSION)
+    """Whether fields of ``kind`` have block sums: fbm, turbulence or ridged noise of either basis, not warped."""
+    return kind is not None and kind.basis in _BASES and not kind.warped and kind.fractal != int(EROSION)
 
 
 @_once.cache
@@ -57,6 +63,7 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
     if not supported(kind):
         raise ValueError(f"no block sums for kind={kind!r}")
     fractal = kind.fractal
+    basis_value, basis_gradient = _BASES[kind.basis]
     name = f"block_sums_{kind.name}_{'seeded' if seeded else 'reference'}{'_gradient' if analytic else ''}"
 
     @wp.func(name=name)
@@ -76,7 +83,7 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
             for k in range(LANES):
                 q = wp.vec3(z[0, k], z[1, k], z[2, k]) * freq + shift
                 if wp.static(analytic):
-                    v, g = perlin_gradient_arithmetic(q, period, seed, seeded, prm.perm)
+                    v, g = basis_gradient(q, period, seed, seeded, prm.perm)
                     total, total_grad, weight, weight_grad = gradient_octave(
                         v, g * freq, amp_k, sums[0, k], wp.vec3(sums[1, k], sums[2, k], sums[3, k]), sums[4, k],
                         wp.vec3(sums[5, k], sums[6, k], sums[7, k]), prm.ridge_offset, fractal)
@@ -89,7 +96,7 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
                     sums[6, k] = weight_grad[1]
                     sums[7, k] = weight_grad[2]
                 else:
-                    term, weight = octave_contribution(perlin_arithmetic(q, period, seed, seeded, prm.perm), amp_k,
+                    term, weight = octave_contribution(basis_value(q, period, seed, seeded, prm.perm), amp_k,
                                                        sums[4, k], prm.ridge_offset, fractal)
                     sums[0, k] = sums[0, k] + term
                     sums[4, k] = weight

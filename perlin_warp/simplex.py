@@ -87,7 +87,7 @@ Contract
 
 import warp as wp
 
-from .noise import mix32
+from .noise import gradient_vector, mix32
 
 _F3 = wp.constant(1.0 / 3.0)
 _G3 = wp.constant(1.0 / 6.0)
@@ -157,18 +157,8 @@ def corner_gradient_indices(
 
 
 @wp.func
-def simplex_corners(
-    p: wp.vec3,
-    seed: wp.uint32,
-    seeded: int,
-    perm: wp.array(dtype=wp.uint8),
-    gradients: wp.array(dtype=wp.vec3),
-):
-    """Offsets ``d_0 .. d_3`` from the corners of ``p``'s simplex to ``p``, and the corners' gradients ``g_0 .. g_3``.
-
-    ``gradients`` is Perlin's 16-vector table, whose first 12 entries are
-    Gustavson's ``grad3`` in his order.
-    """
+def simplex_cell(p: wp.vec3, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)):
+    """Offsets ``d_0 .. d_3`` from the corners of ``p``'s simplex to ``p``, and the corners' gradient indices (0..11)."""
     # The skew p + F3 (p_x + p_y + p_z), split exactly into an integer and a
     # small part: p = P + f with P = floor(p) (f in [0, 1)^3 is exact), and
     # F3 sum(P) = q + r/3 with r = sum(P) - 3q in {0, 1, 2}. Only numbers below
@@ -212,7 +202,32 @@ def simplex_corners(
     j = int(py) + q + int(fy)
     k = int(pz) + q + int(fz)
     h0, h1, h2, h3 = corner_gradient_indices(i, j, k, e1, e2, seed, seeded, perm)
+    return d0, d1, d2, d3, h0, h1, h2, h3
+
+
+@wp.func
+def simplex_corners(
+    p: wp.vec3,
+    seed: wp.uint32,
+    seeded: int,
+    perm: wp.array(dtype=wp.uint8),
+    gradients: wp.array(dtype=wp.vec3),
+):
+    """Offsets ``d_0 .. d_3`` from the corners of ``p``'s simplex to ``p``, and the corners' gradients ``g_0 .. g_3``.
+
+    ``gradients`` is Perlin's 16-vector table, whose first 12 entries are
+    Gustavson's ``grad3`` in his order.
+    """
+    d0, d1, d2, d3, h0, h1, h2, h3 = simplex_cell(p, seed, seeded, perm)
     return d0, d1, d2, d3, gradients[h0], gradients[h1], gradients[h2], gradients[h3]
+
+
+@wp.func
+def simplex_corners_arithmetic(p: wp.vec3, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)):
+    """:func:`simplex_corners` with the gradients from :func:`perlin_warp.noise.gradient_vector` (the same, no table)."""
+    d0, d1, d2, d3, h0, h1, h2, h3 = simplex_cell(p, seed, seeded, perm)
+    return (d0, d1, d2, d3, gradient_vector(wp.uint32(h0)), gradient_vector(wp.uint32(h1)),
+            gradient_vector(wp.uint32(h2)), gradient_vector(wp.uint32(h3)))
 
 
 @wp.func
@@ -292,9 +307,29 @@ def simplex(
 ):
     """Simplex noise at ``p`` (lattice units), value only; see the module docstring for the hashes and radii."""
     d0, d1, d2, d3, g0, g1, g2, g3 = simplex_corners(p, seed, seeded, perm, gradients)
+    return value_of_corners(d0, d1, d2, d3, g0, g1, g2, g3, seeded)
+
+
+@wp.func
+def value_of_corners(d0: wp.vec3, d1: wp.vec3, d2: wp.vec3, d3: wp.vec3, g0: wp.vec3, g1: wp.vec3, g2: wp.vec3,
+                     g3: wp.vec3, seeded: int):
+    """The noise of the simplex corners' offsets ``d_c`` and gradients ``g_c`` (:func:`simplex_corners`)."""
     r2 = radius2(seeded)
     total = corner_value(d0, g0, r2) + corner_value(d1, g1, r2) + corner_value(d2, g2, r2) + corner_value(d3, g3, r2)
     return scale(seeded) * total
+
+
+@wp.func
+def gradient_of_corners(d0: wp.vec3, d1: wp.vec3, d2: wp.vec3, d3: wp.vec3, g0: wp.vec3, g1: wp.vec3, g2: wp.vec3,
+                        g3: wp.vec3, seeded: int):
+    """:func:`value_of_corners` and its gradient (lattice units)."""
+    r2 = radius2(seeded)
+    v0, n0 = corner_gradient(d0, g0, r2)
+    v1, n1 = corner_gradient(d1, g1, r2)
+    v2, n2 = corner_gradient(d2, g2, r2)
+    v3, n3 = corner_gradient(d3, g3, r2)
+    k = scale(seeded)
+    return k * (v0 + v1 + v2 + v3), k * (n0 + n1 + n2 + n3)
 
 
 @wp.func
@@ -307,13 +342,7 @@ def simplex_gradient(
 ):
     """Simplex noise at ``p`` and its gradient (lattice units), from one pass over the 4 corners."""
     d0, d1, d2, d3, g0, g1, g2, g3 = simplex_corners(p, seed, seeded, perm, gradients)
-    r2 = radius2(seeded)
-    v0, n0 = corner_gradient(d0, g0, r2)
-    v1, n1 = corner_gradient(d1, g1, r2)
-    v2, n2 = corner_gradient(d2, g2, r2)
-    v3, n3 = corner_gradient(d3, g3, r2)
-    k = scale(seeded)
-    return k * (v0 + v1 + v2 + v3), k * (n0 + n1 + n2 + n3)
+    return gradient_of_corners(d0, d1, d2, d3, g0, g1, g2, g3, seeded)
 
 
 @wp.func
@@ -359,3 +388,21 @@ def simplex_third(
         k * (b0 + b1 + b2 + b3),
         k * (c0 + c1 + c2 + c3),
     )
+
+
+@wp.func
+def simplex_arithmetic(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)):
+    """:func:`simplex` with the gradients by arithmetic, for loops clang vectorises (:mod:`perlin_warp._noise_blocks`).
+
+    In Perlin's signature: the period is unused (simplex noise does not tile).
+    """
+    d0, d1, d2, d3, g0, g1, g2, g3 = simplex_corners_arithmetic(p, seed, seeded, perm)
+    return value_of_corners(d0, d1, d2, d3, g0, g1, g2, g3, seeded)
+
+
+@wp.func
+def simplex_gradient_arithmetic(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int,
+                                perm: wp.array(dtype=wp.uint8)):
+    """:func:`simplex_gradient` as :func:`simplex_arithmetic` is :func:`simplex`."""
+    d0, d1, d2, d3, g0, g1, g2, g3 = simplex_corners_arithmetic(p, seed, seeded, perm)
+    return gradient_of_corners(d0, d1, d2, d3, g0, g1, g2, g3, seeded)

@@ -88,6 +88,8 @@ NOISES = [
     dict(octaves=3, seed=3, fractal="ridged"),
     dict(octaves=3, seed=3, fractal="turbulence"),
     dict(octaves=3, seed=3, period=(2, 3, 4), frequency=1.0),
+    dict(octaves=3, seed=3, basis="simplex"),
+    dict(octaves=2, seed=None, basis="simplex", fractal="ridged"),
 ]
 
 
@@ -124,8 +126,8 @@ def test_the_cpu_loads_the_block_module_and_lists_it(monkeypatch):
     noise = pw.Noise(frequency=3.0, octaves=2, seed=9)
     modules = [m.name for m in displace_module.kernel_modules(noise, device="cpu")]
     assert any(name.endswith("_blocks_normal") for name in modules), modules
-    simplex = [m.name for m in displace_module.kernel_modules(pw.Noise(basis="simplex"), device="cpu")]
-    assert not any("_blocks" in name for name in simplex), simplex  # (no block kernels: a vertex a thread)
+    eroded = [m.name for m in displace_module.kernel_modules(pw.Noise(fractal="erosion"), device="cpu")]
+    assert not any("_blocks" in name for name in eroded), eroded  # (no block kernels: a vertex a thread)
     assert not _noise_blocks.supported(None)
     with pytest.raises(ValueError, match="no block kernel"):
         _displace_blocks.displace_block_kernel("curl", *displace_module.specialization(
