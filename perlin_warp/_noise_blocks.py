@@ -12,13 +12,12 @@ arrays and call nothing it cannot inline.
 
 The sums take the same operations in the same order as
 :mod:`perlin_warp.octaves`' (its :func:`~perlin_warp.octaves.gradient_octave`
-and :func:`~perlin_warp.octaves.octave_contribution`), the corners' gradients
+and :func:`~perlin_warp.octaves.octave_contribution`, erosion's steps), the corners' gradients
 by arithmetic instead of a table lookup (:func:`perlin_warp.noise.gradient_vector`:
 clang does not vectorise the load of a 3-float struct): the same values
 (``tests/test_displace_blocks.py`` compares them with the one-point-a-thread
-kernels). fbm, turbulence and ridged fields of Perlin or simplex noise,
-unwarped, have block sums (:func:`supported`); eroded and domain-warped
-ones run a point a thread.
+kernels). Unwarped fields of either basis have block sums (:func:`supported`);
+domain-warped ones run a point a thread.
 """
 
 from __future__ import annotations
@@ -27,26 +26,28 @@ import warp as wp
 
 from . import _once
 from ._specialize import FieldKind
-from .noise import perlin_arithmetic, perlin_gradient_arithmetic
-from .simplex import simplex_arithmetic, simplex_gradient_arithmetic
-from .octaves import EROSION, PERLIN, SIMPLEX, NoiseParams, gradient_octave, octave_contribution, octave_fade, octave_seed, octave_shift
+from .noise import perlin_arithmetic, perlin_gradient_arithmetic, perlin_hessian_arithmetic
+from .simplex import simplex_arithmetic, simplex_gradient_arithmetic, simplex_hessian_arithmetic
+from .octaves import (EROSION, PERLIN, SIMPLEX, NoiseParams, erosion_gradient_octave, erosion_value_octave, gradient_octave,
+                      octave_contribution, octave_fade, octave_seed, octave_shift)
 
 # Points a thread. Above Warp's loop unrolling limit (16) on purpose: clang does not vectorise a loop
 # Warp has unrolled.
 LANES = wp.constant(32)
 Block3 = wp.types.matrix(shape=(3, LANES), dtype=wp.float32)
-# Per point: the sum, its gradient, and the ridged weight and its gradient.
-Block8 = wp.types.matrix(shape=(8, LANES), dtype=wp.float32)
+# Per point: the sum (row 0), its gradient (1-3), then the fractal's own state: the ridged weight and its
+# gradient (4, 5-7), or erosion's slope D (4-6) and its Jacobian J (7-15, row by row).
+Block16 = wp.types.matrix(shape=(16, LANES), dtype=wp.float32)
 
 
 # The bases by arithmetic (no gradient table), in Perlin's signature (p, period, seed, seeded, perm).
-_BASES = {int(PERLIN): (perlin_arithmetic, perlin_gradient_arithmetic),
-          int(SIMPLEX): (simplex_arithmetic, simplex_gradient_arithmetic)}
+_BASES = {int(PERLIN): (perlin_arithmetic, perlin_gradient_arithmetic, perlin_hessian_arithmetic),
+          int(SIMPLEX): (simplex_arithmetic, simplex_gradient_arithmetic, simplex_hessian_arithmetic)}
 
 
 def supported(kind: FieldKind | None) -> bool:
-    """Whether fields of ``kind`` have block sums: fbm, turbulence or ridged noise of either basis, not warped."""
-    return kind is not None and kind.basis in _BASES and not kind.warped and kind.fractal != int(EROSION)
+    """Whether fields of ``kind`` have block sums: any fractal type of either basis, not warped."""
+    return kind is not None and kind.basis in _BASES and not kind.warped
 
 
 @_once.cache
@@ -54,7 +55,7 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
     """``@wp.func (z, prm) -> sums``: the field of ``prm`` at a block of lookup points.
 
     ``z`` (:data:`Block3`): a column of ``x + offset`` per point. Returns a
-    :data:`Block8` whose row 0 is the octave sum and rows 1-3 its gradient
+    :data:`Block16` whose row 0 is the octave sum and rows 1-3 its gradient
     (``analytic``), before the normalisation (times ``prm.normalization``
     they are :mod:`perlin_warp.fractal`'s value and gradient). A block is
     passed by value once per thread (2 KB): what clang vectorises is the
@@ -63,15 +64,18 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
     if not supported(kind):
         raise ValueError(f"no block sums for kind={kind!r}")
     fractal = kind.fractal
-    basis_value, basis_gradient = _BASES[kind.basis]
+    erosion = fractal == int(EROSION)
+    basis_value, basis_gradient, basis_hessian = _BASES[kind.basis]
     name = f"block_sums_{kind.name}_{'seeded' if seeded else 'reference'}{'_gradient' if analytic else ''}"
 
     @wp.func(name=name)
     def block_sums(z: Block3, prm: NoiseParams):
-        sums = Block8()
-        for k in range(LANES):
-            sums[4, k] = 1.0  # (the ridged weight of the first octave)
-        # The octave loop of perlin_warp.octaves' sums, the vertices inside it.
+        sums = Block16()
+        if wp.static(not erosion):
+            for k in range(LANES):
+                sums[4, k] = 1.0  # (the ridged weight of the first octave)
+        # The octave loop of perlin_warp.octaves' sums, the points inside it. (Each value read and written by
+        # its own index: a function taking the block would copy it at every call.)
         freq = prm.frequency
         wavelength = 1.0 / prm.frequency
         amp = float(1.0)
@@ -82,19 +86,36 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
             shift = octave_shift(octave)
             for k in range(LANES):
                 q = wp.vec3(z[0, k], z[1, k], z[2, k]) * freq + shift
-                if wp.static(analytic):
+                if wp.static(erosion and analytic):
+                    v, g, h = basis_hessian(q, period, seed, seeded, prm.perm)
+                    jacobian = wp.mat33(sums[7, k], sums[8, k], sums[9, k], sums[10, k], sums[11, k], sums[12, k],
+                                        sums[13, k], sums[14, k], sums[15, k])
+                    total, total_grad, slope, jacobian = erosion_gradient_octave(
+                        v, g, h, freq, amp_k, sums[0, k], wp.vec3(sums[1, k], sums[2, k], sums[3, k]),
+                        wp.vec3(sums[4, k], sums[5, k], sums[6, k]), jacobian)
+                    sums[0, k] = total
+                    for c in range(3):
+                        sums[1 + c, k] = total_grad[c]
+                        sums[4 + c, k] = slope[c]
+                        for r in range(3):
+                            sums[7 + 3 * r + c, k] = jacobian[r, c]
+                elif wp.static(erosion):
+                    v, g = basis_gradient(q, period, seed, seeded, prm.perm)
+                    total, slope = erosion_value_octave(v, g, amp_k, sums[0, k],
+                                                        wp.vec3(sums[4, k], sums[5, k], sums[6, k]))
+                    sums[0, k] = total
+                    for c in range(3):
+                        sums[4 + c, k] = slope[c]
+                elif wp.static(analytic):
                     v, g = basis_gradient(q, period, seed, seeded, prm.perm)
                     total, total_grad, weight, weight_grad = gradient_octave(
                         v, g * freq, amp_k, sums[0, k], wp.vec3(sums[1, k], sums[2, k], sums[3, k]), sums[4, k],
                         wp.vec3(sums[5, k], sums[6, k], sums[7, k]), prm.ridge_offset, fractal)
                     sums[0, k] = total
-                    sums[1, k] = total_grad[0]
-                    sums[2, k] = total_grad[1]
-                    sums[3, k] = total_grad[2]
                     sums[4, k] = weight
-                    sums[5, k] = weight_grad[0]
-                    sums[6, k] = weight_grad[1]
-                    sums[7, k] = weight_grad[2]
+                    for c in range(3):
+                        sums[1 + c, k] = total_grad[c]
+                        sums[5 + c, k] = weight_grad[c]
                 else:
                     term, weight = octave_contribution(basis_value(q, period, seed, seeded, prm.perm), amp_k,
                                                        sums[4, k], prm.ridge_offset, fractal)

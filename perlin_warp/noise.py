@@ -535,6 +535,34 @@ def perlin_hessian(
     the frequency squared for world units.
     """
     x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111 = cell_corners(p, period, seed, seeded, perm, gradients)
+    return hessian_of_cell(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
+
+
+@wp.func
+def perlin_hessian_arithmetic(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int,
+                              perm: wp.array(dtype=wp.uint8)):
+    """:func:`perlin_hessian` with the corners' gradients from :func:`gradient_vector` (the same values, no table)."""
+    x0, y0, z0, h000, h100, h010, h110, h001, h101, h011, h111 = locate(p, period, seed, seeded, perm)
+    return hessian_of_cell(x0, y0, z0, gradient_vector(h000), gradient_vector(h100), gradient_vector(h010),
+                           gradient_vector(h110), gradient_vector(h001), gradient_vector(h101), gradient_vector(h011),
+                           gradient_vector(h111))
+
+
+@wp.func
+def hessian_of_cell(
+    x0: float,
+    y0: float,
+    z0: float,
+    g000: wp.vec3,
+    g100: wp.vec3,
+    g010: wp.vec3,
+    g110: wp.vec3,
+    g001: wp.vec3,
+    g101: wp.vec3,
+    g011: wp.vec3,
+    g111: wp.vec3,
+):
+    """:func:`perlin_hessian` inside one cell: ``x0, y0, z0`` in [0, 1) and the corners' gradient vectors."""
     d000, d100, d010, d110, d001, d101, d011, d111 = corner_ramps(x0, y0, z0, g000, g100, g010, g110, g001, g101, g011, g111)
     u = fade(x0)
     v = fade(y0)

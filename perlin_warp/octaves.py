@@ -205,6 +205,30 @@ def gradient_octave(n: float, g: wp.vec3, amp: float, total: float, total_grad: 
     return total, total_grad, weight, weight_grad
 
 
+@wp.func
+def erosion_value_octave(n: float, g: wp.vec3, amp: float, total: float, slope: wp.vec3):
+    """One octave ``(n, g)`` (value, lattice-unit gradient) of the erosion sum: ``(total, slope D)`` after it."""
+    slope += g
+    total += amp * n / (1.0 + wp.dot(slope, slope))
+    return total, slope
+
+
+@wp.func
+def erosion_gradient_octave(n: float, g: wp.vec3, h: wp.mat33, freq: float, amp: float, total: float,
+                            total_grad: wp.vec3, slope: wp.vec3, slope_jacobian: wp.mat33):
+    """One octave ``(n, g, h)`` (lattice units) of the erosion sum and its gradient (module docstring).
+
+    Returns the new ``(total, total_grad, slope D, its Jacobian J)``.
+    """
+    slope += g
+    slope_jacobian += freq * h
+    rho = 1.0 / (1.0 + wp.dot(slope, slope))
+    rho_grad = (-2.0 * rho * rho) * (slope_jacobian * slope)
+    total += amp * n * rho
+    total_grad += amp * ((freq * rho) * g + n * rho_grad)
+    return total, total_grad, slope, slope_jacobian
+
+
 # Simplex noise does not tile: these adapters give it Perlin's signature (the period is unused).
 @wp.func
 def _simplex_value(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8), gradients: wp.array(dtype=wp.vec3)):
@@ -368,8 +392,7 @@ def octave_sums(basis: int) -> OctaveSums:
         total = float(0.0)
         for k in range(octaves):
             n, g = basis_gradient(z * freq + octave_shift(k), period, octave_seed(seed, k), seeded, prm.perm, prm.gradients)
-            slope += g
-            total += amp * octave_fade(wavelength, prm) * n / (1.0 + wp.dot(slope, slope))
+            total, slope = erosion_value_octave(n, g, amp * octave_fade(wavelength, prm), total, slope)
             freq *= prm.lacunarity
             wavelength *= prm.inverse_lacunarity
             amp *= prm.gain
@@ -389,12 +412,8 @@ def octave_sums(basis: int) -> OctaveSums:
         for k in range(octaves):
             amp_k = amp * octave_fade(wavelength, prm)
             n, g, h = basis_hessian(z * freq + octave_shift(k), period, octave_seed(seed, k), seeded, prm.perm, prm.gradients)
-            slope += g
-            slope_jacobian += freq * h
-            rho = 1.0 / (1.0 + wp.dot(slope, slope))
-            rho_grad = (-2.0 * rho * rho) * (slope_jacobian * slope)
-            total += amp_k * n * rho
-            total_grad += amp_k * ((freq * rho) * g + n * rho_grad)
+            total, total_grad, slope, slope_jacobian = erosion_gradient_octave(n, g, h, freq, amp_k, total, total_grad,
+                                                                               slope, slope_jacobian)
             freq *= prm.lacunarity
             wavelength *= prm.inverse_lacunarity
             amp *= prm.gain

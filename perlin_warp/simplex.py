@@ -355,6 +355,13 @@ def simplex_hessian(
 ):
     """Simplex noise at ``p``, its gradient and its (symmetric) Hessian, lattice units."""
     d0, d1, d2, d3, g0, g1, g2, g3 = simplex_corners(p, seed, seeded, perm, gradients)
+    return hessian_of_corners(d0, d1, d2, d3, g0, g1, g2, g3, seeded)
+
+
+@wp.func
+def hessian_of_corners(d0: wp.vec3, d1: wp.vec3, d2: wp.vec3, d3: wp.vec3, g0: wp.vec3, g1: wp.vec3, g2: wp.vec3,
+                       g3: wp.vec3, seeded: int):
+    """:func:`gradient_of_corners` and the Hessian (lattice units)."""
     r2 = radius2(seeded)
     v0, n0, h0 = corner_hessian(d0, g0, r2)
     v1, n1, h1 = corner_hessian(d1, g1, r2)
@@ -406,3 +413,11 @@ def simplex_gradient_arithmetic(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, s
     """:func:`simplex_gradient` as :func:`simplex_arithmetic` is :func:`simplex`."""
     d0, d1, d2, d3, g0, g1, g2, g3 = simplex_corners_arithmetic(p, seed, seeded, perm)
     return gradient_of_corners(d0, d1, d2, d3, g0, g1, g2, g3, seeded)
+
+
+@wp.func
+def simplex_hessian_arithmetic(p: wp.vec3, period: wp.vec3i, seed: wp.uint32, seeded: int,
+                               perm: wp.array(dtype=wp.uint8)):
+    """:func:`simplex_hessian` as :func:`simplex_arithmetic` is :func:`simplex`."""
+    d0, d1, d2, d3, g0, g1, g2, g3 = simplex_corners_arithmetic(p, seed, seeded, perm)
+    return hessian_of_corners(d0, d1, d2, d3, g0, g1, g2, g3, seeded)

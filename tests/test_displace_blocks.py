@@ -1,4 +1,7 @@
-"""The CPU's block kernels (the noise on SIMD lanes) against the one-vertex-a-thread kernels: the same bits."""
+"""The CPU's block kernels (the noise on SIMD lanes) against the one-vertex-a-thread kernels: the same bits.
+
+(Erosion's to a few last bits: clang contracts its multiply-adds its own way on the lanes.)
+"""
 
 import importlib
 
@@ -72,7 +75,11 @@ def _both(mesh, noise, monkeypatch, **kwargs):
     return blocked, plain
 
 
-def _assert_same_bits(a, b, normals_ulps=0):
+def _assert_same_bits(a, b, normals_ulps=0, rounding=False):
+    if rounding:  # (erosion: clang contracts its slope's multiply-adds its own way on the lanes, a few last bits)
+        for name in ("vertices", "normals", "height"):
+            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-5, atol=1e-6, err_msg=name)
+        return
     for name in ("vertices", "height"):
         np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
     if normals_ulps == 0:
@@ -90,6 +97,8 @@ NOISES = [
     dict(octaves=3, seed=3, period=(2, 3, 4), frequency=1.0),
     dict(octaves=3, seed=3, basis="simplex"),
     dict(octaves=2, seed=None, basis="simplex", fractal="ridged"),
+    dict(octaves=4, seed=3, fractal="erosion"),
+    dict(octaves=3, seed=None, basis="simplex", fractal="erosion"),
 ]
 
 
@@ -103,7 +112,8 @@ def test_blocks_give_the_bits_of_a_vertex_a_thread(chunks_inside_blocks, monkeyp
     kwargs.update(noise)
     blocked, plain = _both((v * 1.7, f), pw.Noise(**kwargs), monkeypatch, amplitude=0.08, direction=direction,
                            normals=normals)
-    _assert_same_bits(blocked, plain, normals_ulps=0 if direction == "normal" or normals == "geometric" else 2)
+    _assert_same_bits(blocked, plain, normals_ulps=0 if direction == "normal" or normals == "geometric" else 2,
+                      rounding=noise.get("fractal") == "erosion")
     assert np.ptp(blocked.height) > 0.01  # (the noise is there)
 
 
@@ -126,8 +136,8 @@ def test_the_cpu_loads_the_block_module_and_lists_it(monkeypatch):
     noise = pw.Noise(frequency=3.0, octaves=2, seed=9)
     modules = [m.name for m in displace_module.kernel_modules(noise, device="cpu")]
     assert any(name.endswith("_blocks_normal") for name in modules), modules
-    eroded = [m.name for m in displace_module.kernel_modules(pw.Noise(fractal="erosion"), device="cpu")]
-    assert not any("_blocks" in name for name in eroded), eroded  # (no block kernels: a vertex a thread)
+    warped = [m.name for m in displace_module.kernel_modules(pw.Noise(warp=0.5), device="cpu")]
+    assert not any("_blocks" in name for name in warped), warped  # (no block kernels: a vertex a thread)
     assert not _noise_blocks.supported(None)
     with pytest.raises(ValueError, match="no block kernel"):
         _displace_blocks.displace_block_kernel("curl", *displace_module.specialization(
@@ -147,7 +157,12 @@ def test_sampling_on_blocks_gives_the_bits_of_a_point_a_thread(chunks_inside_blo
         m.setattr(sample_module, "supported", lambda kind: False)
         plain_values, plain_gradients = pw.sample(points, field, device="cpu")
         plain_only = pw.sample(points, field, gradient=False, device="cpu")
-    np.testing.assert_array_equal(values, plain_values)
-    np.testing.assert_array_equal(gradients, plain_gradients)
-    np.testing.assert_array_equal(only_values, plain_only)
+    if noise.get("fractal") == "erosion":  # (a few last bits: see _assert_same_bits)
+        np.testing.assert_allclose(values, plain_values, rtol=1e-5, atol=1e-7)
+        np.testing.assert_allclose(gradients, plain_gradients, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(only_values, plain_only, rtol=1e-5, atol=1e-7)
+    else:
+        np.testing.assert_array_equal(values, plain_values)
+        np.testing.assert_array_equal(gradients, plain_gradients)
+        np.testing.assert_array_equal(only_values, plain_only)
     assert np.ptp(values) > 0.1
