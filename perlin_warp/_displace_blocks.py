@@ -5,8 +5,8 @@ vertices: their noise by :func:`~perlin_warp._noise_blocks.block_sums_function`,
 then per vertex what the one-vertex-a-thread kernel does with it
 (:func:`perlin_warp._displace_kernels.finishing_functions`: the same
 function), so the results are those of
-:func:`perlin_warp._displace_kernels.displace_kernels` (compared in
-``tests/test_displace_blocks.py``). Along the normals, a direction or by a
+:func:`perlin_warp._displace_kernels.displace_kernels` to float32 rounding
+(:mod:`perlin_warp._noise_blocks`; compared in ``tests/test_displace_blocks.py``). Along the normals, a direction or by a
 vector, for the fields :func:`~perlin_warp._noise_blocks.supported`; the
 curl displacement runs a vertex a thread.
 """

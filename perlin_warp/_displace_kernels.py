@@ -43,7 +43,7 @@ Kernels are built per fractal type and hash kind, and per normals mode
 displacement along the normals, a direction or by a vector, of fbm,
 turbulence and ridged fields (Perlin or simplex, unwarped), takes the block
 kernels of :mod:`perlin_warp._displace_blocks` instead (the noise on SIMD
-lanes, the same values).
+lanes, the same values to float32 rounding).
 """
 
 from __future__ import annotations

@@ -1,7 +1,4 @@
-"""The CPU's block kernels (the noise on SIMD lanes) against the one-vertex-a-thread kernels: the same bits.
-
-(Erosion's to a few last bits: clang contracts its multiply-adds its own way on the lanes.)
-"""
+"""The CPU's block kernels (the noise on SIMD lanes) against the one-vertex-a-thread kernels: the same values."""
 
 import importlib
 
@@ -75,17 +72,16 @@ def _both(mesh, noise, monkeypatch, **kwargs):
     return blocked, plain
 
 
-def _assert_same_bits(a, b, normals_ulps=0, rounding=False):
-    if rounding:  # (erosion: clang contracts its slope's multiply-adds its own way on the lanes, a few last bits)
-        for name in ("vertices", "normals", "height"):
-            np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=1e-5, atol=1e-6, err_msg=name)
-        return
-    for name in ("vertices", "height"):
-        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
-    if normals_ulps == 0:
-        np.testing.assert_array_equal(a.normals, b.normals)
-    else:  # (clang contracts the normal's multiply-adds its own way in each kernel: a last bit may differ)
-        np.testing.assert_array_max_ulp(a.normals, b.normals, maxulp=normals_ulps)
+def _assert_equal_to_rounding(a, b):
+    """Block and one-vertex results: the same to float32 rounding.
+
+    Most are the same bits; clang contracts a multiply-add here and there its own way in each kernel (the
+    height's ``A (h - midlevel)``, a masked normal, erosion's slope), a few last bits. A wrong lane, octave or
+    row is off by far more.
+    """
+    np.testing.assert_allclose(a.vertices, b.vertices, rtol=0, atol=2e-6 * max(np.abs(b.vertices).max(), 1.0))
+    np.testing.assert_allclose(a.normals, b.normals, rtol=0, atol=2e-6)
+    np.testing.assert_allclose(a.height, b.height, rtol=0, atol=2e-6 * max(np.abs(b.height).max(), 1e-30))
 
 
 NOISES = [
@@ -105,30 +101,39 @@ NOISES = [
 @pytest.mark.parametrize("noise", NOISES, ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))
 @pytest.mark.parametrize("direction", ["normal", (0.2, -0.3, 1.0), "vector"])
 @pytest.mark.parametrize("normals", ["analytic", "geometric"])
-def test_blocks_give_the_bits_of_a_vertex_a_thread(chunks_inside_blocks, monkeypatch, noise, direction, normals):
+def test_blocks_give_the_values_of_a_vertex_a_thread(chunks_inside_blocks, monkeypatch, noise, direction, normals):
     v, f = icosphere(3)  # 642 vertices: 20 blocks and 2 over, and chunks that end inside blocks
     assert len(v) % _noise_blocks.LANES
     kwargs = dict(frequency=0.9)  # (octaves finer than about 4 edges fade out: the fine ones of 5 here)
     kwargs.update(noise)
     blocked, plain = _both((v * 1.7, f), pw.Noise(**kwargs), monkeypatch, amplitude=0.08, direction=direction,
                            normals=normals)
-    _assert_same_bits(blocked, plain, normals_ulps=0 if direction == "normal" or normals == "geometric" else 2,
-                      rounding=noise.get("fractal") == "erosion")
+    _assert_equal_to_rounding(blocked, plain)
     assert np.ptp(blocked.height) > 0.01  # (the noise is there)
 
 
-@pytest.mark.parametrize("kind", ["mask", "creases"])
-def test_masked_and_creased_blocks_give_the_same_bits(monkeypatch, kind):
+@pytest.mark.parametrize("midlevel", [0.0, 0.5])
+@pytest.mark.parametrize("direction", ["normal", "x", "vector"])
+@pytest.mark.parametrize("extra", ["mask", "creases", "mask and creases", "large amplitude"])
+def test_masked_creased_and_offset_blocks_give_the_same_values(monkeypatch, extra, direction, midlevel):
     v, f = icosphere(3)
-    extra = dict(mask=np.clip(v[:, 2] + 0.5, 0, 1)) if kind == "mask" else dict(crease_angle=30.0)
-    blocked, plain = _both((v, f), pw.Noise(frequency=0.9, octaves=3, seed=1), monkeypatch, amplitude=0.1, **extra)
-    _assert_same_bits(blocked, plain)
+    kwargs = dict(amplitude=0.1, direction=direction, midlevel=midlevel)
+    if "mask" in extra:
+        kwargs["mask"] = np.clip(v[:, 2] + 0.5, 0, 1)
+    if "creases" in extra:
+        kwargs["crease_angle"] = 30.0
+    if extra == "large amplitude":
+        kwargs["amplitude"] = -16.0
+    noise = pw.Noise(frequency=0.9, octaves=3, seed=1, fractal="turbulence", gain=1.2)
+    blocked, plain = _both((v, f), noise, monkeypatch, **kwargs)
+    _assert_equal_to_rounding(blocked, plain)
+    assert np.ptp(blocked.height) > 0.001
 
 
 def test_a_mesh_smaller_than_a_block_and_one_vertex(monkeypatch):
     v, f = icosphere(0)  # 12 vertices
     blocked, plain = _both((v, f), pw.Noise(frequency=0.3, octaves=2, seed=1), monkeypatch, amplitude=0.1)
-    _assert_same_bits(blocked, plain)
+    _assert_equal_to_rounding(blocked, plain)
     assert np.ptp(blocked.height) > 0.001
 
 
@@ -145,7 +150,7 @@ def test_the_cpu_loads_the_block_module_and_lists_it(monkeypatch):
 
 
 @pytest.mark.parametrize("noise", NOISES, ids=lambda k: ",".join(f"{a}={b}" for a, b in k.items()))
-def test_sampling_on_blocks_gives_the_bits_of_a_point_a_thread(chunks_inside_blocks, monkeypatch, noise):
+def test_sampling_on_blocks_gives_the_values_of_a_point_a_thread(chunks_inside_blocks, monkeypatch, noise):
     sample_module = importlib.import_module("perlin_warp.sample")
     points = np.random.default_rng(5).uniform(-3, 3, (7, 101, 3))  # (707 points: 22 blocks and 3 over)
     kwargs = dict(frequency=1.0)
@@ -157,12 +162,8 @@ def test_sampling_on_blocks_gives_the_bits_of_a_point_a_thread(chunks_inside_blo
         m.setattr(sample_module, "supported", lambda kind: False)
         plain_values, plain_gradients = pw.sample(points, field, device="cpu")
         plain_only = pw.sample(points, field, gradient=False, device="cpu")
-    if noise.get("fractal") == "erosion":  # (a few last bits: see _assert_same_bits)
-        np.testing.assert_allclose(values, plain_values, rtol=1e-5, atol=1e-7)
-        np.testing.assert_allclose(gradients, plain_gradients, rtol=1e-5, atol=1e-6)
-        np.testing.assert_allclose(only_values, plain_only, rtol=1e-5, atol=1e-7)
-    else:
-        np.testing.assert_array_equal(values, plain_values)
-        np.testing.assert_array_equal(gradients, plain_gradients)
-        np.testing.assert_array_equal(only_values, plain_only)
+    # (to float32 rounding, as _assert_equal_to_rounding; in fact the same bits but for erosion's)
+    np.testing.assert_allclose(values, plain_values, rtol=0, atol=2e-6 * np.abs(plain_values).max())
+    np.testing.assert_allclose(gradients, plain_gradients, rtol=0, atol=2e-6 * np.abs(plain_gradients).max())
+    np.testing.assert_allclose(only_values, plain_only, rtol=0, atol=2e-6 * np.abs(plain_only).max())
     assert np.ptp(values) > 0.1
