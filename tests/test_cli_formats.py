@@ -949,3 +949,30 @@ def test_off_face_colours_on_only_some_rows_are_said_to_be_left_out(tmp_path, ca
     src.write_bytes(b"OFF\n4 2 0\n" + b"\n".join(_SQUARE_ROWS) + b"\n3 0 1 2 0 255 0\n3 1 3 2 255 0 0\n")
     assert run("displace", src, tmp_path / "o.ply", *FAST) == 0  # (every row: read, nothing said)
     assert "left out" not in capsys.readouterr().err
+
+
+def test_a_ply_comment_naming_end_header_is_read_and_a_blank_header_line_refused(tmp_path, capsys):
+    # The check looked for the bytes "end_header" anywhere: a comment naming end_header_notes.txt cut the header
+    # there, and the file was refused ("no vertex_indices list"); trimesh stops at the word alone.
+    src = tmp_path / "c.ply"
+    src.write_bytes(_ascii_ply_header(extra=b"comment see end_header_notes.txt\n").replace(
+        b"element face", b"comment end_header_notes.txt\nelement face") + _TRIANGLE_PLY_ROWS)
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
+    blank = tmp_path / "blank.ply"
+    blank.write_bytes(_ascii_ply_header().replace(b"element face", b"\nelement face") + _TRIANGLE_PLY_ROWS)
+    assert run("displace", blank, tmp_path / "o2.ply", *FAST) == 1  # (trimesh: an IndexError of its own code)
+    assert "not a valid PLY file: its header's line 7 is empty" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("colours, said", [
+    # (a float anywhere makes every row fractions: the integer row stands for 255, past 1)
+    ([b"0.5 0 0", b"255 0 0", b"0 0 1", b"0 0 0"], "its vertex rows mix fractions (0..1) and integers (0..255): "
+                                                   "vertex row 1 (0.5 0 0) holds fractions, vertex row 2 (255 0 0)"),
+    ([b"255 0 0", b"0 255 0", b"0 0 300.5", b"9 9 9"], "vertex row 3's colour (0 0 300.5) is not fractions in 0..1"),
+])
+def test_a_coff_colour_message_names_the_row_at_fault(tmp_path, capsys, colours, said):
+    src = tmp_path / "c.off"
+    rows = [p + b" " + c for p, c in zip(_SQUARE_ROWS, colours)]
+    src.write_bytes(b"COFF\n4 2 0\n" + b"\n".join(rows) + b"\n3 0 1 2\n3 1 3 2\n")
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
+    assert said in capsys.readouterr().err

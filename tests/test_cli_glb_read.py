@@ -344,3 +344,24 @@ def test_a_stride_wider_than_the_element_is_read_as_glTF_lays_it_out(tmp_path):
     src = glb.write(tmp_path / "strided.glb", [primitive])
     assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
     np.testing.assert_allclose(obj_rows(tmp_path / "out.obj", "v"), v, atol=1e-6)
+
+
+@pytest.mark.parametrize("where, said", [
+    ("accessor", "its indices of mesh 0, primitive 0 names the accessor 9, which it does not have (2 accessors)"),
+    ("view", "its accessor 0 (POSITION of mesh 0, primitive 0) names the buffer view 5, which it does not have"),
+    ("count", "its accessor 0 (POSITION of mesh 0, primitive 0) has the count -5, not a whole number"),
+])
+def test_an_accessor_or_view_it_does_not_have_is_one_error(tmp_path, capsys, where, said):
+    # trimesh: a bare IndexError, or (a negative count) faces "outside" a mesh of the wrong size.
+    v, f = icosphere(1)
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": positions(glb, v)}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    if where == "accessor":
+        primitive["indices"] = 9
+    elif where == "view":
+        glb.accessors[0]["bufferView"] = 5
+    else:
+        glb.accessors[0]["count"] = -5
+    src = glb.write(tmp_path / "bad.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    assert f"not a valid GLB file: {said}" in one_error(capsys.readouterr().err, src)

@@ -41,12 +41,21 @@ def accessor_problem(path: str) -> str | None:
     return None
 
 
-def _accessor_problem(gltf: dict, binary_at, index: int, use: str) -> str | None:
-    accessor = gltf["accessors"][index]
+def _accessor_problem(gltf: dict, binary_at, index, use: str) -> str | None:
+    accessors = gltf.get("accessors", [])
+    if not _whole(index) or index >= len(accessors):
+        return f"its {use} names the accessor {index!r}, which it does not have ({len(accessors)} accessors)"
+    accessor = accessors[index]
+    if not _whole(accessor.get("count")):
+        return f"its accessor {index} ({use}) has the count {accessor.get('count')!r}, not a whole number"
     if "bufferView" not in accessor or accessor["componentType"] not in _COMPONENTS or accessor["type"] not in _ROW:
         return None  # (no view: zeros and sparse entries; a matrix: not sized here)
     view_index = accessor["bufferView"]
-    view = gltf["bufferViews"][view_index]
+    views = gltf.get("bufferViews", [])
+    if not _whole(view_index) or view_index >= len(views):
+        return (f"its accessor {index} ({use}) names the buffer view {view_index!r}, which it does not have "
+                f"({len(views)} buffer views)")
+    view = views[view_index]
     buffer = gltf["buffers"][view.get("buffer", 0)]
     if view.get("buffer", 0) != 0 or "uri" in buffer or binary_at is None:
         return None  # (data outside the GLB: trimesh's resolver reads it)
@@ -65,3 +74,8 @@ def _accessor_problem(gltf: dict, binary_at, index: int, use: str) -> str | None
         return (f"its accessor {index} ({use}) needs {span} bytes from byte {offset} of buffer view {view_index}, "
                 f"which holds {view_length}")
     return None
+
+
+def _whole(value) -> bool:
+    """A glTF index or count: an integer (not a bool), 0 or more."""
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0

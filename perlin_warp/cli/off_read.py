@@ -291,11 +291,18 @@ def colour_problem(rows: list[list[bytes]], row_name: str) -> str:
     if uneven is not None:
         return (f"its {row_name}s hold colours of unequal length ({row_name} 1: {len(numbers[0]) or 'none'}, "
                 f"{row_name} {uneven + 1}: {len(numbers[uneven]) or 'none'})")
-    integers = all(b"." not in w and b"e" not in w.lower() for words in rows for w in words)
-    top = 255 if integers else 1
-    at = next((r for r, row in enumerate(numbers) if min(row, default=0) < 0 or max(row, default=0) > top), 0)
-    kind = "integers in 0..255" if integers else "fractions in 0..1 (as its other rows' floats)"
-    return f"{row_name} {at + 1}'s colour ({shown[at]}) is not {kind}"
+    floats = [any(b"." in w or b"e" in w.lower() for w in words) for words in rows]
+    if not any(floats):
+        at = next((r for r, row in enumerate(numbers) if min(row, default=0) < 0 or max(row, default=0) > 255), 0)
+        return f"{row_name} {at + 1}'s colour ({shown[at]}) is not integers in 0..255"
+    # (a float anywhere makes every row fractions: integer rows then stand for 0 or 1)
+    outside = [min(row, default=0) < 0 or max(row, default=0) > 1 for row in numbers]
+    at = next((r for r in range(len(rows)) if outside[r] and floats[r]), None)
+    if at is not None:
+        return f"{row_name} {at + 1}'s colour ({shown[at]}) is not fractions in 0..1"
+    f, i = floats.index(True), outside.index(True) if any(outside) else 0
+    return (f"its {row_name}s mix fractions (0..1) and integers (0..255): {row_name} {f + 1} ({shown[f]}) holds "
+            f"fractions, {row_name} {i + 1} ({shown[i]}) integers")
 
 
 def _last_row(path: str) -> list[bytes]:

@@ -31,10 +31,19 @@ def header_problem(path: str) -> str | None:
             head = f.read(HEADER_BYTES)
     except OSError:
         return None
-    end = head.find(b"end_header")
-    if not head.startswith(b"ply") or end < 0:
+    if not head.startswith(b"ply"):
         return None
-    lines = [line.split() for line in head[:end].split(b"\n")[1:]]
+    lines = []
+    for line in head.split(b"\n")[1:]:
+        words = line.split()
+        if words[:1] == [b"end_header"]:  # (a whole word: a comment may name "end_header_notes.txt")
+            break
+        lines.append(words)
+    else:
+        return None  # (no end_header in the bytes read)
+    blank = next((n for n, words in enumerate(lines) if not words), None)
+    if blank is not None:  # (trimesh's parser fails on it with an IndexError)
+        return f"its header's line {blank + 2} is empty"
     if not lines or lines[0][:1] != [b"format"] or len(lines[0]) != 3 or lines[0][1] not in _FORMATS:
         return ("its second line is not a format line ('format ascii 1.0', 'format binary_little_endian 1.0' or "
                 "'format binary_big_endian 1.0')")
