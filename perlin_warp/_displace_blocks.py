@@ -6,8 +6,8 @@ then per vertex what the one-vertex-a-thread kernel does with it
 (:func:`perlin_warp._displace_kernels.finishing_functions`: the same
 function), so the results are those of
 :func:`perlin_warp._displace_kernels.displace_kernels` to float32 rounding
-(:mod:`perlin_warp._noise_blocks`; compared in ``tests/test_displace_blocks.py``). Along the normals, a direction or by a
-vector, for the fields :func:`~perlin_warp._noise_blocks.supported`; the
+(:mod:`perlin_warp._noise_blocks`; compared in ``tests/test_displace_blocks.py``).
+Along the normals, a direction or by a vector, for the fields :func:`~perlin_warp._noise_blocks.supported`; the
 curl displacement runs a vertex a thread.
 """
 
@@ -42,7 +42,8 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
     if mode not in MODES or not supported(kind):
         raise ValueError(f"no block kernel for mode={mode!r}, kind={kind!r}")
     jacobian = bool(jacobian and analytic)
-    variant = ("_analytic" if analytic else "_value") + ("_masked" if masked else "") + ("_jacobian" if jacobian else "")
+    variant = (("_analytic" if analytic else "_value") + ("_masked" if masked else "")
+               + ("_jacobian" if jacobian else ""))
     module = specialized_module(_KERNELS_MODULE, kind, seeded, f"{variant}_blocks_{mode}")
     along_normals_rest, along_direction_rest, vector_rest = finishing_functions(analytic, masked, jacobian)
     block_sums = block_sums_function(kind, seeded, analytic)

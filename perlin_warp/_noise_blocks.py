@@ -32,8 +32,8 @@ from . import _once
 from ._specialize import FieldKind
 from .noise import perlin_arithmetic, perlin_gradient_arithmetic, perlin_hessian_arithmetic
 from .simplex import simplex_arithmetic, simplex_gradient_arithmetic, simplex_hessian_arithmetic
-from .octaves import (EROSION, PERLIN, SIMPLEX, NoiseParams, erosion_gradient_octave, erosion_value_octave, gradient_octave,
-                      octave_contribution, octave_fade, octave_seed, octave_shift)
+from .octaves import (EROSION, PERLIN, SIMPLEX, NoiseParams, erosion_gradient_octave, erosion_value_octave,
+                      gradient_octave, octave_contribution, octave_fade, octave_seed, octave_shift)
 
 # Points a thread. Above Warp's loop unrolling limit (16) on purpose: clang does not vectorise a loop
 # Warp has unrolled.

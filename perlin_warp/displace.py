@@ -245,9 +245,9 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
 def _blocked(mode: str, kind, device) -> bool:
     """Whether the noise of this displacement runs on blocks of vertices, on SIMD lanes.
 
-    On the CPU, along the normals or a direction, for the fields that have
-    block kernels (:mod:`perlin_warp._displace_blocks`); CUDA runs a vertex a
-    thread (its threads are its lanes).
+    On the CPU, along the normals, a direction or by a vector, for the fields
+    that have block kernels (:mod:`perlin_warp._displace_blocks`); CUDA runs a
+    vertex a thread (its threads are its lanes).
     """
     return mode in MODES and device.is_cpu and supported(kind)
 

@@ -947,7 +947,8 @@ def shape_operator(points: wp.array, normals: wp.array, triangles: wp.array, rep
         return shape
     sums = _pool.empty(n, dtype=FitSums, device=device)
     (parts,) = launch_scatter(_scatter_shape_fit, triangles.shape[0],
-                              [points, normals, Rows(triangles), rep, rep if places is None else places, float(inv_scale)],
+                              [points, normals, Rows(triangles), rep, rep if places is None else places,
+                               float(inv_scale)],
                               [Accumulator(sums)], device, add_parts=False, items_per_thread=_FIT_BLOCK)
     launch_rows(_solve_scattered_fit, n, [sums, parts, Rows(rep), float(inv_scale)], [Rows(shape)], device)
     return shape

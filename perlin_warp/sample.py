@@ -62,8 +62,9 @@ def sample_kernels(kind, seeded: int | None) -> tuple:
 def sample_block_kernels(kind, seeded: int) -> tuple:
     """:func:`sample_kernels`' pair over blocks of points, the CPU's (:mod:`perlin_warp._noise_blocks`).
 
-    The same arguments, the same values to float32 rounding; launched over ``ceil(points / LANES)``
-    threads (``items_per_thread=LANES``). ``kind`` must be :func:`~perlin_warp._noise_blocks.supported`.
+    The same arguments, the same values to float32 rounding; launched over
+    ``ceil(points / LANES)`` threads (``items_per_thread=LANES``). ``kind``
+    must be :func:`~perlin_warp._noise_blocks.supported`.
     """
     module = specialized_module(__name__, kind, seeded, "_blocks")
     value_sums = block_sums_function(kind, seeded, False)

@@ -158,7 +158,7 @@ def corner_gradient_indices(
 
 @wp.func
 def simplex_cell(p: wp.vec3, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)):
-    """Offsets ``d_0 .. d_3`` from the corners of ``p``'s simplex to ``p``, and the corners' gradient indices (0..11)."""
+    """Offsets ``d_0 .. d_3`` from the corners of ``p``'s simplex to ``p``, and their gradient indices (0..11)."""
     # The skew p + F3 (p_x + p_y + p_z), split exactly into an integer and a
     # small part: p = P + f with P = floor(p) (f in [0, 1)^3 is exact), and
     # F3 sum(P) = q + r/3 with r = sum(P) - 3q in {0, 1, 2}. Only numbers below
@@ -224,7 +224,7 @@ def simplex_corners(
 
 @wp.func
 def simplex_corners_arithmetic(p: wp.vec3, seed: wp.uint32, seeded: int, perm: wp.array(dtype=wp.uint8)):
-    """:func:`simplex_corners` with the gradients from :func:`perlin_warp.noise.gradient_vector` (the same, no table)."""
+    """:func:`simplex_corners` with the gradients by :func:`perlin_warp.noise.gradient_vector` (the same, no table)."""
     d0, d1, d2, d3, h0, h1, h2, h3 = simplex_cell(p, seed, seeded, perm)
     return (d0, d1, d2, d3, gradient_vector(wp.uint32(h0)), gradient_vector(wp.uint32(h1)),
             gradient_vector(wp.uint32(h2)), gradient_vector(wp.uint32(h3)))

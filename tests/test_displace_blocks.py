@@ -30,7 +30,8 @@ def _table_and_arithmetic(
     p = points_in[i]
     seed = wp.uint32(12345)
     v, g = N.perlin_gradient(p, period, seed, seeded, perm, gradients)
-    table_out[i] = wp.vec4(v, g[0], g[1], g[2]) + wp.vec4(N.perlin(p, period, seed, seeded, perm, gradients), 0.0, 0.0, 0.0)
+    value = N.perlin(p, period, seed, seeded, perm, gradients)
+    table_out[i] = wp.vec4(v, g[0], g[1], g[2]) + wp.vec4(value, 0.0, 0.0, 0.0)
     v, g = N.perlin_gradient_arithmetic(p, period, seed, seeded, perm)
     arithmetic_out[i] = wp.vec4(v, g[0], g[1], g[2]) + wp.vec4(N.perlin_arithmetic(p, period, seed, seeded, perm), 0.0,
                                                                0.0, 0.0)
