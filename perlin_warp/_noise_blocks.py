@@ -11,16 +11,17 @@ it to each point's sums (in another local block). clang vectorises that loop
 arrays and call nothing it cannot inline.
 
 The sums take the same operations in the same order as
-:mod:`perlin_warp.octaves`' (its :func:`~perlin_warp.octaves.gradient_octave`
-and :func:`~perlin_warp.octaves.octave_contribution`, erosion's steps), the corners' gradients
-by arithmetic instead of a table lookup (:func:`perlin_warp.noise.gradient_vector`:
-clang does not vectorise the load of a 3-float struct): the same values to
-float32 rounding. Most are the same bits; where clang contracts a
-multiply-add its own way in each kernel (erosion's slope, a height's
-``A (h - midlevel)``, a masked normal) a few last bits differ. Each kernel
-gives the same bits run after run on any core count (a point's lanes do not
-depend on where its block starts). ``tests/test_displace_blocks.py``
-compares them with the one-point-a-thread kernels. Unwarped fields of either basis have block sums (:func:`supported`);
+:mod:`perlin_warp.octaves`' (its :func:`~perlin_warp.octaves.gradient_octave`,
+:func:`~perlin_warp.octaves.octave_contribution` and erosion's steps), the
+corners' gradients by arithmetic instead of a table lookup
+(:func:`perlin_warp.noise.gradient_vector`: clang does not vectorise the load
+of a 3-float struct): the same values to float32 rounding. Most are the same
+bits; where clang contracts a multiply-add its own way in each kernel
+(erosion's slope, a height's ``A (h - midlevel)``, a masked normal) a few
+last bits differ. Each kernel gives the same bits run after run on any core
+count (a point's lanes do not depend on where its block starts).
+``tests/test_displace_blocks.py`` compares them with the one-point-a-thread
+kernels. Unwarped fields of either basis have block sums (:func:`supported`);
 domain-warped ones run a point a thread.
 """
 
