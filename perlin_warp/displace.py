@@ -213,32 +213,30 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
     jacobians = _pool.empty(n, dtype=wp.mat33, device=dev) if jacobian else None
     outputs.append(Rows(jacobians) if jacobian else unused_argument(wp.mat33, dev))
     prm = noise_params(noise, dev, fade=fade)
-    along_normals, along_direction, vector_field = displace_kernels(*specialization(prm), bool(analytic), mask is not None,
-                                                                    bool(jacobian))
-    if _blocked(mode, specialization(prm)[0], dev):
-        kernel = displace_block_kernel(mode, *specialization(prm), bool(analytic), mask is not None, bool(jacobian))
-        if mode == "normal":
-            shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
-            valid_and_shape = [Rows(prepared.normals_valid), shape]
-        else:
-            valid_and_shape = [unused_argument(wp.int8, dev), unused_argument(wp.vec3, dev)]
-        channels = [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)] if mode == "vector" else [prm, prm]
+    kind, seeded = specialization(prm)
+    masked = mask is not None
+    channels = [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)] if mode == "vector" else []
+    if mode == "normal":  # (prepared.shape is computed on first use: only here, and only when analytic)
+        valid_and_shape = [Rows(prepared.normals_valid), Rows(prepared.shape) if analytic else Rows(prepared.points)]
+    else:  # (unread: only the block kernel, which takes every mode's arguments, is passed them)
+        valid_and_shape = [unused_argument(wp.int8, dev), unused_argument(wp.vec3, dev)]
+    if _blocked(mode, kind, dev):
+        kernel = displace_block_kernel(mode, kind, seeded, bool(analytic), masked, bool(jacobian))
         along = wp.vec3(*vector) if mode == "constant" else wp.vec3(0.0)
-        inputs = [points, base, *valid_and_shape, prm, *channels, along] + scalars
+        inputs = [points, base, *valid_and_shape, prm, *(channels or [prm, prm]), along] + scalars
         launch_rows(kernel, n, inputs, outputs, dev, items_per_thread=LANES)
-    elif mode == "normal":
-        shape = Rows(prepared.shape) if analytic else Rows(prepared.points)  # unused when not analytic
-        inputs = [points, base, Rows(prepared.normals_valid), shape, prm] + scalars
-        launch_rows(along_normals, n, inputs, outputs, dev)
-    elif mode == "constant":
-        inputs = [points, base, prm, wp.vec3(*vector)] + scalars
-        launch_rows(along_direction, n, inputs, outputs, dev)
     elif mode == "curl":
-        kernel = displace_curl_kernel(specialization(prm)[0], bool(analytic), mask is not None, bool(jacobian))
+        kernel = displace_curl_kernel(kind, bool(analytic), masked, bool(jacobian))
         launch_rows(kernel, n, [points, base, prm] + scalars, outputs, dev)
     else:
-        channels = [prm] + [noise_params(noise, dev, channel=c, fade=fade) for c in (1, 2)]
-        launch_rows(vector_field, n, [points, base] + channels + scalars, outputs, dev)
+        along_normals, along_direction, vector_field = displace_kernels(kind, seeded, bool(analytic), masked,
+                                                                        bool(jacobian))
+        if mode == "normal":
+            launch_rows(along_normals, n, [points, base, *valid_and_shape, prm] + scalars, outputs, dev)
+        elif mode == "constant":
+            launch_rows(along_direction, n, [points, base, prm, wp.vec3(*vector)] + scalars, outputs, dev)
+        else:
+            launch_rows(vector_field, n, [points, base, prm, *channels] + scalars, outputs, dev)
     return moved, normals, heights, jacobians
 
 
