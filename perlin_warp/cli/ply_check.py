@@ -13,7 +13,7 @@ these in a sentence before any reader runs; it checks, it does not parse
 
 from __future__ import annotations
 
-from .ply_header import HEADER_BYTES
+from .ply_header import HEADER_BYTES, header_rows
 
 _FORMATS = (b"ascii", b"binary_little_endian", b"binary_big_endian")
 # The names trimesh (and Blender, MeshLab, Open3D) take a face's corners from.
@@ -31,16 +31,10 @@ def header_problem(path: str) -> str | None:
             head = f.read(HEADER_BYTES)
     except OSError:
         return None
-    if not head.startswith(b"ply"):
+    rows = header_rows(head) if head.startswith(b"ply") else None
+    if rows is None:
         return None
-    lines = []
-    for line in head.split(b"\n")[1:]:
-        words = line.split()
-        if words[:1] == [b"end_header"]:  # (a whole word: a comment may name "end_header_notes.txt")
-            break
-        lines.append(words)
-    else:
-        return None  # (no end_header in the bytes read)
+    lines = [words for _, words in rows]
     blank = next((n for n, words in enumerate(lines) if not words), None)
     if blank is not None:  # (trimesh's parser fails on it with an IndexError)
         return f"its header's line {blank + 2} is empty"

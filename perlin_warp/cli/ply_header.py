@@ -27,18 +27,29 @@ def header_lines(path: str) -> tuple[str, ...]:
     """
     try:
         with open(path, "rb") as f:
-            head = f.read(HEADER_BYTES)
+            rows = header_rows(f.read(HEADER_BYTES))
     except OSError:
         return ()
-    lines = []
+    if rows is None:
+        return ()  # (no end_header within the bytes read: nothing is kept rather than part)
+    return tuple(line.decode("utf-8", "surrogateescape") for line, words in rows if words[:1] and words[0] in _KEPT)
+
+
+def header_rows(head: bytes) -> list[tuple[bytes, list[bytes]]] | None:
+    """The lines of a PLY's header after ``ply``, each with its words, up to ``end_header``; None without one.
+
+    ``head``: the file's first bytes. ``end_header`` is a line's first word
+    (as trimesh reads it), not those bytes anywhere: a comment may name
+    ``end_header_notes.txt``. Lines without their ``\\r``.
+    """
+    rows = []
     for line in head.split(b"\n")[1:]:
         line = line.rstrip(b"\r")
         words = line.split()
         if words[:1] == [b"end_header"]:
-            return tuple(lines)
-        if words[:1] and words[0] in _KEPT:
-            lines.append(line.decode("utf-8", "surrogateescape"))
-    return ()  # (no end_header within the bytes read: nothing is kept rather than part)
+            return rows
+        rows.append((line, words))
+    return None
 
 
 def readable_header(head: bytes) -> bytes | None:
