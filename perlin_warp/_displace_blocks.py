@@ -1,7 +1,7 @@
 """The CPU's displacement kernels over blocks of vertices, the noise on SIMD lanes (:mod:`perlin_warp._noise_blocks`).
 
 A thread takes :data:`~perlin_warp._noise_blocks.LANES` consecutive
-vertices: their noise by :func:`~perlin_warp._noise_blocks.block_sums_function`,
+vertices: their noise by :func:`~perlin_warp._noise_blocks.block_field_function`,
 then per vertex what the one-vertex-a-thread kernel does with it
 (:func:`perlin_warp._displace_kernels.finishing_functions`: the same
 function), so the results are those of
@@ -18,7 +18,7 @@ import warp as wp
 from . import _once
 from ._displace_kernels import __name__ as _KERNELS_MODULE
 from ._displace_kernels import finishing_functions
-from ._noise_blocks import LANES, block_sums_function, lookup_points, supported
+from ._noise_blocks import LANES, block_field_function, lookup_points, supported
 from ._specialize import FieldKind, specialized_module
 from .octaves import NoiseParams
 
@@ -46,8 +46,8 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
                + ("_jacobian" if jacobian else ""))
     module = specialized_module(_KERNELS_MODULE, kind, seeded, f"{variant}_blocks_{mode}")
     along_normals_rest, along_direction_rest, vector_rest = finishing_functions(analytic, masked, jacobian)
-    block_sums = block_sums_function(kind, seeded, analytic)
-    channel_sums = block_sums_function(kind, 1, analytic)  # (a vector's other channels: the seeded hash)
+    block_field = block_field_function(kind, seeded, analytic)
+    channel_field = block_field_function(kind, 1, analytic)  # (a vector's other channels: the seeded hash)
 
     @wp.kernel(module=module)
     def displace_blocks(
@@ -73,17 +73,17 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
     ):
         first = wp.tid() * LANES
         n = points_in.shape[0]
-        sums = block_sums(lookup_points(points_in, first, prm), prm)
-        sums_y = sums
-        sums_z = sums
+        field = block_field(lookup_points(points_in, first, prm), prm)
+        field_y = field
+        field_z = field
         if wp.static(mode == "vector"):
-            sums_y = channel_sums(lookup_points(points_in, first, prm_y), prm_y)
-            sums_z = channel_sums(lookup_points(points_in, first, prm_z), prm_z)
+            field_y = channel_field(lookup_points(points_in, first, prm_y), prm_y)
+            field_z = channel_field(lookup_points(points_in, first, prm_z), prm_z)
         for k in range(LANES):
             i = first + k
             if i < n:
-                h = sums[0, k] * prm.normalization
-                g = wp.vec3(sums[1, k], sums[2, k], sums[3, k]) * prm.normalization
+                h = field[0, k]
+                g = wp.vec3(field[1, k], field[2, k], field[3, k])
                 if wp.static(mode == "normal"):
                     along_normals_rest(i, points_in[i], h, g, normals_in, valid_in, shape_in, amplitude, midlevel,
                                        add_points, mask_in, mask_gradient_in, moved_out, normals_out, heights_out,
@@ -93,10 +93,9 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
                                          add_points, mask_in, mask_gradient_in, moved_out, normals_out, heights_out,
                                          jacobians_out)
                 else:
-                    vector_rest(i, points_in[i], h, g, sums_y[0, k] * prm_y.normalization,
-                                wp.vec3(sums_y[1, k], sums_y[2, k], sums_y[3, k]) * prm_y.normalization,
-                                sums_z[0, k] * prm_z.normalization,
-                                wp.vec3(sums_z[1, k], sums_z[2, k], sums_z[3, k]) * prm_z.normalization, normals_in,
+                    g_y = wp.vec3(field_y[1, k], field_y[2, k], field_y[3, k])
+                    g_z = wp.vec3(field_z[1, k], field_z[2, k], field_z[3, k])
+                    vector_rest(i, points_in[i], h, g, field_y[0, k], g_y, field_z[0, k], g_z, normals_in,
                                 amplitude, midlevel, add_points, mask_in, mask_gradient_in, moved_out, normals_out,
                                 heights_out, jacobians_out)
 

@@ -4,7 +4,8 @@ A CPU launch runs its threads one after another, each as scalar code: the
 noise of a point is about a hundred scalar operations an octave. The CPU's
 displacement and sampling kernels instead take :data:`LANES` consecutive
 points a thread: their lookup points (``x + offset``) into a local block
-(:func:`lookup_points`), then the octave sum (:func:`block_sums_function`):
+(:func:`lookup_points`), then the field (:func:`block_field_function`) by its
+octave sums (:func:`block_sums_function`):
 per octave, a loop over the block that computes the octave's noise and adds
 it to each point's sums (in another local block). clang vectorises that loop
 (8 lanes with AVX2), as it does any loop whose iterations only touch local
@@ -21,8 +22,8 @@ bits; where clang contracts a multiply-add its own way in each kernel
 last bits differ. Each kernel gives the same bits run after run on any core
 count (a point's lanes do not depend on where its block starts).
 ``tests/test_displace_blocks.py`` compares them with the one-point-a-thread
-kernels. Unwarped fields of either basis have block sums (:func:`supported`);
-domain-warped ones run a point a thread.
+kernels. Every field of either basis has block kernels (:func:`supported`):
+a domain-warped one sums its three warp fields over the block first.
 """
 
 from __future__ import annotations
@@ -31,9 +32,10 @@ import warp as wp
 
 from . import _once
 from ._specialize import FieldKind
+from .domain_warp import rows, warp_seed
 from .noise import perlin_arithmetic, perlin_gradient_arithmetic, perlin_hessian_arithmetic
 from .simplex import simplex_arithmetic, simplex_gradient_arithmetic, simplex_hessian_arithmetic
-from .octaves import (EROSION, PERLIN, SIMPLEX, NoiseParams, erosion_gradient_octave, erosion_value_octave,
+from .octaves import (EROSION, FBM, PERLIN, SIMPLEX, NoiseParams, erosion_gradient_octave, erosion_value_octave,
                       gradient_octave, octave_contribution, octave_fade, octave_seed, octave_shift)
 
 # Points a thread. Above Warp's loop unrolling limit (16) on purpose: clang does not vectorise a loop
@@ -43,6 +45,8 @@ Block3 = wp.types.matrix(shape=(3, LANES), dtype=wp.float32)
 # Per point: the sum (row 0), its gradient (1-3), then the fractal's own state: the ridged weight and its
 # gradient (4, 5-7), or erosion's slope D (4-6) and its Jacobian J (7-15, row by row).
 Block16 = wp.types.matrix(shape=(16, LANES), dtype=wp.float32)
+# Per point: a field's value (row 0) and gradient (1-3), normalised.
+Block4 = wp.types.matrix(shape=(4, LANES), dtype=wp.float32)
 
 
 # The bases by arithmetic (no gradient table), in Perlin's signature (p, period, seed, seeded, perm).
@@ -51,22 +55,79 @@ _BASES = {int(PERLIN): (perlin_arithmetic, perlin_gradient_arithmetic, perlin_he
 
 
 def supported(kind: FieldKind | None) -> bool:
-    """Whether fields of ``kind`` have block sums: any fractal type of either basis, not warped."""
-    return kind is not None and kind.basis in _BASES and not kind.warped
+    """Whether fields of ``kind`` have block kernels: any fractal type of either basis, warped or not."""
+    return kind is not None and kind.basis in _BASES
+
+
+@_once.cache
+def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
+    """``@wp.func (z, prm) -> field``: the field of ``prm`` at a block of lookup points.
+
+    ``z`` (:data:`Block3`): a column of ``x + offset`` per point. Returns a
+    :data:`Block4`: row 0 is :mod:`perlin_warp.fractal`'s value, rows 1-3 its
+    gradient (``analytic``; zeros otherwise). A warped ``kind`` (the warp of
+    :mod:`perlin_warp.domain_warp`) sums its three warp fields over the
+    block, moves the block's points by them, sums the field there and takes
+    the gradient through the warp's Jacobian, as the one-point field does.
+    """
+    if not supported(kind):
+        raise ValueError(f"no block sums for kind={kind!r}")
+    warped = kind.warped
+    field_sums = block_sums_function(kind._replace(warped=False), seeded, analytic)
+    # (the warp fields: fbm of the same basis, the seeded hash, as domain_warp's)
+    warp_sums = block_sums_function(FieldKind(int(FBM), kind.basis), 1, analytic)
+    name = f"block_field_{kind.name}_{'seeded' if seeded else 'reference'}{'_gradient' if analytic else ''}"
+
+    @wp.func(name=name)
+    def block_field(z: Block3, prm: NoiseParams):
+        field = Block4()
+        if wp.static(warped):
+            q0 = warp_sums(z, prm, warp_seed(prm.seed, 0), prm.warp_octaves)
+            q1 = warp_sums(z, prm, warp_seed(prm.seed, 1), prm.warp_octaves)
+            q2 = warp_sums(z, prm, warp_seed(prm.seed, 2), prm.warp_octaves)
+            y = Block3()
+            for k in range(LANES):
+                q = wp.vec3(q0[0, k] * prm.warp_normalization, q1[0, k] * prm.warp_normalization,
+                            q2[0, k] * prm.warp_normalization)
+                moved = wp.vec3(z[0, k], z[1, k], z[2, k]) + prm.warp * q
+                for c in range(3):
+                    y[c, k] = moved[c]
+            sums = field_sums(y, prm, prm.seed, prm.active_octaves)
+            for k in range(LANES):
+                field[0, k] = sums[0, k] * prm.normalization
+                if wp.static(analytic):
+                    g0 = wp.vec3(q0[1, k], q0[2, k], q0[3, k]) * prm.warp_normalization
+                    g1 = wp.vec3(q1[1, k], q1[2, k], q1[3, k]) * prm.warp_normalization
+                    g2 = wp.vec3(q2[1, k], q2[2, k], q2[3, k]) * prm.warp_normalization
+                    m = wp.identity(3, float) + prm.warp * rows(g0, g1, g2)
+                    g = wp.transpose(m) * (wp.vec3(sums[1, k], sums[2, k], sums[3, k]) * prm.normalization)
+                    for c in range(3):
+                        field[1 + c, k] = g[c]
+        else:
+            sums = field_sums(z, prm, prm.seed, prm.active_octaves)
+            for k in range(LANES):
+                field[0, k] = sums[0, k] * prm.normalization
+                if wp.static(analytic):
+                    for c in range(3):
+                        field[1 + c, k] = sums[1 + c, k] * prm.normalization
+        return field
+
+    return block_field
 
 
 @_once.cache
 def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
-    """``@wp.func (z, prm) -> sums``: the field of ``prm`` at a block of lookup points.
+    """``@wp.func (z, prm, field_seed, octaves) -> sums``: the octave sums of an unwarped field at a block of points.
 
-    ``z`` (:data:`Block3`): a column of ``x + offset`` per point. Returns a
+    ``z`` (:data:`Block3`): a column of lookup points per point; the sum
+    takes ``octaves`` octaves of seeds from ``field_seed`` (a field's own
+    ``prm.seed`` and ``prm.active_octaves``, or a warp field's). Returns a
     :data:`Block16` whose row 0 is the octave sum and rows 1-3 its gradient
-    (``analytic``), before the normalisation (times ``prm.normalization``
-    they are :mod:`perlin_warp.fractal`'s value and gradient). A block is
-    passed by value once per thread (2 KB): what clang vectorises is the
-    loop over its columns inside each octave.
+    (``analytic``), before the normalisation. A block is passed by value
+    once per call (2 KB): what clang vectorises is the loop over its columns
+    inside each octave.
     """
-    if not supported(kind):
+    if not supported(kind) or kind.warped:
         raise ValueError(f"no block sums for kind={kind!r}")
     fractal = kind.fractal
     erosion = fractal == int(EROSION)
@@ -74,7 +135,7 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
     name = f"block_sums_{kind.name}_{'seeded' if seeded else 'reference'}{'_gradient' if analytic else ''}"
 
     @wp.func(name=name)
-    def block_sums(z: Block3, prm: NoiseParams):
+    def block_sums(z: Block3, prm: NoiseParams, field_seed: wp.uint32, octaves: int):
         sums = Block16()
         if wp.static(not erosion):
             for k in range(LANES):
@@ -85,9 +146,9 @@ def block_sums_function(kind: FieldKind, seeded: int, analytic: bool):
         wavelength = 1.0 / prm.frequency
         amp = float(1.0)
         period = prm.period
-        for octave in range(prm.active_octaves):
+        for octave in range(octaves):
             amp_k = amp * octave_fade(wavelength, prm)
-            seed = octave_seed(prm.seed, octave)
+            seed = octave_seed(field_seed, octave)
             shift = octave_shift(octave)
             for k in range(LANES):
                 q = wp.vec3(z[0, k], z[1, k], z[2, k]) * freq + shift

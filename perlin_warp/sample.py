@@ -7,7 +7,7 @@ import warp as wp
 
 from . import _once
 from ._launch import Rows, launch_rows, resolve_device
-from ._noise_blocks import LANES, block_sums_function, lookup_points, supported
+from ._noise_blocks import LANES, block_field_function, lookup_points, supported
 from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
 from .octaves import NoiseParams
@@ -67,8 +67,8 @@ def sample_block_kernels(kind, seeded: int) -> tuple:
     must be :func:`~perlin_warp._noise_blocks.supported`.
     """
     module = specialized_module(__name__, kind, seeded, "_blocks")
-    value_sums = block_sums_function(kind, seeded, False)
-    gradient_sums = block_sums_function(kind, seeded, True)
+    value_field = block_field_function(kind, seeded, False)
+    gradient_field = block_field_function(kind, seeded, True)
 
     @wp.kernel(module=module)
     def sample_value_blocks(
@@ -79,10 +79,10 @@ def sample_block_kernels(kind, seeded: int) -> tuple:
         values_out: wp.array(dtype=float),
     ):
         first = wp.tid() * LANES
-        sums = value_sums(lookup_points(points_in, first, prm), prm)
+        field = value_field(lookup_points(points_in, first, prm), prm)
         for k in range(LANES):
             if first + k < points_in.shape[0]:
-                values_out[first + k] = sums[0, k] * prm.normalization
+                values_out[first + k] = field[0, k]
 
     @wp.kernel(module=module)
     def sample_gradient_blocks(
@@ -94,11 +94,11 @@ def sample_block_kernels(kind, seeded: int) -> tuple:
         gradients_out: wp.array(dtype=wp.vec3),
     ):
         first = wp.tid() * LANES
-        sums = gradient_sums(lookup_points(points_in, first, prm), prm)
+        field = gradient_field(lookup_points(points_in, first, prm), prm)
         for k in range(LANES):
             if first + k < points_in.shape[0]:
-                values_out[first + k] = sums[0, k] * prm.normalization
-                gradients_out[first + k] = wp.vec3(sums[1, k], sums[2, k], sums[3, k]) * prm.normalization
+                values_out[first + k] = field[0, k]
+                gradients_out[first + k] = wp.vec3(field[1, k], field[2, k], field[3, k])
 
     return sample_value_blocks, sample_gradient_blocks
 

@@ -96,6 +96,10 @@ NOISES = [
     dict(octaves=2, seed=None, basis="simplex", fractal="ridged"),
     dict(octaves=4, seed=3, fractal="erosion"),
     dict(octaves=3, seed=None, basis="simplex", fractal="erosion"),
+    dict(octaves=3, seed=3, warp=0.7),  # (domain-warped: three warp fields summed over the block first)
+    dict(octaves=2, seed=None, basis="simplex", fractal="ridged", warp=0.5, warp_octaves=3),
+    dict(octaves=3, seed=3, fractal="erosion", warp=0.6, warp_octaves=1),
+    dict(octaves=2, seed=3, period=(2, 3, 4), frequency=1.0, warp=0.8, fractal="turbulence"),
 ]
 
 
@@ -143,7 +147,7 @@ def test_the_cpu_loads_the_block_module_and_lists_it(monkeypatch):
     modules = [m.name for m in displace_module.kernel_modules(noise, device="cpu")]
     assert any(name.endswith("_blocks_normal") for name in modules), modules
     warped = [m.name for m in displace_module.kernel_modules(pw.Noise(warp=0.5), device="cpu")]
-    assert not any("_blocks" in name for name in warped), warped  # (no block kernels: a vertex a thread)
+    assert any(name.endswith("_blocks_normal") for name in warped), warped
     assert not _noise_blocks.supported(None)
     with pytest.raises(ValueError, match="no block kernel"):
         _displace_blocks.displace_block_kernel("curl", *displace_module.specialization(
