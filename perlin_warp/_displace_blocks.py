@@ -7,8 +7,9 @@ then per vertex what the one-vertex-a-thread kernel does with it
 function), so the results are those of
 :func:`perlin_warp._displace_kernels.displace_kernels` to float32 rounding
 (:mod:`perlin_warp._noise_blocks`; compared in ``tests/test_displace_blocks.py``).
-Along the normals, a direction or by a vector, for the fields :func:`~perlin_warp._noise_blocks.supported`; the
-curl displacement runs a vertex a thread.
+Along the normals, a direction or by a vector, for the fields :func:`~perlin_warp._noise_blocks.supported`;
+by curl noise (:func:`displace_curl_block_kernel`) with geometric normals for those too, with analytic normals
+(the channels' Hessians) for those :func:`perlin_warp._hessian_blocks.supported`.
 """
 
 from __future__ import annotations
@@ -17,9 +18,11 @@ import warp as wp
 
 from . import _once
 from ._displace_kernels import __name__ as _KERNELS_MODULE
-from ._displace_kernels import finishing_functions
+from ._displace_kernels import curl_finishing_function, finishing_functions
+from ._hessian_blocks import block_hessian_field_function, supported as hessian_supported
 from ._noise_blocks import LANES, block_field_function, lookup_points, supported
 from ._specialize import FieldKind, specialized_module
+from .fractal import channel_seed
 from .octaves import NoiseParams
 
 MODES = ("normal", "constant", "vector")
@@ -73,12 +76,12 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
     ):
         first = wp.tid() * LANES
         n = points_in.shape[0]
-        field = block_field(lookup_points(points_in, first, prm), prm)
+        field = block_field(lookup_points(points_in, first, prm), prm, prm.seed)
         field_y = field
         field_z = field
         if wp.static(mode == "vector"):
-            field_y = channel_field(lookup_points(points_in, first, prm_y), prm_y)
-            field_z = channel_field(lookup_points(points_in, first, prm_z), prm_z)
+            field_y = channel_field(lookup_points(points_in, first, prm_y), prm_y, prm_y.seed)
+            field_z = channel_field(lookup_points(points_in, first, prm_z), prm_z, prm_z.seed)
         for k in range(LANES):
             i = first + k
             if i < n:
@@ -100,3 +103,81 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
                                 heights_out, jacobians_out)
 
     return displace_blocks
+
+
+def curl_supported(kind: FieldKind | None, analytic: bool) -> bool:
+    """Whether the curl displacement of ``kind`` has a block kernel (analytic normals need block Hessians)."""
+    return hessian_supported(kind, 1) if analytic else supported(kind)
+
+
+@_once.cache
+def displace_curl_block_kernel(kind: FieldKind, analytic: bool, masked: bool = False, jacobian: bool = False):
+    """:func:`perlin_warp._displace_kernels.displace_curl_kernel` over blocks of vertices, the same arguments.
+
+    Launched as :func:`displace_block_kernel`; ``kind`` must be
+    :func:`curl_supported`. The three channels (the seeded hash) are summed
+    over the block, then each vertex finished by the one-vertex kernel's own
+    function (:func:`perlin_warp._displace_kernels.curl_finishing_function`).
+    """
+    if not curl_supported(kind, analytic):
+        raise ValueError(f"no curl block kernel for kind={kind!r}, analytic={analytic!r}")
+    jacobian = bool(jacobian and analytic)
+    variant = ("_curl_analytic" if analytic else "_curl_value") + ("_masked" if masked else "") + (
+        "_jacobian" if jacobian else "")
+    module = specialized_module(_KERNELS_MODULE, kind, 1, f"{variant}_blocks")
+    curl_rest = curl_finishing_function(analytic, masked, jacobian)
+    channel_hessians = block_hessian_field_function(kind, 1) if analytic else None
+    channel_gradients = block_field_function(kind, 1, True)
+
+    @wp.kernel(module=module)
+    def displace_curl_blocks(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        normals_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
+        # outputs
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
+    ):
+        first = wp.tid() * LANES
+        n = points_in.shape[0]
+        z = lookup_points(points_in, first, prm)
+        wavelength = 1.0 / prm.frequency
+        if wp.static(analytic):
+            f1 = channel_hessians(z, prm, channel_seed(prm.seed, 1))
+            f2 = channel_hessians(z, prm, channel_seed(prm.seed, 2))
+            f3 = channel_hessians(z, prm, channel_seed(prm.seed, 3))
+            for k in range(LANES):
+                i = first + k
+                if i < n:
+                    h1 = wp.mat33(f1[4, k], f1[5, k], f1[6, k], f1[7, k], f1[8, k], f1[9, k], f1[10, k], f1[11, k],
+                                  f1[12, k])
+                    h2 = wp.mat33(f2[4, k], f2[5, k], f2[6, k], f2[7, k], f2[8, k], f2[9, k], f2[10, k], f2[11, k],
+                                  f2[12, k])
+                    h3 = wp.mat33(f3[4, k], f3[5, k], f3[6, k], f3[7, k], f3[8, k], f3[9, k], f3[10, k], f3[11, k],
+                                  f3[12, k])
+                    curl_rest(i, points_in[i], wp.vec3(f1[1, k], f1[2, k], f1[3, k]),
+                              wp.vec3(f2[1, k], f2[2, k], f2[3, k]), wp.vec3(f3[1, k], f3[2, k], f3[3, k]), h1, h2, h3,
+                              wavelength, normals_in, amplitude, midlevel, add_points, mask_in, mask_gradient_in,
+                              moved_out, normals_out, heights_out, jacobians_out)
+        else:
+            f1 = channel_gradients(z, prm, channel_seed(prm.seed, 1))
+            f2 = channel_gradients(z, prm, channel_seed(prm.seed, 2))
+            f3 = channel_gradients(z, prm, channel_seed(prm.seed, 3))
+            zero = wp.mat33(0.0)
+            for k in range(LANES):
+                i = first + k
+                if i < n:
+                    curl_rest(i, points_in[i], wp.vec3(f1[1, k], f1[2, k], f1[3, k]),
+                              wp.vec3(f2[1, k], f2[2, k], f2[3, k]), wp.vec3(f3[1, k], f3[2, k], f3[3, k]), zero, zero,
+                              zero, wavelength, normals_in, amplitude, midlevel, add_points, mask_in, mask_gradient_in,
+                              moved_out, normals_out, heights_out, jacobians_out)
+
+    return displace_curl_blocks

@@ -400,6 +400,60 @@ def add_offsets(
 
 
 @_once.cache
+def curl_finishing_function(analytic: bool, masked: bool = False, jacobian: bool = False):
+    """``curl_rest``: what a curl displacement kernel does with vertex ``i``'s three channels.
+
+    ``(g1, g2, g3)`` are the potential channels' gradients, ``(h1, h2, h3)``
+    their Hessians (read only when ``analytic``); shared by
+    :func:`displace_curl_kernel` and the CPU's block kernel
+    (:func:`perlin_warp._displace_blocks.displace_curl_block_kernel`).
+    """
+    jacobian = bool(jacobian and analytic)
+    suffix = ("_analytic" if analytic else "_value") + ("_masked" if masked else "") + ("_jacobian" if jacobian else "")
+
+    @wp.func(name=f"curl_rest{suffix}")
+    def curl_rest(
+        i: int,
+        p: wp.vec3,
+        g1: wp.vec3,
+        g2: wp.vec3,
+        g3: wp.vec3,
+        h1: wp.mat33,
+        h2: wp.mat33,
+        h3: wp.mat33,
+        wavelength: float,
+        normals_in: wp.array(dtype=wp.vec3),
+        amplitude: float,
+        midlevel: float,
+        add_points: int,
+        mask_in: wp.array(dtype=float),
+        mask_gradient_in: wp.array(dtype=wp.vec3),
+        moved_out: wp.array(dtype=wp.vec3),
+        normals_out: wp.array(dtype=wp.vec3),
+        heights_out: wp.array(dtype=float),
+        jacobians_out: wp.array(dtype=wp.mat33),
+    ):
+        n = normals_in[i]
+        m = float(1.0)
+        if wp.static(masked):
+            m = mask_in[i]
+        v = curl_of_gradients(g1, g2, g3, wavelength)
+        if wp.static(analytic):
+            dv = m * curl_jacobian_of_hessians(h1, h2, h3, wavelength)
+            if wp.static(masked):
+                dv = dv + wp.outer(v - wp.vec3(midlevel), mask_gradient_in[i])
+            jac = wp.identity(3, float) + amplitude * dv
+            normals_out[i] = _unit_or(cofactor_times(jac, n), n)
+            if wp.static(jacobian):
+                jacobians_out[i] = jac
+        offset = amplitude * m * (v - wp.vec3(midlevel))
+        moved_out[i] = _store(p, offset, add_points)
+        heights_out[i] = _height(wp.dot(offset, n))
+
+    return curl_rest
+
+
+@_once.cache
 def displace_curl_kernel(kind, analytic: bool, masked: bool = False, jacobian: bool = False):
     """The kernel displacing by curl noise, ``p' = p + A (curl(p) - midlevel)``, for field kind ``kind``.
 
@@ -413,6 +467,7 @@ def displace_curl_kernel(kind, analytic: bool, masked: bool = False, jacobian: b
     """
     jacobian = bool(jacobian and analytic)
     channel_gradient, channel_hessian = channel_functions(kind)
+    curl_rest = curl_finishing_function(analytic, masked, jacobian)
     variant = ("_curl_analytic" if analytic else "_curl_value") + ("_masked" if masked else "") + (
         "_jacobian" if jacobian else "")
     module = specialized_module(__name__, kind, 1, variant)
@@ -436,31 +491,18 @@ def displace_curl_kernel(kind, analytic: bool, masked: bool = False, jacobian: b
     ):
         i = wp.tid()
         p = points_in[i]
-        n = normals_in[i]
-        wavelength = 1.0 / prm.frequency
-        m = float(1.0)
-        if wp.static(masked):
-            m = mask_in[i]
-        v = wp.vec3(0.0)
         if wp.static(analytic):
             v1, g1, h1 = channel_hessian(p, prm, 1)
             v2, g2, h2 = channel_hessian(p, prm, 2)
             v3, g3, h3 = channel_hessian(p, prm, 3)
-            v = curl_of_gradients(g1, g2, g3, wavelength)
-            dv = m * curl_jacobian_of_hessians(h1, h2, h3, wavelength)
-            if wp.static(masked):
-                dv = dv + wp.outer(v - wp.vec3(midlevel), mask_gradient_in[i])
-            jac = wp.identity(3, float) + amplitude * dv
-            normals_out[i] = _unit_or(cofactor_times(jac, n), n)
-            if wp.static(jacobian):
-                jacobians_out[i] = jac
+            curl_rest(i, p, g1, g2, g3, h1, h2, h3, 1.0 / prm.frequency, normals_in, amplitude, midlevel, add_points,
+                      mask_in, mask_gradient_in, moved_out, normals_out, heights_out, jacobians_out)
         else:
             v1, g1 = channel_gradient(p, prm, 1)
             v2, g2 = channel_gradient(p, prm, 2)
             v3, g3 = channel_gradient(p, prm, 3)
-            v = curl_of_gradients(g1, g2, g3, wavelength)
-        offset = amplitude * m * (v - wp.vec3(midlevel))
-        moved_out[i] = _store(p, offset, add_points)
-        heights_out[i] = _height(wp.dot(offset, n))
+            zero = wp.mat33(0.0)
+            curl_rest(i, p, g1, g2, g3, zero, zero, zero, 1.0 / prm.frequency, normals_in, amplitude, midlevel,
+                      add_points, mask_in, mask_gradient_in, moved_out, normals_out, heights_out, jacobians_out)
 
     return displace_curl

@@ -54,6 +54,11 @@ _BASES = {int(PERLIN): (perlin_arithmetic, perlin_gradient_arithmetic, perlin_he
           int(SIMPLEX): (simplex_arithmetic, simplex_gradient_arithmetic, simplex_hessian_arithmetic)}
 
 
+def arithmetic_bases(basis: int) -> tuple:
+    """``(value, gradient, hessian)`` ``@wp.func`` of ``basis`` by arithmetic, in Perlin's signature without the table."""
+    return _BASES[basis]
+
+
 def supported(kind: FieldKind | None) -> bool:
     """Whether fields of ``kind`` have block kernels: any fractal type of either basis, warped or not."""
     return kind is not None and kind.basis in _BASES
@@ -61,9 +66,11 @@ def supported(kind: FieldKind | None) -> bool:
 
 @_once.cache
 def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
-    """``@wp.func (z, prm) -> field``: the field of ``prm`` at a block of lookup points.
+    """``@wp.func (z, prm, field_seed) -> field``: the field of ``prm`` at a block of lookup points.
 
-    ``z`` (:data:`Block3`): a column of ``x + offset`` per point. Returns a
+    ``z`` (:data:`Block3`): a column of ``x + offset`` per point;
+    ``field_seed`` is ``prm.seed``, or a channel's seed
+    (:func:`perlin_warp.fractal.channel_seed`). Returns a
     :data:`Block4`: row 0 is :mod:`perlin_warp.fractal`'s value, rows 1-3 its
     gradient (``analytic``; zeros otherwise). A warped ``kind`` (the warp of
     :mod:`perlin_warp.domain_warp`) sums its three warp fields over the
@@ -79,12 +86,12 @@ def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
     name = f"block_field_{kind.name}_{'seeded' if seeded else 'reference'}{'_gradient' if analytic else ''}"
 
     @wp.func(name=name)
-    def block_field(z: Block3, prm: NoiseParams):
+    def block_field(z: Block3, prm: NoiseParams, field_seed: wp.uint32):
         field = Block4()
         if wp.static(warped):
-            q0 = warp_sums(z, prm, warp_seed(prm.seed, 0), prm.warp_octaves)
-            q1 = warp_sums(z, prm, warp_seed(prm.seed, 1), prm.warp_octaves)
-            q2 = warp_sums(z, prm, warp_seed(prm.seed, 2), prm.warp_octaves)
+            q0 = warp_sums(z, prm, warp_seed(field_seed, 0), prm.warp_octaves)
+            q1 = warp_sums(z, prm, warp_seed(field_seed, 1), prm.warp_octaves)
+            q2 = warp_sums(z, prm, warp_seed(field_seed, 2), prm.warp_octaves)
             y = Block3()
             for k in range(LANES):
                 q = wp.vec3(q0[0, k] * prm.warp_normalization, q1[0, k] * prm.warp_normalization,
@@ -92,7 +99,7 @@ def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
                 moved = wp.vec3(z[0, k], z[1, k], z[2, k]) + prm.warp * q
                 for c in range(3):
                     y[c, k] = moved[c]
-            sums = field_sums(y, prm, prm.seed, prm.active_octaves)
+            sums = field_sums(y, prm, field_seed, prm.active_octaves)
             for k in range(LANES):
                 field[0, k] = sums[0, k] * prm.normalization
                 if wp.static(analytic):
@@ -104,7 +111,7 @@ def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
                     for c in range(3):
                         field[1 + c, k] = g[c]
         else:
-            sums = field_sums(z, prm, prm.seed, prm.active_octaves)
+            sums = field_sums(z, prm, field_seed, prm.active_octaves)
             for k in range(LANES):
                 field[0, k] = sums[0, k] * prm.normalization
                 if wp.static(analytic):

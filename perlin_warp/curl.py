@@ -20,10 +20,12 @@ from __future__ import annotations
 import warp as wp
 
 from . import _once
+from ._hessian_blocks import block_hessian_field_function, supported as hessian_supported
 from ._launch import Rows, launch_rows
+from ._noise_blocks import LANES, block_field_function, lookup_points, supported
 from ._noise_struct import noise_params
 from ._specialize import channel_functions, specialization, specialized_module
-from .fractal import curl_jacobian_of_hessians, curl_of_gradients
+from .fractal import channel_seed, curl_jacobian_of_hessians, curl_of_gradients
 from .octaves import NoiseParams
 from .params import Noise, check_flag, check_hessian_frequencies, check_noise
 from ._float32_range import check_gradient_range
@@ -79,6 +81,78 @@ def curl_kernels(kind, with_jacobian: bool):
         vectors_out[tid] = curl_of_gradients(g1, g2, g3, 1.0 / prm.frequency)
 
     return curl_vectors
+
+
+@_once.cache
+def curl_block_kernel(kind, with_jacobian: bool):
+    """:func:`curl_kernels`' kernel over blocks of points, the CPU's (:mod:`perlin_warp._hessian_blocks`).
+
+    The same arguments, the same values to float32 rounding; launched over
+    ``ceil(points / LANES)`` threads. ``kind`` must be
+    :func:`_curl_on_blocks`'.
+    """
+    module = specialized_module(__name__, kind, 1, "_jacobian_blocks" if with_jacobian else "_blocks")
+
+    if with_jacobian:
+        channel = block_hessian_field_function(kind, 1)
+
+        @wp.kernel(module=module)
+        def curl_vectors_jacobians_blocks(
+            # inputs
+            points_in: wp.array(dtype=wp.vec3),
+            prm: NoiseParams,
+            # outputs
+            vectors_out: wp.array(dtype=wp.vec3),
+            jacobians_out: wp.array(dtype=wp.mat33),
+        ):
+            first = wp.tid() * LANES
+            z = lookup_points(points_in, first, prm)
+            f1 = channel(z, prm, channel_seed(prm.seed, 1))
+            f2 = channel(z, prm, channel_seed(prm.seed, 2))
+            f3 = channel(z, prm, channel_seed(prm.seed, 3))
+            wavelength = 1.0 / prm.frequency
+            for k in range(LANES):
+                if first + k < points_in.shape[0]:
+                    h1 = wp.mat33(f1[4, k], f1[5, k], f1[6, k], f1[7, k], f1[8, k], f1[9, k], f1[10, k], f1[11, k],
+                                  f1[12, k])
+                    h2 = wp.mat33(f2[4, k], f2[5, k], f2[6, k], f2[7, k], f2[8, k], f2[9, k], f2[10, k], f2[11, k],
+                                  f2[12, k])
+                    h3 = wp.mat33(f3[4, k], f3[5, k], f3[6, k], f3[7, k], f3[8, k], f3[9, k], f3[10, k], f3[11, k],
+                                  f3[12, k])
+                    vectors_out[first + k] = curl_of_gradients(
+                        wp.vec3(f1[1, k], f1[2, k], f1[3, k]), wp.vec3(f2[1, k], f2[2, k], f2[3, k]),
+                        wp.vec3(f3[1, k], f3[2, k], f3[3, k]), wavelength)
+                    jacobians_out[first + k] = curl_jacobian_of_hessians(h1, h2, h3, wavelength)
+
+        return curl_vectors_jacobians_blocks
+
+    channel_gradients = block_field_function(kind, 1, True)
+
+    @wp.kernel(module=module)
+    def curl_vectors_blocks(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        vectors_out: wp.array(dtype=wp.vec3),
+    ):
+        first = wp.tid() * LANES
+        z = lookup_points(points_in, first, prm)
+        f1 = channel_gradients(z, prm, channel_seed(prm.seed, 1))
+        f2 = channel_gradients(z, prm, channel_seed(prm.seed, 2))
+        f3 = channel_gradients(z, prm, channel_seed(prm.seed, 3))
+        for k in range(LANES):
+            if first + k < points_in.shape[0]:
+                vectors_out[first + k] = curl_of_gradients(
+                    wp.vec3(f1[1, k], f1[2, k], f1[3, k]), wp.vec3(f2[1, k], f2[2, k], f2[3, k]),
+                    wp.vec3(f3[1, k], f3[2, k], f3[3, k]), 1.0 / prm.frequency)
+
+    return curl_vectors_blocks
+
+
+def _curl_on_blocks(kind, with_jacobian: bool, device) -> bool:
+    """Whether the curl runs on blocks of points: on the CPU, for the kinds that have block sums (and Hessians)."""
+    return device.is_cpu and (hessian_supported(kind, 1) if with_jacobian else supported(kind))
 
 
 def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=None):
@@ -139,5 +213,10 @@ def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=No
 def _launch_curl(points: wp.array, noise: Noise, outputs: list, device) -> None:
     prm = noise_params(noise, device)
     kind, _ = specialization(prm)
-    kernel = curl_kernels(kind, len(outputs) == 2)
-    launch_rows(kernel, points.shape[0], [Rows(points), prm], [Rows(o) for o in outputs], device)
+    with_jacobian = len(outputs) == 2
+    if _curl_on_blocks(kind, with_jacobian, device):  # (the noise on SIMD lanes)
+        kernel, per_thread = curl_block_kernel(kind, with_jacobian), LANES
+    else:
+        kernel, per_thread = curl_kernels(kind, with_jacobian), 1
+    launch_rows(kernel, points.shape[0], [Rows(points), prm], [Rows(o) for o in outputs], device,
+                items_per_thread=per_thread)

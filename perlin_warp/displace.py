@@ -23,7 +23,7 @@ import numpy as np
 import warp as wp
 
 from . import _host_parallel, _pool, prepare_cache
-from ._displace_blocks import MODES, displace_block_kernel
+from ._displace_blocks import MODES, curl_supported, displace_block_kernel, displace_curl_block_kernel
 from ._noise_blocks import LANES, supported
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
@@ -226,8 +226,10 @@ def _run(prepared: PreparedMesh, noise, amplitude, direction, analytic, midlevel
         inputs = [points, base, *valid_and_shape, prm, *(channels or [prm, prm]), along] + scalars
         launch_rows(kernel, n, inputs, outputs, dev, items_per_thread=LANES)
     elif mode == "curl":
-        kernel = displace_curl_kernel(kind, bool(analytic), masked, bool(jacobian))
-        launch_rows(kernel, n, [points, base, prm] + scalars, outputs, dev)
+        per_thread = LANES if _curl_blocked(kind, analytic, dev) else 1
+        curl_kernel = displace_curl_block_kernel if per_thread > 1 else displace_curl_kernel
+        kernel = curl_kernel(kind, bool(analytic), masked, bool(jacobian))
+        launch_rows(kernel, n, [points, base, prm] + scalars, outputs, dev, items_per_thread=per_thread)
     else:
         along_normals, along_direction, vector_field = displace_kernels(kind, seeded, bool(analytic), masked,
                                                                         bool(jacobian))
@@ -248,6 +250,11 @@ def _blocked(mode: str, kind, device) -> bool:
     vertex a thread (its threads are its lanes).
     """
     return mode in MODES and device.is_cpu and supported(kind)
+
+
+def _curl_blocked(kind, analytic: bool, device) -> bool:
+    """Whether the curl displacement runs on blocks of vertices: on the CPU, for the kinds that have them."""
+    return device.is_cpu and curl_supported(kind, bool(analytic))
 
 
 def _mask_fields(prepared: PreparedMesh, mask):
@@ -569,7 +576,9 @@ def kernel_modules(noise: Noise | None = None, *, direction="normal", normals: s
     analytic = normals == "analytic"
     jacobian = crease_angle is not None and analytic
     kind = specialization(noise_params(noise if noise is not None else Noise(), dev))
-    if mode == "curl":
+    if mode == "curl" and _curl_blocked(kind[0], analytic, dev):
+        field = displace_curl_block_kernel(kind[0], analytic, masked, jacobian)
+    elif mode == "curl":
         field = displace_curl_kernel(kind[0], analytic, masked, jacobian)
     elif _blocked(mode, kind[0], dev):
         field = displace_block_kernel(mode, *kind, analytic, masked, jacobian)

@@ -205,6 +205,51 @@ def gradient_octave(n: float, g: wp.vec3, amp: float, total: float, total_grad: 
     return total, total_grad, weight, weight_grad
 
 
+@wp.func(inline=True)  # (forced: clang left the ridged branch a call, which stops the block loop's vectoriser)
+def hessian_octave(n: float, g: wp.vec3, h: wp.mat33, amp: float, total: float, total_grad: wp.vec3,
+                   total_hess: wp.mat33, weight: float, weight_grad: wp.vec3, weight_hess: wp.mat33,
+                   ridge_offset: float, kind: int):
+    """One octave ``(n, g, h)`` (value, world gradient and Hessian) added to the fbm / turbulence / ridged sums.
+
+    Returns the new ``(total, total_grad, total_hess, weight, weight_grad,
+    weight_hess)``; the ridged weight and its derivatives only change for
+    ``kind == RIDGED``.
+    """
+    if kind == FBM:
+        total += amp * n
+        total_grad += amp * g
+        total_hess += amp * h
+    elif kind == TURBULENCE:
+        sign = amp * kink_sign(n)
+        total += amp * wp.abs(n)
+        total_grad += sign * g
+        total_hess += sign * h
+    else:
+        sign = kink_sign(n)
+        s = ridge_offset - wp.abs(n)
+        s_grad = -sign * g
+        r = s * s * weight
+        r_grad = (2.0 * s * weight) * s_grad + (s * s) * weight_grad
+        cross = wp.outer(s_grad, weight_grad)
+        r_hess = (
+            (2.0 * weight) * wp.outer(s_grad, s_grad)
+            - (2.0 * s * weight * sign) * h
+            + (2.0 * s) * (cross + wp.transpose(cross))
+            + (s * s) * weight_hess
+        )
+        total += amp * r
+        total_grad += amp * r_grad
+        total_hess += amp * r_hess
+        # w = clamp(2r, 0, 1): slope 2 inside, 0 where clamped. (Its derivatives scaled by that slope, not
+        # chosen by a branch or a select of vectors: the block loops' vectoriser takes neither.)
+        weight = 2.0 * r
+        slope = wp.where(weight >= 1.0 or weight <= 0.0, 0.0, 2.0)
+        weight = wp.clamp(weight, 0.0, 1.0)
+        weight_grad = slope * r_grad
+        weight_hess = slope * r_hess
+    return total, total_grad, total_hess, weight, weight_grad, weight_hess
+
+
 @wp.func
 def erosion_value_octave(n: float, g: wp.vec3, amp: float, total: float, slope: wp.vec3):
     """One octave ``(n, g)`` (value, lattice-unit gradient) of the erosion sum: ``(total, slope D)`` after it."""
@@ -342,40 +387,9 @@ def octave_sums(basis: int) -> OctaveSums:
         for k in range(octaves):
             amp_k = amp * octave_fade(wavelength, prm)
             n, g, h = basis_hessian(z * freq + octave_shift(k), period, octave_seed(seed, k), seeded, prm.perm, prm.gradients)
-            g = g * freq
-            h = h * (freq * freq)
-            if kind == FBM:
-                total += amp_k * n
-                total_grad += amp_k * g
-                total_hess += amp_k * h
-            elif kind == TURBULENCE:
-                sign = amp_k * kink_sign(n)
-                total += amp_k * wp.abs(n)
-                total_grad += sign * g
-                total_hess += sign * h
-            else:
-                sign = kink_sign(n)
-                s = prm.ridge_offset - wp.abs(n)
-                s_grad = -sign * g
-                r = s * s * weight
-                r_grad = (2.0 * s * weight) * s_grad + (s * s) * weight_grad
-                cross = wp.outer(s_grad, weight_grad)
-                r_hess = (
-                    (2.0 * weight) * wp.outer(s_grad, s_grad)
-                    - (2.0 * s * weight * sign) * h
-                    + (2.0 * s) * (cross + wp.transpose(cross))
-                    + (s * s) * weight_hess
-                )
-                total += amp_k * r
-                total_grad += amp_k * r_grad
-                total_hess += amp_k * r_hess
-                weight = 2.0 * r
-                weight_grad = 2.0 * r_grad
-                weight_hess = 2.0 * r_hess
-                if weight >= 1.0 or weight <= 0.0:
-                    weight = wp.clamp(weight, 0.0, 1.0)
-                    weight_grad = wp.vec3(0.0)
-                    weight_hess = wp.mat33(0.0)
+            total, total_grad, total_hess, weight, weight_grad, weight_hess = hessian_octave(
+                n, g * freq, h * (freq * freq), amp_k, total, total_grad, total_hess, weight, weight_grad, weight_hess,
+                prm.ridge_offset, kind)
             freq *= prm.lacunarity
             wavelength *= prm.inverse_lacunarity
             amp *= prm.gain

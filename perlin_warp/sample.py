@@ -7,6 +7,7 @@ import warp as wp
 
 from . import _once
 from ._launch import Rows, launch_rows, resolve_device
+from ._hessian_blocks import block_hessian_field_function, supported as hessian_supported
 from ._noise_blocks import LANES, block_field_function, lookup_points, supported
 from ._noise_struct import noise_params
 from ._specialize import field_functions, field_hessian_function, specialization, specialized_module
@@ -79,7 +80,7 @@ def sample_block_kernels(kind, seeded: int) -> tuple:
         values_out: wp.array(dtype=float),
     ):
         first = wp.tid() * LANES
-        field = value_field(lookup_points(points_in, first, prm), prm)
+        field = value_field(lookup_points(points_in, first, prm), prm, prm.seed)
         for k in range(LANES):
             if first + k < points_in.shape[0]:
                 values_out[first + k] = field[0, k]
@@ -94,7 +95,7 @@ def sample_block_kernels(kind, seeded: int) -> tuple:
         gradients_out: wp.array(dtype=wp.vec3),
     ):
         first = wp.tid() * LANES
-        field = gradient_field(lookup_points(points_in, first, prm), prm)
+        field = gradient_field(lookup_points(points_in, first, prm), prm, prm.seed)
         for k in range(LANES):
             if first + k < points_in.shape[0]:
                 values_out[first + k] = field[0, k]
@@ -128,6 +129,38 @@ def sample_hessian_kernel(kind, seeded: int | None):
         hessians_out[tid] = hess
 
     return sample_values_gradients_hessians
+
+
+@_once.cache
+def sample_hessian_block_kernel(kind, seeded: int):
+    """:func:`sample_hessian_kernel` over blocks of points, the CPU's (:mod:`perlin_warp._hessian_blocks`).
+
+    The same arguments, the same values to float32 rounding; launched as
+    :func:`sample_block_kernels`' pair. ``(kind, seeded)`` must be
+    :func:`perlin_warp._hessian_blocks.supported`.
+    """
+    hessian_field = block_hessian_field_function(kind, seeded)
+
+    @wp.kernel(module=specialized_module(__name__, kind, seeded, "_hessian_blocks"))
+    def sample_values_gradients_hessians_blocks(
+        # inputs
+        points_in: wp.array(dtype=wp.vec3),
+        prm: NoiseParams,
+        # outputs
+        values_out: wp.array(dtype=float),
+        gradients_out: wp.array(dtype=wp.vec3),
+        hessians_out: wp.array(dtype=wp.mat33),
+    ):
+        first = wp.tid() * LANES
+        field = hessian_field(lookup_points(points_in, first, prm), prm, prm.seed)
+        for k in range(LANES):
+            if first + k < points_in.shape[0]:
+                values_out[first + k] = field[0, k]
+                gradients_out[first + k] = wp.vec3(field[1, k], field[2, k], field[3, k])
+                hessians_out[first + k] = wp.mat33(field[4, k], field[5, k], field[6, k], field[7, k], field[8, k],
+                                                   field[9, k], field[10, k], field[11, k], field[12, k])
+
+    return sample_values_gradients_hessians_blocks
 
 
 def host_points(points, name: str = "points") -> np.ndarray:
@@ -286,7 +319,9 @@ def _launch_sample(points: wp.array, noise: Noise, outputs: list, device) -> Non
     prm = noise_params(noise, device)
     key = specialization(prm)
     per_thread = 1
-    if len(outputs) == 3:
+    if len(outputs) == 3 and device.is_cpu and hessian_supported(*key):  # (on SIMD lanes)
+        kernel, per_thread = sample_hessian_block_kernel(*key), LANES
+    elif len(outputs) == 3:
         kernel = sample_hessian_kernel(*key)
     elif device.is_cpu and supported(key[0]):  # (the noise on SIMD lanes)
         kernel, per_thread = sample_block_kernels(*key)[len(outputs) - 1], LANES
