@@ -55,7 +55,7 @@ _BASES = {int(PERLIN): (perlin_arithmetic, perlin_gradient_arithmetic, perlin_he
 
 
 def arithmetic_bases(basis: int) -> tuple:
-    """``(value, gradient, hessian)`` ``@wp.func`` of ``basis`` by arithmetic, in Perlin's signature without the table."""
+    """``(value, gradient, hessian)`` ``@wp.func`` of ``basis`` by arithmetic (Perlin's signature, no table)."""
     return _BASES[basis]
 
 
