@@ -18,8 +18,8 @@ from meshes_for_tests import icosphere
 from perlin_warp.cli import main
 
 FAST = ["--device", "cpu", "-q"]
-FLOAT, UBYTE, USHORT, UINT = 5126, 5121, 5123, 5125
-_NUMPY = {FLOAT: "<f4", UBYTE: "u1", USHORT: "<u2", UINT: "<u4"}
+FLOAT, BYTE, UBYTE, SHORT, USHORT, UINT = 5126, 5120, 5121, 5122, 5123, 5125
+_NUMPY = {FLOAT: "<f4", BYTE: "i1", UBYTE: "u1", SHORT: "<i2", USHORT: "<u2", UINT: "<u4"}
 _TYPES = {1: "SCALAR", 2: "VEC2", 3: "VEC3", 4: "VEC4"}
 MATERIAL = {"name": "m", "pbrMetallicRoughness": {"baseColorFactor": [1, 0.5, 0.5, 1]}}
 
@@ -59,10 +59,11 @@ class Glb:
         return {"count": len(at), "indices": {"bufferView": view, "byteOffset": lead, "componentType": index_kind},
                 "values": {"bufferView": view, "byteOffset": lead + len(indices)}}
 
-    def write(self, path, primitives, nodes=({"mesh": 0},), materials=()):
+    def write(self, path, primitives, nodes=({"mesh": 0},), materials=(), **top):
+        """The GLB file at ``path``; ``top``: more members of the glTF's top level (``extensionsRequired``, ...)."""
         gltf = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": list(range(len(nodes)))}],
                 "nodes": list(nodes), "meshes": [{"primitives": list(primitives)}], "accessors": self.accessors,
-                "bufferViews": self.views, "buffers": [{"byteLength": len(self.binary)}]}
+                "bufferViews": self.views, "buffers": [{"byteLength": len(self.binary)}], **top}
         if materials:
             gltf["materials"] = list(materials)
         with open(path, "wb") as f:
@@ -212,6 +213,32 @@ def test_quantised_texture_coordinates_of_two_primitives_are_the_fractions_they_
     row = np.argmin(np.linalg.norm(written[:, None, :] - placed[None], axis=2), axis=1) % len(v)
     meant = np.column_stack([stored[:, 0] / top, 1 - stored[:, 1] / top])  # (glTF's v turned, as trimesh turns floats)
     np.testing.assert_allclose(vt[vt_of], meant[row[v_of]], rtol=0, atol=1e-7)
+
+
+@pytest.mark.parametrize("kind", [SHORT, BYTE, USHORT, UBYTE])
+def test_quantised_positions_are_the_fractions_they_stand_for_placed_by_their_node(tmp_path, capsys, kind):
+    # KHR_mesh_quantization (gltfpack writes it): trimesh read normalized integer positions as the integers
+    # stored, 127 to 65535 times too large, exit 0, without a word.
+    v, f = icosphere(1)
+    info = np.iinfo(_NUMPY[kind])
+    unit = (v - v.min(axis=0)) / np.ptp(v, axis=0)  # (0 .. 1)
+    fractions = unit if info.min == 0 else 2 * unit - 1  # (signed: -1 .. 1)
+    stored = np.round(fractions * info.max).astype(_NUMPY[kind])
+    stored[0, 0] = info.min  # (signed: -128 stands for -1, as -127 does)
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": glb.accessor(stored, kind, normalized=True,
+                                                         min=stored.min(axis=0).tolist(),
+                                                         max=stored.max(axis=0).tolist())},
+                 "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "q.glb", [primitive], nodes=[{"mesh": 0, "scale": [2.0, 3.0, 4.0],
+                                                             "translation": [1.0, 0.0, -1.0]}],
+                    materials=[])
+    assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+    written = obj_rows(tmp_path / "out.obj", "v")
+    meant = np.maximum(stored / np.float64(info.max), -1.0) * [2.0, 3.0, 4.0] + [1.0, 0.0, -1.0]
+    assert written.shape == meant.shape
+    np.testing.assert_allclose(np.sort(written, axis=0), np.sort(meant, axis=0), rtol=0, atol=1e-6)
+    assert "Traceback" not in capsys.readouterr().err
 
 
 # --------------------------------------------------------------------------- meshes merged
@@ -365,3 +392,20 @@ def test_an_accessor_or_view_it_does_not_have_is_one_error(tmp_path, capsys, whe
     src = glb.write(tmp_path / "bad.glb", [primitive])
     assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
     assert f"not a valid GLB file: {said}" in one_error(capsys.readouterr().err, src)
+
+
+@pytest.mark.parametrize("extension", ["KHR_draco_mesh_compression", "EXT_meshopt_compression",
+                                       "EXT_mesh_gpu_instancing"])
+def test_a_required_extension_it_does_not_read_is_one_error_naming_it(tmp_path, capsys, extension):
+    # Draco data was read as "all its vertices at one point", meshopt's as an IndexError; with plain fallback
+    # bytes beside a required extension the fallback was displaced, exit 0, although glTF says a reader that
+    # does not support a required extension must not load the file.
+    v, f = icosphere(1)
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": positions(glb, v)}, "indices": glb.accessor(f.reshape(-1), UINT)}
+    used = ["KHR_texture_transform", extension]
+    src = glb.write(tmp_path / "x.glb", [primitive], extensionsUsed=used, extensionsRequired=used)
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    said = one_error(capsys.readouterr().err, src)
+    assert f"requires the glTF extension {extension}" in said and "KHR_texture_transform" not in said, said
+    assert not (tmp_path / "out.obj").exists()

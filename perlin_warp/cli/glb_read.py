@@ -24,9 +24,11 @@ why the colours were left out, for the command's warning (and
 Two things trimesh misreads in any primitive, merged or placed however:
 it never applies an accessor's ``sparse`` substitutions (a POSITION whose
 sparse entries move vertices was written with the base values, without a
-word), and it reads quantised TEXCOORD_0 (normalized unsigned bytes or
-shorts, as gltfpack writes) as the integers stored (``vt 32768 1``; in
-a file of several primitives a warning said they were left out). For these
+word), and it reads quantised attributes (``KHR_mesh_quantization``, as
+gltfpack writes: a POSITION, NORMAL or TEXCOORD_0 of normalized integers)
+as the integers stored (positions 127-65535 times too large, without a word;
+``vt 32768 1``, and in a file of several primitives a warning that they
+were left out). For these
 :func:`trimesh_readable` rewrites the file before trimesh reads it: each
 such accessor a mesh primitive uses becomes a plain one (its values as
 glTF defines them, sparse entries applied, texture coordinates as float
@@ -269,7 +271,7 @@ def trimesh_readable(path: str, notes: list) -> bytes | None:
 
     An accessor a mesh primitive uses (an attribute, its indices) with
     ``sparse`` substitutions becomes its values as glTF defines them; a
-    quantised TEXCOORD_0 (normalized unsigned bytes or shorts) becomes the
+    quantised POSITION, NORMAL or TEXCOORD_0 (normalized integers: :data:`_QUANTISED`) becomes the
     float32 fractions it stands for (trimesh then turns ``v`` as it turns
     float ones). A primitive whose material transforms TEXCOORD_0 with
     ``KHR_texture_transform`` gets a new float TEXCOORD_0 accessor of the
@@ -315,6 +317,12 @@ def trimesh_readable(path: str, notes: list) -> bytes | None:
     return struct.pack("<4sII", b"glTF", 2, 12 + len(body)) + body
 
 
+# The normalized integer component types (KHR_mesh_quantization) that trimesh reads as the integers stored, not
+# the fractions they stand for: a POSITION's signed or unsigned bytes or shorts (positions 127-65535 times too
+# large), a NORMAL's signed ones, a TEXCOORD_0's unsigned ones.
+_QUANTISED = {"POSITION": (5120, 5121, 5122, 5123), "NORMAL": (5120, 5122), "TEXCOORD_0": (5121, 5123)}
+
+
 def _misread(gltf: dict) -> dict:
     """The accessors a mesh primitive uses that trimesh misreads: {index: (attribute name, its use in words)}."""
     accessors = gltf.get("accessors", [])
@@ -325,8 +333,8 @@ def _misread(gltf: dict) -> dict:
                 if not isinstance(index, int) or not 0 <= index < len(accessors) or index in found:
                     continue
                 accessor = accessors[index]
-                quantised = (name == "TEXCOORD_0" and "bufferView" in accessor and accessor.get("normalized")
-                             and accessor.get("componentType") in (5121, 5123))
+                quantised = ("bufferView" in accessor and accessor.get("normalized")
+                             and accessor.get("componentType") in _QUANTISED.get(name, ()))
                 if "sparse" in accessor or quantised:
                     found[index] = (name, f"{name} of mesh {m}'s primitive {k}")
     return found
@@ -375,8 +383,8 @@ def _make_plain(f, gltf: dict, binary_at, index: int, name: str, data: bytearray
     if binary_at is None or "uri" in gltf["buffers"][0]:
         raise _Unreadable("the GLB has no binary chunk of its own to hold its values")
     rows = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[kind], width)
-    if name == "TEXCOORD_0" and accessor.get("normalized") and kind in (5121, 5123):
-        rows = (rows / np.float64(np.iinfo(rows.dtype).max)).astype(np.float32)
+    if accessor.get("normalized") and kind in _QUANTISED.get(name, ()):
+        rows = _fractions(rows).astype(np.float32)
         accessor["componentType"] = 5126
         for key in ("normalized", "min", "max"):  # (bounds in the integers stored)
             accessor.pop(key, None)
@@ -432,12 +440,16 @@ def _texcoord_values(f, gltf: dict, binary_at, accessor: dict) -> np.ndarray:
                           f"{kind!r}, {accessor['type']!r})")
     if binary_at is None or "uri" in gltf["buffers"][0]:
         raise _Unreadable("the GLB has no binary chunk of its own to hold its values")
-    rows = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[kind], 2).astype(np.float64)
-    if kind != 5126 and accessor.get("normalized"):
-        rows = np.maximum(rows / np.iinfo(_COMPONENTS[kind]).max, -1.0)
+    rows = _accessor_rows(f, gltf, binary_at, accessor, _COMPONENTS[kind], 2)
+    rows = _fractions(rows) if kind != 5126 and accessor.get("normalized") else rows.astype(np.float64)
     if not np.isfinite(rows).all():
         raise _Unreadable("some of its values are not finite")
     return rows
+
+
+def _fractions(rows: np.ndarray) -> np.ndarray:
+    """Normalized integers as the float64 fractions glTF defines: unsigned ``c / max``, signed ``max(c / max, -1)``."""
+    return np.maximum(rows / np.float64(np.iinfo(rows.dtype).max), -1.0)
 
 
 def _materials_in_words(gltf: dict, primitives: list) -> str | None:
