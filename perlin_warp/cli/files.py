@@ -30,7 +30,7 @@ import numpy as np
 
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
-from .glb_check import accessor_problem
+from .glb_check import glb_problem
 from .glb_read import trimesh_readable
 from .off_read import (give_off_face_colours, off_header, off_polygons, off_variant, off_without_comments,
                        read_coff_colours, read_off_face_colours, read_off_rows, read_plain_off, rgba)
@@ -248,8 +248,8 @@ def _load_trimesh(path: str) -> LoadedMesh:
             warnings.simplefilter("ignore", RuntimeWarning)
             if kind == "PLY" and (problem := header_problem(path)) is not None:
                 raise CliError(f"cannot read {path!r}: not a valid PLY file: {problem}")
-            if kind == "GLB" and (problem := accessor_problem(path)) is not None:
-                raise CliError(f"cannot read {path!r}: not a valid GLB file: {problem}")
+            if kind == "GLB" and (problem := glb_problem(path)) is not None:
+                raise CliError(f"cannot read {path!r}: {problem}")
             own = load_polygons(path, resolver) if kind == "PLY" else None  # (polygons trimesh misreads or fans)
             if own is not None:
                 loaded, face_row = own

@@ -1,4 +1,9 @@
-"""What is wrong with where a GLB's mesh data lies, said before trimesh reads it.
+"""What is wrong with a GLB's mesh data (an extension it needs, where its data lies), said before trimesh reads it.
+
+A file whose ``extensionsRequired`` names a compression or instancing
+extension (Draco, meshopt, GPU instancing) has its mesh in a form trimesh
+does not read: it failed with "has all its vertices at one point", an
+``IndexError``, or read the fallback bytes and drew something else, exit 0.
 
 trimesh's glTF reader takes an accessor's bytes as its buffer view holds
 them: a view reaching past the binary chunk failed with an empty
@@ -17,16 +22,32 @@ import struct
 from .glb_read import _COMPONENTS, _ROW, _chunks
 
 
-def accessor_problem(path: str) -> str | None:
-    """The first accessor or buffer view of the GLB ``path``'s mesh primitives whose bytes lie wrong; None if none.
+# Extensions that change how a mesh's vertices or instances are read, which neither trimesh nor perlin-warp reads.
+_UNREAD_EXTENSIONS = {
+    "KHR_draco_mesh_compression": "Draco mesh compression",
+    "EXT_meshopt_compression": "meshopt compression",
+    "KHR_meshopt_compression": "meshopt compression",
+    "EXT_mesh_gpu_instancing": "GPU instancing",
+}
 
-    A file that cannot be parsed here, data in files outside the GLB, and
-    accessors of types this check does not size (matrices) are left to
-    trimesh's reading.
+
+def glb_problem(path: str) -> str | None:
+    """What keeps the GLB ``path``'s meshes from being read as glTF defines them; None if nothing does.
+
+    An extension it requires that is not read here (:data:`_UNREAD_EXTENSIONS`),
+    then the first accessor or buffer view of its mesh primitives whose
+    bytes lie wrong. A file that cannot be parsed here, data in files
+    outside the GLB, and accessors of types this check does not size
+    (matrices) are left to trimesh's reading.
     """
     try:
         with open(path, "rb") as f:
             gltf, binary_at = _chunks(f)
+        required = gltf.get("extensionsRequired") or []
+        unread = [name for name in required if isinstance(name, str) and name in _UNREAD_EXTENSIONS]
+        if unread:
+            words = ", ".join(f"{name} ({_UNREAD_EXTENSIONS[name]})" for name in unread)
+            return f"it requires the glTF extension {words}, which perlin-warp does not read: export it without"
         for m, mesh in enumerate(gltf.get("meshes", [])):
             for p, primitive in enumerate(mesh.get("primitives", [])):
                 uses = list(primitive.get("attributes", {}).items())
@@ -35,7 +56,7 @@ def accessor_problem(path: str) -> str | None:
                 for name, index in uses:
                     problem = _accessor_problem(gltf, binary_at, index, f"{name} of mesh {m}, primitive {p}")
                     if problem is not None:
-                        return problem
+                        return f"not a valid GLB file: {problem}"
     except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
         return None
     return None
