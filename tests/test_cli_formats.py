@@ -976,3 +976,18 @@ def test_a_coff_colour_message_names_the_row_at_fault(tmp_path, capsys, colours,
     src.write_bytes(b"COFF\n4 2 0\n" + b"\n".join(rows) + b"\n3 0 1 2\n3 1 3 2\n")
     assert run("displace", src, tmp_path / "o.ply", *FAST) == 0
     assert said in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("faces, said", [
+    (b"4 0 1 2\n3 1 3 2\n", "line 7: a face row of 4 corners holds 3 indices"),
+    (b"3 0 1 2\n4 1 3 2\n", "line 8: a face row of 4 corners holds 3 indices"),  # (the last row too)
+])
+def test_an_off_face_row_holding_fewer_indices_than_its_count_is_one_error_naming_its_line(tmp_path, capsys, faces,
+                                                                                           said):
+    # trimesh took what each row held: '4 0 1 2' was read as the triangle 0 1 2, exit 0, without a word.
+    src = tmp_path / "short.off"
+    src.write_bytes(b"OFF\n4 2 0\n" + b"\n".join(_SQUARE_ROWS) + b"\n" + faces)
+    assert run("displace", src, tmp_path / "o.obj", *FAST) == 1
+    err = capsys.readouterr().err
+    assert said in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    assert not (tmp_path / "o.obj").exists()

@@ -95,8 +95,10 @@ def read_off_rows(data: bytes) -> tuple[np.ndarray, np.ndarray]:
     found = re.search("COFF|OFF", text)
     if found is None:
         raise ValueError("no OFF keyword (OFF or COFF, in capitals) before the counts")
-    lines = [line.split() for line in text[found.end():].splitlines()]
-    lines = [words for words in lines if words]
+    first_line = text[:found.end()].count("\n") + 1  # (the keyword's line; comments were cut, not their lines)
+    numbered = [(first_line + k, line.split()) for k, line in enumerate(text[found.end():].splitlines())]
+    line_of = [n for n, words in numbered if words]
+    lines = [words for _, words in numbered if words]
     if not lines or len(lines[0]) < 2 or not all(w.isdigit() for w in lines[0][:2]):
         raise ValueError("no vertex and face counts after the OFF keyword")
     nv, nf = int(lines[0][0]), int(lines[0][1])
@@ -105,12 +107,14 @@ def read_off_rows(data: bytes) -> tuple[np.ndarray, np.ndarray]:
         raise ValueError(f"fewer than the {nv} vertex rows of 3 numbers its counts declare")
     vertices = np.array([words[:3] for words in vertex_rows], dtype=np.float64).reshape(nv, 3)
     sizes, corners = [], []
-    for words in lines[nv + 1:nv + 1 + nf]:
+    for row, words in enumerate(lines[nv + 1:nv + 1 + nf], start=nv + 1):
         k = int(words[0])
         if k < 0:
-            raise ValueError(f"a face row of {k} corners")
+            raise ValueError(f"line {line_of[row]}: a face row of {k} corners")
+        if len(words) < k + 1:  # (trimesh took what the row holds: '4 0 1 2' was read as a triangle)
+            raise ValueError(f"line {line_of[row]}: a face row of {k} corners holds {len(words) - 1} indices")
         indices = np.array(words[1:k + 1], dtype=np.int64)
-        sizes.append(len(indices))  # (a row cut short: as many as it holds, as trimesh has it)
+        sizes.append(len(indices))
         corners.append(indices)
     offsets = np.zeros(len(sizes) + 1, dtype=np.int64)
     np.cumsum(sizes, out=offsets[1:])
