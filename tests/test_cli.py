@@ -357,7 +357,8 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), [], 1, "faces refer to vertex 7"),
         (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), ["--target-edge-length", "0.1", "--force"], 1,
          "faces refer to vertex 7"),
-        (lambda d: write(d / "short.ply", SHORT_PLY), [], 1, "not a valid PLY mesh file"),
+        (lambda d: write(d / "short.ply", SHORT_PLY), [], 1,
+         "not a valid PLY file: line 6: its 'vertex' row holds 2 numbers, not the 1 property its header declares"),
         (lambda d: write(d / "trunc.ply", TRUNCATED_ASCII_PLY), [], 1, "its header declares 4 vertices but only 3 could"),
         # Cut inside the faces: trimesh reads the rows it finds (the command wrote the partial mesh, exit 0).
         (lambda d: write(d / "cut.ply", CUT_ASCII_PLY), [], 1, "its header declares 2 faces but only 1 could be read"),

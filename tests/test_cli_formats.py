@@ -991,3 +991,43 @@ def test_an_off_face_row_holding_fewer_indices_than_its_count_is_one_error_namin
     err = capsys.readouterr().err
     assert said in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
     assert not (tmp_path / "o.obj").exists()
+
+
+_TETRA_PLY_HEADER = (b"ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\nproperty float z\n"
+                     b"element face 3\nproperty list uchar int vertex_indices\nend_header\n")  # (rows from line 10)
+_TETRA_VERTICES = [b"0 0 0", b"1 0 0", b"0 1 0", b"0 0 1"]
+_TETRA_FACES = [b"3 0 2 1", b"3 0 1 3", b"3 1 2 3"]
+
+
+@pytest.mark.parametrize("row, text, said", [
+    (4, b"4 0 1 3", "line 14: its 'face' row holds 4 numbers, not the 5 its list count (4) and its header ask for"),
+    (4, b"3 0 1 3 2", "line 14: its 'face' row holds 5 numbers, not the 4 its list count (3) and its header ask for"),
+    (4, b"300 0 1 3", "line 14: its 'face' row holds 4 numbers, not the 301 its list count (300)"),
+    (4, b"3 0 1.5 3", "line 14: its 'face' row holds '1.5', not an integer as its header declares"),
+    (4, b"3.0 0 1 3", "line 14: its 'face' row's list count '3.0' is not a whole number"),
+    (4, b"", "line 14: its 'face' row holds 0 numbers, too few for its properties"),
+    (1, b"1 0 0 5", "line 11: its 'vertex' row holds 4 numbers, not the 3 properties its header declares"),
+    (1, b"1 0", "line 11: its 'vertex' row holds 2 numbers, not the 3 properties its header declares"),
+])
+def test_an_ascii_ply_row_that_disagrees_with_its_header_is_one_error_naming_its_line(tmp_path, capsys, row, text,
+                                                                                       said):
+    # trimesh took what each line held: '4 0 1 3' was the triangle 0 1 3, '3 0 1 3 2' lost its 2, '1.5' was 1 and
+    # '1 0 0 5' dropped its 5, exit 0, without a word ('1 0': numpy's "setting an array element with a sequence").
+    rows = _TETRA_VERTICES + _TETRA_FACES
+    rows[row] = text
+    src = tmp_path / "t.ply"
+    src.write_bytes(_TETRA_PLY_HEADER + b"\n".join(rows) + b"\n")
+    assert run("displace", src, tmp_path / "o.obj", *FAST) == 1
+    err = capsys.readouterr().err
+    assert f"not a valid PLY file: {said}" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o.obj").exists()
+
+
+def test_ascii_ply_rows_as_the_header_says_are_read_with_crlf_ends_and_wide_counts(tmp_path):
+    rows = _TETRA_VERTICES + _TETRA_FACES
+    src = tmp_path / "t.ply"
+    src.write_bytes(_TETRA_PLY_HEADER.replace(b"\n", b"\r\n") + b"\r\n".join(rows) + b"\r\n")
+    assert run("displace", src, tmp_path / "o.obj", "--amplitude", "0", *FAST) == 0
+    src.write_bytes(_TETRA_PLY_HEADER + b"\n".join(rows).replace(b"3 1 2 3", b"3  1\t2 3  ") + b"\n\n")
+    assert run("displace", src, tmp_path / "o2.obj", "--amplitude", "0", *FAST) == 0
+    assert open(tmp_path / "o2.obj").read().count("\nf ") == 3

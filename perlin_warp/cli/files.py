@@ -35,6 +35,7 @@ from .glb_read import trimesh_readable
 from .off_read import (give_off_face_colours, off_header, off_polygons, off_variant, off_without_comments,
                        read_coff_colours, read_off_face_colours, read_off_rows, read_plain_off, rgba)
 from .ply_check import header_problem
+from .ply_rows import row_problem
 from .ply_header import header_lines, readable_ply, relinked, texture_files
 from .ply_lists import load_polygons
 
@@ -246,7 +247,7 @@ def _load_trimesh(path: str) -> LoadedMesh:
             # numpy's overflow warnings from casting a file's huge numbers: the value checks that follow
             # name the problem in one line.
             warnings.simplefilter("ignore", RuntimeWarning)
-            if kind == "PLY" and (problem := header_problem(path)) is not None:
+            if kind == "PLY" and (problem := header_problem(path) or row_problem(path)) is not None:
                 raise CliError(f"cannot read {path!r}: not a valid PLY file: {problem}")
             if kind == "GLB" and (problem := glb_problem(path)) is not None:
                 raise CliError(f"cannot read {path!r}: {problem}")

@@ -111,7 +111,9 @@ def read_off_rows(data: bytes) -> tuple[np.ndarray, np.ndarray]:
         k = int(words[0])
         if k < 0:
             raise ValueError(f"line {line_of[row]}: a face row of {k} corners")
-        if len(words) < k + 1:  # (trimesh took what the row holds: '4 0 1 2' was read as a triangle)
+        # (trimesh took what the row holds: '4 0 1 2' was read as a triangle. A last row cut short of a face is
+        # left to the count check, which says the file is truncated.)
+        if len(words) < k + 1 and (row < len(lines) - 1 or len(words) >= 4):
             raise ValueError(f"line {line_of[row]}: a face row of {k} corners holds {len(words) - 1} indices")
         indices = np.array(words[1:k + 1], dtype=np.int64)
         sizes.append(len(indices))
