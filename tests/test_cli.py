@@ -283,6 +283,19 @@ def test_python_dash_m_entry_point(cube, tmp_path):
     assert out.exists()
 
 
+def test_a_closed_stdout_after_the_output_is_written_ends_quietly(cube, tmp_path):
+    # ``perlin-warp displace IN OUT | true``: the output was whole, yet "error: BrokenPipeError", exit 1.
+    out = tmp_path / "m.obj"
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([os.path.dirname(os.path.dirname(__file__))] + sys.path))
+    command = subprocess.Popen([sys.executable, "-m", "perlin_warp", "displace", cube, str(out), "--device", "cpu"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    command.stdout.close()  # (no reader: the summary line's write breaks the pipe)
+    err = command.stderr.read()
+    assert command.wait(timeout=300) == 141, err  # (128 + SIGPIPE, as a shell reports it)
+    assert "error" not in err and "Traceback" not in err and "Exception ignored" not in err, err
+    assert sum(line.startswith("v ") for line in open(out)) == 8  # (the output whole)
+
+
 OUT_OF_RANGE_PLY = """ply
 format ascii 1.0
 element vertex 3

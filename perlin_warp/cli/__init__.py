@@ -9,6 +9,7 @@ Errors print one line on stderr, with a traceback only under ``--debug``.
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import sys
 
@@ -93,6 +94,11 @@ def main(argv=None) -> int:
             raise
         print(f"perlin-warp: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:
+        # (stdout's reader went away, ``| head`` or ``| true``: what was asked is written, there is no one to tell.
+        # The shell's code for a command ended by SIGPIPE, and no second error when Python flushes stdout at exit.)
+        _stdout_to_devnull()
+        return EXIT_BROKEN_PIPE
     except KeyboardInterrupt as exc:
         terminated = isinstance(exc, Terminated)
         print(f"perlin-warp: {'terminated' if terminated else 'interrupted'}", file=sys.stderr)
@@ -102,6 +108,19 @@ def main(argv=None) -> int:
             raise
         print(f"perlin-warp: error: {type(exc).__name__}: {exc} (run with --debug for the traceback)", file=sys.stderr)
         return EXIT_FAILURE
+
+
+# 128 + SIGPIPE, as a shell reports a command that wrote to a closed pipe.
+EXIT_BROKEN_PIPE = 141
+
+
+def _stdout_to_devnull() -> None:
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError, AttributeError):
+        pass  # (no file descriptor: a test's captured stdout, which never breaks)
 
 
 def console_main() -> int:
