@@ -293,7 +293,7 @@ def test_a_closed_stdout_after_the_output_is_written_ends_quietly(cube, tmp_path
     err = command.stderr.read()
     assert command.wait(timeout=300) == 141, err  # (128 + SIGPIPE, as a shell reports it)
     assert "error" not in err and "Traceback" not in err and "Exception ignored" not in err, err
-    assert sum(line.startswith("v ") for line in open(out)) == 8  # (the output whole)
+    assert sum(line.startswith("v ") for line in open(out)) == sum(line.startswith("v ") for line in open(cube))
 
 
 OUT_OF_RANGE_PLY = """ply
