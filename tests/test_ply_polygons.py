@@ -486,3 +486,23 @@ def test_face_colours_of_rows_of_under_3_corners_do_not_shift(tmp_path, capsys, 
     assert len(column(face, "red")) == 8 and set(column(face, "red")) == {255} and set(column(face, "blue")) == {0}
     if kind == "off":
         assert "1 face row of fewer than 3 corners (lines, points): left out" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("binary", [True, False])
+def test_face_rows_of_fewer_than_3_corners_are_said_to_be_left_out(tmp_path, capsys, binary):
+    # They were taken without a word (an OFF's were said): a binary file whose header declares one vertex too many
+    # reads its first face's bytes as that vertex and the face as 0 corners, and that went unsaid too.
+    points = [(0, 0, 0), (1, 0, 0), (0, 1, 0), (0, 0, 1)]
+    faces = [[0, 2, 1], [0, 1], [0, 1, 3], [], [1, 2, 3]]
+    if binary:
+        source = ply_file(tmp_path / "short.ply", points, faces)
+    else:
+        source = tmp_path / "short.ply"
+        source.write_text("ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                          "property float z\nelement face 5\nproperty list uchar int vertex_indices\nend_header\n"
+                          + "".join("%d %d %d\n" % p for p in points)
+                          + "".join(" ".join(map(str, [len(f), *f])) + "\n" for f in faces))
+    assert run("displace", source, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+    assert (f"{str(source)!r} has 2 face rows of fewer than 3 corners (lines, points): left out of the surface "
+            "(a PLY output keeps the rows as written)") in capsys.readouterr().err
+    assert open(tmp_path / "out.obj").read().count("\nf ") == 3

@@ -323,9 +323,14 @@ def _load_trimesh(path: str) -> LoadedMesh:
         notes.append(f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed "
                      "by its node's transform)")
     short = sum(len(p) < 3 for p in polygons) if isinstance(polygons, list) else 0
+    if kind == "PLY":
+        from .polygon_files import ply_face_lists, short_face_rows
+
+        short = short_face_rows(ply_face_lists(loaded))
     if short:
+        kept = " of the surface (a PLY output keeps the rows as written)" if kind == "PLY" else ""
         notes.append(f"{path!r} has {short} face row{'s' if short > 1 else ''} of fewer than 3 corners (lines, "
-                     "points): left out")
+                     f"points): left out{kept}")
     if own is None:  # (ply_lists gave its triangles their faces' numbers itself)
         _face_data_on_triangles(path, loaded, face_row, _file_face_rows(path, kind, loaded), notes)
     if off_face_colours is not None:

@@ -19,6 +19,35 @@ from __future__ import annotations
 import numpy as np
 
 
+def ply_face_lists(mesh):
+    """The face lists of ``mesh`` (a trimesh read from a PLY) as its record holds them; None where it holds none.
+
+    A :class:`~perlin_warp.cli.ply_lists.RaggedList` (lists varying in
+    length, read by :mod:`perlin_warp.cli.ply_lists`), an (m, k) array, or a
+    sequence of index arrays (trimesh's record of an ASCII file's rows).
+    """
+    raw = (mesh.metadata.get("_ply_raw") or {}).get("face", {}).get("data", {})
+    if isinstance(raw, dict):
+        return raw.get("vertex_indices", raw.get("vertex_index"))
+    if isinstance(raw, np.ndarray) and raw.dtype.names:
+        name = next((k for k in ("vertex_indices", "vertex_index") if k in raw.dtype.names), None)
+        if name is not None and raw.dtype[name].names:  # (a binary list: trimesh's (count, items) pair)
+            return raw[name][raw.dtype[name].names[1]]
+    return None
+
+
+def short_face_rows(lists) -> int:
+    """How many of the face lists ``lists`` (as :func:`ply_face_lists` gives them) have fewer than 3 corners."""
+    if lists is None:
+        return 0
+    if hasattr(lists, "lengths"):
+        return int((lists.lengths < 3).sum())
+    if isinstance(lists, list) or getattr(lists, "dtype", None) == object:
+        return sum(len(np.asarray(p).reshape(-1)) < 3 for p in lists)
+    lists = np.asarray(lists)
+    return len(lists) if lists.ndim == 2 and lists.shape[1] < 3 or lists.ndim == 1 else 0
+
+
 def retriangulated_ply(mesh) -> np.ndarray | None:
     """Give ``mesh`` (a trimesh read from a PLY) this package's triangles for its polygons no first-corner fan fits.
 
@@ -26,14 +55,7 @@ def retriangulated_ply(mesh) -> np.ndarray | None:
     faces are polygons trimesh split (None for triangles, or when its rows
     cannot be told).
     """
-    raw = (mesh.metadata.get("_ply_raw") or {}).get("face", {}).get("data", {})
-    lists = None
-    if isinstance(raw, dict):
-        lists = raw.get("vertex_indices", raw.get("vertex_index"))
-    elif isinstance(raw, np.ndarray) and raw.dtype.names:
-        name = next((k for k in ("vertex_indices", "vertex_index") if k in raw.dtype.names), None)
-        if name is not None and raw.dtype[name].names:  # (a binary list: trimesh's (count, items) pair)
-            lists = raw[name][raw.dtype[name].names[1]]
+    lists = ply_face_lists(mesh)
     return retriangulated(mesh, lists) if lists is not None else None
 
 
