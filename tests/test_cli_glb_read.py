@@ -409,3 +409,23 @@ def test_a_required_extension_it_does_not_read_is_one_error_naming_it(tmp_path, 
     said = one_error(capsys.readouterr().err, src)
     assert f"requires the glTF extension {extension}" in said and "KHR_texture_transform" not in said, said
     assert not (tmp_path / "out.obj").exists()
+
+
+def test_float_colours_past_0_to_1_are_said_to_be_clamped(tmp_path, capsys):
+    # trimesh clamps them into its bytes: red 2.0 became 1 and -0.5 became 0, exit 0, without a word.
+    v, f = icosphere(1)
+    colours = np.tile([[0.2, 0.4, 0.6]], (len(v), 1))
+    colours[0] = [2.0, -0.5, 0.5]
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": positions(glb, v), "COLOR_0": glb.accessor(colours, FLOAT)},
+                 "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "c.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+    assert (f"the COLOR_0 vertex colours of {src!r} are clamped to 0..1: some of its values are not in 0..1"
+            in capsys.readouterr().err)
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": positions(glb, v), "COLOR_0": glb.accessor(np.clip(colours, 0, 1), FLOAT)},
+                 "indices": glb.accessor(f.reshape(-1), UINT)}
+    src = glb.write(tmp_path / "in_range.glb", [primitive])
+    assert run("displace", src, tmp_path / "out2.obj", "--amplitude", "0", *FAST) == 0
+    assert "clamped" not in capsys.readouterr().err

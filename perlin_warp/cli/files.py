@@ -369,7 +369,7 @@ def _glb_extras(path: str, mesh, notes: list):
     (:func:`vertex_colours`; a colour visual the texture replaces moves
     there too). Each that cannot be read here adds a note.
     """
-    from .glb_read import glb_facts
+    from .glb_read import COLOURS_OUTSIDE, glb_facts
 
     facts = glb_facts(path, len(mesh.vertices))
     if facts.texcoord_problem is not None:
@@ -379,8 +379,11 @@ def _glb_extras(path: str, mesh, notes: list):
         mesh.visual = _texture_coordinates(facts.texcoords)
         if colours is not None:
             mesh.vertex_attributes["color"] = rgba(colours)
-    if vertex_colours(mesh) is not None:
-        return facts  # (trimesh kept them, as bytes)
+    if vertex_colours(mesh) is not None:  # (trimesh kept them, as bytes)
+        if facts.problem == COLOURS_OUTSIDE:
+            notes.append(f"the COLOR_0 vertex colours of {path!r} are clamped to 0..1: {facts.problem} (glTF's "
+                         "colours lie in 0..1)")
+        return facts
     if facts.problem is not None:
         notes.append(f"the COLOR_0 vertex colours of {path!r} are left out: {facts.problem}")
     elif facts.colours is not None:

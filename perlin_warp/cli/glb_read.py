@@ -97,6 +97,10 @@ class GlbFacts:
     texcoord_problem: str | None = None
 
 
+# GlbFacts.problem for float colours past 0..1 (which glTF's COLOR_0 may not hold; trimesh clamps them).
+COLOURS_OUTSIDE = "some of its values are not in 0..1"
+
+
 class _Unreadable(ValueError):
     """COLOR_0 cannot be read as the specification defines it (the message says why)."""
 
@@ -187,7 +191,7 @@ def _attribute_rows(f, gltf: dict, binary_at, primitives: list, n_vertices: int,
     if not np.isfinite(values).all():
         raise _Unreadable("some of its values are not finite")
     if name == "COLOR_0" and not ((values >= 0).all() and (values <= 1).all()):
-        raise _Unreadable("some of its values are not in 0..1")
+        raise _Unreadable(COLOURS_OUTSIDE)
     if name == "TEXCOORD_0":
         values[:, 1] = 1.0 - values[:, 1]
     return values
