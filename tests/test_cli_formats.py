@@ -894,6 +894,10 @@ def _ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"
     # trimesh's ASCII path found no corners list and failed with an UnboundLocalError of its own code
     (_ascii_ply_header(face_list=b"corners"), "its face element has no vertex_indices list, which holds the faces' "
                                               "corners (its lists: 'corners')"),
+    # trimesh: "KeyError: 'z'", and an IndexError for a header that never ends
+    (_ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"property float w")),
+     "its vertex element has no 'z' property"),
+    (_ascii_ply_header().replace(b"end_header\n", b""), "its header has no end_header line"),
 ])
 def test_a_ply_header_trimesh_misreads_is_refused_in_one_sentence(tmp_path, capsys, header, said):
     src = tmp_path / "bad.ply"

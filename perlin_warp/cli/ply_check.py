@@ -6,7 +6,9 @@ binary, its first element's line lost), reads counts with ``int()`` (a
 negative vertex count became "no faces"), keeps the last of two properties of
 one name, and finds the faces by their list's name only after reading the
 rows (a face list not called ``vertex_indices`` or ``vertex_index`` ended in
-an ``UnboundLocalError``). This walk over the header's words says each of
+an ``UnboundLocalError``); a header without ``end_header`` or a vertex
+without ``x``, ``y`` or ``z`` ended in an ``IndexError`` or ``KeyError``.
+This walk over the header's words says each of
 these in a sentence before any reader runs; it checks, it does not parse
 (the readers keep trimesh's parser and its record of the file).
 """
@@ -23,8 +25,8 @@ FACE_LISTS = (b"vertex_indices", b"vertex_index")
 def header_problem(path: str) -> str | None:
     """The first thing wrong with the PLY ``path``'s header, as a sentence; None when none is (or it cannot be read).
 
-    A header without ``end_header`` in its first :data:`HEADER_BYTES`, or a
-    file that is not a PLY, is left to the readers, which say so.
+    A file that is not a PLY, or a header without ``end_header`` in a first
+    :data:`HEADER_BYTES` that is not the whole file, is left to the readers.
     """
     try:
         with open(path, "rb") as f:
@@ -33,6 +35,8 @@ def header_problem(path: str) -> str | None:
         return None
     rows = header_rows(head) if head.startswith(b"ply") else None
     if rows is None:
+        if head.startswith(b"ply") and len(head) < HEADER_BYTES:  # (trimesh: an IndexError of its own code)
+            return "its header has no end_header line"
         return None
     lines = [words for _, words in rows]
     blank = next((n for n, words in enumerate(lines) if not words), None)
@@ -58,6 +62,10 @@ def header_problem(path: str) -> str | None:
             if any(prop == p for p, _ in properties):
                 return f"its element {name!r} declares the property {prop!r} twice"
             properties.append((prop, words[1:2] == [b"list"]))
+    vertex = next((properties for name, _, properties in elements if name == "vertex"), None)
+    missing = [axis for axis in ("x", "y", "z") if vertex is not None and axis not in (p for p, _ in vertex)]
+    if missing:  # (trimesh: a KeyError naming the axis)
+        return f"its vertex element has no {' '.join(map(repr, missing))} propert{'y' if len(missing) == 1 else 'ies'}"
     return _face_list_problem(elements, lines[0][1] == b"ascii")
 
 
