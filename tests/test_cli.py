@@ -323,7 +323,8 @@ QUADS_OFF = ("OFF\n8 3 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n0 0 1\n1 0 1\n1 1 1\n0 1 1
              "4 0 1 5 4\n")
 CUT_QUADS_OFF = QUADS_OFF[:QUADS_OFF.rindex("4 0 1 5 4")]
 CUT_ROW_OFF = QUADS_OFF[:-4] + "\n"
-SHORT_PLY = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nend_header\n1 2\n"
+SHORT_PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+             "end_header\n1 2\n")
 EDGES_PLY = ("ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
              "element edge 2\nproperty int vertex1\nproperty int vertex2\nend_header\n0 0 0\n1 0 0\n0 1 0\n0 1\n1 2\n")
 
@@ -371,7 +372,7 @@ GARBAGE = "this is not a mesh\n\x00\x01\x02"
         (lambda d: write(d / "oor.ply", OUT_OF_RANGE_PLY), ["--target-edge-length", "0.1", "--force"], 1,
          "faces refer to vertex 7"),
         (lambda d: write(d / "short.ply", SHORT_PLY), [], 1,
-         "not a valid PLY file: line 6: its 'vertex' row holds 2 numbers, not the 1 property its header declares"),
+         "not a valid PLY file: line 8: its 'vertex' row holds 2 numbers, not the 3 properties its header declares"),
         (lambda d: write(d / "trunc.ply", TRUNCATED_ASCII_PLY), [], 1, "its header declares 4 vertices but only 3 could"),
         # Cut inside the faces: trimesh reads the rows it finds (the command wrote the partial mesh, exit 0).
         (lambda d: write(d / "cut.ply", CUT_ASCII_PLY), [], 1, "its header declares 2 faces but only 1 could be read"),
@@ -660,7 +661,7 @@ def test_a_truncated_ascii_ply_with_colours_is_one_line_on_stderr(tmp_path, kept
                            "cpu"], capture_output=True, text=True, env=env, timeout=300)
     err = done.stderr
     assert done.returncode == 1
-    assert err.count("\n") == 1 and "could be read (a truncated or invalid PLY file)" in err, err
+    assert err.count("\n") == 1 and "(the file ends inside it: a truncated PLY file)" in err, err
     assert not (tmp_path / "o.ply").exists()
 
 

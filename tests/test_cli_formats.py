@@ -843,7 +843,8 @@ def test_an_ascii_ply_cut_inside_its_last_row_is_refused(tmp_path, capsys):
         cut = tmp_path / f"cut{keep}.ply"
         cut.write_bytes(data[: len(data) - len(last) + keep] + b"\n")
         assert run("displace", cut, tmp_path / "o.ply", *FAST) == 1
-        assert "ends inside its last 'face' row" in capsys.readouterr().err
+        said = capsys.readouterr().err
+        assert "its 'face' row holds" in said and "(the file ends inside it: a truncated PLY file)" in said, said
         assert not (tmp_path / "o.ply").exists()
 
 
@@ -896,7 +897,7 @@ def _ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"
                                               "corners (its lists: 'corners')"),
     # trimesh: "KeyError: 'z'", and an IndexError for a header that never ends
     (_ascii_ply_header(vertex_lines=(b"property float x", b"property float y", b"property float w")),
-     "its vertex element has no 'z' property"),
+     "its vertex element lacks the property 'z' (a position is x, y, z)"),
     (_ascii_ply_header().replace(b"end_header\n", b""), "its header has no end_header line"),
 ])
 def test_a_ply_header_trimesh_misreads_is_refused_in_one_sentence(tmp_path, capsys, header, said):

@@ -65,7 +65,8 @@ def header_problem(path: str) -> str | None:
     vertex = next((properties for name, _, properties in elements if name == "vertex"), None)
     missing = [axis for axis in ("x", "y", "z") if vertex is not None and axis not in (p for p, _ in vertex)]
     if missing:  # (trimesh: a KeyError naming the axis)
-        return f"its vertex element has no {' '.join(map(repr, missing))} propert{'y' if len(missing) == 1 else 'ies'}"
+        return (f"its vertex element lacks the propert{'y' if len(missing) == 1 else 'ies'} "
+                f"{', '.join(map(repr, missing))} (a position is x, y, z)")
     return _face_list_problem(elements, lines[0][1] == b"ascii")
 
 

@@ -63,10 +63,9 @@ def row_problem(path: str) -> str | None:
         rows = np.arange(row, min(row + length, lines.count))
         row += length
         problem = _element_problem(name, list(element["properties"].values()), rows, lines)
-        if problem is not None and not (problem[0] == lines.last_row and problem[2]):
-            return f"line {first_line + problem[0]}: {problem[1]}"
         if problem is not None:
-            return None  # (the file's last row, cut short: the truncation check says so, after trimesh's reading)
+            ends = " (the file ends inside it: a truncated PLY file)" if problem[0] >= lines.last_row and problem[2] else ""
+            return f"line {first_line + problem[0]}: {problem[1]}{ends}"
     return None
 
 
