@@ -429,3 +429,19 @@ def test_float_colours_past_0_to_1_are_said_to_be_clamped(tmp_path, capsys):
     src = glb.write(tmp_path / "in_range.glb", [primitive])
     assert run("displace", src, tmp_path / "out2.obj", "--amplitude", "0", *FAST) == 0
     assert "clamped" not in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("indexed", [True, False])
+def test_a_triangle_list_of_corners_not_a_multiple_of_3_is_one_error(tmp_path, capsys, indexed):
+    # trimesh: numpy's "cannot reshape array of size 11 into shape (3)".
+    v, f = icosphere(1)
+    glb = Glb()
+    if indexed:
+        primitive = {"attributes": {"POSITION": positions(glb, v)}, "indices": glb.accessor(f.reshape(-1)[:-1], UINT)}
+        said = f"is a list of triangles, but its {f.size - 1} indices are not a multiple of 3"
+    else:
+        primitive = {"attributes": {"POSITION": positions(glb, v[f.reshape(-1)][:-2])}}
+        said = f"is a list of triangles, but its {f.size - 2} vertices (no indices) are not a multiple of 3"
+    src = glb.write(tmp_path / "bad.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    assert f"not a valid GLB file: its mesh 0, primitive 0 {said}" in one_error(capsys.readouterr().err, src)

@@ -57,6 +57,9 @@ def glb_problem(path: str) -> str | None:
                     problem = _accessor_problem(gltf, binary_at, index, f"{name} of mesh {m}, primitive {p}")
                     if problem is not None:
                         return f"not a valid GLB file: {problem}"
+                problem = _triangle_count_problem(gltf, primitive, f"mesh {m}, primitive {p}")
+                if problem is not None:
+                    return f"not a valid GLB file: {problem}"
     except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
         return None
     return None
@@ -94,6 +97,21 @@ def _accessor_problem(gltf: dict, binary_at, index, use: str) -> str | None:
     if offset + span > view_length:
         return (f"its accessor {index} ({use}) needs {span} bytes from byte {offset} of buffer view {view_index}, "
                 f"which holds {view_length}")
+    return None
+
+
+def _triangle_count_problem(gltf: dict, primitive: dict, use: str) -> str | None:
+    """A triangle list (mode 4, the default) whose corners are not a multiple of 3 (trimesh: numpy's reshape error)."""
+    if primitive.get("mode", 4) != 4:
+        return None
+    if "indices" in primitive:
+        corners, what = gltf["accessors"][primitive["indices"]]["count"], "indices"
+    elif "POSITION" in primitive.get("attributes", {}):
+        corners, what = gltf["accessors"][primitive["attributes"]["POSITION"]]["count"], "vertices (no indices)"
+    else:
+        return None
+    if corners % 3:
+        return f"its {use} is a list of triangles, but its {corners} {what} are not a multiple of 3"
     return None
 
 
