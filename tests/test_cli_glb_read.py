@@ -445,3 +445,18 @@ def test_a_triangle_list_of_corners_not_a_multiple_of_3_is_one_error(tmp_path, c
     src = glb.write(tmp_path / "bad.glb", [primitive])
     assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
     assert f"not a valid GLB file: its mesh 0, primitive 0 {said}" in one_error(capsys.readouterr().err, src)
+
+
+@pytest.mark.parametrize("mode, said", [
+    (3, "holds no mesh with faces (its primitives are line strips): there is no surface to displace"),
+    (2, "holds no mesh with faces (its primitives are line loops): there is no surface to displace"),
+    (7, "not a valid GLB file: its mesh 0, primitive 0 is drawn in mode 7, which glTF does not define (0-6)"),
+])
+def test_primitives_without_faces_or_of_an_undefined_mode_are_said_as_such(tmp_path, capsys, mode, said):
+    # They were "no mesh in it (an empty, truncated or invalid GLB file)", though the file is none of these.
+    v, f = icosphere(1)
+    glb = Glb()
+    primitive = {"attributes": {"POSITION": positions(glb, v)}, "mode": mode}
+    src = glb.write(tmp_path / "lines.glb", [primitive])
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    assert said in one_error(capsys.readouterr().err, src)

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..file_targets import NotAFileError, OtherFormatError, checked_target, replaced_file, same_file, unwritable_reason
 from .errors import CliError, UsageError, raise_if_signalled
-from .glb_check import glb_problem
+from .glb_check import faceless_primitives, glb_problem
 from .glb_read import trimesh_readable
 from .off_read import (give_off_face_colours, off_header, off_polygons, off_variant, off_without_comments,
                        read_coff_colours, read_off_face_colours, read_off_rows, read_plain_off, rgba)
@@ -276,6 +276,9 @@ def _load_trimesh(path: str) -> LoadedMesh:
             else:
                 loaded = trimesh.load(path, process=False, resolver=resolver)
         if isinstance(loaded, trimesh.Scene):
+            if not loaded.geometry and kind == "GLB" and (drawn := faceless_primitives(path)) is not None:
+                raise CliError(f"{path!r} holds no mesh with faces (its primitives are {drawn}): there is no surface "
+                               "to displace")
             if not loaded.geometry:
                 raise CliError(f"cannot read {path!r}: no mesh in it (an empty, truncated or invalid {kind} file)")
             if not any(isinstance(g, trimesh.Trimesh) for g in loaded.geometry.values()):

@@ -57,6 +57,10 @@ def glb_problem(path: str) -> str | None:
                     problem = _accessor_problem(gltf, binary_at, index, f"{name} of mesh {m}, primitive {p}")
                     if problem is not None:
                         return f"not a valid GLB file: {problem}"
+                mode = primitive.get("mode", 4)
+                if mode not in _MODES:
+                    return (f"not a valid GLB file: its mesh {m}, primitive {p} is drawn in mode {mode!r}, which glTF "
+                            "does not define (0-6)")
                 problem = _triangle_count_problem(gltf, primitive, f"mesh {m}, primitive {p}")
                 if problem is not None:
                     return f"not a valid GLB file: {problem}"
@@ -98,6 +102,24 @@ def _accessor_problem(gltf: dict, binary_at, index, use: str) -> str | None:
         return (f"its accessor {index} ({use}) needs {span} bytes from byte {offset} of buffer view {view_index}, "
                 f"which holds {view_length}")
     return None
+
+
+# glTF's primitive modes; 4-6 have faces.
+_MODES = {0: "points", 1: "lines", 2: "line loops", 3: "line strips", 4: "triangles", 5: "triangle strips",
+          6: "triangle fans"}
+
+
+def faceless_primitives(path: str) -> str | None:
+    """What the GLB ``path``'s primitives are drawn as when none has faces (``'line strips and points'``); else None."""
+    try:
+        with open(path, "rb") as f:
+            gltf, _ = _chunks(f)
+        modes = sorted({p.get("mode", 4) for mesh in gltf.get("meshes", []) for p in mesh.get("primitives", [])})
+    except (OSError, ValueError, KeyError, TypeError, IndexError, AttributeError, struct.error):
+        return None
+    if not modes or any(mode not in _MODES or mode >= 4 for mode in modes):
+        return None
+    return " and ".join(_MODES[mode] for mode in modes)
 
 
 def _triangle_count_problem(gltf: dict, primitive: dict, use: str) -> str | None:
