@@ -460,3 +460,59 @@ def test_primitives_without_faces_or_of_an_undefined_mode_are_said_as_such(tmp_p
     src = glb.write(tmp_path / "lines.glb", [primitive])
     assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
     assert said in one_error(capsys.readouterr().err, src)
+
+
+def _outside_buffer_glb(tmp_path, uri, raw: bytes, v, f):
+    """A GLB of one primitive whose buffer 0 is ``uri`` (its bytes ``raw``: positions then indices), no BIN data."""
+    positions_bytes = np.asarray(v, "<f4").tobytes()
+    gltf = {"asset": {"version": "2.0"}, "scene": 0, "scenes": [{"nodes": [0]}], "nodes": [{"mesh": 0}],
+            "meshes": [{"primitives": [{"attributes": {"POSITION": 0}, "indices": 1}]}],
+            "accessors": [{"bufferView": 0, "componentType": FLOAT, "count": len(v), "type": "VEC3",
+                           "min": v.min(axis=0).tolist(), "max": v.max(axis=0).tolist()},
+                          {"bufferView": 1, "componentType": UINT, "count": f.size, "type": "SCALAR"}],
+            "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": len(positions_bytes)},
+                            {"buffer": 0, "byteOffset": len(positions_bytes), "byteLength": f.size * 4}],
+            "buffers": [{"uri": uri, "byteLength": len(raw)}]}
+    path = tmp_path / "outside.glb"
+    path.write_bytes(glb_bytes(gltf, b""))
+    return str(path)
+
+
+@pytest.mark.parametrize("where", ["data", "file", "short data", "short file", "missing", "elsewhere", "not base64"])
+def test_a_buffer_outside_the_glb_is_read_or_one_error_saying_what_is_wrong(tmp_path, capsys, where):
+    # trimesh: an empty AssertionError for too few bytes, base64's message, and for a path outside the folder
+    # advice for its Python API ("pass FilePathResolver(path, allow_anywhere=True)").
+    import base64
+
+    v, f = icosphere(1)
+    raw = np.asarray(v, "<f4").tobytes() + np.asarray(f, "<u4").tobytes()
+    held = raw[:40] if "short" in where else raw
+    if "data" in where:
+        uri = "data:application/octet-stream;base64," + base64.b64encode(held).decode()
+    elif where == "not base64":
+        uri = "data:application/octet-stream;base64,@@@@"
+    elif where == "elsewhere":
+        (tmp_path / "other").mkdir()
+        (tmp_path / "other" / "b.bin").write_bytes(raw)
+        uri = "../other/b.bin"
+    else:
+        uri = "b%20uffer.bin"
+        if where != "missing":
+            (tmp_path / "sub").mkdir()
+            (tmp_path / "sub" / "b uffer.bin").write_bytes(held)
+    src = tmp_path / "sub" / "x.glb"
+    src.parent.mkdir(exist_ok=True)
+    src = _outside_buffer_glb(src.parent, uri, raw, v, f)
+    code = run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST)
+    if where in ("data", "file"):
+        assert code == 0
+        np.testing.assert_allclose(np.sort(obj_rows(tmp_path / "out.obj", "v"), axis=0), np.sort(v, axis=0),
+                                   atol=1e-6)
+        return
+    said = {"short data": f"its buffer 0 (data: URI) holds 40 bytes, under the {len(raw)} its byteLength declares",
+            "short file": f"its buffer 0 (file 'b uffer.bin') holds 40 bytes, under the {len(raw)}",
+            "missing": "its buffer 0 is the file 'b uffer.bin' beside it, which is not there",
+            "elsewhere": "its buffer 0 is the file '../other/b.bin', outside the GLB's folder",
+            "not base64": "its buffer 0's data: URI is not valid base64"}[where]
+    assert code == 1
+    assert said in one_error(capsys.readouterr().err, src)

@@ -23,6 +23,7 @@ import io
 import logging
 import os
 import secrets
+import urllib.parse
 import warnings
 from dataclasses import dataclass
 
@@ -572,7 +573,14 @@ def _recording_resolver(path: str):
 
         def get(self, name):
             self.asked.append(name)
-            return super().get(name)
+            try:
+                return super().get(name)
+            except FileNotFoundError:
+                # (a glTF uri is percent-encoded, 'my%20buffer.bin', which trimesh looks for as written)
+                plain = urllib.parse.unquote(name)
+                if plain == name:
+                    raise
+                return super().get(plain)
 
         def absolute(self, name):
             self.asked.append(name)

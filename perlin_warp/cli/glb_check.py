@@ -17,7 +17,11 @@ primitive uses (its attributes and its indices) is checked against glTF
 
 from __future__ import annotations
 
+import base64
+import binascii
+import os
 import struct
+import urllib.parse
 
 from .glb_read import _COMPONENTS, _ROW, _chunks
 
@@ -48,6 +52,11 @@ def glb_problem(path: str) -> str | None:
         if unread:
             words = ", ".join(f"{name} ({_UNREAD_EXTENSIONS[name]})" for name in unread)
             return f"it requires the glTF extension {words}, which perlin-warp does not read: export it without"
+        for b, buffer in enumerate(gltf.get("buffers", [])):
+            if isinstance(buffer, dict) and isinstance(buffer.get("uri"), str):
+                problem = _outside_buffer_problem(path, b, buffer)
+                if problem is not None:
+                    return problem
         for m, mesh in enumerate(gltf.get("meshes", [])):
             for p, primitive in enumerate(mesh.get("primitives", [])):
                 uses = list(primitive.get("attributes", {}).items())
@@ -101,6 +110,41 @@ def _accessor_problem(gltf: dict, binary_at, index, use: str) -> str | None:
     if offset + span > view_length:
         return (f"its accessor {index} ({use}) needs {span} bytes from byte {offset} of buffer view {view_index}, "
                 f"which holds {view_length}")
+    return None
+
+
+def _outside_buffer_problem(path: str, index: int, buffer: dict) -> str | None:
+    """What is wrong with a buffer held outside the GLB (a ``data:`` URI or a file beside it); None if nothing.
+
+    trimesh's reader failed on these with an empty ``AssertionError`` (too
+    few bytes), base64's own message, or advice for its Python API (a path
+    outside the file's folder).
+    """
+    uri, declared = buffer["uri"], buffer.get("byteLength")
+    if uri.startswith("data:"):
+        head, _, payload = uri.partition(",")
+        if not head.endswith(";base64"):
+            return f"not a valid GLB file: its buffer {index}'s data: URI is not base64 (the form glTF defines)"
+        try:
+            held = len(base64.b64decode(payload, validate=True))
+        except (binascii.Error, ValueError):
+            return f"not a valid GLB file: its buffer {index}'s data: URI is not valid base64"
+        where = "data: URI"
+    else:
+        name = urllib.parse.unquote(uri)
+        folder = os.path.dirname(os.path.abspath(path))
+        target = os.path.normpath(os.path.join(folder, name))
+        if os.path.isabs(name) or os.path.commonpath([folder, target]) != folder:
+            return (f"its buffer {index} is the file {name!r}, outside the GLB's folder: perlin-warp reads buffer "
+                    "files only beside the GLB or below its folder")
+        if not os.path.isfile(target):
+            there = "a folder, not a file" if os.path.isdir(target) else "not there"
+            return f"its buffer {index} is the file {name!r} beside it, which is {there}"
+        held = os.path.getsize(target)
+        where = f"file {name!r}"
+    if _whole(declared) and held < declared:
+        return (f"not a valid GLB file: its buffer {index} ({where}) holds {held} bytes, under the {declared} its "
+                "byteLength declares")
     return None
 
 
