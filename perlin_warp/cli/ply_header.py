@@ -11,6 +11,7 @@ folder is made relative to the output's, as an OBJ's ``mtllib`` is.
 
 from __future__ import annotations
 
+import io
 import os
 
 # The most header read looking for end_header (a header is rarely more than a few hundred bytes).
@@ -116,3 +117,22 @@ def relinked(lines: tuple[str, ...], in_folder: str, out_folder: str) -> list[st
             line = f"{words[0]} {words[1]} {name.replace(os.sep, '/')}"
         out.append(line)
     return out
+
+
+def ascii_header(f) -> tuple[dict, bytes] | None:
+    """``(elements, header)`` of the PLY open as ``f`` when it is ASCII: trimesh's record of its elements and the
+    header's bytes; ``f`` is left at the first data byte. None for a binary PLY, or a header trimesh's parser
+    cannot read (its reader's own error says what is wrong).
+    """
+    from trimesh.exchange.ply import _parse_header
+
+    head = f.read(HEADER_BYTES)
+    header = io.BytesIO(readable_header(head) or head)  # (a comment not in UTF-8 read too)
+    try:
+        elements, is_ascii, _ = _parse_header(header)
+    except Exception:
+        return None
+    if not is_ascii:
+        return None
+    f.seek(header.tell())
+    return elements, head[:header.tell()]

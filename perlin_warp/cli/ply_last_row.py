@@ -10,9 +10,7 @@ one small read, however large the file.
 
 from __future__ import annotations
 
-import io
-
-from .ply_header import HEADER_BYTES, readable_header
+from .ply_header import ascii_header
 
 # How much of the file's end is read for its last row (a longer row is not checked).
 _TAIL_BYTES = 1 << 16
@@ -27,21 +25,15 @@ def cut_short_row(path: str) -> str | None:
     than that is cut short. None also for a binary PLY, a header that cannot
     be read, and a last row longer than 64 KiB.
     """
-    from trimesh.exchange.ply import _parse_header
-
     from .ply_lists import _LIST
 
     try:
         with open(path, "rb") as f:
-            head = f.read(HEADER_BYTES)
-            header = io.BytesIO(readable_header(head) or head)  # (a comment not in UTF-8 read too)
-            try:
-                elements, is_ascii, _ = _parse_header(header)
-            except Exception:
-                return None  # (trimesh's own reading names what is wrong)
-            if not is_ascii:
+            parsed = ascii_header(f)
+            if parsed is None:
                 return None
-            end = header.tell()
+            elements, _ = parsed
+            end = f.tell()
             size = f.seek(0, 2)
             f.seek(max(end, size - _TAIL_BYTES))
             tail = f.read()

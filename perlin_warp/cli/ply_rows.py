@@ -15,14 +15,11 @@ Elements of several list properties are left to the readers.
 
 from __future__ import annotations
 
-import io
-import re
-
 import numpy as np
 
-from .ply_header import HEADER_BYTES, readable_header
+from .ply_header import ascii_header
+from .ply_lists import _LIST
 
-_LIST = re.compile(r"^(?P<count>[<>=|]?[a-z]\d+), \(\$LIST,\)(?P<item>[<>=|]?[a-z]\d+)$")
 # The bytes an integer's digits are made of (its sign too); whitespace separates numbers.
 _INTEGER_BYTES = np.zeros(256, dtype=bool)
 _INTEGER_BYTES[list(b"0123456789+-")] = True
@@ -36,24 +33,16 @@ def row_problem(path: str) -> str | None:
     None also for a binary PLY or a header that cannot be read (the
     readers' own errors say so), and for rows past the last declared one.
     """
-    from trimesh.exchange.ply import _parse_header
-
     try:
         with open(path, "rb") as f:
-            head = f.read(HEADER_BYTES)
-            header = io.BytesIO(readable_header(head) or head)  # (a comment not in UTF-8 read too)
-            try:
-                elements, is_ascii, _ = _parse_header(header)
-            except Exception:
+            parsed = ascii_header(f)
+            if parsed is None:
                 return None
-            if not is_ascii:
-                return None
-            header_end = header.tell()
-            f.seek(header_end)
+            elements, header = parsed
             body = f.read()
     except OSError:
         return None
-    first_line = head[:header_end].count(b"\n") + 1
+    first_line = header.count(b"\n") + 1
     lines = _Lines(np.frombuffer(body, dtype=np.uint8))
     row = 0
     for name, element in elements.items():
