@@ -58,7 +58,8 @@ def read_obj(path) -> ObjFile:
     ObjError
         Naming the file and line: a non-numeric or missing coordinate, a face
         with fewer than 3 corners, malformed corners or mixed corner forms, an
-        index 0 or out of range, or a file without any ``v`` line.
+        index 0 or out of range, a file without any ``v`` line, or one whose
+        lines end in a carriage return alone.
 
     Notes
     -----
@@ -80,6 +81,9 @@ def read_obj(path) -> ObjFile:
     bom = size >= 3 and bytes(text[:3]) == _BOM
     start = 3 if bom else 0
     newline = finder.find(b"\n")
+    if newline < 0 and finder.find(b"\r") >= 0:  # (read as one line: "line 1: non-numeric value in a 'v' statement")
+        raise ObjError(f"{path}, line 1: its lines end in a carriage return alone (classic Mac OS line ends), "
+                       "which OBJ readers do not split: convert them to LF or CR LF line ends.")
     eol = b"\r\n" if newline > 0 and text[newline - 1] == 13 else b"\n"
     bounds = _piece_bounds(finder, text, start, size)
     # Finding the line ends near each piece boundary mapped the whole file (the kernel maps the pages

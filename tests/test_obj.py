@@ -66,6 +66,14 @@ def test_cube_arrays_match_hand_worked_values(tmp_path):
     assert obj.face_offsets.dtype == np.int64
 
 
+def test_lines_ending_in_a_carriage_return_alone_are_one_error_saying_so(tmp_path):
+    # Read as one line, they were "line 1: non-numeric value in a 'v' statement".
+    path = tmp_path / "mac.obj"
+    path.write_bytes(F.CUBE.replace("\n", "\r").encode())
+    with pytest.raises(ObjError, match="line 1: its lines end in a carriage return alone"):
+        read_obj(path)
+
+
 def test_crlf_and_tabs_parse_like_plain_text(tmp_path):
     plain = read_obj(_file(tmp_path, F.CUBE, "a.obj"))
     crlf = read_obj(_file(tmp_path, F.CUBE_CRLF_TABS, "b.obj"))
