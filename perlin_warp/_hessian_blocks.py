@@ -19,7 +19,7 @@ from __future__ import annotations
 import warp as wp
 
 from . import _once
-from ._noise_blocks import LANES, Block3, arithmetic_bases, supported as field_supported
+from ._noise_blocks import LANES, Block3, arithmetic_bases, moved_points_function, supported as field_supported
 from ._specialize import FieldKind
 from .domain_warp import rows, warp_seed
 from .fractal import symmetrized
@@ -114,6 +114,7 @@ def block_hessian_field_function(kind: FieldKind, seeded: int):
     warped = kind.warped
     field_sums = block_hessian_sums_function(kind._replace(warped=False), seeded)
     warp_sums = block_hessian_sums_function(FieldKind(int(FBM), kind.basis), 1)  # (as domain_warp's)
+    moved = moved_points_function(Block26)
 
     @wp.func(name=f"block_hessian_field_{kind.name}_{'seeded' if seeded else 'reference'}")
     def block_hessian_field(z: Block3, prm: NoiseParams, field_seed: wp.uint32):
@@ -122,14 +123,7 @@ def block_hessian_field_function(kind: FieldKind, seeded: int):
             q0 = warp_sums(z, prm, warp_seed(field_seed, 0), prm.warp_octaves)
             q1 = warp_sums(z, prm, warp_seed(field_seed, 1), prm.warp_octaves)
             q2 = warp_sums(z, prm, warp_seed(field_seed, 2), prm.warp_octaves)
-            y = Block3()
-            for k in range(LANES):
-                q = wp.vec3(q0[0, k] * prm.warp_normalization, q1[0, k] * prm.warp_normalization,
-                            q2[0, k] * prm.warp_normalization)
-                moved = wp.vec3(z[0, k], z[1, k], z[2, k]) + prm.warp * q
-                for c in range(3):
-                    y[c, k] = moved[c]
-            sums = field_sums(y, prm, field_seed, prm.active_octaves)
+            sums = field_sums(moved(z, q0, q1, q2, prm), prm, field_seed, prm.active_octaves)
             for k in range(LANES):
                 g0 = wp.vec3(q0[1, k], q0[2, k], q0[3, k]) * prm.warp_normalization
                 g1 = wp.vec3(q1[1, k], q1[2, k], q1[3, k]) * prm.warp_normalization

@@ -84,6 +84,7 @@ def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
     # (the warp fields: fbm of the same basis, the seeded hash, as domain_warp's)
     warp_sums = block_sums_function(FieldKind(int(FBM), kind.basis), 1, analytic)
     name = f"block_field_{kind.name}_{'seeded' if seeded else 'reference'}{'_gradient' if analytic else ''}"
+    moved = moved_points_function(Block16)
 
     @wp.func(name=name)
     def block_field(z: Block3, prm: NoiseParams, field_seed: wp.uint32):
@@ -92,14 +93,7 @@ def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
             q0 = warp_sums(z, prm, warp_seed(field_seed, 0), prm.warp_octaves)
             q1 = warp_sums(z, prm, warp_seed(field_seed, 1), prm.warp_octaves)
             q2 = warp_sums(z, prm, warp_seed(field_seed, 2), prm.warp_octaves)
-            y = Block3()
-            for k in range(LANES):
-                q = wp.vec3(q0[0, k] * prm.warp_normalization, q1[0, k] * prm.warp_normalization,
-                            q2[0, k] * prm.warp_normalization)
-                moved = wp.vec3(z[0, k], z[1, k], z[2, k]) + prm.warp * q
-                for c in range(3):
-                    y[c, k] = moved[c]
-            sums = field_sums(y, prm, field_seed, prm.active_octaves)
+            sums = field_sums(moved(z, q0, q1, q2, prm), prm, field_seed, prm.active_octaves)
             for k in range(LANES):
                 field[0, k] = sums[0, k] * prm.normalization
                 if wp.static(analytic):
@@ -120,6 +114,32 @@ def block_field_function(kind: FieldKind, seeded: int, analytic: bool):
         return field
 
     return block_field
+
+
+@_once.cache
+def moved_points_function(block):
+    """``@wp.func (z, q0, q1, q2, prm) -> y``: a block of points moved by its three warp fields' sums.
+
+    ``block``: the type of the warp fields' sums (:data:`Block16`, or the
+    Hessian blocks' own), whose row 0 is each point's octave sum before the
+    normalisation. ``y = z + prm.warp q``, as :mod:`perlin_warp.domain_warp`'s
+    (``q`` normalised by ``prm.warp_normalization``). The blocks are passed
+    by value once per thread.
+    """
+
+    def moved_points(z, q0, q1, q2, prm):
+        y = Block3()
+        for k in range(LANES):
+            q = wp.vec3(q0[0, k] * prm.warp_normalization, q1[0, k] * prm.warp_normalization,
+                        q2[0, k] * prm.warp_normalization)
+            moved = wp.vec3(z[0, k], z[1, k], z[2, k]) + prm.warp * q
+            for c in range(3):
+                y[c, k] = moved[c]
+        return y
+
+    # (the annotations set here: this module's are strings, and ``block`` is no name Warp could look up)
+    moved_points.__annotations__ = {"z": Block3, "q0": block, "q1": block, "q2": block, "prm": NoiseParams}
+    return wp.func(moved_points, name=f"moved_points_{block._shape_[0]}")
 
 
 @_once.cache
