@@ -1036,3 +1036,12 @@ def test_ascii_ply_rows_as_the_header_says_are_read_with_crlf_ends_and_wide_coun
     src.write_bytes(_TETRA_PLY_HEADER + b"\n".join(rows).replace(b"3 1 2 3", b"3  1\t2 3  ") + b"\n\n")
     assert run("displace", src, tmp_path / "o2.obj", "--amplitude", "0", *FAST) == 0
     assert open(tmp_path / "o2.obj").read().count("\nf ") == 3
+
+
+def test_an_off_short_of_a_vertex_row_says_how_many_rows_follow_its_counts(tmp_path, capsys):
+    # Its first face row is read as the missing vertex, so the faces come out short: the message blamed them alone.
+    src = tmp_path / "v.off"
+    src.write_bytes(b"OFF\n5 2 0\n" + b"\n".join(_SQUARE_ROWS) + b"\n3 0 1 2\n3 1 3 2\n")
+    assert run("displace", src, tmp_path / "o.obj", *FAST) == 1
+    assert ("its header declares 2 faces but only 1 could be read (a truncated or invalid OFF file: 6 rows follow "
+            "its counts, not the 7 they declare)") in capsys.readouterr().err

@@ -34,7 +34,8 @@ from .errors import CliError, UsageError, raise_if_signalled
 from .glb_check import faceless_primitives, glb_problem
 from .glb_read import trimesh_readable
 from .off_read import (give_off_face_colours, off_header, off_polygons, off_variant, off_without_comments,
-                       read_coff_colours, read_off_face_colours, read_off_rows, read_plain_off, rgba)
+                       read_coff_colours, read_off_face_colours, read_off_rows, read_plain_off, rgba,
+                       rows_after_counts)
 from .ply_check import header_problem
 from .ply_rows import row_problem
 from .ply_header import header_lines, readable_ply, relinked, texture_files
@@ -534,8 +535,13 @@ def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
     for name, length, read in declared:
         if read < length:
             what = {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
+            rows = rows_after_counts(path) if kind == "OFF" and len(declared) == 2 else None
+            total = sum(n for _, n, _ in declared)
+            # (an OFF short of a vertex row reads its first face row as a vertex: its faces come out short)
+            counted = f": {rows} rows follow its counts, not the {total} they declare" if rows is not None and (
+                rows < total) else ""
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
-                           f"read (a truncated or invalid {kind} file)")
+                           f"read (a truncated or invalid {kind} file{counted})")
     if kind == "PLY":
         from .ply_last_row import cut_short_row
 

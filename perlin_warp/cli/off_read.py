@@ -382,6 +382,18 @@ def off_header(path: str) -> tuple[bytes | None, tuple[int, int] | None]:
     return keyword, None
 
 
+def rows_after_counts(path: str) -> int | None:
+    """How many rows (non-empty lines, comments cut) an OFF holds after its keyword and counts; None if unreadable."""
+    try:
+        lines = [line for line in off_without_comments(path).splitlines() if line.split()]
+    except OSError:
+        return None
+    if not lines:
+        return None
+    counts_on_keyword_line = len(lines[0].split()) > 1  # ('OFF 4 4 0')
+    return max(len(lines) - (1 if counts_on_keyword_line else 2), 0)
+
+
 def _head_words(path: str) -> list[bytes]:
     """The first three or more words of an OFF file (comments cut, from its first 4 kB); empty when unreadable."""
     try:
