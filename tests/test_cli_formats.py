@@ -1009,8 +1009,8 @@ _TETRA_FACES = [b"3 0 2 1", b"3 0 1 3", b"3 1 2 3"]
     (4, b"3 0 1 3 2", "line 14: its 'face' row holds 5 numbers, not the 4 its list count (3) and its header ask for"),
     (4, b"300 0 1 3", "line 14: its 'face' row holds 4 numbers, not the 301 its list count (300)"),
     (4, b"3 0 1.5 3", "line 14: its 'face' row holds '1.5', not an integer as its header declares"),
-    (4, b"3.0 0 1 3", "line 14: its 'face' row's list count '3.0' is not a whole number"),
-    (4, b"", "line 14: its 'face' row holds 0 numbers, too few for its properties"),
+    (4, b"3.5 0 1 3", "line 14: its 'face' row's list count '3.5' is not a whole number"),
+    (4, b"", "line 14: its 'face' row is blank, too few for its properties"),
     (1, b"1 0 0 5", "line 11: its 'vertex' row holds 4 numbers, not the 3 properties its header declares"),
     (1, b"1 0", "line 11: its 'vertex' row holds 2 numbers, not the 3 properties its header declares"),
 ])
@@ -1036,6 +1036,10 @@ def test_ascii_ply_rows_as_the_header_says_are_read_with_crlf_ends_and_wide_coun
     src.write_bytes(_TETRA_PLY_HEADER + b"\n".join(rows).replace(b"3 1 2 3", b"3  1\t2 3  ") + b"\n\n")
     assert run("displace", src, tmp_path / "o2.obj", "--amplitude", "0", *FAST) == 0
     assert open(tmp_path / "o2.obj").read().count("\nf ") == 3
+    # whole numbers written as floats, which trimesh reads as the integers they are
+    src.write_bytes(_TETRA_PLY_HEADER + b"\n".join(rows).replace(b"3 1 2 3", b"3.0 1 2.0 +3") + b"\n")
+    assert run("displace", src, tmp_path / "o3.obj", "--amplitude", "0", *FAST) == 0
+    assert open(tmp_path / "o3.obj").read().count("\nf ") == 3
 
 
 def test_an_off_short_of_a_vertex_row_says_how_many_rows_follow_its_counts(tmp_path, capsys):
@@ -1045,3 +1049,11 @@ def test_an_off_short_of_a_vertex_row_says_how_many_rows_follow_its_counts(tmp_p
     assert run("displace", src, tmp_path / "o.obj", *FAST) == 1
     assert ("its header declares 2 faces but only 1 could be read (a truncated or invalid OFF file: 6 rows follow "
             "its counts, not the 7 they declare)") in capsys.readouterr().err
+
+
+def test_a_ply_of_lines_ending_in_cr_alone_is_said_to_be_so(tmp_path, capsys):
+    # It was "its header has no end_header line": the line ends were what was wrong.
+    src = tmp_path / "mac.ply"
+    src.write_bytes((_ascii_ply_header() + _TRIANGLE_PLY_ROWS).replace(b"\n", b"\r"))
+    assert run("displace", src, tmp_path / "o.ply", *FAST) == 1
+    assert "not a valid PLY file: its lines end in a carriage return alone" in capsys.readouterr().err

@@ -516,3 +516,13 @@ def test_a_buffer_outside_the_glb_is_read_or_one_error_saying_what_is_wrong(tmp_
             "not base64": "its buffer 0's data: URI is not valid base64"}[where]
     assert code == 1
     assert said in one_error(capsys.readouterr().err, src)
+
+
+def test_a_buffer_file_named_as_its_uri_is_written_is_read(tmp_path):
+    # A file literally named 'a%20b.bin' (against glTF's encoding, but trimesh reads it): the check looked only
+    # for 'a b.bin' and refused the file.
+    v, f = icosphere(1)
+    raw = np.asarray(v, "<f4").tobytes() + np.asarray(f, "<u4").tobytes()
+    (tmp_path / "a%20b.bin").write_bytes(raw)
+    src = _outside_buffer_glb(tmp_path, "a%20b.bin", raw, v, f)
+    assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0

@@ -131,8 +131,10 @@ def _outside_buffer_problem(path: str, index: int, buffer: dict) -> str | None:
             return f"not a valid GLB file: its buffer {index}'s data: URI is not valid base64"
         where = "data: URI"
     else:
-        name = urllib.parse.unquote(uri)
         folder = os.path.dirname(os.path.abspath(path))
+        name = uri  # (as written, as trimesh looks for it first; then percent-decoded, as glTF means it)
+        if not os.path.exists(os.path.join(folder, uri)):
+            name = urllib.parse.unquote(uri)
         target = os.path.normpath(os.path.join(folder, name))
         if os.path.isabs(name) or os.path.commonpath([folder, target]) != folder:
             return (f"its buffer {index} is the file {name!r}, outside the GLB's folder: perlin-warp reads buffer "

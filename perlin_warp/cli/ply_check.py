@@ -35,6 +35,9 @@ def header_problem(path: str) -> str | None:
         return None
     rows = header_rows(head) if head.startswith(b"ply") else None
     if rows is None:
+        if head.startswith(b"ply\r") and b"\n" not in head:
+            return ("its lines end in a carriage return alone (classic Mac OS line ends), which PLY readers do not "
+                    "split: convert them to LF or CR LF line ends")
         if head.startswith(b"ply") and len(head) < HEADER_BYTES:  # (trimesh: an IndexError of its own code)
             return "its header has no end_header line"
         return None

@@ -96,8 +96,32 @@ class _Lines:
         ok = ((digits >= 0) & (digits <= 9) | ~inside).all(axis=1) & (width <= 18)
         digits = np.where(inside, digits, 0)
         powers = np.where(inside, width[:, None] - 1 - columns, 0).clip(0, 18)
-        values = (digits * 10 ** powers).sum(axis=1)
-        return np.where(ok, values, -1)
+        values = np.where(ok, (digits * 10 ** powers).sum(axis=1), -1)
+        for k in np.flatnonzero(~ok):  # (rare: '3.0' or '+3', which trimesh reads as 3: whole numbers too)
+            whole = _whole_value(self.word(indices[k]))
+            values[k] = -1 if whole is None or whole < 0 else whole
+        return values
+
+    def not_integers(self, begin: int, end: int) -> np.ndarray:
+        """The numbers ``begin .. end - 1`` that are not integers as written ('2.5', 'x'; '2.0' is one)."""
+        span = self.data[self.starts[begin]:self.stops[end - 1]]
+        wrong = np.flatnonzero(~_INTEGER_BYTES[span] & (span > 32)) + self.starts[begin]
+        numbers = np.unique(np.searchsorted(self.starts, wrong, side="right") - 1)
+        return np.array([n for n in numbers if _whole_value(self.word(n)) is None], dtype=np.int64)
+
+
+def _whole_value(word: str) -> int | None:
+    """``word`` as a whole number when it is one however written ('3', '3.0', '+3'); None otherwise."""
+    try:
+        value = float(word)
+    except ValueError:
+        return None
+    return int(value) if np.isfinite(value) and value == int(value) else None
+
+
+def _holds(numbers: int) -> str:
+    """``holds 4 numbers``, ``holds 1 number``, or ``is blank`` (trimesh counts a blank line as a row)."""
+    return "is blank" if numbers == 0 else f"holds {numbers} number{'' if numbers == 1 else 's'}"
 
 
 def _element_problem(name: str, kinds: list, rows: np.ndarray, lines: _Lines) -> tuple[int, str, bool] | None:
@@ -114,8 +138,8 @@ def _element_problem(name: str, kinds: list, rows: np.ndarray, lines: _Lines) ->
         if len(bad):
             k = bad[0]
             declared = f"{len(kinds)} propert{'y' if len(kinds) == 1 else 'ies'}"
-            return int(rows[k]), (f"its '{name}' row holds {held[k]} number{'' if held[k] == 1 else 's'}, not the "
-                                  f"{declared} its header declares"), bool(held[k] < len(kinds))
+            return int(rows[k]), (f"its '{name}' row {_holds(held[k])}, not the {declared} its header declares"), bool(
+                held[k] < len(kinds))
     else:
         at = lists[0]
         short = np.flatnonzero(held <= at)
@@ -131,17 +155,15 @@ def _element_problem(name: str, kinds: list, rows: np.ndarray, lines: _Lines) ->
         if len(bad) or len(short):
             k = bad[0] if len(bad) else len(counted)
             if k == len(counted):
-                return int(rows[k]), f"its '{name}' row holds {held[k]} numbers, too few for its properties", True
-            return int(counted[k]), (f"its '{name}' row holds {held[k]} numbers, not the {expected[k]} its list count "
+                return int(rows[k]), f"its '{name}' row {_holds(held[k])}, too few for its properties", True
+            return int(counted[k]), (f"its '{name}' row {_holds(held[k])}, not the {expected[k]} its list count "
                                      f"({counts[k]}) and its header ask for"), bool(held[k] < expected[k])
     if all(np.dtype(_LIST.match(str(kind))["item"] if _LIST.match(str(kind)) else kind).kind in "iu"
            for kind in kinds):
         begin, end = lines.first[rows[0]], lines.first[rows[-1] + 1]
-        if end > begin:
-            span = lines.data[lines.starts[begin]:lines.stops[end - 1]]
-            wrong = np.flatnonzero(~_INTEGER_BYTES[span] & (span > 32))
-            if len(wrong):
-                number = int(np.searchsorted(lines.starts, lines.starts[begin] + wrong[0], side="right") - 1)
-                return int(lines.line_of[number]), (f"its '{name}' row holds {lines.word(number)!r}, not an integer "
-                                                    "as its header declares"), False
+        wrong = lines.not_integers(begin, end) if end > begin else []
+        if len(wrong):
+            number = int(wrong[0])
+            return int(lines.line_of[number]), (f"its '{name}' row holds {lines.word(number)!r}, not an integer "
+                                                "as its header declares"), False
     return None
