@@ -7,7 +7,8 @@ dropped its 5, all with exit 0 and no word. Here the data section's lines
 are cut into numbers once with numpy (no Python loop over lines), and each
 element's rows are held to the header: as many numbers as its properties
 (a list: its count, then that many items), a count that is a whole number,
-and integers wherever every property is an integer. (A count past its
+and whole numbers wherever every property is an integer (written as
+trimesh reads them: ``3``, ``+3`` or ``3.0``; ``2.5`` is refused). (A count past its
 type's range is read: in ASCII it is what it says, and an output widens
 the type.)
 Elements of several list properties are left to the readers.
