@@ -2,8 +2,9 @@
 
 trimesh's ASCII reader takes each line's numbers as they come: a face row
 ``4 0 1 2`` (its count says 4, it lists 3) was read as the triangle 0 1 2,
-``3 0 1 2 3`` lost its last index, ``300 0 1 3`` was a triangle, an index ``2.5`` was vertex 2 and a vertex row ``1 0 0 5``
-dropped its 5, all with exit 0 and no word. Here the data section's lines
+``3 0 1 2 3`` lost its last index, ``300 0 1 3`` was a triangle, an index
+``2.5`` was vertex 2 and a vertex row ``1 0 0 5`` dropped its 5, all with
+exit 0 and no word. Here the data section's lines
 are cut into numbers once with numpy (no Python loop over lines), and each
 element's rows are held to the header: as many numbers as its properties
 (a list: its count, then that many items), a count that is a whole number,
@@ -54,7 +55,8 @@ def row_problem(path: str) -> str | None:
         row += length
         problem = _element_problem(name, list(element["properties"].values()), rows, lines)
         if problem is not None:
-            ends = " (the file ends inside it: a truncated PLY file)" if problem[0] >= lines.last_row and problem[2] else ""
+            cut = problem[0] >= lines.last_row and problem[2]
+            ends = " (the file ends inside it: a truncated PLY file)" if cut else ""
             return f"line {first_line + problem[0]}: {problem[1]}{ends}"
     return None
 
