@@ -526,3 +526,15 @@ def test_a_buffer_file_named_as_its_uri_is_written_is_read(tmp_path):
     (tmp_path / "a%20b.bin").write_bytes(raw)
     src = _outside_buffer_glb(tmp_path, "a%20b.bin", raw, v, f)
     assert run("displace", src, tmp_path / "out.obj", "--amplitude", "0", *FAST) == 0
+
+
+def test_a_view_past_a_buffer_outside_the_glb_is_one_error(tmp_path, capsys):
+    # The buffer file holds all its byteLength says, but that is less than the views ask: trimesh's empty
+    # AssertionError; the view checks skipped buffers outside the file.
+    v, f = icosphere(1)
+    raw = (np.asarray(v, "<f4").tobytes() + np.asarray(f, "<u4").tobytes())[:40]
+    (tmp_path / "b.bin").write_bytes(raw)
+    src = _outside_buffer_glb(tmp_path, "b.bin", raw, v, f)
+    assert run("displace", src, tmp_path / "out.obj", *FAST) == 1
+    said = one_error(capsys.readouterr().err, src)
+    assert f"its buffer view 0 (bytes 0 to {v.size * 4}) reaches past the buffer 0's 40 bytes" in said, said

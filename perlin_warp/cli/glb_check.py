@@ -93,13 +93,20 @@ def _accessor_problem(gltf: dict, binary_at, index, use: str) -> str | None:
         return (f"its accessor {index} ({use}) names the buffer view {view_index!r}, which it does not have "
                 f"({len(views)} buffer views)")
     view = views[view_index]
-    buffer = gltf["buffers"][view.get("buffer", 0)]
-    if view.get("buffer", 0) != 0 or "uri" in buffer or binary_at is None:
-        return None  # (data outside the GLB: trimesh's resolver reads it)
+    buffer_index = view.get("buffer", 0)
+    buffer = gltf["buffers"][buffer_index]
+    outside = isinstance(buffer.get("uri"), str)
+    if outside and _whole(buffer.get("byteLength")):
+        # (glb_problem has checked that its data: URI or file holds its byteLength)
+        size, holder = buffer["byteLength"], f"buffer {buffer_index}'s {buffer['byteLength']} bytes"
+    elif buffer_index == 0 and not outside and binary_at is not None:
+        size, holder = binary_at[1], f"binary chunk's {binary_at[1]} bytes"
+    else:
+        return None  # (a buffer this check cannot size: trimesh's reading says what is wrong)
     view_start, view_length = view.get("byteOffset", 0), view["byteLength"]
-    if view_start + view_length > binary_at[1]:
+    if view_start + view_length > size:
         return (f"its buffer view {view_index} (bytes {view_start} to {view_start + view_length}) reaches past the "
-                f"binary chunk's {binary_at[1]} bytes")
+                f"{holder}")
     row = _COMPONENTS[accessor["componentType"]].itemsize * _ROW[accessor["type"]]
     stride = view.get("byteStride") or row
     if stride < row:
