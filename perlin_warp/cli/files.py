@@ -327,11 +327,12 @@ def _load_trimesh(path: str) -> LoadedMesh:
     if merged > 1:
         notes.append(f"{path!r} holds {merged} meshes: they are displaced and written as one mesh (merged, each placed "
                      "by its node's transform)")
-    short = sum(len(p) < 3 for p in polygons) if isinstance(polygons, list) else 0
     if kind == "PLY":
         from .polygon_files import ply_face_lists, short_face_rows
 
         short = short_face_rows(ply_face_lists(loaded))
+    else:
+        short = sum(len(p) < 3 for p in polygons) if isinstance(polygons, list) else 0
     if short:
         kept = " of the surface (a PLY output keeps the rows as written)" if kind == "PLY" else ""
         notes.append(f"{path!r} has {short} face row{'s' if short > 1 else ''} of fewer than 3 corners (lines, "
@@ -535,11 +536,12 @@ def _check_declared_rows(path: str, kind: str, loaded) -> list | None:
     for name, length, read in declared:
         if read < length:
             what = {"vertex": "vertices", "face": "faces"}.get(name, f"'{name}' rows")
-            rows = rows_after_counts(path) if kind == "OFF" and len(declared) == 2 else None
-            total = sum(n for _, n, _ in declared)
-            # (an OFF short of a vertex row reads its first face row as a vertex: its faces come out short)
-            counted = f": {rows} rows follow its counts, not the {total} they declare" if rows is not None and (
-                rows < total) else ""
+            counted = ""
+            if kind == "OFF" and len(declared) == 2:
+                # (an OFF short of a vertex row reads its first face row as a vertex: its faces come out short)
+                rows, total = rows_after_counts(path), declared[0][1] + declared[1][1]
+                if rows is not None and rows < total:
+                    counted = f": {rows} rows follow its counts, not the {total} they declare"
             raise CliError(f"cannot read {path!r}: its header declares {length} {what} but only {read} could be "
                            f"read (a truncated or invalid {kind} file{counted})")
     if kind == "PLY":
