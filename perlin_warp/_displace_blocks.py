@@ -19,7 +19,7 @@ import warp as wp
 from . import _once
 from ._displace_kernels import __name__ as _KERNELS_MODULE
 from ._displace_kernels import curl_finishing_function, finishing_functions
-from ._hessian_blocks import block_hessian_field_function, supported as hessian_supported
+from ._hessian_blocks import block_hessian_field_function, curl_supported
 from ._noise_blocks import LANES, block_field_function, lookup_points, supported
 from ._specialize import FieldKind, specialized_module
 from .fractal import channel_seed
@@ -105,19 +105,15 @@ def displace_block_kernel(mode: str, kind: FieldKind, seeded: int, analytic: boo
     return displace_blocks
 
 
-def curl_supported(kind: FieldKind | None, analytic: bool) -> bool:
-    """Whether the curl displacement of ``kind`` has a block kernel (analytic normals need block Hessians)."""
-    return hessian_supported(kind, 1) if analytic else supported(kind)
-
-
 @_once.cache
 def displace_curl_block_kernel(kind: FieldKind, analytic: bool, masked: bool = False, jacobian: bool = False):
     """:func:`perlin_warp._displace_kernels.displace_curl_kernel` over blocks of vertices, the same arguments.
 
     Launched as :func:`displace_block_kernel`; ``kind`` must be
-    :func:`curl_supported`. The three channels (the seeded hash) are summed
-    over the block, then each vertex finished by the one-vertex kernel's own
-    function (:func:`perlin_warp._displace_kernels.curl_finishing_function`).
+    :func:`perlin_warp._hessian_blocks.curl_supported` (analytic normals
+    need the channels' Hessians). The three channels (the seeded hash) are
+    summed over the block, then each vertex finished by the one-vertex
+    kernel's own function (:func:`perlin_warp._displace_kernels.curl_finishing_function`).
     """
     if not curl_supported(kind, analytic):
         raise ValueError(f"no curl block kernel for kind={kind!r}, analytic={analytic!r}")

@@ -43,6 +43,11 @@ def supported(kind: FieldKind | None, seeded: int | None) -> bool:
     return field_supported(kind) and kind.fractal != int(EROSION) and seeded == 1
 
 
+def curl_supported(kind: FieldKind | None, with_jacobian: bool) -> bool:
+    """Whether the curl of ``kind`` (its channels: the seeded hash) has block kernels; its Jacobian needs Hessians."""
+    return supported(kind, 1) if with_jacobian else field_supported(kind)
+
+
 @_once.cache
 def block_hessian_sums_function(kind: FieldKind, seeded: int):
     """``@wp.func (z, prm, field_seed, octaves) -> sums``: an unwarped field's octave sums and their derivatives.

@@ -20,9 +20,9 @@ from __future__ import annotations
 import warp as wp
 
 from . import _once
-from ._hessian_blocks import block_hessian_field_function, supported as hessian_supported
+from ._hessian_blocks import block_hessian_field_function, curl_supported
 from ._launch import Rows, launch_rows
-from ._noise_blocks import LANES, block_field_function, lookup_points, supported
+from ._noise_blocks import LANES, block_field_function, lookup_points
 from ._noise_struct import noise_params
 from ._specialize import channel_functions, specialization, specialized_module
 from .fractal import channel_seed, curl_jacobian_of_hessians, curl_of_gradients
@@ -152,7 +152,7 @@ def curl_block_kernel(kind, with_jacobian: bool):
 
 def _curl_on_blocks(kind, with_jacobian: bool, device) -> bool:
     """Whether the curl runs on blocks of points: on the CPU, for the kinds that have block sums (and Hessians)."""
-    return device.is_cpu and (hessian_supported(kind, 1) if with_jacobian else supported(kind))
+    return device.is_cpu and curl_supported(kind, with_jacobian)
 
 
 def curl(points, noise: Noise | None = None, *, jacobian: bool = True, device=None):

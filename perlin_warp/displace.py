@@ -23,7 +23,8 @@ import numpy as np
 import warp as wp
 
 from . import _host_parallel, _pool, prepare_cache
-from ._displace_blocks import MODES, curl_supported, displace_block_kernel, displace_curl_block_kernel
+from ._displace_blocks import MODES, displace_block_kernel, displace_curl_block_kernel
+from ._hessian_blocks import curl_supported
 from ._noise_blocks import LANES, supported
 from ._displace_kernels import add_offsets, displace_curl_kernel, displace_kernels
 from ._launch import Rows, launch_rows, resolve_device, unused_argument
